@@ -1,0 +1,1 @@
+"""One module per `fwnav` subcommand; each exposes ``register(subparsers)``."""
