@@ -1,0 +1,215 @@
+"""emfield.cache: hit without field computation, invalidation, corruption, concurrency, directory choice."""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+import os
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+import emfield.cache as cache
+import emfield.coupling as coupling
+import emfield.field as field
+import emfield.table as table_mod
+from emfield import Coil, Device, InputError, get_table, paper_prototype, read_table_file
+from emfield.table import table_spec
+
+POINTS = 201  # small grid: these tests are about files, not accuracy
+ARGS = {"method": "per_turn", "quadrature": 2, "z_range_m": (-3e-3, 3e-3), "points": POINTS}
+
+
+def _forbid_field(monkeypatch):
+    def boom(*a, **k):
+        raise AssertionError("a field was computed on a cache hit")
+
+    monkeypatch.setattr(coupling, "magnet_field_rz", boom)
+    monkeypatch.setattr(field, "magnet_field_xyz", boom)
+    monkeypatch.setattr(table_mod, "compute_coupling", boom)
+    monkeypatch.setattr(cache, "build_table", boom)
+
+
+def _files(d: Path):
+    return sorted(p.name for p in d.iterdir())
+
+
+def test_hit_loads_without_computing_a_field(tmp_path, monkeypatch):
+    first = get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
+    assert first.path is not None and first.path.parent == tmp_path and first.path.exists()
+    _forbid_field(monkeypatch)
+    second = get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
+    assert second.path == first.path
+    for name in ("z_m", "kem_N_per_A", "dkem_dz_N_per_A_m", "flux_Wb"):
+        np.testing.assert_array_equal(getattr(second, name), getattr(first, name))
+    assert second.meta["identity"] == first.meta["identity"]
+    assert second.meta["created_utc"] == first.meta["created_utc"]
+
+
+def test_file_layout(tmp_path):
+    tab = get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
+    spec = table_spec(paper_prototype(), **ARGS)
+    assert tab.path.name == f"kem_{spec.identity}.h5"
+    with h5py.File(tab.path, "r") as f:
+        assert set(f.keys()) == {"z_m", "kem_N_per_A", "dkem_dz_N_per_A_m", "flux_Wb"}
+        for key in ("schema_version", "method", "quadrature", "magpylib_version", "created_utc", "geometry_json"):
+            assert key in f.attrs
+    assert not [n for n in _files(tmp_path) if n.endswith(".tmp")]
+
+
+def test_invalidation_new_geometry_method_grid_schema(tmp_path, monkeypatch):
+    dev = paper_prototype()
+    base = get_table(dev, cache_dir=tmp_path, **ARGS)
+    other_dev = Device(magnet=dev.magnet, coil=Coil(1.0e-3, 60e-6, 6, 1))
+    paths = {
+        get_table(other_dev, cache_dir=tmp_path, **ARGS).path,
+        get_table(dev, cache_dir=tmp_path, **{**ARGS, "method": "sliding_average"}).path,
+        get_table(dev, cache_dir=tmp_path, **{**ARGS, "quadrature": 1}).path,
+        get_table(dev, cache_dir=tmp_path, **{**ARGS, "points": POINTS + 2}).path,
+    }
+    assert base.path not in paths and len(paths) == 4
+    assert not np.array_equal(get_table(other_dev, cache_dir=tmp_path, **ARGS).kem_N_per_A, base.kem_N_per_A)
+    # A new schema version names a new file and rejects the old one even under the old name.
+    monkeypatch.setattr(table_mod, "SCHEMA_VERSION", 99)
+    monkeypatch.setattr(cache, "SCHEMA_VERSION", 99)
+    new = get_table(dev, cache_dir=tmp_path, **ARGS)
+    assert new.path != base.path and new.meta["schema_version"] == 99
+    with pytest.raises(InputError, match="schema_version 1, expected 99"):
+        read_table_file(base.path)
+
+
+def _damage_truncate(p: Path):
+    data = p.read_bytes()
+    p.write_bytes(data[: len(data) // 2])
+
+
+def _damage_garbage(p: Path):
+    p.write_bytes(b"this is not an HDF5 file\n" * 50)
+
+
+def _damage_foreign(p: Path):
+    p.unlink()
+    with h5py.File(p, "w") as f:
+        f.create_dataset("x", data=np.arange(3.0))
+
+
+def _damage_nan(p: Path):
+    with h5py.File(p, "r+") as f:
+        f["kem_N_per_A"][5] = np.nan
+
+
+def _damage_shape(p: Path):
+    with h5py.File(p, "r+") as f:
+        del f["flux_Wb"]
+        f.create_dataset("flux_Wb", data=np.zeros(7))
+
+
+def _damage_identity(p: Path):
+    with h5py.File(p, "r+") as f:
+        f.attrs["identity"] = "0123456789abcdef0123"
+
+
+def _damage_empty(p: Path):
+    p.write_bytes(b"")
+
+
+@pytest.mark.parametrize("damage", [_damage_truncate, _damage_garbage, _damage_foreign, _damage_nan, _damage_shape,
+                                    _damage_identity, _damage_empty])
+def test_corrupted_file_is_reported_and_rebuilt(tmp_path, caplog, damage):
+    good = get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
+    damage(good.path)
+    with caplog.at_level(logging.WARNING, logger="emfield.cache"):
+        again = get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
+    assert any("invalid" in r.getMessage() and "rebuilt" in r.getMessage() for r in caplog.records)
+    assert again.path == good.path
+    np.testing.assert_array_equal(again.kem_N_per_A, good.kem_N_per_A)
+    reread = read_table_file(good.path)  # the file on disk is valid again
+    np.testing.assert_array_equal(reread.flux_Wb, good.flux_Wb)
+
+
+def test_read_table_file_rejects_foreign(tmp_path):
+    p = tmp_path / "foreign.h5"
+    with h5py.File(p, "w") as f:
+        f.attrs["schema_version"] = 1
+    with pytest.raises(InputError, match="not a valid fwnav k_em table"):
+        read_table_file(p)
+
+
+def _child_build(cache_dir: str, counter: str, barrier) -> None:
+    original = cache.build_table
+
+    def slow_counted_build(*a, **k):
+        with open(counter, "a") as fh:
+            fh.write("build\n")
+        time.sleep(0.3)  # widen the window so the other process really waits on the lock
+        return original(*a, **k)
+
+    cache.build_table = slow_counted_build
+    barrier.wait()
+    tab = get_table(paper_prototype(), cache_dir=cache_dir, **ARGS)
+    assert tab.path is not None
+
+
+def test_two_processes_build_once_and_end_with_one_valid_file(tmp_path):
+    # fork is fast; Python >= 3.12 warns about fork in threaded processes (warnings are errors here).
+    method = "fork" if "fork" in mp.get_all_start_methods() and sys.version_info < (3, 12) else "spawn"
+    ctx = mp.get_context(method)
+    counter = tmp_path / "builds.txt"
+    cdir = tmp_path / "cache"
+    barrier = ctx.Barrier(2)
+    procs = [ctx.Process(target=_child_build, args=(str(cdir), str(counter), barrier)) for _ in range(2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(timeout=120)
+    assert [p.exitcode for p in procs] == [0, 0]
+    tables = [n for n in _files(cdir) if n.endswith(".h5")]
+    assert len(tables) == 1
+    assert not [n for n in _files(cdir) if n.endswith(".tmp")]
+    tab = read_table_file(cdir / tables[0], table_spec(paper_prototype(), **ARGS))
+    assert np.all(np.isfinite(tab.kem_N_per_A))
+    assert counter.read_text().count("build") == 1  # the second process loaded the first one's file
+
+
+def test_cache_dir_resolution(tmp_path, monkeypatch):
+    explicit = tmp_path / "explicit"
+    assert cache.resolve_cache_dir(explicit) == explicit and explicit.is_dir()
+    monkeypatch.setenv("FWNAV_CACHE", str(tmp_path / "env"))
+    assert cache.resolve_cache_dir() == tmp_path / "env"
+    monkeypatch.delenv("FWNAV_CACHE")
+    repo = cache._repo_cache_dir()
+    if repo is not None:  # running from the source tree
+        assert (repo.parent / "pyproject.toml").is_file()
+        assert cache.resolve_cache_dir() == repo
+    monkeypatch.setattr(cache, "_repo_cache_dir", lambda: None)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache.resolve_cache_dir() == tmp_path / "xdg" / "fwnav"
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(InputError, match="cache directory"):
+        cache.resolve_cache_dir(blocker / "sub")
+
+
+def test_unwritable_cache_dir_still_gives_the_table(tmp_path, monkeypatch, caplog):
+    def refuse(*a, **k):
+        raise PermissionError("read-only file system")
+
+    monkeypatch.setattr(cache, "write_table_file", refuse)
+    with caplog.at_level(logging.WARNING, logger="emfield.cache"):
+        tab = get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
+    assert tab.path is None and np.all(np.isfinite(tab.kem_N_per_A))
+    assert any("without caching" in r.getMessage() for r in caplog.records)
+
+
+def test_list_and_clear(tmp_path):
+    get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
+    get_table(paper_prototype(), cache_dir=tmp_path, **{**ARGS, "quadrature": 1})
+    (tmp_path / "kem_bogus.h5").write_bytes(b"junk")
+    entries = cache.list_tables(tmp_path)
+    assert [e.valid for e in entries].count(True) == 2 and [e.valid for e in entries].count(False) == 1
+    assert cache.clear_tables(tmp_path) == 3
+    assert not [n for n in os.listdir(tmp_path) if n.startswith("kem_")]

@@ -1,0 +1,152 @@
+"""emfield.device: TOML parsing, validation and the built-in paper prototype."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from emfield import Coil, Device, DeviceError, InputError, Magnet, Mechanics, load_device, paper_prototype
+
+GOOD = """\
+[magnet]
+diameter_m = 1.5e-3
+height_m = 0.5e-3
+polarization_T = 1.4
+
+[coil]
+inner_radius_m = 1.0e-3
+wire_radius_m = 60e-6
+turns = 8
+layers = 1
+resistance_ohm = 0.075
+
+[mechanics]
+mass_kg = 6.78e-6
+stiffness_N_per_m = 19.1
+damping_N_s_per_m = 0.00085
+cubic_stiffness_N_per_m3 = 0.0
+rest_offset_m = 0.55e-3
+"""
+
+
+def _write(tmp_path, text, name="dev.toml"):
+    p = tmp_path / name
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def _replace(line_from, line_to):
+    assert line_from in GOOD
+    return GOOD.replace(line_from, line_to)
+
+
+def test_paper_prototype_values():
+    d = paper_prototype()
+    assert d.magnet == Magnet(1.5e-3, 0.5e-3, 1.4)
+    assert d.coil.inner_radius_m == 1.0e-3 and d.coil.wire_radius_m == 60e-6
+    assert (d.coil.turns, d.coil.layers, d.coil.resistance_ohm) == (8, 1, 0.075)
+    assert d.coil.insulation_m == 0.0 and d.coil.resistivity_ohm_m == 1.68e-8 and d.coil.inductance_H is None
+    m = d.mechanics
+    assert (m.mass_kg, m.stiffness_N_per_m, m.damping_N_s_per_m) == (6.78e-6, 19.1, 0.00085)
+    assert m.cubic_stiffness_N_per_m3 == 0.0 and m.rest_offset_m == 0.55e-3
+    assert load_device(None) == d
+
+
+def test_good_file_roundtrip(tmp_path):
+    d = load_device(_write(tmp_path, GOOD))
+    assert d.magnet == paper_prototype().magnet
+    assert d.coil == paper_prototype().coil
+    assert d.source.endswith("dev.toml")
+
+
+def test_optional_keys_and_sections(tmp_path):
+    text = "[magnet]\ndiameter_m = 1e-3\nheight_m = 1e-3\npolarization_T = 1.2\n"
+    d = load_device(_write(tmp_path, text))
+    assert d.coil is None and d.mechanics is None
+    d.require("magnet")
+    with pytest.raises(DeviceError, match=r"needs section\(s\) \[coil\], \[mechanics\]") as ei:
+        d.require("magnet", "coil", "mechanics")
+    assert "dev.toml" in str(ei.value)
+    extra = GOOD.replace("layers = 1\n", "layers = 1\ninsulation_m = 2e-6\nresistivity_ohm_m = 1.7e-8\n"
+                         "inductance_H = 3e-8\n")
+    c = load_device(_write(tmp_path, extra)).coil
+    assert (c.insulation_m, c.resistivity_ohm_m, c.inductance_H) == (2e-6, 1.7e-8, 3e-8)
+    no_r = GOOD.replace("resistance_ohm = 0.075\n", "")
+    assert load_device(_write(tmp_path, no_r)).coil.resistance_ohm is None
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(DeviceError, match="no such device file"):
+        load_device(tmp_path / "nope.toml")
+    with pytest.raises(DeviceError, match="directory"):
+        load_device(tmp_path)
+
+
+def test_syntax_error_names_line(tmp_path):
+    p = _write(tmp_path, GOOD.replace("height_m = 0.5e-3", "height_m = = 0.5e-3"))
+    with pytest.raises(DeviceError, match=r"dev\.toml: TOML syntax error.*line 3"):
+        load_device(p)
+
+
+@pytest.mark.parametrize(
+    "old,new,pattern",
+    [
+        ("diameter_m = 1.5e-3", "diameter_mm = 1.5e-3", r"\[magnet\] diameter_mm: unknown key \(did you mean 'diameter_m'\?\)"),
+        ("turns = 8", "turn = 8", r"\[coil\] turn: unknown key \(did you mean 'turns'\?\)"),
+        ("[mechanics]", "[mechanic]", r"unknown section \[mechanic\] \(did you mean 'mechanics'\?\)"),
+        ("polarization_T = 1.4", "polarization_T = \"1.4\"", r"\[magnet\] polarization_T: expected a polarization.*'1\.4' \(str\)"),
+        ("turns = 8", "turns = 8.0", r"\[coil\] turns: expected an integer >= 1, got 8\.0 \(float\)"),
+        ("layers = 1", "layers = true", r"\[coil\] layers: expected an integer >= 1, got True \(bool\)"),
+        ("mass_kg = 6.78e-6", "mass_kg = [1]", r"\[mechanics\] mass_kg: expected a finite number > 0"),
+        ("height_m = 0.5e-3", "height_m = 0.0", r"\[magnet\] height_m: expected a length in metres, > 0"),
+        ("wire_radius_m = 60e-6", "wire_radius_m = -60e-6", r"\[coil\] wire_radius_m: expected a length.*got -6e-05"),
+        ("stiffness_N_per_m = 19.1", "stiffness_N_per_m = nan", r"\[mechanics\] stiffness_N_per_m: .*non-finite nan"),
+        ("damping_N_s_per_m = 0.00085", "damping_N_s_per_m = inf", r"damping_N_s_per_m: .*non-finite inf"),
+        ("damping_N_s_per_m = 0.00085", "damping_N_s_per_m = 0", r"damping_N_s_per_m: expected a finite number > 0, got 0"),
+        ("turns = 8", "turns = 0", r"\[coil\] turns: expected an integer >= 1, got 0"),
+        ("resistance_ohm = 0.075", "resistance_ohm = -1.0", r"resistance_ohm: expected a finite number > 0"),
+        ("polarization_T = 1.4", "polarization_T = 14000", r"polarization_T: expected a polarization in tesla"),
+        ("diameter_m = 1.5e-3", "diameter_m = 1.5", r"\[magnet\] diameter_m: .*millimetres written as metres"),
+        ("inner_radius_m = 1.0e-3", "inner_radius_m = 1.0", r"\[coil\] inner_radius_m: .*millimetres written as metres"),
+        ("rest_offset_m = 0.55e-3", "rest_offset_m = 0.55", r"rest_offset_m: .*millimetres written as metres"),
+        ("inner_radius_m = 1.0e-3", "inner_radius_m = 0.75e-3", r"\[coil\] inner_radius_m: expected larger than the magnet radius 0\.00075"),
+        ("inner_radius_m = 1.0e-3", "inner_radius_m = 0.5e-3", r"\[coil\] inner_radius_m: expected larger than the magnet radius"),
+        ("layers = 1", "layers = 3", r"\[coil\] layers: expected a divisor of turns = 8"),
+        ("height_m = 0.5e-3\n", "", r"\[magnet\] height_m: missing required key"),
+    ],
+)
+def test_bad_input_one_clear_message(tmp_path, old, new, pattern):
+    p = _write(tmp_path, _replace(old, new))
+    with pytest.raises(DeviceError, match=pattern) as ei:
+        load_device(p)
+    msg = str(ei.value)
+    assert msg.startswith(str(p)), msg
+    assert "\n" not in msg
+    assert isinstance(ei.value, InputError)
+
+
+def test_section_not_a_table(tmp_path):
+    with pytest.raises(DeviceError, match=r"\[magnet\] must be a table"):
+        load_device(_write(tmp_path, "magnet = 3\n"))
+
+
+def test_direct_construction_is_validated():
+    with pytest.raises(DeviceError, match=r"Magnet\(\.\.\.\): \[magnet\] diameter_m"):
+        Magnet(diameter_m=-1e-3, height_m=1e-3, polarization_T=1.0)
+    with pytest.raises(DeviceError, match="divisor"):
+        Coil(inner_radius_m=1e-3, wire_radius_m=1e-4, turns=5, layers=2)
+    with pytest.raises(DeviceError, match="mass_kg"):
+        Mechanics(mass_kg=math.inf, stiffness_N_per_m=1.0, damping_N_s_per_m=1.0)
+    with pytest.raises(DeviceError, match="larger than the magnet radius"):
+        Device(magnet=Magnet(3e-3, 1e-3, 1.0), coil=Coil(1e-3, 1e-4, 4, 1))
+    with pytest.raises(DeviceError, match="needs section"):
+        Device().require("coil")
+
+
+def test_geometry_json_is_canonical_and_field_only():
+    a = paper_prototype()
+    b = Device(magnet=a.magnet, coil=Coil(1.0e-3, 60e-6, 8, 1, resistance_ohm=1.0), mechanics=None)
+    assert a.geometry_json() == b.geometry_json()  # resistance and mechanics do not change the field
+    c = Device(magnet=a.magnet, coil=Coil(1.0e-3, 60e-6, 8, 2))
+    assert c.geometry_json() != a.geometry_json()

@@ -1,0 +1,94 @@
+"""emfield.table: KemTable, build_table, table_spec."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from emfield import Coil, Device, InputError, build_table, paper_prototype, table_spec
+from emfield.coupling import compute_coupling
+from emfield.table import SCHEMA_VERSION
+
+
+@pytest.fixture(scope="module")
+def table():
+    return build_table(paper_prototype(), "per_turn", 3, (-3e-3, 3e-3), 601)
+
+
+def test_grid_and_metadata(table):
+    assert table.points == 601 and table.z0_m == -3e-3
+    assert table.dz_m == pytest.approx(1e-5, rel=1e-14)
+    np.testing.assert_allclose(np.diff(table.z_m), table.dz_m, rtol=1e-9)
+    meta = table.meta
+    assert meta["schema_version"] == SCHEMA_VERSION and meta["method"] == "per_turn" and meta["quadrature"] == 3
+    assert json.loads(meta["geometry_json"])["coil"]["turns"] == 8
+    assert meta["magpylib_version"].startswith("6.")
+    assert meta["created_utc"].endswith("+00:00")
+    assert meta["field_points"] == 601 * 8 * 18
+    assert table.status == "ok" and table.path is None
+
+
+def test_interpolation_between_nodes_matches_direct_computation(table):
+    dev = paper_prototype()
+    s = np.linspace(-2.9e-3, 2.9e-3, 301) + 3.3e-6
+    direct = compute_coupling(dev, s, "per_turn", 3)
+    scale = np.abs(direct.kem_N_per_A).max()
+    # Hermite error ~ k''''' dz^4/384: at dz = 10 um well below 1e-6 of the peak.
+    assert np.max(np.abs(table.kem_at(s) - direct.kem_N_per_A)) < 1e-6 * scale
+    assert np.max(np.abs(table.slope_at(s) - direct.dkem_ds_N_per_A_m)) < 1e-4 * np.abs(direct.dkem_ds_N_per_A_m).max()
+    assert isinstance(table.kem_at(0.55e-3), float)
+
+
+def test_summary_and_peak(table):
+    rest = paper_prototype().mechanics.rest_offset_m
+    summ = table.summary(rest)
+    assert summ["peak_s_m"] > 0  # of the two symmetric peaks, the one near the rest offset
+    assert abs(summ["peak_s_m"] - rest) < 0.05e-3
+    assert summ["peak_abs_kem_N_per_A"] == pytest.approx(np.abs(table.kem_N_per_A).max())
+    assert abs(summ["kem_at_rest_N_per_A"]) > 0.99 * summ["peak_abs_kem_N_per_A"]
+    assert 0.10 < table.meta["sliding_vs_per_turn_at_peak"] < 0.20
+
+
+def test_sliding_average_table():
+    t_in = build_table(paper_prototype(), "sliding_average", 3, (-3e-3, 3e-3), 101, "inner")
+    t_mean = build_table(paper_prototype(), "sliding_average", 3, (-3e-3, 3e-3), 101, "mean")
+    # R = mean turn radius (1.06 mm) vs inner radius (1.00 mm): k scales with R.
+    np.testing.assert_allclose(t_mean.kem_N_per_A, 1.06 * t_in.kem_N_per_A, rtol=1e-12,
+                               atol=1e-12 * np.abs(t_in.kem_N_per_A).max())
+
+
+def test_identity_depends_on_content_only():
+    dev = paper_prototype()
+    base = table_spec(dev)
+    assert base.identity == table_spec(Device(magnet=dev.magnet, coil=Coil(1.0e-3, 60e-6, 8, 1, resistance_ohm=9.0))).identity
+    others = {
+        table_spec(dev, quadrature=2).identity,
+        table_spec(dev, method="sliding_average").identity,
+        table_spec(dev, method="sliding_average", sliding_radius="mean").identity,
+        table_spec(dev, points=2000).identity,
+        table_spec(dev, z_range_m=(-3e-3, 3.1e-3)).identity,
+        table_spec(Device(magnet=dev.magnet, coil=Coil(1.0e-3, 60e-6, 8, 2))).identity,
+    }
+    assert base.identity not in others and len(others) == 6
+    # The radius choice is irrelevant for per_turn and must not split its cache.
+    assert table_spec(dev, sliding_radius="mean").identity == base.identity
+
+
+@pytest.mark.parametrize(
+    "kwargs,pattern",
+    [
+        ({"method": "fem"}, "method"),
+        ({"quadrature": 0}, "quadrature"),
+        ({"quadrature": 2.5}, "quadrature"),
+        ({"points": 2}, "points"),
+        ({"z_range_m": (1e-3, -1e-3)}, "ZMIN < ZMAX"),
+        ({"z_range_m": (-3.0, 3.0)}, "millimetres"),
+        ({"z_range_m": (0.0,)}, "two numbers"),
+        ({"sliding_radius": "outer"}, "sliding radius"),
+    ],
+)
+def test_bad_build_arguments(kwargs, pattern):
+    with pytest.raises(InputError, match=pattern):
+        table_spec(paper_prototype(), **kwargs)
