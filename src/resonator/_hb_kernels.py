@@ -1,0 +1,1255 @@
+"""Layer 1 (kernels): harmonic balance of the resonator by alternating frequency-time (AFT).
+
+No objects, no I/O: numba ``@njit(cache=True)`` functions over float64 arrays and floats. The
+physics is not restated here: every force, gain and tangent comes from :mod:`resonator._kernels`
+(``internal_force``, ``internal_force_dz``, ``internal_force_dv``, ``gain``, ``gain_slope``), so an
+effect added there appears in the time-domain and the harmonic-balance solvers at once.
+
+Equation (drive ``u(t) = U cos(ωt)``, τ = ωt)::
+
+    m ω² z_ττ + internal_force(z, ω z_τ) − g(z)·U·cos τ = 0
+
+Unknowns: the truncated Fourier series with H harmonics and the DC term, ``x`` of length
+``n = 2H+1``: ``z(τ) = x[0] + Σ_k x[2k−1] cos kτ + x[2k] sin kτ`` (metres).
+
+Residual: Galerkin projection of the equation on the same basis (weights 1 for DC, 2 for the
+harmonics, i.e. Fourier coefficients, in N), evaluated on N equidistant samples of one period.
+The inertia term is exact in the frequency domain; the forces are sampled in time (AFT).
+
+Jacobian (analytic): with ``s(τ) = ∂f/∂z − g'(z)·U cos τ`` and ``c(τ) = ∂f/∂v`` on the samples,
+``J = −m ω² K² + G[s] + ω G[c]·D`` where ``G[w]_ij = weight_i · mean(w φ_i φ_j)`` is built from the
+Fourier coefficients of ``w`` up to 2H by the product-to-sum identities (exact on the discrete
+grid, O(N·H + H²) instead of O(N·H²)), ``D`` the derivative matrix and ``K`` the harmonic orders.
+
+Coulomb friction (a near-step in time when v_s ≪ |v|) is integrated exactly from the zero
+crossings of v instead of being sampled (see ``FRICTION_SIGN_RATIO``), so its coefficients carry
+no aliasing error; every other force is sampled.
+
+Stability (1 degree of freedom): Liouville gives the product of the two Floquet multipliers
+``exp(−∮ c/m dt) < 1`` for positive damping, so a branch can only lose stability through a real
+multiplier crossing +1 (saddle-node: ``det J`` changes sign) or −1 (period doubling: ``det`` of
+the Hill matrix on half-integer harmonics changes sign). Both determinants are positive on a
+stable branch (they are for the linear oscillator and only change sign at those crossings), so
+``stable = det J > 0 and det J_half > 0`` — two small LU factorisations per point, which keeps the
+branch-following sweep cheap. The validated API cross-checks this with Hill's eigenvalues.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._kernels import (P_C2, P_DAMP, P_FC, P_MASS, P_VSMOOTH, gain, gain_slope,
+                       internal_force, internal_force_dv, internal_force_dz, smooth_force)
+
+__all__ = [
+    "ST_OK", "ST_ESCAPED", "ST_OUT_OF_TABLE", "ST_NOT_CONVERGED", "ST_MAX_POINTS",
+    "FRICTION_SIGN_RATIO", "trig_tables", "hb_residual", "hb_residual_sampled", "hb_eval", "hb_newton", "hb_stability_signs",
+    "waveform_extrema", "td_cycles", "hb_sweep", "hb_continuation", "linear_guess",
+    "hill_matrices",
+]
+
+# status codes shared with resonator.hb
+ST_OK = 0
+ST_ESCAPED = 1          # motion left the potential well (softening past its escape amplitude)
+ST_OUT_OF_TABLE = 2     # motion left the k_em table range
+ST_NOT_CONVERGED = 3    # no periodic solution found (Newton and time-domain fallback failed)
+ST_MAX_POINTS = 4       # continuation stopped at its point budget
+
+_LS_MAX = 8             # line-search halvings
+_TWO_PI = 2.0 * np.pi
+
+
+# ----------------------------------------------------------------------------------------------
+# friction-free fast path
+# ----------------------------------------------------------------------------------------------
+# A run-time branch on Fc inside the sample loop makes LLVM evaluate tanh speculatively (~10x the
+# cost of the smooth forces), so the loops below are split on Fc == 0 outside the loop: without
+# friction they call smooth_force and this derivative, with friction the general kernels.
+@njit(cache=True, inline="always")
+def _smooth_force_dv(z, v, p):
+    """∂(smooth_force)/∂v, N·s/m: internal_force_dv without friction (equality tested)."""
+    return p[P_DAMP] + 2.0 * p[P_C2] * abs(v)
+
+
+# Coulomb friction Fc·tanh(v/v_s) with v_s ≪ max|v| is a near-step in time: sampled on N points
+# its Fourier coefficients carry an O(1/N) aliasing error (~1e-2 of the friction effect at N = 32).
+# Below this ratio v_s/max|v| the friction means are integrated exactly instead, from the zero
+# crossings τ_c of v: the sign(v) part in closed form plus the tanh correction to second order,
+# −sgn(v_τ)·Fc·(π²/12)·(v_s/v_τ)²·(φ' − φ·v_ττ/v_τ) per crossing (error O((v_s/v_τ)⁴)); the tangent damping
+# Fc/v_s·sech²(v/v_s) becomes its limit 2 Fc δ(v) = Σ_c 2 Fc δ(τ − τ_c)/|v_τ|.
+FRICTION_SIGN_RATIO = 0.05
+
+
+@njit(cache=True)
+def _v_tau(x, H, tau):
+    """ṽ = dz/dτ and dṽ/dτ of the series at τ (physical v = ω ṽ)."""
+    d1, d2, d3 = _v_tau3(x, H, tau)
+    return d1, d2
+
+
+@njit(cache=True)
+def _v_tau3(x, H, tau):
+    """ṽ, dṽ/dτ, d²ṽ/dτ² of the series at τ."""
+    c1 = np.cos(tau)
+    s1 = np.sin(tau)
+    ck = 1.0
+    sk = 0.0
+    d1 = 0.0
+    d2 = 0.0
+    d3 = 0.0
+    for k in range(1, H + 1):
+        ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
+        a = x[2 * k - 1]
+        b = x[2 * k]
+        d1 += k * (b * ck - a * sk)
+        d2 -= k * k * (a * ck + b * sk)
+        d3 -= k * k * k * (b * ck - a * sk)
+    return d1, d2, d3
+
+
+@njit(cache=True)
+def _friction_sign_means(x, omega, H, p, v, Kq, Qc, Qs, Kc, Dc, Ds):
+    """Add the exact means <F cos kτ>, <F sin kτ> (k ≤ Kq) of the friction force to Qc, Qs and,
+    if Kc >= 0, those of its tangent damping (k ≤ Kc) to Dc, Ds (see FRICTION_SIGN_RATIO).
+    Returns False when v has no sign change on the grid (caller samples instead)."""
+    N = v.shape[0]
+    h = _TWO_PI / N
+    cr = np.empty(N)
+    m = 0
+    for j in range(N):
+        va = v[j]
+        vb = v[(j + 1) % N]
+        if (va < 0.0) != (vb < 0.0) or va == 0.0:
+            lo = j * h
+            hi = lo + h
+            fa, _ = _v_tau(x, H, lo)
+            t = lo + h * va / (va - vb) if va != vb else lo
+            for it in range(40):            # Newton safeguarded by bisection
+                ft, dt = _v_tau(x, H, t)
+                if (ft < 0.0) == (fa < 0.0):
+                    lo = t
+                    fa = ft
+                else:
+                    hi = t
+                tn = t - ft / dt if dt != 0.0 else 0.5 * (lo + hi)
+                if not (lo < tn < hi):
+                    tn = 0.5 * (lo + hi)
+                if abs(tn - t) < 1e-14:
+                    t = tn
+                    break
+                t = tn
+            cr[m] = t
+            m += 1
+    if m < 2:
+        return False
+    fc = p[P_FC]
+    vs = p[P_VSMOOTH]
+    inv2pi = 1.0 / _TWO_PI
+    for i in range(m):
+        c0 = cr[i]
+        c1 = cr[i + 1] if i + 1 < m else cr[0] + _TWO_PI
+        _, d1, d2 = _v_tau3(x, H, c0)
+        vt0 = d1 * omega                            # dv/dτ at the crossing (physical)
+        curv = d2 / d1                              # v_ττ / v_τ
+        sgn = 1.0 if vt0 > 0.0 else -1.0            # sign of v on (c0, c1)
+        g = fc * sgn * inv2pi
+        Qc[0] += g * (c1 - c0)
+        # tanh correction at c0: −sgn·Fc/(2π)·(π²/12)(v_s/v_τ)²·(φ' − φ·v_ττ/v_τ)
+        w2 = -sgn * (vs / vt0) ** 2 * (np.pi * np.pi / 12.0) * fc * inv2pi
+        Qc[0] += w2 * (-curv)
+        for k in range(1, Kq + 1):
+            Qc[k] += g * (np.sin(k * c1) - np.sin(k * c0)) / k
+            Qs[k] += g * (np.cos(k * c0) - np.cos(k * c1)) / k
+            ck0 = np.cos(k * c0)
+            sk0 = np.sin(k * c0)
+            Qc[k] += w2 * (-k * sk0 - ck0 * curv)
+            Qs[k] += w2 * (k * ck0 - sk0 * curv)
+        if Kc >= 0:
+            wd = 2.0 * fc * inv2pi / abs(vt0)
+            for k in range(Kc + 1):
+                Dc[k] += wd * np.cos(k * c0)
+                Ds[k] += wd * np.sin(k * c0)
+    return True
+
+
+# ----------------------------------------------------------------------------------------------
+# tables and signals
+# ----------------------------------------------------------------------------------------------
+@njit(cache=True)
+def trig_tables(n_samples, k_max):
+    """cos(kτ_n), sin(kτ_n) for k = 0..k_max on τ_n = 2πn/N; arrays (k_max+1, N)."""
+    ct = np.empty((k_max + 1, n_samples))
+    st = np.empty((k_max + 1, n_samples))
+    for k in range(k_max + 1):
+        for j in range(n_samples):
+            a = _TWO_PI * ((k * j) % n_samples) / n_samples
+            ct[k, j] = np.cos(a)
+            st[k, j] = np.sin(a)
+    return ct, st
+
+
+@njit(cache=True)
+def _signals(x, omega, H, ct, st, z, v):
+    """Displacement (m) and velocity (m/s) of the series x on the N samples."""
+    N = z.shape[0]
+    for j in range(N):
+        zz = x[0]
+        vv = 0.0
+        for k in range(1, H + 1):
+            a = x[2 * k - 1]
+            b = x[2 * k]
+            ck = ct[k, j]
+            sk = st[k, j]
+            zz += a * ck + b * sk
+            vv += k * (b * ck - a * sk)
+        z[j] = zz
+        v[j] = omega * vv
+
+
+@njit(cache=True)
+def _fourier(w, K, ct, st, Cc, Cs):
+    """Plain means Cc[k] = <w cos kτ>, Cs[k] = <w sin kτ>, k = 0..K."""
+    N = w.shape[0]
+    inv = 1.0 / N
+    for k in range(K + 1):
+        a = 0.0
+        b = 0.0
+        for j in range(N):
+            a += w[j] * ct[k, j]
+            b += w[j] * st[k, j]
+        Cc[k] = a * inv
+        Cs[k] = b * inv
+
+
+@njit(cache=True)
+def _galerkin(Cc, Cs, f2, kind, G):
+    """G_ij = weight_i <w φ_i φ_j> from the Fourier means of w (product-to-sum, exact on the grid).
+
+    Basis function i is cos (kind 0) or sin (kind 1) of frequency f2[i]/2 (f2 = doubled integer
+    frequency, so half-integer harmonics share the code); weight 1 for the constant, else 2.
+    """
+    n = f2.shape[0]
+    for i in range(n):
+        wi = 1.0 if f2[i] == 0 else 2.0
+        for j in range(n):
+            sp = (f2[i] + f2[j]) // 2          # frequency of the sum term
+            dm = (f2[i] - f2[j]) // 2          # signed frequency of the difference term (i − j)
+            ad = abs(dm)
+            if kind[i] == 0 and kind[j] == 0:
+                val = 0.5 * (Cc[ad] + Cc[sp])
+            elif kind[i] == 1 and kind[j] == 1:
+                val = 0.5 * (Cc[ad] - Cc[sp])
+            elif kind[i] == 0:                  # cos_i sin_j = ½[sin(j+i) + sin(j−i)]
+                sd = Cs[ad] if dm <= 0 else -Cs[ad]
+                val = 0.5 * (Cs[sp] + sd)
+            else:                               # sin_i cos_j = ½[sin(i+j) + sin(i−j)]
+                sd = Cs[ad] if dm >= 0 else -Cs[ad]
+                val = 0.5 * (Cs[sp] + sd)
+            G[i, j] = wi * val
+
+
+@njit(cache=True)
+def _basis_full(H):
+    n = 2 * H + 1
+    f2 = np.zeros(n, dtype=np.int64)
+    kind = np.zeros(n, dtype=np.int64)
+    for k in range(1, H + 1):
+        f2[2 * k - 1] = 2 * k
+        f2[2 * k] = 2 * k
+        kind[2 * k] = 1
+    return f2, kind
+
+
+@njit(cache=True)
+def _basis_half(H):
+    n = 2 * H
+    f2 = np.zeros(n, dtype=np.int64)
+    kind = np.zeros(n, dtype=np.int64)
+    for k in range(1, H + 1):
+        f2[2 * k - 2] = 2 * k - 1
+        f2[2 * k - 1] = 2 * k - 1
+        kind[2 * k - 1] = 1
+    return f2, kind
+
+
+@njit(cache=True)
+def _assemble(Gs, Gc, f2, kind, omega, m, J):
+    """J = −m ω² K² + G[s] + ω G[c] D (D: d/dτ on the coefficients)."""
+    n = f2.shape[0]
+    for i in range(n):
+        for j in range(n):
+            fj = 0.5 * f2[j]
+            # column j of G[c]·D: d/dτ cos(fτ) = −f sin(fτ); d/dτ sin(fτ) = f cos(fτ)
+            if f2[j] == 0:
+                gd = 0.0
+            elif kind[j] == 0:
+                gd = -fj * Gc[i, j + 1]
+            else:
+                gd = fj * Gc[i, j - 1]
+            J[i, j] = Gs[i, j] + omega * gd
+        fi = 0.5 * f2[i]
+        J[i, i] -= m * omega * omega * fi * fi
+
+
+# ----------------------------------------------------------------------------------------------
+# residual and Jacobian
+# ----------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _use_sign_friction(v, p):
+    """True when friction is on and v_s < FRICTION_SIGN_RATIO·max|v| on the grid."""
+    if p[P_FC] == 0.0:
+        return False
+    vmax = 0.0
+    for j in range(v.shape[0]):
+        if abs(v[j]) > vmax:
+            vmax = abs(v[j])
+    return p[P_VSMOOTH] < FRICTION_SIGN_RATIO * vmax
+
+
+@njit(cache=True)
+def hb_residual_sampled(x, omega, U, p, H, ct, st, r):
+    """Residual with every force sampled on the grid (the general AFT path)."""
+    N = ct.shape[1]
+    z = np.empty(N)
+    v = np.empty(N)
+    _signals(x, omega, H, ct, st, z, v)
+    q = np.empty(N)
+    finite = True
+    for j in range(N):
+        q[j] = internal_force(z[j], v[j], p) - gain(z[j], p) * U * ct[1, j]
+        if not np.isfinite(q[j]):
+            finite = False
+    Qc = np.empty(H + 1)
+    Qs = np.empty(H + 1)
+    _fourier(q, H, ct, st, Qc, Qs)
+    m = p[P_MASS]
+    r[0] = Qc[0]
+    for k in range(1, H + 1):
+        mk = m * omega * omega * k * k
+        r[2 * k - 1] = 2.0 * Qc[k] - mk * x[2 * k - 1]
+        r[2 * k] = 2.0 * Qs[k] - mk * x[2 * k]
+    return finite
+
+
+@njit(cache=True)
+def hb_residual(x, omega, U, p, H, ct, st, r):
+    """Harmonic-balance residual r (N) of the series x (m) at ω (rad/s), drive amplitude U."""
+    N = ct.shape[1]
+    z = np.empty(N)
+    v = np.empty(N)
+    _signals(x, omega, H, ct, st, z, v)
+    q = np.empty(N)
+    exact = _use_sign_friction(v, p)
+    if p[P_FC] == 0.0 or exact:
+        for j in range(N):
+            q[j] = smooth_force(z[j], v[j], p) - gain(z[j], p) * U * ct[1, j]
+    else:
+        for j in range(N):
+            q[j] = internal_force(z[j], v[j], p) - gain(z[j], p) * U * ct[1, j]
+    finite = True
+    for j in range(N):
+        if not np.isfinite(q[j]):
+            finite = False
+    Qc = np.empty(H + 1)
+    Qs = np.empty(H + 1)
+    _fourier(q, H, ct, st, Qc, Qs)
+    if exact:
+        dummy = np.empty(1)
+        if not _friction_sign_means(x, omega, H, p, v, H, Qc, Qs, -1, dummy, dummy):
+            return hb_residual_sampled(x, omega, U, p, H, ct, st, r)
+    m = p[P_MASS]
+    r[0] = Qc[0]
+    for k in range(1, H + 1):
+        mk = m * omega * omega * k * k
+        r[2 * k - 1] = 2.0 * Qc[k] - mk * x[2 * k - 1]
+        r[2 * k] = 2.0 * Qs[k] - mk * x[2 * k]
+    return finite
+
+
+@njit(cache=True)
+def hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds):
+    """Residual r, Jacobian J = ∂r/∂x and ∂r/∂ω at (x, ω); keeps the Fourier means of the
+    tangent stiffness s (Sc, Ss) and damping c (Dc, Ds) up to 2H for the stability tests.
+    Returns False if a force was not finite."""
+    N = ct.shape[1]
+    n = 2 * H + 1
+    z = np.empty(N)
+    v = np.empty(N)
+    _signals(x, omega, H, ct, st, z, v)
+    q = np.empty(N)
+    s = np.empty(N)
+    c = np.empty(N)
+    exact = _use_sign_friction(v, p)
+    if p[P_FC] == 0.0 or exact:
+        for j in range(N):
+            cu = U * ct[1, j]
+            q[j] = smooth_force(z[j], v[j], p) - gain(z[j], p) * cu
+            s[j] = internal_force_dz(z[j], v[j], p) - gain_slope(z[j], p) * cu
+            c[j] = _smooth_force_dv(z[j], v[j], p)
+    else:
+        for j in range(N):
+            cu = U * ct[1, j]
+            q[j] = internal_force(z[j], v[j], p) - gain(z[j], p) * cu
+            s[j] = internal_force_dz(z[j], v[j], p) - gain_slope(z[j], p) * cu
+            c[j] = internal_force_dv(z[j], v[j], p)
+    finite = True
+    for j in range(N):
+        if not (np.isfinite(q[j]) and np.isfinite(s[j]) and np.isfinite(c[j])):
+            finite = False
+    Qc = np.empty(H + 1)
+    Qs = np.empty(H + 1)
+    _fourier(q, H, ct, st, Qc, Qs)
+    _fourier(s, 2 * H, ct, st, Sc, Ss)
+    _fourier(c, 2 * H, ct, st, Dc, Ds)
+    if exact and not _friction_sign_means(x, omega, H, p, v, H, Qc, Qs, 2 * H, Dc, Ds):
+        # no sign change of v on the grid: sample the friction like the other forces
+        for j in range(N):
+            cu = U * ct[1, j]
+            q[j] = internal_force(z[j], v[j], p) - gain(z[j], p) * cu
+            c[j] = internal_force_dv(z[j], v[j], p)
+        _fourier(q, H, ct, st, Qc, Qs)
+        _fourier(c, 2 * H, ct, st, Dc, Ds)
+    m = p[P_MASS]
+    r[0] = Qc[0]
+    for k in range(1, H + 1):
+        mk = m * omega * omega * k * k
+        r[2 * k - 1] = 2.0 * Qc[k] - mk * x[2 * k - 1]
+        r[2 * k] = 2.0 * Qs[k] - mk * x[2 * k]
+    f2, kind = _basis_full(H)
+    Gs = np.empty((n, n))
+    Gc = np.empty((n, n))
+    _galerkin(Sc, Ss, f2, kind, Gs)
+    _galerkin(Dc, Ds, f2, kind, Gc)
+    _assemble(Gs, Gc, f2, kind, omega, m, J)
+    # ∂r/∂ω = −2 m ω K² x + G[c]·(D x)   (v = ω·(D x) on the grid)
+    dx = np.zeros(n)
+    for k in range(1, H + 1):
+        dx[2 * k - 1] = k * x[2 * k]
+        dx[2 * k] = -k * x[2 * k - 1]
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += Gc[i, j] * dx[j]
+        drdw[i] = acc
+    for k in range(1, H + 1):
+        drdw[2 * k - 1] -= 2.0 * m * omega * k * k * x[2 * k - 1]
+        drdw[2 * k] -= 2.0 * m * omega * k * k * x[2 * k]
+    return finite
+
+
+@njit(cache=True)
+def _lu_solve(A, b):
+    """Solve A y = b in place (b <- y, A destroyed), partial pivoting; returns sign(det A), 0 if
+    singular."""
+    n = A.shape[0]
+    sign = 1.0
+    for k in range(n):
+        piv = k
+        amax = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > amax:
+                amax = abs(A[i, k])
+                piv = i
+        if not (amax > 1e-300) or not np.isfinite(amax):
+            return 0.0
+        if piv != k:
+            for j in range(n):
+                t = A[k, j]
+                A[k, j] = A[piv, j]
+                A[piv, j] = t
+            t = b[k]
+            b[k] = b[piv]
+            b[piv] = t
+            sign = -sign
+        akk = A[k, k]
+        if akk < 0.0:
+            sign = -sign
+        for i in range(k + 1, n):
+            f = A[i, k] / akk
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= f * A[k, j]
+                b[i] -= f * b[k]
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= A[i, j] * b[j]
+        b[i] = acc / A[i, i]
+    return sign
+
+
+@njit(cache=True)
+def _det_sign(A):
+    n = A.shape[0]
+    B = A.copy()
+    b = np.zeros(n)
+    return _lu_solve(B, b)
+
+
+@njit(cache=True)
+def _norm2(r):
+    acc = 0.0
+    for i in range(r.shape[0]):
+        acc += r[i] * r[i]
+    return np.sqrt(acc)
+
+
+@njit(cache=True)
+def _norminf(r):
+    acc = 0.0
+    for i in range(r.shape[0]):
+        a = abs(r[i])
+        if a > acc:
+            acc = a
+    return acc
+
+
+@njit(cache=True)
+def hb_newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
+    """Newton with backtracking line search on ||r||₂ at fixed ω; x is updated in place.
+
+    Converged when the Newton step, or the next step predicted from quadratic convergence, is
+    below ``tol·max(||x||∞, xfloor)``. Trial points are evaluated with their Jacobian so an
+    accepted trial costs no second evaluation. Sc..Ds hold the tangent Fourier means at the last
+    evaluated point. Returns (converged, sign of det J at the solution, iterations).
+    """
+    n = 2 * H + 1
+    r = np.empty(n)
+    J = np.empty((n, n))
+    rt = np.empty(n)
+    Jt = np.empty((n, n))
+    drdw = np.empty(n)
+    xt = np.empty(n)
+    step = np.empty(n)
+    prev = np.inf
+    have = False
+    for it in range(maxit):
+        if not have:
+            if not hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds):
+                return False, 0.0, it
+        have = False
+        for i in range(n):
+            step[i] = -r[i]
+        sign = _lu_solve(J, step)
+        if sign == 0.0:
+            return False, 0.0, it
+        scale = max(_norminf(x), xfloor)
+        sn = _norminf(step)
+        if sn <= tol * scale or (it > 0 and sn < 0.1 * prev and sn * sn / prev <= tol * scale):
+            for i in range(n):
+                x[i] += step[i]
+            return True, sign, it + 1
+        if it >= 3 and sn > 0.5 * prev:
+            return False, 0.0, it + 1          # not contracting: no solution near, fail fast
+        prev = sn
+        r0 = _norm2(r)
+        alpha = 1.0
+        accepted = False
+        for ls in range(_LS_MAX):
+            for i in range(n):
+                xt[i] = x[i] + alpha * step[i]
+            if hb_eval(xt, omega, U, p, H, ct, st, rt, Jt, drdw, Sc, Ss, Dc, Ds):
+                if _norm2(rt) <= (1.0 - 1e-4 * alpha) * r0:
+                    accepted = True
+                    break
+            alpha *= 0.5
+        if not accepted:
+            # residual at rounding level: the step is noise-sized, take it and test again
+            if alpha * sn <= 1e3 * tol * scale:
+                for i in range(n):
+                    x[i] += step[i]
+                continue
+            return False, 0.0, it + 1
+        for i in range(n):
+            x[i] = xt[i]
+        r, rt = rt, r
+        J, Jt = Jt, J
+        have = True
+    return False, 0.0, maxit
+
+
+@njit(cache=True)
+def hb_stability_signs(H, omega, m, Sc, Ss, Dc, Ds):
+    """(sign det J, sign det J_half) from the Fourier means of the tangent stiffness and damping
+    kept by :func:`hb_eval`. Both +1 on a stable branch (see the module docstring)."""
+    n = 2 * H + 1
+    f2, kind = _basis_full(H)
+    Gs = np.empty((n, n))
+    Gc = np.empty((n, n))
+    J = np.empty((n, n))
+    _galerkin(Sc, Ss, f2, kind, Gs)
+    _galerkin(Dc, Ds, f2, kind, Gc)
+    _assemble(Gs, Gc, f2, kind, omega, m, J)
+    return _det_sign(J), _half_det_sign(H, omega, m, Sc, Ss, Dc, Ds)
+
+
+@njit(cache=True)
+def _half_det_sign(H, omega, m, Sc, Ss, Dc, Ds):
+    """sign det of the Hill matrix on half-integer harmonics (period-doubling test)."""
+    nh = 2 * H
+    f2h, kindh = _basis_half(H)
+    Gs = np.empty((nh, nh))
+    Gc = np.empty((nh, nh))
+    Jh = np.empty((nh, nh))
+    _galerkin(Sc, Ss, f2h, kindh, Gs)
+    _galerkin(Dc, Ds, f2h, kindh, Gc)
+    _assemble(Gs, Gc, f2h, kindh, omega, m, Jh)
+    b = np.zeros(nh)
+    return _lu_solve(Jh, b)
+
+
+@njit(cache=True)
+def hill_matrices(x, omega, U, p, H, ct, st):
+    """Hill's quadratic eigenproblem λ² m I + λ B + J = 0 at (x, ω): returns (J, B) with
+    B = 2 m ω D + G[c] (perturbation y = e^{λt}·Σ harmonics)."""
+    n = 2 * H + 1
+    r = np.empty(n)
+    J = np.empty((n, n))
+    drdw = np.empty(n)
+    Sc = np.empty(2 * H + 1)
+    Ss = np.empty(2 * H + 1)
+    Dc = np.empty(2 * H + 1)
+    Ds = np.empty(2 * H + 1)
+    hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds)
+    f2, kind = _basis_full(H)
+    B = np.empty((n, n))
+    _galerkin(Dc, Ds, f2, kind, B)
+    m = p[P_MASS]
+    for k in range(1, H + 1):
+        B[2 * k, 2 * k - 1] -= 2.0 * m * omega * k
+        B[2 * k - 1, 2 * k] += 2.0 * m * omega * k
+    return J, B
+
+
+# ----------------------------------------------------------------------------------------------
+# waveform measures
+# ----------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _z_derivs(x, H, tau):
+    """z, z_τ, z_ττ of the series at τ (angle-addition recurrence: two trig calls)."""
+    c1 = np.cos(tau)
+    s1 = np.sin(tau)
+    ck = 1.0
+    sk = 0.0
+    z = x[0]
+    d1 = 0.0
+    d2 = 0.0
+    for k in range(1, H + 1):
+        ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
+        a = x[2 * k - 1]
+        b = x[2 * k]
+        z += a * ck + b * sk
+        d1 += k * (b * ck - a * sk)
+        d2 -= k * k * (a * ck + b * sk)
+    return z, d1, d2
+
+
+@njit(cache=True)
+def waveform_extrema(x, H, ct, st):
+    """(max z, min z) over one period of the series (grid search on the AFT samples, then
+    Newton on z_τ = 0 bounded to one grid cell)."""
+    N = ct.shape[1]
+    jmax = 0
+    jmin = 0
+    zmax = -np.inf
+    zmin = np.inf
+    for j in range(N):
+        zz = x[0]
+        for k in range(1, H + 1):
+            zz += x[2 * k - 1] * ct[k, j] + x[2 * k] * st[k, j]
+        if zz > zmax:
+            zmax = zz
+            jmax = j
+        if zz < zmin:
+            zmin = zz
+            jmin = j
+    h = _TWO_PI / N
+    for pass_ in range(2):
+        t0 = (jmax if pass_ == 0 else jmin) * h
+        tau = t0
+        best = zmax if pass_ == 0 else zmin
+        for it in range(8):
+            zz, d1, d2 = _z_derivs(x, H, tau)
+            if (pass_ == 0 and zz > best) or (pass_ == 1 and zz < best):
+                best = zz
+            if d2 == 0.0:
+                break
+            dt = -d1 / d2
+            if (pass_ == 0 and d2 > 0.0) or (pass_ == 1 and d2 < 0.0):
+                break                           # not near the extremum: keep the grid value
+            tn = tau + dt
+            if tn > t0 + h:
+                tn = t0 + h
+            elif tn < t0 - h:
+                tn = t0 - h
+            if abs(tn - tau) < 1e-13:
+                tau = tn
+                break
+            tau = tn
+        zz, d1, d2 = _z_derivs(x, H, tau)
+        if (pass_ == 0 and zz > best) or (pass_ == 1 and zz < best):
+            best = zz
+        if pass_ == 0:
+            zmax = best
+        else:
+            zmin = best
+    return zmax, zmin
+
+
+@njit(cache=True)
+def _state_at_zero(x, omega, H):
+    """(z, v) at τ = 0 (phase zero of the drive)."""
+    z = x[0]
+    v = 0.0
+    for k in range(1, H + 1):
+        z += x[2 * k - 1]
+        v += k * x[2 * k]
+    return z, omega * v
+
+
+@njit(cache=True)
+def linear_guess(omega, U, p, H):
+    """Series of the linearised oscillator about z = 0 (start value for Newton)."""
+    n = 2 * H + 1
+    x = np.zeros(n)
+    m = p[P_MASS]
+    kk = internal_force_dz(0.0, 0.0, p)
+    cc = internal_force_dv(0.0, 0.0, p)
+    g0 = gain(0.0, p)
+    re = kk - m * omega * omega
+    im = cc * omega
+    den = re * re + im * im
+    # Z = g0 U / (re + i im); z = Re(Z e^{iωt}) = Re Z cos − Im Z sin
+    x[1] = g0 * U * re / den
+    x[2] = g0 * U * im / den
+    return x
+
+
+# ----------------------------------------------------------------------------------------------
+# short time-domain integration (to find the attractor after a jump)
+# ----------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _accel(z, v, t, omega, U, p, minv):
+    return (gain(z, p) * U * np.cos(omega * t) - internal_force(z, v, p)) * minv
+
+
+@njit(cache=True)
+def td_cycles(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi, x_out):
+    """Fixed-step RK4 over ``n_cycles`` drive periods from (z, v) at drive phase 0, with the shared
+    force kernels. Fills x_out with the Fourier series (H harmonics) of the last period.
+
+    Returns (z, v, status, cycle change): status ST_OK, ST_ESCAPED (non-finite or |z| beyond
+    the escape bound ``zlo/zhi`` given for it) — the caller decides which bound it was; the
+    change is max(|Δz|, |Δv|/ω) between the last two period starts.
+    """
+    N = ct.shape[1]
+    spp = N * steps_per_sample
+    T = _TWO_PI / omega
+    h = T / spp
+    minv = 1.0 / p[P_MASS]
+    zs = np.empty(N)
+    change = np.inf
+    for cyc in range(n_cycles):
+        z_start = z
+        v_start = v
+        for i in range(spp):
+            if i % steps_per_sample == 0:
+                zs[i // steps_per_sample] = z
+            t = i * h
+            k1z = v
+            k1v = _accel(z, v, t, omega, U, p, minv)
+            k2z = v + 0.5 * h * k1v
+            k2v = _accel(z + 0.5 * h * k1z, k2z, t + 0.5 * h, omega, U, p, minv)
+            k3z = v + 0.5 * h * k2v
+            k3v = _accel(z + 0.5 * h * k2z, k3z, t + 0.5 * h, omega, U, p, minv)
+            k4z = v + h * k3v
+            k4v = _accel(z + h * k3z, k4z, t + h, omega, U, p, minv)
+            z = z + h / 6.0 * (k1z + 2.0 * k2z + 2.0 * k3z + k4z)
+            v = v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+            if not (np.isfinite(z) and np.isfinite(v)) or z < zlo or z > zhi:
+                return z, v, ST_ESCAPED, change
+        change = max(abs(z - z_start), abs(v - v_start) / omega)
+    Qc = np.empty(H + 1)
+    Qs = np.empty(H + 1)
+    _fourier(zs, H, ct, st, Qc, Qs)
+    x_out[0] = Qc[0]
+    for k in range(1, H + 1):
+        x_out[2 * k - 1] = 2.0 * Qc[k]
+        x_out[2 * k] = 2.0 * Qs[k]
+    return z, v, ST_OK, change
+
+
+# ----------------------------------------------------------------------------------------------
+# branch-following sweep (what a slow experimental sweep does)
+# ----------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _check_bounds(zmax, zmin, tab_lo, tab_hi, esc_lo, esc_hi):
+    if zmax > esc_hi or zmin < esc_lo:
+        return ST_ESCAPED
+    if zmax > tab_hi or zmin < tab_lo:
+        return ST_OUT_OF_TABLE
+    return ST_OK
+
+
+@njit(cache=True)
+def _try_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
+    """Newton from x at ω; True if converged to a stable solution."""
+    ok, sgn, its = hb_newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds)
+    if not ok or sgn <= 0.0:
+        return False
+    # det J > 0 came with Newton's last factorisation; the period-doubling test remains
+    return _half_det_sign(H, omega, p[P_MASS], Sc, Ss, Dc, Ds) > 0.0
+
+
+@njit(cache=True)
+def _rel_change(xa, xb, xref, xfloor):
+    return _norminf(xa - xb) / max(_norminf(xref), xfloor)
+
+
+@njit(cache=True)
+def _td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds,
+                  steps_per_sample, max_cycles, esc_lo, esc_hi):
+    """Integrate from the state of x at phase 0 until Newton (started from the last period)
+    converges to a stable solution; x is overwritten with it. Returns status."""
+    n = 2 * H + 1
+    z, v = _state_at_zero(x, omega, H)
+    xs = np.empty(n)
+    done = 0
+    batch = 4
+    while done < max_cycles:
+        z, v, status, change = td_cycles(z, v, omega, U, p, batch, steps_per_sample, ct, st, H,
+                                         esc_lo, esc_hi, xs)
+        done += batch
+        if status != ST_OK:
+            return ST_ESCAPED
+        amp = max(_norminf(xs), xfloor)
+        # settled enough to be in the attractor's basin: let Newton finish (cheap next to RK4)
+        if change <= 5e-2 * amp:
+            xt = xs.copy()
+            if _try_point(xt, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
+                zmax, zmin = waveform_extrema(xt, H, ct, st)
+                if zmax <= esc_hi and zmin >= esc_lo:
+                    for i in range(n):
+                        x[i] = xt[i]
+                    return ST_OK
+    return ST_NOT_CONVERGED
+
+
+@njit(cache=True)
+def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws, max_steps,
+                       Sc, Ss, Dc, Ds):
+    """Where the branch through (x, w_from) that ends at a fold before w_to lands: follow it by
+    pseudo-arclength through the fold(s) (unstable part included) to its first *stable* crossing
+    of w_to; x is overwritten. Returns True if found within max_steps."""
+    n = 2 * H + 1
+    n1 = n + 1
+    Lz = max(_norminf(x), xfloor)
+    y = np.empty(n1)
+    for i in range(n):
+        y[i] = x[i] / Lz
+    y[n] = w_from / Ws
+    t0 = np.zeros(n1)
+    t0[n] = 1.0 if w_to > w_from else -1.0
+    tan = _tangent(y, t0, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
+    if _norm2(tan) == 0.0:
+        return False
+    ds = 0.01
+    xe = np.empty(n)
+    for step in range(max_steps):
+        ok = False
+        while not ok:
+            yn, ok, its = _corrector(y + ds * tan, tan, U, p, H, ct, st, Lz, Ws, tol, maxit,
+                                     Sc, Ss, Dc, Ds)
+            tn = tan
+            if ok:
+                tn = _tangent(yn, tan, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
+                cosang = 0.0
+                for j in range(n1):
+                    cosang += tn[j] * tan[j]
+                if _norm2(tn) == 0.0 or cosang < 0.94:
+                    ok = False
+            if not ok:
+                ds *= 0.5
+                if ds < 1e-7:
+                    return False
+        wa = y[n] * Ws
+        wb = yn[n] * Ws
+        if (wa - w_to) * (wb - w_to) <= 0.0 and wb != wa:
+            lam = (w_to - wa) / (wb - wa)
+            for i in range(n):
+                xe[i] = (y[i] + lam * (yn[i] - y[i])) * Lz
+            if _try_point(xe, w_to, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
+                for i in range(n):
+                    x[i] = xe[i]
+                return True
+        y = yn
+        tan = tn
+        if its <= 3:
+            ds = min(ds * 1.6, 0.05)
+        elif its >= 6:
+            ds *= 0.6
+    return False
+
+
+@njit(cache=True)
+def _first_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds,
+                 steps_per_sample, max_cycles, esc_lo, esc_hi):
+    """Stable solution at the first frequency, as a slow ramp of the drive would find it.
+
+    Newton from the linear response; failing that, natural continuation in the drive amplitude
+    from 0 to U (steps halved on failure), and last a time-domain run from the last good state.
+    x is overwritten; returns status.
+    """
+    n = 2 * H + 1
+    xl = linear_guess(omega, U, p, H)
+    if _try_point(xl, omega, U, p, H, ct, st, tol, xfloor, 4 * maxit, Sc, Ss, Dc, Ds):
+        for i in range(n):
+            x[i] = xl[i]
+        return ST_OK
+    xg = np.zeros(n)
+    u = 0.0
+    du = U / 16.0
+    while u < U and du > U * 1e-4:
+        ut = min(u + du, U)
+        xt = xg * (ut / u) if u > 0.0 else linear_guess(omega, ut, p, H)
+        if _try_point(xt, omega, ut, p, H, ct, st, tol, xfloor, 2 * maxit, Sc, Ss, Dc, Ds):
+            xg = xt
+            u = ut
+            du *= 1.5
+        else:
+            du *= 0.5
+    if u >= U:
+        for i in range(n):
+            x[i] = xg[i]
+        return ST_OK
+    for i in range(n):
+        x[i] = xg[i]
+    return _td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, 4 * maxit, Sc, Ss, Dc, Ds,
+                         steps_per_sample, max_cycles, esc_lo, esc_hi)
+
+
+@njit(cache=True, nogil=True)  # callers may run independent sweeps in threads
+def hb_sweep(p, U, omegas, H, ct, st, tol, xfloor, maxit, max_rel_change, substeps,
+             steps_per_sample, max_cycles, tab_lo, tab_hi, esc_lo, esc_hi,
+             out_x, out_zmax, out_zmin, out_jump):
+    """Follow the branch a slow sweep through ``omegas`` (in that order) stays on.
+
+    Natural continuation (secant predictor); a step whose Newton fails, lands on an unstable
+    solution or changes the series by more than ``max_rel_change`` is retried with adaptive
+    sub-steps (first 1/substeps of the step, halved on failure, doubled on success); if even
+    1/(64·substeps) of the step fails, the branch has ended (fold) and the state jumps. The
+    landing point is where the response curve, followed by pseudo-arclength through the fold and
+    its unstable part, first crosses the new frequency on a stable solution (in a 1-DOF oscillator
+    with one S-shaped fold pair this is the only other stable branch); failing that, a
+    time-domain integration from the last good state at the new frequency finds the attractor,
+    polished by Newton. Returns (points done, status); out_jump marks points reached by a jump.
+    """
+    n = 2 * H + 1
+    npts = omegas.shape[0]
+    ws = max(abs(omegas[npts - 1] - omegas[0]), 1e-3 * abs(omegas[0]))   # ω scale of arclength
+    jump_steps = 400
+    Sc = np.empty(2 * H + 1)
+    Ss = np.empty(2 * H + 1)
+    Dc = np.empty(2 * H + 1)
+    Ds = np.empty(2 * H + 1)
+    x = np.empty(n)
+    st0 = _first_point(x, omegas[0], U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds,
+                       steps_per_sample, max_cycles, esc_lo, esc_hi)
+    if st0 != ST_OK:
+        return 0, st0
+    zmax, zmin = waveform_extrema(x, H, ct, st)
+    st0 = _check_bounds(zmax, zmin, tab_lo, tab_hi, esc_lo, esc_hi)
+    if st0 != ST_OK:
+        return 0, st0
+    out_x[0, :] = x
+    out_zmax[0] = zmax
+    out_zmin[0] = zmin
+    out_jump[0] = False
+    xprev = x.copy()
+    xprev2 = x.copy()
+    have_secant = False
+    xt = np.empty(n)
+    xs = np.empty(n)
+    for i in range(1, npts):
+        w0 = omegas[i - 1]
+        w1 = omegas[i]
+        # secant predictor along the branch
+        if have_secant and w0 != omegas[i - 2]:
+            fac = (w1 - w0) / (w0 - omegas[i - 2])
+            for j in range(n):
+                xt[j] = xprev[j] + fac * (xprev[j] - xprev2[j])
+        else:
+            for j in range(n):
+                xt[j] = xprev[j]
+        xpred = xt.copy()
+        good = _try_point(xt, w1, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds)
+        if good and _rel_change(xt, xpred, xprev, xfloor) > max_rel_change:
+            good = False
+        jumped = False
+        if not good:
+            # adaptive sub-steps from the last good point: a steep branch is resolved by smaller
+            # steps, a branch that ends (fold) fails down to the smallest sub-step
+            for j in range(n):
+                xs[j] = xprev[j]
+            wc = w0
+            dw = (w1 - w0) / substeps
+            dw_min = (w1 - w0) / (substeps * 64.0)
+            ended = False
+            while (w1 - wc) * (w1 - w0) > 0.0:
+                if abs(dw) > abs(w1 - wc):
+                    dw = w1 - wc
+                xq = xs.copy()
+                okq = _try_point(xq, wc + dw, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds)
+                if okq and _rel_change(xq, xs, xs, xfloor) > max_rel_change:
+                    okq = False
+                if okq:
+                    wc = wc + dw
+                    for j in range(n):
+                        xs[j] = xq[j]
+                    dw *= 2.0
+                else:
+                    dw *= 0.5
+                    if abs(dw) < abs(dw_min):
+                        ended = True
+                        break
+            for j in range(n):
+                xt[j] = xs[j]
+            if ended:
+                # the branch ends at a fold in (wc, w1): land on the branch the curve continues
+                # to (through its unstable part), else let a time-domain run find the attractor
+                found = _jump_continuation(xt, wc, w1, U, p, H, ct, st, tol, xfloor, maxit, ws,
+                                           jump_steps, Sc, Ss, Dc, Ds)
+                if found:
+                    zmax, zmin = waveform_extrema(xt, H, ct, st)
+                    found = _check_bounds(zmax, zmin, tab_lo, tab_hi, esc_lo, esc_hi) == ST_OK
+                if not found:
+                    for j in range(n):
+                        xt[j] = xs[j]
+                    status = _td_attractor(xt, w1, U, p, H, ct, st, tol, xfloor, 4 * maxit,
+                                           Sc, Ss, Dc, Ds, steps_per_sample, max_cycles,
+                                           esc_lo, esc_hi)
+                    if status != ST_OK:
+                        return i, status
+                jumped = True
+        zmax, zmin = waveform_extrema(xt, H, ct, st)
+        status = _check_bounds(zmax, zmin, tab_lo, tab_hi, esc_lo, esc_hi)
+        if status != ST_OK:
+            return i, status
+        out_x[i, :] = xt
+        out_zmax[i] = zmax
+        out_zmin[i] = zmin
+        out_jump[i] = jumped
+        for j in range(n):
+            xprev2[j] = xprev[j]
+            xprev[j] = xt[j]
+        have_secant = not jumped
+    return npts, ST_OK
+
+
+# ----------------------------------------------------------------------------------------------
+# pseudo-arclength continuation in frequency
+# ----------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _ext_system(y, ypred, tan, U, p, H, ct, st, Lz, Ws, A, b, Sc, Ss, Dc, Ds):
+    """Extended (n+1) system of the arclength corrector in scaled variables y = (x/Lz, ω/Ws):
+    A = [[J·Lz, ∂r/∂ω·Ws], [tanᵀ]], b = −[r, tan·(y − ypred)]. Returns False on bad forces."""
+    n = 2 * H + 1
+    x = np.empty(n)
+    for i in range(n):
+        x[i] = y[i] * Lz
+    omega = y[n] * Ws
+    r = np.empty(n)
+    J = np.empty((n, n))
+    drdw = np.empty(n)
+    ok = hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds)
+    for i in range(n):
+        for j in range(n):
+            A[i, j] = J[i, j] * Lz
+        A[i, n] = drdw[i] * Ws
+        b[i] = -r[i]
+    acc = 0.0
+    for j in range(n + 1):
+        A[n, j] = tan[j]
+        acc += tan[j] * (y[j] - ypred[j])
+    b[n] = -acc
+    return ok
+
+
+@njit(cache=True)
+def _tangent(y, tprev, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds):
+    """Unit tangent at y with tangent·tprev > 0 (bordered system); zero vector if singular."""
+    n1 = 2 * H + 2
+    A = np.empty((n1, n1))
+    b = np.empty(n1)
+    _ext_system(y, y, tprev, U, p, H, ct, st, Lz, Ws, A, b, Sc, Ss, Dc, Ds)
+    rhs = np.zeros(n1)
+    rhs[n1 - 1] = 1.0
+    sgn = _lu_solve(A, rhs)
+    if sgn == 0.0:
+        return rhs * 0.0
+    nrm = _norm2(rhs)
+    return rhs / nrm
+
+
+@njit(cache=True)
+def _corrector(ypred, tan, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds):
+    """Newton on the extended system from ypred; returns (y, converged, iterations)."""
+    n1 = 2 * H + 2
+    y = ypred.copy()
+    A = np.empty((n1, n1))
+    b = np.empty(n1)
+    for it in range(maxit):
+        if not _ext_system(y, ypred, tan, U, p, H, ct, st, Lz, Ws, A, b, Sc, Ss, Dc, Ds):
+            return y, False, it
+        if _lu_solve(A, b) == 0.0:
+            return y, False, it
+        for i in range(n1):
+            y[i] += b[i]
+        if not np.isfinite(_norminf(y)):
+            return y, False, it
+        if _norminf(b) <= tol * max(1.0, _norminf(y)):
+            return y, True, it + 1
+    return y, False, maxit
+
+
+@njit(cache=True)
+def _refine_fold(ya, ta, dsab, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds):
+    """Fold between the point ya (tangent ta, ta[ω] > 0 in the march direction) and the point
+    reached with step dsab: regula falsi (Illinois) on σ for the ω-component of the tangent of
+    the point corrected at ya + σ·ta. Returns (y at the fold, converged)."""
+    n = 2 * H + 1
+    lo = 0.0
+    flo = ta[n]
+    hi = dsab
+    ypred = ya + hi * ta
+    y, ok, its = _corrector(ypred, ta, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
+    if not ok:
+        return ya, False
+    th = _tangent(y, ta, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
+    fhi = th[n]
+    ybest = y
+    if flo * fhi > 0.0:
+        return ybest, False
+    side = 0
+    for it in range(60):
+        sig = (lo * fhi - hi * flo) / (fhi - flo)
+        ypred = ya + sig * ta
+        y, ok, its = _corrector(ypred, ta, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
+        if not ok:
+            return ybest, False
+        ty = _tangent(y, ta, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
+        fm = ty[n]
+        ybest = y
+        if abs(fm) < 1e-12 or abs(hi - lo) < 1e-13 * max(1.0, abs(dsab)):
+            return y, True
+        if fm * flo > 0.0:
+            lo = sig
+            flo = fm
+            if side == -1:
+                fhi *= 0.5
+            side = -1
+        else:
+            hi = sig
+            fhi = fm
+            if side == 1:
+                flo *= 0.5
+            side = 1
+    return ybest, True
+
+
+@njit(cache=True, nogil=True)  # callers may run independent sweeps in threads
+def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max, tol, maxit,
+                    max_points, tab_lo, tab_hi, esc_lo, esc_hi, out_x, out_w, out_sign,
+                    fold_x, fold_w):
+    """Pseudo-arclength continuation from the solution x0 at ω = w0 towards w_end.
+
+    Scaled unknowns y = (x/Lz, ω/Ws); step ds adapted to the corrector's iteration count and
+    halved when the corrector fails or the tangent turns by more than ~20°. Folds (sign change
+    of the tangent's ω component) are refined by :func:`_refine_fold`. The last point is solved
+    exactly at w_end. Returns (points, folds, status).
+    """
+    n = 2 * H + 1
+    n1 = n + 1
+    Sc = np.empty(2 * H + 1)
+    Ss = np.empty(2 * H + 1)
+    Dc = np.empty(2 * H + 1)
+    Ds = np.empty(2 * H + 1)
+    direction = 1.0 if w_end > w0 else -1.0
+    y = np.empty(n1)
+    for i in range(n):
+        y[i] = x0[i] / Lz
+    y[n] = w0 / Ws
+    t0 = np.zeros(n1)
+    t0[n] = direction
+    tan = _tangent(y, t0, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
+    if _norm2(tan) == 0.0:
+        return 0, 0, ST_NOT_CONVERGED
+    npts = 0
+    nfold = 0
+    ds = ds0
+    w_lo = min(w0, w_end) - 0.5 * abs(w_end - w0)
+    w_hi = max(w0, w_end) + 0.5 * abs(w_end - w0)
+    while True:
+        # store the current point
+        x = y[:n] * Lz
+        omega = y[n] * Ws
+        r = np.empty(n)
+        J = np.empty((n, n))
+        drdw = np.empty(n)
+        hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds)
+        out_x[npts, :] = x
+        out_w[npts] = omega
+        out_sign[npts] = _det_sign(J)
+        npts += 1
+        zmax, zmin = waveform_extrema(x, H, ct, st)
+        status = _check_bounds(zmax, zmin, tab_lo, tab_hi, esc_lo, esc_hi)
+        if status != ST_OK:
+            return npts, nfold, status
+        if (omega - w_end) * direction >= 0.0 or omega < w_lo or omega > w_hi:
+            return npts, nfold, ST_OK
+        if npts >= max_points:
+            return npts, nfold, ST_MAX_POINTS
+        # next point
+        while True:
+            ypred = y + ds * tan
+            yn, ok, its = _corrector(ypred, tan, U, p, H, ct, st, Lz, Ws, tol, maxit,
+                                     Sc, Ss, Dc, Ds)
+            tn = tan
+            if ok:
+                tn = _tangent(yn, tan, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
+                cosang = 0.0
+                for j in range(n1):
+                    cosang += tn[j] * tan[j]
+                if _norm2(tn) == 0.0 or cosang < 0.94:
+                    ok = False
+            if ok:
+                break
+            ds *= 0.5
+            if ds < ds_min:
+                return npts, nfold, ST_NOT_CONVERGED
+        # crossing the end frequency: solve exactly there (fixed-ω Newton from interpolation)
+        wn = yn[n] * Ws
+        if (wn - w_end) * direction > 0.0 and (omega - w_end) * direction < 0.0:
+            lam = (w_end - omega) / (wn - omega)
+            xe = (y[:n] + lam * (yn[:n] - y[:n])) * Lz
+            okn, sg, it2 = hb_newton(xe, w_end, U, p, H, ct, st, tol, 1e-300, 4 * maxit,
+                                     Sc, Ss, Dc, Ds)
+            if okn:
+                for i in range(n):
+                    yn[i] = xe[i] / Lz
+                yn[n] = w_end / Ws
+                tn = _tangent(yn, tan, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
+        # fold between y and yn?
+        if tan[n] * tn[n] < 0.0 and nfold < fold_w.shape[0]:
+            yf, okf = _refine_fold(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit,
+                                   Sc, Ss, Dc, Ds)
+            fold_x[nfold, :] = yf[:n] * Lz
+            fold_w[nfold] = yf[n] * Ws
+            nfold += 1
+        y = yn
+        tan = tn
+        if its <= 3:
+            ds = min(ds * 1.6, ds_max)
+        elif its >= 6:
+            ds = max(ds * 0.6, ds_min)

@@ -1,0 +1,316 @@
+"""Layer 2: coil drives — current sources (the paper's flow source Sf) and voltage sources (Se).
+
+Every drive packs into the float64 array ``d`` read by :func:`resonator._kernels.drive_value`:
+
+* :class:`CurrentSine` / :class:`VoltageSine` — ``u(t) = sqrt(2)·rms·sin(2π f t + phase) + offset``;
+* :class:`CurrentMultisine` / :class:`VoltageMultisine` — a sum of sines (peak amplitudes);
+* :class:`CurrentWaveform` / :class:`VoltageWaveform` — samples on a uniform time grid, linear in
+  between, the end values held outside (a battery step is a two-sample waveform).
+
+``quantity`` is ``"current"`` (u in A: the current is imposed, the coil voltage follows) or
+``"voltage"`` (u in V: the current is a state, L di/dt = U − R_b i − k_em ż).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from emfield.errors import InputError
+from resonator import _kernels as K
+
+__all__ = [
+    "CurrentSine",
+    "CurrentMultisine",
+    "CurrentWaveform",
+    "VoltageSine",
+    "VoltageMultisine",
+    "VoltageWaveform",
+    "Drive",
+]
+
+SQRT2 = math.sqrt(2.0)
+
+
+def _finite(where: str, name: str, value, positive: bool = False, nonneg: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise InputError(f"{where}: {name} expected a number, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise InputError(f"{where}: {name} expected a finite number, got {value!r}")
+    if positive and x <= 0.0:
+        raise InputError(f"{where}: {name} expected > 0, got {x:g}")
+    if nonneg and x < 0.0:
+        raise InputError(f"{where}: {name} expected >= 0, got {x:g}")
+    return x
+
+
+def _vector(where: str, name: str, values, positive: bool = False) -> np.ndarray:
+    a = np.atleast_1d(np.asarray(values, dtype=float))
+    if a.ndim != 1 or a.size == 0:
+        raise InputError(f"{where}: {name} expected a non-empty 1-D sequence of numbers")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{where}: {name} contains NaN or inf")
+    if positive and np.any(a <= 0.0):
+        raise InputError(f"{where}: {name} expected all > 0")
+    return a
+
+
+def _pack_multisine(peak, freq_hz, phase, offset) -> np.ndarray:
+    n = peak.shape[0]
+    d = np.empty(3 + 3 * n)
+    d[0] = K.D_MULTISINE
+    d[1] = n
+    d[2] = offset
+    d[3::3] = peak
+    d[4::3] = 2.0 * math.pi * freq_hz
+    d[5::3] = phase
+    return d
+
+
+def _pack_waveform(t, u) -> np.ndarray:
+    d = np.empty(4 + u.shape[0])
+    d[0] = K.D_SAMPLED
+    d[1] = u.shape[0]
+    d[2] = t[0]
+    d[3] = t[1] - t[0]
+    d[4:] = u
+    return d
+
+
+def _check_waveform(where: str, t, u) -> None:
+    if t.shape != u.shape:
+        raise InputError(f"{where}: time_s and the values must have the same length ({t.size} vs {u.size})")
+    if t.size < 2:
+        raise InputError(f"{where}: expected at least 2 samples, got {t.size}")
+    dt = np.diff(t)
+    if np.any(dt <= 0.0):
+        raise InputError(f"{where}: time_s must be strictly increasing")
+    if np.max(np.abs(dt - dt[0])) > 1e-9 * abs(dt[0]) + 1e-12 * np.max(np.abs(t)):
+        raise InputError(f"{where}: time_s must be uniformly spaced (resample the waveform first)")
+
+
+class _Periodic:
+    """Mixin: a sine drive has a period (used to choose steps and sample rates)."""
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.frequency_Hz
+
+
+@dataclass(frozen=True)
+class CurrentSine(_Periodic):
+    """Sinusoidal coil current i(t) = sqrt(2)·current_rms_A·sin(2π·frequency_Hz·t + phase_rad) + offset_A.
+
+    Parameters
+    ----------
+    current_rms_A : float
+        RMS value of the sinusoid, A (>= 0).
+    frequency_Hz : float
+        Frequency, Hz (> 0).
+    phase_rad : float
+        Phase at t = 0, rad.
+    offset_A : float
+        DC offset, A.
+    """
+
+    current_rms_A: float
+    frequency_Hz: float
+    phase_rad: float = 0.0
+    offset_A: float = 0.0
+    quantity = "current"
+
+    def __post_init__(self) -> None:
+        w = "CurrentSine"
+        object.__setattr__(self, "current_rms_A", _finite(w, "current_rms_A", self.current_rms_A, nonneg=True))
+        object.__setattr__(self, "frequency_Hz", _finite(w, "frequency_Hz", self.frequency_Hz, positive=True))
+        object.__setattr__(self, "phase_rad", _finite(w, "phase_rad", self.phase_rad))
+        object.__setattr__(self, "offset_A", _finite(w, "offset_A", self.offset_A))
+
+    @property
+    def peak(self) -> float:
+        """Peak amplitude of the sinusoid, A."""
+        return SQRT2 * self.current_rms_A
+
+    def pack(self) -> np.ndarray:
+        return _pack_multisine(np.array([self.peak]), np.array([self.frequency_Hz]),
+                               np.array([self.phase_rad]), self.offset_A)
+
+
+@dataclass(frozen=True)
+class VoltageSine(_Periodic):
+    """Sinusoidal terminal voltage U(t) = sqrt(2)·voltage_rms_V·sin(2π f t + phase_rad) + offset_V.
+
+    Parameters
+    ----------
+    voltage_rms_V : float
+        RMS value, V (>= 0).
+    frequency_Hz : float
+        Frequency, Hz (> 0).
+    phase_rad : float
+        Phase at t = 0, rad.
+    offset_V : float
+        DC offset (battery voltage), V.
+    """
+
+    voltage_rms_V: float
+    frequency_Hz: float
+    phase_rad: float = 0.0
+    offset_V: float = 0.0
+    quantity = "voltage"
+
+    def __post_init__(self) -> None:
+        w = "VoltageSine"
+        object.__setattr__(self, "voltage_rms_V", _finite(w, "voltage_rms_V", self.voltage_rms_V, nonneg=True))
+        object.__setattr__(self, "frequency_Hz", _finite(w, "frequency_Hz", self.frequency_Hz, positive=True))
+        object.__setattr__(self, "phase_rad", _finite(w, "phase_rad", self.phase_rad))
+        object.__setattr__(self, "offset_V", _finite(w, "offset_V", self.offset_V))
+
+    @property
+    def peak(self) -> float:
+        """Peak amplitude of the sinusoid, V."""
+        return SQRT2 * self.voltage_rms_V
+
+    def pack(self) -> np.ndarray:
+        return _pack_multisine(np.array([self.peak]), np.array([self.frequency_Hz]),
+                               np.array([self.phase_rad]), self.offset_V)
+
+
+def _multisine_init(obj, where: str, peak_name: str) -> None:
+    peak = _vector(where, peak_name, getattr(obj, peak_name))
+    freq = _vector(where, "frequency_Hz", obj.frequency_Hz, positive=True)
+    phase = np.zeros_like(freq) if obj.phase_rad is None else _vector(where, "phase_rad", obj.phase_rad)
+    if not (peak.shape == freq.shape == phase.shape):
+        raise InputError(f"{where}: {peak_name}, frequency_Hz and phase_rad must have the same length "
+                         f"({peak.size}, {freq.size}, {phase.size})")
+    for name, arr in ((peak_name, peak), ("frequency_Hz", freq), ("phase_rad", phase)):
+        arr.setflags(write=False)
+        object.__setattr__(obj, name, arr)
+
+
+@dataclass(frozen=True, eq=False)
+class CurrentMultisine:
+    """Sum of sines i(t) = offset_A + Σ current_peak_A[c]·sin(2π frequency_Hz[c] t + phase_rad[c]).
+
+    Parameters
+    ----------
+    current_peak_A : array
+        Peak amplitude of each component, A.
+    frequency_Hz : array
+        Frequency of each component, Hz (> 0).
+    phase_rad : array or None
+        Phase of each component, rad (None = all 0).
+    offset_A : float
+        DC offset, A.
+    """
+
+    current_peak_A: np.ndarray
+    frequency_Hz: np.ndarray
+    phase_rad: np.ndarray | None = None
+    offset_A: float = 0.0
+    quantity = "current"
+
+    def __post_init__(self) -> None:
+        _multisine_init(self, "CurrentMultisine", "current_peak_A")
+        object.__setattr__(self, "offset_A", _finite("CurrentMultisine", "offset_A", self.offset_A))
+
+    def pack(self) -> np.ndarray:
+        return _pack_multisine(self.current_peak_A, self.frequency_Hz, self.phase_rad, self.offset_A)
+
+
+@dataclass(frozen=True, eq=False)
+class VoltageMultisine:
+    """Sum of sines U(t) = offset_V + Σ voltage_peak_V[c]·sin(2π frequency_Hz[c] t + phase_rad[c]).
+
+    Parameters
+    ----------
+    voltage_peak_V : array
+        Peak amplitude of each component, V.
+    frequency_Hz : array
+        Frequency of each component, Hz (> 0).
+    phase_rad : array or None
+        Phase of each component, rad (None = all 0).
+    offset_V : float
+        DC offset, V.
+    """
+
+    voltage_peak_V: np.ndarray
+    frequency_Hz: np.ndarray
+    phase_rad: np.ndarray | None = None
+    offset_V: float = 0.0
+    quantity = "voltage"
+
+    def __post_init__(self) -> None:
+        _multisine_init(self, "VoltageMultisine", "voltage_peak_V")
+        object.__setattr__(self, "offset_V", _finite("VoltageMultisine", "offset_V", self.offset_V))
+
+    def pack(self) -> np.ndarray:
+        return _pack_multisine(self.voltage_peak_V, self.frequency_Hz, self.phase_rad, self.offset_V)
+
+
+@dataclass(frozen=True, eq=False)
+class CurrentWaveform:
+    """Sampled coil current on a uniform time grid (linear interpolation, end values held).
+
+    Parameters
+    ----------
+    time_s : array
+        Uniformly spaced, strictly increasing sample times, s.
+    current_A : array
+        Current at each sample time, A.
+    """
+
+    time_s: np.ndarray
+    current_A: np.ndarray
+    quantity = "current"
+
+    def __post_init__(self) -> None:
+        t = _vector("CurrentWaveform", "time_s", self.time_s)
+        u = _vector("CurrentWaveform", "current_A", self.current_A)
+        _check_waveform("CurrentWaveform", t, u)
+        object.__setattr__(self, "time_s", t)
+        object.__setattr__(self, "current_A", u)
+
+    def pack(self) -> np.ndarray:
+        return _pack_waveform(self.time_s, self.current_A)
+
+
+@dataclass(frozen=True, eq=False)
+class VoltageWaveform:
+    """Sampled terminal voltage on a uniform time grid (linear interpolation, end values held).
+
+    Parameters
+    ----------
+    time_s : array
+        Uniformly spaced, strictly increasing sample times, s.
+    voltage_V : array
+        Voltage at each sample time, V.
+    """
+
+    time_s: np.ndarray
+    voltage_V: np.ndarray
+    quantity = "voltage"
+
+    def __post_init__(self) -> None:
+        t = _vector("VoltageWaveform", "time_s", self.time_s)
+        u = _vector("VoltageWaveform", "voltage_V", self.voltage_V)
+        _check_waveform("VoltageWaveform", t, u)
+        object.__setattr__(self, "time_s", t)
+        object.__setattr__(self, "voltage_V", u)
+
+    def pack(self) -> np.ndarray:
+        return _pack_waveform(self.time_s, self.voltage_V)
+
+
+Drive = (CurrentSine, CurrentMultisine, CurrentWaveform, VoltageSine, VoltageMultisine, VoltageWaveform)
+
+
+def highest_frequency_Hz(drive) -> float | None:
+    """Highest frequency content of a periodic drive, Hz; None for a sampled waveform."""
+    if isinstance(drive, (CurrentSine, VoltageSine)):
+        return drive.frequency_Hz
+    if isinstance(drive, (CurrentMultisine, VoltageMultisine)):
+        return float(np.max(drive.frequency_Hz))
+    return None

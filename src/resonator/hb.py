@@ -1,0 +1,627 @@
+"""Layer 2 (validated API): harmonic balance — response curves, folds, branch-following sweeps.
+
+Steady periodic response of ``m z'' + internal_force(z, z') = g(z)·U·cos(ωt)`` (the model of
+:mod:`resonator._kernels`; ``U`` is the drive amplitude: the peak coil current in A for current
+drive, where ``g = k_em(s_rest + z)`` or the constant k_em; a force in N or a base acceleration in
+m/s² when the model is packed with constant coupling and ``P_KEM0 = 1`` or ``m``).
+
+* :func:`harmonic_balance` — pseudo-arclength continuation in frequency through the folds, both
+  stable and unstable branches, stability from Hill's method, fold (jump) frequencies.
+* :func:`sweep_hb` — the branch a slow experimental up or down sweep follows, including its
+  jumps at the folds; fully numba inside (the diagnosis fits with it).
+
+The periodic solution is the truncated Fourier series with ``harmonics`` harmonics and the DC
+term; the nonlinear forces are evaluated on ``samples`` points of the period (AFT, see
+:mod:`resonator._hb_kernels`). Reported per point:
+
+* ``amplitude_m``: half peak-to-peak of the reconstructed waveform (the measured-sweep quantity);
+* ``offset_m``: the DC term (mean displacement);
+* ``phase_rad``: phase φ of the fundamental against the drive, ``z₁ = A₁ cos(ωt + φ)`` for the
+  drive ``cos ωt`` (equivalently ``A₁ sin(ωt + φ)`` for ``sin ωt``: the shared convention of
+  docs/architecture.md): ≈ 0 far below resonance, −π/2 at the linear resonance, → −π above;
+* ``harmonic_amplitude_m[:, k-1]``, ``harmonic_phase_rad[:, k-1]`` for k = 1..5 (0 when k > H),
+  phases φ_k of ``z_k = A_k sin(k ω t' + φ_k)`` with the drive ``sin ω t'`` (shared convention).
+
+Internally the drive is ``U cos τ`` (τ = ωt) and the Fourier coefficients ``coefficients_m`` are
+``[a0, a1, b1, ..., aH, bH]`` of ``z = a0 + Σ a_k cos kτ + b_k sin kτ``.
+
+Divergence never produces NaN: a softening spring past its escape amplitude ends the result with
+``status='escaped'``, motion outside the k_em table with ``status='out_of_table'``; the arrays
+then hold the points solved before it and ``message`` says where and why.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from emfield.errors import InputError
+
+from . import _hb_kernels as HK
+from . import _kernels as K
+
+__all__ = [
+    "HBResult", "HBSweep", "Fold", "harmonic_balance", "sweep_hb", "pack_model",
+    "DEFAULT_HARMONICS", "REPORTED_HARMONICS", "default_samples",
+]
+
+DEFAULT_HARMONICS = 5
+REPORTED_HARMONICS = 5          # harmonic columns in every result (zero beyond H)
+MAX_HARMONICS = 60
+DEFAULT_TOL = 1e-9              # Newton step (or predicted next step) / |x|∞
+NEWTON_MAXIT = 12               # per sweep point (predictor is close)
+MAX_REL_CHANGE = 0.25           # larger change from the predictor = suspected branch switch
+SUBSTEPS = 8                    # sub-steps used to tell "branch ends here" from "steep branch"
+TD_STEPS_PER_PERIOD = 64        # RK4 steps per drive period (at least) in the jump integration
+TD_MAX_CYCLES = 4000            # cap of the jump integration, drive periods
+# Escape: |z| beyond this multiple of the barrier (where the static restoring force vanishes on a
+# softening side) means the motion left the well; a bounded orbit may overshoot the hilltop a bit.
+ESCAPE_FACTOR = 1.5
+# Continuation (scaled unknowns: x / (peak amplitude), ω / (ω range)).
+CONT_DS0 = 2e-3
+CONT_DS_MAX = 1e-2
+CONT_DS_MIN = 1e-9
+CONT_MAXIT = 10
+CONT_MAX_POINTS = 20000
+COARSE_POINTS = 64              # pre-sweep that sets the amplitude scale of the continuation
+MAX_FOLDS = 64
+FRICTION_SAMPLES = 128
+QUAD_DAMPING_SAMPLES = 96
+
+_STATUS = {
+    HK.ST_OK: "ok",
+    HK.ST_ESCAPED: "escaped",
+    HK.ST_OUT_OF_TABLE: "out_of_table",
+    HK.ST_NOT_CONVERGED: "not_converged",
+    HK.ST_MAX_POINTS: "max_points",
+}
+
+
+def default_samples(harmonics: int, friction: bool = False, quadratic_damping: bool = False) -> int:
+    """AFT samples per period for H harmonics: max(32, 6H + 2). Polynomial forces up to cubic are
+    projected without aliasing for N > 4H; the margin covers the smooth k_em(z) table.
+
+    Non-smooth terms need finer grids (amplitude aliasing errors measured on the paper model):
+    quadratic damping c2·v|v| (kink in the 2nd derivative) at least QUAD_DAMPING_SAMPLES
+    (~5e-5 at 32, ~3e-6 at 96); Coulomb friction at least FRICTION_SAMPLES — its tanh is
+    integrated exactly while v_s < 0.05·max|v| (see resonator._hb_kernels) but sampled when the
+    motion is slower, where the step needs the finer grid (~1e-6 at 128, ~2e-3 at 32)."""
+    n = max(32, 6 * int(harmonics) + 2)
+    if quadratic_damping:
+        n = max(n, QUAD_DAMPING_SAMPLES)
+    if friction:
+        n = max(n, FRICTION_SAMPLES)
+    return n
+
+
+@lru_cache(maxsize=32)
+def _tables(n_samples: int, harmonics: int):
+    ct, st = HK.trig_tables(n_samples, 2 * harmonics)
+    ct.setflags(write=False)
+    st.setflags(write=False)
+    return ct, st
+
+
+# ----------------------------------------------------------------------------------------------
+# input validation
+# ----------------------------------------------------------------------------------------------
+def pack_model(model_or_p) -> np.ndarray:
+    """The packed parameter array of a :class:`resonator.model.Model` (or a checked copy of ``p``)."""
+    if hasattr(model_or_p, "pack"):
+        p = model_or_p.pack()
+    else:
+        try:
+            p = np.array(model_or_p, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(f"model: expected a resonator.Model or a packed float64 parameter array, "
+                             f"got {type(model_or_p).__name__}") from None
+    if p.ndim != 1 or p.shape[0] < K.P_FIXED_SIZE:
+        raise InputError(f"model: packed parameter array must be 1-D with >= {K.P_FIXED_SIZE} "
+                         f"entries, got shape {p.shape}")
+    if not np.all(np.isfinite(p)):
+        bad = int(np.flatnonzero(~np.isfinite(p))[0])
+        raise InputError(f"model: packed parameter p[{bad}] is not finite")
+    n = int(p[K.P_TAB_N])
+    if p[K.P_COUPLING] not in (K.COUPLING_CONSTANT, K.COUPLING_TABLE):
+        raise InputError(f"model: p[P_COUPLING] must be 0 (constant) or 1 (table), got {p[K.P_COUPLING]:g}")
+    if p[K.P_COUPLING] == K.COUPLING_TABLE and (n < 2 or p.shape[0] != K.P_FIXED_SIZE + 2 * n
+                                                 or p[K.P_TAB_DZ] <= 0.0):
+        raise InputError(f"model: table coupling needs p[P_TAB_N] >= 2, p[P_TAB_DZ] > 0 and "
+                         f"{K.P_FIXED_SIZE} + 2n entries; got n = {n}, {p.shape[0]} entries")
+    if p[K.P_MASS] <= 0.0 or p[K.P_K] <= 0.0:
+        raise InputError(f"model: mass and stiffness must be > 0, got m = {p[K.P_MASS]:g} kg, "
+                         f"k = {p[K.P_K]:g} N/m")
+    if p[K.P_DAMP] < 0.0 or p[K.P_C2] < 0.0 or p[K.P_FC] < 0.0:
+        raise InputError("model: damping R_eq, quadratic damping c2 and Coulomb force Fc must be >= 0")
+    if p[K.P_DAMP] + p[K.P_C2] + p[K.P_FC] <= 0.0:
+        raise InputError("model: harmonic balance needs some damping (R_eq, c2 or Fc > 0): the "
+                         "undamped forced response is unbounded at resonance")
+    if p[K.P_FC] > 0.0 and p[K.P_VSMOOTH] <= 0.0:
+        raise InputError(f"model: Coulomb friction needs a smoothing speed v_s > 0, got {p[K.P_VSMOOTH]:g}")
+    return np.ascontiguousarray(p)
+
+
+def _escape_bounds(p: np.ndarray) -> tuple[float, float]:
+    """(z_lo, z_hi) beyond which the motion has escaped; ±inf on a side whose spring restores.
+
+    The static restoring force k z + k2 z² + k_nl z³ of a side that does not restore at large |z|
+    vanishes at a barrier z_b; the bound is ESCAPE_FACTOR·z_b.
+    """
+    k, k2, knl = p[K.P_K], p[K.P_K2], p[K.P_KNL]
+    roots = np.roots([knl, k2, k]) if (knl != 0.0 or k2 != 0.0) else np.array([])
+    real = [float(r.real) for r in np.atleast_1d(roots) if abs(r.imag) <= 1e-12 * abs(r)]
+    # force/z at +inf and -inf: sign of knl (if nonzero) else ±k2 else k
+    restores_hi = knl > 0.0 or (knl == 0.0 and k2 >= 0.0)
+    restores_lo = knl > 0.0 or (knl == 0.0 and k2 <= 0.0)
+    hi = math.inf
+    lo = -math.inf
+    pos = [r for r in real if r > 0.0]
+    neg = [r for r in real if r < 0.0]
+    if not restores_hi and pos:
+        hi = ESCAPE_FACTOR * min(pos)
+    if not restores_lo and neg:
+        lo = ESCAPE_FACTOR * max(neg)
+    return lo, hi
+
+
+def _check_harmonics(harmonics, samples, p) -> tuple[int, int]:
+    if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) \
+            or not 1 <= int(harmonics) <= MAX_HARMONICS:
+        raise InputError(f"harmonics: expected an integer in [1, {MAX_HARMONICS}], got {harmonics!r}")
+    H = int(harmonics)
+    if samples is None:
+        N = default_samples(H, friction=bool(p[K.P_FC] > 0.0), quadratic_damping=bool(p[K.P_C2] > 0.0))
+    else:
+        if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) \
+                or int(samples) < 2 * H + 2:
+            raise InputError(f"samples: expected an integer >= 2·harmonics + 2 = {2 * H + 2}, got {samples!r}")
+        N = int(samples)
+    return H, N
+
+
+def _check_float(name: str, value, positive: bool = False, nonneg: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise InputError(f"{name}: expected a number, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x) or (positive and x <= 0.0) or (nonneg and x < 0.0):
+        need = "> 0" if positive else (">= 0" if nonneg else "finite")
+        raise InputError(f"{name}: expected a finite number {need}, got {value!r}")
+    return x
+
+
+def _xfloor(p: np.ndarray, U: float) -> float:
+    """Absolute scale of the unknowns: static deflection of the drive (m), tiny floor for U = 0."""
+    return max(abs(K.gain(0.0, p) * U) / p[K.P_K], 1e-300) * 1e-3
+
+
+# ----------------------------------------------------------------------------------------------
+# per-point measures
+# ----------------------------------------------------------------------------------------------
+def _measures(coeffs: np.ndarray, H: int, zmax: np.ndarray, zmin: np.ndarray):
+    amp = 0.5 * (zmax - zmin)
+    offset = coeffs[:, 0].copy()
+    hamp = np.zeros((coeffs.shape[0], REPORTED_HARMONICS))
+    hph = np.zeros((coeffs.shape[0], REPORTED_HARMONICS))
+    for k in range(1, min(H, REPORTED_HARMONICS) + 1):
+        a = coeffs[:, 2 * k - 1]
+        b = coeffs[:, 2 * k]
+        hamp[:, k - 1] = np.hypot(a, b)
+        # z_k = A_k cos(kωt + ψ) with ψ = atan2(−b, a) against the drive cos ωt; in the shared
+        # convention (drive sin ωt', z_k = A_k sin(kωt' + φ_k), docs/architecture.md)
+        # φ_k = ψ − (k−1)π/2, identical for the fundamental
+        hph[:, k - 1] = np.angle(np.exp(1j * (np.arctan2(-b, a) - (k - 1) * 0.5 * np.pi)))
+    return amp, offset, hph[:, 0].copy(), hamp, hph
+
+
+def _write_csv(path, header, rows) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(rows)
+    text = buf.getvalue()
+    if path is not None:
+        Path(path).write_text(text)
+    return text
+
+
+# ----------------------------------------------------------------------------------------------
+# branch-following sweep
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class HBSweep:
+    """Steady response along a slow frequency sweep (harmonic balance, jumps included).
+
+    Rows are in sweep order (``sweep`` = 'up' rows ascending, 'down' rows descending).
+    ``jumped[i]`` is True where the state jumped onto another branch between row i-1 and i
+    (the previous branch ended at a fold). ``coefficients_m`` holds the Fourier series
+    ``[a0, a1, b1, ..., aH, bH]`` of ``z(t) = a0 + Σ a_k cos kωt + b_k sin kωt``.
+    """
+
+    frequency_Hz: np.ndarray
+    amplitude_m: np.ndarray
+    offset_m: np.ndarray
+    phase_rad: np.ndarray
+    harmonic_amplitude_m: np.ndarray
+    harmonic_phase_rad: np.ndarray
+    jumped: np.ndarray
+    sweep: np.ndarray
+    coefficients_m: np.ndarray
+    drive_amplitude: float
+    harmonics: int
+    samples: int
+    status: str
+    message: str
+
+    @property
+    def jump_frequencies_Hz(self) -> np.ndarray:
+        """Frequencies of the first rows after each jump, Hz."""
+        return self.frequency_Hz[self.jumped]
+
+    def to_csv(self, path=None, current_rms_A: float | None = None, extended: bool = False) -> str:
+        """CSV in the measured-sweep schema of :mod:`resonator.measured` (``frequency_Hz,
+        current_rms_A, amplitude_m, sweep, phase_rad, offset_m``), so simulated and measured sweeps
+        are read by the same code; ``extended=True`` appends ``harmonic_k_m`` and ``jumped``
+        (not readable as measured data). Returns the text, also writes ``path`` if given.
+        ``current_rms_A`` defaults to drive_amplitude/√2 (current drive)."""
+        irms = self.drive_amplitude / math.sqrt(2.0) if current_rms_A is None else float(current_rms_A)
+        header = ["frequency_Hz", "current_rms_A", "amplitude_m", "sweep", "phase_rad", "offset_m"]
+        if extended:
+            header += [f"harmonic_{k}_m" for k in range(1, REPORTED_HARMONICS + 1)] + ["jumped"]
+        rows = []
+        for i in range(self.frequency_Hz.shape[0]):
+            row = [repr(float(self.frequency_Hz[i])), repr(irms), repr(float(self.amplitude_m[i])),
+                   str(self.sweep[i]), repr(float(self.phase_rad[i])), repr(float(self.offset_m[i]))]
+            if extended:
+                row += [repr(float(a)) for a in self.harmonic_amplitude_m[i]] + [str(int(self.jumped[i]))]
+            rows.append(row)
+        return _write_csv(path, header, rows)
+
+    def plot(self, ax=None):
+        """Amplitude vs frequency (up and down marked); returns the matplotlib Axes."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots()
+        for d, style in (("up", "-"), ("down", "--")):
+            sel = self.sweep == d
+            if np.any(sel):
+                ax.plot(self.frequency_Hz[sel], self.amplitude_m[sel] * 1e6, style, label=f"HB sweep {d}")
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_ylabel("amplitude (µm)")
+        ax.legend()
+        return ax
+
+
+def _sweep_one(p, U, f_sorted, H, N, tol):
+    ct, st = _tables(N, H)
+    omegas = 2.0 * np.pi * f_sorted
+    n = omegas.shape[0]
+    out_x = np.zeros((n, 2 * H + 1))
+    out_zmax = np.zeros(n)
+    out_zmin = np.zeros(n)
+    out_jump = np.zeros(n, dtype=np.bool_)
+    tab_lo, tab_hi = K.table_range(p)
+    esc_lo, esc_hi = _escape_bounds(p)
+    steps_per_sample = max(1, -(-TD_STEPS_PER_PERIOD // N))
+    done, status = HK.hb_sweep(p, U, omegas, H, ct, st, tol, _xfloor(p, U), NEWTON_MAXIT,
+                               MAX_REL_CHANGE, SUBSTEPS, steps_per_sample, TD_MAX_CYCLES,
+                               tab_lo, tab_hi, esc_lo, esc_hi, out_x, out_zmax, out_zmin, out_jump)
+    return (out_x[:done], out_zmax[:done], out_zmin[:done], out_jump[:done], int(status), int(done))
+
+
+def _failure_message(status: int, f_Hz: float, what: str, p) -> str:
+    if status == HK.ST_ESCAPED:
+        lo, hi = _escape_bounds(p)
+        return (f"{what}: the motion escaped from the potential well at {f_Hz:.6g} Hz "
+                f"(softening spring past its escape amplitude; |z| beyond {min(-lo, hi):.3g} m)")
+    if status == HK.ST_OUT_OF_TABLE:
+        lo, hi = K.table_range(p)
+        return (f"{what}: the motion left the k_em table range [{lo:.3g}, {hi:.3g}] m "
+                f"(displacement from rest) at {f_Hz:.6g} Hz; build a wider table")
+    if what == "continuation":
+        return (f"continuation: the corrector failed beyond {f_Hz:.6g} Hz down to the smallest arclength "
+                f"step (a branch point or a non-smooth force; try more harmonics or samples)")
+    return (f"{what}: no stable periodic solution at the drive period found at {f_Hz:.6g} Hz "
+            f"(Newton failed and a {TD_MAX_CYCLES}-period time-domain run did not settle: the motion may "
+            f"be period-doubled or chaotic, e.g. near escape; or try more harmonics / a finer grid)")
+
+
+def sweep_hb(model_or_p, drive_amplitude, frequencies_Hz, direction: str = "up",
+             harmonics: int = DEFAULT_HARMONICS, samples: int | None = None,
+             tol: float = DEFAULT_TOL) -> HBSweep:
+    """Steady response a slow frequency sweep follows, by harmonic balance (jumps modelled).
+
+    Parameters
+    ----------
+    model_or_p : resonator.Model or numpy.ndarray
+        The model, or its packed parameter array ``p`` (``Model.pack()``; fastest).
+    drive_amplitude : float
+        Drive amplitude U (peak): coil current in A (current drive, i = U cos ωt multiplies
+        g(z) = k_em); force in N or base acceleration in m/s² for a model packed with constant
+        coupling and P_KEM0 = 1 or m. >= 0.
+    frequencies_Hz : array_like
+        Drive frequencies, Hz (> 0; repeats allowed). Swept sorted: ascending for 'up', descending
+        for 'down' — the rows come back in that order (the measurement order of a monotonic sweep).
+    direction : {'up', 'down', 'both'}
+        Sweep direction; 'both' returns the up rows followed by the down rows.
+    harmonics : int
+        Number of harmonics H of the Fourier series (plus the DC term).
+    samples : int or None
+        AFT time samples per period (default :func:`default_samples`).
+    tol : float
+        Newton tolerance on the step relative to the largest coefficient.
+
+    Returns
+    -------
+    HBSweep
+        ``status`` 'ok', or 'escaped' / 'out_of_table' / 'not_converged' with the rows solved
+        before the failure and a ``message`` naming the frequency.
+    """
+    p = pack_model(model_or_p)
+    U = _check_float("drive_amplitude", drive_amplitude, nonneg=True)
+    H, N = _check_harmonics(harmonics, samples, p)
+    tol = _check_float("tol", tol, positive=True)
+    f = np.asarray(frequencies_Hz, dtype=np.float64).ravel()
+    if f.shape[0] < 1 or not np.all(np.isfinite(f)) or np.any(f <= 0.0):
+        raise InputError("frequencies_Hz: expected one or more finite frequencies > 0 Hz")
+    f_up = np.sort(f, kind="stable")      # repeated frequencies allowed (re-measured points)
+    if direction not in ("up", "down", "both"):
+        raise InputError(f"direction: expected 'up', 'down' or 'both', got {direction!r}")
+    dirs = ("up", "down") if direction == "both" else (direction,)
+    parts = []
+    status_txt = "ok"
+    messages = []
+    for d in dirs:
+        fs = f_up if d == "up" else f_up[::-1].copy()
+        xs, zmax, zmin, jump, status, done = _sweep_one(p, U, fs, H, N, tol)
+        parts.append((fs[:done], xs, zmax, zmin, jump, np.full(done, d)))
+        if status != HK.ST_OK:
+            status_txt = _STATUS[status]
+            messages.append(_failure_message(status, float(fs[min(done, fs.shape[0] - 1)]), f"{d} sweep", p))
+    freq = np.concatenate([q[0] for q in parts])
+    coeffs = np.concatenate([q[1] for q in parts]) if parts else np.zeros((0, 2 * H + 1))
+    zmax = np.concatenate([q[2] for q in parts])
+    zmin = np.concatenate([q[3] for q in parts])
+    amp, off, ph, hamp, hph = _measures(coeffs, H, zmax, zmin)
+    message = "; ".join(messages) if messages else (
+        f"{freq.shape[0]} points, {int(np.count_nonzero(np.concatenate([q[4] for q in parts])))} jump(s)")
+    return HBSweep(frequency_Hz=freq, amplitude_m=amp, offset_m=off, phase_rad=ph,
+                   harmonic_amplitude_m=hamp, harmonic_phase_rad=hph,
+                   jumped=np.concatenate([q[4] for q in parts]),
+                   sweep=np.concatenate([q[5] for q in parts]).astype(str), coefficients_m=coeffs,
+                   drive_amplitude=U, harmonics=H, samples=N, status=status_txt, message=message)
+
+
+# ----------------------------------------------------------------------------------------------
+# continuation
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Fold:
+    """A fold (saddle-node turning point) of the response curve.
+
+    ``jump_sweep`` is the sweep direction that jumps here: 'up' when the stable branch reaching
+    the fold comes from lower frequencies, 'down' when from higher ones.
+    """
+
+    frequency_Hz: float
+    amplitude_m: float
+    jump_sweep: str
+
+
+@dataclass(frozen=True)
+class HBResult:
+    """Response curve from pseudo-arclength continuation (stable and unstable branches).
+
+    Rows follow the curve (the frequency is not monotonic across folds). ``stable`` comes from
+    Hill's method: the Floquet exponent with the smallest imaginary part, completed by
+    Liouville's formula (one degree of freedom) for the second one;
+    ``floquet_max_real_1_per_s`` is the larger real part (< 0 stable).
+    """
+
+    frequency_Hz: np.ndarray
+    amplitude_m: np.ndarray
+    offset_m: np.ndarray
+    phase_rad: np.ndarray
+    harmonic_amplitude_m: np.ndarray
+    harmonic_phase_rad: np.ndarray
+    stable: np.ndarray
+    floquet_max_real_1_per_s: np.ndarray
+    coefficients_m: np.ndarray
+    folds: tuple = field(default_factory=tuple)
+    drive_amplitude: float = 0.0
+    harmonics: int = DEFAULT_HARMONICS
+    samples: int = 0
+    status: str = "ok"
+    message: str = ""
+
+    @property
+    def fold_frequencies_Hz(self) -> np.ndarray:
+        return np.array([f.frequency_Hz for f in self.folds])
+
+    def to_csv(self, path=None) -> str:
+        """CSV: ``frequency_Hz, amplitude_m, offset_m, phase_rad, stable, harmonic_k_m``."""
+        header = ["frequency_Hz", "amplitude_m", "offset_m", "phase_rad", "stable"]
+        header += [f"harmonic_{k}_m" for k in range(1, REPORTED_HARMONICS + 1)]
+        rows = []
+        for i in range(self.frequency_Hz.shape[0]):
+            rows.append([repr(float(self.frequency_Hz[i])), repr(float(self.amplitude_m[i])),
+                         repr(float(self.offset_m[i])), repr(float(self.phase_rad[i])),
+                         str(int(self.stable[i]))] + [repr(float(a)) for a in self.harmonic_amplitude_m[i]])
+        return _write_csv(path, header, rows)
+
+    def plot(self, ax=None):
+        """Amplitude vs frequency, stable solid, unstable dashed, folds marked; returns the Axes."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots()
+        f = self.frequency_Hz
+        a = self.amplitude_m * 1e6
+        s = self.stable
+        ax.plot(np.where(s, f, np.nan), np.where(s, a, np.nan), "-", color="C0", label="stable")
+        ax.plot(np.where(~s, f, np.nan), np.where(~s, a, np.nan), "--", color="C3", label="unstable")
+        if self.folds:
+            ax.plot([q.frequency_Hz for q in self.folds], [q.amplitude_m * 1e6 for q in self.folds],
+                    "ko", ms=4, label="folds")
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_ylabel("amplitude (µm)")
+        ax.legend()
+        return ax
+
+
+def _hill_exponents(x, omega, U, p, H, ct, st) -> np.ndarray:
+    """The two Floquet exponents (1/s) from Hill's method.
+
+    Sorting Hill eigenvalues by |imaginary part| is ambiguous when the exponents sit at ±iω/2
+    (multipliers near −1, period doubling), so only the best-resolved eigenvalue λ_a (smallest
+    |Im|) is taken from Hill; the second follows from Liouville's formula for one degree of
+    freedom, λ_a + λ_b ≡ −<∂f/∂v>/m (mod iω), with <∂f/∂v> = B[0, 0] the mean tangent damping.
+    """
+    J, B = HK.hill_matrices(x, omega, U, p, H, ct, st)
+    n = J.shape[0]
+    m = p[K.P_MASS]
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -J / m
+    A[n:, n:] = -B / m
+    lam = np.linalg.eigvals(A)
+    lam_a = lam[int(np.argmin(np.abs(lam.imag)))]
+    lam_b = -B[0, 0] / m - lam_a
+    # imaginary part into the fundamental strip (−ω/2, ω/2]
+    lam_b = complex(lam_b.real, lam_b.imag - omega * np.round(lam_b.imag / omega))
+    return np.array([lam_a, lam_b])
+
+
+def harmonic_balance(model, drive_amplitude, f_start_Hz, f_stop_Hz,
+                     harmonics: int = DEFAULT_HARMONICS, samples: int | None = None,
+                     tol: float = DEFAULT_TOL, max_points: int = CONT_MAX_POINTS,
+                     max_step: float = CONT_DS_MAX) -> HBResult:
+    """Response curve by harmonic balance and pseudo-arclength continuation in frequency.
+
+    Parameters
+    ----------
+    model : resonator.Model or numpy.ndarray
+        The model or its packed parameter array.
+    drive_amplitude : float
+        Drive amplitude U (peak): A for current drive (see :func:`sweep_hb`), N or m/s² otherwise.
+    f_start_Hz, f_stop_Hz : float
+        Start and end frequency of the continuation, Hz (> 0, distinct; either order).
+    harmonics : int
+        Number of harmonics H (plus DC).
+    samples : int or None
+        AFT samples per period (default :func:`default_samples`).
+    tol : float
+        Newton tolerance (relative step).
+    max_points : int
+        Budget of continuation points (status 'max_points' when reached).
+    max_step : float
+        Largest arclength step in scaled units (frequency range = 1, peak amplitude = 1).
+
+    Returns
+    -------
+    HBResult
+        All points along the curve, stability flags, folds; ``status`` and ``message``.
+    """
+    p = pack_model(model)
+    U = _check_float("drive_amplitude", drive_amplitude, nonneg=True)
+    f0 = _check_float("f_start_Hz", f_start_Hz, positive=True)
+    f1 = _check_float("f_stop_Hz", f_stop_Hz, positive=True)
+    if f0 == f1:
+        raise InputError("f_start_Hz and f_stop_Hz must differ")
+    H, N = _check_harmonics(harmonics, samples, p)
+    tol = _check_float("tol", tol, positive=True)
+    max_step = _check_float("max_step", max_step, positive=True)
+    if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 2:
+        raise InputError(f"max_points: expected an integer >= 2, got {max_points!r}")
+    ct, st = _tables(N, H)
+    tab_lo, tab_hi = K.table_range(p)
+    esc_lo, esc_hi = _escape_bounds(p)
+    # Coarse sweeps both ways: the start solution (on the branch a sweep from f_start is on) and
+    # the amplitude scale of the curve (up reaches the hardening peak, down the softening one).
+    fc = np.linspace(min(f0, f1), max(f0, f1), COARSE_POINTS)
+    first = "up" if f1 > f0 else "down"
+    xs, _, _, _, status, done = _sweep_one(p, U, fc if first == "up" else fc[::-1].copy(), H, N, tol)
+    if done == 0:
+        return _empty_result(p, U, H, N, status, f0)
+    other = _sweep_one(p, U, fc[::-1].copy() if first == "up" else fc, H, N, tol)
+    lz = max(float(np.max(np.abs(xs))), float(np.max(np.abs(other[0]))) if other[5] else 0.0)
+    lz = max(lz, _xfloor(p, U) * 1e3, 1e-300)
+    ws = 2.0 * np.pi * abs(f1 - f0)
+    n = 2 * H + 1
+    out_x = np.zeros((max_points, n))
+    out_w = np.zeros(max_points)
+    out_sign = np.zeros(max_points)
+    fold_x = np.zeros((MAX_FOLDS, n))
+    fold_w = np.zeros(MAX_FOLDS)
+    npts, nfold, cstatus = HK.hb_continuation(
+        xs[0].copy(), 2.0 * np.pi * f0, 2.0 * np.pi * f1, U, p, H, ct, st, lz, ws,
+        CONT_DS0, CONT_DS_MIN, max_step, tol, CONT_MAXIT, int(max_points),
+        tab_lo, tab_hi, esc_lo, esc_hi, out_x, out_w, out_sign, fold_x, fold_w)
+    coeffs = out_x[:npts].copy()
+    omega = out_w[:npts].copy()
+    cstatus = int(cstatus)
+    # a point outside the bounds was stored to report where; it is not a valid solution
+    if cstatus in (HK.ST_ESCAPED, HK.ST_OUT_OF_TABLE) and npts > 0:
+        bad_f = omega[-1] / (2.0 * np.pi)
+        coeffs = coeffs[:-1]
+        omega = omega[:-1]
+    else:
+        bad_f = omega[-1] / (2.0 * np.pi) if npts else f0
+    m = coeffs.shape[0]
+    zmax = np.empty(m)
+    zmin = np.empty(m)
+    stable = np.zeros(m, dtype=bool)
+    fmax = np.zeros(m)
+    for i in range(m):
+        zmax[i], zmin[i] = HK.waveform_extrema(coeffs[i], H, ct, st)
+        lam = _hill_exponents(coeffs[i], omega[i], U, p, H, ct, st)
+        fmax[i] = float(np.max(lam.real))
+        stable[i] = fmax[i] < 0.0
+    amp, off, ph, hamp, hph = _measures(coeffs, H, zmax, zmin)
+    freq = omega / (2.0 * np.pi)
+    folds = []
+    for j in range(int(nfold)):
+        ffold = fold_w[j] / (2.0 * np.pi)
+        zx, zn = HK.waveform_extrema(fold_x[j], H, ct, st)
+        folds.append(Fold(frequency_Hz=float(ffold), amplitude_m=float(0.5 * (zx - zn)),
+                          jump_sweep=_jump_sweep(freq, amp, stable, ffold, 0.5 * (zx - zn))))
+    folds.sort(key=lambda q: q.frequency_Hz)
+    if cstatus == HK.ST_OK:
+        message = (f"{m} points from {f0:g} to {f1:g} Hz, {len(folds)} fold(s)"
+                   + (": " + ", ".join(f"{q.frequency_Hz:.6g} Hz ({q.jump_sweep} sweep jumps)"
+                                       for q in folds) if folds else ""))
+    elif cstatus == HK.ST_MAX_POINTS:
+        message = f"stopped after {m} points (max_points) at {bad_f:.6g} Hz before reaching {f1:g} Hz"
+    else:
+        message = _failure_message(cstatus, bad_f, "continuation", p)
+    return HBResult(frequency_Hz=freq, amplitude_m=amp, offset_m=off, phase_rad=ph,
+                    harmonic_amplitude_m=hamp, harmonic_phase_rad=hph, stable=stable,
+                    floquet_max_real_1_per_s=fmax, coefficients_m=coeffs, folds=tuple(folds),
+                    drive_amplitude=U, harmonics=H, samples=N, status=_STATUS[cstatus], message=message)
+
+
+def _jump_sweep(freq, amp, stable, ffold, afold) -> str:
+    """Direction of the sweep that jumps at this fold: that of the stable point nearest to it."""
+    if freq.shape[0] == 0:
+        return "up"
+    d = np.hypot((freq - ffold) / max(np.ptp(freq), 1e-300), (amp - afold) / max(np.ptp(amp), 1e-300))
+    d = np.where(stable, d, np.inf)
+    i = int(np.argmin(d))
+    return "up" if freq[i] < ffold else "down"
+
+
+def _empty_result(p, U, H, N, status, f0) -> HBResult:
+    z = np.zeros(0)
+    return HBResult(frequency_Hz=z, amplitude_m=z, offset_m=z, phase_rad=z,
+                    harmonic_amplitude_m=np.zeros((0, REPORTED_HARMONICS)),
+                    harmonic_phase_rad=np.zeros((0, REPORTED_HARMONICS)),
+                    stable=np.zeros(0, dtype=bool), floquet_max_real_1_per_s=z,
+                    coefficients_m=np.zeros((0, 2 * H + 1)), folds=(), drive_amplitude=U,
+                    harmonics=H, samples=N, status=_STATUS[int(status)],
+                    message="no start solution: " + _failure_message(int(status), f0, "start sweep", p))

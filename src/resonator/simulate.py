@@ -1,0 +1,291 @@
+"""Layer 2: transient simulation of the actuator + resonator (fixed-step RK4 or adaptive DOPRI5).
+
+Current drive (the paper's flow source): i(t) imposed, state (z, ż), coil voltage
+``U = R_b i + L di/dt + k_em ż``. Voltage drive (a battery): U(t) imposed, the current is a state,
+``L di/dt = U − R_b i − k_em ż``; with ``L = 0`` the current is algebraic, ``i = (U − k_em ż)/R_b``.
+
+Voltage drive with L > 0 is stiff: the electrical time constant L/R_b (~2 µs for the paper's coil)
+is ~2000 times shorter than the mechanical period. RK4 then takes a step <= L/R_b (stable, slow);
+DOPRI5 finds its stability-limited step itself. Since ωL/R_b ~ 3e-3 at resonance
+(:mod:`emfield.inductance`), ``L = 0`` is an accurate and fast alternative.
+
+The integrals of every element's power (source, R_b, R_eq, c2, Fc, gyrator) are integrated with
+the motion, so :mod:`resonator.power` can close the energy balance without re-quadrature.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from emfield.errors import InputError
+from resonator import _kernels as K
+from resonator.drive import Drive, highest_frequency_Hz
+from resonator.model import Model
+
+__all__ = ["simulate", "SimulationResult", "METHODS", "divergence_message", "motion_limits_m"]
+
+METHODS = ("rk4", "dopri5")
+DEFAULT_STEPS_PER_PERIOD = 128     # RK4: phase error ~ (2π/128)^4/120 per period ~ 5e-8
+DEFAULT_SAMPLES_PER_PERIOD = 64    # output sampling of DOPRI5 runs
+DEFAULT_RTOL = 1e-9
+DEFAULT_MAX_STEPS = 50_000_000
+ESCAPE_FACTOR = 2.0                # stop when |z| exceeds 2x the softening escape displacement
+HARD_LIMIT_M = 1.0                 # no device of this class moves a metre: the state has diverged
+STIFF_STEP_FRACTION = 1.0          # RK4 step <= this x L/R_b in voltage mode (RK4 stable to 2.78)
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Time series of a transient simulation (arrays share the time axis).
+
+    Attributes
+    ----------
+    time_s : ndarray
+        Sample times, s.
+    displacement_m, velocity_m_per_s : ndarray
+        Magnet displacement z from rest (m) and velocity (m/s).
+    current_A, voltage_V : ndarray
+        Coil current (A) and terminal voltage (V).
+    kem_N_per_A, force_N : ndarray
+        Coupling k_em(rest + z) seen at each sample (N/A) and the electromagnetic force k_em·i (N).
+    energy_J : dict of str -> ndarray
+        Running integrals from t_start of the element powers: 'source' (U i), 'joule' (R_b i²),
+        'damping' (R_eq ż²), 'quadratic_damping' (c2 |ż|³), 'friction' (Fc tanh(ż/v_s) ż),
+        'mgy' (k_em ż i).
+    drive_mode : str
+        'current', 'voltage' or 'voltage_algebraic' (L = 0).
+    method : str
+        'rk4' or 'dopri5'.
+    steps, rejected_steps : int
+        Accepted and rejected integration steps.
+    status : str
+        'ok' (failures raise InputError instead).
+    message : str
+        Human-readable summary.
+    model : Model
+        The simulated model.
+    """
+
+    time_s: np.ndarray
+    displacement_m: np.ndarray
+    velocity_m_per_s: np.ndarray
+    current_A: np.ndarray
+    voltage_V: np.ndarray
+    kem_N_per_A: np.ndarray
+    force_N: np.ndarray
+    energy_J: dict
+    drive_mode: str
+    method: str
+    steps: int
+    rejected_steps: int
+    status: str
+    message: str
+    model: Any = field(repr=False)
+
+    def to_csv(self, path) -> Path:
+        """Write ``time_s,current_A,voltage_V,displacement_m`` (one row per sample); returns the path."""
+        path = Path(path)
+        data = np.column_stack([self.time_s, self.current_A, self.voltage_V, self.displacement_m])
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savetxt(path, data, delimiter=",", header="time_s,current_A,voltage_V,displacement_m",
+                   comments="", fmt="%.10e")
+        return path
+
+    def plot(self, path) -> Path:
+        """Figure of displacement, current and voltage versus time (PNG); returns the path."""
+        from resonator._plotting import plot_simulation
+
+        return plot_simulation(self, path)
+
+
+def _mode(model: Model, drive) -> int:
+    if drive.quantity == "current":
+        return K.MODE_CURRENT
+    if model.resistance_ohm <= 0.0:
+        raise InputError("voltage drive needs a coil resistance > 0 (Model.resistance_ohm = 0)")
+    return K.MODE_VOLTAGE if model.inductance_H > 0.0 else K.MODE_VOLTAGE_ALGEBRAIC
+
+
+_MODE_NAMES = {K.MODE_CURRENT: "current", K.MODE_VOLTAGE: "voltage", K.MODE_VOLTAGE_ALGEBRAIC: "voltage_algebraic"}
+
+
+def motion_limits_m(model: Model) -> tuple[float, float, float]:
+    """(z_min, z_max) covered by the k_em table and the |z| escape limit, m (inf where none applies)."""
+    zlo, zhi = model.table_z_range_m
+    esc = model.escape_displacement_m()
+    zlim = min(HARD_LIMIT_M, ESCAPE_FACTOR * esc) if math.isfinite(esc) else HARD_LIMIT_M
+    return zlo, zhi, zlim
+
+
+def divergence_message(status: int, t_s: float, model: Model) -> str:
+    """One clear sentence for a kernel failure status (used by simulate and the sweeps)."""
+    zlo, zhi, zlim = motion_limits_m(model)
+    if status == K.ST_LEFT_TABLE:
+        return (f"the magnet left the k_em table at t = {t_s:.6g} s: the displacement must stay in "
+                f"[{zlo:.4g}, {zhi:.4g}] m (table coordinate rest_offset_m + z); reduce the drive or "
+                f"build a wider table (fwnav table build --z-range)")
+    if status == K.ST_ESCAPED:
+        esc = model.escape_displacement_m()
+        return (f"the motion diverged at t = {t_s:.6g} s: |z| exceeded {zlim:.4g} m, beyond the "
+                f"softening escape displacement {esc:.4g} m where the spring force k z + k2 z^2 + "
+                f"k_nl z^3 changes sign; reduce the drive or the softening terms")
+    if status == K.ST_NONFINITE:
+        return (f"the integration produced a non-finite state at t = {t_s:.6g} s (unstable step); "
+                f"use a smaller step or method='dopri5'")
+    if status == K.ST_STEP_UNDERFLOW:
+        return f"the adaptive step size underflowed at t = {t_s:.6g} s; loosen rtol or check the model"
+    if status == K.ST_MAX_STEPS:
+        return f"the step limit was reached at t = {t_s:.6g} s; loosen rtol or shorten the duration"
+    if status == K.ST_NOT_CONVERGED:
+        return "the steady state did not converge within the cycle limit"
+    return f"integrator status {status} at t = {t_s:.6g} s"
+
+
+def _time_scale_s(model: Model, drive) -> float:
+    """Shortest period that matters: the drive's highest frequency or the natural period."""
+    t_nat = 1.0 / model.natural_frequency_Hz
+    f = highest_frequency_Hz(drive)
+    if f is not None:
+        return min(t_nat, 1.0 / f)
+    return min(t_nat, float(drive.time_s[1] - drive.time_s[0]) * DEFAULT_SAMPLES_PER_PERIOD)
+
+
+def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
+             step_s: float | None = None, steps_per_period: int = DEFAULT_STEPS_PER_PERIOD,
+             sample_interval_s: float | None = None, rtol: float = DEFAULT_RTOL,
+             atol_m: float | None = None, initial_displacement_m: float = 0.0,
+             initial_velocity_m_per_s: float = 0.0, initial_current_A: float = 0.0,
+             t_start_s: float = 0.0, max_steps: int = DEFAULT_MAX_STEPS) -> SimulationResult:
+    """Integrate the model under a drive from an initial state.
+
+    Parameters
+    ----------
+    model : Model
+        The actuator + resonator.
+    drive : CurrentSine, CurrentMultisine, CurrentWaveform, VoltageSine, VoltageMultisine or VoltageWaveform
+        The source; its ``quantity`` selects current or voltage drive.
+    duration_s : float
+        Simulated time, s (> 0).
+    method : {'rk4', 'dopri5'}
+        Fixed-step classical Runge–Kutta or adaptive Dormand–Prince 5(4) with dense output.
+    step_s : float, optional
+        RK4 step, s (default: shortest period / steps_per_period; <= L/R_b in voltage mode).
+    steps_per_period : int
+        RK4 steps per shortest period when step_s is not given.
+    sample_interval_s : float, optional
+        Output spacing, s (default: the RK4 step, or shortest period/64 for dopri5). For RK4 it is
+        rounded to a whole number of steps.
+    rtol : float
+        DOPRI5 relative tolerance.
+    atol_m : float, optional
+        DOPRI5 absolute tolerance on z, m (velocity and current tolerances are scaled from it by the
+        time scale); default rtol x 1e-6 m.
+    initial_displacement_m, initial_velocity_m_per_s, initial_current_A : float
+        Initial state (m, m/s, A; the current only in voltage drive with L > 0).
+    t_start_s : float
+        Time of the initial state, s (the drive is evaluated at absolute time).
+    max_steps : int
+        Step budget of the adaptive method.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    InputError
+        Bad arguments, or the motion diverged / left the k_em table (the message says when and why).
+    """
+    if not isinstance(model, Model):
+        raise InputError(f"simulate: model expected a resonator.Model, got {type(model).__name__}")
+    if not isinstance(drive, Drive):
+        raise InputError(f"simulate: drive expected one of {[c.__name__ for c in Drive]}, got {type(drive).__name__}")
+    if method not in METHODS:
+        raise InputError(f"simulate: method expected one of {METHODS}, got {method!r}")
+    if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0.0):
+        raise InputError(f"simulate: duration_s expected a finite number > 0, got {duration_s!r}")
+    for name, val in (("initial_displacement_m", initial_displacement_m),
+                      ("initial_velocity_m_per_s", initial_velocity_m_per_s),
+                      ("initial_current_A", initial_current_A), ("t_start_s", t_start_s)):
+        if not math.isfinite(float(val)):
+            raise InputError(f"simulate: {name} expected a finite number, got {val!r}")
+    mode = _mode(model, drive)
+    p = model.pack()
+    d = drive.pack()
+    zlo, zhi, zlim = motion_limits_m(model)
+    if not (zlo <= initial_displacement_m <= zhi):
+        raise InputError(f"simulate: initial_displacement_m = {initial_displacement_m:g} m is outside the "
+                         f"k_em table range [{zlo:.4g}, {zhi:.4g}] m")
+    y0 = np.zeros(K.N_STATE)
+    y0[K.Y_Z] = initial_displacement_m
+    y0[K.Y_V] = initial_velocity_m_per_s
+    if mode == K.MODE_VOLTAGE:
+        y0[K.Y_I] = initial_current_A
+    t_scale = _time_scale_s(model, drive)
+    stiff = model.inductance_H / model.resistance_ohm if mode == K.MODE_VOLTAGE else math.inf
+
+    if method == "rk4":
+        if step_s is None:
+            if not (isinstance(steps_per_period, (int, np.integer)) and steps_per_period >= 4):
+                raise InputError(f"simulate: steps_per_period expected an integer >= 4, got {steps_per_period!r}")
+            step_s = min(t_scale / steps_per_period, STIFF_STEP_FRACTION * stiff)
+        if not (math.isfinite(step_s) and step_s > 0.0):
+            raise InputError(f"simulate: step_s expected a finite number > 0, got {step_s!r}")
+        interval = step_s if sample_interval_s is None else float(sample_interval_s)
+        if not (math.isfinite(interval) and interval > 0.0):
+            raise InputError(f"simulate: sample_interval_s expected > 0, got {sample_interval_s!r}")
+        every = max(1, int(round(interval / step_s)))
+        h = interval / every if sample_interval_s is not None else step_s
+        n_steps = int(math.ceil(duration_s / h - 1e-9))
+        n_steps = max(every, (n_steps + every - 1) // every * every)
+        out = np.zeros((n_steps // every + 1, K.N_STATE))
+        status, done = K.integrate_rk4(y0, float(t_start_s), h, n_steps, every, p, d, mode, zlo, zhi, zlim, out)
+        if status != K.ST_OK:
+            raise InputError("simulate: " + divergence_message(status, t_start_s + done * h, model))
+        t = t_start_s + h * every * np.arange(out.shape[0])
+        steps, rejected = n_steps, 0
+    else:
+        interval = t_scale / DEFAULT_SAMPLES_PER_PERIOD if sample_interval_s is None else float(sample_interval_s)
+        if not (math.isfinite(interval) and interval > 0.0):
+            raise InputError(f"simulate: sample_interval_s expected > 0, got {sample_interval_s!r}")
+        if not (math.isfinite(rtol) and 1e-15 <= rtol < 1.0):
+            raise InputError(f"simulate: rtol expected in [1e-15, 1), got {rtol!r}")
+        n_out = int(math.floor(duration_s / interval + 1e-9)) + 1
+        t = t_start_s + interval * np.arange(n_out)
+        if t[-1] < t_start_s + duration_s * (1 - 1e-12):
+            t = np.append(t, t_start_s + duration_s)
+        atol_z = rtol * 1e-6 if atol_m is None else float(atol_m)
+        if not (math.isfinite(atol_z) and atol_z > 0.0):
+            raise InputError(f"simulate: atol_m expected > 0, got {atol_m!r}")
+        omega = 2.0 * math.pi / t_scale
+        # current tolerance from the force it makes: k_em·δi ~ k·δz
+        kem = max(abs(model.kem_rest_N_per_A), 1e-12)
+        atol = np.array([atol_z, atol_z * omega, atol_z * model.stiffness_N_per_m / kem])
+        out = np.zeros((t.shape[0], K.N_STATE))
+        h0 = min(t_scale / 100.0, stiff)
+        status, steps, rejected, t_fail = K.integrate_dopri5(y0, float(t_start_s), t, h0, float(rtol), atol,
+                                                             int(max_steps), p, d, mode, zlo, zhi, zlim, out)
+        if status != K.ST_OK:
+            raise InputError("simulate: " + divergence_message(status, t_fail, model))
+    z = out[:, K.Y_Z].copy()
+    v = out[:, K.Y_V].copy()
+    current = np.empty(t.shape[0])
+    voltage = np.empty(t.shape[0])
+    K.coil_outputs(t, out, p, d, mode, current, voltage)
+    kem = K.gain_array(z, p)
+    energies = {name: out[:, idx].copy() for name, idx in (
+        ("source", K.Q_SOURCE), ("joule", K.Q_JOULE), ("damping", K.Q_DAMP),
+        ("quadratic_damping", K.Q_C2), ("friction", K.Q_FC), ("mgy", K.Q_MGY))}
+    return SimulationResult(
+        time_s=t, displacement_m=z, velocity_m_per_s=v, current_A=current, voltage_V=voltage,
+        kem_N_per_A=kem, force_N=kem * current, energy_J=energies, drive_mode=_MODE_NAMES[mode],
+        method=method, steps=int(steps), rejected_steps=int(rejected), status="ok",
+        message=(f"{method}: {int(steps)} steps ({int(rejected)} rejected), {t.shape[0]} samples over "
+                 f"{duration_s:g} s, {_MODE_NAMES[mode]} drive, max |z| = {np.max(np.abs(z)):.4g} m"),
+        model=model,
+    )

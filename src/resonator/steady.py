@@ -1,0 +1,399 @@
+"""Layer 2: time-domain steady-state frequency sweeps (the paper's Fig. 8/10 experiment, simulated).
+
+For each drive level (sinusoidal current of rms I: i = sqrt(2) I sin(2π f t)) and direction, the
+frequencies are visited in order with the state (z, ż at drive phase 0) carried from one frequency
+to the next — as in a slow experimental sweep — so the Duffing jumps and the up/down hysteresis
+appear. At each frequency, RK4 periods (``steps_per_period`` steps each) are integrated until the
+cycle-to-cycle change of the state, in the energy norm ``sqrt((ω_n δz)² + δż²) / (ω_n A)``, and its
+geometric extrapolation to the periodic orbit (``e·r/(1−r)``, r the measured contraction per period)
+are both below ``tol``; then one more period is recorded and analysed:
+
+* amplitude: half peak-to-peak of the trigonometric interpolant of the recorded samples (extrema
+  refined by Newton, so it is not limited by the sample spacing);
+* DC offset, harmonics 1..H as ``z_h(t) = A_h sin(h·2πft + φ_h)`` — ``phase_rad`` is φ_1, the phase
+  of the displacement fundamental relative to the drive current (≈ 0 far below resonance, −π/2 at
+  resonance, → −π above);
+* cycle-mean powers of the source, R_b, the gyrator and every mechanical dissipator.
+
+Accuracy: with 64 steps/period the amplitude is within ~2e-5 (linear, closed form) and ~8e-5 (Duffing
+with the k_em table, vs 512 steps/period) of the exact steady state. Smoothed Coulomb friction is the
+exception: its reversal (width ~v_s/|z̈|) is far shorter than a step at the default v_s = 1e-4 m/s, and the
+fixed-step error grows to ~3e-3 (Fc = 20 µN; 2e-5 at v_s = 1e-2 m/s) — raise ``steps_per_period`` or v_s,
+or use the harmonic balance, when friction matters at that level.
+
+Independent sweeps (levels × directions) run in parallel on all cores (numba ``prange``;
+``parallel=False`` runs the same kernel on one thread).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numba
+import numpy as np
+
+from emfield.errors import InputError
+from resonator import _kernels as K
+from resonator.model import Model
+from resonator.simulate import divergence_message, motion_limits_m
+
+__all__ = ["sweep", "sweep_hb_result", "SweepResult", "DIRECTIONS", "SWEEP_CSV_COLUMNS", "Jump"]
+
+DIRECTIONS = ("up", "down", "both")
+SWEEP_CSV_COLUMNS = ("frequency_Hz", "current_rms_A", "amplitude_m", "sweep", "phase_rad", "offset_m")
+DEFAULT_STEPS_PER_PERIOD = 64   # RK4 phase error per period ~5e-6 rad: amplitude error ~2e-5 at Q = 13
+DEFAULT_TOL = 1e-5              # estimated relative distance to the periodic orbit
+DEFAULT_MIN_CYCLES = 3
+DEFAULT_MAX_CYCLES = 5000
+DEFAULT_HARMONICS = 5
+JUMP_THRESHOLD = 0.25           # relative amplitude change between neighbours that counts as a jump
+SQRT2 = math.sqrt(2.0)
+
+
+@dataclass(frozen=True)
+class Jump:
+    """A jump of the steady-state amplitude between two neighbouring frequencies of one sweep."""
+
+    current_rms_A: float
+    sweep: str
+    frequency_from_Hz: float
+    frequency_to_Hz: float
+    amplitude_from_m: float
+    amplitude_to_m: float
+
+
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """Steady-state sweep results; arrays are indexed [level, direction, frequency (ascending)].
+
+    Attributes
+    ----------
+    frequency_Hz : ndarray (nf,)
+        Frequencies, ascending, Hz.
+    current_rms_A : ndarray (na,)
+        Drive levels (rms of the sinusoidal current), A.
+    directions : tuple of str
+        'up' and/or 'down'.
+    amplitude_m, offset_m, phase_rad : ndarray (na, nd, nf)
+        Half peak-to-peak displacement (m), mean displacement (m), fundamental phase vs drive (rad).
+    harmonic_amplitude_m, harmonic_phase_rad : ndarray (na, nd, nf, H)
+        Harmonics 1..H of z: z_h = A_h sin(h ω t + φ_h).
+    power_W : dict of str -> ndarray (na, nd, nf)
+        Cycle means: 'source' <U i>, 'joule' <R_b i²>, 'mgy' <k_em ż i>, 'damping' <R_eq ż²>,
+        'quadratic_damping' <c2|ż|³>, 'friction' <Fc tanh(ż/v_s) ż>, W.
+    cycles : ndarray of int (na, nd, nf)
+        Periods integrated per point.
+    converged : ndarray of bool (na, nd, nf)
+        Cycle-to-cycle convergence reached within max_cycles.
+    error_estimate : ndarray (na, nd, nf)
+        Estimated relative distance of the analysed cycle from the periodic orbit.
+    final_state : ndarray (na, nd, 2)
+        (z, ż) at drive phase 0 after the last frequency of each sweep (m, m/s): a steady state
+        to continue from.
+    method : str
+        'time' (this engine) or 'hb'.
+    status : str
+        'ok' or 'not_converged' (some points hit max_cycles; their values are the last cycle's).
+    message : str
+        Summary.
+    model : Model
+        The swept model.
+    """
+
+    frequency_Hz: np.ndarray
+    current_rms_A: np.ndarray
+    directions: tuple
+    amplitude_m: np.ndarray
+    offset_m: np.ndarray
+    phase_rad: np.ndarray
+    harmonic_amplitude_m: np.ndarray
+    harmonic_phase_rad: np.ndarray
+    power_W: dict
+    cycles: np.ndarray
+    converged: np.ndarray
+    error_estimate: np.ndarray
+    final_state: np.ndarray
+    method: str
+    status: str
+    message: str
+    model: Any = field(repr=False, default=None)
+
+    def rows(self):
+        """Rows (frequency_Hz, current_rms_A, amplitude_m, sweep, phase_rad, offset_m) in sweep order."""
+        for a, level in enumerate(self.current_rms_A):
+            for d, name in enumerate(self.directions):
+                order = range(len(self.frequency_Hz)) if name == "up" else range(len(self.frequency_Hz) - 1, -1, -1)
+                for j in order:
+                    yield (float(self.frequency_Hz[j]), float(level), float(self.amplitude_m[a, d, j]), name,
+                           float(self.phase_rad[a, d, j]), float(self.offset_m[a, d, j]))
+
+    def to_csv(self, path) -> Path:
+        """Write the measured-sweep schema (``frequency_Hz,current_rms_A,amplitude_m,sweep,phase_rad,offset_m``)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lines = [",".join(SWEEP_CSV_COLUMNS)]
+        for f, i, amp, name, ph, off in self.rows():
+            lines.append(f"{f:.10g},{i:.10g},{amp:.10e},{name},{ph:.10f},{off:.10e}")
+        path.write_text("\n".join(lines) + "\n")
+        return path
+
+    def plot(self, path, title: str | None = None) -> Path:
+        """Amplitude vs frequency, one colour per level, up solid / down dashed (PNG)."""
+        from resonator._plotting import plot_sweep
+
+        return plot_sweep(self, path, title=title)
+
+    def jumps(self, threshold: float = JUMP_THRESHOLD) -> list[Jump]:
+        """Neighbouring points (in sweep order) whose amplitudes differ by more than ``threshold`` (relative)."""
+        out = []
+        for a, level in enumerate(self.current_rms_A):
+            for d, name in enumerate(self.directions):
+                amp = self.amplitude_m[a, d]
+                idx = np.arange(len(amp)) if name == "up" else np.arange(len(amp))[::-1]
+                for j0, j1 in zip(idx[:-1], idx[1:]):
+                    a0, a1 = amp[j0], amp[j1]
+                    if abs(a1 - a0) > threshold * max(a0, a1, 1e-300):
+                        out.append(Jump(float(level), name, float(self.frequency_Hz[j0]),
+                                        float(self.frequency_Hz[j1]), float(a0), float(a1)))
+        return out
+
+    def hysteresis(self) -> np.ndarray:
+        """Per level: max |A_up − A_down| / max A over the band (0 without both directions)."""
+        if set(self.directions) != {"up", "down"}:
+            return np.zeros(len(self.current_rms_A))
+        u = self.directions.index("up")
+        d = self.directions.index("down")
+        diff = np.abs(self.amplitude_m[:, u] - self.amplitude_m[:, d]).max(axis=1)
+        return diff / np.maximum(self.amplitude_m.max(axis=(1, 2)), 1e-300)
+
+    def peak_frequency_Hz(self) -> np.ndarray:
+        """Frequency of the largest amplitude per (level, direction), Hz."""
+        return self.frequency_Hz[np.argmax(self.amplitude_m, axis=2)]
+
+
+def _check_array(name: str, values, positive: bool) -> np.ndarray:
+    a = np.atleast_1d(np.asarray(values, dtype=float))
+    if a.ndim != 1 or a.size == 0:
+        raise InputError(f"sweep: {name} expected a non-empty 1-D sequence of numbers")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"sweep: {name} contains NaN or inf")
+    if positive and np.any(a <= 0.0):
+        raise InputError(f"sweep: {name} expected all > 0, got min {a.min():g}")
+    if not positive and np.any(a < 0.0):
+        raise InputError(f"sweep: {name} expected all >= 0, got min {a.min():g}")
+    return a
+
+
+def sweep(model: Model, frequency_Hz: Sequence[float], current_rms_A: Sequence[float], direction: str = "both",
+          *, steps_per_period: int = DEFAULT_STEPS_PER_PERIOD, tol: float = DEFAULT_TOL,
+          min_cycles: int = DEFAULT_MIN_CYCLES, max_cycles: int = DEFAULT_MAX_CYCLES,
+          harmonics: int = DEFAULT_HARMONICS, parallel: bool = True, accelerate: bool = True,
+          initial_displacement_m: float = 0.0, initial_velocity_m_per_s: float = 0.0) -> SweepResult:
+    """Steady-state response over frequencies × drive levels, up and/or down, state carried.
+
+    Parameters
+    ----------
+    model : Model
+        The actuator + resonator (current drive; with constant coupling and kem_rest_N_per_A = 1 the
+        "current" is a force in N).
+    frequency_Hz : sequence of float
+        Frequencies, Hz (> 0); sorted ascending internally, swept in the requested direction(s).
+    current_rms_A : sequence of float
+        Drive levels, rms of the sinusoidal current, A (>= 0).
+    direction : {'up', 'down', 'both'}
+        Sweep direction(s).
+    steps_per_period : int
+        RK4 steps per drive period (even, >= 16).
+    tol : float
+        Convergence tolerance on the relative distance to the periodic orbit.
+    min_cycles, max_cycles : int
+        Bounds on the periods integrated per frequency before the recorded one.
+    harmonics : int
+        Number of displacement harmonics reported (1..steps_per_period/2 − 1).
+    parallel : bool
+        Run the independent sweeps on all cores.
+    accelerate : bool
+        Shorten transients by secant extrapolation to the (stable) periodic orbit from three
+        cycle-to-cycle differences (see :mod:`resonator._kernels`); the point is still declared by
+        the cycle-to-cycle criterion. False = plain time marching.
+    initial_displacement_m, initial_velocity_m_per_s : float
+        State at the first frequency of every sweep (m, m/s).
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    InputError
+        Bad arguments, or a divergence (softening escape, leaving the k_em table).
+    """
+    if not isinstance(model, Model):
+        raise InputError(f"sweep: model expected a resonator.Model, got {type(model).__name__}")
+    if direction not in DIRECTIONS:
+        raise InputError(f"sweep: direction expected one of {DIRECTIONS}, got {direction!r}")
+    f = np.sort(_check_array("frequency_Hz", frequency_Hz, positive=True))
+    levels = _check_array("current_rms_A", current_rms_A, positive=False)
+    if not (isinstance(steps_per_period, (int, np.integer)) and steps_per_period >= 16 and steps_per_period % 2 == 0):
+        raise InputError(f"sweep: steps_per_period expected an even integer >= 16, got {steps_per_period!r}")
+    if not (isinstance(harmonics, (int, np.integer)) and 1 <= harmonics <= steps_per_period // 2 - 1):
+        raise InputError(f"sweep: harmonics expected an integer in [1, {steps_per_period // 2 - 1}], got {harmonics!r}")
+    if not (math.isfinite(tol) and 0.0 < tol < 1.0):
+        raise InputError(f"sweep: tol expected in (0, 1), got {tol!r}")
+    if not (isinstance(min_cycles, (int, np.integer)) and isinstance(max_cycles, (int, np.integer))
+            and 2 <= min_cycles <= max_cycles):
+        raise InputError(f"sweep: expected integers 2 <= min_cycles <= max_cycles, got {min_cycles!r}, {max_cycles!r}")
+    dirs = ("up", "down") if direction == "both" else (direction,)
+    na, nd, nf = levels.size, len(dirs), f.size
+    freqs = np.empty((na * nd, nf))
+    amps = np.empty(na * nd)
+    for a in range(na):
+        for d, name in enumerate(dirs):
+            freqs[a * nd + d] = f if name == "up" else f[::-1]
+            amps[a * nd + d] = SQRT2 * levels[a]
+    zlo, zhi, zlim = motion_limits_m(model)
+    if not (zlo <= initial_displacement_m <= zhi):
+        raise InputError(f"sweep: initial_displacement_m = {initial_displacement_m:g} m is outside the k_em "
+                         f"table range [{zlo:.4g}, {zhi:.4g}] m")
+    p = model.pack()
+    ns = na * nd
+    scalars = np.zeros((ns, nf, K.N_SCALARS))
+    h_amp = np.zeros((ns, nf, harmonics))
+    h_ph = np.zeros((ns, nf, harmonics))
+    z0 = np.full(ns, float(initial_displacement_m))
+    v0 = np.full(ns, float(initial_velocity_m_per_s))
+    threads = numba.get_num_threads()
+    if not (parallel and ns > 1):
+        numba.set_num_threads(1)
+    try:
+        K.sweep_parallel(p, freqs, amps, int(steps_per_period), float(tol), int(min_cycles), int(max_cycles),
+                         zlo, zhi, zlim, int(harmonics), z0, v0, scalars, h_amp, h_ph, int(K.accel_kind_of(p)),
+                         bool(accelerate))
+    finally:
+        numba.set_num_threads(threads)
+    status = scalars[..., K.S_STATUS].astype(int)
+    bad = (status != K.ST_OK) & (status != K.ST_NOT_CONVERGED)
+    if np.any(bad):
+        s, j = np.argwhere(bad)[0]
+        code = int(status[s, j])
+        level = levels[s // nd]
+        raise InputError(f"sweep: at {level * 1e3:.4g} mA rms, {dirs[s % nd]} sweep, {freqs[s, j]:.6g} Hz: "
+                         + divergence_message(code, 0.0, model).replace(" at t = 0 s", ""))
+
+    def grid(values: np.ndarray) -> np.ndarray:
+        """(ns, nf, ...) in sweep order -> (na, nd, nf, ...) at ascending frequency."""
+        out = values.reshape((na, nd, nf) + values.shape[2:]).copy()
+        for d, name in enumerate(dirs):
+            if name == "down":
+                out[:, d] = out[:, d, ::-1]
+        return out
+
+    sc = grid(scalars)
+    converged = sc[..., K.S_STATUS].astype(int) == K.ST_OK
+    n_bad = int(np.count_nonzero(~converged))
+    total_cycles = int(sc[..., K.S_CYCLES].sum())
+    message = (f"time-domain sweep: {na} level(s) x {nd} direction(s) x {nf} frequencies, "
+               f"{steps_per_period} RK4 steps/period, {total_cycles} periods in total")
+    if n_bad:
+        message += (f"; {n_bad} point(s) did not converge within {max_cycles} periods (values from the last "
+                    f"period; increase max_cycles)")
+    return SweepResult(
+        frequency_Hz=f, current_rms_A=levels, directions=dirs,
+        amplitude_m=sc[..., K.S_AMPLITUDE], offset_m=sc[..., K.S_OFFSET],
+        phase_rad=grid(h_ph)[..., 0], harmonic_amplitude_m=grid(h_amp), harmonic_phase_rad=grid(h_ph),
+        power_W={"source": sc[..., K.S_P_SOURCE], "joule": sc[..., K.S_P_JOULE], "mgy": sc[..., K.S_P_MGY],
+                 "damping": sc[..., K.S_P_DAMP], "quadratic_damping": sc[..., K.S_P_C2],
+                 "friction": sc[..., K.S_P_FC]},
+        cycles=sc[..., K.S_CYCLES].astype(int), converged=converged, error_estimate=sc[..., K.S_ERROR],
+        final_state=np.stack([z0, v0], axis=-1).reshape(na, nd, 2),
+        method="time", status="ok" if n_bad == 0 else "not_converged", message=message, model=model,
+    )
+
+
+HB_POWER_SAMPLES = 64  # time samples per period for the cycle-mean powers of an HB solution
+
+
+def sweep_hb_result(model: Model, frequency_Hz: Sequence[float], current_rms_A: Sequence[float],
+                    direction: str = "both") -> SweepResult:
+    """The same sweep by harmonic balance (:func:`resonator.hb.sweep_hb`), as a :class:`SweepResult`.
+
+    Harmonics, phases and offsets come from the HB Fourier series; the cycle-mean powers are
+    evaluated from it on ``HB_POWER_SAMPLES`` points per period. HB uses the drive i = U cos ωt; the
+    reported phases are already in the shared convention (docs/architecture.md) and ``final_state``
+    is given at the phase-0 point of the sin drive used here.
+    """
+    from resonator import hb
+
+    if direction not in DIRECTIONS:
+        raise InputError(f"sweep: direction expected one of {DIRECTIONS}, got {direction!r}")
+    f = np.sort(_check_array("frequency_Hz", frequency_Hz, positive=True))
+    levels = _check_array("current_rms_A", current_rms_A, positive=False)
+    dirs = ("up", "down") if direction == "both" else (direction,)
+    na, nd, nf = levels.size, len(dirs), f.size
+    shape = (na, nd, nf)
+    amp, off, ph = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+    n_harm = hb.REPORTED_HARMONICS
+    h_amp, h_ph = np.zeros(shape + (n_harm,)), np.zeros(shape + (n_harm,))
+    powers = {k: np.zeros(shape) for k in ("source", "joule", "mgy", "damping", "quadratic_damping", "friction")}
+    final = np.zeros((na, nd, 2))
+    p = model.pack()
+    theta = 2.0 * np.pi * np.arange(HB_POWER_SAMPLES) / HB_POWER_SAMPLES
+    messages = []
+    status = "ok"
+    for a, level in enumerate(levels):
+        u_peak = SQRT2 * float(level)
+        res = hb.sweep_hb(model, u_peak, f, direction)
+        if res.status in ("escaped", "out_of_table"):
+            raise InputError(f"sweep (hb): at {level * 1e3:.4g} mA rms: {res.message}")
+        if res.status != "ok":
+            status = "not_converged"
+            messages.append(res.message)
+        for d, name in enumerate(dirs):
+            sel = np.flatnonzero(res.sweep == name)
+            fj = res.frequency_Hz[sel]
+            idx = np.searchsorted(f, fj)
+            amp[a, d, idx] = res.amplitude_m[sel]
+            off[a, d, idx] = res.offset_m[sel]
+            ph[a, d, idx] = res.phase_rad[sel]
+            h_amp[a, d, idx] = res.harmonic_amplitude_m[sel]
+            h_ph[a, d, idx] = res.harmonic_phase_rad[sel]
+            for row, j in zip(sel, idx):
+                c = res.coefficients_m[row]
+                w = 2.0 * np.pi * f[j]
+                z = np.full_like(theta, c[0])
+                v = np.zeros_like(theta)
+                for hh in range(1, (c.shape[0] - 1) // 2 + 1):
+                    ak, bk = c[2 * hh - 1], c[2 * hh]
+                    z += ak * np.cos(hh * theta) + bk * np.sin(hh * theta)
+                    v += hh * w * (bk * np.cos(hh * theta) - ak * np.sin(hh * theta))
+                i = u_peak * np.cos(theta)
+                g = K.gain_array(z, p)
+                powers["joule"][a, d, j] = np.mean(model.resistance_ohm * i * i)
+                powers["mgy"][a, d, j] = np.mean(g * v * i)
+                powers["source"][a, d, j] = powers["joule"][a, d, j] + powers["mgy"][a, d, j]
+                powers["damping"][a, d, j] = np.mean(model.damping_N_s_per_m * v * v)
+                powers["quadratic_damping"][a, d, j] = np.mean(model.quadratic_damping_N_s2_per_m2 * np.abs(v) ** 3)
+                if model.coulomb_force_N:
+                    powers["friction"][a, d, j] = np.mean(
+                        model.coulomb_force_N * np.tanh(v / model.coulomb_smoothing_m_per_s) * v)
+            if sel.size:
+                c = res.coefficients_m[sel[-1]]
+                w = 2.0 * np.pi * fj[-1]
+                t0 = -0.5 * np.pi  # sin-drive phase 0 = cos-drive phase -π/2
+                hs = np.arange(1, (c.shape[0] - 1) // 2 + 1)
+                final[a, d, 0] = c[0] + np.sum(c[1::2] * np.cos(hs * t0) + c[2::2] * np.sin(hs * t0))
+                final[a, d, 1] = np.sum(hs * w * (c[2::2] * np.cos(hs * t0) - c[1::2] * np.sin(hs * t0)))
+            if sel.size < nf:
+                status = "not_converged"
+    ok = np.ones(shape, dtype=bool) if status == "ok" else amp > 0
+    message = (f"harmonic-balance sweep: {na} level(s) x {nd} direction(s) x {nf} frequencies"
+               + ("; " + "; ".join(messages) if messages else ""))
+    return SweepResult(
+        frequency_Hz=f, current_rms_A=levels, directions=dirs, amplitude_m=amp, offset_m=off, phase_rad=ph,
+        harmonic_amplitude_m=h_amp, harmonic_phase_rad=h_ph, power_W=powers,
+        cycles=np.zeros(shape, dtype=int), converged=ok, error_estimate=np.zeros(shape), final_state=final,
+        method="hb", status=status, message=message, model=model,
+    )

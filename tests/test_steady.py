@@ -1,0 +1,135 @@
+"""Time-domain steady-state sweeps: closed form, hysteresis, parallel = serial, errors, CSV."""
+
+import math
+
+import numpy as np
+import pytest
+
+from emfield.errors import InputError
+from resonator.model import Model
+from resonator.steady import SWEEP_CSV_COLUMNS, sweep
+from _resonator_helpers import analytic_table, paper_mechanics
+
+KEM = -0.0042  # ~ the paper prototype's k_em at the 0.55 mm rest offset, N/A
+
+
+def _closed_form(m, f, i_rms):
+    w = 2 * np.pi * f
+    den = (m.stiffness_N_per_m - m.mass_kg * w ** 2) + 1j * m.damping_N_s_per_m * w
+    return m.kem_rest_N_per_A * math.sqrt(2) * i_rms / den  # complex amplitude vs sin(ωt)
+
+
+def test_linear_steady_state_matches_closed_form():
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM))
+    f = np.array([200.0, 250.0, 262.0, 267.0, 272.0, 300.0, 350.0])
+    res = sweep(m, f, [0.02, 0.06], "both", steps_per_period=256, tol=1e-10)
+    assert res.status == "ok" and res.converged.all()
+    for a, i_rms in enumerate([0.02, 0.06]):
+        zc = _closed_form(m, f, i_rms)
+        for d in range(2):
+            assert np.max(np.abs(res.amplitude_m[a, d] / np.abs(zc) - 1)) <= 1e-6
+            ph = np.angle(zc)  # z = |Z| sin(ωt + arg Z)
+            assert np.max(np.abs(np.angle(np.exp(1j * (res.phase_rad[a, d] - ph))))) <= 1e-6
+            assert np.max(np.abs(res.offset_m[a, d])) <= 1e-9 * np.abs(zc).max()
+            assert np.max(res.harmonic_amplitude_m[a, d, :, 1:]) <= 1e-7 * np.abs(zc).max()
+            w = 2 * np.pi * f
+            p_damp = 0.5 * m.damping_N_s_per_m * (w * np.abs(zc)) ** 2
+            assert np.allclose(res.power_W["damping"][a, d], p_damp, rtol=1e-6)
+            assert np.allclose(res.power_W["mgy"][a, d], p_damp, rtol=1e-5)
+            assert np.allclose(res.power_W["joule"][a, d], 0.075 * i_rms ** 2, rtol=1e-12)
+
+
+def test_default_accuracy_is_better_than_1e_4():
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM))
+    f = np.linspace(200.0, 350.0, 61)
+    res = sweep(m, f, [0.06], "up")
+    assert np.max(np.abs(res.amplitude_m[0, 0] / np.abs(_closed_form(m, f, 0.06)) - 1)) < 1e-4
+
+
+def test_hysteresis_duffing_present_linear_absent():
+    f = np.linspace(200.0, 350.0, 76)
+    lin = Model(**paper_mechanics(kem_rest_N_per_A=KEM))
+    duf = lin.replace(cubic_stiffness_N_per_m3=126e6)
+    r_lin = sweep(lin, f, [0.08], "both")
+    r_duf = sweep(duf, f, [0.08], "both")
+    assert r_lin.hysteresis()[0] < 1e-4 and not r_lin.jumps()
+    assert r_duf.hysteresis()[0] > 0.3
+    jumps = {j.sweep: j for j in r_duf.jumps()}
+    assert set(jumps) == {"up", "down"}
+    # hardening: the up sweep jumps down at a higher frequency than the down sweep jumps up
+    assert jumps["up"].frequency_from_Hz > jumps["down"].frequency_from_Hz + 5.0
+    assert jumps["up"].amplitude_to_m < jumps["up"].amplitude_from_m
+    assert jumps["down"].amplitude_to_m > jumps["down"].amplitude_from_m
+    # the resonance moved up with amplitude (backbone of a hardening spring)
+    assert r_duf.peak_frequency_Hz()[0, 0] > r_lin.peak_frequency_Hz()[0, 0] + 20.0
+
+
+def test_parallel_equals_serial_and_table_mode():
+    f = np.linspace(240.0, 300.0, 25)
+    tab = analytic_table()
+    m = Model(**paper_mechanics(coupling="table", table=tab, rest_offset_m=0.3e-3,
+                                cubic_stiffness_N_per_m3=126e6, kem_rest_N_per_A=0.02))
+    r_par = sweep(m, f, [0.02, 0.05], "both", parallel=True)
+    r_ser = sweep(m, f, [0.02, 0.05], "both", parallel=False)
+    assert np.array_equal(r_par.amplitude_m, r_ser.amplitude_m)
+    assert np.array_equal(r_par.power_W["source"], r_ser.power_W["source"])
+    # k_em varies with z: a DC offset and even harmonics appear that constant coupling lacks
+    const = sweep(m.replace(coupling="constant", table=None, kem_rest_N_per_A=float(tab.kem_at(0.3e-3)[0])),
+                  f, [0.05], "up")
+    assert np.max(np.abs(r_par.offset_m[1, 0])) > 100 * np.max(np.abs(const.offset_m[0, 0])) + 1e-12
+    assert np.max(r_par.harmonic_amplitude_m[1, 0, :, 1]) > 1e-4 * np.max(r_par.amplitude_m[1, 0])
+
+
+def test_power_balance_per_point():
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM, cubic_stiffness_N_per_m3=126e6,
+                                quadratic_damping_N_s2_per_m2=1e-3))
+    res = sweep(m, np.linspace(250.0, 300.0, 11), [0.06], "up", tol=1e-9, steps_per_period=128)
+    pw = res.power_W
+    # all mechanical input power is dissipated in steady state
+    diss = pw["damping"] + pw["quadratic_damping"] + pw["friction"]
+    assert np.allclose(pw["mgy"], diss, rtol=1e-5)
+    assert np.allclose(pw["source"], pw["joule"] + pw["mgy"], rtol=1e-12)
+
+
+def test_divergence_and_bad_input():
+    soft = Model(**paper_mechanics(kem_rest_N_per_A=0.02, cubic_stiffness_N_per_m3=-2e8))
+    with pytest.raises(InputError, match="softening escape"):
+        sweep(soft, np.linspace(200.0, 300.0, 20), [0.3], "down")
+    m = Model(**paper_mechanics())
+    with pytest.raises(InputError, match="direction"):
+        sweep(m, [260.0], [0.01], "sideways")
+    with pytest.raises(InputError, match="frequency_Hz"):
+        sweep(m, [0.0, 260.0], [0.01])
+    with pytest.raises(InputError, match="steps_per_period"):
+        sweep(m, [260.0], [0.01], steps_per_period=15)
+
+
+def test_not_converged_is_reported():
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM))
+    res = sweep(m, [267.0], [0.06], "up", max_cycles=3, tol=1e-12)
+    assert res.status == "not_converged" and not res.converged.any()
+    assert "did not converge" in res.message
+    assert np.all(np.isfinite(res.amplitude_m))
+
+
+def test_csv_rows_in_sweep_order(tmp_path):
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM))
+    res = sweep(m, [250.0, 260.0, 270.0], [0.01, 0.02], "both")
+    lines = res.to_csv(tmp_path / "s.csv").read_text().splitlines()
+    assert lines[0] == ",".join(SWEEP_CSV_COLUMNS)
+    rows = [ln.split(",") for ln in lines[1:]]
+    assert len(rows) == 12
+    assert [r[3] for r in rows[:6]] == ["up"] * 3 + ["down"] * 3
+    assert [float(r[0]) for r in rows[:6]] == [250, 260, 270, 270, 260, 250]
+    assert float(rows[0][2]) == pytest.approx(res.amplitude_m[0, 0, 0], rel=1e-9)
+
+
+def test_extrapolation_changes_speed_not_results():
+    """The secant acceleration of transients gives the same steady states, jumps and hysteresis."""
+    f = np.linspace(240.0, 340.0, 51)
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM, cubic_stiffness_N_per_m3=126e6))
+    fast = sweep(m, f, [0.03, 0.08], "both", tol=1e-7)
+    slow = sweep(m, f, [0.03, 0.08], "both", tol=1e-7, accelerate=False)
+    assert np.max(np.abs(fast.amplitude_m / slow.amplitude_m - 1)) < 1e-5
+    assert [(j.sweep, j.frequency_from_Hz) for j in fast.jumps()] == [(j.sweep, j.frequency_from_Hz) for j in slow.jumps()]
+    assert fast.cycles.sum() < 0.5 * slow.cycles.sum()
