@@ -67,3 +67,26 @@ def test_bad_input_exit_2(argv, needle, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--frequency", "abc", "--duration", "1"],
+    ["sweep", "--f-start", "1"],
+    ["efficiency"],
+    ["table", "build", "--points", "x"],
+    ["table"],
+])
+def test_usage_errors_are_one_line_exit_2(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and err[0].startswith("fwnav ") and "error:" in err[0] and "--help" in err[0]
+
+
+def test_help_has_one_line_example(capsys):
+    for cmd in (["simulate"], ["sweep"], ["efficiency"], ["table"], ["table", "build"]):
+        with pytest.raises(SystemExit):
+            main(cmd + ["--help"])
+        out = capsys.readouterr().out
+        assert sum(line.startswith("example: fwnav ") for line in out.splitlines()) == 1, cmd

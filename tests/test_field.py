@@ -6,7 +6,7 @@ import magpylib as magpy
 import numpy as np
 
 from _elliptic_reference import dipole_field, magnet_field
-from emfield import Magnet, paper_prototype
+from emfield import InputError, Magnet, paper_prototype
 from emfield.field import magnet_field_rz, magnet_field_xyz
 
 
@@ -55,3 +55,13 @@ def test_br_odd_in_z():
     up, down = magnet_field_rz(m, rho, z), magnet_field_rz(m, rho, -z)
     np.testing.assert_allclose(up.br_T, -down.br_T, rtol=1e-13)
     np.testing.assert_allclose(up.bz_T, down.bz_T, rtol=1e-13)
+
+
+def test_field_result_status_and_non_finite_points():
+    mag = paper_prototype().magnet
+    res = magnet_field_rz(mag, np.array([1e-3]), np.array([2e-3]))
+    assert res.status == "ok" and "1 point" in res.message
+    import pytest
+
+    with pytest.raises(InputError, match="r_m, z_m"):
+        magnet_field_rz(mag, np.array([float("nan")]), np.array([2e-3]))

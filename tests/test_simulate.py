@@ -216,3 +216,20 @@ def test_plots_are_png(tmp_path):
              power_ledger(model, 0.06, 267.0, cycles=1).plot(tmp_path / "led.png")]
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_drive_mixins_validate_and_pack_both_quantities():
+    """Current and voltage drives share one implementation: same packing, own field names in errors."""
+    from resonator.drive import VoltageMultisine
+
+    assert np.array_equal(CurrentSine(0.1, 200.0, 0.3, 0.01).pack(), VoltageSine(0.1, 200.0, 0.3, 0.01).pack())
+    assert VoltageSine(1.0, 250.0).period_s == pytest.approx(1 / 250.0) and VoltageSine(1.0, 250.0).peak == math.sqrt(2)
+    assert np.array_equal(CurrentMultisine([1.0, 2.0], [10.0, 20.0]).pack(),
+                          VoltageMultisine([1.0, 2.0], [10.0, 20.0]).pack())
+    assert np.array_equal(CurrentWaveform([0.0, 1.0], [0.0, 2.0]).pack(), VoltageWaveform([0.0, 1.0], [0.0, 2.0]).pack())
+    with pytest.raises(InputError, match="VoltageSine: voltage_rms_V expected >= 0"):
+        VoltageSine(-1.0, 100.0)
+    with pytest.raises(InputError, match="CurrentMultisine: current_peak_A expected a 1-D sequence"):
+        CurrentMultisine(["a"], [1.0])
+    with pytest.raises(InputError, match="VoltageWaveform: voltage_V contains NaN"):
+        VoltageWaveform([0.0, 1.0], [0.0, float("nan")])

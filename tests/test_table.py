@@ -92,3 +92,12 @@ def test_identity_depends_on_content_only():
 def test_bad_build_arguments(kwargs, pattern):
     with pytest.raises(InputError, match=pattern):
         table_spec(paper_prototype(), **kwargs)
+
+
+@pytest.mark.parametrize("bad", [float("nan"), [0.0, float("inf")], "x"])
+def test_kem_at_rejects_non_finite_offsets(table, bad):
+    """Never NaN out: a NaN/inf/non-numeric offset is an InputError naming s_m."""
+    with pytest.raises(InputError, match="s_m"):
+        table.kem_at(bad)
+    with pytest.raises(InputError, match="s_m"):
+        table.slope_at(bad)

@@ -30,38 +30,7 @@ _CEL_TOL = 1.5e-8  # ~sqrt(machine epsilon): one more quadratic step reaches ful
 _CEL_MAX_ITER = 60
 
 
-@njit(cache=True)
-def cel(kc, p, c, s):
-    """Bulirsch's cel(kc, p, c, s) = int_0^{pi/2} (c cos^2 + s sin^2) / ((cos^2 + p sin^2) sqrt(cos^2 + kc^2 sin^2)); p > 0, kc != 0."""
-    k = abs(kc)
-    pp = math.sqrt(p)
-    cc = c
-    ss = s / pp
-    em = 1.0
-    f = cc
-    cc = cc + ss / pp
-    g = k / pp
-    ss = 2.0 * (ss + f * g)
-    pp = g + pp
-    g = em
-    em = k + em
-    kk = k
-    it = 0
-    while abs(g - k) > g * _CEL_TOL and it < _CEL_MAX_ITER:
-        k = 2.0 * math.sqrt(kk)
-        kk = k * em
-        f = cc
-        cc = cc + ss / pp
-        g = kk / pp
-        ss = 2.0 * (ss + f * g)
-        pp = g + pp
-        g = em
-        em = k + em
-        it += 1
-    return 0.5 * math.pi * (ss + cc * em) / (em * (em + pp))
-
-
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cel_pair(kc, p, c1, s1, c2, s2):
     """cel(kc, p, c1, s1) and cel(kc, p, c2, s2) in one pass (the iteration is linear in (c, s))."""
     k = abs(kc)
@@ -99,6 +68,13 @@ def _cel_pair(kc, p, c1, s1, c2, s2):
         it += 1
     scale = 0.5 * math.pi / (em * (em + pp))
     return (ss1 + cc1 * em) * scale, (ss2 + cc2 * em) * scale
+
+
+@njit(cache=True)
+def cel(kc, p, c, s):
+    """Bulirsch's cel(kc, p, c, s) = int_0^{pi/2} (c cos^2 + s sin^2) / ((cos^2 + p sin^2) sqrt(cos^2 + kc^2 sin^2)); p > 0, kc != 0."""
+    # one channel of the pair; LLVM drops the unused second channel after inlining
+    return _cel_pair(kc, p, c, s, 0.0, 0.0)[0]
 
 
 @njit(cache=True)

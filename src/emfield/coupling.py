@@ -190,7 +190,9 @@ class MethodComparison:
     s_m: np.ndarray
     per_turn_N_per_A: np.ndarray
     sliding_N_per_A: np.ndarray
-    relative_difference: np.ndarray  # sliding/per_turn - 1
+    relative_difference: np.ndarray  # sliding/per_turn - 1, dimensionless
+    status: str = "ok"
+    message: str = ""
 
 
 def compare_methods(device: Device, s_m, quadrature: int = 3) -> MethodComparison:
@@ -199,7 +201,8 @@ def compare_methods(device: Device, s_m, quadrature: int = 3) -> MethodCompariso
     sl = compute_coupling(device, s_m, "sliding_average", quadrature, "inner")
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(pt.kem_N_per_A != 0.0, sl.kem_N_per_A / pt.kem_N_per_A - 1.0, 0.0)
-    return MethodComparison(pt.s_m, pt.kem_N_per_A, sl.kem_N_per_A, rel)
+    return MethodComparison(pt.s_m, pt.kem_N_per_A, sl.kem_N_per_A, rel,
+                            message=f"{rel.size} offsets: max |sliding/per_turn - 1| = {np.max(np.abs(rel)):.3g}")
 
 
 def wire_length_m(coil: Coil, turn_radius: str = "centre") -> float:

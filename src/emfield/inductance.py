@@ -116,7 +116,9 @@ class InductanceReport:
     reactance_ohm : float
         omega·L, ohm.
     omega_L_over_R : float
-        omega·L / R_b (the paper neglects L: valid when this is << 1).
+        omega·L / R_b, dimensionless (the paper neglects L: valid when this is << 1).
+    status, message : str
+        Always 'ok' (the closed forms cannot fail on a validated coil) and a one-line summary.
     """
 
     inductance_H: float
@@ -126,6 +128,8 @@ class InductanceReport:
     resistance_ohm: float
     reactance_ohm: float
     omega_L_over_R: float
+    status: str = "ok"
+    message: str = ""
 
     def summary(self) -> str:
         """One line for the CLI and the report."""
@@ -163,4 +167,5 @@ def inductance_report(coil, resistance_ohm: float, frequency_Hz: float) -> Induc
         resistance_ohm=float(resistance_ohm),
         reactance_ohm=x,
         omega_L_over_R=x / resistance_ohm,
+        message=f"{len(r)} turns: L = {total:.4g} H, omega·L/R_b = {x / resistance_ohm:.3g} at {frequency_Hz:g} Hz",
     )

@@ -156,14 +156,14 @@ class KemTable:
 
     def kem_at(self, s_m) -> np.ndarray | float:
         """k_em at offsets s_m (m), N/A: cubic Hermite, end value held outside the grid."""
-        s = np.asarray(s_m, dtype=np.float64)
+        s = _offsets(s_m)
         out = kem_interp_array(np.ascontiguousarray(s.ravel()), self.z0_m, self.dz_m,
                                self.kem_N_per_A, self.dkem_dz_N_per_A_m)
         return float(out[0]) if s.ndim == 0 else out.reshape(s.shape)
 
     def slope_at(self, s_m) -> np.ndarray | float:
         """dk_em/ds at offsets s_m (m), N/(A·m); 0 outside the grid."""
-        s = np.asarray(s_m, dtype=np.float64)
+        s = _offsets(s_m)
         out = kem_interp_slope_array(np.ascontiguousarray(s.ravel()), self.z0_m, self.dz_m,
                                      self.kem_N_per_A, self.dkem_dz_N_per_A_m)
         return float(out[0]) if s.ndim == 0 else out.reshape(s.shape)
@@ -200,6 +200,17 @@ class KemTable:
             out["kem_at_rest_N_per_A"] = float(self.kem_at(float(rest_offset_m)))
             out["dkem_dz_at_rest_N_per_A_m"] = float(self.slope_at(float(rest_offset_m)))
         return out
+
+
+def _offsets(s_m) -> np.ndarray:
+    """s_m as a float64 array; InputError for anything non-numeric or non-finite (never NaN out)."""
+    try:
+        s = np.asarray(s_m, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"KemTable: s_m expected numbers in metres, got {s_m!r}") from None
+    if not np.all(np.isfinite(s)):
+        raise InputError("KemTable: s_m expected finite offsets in metres (got NaN or inf)")
+    return s
 
 
 def build_table(device: Device, method: str = "per_turn", quadrature: int = DEFAULT_QUADRATURE,

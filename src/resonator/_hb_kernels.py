@@ -82,19 +82,14 @@ FRICTION_SIGN_RATIO = 0.05
 
 
 @njit(cache=True)
-def _v_tau(x, H, tau):
-    """ṽ = dz/dτ and dṽ/dτ of the series at τ (physical v = ω ṽ)."""
-    d1, d2, d3 = _v_tau3(x, H, tau)
-    return d1, d2
-
-
-@njit(cache=True)
-def _v_tau3(x, H, tau):
-    """ṽ, dṽ/dτ, d²ṽ/dτ² of the series at τ."""
+def _series_derivs(x, H, tau):
+    """z, z_τ, z_ττ, z_τττ of the series x at τ (angle-addition recurrence: two trig calls);
+    ṽ = z_τ is the velocity over ω, so (d1, d2, d3) are ṽ and its first two τ-derivatives."""
     c1 = np.cos(tau)
     s1 = np.sin(tau)
     ck = 1.0
     sk = 0.0
+    z = x[0]
     d1 = 0.0
     d2 = 0.0
     d3 = 0.0
@@ -102,10 +97,11 @@ def _v_tau3(x, H, tau):
         ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
         a = x[2 * k - 1]
         b = x[2 * k]
+        z += a * ck + b * sk
         d1 += k * (b * ck - a * sk)
         d2 -= k * k * (a * ck + b * sk)
         d3 -= k * k * k * (b * ck - a * sk)
-    return d1, d2, d3
+    return z, d1, d2, d3
 
 
 @njit(cache=True)
@@ -123,10 +119,10 @@ def _friction_sign_means(x, omega, H, p, v, Kq, Qc, Qs, Kc, Dc, Ds):
         if (va < 0.0) != (vb < 0.0) or va == 0.0:
             lo = j * h
             hi = lo + h
-            fa, _ = _v_tau(x, H, lo)
+            _, fa, _, _ = _series_derivs(x, H, lo)
             t = lo + h * va / (va - vb) if va != vb else lo
             for it in range(40):            # Newton safeguarded by bisection
-                ft, dt = _v_tau(x, H, t)
+                _, ft, dt, _ = _series_derivs(x, H, t)
                 if (ft < 0.0) == (fa < 0.0):
                     lo = t
                     fa = ft
@@ -149,7 +145,7 @@ def _friction_sign_means(x, omega, H, p, v, Kq, Qc, Qs, Kc, Dc, Ds):
     for i in range(m):
         c0 = cr[i]
         c1 = cr[i + 1] if i + 1 < m else cr[0] + _TWO_PI
-        _, d1, d2 = _v_tau3(x, H, c0)
+        _, _, d1, d2 = _series_derivs(x, H, c0)
         vt0 = d1 * omega                            # dv/dτ at the crossing (physical)
         curv = d2 / d1                              # v_ττ / v_τ
         sgn = 1.0 if vt0 > 0.0 else -1.0            # sign of v on (c0, c1)
@@ -296,6 +292,30 @@ def _assemble(Gs, Gc, f2, kind, omega, m, J):
 # residual and Jacobian
 # ----------------------------------------------------------------------------------------------
 @njit(cache=True)
+def _hill_jacobian(Sc, Ss, Dc, Ds, f2, kind, omega, m, J):
+    """J (N/m) from the Fourier means of the tangent stiffness (Sc, Ss) and damping (Dc, Ds) on
+    the basis (f2, kind): Galerkin matrices G[s], G[c], then J = G[s] + ω G[c] D − m ω² K².
+    Returns G[c] (∂r/∂ω needs it)."""
+    n = J.shape[0]
+    Gs = np.empty((n, n))
+    Gc = np.empty((n, n))
+    _galerkin(Sc, Ss, f2, kind, Gs)
+    _galerkin(Dc, Ds, f2, kind, Gc)
+    _assemble(Gs, Gc, f2, kind, omega, m, J)
+    return Gc
+
+
+@njit(cache=True, inline="always")
+def _assemble_residual(x, omega, m, H, Qc, Qs, r):
+    """r = Fourier means of the internal-minus-drive force plus the inertia term −m ω² k² x_k, N."""
+    r[0] = Qc[0]
+    for k in range(1, H + 1):
+        mk = m * omega * omega * k * k
+        r[2 * k - 1] = 2.0 * Qc[k] - mk * x[2 * k - 1]
+        r[2 * k] = 2.0 * Qs[k] - mk * x[2 * k]
+
+
+@njit(cache=True)
 def _use_sign_friction(v, p):
     """True when friction is on and v_s < FRICTION_SIGN_RATIO·max|v| on the grid."""
     if p[P_FC] == 0.0:
@@ -307,41 +327,12 @@ def _use_sign_friction(v, p):
     return p[P_VSMOOTH] < FRICTION_SIGN_RATIO * vmax
 
 
-@njit(cache=True)
-def hb_residual_sampled(x, omega, U, p, H, ct, st, r):
-    """Residual with every force sampled on the grid (the general AFT path)."""
-    N = ct.shape[1]
-    z = np.empty(N)
-    v = np.empty(N)
-    _signals(x, omega, H, ct, st, z, v)
-    q = np.empty(N)
-    finite = True
-    for j in range(N):
-        q[j] = internal_force(z[j], v[j], p) - gain(z[j], p) * U * ct[1, j]
-        if not np.isfinite(q[j]):
-            finite = False
-    Qc = np.empty(H + 1)
-    Qs = np.empty(H + 1)
-    _fourier(q, H, ct, st, Qc, Qs)
-    m = p[P_MASS]
-    r[0] = Qc[0]
-    for k in range(1, H + 1):
-        mk = m * omega * omega * k * k
-        r[2 * k - 1] = 2.0 * Qc[k] - mk * x[2 * k - 1]
-        r[2 * k] = 2.0 * Qs[k] - mk * x[2 * k]
-    return finite
-
-
-@njit(cache=True)
-def hb_residual(x, omega, U, p, H, ct, st, r):
-    """Harmonic-balance residual r (N) of the series x (m) at ω (rad/s), drive amplitude U."""
-    N = ct.shape[1]
-    z = np.empty(N)
-    v = np.empty(N)
-    _signals(x, omega, H, ct, st, z, v)
-    q = np.empty(N)
-    exact = _use_sign_friction(v, p)
-    if p[P_FC] == 0.0 or exact:
+@njit(cache=True, inline="always")
+def _force_samples(z, v, U, p, ct, q, smooth):
+    """q[j] = internal force minus drive force on the grid, N (smooth: without friction; the branch
+    stays outside the loops, see the friction-free fast path). Returns False if a value is not finite."""
+    N = q.shape[0]
+    if smooth:
         for j in range(N):
             q[j] = smooth_force(z[j], v[j], p) - gain(z[j], p) * U * ct[1, j]
     else:
@@ -351,20 +342,44 @@ def hb_residual(x, omega, U, p, H, ct, st, r):
     for j in range(N):
         if not np.isfinite(q[j]):
             finite = False
+    return finite
+
+
+@njit(cache=True)
+def _residual(x, omega, U, p, H, ct, st, r, allow_exact):
+    """Harmonic-balance residual; friction from its zero-crossing means when allow_exact and
+    v_s is small enough (FRICTION_SIGN_RATIO), else sampled with the other forces."""
+    N = ct.shape[1]
+    z = np.empty(N)
+    v = np.empty(N)
+    _signals(x, omega, H, ct, st, z, v)
+    q = np.empty(N)
+    exact = allow_exact and _use_sign_friction(v, p)
+    finite = _force_samples(z, v, U, p, ct, q, p[P_FC] == 0.0 or exact)
     Qc = np.empty(H + 1)
     Qs = np.empty(H + 1)
     _fourier(q, H, ct, st, Qc, Qs)
     if exact:
         dummy = np.empty(1)
         if not _friction_sign_means(x, omega, H, p, v, H, Qc, Qs, -1, dummy, dummy):
-            return hb_residual_sampled(x, omega, U, p, H, ct, st, r)
+            # no sign change of v on the grid: sample the friction like the other forces
+            finite = _force_samples(z, v, U, p, ct, q, False)
+            _fourier(q, H, ct, st, Qc, Qs)
     m = p[P_MASS]
-    r[0] = Qc[0]
-    for k in range(1, H + 1):
-        mk = m * omega * omega * k * k
-        r[2 * k - 1] = 2.0 * Qc[k] - mk * x[2 * k - 1]
-        r[2 * k] = 2.0 * Qs[k] - mk * x[2 * k]
+    _assemble_residual(x, omega, m, H, Qc, Qs, r)
     return finite
+
+
+@njit(cache=True)
+def hb_residual_sampled(x, omega, U, p, H, ct, st, r):
+    """Residual with every force sampled on the grid (the general AFT path)."""
+    return _residual(x, omega, U, p, H, ct, st, r, False)
+
+
+@njit(cache=True)
+def hb_residual(x, omega, U, p, H, ct, st, r):
+    """Harmonic-balance residual r (N) of the series x (m) at ω (rad/s), drive amplitude U."""
+    return _residual(x, omega, U, p, H, ct, st, r, True)
 
 
 @njit(cache=True)
@@ -411,17 +426,9 @@ def hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds):
         _fourier(q, H, ct, st, Qc, Qs)
         _fourier(c, 2 * H, ct, st, Dc, Ds)
     m = p[P_MASS]
-    r[0] = Qc[0]
-    for k in range(1, H + 1):
-        mk = m * omega * omega * k * k
-        r[2 * k - 1] = 2.0 * Qc[k] - mk * x[2 * k - 1]
-        r[2 * k] = 2.0 * Qs[k] - mk * x[2 * k]
+    _assemble_residual(x, omega, m, H, Qc, Qs, r)
     f2, kind = _basis_full(H)
-    Gs = np.empty((n, n))
-    Gc = np.empty((n, n))
-    _galerkin(Sc, Ss, f2, kind, Gs)
-    _galerkin(Dc, Ds, f2, kind, Gc)
-    _assemble(Gs, Gc, f2, kind, omega, m, J)
+    Gc = _hill_jacobian(Sc, Ss, Dc, Ds, f2, kind, omega, m, J)
     # ∂r/∂ω = −2 m ω K² x + G[c]·(D x)   (v = ω·(D x) on the grid)
     dx = np.zeros(n)
     for k in range(1, H + 1):
@@ -575,12 +582,8 @@ def hb_stability_signs(H, omega, m, Sc, Ss, Dc, Ds):
     kept by :func:`hb_eval`. Both +1 on a stable branch (see the module docstring)."""
     n = 2 * H + 1
     f2, kind = _basis_full(H)
-    Gs = np.empty((n, n))
-    Gc = np.empty((n, n))
     J = np.empty((n, n))
-    _galerkin(Sc, Ss, f2, kind, Gs)
-    _galerkin(Dc, Ds, f2, kind, Gc)
-    _assemble(Gs, Gc, f2, kind, omega, m, J)
+    _hill_jacobian(Sc, Ss, Dc, Ds, f2, kind, omega, m, J)
     return _det_sign(J), _half_det_sign(H, omega, m, Sc, Ss, Dc, Ds)
 
 
@@ -589,12 +592,8 @@ def _half_det_sign(H, omega, m, Sc, Ss, Dc, Ds):
     """sign det of the Hill matrix on half-integer harmonics (period-doubling test)."""
     nh = 2 * H
     f2h, kindh = _basis_half(H)
-    Gs = np.empty((nh, nh))
-    Gc = np.empty((nh, nh))
     Jh = np.empty((nh, nh))
-    _galerkin(Sc, Ss, f2h, kindh, Gs)
-    _galerkin(Dc, Ds, f2h, kindh, Gc)
-    _assemble(Gs, Gc, f2h, kindh, omega, m, Jh)
+    _hill_jacobian(Sc, Ss, Dc, Ds, f2h, kindh, omega, m, Jh)
     b = np.zeros(nh)
     return _lu_solve(Jh, b)
 
@@ -626,26 +625,6 @@ def hill_matrices(x, omega, U, p, H, ct, st):
 # waveform measures
 # ----------------------------------------------------------------------------------------------
 @njit(cache=True)
-def _z_derivs(x, H, tau):
-    """z, z_τ, z_ττ of the series at τ (angle-addition recurrence: two trig calls)."""
-    c1 = np.cos(tau)
-    s1 = np.sin(tau)
-    ck = 1.0
-    sk = 0.0
-    z = x[0]
-    d1 = 0.0
-    d2 = 0.0
-    for k in range(1, H + 1):
-        ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
-        a = x[2 * k - 1]
-        b = x[2 * k]
-        z += a * ck + b * sk
-        d1 += k * (b * ck - a * sk)
-        d2 -= k * k * (a * ck + b * sk)
-    return z, d1, d2
-
-
-@njit(cache=True)
 def waveform_extrema(x, H, ct, st):
     """(max z, min z) over one period of the series (grid search on the AFT samples, then
     Newton on z_τ = 0 bounded to one grid cell)."""
@@ -670,7 +649,7 @@ def waveform_extrema(x, H, ct, st):
         tau = t0
         best = zmax if pass_ == 0 else zmin
         for it in range(8):
-            zz, d1, d2 = _z_derivs(x, H, tau)
+            zz, d1, d2, _ = _series_derivs(x, H, tau)
             if (pass_ == 0 and zz > best) or (pass_ == 1 and zz < best):
                 best = zz
             if d2 == 0.0:
@@ -687,7 +666,7 @@ def waveform_extrema(x, H, ct, st):
                 tau = tn
                 break
             tau = tn
-        zz, d1, d2 = _z_derivs(x, H, tau)
+        zz, d1, d2, _ = _series_derivs(x, H, tau)
         if (pass_ == 0 and zz > best) or (pass_ == 1 and zz < best):
             best = zz
         if pass_ == 0:
@@ -859,16 +838,7 @@ def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws,
     for step in range(max_steps):
         ok = False
         while not ok:
-            yn, ok, its = _corrector(y + ds * tan, tan, U, p, H, ct, st, Lz, Ws, tol, maxit,
-                                     Sc, Ss, Dc, Ds)
-            tn = tan
-            if ok:
-                tn = _tangent(yn, tan, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
-                cosang = 0.0
-                for j in range(n1):
-                    cosang += tn[j] * tan[j]
-                if _norm2(tn) == 0.0 or cosang < 0.94:
-                    ok = False
+            yn, tn, ok, its = _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
             if not ok:
                 ds *= 0.5
                 if ds < 1e-7:
@@ -1113,6 +1083,36 @@ def _corrector(ypred, tan, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds):
     return y, False, maxit
 
 
+# smallest cosine between consecutive arclength tangents: a sharper turn is a too-long step
+_MIN_TANGENT_COSINE = 0.94
+
+
+@njit(cache=True)
+def _corrected(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds):
+    """Corrector from the predictor y + ds·tan, then the tangent there (oriented along tan).
+    Returns (yn, tn, converged, corrector iterations); tn = tan when the corrector failed."""
+    yn, ok, its = _corrector(y + ds * tan, tan, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
+    tn = tan
+    if ok:
+        tn = _tangent(yn, tan, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
+    return yn, tn, ok, its
+
+
+@njit(cache=True)
+def _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds):
+    """One pseudo-arclength step of length ds from (y, tan): predictor, corrector, new tangent.
+    Returns (yn, tn, ok, corrector iterations); ok is False when the corrector failed or the
+    tangent turned too sharply."""
+    yn, tn, ok, its = _corrected(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
+    if ok:
+        cosang = 0.0
+        for j in range(tn.shape[0]):
+            cosang += tn[j] * tan[j]
+        if _norm2(tn) == 0.0 or cosang < _MIN_TANGENT_COSINE:
+            ok = False
+    return yn, tn, ok, its
+
+
 @njit(cache=True)
 def _refine_fold(ya, ta, dsab, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds):
     """Fold between the point ya (tangent ta, ta[ω] > 0 in the march direction) and the point
@@ -1122,11 +1122,9 @@ def _refine_fold(ya, ta, dsab, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, 
     lo = 0.0
     flo = ta[n]
     hi = dsab
-    ypred = ya + hi * ta
-    y, ok, its = _corrector(ypred, ta, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
+    y, th, ok, its = _corrected(ya, ta, hi, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
     if not ok:
         return ya, False
-    th = _tangent(y, ta, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
     fhi = th[n]
     ybest = y
     if flo * fhi > 0.0:
@@ -1134,11 +1132,9 @@ def _refine_fold(ya, ta, dsab, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, 
     side = 0
     for it in range(60):
         sig = (lo * fhi - hi * flo) / (fhi - flo)
-        ypred = ya + sig * ta
-        y, ok, its = _corrector(ypred, ta, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
+        y, ty, ok, its = _corrected(ya, ta, sig, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
         if not ok:
             return ybest, False
-        ty = _tangent(y, ta, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
         fm = ty[n]
         ybest = y
         if abs(fm) < 1e-12 or abs(hi - lo) < 1e-13 * max(1.0, abs(dsab)):
@@ -1212,17 +1208,7 @@ def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max,
             return npts, nfold, ST_MAX_POINTS
         # next point
         while True:
-            ypred = y + ds * tan
-            yn, ok, its = _corrector(ypred, tan, U, p, H, ct, st, Lz, Ws, tol, maxit,
-                                     Sc, Ss, Dc, Ds)
-            tn = tan
-            if ok:
-                tn = _tangent(yn, tan, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
-                cosang = 0.0
-                for j in range(n1):
-                    cosang += tn[j] * tan[j]
-                if _norm2(tn) == 0.0 or cosang < 0.94:
-                    ok = False
+            yn, tn, ok, its = _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
             if ok:
                 break
             ds *= 0.5

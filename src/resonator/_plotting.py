@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+__all__ = ["plot_simulation", "plot_sweep", "plot_ledger"]
+
 DPI = 110
 SIZE_IN = (7.6, 4.4)
 COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000")

@@ -35,6 +35,8 @@ COMMAND_MODULES = (
     "diagnose",
 )
 
+THIRD_PARTY_LOGGERS = ("numba", "matplotlib", "PIL", "h5py", "filelock", "magpylib")
+
 REPORT_URL_HINT = "this is a bug in fwnav; please report it with the command line and the traceback above"
 
 
@@ -63,7 +65,22 @@ def build_parser() -> argparse.ArgumentParser:
     for name in COMMAND_MODULES:
         module = importlib.import_module(f"resonator.commands.{name}")
         module.register(sub)
+    # Usage errors as one line everywhere (exit 2), like any other bad input.
+    from resonator.commands._common import one_line_errors
+
+    for p in (parser, *_all_subparsers(sub)):
+        one_line_errors(p)
     return parser
+
+
+def _all_subparsers(sub) -> list[argparse.ArgumentParser]:
+    found = []
+    for p in dict.fromkeys(sub.choices.values()):
+        found.append(p)
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                found.extend(_all_subparsers(action))
+    return found
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -71,6 +88,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     level = logging.WARNING if args.quiet else (logging.DEBUG if args.verbose else logging.INFO)
     logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr, force=True)
+    # --verbose is fwnav's detail, not the libraries': numba and matplotlib log thousands of lines at DEBUG.
+    for name in THIRD_PARTY_LOGGERS:
+        logging.getLogger(name).setLevel(max(level, logging.WARNING))
     try:
         return int(args.func(args) or EXIT_OK)
     except InputError as exc:

@@ -20,6 +20,8 @@ import numpy as np
 
 from emfield.errors import InputError
 from resonator import _kernels as K
+from resonator._checks import finite_number as _finite
+from resonator._checks import finite_vector as _vector
 
 __all__ = [
     "CurrentSine",
@@ -32,30 +34,6 @@ __all__ = [
 ]
 
 SQRT2 = math.sqrt(2.0)
-
-
-def _finite(where: str, name: str, value, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise InputError(f"{where}: {name} expected a number, got {value!r}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise InputError(f"{where}: {name} expected a finite number, got {value!r}")
-    if positive and x <= 0.0:
-        raise InputError(f"{where}: {name} expected > 0, got {x:g}")
-    if nonneg and x < 0.0:
-        raise InputError(f"{where}: {name} expected >= 0, got {x:g}")
-    return x
-
-
-def _vector(where: str, name: str, values, positive: bool = False) -> np.ndarray:
-    a = np.atleast_1d(np.asarray(values, dtype=float))
-    if a.ndim != 1 or a.size == 0:
-        raise InputError(f"{where}: {name} expected a non-empty 1-D sequence of numbers")
-    if not np.all(np.isfinite(a)):
-        raise InputError(f"{where}: {name} contains NaN or inf")
-    if positive and np.any(a <= 0.0):
-        raise InputError(f"{where}: {name} expected all > 0")
-    return a
 
 
 def _pack_multisine(peak, freq_hz, phase, offset) -> np.ndarray:
@@ -92,16 +70,78 @@ def _check_waveform(where: str, t, u) -> None:
         raise InputError(f"{where}: time_s must be uniformly spaced (resample the waveform first)")
 
 
-class _Periodic:
-    """Mixin: a sine drive has a period (used to choose steps and sample rates)."""
+class _Sine:
+    """Mixin for the single sines: validation, period and packing driven by the subclass field names
+    (``_RMS``, ``_OFFSET``), so current and voltage share one implementation."""
+
+    _RMS: str
+    _OFFSET: str
+
+    def __post_init__(self) -> None:
+        w = type(self).__name__
+        object.__setattr__(self, self._RMS, _finite(w, self._RMS, getattr(self, self._RMS), nonneg=True))
+        object.__setattr__(self, "frequency_Hz", _finite(w, "frequency_Hz", self.frequency_Hz, positive=True))
+        object.__setattr__(self, "phase_rad", _finite(w, "phase_rad", self.phase_rad))
+        object.__setattr__(self, self._OFFSET, _finite(w, self._OFFSET, getattr(self, self._OFFSET)))
 
     @property
     def period_s(self) -> float:
+        """Period of the sinusoid, s (used to choose steps and sample rates)."""
         return 1.0 / self.frequency_Hz
+
+    @property
+    def peak(self) -> float:
+        """Peak amplitude of the sinusoid, A (current) or V (voltage)."""
+        return SQRT2 * getattr(self, self._RMS)
+
+    def pack(self) -> np.ndarray:
+        return _pack_multisine(np.array([self.peak]), np.array([self.frequency_Hz]),
+                               np.array([self.phase_rad]), getattr(self, self._OFFSET))
+
+
+class _Multisine:
+    """Mixin for the sums of sines (field names ``_PEAK``, ``_OFFSET``)."""
+
+    _PEAK: str
+    _OFFSET: str
+
+    def __post_init__(self) -> None:
+        w = type(self).__name__
+        peak = _vector(w, self._PEAK, getattr(self, self._PEAK))
+        freq = _vector(w, "frequency_Hz", self.frequency_Hz, positive=True)
+        phase = np.zeros_like(freq) if self.phase_rad is None else _vector(w, "phase_rad", self.phase_rad)
+        if not (peak.shape == freq.shape == phase.shape):
+            raise InputError(f"{w}: {self._PEAK}, frequency_Hz and phase_rad must have the same length "
+                             f"({peak.size}, {freq.size}, {phase.size})")
+        for name, arr in ((self._PEAK, peak), ("frequency_Hz", freq), ("phase_rad", phase)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, self._OFFSET, _finite(w, self._OFFSET, getattr(self, self._OFFSET)))
+
+    def pack(self) -> np.ndarray:
+        return _pack_multisine(getattr(self, self._PEAK), self.frequency_Hz, self.phase_rad,
+                               getattr(self, self._OFFSET))
+
+
+class _Waveform:
+    """Mixin for the sampled waveforms (value field name ``_VALUES``)."""
+
+    _VALUES: str
+
+    def __post_init__(self) -> None:
+        w = type(self).__name__
+        t = _vector(w, "time_s", self.time_s)
+        u = _vector(w, self._VALUES, getattr(self, self._VALUES))
+        _check_waveform(w, t, u)
+        object.__setattr__(self, "time_s", t)
+        object.__setattr__(self, self._VALUES, u)
+
+    def pack(self) -> np.ndarray:
+        return _pack_waveform(self.time_s, getattr(self, self._VALUES))
 
 
 @dataclass(frozen=True)
-class CurrentSine(_Periodic):
+class CurrentSine(_Sine):
     """Sinusoidal coil current i(t) = sqrt(2)·current_rms_A·sin(2π·frequency_Hz·t + phase_rad) + offset_A.
 
     Parameters
@@ -121,26 +161,12 @@ class CurrentSine(_Periodic):
     phase_rad: float = 0.0
     offset_A: float = 0.0
     quantity = "current"
-
-    def __post_init__(self) -> None:
-        w = "CurrentSine"
-        object.__setattr__(self, "current_rms_A", _finite(w, "current_rms_A", self.current_rms_A, nonneg=True))
-        object.__setattr__(self, "frequency_Hz", _finite(w, "frequency_Hz", self.frequency_Hz, positive=True))
-        object.__setattr__(self, "phase_rad", _finite(w, "phase_rad", self.phase_rad))
-        object.__setattr__(self, "offset_A", _finite(w, "offset_A", self.offset_A))
-
-    @property
-    def peak(self) -> float:
-        """Peak amplitude of the sinusoid, A."""
-        return SQRT2 * self.current_rms_A
-
-    def pack(self) -> np.ndarray:
-        return _pack_multisine(np.array([self.peak]), np.array([self.frequency_Hz]),
-                               np.array([self.phase_rad]), self.offset_A)
+    _RMS = "current_rms_A"
+    _OFFSET = "offset_A"
 
 
 @dataclass(frozen=True)
-class VoltageSine(_Periodic):
+class VoltageSine(_Sine):
     """Sinusoidal terminal voltage U(t) = sqrt(2)·voltage_rms_V·sin(2π f t + phase_rad) + offset_V.
 
     Parameters
@@ -160,38 +186,12 @@ class VoltageSine(_Periodic):
     phase_rad: float = 0.0
     offset_V: float = 0.0
     quantity = "voltage"
-
-    def __post_init__(self) -> None:
-        w = "VoltageSine"
-        object.__setattr__(self, "voltage_rms_V", _finite(w, "voltage_rms_V", self.voltage_rms_V, nonneg=True))
-        object.__setattr__(self, "frequency_Hz", _finite(w, "frequency_Hz", self.frequency_Hz, positive=True))
-        object.__setattr__(self, "phase_rad", _finite(w, "phase_rad", self.phase_rad))
-        object.__setattr__(self, "offset_V", _finite(w, "offset_V", self.offset_V))
-
-    @property
-    def peak(self) -> float:
-        """Peak amplitude of the sinusoid, V."""
-        return SQRT2 * self.voltage_rms_V
-
-    def pack(self) -> np.ndarray:
-        return _pack_multisine(np.array([self.peak]), np.array([self.frequency_Hz]),
-                               np.array([self.phase_rad]), self.offset_V)
-
-
-def _multisine_init(obj, where: str, peak_name: str) -> None:
-    peak = _vector(where, peak_name, getattr(obj, peak_name))
-    freq = _vector(where, "frequency_Hz", obj.frequency_Hz, positive=True)
-    phase = np.zeros_like(freq) if obj.phase_rad is None else _vector(where, "phase_rad", obj.phase_rad)
-    if not (peak.shape == freq.shape == phase.shape):
-        raise InputError(f"{where}: {peak_name}, frequency_Hz and phase_rad must have the same length "
-                         f"({peak.size}, {freq.size}, {phase.size})")
-    for name, arr in ((peak_name, peak), ("frequency_Hz", freq), ("phase_rad", phase)):
-        arr.setflags(write=False)
-        object.__setattr__(obj, name, arr)
+    _RMS = "voltage_rms_V"
+    _OFFSET = "offset_V"
 
 
 @dataclass(frozen=True, eq=False)
-class CurrentMultisine:
+class CurrentMultisine(_Multisine):
     """Sum of sines i(t) = offset_A + Σ current_peak_A[c]·sin(2π frequency_Hz[c] t + phase_rad[c]).
 
     Parameters
@@ -211,17 +211,12 @@ class CurrentMultisine:
     phase_rad: np.ndarray | None = None
     offset_A: float = 0.0
     quantity = "current"
-
-    def __post_init__(self) -> None:
-        _multisine_init(self, "CurrentMultisine", "current_peak_A")
-        object.__setattr__(self, "offset_A", _finite("CurrentMultisine", "offset_A", self.offset_A))
-
-    def pack(self) -> np.ndarray:
-        return _pack_multisine(self.current_peak_A, self.frequency_Hz, self.phase_rad, self.offset_A)
+    _PEAK = "current_peak_A"
+    _OFFSET = "offset_A"
 
 
 @dataclass(frozen=True, eq=False)
-class VoltageMultisine:
+class VoltageMultisine(_Multisine):
     """Sum of sines U(t) = offset_V + Σ voltage_peak_V[c]·sin(2π frequency_Hz[c] t + phase_rad[c]).
 
     Parameters
@@ -241,17 +236,12 @@ class VoltageMultisine:
     phase_rad: np.ndarray | None = None
     offset_V: float = 0.0
     quantity = "voltage"
-
-    def __post_init__(self) -> None:
-        _multisine_init(self, "VoltageMultisine", "voltage_peak_V")
-        object.__setattr__(self, "offset_V", _finite("VoltageMultisine", "offset_V", self.offset_V))
-
-    def pack(self) -> np.ndarray:
-        return _pack_multisine(self.voltage_peak_V, self.frequency_Hz, self.phase_rad, self.offset_V)
+    _PEAK = "voltage_peak_V"
+    _OFFSET = "offset_V"
 
 
 @dataclass(frozen=True, eq=False)
-class CurrentWaveform:
+class CurrentWaveform(_Waveform):
     """Sampled coil current on a uniform time grid (linear interpolation, end values held).
 
     Parameters
@@ -265,20 +255,11 @@ class CurrentWaveform:
     time_s: np.ndarray
     current_A: np.ndarray
     quantity = "current"
-
-    def __post_init__(self) -> None:
-        t = _vector("CurrentWaveform", "time_s", self.time_s)
-        u = _vector("CurrentWaveform", "current_A", self.current_A)
-        _check_waveform("CurrentWaveform", t, u)
-        object.__setattr__(self, "time_s", t)
-        object.__setattr__(self, "current_A", u)
-
-    def pack(self) -> np.ndarray:
-        return _pack_waveform(self.time_s, self.current_A)
+    _VALUES = "current_A"
 
 
 @dataclass(frozen=True, eq=False)
-class VoltageWaveform:
+class VoltageWaveform(_Waveform):
     """Sampled terminal voltage on a uniform time grid (linear interpolation, end values held).
 
     Parameters
@@ -292,16 +273,7 @@ class VoltageWaveform:
     time_s: np.ndarray
     voltage_V: np.ndarray
     quantity = "voltage"
-
-    def __post_init__(self) -> None:
-        t = _vector("VoltageWaveform", "time_s", self.time_s)
-        u = _vector("VoltageWaveform", "voltage_V", self.voltage_V)
-        _check_waveform("VoltageWaveform", t, u)
-        object.__setattr__(self, "time_s", t)
-        object.__setattr__(self, "voltage_V", u)
-
-    def pack(self) -> np.ndarray:
-        return _pack_waveform(self.time_s, self.voltage_V)
+    _VALUES = "voltage_V"
 
 
 Drive = (CurrentSine, CurrentMultisine, CurrentWaveform, VoltageSine, VoltageMultisine, VoltageWaveform)

@@ -521,7 +521,7 @@ def harmonic_balance(model, drive_amplitude, f_start_Hz, f_stop_Hz,
     max_points : int
         Budget of continuation points (status 'max_points' when reached).
     max_step : float
-        Largest arclength step in scaled units (frequency range = 1, peak amplitude = 1).
+        Largest arclength step, dimensionless (scaled units: frequency range = 1, peak amplitude = 1).
 
     Returns
     -------

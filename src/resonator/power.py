@@ -63,6 +63,10 @@ DEFAULT_CYCLES = 4
 TIGHT_RTOL = 1e-12               # DOPRI5 tolerance of the tight ledger (closure <= 1e-9)
 SETTLE_TOL = 1e-10
 TIGHT_SETTLE_STEPS = 1024        # RK4 steps/period of the settling sweep of a tight ledger
+SETTLE_STEPS_RANGE = (64, 512)   # RK4 steps/period of the ordinary settling sweep (clamped steps_per_period)
+DOPRI5_SAMPLES_PER_PERIOD = 512  # output samples/period of DOPRI5 windows (the cycle means are trapezoidal)
+VOLTAGE_RTOL = 1e-10             # DOPRI5 tolerance of an ordinary voltage-drive ledger
+ATOL_PER_RTOL_M = 1e-6           # absolute displacement tolerance per unit rtol, m (µm-scale motion)
 READINGS = ("active", "rms", "amplitude", "reactive", "reactive_magnitude")
 READING_TEXT = {
     "active": "cycle mean of P_I + P_C (the active power; 0 in steady state)",
@@ -114,21 +118,21 @@ class PowerLedger:
     source_energy_J, dissipated_energy_J, stored_energy_change_J : float
         ∫P_source, ∫P_dissipated and ΔE_stored over the window, J.
     closure_residual : float
-        |∫P_source − ΔE_stored − ∫P_dissipated| / ∫|P_source|.
+        |∫P_source − ΔE_stored − ∫P_dissipated| / ∫|P_source|, dimensionless.
     power_source_W, power_mgy_W, power_joule_W, power_mech_dissipated_W : float
         P_a, P_m, ⟨R_b i²⟩, ⟨R_eq ż² + c2|ż|³ + Fc tanh(ż/v_s) ż⟩, W.
     eta_e, eta_m, eta_t : float
-        Active efficiencies (module docstring).
+        Active efficiencies, dimensionless (module docstring).
     joule_share, mechanical_share : float
-        Shares of all dissipated power.
+        Shares of all dissipated power, dimensionless.
     readings : dict of str -> dict
         For each reading of P_u: 'P_u_W', 'eta_t', 'eta_m', 'mechanical_share', 'text'.
     amplitude_m : float
         Half peak-to-peak displacement, m.
     voltage_rms_V, current_rms_measured_A : float
-        Rms coil voltage and current over the window.
+        Rms coil voltage (V) and current (A) over the window.
     apparent_power_VA : float
-        U_rms·I_rms.
+        U_rms·I_rms, VA.
     status, message : str
     """
 
@@ -271,7 +275,8 @@ def power_ledger(model: Model, current_rms_A: float | None, frequency_Hz: float,
     if (current_rms_A is None) == (voltage_rms_V is None):
         raise InputError("power_ledger: give exactly one of current_rms_A and voltage_rms_V")
     level = current_rms_A if voltage_rms_V is None else voltage_rms_V
-    for name, val in (("drive rms", level), ("frequency_Hz", frequency_Hz)):
+    level_name = "current_rms_A" if voltage_rms_V is None else "voltage_rms_V"
+    for name, val in ((level_name, level), ("frequency_Hz", frequency_Hz)):
         if isinstance(val, bool) or not isinstance(val, (int, float, np.floating)) or not math.isfinite(val) or val <= 0:
             raise InputError(f"power_ledger: {name} expected a finite number > 0, got {val!r}")
     if not (isinstance(cycles, (int, np.integer)) and cycles >= 1):
@@ -281,8 +286,9 @@ def power_ledger(model: Model, current_rms_A: float | None, frequency_Hz: float,
         return _voltage_ledger(model, float(voltage_rms_V), float(frequency_Hz), cycles, settle, tight)
     z0 = v0 = 0.0
     if settle:
-        st = sweep(model, [frequency_Hz], [current_rms_A], "up", tol=SETTLE_TOL,
-                   steps_per_period=TIGHT_SETTLE_STEPS if tight else max(64, min(int(steps_per_period), 512)),
+        lo, hi = SETTLE_STEPS_RANGE
+        settle_steps = TIGHT_SETTLE_STEPS if tight else max(lo, min(int(steps_per_period), hi))
+        st = sweep(model, [frequency_Hz], [current_rms_A], "up", tol=SETTLE_TOL, steps_per_period=settle_steps,
                    parallel=False)
         if st.status != "ok":
             raise InputError(f"power_ledger: no steady state at {frequency_Hz:g} Hz, {current_rms_A:g} A rms "
@@ -292,7 +298,7 @@ def power_ledger(model: Model, current_rms_A: float | None, frequency_Hz: float,
     duration = cycles * period
     if tight:
         res = simulate(model, drive, duration, method="dopri5", rtol=TIGHT_RTOL,
-                       atol_m=TIGHT_RTOL * 1e-6, sample_interval_s=period / 512,
+                       atol_m=TIGHT_RTOL * ATOL_PER_RTOL_M, sample_interval_s=period / DOPRI5_SAMPLES_PER_PERIOD,
                        initial_displacement_m=z0, initial_velocity_m_per_s=v0)
     else:
         res = simulate(model, drive, duration, method="rk4", step_s=period / steps_per_period,
@@ -311,8 +317,9 @@ def _voltage_ledger(model: Model, voltage_rms_V: float, frequency_Hz: float, cyc
 
     drive = VoltageSine(voltage_rms_V, frequency_Hz)
     period = 1.0 / frequency_Hz
-    rtol = TIGHT_RTOL if tight else 1e-10
-    kw = dict(method="dopri5", rtol=rtol, atol_m=rtol * 1e-6, sample_interval_s=period / 512)
+    rtol = TIGHT_RTOL if tight else VOLTAGE_RTOL
+    kw = dict(method="dopri5", rtol=rtol, atol_m=rtol * ATOL_PER_RTOL_M,
+              sample_interval_s=period / DOPRI5_SAMPLES_PER_PERIOD)
     z0 = v0 = i0 = 0.0
     if settle:
         wn = 2.0 * math.pi * model.natural_frequency_Hz

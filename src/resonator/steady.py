@@ -37,6 +37,7 @@ import numpy as np
 
 from emfield.errors import InputError
 from resonator import _kernels as K
+from resonator._checks import finite_vector
 from resonator.model import Model
 from resonator.simulate import divergence_message, motion_limits_m
 
@@ -175,16 +176,7 @@ class SweepResult:
 
 
 def _check_array(name: str, values, positive: bool) -> np.ndarray:
-    a = np.atleast_1d(np.asarray(values, dtype=float))
-    if a.ndim != 1 or a.size == 0:
-        raise InputError(f"sweep: {name} expected a non-empty 1-D sequence of numbers")
-    if not np.all(np.isfinite(a)):
-        raise InputError(f"sweep: {name} contains NaN or inf")
-    if positive and np.any(a <= 0.0):
-        raise InputError(f"sweep: {name} expected all > 0, got min {a.min():g}")
-    if not positive and np.any(a < 0.0):
-        raise InputError(f"sweep: {name} expected all >= 0, got min {a.min():g}")
-    return a
+    return finite_vector("sweep", name, values, positive=positive, nonneg=not positive)
 
 
 def sweep(model: Model, frequency_Hz: Sequence[float], current_rms_A: Sequence[float], direction: str = "both",

@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 import logging
-import re
 import math
 
 from emfield.errors import InputError
+from resonator.commands._common import add_device_argument, add_model_arguments, build_model, finish_parser
 
 __all__ = ["register", "run"]
 
 log = logging.getLogger(__name__)
-# argparse only takes "-3" / "-.5" as negative numbers; let "-5e8" (a softening k_nl) be a value too.
-_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
 def register(sub) -> None:
@@ -21,34 +19,21 @@ def register(sub) -> None:
         description="Steady-state power of every Bond Graph element (source, R_b, L, MGY, mass, springs, "
                     "R_eq, c2, Fc), the energy closure, eta_e, eta_m, eta_t and the paper's readings of P_u.",
         epilog="example: fwnav efficiency --current-rms 0.06 --json ledger.json")
-    p.add_argument("device", nargs="?", default=None, metavar="DEVICE.toml",
-                   help="device file (default: the built-in paper prototype)")
+    add_device_argument(p)
     p.add_argument("--current-rms", type=float, required=True, metavar="A", help="rms coil current, A")
     p.add_argument("--frequency", type=float, metavar="F",
                    help="drive frequency, Hz (default: the linear displacement resonance)")
-    p.add_argument("--coupling", choices=("table", "constant"), default="constant",
-                   help="k_em(rest + z) from the table, or constant k_em at rest (the paper's; default)")
-    p.add_argument("--cubic-stiffness", type=float, metavar="N/m^3", help="override k_nl, N/m^3")
+    add_model_arguments(p, coupling_default="constant")
     p.add_argument("--tight", action="store_true", help="DOPRI5 at rtol 1e-12 (closure <= 1e-9)")
-    p.add_argument("--cache-dir", metavar="DIR", help="k_em table cache directory")
     p.add_argument("--json", metavar="FILE", help="write the ledger as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="write the instantaneous powers")
-    p._negative_number_matcher = _NEGATIVE_NUMBER
-    p.set_defaults(func=run)
+    finish_parser(p, run)
 
 
 def run(args) -> int:
-    from emfield import get_table, load_device
-    from resonator.model import Model
     from resonator.power import power_ledger
 
-    device = load_device(args.device)
-    device.require("mechanics", "magnet", "coil")
-    table = get_table(device, cache_dir=args.cache_dir)
-    overrides = {}
-    if args.cubic_stiffness is not None:
-        overrides["cubic_stiffness_N_per_m3"] = args.cubic_stiffness
-    model = Model.from_device(device, table=table, coupling=args.coupling, **overrides)
+    device, model = build_model(args)
     f = args.frequency
     if f is None:
         f = model.natural_frequency_Hz * math.sqrt(max(0.0, 1.0 - 0.5 / model.quality_factor ** 2))

@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 import logging
-import re
 import math
 
 from emfield.errors import InputError
+from resonator.commands._common import add_device_argument, add_model_arguments, build_model, finish_parser
 
 __all__ = ["register", "run"]
 
 log = logging.getLogger(__name__)
-# argparse only takes "-3" / "-.5" as negative numbers; let "-5e8" (a softening k_nl) be a value too.
-_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
 def register(sub) -> None:
@@ -21,8 +19,7 @@ def register(sub) -> None:
         description="Integrate the Bond Graph model (current drive: U = R_b i + L di/dt + k_em z'; "
                     "voltage drive: L di/dt = U - R_b i - k_em z').",
         epilog="example: fwnav simulate --current-rms 0.06 --frequency 267 --duration 0.1 --out sim.csv")
-    p.add_argument("device", nargs="?", default=None, metavar="DEVICE.toml",
-                   help="device file (default: the built-in paper prototype)")
+    add_device_argument(p)
     p.add_argument("--current-rms", type=float, metavar="A",
                    help="rms of the sinusoidal coil current, A (current drive)")
     p.add_argument("--voltage-rms", type=float, metavar="V",
@@ -31,27 +28,11 @@ def register(sub) -> None:
     p.add_argument("--frequency", type=float, required=True, metavar="F", help="drive frequency, Hz")
     p.add_argument("--duration", type=float, required=True, metavar="T", help="simulated time, s")
     p.add_argument("--drive", choices=("current", "voltage"), default="current")
-    p.add_argument("--coupling", choices=("table", "constant"), default="table")
+    add_model_arguments(p)
     p.add_argument("--method", choices=("rk4", "dopri5"), default="rk4")
-    p.add_argument("--cubic-stiffness", type=float, metavar="N/m^3", help="override k_nl, N/m^3")
-    p.add_argument("--cache-dir", metavar="DIR", help="k_em table cache directory")
     p.add_argument("--out", metavar="FILE.csv", help="write time_s,current_A,voltage_V,displacement_m")
     p.add_argument("--plot", metavar="FILE.png", help="write a figure of z, i and U")
-    p._negative_number_matcher = _NEGATIVE_NUMBER
-    p.set_defaults(func=run)
-
-
-def _model(args):
-    from emfield import get_table, load_device
-    from resonator.model import Model
-
-    device = load_device(args.device)
-    device.require("mechanics", "magnet", "coil")
-    table = get_table(device, cache_dir=args.cache_dir)
-    overrides = {}
-    if args.cubic_stiffness is not None:
-        overrides["cubic_stiffness_N_per_m3"] = args.cubic_stiffness
-    return Model.from_device(device, table=table, coupling=args.coupling, **overrides)
+    finish_parser(p, run)
 
 
 def run(args) -> int:
@@ -60,7 +41,7 @@ def run(args) -> int:
 
     if not (math.isfinite(args.frequency) and args.frequency > 0):
         raise InputError(f"--frequency expected a frequency > 0 Hz, got {args.frequency}")
-    model = _model(args)
+    _, model = build_model(args)
     if args.drive == "current":
         if args.current_rms is None:
             raise InputError("--current-rms is required with --drive current")

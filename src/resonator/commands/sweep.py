@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import logging
-import re
 
 from emfield.errors import InputError
+from resonator.commands._common import add_device_argument, add_model_arguments, build_model, finish_parser
 
 __all__ = ["register", "run"]
 
 log = logging.getLogger(__name__)
-# argparse only takes "-3" / "-.5" as negative numbers; let "-5e8" (a softening k_nl) be a value too.
-_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
 def register(sub) -> None:
@@ -20,8 +18,7 @@ def register(sub) -> None:
         description="Steady-state sweeps over frequencies x currents; writes the measured-sweep CSV schema "
                     "frequency_Hz,current_rms_A,amplitude_m,sweep,phase_rad,offset_m.",
         epilog="example: fwnav sweep --current-rms 0.02 0.08 --f-start 200 --f-stop 350 --points 151 --out s.csv")
-    p.add_argument("device", nargs="?", default=None, metavar="DEVICE.toml",
-                   help="device file (default: the built-in paper prototype)")
+    add_device_argument(p)
     p.add_argument("--current-rms", type=float, nargs="+", required=True, metavar="A", help="rms currents, A")
     p.add_argument("--f-start", type=float, required=True, metavar="F1", help="first frequency, Hz")
     p.add_argument("--f-stop", type=float, required=True, metavar="F2", help="last frequency, Hz")
@@ -29,33 +26,22 @@ def register(sub) -> None:
     p.add_argument("--direction", choices=("up", "down", "both"), default="both")
     p.add_argument("--method", choices=("time", "hb"), default="time",
                    help="time-domain engine or harmonic balance (default time)")
-    p.add_argument("--coupling", choices=("table", "constant"), default="table")
-    p.add_argument("--cubic-stiffness", type=float, metavar="N/m^3", help="override k_nl, N/m^3")
-    p.add_argument("--cache-dir", metavar="DIR", help="k_em table cache directory")
+    add_model_arguments(p)
     p.add_argument("--out", metavar="FILE.csv", help="write the sweep CSV")
     p.add_argument("--plot", metavar="FILE.png", help="write amplitude vs frequency")
-    p._negative_number_matcher = _NEGATIVE_NUMBER
-    p.set_defaults(func=run)
+    finish_parser(p, run)
 
 
 def run(args) -> int:
     import numpy as np
 
-    from emfield import get_table, load_device
-    from resonator.model import Model
     from resonator.paper import run_sweep
 
     if args.points < 2:
         raise InputError(f"--points expected an integer >= 2, got {args.points}")
     if not (0 < args.f_start < args.f_stop):
         raise InputError(f"--f-start/--f-stop expected 0 < F1 < F2, got {args.f_start} and {args.f_stop}")
-    device = load_device(args.device)
-    device.require("mechanics", "magnet", "coil")
-    table = get_table(device, cache_dir=args.cache_dir)
-    overrides = {}
-    if args.cubic_stiffness is not None:
-        overrides["cubic_stiffness_N_per_m3"] = args.cubic_stiffness
-    model = Model.from_device(device, table=table, coupling=args.coupling, **overrides)
+    _, model = build_model(args)
     f = np.linspace(args.f_start, args.f_stop, args.points)
     res = run_sweep(model, f, args.current_rms, args.direction, args.method)
     log.info(res.message)

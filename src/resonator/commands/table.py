@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 from typing import Any
 
@@ -22,21 +21,22 @@ from emfield import (
 from emfield.coupling import METHODS, SLIDING_RADII
 from emfield.errors import InputError
 from emfield.table import DEFAULT_POINTS, DEFAULT_QUADRATURE, DEFAULT_Z_RANGE_M
+from resonator.commands._common import add_device_argument, finish_parser, one_line_errors
 
 __all__ = ["register", "run", "build_report"]
-
-_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
 def register(sub) -> None:
     p = sub.add_parser("table", help="build, show, list or clear k_em(z) tables",
-                       description="k_em(s) tables (s = magnet centre minus coil centre) and their cache.")
+                       description="k_em(s) tables (s = magnet centre minus coil centre) and their cache.",
+                       epilog="example: fwnav table build --plot kem.png")
     tsub = p.add_subparsers(dest="table_command", metavar="ACTION")
     tsub.required = True
+    one_line_errors(p)
 
-    b = tsub.add_parser("build", help="build (or load from the cache) the table of a device")
-    b.add_argument("device", nargs="?", default=None, metavar="DEVICE.toml",
-                   help="device file (default: the built-in paper prototype)")
+    b = tsub.add_parser("build", help="build (or load from the cache) the table of a device",
+                        epilog="example: fwnav table build my_device.toml --plot kem.png --json kem.json")
+    add_device_argument(b)
     b.add_argument("--method", choices=METHODS, default="per_turn")
     b.add_argument("--sliding-radius", choices=SLIDING_RADII, default="inner",
                    help="R of the sliding average (paper: inner)")
@@ -48,22 +48,21 @@ def register(sub) -> None:
     b.add_argument("--plot", metavar="FILE.png", help="write a k_em(s) figure")
     b.add_argument("--json", metavar="FILE", help="write the printed numbers and the path as JSON")
     b.add_argument("--cache-dir", metavar="DIR", help="cache directory (default: $FWNAV_CACHE, <repo>/cache)")
-    # argparse only recognises "-3" / "-.5" as negative numbers; let "-3e-3" be a value too.
-    b._negative_number_matcher = _NEGATIVE_NUMBER
-    b.set_defaults(func=run)
+    finish_parser(b, run)  # "-3e-3" is a value too
 
-    s = tsub.add_parser("show", help="print the metadata and summary of a table file")
+    s = tsub.add_parser("show", help="print the metadata and summary of a table file",
+                        epilog="example: fwnav table show cache/kem_0123456789abcdef0123.h5")
     s.add_argument("file", metavar="FILE")
     s.add_argument("--json", metavar="FILE", help="write the summary as JSON")
-    s.set_defaults(func=run)
+    finish_parser(s, run)
 
-    li = tsub.add_parser("list", help="list the tables of the cache directory")
+    li = tsub.add_parser("list", help="list the tables of the cache directory", epilog="example: fwnav table list")
     li.add_argument("--cache-dir", metavar="DIR")
-    li.set_defaults(func=run)
+    finish_parser(li, run)
 
-    c = tsub.add_parser("clear", help="remove the tables of the cache directory")
+    c = tsub.add_parser("clear", help="remove the tables of the cache directory", epilog="example: fwnav table clear")
     c.add_argument("--cache-dir", metavar="DIR")
-    c.set_defaults(func=run)
+    finish_parser(c, run)
 
 
 def build_report(table: KemTable, device) -> dict[str, Any]:

@@ -1,0 +1,116 @@
+"""Regenerate docs/benchmarks.md from benchmarks/results/*.json (run: python docs/gen_benchmarks.py).
+
+Each benchmark script in benchmarks/ prints a table and saves its JSON; this page shows, per
+script, the command that reruns it, its goals and the headline numbers of the last saved run
+(a missing result says so). Numbers depend on the machine and its load: rerun on a quiet machine.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+
+# script -> (what it measures, goals, [(json path, label, unit, scale)])
+BENCHMARKS = {
+    "bench_table": (
+        "k_em table build for the paper coil (8 turns, 2001 points, quadrature 3) against raw Magpylib "
+        "getB on the same points; cache-hit load",
+        "field points/s ≥ 0.8× raw getB; cache hit < 10 ms",
+        [("build_s", "table build", "s", 1.0), ("ratio_build_vs_getB", "points/s vs raw getB", "×", 1.0),
+         ("cache_hit_s", "cache-hit load", "ms", 1e3)],
+    ),
+    "bench_sweep_time": (
+        "time-domain steady-state sweeps: 5 currents × up/down × 200 frequencies, amplitude to 1e-4; "
+        "scipy solve_ivp (DOP853) on a subset",
+        "paper set < 1 s; ≥ 300× scipy per point",
+        [("wall_parallel_s", "paper sweep set", "s", 1.0), ("accuracy_vs_fine_reference", "amplitude error", "", 1.0),
+         ("rk4_steps_per_s_single_thread", "RK4 steps/s (one thread)", "", 1.0),
+         ("per_point_ratio", "ratio vs scipy per point", "×", 1.0)],
+    ),
+    "bench_hb": (
+        "harmonic-balance sweeps on the same paper set; scipy solve_ivp on a subset; continuation",
+        "paper set < 0.1 s; ≥ 3000× scipy per point",
+        [("paper_set.time_s", "paper sweep set", "s", 1.0),
+         ("paper_set.amplitude_rel_error_vs_H15", "amplitude error vs H = 15", "", 1.0),
+         ("scipy_subset.per_point_ratio", "ratio vs scipy per point", "×", 1.0),
+         ("continuation.time_s", "continuation through the folds", "s", 1.0)],
+    ),
+    "bench_diagnose": (
+        "full diagnosis (baseline, all candidates and pairs, cross-validation) of 5 levels × up/down × 30 points",
+        "< 10 s",
+        [("diagnosis_s", "full diagnosis", "s", 1.0), ("total_s", "full diagnosis", "s", 1.0),
+         ("timings_s.total", "full diagnosis", "s", 1.0)],
+    ),
+    "bench_silverbox": (
+        "time-series diagnosis of the Silverbox record (real data)",
+        "< 60 s",
+        [("diagnosis_s", "full diagnosis", "s", 1.0), ("gain", "held-out gain", "×", 1.0)],
+    ),
+    "bench_reproduce": (
+        "`fwnav reproduce` on the paper prototype: cold (fresh k_em cache, fresh NUMBA_CACHE_DIR, so numba "
+        "compiles) and warm (same caches), each a separate process",
+        "cold < 120 s; warm < 30 s",
+        [("cold_s", "cold run", "s", 1.0), ("warm_s", "warm run", "s", 1.0),
+         ("baseline_import_s.warm", "interpreter + import (baseline)", "s", 1.0),
+         ("load_average_1min.start", "machine load average at start (2 cpus)", "", 1.0)],
+    ),
+}
+
+HEADER = """# Benchmarks
+
+Speed is measured only here, never in unit tests. Every script prints a table, compares against a
+baseline measured in the same run, and saves `benchmarks/results/<name>.json`. The numbers below are
+the last saved run on the 2-core development machine (shared, so noisy); regenerate this page with
+`python docs/gen_benchmarks.py` after rerunning a script.
+
+"""
+
+
+def _get(d: dict, path: str):
+    for part in path.split("."):
+        if not isinstance(d, dict) or part not in d:
+            return None
+        d = d[part]
+    return d
+
+
+def render() -> str:
+    out = [HEADER]
+    for name, (what, goals, keys) in BENCHMARKS.items():
+        script = ROOT / "benchmarks" / f"{name}.py"
+        out.append(f"## `{name}`\n")
+        out.append(f"{what}.\n")
+        out.append(f"* rerun: `python benchmarks/{name}.py`" + ("" if script.exists() else " (script not in this build)"))
+        out.append(f"* goals: {goals}")
+        result = RESULTS / f"{name}.json"
+        if not result.exists():
+            out.append("* last result: not run yet\n")
+            continue
+        data = json.loads(result.read_text(encoding="utf-8"))
+        stamp = data.get("date_utc") or data.get("created_utc") or ""
+        out.append(f"* last result{' (' + stamp + ')' if stamp else ''}:\n")
+        out.append("| quantity | value |\n|---|---|")
+        seen = set()
+        for path, label, unit, scale in keys:
+            value = _get(data, path)
+            if value is None or label in seen or isinstance(value, bool):
+                continue
+            seen.add(label)
+            out.append(f"| {label} | {float(value) * scale:.4g} {unit} |")
+        out.append("")
+    return "\n".join(out) + "\n"
+
+
+def main() -> int:
+    target = Path(__file__).with_name("benchmarks.md")
+    target.write_text(render(), encoding="utf-8")
+    print(f"wrote {target}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

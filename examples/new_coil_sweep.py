@@ -1,0 +1,67 @@
+"""New coil geometry -> k_em table -> frequency sweep (library calls only).
+
+A two-layer, 16-turn coil of 40 µm wire around the paper's magnet, on the paper's resonator with
+the Duffing term of Section IV: build (or load from the cache) its k_em(s) table, compare it with
+the prototype's at the rest position, and sweep up and down through the resonance at 60 mA rms by
+harmonic balance. Writes the sweep in the measured-data CSV schema and a figure.
+
+Run:  python examples/new_coil_sweep.py [OUT_DIR]      (default OUT_DIR: example_output/)
+"""
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from emfield import Coil, Device, get_table, paper_prototype
+from resonator.hb import sweep_hb
+from resonator.model import Model
+
+CURRENT_RMS_A = 0.03  # the new coil has about twice the prototype's k_em
+KNL_N_PER_M3 = 126e6  # the paper's Duffing stiffness (Section IV)
+
+out = Path(sys.argv[1] if len(sys.argv) > 1 else "example_output")
+out.mkdir(parents=True, exist_ok=True)
+
+paper = paper_prototype()
+coil = Coil(inner_radius_m=1.0e-3, wire_radius_m=40e-6, turns=16, layers=2)  # resistance from the wire
+device = Device(magnet=paper.magnet, coil=coil, mechanics=paper.mechanics, source="examples/new_coil_sweep.py")
+
+table = get_table(device)                                   # per-turn k_em(s), cached in HDF5
+rest = device.mechanics.rest_offset_m
+s_peak, kem_peak = table.peak()
+print(f"k_em table: {table.points} points, file {table.path}")
+print(f"  peak |k_em| = {abs(kem_peak) * 1e3:.3f} mN/A at s = {s_peak * 1e3:.3f} mm")
+print(f"  at rest (s = {rest * 1e3:.2f} mm): {table.kem_at(rest) * 1e3:.3f} mN/A "
+      f"(prototype: {get_table(paper).kem_at(rest) * 1e3:.3f} mN/A)")
+
+model = Model.from_device(device, table=table, coupling="table", cubic_stiffness_N_per_m3=KNL_N_PER_M3)
+print(f"  R_b = {model.resistance_ohm * 1e3:.1f} mOhm, f1 = {model.natural_frequency_Hz:.1f} Hz")
+
+freq = np.linspace(200.0, 350.0, 301)
+sweep = sweep_hb(model, CURRENT_RMS_A * math.sqrt(2.0), freq, direction="both")
+if sweep.status != "ok":
+    sys.exit(f"sweep failed: {sweep.message}")
+for d in ("up", "down"):
+    sel = sweep.sweep == d
+    i = int(np.argmax(sweep.amplitude_m[sel]))
+    print(f"  {d:4s} sweep: peak {sweep.amplitude_m[sel][i] * 1e6:.1f} µm at {sweep.frequency_Hz[sel][i]:.1f} Hz; "
+          f"jumps at {', '.join(f'{f:.1f}' for f in sweep.frequency_Hz[sel & sweep.jumped]) or 'none'} Hz")
+sweep.to_csv(out / "new_coil_sweep.csv", current_rms_A=CURRENT_RMS_A)
+
+import matplotlib  # noqa: E402  (plotting is the last, optional step)
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+fig, ax = plt.subplots(figsize=(6.4, 3.8), layout="constrained")
+for d, style in (("up", "-"), ("down", "--")):
+    sel = sweep.sweep == d
+    ax.plot(sweep.frequency_Hz[sel], sweep.amplitude_m[sel] * 1e6, style, label=f"{d} sweep")
+ax.set_xlabel("drive frequency [Hz]")
+ax.set_ylabel("displacement amplitude [µm]")
+ax.set_title(f"16-turn, 2-layer coil, {CURRENT_RMS_A * 1e3:.0f} mA rms, k_nl = {KNL_N_PER_M3:.3g} N/m³")
+ax.legend()
+fig.savefig(out / "new_coil_sweep.png", dpi=100)
+print(f"wrote {out / 'new_coil_sweep.csv'} and {out / 'new_coil_sweep.png'}")

@@ -1,0 +1,399 @@
+"""Edge: the figures of `fwnav reproduce` (matplotlib Agg, no pyplot state, one shared style).
+
+Every figure goes through :func:`save_figure`, which checks *before saving* that every axis of
+the figure carries a label with its unit in square brackets (``"frequency [Hz]"``) — categorical
+axes (element names) are marked with :func:`mark_categorical` and need a label only — and returns
+a :class:`FigureRecord` with the labels it found. The report writes these records to
+``figures.json`` next to the page, so a test can check the labels without trusting the plotting code.
+"""
+
+from __future__ import annotations
+
+import re
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator, Mapping, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+
+import numpy as np  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+__all__ = [
+    "FigureRecord",
+    "AxisRecord",
+    "STYLE",
+    "COLORS",
+    "DPI",
+    "UNIT_PATTERN",
+    "styled",
+    "new_figure",
+    "mark_categorical",
+    "axis_records",
+    "save_figure",
+    "plot_kem",
+    "plot_amplitude_sweeps",
+    "plot_duffing_sweeps",
+    "plot_power_cycle",
+    "plot_power_bars",
+]
+
+DPI = 110
+FIG_WIDTH_IN = 7.6  # ~840 px at DPI: fits the page column on a laptop screen
+UNIT_PATTERN = re.compile(r"\[[^\[\]]+\]\s*$")
+# Colour-blind-safe palette (Okabe-Ito without its yellow, too pale on white), shared by every figure.
+COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#999999")
+STYLE: Mapping[str, object] = {
+    "font.size": 9.5,
+    "axes.titlesize": 10,
+    "axes.labelsize": 9.5,
+    "legend.fontsize": 8.5,
+    "xtick.labelsize": 8.5,
+    "ytick.labelsize": 8.5,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.6,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "lines.linewidth": 1.6,
+    "axes.prop_cycle": matplotlib.cycler(color=list(COLORS)),
+    "savefig.dpi": DPI,
+    "figure.dpi": DPI,
+    "font.family": "DejaVu Sans",  # bundled with matplotlib: no system font needed
+}
+_CATEGORICAL_ATTR = "_fwnav_categorical"
+LINE_STYLES = ("-", "--", "-.", ":")
+# A bar smaller than this fraction of the largest one is labelled 0 (a cycle mean that vanishes
+# up to round-off, e.g. the mass and the springs in steady state).
+NEGLIGIBLE_FRACTION = 1e-6
+
+
+@dataclass(frozen=True)
+class AxisRecord:
+    """Labels of one axes of a figure as found on the Figure object before saving.
+
+    Parameters
+    ----------
+    title : str
+        Axes title.
+    xlabel, ylabel : str
+        Axis labels (each ends with ``[unit]`` unless the axis is categorical).
+    x_categorical, y_categorical : bool
+        The axis shows names, not numbers.
+    """
+
+    title: str
+    xlabel: str
+    ylabel: str
+    x_categorical: bool = False
+    y_categorical: bool = False
+
+
+@dataclass(frozen=True)
+class FigureRecord:
+    """A saved figure: where it is, what it shows, and its axis labels.
+
+    Parameters
+    ----------
+    name : str
+        Identifier (also the file stem).
+    file : str
+        Path relative to the report directory (forward slashes).
+    caption : str
+        Caption shown under the figure on the page.
+    axes : tuple of AxisRecord
+        The labelled axes of the figure.
+    width_px, height_px : int
+        Pixel size of the PNG.
+    """
+
+    name: str
+    file: str
+    caption: str
+    axes: tuple[AxisRecord, ...]
+    width_px: int
+    height_px: int
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "file": self.file,
+            "caption": self.caption,
+            "width_px": self.width_px,
+            "height_px": self.height_px,
+            "axes": [a.__dict__.copy() for a in self.axes],
+        }
+
+
+@contextmanager
+def styled() -> Iterator[None]:
+    """The shared style, active while a figure is built and saved."""
+    with matplotlib.rc_context(STYLE):
+        yield
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, height_in: float = 3.6, **subplot_kw) -> tuple[Figure, np.ndarray]:
+    """A Figure (not registered with pyplot) and its axes as a 2-D array; call inside :func:`styled`."""
+    fig = Figure(figsize=(FIG_WIDTH_IN, height_in), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=False, **subplot_kw)
+    return fig, axes
+
+
+def mark_categorical(ax, which: str) -> None:
+    """Declare that axis ``which`` ("x" or "y") of ``ax`` shows names (needs a label, no unit)."""
+    if which not in ("x", "y"):
+        raise ValueError(f"which must be 'x' or 'y', got {which!r}")
+    current = set(getattr(ax, _CATEGORICAL_ATTR, ()))
+    current.add(which)
+    setattr(ax, _CATEGORICAL_ATTR, frozenset(current))
+
+
+def axis_records(fig: Figure, name: str = "figure") -> tuple[AxisRecord, ...]:
+    """Labels of every visible axes of ``fig``; ValueError when one lacks a label or its unit."""
+    records = []
+    for k, ax in enumerate(fig.axes):
+        if not ax.get_visible() or not ax.axison:
+            continue
+        cat = getattr(ax, _CATEGORICAL_ATTR, frozenset())
+        rec = AxisRecord(ax.get_title(), ax.get_xlabel(), ax.get_ylabel(), "x" in cat, "y" in cat)
+        for axis, label, categorical in (("x", rec.xlabel, rec.x_categorical), ("y", rec.ylabel, rec.y_categorical)):
+            if not label.strip():
+                # An axis without tick labels (the shared x of an upper panel) needs no label.
+                if _tick_labels_shown(ax, axis):
+                    raise ValueError(f"{name}: axes {k} has no {axis} label")
+                continue
+            if not categorical and not UNIT_PATTERN.search(label):
+                raise ValueError(f"{name}: axes {k} {axis} label {label!r} has no unit in [brackets]")
+        records.append(rec)
+    if not records:
+        raise ValueError(f"{name}: figure has no axes")
+    return tuple(records)
+
+
+def _tick_labels_shown(ax, axis: str) -> bool:
+    params = getattr(ax, f"{axis}axis").get_tick_params()
+    keys = ("labelbottom", "labeltop") if axis == "x" else ("labelleft", "labelright")
+    return any(params.get(k, False) for k in keys)
+
+
+def save_figure(fig: Figure, out_dir: str | Path, name: str, caption: str, subdir: str = "figures") -> FigureRecord:
+    """Check the labels of ``fig``, save it as ``out_dir/subdir/name.png`` and describe it.
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure (any matplotlib Figure; pyplot figures work too).
+    out_dir : str or Path
+        Report directory.
+    name : str
+        File stem and identifier.
+    caption : str
+        Caption for the page.
+    subdir : str
+        Folder under ``out_dir`` for the PNG files.
+    """
+    axes = axis_records(fig, name)
+    folder = Path(out_dir) / subdir
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}.png"
+    with styled():
+        fig.savefig(path, format="png", dpi=DPI, metadata={"Software": "fwnav"})
+    width, height = (int(round(v)) for v in fig.get_size_inches() * DPI)
+    return FigureRecord(name, f"{subdir}/{name}.png", caption, axes, width, height)
+
+
+# --------------------------------------------------------------------------------------------
+# The reproduce figures. Each takes plain arrays (SI units) and returns a Figure; the display
+# units (mm, µm, mN/A, µW) are chosen here and stated in the labels.
+# --------------------------------------------------------------------------------------------
+
+
+def plot_kem(
+    s_m: np.ndarray,
+    curves: Mapping[str, np.ndarray],
+    reference: str,
+    rest_offset_m: float,
+    title: str = "",
+) -> Figure:
+    """k_em(s) for several methods (top) and each one's difference from ``reference`` (bottom).
+
+    Parameters
+    ----------
+    s_m : array
+        Table coordinate (magnet centre minus coil centre), m.
+    curves : mapping label -> array
+        k_em on ``s_m`` for each method, N/A.
+    reference : str
+        Key of ``curves`` the differences are taken against.
+    rest_offset_m : float
+        Rest position, m (marked with a vertical line).
+    """
+    with styled():
+        fig, axes = new_figure(2, 1, height_in=5.0, sharex=True, gridspec_kw={"height_ratios": [2.0, 1.0]})
+        top, bottom = axes[0, 0], axes[1, 0]
+        s_mm = np.asarray(s_m) * 1e3
+        ref = np.asarray(curves[reference])
+        for k, (label, kem) in enumerate(curves.items()):
+            style = "-" if label == reference else "--"
+            top.plot(s_mm, np.asarray(kem) * 1e3, style, color=COLORS[k % len(COLORS)], label=label)
+            if label != reference:
+                bottom.plot(s_mm, (np.asarray(kem) - ref) * 1e3, style, color=COLORS[k % len(COLORS)],
+                            label=f"{label} − {reference}")
+        for ax in (top, bottom):
+            ax.axvline(rest_offset_m * 1e3, color="0.4", lw=0.9, ls=":")
+        top.annotate("rest", (rest_offset_m * 1e3, top.get_ylim()[1]), textcoords="offset points",
+                     xytext=(3, -10), fontsize=8, color="0.3")
+        top.set_ylabel("k_em [mN/A]")
+        top.set_title(title or "Electromagnetic coupling k_em(s) = force on the magnet per ampere")
+        top.legend(loc="best")
+        bottom.set_ylabel("difference [mN/A]")
+        bottom.set_xlabel("s = magnet centre − coil centre [mm]")
+        bottom.legend(loc="best")
+    return fig
+
+
+def plot_amplitude_sweeps(
+    frequency_Hz: np.ndarray,
+    amplitudes_m: Sequence[np.ndarray],
+    labels: Sequence[str],
+    marker_Hz: float | None = None,
+    marker_label: str = "",
+    title: str = "",
+) -> Figure:
+    """Displacement amplitude versus frequency, one curve per drive level (the paper's Fig. 8).
+
+    Parameters
+    ----------
+    frequency_Hz : array
+        Drive frequencies, Hz.
+    amplitudes_m : sequence of arrays
+        Amplitude (half peak-to-peak) per level on ``frequency_Hz``, m.
+    labels : sequence of str
+        Legend entry per level.
+    marker_Hz : float or None
+        A frequency to mark with a vertical line (the resonance), Hz.
+    """
+    with styled():
+        fig, axes = new_figure(1, 1, height_in=3.8)
+        ax = axes[0, 0]
+        for k, (amp, label) in enumerate(zip(amplitudes_m, labels)):
+            ax.plot(frequency_Hz, np.asarray(amp) * 1e6, color=COLORS[k % len(COLORS)], label=label)
+        if marker_Hz is not None:
+            ax.axvline(marker_Hz, color="0.35", ls=":", lw=1.0, label=marker_label or f"{marker_Hz:.1f} Hz")
+        ax.set_xlabel("drive frequency f [Hz]")
+        ax.set_ylabel("displacement amplitude |z| [µm]")
+        ax.set_title(title or "Linear model: magnet displacement amplitude vs frequency")
+        ax.legend(loc="upper right")
+    return fig
+
+
+def plot_duffing_sweeps(
+    curves: Sequence[Mapping[str, object]],
+    jumps: Sequence[Mapping[str, float]],
+    title: str = "",
+) -> Figure:
+    """Linear vs Duffing sweeps, up and down, with the jumps marked (the paper's Fig. 10).
+
+    Parameters
+    ----------
+    curves : sequence of mappings
+        Each ``{"frequency_Hz": array, "amplitude_m": array, "label": str, "style": "-"|"--"|..,
+        "color": int}``.
+    jumps : sequence of mappings
+        Each ``{"frequency_Hz": f, "from_m": a0, "to_m": a1, "label": str}``: a jump drawn as an arrow.
+    """
+    with styled():
+        fig, axes = new_figure(1, 1, height_in=4.0)
+        ax = axes[0, 0]
+        for k, c in enumerate(curves):
+            color = COLORS[int(c.get("color", k)) % len(COLORS)]
+            ax.plot(np.asarray(c["frequency_Hz"]), np.asarray(c["amplitude_m"]) * 1e6,
+                    ls=str(c.get("style", "-")), marker=c.get("marker"), markersize=3,
+                    color=color, label=str(c["label"]))
+        for j in jumps:
+            f, a0, a1 = float(j["frequency_Hz"]), float(j["from_m"]) * 1e6, float(j["to_m"]) * 1e6
+            ax.annotate("", xy=(f, a1), xytext=(f, a0),
+                        arrowprops={"arrowstyle": "->", "color": "0.15", "lw": 1.2})
+            ax.plot([f], [a0], "o", mfc="none", mec="0.15", ms=6)
+            ax.annotate(str(j.get("label", f"{f:.1f} Hz")), (f, 0.5 * (a0 + a1)), textcoords="offset points",
+                        xytext=(4, 0), fontsize=8, color="0.15")
+        ax.set_xlabel("drive frequency f [Hz]")
+        ax.set_ylabel("displacement amplitude |z| [µm]")
+        ax.set_title(title or "Linear vs Duffing model: up and down sweeps, jumps marked")
+        ax.legend(loc="upper left")
+    return fig
+
+
+def plot_power_cycle(
+    time_s: np.ndarray,
+    powers_W: Mapping[str, np.ndarray],
+    groups: Mapping[str, Sequence[str]],
+    title: str = "",
+) -> Figure:
+    """Instantaneous power of each Bond Graph element over one drive cycle (the paper's Fig. 11).
+
+    Parameters
+    ----------
+    time_s : array
+        Time over the cycle, s (shown from 0).
+    powers_W : mapping element -> array
+        Instantaneous power into each element, W (sign convention of the ledger).
+    groups : mapping panel title -> element names
+        One panel per group (electromagnetic side, mechanical side).
+    """
+    with styled():
+        fig, axes = new_figure(len(groups), 1, height_in=2.5 * len(groups) + 0.6, sharex=True)
+        t_ms = (np.asarray(time_s) - float(np.asarray(time_s)[0])) * 1e3
+        color_of = {name: COLORS[k % len(COLORS)] for k, name in enumerate(powers_W)}
+        for ax, (panel, names) in zip(axes[:, 0], groups.items()):
+            for k, name in enumerate(names):
+                # Line styles differ too: at resonance MGY and R_eq coincide and must both stay visible.
+                ax.plot(t_ms, np.asarray(powers_W[name]) * 1e6, color=color_of[name], label=name,
+                        ls=LINE_STYLES[k % len(LINE_STYLES)])
+            ax.axhline(0.0, color="0.5", lw=0.7)
+            ax.set_title(panel)
+            ax.set_ylabel("power [µW]")
+            ax.legend(loc="upper right", ncols=2)
+        axes[-1, 0].set_xlabel("time in the cycle [ms]")
+        if title:
+            fig.suptitle(title)
+    return fig
+
+
+def plot_power_bars(mean_W: Mapping[str, float], title: str = "") -> Figure:
+    """Cycle-mean power per Bond Graph element as horizontal bars (source positive, losses by element).
+
+    Parameters
+    ----------
+    mean_W : mapping element -> float
+        Cycle-mean power, W.
+    """
+    with styled():
+        names = list(mean_W)
+        fig, axes = new_figure(1, 1, height_in=0.32 * len(names) + 1.3)
+        ax = axes[0, 0]
+        values = np.array([mean_W[n] for n in names]) * 1e6
+        y = np.arange(len(names))[::-1]
+        colors = [COLORS[k % len(COLORS)] for k in range(len(names))]
+        ax.barh(y, values, color=colors)
+        span = float(np.max(np.abs(values))) if values.size else 1.0
+        for yk, v in zip(y, values):
+            shown = 0.0 if abs(v) < NEGLIGIBLE_FRACTION * span else v  # round-off of a zero mean
+            ax.annotate(f"{shown:.3g}", (v, yk), textcoords="offset points", xytext=(4 if v >= 0 else -4, 0),
+                        ha="left" if v >= 0 else "right", va="center", fontsize=8)
+        ax.set_yticks(y, names)
+        # Room for the value labels on both sides of the bars.
+        ax.set_xlim(min(0.0, float(values.min(initial=0.0))) - 0.12 * span,
+                    float(values.max(initial=0.0)) + 0.22 * span)
+        ax.axvline(0.0, color="0.4", lw=0.8)
+        ax.set_xlabel("cycle-mean power [µW]")
+        ax.set_ylabel("Bond Graph element")
+        mark_categorical(ax, "y")
+        ax.grid(axis="y", visible=False)
+        ax.set_title(title or "Where the power goes: cycle-mean power per element")
+    return fig

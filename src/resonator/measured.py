@@ -1,0 +1,630 @@
+"""Layer 2 (validated API) + its CSV edge: measured data files for the diagnosis (issue #4).
+
+Four kinds of CSV file, told apart by their columns (SI units in every column name; ``#`` comment
+lines are allowed before the header; blank lines are skipped):
+
+* frequency sweep: ``frequency_Hz``, exactly one drive column (``current_rms_A``, ``current_peak_A``,
+  ``force_peak_N`` or ``base_acceleration_peak_m_s2``), ``amplitude_m`` (half peak-to-peak);
+  optional ``sweep`` (``up``/``down``, default ``up``; rows of one sweep in measurement order),
+  ``phase_rad``, ``offset_m``. Levels are grouped by drive value.
+* ring-down: ``time_s``, ``displacement_m`` (free decay).
+* static stiffness: ``displacement_m``, ``force_N``.
+* time series: ``time_s``, one drive column (``current_A``, ``force_N`` or
+  ``base_acceleration_m_s2``), ``displacement_m``, optional ``voltage_V``.
+
+Every structural problem raises :class:`MeasuredDataError` with one message naming the file, the
+line and the column. Dropouts (exact zero readings) and isolated outliers are not used but never
+silently: each is listed in the file's ``warnings`` (also logged) with the line and the reason.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from emfield.errors import InputError
+
+__all__ = [
+    "MeasuredDataError",
+    "FrequencySweep",
+    "RingDown",
+    "StaticCurve",
+    "TimeSeries",
+    "MeasuredFile",
+    "MeasuredSet",
+    "read_measured",
+    "read_measured_set",
+    "SWEEP_DRIVE_COLUMNS",
+    "SERIES_DRIVE_COLUMNS",
+    "MIN_SWEEP_POINTS",
+]
+
+log = logging.getLogger(__name__)
+
+SWEEP_DRIVE_COLUMNS = ("current_rms_A", "current_peak_A", "force_peak_N", "base_acceleration_peak_m_s2")
+SERIES_DRIVE_COLUMNS = ("current_A", "force_N", "base_acceleration_m_s2")
+MIN_SWEEP_POINTS = 5
+# Without a device file: bounds beyond which a value is almost surely in the wrong unit for this
+# device class (mm-scale magnet-in-coil actuators driven by tens of milliamperes).
+GENERIC_MAX_DISPLACEMENT_M = 0.01
+MAX_CURRENT_A = 10.0
+# A sweep point is an outlier when it is this many times above (or below) both neighbours while
+# the neighbours agree with each other within NEIGHBOUR_AGREEMENT (an isolated spike, not a jump
+# or a resonance peak, which both have differing neighbours).
+SPIKE_FACTOR = 3.0
+NEIGHBOUR_AGREEMENT = 1.5
+# Time-data outliers: deviation from the cubic through the four neighbouring samples beyond this
+# many robust sigmas and beyond this fraction of the largest reading (the two samples at each end
+# have no such prediction and are never flagged).
+SERIES_OUTLIER_SIGMAS = 10.0
+SERIES_OUTLIER_FRACTION = 0.1
+
+_KIND_COLUMNS = {
+    "frequency_sweep": ({"frequency_Hz", "amplitude_m"}, {"sweep", "phase_rad", "offset_m"}),
+    "ring_down": ({"time_s", "displacement_m"}, set()),
+    "static_curve": ({"displacement_m", "force_N"}, set()),
+    "time_series": ({"time_s", "displacement_m"}, {"voltage_V"}),
+}
+
+
+class MeasuredDataError(InputError):
+    """A measured-data file is malformed or implausible; the message names file, line and column."""
+
+
+@dataclass(frozen=True)
+class FrequencySweep:
+    """One steady-state sweep at one drive level, rows in measurement order.
+
+    Parameters
+    ----------
+    path : str
+        Source file.
+    drive_column : str
+        Name of the drive column (its unit is in the name).
+    drive : float
+        Drive value of this level (A rms, A peak, N peak or m/s² peak, per ``drive_column``).
+    direction : str
+        ``"up"`` or ``"down"``.
+    frequency_Hz, amplitude_m : ndarray
+        Frequency, Hz, and half peak-to-peak displacement amplitude, m.
+    phase_rad, offset_m : ndarray or None
+        Optional phase, rad, and DC offset, m.
+    lines : ndarray of int
+        File line of every row (for messages).
+    valid : ndarray of bool
+        False for rows ignored (dropouts, outliers; see the file warnings).
+    """
+
+    path: str
+    drive_column: str
+    drive: float
+    direction: str
+    frequency_Hz: np.ndarray
+    amplitude_m: np.ndarray
+    phase_rad: np.ndarray | None
+    offset_m: np.ndarray | None
+    lines: np.ndarray
+    valid: np.ndarray
+
+    @property
+    def drive_peak(self) -> float:
+        """Drive amplitude (peak), in the SI unit of the column (rms converted with √2)."""
+        return self.drive * math.sqrt(2.0) if self.drive_column == "current_rms_A" else self.drive
+
+    @property
+    def label(self) -> str:
+        """Human label, e.g. ``'80 mA rms up'``."""
+        return f"{_format_drive(self.drive_column, self.drive)} {self.direction}"
+
+
+@dataclass(frozen=True)
+class RingDown:
+    """Free decay: displacement versus time (``valid`` False marks ignored samples)."""
+
+    path: str
+    time_s: np.ndarray
+    displacement_m: np.ndarray
+    lines: np.ndarray
+    valid: np.ndarray
+
+
+@dataclass(frozen=True)
+class StaticCurve:
+    """Static force–displacement curve (``valid`` False marks ignored points)."""
+
+    path: str
+    displacement_m: np.ndarray
+    force_N: np.ndarray
+    lines: np.ndarray
+    valid: np.ndarray
+
+
+@dataclass(frozen=True)
+class TimeSeries:
+    """Driven time series: drive, displacement and optional coil voltage versus time."""
+
+    path: str
+    drive_column: str
+    time_s: np.ndarray
+    drive: np.ndarray
+    displacement_m: np.ndarray
+    voltage_V: np.ndarray | None
+    lines: np.ndarray
+    valid: np.ndarray
+
+
+@dataclass(frozen=True)
+class MeasuredFile:
+    """One validated file: its kind, row count, contents and the warnings raised while reading."""
+
+    path: str
+    kind: str
+    rows: int
+    sweeps: tuple[FrequencySweep, ...] = ()
+    ring_down: RingDown | None = None
+    static: StaticCurve | None = None
+    series: TimeSeries | None = None
+    warnings: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class MeasuredSet:
+    """All files of one diagnosis, with their data grouped by kind."""
+
+    files: tuple[MeasuredFile, ...]
+    warnings: tuple[str, ...] = field(default=())
+
+    @property
+    def sweeps(self) -> list[FrequencySweep]:
+        return [s for f in self.files for s in f.sweeps]
+
+    @property
+    def ring_downs(self) -> list[RingDown]:
+        return [f.ring_down for f in self.files if f.ring_down is not None]
+
+    @property
+    def statics(self) -> list[StaticCurve]:
+        return [f.static for f in self.files if f.static is not None]
+
+    @property
+    def series(self) -> list[TimeSeries]:
+        return [f.series for f in self.files if f.series is not None]
+
+    def levels(self) -> list[float]:
+        """Distinct sweep drive values (peak, SI), ascending."""
+        return sorted({_level_key(s.drive_peak) for s in self.sweeps})
+
+    def level_index(self, sweep: FrequencySweep) -> int:
+        """Index of the sweep's drive level in :meth:`levels`."""
+        return self.levels().index(_level_key(sweep.drive_peak))
+
+
+def _level_key(x: float) -> float:
+    # Group drive values equal to 9 significant digits (CSV round trips).
+    return float(f"{x:.9g}")
+
+
+def _format_drive(column: str, value: float) -> str:
+    if column.startswith("current"):
+        kind = "rms" if column.endswith("rms_A") else "peak"
+        return f"{value * 1e3:.4g} mA {kind}"
+    if column.startswith("force"):
+        return f"{value * 1e3:.4g} mN"
+    return f"{value:.4g} m/s²"
+
+
+# ---------------------------------------------------------------------------------------------
+# reading
+
+
+def _fail(path: str, line: int | None, column: str | None, message: str) -> MeasuredDataError:
+    where = path + (f":{line}" if line is not None else "") + (f": column '{column}'" if column else "")
+    return MeasuredDataError(f"{where}: {message}")
+
+
+def _read_rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]]]:
+    """Header, its line number and the data rows with their line numbers."""
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise MeasuredDataError(f"{path}: no such data file") from None
+    except IsADirectoryError:
+        raise MeasuredDataError(f"{path}: is a directory, not a CSV data file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MeasuredDataError(f"{path}: cannot read data file: {exc}") from exc
+    header: list[str] | None = None
+    header_line = 0
+    rows: list[tuple[int, list[str]]] = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        stripped = raw.strip()
+        if not stripped:
+            continue
+        if header is None and stripped.startswith("#"):
+            continue
+        cells = next(csv.reader([raw]))
+        if header is None:
+            header, header_line = [c.strip() for c in cells], lineno
+            continue
+        if stripped.startswith("#"):
+            raise _fail(str(path), lineno, None, "comment lines are allowed only before the header")
+        rows.append((lineno, [c.strip() for c in cells]))
+    if header is None:
+        raise MeasuredDataError(f"{path}: no header line found (expected a CSV header after the # comments)")
+    return header, header_line, rows
+
+
+def _classify(path: str, header: list[str], line: int) -> tuple[str, str | None]:
+    """Kind of the file and its drive column from the header."""
+    seen: set[str] = set()
+    for name in header:
+        if name == "":
+            raise _fail(path, line, None, "empty column name in the header")
+        if name in seen:
+            raise _fail(path, line, name, "column appears twice in the header")
+        seen.add(name)
+    cols = set(header)
+    series_drives = [c for c in header if c in SERIES_DRIVE_COLUMNS]
+    if "frequency_Hz" in cols:
+        kind, allowed_drives = "frequency_sweep", SWEEP_DRIVE_COLUMNS
+        drives = [c for c in header if c in SWEEP_DRIVE_COLUMNS]
+    elif "time_s" in cols and series_drives:
+        # force_N with time_s is a drive (time series); without time_s it is a static curve
+        kind, drives, allowed_drives = "time_series", series_drives, SERIES_DRIVE_COLUMNS
+    elif "time_s" in cols:
+        kind, drives, allowed_drives = "ring_down", [], ()
+    elif "force_N" in cols:
+        kind, drives, allowed_drives = "static_curve", [], ()
+    else:
+        raise _fail(path, line, None, _unknown_columns_message(header))
+    if len(drives) > 1:
+        raise _fail(path, line, drives[1], f"two drive columns ({', '.join(drives)}); a file must have exactly one")
+    if allowed_drives and not drives:
+        raise _fail(path, line, None, f"a {kind.replace('_', ' ')} needs one drive column, one of "
+                    f"{', '.join(allowed_drives)}; got columns {', '.join(header)}")
+    required, optional = _KIND_COLUMNS[kind]
+    missing = sorted(required - cols)
+    if missing:
+        raise _fail(path, line, missing[0], f"a {kind.replace('_', ' ')} needs column(s) {', '.join(missing)}; "
+                    f"got {', '.join(header)}")
+    extra = [c for c in header if c not in required | optional and c not in drives]
+    if extra:
+        raise _fail(path, line, extra[0], f"unknown column for a {kind.replace('_', ' ')} "
+                    f"(expected {', '.join(sorted(required | optional))} and one drive column); "
+                    + _unknown_columns_message(header))
+    return kind, (drives[0] if drives else None)
+
+
+def _unknown_columns_message(header: list[str]) -> str:
+    return (f"unknown column set {', '.join(header)}; expected one of: frequency sweep (frequency_Hz, "
+            f"one of {'/'.join(SWEEP_DRIVE_COLUMNS)}, amplitude_m [, sweep, phase_rad, offset_m]); "
+            "ring-down (time_s, displacement_m); static stiffness (displacement_m, force_N); "
+            f"time series (time_s, one of {'/'.join(SERIES_DRIVE_COLUMNS)}, displacement_m [, voltage_V])")
+
+
+def _parse_table(path: str, header: list[str], rows: list[tuple[int, list[str]]]):
+    """Numeric columns as float arrays (strings for ``sweep``) and the line numbers."""
+    n = len(rows)
+    numeric = [c for c in header if c != "sweep"]
+    values = {c: np.empty(n) for c in numeric}
+    sweep_col = [] if "sweep" in header else None
+    lines = np.empty(n, dtype=np.int64)
+    for r, (lineno, cells) in enumerate(rows):
+        lines[r] = lineno
+        if len(cells) != len(header):
+            raise _fail(path, lineno, None, f"expected {len(header)} cells (one per header column), got {len(cells)}")
+        for name, cell in zip(header, cells):
+            if name == "sweep":
+                word = cell.lower()
+                if word == "":
+                    word = "up"
+                if word not in ("up", "down"):
+                    raise _fail(path, lineno, name, f"expected 'up' or 'down', got {cell!r}")
+                sweep_col.append(word)
+                continue
+            try:
+                x = float(cell)
+            except ValueError:
+                raise _fail(path, lineno, name, f"expected a number, got {cell!r}") from None
+            if not math.isfinite(x):
+                raise _fail(path, lineno, name, f"expected a finite number, got {cell!r}")
+            values[name][r] = x
+    return values, sweep_col, lines
+
+
+def _check_sign(path, values, lines, column, strict, what):
+    x = values[column]
+    bad = np.nonzero(x <= 0.0)[0] if strict else np.nonzero(x < 0.0)[0]
+    if bad.size:
+        i = bad[0]
+        expect = "> 0" if strict else ">= 0"
+        raise _fail(path, int(lines[i]), column, f"{what} must be {expect}, got {x[i]:g}")
+
+
+def _check_increasing(path, t, lines, column):
+    d = np.diff(t)
+    bad = np.nonzero(d <= 0.0)[0]
+    if bad.size:
+        i = bad[0] + 1
+        raise _fail(path, int(lines[i]), column, f"time must increase from row to row, got {t[i]:g} s "
+                    f"after {t[i - 1]:g} s (line {int(lines[i - 1])})")
+
+
+def _unit_hint(value: float, limit: float, si: str, prefixes=(("milli", 1e-3), ("micro", 1e-6))) -> str:
+    for name, scale in prefixes:
+        if abs(value) * scale <= limit:
+            return f"the values look like {name}{si} written as {si}s (divide by {1 / scale:g})"
+    return "check the unit of the column"
+
+
+class _Plausibility:
+    """Device-based bounds; errors with a device file, warnings without."""
+
+    def __init__(self, device, warnings: list[str]):
+        self.device = device
+        self.warnings = warnings
+        coil = getattr(device, "coil", None) if device is not None else None
+        self.max_disp_m = coil.height_m if coil is not None else GENERIC_MAX_DISPLACEMENT_M
+        self.bound_name = (f"the coil height {self.max_disp_m:g} m of the device file" if coil is not None
+                           else f"{GENERIC_MAX_DISPLACEMENT_M:g} m (no coil in the device)")
+        self.strict = device is not None
+
+    def _report(self, path, line, column, message):
+        if self.strict:
+            raise _fail(path, line, column, message)
+        text = f"{path}:{line}: column '{column}': {message} (a warning only: no device file given)"
+        self.warnings.append(text)
+
+    def displacement(self, path, x, lines, column):
+        if x.size == 0:
+            return
+        i = int(np.argmax(np.abs(x)))
+        limit = self.max_disp_m if self.strict else GENERIC_MAX_DISPLACEMENT_M
+        if abs(x[i]) > limit:
+            bound = self.bound_name if self.strict else f"{GENERIC_MAX_DISPLACEMENT_M:g} m, plausible for this device class"
+            self._report(path, int(lines[i]), column,
+                         f"displacement {x[i]:g} m is larger than {bound}; "
+                         + _unit_hint(x[i], limit, "metre"))
+
+    def current(self, path, x, lines, column):
+        if x.size == 0:
+            return
+        i = int(np.argmax(np.abs(x)))
+        if abs(x[i]) > MAX_CURRENT_A:
+            self._report(path, int(lines[i]), column,
+                         f"a drive current of {x[i]:g} A{' (kiloamperes)' if abs(x[i]) >= 1e3 else ''} is "
+                         f"implausible for a coil of this class (above {MAX_CURRENT_A:g} A); "
+                         + _unit_hint(x[i], MAX_CURRENT_A, "ampere"))
+
+
+def _sweep_spikes(a: np.ndarray) -> np.ndarray:
+    """Indices of isolated spikes among positive amplitudes (see SPIKE_FACTOR)."""
+    out = []
+    for i in range(1, a.size - 1):
+        lo, hi = a[i - 1], a[i + 1]
+        if lo <= 0 or hi <= 0 or a[i] <= 0:
+            continue
+        if max(lo, hi) / min(lo, hi) > NEIGHBOUR_AGREEMENT:
+            continue
+        if a[i] > SPIKE_FACTOR * max(lo, hi) or a[i] < min(lo, hi) / SPIKE_FACTOR:
+            out.append(i)
+    return np.asarray(out, dtype=np.int64)
+
+
+def _series_flags(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Dropout and outlier indices of a sampled displacement record."""
+    n = x.size
+    big = np.max(np.abs(x)) if n else 0.0
+    drop = []
+    for i in range(n):
+        if x[i] != 0.0:
+            continue
+        prev = x[i - 1] if i > 0 else x[i + 1] if n > 1 else 0.0
+        nxt = x[i + 1] if i + 1 < n else prev
+        # A true zero crossing has neighbours of opposite sign; a dropout sits inside same-sign data.
+        if prev * nxt > 0.0 and min(abs(prev), abs(nxt)) > 0.05 * big:
+            drop.append(i)
+    drop = np.asarray(drop, dtype=np.int64)
+    if n < 7:
+        return drop, np.zeros(0, dtype=np.int64)
+    y = x.copy()
+    y[drop] = np.nan
+    # prediction of each interior sample from its four neighbours (cubic through them): the error on
+    # a smooth oscillation sampled >= 10 times per period is < 2 % of its amplitude; a spike stands out
+    def deviations(v):
+        dev = np.full(n, np.nan)
+        dev[2:-2] = np.abs(v[2:-2] - (-v[:-4] + 4.0 * v[1:-3] + 4.0 * v[3:-1] - v[4:]) / 6.0)
+        return dev
+
+    dev = deviations(y)
+    finite = np.isfinite(dev)
+    sigma = 1.4826 * np.median(dev[finite]) if finite.any() else 0.0
+    thresh = max(SERIES_OUTLIER_SIGMAS * sigma, SERIES_OUTLIER_FRACTION * big)
+    # remove the worst sample and look again: a spike also spoils its neighbours' predictions
+    found = []
+    for _ in range(max(n // 10, 1)):
+        j = int(np.nanargmax(dev)) if np.isfinite(dev).any() else -1
+        if j < 0 or not dev[j] > thresh:
+            break
+        found.append(j)
+        y[j] = np.nan
+        dev = deviations(y)
+    outl = np.asarray(sorted(found), dtype=np.int64)
+    return drop, outl
+
+
+def _lines_text(lines: np.ndarray, limit: int = 8) -> str:
+    items = [str(int(v)) for v in lines[:limit]]
+    more = f" and {lines.size - limit} more" if lines.size > limit else ""
+    return ", ".join(items) + more
+
+
+def read_measured(path: str | Path, device=None) -> MeasuredFile:
+    """Read and validate one measured-data CSV file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+    device : emfield.Device or None
+        Device description used for plausibility bounds (coil height for displacements); without it
+        implausible values only produce warnings.
+
+    Returns
+    -------
+    MeasuredFile
+        Kind, rows, data and warnings (each also logged at WARNING level).
+
+    Raises
+    ------
+    MeasuredDataError
+        One message naming file, line and column of the first problem.
+    """
+    p = Path(path)
+    spath = str(p)
+    header, header_line, rows = _read_rows(p)
+    kind, drive_col = _classify(spath, header, header_line)
+    if not rows:
+        raise _fail(spath, header_line, None, "the file has a header but no data rows")
+    values, sweep_col, lines = _parse_table(spath, header, rows)
+    warnings: list[str] = []
+    plaus = _Plausibility(device, warnings)
+    out: dict = {}
+    if kind == "frequency_sweep":
+        _check_sign(spath, values, lines, "frequency_Hz", True, "frequency")
+        _check_sign(spath, values, lines, "amplitude_m", False, "amplitude")
+        _check_sign(spath, values, lines, drive_col, False, "drive amplitude")
+        plaus.displacement(spath, values["amplitude_m"], lines, "amplitude_m")
+        if drive_col.startswith("current"):
+            plaus.current(spath, values[drive_col], lines, drive_col)
+        out["sweeps"] = tuple(_split_sweeps(spath, values, sweep_col, lines, drive_col, warnings))
+    elif kind == "ring_down":
+        _check_increasing(spath, values["time_s"], lines, "time_s")
+        plaus.displacement(spath, values["displacement_m"], lines, "displacement_m")
+        valid = _flag_series(spath, values["displacement_m"], lines, "displacement_m", warnings)
+        out["ring_down"] = RingDown(spath, values["time_s"], values["displacement_m"], lines, valid)
+    elif kind == "static_curve":
+        plaus.displacement(spath, values["displacement_m"], lines, "displacement_m")
+        if len(rows) < MIN_SWEEP_POINTS:
+            raise _fail(spath, int(lines[0]), None, f"a static curve needs at least {MIN_SWEEP_POINTS} points, "
+                        f"got {len(rows)}")
+        valid = _flag_static(spath, values["displacement_m"], values["force_N"], lines, warnings)
+        out["static"] = StaticCurve(spath, values["displacement_m"], values["force_N"], lines, valid)
+    else:
+        _check_increasing(spath, values["time_s"], lines, "time_s")
+        plaus.displacement(spath, values["displacement_m"], lines, "displacement_m")
+        if drive_col == "current_A":
+            plaus.current(spath, values[drive_col], lines, drive_col)
+        valid = _flag_series(spath, values["displacement_m"], lines, "displacement_m", warnings)
+        out["series"] = TimeSeries(spath, drive_col, values["time_s"], values[drive_col],
+                                   values["displacement_m"], values.get("voltage_V"), lines, valid)
+    for w in warnings:
+        log.warning(w)
+    return MeasuredFile(spath, kind, len(rows), warnings=tuple(warnings), **out)
+
+
+def _split_sweeps(path, values, sweep_col, lines, drive_col, warnings) -> list[FrequencySweep]:
+    n = lines.size
+    direction = np.array(sweep_col if sweep_col is not None else ["up"] * n)
+    drive = values[drive_col]
+    keys = [(_level_key(d), s) for d, s in zip(drive, direction)]
+    order: list[tuple[float, str]] = []
+    for k in keys:
+        if k not in order:
+            order.append(k)
+    sweeps = []
+    for key in order:
+        idx = np.array([i for i, k in enumerate(keys) if k == key], dtype=np.int64)
+        level, way = key
+        f = values["frequency_Hz"][idx]
+        a = values["amplitude_m"][idx]
+        ln = lines[idx]
+        label = f"{_format_drive(drive_col, level)} {way} sweep"
+        if idx.size < MIN_SWEEP_POINTS:
+            raise _fail(path, int(ln[0]), "frequency_Hz", f"the {label} has {idx.size} point(s); "
+                        f"a sweep needs at least {MIN_SWEEP_POINTS}")
+        d = np.diff(f)
+        bad = np.nonzero(d <= 0.0)[0] if way == "up" else np.nonzero(d >= 0.0)[0]
+        if bad.size:
+            i = bad[0] + 1
+            trend = "increase" if way == "up" else "decrease"
+            raise _fail(path, int(ln[i]), "frequency_Hz", f"rows of the {label} are in measurement order, so the "
+                        f"frequency must {trend}: got {f[i]:g} Hz after {f[i - 1]:g} Hz (line {int(ln[i - 1])})")
+        valid = np.ones(idx.size, dtype=bool)
+        zeros = np.nonzero(a == 0.0)[0]
+        if zeros.size:
+            valid[zeros] = False
+            warnings.append(f"{path}: ignored {zeros.size} zero amplitude reading(s) of the {label} as dropouts "
+                            f"(lines {_lines_text(ln[zeros])})")
+        spikes = _sweep_spikes(np.where(valid, a, 0.0))
+        if spikes.size:
+            valid[spikes] = False
+            warnings.append(f"{path}: ignored {spikes.size} outlier(s) of the {label} (more than {SPIKE_FACTOR:g}x "
+                            f"away from both neighbours, which agree): lines {_lines_text(ln[spikes])}")
+        if valid.sum() < MIN_SWEEP_POINTS:
+            raise _fail(path, int(ln[0]), "amplitude_m", f"the {label} keeps {int(valid.sum())} usable point(s) "
+                        f"after ignoring dropouts/outliers; a sweep needs at least {MIN_SWEEP_POINTS}")
+        phase = values["phase_rad"][idx] if "phase_rad" in values else None
+        offset = values["offset_m"][idx] if "offset_m" in values else None
+        sweeps.append(FrequencySweep(path, drive_col, float(drive[idx[0]]), str(way), f, a, phase, offset, ln, valid))
+    return sweeps
+
+
+def _flag_series(path, x, lines, column, warnings) -> np.ndarray:
+    valid = np.ones(x.size, dtype=bool)
+    drop, outl = _series_flags(x)
+    if drop.size:
+        valid[drop] = False
+        warnings.append(f"{path}: column '{column}': ignored {drop.size} zero reading(s) inside same-sign data as "
+                        f"dropouts (lines {_lines_text(lines[drop])})")
+    if outl.size:
+        valid[outl] = False
+        warnings.append(f"{path}: column '{column}': ignored {outl.size} outlier sample(s) far from the cubic "
+                        f"through their neighbours (lines {_lines_text(lines[outl])})")
+    return valid
+
+
+def _flag_static(path, z, f, lines, warnings) -> np.ndarray:
+    valid = np.ones(z.size, dtype=bool)
+    if z.size >= 8 and np.ptp(z) > 0:
+        coef = np.polyfit(z, f, 3)
+        r = f - np.polyval(coef, z)
+        sigma = 1.4826 * np.median(np.abs(r - np.median(r)))
+        scale = max(sigma, 1e-12 * max(np.max(np.abs(f)), 1e-300))
+        bad = np.nonzero(np.abs(r) > 8.0 * scale)[0]
+        if bad.size and bad.size <= z.size // 4:
+            valid[bad] = False
+            warnings.append(f"{path}: column 'force_N': ignored {bad.size} outlier(s) more than 8 robust sigmas off "
+                            f"a cubic through the curve (lines {_lines_text(lines[bad])})")
+    return valid
+
+
+def read_measured_set(paths: Sequence[str | Path], device=None) -> MeasuredSet:
+    """Read several files (any mix of kinds) into one :class:`MeasuredSet`.
+
+    Parameters
+    ----------
+    paths : sequence of str or Path
+        The CSV files (at least one).
+    device : emfield.Device or None
+        See :func:`read_measured`.
+    """
+    if not paths:
+        raise MeasuredDataError("no measured-data files given")
+    files = tuple(read_measured(p, device) for p in paths)
+    warnings = [w for f in files for w in f.warnings]
+    columns = {s.drive_column for f in files for s in f.sweeps}
+    if len(columns) > 1:
+        raise MeasuredDataError("the sweep files use different drive columns (" + ", ".join(sorted(columns))
+                                + "); one diagnosis needs one kind of drive")
+    if device is None:
+        msg = ("no device file given: plausibility of amplitudes and currents is only checked against generic "
+               "bounds, and every parameter comes from the data")
+        log.warning(msg)
+        warnings.append(msg)
+    return MeasuredSet(files, tuple(warnings))

@@ -1,0 +1,287 @@
+"""Seeded generator of measured data sets with hidden effects (tests of issue #4; also used by
+scripts/make_example_data.py and benchmarks/bench_diagnose.py).
+
+The "truth" is the full resonator model (:class:`resonator.model.Model`) with one effect of the
+vocabulary (or none, or two) at a random magnitude in the detectable range; the data are what a
+bench would record of it, with 1-3 % noise:
+
+* frequency sweeps — steady state of the slow sweep by harmonic balance with many harmonics
+  (H = 9, 128 samples: converged to ~1e-7, far finer than the fits' H = 3, so the test is not
+  an inverse crime of the fit discretization), up and down, random grids and levels;
+* ring-down — free decay integrated in the time domain (:func:`resonator.simulate.simulate`);
+* static curve — the restoring force k z + k2 z² + k_nl z³ at 10 µm-like steps both directions;
+* time series — a driven sine record from :func:`resonator.simulate.simulate`.
+
+Every CSV follows the measured-data schema exactly and starts with a ``#`` header saying it is
+synthetic. A device TOML (paper prototype geometry, nominal mechanics) is written next to them.
+
+Magnitudes are set by a dimensionless strength at the largest amplitude (``_strength``), so
+"detectable" and "below the noise" mean the same thing for every effect.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from emfield import get_table, paper_prototype
+from resonator.hb import sweep_hb
+from resonator.model import Model
+
+LABEL_EFFECT = {
+    "cubic_stiffness:hardening": "cubic_stiffness",
+    "cubic_stiffness:softening": "cubic_stiffness",
+    "quadratic_stiffness": "quadratic_stiffness",
+    "quadratic_damping": "quadratic_damping",
+    "coulomb_friction": "coulomb_friction",
+    "coupling_variation": "coupling_variation",
+}
+GEN_HARMONICS = 9
+GEN_SAMPLES = 128
+DEVICE_TEXT = """# synthetic test device: the paper prototype geometry with nominal mechanics
+[magnet]
+diameter_m = 1.5e-3
+height_m = 0.5e-3
+polarization_T = 1.4
+
+[coil]
+inner_radius_m = 1.0e-3
+wire_radius_m = 60e-6
+turns = 8
+layers = 1
+resistance_ohm = 0.075
+
+[mechanics]
+mass_kg = 6.78e-6
+stiffness_N_per_m = 19.1
+damping_N_s_per_m = 0.00085
+rest_offset_m = {rest}
+"""
+
+
+@dataclass
+class Case:
+    """One generated data set: files, device, the truth and what the diagnosis must say."""
+
+    seed: int
+    labels: tuple[str, ...]
+    expected: tuple[str, ...]
+    files: list[Path]
+    device: Path | None
+    noise_rel: float
+    kinds: tuple[str, ...]
+    truth: dict = field(default_factory=dict)
+    truth_model: Model | None = None
+
+    def describe(self) -> str:
+        return (f"seed={self.seed} effects={list(self.labels)} expected={list(self.expected)} "
+                f"noise={self.noise_rel:.3f} kinds={list(self.kinds)} truth={self.truth}")
+
+
+def _table():
+    return get_table(paper_prototype())
+
+
+def truth_model(rng, labels, weak=False, rest_offset_m=0.55e-3, amp_target_m=None, strengths=None,
+                level_ratio=8.0):
+    """The true model and its largest amplitude (m); friction is sized at the lowest level
+    (amplitude/level_ratio) so that the lowest drive still moves the magnet."""
+    m = 6.78e-6 * rng.uniform(0.9, 1.1)
+    k = 19.1 * rng.uniform(0.8, 1.2)
+    q = rng.uniform(10.0, 25.0)
+    R = math.sqrt(k * m) / q
+    w0 = math.sqrt(k / m)
+    amp = amp_target_m if amp_target_m is not None else rng.uniform(150e-6, 280e-6)
+    if weak and "coupling_variation" in labels:
+        # the coupling is geometric (on or off): its effect ∝ A², so weak = 10x smaller amplitudes
+        amp *= 0.1
+    table = _table()
+    kem_rest = float(table.kem_at(np.array([rest_offset_m]))[0])
+    over = {}
+    coupling = "constant"
+    s = strengths or {}
+    for lab in labels:
+        eff = LABEL_EFFECT[lab]
+        scale = 0.01 if weak else 1.0
+        if lab.startswith("cubic"):
+            sign = 1.0 if lab.endswith("hardening") else -1.0
+            eps = s.get(lab, rng.uniform(0.12, 0.35) if sign > 0 else rng.uniform(0.08, 0.2)) * scale
+            over["cubic_stiffness_N_per_m3"] = sign * eps * k * 4.0 / (3.0 * amp ** 2)
+        elif eff == "quadratic_stiffness":
+            # k2 shows to first order in the DC offset: "below the noise" needs a smaller factor
+            gam = s.get(lab, rng.uniform(0.25, 0.45)) * (0.005 if weak else 1.0)
+            over["quadratic_stiffness_N_per_m2"] = rng.choice([-1.0, 1.0]) * gam * k / amp
+        elif eff == "quadratic_damping":
+            eta = s.get(lab, rng.uniform(0.4, 1.0)) * scale
+            over["quadratic_damping_N_s2_per_m2"] = eta * R * 3 * math.pi / (8 * w0 * amp)
+        elif eff == "coulomb_friction":
+            # equivalent viscous damping 4Fc/(π ω A) at the lowest level, relative to R
+            eta = s.get(lab, rng.uniform(0.2, 0.45)) * scale
+            over["coulomb_force_N"] = eta * math.pi * R * w0 * (amp / level_ratio) / 4.0
+        elif eff == "coupling_variation":
+            coupling = "table"
+    model = Model(mass_kg=m, stiffness_N_per_m=k, damping_N_s_per_m=R, coupling=coupling,
+                  kem_rest_N_per_A=kem_rest, rest_offset_m=rest_offset_m,
+                  table=table if coupling == "table" else None, **over)
+    return model, amp
+
+
+def _levels(model: Model, amp_max, n_levels, ratio):
+    """Currents (A rms) whose linear resonant amplitude spans amp_max/ratio .. amp_max."""
+    w0 = math.sqrt(model.stiffness_N_per_m / model.mass_kg)
+    i_max = amp_max * model.damping_N_s_per_m * w0 / abs(model.kem_rest_N_per_A) / math.sqrt(2)
+    rel = np.geomspace(1.0 / ratio, 1.0, n_levels)
+    return [float(f"{i_max * r:.4g}") for r in rel]
+
+
+def _grid(rng, f0, n, hard):
+    lo = f0 * rng.uniform(0.65, 0.8)
+    hi = f0 * (rng.uniform(1.25, 1.4) + (0.25 if hard else 0.0))
+    if rng.uniform() < 0.5:
+        f = np.linspace(lo, hi, n)
+    else:
+        f = np.sort(rng.uniform(lo, hi, n))
+        f = np.unique(np.round(f, 2))
+    return f
+
+
+def _write_csv(path: Path, header: list[str], rows, comment: str) -> Path:
+    lines = [f"# SYNTHETIC data (generated, not measured): {comment}"]
+    lines.append(",".join(header))
+    for r in rows:
+        lines.append(",".join(x if isinstance(x, str) else f"{x:.9g}" for x in r))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def make_case(seed: int, labels=(), outdir: Path | str = ".", kinds=("sweeps",), weak=False,
+              n_levels=None, points=None, noise_rel=None, phase=None, offset=None, layout=None,
+              with_device=True, amp_target_m=None, strengths=None, comment="hidden-effect test case") -> Case:
+    """Write one data set into ``outdir`` and describe it.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of every random choice.
+    labels : tuple of str
+        Hidden effects (vocabulary labels); () = none.
+    kinds : tuple of str
+        Subset of 'sweeps', 'ringdown', 'static', 'timeseries' ('sweeps' always written).
+    weak : bool
+        Effects far below the noise (the diagnosis must report nothing).
+    """
+    rng = np.random.default_rng(seed)
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    labels = tuple(labels)
+    rest = 0.55e-3
+    if "coupling_variation" in labels:
+        rest = float(rng.uniform(0.3e-3, 0.5e-3))
+    ratio = float(rng.uniform(5.0, 10.0))
+    model, amp = truth_model(rng, labels, weak=weak, rest_offset_m=rest, amp_target_m=amp_target_m,
+                             strengths=strengths, level_ratio=ratio)
+    noise = float(noise_rel if noise_rel is not None else rng.uniform(0.01, 0.03))
+    n_levels = int(n_levels if n_levels is not None else rng.integers(3, 6))
+    npts = int(points if points is not None else rng.integers(24, 36))
+    currents = _levels(model, amp, n_levels, ratio)
+    f0 = model.natural_frequency_Hz
+    hard = any(lab.endswith("hardening") for lab in labels)
+    phase = bool(rng.uniform() < 0.5) if phase is None else phase
+    offset = bool(rng.uniform() < 0.5) if offset is None else offset
+    layout = layout or rng.choice(["one_file", "per_level", "per_direction"])
+    p = model.pack()
+    rows = []
+    for i_rms in currents:
+        fgrid = _grid(rng, f0, npts, hard)
+        for d in ("up", "down"):
+            fs = fgrid if d == "up" else fgrid[::-1]
+            r = sweep_hb(p, i_rms * math.sqrt(2), fs, d, harmonics=GEN_HARMONICS, samples=GEN_SAMPLES)
+            if r.status != "ok":
+                raise RuntimeError(f"generator: {r.message}")
+            a = r.amplitude_m * (1 + noise * rng.standard_normal(fs.size))
+            ph = r.phase_rad + noise * rng.standard_normal(fs.size)
+            off = r.offset_m + 0.2 * noise * r.amplitude_m * rng.standard_normal(fs.size)
+            for j in range(fs.size):
+                rows.append((i_rms, d, fs[j], a[j], ph[j], off[j]))
+    header = ["frequency_Hz", "current_rms_A", "amplitude_m", "sweep"]
+    if phase:
+        header.append("phase_rad")
+    if offset:
+        header.append("offset_m")
+    order = list(rng.permutation(len(header))) if rng.uniform() < 0.3 else list(range(len(header)))
+    header = [header[i] for i in order]
+
+    def row_of(r):
+        vals = {"frequency_Hz": r[2], "current_rms_A": r[0], "amplitude_m": r[3], "sweep": r[1],
+                "phase_rad": r[4], "offset_m": r[5]}
+        return [vals[h] for h in header]
+
+    files = []
+    if layout == "one_file":
+        files.append(_write_csv(out / "sweeps.csv", header, [row_of(r) for r in rows], comment))
+    elif layout == "per_level":
+        for i, c in enumerate(currents):
+            files.append(_write_csv(out / f"sweep_{i}.csv", header, [row_of(r) for r in rows if r[0] == c], comment))
+    else:
+        for d in ("up", "down"):
+            files.append(_write_csv(out / f"sweeps_{d}.csv", header, [row_of(r) for r in rows if r[1] == d], comment))
+    kinds = tuple(kinds)
+    if "ringdown" in kinds:
+        files.append(_ringdown(rng, model, amp, noise, out / "ringdown.csv", comment))
+    if "static" in kinds:
+        files.append(_static(rng, model, amp, noise, out / "static.csv", comment))
+    if "timeseries" in kinds:
+        files.append(_timeseries(rng, model, currents[-1], noise, out / "timeseries.csv", comment))
+    device = None
+    if with_device:
+        device = out / "device.toml"
+        device.write_text(DEVICE_TEXT.format(rest=repr(rest)))
+    expected = () if weak else labels
+    truth = {k: v for k, v in (("k_nl", model.cubic_stiffness_N_per_m3), ("k2", model.quadratic_stiffness_N_per_m2),
+                               ("c2", model.quadratic_damping_N_s2_per_m2), ("Fc", model.coulomb_force_N))
+             if v}
+    if model.coupling == "table":
+        truth["rest_offset_m"] = rest
+    return Case(seed, labels, tuple(sorted(expected)), files, device, noise, kinds, truth, model)
+
+
+def _ringdown(rng, model: Model, amp, noise, path, comment) -> Path:
+    from resonator.drive import CurrentSine
+    from resonator.simulate import simulate
+
+    f0 = model.natural_frequency_Hz
+    q = model.quality_factor
+    dur = min(3.0 * q / (math.pi * f0), 80.0 / f0)
+    fs = f0 * rng.uniform(20, 30)
+    z0 = amp * rng.uniform(0.7, 1.0)
+    res = simulate(model, CurrentSine(0.0, f0), dur, method="dopri5", rtol=1e-9, sample_interval_s=1.0 / fs,
+                   initial_displacement_m=z0)
+    t = res.time_s
+    z = res.displacement_m + noise * 0.1 * z0 * rng.standard_normal(t.size)
+    return _write_csv(path, ["time_s", "displacement_m"], [(t[i], z[i]) for i in range(t.size)], comment)
+
+
+def _static(rng, model: Model, amp, noise, path, comment) -> Path:
+    zmax = amp * rng.uniform(0.8, 1.2)
+    z = np.concatenate([np.linspace(0, zmax, 10), np.linspace(zmax, -zmax, 20)[1:], np.linspace(-zmax, 0, 10)[1:]])
+    k, k2, k3 = model.stiffness_N_per_m, model.quadratic_stiffness_N_per_m2, model.cubic_stiffness_N_per_m3
+    f = k * z + k2 * z ** 2 + k3 * z ** 3
+    fn = f + noise * 0.3 * k * zmax * rng.standard_normal(z.size)
+    return _write_csv(path, ["displacement_m", "force_N"], [(z[i], fn[i]) for i in range(z.size)], comment)
+
+
+def _timeseries(rng, model: Model, i_rms, noise, path, comment) -> Path:
+    from resonator.drive import CurrentSine
+    from resonator.simulate import simulate
+
+    f0 = model.natural_frequency_Hz
+    f = f0 * rng.uniform(0.9, 1.1)
+    fs = 20 * f
+    res = simulate(model, CurrentSine(i_rms, f), 60.0 / f, sample_interval_s=1.0 / fs)
+    t = res.time_s
+    z = res.displacement_m + noise * 0.05 * np.max(np.abs(res.displacement_m)) * rng.standard_normal(t.size)
+    return _write_csv(path, ["time_s", "current_A", "displacement_m"],
+                      [(t[i], res.current_A[i], z[i]) for i in range(t.size)], comment)
