@@ -5,7 +5,6 @@ from __future__ import annotations
 import logging
 import multiprocessing as mp
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -155,9 +154,9 @@ def _child_build(cache_dir: str, counter: str, barrier) -> None:
 
 
 def test_two_processes_build_once_and_end_with_one_valid_file(tmp_path):
-    # fork is fast; Python >= 3.12 warns about fork in threaded processes (warnings are errors here).
-    method = "fork" if "fork" in mp.get_all_start_methods() and sys.version_info < (3, 12) else "spawn"
-    ctx = mp.get_context(method)
+    # spawn, not fork: the test process may already run numba's parallel threading layer (sweeps
+    # with prange), which a forked child cannot use safely; real separate processes are what we test.
+    ctx = mp.get_context("spawn")
     counter = tmp_path / "builds.txt"
     cdir = tmp_path / "cache"
     barrier = ctx.Barrier(2)

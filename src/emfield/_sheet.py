@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 __all__ = ["cel", "sheet_flux_and_dbr_dz", "sheet_flux_filament", "sheet_dbr_dz"]
 
@@ -96,7 +96,7 @@ def _face_terms(rho, zeta, a):
     return g_flux, loop
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def sheet_flux_and_dbr_dz(rho, z, radius, height, polarization):
     """(flux Wb, dB_r/dz T/m) of the magnet at (rho[j], z[j]) outside it (m, from the magnet centre), one pass."""
     n = rho.shape[0]
@@ -104,8 +104,7 @@ def sheet_flux_and_dbr_dz(rho, z, radius, height, polarization):
     dbr = np.empty(n)
     half = 0.5 * height
     scale_dbr = polarization * radius / math.pi
-    # points are independent: both cores (the table build is otherwise bound by one Magpylib call)
-    for j in prange(n):
+    for j in range(n):
         r = rho[j]
         gp, lp = _face_terms(r, z[j] + half, radius)
         gm, lm = _face_terms(r, z[j] - half, radius)
