@@ -26,13 +26,12 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
 
-import _synthetic as S  # noqa: E402
+from resonator.diagnosis import synthetic as S  # noqa: E402
 
 from emfield import load_device  # noqa: E402
-from resonator import diagnose as D  # noqa: E402
-from resonator.measured import read_measured_set  # noqa: E402
+from resonator.diagnosis import diagnose as D  # noqa: E402
+from resonator.diagnosis.measured import read_measured_set  # noqa: E402
 
 GOAL_S = 10.0
 SEED = 7

@@ -4,8 +4,8 @@
   so every numba kernel compiles and every table is built (goal < 120 s on the 2-core machine);
 * warm — the same command again with the same cache directories (goal < 30 s).
 
-Each run is a separate process (``python -m resonator.cli -q reproduce``), timed by wall clock.
-The baseline measured in the same run is the bare interpreter start + ``import resonator.reproduce``
+Each run is a separate process (``python -m fwnav.cli -q reproduce``), timed by wall clock.
+The baseline measured in the same run is the bare interpreter start + ``import fwnav.reproduce``
 (what no run can go below). The per-step durations come from the run's own summary.json.
 
 Run:  python benchmarks/bench_reproduce.py [--repeat-warm N]
@@ -57,10 +57,10 @@ def main() -> int:
         env = dict(os.environ)
         env["NUMBA_CACHE_DIR"] = str(tmp / "numba_cache")
         env.pop("FWNAV_CACHE", None)
-        base_cmd = [sys.executable, "-c", "import resonator.reproduce"]
+        base_cmd = [sys.executable, "-c", "import fwnav.reproduce"]
         t_import, res = _run(base_cmd, env)  # also cold for the import-time numba work, if any
         t_import_warm, _ = _run(base_cmd, env)
-        cmd = [sys.executable, "-m", "resonator.cli", "-q", "reproduce", "--out", str(tmp / "out"),
+        cmd = [sys.executable, "-m", "fwnav.cli", "-q", "reproduce", "--out", str(tmp / "out"),
                "--cache-dir", str(tmp / "kem_cache")]
         t_cold, res = _run(cmd, env)
         if res.returncode != 0:

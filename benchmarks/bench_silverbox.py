@@ -3,7 +3,7 @@
 
 Measures, in one run:
 
-* the full :func:`resonator.timeseries.diagnose_timeseries` on ``train_val`` (linear baseline,
+* the full :func:`resonator.diagnosis.timeseries.diagnose_timeseries` on ``train_val`` (linear baseline,
   every single effect and pair fitted on the first 70 %, input-reconstruction check, held-out
   selection on the last 30 %, final refits; goal < 60 s on the 2-core machine), per stage and per
   candidate;
@@ -31,8 +31,8 @@ from scipy.integrate import solve_ivp
 
 from emfield.errors import InputError
 from resonator import _kernels as K
-from resonator.silverbox import TEST_SETS, load_silverbox, score_silverbox
-from resonator.timeseries import (INTERPOLATIONS, diagnose_timeseries, fit_timeseries,
+from resonator.diagnosis.datasets import TEST_SETS, load_silverbox, score_silverbox
+from resonator.diagnosis.timeseries import (INTERPOLATIONS, diagnose_timeseries, fit_timeseries,
                                   simulate_timeseries)
 
 ROOT = Path(__file__).resolve().parents[1]

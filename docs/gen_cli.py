@@ -11,7 +11,7 @@ import os
 import sys
 from pathlib import Path
 
-from resonator.cli import build_parser
+from fwnav.cli import build_parser
 
 HEADER = """# CLI reference: `fwnav`
 

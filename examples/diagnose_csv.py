@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from emfield import get_table, load_device
-from resonator.diagnose import diagnose
+from resonator.diagnosis.diagnose import diagnose
 from resonator.hb import sweep_hb
-from resonator.measured import read_measured_set
+from resonator.diagnosis.measured import read_measured_set
 from resonator.model import Model
 
 

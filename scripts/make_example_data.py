@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Write the bundled example measurement set (SYNTHETIC) into src/resonator/data/example/.
+"""Write the bundled example measurement set (SYNTHETIC) into src/fwnav/data/example/.
 
 It mirrors the paper's Fig. 9/10 experiment: the paper prototype driven at five coil currents
 (10 to 80 mA rms, the top ones at large amplitude), slow up and down frequency sweeps over
@@ -35,7 +35,7 @@ RINGDOWN_START_M = 60e-6
 RINGDOWN_SAMPLES_PER_CYCLE = 16
 RINGDOWN_CYCLES = 24
 HARMONICS = 9
-OUT = Path(__file__).resolve().parents[1] / "src" / "resonator" / "data" / "example"
+OUT = Path(__file__).resolve().parents[1] / "src" / "fwnav" / "data" / "example"
 
 
 def header(what: str) -> str:

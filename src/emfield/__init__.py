@@ -13,7 +13,7 @@ Three layers (docs/architecture.md):
    :mod:`emfield.coupling` (k_em per_turn / sliding_average, Phi, resistance, Table 1),
    :mod:`emfield.table` (KemTable, build_table).
 3. **edges**: :mod:`emfield.cache` (HDF5 files, atomic writes, file locks); the TOML reader lives
-   in :mod:`emfield.device`; the CLI is ``fwnav table`` in :mod:`resonator.commands.table`.
+   in :mod:`emfield.device`; the CLI is ``fwnav table`` in :mod:`fwnav.commands.table`.
 
 Signs: s = magnet centre minus coil centre; positive current circulates +phi; k_em is the axial force
 on the magnet per ampere; k_em = dPhi/ds; back-EMF e = -k_em * ds/dt.

@@ -8,18 +8,18 @@ Three layers (docs/architecture.md):
    ``p``; no objects, no I/O, never h5py/matplotlib/CLI): :mod:`resonator._kernels` (parameter
    indices, force kernels, RHS, RK4, Dormand-Prince 5(4), parallel sweep loops),
    :mod:`resonator._hb_kernels` (harmonic balance: AFT residual, Jacobian, Newton, continuation,
-   Hill stability), :mod:`resonator._ts_kernels` (sampled-input simulation for identification).
+   Hill stability), :mod:`resonator.diagnosis._ts_kernels` (sampled-input simulation for identification).
 2. **validated API** (frozen dataclasses, SI units, results with arrays + status + message):
    :mod:`resonator.model` (Model, pack), :mod:`resonator.drive` (current/voltage drives),
    :mod:`resonator.simulate` (transients), :mod:`resonator.steady` (time-domain sweeps),
    :mod:`resonator.hb` (harmonic balance), :mod:`resonator.power` (Bond Graph power ledger,
    efficiencies), :mod:`resonator.paper` (the paper's figures and numbers),
-   :mod:`resonator.measured` (measured-data schema), :mod:`resonator.timeseries` (output-error
-   identification), :mod:`resonator.diagnose` (what the model gets wrong and why),
-   :mod:`resonator.reproduce` (the main job).
+   :mod:`resonator.diagnosis.measured` (measured-data schema), :mod:`resonator.diagnosis.timeseries` (output-error
+   identification), :mod:`resonator.diagnosis.diagnose` (what the model gets wrong and why),
+   :mod:`fwnav.reproduce` (the main job).
 3. **edges**: CSV writers on the result objects, :mod:`resonator._plotting`,
-   :mod:`resonator._figures`, :mod:`resonator.report` (HTML page), :mod:`resonator.silverbox`
-   (data loader), :mod:`resonator.cli` and :mod:`resonator.commands` (``fwnav``).
+   :mod:`fwnav._figures`, :mod:`fwnav.report` (HTML page), :mod:`resonator.diagnosis.datasets`
+   (data loader), :mod:`fwnav.cli` and :mod:`fwnav.commands` (``fwnav``).
 
 Sign conventions and the parameter layout are defined once, in docs/architecture.md.
 """

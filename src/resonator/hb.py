@@ -264,7 +264,7 @@ class HBSweep:
         return self.frequency_Hz[self.jumped]
 
     def to_csv(self, path=None, current_rms_A: float | None = None, extended: bool = False) -> str:
-        """CSV in the measured-sweep schema of :mod:`resonator.measured` (``frequency_Hz,
+        """CSV in the measured-sweep schema of :mod:`resonator.diagnosis.measured` (``frequency_Hz,
         current_rms_A, amplitude_m, sweep, phase_rad, offset_m``), so simulated and measured sweeps
         are read by the same code; ``extended=True`` appends ``harmonic_k_m`` and ``jumped``
         (not readable as measured data). Returns the text, also writes ``path`` if given.

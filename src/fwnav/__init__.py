@@ -1,0 +1,24 @@
+"""fwnav: the application around :mod:`emfield`, :mod:`resonator` and :mod:`resonator.diagnosis`.
+
+The ``fwnav`` command (:mod:`fwnav.cli`, one module per subcommand in :mod:`fwnav.commands`),
+the main job :func:`reproduce` (the one-page report of the paper prototype), the report pages and
+figures, and the progress display. This is the only package that prints.
+
+Layers: everything here is an edge (CLI, HTML, figures, files); the physics and the identification
+are imported from the packages to the left::
+
+    emfield ─► resonator ─► resonator.diagnosis ─► fwnav
+"""
+
+from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
+from importlib.metadata import version as _version
+
+try:
+    __version__ = _version("fwnav")
+except _PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "0+unknown"
+
+from fwnav.cli import main  # noqa: E402
+from fwnav.reproduce import ReproduceConfig, reproduce  # noqa: E402
+
+__all__ = ["__version__", "main", "reproduce", "ReproduceConfig"]

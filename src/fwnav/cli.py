@@ -1,0 +1,109 @@
+"""`fwnav` command line: thin edge over the public API.
+
+Every subcommand lives in :mod:`fwnav.commands` as a module with ``register(subparsers)``
+that adds its parser and sets ``func=run`` (``run(args) -> int``). This module only parses,
+dispatches and maps failures to exit codes:
+
+* 0 success;
+* 2 bad input or usage (one clear message on stderr, no traceback);
+* 1 internal error (traceback kept, with a line asking to report it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+import traceback
+
+from emfield.errors import InputError
+
+__all__ = ["main", "build_parser"]
+
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_INPUT = 2
+
+# Order is the order shown in `fwnav --help`.
+COMMAND_MODULES = (
+    "reproduce",
+    "table",
+    "simulate",
+    "sweep",
+    "efficiency",
+    "diagnose",
+)
+
+THIRD_PARTY_LOGGERS = ("numba", "matplotlib", "PIL", "h5py", "filelock", "magpylib")
+
+REPORT_URL_HINT = "this is a bug in fwnav; please report it with the command line and the traceback above"
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("fwnav")
+    except PackageNotFoundError:  # running from a source tree without install
+        return "0+unknown"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="fwnav",
+        description="Actuator and resonator of a flapping-wing nano air vehicle (Bontemps et al.).",
+        epilog="example: fwnav reproduce --out results/",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"fwnav {_version()}")
+    verbosity = parser.add_mutually_exclusive_group()
+    verbosity.add_argument("-q", "--quiet", action="store_true", help="print only results and errors")
+    verbosity.add_argument("-v", "--verbose", action="store_true", help="print debugging detail")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name in COMMAND_MODULES:
+        module = importlib.import_module(f"fwnav.commands.{name}")
+        module.register(sub)
+    # Usage errors as one line everywhere (exit 2), like any other bad input.
+    from fwnav.commands._common import one_line_errors
+
+    for p in (parser, *_all_subparsers(sub)):
+        one_line_errors(p)
+    return parser
+
+
+def _all_subparsers(sub) -> list[argparse.ArgumentParser]:
+    found = []
+    for p in dict.fromkeys(sub.choices.values()):
+        found.append(p)
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                found.extend(_all_subparsers(action))
+    return found
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = logging.WARNING if args.quiet else (logging.DEBUG if args.verbose else logging.INFO)
+    logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr, force=True)
+    # --verbose is fwnav's detail, not the libraries': numba and matplotlib log thousands of lines at DEBUG.
+    for name in THIRD_PARTY_LOGGERS:
+        logging.getLogger(name).setLevel(max(level, logging.WARNING))
+    try:
+        return int(args.func(args) or EXIT_OK)
+    except InputError as exc:
+        print(f"fwnav {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("fwnav: interrupted", file=sys.stderr)
+        return 130
+    except Exception:  # noqa: BLE001 - the one place that maps internal errors to exit 1
+        traceback.print_exc()
+        print(f"fwnav {args.command}: internal error: {REPORT_URL_HINT}", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,180 @@
+"""`fwnav table build|show|list|clear`: the k_em(s) tables of emfield and their HDF5 cache."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from emfield import (
+    KemTable,
+    clear_tables,
+    coil_resistance_ohm,
+    compare_methods,
+    effective_resistance_ohm,
+    get_table,
+    list_tables,
+    load_device,
+    read_table_file,
+    resolve_cache_dir,
+)
+from emfield.coupling import METHODS, SLIDING_RADII
+from emfield.errors import InputError
+from emfield.table import DEFAULT_POINTS, DEFAULT_QUADRATURE, DEFAULT_Z_RANGE_M
+from fwnav.commands._common import add_device_argument, finish_parser, one_line_errors
+
+__all__ = ["register", "run", "build_report"]
+
+
+def register(sub) -> None:
+    p = sub.add_parser("table", help="build, show, list or clear k_em(z) tables",
+                       description="k_em(s) tables (s = magnet centre minus coil centre) and their cache.",
+                       epilog="example: fwnav table build --plot kem.png")
+    tsub = p.add_subparsers(dest="table_command", metavar="ACTION")
+    tsub.required = True
+    one_line_errors(p)
+
+    b = tsub.add_parser("build", help="build (or load from the cache) the table of a device",
+                        epilog="example: fwnav table build my_device.toml --plot kem.png --json kem.json")
+    add_device_argument(b)
+    b.add_argument("--method", choices=METHODS, default="per_turn")
+    b.add_argument("--sliding-radius", choices=SLIDING_RADII, default="inner",
+                   help="R of the sliding average (paper: inner)")
+    b.add_argument("--quadrature", type=int, default=DEFAULT_QUADRATURE,
+                   help="wire cross-section quadrature order (1 = filament; default %(default)s)")
+    b.add_argument("--z-range", type=float, nargs=2, metavar=("ZMIN", "ZMAX"), default=DEFAULT_Z_RANGE_M,
+                   help="range of s in metres (default %(default)s)")
+    b.add_argument("--points", type=int, default=DEFAULT_POINTS, help="grid points (default %(default)s)")
+    b.add_argument("--plot", metavar="FILE.png", help="write a k_em(s) figure")
+    b.add_argument("--json", metavar="FILE", help="write the printed numbers and the path as JSON")
+    b.add_argument("--cache-dir", metavar="DIR", help="cache directory (default: $FWNAV_CACHE, <repo>/cache)")
+    finish_parser(b, run)  # "-3e-3" is a value too
+
+    s = tsub.add_parser("show", help="print the metadata and summary of a table file",
+                        epilog="example: fwnav table show cache/kem_0123456789abcdef0123.h5")
+    s.add_argument("file", metavar="FILE")
+    s.add_argument("--json", metavar="FILE", help="write the summary as JSON")
+    finish_parser(s, run)
+
+    li = tsub.add_parser("list", help="list the tables of the cache directory", epilog="example: fwnav table list")
+    li.add_argument("--cache-dir", metavar="DIR")
+    finish_parser(li, run)
+
+    c = tsub.add_parser("clear", help="remove the tables of the cache directory", epilog="example: fwnav table clear")
+    c.add_argument("--cache-dir", metavar="DIR")
+    finish_parser(c, run)
+
+
+def build_report(table: KemTable, device) -> dict[str, Any]:
+    """Numbers printed by `fwnav table build`: path, peak, k_em at rest, R_b, paper-method deviation."""
+    rest = device.mechanics.rest_offset_m if device.mechanics is not None else None
+    out = table.summary(rest)
+    out["path"] = str(table.path) if table.path is not None else None
+    out["quadrature"] = table.meta.get("quadrature")
+    coil = device.coil
+    out["R_b_ohm"] = effective_resistance_ohm(coil)
+    out["R_b_computed_ohm"] = coil_resistance_ohm(coil, "centre")
+    out["R_b_paper_length_ohm"] = coil_resistance_ohm(coil, "inner")
+    out["sliding_vs_per_turn_at_peak"] = table.meta.get("sliding_vs_per_turn_at_peak")
+    if rest is not None:
+        cmp = compare_methods(device, [rest], int(table.meta.get("quadrature", DEFAULT_QUADRATURE)))
+        out["sliding_vs_per_turn_at_rest"] = float(cmp.relative_difference[0])
+    return out
+
+
+def _print_report(rep: dict[str, Any]) -> None:
+    print(f"table:     {rep.get('path')}")
+    print(f"method:    {rep['method']} (quadrature {rep.get('quadrature')}), {rep['points']} points, "
+          f"s = {rep['z_min_m'] * 1e3:g} .. {rep['z_max_m'] * 1e3:g} mm")
+    print(f"peak |k_em| = {rep['peak_abs_kem_N_per_A'] * 1e3:.6g} mN/A at s = {rep['peak_s_m'] * 1e3:.4g} mm")
+    if "kem_at_rest_N_per_A" in rep:
+        print(f"k_em at rest (s = {rep['rest_offset_m'] * 1e3:.4g} mm) = {rep['kem_at_rest_N_per_A'] * 1e3:.6g} mN/A, "
+              f"dk_em/ds = {rep['dkem_dz_at_rest_N_per_A_m']:.4g} N/(A m)")
+    if "R_b_ohm" in rep:
+        print(f"R_b = {rep['R_b_ohm'] * 1e3:.4g} mOhm (from wire: {rep['R_b_computed_ohm'] * 1e3:.4g} mOhm true radius, "
+              f"{rep['R_b_paper_length_ohm'] * 1e3:.4g} mOhm with the paper's length)")
+    dev = [f"{rep[k] * 100:+.2f} % at {w}" for k, w in (("sliding_vs_per_turn_at_rest", "rest"),
+                                                        ("sliding_vs_per_turn_at_peak", "peak"))
+           if rep.get(k) is not None]
+    if dev:
+        print("paper's sliding average (R = inner) vs per_turn: " + ", ".join(dev))
+
+
+def _write_json(path: str, data: dict[str, Any]) -> None:
+    try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(json.dumps(data, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"--json {path}: cannot write ({exc})") from exc
+
+
+def _plot(path: str, table: KemTable, rest_offset_m: float | None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot(table.z_m * 1e3, table.kem_N_per_A * 1e3, label=f"k_em ({table.meta.get('method')})")
+    if rest_offset_m is not None:
+        ax.axvline(rest_offset_m * 1e3, color="0.5", ls="--", lw=1, label="rest offset")
+    ax.set_xlabel("s = magnet centre - coil centre [mm]")
+    ax.set_ylabel("k_em [mN/A]")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=120)
+    except OSError as exc:
+        raise InputError(f"--plot {path}: cannot write ({exc})") from exc
+    finally:
+        plt.close(fig)
+
+
+def run(args) -> int:
+    action = args.table_command
+    if action == "build":
+        device = load_device(args.device).require("magnet", "coil")
+        table = get_table(device, method=args.method, quadrature=args.quadrature, z_range_m=tuple(args.z_range),
+                          points=args.points, cache_dir=args.cache_dir, sliding_radius=args.sliding_radius)
+        rep = build_report(table, device)
+        _print_report(rep)
+        if args.plot:
+            _plot(args.plot, table, rep.get("rest_offset_m"))
+        if args.json:
+            _write_json(args.json, rep)
+        return 0
+    if action == "show":
+        if not Path(args.file).is_file():
+            raise InputError(f"{args.file}: no such table file")
+        table = read_table_file(args.file)
+        rep = table.summary()
+        rep["path"] = str(table.path)
+        rep["quadrature"] = table.meta.get("quadrature")
+        rep["sliding_vs_per_turn_at_peak"] = table.meta.get("sliding_vs_per_turn_at_peak")
+        _print_report(rep)
+        for key in ("geometry_json", "magpylib_version", "created_utc", "schema_version", "identity"):
+            print(f"{key}: {table.meta.get(key)}")
+        if args.json:
+            _write_json(args.json, {**rep, "meta": table.meta})
+        return 0
+    if action == "list":
+        d = resolve_cache_dir(args.cache_dir)
+        entries = list_tables(d)
+        print(f"cache directory: {d} ({len(entries)} table file(s))")
+        for e in entries:
+            if e.valid:
+                m = e.meta
+                print(f"  {e.path.name}  {m.get('method')} q={m.get('quadrature')} n={m.get('points')} "
+                      f"s=[{m.get('z_min_m') * 1e3:g},{m.get('z_max_m') * 1e3:g}] mm  "
+                      f"peak {m.get('peak_abs_kem_N_per_A', float('nan')) * 1e3:.4g} mN/A  {m.get('created_utc')}")
+            else:
+                print(f"  {e.path.name}  INVALID ({e.message}); it is rebuilt when next needed")
+        return 0
+    if action == "clear":
+        d = resolve_cache_dir(args.cache_dir)
+        n = clear_tables(d)
+        print(f"removed {n} table file(s) from {d}")
+        return 0
+    raise InputError(f"unknown table action {action!r}")

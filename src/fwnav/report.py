@@ -1,0 +1,621 @@
+"""Edge: the one-page report of `fwnav reproduce` (``report.html`` + ``summary.json`` + ``figures.json``).
+
+The pipeline (:mod:`fwnav.reproduce`) produces a document made of :class:`Section` objects
+whose content is built from :class:`Quantity` (a number with its unit and source), :class:`Text`
+(a named result in words), :class:`Table`, paragraphs (sequences of str / Quantity / Text) and
+figures. This module renders that document:
+
+* ``report.html`` — one self-contained page: inline CSS, no script, no external font or URL;
+  figures are PNG files next to it (``figures/``), linked by relative paths, so the folder works
+  offline (or, with ``embed_figures``, inside the page as data URIs: one file that works alone); every number is emitted as ``<span class="q" data-key="KEY">TEXT</span>`` followed by
+  its unit and a source badge (P = paper, C = computed, M = measured);
+* ``summary.json`` — every quantity and text item on the page under the same keys (display value,
+  unit, the exact text shown, SI value and unit, source, label), the section status, figures,
+  timings and provenance;
+* ``figures.json`` — the axis labels each figure had when it was saved (checked by the tests).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Iterator, Sequence, Union
+
+from fwnav._figures import FigureRecord
+
+__all__ = [
+    "SOURCES",
+    "DISPLAY_UNITS",
+    "Quantity",
+    "Text",
+    "Range",
+    "Table",
+    "FigureBlock",
+    "Section",
+    "Document",
+    "ReportFiles",
+    "quantity",
+    "exact_digits",
+    "format_number",
+    "parse_number",
+    "render_html",
+    "plain_text",
+    "summary_dict",
+    "write_report",
+    "SUMMARY_SCHEMA_VERSION",
+]
+
+SUMMARY_SCHEMA_VERSION = 1
+SOURCES = {
+    "paper": ("P", "value from the paper (Bontemps et al.)"),
+    "computed": ("C", "computed by fwnav in this run"),
+    "measured": ("M", "from the measurement set (data files)"),
+}
+# Display unit -> (SI unit, factor): value_SI = value_display * factor.
+DISPLAY_UNITS: dict[str, tuple[str, float]] = {
+    "": ("1", 1.0),
+    "×": ("1", 1.0),  # a ratio (gain)
+    "%": ("1", 1e-2),
+    "m": ("m", 1.0),
+    "mm": ("m", 1e-3),
+    "µm": ("m", 1e-6),
+    "nm": ("m", 1e-9),
+    "kg": ("kg", 1.0),
+    "mg": ("kg", 1e-6),
+    "Hz": ("Hz", 1.0),
+    "s": ("s", 1.0),
+    "ms": ("s", 1e-3),
+    "A": ("A", 1.0),
+    "mA": ("A", 1e-3),
+    "V": ("V", 1.0),
+    "mV": ("V", 1e-3),
+    "µV": ("V", 1e-6),
+    "W": ("W", 1.0),
+    "mW": ("W", 1e-3),
+    "µW": ("W", 1e-6),
+    "nW": ("W", 1e-9),
+    "Ω": ("Ω", 1.0),
+    "mΩ": ("Ω", 1e-3),
+    "Ω·m": ("Ω·m", 1.0),
+    "H": ("H", 1.0),
+    "µH": ("H", 1e-6),
+    "nH": ("H", 1e-9),
+    "T": ("T", 1.0),
+    "mT": ("T", 1e-3),
+    "N": ("N", 1.0),
+    "mN": ("N", 1e-3),
+    "µN": ("N", 1e-6),
+    "N/A": ("N/A", 1.0),
+    "mN/A": ("N/A", 1e-3),
+    "N/m": ("N/m", 1.0),
+    "N/m²": ("N/m²", 1.0),
+    "N/m³": ("N/m³", 1.0),
+    "N·s/m": ("N·s/m", 1.0),
+    "N·s²/m²": ("N·s²/m²", 1.0),
+    "rad": ("rad", 1.0),
+    "°": ("rad", math.pi / 180.0),
+    "µJ": ("J", 1e-6),
+    "nJ": ("J", 1e-9),
+    "m/s²": ("m/s²", 1.0),
+}
+_SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+_FROM_SUPERSCRIPT = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹⁻", "0123456789-")
+# Positional notation inside this window, a×10ⁿ outside it (readable, and parseable back).
+_POSITIONAL_MIN, _POSITIONAL_MAX = 1e-3, 1e6
+
+
+def format_number(value: float, digits: int = 3) -> str:
+    """``value`` with ``digits`` significant digits: positional in [1e-3, 1e6), else ``a×10ⁿ``.
+
+    An integral value with at most ``digits`` digits is shown as an integer (``60``, not ``60.0``).
+
+    ``−`` (U+2212) is used for the minus sign; :func:`parse_number` reads the text back.
+    """
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"cannot display a non-finite number ({v!r})")
+    if v == 0.0:
+        return "0"
+    a = abs(v)
+    if a.is_integer() and a < _POSITIONAL_MAX and len(str(int(a))) <= digits:
+        return ("−" if v < 0 else "") + str(int(a))  # a count or an exact integer: no trailing zeros
+    if _POSITIONAL_MIN <= a < _POSITIONAL_MAX:
+        rounded = float(f"{a:.{digits}g}")
+        decimals = max(0, digits - 1 - math.floor(math.log10(rounded)))
+        text = f"{rounded:.{decimals}f}"
+    else:
+        mantissa, exponent = f"{a:.{digits - 1}e}".split("e")
+        text = f"{mantissa}×10{str(int(exponent)).translate(_SUPERSCRIPT)}"
+    return ("−" if v < 0 else "") + text
+
+
+def parse_number(text: str) -> float:
+    """Inverse of :func:`format_number` (accepts ``−``, ``×10ⁿ``)."""
+    t = text.strip().replace("−", "-").replace("\u2009", "")
+    if "×10" in t:
+        mantissa, exponent = t.split("×10")
+        return float(mantissa) * 10.0 ** int(exponent.translate(_FROM_SUPERSCRIPT))
+    return float(t)
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A number shown on the page: value in its display unit, its source and what it is.
+
+    Build with :func:`quantity` (from an SI value). ``text`` is exactly what the page shows.
+
+    Parameters
+    ----------
+    key : str
+        Unique dotted key (also the key in summary.json), e.g. ``"table1.r60.ours_mOhm"``.
+    label : str
+        What the number is, in words.
+    value : float
+        Value in ``unit``.
+    unit : str
+        Display unit (a key of :data:`DISPLAY_UNITS`; any other string is taken as an SI unit).
+    source : str
+        ``"paper"``, ``"computed"`` or ``"measured"``.
+    digits : int
+        Significant digits shown.
+    note : str
+        Where it comes from exactly / how it was obtained.
+    """
+
+    key: str
+    label: str
+    value: float
+    unit: str
+    source: str
+    digits: int = 3
+    note: str = ""
+
+    def __post_init__(self) -> None:
+        if self.source not in SOURCES:
+            raise ValueError(f"{self.key}: source must be one of {sorted(SOURCES)}, got {self.source!r}")
+        if not isinstance(self.unit, str):
+            raise ValueError(f"{self.key}: unit must be a string, got {self.unit!r}")
+        if not math.isfinite(float(self.value)):
+            raise ValueError(f"{self.key}: value is not finite ({self.value!r})")
+
+    @property
+    def text(self) -> str:
+        """The number as displayed (without the unit)."""
+        return format_number(self.value, self.digits)
+
+    @property
+    def si_unit(self) -> str:
+        """SI unit of the value (a unit outside :data:`DISPLAY_UNITS` is taken as SI itself)."""
+        return DISPLAY_UNITS.get(self.unit, (self.unit, 1.0))[0]
+
+    @property
+    def si_value(self) -> float:
+        return float(self.value) * DISPLAY_UNITS.get(self.unit, (self.unit, 1.0))[1]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "label": self.label,
+            "value": float(self.value),
+            "unit": self.unit,
+            "text": self.text,
+            "digits": self.digits,
+            "source": self.source,
+            "si_value": self.si_value,
+            "si_unit": self.si_unit,
+            "note": self.note,
+        }
+
+
+def exact_digits(value: float, max_digits: int = 6) -> int:
+    """Fewest significant digits that show ``value`` exactly (a quoted number such as 18.7 or 0.00045)."""
+    v = float(value)
+    for d in range(1, max_digits + 1):
+        if math.isclose(float(f"{v:.{d}g}"), v, rel_tol=1e-9, abs_tol=0.0):
+            return d
+    return max_digits
+
+
+def quantity(key: str, label: str, si_value: float, unit: str, source: str, digits: int | None = None,
+             note: str = "") -> Quantity:
+    """A :class:`Quantity` from an SI value (``si_value`` in the SI unit of the display ``unit``).
+
+    ``digits=None`` shows a paper value exactly as quoted (:func:`exact_digits`) and anything else
+    with 3 significant digits.
+    """
+    value = float(si_value) / DISPLAY_UNITS.get(unit, (unit, 1.0))[1]
+    if digits is None:
+        digits = exact_digits(value) if source == "paper" else 3
+    return Quantity(key, label, value, unit, source, digits, note)
+
+
+@dataclass(frozen=True)
+class Text:
+    """A named result in words (a selected model, a sentence from the diagnosis).
+
+    Parameters
+    ----------
+    key : str
+        Unique key (summary.json ``texts``).
+    label : str
+        What it is.
+    text : str
+        The words shown.
+    source : str
+        ``"paper"``, ``"computed"`` or ``"measured"``.
+    badge : bool
+        Show the source badge after the text (for results; names and definitions need none).
+    """
+
+    key: str
+    label: str
+    text: str
+    source: str = "computed"
+    badge: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"label": self.label, "text": self.text, "source": self.source}
+
+
+@dataclass(frozen=True)
+class Range:
+    """A closed interval of two quantities of the same unit, shown ``[lo – hi] unit``."""
+
+    lo: Quantity
+    hi: Quantity
+
+
+Cell = Union[Quantity, Text, Range, str, None]
+Fragment = Union[str, Quantity, Text]
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table of cells; a header row and a caption.
+
+    Parameters
+    ----------
+    key : str
+        Identifier (HTML id).
+    caption : sequence of fragments
+        Caption above the table.
+    columns : tuple of str
+        Column headings.
+    rows : tuple of tuples of cells
+        Body rows; a cell is a Quantity, Text, Range, plain string or None (empty).
+    """
+
+    key: str
+    caption: tuple[Fragment, ...]
+    columns: tuple[str, ...]
+    rows: tuple[tuple[Cell, ...], ...]
+
+
+@dataclass(frozen=True)
+class FigureBlock:
+    """A figure on the page: the saved file and its caption fragments."""
+
+    record: FigureRecord
+    caption: tuple[Fragment, ...]
+
+
+@dataclass(frozen=True)
+class Section:
+    """One section of the page.
+
+    Parameters
+    ----------
+    key : str
+        Identifier (HTML anchor).
+    title : str
+        Heading.
+    status : str
+        ``"ok"``, ``"missing"`` (a part of fwnav not available in this build) or ``"failed"``.
+    message : str
+        Why it is missing or failed (empty when ok).
+    blocks : tuple
+        Content in order: paragraphs (tuple of fragments), Table, FigureBlock.
+    """
+
+    key: str
+    title: str
+    status: str = "ok"
+    message: str = ""
+    blocks: tuple = ()
+
+    def items(self) -> Iterator[Quantity | Text]:
+        """Every Quantity and Text in this section, in page order."""
+        for block in self.blocks:
+            yield from _block_items(block)
+
+
+def _fragment_items(fragments: Iterable[Fragment]) -> Iterator[Quantity | Text]:
+    for f in fragments:
+        if isinstance(f, (Quantity, Text)):
+            yield f
+
+
+def _block_items(block) -> Iterator[Quantity | Text]:
+    if isinstance(block, Table):
+        yield from _fragment_items(block.caption)
+        for row in block.rows:
+            for cell in row:
+                if isinstance(cell, (Quantity, Text)):
+                    yield cell
+                elif isinstance(cell, Range):
+                    yield cell.lo
+                    yield cell.hi
+    elif isinstance(block, FigureBlock):
+        yield from _fragment_items(block.caption)
+    else:
+        yield from _fragment_items(block)
+
+
+@dataclass(frozen=True)
+class Document:
+    """The whole page: title, lead paragraph, sections, provenance (plain strings)."""
+
+    title: str
+    lead: tuple[Fragment, ...]
+    sections: tuple[Section, ...]
+    provenance: dict = field(default_factory=dict)
+
+    def items(self) -> list[Quantity | Text]:
+        """Every Quantity and Text of the page; a key used twice must carry the same content."""
+        seen: dict[str, Quantity | Text] = {}
+        out: list[Quantity | Text] = []
+        for item in list(_fragment_items(self.lead)) + [i for s in self.sections for i in s.items()]:
+            prev = seen.get(item.key)
+            if prev is None:
+                seen[item.key] = item
+                out.append(item)
+            elif prev != item:
+                raise ValueError(f"report key {item.key!r} used for two different items")
+        return out
+
+    def figures(self) -> list[FigureRecord]:
+        return [b.record for s in self.sections for b in s.blocks if isinstance(b, FigureBlock)]
+
+
+@dataclass(frozen=True)
+class ReportFiles:
+    """Paths written by :func:`write_report`."""
+
+    html_path: Path
+    summary_path: Path
+    figures_path: Path
+
+
+# ------------------------------------------------------------------------------------------
+# rendering
+# ------------------------------------------------------------------------------------------
+
+_CSS = """
+:root { --ink:#1d2329; --muted:#5b6570; --rule:#d8dde2; --bg:#ffffff; --panel:#f5f7f9;
+        --paper:#0a5fa8; --computed:#0b7a4b; --measured:#b05300; --warn:#8a1c1c; }
+* { box-sizing: border-box; }
+body { margin:0; background:var(--bg); color:var(--ink);
+       font: 15px/1.5 system-ui, -apple-system, "Segoe UI", Roboto, "Helvetica Neue", Arial, sans-serif; }
+main { max-width: 980px; margin: 0 auto; padding: 1.2rem 1.4rem 3rem; }
+h1 { font-size: 1.55rem; margin: 0.4rem 0 0.2rem; }
+h2 { font-size: 1.2rem; margin: 2.2rem 0 0.6rem; padding-top: 0.6rem; border-top: 2px solid var(--rule); }
+p { margin: 0.5rem 0; }
+.sub { color: var(--muted); margin: 0 0 1rem; }
+nav { background: var(--panel); border-radius: 6px; padding: 0.5rem 0.9rem; margin: 0.8rem 0; font-size: 0.92rem; }
+nav ol { margin: 0.2rem 0; padding-left: 1.3rem; columns: 2; }
+nav a { color: var(--paper); text-decoration: none; }
+.status { font-size: 0.78rem; padding: 0 0.35rem; border-radius: 3px; margin-left: 0.3rem; }
+.status-ok { background: #e3f3ea; color: var(--computed); }
+.status-missing, .status-failed { background: #f8e1e1; color: var(--warn); }
+.missing { border-left: 4px solid var(--warn); background: #fbeeee; padding: 0.6rem 0.9rem; }
+table { border-collapse: collapse; margin: 0.4rem 0 1rem; font-size: 0.92rem; width: 100%; }
+caption { text-align: left; color: var(--muted); padding-bottom: 0.3rem; caption-side: top; }
+th, td { border-bottom: 1px solid var(--rule); padding: 0.28rem 0.5rem; text-align: left; vertical-align: top; }
+th { background: var(--panel); font-weight: 600; }
+td.num { white-space: nowrap; }
+.q { font-variant-numeric: tabular-nums; font-weight: 600; }
+.u { color: var(--muted); }
+.src { font-size: 0.68rem; font-weight: 700; vertical-align: super; margin-left: 0.12rem; }
+.src-paper { color: var(--paper); } .src-computed { color: var(--computed); } .src-measured { color: var(--measured); }
+.t { }
+td .t { font-weight: normal; } p .t { font-weight: 600; }
+figure { margin: 0.8rem 0 1.4rem; }
+figure img { max-width: 100%; height: auto; border: 1px solid var(--rule); border-radius: 4px; }
+figcaption { color: var(--muted); font-size: 0.9rem; margin-top: 0.25rem; }
+.legend { font-size: 0.88rem; color: var(--muted); }
+.lead { background: var(--panel); border-radius: 6px; padding: 0.7rem 1rem; }
+dl.prov { display: grid; grid-template-columns: max-content 1fr; gap: 0.15rem 1rem; font-size: 0.9rem; }
+dl.prov dt { color: var(--muted); } dl.prov dd { margin: 0; font-family: ui-monospace, Menlo, Consolas, monospace; }
+"""
+
+
+def _esc(text: str) -> str:
+    return html.escape(str(text), quote=True)
+
+
+def _render_quantity(q: Quantity) -> str:
+    letter, meaning = SOURCES[q.source]
+    title = _esc(f"{q.label} ({q.source}){': ' + q.note if q.note else ''}")
+    unit = f"&nbsp;<span class=\"u\">{_esc(q.unit)}</span>" if q.unit else ""
+    return (f"<span class=\"q\" data-key=\"{_esc(q.key)}\" title=\"{title}\">{_esc(q.text)}</span>{unit}"
+            f"<sup class=\"src src-{q.source}\" title=\"{_esc(meaning)}\">{letter}</sup>")
+
+
+def _render_text(t: Text) -> str:
+    badge = f"<sup class=\"src src-{t.source}\">{SOURCES[t.source][0]}</sup>" if t.badge else ""
+    return (f"<span class=\"t\" data-key=\"{_esc(t.key)}\" title=\"{_esc(t.label)} ({t.source})\">"
+            f"{_esc(t.text)}</span>{badge}")
+
+
+def _render_fragments(fragments: Sequence[Fragment]) -> str:
+    out = []
+    for f in fragments:
+        if isinstance(f, Quantity):
+            out.append(_render_quantity(f))
+        elif isinstance(f, Text):
+            out.append(_render_text(f))
+        else:
+            out.append(_esc(f))
+    return "".join(out)
+
+
+def plain_text(fragments: Sequence[Fragment]) -> str:
+    """Fragments as plain text (numbers with their units), for a terminal."""
+    out = []
+    for f in fragments:
+        if isinstance(f, Quantity):
+            out.append(f"{f.text} {f.unit}".rstrip())
+        elif isinstance(f, Text):
+            out.append(f.text)
+        else:
+            out.append(str(f))
+    return "".join(out)
+
+
+def _render_cell(cell: Cell) -> str:
+    if cell is None:
+        return "<td></td>"
+    if isinstance(cell, Quantity):
+        return f"<td class=\"num\">{_render_quantity(cell)}</td>"
+    if isinstance(cell, Range):
+        lo = cell.lo
+        hi = cell.hi
+        # One unit for both ends: render lo without its unit.
+        lo_html = (f"<span class=\"q\" data-key=\"{_esc(lo.key)}\" title=\"{_esc(lo.label)} ({lo.source})\">"
+                   f"{_esc(lo.text)}</span>")
+        return f"<td class=\"num\">[{lo_html} – {_render_quantity(hi)}]</td>"
+    if isinstance(cell, Text):
+        return f"<td>{_render_text(cell)}</td>"
+    return f"<td>{_esc(cell)}</td>"
+
+
+def _render_table(t: Table) -> str:
+    head = "".join(f"<th scope=\"col\">{_esc(c)}</th>" for c in t.columns)
+    body = "".join("<tr>" + "".join(_render_cell(c) for c in row) + "</tr>" for row in t.rows)
+    cap = f"<caption>{_render_fragments(t.caption)}</caption>" if t.caption else ""
+    return f"<table id=\"{_esc(t.key)}\">{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _render_figure(b: FigureBlock, base: Path | None) -> str:
+    r = b.record
+    src = r.file
+    if base is not None:  # self-contained page: the PNG inline as a data URI
+        src = "data:image/png;base64," + base64.b64encode((base / r.file).read_bytes()).decode("ascii")
+    return (f"<figure id=\"fig-{_esc(r.name)}\"><img src=\"{_esc(src)}\" width=\"{r.width_px}\" "
+            f"height=\"{r.height_px}\" alt=\"{_esc(r.caption)}\">"
+            f"<figcaption>{_render_fragments(b.caption)}</figcaption></figure>")
+
+
+def _render_section(s: Section, base: Path | None) -> str:
+    parts = [f"<section id=\"{_esc(s.key)}\"><h2>{_esc(s.title)}"
+             f"<span class=\"status status-{_esc(s.status)}\">{_esc(s.status)}</span></h2>"]
+    if s.status != "ok":
+        parts.append(f"<p class=\"missing\">{_esc(s.message)}</p>")
+    for block in s.blocks:
+        if isinstance(block, Table):
+            parts.append(_render_table(block))
+        elif isinstance(block, FigureBlock):
+            parts.append(_render_figure(block, base))
+        else:
+            parts.append(f"<p>{_render_fragments(block)}</p>")
+    parts.append("</section>")
+    return "\n".join(parts)
+
+
+def render_html(doc: Document, embed_from: str | Path | None = None) -> str:
+    """The page as one HTML string (no script, no external resource).
+
+    Parameters
+    ----------
+    doc : Document
+        The content.
+    embed_from : str, Path or None
+        None: figures are linked by their relative paths. A folder: the figure files are read from
+        it and embedded as base64 data URIs (one file that works on its own).
+    """
+    base = Path(embed_from) if embed_from is not None else None
+    doc.items()  # raises on a key used for two different numbers
+    toc = "".join(
+        f"<li><a href=\"#{_esc(s.key)}\">{_esc(s.title)}</a>"
+        f"<span class=\"status status-{_esc(s.status)}\">{_esc(s.status)}</span></li>"
+        for s in doc.sections
+    )
+    legend = " · ".join(
+        f"<sup class=\"src src-{name}\">{letter}</sup> {_esc(meaning)}" for name, (letter, meaning) in SOURCES.items()
+    )
+    sub = _esc(" · ".join(f"{k}: {v}" for k, v in doc.provenance.items() if k in ("device", "generated_utc", "fwnav")))
+    body = "\n".join(_render_section(s, base) for s in doc.sections)
+    return (
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+        "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
+        f"<title>{_esc(doc.title)}</title><style>{_CSS}</style></head>\n<body><main>\n"
+        f"<h1>{_esc(doc.title)}</h1><p class=\"sub\">{sub}</p>\n"
+        f"<div class=\"lead\">{_render_fragments(doc.lead)}</div>\n"
+        f"<p class=\"legend\">Every number carries its unit and its source: {legend}. "
+        "Hover a number for its exact definition.</p>\n"
+        f"<nav><strong>Sections</strong><ol>{toc}</ol></nav>\n{body}\n</main></body></html>\n"
+    )
+
+
+def summary_dict(doc: Document, extra: dict | None = None) -> dict[str, Any]:
+    """Everything on the page, machine-readable (the content of summary.json)."""
+    quantities: dict[str, Any] = {}
+    texts: dict[str, Any] = {}
+    section_of = {}
+    for s in doc.sections:
+        for item in s.items():
+            section_of.setdefault(item.key, s.key)
+    for item in doc.items():
+        entry = item.to_dict()
+        entry["section"] = section_of.get(item.key, "lead")
+        (quantities if isinstance(item, Quantity) else texts)[item.key] = entry
+    out = {
+        "schema_version": SUMMARY_SCHEMA_VERSION,
+        "title": doc.title,
+        "status": "complete" if all(s.status == "ok" for s in doc.sections) else "incomplete",
+        "sections": [{"key": s.key, "title": s.title, "status": s.status, "message": s.message}
+                     for s in doc.sections],
+        "quantities": quantities,
+        "texts": texts,
+        "figures": [r.to_dict() for r in doc.figures()],
+        "provenance": doc.provenance,
+    }
+    if extra:
+        out.update(extra)
+    return out
+
+
+def write_report(doc: Document, out_dir: str | Path, extra: dict | None = None,
+                 embed_figures: bool = False) -> ReportFiles:
+    """Write ``report.html``, ``summary.json`` and ``figures.json`` into ``out_dir``.
+
+    Parameters
+    ----------
+    doc : Document
+        The page content.
+    out_dir : str or Path
+        Output folder (created); the figures are expected under it already.
+    extra : dict or None
+        Additional top-level entries for summary.json.
+    embed_figures : bool
+        Put the PNGs inside report.html as data URIs (the files stay next to it too).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    html_path = out / "report.html"
+    summary_path = out / "summary.json"
+    figures_path = out / "figures.json"
+    summary = summary_dict(doc, extra)
+    _atomic_write(html_path, render_html(doc, out if embed_figures else None))
+    _atomic_write(summary_path, json.dumps(summary, indent=2, ensure_ascii=False) + "\n")
+    _atomic_write(figures_path, json.dumps([r.to_dict() for r in doc.figures()], indent=2, ensure_ascii=False) + "\n")
+    return ReportFiles(html_path, summary_path, figures_path)
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)

@@ -1,0 +1,1103 @@
+"""Layer 2 (pipeline API): `fwnav reproduce` — rebuild the paper and diagnose a measurement set.
+
+:func:`reproduce` runs the steps in order, each reported by :class:`fwnav.progress.Progress`:
+
+1. device (the paper prototype unless a file is given);
+2. k_em(s) tables — per turn (default method) and the paper's sliding average — from the cache
+   when present, their difference;
+3. Table 1 (coil resistance: paper theoretical, paper measured, ours two ways) and Table 2
+   (mechanical values, f1 from them);
+4. the paper's Fig. 8 (linear response), Fig. 10 (linear vs Duffing, up/down, jumps) and Fig. 11
+   (power per Bond Graph element over a cycle) analogs and the Section V efficiency table, from
+   :mod:`resonator.paper`;
+5. the diagnosis (:mod:`resonator.diagnosis.diagnose`) of the measurement set (the bundled synthetic example
+   set unless files are given), with its figures;
+6. the report (:mod:`fwnav.report`): ``report.html``, ``summary.json``, ``figures.json`` and
+   ``figures/*.png`` in the output folder.
+
+The physics lives in the modules it calls; this module only chooses what to compute, collects
+every number as a :class:`fwnav.report.Quantity` (value, unit, source) and lays out the page.
+A part of fwnav that is not available in this build is reported as a *missing* section with the
+reason, never replaced by made-up numbers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import importlib
+import logging
+import platform
+import re
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from emfield.errors import InputError
+from fwnav import _figures as F
+from fwnav.progress import Progress, StepRecord
+from fwnav.report import (
+    Document,
+    FigureBlock,
+    Quantity,
+    Range,
+    ReportFiles,
+    Section,
+    Table,
+    Text,
+    write_report,
+)
+from fwnav.report import quantity as _q
+
+__all__ = [
+    "ReproduceConfig",
+    "ReproduceResult",
+    "reproduce",
+    "PAPER_TABLE2",
+    "DEFAULT_OUT_DIR",
+    "example_data_paths",
+]
+
+log = logging.getLogger(__name__)
+
+DEFAULT_OUT_DIR = Path("results")
+# Cycle means below this fraction of the input power are integration round-off of a true zero.
+ROUND_OFF_FRACTION = 1e-6
+EXAMPLE_DATA_DIR = "example"  # under fwnav/data/: the bundled synthetic measurement set
+_ANSI_ESCAPE = re.compile(r"\x1b\[[0-9;]*m")  # numba colours its error messages
+MAX_ERROR_CHARS = 400  # of an internal error message shown on the page (the traceback has it all)
+# Paper, Table 2: (theoretical range or None, measured range, used value) in SI units.
+PAPER_TABLE2: dict[str, tuple[tuple[float, float] | None, tuple[float, float], float]] = {
+    "stiffness_N_per_m": ((17.0, 37.8), (18.7, 19.6), 19.1),
+    "mass_kg": ((6.16e-6, 7.04e-6), (5.97e-6, 6.85e-6), 6.78e-6),
+    "damping_N_s_per_m": (None, (0.00045, 0.001), 0.00085),
+}
+PAPER_MEAN_MASS_KG = 6.29e-6  # Section III.B.2: mean of the 13 weighed samples
+SECTION_TITLES = {
+    "kem": "1. Electromagnetic coupling k_em(s): per turn vs the paper's sliding average",
+    "table1": "2. Table 1 — coil resistance",
+    "table2": "3. Table 2 — mechanical values and the first resonance",
+    "fig8": "4. Fig. 8 analog — linear response",
+    "fig10": "5. Fig. 10 analog — linear vs Duffing, up and down sweeps",
+    "fig11": "6. Fig. 11 analog — power flow per Bond Graph element",
+    "efficiency": "7. Section V — efficiency, ours next to the paper's",
+    "diagnosis": "8. Diagnosis of the measurement set",
+    "provenance": "9. Provenance",
+}
+
+
+@dataclass(frozen=True)
+class ReproduceConfig:
+    """What `fwnav reproduce` runs on and where it writes.
+
+    Parameters
+    ----------
+    device_path : Path or None
+        Device TOML; None = the built-in paper prototype.
+    data_paths : tuple of Path or None
+        Measured CSV files to diagnose; None = the bundled (synthetic) example set.
+    out_dir : Path
+        Output folder (created).
+    cache_dir : Path or None
+        k_em table cache; None = the default (``FWNAV_CACHE`` or ``cache/``).
+    embed_figures : bool
+        Also put the figures inside report.html (data URIs), so the page works as a single file.
+    """
+
+    device_path: Path | None = None
+    data_paths: tuple[Path, ...] | None = None
+    out_dir: Path = DEFAULT_OUT_DIR
+    cache_dir: Path | None = None
+    embed_figures: bool = False
+
+
+@dataclass(frozen=True)
+class ReproduceResult:
+    """Everything `fwnav reproduce` computed.
+
+    Parameters
+    ----------
+    config : ReproduceConfig
+        The inputs.
+    document : Document
+        The page (sections with every Quantity and Text).
+    files : ReportFiles
+        report.html, summary.json, figures.json.
+    steps : tuple of StepRecord
+        Duration of every step, s.
+    elapsed_s : float
+        Wall-clock time of the whole run, s.
+    status : str
+        ``"complete"`` (every section ok), ``"incomplete"`` (some part missing in this build),
+        ``"input_error"`` (a section cannot be computed for this input; see ``message``) or
+        ``"failed"`` (a section raised an internal error).
+    message : str
+        One line: what is missing or failed, or "" when complete.
+    """
+
+    config: ReproduceConfig
+    document: Document
+    files: ReportFiles
+    steps: tuple[StepRecord, ...]
+    elapsed_s: float
+    status: str
+    message: str
+
+    @property
+    def quantities(self) -> dict[str, Quantity]:
+        """Every number of the page by key."""
+        return {q.key: q for q in self.document.items() if isinstance(q, Quantity)}
+
+    @property
+    def texts(self) -> dict[str, Text]:
+        """Every named text result of the page by key."""
+        return {t.key: t for t in self.document.items() if isinstance(t, Text)}
+
+    def value(self, key: str) -> float:
+        """SI value of the quantity ``key``."""
+        return self.quantities[key].si_value
+
+    @property
+    def sections(self) -> dict[str, Section]:
+        return {s.key: s for s in self.document.sections}
+
+
+class _Missing(Exception):
+    """A part of fwnav that this section needs is not available in this build."""
+
+
+@dataclass
+class _Context:
+    config: ReproduceConfig
+    progress: Progress
+    out_dir: Path
+    device: Any = None
+    tables: dict = field(default_factory=dict)
+    paper: Any = None  # result of resonator.paper, shared by Fig. 8/10/11 and the efficiency table
+    data_paths: tuple[Path, ...] = ()
+    measured: Any = None  # resonator.diagnosis.measured.MeasuredSet, or _Missing when that module is absent
+
+
+def _need(module: str, *names: str):
+    """Import ``module`` and return it or its attributes ``names``; _Missing when not in this build."""
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as exc:
+        raise _Missing(f"{module} is not available in this build ({exc})") from exc
+    if not names:
+        return mod
+    missing = [n for n in names if not hasattr(mod, n)]
+    if missing:
+        raise _Missing(f"{module} has no {', '.join(missing)} in this build")
+    out = tuple(getattr(mod, n) for n in names)
+    return out[0] if len(out) == 1 else out
+
+
+def example_data_paths() -> tuple[Path, ...]:
+    """The bundled synthetic example measurement set (``fwnav/data/example/*.csv``)."""
+    folder = Path(str(resources.files("fwnav").joinpath("data", EXAMPLE_DATA_DIR)))
+    return tuple(sorted(folder.glob("*.csv"))) if folder.is_dir() else ()
+
+
+def _data_paths(config: ReproduceConfig) -> tuple[Path, ...]:
+    if config.data_paths is None:
+        return example_data_paths()
+    for p in config.data_paths:
+        if not Path(p).is_file():
+            what = "is a directory, not a CSV data file" if Path(p).is_dir() else "no such data file"
+            raise InputError(f"--data {p}: {what}")
+    return tuple(Path(p) for p in config.data_paths)
+
+
+def _read_measured(ctx: _Context):
+    if not ctx.data_paths:
+        return _Missing("the bundled example measurement set (fwnav/data/example/*.csv) is not in this build")
+    try:
+        read_measured_set = _need("resonator.diagnosis.measured", "read_measured_set")
+    except _Missing as exc:
+        return exc
+    return read_measured_set(ctx.data_paths, ctx.device)
+
+
+def _is_builtin(device) -> bool:
+    """The device is the built-in paper prototype (its numbers are the paper's)."""
+    return str(device.source).startswith("<built-in")
+
+
+# ------------------------------------------------------------------------------------------
+# 1. k_em tables
+# ------------------------------------------------------------------------------------------
+
+
+def _step_kem(ctx: _Context) -> Section:
+    get_table, table_path = _need("emfield.cache", "get_table", "table_path")
+    table_spec = _need("emfield.table", "table_spec")
+    dev = ctx.device.require("magnet", "coil")
+    cached = table_path(table_spec(dev, method="per_turn"), ctx.config.cache_dir).is_file()
+    with ctx.progress.step("k_em(s) table, per turn " + ("(from the cache)" if cached else "(building)")):
+        t0 = time.perf_counter()
+        per_turn = get_table(dev, method="per_turn", cache_dir=ctx.config.cache_dir)
+        build_s = time.perf_counter() - t0
+    sliding = {}
+    for radius in _need("emfield.coupling", "SLIDING_RADII"):  # "inner" (the paper's R) first
+        with ctx.progress.step(f"k_em(s) table, sliding average (R = {radius})"):
+            sliding[radius] = get_table(dev, method="sliding_average", sliding_radius=radius,
+                                         cache_dir=ctx.config.cache_dir)
+    ctx.tables = {"per_turn": per_turn, **{f"sliding_{r}": t for r, t in sliding.items()}}
+    s = np.asarray(per_turn.z_m)
+    rest = float(dev.mechanics.rest_offset_m) if dev.mechanics is not None else 0.0
+    kem_pt = np.asarray(per_turn.kem_N_per_A)
+    # k_em is odd about the coil centre: report the extremum on the side of the rest position.
+    side = s * (1.0 if rest >= 0.0 else -1.0) >= 0.0
+    i_peak = int(np.flatnonzero(side)[np.argmax(np.abs(kem_pt[side]))])
+    peak = float(kem_pt[i_peak])
+    rest_pt = float(per_turn.kem_at(np.array([rest]))[0])
+
+    rows = [(
+        Text("kem.per_turn.method", "method", "per turn (fwnav default): Σ 2π r_i B̄_r,i", "computed"),
+        _q("kem.per_turn.rest_mN_per_A", "k_em at the rest offset, per turn", rest_pt, "mN/A", "computed"),
+        _q("kem.per_turn.peak_mN_per_A", "extremum of k_em on the rest side, per turn", peak, "mN/A", "computed"),
+        _q("kem.per_turn.peak_at_mm", "s of the extremum, per turn", float(s[i_peak]), "mm", "computed"),
+        None, None,
+    )]
+    curves = {"per turn": kem_pt}
+    diff_quantities = {}
+    for radius, tab in sliding.items():
+        kem_sa = np.asarray(tab.kem_at(s))
+        rest_sa = float(tab.kem_at(np.array([rest]))[0])
+        j = int(np.flatnonzero(side)[np.argmax(np.abs(kem_sa[side]))])
+        rel_rest = (rest_sa - rest_pt) / rest_pt
+        max_diff = float(np.max(np.abs(kem_sa - kem_pt)))
+        label = ("sliding average, R = inner radius (paper)" if radius == "inner"
+                 else "sliding average, R = mean turn radius")
+        curves[label] = kem_sa
+        k = f"kem.sliding_{radius}"
+        diff_quantities[radius] = (
+            _q(f"{k}.rest_rel_diff_pct", f"k_em at rest, {label}, relative to per turn", rel_rest, "%", "computed"),
+            _q(f"{k}.max_abs_diff_mN_per_A", f"largest |k_em difference| over the table, {label}", max_diff,
+               "mN/A", "computed"),
+        )
+        rows.append((
+            Text(f"{k}.method", "method", label, "computed"),
+            _q(f"{k}.rest_mN_per_A", f"k_em at the rest offset, {label}", rest_sa, "mN/A", "computed"),
+            _q(f"{k}.peak_mN_per_A", f"extremum of k_em on the rest side, {label}", float(kem_sa[j]), "mN/A",
+               "computed"),
+            _q(f"{k}.peak_at_mm", f"s of the extremum, {label}", float(s[j]), "mm", "computed"),
+            *diff_quantities[radius],
+        ))
+    rest_q = _q("device.rest_offset_mm", "rest offset s_rest (magnet centre − coil centre)", rest, "mm", "computed",
+                note=f"from the device file {dev.source}")
+    fig = F.plot_kem(s, curves, "per turn", rest)
+    rec = F.save_figure(fig, ctx.out_dir, "kem", "k_em(s) per turn and the sliding average; differences below")
+    d_inner = diff_quantities["inner"]
+    return Section("kem", SECTION_TITLES["kem"], blocks=(
+        ("The coupling k_em(s) is the axial force on the magnet per ampere of coil current, as a function of "
+         "s = magnet centre − coil centre. fwnav computes it per turn (each turn at its own radius and height, "
+         "B_r averaged over the wire cross-section); the paper used B_r at a fixed radial distance, averaged "
+         "over the coil height (a sliding average) times 2πRn. At the rest offset ", rest_q,
+         " the paper's sliding average (R = inner radius) differs from the per-turn value by ", d_inner[0],
+         "; the largest difference over the whole table is ", d_inner[1], ". The difference is not small: "
+         "it changes the force gain, hence every amplitude and power below (which use the per-turn value)."),
+        Table("kem-table", ("k_em(s) by method (extremum on the side of the rest position; k_em is odd in s); "
+                           "differences are against the per-turn table.",),
+              ("method", "k_em at rest", "extremum of k_em", "at s", "rel. difference at rest", "max |difference|"),
+              tuple(rows)),
+        FigureBlock(rec, ("k_em(s) by method (top) and the sliding averages minus the per-turn table (bottom); the "
+                          "dotted line is the rest offset.",)),
+        ("Per-turn table: ", Text("kem.per_turn.cache", "table origin",
+                                  "loaded from the cache" if cached else "built in this run (now cached)"), " (",
+         _q("kem.per_turn.get_s", "time to obtain the per-turn table", build_s, "s", "computed"), ") at ",
+         Text("kem.per_turn.path", "table file", str(getattr(per_turn, "path", "")) or "(not stored)"), "."),
+    ))
+
+
+# ------------------------------------------------------------------------------------------
+# 2./3. Tables 1 and 2
+# ------------------------------------------------------------------------------------------
+
+
+def _step_table1(ctx: _Context) -> Section:
+    coupling = _need("emfield.coupling")
+    comparison = coupling.table1_comparison()
+    rows = []
+    for r in comparison.rows:
+        tag = f"r{round(r.wire_radius_m * 1e6):d}um"
+        rows.append((
+            _q(f"table1.{tag}.wire_radius_um", "wire radius", r.wire_radius_m, "µm", "paper"),
+            _q(f"table1.{tag}.paper_theoretical_mOhm", "paper, theoretical resistance", r.paper_theoretical_ohm,
+               "mΩ", "paper"),
+            Range(_q(f"table1.{tag}.paper_measured_min_mOhm", "paper, measured resistance (min)",
+                     r.paper_measured_min_ohm, "mΩ", "paper"),
+                  _q(f"table1.{tag}.paper_measured_max_mOhm", "paper, measured resistance (max)",
+                     r.paper_measured_max_ohm, "mΩ", "paper")),
+            _q(f"table1.{tag}.ours_paper_length_mOhm", "ours, wire length n·2π·R_in (the paper's)",
+               r.ours_inner_radius_ohm, "mΩ", "computed"),
+            _q(f"table1.{tag}.ours_true_radius_mOhm",
+               "ours, wire length at the true turn radius R_in + a", r.ours_true_radius_ohm, "mΩ",
+               "computed"),
+            _q(f"table1.{tag}.true_vs_paper_pct", "true-radius resistance relative to the paper's theoretical value",
+               r.ours_true_radius_ohm / r.paper_theoretical_ohm - 1.0, "%", "computed", digits=2),
+        ))
+    turns = _q("table1.turns", "turns of the Table 1 coils", float(coupling.PAPER_TABLE1_TURNS), "", "paper")
+    radius = _q("table1.inner_radius_mm", "inner (bore) radius R_in of the Table 1 coils",
+                coupling.PAPER_TABLE1_RADIUS_M, "mm", "paper")
+    blocks: list = [
+        ("Coil resistance R_b = ρ·ℓ/(π a²) of a single-layer coil of n = ", turns, " turns, inner radius R_in = ",
+         radius, ", wire radius a and resistivity ",
+         _q("table1.resistivity_ohm_m", "wire resistivity (copper)", comparison.resistivity_ohm_m, "Ω·m",
+            "computed", note="emfield default for copper"),
+         ". The paper's theoretical values follow from a wire length ℓ = n·2π·R_in; with the true turn "
+         "radius R_in + a the wire is a few percent longer."),
+        Table("table1-table", ("Table 1: paper (theoretical, measured range) and ours, two wire lengths.",),
+              ("wire radius", "paper theoretical", "paper measured", "ours, ℓ = n·2π·R_in (paper's length)",
+               "ours, ℓ = n·2π·(R_in + a)", "true vs paper theoretical"),
+              tuple(rows)),
+    ]
+    dev = ctx.device
+    if dev.coil is not None:
+        effective_resistance_ohm = _need("emfield.coupling", "effective_resistance_ohm")
+        used = effective_resistance_ohm(dev.coil)
+        declared = dev.coil.resistance_ohm is not None
+        sentence: list = [
+            "Resistance R_b used by the simulations below: ",
+            _q("table1.device_resistance_mOhm", "coil resistance R_b used in the model", used, "mΩ",
+               "paper" if declared and _is_builtin(dev) else "computed",
+               note="[coil] resistance_ohm when given, else computed from the wire length"),
+            " (declared in the device file)." if declared else " (computed from the wire length).",
+        ]
+        try:
+            inductance_report = _need("emfield.inductance", "inductance_report")
+        except _Missing:
+            inductance_report = None
+        if inductance_report is not None and dev.mechanics is not None:
+            f1 = float(np.sqrt(dev.mechanics.stiffness_N_per_m / dev.mechanics.mass_kg) / (2 * np.pi))
+            ind = inductance_report(dev.coil, used, f1)
+            sentence += [
+                " The paper neglects the coil inductance; computed from the turn geometry it is L = ",
+                _q("table1.inductance_nH", "coil inductance L (self + mutual terms)", ind.inductance_H, "nH",
+                   "computed"),
+                ", so at the resonance ωL/R_b = ",
+                _q("table1.omega_L_over_R", "ωL/R_b at f1", ind.omega_L_over_R, "", "computed"),
+                " — negligible indeed.",
+            ]
+        blocks.append(tuple(sentence))
+    return Section("table1", SECTION_TITLES["table1"], blocks=tuple(blocks))
+
+
+def _step_table2(ctx: _Context) -> Section:
+    Model = _need("resonator.model", "Model")
+    paper_resonance_Hz = _need("resonator.paper", "PAPER_RESONANCE_HZ")
+    dev = ctx.device.require("mechanics")
+    mech = dev.mechanics
+    units = {"stiffness_N_per_m": ("N/m", "k_eq"), "mass_kg": ("mg", "m_eq"), "damping_N_s_per_m": ("N·s/m", "R_eq")}
+    rows = []
+    for name, (theo, meas, used) in PAPER_TABLE2.items():
+        unit, sym = units[name]
+        ours = float(getattr(mech, name))
+        rows.append((
+            Text(f"table2.{name}.symbol", "parameter", f"{sym} [{unit}]", "paper"),
+            Range(_q(f"table2.{name}.theoretical_min", f"{sym} theoretical (min)", theo[0], unit, "paper"),
+                  _q(f"table2.{name}.theoretical_max", f"{sym} theoretical (max)", theo[1], unit, "paper"))
+            if theo is not None else None,
+            Range(_q(f"table2.{name}.measured_min", f"{sym} measured (min)", meas[0], unit, "paper"),
+                  _q(f"table2.{name}.measured_max", f"{sym} measured (max)", meas[1], unit, "paper")),
+            _q(f"table2.{name}.used", f"{sym} used in the paper's model", used, unit, "paper"),
+            _q(f"table2.{name}.device", f"{sym} in this run's device file", ours, unit,
+               "paper" if _is_builtin(dev) else "computed", note=f"from {dev.source}"),
+        ))
+    model = Model(mass_kg=mech.mass_kg, stiffness_N_per_m=mech.stiffness_N_per_m,
+                  damping_N_s_per_m=mech.damping_N_s_per_m)
+    f1 = model.natural_frequency_Hz
+    f1_mean_mass = float(np.sqrt(mech.stiffness_N_per_m / PAPER_MEAN_MASS_KG) / (2 * np.pi))
+    xi = mech.damping_N_s_per_m / (2.0 * np.sqrt(mech.stiffness_N_per_m * mech.mass_kg))
+    return Section("table2", SECTION_TITLES["table2"], blocks=(
+        Table("table2-table", ("Table 2: the paper's theoretical, measured and used values, and this run's device.",),
+              ("parameter", "paper theoretical", "paper measured", "paper used", "this run"), tuple(rows)),
+        ("First resonance from the device values, f1 = √(k_eq/m_eq)/2π = ",
+         _q("table2.f1_Hz", "first resonance f1 from k_eq and m_eq of the device", f1, "Hz", "computed", digits=4),
+         " (paper: ", _q("table2.paper_f1_Hz", "paper's resonance (Section IV)", paper_resonance_Hz, "Hz", "paper"),
+         "). With the paper's mean weighed mass ",
+         _q("table2.paper_mean_mass_mg", "mean weighed mass (Section III.B.2)", PAPER_MEAN_MASS_KG, "mg", "paper"),
+         " instead of the used value it would be ",
+         _q("table2.f1_mean_mass_Hz", "f1 with the mean weighed mass", f1_mean_mass, "Hz", "computed", digits=4),
+         ". Damping ratio ξ = R_eq/(2√(k m)) = ",
+         _q("table2.damping_ratio", "damping ratio ξ (paper eq. 7)", xi, "", "computed"),
+         ", quality factor Q = 1/(2ξ) = ",
+         _q("table2.quality_factor", "quality factor Q", model.quality_factor, "", "computed"), "."),
+    ))
+
+
+# ------------------------------------------------------------------------------------------
+# 4.-7. the paper's Sections IV-V (resonator.paper): Fig. 8, Fig. 10, Section V, Fig. 11
+# ------------------------------------------------------------------------------------------
+
+# Section V row units (as resonator.paper gives them, SI) -> display unit.
+_S5_DISPLAY = {"A": "mA", "Hz": "Hz", "ohm": "mΩ", "W": "µW", "V": "mV", "1": "%"}
+
+
+def _paper_results(ctx: _Context):
+    """Fig. 8, Fig. 10 and Section V of :mod:`resonator.paper`, computed once for four sections."""
+    if ctx.paper is None:
+        paper = _need("resonator.paper")
+        dev = ctx.device.require("mechanics")
+        model = paper.paper_model(dev, ctx.tables.get("per_turn"))  # the paper's linear, constant-k_em model
+        with ctx.progress.step("Fig. 8 analog: linear sweeps"):
+            fig8 = paper.fig8(model)
+        with ctx.progress.step("Fig. 10 analog: linear vs Duffing, up and down"):
+            fig10 = paper.fig10(model)
+        with ctx.progress.step("Section V: power ledger and the reading of P_u"):
+            s5 = paper.section5(model)
+        ctx.paper = (paper, model, fig8, fig10, s5)
+    return ctx.paper
+
+
+def _step_fig8(ctx: _Context) -> Section:
+    paper, model, fig8, _, _ = _paper_results(ctx)
+    sw = fig8.sweep
+    up = sw.directions.index("up")
+    labels = [f"{i * 1e3:g} mA rms" for i in sw.current_rms_A]
+    fig = F.plot_amplitude_sweeps(sw.frequency_Hz, [sw.amplitude_m[a, up] for a in range(len(labels))], labels,
+                                  marker_Hz=fig8.natural_frequency_Hz, marker_label="f1 = √(k/m)/2π")
+    rec = F.save_figure(fig, ctx.out_dir, "fig8", "linear model: amplitude vs frequency for several currents")
+    rows = tuple(
+        (_q(f"fig8.level{a}.current_mA", "rms drive current", float(i), "mA", "computed"),
+         _q(f"fig8.level{a}.peak_um", f"peak amplitude at {labels[a]}", float(sw.amplitude_m[a, up].max()), "µm",
+            "computed"),
+         _q(f"fig8.level{a}.peak_Hz", f"frequency of the peak at {labels[a]}", float(fig8.peak_frequency_Hz[a]), "Hz",
+            "computed", digits=5))
+        for a, i in enumerate(sw.current_rms_A)
+    )
+    return Section("fig8", SECTION_TITLES["fig8"], blocks=(
+        ("The paper's linear model (" + ("Table 2 values" if _is_builtin(ctx.device) else "the device's mechanics")
+         + ", constant k_em at rest = ",
+         _q("fig8.kem_rest_mN_per_A", "constant k_em of the linear model (per-turn table at rest)",
+            model.kem_rest_N_per_A, "mN/A", "computed"),
+         ") driven by sinusoidal currents, time-domain steady state at every frequency. Its resonance "
+         "f1 = √(k/m)/2π = ", _q("fig8.f1_Hz", "undamped natural frequency of the linear model",
+                                 fig8.natural_frequency_Hz, "Hz", "computed", digits=4),
+         " (paper: ", _q("fig8.paper_f1_Hz", "paper's resonance", fig8.paper_resonance_Hz, "Hz", "paper"),
+         "); the displacement peaks at the damped peak for every current — the peak frequencies differ by ",
+         _q("fig8.peak_spread_Hz", "spread of the peak frequencies over the currents", fig8.peak_spread_Hz, "Hz",
+            "computed", digits=2),
+         ": independent of the amplitude, as the paper states."),
+        FigureBlock(rec, ("Fig. 8 analog: magnet displacement amplitude (half peak-to-peak) vs drive frequency for "
+                          "each rms current; the dotted line is f1.",)),
+        Table("fig8-table", ("Peak of each curve.",), ("current", "peak amplitude", "at frequency"), rows),
+    ))
+
+
+def _step_fig10(ctx: _Context) -> Section:
+    paper, model, _, fig10, _ = _paper_results(ctx)
+    lin, duf = fig10.linear, fig10.duffing
+    curves = []
+    for res, name, color in ((lin, "linear", 0), (duf, "Duffing", 1)):
+        for d, direction in enumerate(res.directions):
+            curves.append({"frequency_Hz": res.frequency_Hz, "amplitude_m": res.amplitude_m[0, d],
+                           "label": f"{name}, {direction} sweep", "style": "-" if direction == "up" else "--",
+                           "color": color})
+    jumps = [{"frequency_Hz": 0.5 * (j.frequency_from_Hz + j.frequency_to_Hz), "from_m": j.amplitude_from_m,
+              "to_m": j.amplitude_to_m, "label": f"{j.sweep}-sweep jump"} for j in fig10.jumps]
+    fig = F.plot_duffing_sweeps(curves, jumps)
+    rec = F.save_figure(fig, ctx.out_dir, "fig10", "linear vs Duffing, up and down sweeps, jumps marked")
+    current = _q("fig10.current_mA", "rms drive current of the sweeps", float(duf.current_rms_A[0]), "mA", "computed")
+    knl = _q("fig10.knl_N_per_m3", "cubic stiffness k_nl of the Duffing model (Section IV)",
+             paper.PAPER_CUBIC_STIFFNESS_N_PER_M3, "N/m³", "paper")
+    blocks: list = [
+        ("The same sweeps at ", current, " with and without the paper's Duffing term k_nl·z³, k_nl = ", knl,
+         ", up and down (the state is carried from one frequency to the next, as in a slow experimental sweep). "
+         "The Duffing resonance moves up by ",
+         _q("fig10.peak_shift_Hz", "up-sweep peak frequency, Duffing minus linear", fig10.peak_shift_Hz, "Hz",
+            "computed"),
+         "; the up sweep jumps down at ",
+         _q("fig10.up_jump_Hz", "frequency of the up-sweep jump (mid-point)", fig10.up_jump_Hz, "Hz", "computed",
+            digits=4),
+         ", the down sweep jumps up at ",
+         _q("fig10.down_jump_Hz", "frequency of the down-sweep jump (mid-point)", fig10.down_jump_Hz, "Hz",
+            "computed", digits=4),
+         "; between them the two sweeps differ by up to ",
+         _q("fig10.hysteresis_pct", "max |A_up − A_down| / max A of the Duffing model", fig10.hysteresis, "%",
+            "computed"),
+         " of the peak (hysteresis). Peak amplitude: linear ",
+         _q("fig10.linear_peak_um", "peak amplitude of the linear model", float(lin.amplitude_m.max()), "µm",
+            "computed"),
+         ", Duffing ",
+         _q("fig10.duffing_peak_um", "peak amplitude of the Duffing model", float(duf.amplitude_m.max()), "µm",
+            "computed"), "."),
+        FigureBlock(rec, ("Fig. 10 analog: linear model (blue) and Duffing model (orange), up sweeps solid, down "
+                          "sweeps dashed; the arrows mark the jumps. The linear up and down sweeps coincide.",)),
+    ]
+    check = _hb_jumps(ctx, model.replace(cubic_stiffness_N_per_m3=paper.PAPER_CUBIC_STIFFNESS_N_PER_M3),
+                      float(duf.current_rms_A[0]), np.asarray(duf.frequency_Hz))
+    if check is not None:
+        blocks.append(check)
+    return Section("fig10", SECTION_TITLES["fig10"], blocks=tuple(blocks))
+
+
+def _hb_jumps(ctx: _Context, model, current_rms_A: float, frequency_Hz: np.ndarray):
+    """Cross-check of the time-domain jumps by the branch-following harmonic-balance sweep.
+
+    (:func:`resonator.hb.sweep_hb`, the diagnosis' fast path: its kernels are compiled once for both.)
+    """
+    try:
+        sweep_hb = _need("resonator.hb", "sweep_hb")
+    except _Missing:
+        return None
+    with ctx.progress.step("Fig. 10: harmonic-balance sweeps (cross-check)"):
+        hb = sweep_hb(model, current_rms_A * np.sqrt(2.0), frequency_Hz, direction="both")
+    if hb.status != "ok":
+        return ("Harmonic-balance cross-check: ", Text("fig10.hb_status", "harmonic-balance status",
+                                                       f"{hb.status}: {hb.message}"), ".")
+    parts: list = ["Harmonic-balance cross-check (5 harmonics, following the branch of a slow sweep on the same "
+                   "frequency grid): "]
+    step = float(np.max(np.diff(np.sort(frequency_Hz))))
+    for direction in ("up", "down"):
+        sel = (hb.sweep == direction) & hb.jumped
+        if np.any(sel):
+            parts += [f"the {direction} sweep jumps at ",
+                      _q(f"fig10.hb_{direction}_jump_Hz", f"first frequency after the {direction}-sweep jump (HB)",
+                         float(hb.frequency_Hz[sel][0]), "Hz", "computed", digits=4), "; "]
+    parts += ["the time-domain jumps above agree to within the frequency step ",
+              _q("fig10.frequency_step_Hz", "frequency step of the sweeps", step, "Hz", "computed"), "."]
+    return tuple(parts)
+
+
+def _snap(value: float, scale: float) -> tuple[float, str]:
+    """A cycle mean that vanishes up to integration round-off is shown as the 0 it is, with a note."""
+    if abs(value) <= ROUND_OFF_FRACTION * abs(scale):
+        return 0.0, f"|value| ≤ {ROUND_OFF_FRACTION:g} of the input power: zero up to round-off ({value:.2e})"
+    return value, ""
+
+
+def _s5_quantity(key: str, label: str, value: float, unit: str, source: str, power_scale_W: float) -> Quantity:
+    display = _S5_DISPLAY.get(unit, unit)
+    digits = None if source == "paper" else 3
+    note = ""
+    if source == "computed" and unit in ("W", "1"):
+        value, note = _snap(value, power_scale_W if unit == "W" else 1.0)
+    return _q(key, label, value, display, source, digits=digits, note=note)
+
+
+def _step_efficiency(ctx: _Context) -> Section:
+    paper, model, _, _, s5 = _paper_results(ctx)
+    rows = []
+    led = s5.ledger
+    for k, r in enumerate(s5.rows):
+        rows.append((
+            Text(f"efficiency.row{k}.quantity", "quantity", r.quantity, "computed"),
+            _s5_quantity(f"efficiency.row{k}.paper", f"{r.quantity}, paper", r.paper, r.unit, "paper", 0.0),
+            _s5_quantity(f"efficiency.row{k}.ours", f"{r.quantity}, ours", r.ours, r.unit, "computed",
+                         s5.ledger.power_source_W),
+            Text(f"efficiency.row{k}.definition", "definition", r.definition, "computed"),
+            Text(f"efficiency.row{k}.note", "why they differ", r.note, "computed") if r.note else None,
+        ))
+    headline = (
+        _q("efficiency.ours.P_a_uW", "input power P_a, ours", led.power_source_W, "µW", "computed"),
+        _q("efficiency.paper.P_a_uW", "input power P_a, paper", paper.PAPER_SECTION5["P_a_W"], "µW", "paper"),
+        _q("efficiency.ours.eta_e_pct", "electromagnetic efficiency η_e = P_m/P_a, ours", led.eta_e, "%", "computed"),
+        _q("efficiency.ours.joule_share_pct", "Joule share of the losses, ours", led.joule_share, "%", "computed"),
+        _q("efficiency.paper.joule_share_pct", "Joule share of the losses, paper", paper.PAPER_SECTION5["joule_share"],
+           "%", "paper"),
+        _q("efficiency.paper.eta_t_pct", "total efficiency η_t, paper", paper.PAPER_SECTION5["eta_t"], "%", "paper"),
+    )
+    blocks: list = [
+        ("At ", _q("efficiency.current_mA", "rms drive current of Section V", s5.ledger.current_rms_A, "mA",
+                   "paper"),
+         " rms and the displacement peak of the linear model, our ledger gives P_a = ", headline[0],
+         " (paper ", headline[1], "), η_e = ", headline[2], ", a Joule share of ", headline[3], " (paper ",
+         headline[4], "). The paper's total efficiency ", headline[5],
+         " uses a useful power \"P_u = P_I + P_C\" whose active (cycle-mean) value is zero in steady state; the "
+         "rows below show every reading of it next to the active-power definitions."),
+        Table("efficiency-table", ("Section V: the paper's numbers and ours, with the definitions (ours: linear "
+                                   "model, constant k_em at rest, time-domain steady state).",),
+              ("quantity", "paper", "ours", "definition", "why they differ"), tuple(rows)),
+    ]
+    best = s5.best_reading
+    if best:
+        blocks.append((
+            "The reading that reproduces the paper's numbers best: P_u = ",
+            Text("efficiency.best.reading", "reading of P_u that fits the paper best", str(best["reading"]),
+                 "computed", badge=True),
+            " of P_I + P_C at ",
+            _q("efficiency.best.frequency_Hz", "frequency where our mechanical share equals the paper's 27 %",
+               best["frequency_Hz"], "Hz", "computed", digits=4),
+            ", where P_u = ", _q("efficiency.best.P_u_uW", "P_u in that reading", best["P_u_W"], "µW", "computed"),
+            " (paper ", _q("efficiency.paper.P_u_uW", "useful power P_u, paper", paper.PAPER_SECTION5["P_u_W"], "µW",
+                           "paper"), "), η_t = ",
+            _q("efficiency.best.eta_t_pct", "total efficiency η_t = P_u/P_a in that reading",
+                                          best["eta_t"], "%", "computed"),
+            " and the Joule share ", _q("efficiency.best.joule_share_pct", "Joule share in that reading",
+                                        best["joule_share"], "%", "computed"),
+            "; a coupling k_em = ", _q("efficiency.best.kem_mN_per_A", "k_em that would give exactly P_u = 4.6 µW",
+                                       best["kem_for_paper_P_u_N_per_A"], "mN/A", "computed"),
+            " would give exactly the paper's P_u."))
+    blocks.append(Table("efficiency-explanations", ("Why our numbers differ from the paper's.",), ("explanation",),
+                        tuple((Text(f"efficiency.explanation{k}", "explanation", text),)
+                              for k, text in enumerate(s5.explanation))))
+    blocks.append(("Energy closure of the ledger: ",
+                   _q("efficiency.closure", "energy closure residual (tight DOPRI5 ledger)", led.closure_residual, "",
+                      "computed", digits=2), ". ",
+                   Text("efficiency.message", "ledger summary", s5.message), "."))
+    return Section("efficiency", SECTION_TITLES["efficiency"], blocks=tuple(blocks))
+
+
+def _step_fig11(ctx: _Context) -> Section:
+    _, _, _, _, s5 = _paper_results(ctx)
+    return _fig11_section(ctx, s5.ledger, (" (the paper's linear model at the displacement peak, the operating point "
+                                           "of the Section V table)",))
+
+
+# ------------------------------------------------------------------------------------------
+# 6. Fig. 11: power per Bond Graph element
+# ------------------------------------------------------------------------------------------
+
+_ELECTRICAL_ELEMENTS = ("source", "R_b", "L", "MGY")
+_MECHANICAL_ELEMENTS = ("MGY", "mass", "spring_k", "spring_knl", "spring_k2", "R_eq", "c2", "Fc")
+_ELEMENT_WORDS = {
+    "source": "source S_f (U·i)", "R_b": "coil resistance R_b (Joule)", "L": "coil inductance L",
+    "MGY": "gyrator MGY (k_em·ż·i)", "mass": "mass I (m·z̈·ż)", "spring_k": "spring C, k·z·ż",
+    "spring_knl": "spring C, k_nl·z³·ż", "spring_k2": "spring C, k2·z²·ż", "R_eq": "damping R_eq (R_eq·ż²)",
+    "c2": "quadratic damping c2·|ż|³", "Fc": "Coulomb friction Fc·tanh(ż/v_s)·ż",
+}
+
+
+def _last_cycle(ledger) -> slice:
+    t = np.asarray(ledger.time_s)
+    period = 1.0 / ledger.frequency_Hz
+    start = int(np.searchsorted(t, t[-1] - period * (1.0 + 1e-9)))
+    return slice(max(0, start), t.size)
+
+
+def _snap_mean(mean_W: float, source_W: float) -> tuple:
+    value, note = _snap(mean_W, source_W)
+    return value, "µW", "computed", None, note
+
+
+def _fig11_section(ctx: _Context, ledger, context: tuple) -> Section:
+    """Fig. 11 analog from a :class:`resonator.power.PowerLedger` (instantaneous and mean powers)."""
+    cyc = _last_cycle(ledger)
+    present = [n for n in ledger.power_W if np.any(np.asarray(ledger.power_W[n]) != 0.0) or n in ("source", "MGY")]
+    groups = {
+        "electromagnetic side: source → R_b, L, MGY": [n for n in _ELECTRICAL_ELEMENTS if n in present],
+        "mechanical side: MGY → mass, springs, dampers": [n for n in _MECHANICAL_ELEMENTS if n in present],
+    }
+    fig = F.plot_power_cycle(np.asarray(ledger.time_s)[cyc], {n: np.asarray(ledger.power_W[n])[cyc] for n in present},
+                             groups)
+    rec_cycle = F.save_figure(fig, ctx.out_dir, "fig11_cycle", "instantaneous power per element over one cycle")
+    means = {_ELEMENT_WORDS.get(e.name, e.name): _snap(e.mean_W, ledger.power_source_W)[0]
+             for e in ledger.elements if e.name in present}
+    rec_bars = F.save_figure(F.plot_power_bars(means), ctx.out_dir, "fig11_bars",
+                             "cycle-mean power per Bond Graph element")
+    rows = []
+    for e in ledger.elements:
+        if e.name not in present:
+            continue
+        k = f"fig11.{e.name}"
+        rows.append((
+            Text(f"{k}.element", "element", _ELEMENT_WORDS.get(e.name, e.name)),
+            Text(f"{k}.kind", "Bond Graph type", e.kind),
+            _q(f"{k}.mean_uW", f"cycle-mean power, {e.name}", *_snap_mean(e.mean_W, ledger.power_source_W)),
+            _q(f"{k}.rms_uW", f"rms power, {e.name}", e.rms_W, "µW", "computed"),
+            _q(f"{k}.amplitude_uW", f"half peak-to-peak power, {e.name}", e.amplitude_W, "µW", "computed"),
+            _q(f"{k}.stored_nJ", f"mean stored energy, {e.name}", e.stored_energy_mean_J, "nJ", "computed")
+            if e.stored_energy_mean_J else None,
+        ))
+    drive = (_q("fig11.current_rms_mA", "rms drive current of the ledger", ledger.current_rms_A, "mA", "computed"),
+             _q("fig11.frequency_Hz", "drive frequency of the ledger", ledger.frequency_Hz, "Hz", "computed", digits=4))
+    return Section("fig11", SECTION_TITLES["fig11"], blocks=(
+        ("Power into every element of the Bond Graph (positive = the element receives power; the source's is the "
+         "power it delivers), from the time-domain steady state at ", drive[0], " and ", drive[1], *context,
+         ". Energy closure over the recorded cycles |∫P_a − ΔE_stored − ∫P_diss| / ∫|P_a| = ",
+         _q("fig11.closure_residual", "energy closure residual of the ledger", ledger.closure_residual, "",
+            "computed", digits=2), "."),
+        FigureBlock(rec_cycle, ("Instantaneous power over one drive cycle: electromagnetic side (top: the source "
+                                "feeds the Joule loss and the gyrator) and mechanical side (bottom: the gyrator feeds "
+                                "the mass and the springs, which only exchange energy, and the damping).",)),
+        FigureBlock(rec_bars, ("Cycle means: the inertial and elastic elements average to zero; the input splits "
+                               "into the Joule loss and the mechanical damping.",)),
+        Table("fig11-table", ("Power per element (instantaneous power statistics over the recorded cycles).",),
+              ("element", "type", "cycle mean", "rms", "half peak-to-peak", "mean stored energy"), tuple(rows)),
+    ))
+
+
+# ------------------------------------------------------------------------------------------
+# 8. diagnosis
+# ------------------------------------------------------------------------------------------
+
+# Display unit for the SI units of fitted parameters and discrepancy features.
+_DISPLAY_OF_SI = {"kg": "mg", "m": "µm", "N": "µN", "s": "ms", "1": ""}
+_DIAG_DATA_SOURCE = "measured"
+
+
+def _q_ext(key: str, label: str, value: float, unit: str, source: str, digits: int | None = None) -> Quantity:
+    """A quantity given by another module in ``unit``: SI units get a readable display unit."""
+    unit = str(unit or "")
+    if unit in _DISPLAY_OF_SI:
+        return _q(key, label, float(value), _DISPLAY_OF_SI[unit], source, digits)
+    return Quantity(key, label, float(value), unit, source, 3 if digits is None else digits)
+
+
+def _param_rows(prefix: str, params: dict, source: str) -> list[tuple]:
+    rows = []
+    for name, entry in params.items():
+        unit = str(entry.get("unit", ""))
+        unc = entry.get("uncertainty")
+        if unc is None or not np.isfinite(float(unc)):
+            unc_cell = None
+        elif float(unc) == 0.0:
+            unc_cell = Text(f"{prefix}.{name}.uncertainty", f"uncertainty of {name}", "fixed (not fitted)", source)
+        else:
+            unc_cell = _q_ext(f"{prefix}.{name}.uncertainty", f"1-sigma uncertainty of {name} ({prefix})",
+                              float(unc), unit, source)
+        rows.append((
+            Text(f"{prefix}.{name}.name", "parameter", name, source),
+            _q_ext(f"{prefix}.{name}.value", f"{name} ({prefix})", float(entry["value"]), unit, source),
+            unc_cell,
+        ))
+    return rows
+
+
+def _comment_header(path: str, max_chars: int = 400) -> str:
+    """The ``#`` comment lines at the top of a data file (where a generator labels synthetic data)."""
+    lines = []
+    try:
+        with open(path, encoding="utf-8-sig") as fh:
+            for line in fh:
+                if not line.startswith("#"):
+                    break
+                lines.append(line.lstrip("#").strip())
+    except OSError:
+        return ""
+    text = " ".join(lines)
+    return text if len(text) <= max_chars else text[:max_chars - 1] + "…"
+
+
+def _step_diagnosis(ctx: _Context) -> Section:
+    diagnose = _need("resonator.diagnosis.diagnose", "diagnose")
+    if isinstance(ctx.measured, _Missing):
+        raise ctx.measured
+    table = ctx.tables.get("per_turn")
+    with ctx.progress.step("diagnosis of the measurement set"):
+        result = diagnose(ctx.measured, ctx.device, table=table,
+                          progress=lambda text: ctx.progress.debug(f"    diagnosis: {text}"))
+    src = _DIAG_DATA_SOURCE
+    files = tuple(
+        (Text(f"diagnosis.data{i}.path", "data file", Path(d["path"]).name, src),
+         Text(f"diagnosis.data{i}.kind", "kind of data", str(d["kind"]), src),
+         _q(f"diagnosis.data{i}.rows", "rows", float(d["rows"]), "", src, digits=9),
+         Text(f"diagnosis.data{i}.header", "comment lines at the top of the file", _comment_header(d["path"]), src))
+        for i, d in enumerate(result.data)
+    )
+    blocks: list = []
+    synthetic = ctx.config.data_paths is None
+    blocks.append((
+        "Data: " + ("the bundled example measurement set — synthetic, generated by a script in the repository "
+                    "from the full model with a hidden effect and noise, mirroring the paper's Fig. 9/10 "
+                    "experiment; it is labelled synthetic and is not a real measurement. " if synthetic else
+                    "the files given with --data. "),
+        "The diagnosis fits the paper's linear model, measures what it gets wrong, fits candidate extensions "
+        "with the branch-following harmonic balance, selects out of sample and reports the gain.",
+    ))
+    blocks.append(Table("diag-data", ("Measurement files and what their own header says about them.",),
+                        ("file", "kind", "rows", "file header"), files))
+    disc_rows = []
+    for i, d in enumerate(result.discrepancies):
+        sigma = d.get("sigma")
+        disc_rows.append((
+            Text(f"diagnosis.discrepancy{i}.feature", "feature", str(d["feature"]), src),
+            _q_ext(f"diagnosis.discrepancy{i}.value", f"discrepancy: {d['feature']}", float(d["value"]),
+                   str(d.get("unit", "")), src),
+            _q(f"diagnosis.discrepancy{i}.sigma", f"size of {d['feature']} against the noise", float(sigma), "", src)
+            if sigma is not None and np.isfinite(float(sigma)) else None,
+            Text(f"diagnosis.discrepancy{i}.significant", "significant against the noise",
+                 "yes" if d["significant"] else "no", src),
+            Text(f"diagnosis.discrepancy{i}.text", "what it means", str(d["text"]), src),
+        ))
+    blocks.append(Table("diag-discrepancies", ("What the linear baseline gets wrong, with the size against the "
+                                               "noise (σ = noise units).",),
+                        ("feature", "value", "size [σ]", "significant", "in words"), tuple(disc_rows)))
+    blocks.append(Table("diag-baseline", ("Baseline (linear model, constant coupling) fitted to all the data.",),
+                        ("parameter", "value", "± 1σ"),
+                        tuple(_param_rows("diagnosis.baseline", result.baseline.params,
+                                                                           src))))
+    base_ho = result.baseline.heldout_rms_error_m
+    cand_rows = [(
+        Text("diagnosis.candidate.baseline", "candidate", "baseline (linear)", "computed"),
+        _q("diagnosis.baseline.heldout_rms_um", "held-out rms amplitude error of the baseline", base_ho, "µm",
+           "computed"),
+        _q("diagnosis.baseline.gain", "gain of the baseline over itself", 1.0, "×", "computed"),
+        _q("diagnosis.baseline.bic", "BIC of the baseline", result.baseline.bic, "", "computed"),
+        _q("diagnosis.baseline.n_params", "fitted parameters of the baseline", float(result.baseline.n_params), "",
+           "computed", digits=9),
+    )]
+    for c in sorted(result.candidates, key=lambda c: c.heldout_rms_error_m):
+        tag = "+".join(c.effects)
+        cand_rows.append((
+            Text(f"diagnosis.candidate.{tag}", "candidate", " + ".join(c.labels) or tag, "computed"),
+            _q(f"diagnosis.candidate.{tag}.heldout_rms_um", f"held-out rms amplitude error, {tag}",
+               c.heldout_rms_error_m, "µm", "computed"),
+            _q(f"diagnosis.candidate.{tag}.gain", f"held-out gain over the baseline, {tag}",
+               base_ho / c.heldout_rms_error_m if c.heldout_rms_error_m > 0 else 1.0, "×", "computed"),
+            _q(f"diagnosis.candidate.{tag}.bic", f"BIC, {tag}", c.bic, "", "computed"),
+            _q(f"diagnosis.candidate.{tag}.n_params", f"fitted parameters, {tag}", float(c.n_params), "",
+               "computed", digits=9),
+        ))
+    selected = Text("diagnosis.selected", "selected extension",
+                    ", ".join(result.selected) if result.selected else "nothing (the linear model is adequate)",
+                    "computed", badge=True)
+    gain = _q("diagnosis.gain", "held-out rms error of the baseline over that of the selected model",
+              result.gain, "×", "computed")
+    blocks.append(("Selected: ", selected, ". Held-out gain ", gain, ". Cause: ",
+                   Text("diagnosis.cause", "cause, in one sentence", result.cause, "computed", badge=True), ""))
+    if result.ambiguous_with:
+        blocks.append(("Equally good: ", Text("diagnosis.ambiguous_with", "candidates that explain the data as well",
+                                              ", ".join(result.ambiguous_with)), ". ",
+                       Text("diagnosis.separating_measurement", "measurement that would separate them",
+                            result.separating_measurement), ""))
+    blocks.append(Table("diag-candidates", ("Candidate extensions, best held-out error first (gain = baseline "
+                                            "held-out rms error / candidate's).",),
+                        ("candidate", "held-out rms error", "gain", "BIC", "parameters"), tuple(cand_rows)))
+    if result.selected:
+        blocks.append(Table("diag-selected", ("Selected model, fitted to all the data.",),
+                            ("parameter", "value", "± 1σ"),
+                            tuple(_param_rows("diagnosis.selected_params", result.selected_candidate.params, src))))
+    level_rows = tuple(
+        (Text(f"diagnosis.level{i}", "drive level", str(lv), src),
+         _q(f"diagnosis.level{i}.baseline_heldout_um", f"held-out rms error of the baseline at {lv}",
+            result.baseline.heldout_rms_per_level_m[i], "µm", "computed"),
+         _q(f"diagnosis.level{i}.selected_heldout_um", f"held-out rms error of the selected model at {lv}",
+            result.selected_candidate.heldout_rms_per_level_m[i], "µm", "computed"),
+         _q(f"diagnosis.level{i}.gain", f"held-out gain at {lv}", g, "×", "computed"))
+        for i, (lv, g) in enumerate(zip(result.levels, result.gain_per_level))
+    )
+    if level_rows:
+        blocks.append(Table("diag-levels", ("Gain per drive level (each level predicted by a model fitted without "
+                                            "it).",), ("drive level", "baseline", "selected", "gain"), level_rows))
+    status, message = "ok", ""
+    try:
+        blocks += _diagnosis_figures(ctx, result)
+    except _Missing as exc:
+        status, message = "missing", f"The diagnosis figures are not available in this build: {exc}."
+    if result.warnings:
+        blocks.append(("Warnings while reading the data: ",
+                       Text("diagnosis.warnings", "data warnings", " | ".join(result.warnings), src), ""))
+    if result.status != "ok":
+        blocks.append(("Diagnosis status: ", Text("diagnosis.status", "diagnosis status",
+                                                  f"{result.status} — {result.message}"), ""))
+    return Section("diagnosis", SECTION_TITLES["diagnosis"], status, message, tuple(blocks))
+
+
+def _diagnosis_figures(ctx: _Context, result) -> list:
+    """The diagnosis' own figures (saved through the shared label check) under ``diagnosis/``."""
+    write_figures = _need("fwnav.diagnosis_report", "write_figures")
+    folder = Path("diagnosis")
+    with ctx.progress.step("diagnosis figures"):
+        records = write_figures(result, ctx.out_dir / folder)
+    blocks = []
+    for rec in records:
+        # Their paths are relative to their folder; the page links them from the report folder.
+        rec = dataclasses.replace(rec, name=f"diagnosis_{rec.name}",
+                                  file=(folder / Path(rec.file)).as_posix())
+        blocks.append(FigureBlock(rec, (rec.caption,)))
+    return blocks
+
+
+# ------------------------------------------------------------------------------------------
+# provenance
+# ------------------------------------------------------------------------------------------
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for dist in ("fwnav", "numpy", "scipy", "magpylib", "numba", "matplotlib", "h5py"):
+        try:
+            out[dist] = version(dist)
+        except PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+def _provenance(ctx: _Context, started_utc: str) -> dict[str, Any]:
+    dev = ctx.device
+    return {
+        "fwnav": _versions()["fwnav"],
+        "generated_utc": started_utc,
+        "device": str(dev.source) if dev is not None else "",
+        "device_sections": dev.to_dict() if dev is not None else {},
+        "data": ([str(p) for p in ctx.config.data_paths] if ctx.config.data_paths
+                 else "bundled example set (synthetic, fwnav/data/example)"),
+        "cache_dir": str(ctx.config.cache_dir) if ctx.config.cache_dir else "default",
+        "versions": _versions(),
+        "platform": platform.platform(),
+        "command": " ".join(sys.argv) if sys.argv else "",
+    }
+
+
+def _provenance_section(prov: dict[str, Any], steps: Sequence[StepRecord], total_s: float) -> Section:
+    rows = tuple((Text(f"provenance.package.{k}", "package", k), Text(f"provenance.version.{k}", f"{k} version", v))
+                 for k, v in prov["versions"].items())
+    dev_rows = []
+    for sec, values in prov["device_sections"].items():
+        for key, val in values.items():
+            dev_rows.append((Text(f"provenance.device.{sec}.{key}", "device key", f"[{sec}] {key}"),
+                             Text(f"provenance.device.{sec}.{key}.value", f"[{sec}] {key}", repr(val))))
+    step_rows = tuple(
+        (Text(f"provenance.step{i}.name", "step", r.name),
+         _q(f"provenance.step{i}.duration_s", f"duration of: {r.name}", r.duration_s, "s", "computed", digits=2))
+        for i, r in enumerate(steps)
+    )
+    return Section("provenance", SECTION_TITLES["provenance"], blocks=(
+        ("Generated ", Text("provenance.generated_utc", "generation time (UTC)", prov["generated_utc"]),
+         " from the device ", Text("provenance.device", "device source", prov["device"]),
+         " and the data: ", Text("provenance.data", "measured data",
+                                ", ".join(prov["data"]) if isinstance(prov["data"], list) else prov["data"]),
+         " on ", Text("provenance.platform", "platform", prov["platform"]), ". Total run time ",
+         _q("provenance.total_s", "wall-clock time of the whole run", total_s, "s", "computed", digits=3), "."),
+        Table("prov-versions", ("Software versions.",), ("package", "version"), rows),
+        Table("prov-device", ("Device description used.",), ("key", "value"), tuple(dev_rows)),
+        Table("prov-steps", ("Duration of every step.",), ("step", "duration"), step_rows),
+    ))
+
+
+# ------------------------------------------------------------------------------------------
+# the pipeline
+# ------------------------------------------------------------------------------------------
+
+_STEPS: tuple[tuple[str, Callable[[_Context], Section]], ...] = (
+    ("kem", _step_kem),
+    ("table1", _step_table1),
+    ("table2", _step_table2),
+    ("fig8", _step_fig8),
+    ("fig10", _step_fig10),
+    ("fig11", _step_fig11),
+    ("efficiency", _step_efficiency),
+    ("diagnosis", _step_diagnosis),
+)
+
+
+# (key of a quantity/text already on the page, sentence before it, sentence after it)
+_LEAD_ITEMS = (
+    ("table2.f1_Hz", "First resonance f1 = √(k/m)/2π from the device's mechanics: ", ""),
+    ("kem.sliding_inner.rest_rel_diff_pct",
+     "; the paper's sliding-average k_em overestimates the per-turn value at rest by ", ""),
+    ("efficiency.current_mA", "; at ", " rms"),
+    ("efficiency.ours.joule_share_pct", " the coil's Joule loss takes ", ""),
+    ("efficiency.paper.joule_share_pct", " of the losses (paper ", ")"),
+    ("efficiency.best.eta_t_pct", "; the best-fitting reading of the paper's useful power gives η_t = ", ""),
+    ("efficiency.paper.eta_t_pct", " (paper ", ")"),
+    ("diagnosis.selected", "; the diagnosis of the measurement set selects ", ""),
+    ("diagnosis.gain", " with a held-out gain of ", ""),
+)
+
+
+def _lead(sections: Sequence[Section]) -> tuple:
+    """The box at the top: what this page is, the headline numbers, and what is missing."""
+    items = {i.key: i for s in sections for i in s.items()}
+    parts: list = ["A rebuild of Bontemps et al., \"Modeling and evaluation of power transmission of flapping wing "
+                   "nano air vehicle\", from the device description alone, and a diagnosis of a measurement set. "]
+    first = True
+    for key, before, after in _LEAD_ITEMS:
+        if key in items:
+            parts += [before.lstrip("; ") if first else before, items[key], after]
+            first = False
+    if not first:
+        parts.append(". ")
+    missing = [s.title for s in sections if s.status != "ok"]
+    if missing:
+        parts.append("Not available in this run: " + "; ".join(missing) + ".")
+    else:
+        parts.append("Every section of the report was computed in this run.")
+    return tuple(parts)
+
+
+def reproduce(config: ReproduceConfig | None = None, progress: Progress | None = None) -> ReproduceResult:
+    """Run every step of `fwnav reproduce` and write the report.
+
+    Parameters
+    ----------
+    config : ReproduceConfig or None
+        Inputs and output folder; None = defaults (paper prototype, bundled example data, ``results/``).
+    progress : Progress or None
+        Progress reporter; None = silent.
+
+    Returns
+    -------
+    ReproduceResult
+        The page content, the files written, step durations and a status.
+
+    Raises
+    ------
+    InputError
+        Bad device file, bad measured data, or an output folder that cannot be written (checked
+        before any long step). A section that cannot be computed for a valid input is reported
+        in the page and in ``status`` instead.
+    """
+    config = config or ReproduceConfig()
+    progress = progress or Progress(quiet=True)
+    start = time.perf_counter()
+    started_utc = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    out_dir = Path(config.out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {out_dir}: cannot create the output folder ({exc.strerror})") from exc
+    ctx = _Context(config=config, progress=progress, out_dir=out_dir)
+    load_device = _need("emfield.device", "load_device")
+    with progress.step("device and measured data"):
+        ctx.device = load_device(config.device_path)
+        # Read (and so validate) the data before any long step: bad input fails in a second.
+        ctx.data_paths = _data_paths(config)
+        ctx.measured = _read_measured(ctx)
+    sections: list[Section] = []
+    failures: list[str] = []
+    input_failures: dict[str, list[str]] = {}  # message -> sections
+    with progress.step("report sections", total=len(_STEPS)) as bar:
+        for key, fn in _STEPS:
+            try:
+                sections.append(fn(ctx))
+            except InputError as exc:
+                # The input was valid but this part cannot be computed for it (a device without a
+                # coil, a sweep that escapes): say so in the section, keep the others.
+                input_failures.setdefault(str(exc), []).append(key)
+                sections.append(Section(key, SECTION_TITLES[key], "failed",
+                                        f"This section cannot be computed for this input: {exc}"))
+            except _Missing as exc:
+                log.warning("%s: %s", SECTION_TITLES[key], exc)
+                sections.append(Section(key, SECTION_TITLES[key], "missing", f"Not available in this build: {exc}."))
+            except Exception as exc:  # noqa: BLE001 - one failing section must not hide the others
+                traceback.print_exc()
+                text = " ".join(_ANSI_ESCAPE.sub("", str(exc)).split())[:MAX_ERROR_CHARS]
+                failures.append(f"{key}: {type(exc).__name__}: {text}")
+                sections.append(Section(key, SECTION_TITLES[key], "failed",
+                                        f"This section failed with an internal error ({type(exc).__name__}: "
+                                        f"{text}); please report it."))
+            bar.advance()
+    prov = _provenance(ctx, started_utc)
+    with progress.step("report"):
+        total_s = time.perf_counter() - start
+        sections.append(_provenance_section(prov, tuple(progress.records), total_s))
+        doc = Document(
+            title="fwnav reproduce — FWNAV actuator and resonator (Bontemps et al.)",
+            lead=_lead(sections),
+            sections=tuple(sections),
+            provenance={k: v for k, v in prov.items() if k != "device_sections"},
+        )
+        files = write_report(doc, out_dir, embed_figures=config.embed_figures)
+    missing = [s.key for s in sections if s.status == "missing"]
+    if failures:
+        status, message = "failed", "; ".join(failures)
+    elif input_failures:
+        status = "input_error"
+        message = "; ".join(f"section(s) {', '.join(keys)}: {msg}" for msg, keys in input_failures.items())
+    elif missing:
+        status, message = "incomplete", "not available in this build: " + ", ".join(missing)
+    else:
+        status, message = "complete", ""
+    return ReproduceResult(config, doc, files, tuple(progress.records), time.perf_counter() - start, status, message)

@@ -1,0 +1,26 @@
+"""resonator.diagnosis: what the physics model gets wrong on *measured* data, and why.
+
+Given measured sweeps, ring-downs, static curves or time series, the diagnosis fits the paper's
+linear model, lists its discrepancies against the data's own noise, fits the physical extensions
+the resonator model knows (cubic and quadratic stiffness, quadratic damping, Coulomb friction,
+coupling variation), selects among them out of sample and measures the gain.
+
+Layers (docs/architecture.md):
+
+1. **kernels**: :mod:`resonator.diagnosis._ts_kernels` (sampled-input simulation for time series);
+   the sweep, ring-down and static predictions reuse the physics kernels of :mod:`resonator`.
+2. **validated API**: :mod:`~resonator.diagnosis.measured` (measured-data schema and reader),
+   :mod:`~resonator.diagnosis.diagnose` (sweeps, ring-downs, static curves),
+   :mod:`~resonator.diagnosis.timeseries` (output-error identification of time series),
+   :mod:`~resonator.diagnosis.synthetic` (seeded synthetic data sets with known hidden effects).
+3. **edges**: :mod:`~resonator.diagnosis.datasets` (loaders of public benchmark data sets, from an
+   explicit path or an environment variable).
+
+Import rule: this package imports :mod:`emfield` and :mod:`resonator`; neither imports it back.
+It never prints: warnings go through :mod:`warnings` and :mod:`logging`.
+"""
+
+from resonator.diagnosis.diagnose import Diagnosis, diagnose
+from resonator.diagnosis.measured import MeasuredDataError, MeasuredSet, read_measured, read_measured_set
+
+__all__ = ["diagnose", "Diagnosis", "read_measured", "read_measured_set", "MeasuredSet", "MeasuredDataError"]

@@ -1,0 +1,283 @@
+"""Private to :mod:`resonator.diagnosis.diagnose`: the fitted parameter space and the residual blocks.
+
+The diagnosis never restates the physics. A candidate model is the packed parameter array ``p``
+of :mod:`resonator._kernels` with some entries freed (k, R_eq, gain, mass; k_nl, k2, c2, Fc; the
+coupling table with its fitted rest offset); predictions come from
+
+* frequency sweeps: :func:`resonator.hb.sweep_hb` (branch-following harmonic balance, so a
+  measured jump is predicted on the branch the sweep was on);
+* ring-down: a free-decay RK4 integration of the shared force kernel
+  :func:`resonator._kernels.internal_force` (the extrema of the envelope);
+* static curve: :func:`resonator._kernels.internal_force` at zero velocity.
+
+Fit vector θ (dimensionless, O(1) near the answer): ``log(k/k0)``, ``log(R/R0)``, ``log(g/g0)``,
+optionally ``log(m/m0)``, then one entry per effect scaled by the data (see ``_EFFECT_SCALE``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from resonator import _kernels as K
+from resonator.hb import sweep_hb
+
+__all__: list[str] = []
+
+EFFECTS = ("cubic_stiffness", "quadratic_stiffness", "quadratic_damping", "coulomb_friction",
+           "coupling_variation")
+FIT_HARMONICS = 3                 # DC + 3 harmonics: k2's DC/2nd-harmonic coupling is captured
+FIT_SAMPLES = 32
+FIT_TOL = 1e-8                    # HB Newton tolerance; far below the 1 % measurement noise
+RINGDOWN_STEPS_PER_CYCLE = 64     # RK4 steps per natural period in the free decay
+PENALTY = 50.0                    # normalized residual of a point the model cannot reach (escape)
+
+
+@njit(cache=True)
+def _free_decay_extrema(p, z0, t_end, dt, out_t, out_z):
+    """RK4 free decay from (z0, 0): times and values of the successive extrema (v = 0), returns count."""
+    m = p[K.P_MASS]
+    z = z0
+    v = 0.0
+    t = 0.0
+    nmax = out_t.shape[0]
+    out_t[0] = 0.0
+    out_z[0] = z0
+    count = 1
+    while t < t_end and count < nmax:
+        a1 = -K.internal_force(z, v, p) / m
+        z2 = z + 0.5 * dt * v
+        v2 = v + 0.5 * dt * a1
+        a2 = -K.internal_force(z2, v2, p) / m
+        z3 = z + 0.5 * dt * v2
+        v3 = v + 0.5 * dt * a2
+        a3 = -K.internal_force(z3, v3, p) / m
+        z4 = z + dt * v3
+        v4 = v + dt * a3
+        a4 = -K.internal_force(z4, v4, p) / m
+        zn = z + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+        vn = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        if not (np.isfinite(zn) and np.isfinite(vn)):
+            return -1
+        if v != 0.0 and vn * v < 0.0:
+            # velocity reversal inside the step: cubic Hermite on z (slopes v) for the extremum
+            frac = v / (v - vn)
+            tz = z + frac * dt * v + 0.5 * (frac * dt) ** 2 * (vn - v) / dt
+            out_t[count] = t + frac * dt
+            out_z[count] = tz
+            count += 1
+        z = zn
+        v = vn
+        t += dt
+    return count
+
+
+@dataclass
+class Scales:
+    """Reference values of the data that make θ dimensionless."""
+
+    mass_kg: float
+    stiffness_N_per_m: float
+    damping_N_s_per_m: float
+    gain: float
+    amp_ref_m: float
+    omega_ref: float
+    coil_scale_m: float = 1e-3
+    gain_unit: str = "N/A"
+
+
+@dataclass
+class Space:
+    """Which entries of p a candidate frees, and how θ maps onto them."""
+
+    effects: tuple[str, ...]
+    scales: Scales
+    template: np.ndarray                  # packed p with the fixed entries (friction smoothing, ...)
+    fit_mass: bool
+    table: tuple[np.ndarray, np.ndarray, float, float] | None = None   # kem, dkem, z0, dz
+    names: list[str] = field(default_factory=list)
+    lower: np.ndarray = field(default=None)
+    upper: np.ndarray = field(default=None)
+
+    def __post_init__(self) -> None:
+        names = ["log_k", "log_R", "log_gain"] + (["log_m"] if self.fit_mass else [])
+        lo = [-3.0, -5.0, -5.0] + ([-3.0] if self.fit_mass else [])
+        hi = [3.0, 5.0, 5.0] + ([3.0] if self.fit_mass else [])
+        for e in self.effects:
+            names.append(e)
+            if e in ("quadratic_damping", "coulomb_friction"):
+                lo.append(0.0)
+                hi.append(50.0)
+            elif e == "coupling_variation":
+                lo.append(self._rest_bounds()[0])
+                hi.append(self._rest_bounds()[1])
+            else:
+                lo.append(-50.0)
+                hi.append(50.0)
+        self.names = names
+        self.lower = np.asarray(lo, float)
+        self.upper = np.asarray(hi, float)
+
+    def _rest_bounds(self) -> tuple[float, float]:
+        kem, _, z0, dz = self.table
+        s_lo = z0 + 1.2 * self.scales.amp_ref_m
+        s_hi = z0 + (kem.size - 1) * dz - 1.2 * self.scales.amp_ref_m
+        return s_lo / self.scales.coil_scale_m, s_hi / self.scales.coil_scale_m
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+    def physical(self, theta: np.ndarray) -> dict[str, float]:
+        """SI values of the freed quantities."""
+        s = self.scales
+        out = {
+            "stiffness_N_per_m": s.stiffness_N_per_m * math.exp(theta[0]),
+            "damping_N_s_per_m": s.damping_N_s_per_m * math.exp(theta[1]),
+            "gain": s.gain * math.exp(theta[2]),
+            "mass_kg": s.mass_kg * (math.exp(theta[3]) if self.fit_mass else 1.0),
+        }
+        k, R = out["stiffness_N_per_m"], out["damping_N_s_per_m"]
+        for e in self.effects:
+            t = theta[self.index(e)]
+            if e == "cubic_stiffness":
+                out["cubic_stiffness_N_per_m3"] = t * k / s.amp_ref_m ** 2
+            elif e == "quadratic_stiffness":
+                out["quadratic_stiffness_N_per_m2"] = t * k / s.amp_ref_m
+            elif e == "quadratic_damping":
+                out["quadratic_damping_N_s2_per_m2"] = t * R / (s.omega_ref * s.amp_ref_m)
+            elif e == "coulomb_friction":
+                out["coulomb_force_N"] = t * R * s.omega_ref * s.amp_ref_m
+            elif e == "coupling_variation":
+                out["rest_offset_m"] = t * s.coil_scale_m
+        return out
+
+    def pack(self, theta: np.ndarray) -> np.ndarray:
+        v = self.physical(theta)
+        p = self.template.copy()
+        p[K.P_MASS] = v["mass_kg"]
+        p[K.P_K] = v["stiffness_N_per_m"]
+        p[K.P_DAMP] = v["damping_N_s_per_m"]
+        p[K.P_KNL] = v.get("cubic_stiffness_N_per_m3", 0.0)
+        p[K.P_K2] = v.get("quadratic_stiffness_N_per_m2", 0.0)
+        p[K.P_C2] = v.get("quadratic_damping_N_s2_per_m2", 0.0)
+        p[K.P_FC] = v.get("coulomb_force_N", 0.0)
+        if "rest_offset_m" in v:
+            kem, dkem, z0, dz = self.table
+            n = kem.size
+            rest = v["rest_offset_m"]
+            # the fitted gain is k_em at rest: scale the table so that kem(rest) = gain
+            k_rest = _kem_at(rest, z0, dz, kem, dkem)
+            scale = v["gain"] / k_rest if k_rest != 0.0 else 0.0
+            p = np.concatenate([p[:K.P_FIXED_SIZE], scale * kem, scale * dkem])
+            p[K.P_COUPLING] = K.COUPLING_TABLE
+            p[K.P_ZREST] = rest
+            p[K.P_TAB_N] = float(n)
+            p[K.P_TAB_Z0] = z0
+            p[K.P_TAB_DZ] = dz
+            p[K.P_KEM0] = v["gain"]
+        else:
+            p[K.P_COUPLING] = K.COUPLING_CONSTANT
+            p[K.P_KEM0] = v["gain"]
+        return p
+
+    def physical_jacobian(self, theta: np.ndarray, keys: list[str]) -> np.ndarray:
+        """d(physical)/dθ by central differences (for the delta-method uncertainties)."""
+        J = np.zeros((len(keys), theta.size))
+        for j in range(theta.size):
+            h = 1e-6 * max(1.0, abs(theta[j]))
+            tp = theta.copy()
+            tm = theta.copy()
+            tp[j] += h
+            tm[j] -= h
+            vp, vm = self.physical(tp), self.physical(tm)
+            for i, key in enumerate(keys):
+                J[i, j] = (vp[key] - vm[key]) / (2 * h)
+        return J
+
+
+def _kem_at(s, z0, dz, kem, dkem) -> float:
+    from emfield.interp import kem_interp
+
+    return float(kem_interp(float(s), float(z0), float(dz), kem, dkem))
+
+
+# ---------------------------------------------------------------------------------------------
+# residual blocks: each returns raw (un-normalized) relative or absolute residuals
+
+
+@dataclass
+class SweepBlock:
+    """One measured sweep: residuals of amplitude (relative), offset and phase (absolute)."""
+
+    level: int
+    group: int
+    direction: str
+    frequency_Hz: np.ndarray          # all rows, measurement order
+    drive_peak: float
+    amplitude_m: np.ndarray           # valid rows only
+    valid: np.ndarray
+    offset_m: np.ndarray | None
+    phase_rad: np.ndarray | None
+    label: str
+
+    def predict(self, p: np.ndarray):
+        """(amplitude, offset, phase) on the valid rows, or None when the model escaped."""
+        res = sweep_hb(p, self.drive_peak, self.frequency_Hz, self.direction, harmonics=FIT_HARMONICS,
+                       samples=FIT_SAMPLES, tol=FIT_TOL)
+        n = self.frequency_Hz.size
+        amp = np.full(n, np.nan)
+        off = np.full(n, np.nan)
+        ph = np.full(n, np.nan)
+        done = res.frequency_Hz.size
+        amp[:done] = res.amplitude_m
+        off[:done] = res.offset_m
+        ph[:done] = res.phase_rad
+        return amp[self.valid], off[self.valid], ph[self.valid], res.jumped
+
+
+@dataclass
+class RingDownBlock:
+    """Free decay: the measured extrema (signed) after the first one; residual relative to |E|."""
+
+    t_s: np.ndarray
+    extrema_m: np.ndarray
+    label: str
+
+    def predict(self, p: np.ndarray, z_start: float) -> np.ndarray:
+        m, k = p[K.P_MASS], p[K.P_K]
+        period = 2 * math.pi * math.sqrt(m / k)
+        dt = period / RINGDOWN_STEPS_PER_CYCLE
+        t_end = (self.t_s[-1] - self.t_s[0]) * 1.3 + period
+        nmax = int(4 * t_end / period) + 8
+        out_t = np.empty(nmax)
+        out_z = np.empty(nmax)
+        cnt = _free_decay_extrema(p, z_start, t_end, dt, out_t, out_z)
+        pred = np.zeros(self.extrema_m.size)
+        if cnt <= 0:
+            return pred
+        take = min(cnt, pred.size)
+        pred[:take] = out_z[:take]
+        return pred
+
+
+@dataclass
+class StaticBlock:
+    """Static force-displacement curve: the restoring force at zero velocity."""
+
+    displacement_m: np.ndarray
+    force_N: np.ndarray
+    label: str
+
+    def predict(self, p: np.ndarray) -> np.ndarray:
+        return _static_force(p, self.displacement_m)
+
+
+@njit(cache=True)
+def _static_force(p, z):
+    out = np.empty(z.shape[0])
+    for i in range(z.shape[0]):
+        out[i] = K.internal_force(z[i], 0.0, p)
+    return out

@@ -1,0 +1,1063 @@
+"""Layer 2 (validated API): diagnosis from measured data (issue #4).
+
+Shows what the paper's linear model gets wrong on a measured data set, names the cause among the
+effects the resonator model knows, fits the extension and measures the out-of-sample gain:
+
+1. **Baseline**: the linear model (constant coupling) fitted to all the data (natural frequency,
+   damping, force gain; the mass too when a static curve fixes the stiffness scale), robust
+   weighted least squares with Gauss-Newton uncertainties.
+2. **Discrepancies** of the baseline, each with its size against the noise and a sentence
+   (:mod:`resonator.diagnosis._features`): backbone, peak-vs-drive linearity, up/down hysteresis and
+   jumps, DC offset, ring-down envelope shape, static asymmetry and curvature; time-series
+   harmonics/offset come from :func:`resonator.diagnosis.timeseries.diagnose_timeseries`.
+3. **Candidates**: every effect of :data:`EFFECTS` and every pair, each fitted with the
+   branch-following harmonic balance :func:`resonator.hb.sweep_hb` (jumps modelled, not averaged),
+   the free-decay and static forms of the same parameter array for ring-down and static data.
+4. **Selection out of sample**: leave-one-drive-level-out (leave-one-sweep-out, or interleaved
+   folds, when there are fewer than three levels) plus BIC. A set is kept over its parent (one
+   effect less) when both its full-data χ² drop beats the BIC penalty by ``IC_MARGIN`` and its
+   held-out χ² drop exceeds ``HELDOUT_MARGIN`` (noise units, the noise re-estimated from the
+   best candidate's residuals); the smallest such set wins; nothing when no extension earns its
+   parameters. Every candidate is screened with held-out predictions from one Gauss-Newton step
+   of its fit without the group (exact for a linear model); the winner, its parents and the
+   baseline are then refitted without each group and the choice must survive those exact
+   held-out scores. Candidates within ``AMBIGUITY_MARGIN`` of the winner are reported with the
+   measurement that would separate them.
+5. **Gain**: held-out rms error of the baseline over the selected model's, overall and per level.
+
+:func:`diagnose` returns a :class:`Diagnosis`; :meth:`Diagnosis.to_json` gives the issue's JSON.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+import multiprocessing
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from emfield.errors import InputError
+from resonator.diagnosis import _features as F
+from resonator import _kernels as K
+from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, fit, normalized, one_step_heldout,
+                                 robust_score)
+from resonator.diagnosis._model import (EFFECTS, RingDownBlock, Scales, Space, StaticBlock, SweepBlock)
+from resonator.diagnosis.measured import MeasuredSet
+
+__all__ = ["Diagnosis", "Candidate", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VERSION"]
+
+log = logging.getLogger(__name__)
+
+SCHEMA_VERSION = 1
+LABELS = ("cubic_stiffness:hardening", "cubic_stiffness:softening", "quadratic_stiffness",
+          "quadratic_damping", "coulomb_friction", "coupling_variation")
+# Selection thresholds, in χ² (noise) units.
+IC_MARGIN = 10.0          # full-data χ² drop must exceed ln(n)·Δk + IC_MARGIN (BIC, "very strong")
+HELDOUT_MARGIN = 10.0     # held-out χ² drop of a kept set over its parent
+AMBIGUITY_MARGIN = 10.0   # BIC within this of the winner (and also earning its parameters) = ambiguous
+# Without a device file the mass is not identifiable from sweeps alone (only k/m, R/m, g/m are):
+# it is fixed at this nominal value (the paper's used mass) and k, R, gain scale with it.
+NOMINAL_MASS_KG = 6.78e-6
+INITIAL_REL_NOISE = 0.02
+# Smallest noise level the re-estimate may return (relative for amp/off/rd, rad, N).
+NOISE_FLOOR = {"amp": 1e-5, "off": 1e-6, "rd": 1e-5, "ph": 1e-6, "st": 1e-12}
+MIN_LEVELS_FOR_LOLO = 3
+INTERLEAVED_FOLDS = 5
+RINGDOWN_MIN_EXTREMA = 6
+# The cubic fit is retried from the opposite sign unless it already fits to about the noise
+# (χ²/dof below this, in the start-value noise units).
+CUBIC_RETRY_CHI2 = 1.5
+MAX_WORKERS = 2                # the candidate fits are few and heavy; more processes only add start-up
+# Measurement that separates two look-alike effects.
+_SEPARATORS = {
+    frozenset({"cubic_stiffness", "quadratic_stiffness"}):
+        "a static force–displacement curve (k2 makes it asymmetric, k_nl curves it symmetrically) or the "
+        "DC offset of the sweeps (offset_m) separates them",
+    frozenset({"quadratic_damping", "coulomb_friction"}):
+        "a ring-down separates them (quadratic damping decays faster at large amplitude, friction at small "
+        "amplitude), as do sweeps at lower drive",
+    frozenset({"quadratic_damping", "coupling_variation"}):
+        "a ring-down separates them (the coupling does not act in a free decay; quadratic damping does), as "
+        "does the phase of the sweeps (phase_rad)",
+    frozenset({"coulomb_friction", "coupling_variation"}):
+        "a ring-down (friction makes the envelope linear in time) or sweeps at lower drive separate them",
+    frozenset({"cubic_stiffness", "coupling_variation"}):
+        "a static force–displacement curve (the coupling does not change it) or a ring-down separates them",
+    frozenset({"quadratic_stiffness", "coupling_variation"}):
+        "a static force–displacement curve (asymmetric only for k2) separates them",
+    frozenset({"cubic_stiffness", "quadratic_damping"}):
+        "a ring-down (the envelope shape) or a static curve separates them",
+    frozenset({"cubic_stiffness", "coulomb_friction"}):
+        "a ring-down (the envelope shape) or a static curve separates them",
+    frozenset({"quadratic_stiffness", "quadratic_damping"}):
+        "a static force–displacement curve or the DC offset of the sweeps separates them",
+    frozenset({"quadratic_stiffness", "coulomb_friction"}):
+        "a static force–displacement curve or the DC offset of the sweeps separates them",
+}
+_EFFECT_WORDS = {
+    "cubic_stiffness:hardening": "a hardening cubic spring (geometric non-linearity, k_nl > 0)",
+    "cubic_stiffness:softening": "a softening cubic spring (k_nl < 0)",
+    "quadratic_stiffness": "an asymmetric (quadratic) spring k2·z²",
+    "quadratic_damping": "quadratic (drag-like) damping c2·ż|ż|",
+    "coulomb_friction": "Coulomb friction Fc·sign(ż)",
+    "coupling_variation": "the position dependence of the coupling k_em(z) (magnet moving in the coil's field)",
+}
+_PARAM_UNITS = {
+    "mass_kg": "kg", "stiffness_N_per_m": "N/m", "damping_N_s_per_m": "N·s/m", "gain": "",
+    "cubic_stiffness_N_per_m3": "N/m³", "quadratic_stiffness_N_per_m2": "N/m²",
+    "quadratic_damping_N_s2_per_m2": "N·s²/m²", "coulomb_force_N": "N", "rest_offset_m": "m",
+}
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One fitted effect set with its full-data and held-out scores.
+
+    Parameters
+    ----------
+    effects : tuple of str
+        Effect names (``()`` = the baseline).
+    labels : tuple of str
+        Vocabulary labels (the cubic sign from the fitted k_nl).
+    params : dict
+        ``{name: {"value", "uncertainty", "unit"}}`` in SI units.
+    chi2 : float
+        Robust χ² of the full-data fit, noise units.
+    bic : float
+        χ² + (number of parameters)·ln(n).
+    heldout_chi2 : float
+        Robust χ² of the held-out sweep predictions.
+    heldout_rms_error_m : float
+        RMS of the held-out amplitude errors, m.
+    heldout_rms_per_level_m : tuple of float
+        The same per drive level (ascending drive), m.
+    rms_error_m : float
+        RMS amplitude error of the full-data fit, m.
+    n_params : int
+        Fitted parameters (nuisances of ring-downs included).
+    """
+
+    effects: tuple[str, ...]
+    labels: tuple[str, ...]
+    params: dict
+    chi2: float
+    bic: float
+    heldout_chi2: float
+    heldout_rms_error_m: float
+    heldout_rms_per_level_m: tuple[float, ...]
+    rms_error_m: float
+    n_params: int
+    heldout_exact: bool = False
+    fit: Any = field(repr=False, compare=False, default=None)
+    heldout_predictions: Any = field(repr=False, compare=False, default=None)
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """Result of :func:`diagnose` (see the module docstring); ``to_json()`` is the CLI output."""
+
+    data: tuple[dict, ...]
+    baseline: Candidate
+    discrepancies: tuple[dict, ...]
+    candidates: tuple[Candidate, ...]
+    selected: tuple[str, ...]
+    selected_candidate: Candidate
+    gain: float
+    gain_per_level: tuple[float, ...]
+    levels: tuple[str, ...]
+    ambiguous_with: tuple[str, ...]
+    separating_measurement: str
+    cause: str
+    noise: dict
+    warnings: tuple[str, ...]
+    timings_s: dict
+    status: str
+    message: str
+    timeseries: tuple[dict, ...] = ()
+    plot_data: Any = field(repr=False, compare=False, default=None)
+
+    def to_json(self) -> dict:
+        """The issue's JSON (``schema_version`` 1) plus extra keys."""
+        def cand(c: Candidate) -> dict:
+            gain = self.baseline.heldout_rms_error_m / c.heldout_rms_error_m if c.heldout_rms_error_m > 0 else 1.0
+            return {"effects": list(c.effects), "labels": list(c.labels), "params": c.params,
+                    "heldout_rms_error_m": c.heldout_rms_error_m, "gain": gain,
+                    "rms_error_m": c.rms_error_m, "chi2": c.chi2, "bic": c.bic,
+                    "heldout_chi2": c.heldout_chi2, "n_params": c.n_params,
+                    "heldout_method": "exact refits" if c.heldout_exact else "one Gauss-Newton step",
+                    "heldout_rms_per_level_m": list(c.heldout_rms_per_level_m)}
+
+        return {
+            "schema_version": SCHEMA_VERSION,
+            "data": list(self.data),
+            "baseline": {"params": self.baseline.params, "rms_error_m": self.baseline.rms_error_m,
+                         "heldout_rms_error_m": self.baseline.heldout_rms_error_m,
+                         "heldout_rms_per_level_m": list(self.baseline.heldout_rms_per_level_m),
+                         "heldout_method": "exact refits" if self.baseline.heldout_exact else "one Gauss-Newton step"},
+            "discrepancies": [{k: d.get(k) for k in ("feature", "value", "unit", "significant", "text", "sigma")}
+                              for d in self.discrepancies],
+            "candidates": [cand(c) for c in self.candidates],
+            "selected": list(self.selected),
+            "selected_params": self.selected_candidate.params,
+            "gain": self.gain,
+            "gain_per_level": [{"level": lv, "gain": g} for lv, g in zip(self.levels, self.gain_per_level)],
+            "ambiguous_with": list(self.ambiguous_with),
+            "separating_measurement": self.separating_measurement,
+            "cause": self.cause,
+            "noise": self.noise,
+            "warnings": list(self.warnings),
+            "timeseries": list(self.timeseries),
+            "timings_s": self.timings_s,
+            "status": self.status,
+            "message": self.message,
+        }
+
+
+# ---------------------------------------------------------------------------------------------
+# data preparation
+
+
+def _ringdown_extrema(t: np.ndarray, x: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Signed extrema of each half cycle (parabolic refinement), stopping where they sink into noise."""
+    t, x = t[valid], x[valid]
+    sign = np.sign(x)
+    cuts = np.nonzero(np.diff(sign) != 0)[0] + 1
+    segs = np.split(np.arange(x.size), cuts)
+    tt, ee = [], []
+    for seg in segs[1:-1]:          # first and last half cycles may be cut by the record
+        if seg.size < 3:
+            continue
+        i = seg[np.argmax(np.abs(x[seg]))]
+        if i == 0 or i == x.size - 1:
+            continue
+        y0, y1, y2 = x[i - 1], x[i], x[i + 1]
+        den = y0 - 2 * y1 + y2
+        d = 0.5 * (y0 - y2) / den if den != 0 else 0.0
+        d = float(np.clip(d, -0.5, 0.5))
+        tt.append(t[i] + d * (t[i + 1] - t[i - 1]) / 2)
+        ee.append(y1 - 0.25 * (y0 - y2) * d)
+    tt, ee = np.asarray(tt), np.asarray(ee)
+    if ee.size == 0:
+        return tt, ee
+    # noise floor: residual of x about a smooth local fit (running second difference)
+    noise = np.median(np.abs(np.diff(x, 2))) / math.sqrt(6) if x.size > 3 else 0.0
+    keep = np.abs(ee) > 10 * noise
+    last = np.argmin(keep) if not keep.all() else keep.size
+    return tt[:last], ee[:last]
+
+
+def _rough_rel_noise(values: list[np.ndarray]) -> float:
+    """Relative noise of smooth positive curves from third differences of log values (median, robust)."""
+    d = []
+    for a in values:
+        la = np.log(a[a > 0])
+        if la.size >= 5:
+            d.append(np.diff(la, 3))
+    if not d:
+        return INITIAL_REL_NOISE
+    dd = np.concatenate(d)
+    # var of a 3rd difference of white noise = 20 σ²; median |.| = 0.6745 sd
+    return float(max(np.median(np.abs(dd)) / 0.6745 / math.sqrt(20.0), 1e-4))
+
+
+def _rough_abs_noise(values: list[np.ndarray]) -> float:
+    d = [np.diff(v, 3) for v in values if v.size >= 5]
+    if not d:
+        return 1.0
+    dd = np.concatenate(d)
+    return float(max(np.median(np.abs(dd)) / 0.6745 / math.sqrt(20.0), 1e-300))
+
+
+def _drive_label(col: str, value: float) -> str:
+    if col.startswith("current"):
+        return f"{value * 1e3:.4g} mA {'rms' if col.endswith('rms_A') else 'peak'}"
+    if col.startswith("force"):
+        return f"{value * 1e3:.4g} mN"
+    return f"{value:.4g} m/s²"
+
+
+@dataclass
+class _Setup:
+    prob: Problem
+    scales: Scales
+    template: np.ndarray
+    fit_mass: bool
+    table: tuple | None
+    level_labels: list[str]
+    level_drives: list[float]
+    effects: tuple[str, ...]
+    gain_sign: float
+
+
+def _setup(data: MeasuredSet, device, table) -> _Setup:
+    sweeps = data.sweeps
+    if not sweeps:
+        raise InputError("diagnose: the frequency-sweep diagnosis needs at least one frequency sweep file "
+                         "(ring-down and static curves complement sweeps; time series alone go to the "
+                         "time-series diagnosis)")
+    col = sweeps[0].drive_column
+    levels = data.levels()
+    level_labels = []
+    level_drives = []
+    for lv in levels:
+        s = next(s for s in sweeps if data.level_index(s) == levels.index(lv))
+        level_labels.append(_drive_label(col, s.drive))
+        level_drives.append(lv)
+    # held-out groups
+    if len(levels) >= MIN_LEVELS_FOR_LOLO:
+        group = {id(s): data.level_index(s) for s in sweeps}
+    elif len(sweeps) >= 2:
+        group = {id(s): i for i, s in enumerate(sweeps)}
+    else:
+        group = None
+    blocks: list[SweepBlock] = []
+    for i, s in enumerate(sweeps):
+        v = s.valid
+        if group is None:
+            # one sweep: interleaved folds are separate blocks sharing one prediction
+            g = -1
+        else:
+            g = group[id(s)]
+        blocks.append(SweepBlock(level=data.level_index(s), group=g, direction=s.direction,
+                                 frequency_Hz=s.frequency_Hz, drive_peak=s.drive_peak,
+                                 amplitude_m=s.amplitude_m[v], valid=v,
+                                 offset_m=None if s.offset_m is None else s.offset_m[v],
+                                 phase_rad=None if s.phase_rad is None else s.phase_rad[v],
+                                 label=f"{level_labels[data.level_index(s)]} {s.direction}"))
+    if group is None:
+        blocks = _interleave(blocks[0])
+    ringdowns = []
+    for r in data.ring_downs:
+        tt, ee = _ringdown_extrema(r.time_s, r.displacement_m, r.valid)
+        if ee.size < RINGDOWN_MIN_EXTREMA:
+            raise InputError(f"{r.path}: the ring-down has {ee.size} usable half-cycle extrema above the noise; "
+                             f"at least {RINGDOWN_MIN_EXTREMA} are needed")
+        ringdowns.append(RingDownBlock(tt - tt[0], ee, r.path))
+    statics = [StaticBlock(s.displacement_m[s.valid], s.force_N[s.valid], s.path) for s in data.statics]
+    # noise start values
+    # start values of the noise from the roughness of each measured sweep (before interleaving)
+    noise = {"amp": _rough_rel_noise([s.amplitude_m[s.valid] for s in sweeps]),
+             "off": _rough_abs_noise([b.offset_m / b.amplitude_m for b in blocks if b.offset_m is not None]),
+             "ph": _rough_abs_noise([b.phase_rad for b in blocks if b.phase_rad is not None]),
+             "rd": _rough_rel_noise([np.abs(r.extrema_m) for r in ringdowns]) if ringdowns else INITIAL_REL_NOISE,
+             "st": 1.0}
+    if statics:
+        res = []
+        for s in statics:
+            X = np.vstack([s.displacement_m ** k for k in range(4)]).T
+            coef, *_ = np.linalg.lstsq(X, s.force_N, rcond=None)
+            res.append(s.force_N - X @ coef)
+        rr = np.concatenate(res)
+        noise["st"] = float(max(np.sqrt(np.mean(rr ** 2)), 1e-12 * np.max(np.abs(np.concatenate(
+            [s.force_N for s in statics])))))
+    groups = sorted({b.group for b in blocks})
+    prob = Problem(blocks, ringdowns, statics, noise, groups)
+    # start values from the lowest level (least non-linear)
+    low = [b for b in blocks if b.level == 0]
+    f_all = np.concatenate([b.frequency_Hz[b.valid] for b in low])
+    a_all = np.concatenate([b.amplitude_m for b in low])
+    i = int(np.argmax(a_all))
+    f0 = float(f_all[i])
+    a_pk = float(a_all[i])
+    mass = device.mechanics.mass_kg if (device is not None and device.mechanics is not None) else NOMINAL_MASS_KG
+    U0 = low[0].drive_peak
+    w0, rm, gm = _linear_start(2 * math.pi * f_all, a_all, U0)
+    if w0 is None:
+        # half-power bandwidth (Q = 10 when the peak is not resolved)
+        half = f_all[a_all >= a_pk / math.sqrt(2)]
+        bw = float(half.max() - half.min()) if half.size >= 2 else f0 / 10
+        zeta = float(np.clip(bw / (2 * f0), 1e-3, 0.5))
+        w0 = 2 * math.pi * f0
+        rm = 2 * zeta * w0
+        gm = a_pk * rm * w0 / U0
+    k0 = mass * w0 ** 2
+    R0 = mass * rm
+    g0 = mass * gm
+    amp_ref = float(max(np.max(b.amplitude_m) for b in blocks))
+    current = col.startswith("current")
+    gain_sign = 1.0
+    tab = None
+    effects = list(EFFECTS)
+    if table is not None and current:
+        kem = np.ascontiguousarray(table.kem_N_per_A, dtype=float)
+        dkem = np.ascontiguousarray(table.dkem_dz_N_per_A_m, dtype=float)
+        tab = (kem, dkem, float(table.z0_m), float(table.dz_m))
+        rest = device.mechanics.rest_offset_m if device.mechanics is not None else 0.0
+        from emfield.interp import kem_interp
+
+        gain_sign = 1.0 if kem_interp(rest, tab[2], tab[3], kem, dkem) >= 0 else -1.0
+    else:
+        effects.remove("coupling_variation")
+    with_phase = [b for b in blocks if b.phase_rad is not None]
+    if with_phase and tab is None:
+        # below resonance the response is in phase with a positive gain, in antiphase with a negative one
+        b = with_phase[0]
+        fv = b.frequency_Hz[b.valid]
+        lowf = b.phase_rad[np.argmin(fv)]
+        gain_sign = 1.0 if math.cos(lowf) >= 0 else -1.0
+    gain_unit = {"current_rms_A": "N/A", "current_peak_A": "N/A", "force_peak_N": "1",
+                 "base_acceleration_peak_m_s2": "kg"}[col]
+    scales = Scales(mass, k0, R0, g0 * gain_sign, amp_ref, w0,
+                    coil_scale_m=(device.coil.height_m if device is not None and device.coil is not None else 1e-3),
+                    gain_unit=gain_unit)
+    template = np.zeros(K.P_FIXED_SIZE)
+    from resonator.model import DEFAULT_COULOMB_SMOOTHING_M_PER_S
+
+    # friction smoothing: well below the peak speed of the data (sign-like), never below 1e-3 of it
+    template[K.P_VSMOOTH] = min(DEFAULT_COULOMB_SMOOTHING_M_PER_S, 1e-2 * w0 * amp_ref)
+    fit_mass = bool(statics)
+    return _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign)
+
+
+def _linear_start(w: np.ndarray, a: np.ndarray, U: float):
+    """Closed-form linear fit of one level: (gU/A)² = (k − mω²)² + (Rω)² is a quadratic in ω²,
+    so c0 + c1 ω² + c2 ω⁴ ≈ 1/A² is linear least squares (rows scaled by A² for relative noise).
+    Returns (ω0, R/m, g/m) or (None, None, None) when the quadratic is not that of a resonator."""
+    s = float(np.median(w)) ** 2
+    x = w ** 2 / s
+    X = np.vstack([np.ones_like(x), x, x * x]).T * (a ** 2)[:, None]
+    try:
+        c, *_ = np.linalg.lstsq(X, np.ones_like(x), rcond=None)
+    except np.linalg.LinAlgError:
+        return None, None, None
+    c0, c1, c2 = c[0], c[1] / s, c[2] / s ** 2
+    if not (c0 > 0 and c2 > 0):
+        return None, None, None
+    w0sq = math.sqrt(c0 / c2)
+    rm2 = c1 / c2 + 2.0 * w0sq
+    if not rm2 > 0:
+        return None, None, None
+    return math.sqrt(w0sq), math.sqrt(rm2), 1.0 / (U * math.sqrt(c2))
+
+
+def _interleave(b: SweepBlock) -> list[SweepBlock]:
+    """Split one sweep's valid points into INTERLEAVED_FOLDS groups (shared frequencies)."""
+    out = []
+    idx = np.nonzero(b.valid)[0]
+    for g in range(INTERLEAVED_FOLDS):
+        sel = idx[g::INTERLEAVED_FOLDS]
+        v = np.zeros_like(b.valid)
+        v[sel] = True
+        pos = np.searchsorted(idx, sel)
+        out.append(SweepBlock(b.level, g, b.direction, b.frequency_Hz, b.drive_peak, b.amplitude_m[pos], v,
+                              None if b.offset_m is None else b.offset_m[pos],
+                              None if b.phase_rad is None else b.phase_rad[pos], b.label))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# fitting
+
+
+def _space(st: _Setup, effects: tuple[str, ...]) -> Space:
+    return Space(effects, st.scales, st.template, st.fit_mass, st.table)
+
+
+def _theta_for(space: Space, base_theta: np.ndarray, prob: Problem, init: dict[str, float]) -> np.ndarray:
+    nb = 4 if space.fit_mass else 3
+    th = list(base_theta[:nb])
+    for e in space.effects:
+        th.append(init[e])
+    th += list(base_theta[-prob.n_nuisance():]) if prob.n_nuisance() else []
+    return np.asarray(th, float)
+
+
+def _effect_starts(st: _Setup, feats: list[dict], low_fit: Fit, space: Space) -> dict[str, float]:
+    """Starting θ of each effect: the cubic from the backbone against the lowest level's linear fit,
+    signs of k2 from the offsets/static curve, small values otherwise."""
+    init = {"cubic_stiffness": 0.02, "quadratic_stiffness": 0.1, "quadratic_damping": 0.05,
+            "coulomb_friction": 0.02, "coupling_variation": 0.0}
+    phys = space.physical(low_fit.theta[:len(space.names)])
+    f_low = math.sqrt(phys["stiffness_N_per_m"] / phys["mass_kg"]) / (2 * math.pi)
+    top = max(range(len(st.prob.sweeps)), key=lambda i: np.max(st.prob.sweeps[i].amplitude_m))
+    b = st.prob.sweeps[top]
+    f_pk, _, a_pk, _ = F.peak_of(b.frequency_Hz[b.valid], b.amplitude_m, st.prob.noise["amp"])
+    # backbone of a Duffing spring: f_pk/f0 ≈ sqrt(1 + (3/4)·k_nl·A²/k), and θ = k_nl·A_ref²/k
+    est = 4.0 / 3.0 * ((f_pk / f_low) ** 2 - 1.0) * (st.scales.amp_ref_m / max(a_pk, 1e-12)) ** 2
+    est = float(np.clip(est, -5.0, 5.0))
+    if abs(est) > 0.02:
+        init["cubic_stiffness"] = est
+    for f in feats:
+        if f["feature"] == "resonance_shift_largest_level" and abs(est) <= 0.02 and f["value"] < 0:
+            init["cubic_stiffness"] = -0.02
+        if f["feature"] in ("static_asymmetry_k2",) and f["value"] < 0:
+            init["quadratic_stiffness"] = -0.1
+        if f["feature"] == "dc_offset_per_amplitude_squared" and f["value"] > 0:
+            init["quadratic_stiffness"] = -0.1      # z0 = −k2 A²/(2k)
+    if st.table is not None:
+        init["coupling_variation"] = float(np.clip(0.0, *_space(st, ("coupling_variation",))._rest_bounds()))
+    return init
+
+
+def _rest_start(st: _Setup, device) -> float:
+    rest = device.mechanics.rest_offset_m if (device is not None and device.mechanics is not None) else 0.0
+    lo, hi = _space(st, ("coupling_variation",))._rest_bounds()
+    return float(np.clip(rest / st.scales.coil_scale_m, lo, hi))
+
+
+@dataclass
+class _Scored:
+    effects: tuple[str, ...]
+    space: Space
+    fit: Fit
+    heldout: dict            # group -> Raw of the held-out fold prediction
+    n_params: int
+
+
+def _heldout(space: Space, prob: Problem, full: Fit, exact: bool = False) -> dict:
+    """Held-out Raw per group: one Gauss-Newton step (default) or a warm-started refit."""
+    if not exact:
+        return one_step_heldout(space, prob, full)
+    out = {}
+    for g in prob.groups:
+        f = fit(space, prob, full.theta, exclude_group=g, max_nfev=_heldout_nfev())
+        out[g] = f.raw
+    return out
+
+
+def _heldout_nfev() -> int:
+    from resonator.diagnosis import _fit as _diag_fit
+
+    return _diag_fit.HELDOUT_MAX_NFEV
+
+
+def _chi2(raw, prob, noise, cap=None, **kw) -> float:
+    return robust_score(normalized(raw, prob, noise=noise, **kw), cap=cap)
+
+
+def _heldout_chi2(s: _Scored, prob: Problem, noise: dict) -> float:
+    return sum(_chi2(s.heldout[g], prob, noise, cap=HELDOUT_CAP, only_group=g) for g in prob.groups)
+
+
+def _sweep_amp_errors(raw, prob: Problem, group: int | None = None):
+    """Absolute amplitude errors (m) per sweep block index of the selected group."""
+    out = {}
+    for (kind, i), r in raw.blocks.items():
+        if kind != "amp":
+            continue
+        b = prob.sweeps[i]
+        if group is not None and b.group != group:
+            continue
+        e = r * b.amplitude_m
+        out[i] = np.where(np.isfinite(e), e, b.amplitude_m)
+    return out
+
+
+def _heldout_rms(s: _Scored, prob: Problem, n_levels: int) -> tuple[float, tuple[float, ...]]:
+    errs = []
+    per = [[] for _ in range(n_levels)]
+    for g in prob.groups:
+        for i, e in _sweep_amp_errors(s.heldout[g], prob, g).items():
+            errs.append(e)
+            per[prob.sweeps[i].level].append(e)
+    allv = np.concatenate(errs)
+    per_rms = tuple(float(np.sqrt(np.mean(np.concatenate(p) ** 2))) if p else float("nan") for p in per)
+    return float(np.sqrt(np.mean(allv ** 2))), per_rms
+
+
+def _params(s: _Scored, noise_scale2: float) -> dict:
+    nth = len(s.space.names)
+    theta = s.fit.theta[:nth]
+    vals = s.space.physical(theta)
+    keys = list(vals)
+    cov = covariance(s.fit, noise_scale2)[:nth, :nth]
+    J = s.space.physical_jacobian(theta, keys)
+    pc = J @ cov @ J.T
+    out = {}
+    for i, k in enumerate(keys):
+        if k == "mass_kg" and not s.space.fit_mass:
+            out[k] = {"value": vals[k], "uncertainty": 0.0, "unit": "kg", "fixed": True}
+            continue
+        unit = _PARAM_UNITS.get(k, "")
+        if k == "gain":
+            unit = s.space.scales.gain_unit
+        out[k] = {"value": float(vals[k]), "uncertainty": float(math.sqrt(max(pc[i, i], 0.0))), "unit": unit}
+    m, kk, R = vals["mass_kg"], vals["stiffness_N_per_m"], vals["damping_N_s_per_m"]
+    i_k, i_m = keys.index("stiffness_N_per_m"), keys.index("mass_kg")
+    # f0 = sqrt(k/m)/2π: relative error from k and m (correlated)
+    g = np.zeros(len(keys))
+    g[i_k] = 0.5 / kk
+    g[i_m] = -0.5 / m if s.space.fit_mass else 0.0
+    f0 = math.sqrt(kk / m) / (2 * math.pi)
+    out["natural_frequency_Hz"] = {"value": f0, "uncertainty": f0 * math.sqrt(max(g @ pc @ g, 0.0)), "unit": "Hz"}
+    q = math.sqrt(kk * m) / R
+    i_r = keys.index("damping_N_s_per_m")
+    g = np.zeros(len(keys))
+    g[i_k] = 0.5 / kk
+    g[i_r] = -1.0 / R
+    if s.space.fit_mass:
+        g[i_m] = 0.5 / m
+    out["quality_factor"] = {"value": q, "uncertainty": q * math.sqrt(max(g @ pc @ g, 0.0)), "unit": "1"}
+    return out
+
+
+def _labels(effects: tuple[str, ...], params: dict) -> tuple[str, ...]:
+    out = []
+    for e in effects:
+        if e == "cubic_stiffness":
+            v = params["cubic_stiffness_N_per_m3"]["value"]
+            out.append("cubic_stiffness:hardening" if v > 0 else "cubic_stiffness:softening")
+        else:
+            out.append(e)
+    return tuple(out)
+
+
+# ---------------------------------------------------------------------------------------------
+# the diagnosis
+
+
+def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[str] | None = None,
+             pairs: bool = True, progress: Callable[[str], None] | None = None) -> Diagnosis:
+    """Diagnose a measured data set against the linear model.
+
+    Parameters
+    ----------
+    data : resonator.diagnosis.measured.MeasuredSet
+        Validated measurements (:func:`resonator.diagnosis.measured.read_measured_set`).
+    device : emfield.Device or None
+        Device description: the mass (else :data:`NOMINAL_MASS_KG`, with k, R, gain scaling with
+        it), and with [magnet]+[coil] the k_em table for ``coupling_variation``.
+    table : emfield.KemTable or None
+        k_em(s) table (default: :func:`emfield.get_table` of the device when it has magnet and coil).
+    effects : sequence of str or None
+        Candidate effects (default all of :data:`EFFECTS` that the data and device allow).
+    pairs : bool
+        Also fit every pair of effects.
+    progress : callable or None
+        Called with a short text before each stage.
+
+    Returns
+    -------
+    Diagnosis
+    """
+    t_start = time.perf_counter()
+    timings: dict[str, float] = {}
+    say = progress or (lambda text: log.debug(text))
+    if table is None and device is not None and device.magnet is not None and device.coil is not None \
+            and data.sweeps and data.sweeps[0].drive_column.startswith("current"):
+        from emfield import get_table
+
+        table = get_table(device)
+    series_results = [_timeseries(s, device, table) for s in data.series]
+    if not data.sweeps:
+        if series_results:
+            return _from_timeseries(data, series_results, timings, t_start)
+        raise InputError("diagnose: nothing to diagnose: give at least one frequency sweep or time series")
+    st = _setup(data, device, table)
+    prob = st.prob
+    allowed = st.effects if effects is None else tuple(e for e in effects if e in st.effects)
+    n_levels = len(st.level_labels)
+
+    # 1. baseline
+    say("fitting the linear baseline")
+    t0 = time.perf_counter()
+    base_space = _space(st, ())
+    th0 = np.zeros(len(base_space.names) + prob.n_nuisance())
+    base_fit = fit(base_space, prob, th0)
+    # the lowest level is the least non-linear: its linear fit is the start of every extension
+    low_fit = fit(base_space, prob, base_fit.theta, only_level=0) if n_levels > 1 else base_fit
+    timings["baseline_fit"] = time.perf_counter() - t0
+
+    # features of the baseline (also give starting signs)
+    feats = _features(st, base_space, base_fit)
+    init = _effect_starts(st, feats, low_fit, base_space)
+    if "coupling_variation" in allowed:
+        init["coupling_variation"] = _rest_start(st, device)
+
+    # 2. candidates: singles then pairs (warm starts)
+    say(f"fitting {len(allowed)} single effects" + (" and their pairs" if pairs else ""))
+    t0 = time.perf_counter()
+    sets: list[tuple[str, ...]] = [(e,) for e in allowed]
+    if pairs:
+        sets += list(itertools.combinations(allowed, 2))
+    fits: dict[tuple[str, ...], tuple[Space, Fit]] = {(): (base_space, base_fit)}
+    cand_times: dict[str, float] = {}
+    cand_evals: dict[str, int] = {}
+    jobs = []
+    for phase in (1, 2):        # pairs start from the singles' fits
+        for eff in (e for e in sets if len(e) == phase):
+            sp = _space(st, eff)
+            start = _theta_for(sp, low_fit.theta, prob, init)
+            if phase == 2:
+                # warm start from the better of the two singles' fits
+                bsp, bfit = min((fits[(e,)] for e in eff if (e,) in fits),
+                                key=lambda sf: robust_score(normalized(sf[1].raw, prob)))
+                for j, name in enumerate(bsp.names):
+                    start[sp.index(name)] = bfit.theta[j]
+                if prob.n_nuisance():
+                    start[-prob.n_nuisance():] = bfit.theta[-prob.n_nuisance():]
+            jobs.append((eff, sp, start))
+        for eff, sp, fitted, n_eval, secs, s_eval in _run_fits(prob, jobs):
+            fits[eff] = (sp, fitted)
+            cand_times["+".join(eff)] = secs
+            cand_evals["+".join(eff)] = n_eval
+            prob.evaluations += n_eval
+            prob.eval_seconds += s_eval
+        jobs = []
+    timings["candidate_fits"] = time.perf_counter() - t0
+
+    # 3. noise from the best model (per kind), then scores
+    noise = _reestimate_noise(prob, fits)
+
+    # 4. held-out
+    say(f"cross-validating over {len(prob.groups)} held-out groups")
+    t0 = time.perf_counter()
+    scored: dict[tuple[str, ...], _Scored] = {}
+    for eff, (sp, ft) in fits.items():
+        tc = time.perf_counter()
+        ho = _heldout(sp, prob, ft)
+        scored[eff] = _Scored(eff, sp, ft, ho, ft.theta.size)
+        cand_times["+".join(eff) or "baseline"] = cand_times.get("+".join(eff), 0.0) + time.perf_counter() - tc
+    timings["heldout_fits"] = time.perf_counter() - t0
+
+    n_data = normalized(base_fit.raw, prob).size
+
+    def candidate(s: _Scored, exact: bool) -> Candidate:
+        chi2 = _chi2(s.fit.raw, prob, noise)
+        hchi2 = _heldout_chi2(s, prob, noise)
+        hrms, hper = _heldout_rms(s, prob, n_levels)
+        amp_err = np.concatenate(list(_sweep_amp_errors(s.fit.raw, prob).values()))
+        params = _params(s, _noise_ratio2(prob, noise))
+        return Candidate(s.effects, _labels(s.effects, params), params, chi2, chi2 + s.n_params * math.log(n_data),
+                         hchi2, hrms, hper, float(np.sqrt(np.mean(amp_err ** 2))), s.n_params,
+                         heldout_exact=exact, fit=s, heldout_predictions=s.heldout)
+
+    cands: dict[tuple[str, ...], Candidate] = {eff: candidate(s, False) for eff, s in scored.items()}
+
+    # 5. selection on the one-step held-out scores, then confirmed with exact refits: the chosen set
+    # and its parents are refitted without each held-out group and must still earn their parameters
+    chosen, ambiguous = _select(cands, n_data)
+    t0 = time.perf_counter()
+    while True:
+        chain = [(), chosen] if len(chosen) <= 1 else [(), (chosen[0],), (chosen[1],), chosen]
+        for eff in chain:
+            if not cands[eff].heldout_exact:
+                s = scored[eff]
+                s.heldout = _heldout(s.space, prob, s.fit, exact=True)
+                cands[eff] = candidate(s, True)
+        if not chosen or _confirmed(cands, chosen, n_data):
+            break
+        ambiguous = []
+        chosen = max((c for c in chain[1:-1] if _passes(cands[c], cands[()], n_data)),
+                     key=lambda c: -cands[c].bic, default=())
+    timings["heldout_exact_refits"] = time.perf_counter() - t0
+
+    # a time series can settle an ambiguity the sweeps leave open
+    ts_note = ""
+    for r in series_results:
+        ts_labels = tuple(sorted(r["selected"]))
+        match = [e for e in [chosen] + ambiguous if tuple(sorted(cands[e].labels)) == ts_labels]
+        if match and ambiguous:
+            if match[0] != chosen:
+                ambiguous = [e for e in ambiguous if e != match[0]] + [chosen]
+                chosen = match[0]
+            ambiguous = []
+            ts_note = f"; the time series {r['path']} selects the same and settles the ambiguity"
+        elif match:
+            ts_note = f"; the time series {r['path']} agrees"
+        else:
+            ts_note = (f"; the time series {r['path']} alone selects {list(r['selected']) or 'nothing'} "
+                       f"(gain {r['gain']:.3g})")
+    sel = cands[chosen]
+    base = cands[()]
+    gain = base.heldout_rms_error_m / sel.heldout_rms_error_m if chosen else 1.0
+    gain_lv = tuple((b / s_ if (chosen and s_ > 0) else 1.0) for b, s_ in zip(base.heldout_rms_per_level_m,
+                                                                             sel.heldout_rms_per_level_m))
+    sep = _separator(chosen, ambiguous)
+    amb_labels = tuple(lab for a in ambiguous for lab in cands[a].labels if lab not in sel.labels)
+    # discrepancies: recompute the misfit with the final noise
+    plain = normalized(base_fit.raw, prob, noise=noise)
+    feats = _features(st, base_space, base_fit, noise=noise, chi2=float(np.sum(plain ** 2)), n=n_data,
+                      rms=base.rms_error_m)
+    cause = _cause(sel, gain, feats, amb_labels, sep) + ts_note
+    timings["total"] = time.perf_counter() - t_start
+    timings["per_candidate_s"] = cand_times
+    timings["evaluations_per_candidate"] = cand_evals
+    timings["model_evaluations"] = prob.evaluations
+    timings["seconds_per_evaluation"] = prob.eval_seconds / max(prob.evaluations, 1)
+    ts_json = tuple({k: v for k, v in r.items() if k != "diagnosis"} for r in series_results)
+    for r in series_results:
+        feats = feats + [d for d in r.get("discrepancies", [])]
+    status = "ok" if all(s.fit.success for s in scored.values()) else "degraded"
+    msg = (f"{len(cands) - 1} candidate sets fitted on {n_data} residuals from {len(data.files)} file(s); "
+           f"selected {list(sel.labels) or 'nothing'}")
+    data_json = tuple({"path": f.path, "kind": f.kind, "rows": f.rows, "warnings": list(f.warnings)}
+                      for f in data.files)
+    plot = {"setup": st, "baseline": scored[()], "selected": scored[chosen], "noise": noise}
+    return Diagnosis(data_json, base, tuple(feats), tuple(c for e, c in cands.items() if e), sel.labels,
+                     sel, float(gain), gain_lv, tuple(st.level_labels), amb_labels, sep, cause,
+                     {k: float(v) for k, v in noise.items()}, tuple(data.warnings), timings, status, msg,
+                     ts_json, plot)
+
+
+def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, start: np.ndarray):
+    """One candidate fit (the cubic retried from the other sign unless it already fits to the noise)."""
+    tc = time.perf_counter()
+    e0, s0 = prob.evaluations, prob.eval_seconds
+    fitted = fit(sp, prob, start)
+    x = normalized(fitted.raw, prob)
+    if eff == ("cubic_stiffness",) and robust_score(x) > CUBIC_RETRY_CHI2 * max(x.size - start.size, 1):
+        # the backbone sign can be masked by other effects: try the other sign too, keep the better
+        other = start.copy()
+        other[sp.index("cubic_stiffness")] *= -0.1
+        alt = fit(sp, prob, other)
+        if robust_score(normalized(alt.raw, prob)) < robust_score(x):
+            fitted = alt
+    n_eval, s_eval = prob.evaluations - e0, prob.eval_seconds - s0
+    # the caller adds the counts (workers cannot update the parent's counters)
+    prob.evaluations, prob.eval_seconds = e0, s0
+    return eff, sp, fitted, n_eval, time.perf_counter() - tc, s_eval
+
+
+_POOL_PROBLEM: Problem | None = None
+
+
+def _pool_job(job):
+    eff, sp, start = job
+    return _fit_job(_POOL_PROBLEM, eff, sp, start)
+
+
+def _workers(n_jobs: int) -> int:
+    """Processes for the candidate fits: FWNAV_WORKERS, else 1 inside a pytest-xdist worker (the cores
+    are taken), else up to the CPU count."""
+    env = os.environ.get("FWNAV_WORKERS")
+    if env is not None:
+        try:
+            n = int(env)
+        except ValueError:
+            raise InputError(f"FWNAV_WORKERS: expected an integer, got {env!r}") from None
+    elif os.environ.get("PYTEST_XDIST_WORKER"):
+        n = 1
+    else:
+        n = os.cpu_count() or 1
+    return max(1, min(n, MAX_WORKERS, n_jobs))
+
+
+def _run_fits(prob: Problem, jobs: list) -> list:
+    """Fit the jobs, in forked worker processes when there are cores to spare (results identical:
+    each fit is deterministic and independent)."""
+    global _POOL_PROBLEM
+    n = _workers(len(jobs))
+    if n > 1 and "fork" in multiprocessing.get_all_start_methods():
+        _POOL_PROBLEM = prob           # inherited by the forked workers, not pickled per job
+        try:
+            ctx = multiprocessing.get_context("fork")
+            with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
+                return list(pool.map(_pool_job, jobs))
+        except (OSError, BrokenProcessPool) as exc:   # no processes available: fit here instead
+            log.debug("diagnose: worker processes unavailable (%s); fitting sequentially", exc)
+        finally:
+            _POOL_PROBLEM = None
+    return [_fit_job(prob, eff, sp, start) for eff, sp, start in jobs]
+
+
+def _noise_ratio2(prob: Problem, noise: dict) -> float:
+    """Factor of the covariance for the noise re-estimate (amplitude noise dominates the fits)."""
+    return (noise["amp"] / prob.noise["amp"]) ** 2
+
+
+def _reestimate_noise(prob: Problem, fits: dict) -> dict:
+    """Per-kind noise from the best-fitting candidate (smallest robust χ² per degree of freedom)."""
+    best = None
+    for eff, (sp, ft) in fits.items():
+        x = normalized(ft.raw, prob)
+        dof = max(x.size - ft.theta.size, 1)
+        score = robust_score(x) / dof
+        if best is None or score < best[0]:
+            best = (score, ft)
+    ft = best[1]
+    noise = dict(prob.noise)
+    n_total = normalized(ft.raw, prob).size
+    for kind in ("amp", "off", "ph", "rd", "st"):
+        parts = [r for (k, _), r in ft.raw.blocks.items() if k == kind]
+        if not parts:
+            continue
+        r = np.concatenate(parts)
+        r = r[np.isfinite(r)]
+        if r.size < 3:
+            continue
+        # robust: 1.4826·MAD, corrected for the fitted parameters; a floor keeps noiseless data finite
+        dof_frac = max(1.0 - ft.theta.size / max(n_total, 1), 0.1)
+        s = 1.4826 * np.median(np.abs(r - np.median(r))) / math.sqrt(dof_frac)
+        noise[kind] = float(max(s, NOISE_FLOOR[kind]))
+    return noise
+
+
+def _passes(child: Candidate, parent: Candidate, n: int) -> bool:
+    dk = child.n_params - parent.n_params
+    full_gain = parent.chi2 - child.chi2
+    ho_gain = parent.heldout_chi2 - child.heldout_chi2
+    return full_gain > dk * math.log(n) + IC_MARGIN and ho_gain > HELDOUT_MARGIN
+
+
+def _confirmed(cands: dict, chosen: tuple[str, ...], n: int) -> bool:
+    """The chosen set still earns its parameters over its parents with the exact held-out scores."""
+    if len(chosen) == 1:
+        return _passes(cands[chosen], cands[()], n)
+    return _passes(cands[chosen], cands[()], n) and all(_passes(cands[chosen], cands[(e,)], n) for e in chosen)
+
+
+def _select(cands: dict, n: int) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+    base = cands[()]
+    singles = [e for e in cands if len(e) == 1 and _passes(cands[e], base, n)]
+    if not singles:
+        pairs_ok = [e for e in cands if len(e) == 2 and _passes(cands[e], base, n)
+                    and all(_passes(cands[e], cands[(x,)], n) for x in e)]
+        if not pairs_ok:
+            return (), []
+        best = min(pairs_ok, key=lambda e: cands[e].bic)
+        amb = [e for e in pairs_ok if e != best and cands[e].bic - cands[best].bic < AMBIGUITY_MARGIN]
+        return best, amb
+    best1 = min(singles, key=lambda e: cands[e].bic)
+    chosen = best1
+    pairs_ok = [e for e in cands if len(e) == 2 and set(best1) <= set(e) and _passes(cands[e], cands[best1], n)
+                and all(_passes(cands[e], cands[(x,)], n) for x in e if (x,) in cands)]
+    if pairs_ok:
+        chosen = min(pairs_ok, key=lambda e: cands[e].bic)
+    same = [e for e in cands if len(e) == len(chosen) and e != chosen]
+    amb = [e for e in same if cands[e].bic - cands[chosen].bic < AMBIGUITY_MARGIN
+           and (_passes(cands[e], base, n) if len(e) == 1 else True)
+           and cands[e].heldout_chi2 - cands[chosen].heldout_chi2 < HELDOUT_MARGIN]
+    return chosen, amb
+
+
+def _separator(chosen: tuple[str, ...], ambiguous: list[tuple[str, ...]]) -> str:
+    texts = []
+    for a in ambiguous:
+        for x in a:
+            for y in chosen:
+                if x != y:
+                    t = _SEPARATORS.get(frozenset({x, y}))
+                    if t and t not in texts:
+                        texts.append(f"{x} vs {y}: {t}")
+    return "; ".join(texts)
+
+
+def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2: float | None = None,
+              n: int | None = None, rms: float | None = None) -> list[dict]:
+    prob = st.prob
+    noise = prob.noise if noise is None else noise
+    preds = ft.raw.predictions
+    feats: list[dict] = []
+    if chi2 is not None:
+        feats.append(F.misfit(rms, chi2, n))
+    per_level = []
+    lin = []
+    for lv, label in enumerate(st.level_labels):
+        blks = [(i, b) for i, b in enumerate(prob.sweeps) if b.level == lv]
+        i, b = next(((i, b) for i, b in blks if b.direction == "up"), blks[0])
+        fv = b.frequency_Hz[b.valid]
+        per_level.append((label, fv, b.amplitude_m, preds[i][0]))
+        lin.append((label, st.level_drives[lv], fv, b.amplitude_m))
+    feats += F.backbone(per_level, noise["amp"])
+    feats += F.linearity(lin, noise["amp"])
+    pairs = []
+    for lv, label in enumerate(st.level_labels):
+        up = [b for b in prob.sweeps if b.level == lv and b.direction == "up"]
+        dn = [b for b in prob.sweeps if b.level == lv and b.direction == "down"]
+        if up and dn:
+            u, d = up[0], dn[0]
+            pairs.append((label, u.frequency_Hz[u.valid], u.amplitude_m, d.frequency_Hz[d.valid], d.amplitude_m))
+    feats += F.hysteresis(pairs, noise["amp"])
+    feats += F.jumps([(b.label, b.frequency_Hz[b.valid], b.amplitude_m, preds[i][0])
+                      for i, b in enumerate(prob.sweeps)], noise["amp"])
+    offs = [(b.amplitude_m, b.offset_m) for b in prob.sweeps if b.offset_m is not None]
+    if offs:
+        feats += F.offsets((np.concatenate([o[0] for o in offs]), np.concatenate([o[1] for o in offs])), noise["off"])
+    for r in prob.ringdowns:
+        feats += F.ringdown(r.t_s, r.extrema_m, noise["rd"])
+    for s in prob.statics:
+        feats += F.static(s.displacement_m, s.force_N)
+    return feats
+
+
+def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...], sep: str) -> str:
+    """One sentence: the leading discrepancy, the cause with its fitted numbers, the gain, ambiguity."""
+    sig = [f for f in feats if f["significant"] and f["feature"] != "baseline_misfit_vs_noise"]
+    if not sel.effects:
+        if sig:
+            return (f"no extension earns its parameters out of sample; the linear model is adequate within the "
+                    f"noise (largest discrepancy: {sig[0]['text']})")
+        return "the linear model is adequate: no discrepancy beyond the noise and no extension earns its parameters"
+    words = " together with ".join(_EFFECT_WORDS[lab] for lab in sel.labels)
+    nums = []
+    for k, unit in (("cubic_stiffness_N_per_m3", "N/m³"), ("quadratic_stiffness_N_per_m2", "N/m²"),
+                    ("quadratic_damping_N_s2_per_m2", "N·s²/m²"), ("coulomb_force_N", "N"),
+                    ("rest_offset_m", "m")):
+        if k in sel.params:
+            v = sel.params[k]
+            nums.append(f"{k.split('_N')[0].split('_m')[0].replace('_', ' ')} = {v['value']:.3g} ± "
+                        f"{v['uncertainty']:.2g} {unit}")
+    lead = sig[0]["text"] if sig else "the baseline misses the data beyond the noise"
+    text = (f"{lead}; the cause is {words} ({'; '.join(nums)}), which cuts the held-out error "
+            f"{gain:.3g}-fold")
+    if amb:
+        text += f" — {', '.join(amb)} explains the data about as well ({sep})"
+    return text
+
+
+# ---------------------------------------------------------------------------------------------
+# time series (engine: resonator.diagnosis.timeseries)
+
+
+def _timeseries(series, device, table) -> dict:
+    from resonator.diagnosis.timeseries import diagnose_timeseries
+
+    kind = {"current_A": "current", "force_N": "force", "base_acceleration_m_s2": "base_acceleration"}[
+        series.drive_column]
+    initial = None
+    if device is not None and device.mechanics is not None and kind == "current":
+        from resonator.model import Model
+
+        try:
+            initial = Model.from_device(device, table=table, coupling="table" if table is not None else "constant",
+                                        **({} if table is not None else {"kem_rest_N_per_A": 1.0}))
+        except InputError:
+            initial = None
+    v = series.valid
+    d = diagnose_timeseries(series.time_s[v], series.drive[v], series.displacement_m[v], drive_kind=kind,
+                            initial=initial)
+    return {"path": series.path, "selected": list(d.selected), "gain": float(d.gain),
+            "ambiguous_with": [list(a) for a in d.ambiguous_with],
+            "separating_measurement": d.separating_measurement,
+            "baseline_heldout_rms_error_m": float(d.baseline.heldout_rms_error_m or 0.0),
+            "selected_heldout_rms_error_m": float((d.selected_fit.heldout_rms_error_m if d.selected_fit is not None
+                                                   else d.baseline.heldout_rms_error_m) or 0.0),
+            "discrepancies": [dict(x) for x in d.discrepancies], "cause": d.cause, "status": d.status,
+            "diagnosis": d}
+
+
+def _from_timeseries(data: MeasuredSet, results: list, timings: dict, t_start: float) -> Diagnosis:
+    """A diagnosis made of time series only: the time-series engine's result in this module's shape."""
+    r = results[0]
+    d = r["diagnosis"]
+
+    def cand_of(fitobj, effects, labels, hrms) -> Candidate:
+        params = {k: {"value": float(v), "uncertainty": float(fitobj.uncertainty.get(k, 0.0)),
+                      "unit": _PARAM_UNITS.get(k, "")} for k, v in fitobj.params.items()
+                  if isinstance(v, (int, float))}
+        return Candidate(tuple(effects), tuple(labels), params, 0.0, float(fitobj.bic), 0.0, float(hrms),
+                         (float(hrms),), float(fitobj.rms_error_m), int(fitobj.n_parameters))
+
+    base = cand_of(d.baseline, (), (), d.baseline_split.heldout_rms_error_m or d.baseline.rms_error_m)
+    cands = tuple(cand_of(c.fit, c.effects, c.labels, c.heldout_rms_error_m) for c in d.candidates)
+    sel = next((c for c in cands if c.labels == tuple(d.selected)), base)
+    timings["total"] = time.perf_counter() - t_start
+    timings.update({f"timeseries_{k}": float(v) for k, v in d.timings_s.items()
+                    if isinstance(v, (int, float))})
+    data_json = tuple({"path": f.path, "kind": f.kind, "rows": f.rows, "warnings": list(f.warnings)}
+                      for f in data.files)
+    amb = tuple(lab for a in d.ambiguous_with for lab in a)
+    ts = tuple({k: v for k, v in x.items() if k != "diagnosis"} for x in results)
+    return Diagnosis(data_json, base, tuple(d.discrepancies), cands, tuple(d.selected), sel, float(d.gain),
+                     tuple(float(g) for g in d.gain_per_segment), tuple(f"segment {i + 1}" for i in
+                                                                    range(len(d.gain_per_segment))),
+                     amb, d.separating_measurement, d.cause, {"displacement_rms_m": float(d.noise_rms_m)},
+                     tuple(data.warnings), timings, d.status, d.message, ts, None)

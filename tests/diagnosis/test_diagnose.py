@@ -1,0 +1,226 @@
+"""The diagnosis (resonator.diagnosis.diagnose, `fwnav diagnose`, issue #4): JSON schema, CLI behaviour, the
+bundled example, the report, and the pieces (features, held-out approximation) against closed forms."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from resonator.diagnosis import _features as F
+from fwnav.cli import main
+
+EXAMPLE = resources.files("resonator").joinpath("data", "example")
+ISSUE_KEYS = {"schema_version", "data", "baseline", "discrepancies", "candidates", "selected", "gain",
+              "ambiguous_with", "cause"}
+
+
+@pytest.fixture(scope="module")
+def example_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("example")
+    files = [str(EXAMPLE / "sweeps.csv"), str(EXAMPLE / "ringdown.csv")]
+    rc = main(["-q", "diagnose", *files, "--json", str(out / "d.json"), "--report", str(out / "report")])
+    assert rc == 0
+    return json.loads((out / "d.json").read_text()), out
+
+
+def test_example_finds_the_papers_hardening(example_run):
+    """The bundled (synthetic) Fig. 9/10 set hides k_nl = 126e6 N/m³: found, with its sign and size."""
+    doc, _ = example_run
+    assert doc["selected"] == ["cubic_stiffness:hardening"]
+    knl = doc["selected_params"]["cubic_stiffness_N_per_m3"]
+    assert abs(knl["value"] - 126e6) <= max(4 * knl["uncertainty"], 0.05 * 126e6)
+    assert doc["gain"] > 3.0
+    assert "hardening" in doc["cause"]
+
+
+def test_json_has_exactly_the_issue_keys_and_types(example_run):
+    doc, _ = example_run
+    assert ISSUE_KEYS <= set(doc)
+    assert doc["schema_version"] == 1
+    assert [d["kind"] for d in doc["data"]] == ["frequency_sweep", "ring_down"]
+    assert doc["data"][0]["rows"] == 310 and doc["data"][0]["path"].endswith("sweeps.csv")
+    assert {"params", "rms_error_m", "heldout_rms_error_m"} <= set(doc["baseline"])
+    for d in doc["discrepancies"]:
+        assert {"feature", "value", "unit", "significant", "text"} <= set(d)
+        assert isinstance(d["significant"], bool) and isinstance(d["text"], str) and d["text"]
+    for c in doc["candidates"]:
+        assert {"effects", "params", "heldout_rms_error_m", "gain"} <= set(c)
+        assert 1 <= len(c["effects"]) <= 2
+    assert isinstance(doc["gain"], float) and isinstance(doc["ambiguous_with"], list)
+    assert isinstance(doc["cause"], str) and doc["cause"]
+    # parameters carry value ± uncertainty with a unit
+    f0 = doc["baseline"]["params"]["natural_frequency_Hz"]
+    assert f0["unit"] == "Hz" and f0["uncertainty"] > 0
+
+
+def test_discrepancy_sentences_have_numbers(example_run):
+    doc, _ = example_run
+    sig = [d for d in doc["discrepancies"] if d["significant"]]
+    assert any(d["feature"] == "resonance_shift_largest_level" and d["value"] > 0 for d in sig)
+    for d in sig:
+        assert any(ch.isdigit() for ch in d["text"])
+
+
+def test_gain_per_level_grows_with_amplitude(example_run):
+    doc, _ = example_run
+    gains = [g["gain"] for g in doc["gain_per_level"]]
+    assert len(gains) == 5 and gains[-1] > gains[0]
+
+
+def test_report_page_links_existing_pngs(example_run):
+    _, out = example_run
+    page = (out / "report" / "index.html").read_text()
+    links = [s.split("'")[0] for s in page.split("src='")[1:]]
+    assert {f"figures/{n}.png" for n in ("levels", "residuals", "features", "ringdown")} <= set(links)
+    for name in links:
+        data = (out / "report" / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "Cause" in page and "http" not in page
+
+
+def test_cli_bad_data_exits_2_with_one_line(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("frequency_Hz,current_rms_A,amplitude_m\n100,0.01,1e-5\n200,0.01,x\n")
+    r = subprocess.run([sys.executable, "-m", "fwnav.cli", "diagnose", str(bad)], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 2
+    lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
+    assert lines[-1].startswith("fwnav diagnose: error: ") and "bad.csv:3: column 'amplitude_m'" in lines[-1]
+    assert "Traceback" not in r.stderr
+
+
+def test_cli_unknown_device_file_exits_2(tmp_path):
+    rc = main(["-q", "diagnose", str(EXAMPLE / "sweeps.csv"), "--device", str(tmp_path / "none.toml")])
+    assert rc == 2
+
+
+def test_cli_needs_a_sweep_or_time_series(tmp_path, capsys):
+    rc = main(["-q", "diagnose", str(EXAMPLE / "ringdown.csv")])
+    assert rc == 2
+    assert "at least one frequency sweep" in capsys.readouterr().err
+
+
+# --- pieces against closed forms -------------------------------------------------------------
+
+
+def test_peak_vertex_is_exact_for_a_log_parabola():
+    f = np.array([250.0, 258.0, 263.0, 270.0, 281.0])
+    fv, av = 264.3, 1.7e-4
+    a = av * np.exp(-0.002 * (f - fv) ** 2)
+    got_f, sf, got_a, _ = F.peak_of(f, a, 0.01)
+    assert got_f == pytest.approx(fv, rel=1e-12) and got_a == pytest.approx(av, rel=1e-12)
+    assert 0 < sf < 5
+
+
+@pytest.mark.parametrize("kind", ["quadratic", "coulomb"])
+def test_ringdown_curvature_sign_from_averaged_decay(kind):
+    """Closed-form averaged envelopes: dA/dt = −aA − bA² (c2) is convex in log, −aA − c (Fc) concave."""
+    t = np.linspace(0, 0.02, 40)
+    a0, rate = 1e-4, 40.0
+    if kind == "quadratic":
+        b = 2e5
+        env = rate * a0 * np.exp(-rate * t) / (rate + b * a0 * (1 - np.exp(-rate * t)))
+    else:
+        c = 1.5e-3
+        env = (a0 + c / rate) * np.exp(-rate * t) - c / rate
+    feats = F.ringdown(t, env, 1e-4)
+    assert feats[0]["significant"]
+    assert (feats[0]["value"] > 0) == (kind == "quadratic")
+
+
+def test_static_features_recover_polynomial_coefficients():
+    z = np.linspace(-1e-4, 1e-4, 21)
+    k, k2, k3 = 19.1, 4e4, 3e8
+    rng = np.random.default_rng(3)
+    f = k * z + k2 * z ** 2 + k3 * z ** 3 + 1e-6 * rng.standard_normal(z.size)
+    asym, curv = F.static(z, f)
+    assert asym["value"] == pytest.approx(k2, rel=0.05) and asym["significant"]
+    assert curv["value"] == pytest.approx(k3, rel=0.05) and curv["significant"]
+
+
+def test_linear_data_give_baseline_within_uncertainty(tmp_path):
+    """A linear truth: nothing selected, f0 and Q recovered within 4 standard errors."""
+    from resonator.diagnosis import synthetic as S
+
+    case = S.make_case(101, (), tmp_path, n_levels=3, points=24, noise_rel=0.02, phase=False, offset=False,
+                       layout="one_file")
+    rc = main(["-q", "diagnose", *map(str, case.files), "--device", str(case.device), "--json",
+               str(tmp_path / "d.json")])
+    assert rc == 0
+    doc = json.loads((tmp_path / "d.json").read_text())
+    assert doc["selected"] == [] and doc["gain"] == 1.0
+    p = doc["baseline"]["params"]
+    f0_true = case.truth_model.natural_frequency_Hz
+    q_true = case.truth_model.quality_factor
+    assert abs(p["natural_frequency_Hz"]["value"] - f0_true) <= 4 * p["natural_frequency_Hz"]["uncertainty"]
+    assert abs(p["quality_factor"]["value"] - q_true) <= 4 * p["quality_factor"]["uncertainty"]
+
+
+def test_one_step_heldout_matches_refit_for_the_baseline(tmp_path):
+    """The held-out one-step Gauss-Newton prediction equals a full refit for a near-linear fit."""
+    from resonator.diagnosis import synthetic as S
+    from emfield import load_device
+    from resonator.diagnosis import diagnose as D
+    from resonator.diagnosis._fit import fit, normalized, one_step_heldout, robust_score
+    from resonator.diagnosis.measured import read_measured_set
+
+    case = S.make_case(102, (), tmp_path, n_levels=3, points=20, noise_rel=0.02, phase=False, offset=False,
+                       layout="one_file")
+    dev = load_device(case.device)
+    st = D._setup(read_measured_set(case.files, dev), dev, None)
+    sp = D._space(st, ())
+    full = fit(sp, st.prob, np.zeros(3))
+    approx = one_step_heldout(sp, st.prob, full)
+    for g in st.prob.groups:
+        exact = fit(sp, st.prob, full.theta, exclude_group=g).raw
+        a = robust_score(normalized(approx[g], st.prob, only_group=g))
+        e = robust_score(normalized(exact, st.prob, only_group=g))
+        assert a == pytest.approx(e, rel=0.05, abs=2.0)
+
+
+def test_single_sweep_force_drive_without_device(tmp_path):
+    """One sweep, force drive, no device file: interleaved held-out folds, a Duffing spring found."""
+    from resonator.hb import sweep_hb
+    from resonator.model import Model
+
+    m = Model(mass_kg=1e-3, stiffness_N_per_m=400.0, damping_N_s_per_m=0.02, kem_rest_N_per_A=1.0,
+              cubic_stiffness_N_per_m3=1e10)
+    f = np.linspace(60, 180, 40)
+    r = sweep_hb(m.pack(), 2e-3, f, "up", harmonics=7)
+    rng = np.random.default_rng(5)
+    a = r.amplitude_m * (1 + 0.01 * rng.standard_normal(f.size))
+    p = tmp_path / "one.csv"
+    p.write_text("# SYNTHETIC\nfrequency_Hz,force_peak_N,amplitude_m\n"
+                 + "\n".join(f"{float(f[i])!r},0.002,{float(a[i])!r}" for i in range(f.size)) + "\n")
+    rc = main(["-q", "diagnose", str(p), "--json", str(tmp_path / "d.json")])
+    assert rc == 0
+    doc = json.loads((tmp_path / "d.json").read_text())
+    assert doc["selected"] == ["cubic_stiffness:hardening"]
+    assert any("no device file" in w for w in doc["warnings"])
+    assert "coupling_variation" not in {e for c in doc["candidates"] for e in c["effects"]}
+
+
+def test_worker_processes_give_the_same_diagnosis(tmp_path, monkeypatch):
+    """The candidate fits in forked worker processes reproduce the one-process result exactly."""
+    from resonator.diagnosis import synthetic as S
+    from emfield import load_device
+    from resonator.diagnosis.diagnose import diagnose
+    from resonator.diagnosis.measured import read_measured_set
+
+    case = S.make_case(103, ("quadratic_damping",), tmp_path, n_levels=3, points=20, noise_rel=0.02, phase=True,
+                       offset=False, layout="one_file")
+    dev = load_device(case.device)
+    data = read_measured_set(case.files, dev)
+    monkeypatch.setenv("FWNAV_WORKERS", "1")
+    one = diagnose(data, dev)
+    monkeypatch.setenv("FWNAV_WORKERS", "2")
+    two = diagnose(data, dev)
+    assert one.selected == two.selected == ("quadratic_damping",)
+    assert [c.chi2 for c in one.candidates] == [c.chi2 for c in two.candidates]
+    assert one.timings_s["model_evaluations"] == two.timings_s["model_evaluations"]

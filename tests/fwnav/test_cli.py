@@ -1,0 +1,186 @@
+"""The `fwnav` command line as a user meets it: help with examples, version, exit codes, verbosity.
+
+Help, version and usage errors run the real console entry point in a subprocess (real exit codes);
+the verbosity and internal-error checks run :func:`fwnav.cli.main` in-process on a short
+reproduce (only the Table 2 step), so they cost well under a second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from fwnav import cli
+from fwnav import reproduce as R
+
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
+
+
+def _fwnav(*args: str) -> subprocess.CompletedProcess:
+    exe = shutil.which("fwnav")
+    cmd = [exe, *args] if exe else [sys.executable, "-m", "fwnav.cli", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+
+
+def _subcommands() -> list[str]:
+    """Every command path, nested ones included ("table build", ...)."""
+    out = []
+
+    def walk(parser, prefix):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    out.append(f"{prefix} {name}".strip())
+                    walk(sub, f"{prefix} {name}")
+
+    walk(cli.build_parser(), "")
+    return out
+
+
+def _parser_of(path: str):
+    parser = cli.build_parser()
+    for name in path.split():
+        action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        parser = action.choices[name]
+    return parser
+
+
+def _example_lines(text: str) -> list[str]:
+    return [line.strip() for line in text.splitlines() if line.strip().startswith("example:")]
+
+
+def test_top_level_help_lists_every_command_with_an_example():
+    res = _fwnav("--help")
+    assert res.returncode == EXIT_OK, res.stderr
+    for name in cli.COMMAND_MODULES:
+        assert name in res.stdout
+    examples = _example_lines(res.stdout)
+    assert examples and examples[0].startswith("example: fwnav ")
+
+
+def test_every_command_module_is_registered():
+    assert set(cli.COMMAND_MODULES) <= set(_subcommands())
+
+
+@pytest.mark.parametrize("name", _subcommands())
+def test_subcommand_help_has_a_one_line_example(name):
+    text = _parser_of(name).format_help()
+    examples = _example_lines(text)
+    assert examples, f"`fwnav {name} --help` shows no 'example:' line"
+    assert all(e.startswith(f"example: fwnav {name}") for e in examples), examples
+
+
+def test_subcommand_help_exits_0():
+    res = _fwnav("reproduce", "--help")
+    assert res.returncode == EXIT_OK
+    assert "example: fwnav reproduce" in res.stdout
+    assert "--device" in res.stdout and "--data" in res.stdout and "--cache-dir" in res.stdout
+
+
+def test_version():
+    from importlib.metadata import version
+
+    res = _fwnav("--version")
+    assert res.returncode == EXIT_OK
+    assert res.stdout.strip() == f"fwnav {version('fwnav')}"
+
+
+def test_usage_errors_exit_2():
+    for args in (("no-such-command",), (), ("reproduce", "--no-such-option"), ("-q", "-v", "reproduce")):
+        res = _fwnav(*args)
+        assert res.returncode == EXIT_INPUT, (args, res.stderr)
+        assert "Traceback" not in res.stderr
+
+
+def test_bad_input_exits_2_with_one_line(tmp_path):
+    res = _fwnav("reproduce", "--device", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "o"))
+    assert res.returncode == EXIT_INPUT
+    lines = [line for line in res.stderr.splitlines() if line.strip()]
+    errors = [line for line in lines if "error" in line]
+    assert len(errors) == 1 and "missing.toml" in errors[0], res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def test_internal_error_exits_1_with_traceback_and_report_line(monkeypatch, capsys):
+    def explode(args):
+        raise RuntimeError("boom")
+
+    parser = cli.build_parser()
+
+    def patched_build():
+        sub = next(a for a in parser._actions if a.dest == "command").choices["reproduce"]
+        sub.set_defaults(func=explode)
+        return parser
+
+    monkeypatch.setattr(cli, "build_parser", patched_build)
+    code = cli.main(["reproduce"])
+    err = capsys.readouterr().err
+    assert code == EXIT_INTERNAL
+    assert "Traceback" in err and "RuntimeError: boom" in err
+    assert "report" in err.splitlines()[-1]
+
+
+@pytest.fixture
+def short_reproduce(monkeypatch, tmp_path):
+    """Reproduce with the Table 2 step only (fast) and a step made slow enough to be reported."""
+    original = dict(R._STEPS)["table2"]
+
+    def slow_table2(ctx):
+        with ctx.progress.step("slow step", total=3) as bar:
+            for _ in range(3):
+                bar.advance()
+        ctx.progress.threshold_s = 0.0  # every step counts as long from here on
+        return original(ctx)
+
+    monkeypatch.setattr(R, "_STEPS", (("table2", slow_table2),))
+    # A clean data file (the bundled set would be read too, and its warnings are not progress).
+    lines = ["frequency_Hz,current_rms_A,amplitude_m"] + [f"{f},0.01,{1e-5 * (1 + k % 3)}"
+                                                          for k, f in enumerate(range(250, 260))]
+    (tmp_path / "clean.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return tmp_path
+
+
+@pytest.mark.parametrize("where", ["before", "after"])
+def test_quiet_prints_nothing_on_stderr(short_reproduce, capsys, where):
+    out = short_reproduce / "o"
+    data = ["--data", str(short_reproduce / "clean.csv")]
+    args = ["-q", "reproduce", "--out", str(out), *data] if where == "before" else \
+        ["reproduce", "--out", str(out), "--quiet", *data]
+    code = cli.main(args)
+    captured = capsys.readouterr()
+    assert code == EXIT_OK
+    assert captured.err == ""
+    assert "report.html" in captured.out  # the result line
+    assert (out / "report.html").is_file()
+
+
+def test_default_and_verbose_progress(short_reproduce, capsys):
+    data = ["--data", str(short_reproduce / "clean.csv")]
+    code = cli.main(["reproduce", "--out", str(short_reproduce / "a"), *data])
+    default_err = capsys.readouterr().err
+    assert code == EXIT_OK
+    assert "fwnav reproduce:" in default_err
+    code = cli.main(["-v", "reproduce", "--out", str(short_reproduce / "b"), *data])
+    verbose_err = capsys.readouterr().err
+    assert code == EXIT_OK
+    # verbose announces every step as it starts, and reports quick steps too
+    assert "... device and measured data" in verbose_err
+    assert "device and measured data:" in verbose_err
+    assert "slow step:" in verbose_err and "(3 items)" in verbose_err
+    assert len(verbose_err.splitlines()) > len(default_err.splitlines())
+
+
+def test_verbose_is_fwnav_detail_not_library_debug_logs(short_reproduce, capsys):
+    import logging
+
+    code = cli.main(["-v", "reproduce", "--out", str(short_reproduce / "c"),
+                     "--data", str(short_reproduce / "clean.csv")])
+    capsys.readouterr()
+    assert code == EXIT_OK
+    assert logging.getLogger("resonator").getEffectiveLevel() == logging.DEBUG
+    for name in ("numba", "matplotlib"):
+        assert logging.getLogger(name).getEffectiveLevel() >= logging.WARNING

@@ -1,0 +1,92 @@
+"""`fwnav simulate`, `fwnav sweep`, `fwnav efficiency`: CSV schemas, output, exit codes."""
+
+import json
+
+import numpy as np
+import pytest
+
+from fwnav.cli import main
+
+
+def test_simulate_writes_csv(tmp_path, capsys):
+    out = tmp_path / "sim.csv"
+    rc = main(["simulate", "--current-rms", "0.06", "--frequency", "267", "--duration", "0.01",
+               "--out", str(out)])
+    assert rc == 0
+    lines = out.read_text().splitlines()
+    assert lines[0] == "time_s,current_A,voltage_V,displacement_m"
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert data.shape[1] == 4 and data[-1, 0] == pytest.approx(0.01, rel=1e-3)
+    assert np.max(np.abs(data[:, 1])) == pytest.approx(0.06 * np.sqrt(2), rel=1e-3)
+    assert np.max(np.abs(data[:, 3])) > 1e-6
+
+
+def test_simulate_voltage_drive_constant_coupling(tmp_path):
+    out = tmp_path / "v.csv"
+    rc = main(["simulate", "--drive", "voltage", "--voltage-rms", "0.0045", "--frequency", "267",
+               "--duration", "0.005", "--coupling", "constant", "--method", "dopri5", "--out", str(out)])
+    assert rc == 0
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert np.max(np.abs(data[:, 2])) == pytest.approx(0.0045 * np.sqrt(2), rel=1e-3)
+
+
+@pytest.mark.parametrize("method", ["time", "hb"])
+def test_sweep_writes_measured_schema(tmp_path, capsys, method):
+    out = tmp_path / "sweep.csv"
+    rc = main(["sweep", "--current-rms", "0.02", "0.08", "--f-start", "250", "--f-stop", "330", "--points", "41",
+               "--direction", "both", "--cubic-stiffness", "126e6", "--method", method, "--out", str(out)])
+    assert rc == 0
+    lines = out.read_text().splitlines()
+    assert lines[0] == "frequency_Hz,current_rms_A,amplitude_m,sweep,phase_rad,offset_m"
+    assert len(lines) == 1 + 2 * 2 * 41
+    text = capsys.readouterr().out
+    assert "jump (up, 80 mA)" in text and "jump (down, 80 mA)" in text
+
+
+def test_efficiency_table_and_json(tmp_path, capsys):
+    js = tmp_path / "e.json"
+    rc = main(["efficiency", "--current-rms", "0.06", "--json", str(js)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "R_eq" in text and "closure residual" in text and "eta_e" in text
+    d = json.loads(js.read_text())
+    assert d["closure_residual"] < 1e-6 and 0 < d["eta_e"] < 1
+    assert d["joule_share"] + d["mechanical_share"] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["simulate", "--frequency", "267", "--duration", "0.01"], "--current-rms"),
+    (["simulate", "--current-rms", "0.06", "--frequency", "-1", "--duration", "0.01"], "frequency"),
+    (["sweep", "--current-rms", "0.02", "--f-start", "300", "--f-stop", "200", "--points", "5"], "f-start"),
+    (["simulate", "no_such_device.toml", "--current-rms", "0.06", "--frequency", "267", "--duration", "0.01"],
+     "no_such_device"),
+    (["simulate", "--current-rms", "3", "--frequency", "267", "--duration", "0.05", "--cubic-stiffness", "-5e8"],
+     "diverged"),
+])
+def test_bad_input_exit_2(argv, needle, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--frequency", "abc", "--duration", "1"],
+    ["sweep", "--f-start", "1"],
+    ["efficiency"],
+    ["table", "build", "--points", "x"],
+    ["table"],
+])
+def test_usage_errors_are_one_line_exit_2(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and err[0].startswith("fwnav ") and "error:" in err[0] and "--help" in err[0]
+
+
+def test_help_has_one_line_example(capsys):
+    for cmd in (["simulate"], ["sweep"], ["efficiency"], ["table"], ["table", "build"]):
+        with pytest.raises(SystemExit):
+            main(cmd + ["--help"])
+        out = capsys.readouterr().out
+        assert sum(line.startswith("example: fwnav ") for line in out.splitlines()) == 1, cmd

@@ -1,0 +1,244 @@
+"""`fwnav reproduce` end to end on the paper prototype, into a temporary folder.
+
+The report is checked from the outside: the HTML is parsed (every linked file exists and is a
+PNG that decodes; no external resource; every number on the page carries a ``data-key`` whose
+text and value match summary.json), figures.json gives the axis labels each figure had when it
+was saved (every numeric axis has a unit in [brackets]), and the exit codes are those of the CLI.
+One run of the pipeline is shared by the module (it is the expensive part).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+from fwnav import cli
+from fwnav import reproduce as R
+from fwnav._figures import UNIT_PATTERN
+from fwnav.report import parse_number
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+REPORT_SECTIONS = ("kem", "table1", "table2", "fig8", "fig10", "fig11", "efficiency", "diagnosis", "provenance")
+
+
+class _PageParser(HTMLParser):
+    """Collects <img src>, every href/src, tags used, the text of each data-key element, and the
+    visible text that is outside any data-key element (where no number with a unit may hide)."""
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.images: list[str] = []
+        self.urls: list[str] = []
+        self.tags: set[str] = set()
+        self.keyed: list[tuple[str, str, str]] = []  # (key, class, text)
+        self.section_ids: list[str] = []
+        self.unkeyed_text: list[str] = []
+        self._stack: list[list] = []  # open data-key elements: [key, class, tag, text parts]
+        self._in_head = 0
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        self.tags.add(tag)
+        if tag in ("style", "title"):
+            self._in_head += 1
+        if tag == "img":
+            self.images.append(a.get("src", ""))
+        for name in ("src", "href"):
+            if name in a:
+                self.urls.append(a[name])
+        if tag == "section" and "id" in a:
+            self.section_ids.append(a["id"])
+        if "data-key" in a:
+            self._stack.append([a["data-key"], a.get("class", ""), tag, []])
+
+    def handle_endtag(self, tag):
+        if tag in ("style", "title"):
+            self._in_head -= 1
+        if self._stack and self._stack[-1][2] == tag:
+            key, cls, _, parts = self._stack.pop()
+            self.keyed.append((key, cls, "".join(parts)))
+
+    def handle_data(self, data):
+        for entry in self._stack:
+            entry[3].append(data)
+        if not self._stack and not self._in_head:
+            self.unkeyed_text.append(data)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce_out")
+    cache = tmp_path_factory.mktemp("reproduce_cache")
+    code = cli.main(["--quiet", "reproduce", "--out", str(out), "--cache-dir", str(cache)])
+    page = (out / "report.html").read_text(encoding="utf-8")
+    parser = _PageParser()
+    parser.feed(page)
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    figures = json.loads((out / "figures.json").read_text(encoding="utf-8"))
+    return {"code": code, "out": out, "cache": cache, "page": page, "parser": parser,
+            "summary": summary, "figures": figures}
+
+
+@pytest.mark.slow
+def test_exit_code_and_status(run):
+    assert run["code"] == 0
+    assert run["summary"]["status"] == "complete", run["summary"]["sections"]
+    assert [s["key"] for s in run["summary"]["sections"]] == list(REPORT_SECTIONS)
+    assert all(s["status"] == "ok" for s in run["summary"]["sections"])
+    assert run["parser"].section_ids == list(REPORT_SECTIONS)
+
+
+@pytest.mark.slow
+def test_every_linked_file_is_a_valid_png(run):
+    images = run["parser"].images
+    assert len(images) >= 6  # k_em, Fig. 8, Fig. 10, Fig. 11 (cycle + bars), diagnosis
+    for src in images:
+        path = run["out"] / src
+        assert path.is_file(), src
+        assert path.read_bytes()[:8] == PNG_SIGNATURE, src
+        pixels = mpimg.imread(path)
+        assert pixels.ndim == 3 and pixels.shape[0] > 100 and pixels.shape[1] > 100, src
+        assert float(np.std(pixels)) > 0.01, f"{src} is blank"
+
+
+@pytest.mark.slow
+def test_page_is_self_contained(run):
+    parser = run["parser"]
+    assert "script" not in parser.tags and "link" not in parser.tags and "iframe" not in parser.tags
+    for url in parser.urls:
+        assert not re.match(r"^[a-z]+:", url) or url.startswith("data:image/png"), url
+        if not url.startswith("#") and not url.startswith("data:"):
+            assert (run["out"] / url).exists(), url
+    assert "url(" not in run["page"] and "@import" not in run["page"]
+
+
+@pytest.mark.slow
+def test_figures_have_labelled_axes_with_units(run):
+    figures = run["figures"]
+    assert sorted(f["file"] for f in figures) == sorted(run["parser"].images)
+    for fig in figures:
+        assert fig["axes"], fig["name"]
+        assert fig["caption"].strip(), fig["name"]
+        for ax in fig["axes"]:
+            for axis in ("x", "y"):
+                label = ax[f"{axis}label"]
+                if ax[f"{axis}_categorical"]:
+                    assert label.strip(), (fig["name"], axis)
+                elif label:
+                    assert UNIT_PATTERN.search(label), (fig["name"], axis, label)
+            assert ax["ylabel"].strip(), fig["name"]
+        assert any(ax["xlabel"].strip() for ax in fig["axes"]), fig["name"]
+
+
+@pytest.mark.slow
+def test_summary_matches_the_numbers_on_the_page(run):
+    summary = run["summary"]
+    quantities, texts = summary["quantities"], summary["texts"]
+    seen = set()
+    for key, cls, text in run["parser"].keyed:
+        seen.add(key)
+        if "q" in cls.split():
+            assert key in quantities, key
+            entry = quantities[key]
+            assert text == entry["text"], (key, text, entry["text"])
+            # The shown number is the stored value rounded to the stated significant digits.
+            rounded = float(f"{entry['value']:.{entry['digits']}g}")
+            assert parse_number(text) == pytest.approx(rounded, rel=1e-12, abs=1e-300), key
+            assert entry["source"] in ("paper", "computed", "measured")
+            assert math.isclose(entry["si_value"], entry["value"] * _factor(entry), rel_tol=1e-12)
+        else:
+            assert key in texts, key
+            assert text == texts[key]["text"], key
+    assert seen == set(quantities) | set(texts)
+
+
+# A number followed by a physical unit, e.g. "4.6 µW", "60 mA", "267 Hz", "12 %".
+_NUMBER_WITH_UNIT = re.compile(r"\d(?:[\d.,]*\d)?(?:×10[⁰¹²³⁴⁵⁶⁷⁸⁹⁻]+)?\s*"
+                               r"(?:[mµn]?(?:A|V|W|Ω|H|N/A|N|m|s|J|T)|Hz|mg|kg|%|°)(?![\w/])")
+
+
+@pytest.mark.slow
+def test_no_number_with_unit_outside_a_keyed_element(run):
+    text = " ".join(run["parser"].unkeyed_text)
+    leaks = [m.group(0) for m in _NUMBER_WITH_UNIT.finditer(text)]
+    assert not leaks, f"numbers with units on the page without a data-key (so not in summary.json): {leaks}"
+
+
+def _factor(entry):
+    from fwnav.report import DISPLAY_UNITS
+
+    return DISPLAY_UNITS.get(entry["unit"], (entry["unit"], 1.0))[1]
+
+
+@pytest.mark.slow
+def test_paper_values_and_physics_on_the_page(run):
+    q = run["summary"]["quantities"]
+    # Table 2: f1 from the used values k = 19.1 N/m, m = 6.78 mg.
+    assert q["table2.f1_Hz"]["si_value"] == pytest.approx(math.sqrt(19.1 / 6.78e-6) / (2 * math.pi), rel=1e-12)
+    assert q["table2.paper_f1_Hz"]["source"] == "paper"
+    # Table 1: the paper's theoretical column is quoted exactly.
+    assert q["table1.r60um.paper_theoretical_mOhm"]["text"] == "75"
+    assert q["table1.r25um.paper_theoretical_mOhm"]["text"] == "435"
+
+
+def test_bad_device_file_exits_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[magnet]\ndiameter_m = 1.5\nheight_m = 0.5e-3\npolarization_T = 1.4\n", encoding="utf-8")
+    code = cli.main(["reproduce", "--device", str(bad), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "diameter_m" in err and "Traceback" not in err
+    assert len([line for line in err.splitlines() if "error" in line]) == 1
+
+
+def test_missing_data_file_exits_2(tmp_path, capsys):
+    code = cli.main(["-q", "reproduce", "--data", str(tmp_path / "nope.csv"), "--out", str(tmp_path / "o"),
+                     "--cache-dir", str(tmp_path / "c")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "nope.csv" in err and "Traceback" not in err
+
+
+def test_internal_error_exits_1_and_still_writes_the_report(tmp_path, capsys, monkeypatch):
+    def broken(ctx):
+        raise RuntimeError("synthetic failure")
+
+    steps = tuple((key, broken if key == "table2" else fn) for key, fn in R._STEPS if key in ("table1", "table2"))
+    monkeypatch.setattr(R, "_STEPS", steps)
+    code = cli.main(["reproduce", "--out", str(tmp_path / "o"), "--cache-dir", str(tmp_path / "c")])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "synthetic failure" in err and "report" in err
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text(encoding="utf-8"))
+    assert {s["key"]: s["status"] for s in summary["sections"]}["table2"] == "failed"
+
+
+def test_a_section_that_cannot_be_computed_exits_2_and_keeps_the_page(tmp_path, capsys, monkeypatch):
+    device = tmp_path / "beam.toml"  # valid, but without magnet and coil: no k_em table
+    device.write_text("[mechanics]\nmass_kg = 6.78e-6\nstiffness_N_per_m = 19.1\ndamping_N_s_per_m = 8.5e-4\n",
+                      encoding="utf-8")
+    monkeypatch.setattr(R, "_STEPS", tuple((k, fn) for k, fn in R._STEPS if k in ("kem", "table2")))
+    code = cli.main(["reproduce", "--device", str(device), "--out", str(tmp_path / "o"),
+                     "--data", str(_clean_sweep(tmp_path))])
+    err = capsys.readouterr().err
+    assert code == 2
+    errors = [line for line in err.splitlines() if "error" in line]
+    assert len(errors) == 1 and "[coil]" in errors[0] and "kem" in errors[0]
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text(encoding="utf-8"))
+    status = {s["key"]: s["status"] for s in summary["sections"]}
+    assert status["kem"] == "failed" and status["table2"] == "ok"
+
+
+def _clean_sweep(folder: Path) -> Path:
+    path = folder / "clean.csv"
+    rows = ["frequency_Hz,force_peak_N,amplitude_m"] + [f"{f},1e-4,{1e-5 * (1 + k % 3)}" for k, f in
+                                                         enumerate(range(250, 260))]
+    path.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    return path
