@@ -7,6 +7,7 @@ reproduce (only the Table 2 step), so they cost well under a second.
 
 from __future__ import annotations
 
+import importlib
 import argparse
 import shutil
 import subprocess
@@ -15,7 +16,7 @@ import sys
 import pytest
 
 from fwnav import cli
-from fwnav import reproduce as R
+R = importlib.import_module("fwnav.reproduce")
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
 

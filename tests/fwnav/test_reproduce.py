@@ -9,6 +9,7 @@ One run of the pipeline is shared by the module (it is the expensive part).
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 import re
@@ -20,7 +21,7 @@ import numpy as np
 import pytest
 
 from fwnav import cli
-from fwnav import reproduce as R
+R = importlib.import_module("fwnav.reproduce")
 from fwnav._figures import UNIT_PATTERN
 from fwnav.report import parse_number
 
