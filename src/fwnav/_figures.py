@@ -244,16 +244,20 @@ def plot_kem(
             if label != reference:
                 bottom.plot(s_mm, (np.asarray(kem) - ref) * 1e3, style, color=COLORS[k % len(COLORS)],
                             label=f"{label} − {reference}")
-        for ax in (top, bottom):
-            ax.axvline(rest_offset_m * 1e3, color="0.4", lw=0.9, ls=":")
-        top.annotate("rest", (rest_offset_m * 1e3, top.get_ylim()[1]), textcoords="offset points",
-                     xytext=(3, -10), fontsize=8, color="0.3")
+        if np.isfinite(rest_offset_m):
+            for ax in (top, bottom):
+                ax.axvline(rest_offset_m * 1e3, color="0.4", lw=0.9, ls=":")
+            top.annotate("rest", (rest_offset_m * 1e3, top.get_ylim()[1]), textcoords="offset points",
+                         xytext=(3, -10), fontsize=8, color="0.3")
         top.set_ylabel("k_em [mN/A]")
         top.set_title(title or "Electromagnetic coupling k_em(s) = force on the magnet per ampere")
         top.legend(loc="best")
         bottom.set_ylabel("difference [mN/A]")
         bottom.set_xlabel("s = magnet centre − coil centre [mm]")
-        bottom.legend(loc="best")
+        if len(curves) > 1:
+            bottom.legend(loc="best")
+        else:
+            bottom.set_visible(False)
     return fig
 
 

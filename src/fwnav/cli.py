@@ -6,7 +6,9 @@ dispatches and maps failures to exit codes:
 
 * 0 success;
 * 2 bad input or usage (one clear message on stderr, no traceback);
-* 1 internal error (traceback kept, with a line asking to report it).
+* 3 `fwnav sweep`: some points did not converge (written as NaN; ``--allow-unconverged`` gives 0);
+* 1 internal error (traceback kept, with a line asking to report it);
+* 130 interrupted (Ctrl-C); 141 the reader of the output went away (``| head``): no message.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 import traceback
 
@@ -24,6 +27,8 @@ __all__ = ["main", "build_parser"]
 EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_INPUT = 2
+EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for `yes | head -1`
 
 # Order is the order shown in `fwnav --help`.
 COMMAND_MODULES = (
@@ -57,9 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"fwnav {_version()}")
-    verbosity = parser.add_mutually_exclusive_group()
-    verbosity.add_argument("-q", "--quiet", action="store_true", help="print only results and errors")
-    verbosity.add_argument("-v", "--verbose", action="store_true", help="print debugging detail")
+    parser.add_argument("-q", "--quiet", action="store_true", help="print only results and errors (also after the "
+                        "subcommand)")
+    parser.add_argument("-v", "--verbose", action="store_true", help="print debugging detail and every step")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMAND_MODULES:
@@ -86,23 +91,40 @@ def _all_subparsers(sub) -> list[argparse.ArgumentParser]:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    level = logging.WARNING if args.quiet else (logging.DEBUG if args.verbose else logging.INFO)
+    quiet, verbose = bool(getattr(args, "quiet", False)), bool(getattr(args, "verbose", False))
+    if quiet and verbose:
+        parser.error("-q/--quiet and -v/--verbose: give one")
+    level = logging.WARNING if quiet else (logging.DEBUG if verbose else logging.INFO)
     logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr, force=True)
     # --verbose is fwnav's detail, not the libraries': numba and matplotlib log thousands of lines at DEBUG.
     for name in THIRD_PARTY_LOGGERS:
         logging.getLogger(name).setLevel(max(level, logging.WARNING))
     try:
-        return int(args.func(args) or EXIT_OK)
+        code = int(args.func(args) or EXIT_OK)
+        sys.stdout.flush()  # a closed pipe shows up here for short outputs
+        return code
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
     except InputError as exc:
         print(f"fwnav {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("fwnav: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except Exception:  # noqa: BLE001 - the one place that maps internal errors to exit 1
         traceback.print_exc()
         print(f"fwnav {args.command}: internal error: {REPORT_URL_HINT}", file=sys.stderr)
         return EXIT_INTERNAL
+
+
+def _silence_stdout() -> None:
+    """After a broken pipe: point stdout at /dev/null so the interpreter's final flush stays quiet."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout without a file descriptor (tests)
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -560,7 +560,7 @@ def render_html(doc: Document, embed_from: str | Path | None = None) -> str:
     )
 
 
-def summary_dict(doc: Document, extra: dict | None = None) -> dict[str, Any]:
+def summary_dict(doc: Document, extra: dict | None = None, figures: Sequence[FigureRecord] | None = None) -> dict[str, Any]:
     """Everything on the page, machine-readable (the content of summary.json)."""
     quantities: dict[str, Any] = {}
     texts: dict[str, Any] = {}
@@ -580,7 +580,7 @@ def summary_dict(doc: Document, extra: dict | None = None) -> dict[str, Any]:
                      for s in doc.sections],
         "quantities": quantities,
         "texts": texts,
-        "figures": [r.to_dict() for r in doc.figures()],
+        "figures": [r.to_dict() for r in (doc.figures() if figures is None else figures)],
         "provenance": doc.provenance,
     }
     if extra:
@@ -589,29 +589,49 @@ def summary_dict(doc: Document, extra: dict | None = None) -> dict[str, Any]:
 
 
 def write_report(doc: Document, out_dir: str | Path, extra: dict | None = None,
-                 embed_figures: bool = False) -> ReportFiles:
-    """Write ``report.html``, ``summary.json`` and ``figures.json`` into ``out_dir``.
+                 figures_dir: str | None = None) -> ReportFiles:
+    """Write ``report.html`` (figures embedded), ``summary.json`` and ``figures.json`` into ``out_dir``.
 
     Parameters
     ----------
     doc : Document
         The page content.
     out_dir : str or Path
-        Output folder (created); the figures are expected under it already.
+        Output folder (created); the figures are expected under it already (their record paths).
     extra : dict or None
         Additional top-level entries for summary.json.
-    embed_figures : bool
-        Put the PNGs inside report.html as data URIs (the files stay next to it too).
+    figures_dir : str or None
+        Folder under ``out_dir`` that keeps the figures as PNG files (``<name>.png``); None = the
+        figure files are removed once embedded, and report.html is the one file to keep.
     """
+    import dataclasses
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     html_path = out / "report.html"
     summary_path = out / "summary.json"
     figures_path = out / "figures.json"
-    summary = summary_dict(doc, extra)
-    _atomic_write(html_path, render_html(doc, out if embed_figures else None))
+    page = render_html(doc, out)
+    records = doc.figures()
+    moved = {}
+    for r in records:
+        src = out / r.file
+        if figures_dir is not None:
+            dest = out / figures_dir / f"{r.name}.png"
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            src.replace(dest)
+            moved[r.name] = dest.relative_to(out).as_posix()
+        else:
+            src.unlink(missing_ok=True)
+    for folder in sorted({(out / r.file).parent for r in records}, key=lambda p: -len(p.parts)):
+        while folder != out and folder.is_dir() and not any(folder.iterdir()):
+            folder.rmdir()
+            folder = folder.parent
+    records = [dataclasses.replace(r, file=moved.get(r.name)) for r in records]
+    summary = summary_dict(doc, extra, records)
+    _atomic_write(html_path, page)
     _atomic_write(summary_path, json.dumps(summary, indent=2, ensure_ascii=False) + "\n")
-    _atomic_write(figures_path, json.dumps([r.to_dict() for r in doc.figures()], indent=2, ensure_ascii=False) + "\n")
+    _atomic_write(figures_path, json.dumps([r.to_dict() for r in records], indent=2, ensure_ascii=False) + "\n")
     return ReportFiles(html_path, summary_path, figures_path)
 
 

@@ -27,6 +27,7 @@ import dataclasses
 import datetime as _dt
 import importlib
 import logging
+import os
 import platform
 import re
 import sys
@@ -41,6 +42,7 @@ import numpy as np
 
 from emfield.errors import InputError
 from fwnav import _figures as F
+from fwnav._outputs import check_output_folder, output_folder
 from fwnav.progress import Progress, StepRecord
 from fwnav.report import (
     Document,
@@ -103,18 +105,20 @@ class ReproduceConfig:
     data_paths : tuple of Path or None
         Measured CSV files to diagnose; None = the bundled (synthetic) example set.
     out_dir : Path
-        Output folder (created).
+        Output folder. It is built in a temporary folder next to it and renamed into place at the
+        end: an interrupted run leaves the previous report as it was, and files of earlier runs go.
     cache_dir : Path or None
         k_em table cache; None = the default (``FWNAV_CACHE`` or ``cache/``).
-    embed_figures : bool
-        Also put the figures inside report.html (data URIs), so the page works as a single file.
+    figures_dir : str or None
+        Folder under ``out_dir`` that also receives the figures as PNG files; None = only inside
+        report.html (which embeds them in every case: one file that works on its own).
     """
 
     device_path: Path | None = None
     data_paths: tuple[Path, ...] | None = None
     out_dir: Path = DEFAULT_OUT_DIR
     cache_dir: Path | None = None
-    embed_figures: bool = False
+    figures_dir: str | None = None
 
 
 @dataclass(frozen=True)
@@ -1044,10 +1048,37 @@ def reproduce(config: ReproduceConfig | None = None, progress: Progress | None =
     start = time.perf_counter()
     started_utc = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
     out_dir = Path(config.out_dir)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out {out_dir}: cannot create the output folder ({exc.strerror})") from exc
+    inputs = (config.device_path, *(config.data_paths or ()))
+    check_output_folder(out_dir, "--out", inputs)
+    figures_dir = _figures_subdir(config.figures_dir)
+    with output_folder("--out", out_dir) as build_dir:
+        doc, files_in_build, failures, input_failures, sections = _run_steps(config, progress, build_dir, start,
+                                                                             started_utc, figures_dir)
+    files = ReportFiles(*(out_dir / p.relative_to(build_dir) for p in dataclasses.astuple(files_in_build)))
+    missing = [s.key for s in sections if s.status == "missing"]
+    if failures:
+        status, message = "failed", "; ".join(failures)
+    elif input_failures:
+        status = "input_error"
+        message = "; ".join(f"section(s) {', '.join(keys)}: {msg}" for msg, keys in input_failures.items())
+    elif missing:
+        status, message = "incomplete", "not available in this build: " + ", ".join(missing)
+    else:
+        status, message = "complete", ""
+    return ReproduceResult(config, doc, files, tuple(progress.records), time.perf_counter() - start, status, message)
+
+
+def _figures_subdir(value: str | os.PathLike | None) -> str | None:
+    """The --figures-dir folder as a relative path under --out (the page links into it)."""
+    if value is None:
+        return None
+    rel = Path(value)
+    if rel.is_absolute() or ".." in rel.parts or not rel.parts:
+        raise InputError(f"--figures-dir {value}: expected a folder name under --out, such as figures")
+    return rel.as_posix()
+
+
+def _run_steps(config, progress, out_dir: Path, start: float, started_utc: str, figures_dir: str | None):
     ctx = _Context(config=config, progress=progress, out_dir=out_dir)
     load_device = _need("emfield.device", "load_device")
     with progress.step("device and measured data"):
@@ -1089,15 +1120,5 @@ def reproduce(config: ReproduceConfig | None = None, progress: Progress | None =
             sections=tuple(sections),
             provenance={k: v for k, v in prov.items() if k != "device_sections"},
         )
-        files = write_report(doc, out_dir, embed_figures=config.embed_figures)
-    missing = [s.key for s in sections if s.status == "missing"]
-    if failures:
-        status, message = "failed", "; ".join(failures)
-    elif input_failures:
-        status = "input_error"
-        message = "; ".join(f"section(s) {', '.join(keys)}: {msg}" for msg, keys in input_failures.items())
-    elif missing:
-        status, message = "incomplete", "not available in this build: " + ", ".join(missing)
-    else:
-        status, message = "complete", ""
-    return ReproduceResult(config, doc, files, tuple(progress.records), time.perf_counter() - start, status, message)
+        files = write_report(doc, out_dir, figures_dir=figures_dir)
+    return doc, files, failures, input_failures, sections

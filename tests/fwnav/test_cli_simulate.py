@@ -23,7 +23,7 @@ def test_simulate_writes_csv(tmp_path, capsys):
 
 def test_simulate_voltage_drive_constant_coupling(tmp_path):
     out = tmp_path / "v.csv"
-    rc = main(["simulate", "--drive", "voltage", "--voltage-rms", "0.0045", "--frequency", "267",
+    rc = main(["simulate", "--voltage-rms", "0.0045", "--frequency", "267",
                "--duration", "0.005", "--coupling", "constant", "--method", "dopri5", "--out", str(out)])
     assert rc == 0
     data = np.loadtxt(out, delimiter=",", skiprows=1)
@@ -37,7 +37,7 @@ def test_sweep_writes_measured_schema(tmp_path, capsys, method):
                "--direction", "both", "--cubic-stiffness", "126e6", "--method", method, "--out", str(out)])
     assert rc == 0
     lines = out.read_text().splitlines()
-    assert lines[0] == "frequency_Hz,current_rms_A,amplitude_m,sweep,phase_rad,offset_m"
+    assert lines[0] == "frequency_Hz,current_rms_A,amplitude_m,sweep,phase_rad,offset_m,converged"
     assert len(lines) == 1 + 2 * 2 * 41
     text = capsys.readouterr().out
     assert "jump (up, 80 mA)" in text and "jump (down, 80 mA)" in text
@@ -60,11 +60,15 @@ def test_efficiency_table_and_json(tmp_path, capsys):
     (["sweep", "--current-rms", "0.02", "--f-start", "300", "--f-stop", "200", "--points", "5"], "f-start"),
     (["simulate", "no_such_device.toml", "--current-rms", "0.06", "--frequency", "267", "--duration", "0.01"],
      "no_such_device"),
-    (["simulate", "--current-rms", "3", "--frequency", "267", "--duration", "0.05", "--cubic-stiffness", "-5e8"],
+    (["simulate", "--current-rms", "0.5", "--frequency", "267", "--duration", "0.05", "--cubic-stiffness", "-5e8"],
      "diverged"),
 ])
 def test_bad_input_exit_2(argv, needle, capsys):
-    assert main(argv) == 2
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # usage errors (a missing drive, a negative frequency) come from argparse
+        code = exc.code
+    assert code == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err
 

@@ -17,7 +17,7 @@ def test_build_prints_and_writes_json_and_plot(tmp_path, capsys):
     rc = main(["table", "build", "--cache-dir", str(tmp_path), *SMALL, "--json", str(out_json), "--plot", str(png)])
     assert rc == 0
     text = capsys.readouterr().out
-    for needle in ("table:", "peak |k_em|", "k_em at rest", "R_b = 75 mOhm", "sliding average"):
+    for needle in ("table:", "peak |k_em|", "k_em at rest", "R_b = 75 mΩ", "sliding average"):
         assert needle in text
     data = json.loads(out_json.read_text())
     for key in ("path", "peak_abs_kem_N_per_A", "peak_s_m", "kem_at_rest_N_per_A", "R_b_ohm",

@@ -114,9 +114,13 @@ def test_self_contained_page_embeds_the_figures(tmp_path):
         axes[0, 0].set_xlabel("time [s]")
         axes[0, 0].set_ylabel("power [µW]")
     rec = F.save_figure(fig, tmp_path, "f", "a figure")
+    png = (tmp_path / "figures" / "f.png").read_bytes()
     doc = Document("T", (), (Section("s", "S", blocks=(FigureBlock(rec, ("caption",)),)),))
-    linked = write_report(doc, tmp_path).html_path.read_text(encoding="utf-8")
-    assert 'src="figures/f.png"' in linked
-    page = write_report(doc, tmp_path, embed_figures=True).html_path.read_text(encoding="utf-8")
+    page = write_report(doc, tmp_path).html_path.read_text(encoding="utf-8")
     uri = page.split('src="data:image/png;base64,', 1)[1].split('"', 1)[0]
-    assert base64.b64decode(uri) == (tmp_path / "figures" / "f.png").read_bytes()
+    assert base64.b64decode(uri) == png
+    assert not (tmp_path / "figures").exists()  # the page is the one file to keep
+    F.save_figure(fig, tmp_path, "f", "a figure")
+    files = write_report(doc, tmp_path, figures_dir="png")
+    assert (tmp_path / "png" / "f.png").read_bytes() == png
+    assert json.loads(files.summary_path.read_text())["figures"][0]["file"] == "png/f.png"

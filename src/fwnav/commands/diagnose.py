@@ -10,9 +10,12 @@ from __future__ import annotations
 import json
 import logging
 import math
+import time
 from pathlib import Path
 
 from emfield.errors import InputError
+from fwnav._outputs import check_output, check_output_folder, write_text
+from fwnav.commands._common import add_device_argument, device_path, finish_parser, progress_of
 
 log = logging.getLogger(__name__)
 
@@ -29,10 +32,33 @@ def register(sub) -> None:
         epilog=EXAMPLE,
     )
     p.add_argument("data", nargs="+", metavar="DATA", help="measured CSV files (any mix of kinds)")
-    p.add_argument("--device", metavar="DEVICE.toml", help="device file (mass, k_em table for coupling_variation)")
+    add_device_argument(p, positional_alias=False)
     p.add_argument("--json", metavar="OUT.json", help="write the diagnosis as JSON")
     p.add_argument("--report", metavar="DIR", help="write figures and an HTML page into DIR")
-    p.set_defaults(func=run)
+    finish_parser(p, run)
+
+
+# Advice of the library that names API arguments, and what a CLI user can do instead.
+_CLI_ADVICE = (
+    ("pass initial=Model(...) with starting values",
+     "give --device DEVICE.toml (its [mechanics] are the starting values)"),
+    ("an initial Model with a k_em table (initial=Model(..., coupling='table'))",
+     "--device DEVICE.toml with [magnet], [coil] and [mechanics] (the k_em table comes from it)"),
+)
+
+
+def _cli_message(exc: InputError, data) -> str:
+    """The library's message with API advice replaced by CLI advice, naming the time-series file."""
+    text = str(exc)
+    changed = False
+    for api, cli in _CLI_ADVICE:
+        if api in text:
+            text, changed = text.replace(api, cli), True
+    if changed:
+        files = [str(s.path) for s in data.series]
+        if files and not any(f in text for f in files):
+            text = f"{', '.join(files)}: {text}"
+    return text
 
 
 def _json_default(obj):
@@ -63,21 +89,38 @@ def run(args) -> int:
     from resonator.diagnosis.diagnose import diagnose
     from resonator.diagnosis.measured import read_measured_set
 
-    if args.json and Path(args.json).is_dir():
-        raise InputError(f"--json {args.json}: is a directory; give a file name such as diagnosis.json")
-    device = load_device(args.device) if args.device else None
-    data = read_measured_set([Path(p) for p in args.data], device)
-    result = diagnose(data, device, progress=lambda text: log.info("diagnose: %s", text))
+    inputs = (*args.data, device_path(args))
+    out_json = check_output(args.json, "--json", (".json",), inputs)
+    report_dir = check_output_folder(args.report, "--report", inputs)
+    progress = progress_of(args)
+    device = load_device(device_path(args)) if device_path(args) else None
+    with progress.step("read the measured data"):
+        data = read_measured_set([Path(p) for p in args.data], device)
+    last = {"text": None, "t": time.perf_counter()}
+
+    def report(text: str) -> None:
+        now = time.perf_counter()
+        if last["text"] is not None:
+            progress.info(f"  {last['text']}: {now - last['t']:.1f} s")
+        last.update(text=text, t=now)
+
+    with progress.step("diagnosis"):
+        try:
+            result = diagnose(data, device, progress=report)
+        except InputError as exc:
+            raise InputError(_cli_message(exc, data)) from None
+        if last["text"] is not None:
+            progress.info(f"  {last['text']}: {time.perf_counter() - last['t']:.1f} s")
     doc = _finite(json.loads(json.dumps(result.to_json(), default=_json_default)))
-    if args.json:
-        out = Path(args.json)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(doc, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
-    if args.report:
+    if out_json is not None:
+        write_text("--json", out_json, json.dumps(doc, indent=2, ensure_ascii=False) + "\n")
+    if report_dir is not None:
+        from fwnav._outputs import output_folder, writing
         from fwnav.diagnosis_report import write_report
 
-        page = write_report(result, Path(args.report))
-        log.info("diagnose: report written to %s", page)
+        with progress.step("report"), output_folder("--report", report_dir) as tmp, writing("--report", tmp):
+            write_report(result, tmp)
+        log.info("diagnose: report written to %s", report_dir / "index.html")
     print(f"selected: {', '.join(result.selected) if result.selected else '[] (the linear model is adequate)'}")
     print(f"gain: {result.gain:.3g} (held-out rms error {result.baseline.heldout_rms_error_m * 1e6:.3g} µm -> "
           f"{result.selected_candidate.heldout_rms_error_m * 1e6:.3g} µm)")

@@ -2,51 +2,87 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 
 from emfield.errors import InputError
-from fwnav.commands._common import add_device_argument, add_model_arguments, build_model, finish_parser
+from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text
+from fwnav.commands._common import (add_device_argument, add_model_arguments, build_model, cli_advice, finish_parser,
+                                    input_paths, positive_float, positive_int, progress_of)
 
 __all__ = ["register", "run"]
 
 log = logging.getLogger(__name__)
 
+_ELECTRICAL = ("source", "R_b", "L", "MGY")
+_MECHANICAL = ("MGY", "mass", "spring_k", "spring_knl", "spring_k2", "R_eq", "c2", "Fc")
+
 
 def register(sub) -> None:
+    from resonator.power import DEFAULT_STEPS_PER_PERIOD
+
     p = sub.add_parser(
         "efficiency", help="power ledger and efficiencies at one current and frequency",
         description="Steady-state power of every Bond Graph element (source, R_b, L, MGY, mass, springs, "
                     "R_eq, c2, Fc), the energy closure, eta_e, eta_m, eta_t and the paper's readings of P_u.",
         epilog="example: fwnav efficiency --current-rms 0.06 --json ledger.json")
     add_device_argument(p)
-    p.add_argument("--current-rms", type=float, required=True, metavar="A", help="rms coil current, A")
-    p.add_argument("--frequency", type=float, metavar="F",
+    drive = p.add_mutually_exclusive_group(required=True)
+    drive.add_argument("--current-rms", type=float, metavar="A", help="rms coil current, A (0.06 = 60 mA)")
+    drive.add_argument("--voltage-rms", type=float, metavar="V", help="rms coil voltage, V (voltage drive)")
+    p.add_argument("--frequency", type=positive_float, metavar="F",
                    help="drive frequency, Hz (default: the linear displacement resonance)")
-    add_model_arguments(p, coupling_default="constant")
+    add_model_arguments(p)
+    p.add_argument("--steps-per-period", type=positive_int, metavar="N",
+                   help=f"RK4 steps per drive period in the recorded window (default: {DEFAULT_STEPS_PER_PERIOD})")
     p.add_argument("--tight", action="store_true", help="DOPRI5 at rtol 1e-12 (closure <= 1e-9)")
-    p.add_argument("--json", metavar="FILE", help="write the ledger as JSON")
-    p.add_argument("--plot", metavar="FILE.png", help="write the instantaneous powers")
+    p.add_argument("--json", metavar="FILE.json", help="write the ledger as JSON")
+    p.add_argument("--plot", metavar="FILE.png", help="write the instantaneous powers (.png, .svg or .pdf)")
     finish_parser(p, run)
 
 
+def _figure(led):
+    import numpy as np
+
+    from fwnav._figures import plot_power_cycle
+
+    names = [n for n in dict.fromkeys(_ELECTRICAL + _MECHANICAL)
+             if n in led.power_W and (n in _ELECTRICAL or np.any(led.power_W[n] != 0.0))]
+    groups = {"electromagnetic side": [n for n in _ELECTRICAL if n in names],
+              "mechanical side": [n for n in _MECHANICAL if n in names]}
+    return plot_power_cycle(led.time_s, {n: led.power_W[n] for n in names}, groups,
+                            title=f"Bond Graph power flow, {led.current_rms_A * 1e3:.3g} mA rms at "
+                                  f"{led.frequency_Hz:.5g} Hz")
+
+
 def run(args) -> int:
+    from emfield.inductance import inductance_report
+    from fwnav._plausibility import check_current, check_motion, check_voltage
     from resonator.power import power_ledger
 
-    device, model = build_model(args)
+    out_json = check_output(args.json, "--json", (".json",), input_paths(args))
+    plot = check_output(args.plot, "--plot", FIGURE_SUFFIXES, input_paths(args))
+    progress = progress_of(args)
+    device, model = build_model(args, progress)
+    if args.current_rms is not None:
+        check_current(device, model, args.current_rms)
+    else:
+        check_voltage(device, model, args.voltage_rms)
     f = args.frequency
     if f is None:
         f = model.natural_frequency_Hz * math.sqrt(max(0.0, 1.0 - 0.5 / model.quality_factor ** 2))
     if not (math.isfinite(f) and f > 0):
         raise InputError(f"--frequency expected a frequency > 0 Hz, got {f}")
-    led = power_ledger(model, args.current_rms, f, tight=args.tight)
+    kwargs = {} if args.steps_per_period is None else {"steps_per_period": args.steps_per_period}
+    with progress.step("power ledger"), cli_advice():
+        led = power_ledger(model, args.current_rms, f, tight=args.tight, voltage_rms_V=args.voltage_rms, **kwargs)
+    check_motion(device, model, led.amplitude_m, led.current_rms_A, f)
     print(led.table())
-    from emfield.inductance import inductance_report
-
     print("coil: " + inductance_report(device.coil, model.resistance_ohm, f).summary()
           + ("" if device.coil.inductance_H is None else f" (model uses the declared {model.inductance_H:g} H)"))
-    if args.json:
-        print(f"wrote {led.to_json(args.json)}")
-    if args.plot:
-        print(f"wrote {led.plot(args.plot)}")
+    if out_json is not None:
+        print(f"wrote {write_text('--json', out_json, json.dumps(led.to_dict(), indent=2) + chr(10))}")
+    if plot is not None:
+        print(f"wrote {write_figure('--plot', plot, _figure(led))}")
     return 0

@@ -15,6 +15,7 @@ import textwrap
 from pathlib import Path
 
 from fwnav.cli import REPORT_URL_HINT
+from fwnav.commands._common import add_device_argument, finish_parser
 
 EXAMPLE = "example: fwnav reproduce --out results/"
 
@@ -31,22 +32,18 @@ def register(sub) -> None:
         epilog=EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--device", metavar="FILE", type=Path, default=None,
-                   help="device TOML (default: the built-in paper prototype)")
+    add_device_argument(p, positional_alias=False)
     p.add_argument("--data", metavar="FILE", type=Path, nargs="+", default=None,
                    help="measured CSV file(s) to diagnose (default: the bundled synthetic example set)")
     p.add_argument("--out", metavar="DIR", type=Path, default=Path("results"),
                    help="output folder (default: results/)")
     p.add_argument("--cache-dir", metavar="DIR", type=Path, default=None,
                    help="k_em table cache folder (default: $FWNAV_CACHE or cache/)")
-    p.add_argument("--self-contained", action="store_true",
-                   help="also embed the figures in report.html (one file that works on its own)")
-    # Also accepted after the subcommand; SUPPRESS keeps `fwnav -q reproduce` working too.
-    p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
-                   help="print only the result line and errors")
-    p.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
-                   help="print every step as it starts and ends")
-    p.set_defaults(func=run)
+    p.add_argument("--figures-dir", metavar="DIR", type=Path, default=None,
+                   help="also write the figures as PNG files into this folder under --out (default: none; "
+                        "report.html embeds them either way)")
+    p.add_argument("--self-contained", action="store_true", help=argparse.SUPPRESS)  # the default now
+    finish_parser(p, run)
 
 
 def run(args) -> int:
@@ -58,11 +55,11 @@ def run(args) -> int:
     verbose = bool(getattr(args, "verbose", False)) and not quiet
     progress = Progress(quiet=quiet, verbose=verbose)
     config = ReproduceConfig(
-        device_path=args.device,
+        device_path=Path(args.device) if args.device else None,
         data_paths=tuple(args.data) if args.data else None,
         out_dir=args.out,
         cache_dir=args.cache_dir,
-        embed_figures=args.self_contained,
+        figures_dir=args.figures_dir,
     )
     progress.info(f"fwnav reproduce: device {args.device or 'paper prototype (built in)'}, "
                   f"data {', '.join(map(str, args.data)) if args.data else 'bundled example set'}, out {args.out}/")

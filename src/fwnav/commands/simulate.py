@@ -1,64 +1,126 @@
-"""`fwnav simulate`: one transient of the actuator + resonator, written as CSV."""
+"""`fwnav simulate`: one transient of the actuator + resonator, written as CSV or JSON."""
 
 from __future__ import annotations
 
+import argparse
+import json
 import logging
 import math
 
 from emfield.errors import InputError
-from fwnav.commands._common import add_device_argument, add_model_arguments, build_model, finish_parser
+from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text
+from fwnav.commands._common import (add_device_argument, add_model_arguments, build_model, cli_advice, finish_parser,
+                                    input_paths, positive_float, positive_int, progress_of)
 
 __all__ = ["register", "run"]
 
 log = logging.getLogger(__name__)
 
+OUT_SUFFIXES = (".csv", ".json")
+COLUMNS = ("time_s", "current_A", "voltage_V", "displacement_m")
+
 
 def register(sub) -> None:
+    from resonator.simulate import DEFAULT_RTOL, DEFAULT_STEPS_PER_PERIOD
+
     p = sub.add_parser(
         "simulate", help="transient simulation under a sinusoidal current or voltage",
         description="Integrate the Bond Graph model (current drive: U = R_b i + L di/dt + k_em z'; "
-                    "voltage drive: L di/dt = U - R_b i - k_em z').",
+                    "voltage drive: L di/dt = U - R_b i - k_em z'). --current-rms selects the current drive, "
+                    "--voltage-rms the voltage drive; give one.",
         epilog="example: fwnav simulate --current-rms 0.06 --frequency 267 --duration 0.1 --out sim.csv")
     add_device_argument(p)
-    p.add_argument("--current-rms", type=float, metavar="A",
-                   help="rms of the sinusoidal coil current, A (current drive)")
-    p.add_argument("--voltage-rms", type=float, metavar="V",
-                   help="rms of the sinusoidal coil voltage, V (voltage drive; default: the voltage the "
-                        "current drive needs at rest, R_b*I)")
-    p.add_argument("--frequency", type=float, required=True, metavar="F", help="drive frequency, Hz")
-    p.add_argument("--duration", type=float, required=True, metavar="T", help="simulated time, s")
-    p.add_argument("--drive", choices=("current", "voltage"), default="current")
+    drive = p.add_mutually_exclusive_group(required=True)
+    drive.add_argument("--current-rms", type=float, metavar="A",
+                       help="rms of the sinusoidal coil current, A (current drive; 0.06 = 60 mA)")
+    drive.add_argument("--voltage-rms", type=float, metavar="V",
+                       help="rms of the sinusoidal coil voltage, V (voltage drive)")
+    # Earlier versions chose the drive with --drive; still accepted when it agrees with the value given.
+    p.add_argument("--drive", choices=("current", "voltage"), default=None, help=argparse.SUPPRESS)
+    p.add_argument("--frequency", type=positive_float, required=True, metavar="F", help="drive frequency, Hz")
+    p.add_argument("--duration", type=positive_float, required=True, metavar="T", help="simulated time, s")
     add_model_arguments(p)
-    p.add_argument("--method", choices=("rk4", "dopri5"), default="rk4")
-    p.add_argument("--out", metavar="FILE.csv", help="write time_s,current_A,voltage_V,displacement_m")
-    p.add_argument("--plot", metavar="FILE.png", help="write a figure of z, i and U")
+    p.add_argument("--method", choices=("rk4", "dopri5"), default="rk4",
+                   help="fixed-step RK4 or adaptive Dormand-Prince 5(4) (default: %(default)s)")
+    p.add_argument("--steps-per-period", type=positive_int, metavar="N",
+                   help=f"rk4: steps per drive period (default: {DEFAULT_STEPS_PER_PERIOD})")
+    p.add_argument("--tol", type=positive_float, metavar="RTOL",
+                   help=f"dopri5: relative tolerance (default: {DEFAULT_RTOL:g})")
+    p.add_argument("--out", metavar="FILE.csv",
+                   help="write time_s,current_A,voltage_V,displacement_m as CSV (.csv) or JSON (.json)")
+    p.add_argument("--plot", metavar="FILE.png", help="write a figure of z, i and U (.png, .svg or .pdf)")
     finish_parser(p, run)
 
 
+def _figure(res):
+    from fwnav._figures import new_figure, styled
+
+    with styled():
+        fig, axes = new_figure(3, 1, height_in=6.4, sharex=True)
+        t_ms = res.time_s * 1e3
+        panels = ((res.displacement_m * 1e6, "displacement z [µm]"), (res.current_A * 1e3, "current i [mA]"),
+                  (res.voltage_V * 1e3, "voltage U [mV]"))
+        for k, (ax, (y, label)) in enumerate(zip(axes[:, 0], panels)):
+            ax.plot(t_ms, y, color=f"C{k}")
+            ax.set_ylabel(label)
+        axes[-1, 0].set_xlabel("time [ms]")
+        axes[0, 0].set_title(f"Transient ({res.method}, {res.drive_mode} drive)")
+    return fig
+
+
+def _text(res, fmt: str) -> str:
+    import numpy as np
+
+    data = np.column_stack([res.time_s, res.current_A, res.voltage_V, res.displacement_m])
+    if fmt == ".json":
+        return json.dumps({"method": res.method, "drive_mode": res.drive_mode, "message": res.message,
+                           **{c: data[:, k].tolist() for k, c in enumerate(COLUMNS)}}) + "\n"
+    lines = [",".join(COLUMNS)] + [",".join(f"{v:.10e}" for v in row) for row in data]
+    return "\n".join(lines) + "\n"
+
+
 def run(args) -> int:
+    from fwnav._plausibility import check_current, check_motion, check_voltage
     from resonator.drive import CurrentSine, VoltageSine
     from resonator.simulate import simulate
 
-    if not (math.isfinite(args.frequency) and args.frequency > 0):
+    out = check_output(args.out, "--out", OUT_SUFFIXES, input_paths(args))
+    plot = check_output(args.plot, "--plot", FIGURE_SUFFIXES, input_paths(args))
+    if not math.isfinite(args.frequency):
         raise InputError(f"--frequency expected a frequency > 0 Hz, got {args.frequency}")
-    _, model = build_model(args)
-    if args.drive == "current":
-        if args.current_rms is None:
-            raise InputError("--current-rms is required with --drive current")
+    given = "current" if args.current_rms is not None else "voltage"
+    if args.drive is not None and args.drive != given:
+        raise InputError(f"--drive {args.drive} contradicts --{given}-rms; give --{args.drive}-rms instead "
+                         f"(the drive follows from the value given)")
+    if args.steps_per_period is not None and args.method != "rk4":
+        raise InputError("--steps-per-period applies to --method rk4; dopri5 chooses its steps (see --tol)")
+    if args.tol is not None and args.method != "dopri5":
+        raise InputError("--tol applies to --method dopri5; rk4 has a fixed step (see --steps-per-period)")
+    progress = progress_of(args)
+    device, model = build_model(args, progress)
+    if args.current_rms is not None:
+        check_current(device, model, args.current_rms)
         drive = CurrentSine(args.current_rms, args.frequency)
     else:
-        if args.voltage_rms is None and args.current_rms is None:
-            raise InputError("--drive voltage needs --voltage-rms (or --current-rms to use R_b*I)")
-        volt = args.voltage_rms if args.voltage_rms is not None else args.current_rms * model.resistance_ohm
-        drive = VoltageSine(volt, args.frequency)
-    res = simulate(model, drive, args.duration, method=args.method)
-    log.info(res.message)
-    if args.out:
-        print(f"wrote {res.to_csv(args.out)}")
-    if args.plot:
-        print(f"wrote {res.plot(args.plot)}")
-    if not args.out:
-        z = res.displacement_m
-        print(f"{len(z)} samples; final-period amplitude {0.5 * (z[-len(z) // 10:].max() - z[-len(z) // 10:].min()):.4g} m; "
-              f"max |z| {abs(z).max():.4g} m (use --out FILE.csv for the time series)")
+        check_voltage(device, model, args.voltage_rms)
+        drive = VoltageSine(args.voltage_rms, args.frequency)
+    kwargs = {}
+    if args.steps_per_period is not None:
+        kwargs["steps_per_period"] = args.steps_per_period
+    if args.tol is not None:
+        kwargs["rtol"] = args.tol
+    with progress.step(f"simulate {args.duration:g} s ({args.method})"), cli_advice():
+        res = simulate(model, drive, args.duration, method=args.method, **kwargs)
+    log.info("%s", res.message)
+    z = res.displacement_m
+    tail = z[-max(len(z) // 10, 2):]
+    amplitude = 0.5 * float(tail.max() - tail.min())
+    check_motion(device, model, amplitude, args.current_rms, args.frequency)
+    if out is not None:
+        print(f"wrote {write_text('--out', out, _text(res, out.suffix.lower()))}")
+    if plot is not None:
+        print(f"wrote {write_figure('--plot', plot, _figure(res))}")
+    if out is None:
+        print(f"{len(z)} samples; amplitude over the last tenth of the run {amplitude:.4g} m; max |z| {abs(z).max():.4g} m "
+              f"(use --out FILE.csv for the time series)")
     return 0

@@ -21,7 +21,9 @@ from emfield import (
 from emfield.coupling import METHODS, SLIDING_RADII
 from emfield.errors import InputError
 from emfield.table import DEFAULT_POINTS, DEFAULT_QUADRATURE, DEFAULT_Z_RANGE_M
-from fwnav.commands._common import add_device_argument, finish_parser, one_line_errors
+from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text
+from fwnav.commands._common import (add_device_argument, add_verbosity_arguments, device_path, finish_parser,
+                                    one_line_errors, positive_int, progress_of)
 
 __all__ = ["register", "run", "build_report"]
 
@@ -32,36 +34,38 @@ def register(sub) -> None:
                        epilog="example: fwnav table build --plot kem.png")
     tsub = p.add_subparsers(dest="table_command", metavar="ACTION")
     tsub.required = True
+    add_verbosity_arguments(p)
     one_line_errors(p)
 
     b = tsub.add_parser("build", help="build (or load from the cache) the table of a device",
                         epilog="example: fwnav table build my_device.toml --plot kem.png --json kem.json")
     add_device_argument(b)
-    b.add_argument("--method", choices=METHODS, default="per_turn")
+    b.add_argument("--method", choices=METHODS, default="per_turn",
+                   help="coupling model: per-turn sum or the paper's sliding average (default: %(default)s)")
     b.add_argument("--sliding-radius", choices=SLIDING_RADII, default="inner",
                    help="R of the sliding average (paper: inner)")
     b.add_argument("--quadrature", type=int, default=DEFAULT_QUADRATURE,
-                   help="wire cross-section quadrature order (1 = filament; default %(default)s)")
+                   help="wire cross-section quadrature order (1 = filament; default: %(default)s)")
     b.add_argument("--z-range", type=float, nargs=2, metavar=("ZMIN", "ZMAX"), default=DEFAULT_Z_RANGE_M,
-                   help="range of s in metres (default %(default)s)")
-    b.add_argument("--points", type=int, default=DEFAULT_POINTS, help="grid points (default %(default)s)")
-    b.add_argument("--plot", metavar="FILE.png", help="write a k_em(s) figure")
-    b.add_argument("--json", metavar="FILE", help="write the printed numbers and the path as JSON")
-    b.add_argument("--cache-dir", metavar="DIR", help="cache directory (default: $FWNAV_CACHE, <repo>/cache)")
+                   help="range of s in metres (default: %s .. %s)" % DEFAULT_Z_RANGE_M)
+    b.add_argument("--points", type=positive_int, default=DEFAULT_POINTS, help="grid points (default: %(default)s)")
+    b.add_argument("--plot", metavar="FILE.png", help="write a k_em(s) figure (.png, .svg or .pdf)")
+    b.add_argument("--json", metavar="FILE.json", help="write the printed numbers and the path as JSON")
+    b.add_argument("--cache-dir", metavar="DIR", help="cache directory (default: $FWNAV_CACHE, else <repo>/cache)")
     finish_parser(b, run)  # "-3e-3" is a value too
 
     s = tsub.add_parser("show", help="print the metadata and summary of a table file",
                         epilog="example: fwnav table show cache/kem_0123456789abcdef0123.h5")
-    s.add_argument("file", metavar="FILE")
-    s.add_argument("--json", metavar="FILE", help="write the summary as JSON")
+    s.add_argument("file", metavar="FILE", help="a table file (kem_*.h5)")
+    s.add_argument("--json", metavar="FILE.json", help="write the summary as JSON")
     finish_parser(s, run)
 
     li = tsub.add_parser("list", help="list the tables of the cache directory", epilog="example: fwnav table list")
-    li.add_argument("--cache-dir", metavar="DIR")
+    li.add_argument("--cache-dir", metavar="DIR", help="cache directory (default: $FWNAV_CACHE, else <repo>/cache)")
     finish_parser(li, run)
 
     c = tsub.add_parser("clear", help="remove the tables of the cache directory", epilog="example: fwnav table clear")
-    c.add_argument("--cache-dir", metavar="DIR")
+    c.add_argument("--cache-dir", metavar="DIR", help="cache directory (default: $FWNAV_CACHE, else <repo>/cache)")
     finish_parser(c, run)
 
 
@@ -91,8 +95,8 @@ def _print_report(rep: dict[str, Any]) -> None:
         print(f"k_em at rest (s = {rep['rest_offset_m'] * 1e3:.4g} mm) = {rep['kem_at_rest_N_per_A'] * 1e3:.6g} mN/A, "
               f"dk_em/ds = {rep['dkem_dz_at_rest_N_per_A_m']:.4g} N/(A m)")
     if "R_b_ohm" in rep:
-        print(f"R_b = {rep['R_b_ohm'] * 1e3:.4g} mOhm (from wire: {rep['R_b_computed_ohm'] * 1e3:.4g} mOhm true radius, "
-              f"{rep['R_b_paper_length_ohm'] * 1e3:.4g} mOhm with the paper's length)")
+        print(f"R_b = {rep['R_b_ohm'] * 1e3:.4g} mΩ (from wire: {rep['R_b_computed_ohm'] * 1e3:.4g} mΩ true radius, "
+              f"{rep['R_b_paper_length_ohm'] * 1e3:.4g} mΩ with the paper's length)")
     dev = [f"{rep[k] * 100:+.2f} % at {w}" for k, w in (("sliding_vs_per_turn_at_rest", "rest"),
                                                         ("sliding_vs_per_turn_at_peak", "peak"))
            if rep.get(k) is not None]
@@ -100,52 +104,38 @@ def _print_report(rep: dict[str, Any]) -> None:
         print("paper's sliding average (R = inner) vs per_turn: " + ", ".join(dev))
 
 
-def _write_json(path: str, data: dict[str, Any]) -> None:
-    try:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(json.dumps(data, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"--json {path}: cannot write ({exc})") from exc
+def _write_json(path, data: dict[str, Any]) -> None:
+    write_text("--json", path, json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 
-def _plot(path: str, table: KemTable, rest_offset_m: float | None) -> None:
-    import matplotlib
+def _plot(path, table: KemTable, rest_offset_m: float | None) -> None:
+    from fwnav._figures import plot_kem
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    ax.plot(table.z_m * 1e3, table.kem_N_per_A * 1e3, label=f"k_em ({table.meta.get('method')})")
-    if rest_offset_m is not None:
-        ax.axvline(rest_offset_m * 1e3, color="0.5", ls="--", lw=1, label="rest offset")
-    ax.set_xlabel("s = magnet centre - coil centre [mm]")
-    ax.set_ylabel("k_em [mN/A]")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    try:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120)
-    except OSError as exc:
-        raise InputError(f"--plot {path}: cannot write ({exc})") from exc
-    finally:
-        plt.close(fig)
+    label = f"k_em ({table.meta.get('method')})"
+    rest = rest_offset_m if rest_offset_m is not None else float("nan")
+    write_figure("--plot", path, plot_kem(table.z_m, {label: table.kem_N_per_A}, label, rest))
 
 
 def run(args) -> int:
     action = args.table_command
     if action == "build":
-        device = load_device(args.device).require("magnet", "coil")
-        table = get_table(device, method=args.method, quadrature=args.quadrature, z_range_m=tuple(args.z_range),
-                          points=args.points, cache_dir=args.cache_dir, sliding_radius=args.sliding_radius)
+        inputs = [device_path(args)]
+        plot = check_output(args.plot, "--plot", FIGURE_SUFFIXES, inputs)
+        out_json = check_output(args.json, "--json", (".json",), inputs)
+        device = load_device(device_path(args)).require("magnet", "coil")
+        with progress_of(args).step("k_em table"):
+            table = get_table(device, method=args.method, quadrature=args.quadrature,
+                              z_range_m=tuple(args.z_range), points=args.points, cache_dir=args.cache_dir,
+                              sliding_radius=args.sliding_radius)
         rep = build_report(table, device)
         _print_report(rep)
-        if args.plot:
-            _plot(args.plot, table, rep.get("rest_offset_m"))
-        if args.json:
-            _write_json(args.json, rep)
+        if plot is not None:
+            _plot(plot, table, rep.get("rest_offset_m"))
+        if out_json is not None:
+            _write_json(out_json, rep)
         return 0
     if action == "show":
+        out_json = check_output(args.json, "--json", (".json",), [args.file])
         if not Path(args.file).is_file():
             raise InputError(f"{args.file}: no such table file")
         table = read_table_file(args.file)
@@ -156,8 +146,8 @@ def run(args) -> int:
         _print_report(rep)
         for key in ("geometry_json", "magpylib_version", "created_utc", "schema_version", "identity"):
             print(f"{key}: {table.meta.get(key)}")
-        if args.json:
-            _write_json(args.json, {**rep, "meta": table.meta})
+        if out_json is not None:
+            _write_json(out_json, {**rep, "meta": table.meta})
         return 0
     if action == "list":
         d = resolve_cache_dir(args.cache_dir)
