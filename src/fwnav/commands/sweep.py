@@ -218,10 +218,11 @@ def run(args) -> int:
               f"{jmp.frequency_to_Hz:.2f} Hz, {jmp.amplitude_from_m:.3e} -> {jmp.amplitude_to_m:.3e} m")
     n_bad = int(np.count_nonzero(~res.converged))
     if n_bad:
-        advice = ("raise --max-cycles or --tol" if args.method == "time"
+        advice = ("raise --max-cycles (or loosen --tol)" if args.method == "time"
                   else "try --method time, a finer grid, or a smaller drive")
-        log.warning("warning: %d of %d points did not converge and are written as NaN (%s): %s",
-                    n_bad, res.converged.size, advice, res.message)
+        log.warning("warning: %d of %d points did not converge and are written as NaN; %s",
+                    n_bad, res.converged.size, advice)
+        log.debug("%s", res.message)
     else:
         log.info("%s", res.message)
     if out is not None:

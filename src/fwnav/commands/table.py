@@ -43,7 +43,7 @@ def register(sub) -> None:
     b.add_argument("--method", choices=METHODS, default="per_turn",
                    help="coupling model: per-turn sum or the paper's sliding average (default: %(default)s)")
     b.add_argument("--sliding-radius", choices=SLIDING_RADII, default="inner",
-                   help="R of the sliding average (paper: inner)")
+                   help="R of the sliding average (the paper's: inner; default: %(default)s)")
     b.add_argument("--quadrature", type=int, default=DEFAULT_QUADRATURE,
                    help="wire cross-section quadrature order (1 = filament; default: %(default)s)")
     b.add_argument("--z-range", type=float, nargs=2, metavar=("ZMIN", "ZMAX"), default=DEFAULT_Z_RANGE_M,
