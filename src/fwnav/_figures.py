@@ -42,8 +42,8 @@ __all__ = [
     "plot_power_bars",
 ]
 
-DPI = 110
-FIG_WIDTH_IN = 7.6  # ~840 px at DPI: fits the page column on a laptop screen
+DPI = 150  # sharp on high-density screens; the page scales the images to its column
+FIG_WIDTH_IN = 7.6
 UNIT_PATTERN = re.compile(r"\[[^\[\]]+\]\s*$")
 # Colour-blind-safe palette (Okabe-Ito without its yellow, too pale on white), shared by every figure.
 COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#999999")
@@ -362,7 +362,7 @@ def plot_power_cycle(
             ax.axhline(0.0, color="0.5", lw=0.7)
             ax.set_title(panel)
             ax.set_ylabel("power [µW]")
-            ax.legend(loc="upper right", ncols=2)
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)  # beside, not over, the data
         axes[-1, 0].set_xlabel("time in the cycle [ms]")
         if title:
             fig.suptitle(title)

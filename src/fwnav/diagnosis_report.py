@@ -3,26 +3,27 @@
 Files (PNG under ``figures/``):
 
 * ``levels.png`` — measured sweeps (dots: up ●, down ○) against the linear baseline (blue) and
-  the selected extension (red), one panel per drive level: the paper's Fig. 10, generalised;
+  the selected extension (orange), one panel per drive level: the paper's Fig. 10, generalised;
 * ``residuals.png`` — residuals of both models in noise units per level;
 * ``features.png`` — backbone (peak frequency vs peak amplitude) and linearity (peak amplitude vs
   drive), measured against both models;
 * ``ringdown.png`` / ``static.png`` when those data are present;
-* ``index.html`` — the cause, the gain, the discrepancy sentences, the candidate table and the
-  figures (relative links, no external resources).
+* ``index.html`` — laid out by ``templates/diagnosis.html.j2``: the cause, the held-out error
+  ratio, the discrepancy sentences, the candidate table and the figures (relative links, no
+  external resources).
 
 Figures go through :func:`fwnav._figures.save_figure` (every axis has a label with its unit).
 """
 
 from __future__ import annotations
 
-import html
 import math
 from pathlib import Path
 
 import numpy as np
 
 from fwnav._figures import COLORS, new_figure, save_figure, styled
+from fwnav._words import FEATURE_LABELS, diagnosis_words, discrepancy_words, effect_words, param_label
 from resonator.hb import sweep_hb
 
 __all__ = ["write_report", "write_figures"]
@@ -49,7 +50,8 @@ def _fig_levels(d, out: Path):
     ncols = 2 if n > 1 else 1
     nrows = int(math.ceil(n / ncols))
     with styled():
-        fig, axes = new_figure(nrows, ncols, height_in=2.6 * nrows)
+        fig, axes = new_figure(nrows, ncols, height_in=2.6 * nrows + 0.5)
+        handles = {}
         for lv in range(n):
             ax = axes[lv // ncols, lv % ncols]
             for i, b in enumerate(prob.sweeps):
@@ -57,24 +59,31 @@ def _fig_levels(d, out: Path):
                     continue
                 f = b.frequency_Hz[b.valid]
                 mk = "o" if b.direction == "up" else "s"
-                ax.plot(f, b.amplitude_m * 1e6, mk, ms=3.2, mfc=_MEAS if b.direction == "up" else "none",
-                        mec=_MEAS, ls="none", label=f"measured {b.direction}")
-                ls = "-" if b.direction == "up" else "--"
-                fb, ab = _curve(base.space, base.fit.theta, b)
-                ax.plot(fb, ab, ls, color=_BASE, lw=1.2, label=f"linear {b.direction}")
+                h = ax.plot(f, b.amplitude_m * 1e6, mk, ms=3.2, mfc=_MEAS if b.direction == "up" else "none",
+                            mec=_MEAS, ls="none", zorder=3)
+                handles.setdefault(f"measured {b.direction}", h[0])
+                # The linear model has one branch: its up and down curves coincide, so it is drawn once.
+                if b.direction == "up" or not any(o.level == lv and o.direction == "up" for o in prob.sweeps):
+                    fb, ab = _curve(base.space, base.fit.theta, b)
+                    h = ax.plot(fb, ab, "-", color=_BASE, lw=1.2)
+                    handles.setdefault("linear model (up = down)", h[0])
                 if sel.effects:
                     fe, ae = _curve(sel.space, sel.fit.theta, b)
-                    ax.plot(fe, ae, ls, color=_EXT, lw=1.2, label=f"extended {b.direction}")
+                    # Down dashed and wider underneath: visible where it coincides with the up branch.
+                    up = b.direction == "up"
+                    h = ax.plot(fe, ae, "-" if up else "--", color=_EXT, lw=1.2 if up else 2.2,
+                                alpha=1.0 if up else 0.6, zorder=2 if up else 1)
+                    handles.setdefault(f"extended {b.direction}", h[0])
             ax.set_title(st.level_labels[lv])
             ax.set_xlabel("frequency [Hz]")
             ax.set_ylabel("amplitude [µm]")
-            if lv == 0:
-                ax.legend(loc="upper left", fontsize=7)
         for k in range(n, nrows * ncols):
             axes[k // ncols, k % ncols].set_visible(False)
+        # Legend outside the panels: never over the data.
+        fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncols=3, fontsize=8)
         name = "+".join(d.selected) or "nothing selected"
         return save_figure(fig, out, "levels", f"Measured sweeps vs the linear model (blue) and the selected "
-                           f"extension ({name}, red), per drive level", subdir="figures")
+                           f"extension ({name}, orange; down sweeps dashed), per drive level", subdir="figures")
 
 
 def _fig_residuals(d, out: Path):
@@ -121,7 +130,10 @@ def _fig_features(d, out: Path):
         rows.append((st.level_drives[lv], fm, am * 1e6, fb, ab, fe, ae))
     r = np.array(rows)
     lab = d.levels[0] if d.levels else ""
-    unit = "A" if "mA" in lab else ("N" if "mN" in lab else "m/s²")
+    # The page states currents as rms mA: so does this axis (the fit works with the peak in SI).
+    unit, scale = ("mA rms", 1e3 / math.sqrt(2.0)) if "mA" in lab else (("N peak", 1.0) if "mN" in lab
+                                                                          else ("m/s² peak", 1.0))
+    r[:, 0] *= scale
     with styled():
         fig, axes = new_figure(1, 2, height_in=3.0)
         ax = axes[0, 0]
@@ -132,18 +144,31 @@ def _fig_features(d, out: Path):
         ax.set_xlabel("peak amplitude [µm]")
         ax.set_ylabel("peak frequency [Hz]")
         ax.set_title("backbone")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper left")
         ax = axes[0, 1]
         ax.loglog(r[:, 0], r[:, 2], "o", color=_MEAS, label="measured")
         ax.loglog(r[:, 0], r[:, 4], "-", color=_BASE, label="linear model")
         if sel.effects:
             ax.loglog(r[:, 0], r[:, 6], "-", color=_EXT, label="extended")
-        ax.set_xlabel(f"drive (peak) [{unit}]")
+        ax.set_xlabel(f"drive [{unit}]")
         ax.set_ylabel("peak amplitude [µm]")
         ax.set_title("linearity")
-        ax.legend(fontsize=7)
+        _plain_log_ticks(ax)
+        ax.legend(fontsize=7, loc="upper left")
         return save_figure(fig, out, "features", "Discrepancy features: resonance frequency against amplitude "
                            "(backbone) and peak amplitude against drive (linearity)", subdir="figures")
+
+
+def _plain_log_ticks(ax, which: str = "xy") -> None:
+    """Log axes with a few plain-number labels: matplotlib's minor labels overlap on short decades."""
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+
+    for axis in [a for name, a in (("x", ax.xaxis), ("y", ax.yaxis)) if name in which]:
+        axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+        fmt = ScalarFormatter()
+        fmt.set_scientific(False)
+        axis.set_major_formatter(fmt)
+        axis.set_minor_formatter(NullFormatter())
 
 
 def _fig_ringdown(d, out: Path):
@@ -165,7 +190,8 @@ def _fig_ringdown(d, out: Path):
                 ax.semilogy(rd.t_s * 1e3, np.abs(pred) * 1e6, "-", color=col, label=lab)
         ax.set_xlabel("time [ms]")
         ax.set_ylabel("|extremum| [µm]")
-        ax.legend(fontsize=7)
+        _plain_log_ticks(ax, "y")
+        ax.legend(fontsize=7, loc="upper right")
         return save_figure(fig, out, "ringdown", "Ring-down envelope (half-cycle extrema), measured vs models",
                            subdir="figures")
 
@@ -210,45 +236,57 @@ def write_figures(d, out: Path) -> list:
     return figs
 
 
+def _number(value: float, unit: str = "") -> tuple[str, str]:
+    """(text, unit) in the page's format: SI values shown in the display unit of fwnav.report."""
+    from fwnav.report import format_number
+
+    scale = {"kg": (1e6, "mg"), "m": (1e6, "µm"), "N": (1e6, "µN"), "N/A": (1e3, "mN/A")}.get(unit, (1.0, unit))
+    return format_number(float(value) * scale[0]), scale[1]
+
+
+def page_data(d) -> dict:
+    """What the diagnosis page shows, as plain data for ``templates/diagnosis.html.j2``."""
+    params = []
+    for name, v in d.selected_candidate.params.items():
+        _, label = param_label(name)
+        text, unit = _number(v["value"], str(v.get("unit", "")))
+        unc = v.get("uncertainty")
+        if unc is None or not np.isfinite(float(unc)):
+            unc_text = ""
+        elif float(unc) == 0.0:
+            unc_text = "fixed at the device's value"
+        else:
+            unc_text = " ".join(_number(unc, str(v.get("unit", "")))).strip()
+        params.append({"label": label, "value": text, "unit": unit, "uncertainty": unc_text})
+    candidates = []
+    for c in (d.baseline,) + tuple(d.candidates):
+        ratio = d.baseline.heldout_rms_error_m / c.heldout_rms_error_m if c.heldout_rms_error_m > 0 else 1.0
+        candidates.append({"label": effect_words(c.labels) or "linear baseline", "n_params": c.n_params,
+                           "bic": f"{c.bic:.1f}", "heldout_um": f"{c.heldout_rms_error_m * 1e6:.3g}",
+                           "ratio": f"{ratio:.3g}",
+                           "selected": tuple(c.labels) == tuple(d.selected) and bool(c.effects or not d.selected)})
+    return {
+        "selected": effect_words(d.selected) if d.selected else "nothing — the linear model is adequate",
+        "error_ratio": f"{d.gain:.3g}",
+        "cause": diagnosis_words(d.cause),
+        "ambiguous": (f"{effect_words(d.ambiguous_with)} — {d.separating_measurement}" if d.ambiguous_with else ""),
+        "params": params,
+        "levels": [{"label": lv, "ratio": f"{g:.3g}"} for lv, g in zip(d.levels, d.gain_per_level)],
+        "discrepancies": [{"label": FEATURE_LABELS.get(str(x.get("feature")), str(x.get("feature", ""))),
+                           "significant": bool(x.get("significant")), "words": discrepancy_words(x)}
+                          for x in d.discrepancies],
+        "candidates": candidates,
+        "warnings": list(d.warnings),
+    }
+
+
 def write_report(d, out: Path) -> Path:
     """Write the figures and ``index.html`` of a :class:`resonator.diagnosis.diagnose.Diagnosis` into ``out``."""
+    from fwnav.report import template_environment
+
     out = Path(out)
-    figs = write_figures(d, out)
-    e = html.escape
-    rows = []
-    for c in (d.baseline,) + tuple(d.candidates):
-        g = d.baseline.heldout_rms_error_m / c.heldout_rms_error_m if c.heldout_rms_error_m > 0 else 1.0
-        mark = " ★" if tuple(c.labels) == tuple(d.selected) and (c.effects or not d.selected) else ""
-        rows.append(f"<tr><td>{e(' + '.join(c.labels) or 'linear baseline')}{mark}</td><td>{c.n_params}</td>"
-                    f"<td>{c.bic:.1f}</td><td>{c.heldout_rms_error_m * 1e6:.3g}</td><td>{g:.3g}</td></tr>")
-    params = "".join(f"<li>{e(k)} = {v['value']:.4g} ± {v['uncertainty']:.2g} {e(v.get('unit', ''))}</li>"
-                     for k, v in d.selected_candidate.params.items())
-    disc = "".join(f"<li{' class=sig' if x.get('significant') else ''}>{e(str(x.get('text', '')))}</li>"
-                   for x in d.discrepancies)
-    levels = "".join(f"<li>{e(lv)}: gain {g:.3g}</li>" for lv, g in zip(d.levels, d.gain_per_level))
-    figures = "".join(f"<figure><a href='{e(f.file)}'><img src='{e(f.file)}' alt='{e(f.name)}' "
-                      f"style='max-width:100%'></a><figcaption>{e(f.caption)}</figcaption></figure>" for f in figs)
-    warn = "".join(f"<li>{e(w)}</li>" for w in d.warnings)
-    amb = (f"<p><b>Ambiguous with:</b> {e(', '.join(d.ambiguous_with))} — {e(d.separating_measurement)}</p>"
-           if d.ambiguous_with else "")
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>fwnav diagnosis</title>
-<style>body{{font-family:sans-serif;max-width:60em;margin:1em auto;padding:0 1em;line-height:1.4}}
-table{{border-collapse:collapse}}td,th{{border:1px solid #bbb;padding:2px 8px;text-align:right}}
-td:first-child{{text-align:left}}li.sig{{font-weight:bold}}figure{{margin:1em 0}}</style></head><body>
-<h1>Diagnosis of the measured data</h1>
-<p><b>Selected:</b> {e(', '.join(d.selected) or 'nothing — the linear model is adequate')}.
-<b>Gain</b> (held-out rms error, linear / selected): {d.gain:.3g}.</p>
-<p><b>Cause:</b> {e(d.cause)}</p>{amb}
-<h2>Parameters of the selected model</h2><ul>{params}</ul>
-<h2>Gain per drive level</h2><ul>{levels}</ul>
-<h2>What the linear model gets wrong</h2><ul>{disc}</ul>
-<h2>Candidates</h2><table><tr><th>effects</th><th>parameters</th><th>BIC</th><th>held-out rms [µm]</th>
-<th>gain</th></tr>{''.join(rows)}</table>
-<h2>Figures</h2>{figures}
-<h2>Data warnings</h2><ul>{warn or '<li>none</li>'}</ul>
-</body></html>
-"""
+    data = page_data(d)
+    data["figures"] = [{"file": f.file, "name": f.name, "caption": f.caption} for f in write_figures(d, out)]
     path = out / "index.html"
-    path.write_text(page, encoding="utf-8")
+    path.write_text(template_environment().get_template("diagnosis.html.j2").render(**data), encoding="utf-8")
     return path

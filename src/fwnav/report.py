@@ -5,10 +5,11 @@ whose content is built from :class:`Quantity` (a number with its unit and source
 (a named result in words), :class:`Table`, paragraphs (sequences of str / Quantity / Text) and
 figures. This module renders that document:
 
-* ``report.html`` — one self-contained page: inline CSS, no script, no external font or URL;
-  figures are PNG files next to it (``figures/``), linked by relative paths, so the folder works
-  offline (or, with ``embed_figures``, inside the page as data URIs: one file that works alone); every number is emitted as ``<span class="q" data-key="KEY">TEXT</span>`` followed by
-  its unit and a source badge (P = paper, C = computed, M = measured);
+* ``report.html`` — one self-contained page laid out by ``templates/report.html.j2`` (Jinja2;
+  this module only hands it data, :func:`page_data`): inline CSS, no script, no external font or
+  URL, the figures embedded as data URIs (``figures_dir`` also keeps them as PNG files). Every
+  number is emitted as ``<span class="q" data-key="KEY">TEXT</span>`` followed by its unit and a
+  source badge (P paper, D derived from the paper's values, C computed, M measured, A assumed);
 * ``summary.json`` — every quantity and text item on the page under the same keys (display value,
   unit, the exact text shown, SI value and unit, source, label), the section status, figures,
   timings and provenance;
@@ -18,7 +19,6 @@ figures. This module renders that document:
 from __future__ import annotations
 
 import base64
-import html
 import json
 import math
 from dataclasses import dataclass, field
@@ -43,22 +43,28 @@ __all__ = [
     "format_number",
     "parse_number",
     "render_html",
+    "page_data",
+    "template_environment",
     "plain_text",
     "summary_dict",
     "write_report",
     "SUMMARY_SCHEMA_VERSION",
 ]
 
-SUMMARY_SCHEMA_VERSION = 1
+SUMMARY_SCHEMA_VERSION = 2
+TEMPLATE = "report.html.j2"
 SOURCES = {
-    "paper": ("P", "value from the paper (Bontemps et al.)"),
+    "paper": ("P", "stated in the paper (Bontemps et al.)"),
+    "derived": ("D", "derived from the paper's stated values (not printed in the paper)"),
     "computed": ("C", "computed by fwnav in this run"),
     "measured": ("M", "from the measurement set (data files)"),
+    "assumed": ("A", "assumed: neither in the paper nor measured; the results depend on it"),
 }
 # Display unit -> (SI unit, factor): value_SI = value_display * factor.
 DISPLAY_UNITS: dict[str, tuple[str, float]] = {
     "": ("1", 1.0),
-    "×": ("1", 1.0),  # a ratio (gain)
+    "×": ("1", 1.0),  # a ratio
+    "σ": ("1", 1.0),  # in units of the noise
     "%": ("1", 1e-2),
     "m": ("m", 1.0),
     "mm": ("m", 1e-3),
@@ -356,12 +362,13 @@ def _block_items(block) -> Iterator[Quantity | Text]:
 
 @dataclass(frozen=True)
 class Document:
-    """The whole page: title, lead paragraph, sections, provenance (plain strings)."""
+    """The whole page: title, lead paragraph, sections, provenance (plain strings), warnings for the reader."""
 
     title: str
     lead: tuple[Fragment, ...]
     sections: tuple[Section, ...]
     provenance: dict = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     def items(self) -> list[Quantity | Text]:
         """Every Quantity and Text of the page; a key used twice must carry the same content."""
@@ -393,73 +400,62 @@ class ReportFiles:
 # rendering
 # ------------------------------------------------------------------------------------------
 
-_CSS = """
-:root { --ink:#1d2329; --muted:#5b6570; --rule:#d8dde2; --bg:#ffffff; --panel:#f5f7f9;
-        --paper:#0a5fa8; --computed:#0b7a4b; --measured:#b05300; --warn:#8a1c1c; }
-* { box-sizing: border-box; }
-body { margin:0; background:var(--bg); color:var(--ink);
-       font: 15px/1.5 system-ui, -apple-system, "Segoe UI", Roboto, "Helvetica Neue", Arial, sans-serif; }
-main { max-width: 980px; margin: 0 auto; padding: 1.2rem 1.4rem 3rem; }
-h1 { font-size: 1.55rem; margin: 0.4rem 0 0.2rem; }
-h2 { font-size: 1.2rem; margin: 2.2rem 0 0.6rem; padding-top: 0.6rem; border-top: 2px solid var(--rule); }
-p { margin: 0.5rem 0; }
-.sub { color: var(--muted); margin: 0 0 1rem; }
-nav { background: var(--panel); border-radius: 6px; padding: 0.5rem 0.9rem; margin: 0.8rem 0; font-size: 0.92rem; }
-nav ol { margin: 0.2rem 0; padding-left: 1.3rem; columns: 2; }
-nav a { color: var(--paper); text-decoration: none; }
-.status { font-size: 0.78rem; padding: 0 0.35rem; border-radius: 3px; margin-left: 0.3rem; }
-.status-ok { background: #e3f3ea; color: var(--computed); }
-.status-missing, .status-failed { background: #f8e1e1; color: var(--warn); }
-.missing { border-left: 4px solid var(--warn); background: #fbeeee; padding: 0.6rem 0.9rem; }
-table { border-collapse: collapse; margin: 0.4rem 0 1rem; font-size: 0.92rem; width: 100%; }
-caption { text-align: left; color: var(--muted); padding-bottom: 0.3rem; caption-side: top; }
-th, td { border-bottom: 1px solid var(--rule); padding: 0.28rem 0.5rem; text-align: left; vertical-align: top; }
-th { background: var(--panel); font-weight: 600; }
-td.num { white-space: nowrap; }
-.q { font-variant-numeric: tabular-nums; font-weight: 600; }
-.u { color: var(--muted); }
-.src { font-size: 0.68rem; font-weight: 700; vertical-align: super; margin-left: 0.12rem; }
-.src-paper { color: var(--paper); } .src-computed { color: var(--computed); } .src-measured { color: var(--measured); }
-.t { }
-td .t { font-weight: normal; } p .t { font-weight: 600; }
-figure { margin: 0.8rem 0 1.4rem; }
-figure img { max-width: 100%; height: auto; border: 1px solid var(--rule); border-radius: 4px; }
-figcaption { color: var(--muted); font-size: 0.9rem; margin-top: 0.25rem; }
-.legend { font-size: 0.88rem; color: var(--muted); }
-.lead { background: var(--panel); border-radius: 6px; padding: 0.7rem 1rem; }
-dl.prov { display: grid; grid-template-columns: max-content 1fr; gap: 0.15rem 1rem; font-size: 0.9rem; }
-dl.prov dt { color: var(--muted); } dl.prov dd { margin: 0; font-family: ui-monospace, Menlo, Consolas, monospace; }
-"""
+def _fragment_data(f) -> dict[str, Any]:
+    """One fragment or table cell as plain data for the template."""
+    if f is None:
+        return {"kind": "empty"}
+    if isinstance(f, Quantity):
+        letter, meaning = SOURCES[f.source]
+        return {"kind": "quantity", "key": f.key, "text": f.text, "unit": f.unit, "source": f.source,
+                "letter": letter, "meaning": meaning,
+                "title": f"{f.label} ({meaning}){': ' + f.note if f.note else ''}"}
+    if isinstance(f, Range):
+        return {"kind": "range", "lo": _fragment_data(f.lo), "hi": _fragment_data(f.hi)}
+    if isinstance(f, Text):
+        letter, meaning = SOURCES[f.source]
+        return {"kind": "text", "key": f.key, "text": f.text, "source": f.source, "badge": f.badge,
+                "letter": letter, "meaning": meaning, "title": f"{f.label} ({meaning})"}
+    return {"kind": "str", "text": str(f)}
 
 
-def _esc(text: str) -> str:
-    return html.escape(str(text), quote=True)
+def _figure_src(record: FigureRecord, base: Path | None) -> str:
+    if base is None:
+        return record.file
+    return "data:image/png;base64," + base64.b64encode((base / record.file).read_bytes()).decode("ascii")
 
 
-def _render_quantity(q: Quantity) -> str:
-    letter, meaning = SOURCES[q.source]
-    title = _esc(f"{q.label} ({q.source}){': ' + q.note if q.note else ''}")
-    unit = f"&nbsp;<span class=\"u\">{_esc(q.unit)}</span>" if q.unit else ""
-    return (f"<span class=\"q\" data-key=\"{_esc(q.key)}\" title=\"{title}\">{_esc(q.text)}</span>{unit}"
-            f"<sup class=\"src src-{q.source}\" title=\"{_esc(meaning)}\">{letter}</sup>")
+def _block_data(block, base: Path | None) -> dict[str, Any]:
+    if isinstance(block, Table):
+        return {"kind": "table", "key": block.key, "caption": [_fragment_data(f) for f in block.caption],
+                "columns": list(block.columns), "rows": [[_fragment_data(c) for c in row] for row in block.rows]}
+    if isinstance(block, FigureBlock):
+        r = block.record
+        return {"kind": "figure", "name": r.name, "src": _figure_src(r, base), "width": r.width_px,
+                "height": r.height_px, "alt": r.caption, "caption": [_fragment_data(f) for f in block.caption]}
+    return {"kind": "paragraph", "fragments": [_fragment_data(f) for f in block]}
 
 
-def _render_text(t: Text) -> str:
-    badge = f"<sup class=\"src src-{t.source}\">{SOURCES[t.source][0]}</sup>" if t.badge else ""
-    return (f"<span class=\"t\" data-key=\"{_esc(t.key)}\" title=\"{_esc(t.label)} ({t.source})\">"
-            f"{_esc(t.text)}</span>{badge}")
+def page_data(doc: Document, embed_from: str | Path | None = None) -> dict[str, Any]:
+    """The document as the plain data the template lays out (documented at the top of the template)."""
+    base = Path(embed_from) if embed_from is not None else None
+    doc.items()  # raises on a key used for two different numbers
+    return {
+        "title": doc.title,
+        "sub": " · ".join(f"{k}: {v}" for k, v in doc.provenance.items() if k in ("device", "generated_utc", "fwnav")),
+        "lead": [_fragment_data(f) for f in doc.lead],
+        "warnings": list(doc.warnings),
+        "sources": [{"name": n, "letter": letter, "meaning": meaning} for n, (letter, meaning) in SOURCES.items()],
+        "sections": [{"key": s.key, "title": s.title, "status": s.status, "message": s.message,
+                      "blocks": [_block_data(b, base) for b in s.blocks]} for s in doc.sections],
+    }
 
 
-def _render_fragments(fragments: Sequence[Fragment]) -> str:
-    out = []
-    for f in fragments:
-        if isinstance(f, Quantity):
-            out.append(_render_quantity(f))
-        elif isinstance(f, Text):
-            out.append(_render_text(f))
-        else:
-            out.append(_esc(f))
-    return "".join(out)
+def template_environment():
+    """The Jinja2 environment of fwnav's pages (``fwnav/templates``; HTML autoescaped)."""
+    import jinja2
+
+    return jinja2.Environment(loader=jinja2.PackageLoader("fwnav", "templates"), autoescape=True,
+                              trim_blocks=True, lstrip_blocks=True, undefined=jinja2.StrictUndefined)
 
 
 def plain_text(fragments: Sequence[Fragment]) -> str:
@@ -475,89 +471,18 @@ def plain_text(fragments: Sequence[Fragment]) -> str:
     return "".join(out)
 
 
-def _render_cell(cell: Cell) -> str:
-    if cell is None:
-        return "<td></td>"
-    if isinstance(cell, Quantity):
-        return f"<td class=\"num\">{_render_quantity(cell)}</td>"
-    if isinstance(cell, Range):
-        lo = cell.lo
-        hi = cell.hi
-        # One unit for both ends: render lo without its unit.
-        lo_html = (f"<span class=\"q\" data-key=\"{_esc(lo.key)}\" title=\"{_esc(lo.label)} ({lo.source})\">"
-                   f"{_esc(lo.text)}</span>")
-        return f"<td class=\"num\">[{lo_html} – {_render_quantity(hi)}]</td>"
-    if isinstance(cell, Text):
-        return f"<td>{_render_text(cell)}</td>"
-    return f"<td>{_esc(cell)}</td>"
-
-
-def _render_table(t: Table) -> str:
-    head = "".join(f"<th scope=\"col\">{_esc(c)}</th>" for c in t.columns)
-    body = "".join("<tr>" + "".join(_render_cell(c) for c in row) + "</tr>" for row in t.rows)
-    cap = f"<caption>{_render_fragments(t.caption)}</caption>" if t.caption else ""
-    return f"<table id=\"{_esc(t.key)}\">{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
-
-
-def _render_figure(b: FigureBlock, base: Path | None) -> str:
-    r = b.record
-    src = r.file
-    if base is not None:  # self-contained page: the PNG inline as a data URI
-        src = "data:image/png;base64," + base64.b64encode((base / r.file).read_bytes()).decode("ascii")
-    return (f"<figure id=\"fig-{_esc(r.name)}\"><img src=\"{_esc(src)}\" width=\"{r.width_px}\" "
-            f"height=\"{r.height_px}\" alt=\"{_esc(r.caption)}\">"
-            f"<figcaption>{_render_fragments(b.caption)}</figcaption></figure>")
-
-
-def _render_section(s: Section, base: Path | None) -> str:
-    parts = [f"<section id=\"{_esc(s.key)}\"><h2>{_esc(s.title)}"
-             f"<span class=\"status status-{_esc(s.status)}\">{_esc(s.status)}</span></h2>"]
-    if s.status != "ok":
-        parts.append(f"<p class=\"missing\">{_esc(s.message)}</p>")
-    for block in s.blocks:
-        if isinstance(block, Table):
-            parts.append(_render_table(block))
-        elif isinstance(block, FigureBlock):
-            parts.append(_render_figure(block, base))
-        else:
-            parts.append(f"<p>{_render_fragments(block)}</p>")
-    parts.append("</section>")
-    return "\n".join(parts)
-
-
 def render_html(doc: Document, embed_from: str | Path | None = None) -> str:
-    """The page as one HTML string (no script, no external resource).
+    """The page as one HTML string (templates/report.html.j2; no script, no external resource).
 
     Parameters
     ----------
     doc : Document
         The content.
     embed_from : str, Path or None
-        None: figures are linked by their relative paths. A folder: the figure files are read from
-        it and embedded as base64 data URIs (one file that works on its own).
+        A folder: the figure files are read from it and embedded as base64 data URIs (one file
+        that works on its own). None: figures are linked by their relative paths.
     """
-    base = Path(embed_from) if embed_from is not None else None
-    doc.items()  # raises on a key used for two different numbers
-    toc = "".join(
-        f"<li><a href=\"#{_esc(s.key)}\">{_esc(s.title)}</a>"
-        f"<span class=\"status status-{_esc(s.status)}\">{_esc(s.status)}</span></li>"
-        for s in doc.sections
-    )
-    legend = " · ".join(
-        f"<sup class=\"src src-{name}\">{letter}</sup> {_esc(meaning)}" for name, (letter, meaning) in SOURCES.items()
-    )
-    sub = _esc(" · ".join(f"{k}: {v}" for k, v in doc.provenance.items() if k in ("device", "generated_utc", "fwnav")))
-    body = "\n".join(_render_section(s, base) for s in doc.sections)
-    return (
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-        "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
-        f"<title>{_esc(doc.title)}</title><style>{_CSS}</style></head>\n<body><main>\n"
-        f"<h1>{_esc(doc.title)}</h1><p class=\"sub\">{sub}</p>\n"
-        f"<div class=\"lead\">{_render_fragments(doc.lead)}</div>\n"
-        f"<p class=\"legend\">Every number carries its unit and its source: {legend}. "
-        "Hover a number for its exact definition.</p>\n"
-        f"<nav><strong>Sections</strong><ol>{toc}</ol></nav>\n{body}\n</main></body></html>\n"
-    )
+    return template_environment().get_template(TEMPLATE).render(doc=page_data(doc, embed_from))
 
 
 def summary_dict(doc: Document, extra: dict | None = None, figures: Sequence[FigureRecord] | None = None) -> dict[str, Any]:

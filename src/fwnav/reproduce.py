@@ -43,6 +43,8 @@ import numpy as np
 from emfield.errors import InputError
 from fwnav import _figures as F
 from fwnav._outputs import check_output_folder, output_folder
+from fwnav._words import (FEATURE_LABELS, diagnosis_words, discrepancy_words, effect_words, param_label, slug,
+                          unicode_text)
 from fwnav.progress import Progress, StepRecord
 from fwnav.report import (
     Document,
@@ -234,9 +236,45 @@ def _is_builtin(device) -> bool:
     return str(device.source).startswith("<built-in")
 
 
+# Section V rows of resonator.paper: key, label, and where the paper column comes from. "derived": the
+# paper does not print the number; it follows from the values it does print.
+_S5_ROWS = {
+    "current I_rms": ("current_rms", "rms current I_rms", "paper"),
+    "frequency": ("frequency", "operating frequency", "derived"),
+    "R_b": ("R_b", "coil resistance R_b", "derived"),
+    "P_a": ("P_a", "input power P_a", "paper"),
+    "U_rms": ("U_rms", "rms voltage U_rms", "paper"),
+    "P_m = <F_e z'>": ("P_m", "mechanical power P_m = ⟨F_e ż⟩", "derived"),
+    "P_u (active <P_I + P_C>)": ("P_u_active", "useful power P_u, active ⟨P_I + P_C⟩", "paper"),
+    "P_u (rms of P_I + P_C)": ("P_u_rms", "useful power P_u, rms of P_I + P_C", "paper"),
+    "P_u (amplitude of P_I + P_C)": ("P_u_amplitude", "useful power P_u, amplitude of P_I + P_C", "paper"),
+    "P_u (reactive of I + C)": ("P_u_reactive", "useful power P_u, reactive power of I + C", "paper"),
+    "eta_e": ("eta_e", "electromagnetic efficiency η_e", "derived"),
+    "eta_t (active)": ("eta_t_active", "total efficiency η_t, active", "paper"),
+    "eta_t (rms reading)": ("eta_t_rms", "total efficiency η_t, rms reading", "paper"),
+    "Joule share of losses": ("joule_share", "Joule share of the losses", "paper"),
+    "mechanical share (active)": ("mechanical_share_active", "mechanical share, active", "paper"),
+    "mechanical share (rms reading)": ("mechanical_share_rms", "mechanical share, rms reading", "paper"),
+}
+
+
+def _s5_row(quantity_name: str) -> tuple[str, str, str]:
+    return _S5_ROWS.get(quantity_name, (slug(quantity_name), unicode_text(quantity_name), "paper"))
+
+
 # ------------------------------------------------------------------------------------------
 # 1. k_em tables
 # ------------------------------------------------------------------------------------------
+
+
+def _rest_quantity(dev) -> Quantity:
+    """The rest offset: the paper does not state it; every Section V power figure depends on it."""
+    rest = float(dev.mechanics.rest_offset_m) if dev.mechanics is not None else 0.0
+    if _is_builtin(dev):
+        return _q("device.rest_offset_mm", "rest offset s_rest (magnet centre − coil centre)", rest, "mm", "assumed",
+                  note="not stated in the paper; chosen where |k_em| peaks, as its constant-k_em model presumes")
+    return _q("device.rest_offset_mm", "rest offset s_rest (magnet centre − coil centre)", rest, "mm", "assumed",
+              note=f"from the device file {dev.source}")
 
 
 def _step_kem(ctx: _Context) -> Section:
@@ -295,8 +333,7 @@ def _step_kem(ctx: _Context) -> Section:
             _q(f"{k}.peak_at_mm", f"s of the extremum, {label}", float(s[j]), "mm", "computed"),
             *diff_quantities[radius],
         ))
-    rest_q = _q("device.rest_offset_mm", "rest offset s_rest (magnet centre − coil centre)", rest, "mm", "computed",
-                note=f"from the device file {dev.source}")
+    rest_q = _rest_quantity(dev)
     fig = F.plot_kem(s, curves, "per turn", rest)
     rec = F.save_figure(fig, ctx.out_dir, "kem", "k_em(s) per turn and the sliding average; differences below")
     d_inner = diff_quantities["inner"]
@@ -470,10 +507,10 @@ def _step_fig8(ctx: _Context) -> Section:
                                   marker_Hz=fig8.natural_frequency_Hz, marker_label="f1 = √(k/m)/2π")
     rec = F.save_figure(fig, ctx.out_dir, "fig8", "linear model: amplitude vs frequency for several currents")
     rows = tuple(
-        (_q(f"fig8.level{a}.current_mA", "rms drive current", float(i), "mA", "computed"),
-         _q(f"fig8.level{a}.peak_um", f"peak amplitude at {labels[a]}", float(sw.amplitude_m[a, up].max()), "µm",
+        (_q(f"fig8.level_{slug(labels[a])}.current_mA", "rms drive current", float(i), "mA", "computed"),
+         _q(f"fig8.level_{slug(labels[a])}.peak_um", f"peak amplitude at {labels[a]}", float(sw.amplitude_m[a, up].max()), "µm",
             "computed"),
-         _q(f"fig8.level{a}.peak_Hz", f"frequency of the peak at {labels[a]}", float(fig8.peak_frequency_Hz[a]), "Hz",
+         _q(f"fig8.level_{slug(labels[a])}.peak_Hz", f"frequency of the peak at {labels[a]}", float(fig8.peak_frequency_Hz[a]), "Hz",
             "computed", digits=5))
         for a, i in enumerate(sw.current_rms_A)
     )
@@ -501,10 +538,13 @@ def _step_fig10(ctx: _Context) -> Section:
     lin, duf = fig10.linear, fig10.duffing
     curves = []
     for res, name, color in ((lin, "linear", 0), (duf, "Duffing", 1)):
+        same = len(res.directions) == 2 and np.allclose(res.amplitude_m[0, 0], res.amplitude_m[0, 1], rtol=1e-3)
         for d, direction in enumerate(res.directions):
+            if same and d > 0:
+                continue  # one curve, not one hidden under the other
             curves.append({"frequency_Hz": res.frequency_Hz, "amplitude_m": res.amplitude_m[0, d],
-                           "label": f"{name}, {direction} sweep", "style": "-" if direction == "up" else "--",
-                           "color": color})
+                           "label": f"{name}, up and down sweeps (identical)" if same else f"{name}, {direction} sweep",
+                           "style": "-" if direction == "up" else "--", "color": color})
     jumps = [{"frequency_Hz": 0.5 * (j.frequency_from_Hz + j.frequency_to_Hz), "from_m": j.amplitude_from_m,
               "to_m": j.amplitude_to_m, "label": f"{j.sweep}-sweep jump"} for j in fig10.jumps]
     fig = F.plot_duffing_sweeps(curves, jumps)
@@ -533,8 +573,8 @@ def _step_fig10(ctx: _Context) -> Section:
          ", Duffing ",
          _q("fig10.duffing_peak_um", "peak amplitude of the Duffing model", float(duf.amplitude_m.max()), "µm",
             "computed"), "."),
-        FigureBlock(rec, ("Fig. 10 analog: linear model (blue) and Duffing model (orange), up sweeps solid, down "
-                          "sweeps dashed; the arrows mark the jumps. The linear up and down sweeps coincide.",)),
+        FigureBlock(rec, ("Fig. 10 analog: linear model (blue; its up and down sweeps coincide and are drawn once) "
+                          "and Duffing model (orange), up sweep solid, down sweep dashed; the arrows mark the jumps.",)),
     ]
     check = _hb_jumps(ctx, model.replace(cubic_stiffness_N_per_m3=paper.PAPER_CUBIC_STIFFNESS_N_PER_M3),
                       float(duf.current_rms_A[0]), np.asarray(duf.frequency_Hz))
@@ -591,14 +631,15 @@ def _step_efficiency(ctx: _Context) -> Section:
     paper, model, _, _, s5 = _paper_results(ctx)
     rows = []
     led = s5.ledger
-    for k, r in enumerate(s5.rows):
+    for r in s5.rows:
+        slug, label, paper_source = _s5_row(r.quantity)
+        k = f"efficiency.rows.{slug}"
         rows.append((
-            Text(f"efficiency.row{k}.quantity", "quantity", r.quantity, "computed"),
-            _s5_quantity(f"efficiency.row{k}.paper", f"{r.quantity}, paper", r.paper, r.unit, "paper", 0.0),
-            _s5_quantity(f"efficiency.row{k}.ours", f"{r.quantity}, ours", r.ours, r.unit, "computed",
-                         s5.ledger.power_source_W),
-            Text(f"efficiency.row{k}.definition", "definition", r.definition, "computed"),
-            Text(f"efficiency.row{k}.note", "why they differ", r.note, "computed") if r.note else None,
+            Text(f"{k}.quantity", "quantity", label, "computed"),
+            _s5_quantity(f"{k}.paper", f"{label}, paper", r.paper, r.unit, paper_source, 0.0),
+            _s5_quantity(f"{k}.ours", f"{label}, ours", r.ours, r.unit, "computed", s5.ledger.power_source_W),
+            Text(f"{k}.definition", "definition", unicode_text(r.definition), "computed"),
+            Text(f"{k}.note", "why they differ", unicode_text(r.note), "computed") if r.note else None,
         ))
     headline = (
         _q("efficiency.ours.P_a_uW", "input power P_a, ours", led.power_source_W, "µW", "computed"),
@@ -616,7 +657,9 @@ def _step_efficiency(ctx: _Context) -> Section:
          " (paper ", headline[1], "), η_e = ", headline[2], ", a Joule share of ", headline[3], " (paper ",
          headline[4], "). The paper's total efficiency ", headline[5],
          " uses a useful power \"P_u = P_I + P_C\" whose active (cycle-mean) value is zero in steady state; the "
-         "rows below show every reading of it next to the active-power definitions."),
+         "rows below show every reading of it next to the active-power definitions. Every power figure of this "
+         "section depends on the rest offset ", _rest_quantity(ctx.device),
+         ", which sets k_em at rest; the paper does not state it."),
         Table("efficiency-table", ("Section V: the paper's numbers and ours, with the definitions (ours: linear "
                                    "model, constant k_em at rest, time-domain steady state).",),
               ("quantity", "paper", "ours", "definition", "why they differ"), tuple(rows)),
@@ -641,7 +684,7 @@ def _step_efficiency(ctx: _Context) -> Section:
                                        best["kem_for_paper_P_u_N_per_A"], "mN/A", "computed"),
             " would give exactly the paper's P_u."))
     blocks.append(Table("efficiency-explanations", ("Why our numbers differ from the paper's.",), ("explanation",),
-                        tuple((Text(f"efficiency.explanation{k}", "explanation", text),)
+                        tuple((Text(f"efficiency.explanations.{k + 1}", "explanation", unicode_text(text)),)
                               for k, text in enumerate(s5.explanation))))
     blocks.append(("Energy closure of the ledger: ",
                    _q("efficiency.closure", "energy closure residual (tight DOPRI5 ledger)", led.closure_residual, "",
@@ -734,7 +777,7 @@ def _fig11_section(ctx: _Context, ledger, context: tuple) -> Section:
 # ------------------------------------------------------------------------------------------
 
 # Display unit for the SI units of fitted parameters and discrepancy features.
-_DISPLAY_OF_SI = {"kg": "mg", "m": "µm", "N": "µN", "s": "ms", "1": ""}
+_DISPLAY_OF_SI = {"kg": "mg", "m": "µm", "N": "µN", "s": "ms", "1": "", "N/A": "mN/A"}
 _DIAG_DATA_SOURCE = "measured"
 
 
@@ -746,21 +789,25 @@ def _q_ext(key: str, label: str, value: float, unit: str, source: str, digits: i
     return Quantity(key, label, float(value), unit, source, 3 if digits is None else digits)
 
 
-def _param_rows(prefix: str, params: dict, source: str) -> list[tuple]:
+def _param_rows(prefix: str, params: dict, source: str, device) -> list[tuple]:
     rows = []
     for name, entry in params.items():
+        slug, label = param_label(name)
+        k = f"{prefix}.{slug}"
         unit = str(entry.get("unit", ""))
         unc = entry.get("uncertainty")
+        src = source
         if unc is None or not np.isfinite(float(unc)):
             unc_cell = None
         elif float(unc) == 0.0:
-            unc_cell = Text(f"{prefix}.{name}.uncertainty", f"uncertainty of {name}", "fixed (not fitted)", source)
+            # Held at the device's value, not fitted: the paper's for the prototype, else an input.
+            src = "paper" if _is_builtin(device) else "assumed"
+            unc_cell = Text(f"{k}.uncertainty", f"uncertainty of the {label}", "fixed at the device's value", src)
         else:
-            unc_cell = _q_ext(f"{prefix}.{name}.uncertainty", f"1-sigma uncertainty of {name} ({prefix})",
-                              float(unc), unit, source)
+            unc_cell = _q_ext(f"{k}.uncertainty", f"1σ uncertainty of the {label}", float(unc), unit, source)
         rows.append((
-            Text(f"{prefix}.{name}.name", "parameter", name, source),
-            _q_ext(f"{prefix}.{name}.value", f"{name} ({prefix})", float(entry["value"]), unit, source),
+            Text(f"{k}.label", "parameter", label, src),
+            _q_ext(f"{k}.value", label, float(entry["value"]), unit, src),
             unc_cell,
         ))
     return rows
@@ -791,11 +838,12 @@ def _step_diagnosis(ctx: _Context) -> Section:
                           progress=lambda text: ctx.progress.debug(f"    diagnosis: {text}"))
     src = _DIAG_DATA_SOURCE
     files = tuple(
-        (Text(f"diagnosis.data{i}.path", "data file", Path(d["path"]).name, src),
-         Text(f"diagnosis.data{i}.kind", "kind of data", str(d["kind"]), src),
-         _q(f"diagnosis.data{i}.rows", "rows", float(d["rows"]), "", src, digits=9),
-         Text(f"diagnosis.data{i}.header", "comment lines at the top of the file", _comment_header(d["path"]), src))
-        for i, d in enumerate(result.data)
+        (Text(f"diagnosis.data.{slug(Path(d['path']).name)}.path", "data file", Path(d["path"]).name, src),
+         Text(f"diagnosis.data.{slug(Path(d['path']).name)}.kind", "kind of data", str(d["kind"]), src),
+         _q(f"diagnosis.data.{slug(Path(d['path']).name)}.rows", "rows", float(d["rows"]), "", src, digits=9),
+         Text(f"diagnosis.data.{slug(Path(d['path']).name)}.header", "comment lines at the top of the file",
+              _comment_header(d["path"]), src))
+        for d in result.data
     )
     blocks: list = []
     synthetic = ctx.config.data_paths is None
@@ -810,31 +858,32 @@ def _step_diagnosis(ctx: _Context) -> Section:
     blocks.append(Table("diag-data", ("Measurement files and what their own header says about them.",),
                         ("file", "kind", "rows", "file header"), files))
     disc_rows = []
-    for i, d in enumerate(result.discrepancies):
+    for d in result.discrepancies:
         sigma = d.get("sigma")
+        feature = str(d["feature"])
+        label = FEATURE_LABELS.get(feature, feature.replace("_", " "))
+        k = f"diagnosis.discrepancies.{feature}"
         disc_rows.append((
-            Text(f"diagnosis.discrepancy{i}.feature", "feature", str(d["feature"]), src),
-            _q_ext(f"diagnosis.discrepancy{i}.value", f"discrepancy: {d['feature']}", float(d["value"]),
-                   str(d.get("unit", "")), src),
-            _q(f"diagnosis.discrepancy{i}.sigma", f"size of {d['feature']} against the noise", float(sigma), "", src)
+            Text(f"{k}.label", "feature", label, src),
+            _q_ext(f"{k}.value", label, float(d["value"]), unicode_text(str(d.get("unit", ""))), src),
+            _q(f"{k}.sigma", f"size of the {label} against the noise", float(sigma), "σ", src)
             if sigma is not None and np.isfinite(float(sigma)) else None,
-            Text(f"diagnosis.discrepancy{i}.significant", "significant against the noise",
-                 "yes" if d["significant"] else "no", src),
-            Text(f"diagnosis.discrepancy{i}.text", "what it means", str(d["text"]), src),
+            Text(f"{k}.significant", "significant against the noise", "yes" if d["significant"] else "no", src),
+            Text(f"{k}.text", "what it means", discrepancy_words(d), src),
         ))
     blocks.append(Table("diag-discrepancies", ("What the linear baseline gets wrong, with the size against the "
                                                "noise (σ = noise units).",),
-                        ("feature", "value", "size [σ]", "significant", "in words"), tuple(disc_rows)))
+                        ("feature", "value", "size", "significant", "in words"), tuple(disc_rows)))
     blocks.append(Table("diag-baseline", ("Baseline (linear model, constant coupling) fitted to all the data.",),
                         ("parameter", "value", "± 1σ"),
-                        tuple(_param_rows("diagnosis.baseline", result.baseline.params,
-                                                                           src))))
+                        tuple(_param_rows("diagnosis.baseline.params", result.baseline.params, src, ctx.device))))
     base_ho = result.baseline.heldout_rms_error_m
     cand_rows = [(
-        Text("diagnosis.candidate.baseline", "candidate", "baseline (linear)", "computed"),
+        Text("diagnosis.baseline.label", "candidate", "baseline (linear)", "computed"),
         _q("diagnosis.baseline.heldout_rms_um", "held-out rms amplitude error of the baseline", base_ho, "µm",
            "computed"),
-        _q("diagnosis.baseline.gain", "gain of the baseline over itself", 1.0, "×", "computed"),
+        _q("diagnosis.baseline.heldout_error_ratio", "held-out error ratio of the baseline to itself", 1.0, "×",
+           "computed"),
         _q("diagnosis.baseline.bic", "BIC of the baseline", result.baseline.bic, "", "computed"),
         _q("diagnosis.baseline.n_params", "fitted parameters of the baseline", float(result.baseline.n_params), "",
            "computed", digits=9),
@@ -842,46 +891,52 @@ def _step_diagnosis(ctx: _Context) -> Section:
     for c in sorted(result.candidates, key=lambda c: c.heldout_rms_error_m):
         tag = "+".join(c.effects)
         cand_rows.append((
-            Text(f"diagnosis.candidate.{tag}", "candidate", " + ".join(c.labels) or tag, "computed"),
+            Text(f"diagnosis.candidate.{tag}.label", "candidate", effect_words(c.labels) or tag, "computed"),
             _q(f"diagnosis.candidate.{tag}.heldout_rms_um", f"held-out rms amplitude error, {tag}",
                c.heldout_rms_error_m, "µm", "computed"),
-            _q(f"diagnosis.candidate.{tag}.gain", f"held-out gain over the baseline, {tag}",
+            _q(f"diagnosis.candidate.{tag}.heldout_error_ratio",
+               f"held-out error ratio, baseline ÷ {' + '.join(c.labels) or tag}",
                base_ho / c.heldout_rms_error_m if c.heldout_rms_error_m > 0 else 1.0, "×", "computed"),
             _q(f"diagnosis.candidate.{tag}.bic", f"BIC, {tag}", c.bic, "", "computed"),
             _q(f"diagnosis.candidate.{tag}.n_params", f"fitted parameters, {tag}", float(c.n_params), "",
                "computed", digits=9),
         ))
     selected = Text("diagnosis.selected", "selected extension",
-                    ", ".join(result.selected) if result.selected else "nothing (the linear model is adequate)",
+                    effect_words(result.selected) if result.selected else "nothing (the linear model is adequate)",
                     "computed", badge=True)
-    gain = _q("diagnosis.gain", "held-out rms error of the baseline over that of the selected model",
-              result.gain, "×", "computed")
-    blocks.append(("Selected: ", selected, ". Held-out gain ", gain, ". Cause: ",
-                   Text("diagnosis.cause", "cause, in one sentence", result.cause, "computed", badge=True), ""))
+    gain = _q("diagnosis.heldout_error_ratio", "held-out error ratio: rms error of the baseline ÷ that of the "
+              "selected model", result.gain, "×", "computed")
+    blocks.append(("Selected: ", selected, ". Held-out error ratio (baseline ÷ selected) ", gain, ". Cause: ",
+                   Text("diagnosis.cause", "cause, in one sentence", diagnosis_words(result.cause), "computed",
+                        badge=True), ""))
     if result.ambiguous_with:
         blocks.append(("Equally good: ", Text("diagnosis.ambiguous_with", "candidates that explain the data as well",
                                               ", ".join(result.ambiguous_with)), ". ",
                        Text("diagnosis.separating_measurement", "measurement that would separate them",
                             result.separating_measurement), ""))
-    blocks.append(Table("diag-candidates", ("Candidate extensions, best held-out error first (gain = baseline "
-                                            "held-out rms error / candidate's).",),
-                        ("candidate", "held-out rms error", "gain", "BIC", "parameters"), tuple(cand_rows)))
+    blocks.append(Table("diag-candidates", ("Candidate extensions, best held-out error first (error ratio = "
+                                            "baseline held-out rms error ÷ the candidate's; > 1 is better).",),
+                        ("candidate", "held-out rms error", "error ratio", "BIC", "fitted parameters"),
+                        tuple(cand_rows)))
     if result.selected:
         blocks.append(Table("diag-selected", ("Selected model, fitted to all the data.",),
                             ("parameter", "value", "± 1σ"),
-                            tuple(_param_rows("diagnosis.selected_params", result.selected_candidate.params, src))))
+                            tuple(_param_rows("diagnosis.selected_model.params", result.selected_candidate.params, src,
+                                              ctx.device))))
     level_rows = tuple(
-        (Text(f"diagnosis.level{i}", "drive level", str(lv), src),
-         _q(f"diagnosis.level{i}.baseline_heldout_um", f"held-out rms error of the baseline at {lv}",
+        (Text(f"diagnosis.levels.{slug(lv)}.label", "drive level", str(lv), src),
+         _q(f"diagnosis.levels.{slug(lv)}.baseline_heldout_um", f"held-out rms error of the baseline at {lv}",
             result.baseline.heldout_rms_per_level_m[i], "µm", "computed"),
-         _q(f"diagnosis.level{i}.selected_heldout_um", f"held-out rms error of the selected model at {lv}",
+         _q(f"diagnosis.levels.{slug(lv)}.selected_heldout_um", f"held-out rms error of the selected model at {lv}",
             result.selected_candidate.heldout_rms_per_level_m[i], "µm", "computed"),
-         _q(f"diagnosis.level{i}.gain", f"held-out gain at {lv}", g, "×", "computed"))
+         _q(f"diagnosis.levels.{slug(lv)}.heldout_error_ratio", f"held-out error ratio at {lv}", g, "×",
+            "computed"))
         for i, (lv, g) in enumerate(zip(result.levels, result.gain_per_level))
     )
     if level_rows:
-        blocks.append(Table("diag-levels", ("Gain per drive level (each level predicted by a model fitted without "
-                                            "it).",), ("drive level", "baseline", "selected", "gain"), level_rows))
+        blocks.append(Table("diag-levels", ("Held-out error per drive level (each level predicted by a model fitted "
+                                            "without it).",),
+                            ("drive level", "baseline error", "selected error", "error ratio"), level_rows))
     status, message = "ok", ""
     try:
         blocks += _diagnosis_figures(ctx, result)
@@ -953,8 +1008,8 @@ def _provenance_section(prov: dict[str, Any], steps: Sequence[StepRecord], total
             dev_rows.append((Text(f"provenance.device.{sec}.{key}", "device key", f"[{sec}] {key}"),
                              Text(f"provenance.device.{sec}.{key}.value", f"[{sec}] {key}", repr(val))))
     step_rows = tuple(
-        (Text(f"provenance.step{i}.name", "step", r.name),
-         _q(f"provenance.step{i}.duration_s", f"duration of: {r.name}", r.duration_s, "s", "computed", digits=2))
+        (Text(f"provenance.steps.{i + 1}.name", "step", r.name),
+         _q(f"provenance.steps.{i + 1}.duration_s", f"duration of: {r.name}", r.duration_s, "s", "computed", digits=2))
         for i, r in enumerate(steps)
     )
     return Section("provenance", SECTION_TITLES["provenance"], blocks=(
@@ -997,7 +1052,7 @@ _LEAD_ITEMS = (
     ("efficiency.best.eta_t_pct", "; the best-fitting reading of the paper's useful power gives η_t = ", ""),
     ("efficiency.paper.eta_t_pct", " (paper ", ")"),
     ("diagnosis.selected", "; the diagnosis of the measurement set selects ", ""),
-    ("diagnosis.gain", " with a held-out gain of ", ""),
+    ("diagnosis.heldout_error_ratio", ", whose held-out error is smaller than the baseline's by ", ""),
 )
 
 
@@ -1068,6 +1123,28 @@ def reproduce(config: ReproduceConfig | None = None, progress: Progress | None =
     return ReproduceResult(config, doc, files, tuple(progress.records), time.perf_counter() - start, status, message)
 
 
+def _device_warnings(ctx: _Context) -> tuple[str, ...]:
+    """What a reader of a custom device's page must know before trusting it."""
+    dev = ctx.device
+    if dev is None or _is_builtin(dev):
+        return ()
+    out = []
+    if ctx.config.data_paths is None:
+        out.append("The bundled measurement set was generated for the paper prototype, not for this device "
+                   f"({dev.source}): Section 8 diagnoses that set and says nothing about this device. Give your own "
+                   "measurements with --data.")
+    if ctx.paper is not None and not isinstance(ctx.paper, Exception) and dev.coil is not None:
+        _, _, fig8, fig10, _ = ctx.paper
+        coil_h = dev.coil.height_m
+        for name, res in (("Fig. 8", fig8.sweep), ("Fig. 10", fig10.duffing)):
+            stroke = float(np.nanmax(res.amplitude_m))
+            if stroke > coil_h:
+                out.append(f"{name}: a stroke of {stroke * 1e3:.3g} mm exceeds the coil height {coil_h * 1e3:.3g} mm, "
+                           "but the paper's linear model holds k_em at its rest value (constant coupling): the "
+                           "magnet leaves the coil and those amplitudes are not physical.")
+    return tuple(out)
+
+
 def _figures_subdir(value: str | os.PathLike | None) -> str | None:
     """The --figures-dir folder as a relative path under --out (the page links into it)."""
     if value is None:
@@ -1119,6 +1196,7 @@ def _run_steps(config, progress, out_dir: Path, start: float, started_utc: str, 
             lead=_lead(sections),
             sections=tuple(sections),
             provenance={k: v for k, v in prov.items() if k != "device_sections"},
+            warnings=_device_warnings(ctx),
         )
         files = write_report(doc, out_dir, figures_dir=figures_dir)
     return doc, files, failures, input_failures, sections

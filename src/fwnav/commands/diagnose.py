@@ -15,6 +15,7 @@ from pathlib import Path
 
 from emfield.errors import InputError
 from fwnav._outputs import check_output, check_output_folder, write_text
+from fwnav._words import diagnosis_words, discrepancy_words, effect_words
 from fwnav.commands._common import add_device_argument, device_path, finish_parser, progress_of
 
 log = logging.getLogger(__name__)
@@ -121,13 +122,19 @@ def run(args) -> int:
         with progress.step("report"), output_folder("--report", report_dir) as tmp, writing("--report", tmp):
             write_report(result, tmp)
         log.info("diagnose: report written to %s", report_dir / "index.html")
-    print(f"selected: {', '.join(result.selected) if result.selected else '[] (the linear model is adequate)'}")
-    print(f"gain: {result.gain:.3g} (held-out rms error {result.baseline.heldout_rms_error_m * 1e6:.3g} µm -> "
+    print(f"selected: {effect_words(result.selected) if result.selected else 'nothing (the linear model is adequate)'}")
+    print(f"held-out error ratio (baseline ÷ selected): {result.gain:.3g} (held-out rms error "
+          f"{result.baseline.heldout_rms_error_m * 1e6:.3g} µm -> "
           f"{result.selected_candidate.heldout_rms_error_m * 1e6:.3g} µm)")
+    force = result.selected_candidate.params.get("gain")
+    if force is not None:
+        # Amplitudes fix |k_em| only; with a device the fit takes the sign of its k_em at rest (as the report).
+        sign_note = "" if device is not None else " (magnitude: the sign follows from --device)"
+        print(f"fitted force gain k_em: {force['value'] * 1e3:.4g} mN/A{sign_note}")
     if result.ambiguous_with:
-        print(f"ambiguous with: {', '.join(result.ambiguous_with)} ({result.separating_measurement})")
-    print(f"cause: {result.cause}")
+        print(f"ambiguous with: {effect_words(result.ambiguous_with)} ({result.separating_measurement})")
+    print(f"cause: {diagnosis_words(result.cause)}")
     for d in result.discrepancies:
         if d["significant"]:
-            print(f"  - {d['text']}")
+            print(f"  - {discrepancy_words(d)}")
     return 0

@@ -1,0 +1,94 @@
+"""Edge: the words and symbols of fwnav's pages for the identifiers and terminal texts of the libraries.
+
+One home for the labels a person reads instead of ``stiffness_N_per_m`` or ``cubic_stiffness:hardening``,
+for the Unicode symbols (µm, mΩ, ω, η) that replace the ASCII of terminal texts, and for the keys of
+summary.json made from labels (no ``row0``).
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+__all__ = ["slug", "unicode_text", "PARAM_LABELS", "param_label", "FEATURE_LABELS", "effect_words",
+           "diagnosis_words", "discrepancy_words"]
+
+def slug(text: str) -> str:
+    """A summary.json key part from a label: "10 mA rms" -> "10mA_rms", "P_u (rms of P_I + P_C)" -> "P_u_rms_of_P_I_P_C"."""
+    text = re.sub(r"(\d)\s+(?=[a-zA-Zµ])", r"\1", str(text))
+    return re.sub(r"[^0-9A-Za-zµ]+", "_", text).strip("_") or "item"
+
+
+# Library texts written for a terminal, shown with the page's Unicode symbols.
+_UNICODE = (("mOhm", "mΩ"), ("Ohm", "Ω"), ("ohm", "Ω"), ("eta_", "η_"), ("<", "⟨"), (">", "⟩"), ("z'", "ż"),
+            ("w^2", "ω²"), ("zdot", "ż"), ("^2", "²"), ("^3", "³"), ("uW", "µW"), (" um", " µm"), ("omega", "ω"))
+
+
+def unicode_text(text: str) -> str:
+    for old, new in _UNICODE:
+        text = text.replace(old, new)
+    return text
+
+
+# Fitted parameters of resonator.diagnosis: key and label. "gain" there is the fitted force per ampere
+# (k_em of the fit), not the held-out error ratio the page calls "error ratio".
+PARAM_LABELS = {
+    "mass_kg": ("mass", "mass m"),
+    "stiffness_N_per_m": ("stiffness", "stiffness k"),
+    "damping_N_s_per_m": ("damping", "damping R_eq"),
+    "natural_frequency_Hz": ("natural_frequency", "natural frequency f_n = √(k/m)/2π"),
+    "quality_factor": ("quality_factor", "quality factor Q"),
+    "gain": ("force_gain", "force gain k_em (fitted force per ampere)"),
+    "cubic_stiffness_N_per_m3": ("cubic_stiffness", "cubic stiffness k_nl"),
+    "quadratic_stiffness_N_per_m2": ("quadratic_stiffness", "quadratic stiffness k_2"),
+    "quadratic_damping_N_s2_per_m2": ("quadratic_damping", "quadratic damping c_2"),
+    "coulomb_force_N": ("coulomb_friction", "Coulomb friction force F_c"),
+}
+_UNIT_SUFFIX = re.compile(r"_(N_s2_per_m2|N_s_per_m|N_per_m\d?|N_per_A|kg|Hz|N|m|s)$")
+
+
+def param_label(name: str) -> tuple[str, str]:
+    if name in PARAM_LABELS:
+        return PARAM_LABELS[name]
+    base = _UNIT_SUFFIX.sub("", name)
+    return base, base.replace("_", " ")
+
+
+# Discrepancy features of resonator.diagnosis, for people.
+FEATURE_LABELS = {
+    "baseline_misfit_vs_noise": "misfit of the linear model against the noise",
+    "resonance_shift_largest_level": "resonance shift at the largest drive",
+    "backbone_shift_per_amplitude_squared": "resonance shift per amplitude² (backbone)",
+    "peak_amplitude_drive_exponent": "exponent of peak amplitude vs drive",
+    "up_down_hysteresis": "up/down hysteresis",
+    "largest_jump": "largest jump",
+    "ringdown_log_envelope_curvature": "curvature of the ring-down log-envelope",
+}
+_POWER = re.compile(r"\^(\d+(?:\.\d+)?)")
+
+
+def effect_words(effects) -> str:
+    """"cubic_stiffness:hardening" -> "cubic stiffness (hardening)"; several joined by " + "."""
+    if isinstance(effects, str):
+        effects = [e for e in effects.split("+") if e]
+    out = []
+    for e in effects:
+        name, _, variant = str(e).partition(":")
+        out.append(name.replace("_", " ") + (f" ({variant})" if variant else ""))
+    return " + ".join(out)
+
+
+def diagnosis_words(text: str) -> str:
+    """A sentence of the diagnosis with the page's symbols and no exponent it contradicts."""
+    text = str(text).replace("(amplitude squared: a cubic spring)", "(a cubic spring gives exponent 2)")
+    return unicode_text(_POWER.sub(lambda m: " to the power " + m.group(1), text))
+
+
+def discrepancy_words(d: dict) -> str:
+    """The diagnosis sentence, without claims the significance column contradicts."""
+    if not d["significant"]:
+        sigma = d.get("sigma")
+        size = f" ({float(sigma):.2g} σ)" if sigma is not None and np.isfinite(float(sigma)) else ""
+        return f"within the noise{size}: the linear model is consistent with the data on this feature"
+    return diagnosis_words(d["text"])
