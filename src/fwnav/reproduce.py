@@ -1005,7 +1005,7 @@ def _provenance_section(prov: dict[str, Any], steps: Sequence[StepRecord], total
     dev_rows = []
     for sec, values in prov["device_sections"].items():
         for key, val in values.items():
-            dev_rows.append((Text(f"provenance.device.{sec}.{key}", "device key", f"[{sec}] {key}"),
+            dev_rows.append((Text(f"provenance.device.{sec}.{key}.key", "device key", f"[{sec}] {key}"),
                              Text(f"provenance.device.{sec}.{key}.value", f"[{sec}] {key}", repr(val))))
     step_rows = tuple(
         (Text(f"provenance.steps.{i + 1}.name", "step", r.name),
@@ -1014,7 +1014,7 @@ def _provenance_section(prov: dict[str, Any], steps: Sequence[StepRecord], total
     )
     return Section("provenance", SECTION_TITLES["provenance"], blocks=(
         ("Generated ", Text("provenance.generated_utc", "generation time (UTC)", prov["generated_utc"]),
-         " from the device ", Text("provenance.device", "device source", prov["device"]),
+         " from the device ", Text("provenance.device_file", "device source", prov["device"]),
          " and the data: ", Text("provenance.data", "measured data",
                                 ", ".join(prov["data"]) if isinstance(prov["data"], list) else prov["data"]),
          " on ", Text("provenance.platform", "platform", prov["platform"]), ". Total run time ",

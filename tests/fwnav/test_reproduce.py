@@ -97,16 +97,22 @@ def test_exit_code_and_status(run):
 
 
 @pytest.mark.slow
-def test_every_linked_file_is_a_valid_png(run):
+def test_every_figure_is_an_embedded_png_of_at_least_150_dpi(run):
+    import base64
+    import io
+
     images = run["parser"].images
     assert len(images) >= 6  # k_em, Fig. 8, Fig. 10, Fig. 11 (cycle + bars), diagnosis
     for src in images:
-        path = run["out"] / src
-        assert path.is_file(), src
-        assert path.read_bytes()[:8] == PNG_SIGNATURE, src
-        pixels = mpimg.imread(path)
-        assert pixels.ndim == 3 and pixels.shape[0] > 100 and pixels.shape[1] > 100, src
-        assert float(np.std(pixels)) > 0.01, f"{src} is blank"
+        assert src.startswith("data:image/png;base64,"), src[:40]
+        data = base64.b64decode(src.split(",", 1)[1])
+        assert data[:8] == PNG_SIGNATURE
+        pixels = mpimg.imread(io.BytesIO(data))
+        assert pixels.ndim == 3 and pixels.shape[0] > 100 and pixels.shape[1] > 100
+        assert float(np.std(pixels)) > 0.01, "blank figure"
+        assert pixels.shape[1] >= 7.6 * 150 - 1  # the 7.6 in wide figures at >= 150 dpi
+    # One file to keep: nothing else but the machine-readable summaries next to it.
+    assert sorted(p.name for p in run["out"].iterdir()) == ["figures.json", "report.html", "summary.json"]
 
 
 @pytest.mark.slow
@@ -123,7 +129,7 @@ def test_page_is_self_contained(run):
 @pytest.mark.slow
 def test_figures_have_labelled_axes_with_units(run):
     figures = run["figures"]
-    assert sorted(f["file"] for f in figures) == sorted(run["parser"].images)
+    assert len(figures) == len(run["parser"].images) and all(f["file"] is None for f in figures)
     for fig in figures:
         assert fig["axes"], fig["name"]
         assert fig["caption"].strip(), fig["name"]
@@ -152,7 +158,7 @@ def test_summary_matches_the_numbers_on_the_page(run):
             # The shown number is the stored value rounded to the stated significant digits.
             rounded = float(f"{entry['value']:.{entry['digits']}g}")
             assert parse_number(text) == pytest.approx(rounded, rel=1e-12, abs=1e-300), key
-            assert entry["source"] in ("paper", "computed", "measured")
+            assert entry["source"] in ("paper", "derived", "computed", "measured", "assumed")
             assert math.isclose(entry["si_value"], entry["value"] * _factor(entry), rel_tol=1e-12)
         else:
             assert key in texts, key
@@ -243,3 +249,64 @@ def _clean_sweep(folder: Path) -> Path:
                                                          enumerate(range(250, 260))]
     path.write_text("\n".join(rows) + "\n", encoding="utf-8")
     return path
+
+
+@pytest.mark.slow
+def test_badges_say_where_each_number_comes_from(run):
+    q = run["summary"]["quantities"]
+    assert q["device.rest_offset_mm"]["source"] == "assumed"
+    # Derived from the paper's values, not printed in it: R_b = P_a/I², P_m from the 98 % share, η_e, 267 Hz.
+    for row in ("R_b", "P_m", "eta_e", "frequency"):
+        assert q[f"efficiency.rows.{row}.paper"]["source"] == "derived", row
+    assert q["efficiency.rows.R_b.paper"]["text"] == "80" and q["efficiency.rows.P_m.paper"]["text"] == "5.76"
+    assert q["efficiency.rows.P_a.paper"]["source"] == "paper"
+    # A parameter held at the device's value is not "measured".
+    assert q["diagnosis.baseline.params.mass.value"]["source"] == "paper"
+    assert run["summary"]["texts"]["diagnosis.baseline.params.mass.uncertainty"]["text"] == "fixed at the device's value"
+
+
+@pytest.mark.slow
+def test_summary_keys_are_names_and_never_both_value_and_object(run):
+    summary = run["summary"]
+    keys = sorted(set(summary["quantities"]) | set(summary["texts"]))
+    assert not [k for k in keys if re.search(r"(row|level|discrepancy|data|step)\d", k)]
+    conflicts = [k for k in keys if any(o.startswith(k + ".") for o in keys)]
+    assert not conflicts, conflicts
+    # The held-out error ratio and the fitted force gain have distinct names.
+    assert "diagnosis.heldout_error_ratio" in summary["quantities"]
+    assert "diagnosis.baseline.params.force_gain.value" in summary["quantities"]
+
+
+@pytest.mark.slow
+def test_page_text_for_people(run):
+    parser = run["parser"]
+    # The device table of the provenance quotes the device file's own keys: those stay as written.
+    shown = " ".join(t for k, _, t in parser.keyed if not k.startswith("provenance.device.")) + " ".join(
+        t for t in parser.unkeyed_text if "_N_" not in t)
+    headers = {v["text"] for k, v in run["summary"]["texts"].items() if k.endswith(".header")}
+    for h in headers:
+        shown = shown.replace(h, "")
+    for ascii_unit in (" uW", " um ", "mOhm", "omega", "eta_", "_N_per_m", "_misfit_", "^1.", "^2"):
+        assert ascii_unit not in shown, ascii_unit
+    assert "not significant" not in shown
+    # Tables scroll sideways on a narrow screen instead of widening the page.
+    assert run["page"].count("<div class=\"scroll\"><table") == run["page"].count("<table")
+
+
+def test_rest_offset_and_derived_rows_are_badged():
+    from emfield import paper_prototype
+
+    assert R._rest_quantity(paper_prototype()).source == "assumed"
+    assert R._s5_row("R_b")[2] == "derived" and R._s5_row("P_a")[2] == "paper"
+
+
+def test_custom_device_warns_that_the_bundled_data_are_not_its_own(tmp_path, monkeypatch):
+    from importlib import resources
+
+    dev = tmp_path / "tall.toml"
+    dev.write_text(resources.files("emfield").joinpath("data/paper_prototype.toml").read_text(encoding="utf-8"))
+    monkeypatch.setattr(R, "_STEPS", tuple((k, fn) for k, fn in R._STEPS if k == "table2"))
+    code = cli.main(["-q", "reproduce", "--device", str(dev), "--out", str(tmp_path / "out")])
+    assert code == 0
+    page = (tmp_path / "out" / "report.html").read_text(encoding="utf-8")
+    assert "was generated for the paper prototype, not for this device" in page
