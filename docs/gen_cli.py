@@ -20,16 +20,32 @@ Generated from the argparse help by `python docs/gen_cli.py` — rerun it after 
 ## Conventions
 
 * Exit codes: **0** success; **2** bad input or usage (one clear message on stderr naming the
-  file, line or key, no traceback); **1** internal error (traceback kept, followed by a line asking
-  to report it). `fwnav reproduce` also exits 1 when one section of the report failed internally
-  (the rest of the report is still written).
-* `-q/--quiet` prints only results and errors; `-v/--verbose` adds debugging detail (for
-  `fwnav reproduce`: every step as it starts and ends). Both go before the subcommand
-  (`fwnav -q reproduce`); `fwnav reproduce` also accepts them after it.
-* Progress (steps longer than 1 s with their duration, a bar where a step has a count) and
-  warnings go to stderr; results to stdout.
+  file, line, key or option, no traceback) — including an output path that cannot be written,
+  which is checked *before* any computation; **3** `fwnav sweep` wrote unconverged points (as
+  NaN with `converged = false`; `--allow-unconverged` exits 0); **1** internal error (traceback
+  kept, followed by a line asking to report it); **130** interrupted (Ctrl-C); **141** the reader
+  of the output went away (`fwnav table list | head -1`), quietly. `fwnav reproduce` also exits 1
+  when one section of the report failed internally (the rest of the report is still written).
+* One style of flags: the device is `--device FILE` in every command (the positional
+  `DEVICE.toml` of earlier versions still works for `simulate`, `sweep`, `efficiency` and
+  `table build`); `--coupling` defaults to `table` everywhere; `-q/--quiet` (only results and
+  errors) and `-v/--verbose` (debugging detail and every step) work before or after the
+  subcommand.
+* Output files follow their extension: `--plot` writes PNG, SVG or PDF; `--out` of `sweep` and
+  `simulate` writes CSV or JSON; anything else is refused. Files are written whole (a temporary
+  file renamed into place) and fwnav creates at most the last folder of an output path.
+  `fwnav reproduce --out DIR` builds the report in a temporary folder next to DIR and renames it
+  at the end: an interrupted run leaves the previous report as it was.
+* Progress: every step longer than 1 s gets a line with its duration on stderr (a bar where a
+  step has a count); warnings go to stderr once; results to stdout.
+* Drives are checked against the device: a current density that would fuse the wire is refused
+  with the likely unit slip named (`--current-rms 60` → "did you mean 60 mA"); heating and a
+  stroke longer than the coil are warnings.
 * Device files: [device-file.md](device-file.md). Measured data: [measured-data.md](measured-data.md).
-  The k_em cache: `--cache-dir DIR` or `FWNAV_CACHE` (default `cache/` in a source checkout).
+  The k_em cache: `--cache-dir DIR` or `FWNAV_CACHE` (default `cache/` in a source checkout); a
+  table of your own range: `fwnav table build --z-range ZMIN ZMAX`, then `--table FILE.h5`, or
+  `--z-range` directly on `simulate`, `sweep` and `efficiency`.
+* The report: [summary-json.md](summary-json.md) documents `summary.json`.
 
 """
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import importlib
+import json
 import logging
 import os
 import platform
@@ -55,6 +56,7 @@ from fwnav.report import (
     Section,
     Table,
     Text,
+    summary_dict,
     write_report,
 )
 from fwnav.report import quantity as _q
@@ -172,6 +174,20 @@ class ReproduceResult:
     @property
     def sections(self) -> dict[str, Section]:
         return {s.key: s for s in self.document.sections}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The content of summary.json plus the run's status, files and step durations (JSON-ready)."""
+        out = summary_dict(self.document)
+        out.update({
+            "run": {"status": self.status, "message": self.message, "elapsed_s": self.elapsed_s,
+                    "files": {k: str(v) for k, v in dataclasses.asdict(self.files).items()},
+                    "steps": [dataclasses.asdict(r) for r in self.steps]},
+        })
+        return out
+
+    def to_json(self, indent: int | None = 2) -> str:
+        """:meth:`to_dict` as JSON text."""
+        return json.dumps(self.to_dict(), indent=indent, ensure_ascii=False)
 
 
 class _Missing(Exception):

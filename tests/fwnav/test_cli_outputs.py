@@ -216,3 +216,15 @@ def test_simulate_drive_selection(tmp_path, capsys):
         main(["simulate", "--voltage-rms", "0.0045", "--current-rms", "0.06", "--frequency", "267",
               "--duration", "0.004"])
     assert exc.value.code == 2 and "not allowed with" in capsys.readouterr().err
+
+
+def test_reproduce_result_to_dict_and_to_json_text(tmp_path, monkeypatch):
+    monkeypatch.setattr(R, "_STEPS", tuple((k, fn) for k, fn in R._STEPS if k == "table2"))
+    monkeypatch.setattr(R, "_read_measured", lambda ctx: None)
+    result = R.reproduce(R.ReproduceConfig(out_dir=tmp_path / "out"))
+    text = result.to_json()
+    assert isinstance(text, str)
+    doc = json.loads(text)
+    assert doc == json.loads(json.dumps(result.to_dict()))
+    assert doc["quantities"]["table2.f1_Hz"]["si_value"] == pytest.approx(result.value("table2.f1_Hz"))
+    assert doc["run"]["status"] == "complete" and doc["run"]["files"]["html_path"].endswith("report.html")

@@ -38,7 +38,7 @@ def register(sub) -> None:
     one_line_errors(p)
 
     b = tsub.add_parser("build", help="build (or load from the cache) the table of a device",
-                        epilog="example: fwnav table build my_device.toml --plot kem.png --json kem.json")
+                        epilog="example: fwnav table build --device my_device.toml --plot kem.png --json kem.json")
     add_device_argument(b)
     b.add_argument("--method", choices=METHODS, default="per_turn",
                    help="coupling model: per-turn sum or the paper's sliding average (default: %(default)s)")
