@@ -79,9 +79,21 @@ def effect_words(effects) -> str:
     return " + ".join(out)
 
 
+_E_NOTATION = re.compile(r"(?<![\w.])(\d+(?:\.\d+)?)e([+-]?\d+)\b")
+
+
+def _page_number(match: re.Match) -> str:
+    from fwnav.report import format_number
+
+    value = float(match.group(0))
+    digits = max(1, len(match.group(1).replace(".", "").lstrip("0")))
+    return format_number(value, digits)
+
+
 def diagnosis_words(text: str) -> str:
-    """A sentence of the diagnosis with the page's symbols and no exponent it contradicts."""
+    """A sentence of the diagnosis with the page's symbols and number format, and no exponent it contradicts."""
     text = str(text).replace("(amplitude squared: a cubic spring)", "(a cubic spring gives exponent 2)")
+    text = _E_NOTATION.sub(_page_number, text)
     return unicode_text(_POWER.sub(lambda m: " to the power " + m.group(1), text))
 
 

@@ -303,10 +303,30 @@ def test_rest_offset_and_derived_rows_are_badged():
 def test_custom_device_warns_that_the_bundled_data_are_not_its_own(tmp_path, monkeypatch):
     from importlib import resources
 
-    dev = tmp_path / "tall.toml"
-    dev.write_text(resources.files("emfield").joinpath("data/paper_prototype.toml").read_text(encoding="utf-8"))
+    dev = tmp_path / "heavy.toml"
+    text = resources.files("emfield").joinpath("data/paper_prototype.toml").read_text(encoding="utf-8")
+    dev.write_text(text.replace("mass_kg = 6.78e-6", "mass_kg = 10e-6"))
     monkeypatch.setattr(R, "_STEPS", tuple((k, fn) for k, fn in R._STEPS if k == "table2"))
     code = cli.main(["-q", "reproduce", "--device", str(dev), "--out", str(tmp_path / "out")])
     assert code == 0
     page = (tmp_path / "out" / "report.html").read_text(encoding="utf-8")
     assert "was generated for the paper prototype, not for this device" in page
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text(encoding="utf-8"))
+    # f1 from the device's own mass, not the paper's.
+    assert summary["quantities"]["table2.f1_Hz"]["si_value"] == pytest.approx(
+        math.sqrt(19.1 / 10e-6) / (2 * math.pi), rel=1e-12)
+
+
+@pytest.mark.slow
+def test_custom_device_warns_when_the_stroke_exceeds_the_coil(tmp_path, monkeypatch):
+    from importlib import resources
+
+    dev = tmp_path / "short_coil.toml"
+    text = resources.files("emfield").joinpath("data/paper_prototype.toml").read_text(encoding="utf-8")
+    # A 17x lighter damping: the 80 mA Fig. 8 stroke grows to ~5.6 mm, past the 0.96 mm coil.
+    dev.write_text(text.replace("damping_N_s_per_m = 0.00085", "damping_N_s_per_m = 0.00005"))
+    monkeypatch.setattr(R, "_STEPS", tuple((k, fn) for k, fn in R._STEPS if k in ("kem", "fig8")))
+    monkeypatch.setattr(R, "_read_measured", lambda ctx: None)
+    assert cli.main(["-q", "reproduce", "--device", str(dev), "--out", str(tmp_path / "out")]) == 0
+    page = (tmp_path / "out" / "report.html").read_text(encoding="utf-8")
+    assert "exceeds the coil height" in page and "constant coupling" in page
