@@ -357,8 +357,9 @@ def plot_power_cycle(
         for ax, (panel, names) in zip(axes[:, 0], groups.items()):
             for k, name in enumerate(names):
                 # Line styles differ too: at resonance MGY and R_eq coincide and must both stay visible.
+                # Earlier lines wider: a later one that coincides (R_eq on MGY at resonance) leaves it visible.
                 ax.plot(t_ms, np.asarray(powers_W[name]) * 1e6, color=color_of[name], label=name,
-                        ls=LINE_STYLES[k % len(LINE_STYLES)])
+                        ls=LINE_STYLES[k % len(LINE_STYLES)], lw=max(1.2, 3.0 - 0.6 * k))
             ax.axhline(0.0, color="0.5", lw=0.7)
             ax.set_title(panel)
             ax.set_ylabel("power [µW]")

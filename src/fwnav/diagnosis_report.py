@@ -187,12 +187,16 @@ def _fig_ringdown(d, out: Path):
                     continue
                 r = s.fit.raw.blocks[("rd", j)]
                 pred = rd.extrema_m * (1 + r)
-                ax.semilogy(rd.t_s * 1e3, np.abs(pred) * 1e6, "-", color=col, label=lab)
+                # The models may coincide: the linear one wide and pale underneath stays visible.
+                wide = s is base
+                ax.semilogy(rd.t_s * 1e3, np.abs(pred) * 1e6, "-", color=col, label=lab, lw=3.2 if wide else 1.3,
+                            alpha=0.55 if wide else 1.0, zorder=1 if wide else 2)
         ax.set_xlabel("time [ms]")
         ax.set_ylabel("|extremum| [µm]")
         _plain_log_ticks(ax, "y")
         ax.legend(fontsize=7, loc="upper right")
-        return save_figure(fig, out, "ringdown", "Ring-down envelope (half-cycle extrema), measured vs models",
+        return save_figure(fig, out, "ringdown", "Ring-down envelope (half-cycle extrema), measured vs the linear "
+                           "model (wide, pale blue) and the extension (orange)",
                            subdir="figures")
 
 
@@ -240,7 +244,8 @@ def _number(value: float, unit: str = "") -> tuple[str, str]:
     """(text, unit) in the page's format: SI values shown in the display unit of fwnav.report."""
     from fwnav.report import format_number
 
-    scale = {"kg": (1e6, "mg"), "m": (1e6, "µm"), "N": (1e6, "µN"), "N/A": (1e3, "mN/A")}.get(unit, (1.0, unit))
+    scale = {"kg": (1e6, "mg"), "m": (1e6, "µm"), "N": (1e6, "µN"), "N/A": (1e3, "mN/A"), "1": (1.0, "")}.get(
+        unit, (1.0, unit))
     return format_number(float(value) * scale[0]), scale[1]
 
 

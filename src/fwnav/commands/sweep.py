@@ -162,13 +162,17 @@ def _figure(res, jumps):
 
     curves = []
     for a, level in enumerate(res.current_rms_A):
+        amps = np.where(res.converged[a], res.amplitude_m[a], np.nan)
+        # Up and down on one branch coincide: one curve, not one hidden under the other.
+        same = len(res.directions) == 2 and np.allclose(amps[0], amps[1], rtol=1e-3, equal_nan=True)
         for d, name in enumerate(res.directions):
-            amp = np.where(res.converged[a, d], res.amplitude_m[a, d], np.nan)
-            curves.append({"frequency_Hz": res.frequency_Hz, "amplitude_m": amp, "color": a,
-                           "style": "-" if name == "up" else "--", "marker": "o" if len(amp) < 40 else None,
-                           "label": f"{level * 1e3:.3g} mA rms, {name}"})
-    marks = [{"frequency_Hz": j.frequency_to_Hz, "from_m": j.amplitude_from_m, "to_m": j.amplitude_to_m,
-              "label": f"jump ({j.sweep})"} for j in jumps]
+            if same and d > 0:
+                continue
+            curves.append({"frequency_Hz": res.frequency_Hz, "amplitude_m": amps[d], "color": a,
+                           "style": "-" if name == "up" else "--", "marker": "o" if len(amps[d]) < 40 else None,
+                           "label": f"{level * 1e3:.3g} mA rms, " + ("up = down" if same else name)})
+    marks = [{"frequency_Hz": 0.5 * (j.frequency_from_Hz + j.frequency_to_Hz), "from_m": j.amplitude_from_m,
+              "to_m": j.amplitude_to_m, "label": f"jump ({j.sweep})"} for j in jumps]
     return plot_duffing_sweeps(curves, marks, title=f"Steady-state sweep ({res.method})")
 
 
