@@ -43,7 +43,7 @@ import numpy as np
 
 from emfield.errors import InputError
 from fwnav import _figures as F
-from fwnav._outputs import check_output_folder, output_folder
+from fwnav._outputs import check_output_folder, output_folder, writing
 from fwnav._words import (FEATURE_LABELS, diagnosis_words, discrepancy_words, effect_words, param_label, slug,
                           unicode_text)
 from fwnav.progress import Progress, StepRecord
@@ -1214,5 +1214,6 @@ def _run_steps(config, progress, out_dir: Path, start: float, started_utc: str, 
             provenance={k: v for k, v in prov.items() if k != "device_sections"},
             warnings=_device_warnings(ctx),
         )
-        files = write_report(doc, out_dir, figures_dir=figures_dir)
+        with writing("--out", out_dir):  # a full disk: one clear error, the previous report kept
+            files = write_report(doc, out_dir, figures_dir=figures_dir)
     return doc, files, failures, input_failures, sections

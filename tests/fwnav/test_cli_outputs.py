@@ -228,3 +228,20 @@ def test_reproduce_result_to_dict_and_to_json_text(tmp_path, monkeypatch):
     assert doc == json.loads(json.dumps(result.to_dict()))
     assert doc["quantities"]["table2.f1_Hz"]["si_value"] == pytest.approx(result.value("table2.f1_Hz"))
     assert doc["run"]["status"] == "complete" and doc["run"]["files"]["html_path"].endswith("report.html")
+
+
+def test_reproduce_write_error_keeps_the_old_report(tmp_path, capsys, monkeypatch, quick_steps):
+    out = tmp_path / "results"
+    assert main(["reproduce", "-q", "--out", str(out)]) == 0
+    old_page = (out / "report.html").read_bytes()
+    report = importlib.import_module("fwnav.report")
+
+    def full_disk(path, text):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(report, "_atomic_write", full_disk)
+    assert main(["reproduce", "-q", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "No space left" in err and "Traceback" not in err
+    assert (out / "report.html").read_bytes() == old_page
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
