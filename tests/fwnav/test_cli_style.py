@@ -202,3 +202,12 @@ def test_time_series_advice_names_the_file_and_cli_options(tmp_path, capsys):
     assert main(["diagnose", str(path)]) == 2
     err = capsys.readouterr().err
     assert "initial=Model" not in err and "--device" in err and "tone.csv" in err
+
+
+@pytest.mark.parametrize("extra,needle", [(["--steps-per-period", "17"], "--steps-per-period"),
+                                          (["--harmonics", "40"], "--harmonics"),
+                                          (["--tol", "2"], "--tol")])
+def test_solver_settings_are_checked_with_their_flag_names(extra, needle, capsys):
+    assert main(SWEEP + ["--current-rms", "0.02"] + extra) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "steps_per_period" not in err

@@ -71,7 +71,7 @@ def add_model_arguments(p) -> None:
     p.add_argument("--coupling", choices=("table", "constant"), default=COUPLING_DEFAULT,
                    help="k_em(rest + z) from the k_em table, or the paper's constant k_em at rest "
                         "(default: %(default)s)")
-    p.add_argument("--cubic-stiffness", type=float, metavar="N/m^3",
+    p.add_argument("--cubic-stiffness", type=float, metavar="KNL",
                    help="override the device's cubic stiffness k_nl, N/m³ (default: the device's value)")
     p.add_argument("--table", metavar="FILE.h5",
                    help="use this k_em table file (from `fwnav table build`) instead of the cached default")

@@ -14,6 +14,7 @@ import math
 
 from emfield.errors import InputError
 from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text
+from resonator.steady import DEFAULT_STEPS_PER_PERIOD
 from fwnav.commands._common import (add_device_argument, add_model_arguments, build_model, cli_advice, finish_parser,
                                     input_paths, positive_float, positive_int, progress_of)
 
@@ -29,7 +30,7 @@ BISTABLE_FRACTION = 0.05
 
 
 def register(sub) -> None:
-    from resonator.steady import DEFAULT_HARMONICS, DEFAULT_MAX_CYCLES, DEFAULT_STEPS_PER_PERIOD, DEFAULT_TOL
+    from resonator.steady import DEFAULT_HARMONICS, DEFAULT_MAX_CYCLES, DEFAULT_TOL
 
     p = sub.add_parser(
         "sweep", help="steady-state frequency sweeps (up/down, state carried: jumps and hysteresis)",
@@ -98,6 +99,14 @@ def _solver_kwargs(args) -> dict:
                          f"own fixed settings here; drop them or use --method time")
     if "max_cycles" in given:
         given["max_cycles"] = max(given["max_cycles"], 3)
+    steps = given.get("steps_per_period", DEFAULT_STEPS_PER_PERIOD)
+    if steps < 16 or steps % 2:
+        raise InputError(f"--steps-per-period expected an even integer >= 16, got {steps}")
+    if not given.get("harmonics", 1) <= steps // 2 - 1:
+        raise InputError(f"--harmonics expected at most {steps // 2 - 1} with {steps} steps per period, "
+                         f"got {given['harmonics']}")
+    if not given.get("tol", 0.5) < 1:
+        raise InputError(f"--tol expected a tolerance in (0, 1), got {given['tol']:g}")
     return given
 
 
