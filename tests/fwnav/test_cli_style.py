@@ -108,7 +108,11 @@ def test_duffing_jump_is_reported_with_evidence(capsys):
     jumps = evidenced_jumps(res)
     assert {j.sweep for j in jumps} == {"up", "down"}
     one_way = sweep(model, np.linspace(250, 330, 41), [0.08], "up")
-    assert one_way.jumps() and not evidenced_jumps(one_way)
+    assert one_way.jumps() and not evidenced_jumps(one_way)  # no model: no fold to look for
+    assert [j.sweep for j in evidenced_jumps(one_way, model)] == ["up"]  # the harmonic-balance fold
+    linear = paper_model()
+    coarse = sweep(linear, np.linspace(250, 290, 3), [0.06], "up")
+    assert coarse.jumps() and not evidenced_jumps(coarse, linear)
 
 
 def test_tight_tolerance_matches_the_closed_form(tmp_path):
@@ -144,13 +148,16 @@ def test_unconverged_points_are_nan_and_exit_3(tmp_path, capsys):
                          "-q"]) == 0
 
 
-@pytest.mark.parametrize("method", ["time", "hb"])
-def test_both_methods_stop_when_the_motion_leaves_the_table(method, capsys):
-    code = main(["sweep", "--z-range", "0.3e-3", "0.8e-3", "--current-rms", "0.1", "--f-start", "250",
-                 "--f-stop", "290", "--points", "5", "--method", method, "-q"])
-    assert code == 2
-    err = capsys.readouterr().err
-    assert "table" in err and "--z-range" in err and "Traceback" not in err
+def test_both_methods_stop_with_the_same_error_when_the_motion_leaves_the_table(capsys):
+    errors = {}
+    for method in ("time", "hb"):
+        code = main(["sweep", "--z-range", "0.3e-3", "0.8e-3", "--current-rms", "0.1", "--f-start", "250",
+                     "--f-stop", "290", "--points", "5", "--method", method, "-q"])
+        assert code == 2
+        errors[method] = capsys.readouterr().err
+        assert "left the k_em table" in errors[method] and "--z-range" in errors[method]
+        assert "Traceback" not in errors[method]
+    assert errors["hb"].startswith(errors["time"].rstrip().split(" (here:")[0])
 
 
 def test_hb_without_a_solution_is_checked_by_the_time_engine(monkeypatch, capsys):
@@ -174,7 +181,7 @@ def test_hb_without_a_solution_is_checked_by_the_time_engine(monkeypatch, capsys
     monkeypatch.setattr(steady, "sweep", leaves)
     assert main(SWEEP + ["--current-rms", "0.02", "--method", "hb", "-q"]) == 2
     err = capsys.readouterr().err
-    assert "left the k_em table" in err and "hb" in err
+    assert "left the k_em table" in err and "harmonic balance" in err
 
 
 def test_table_option_uses_a_table_file(tmp_path, capsys):

@@ -65,29 +65,44 @@ def register(sub) -> None:
     finish_parser(p, run)
 
 
-def evidenced_jumps(res) -> list:
-    """The jumps of ``res.jumps()`` between converged points where the up and down sweeps differ.
+def evidenced_jumps(res, model=None) -> list:
+    """The jumps of ``res.jumps()`` between converged points that have evidence of two stable branches.
 
-    A jump needs two stable branches: at its start or end frequency the up and down amplitudes
-    differ by more than :data:`BISTABLE_FRACTION`. Single-direction sweeps give no such evidence.
+    Evidence: at the jump's start or end frequency the up and down amplitudes differ by more
+    than :data:`BISTABLE_FRACTION`; or, for a single-direction sweep of ``model``, harmonic
+    balance finds a fold (saddle-node) of that level's response curve between the two frequencies,
+    jumping in that direction. A coarse grid over a sharp linear peak has neither.
     """
     import numpy as np
 
-    if set(res.directions) != {"up", "down"}:
-        return []
-    u, d = res.directions.index("up"), res.directions.index("down")
     index = {float(f): j for j, f in enumerate(res.frequency_Hz)}
+    both = set(res.directions) == {"up", "down"}
+    folds: dict[float, list] = {}
     out = []
     for jmp in res.jumps():
         a = int(np.flatnonzero(res.current_rms_A == jmp.current_rms_A)[0])
         j0, j1 = index[jmp.frequency_from_Hz], index[jmp.frequency_to_Hz]
         if not (res.converged[a, :, j0].all() and res.converged[a, :, j1].all()):
             continue
-        up, down = res.amplitude_m[a, u], res.amplitude_m[a, d]
-        differ = [abs(up[j] - down[j]) > BISTABLE_FRACTION * max(up[j], down[j], 1e-300) for j in (j0, j1)]
-        if any(differ):
-            out.append(jmp)
+        if both:
+            up, down = res.amplitude_m[a, res.directions.index("up")], res.amplitude_m[a, res.directions.index("down")]
+            if any(abs(up[j] - down[j]) > BISTABLE_FRACTION * max(up[j], down[j], 1e-300) for j in (j0, j1)):
+                out.append(jmp)
+        elif model is not None:
+            if jmp.current_rms_A not in folds:
+                folds[jmp.current_rms_A] = _folds(model, jmp.current_rms_A, res.frequency_Hz)
+            lo, hi = sorted((jmp.frequency_from_Hz, jmp.frequency_to_Hz))
+            if any(lo <= f.frequency_Hz <= hi and f.jump_sweep == jmp.sweep for f in folds[jmp.current_rms_A]):
+                out.append(jmp)
     return out
+
+
+def _folds(model, current_rms_A: float, frequency_Hz) -> list:
+    """Folds of the harmonic-balance response curve over the sweep's band (none when it does not solve)."""
+    from resonator.hb import harmonic_balance
+
+    curve = harmonic_balance(model, math.sqrt(2.0) * current_rms_A, float(frequency_Hz[0]), float(frequency_Hz[-1]))
+    return list(curve.folds) if curve.status == "ok" else []
 
 
 def _solver_kwargs(args) -> dict:
@@ -110,21 +125,31 @@ def _solver_kwargs(args) -> dict:
     return given
 
 
-def _check_unsolved_hb(model, f, res, direction, progress) -> None:
-    """HB found no periodic solution somewhere: the time engine tells whether the motion left the table."""
-    import numpy as np
-
+def _time_domain_verdict(model, f, levels, direction, progress) -> None:
+    """Where harmonic balance failed or left the table, the time engine's error (the same words as
+    ``--method time``), raised; nothing when the time engine finds the motion inside the table."""
     from resonator.steady import sweep
 
-    for a, level in enumerate(res.current_rms_A):
-        if res.converged[a].all():
-            continue
-        with progress.step(f"time-domain check of the unsolved harmonic-balance points at {level * 1e3:.4g} mA"):
+    for level in levels:
+        with progress.step(f"time-domain check of the harmonic-balance failure at {level * 1e3:.4g} mA"):
             try:
                 sweep(model, f, [level], direction)
             except InputError as exc:
-                raise InputError(str(exc).replace("sweep:", "sweep (hb; confirmed by the time-domain engine):", 1)) \
-                    from None
+                raise InputError(f"{exc} (harmonic balance stopped there too)") from None
+
+
+def _hb_sweep(model, f, args, progress):
+    from resonator.steady import sweep_hb_result
+
+    try:
+        res = sweep_hb_result(model, f, args.current_rms, args.direction)
+    except InputError as exc:
+        _time_domain_verdict(model, f, args.current_rms, args.direction, progress)
+        raise exc from None
+    unsolved = [level for a, level in enumerate(res.current_rms_A) if not res.converged[a].all()]
+    if unsolved:
+        _time_domain_verdict(model, f, unsolved, args.direction, progress)
+    return res
 
 
 def _rows(res):
@@ -189,7 +214,7 @@ def run(args) -> int:
     import numpy as np
 
     from fwnav._plausibility import check_current, check_motion
-    from resonator.steady import sweep, sweep_hb_result
+    from resonator.steady import sweep
 
     out = check_output(args.out, "--out", OUT_SUFFIXES, input_paths(args))
     plot = check_output(args.plot, "--plot", FIGURE_SUFFIXES, input_paths(args))
@@ -208,10 +233,8 @@ def run(args) -> int:
         if args.method == "time":
             res = sweep(model, f, args.current_rms, args.direction, **kwargs)
         else:
-            res = sweep_hb_result(model, f, args.current_rms, args.direction)
-        if args.method == "hb" and not res.converged.all():
-            _check_unsolved_hb(model, f, res, args.direction, progress)
-    jumps = evidenced_jumps(res)
+            res = _hb_sweep(model, f, args, progress)
+    jumps = evidenced_jumps(res, model)
     for a, level in enumerate(res.current_rms_A):
         for d, name in enumerate(res.directions):
             ok = res.converged[a, d]
