@@ -81,7 +81,7 @@ def _fig_levels(d, out: Path):
             axes[k // ncols, k % ncols].set_visible(False)
         # Legend outside the panels: never over the data.
         fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncols=3, fontsize=8)
-        name = "+".join(d.selected) or "nothing selected"
+        name = effect_words(d.selected) or "nothing selected"
         return save_figure(fig, out, "levels", f"Measured sweeps vs the linear model (blue) and the selected "
                            f"extension ({name}, orange; down sweeps dashed), per drive level", subdir="figures")
 
@@ -91,7 +91,7 @@ def _fig_residuals(d, out: Path):
     prob = st.prob
     noise = d.plot_data["noise"]
     with styled():
-        fig, axes = new_figure(1, 2, height_in=3.0, sharey=True)
+        fig, axes = new_figure(1, 2, height_in=3.4, sharey=True)
         for ax, s, title in ((axes[0, 0], d.plot_data["baseline"], "linear model"),
                              (axes[0, 1], d.plot_data["selected"], "selected model")):
             for i, b in enumerate(prob.sweeps):
@@ -105,7 +105,8 @@ def _fig_residuals(d, out: Path):
         axes[0, 0].set_ylabel("amplitude residual [noise σ]")
         axes[0, 1].tick_params(labelleft=True)
         axes[0, 1].set_ylabel("amplitude residual [noise σ]")
-        axes[0, 0].legend(fontsize=7)
+        handles, labels = axes[0, 0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 5), fontsize=8)
         return save_figure(fig, out, "residuals", "Amplitude residuals (model − measured) in units of the "
                            "estimated noise, per level (● up, ○ down)", subdir="figures")
 
