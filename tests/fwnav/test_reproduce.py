@@ -330,3 +330,25 @@ def test_custom_device_warns_when_the_stroke_exceeds_the_coil(tmp_path, monkeypa
     assert cli.main(["-q", "reproduce", "--device", str(dev), "--out", str(tmp_path / "out")]) == 0
     page = (tmp_path / "out" / "report.html").read_text(encoding="utf-8")
     assert "exceeds the coil height" in page and "constant coupling" in page
+
+
+_KEY_PLACEHOLDERS = (
+    (r"diagnosis\.candidate\.[^.]+\.", "diagnosis.candidate.<effects>."), (r"levels\.[^.]+\.", "levels.<level>."),
+    (r"level_[^.]+\.", "level_<level>."), (r"params\.[^.]+\.", "params.<parameter>."),
+    (r"discrepancies\.[^.]+\.", "discrepancies.<feature>."), (r"data\.[^.]+\.", "data.<file>."),
+    (r"rows\.[^.]+\.", "rows.<quantity>."), (r"provenance\.device\..*\.(key|value)$", r"provenance.device.<section>.<key>.\1"),
+    (r"steps\.\d+", "steps.<n>"), (r"explanations\.\d+", "explanations.<n>"),
+    (r"provenance\.(package|version)\.[^.]+", r"provenance.\1.<package>"),
+)
+
+
+@pytest.mark.slow
+def test_docs_list_every_summary_key(run):
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "summary-json.md").read_text(encoding="utf-8")
+    listed = {line.strip() for line in doc.split("```text\n", 1)[1].split("```", 1)[0].splitlines() if line.strip()}
+    found = set()
+    for key in set(run["summary"]["quantities"]) | set(run["summary"]["texts"]):
+        for pattern, placeholder in _KEY_PLACEHOLDERS:
+            key = re.sub(pattern, placeholder, key)
+        found.add(key)
+    assert found == listed, (sorted(found - listed), sorted(listed - found))
