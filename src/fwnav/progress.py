@@ -1,8 +1,10 @@
 """Edge: progress reporting for long pipelines (`fwnav reproduce`), on stderr.
 
 One line per step that took longer than :data:`REPORT_THRESHOLD_S` (name and duration); a tqdm
-bar while a step that has a count runs. Everything is silent when ``quiet`` is set; ``verbose``
-also prints the steps that were quick and the moment each step starts.
+bar while a step that has a count runs; on a terminal, a step without a count that runs longer
+than the threshold shows its running time (a library call that reports no progress, such as a
+k_em table build). Everything is silent when ``quiet`` is set; ``verbose`` also prints the steps
+that were quick and the moment each step starts.
 
 The durations are kept (:attr:`Progress.records`) so the caller can put them in its report.
 """
@@ -10,6 +12,7 @@ The durations are kept (:attr:`Progress.records`) so the caller can put them in 
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -130,9 +133,13 @@ class Progress:
             self._bars.append(bar)
         handle = StepHandle(bar, total)
         start = time.perf_counter()
+        ticker = self._ticker(name) if bar is None else None
         try:
             yield handle
         finally:
+            if ticker is not None:
+                ticker[0].set()
+                ticker[1].join()  # its line is cleared before the duration line is printed
             duration = time.perf_counter() - start
             if bar is not None:
                 bar.close()
@@ -143,6 +150,29 @@ class Progress:
         if duration >= self.threshold_s or self.verbose:
             extra = f" ({count} items)" if count is not None else ""
             self._print(f"  {name}: {duration:.1f} s{extra}")
+
+    def _ticker(self, name: str) -> tuple[threading.Event, threading.Thread] | None:
+        """On a terminal: after the threshold, a running "name: 12 s" line until the returned event is set."""
+        stream = self.stream
+        if self.quiet or self._bars or not getattr(stream, "isatty", lambda: False)():
+            return None
+        done = threading.Event()
+        start = time.perf_counter()
+
+        def tick() -> None:
+            if done.wait(self.threshold_s):
+                return
+            while True:
+                stream.write(f"\r  {name}: {time.perf_counter() - start:.0f} s …")
+                stream.flush()
+                if done.wait(0.5):
+                    break
+            stream.write("\r\x1b[2K")  # clear the running line; the final duration line follows
+            stream.flush()
+
+        thread = threading.Thread(target=tick, daemon=True, name=f"fwnav-progress-{name}")
+        thread.start()
+        return done, thread
 
     def info(self, text: str) -> None:
         """A line of information (suppressed by ``quiet``)."""

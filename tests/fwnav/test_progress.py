@@ -72,3 +72,23 @@ def test_lines_printed_while_a_bar_is_active_are_not_lost():
     lines = _lines(out)
     assert any(line.startswith("inner: ") for line in lines)
     assert any(line.startswith("outer: ") for line in lines)
+
+
+def test_a_long_step_without_count_shows_its_running_time_on_a_terminal():
+    import time
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    out = Terminal()
+    prog = Progress(stream=out, threshold_s=0.05)
+    with prog.step("build"):
+        time.sleep(0.7)
+    text = out.getvalue()
+    assert "  build: 0 s …" in text or "  build: 1 s …" in text
+    assert text.split("\x1b[2K")[-1].strip().startswith("build: 0.7")  # running line cleared, then the duration
+    piped = io.StringIO()
+    with Progress(stream=piped, threshold_s=0.05).step("build"):
+        time.sleep(0.6)
+    assert "…" not in piped.getvalue()  # no running line in a log file
