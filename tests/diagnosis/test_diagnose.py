@@ -15,7 +15,7 @@ import pytest
 from resonator.diagnosis import _features as F
 from fwnav.cli import main
 
-EXAMPLE = resources.files("resonator").joinpath("data", "example")
+EXAMPLE = resources.files("fwnav").joinpath("data", "example")
 ISSUE_KEYS = {"schema_version", "data", "baseline", "discrepancies", "candidates", "selected", "gain",
               "ambiguous_with", "cause"}
 
