@@ -19,6 +19,7 @@ except _PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
 
 from fwnav.cli import main  # noqa: E402
-from fwnav.reproduce import ReproduceConfig, reproduce  # noqa: E402
 
-__all__ = ["__version__", "main", "reproduce", "ReproduceConfig"]
+# The main job is fwnav.reproduce.reproduce(ReproduceConfig(...)); it is not re-exported here so
+# that the name fwnav.reproduce keeps one meaning (the module).
+__all__ = ["__version__", "main"]

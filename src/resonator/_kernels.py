@@ -477,7 +477,8 @@ S_P_FC = 7        # <Fc tanh(ż/v_s) ż>, W
 S_CYCLES = 8      # cycles integrated at this point (transient + the recorded one)
 S_ERROR = 9       # estimated distance of the recorded cycle's start from the periodic orbit (relative)
 S_STATUS = 10     # ST_OK, ST_NOT_CONVERGED or a divergence code
-N_SCALARS = 11
+S_STEPS = 11      # RK4 steps per drive period used at this point (sized from the fastest time scale)
+N_SCALARS = 12
 _PEAK_HARMONICS = 24     # harmonics used to locate the extrema of the trigonometric interpolant
 _PEAK_NEWTON_ITERS = 8
 
@@ -536,6 +537,49 @@ def accel_kind_of(p):
     return ACCEL_CONST_FC if p[P_FC] != 0.0 else ACCEL_CONST
 
 
+@njit(cache=True, inline="always")
+def rk4_step(z, v, u0, um, u1, h, p, kind):
+    """One classical RK4 step of the 2-state current-driven system m z'' = g(z) u − f(z, ż).
+
+    u0, um, u1: drive at the start, middle and end of the step; ``kind`` (literal) selects the
+    acceleration kernel (:func:`accel_kind_of`). Returns the new (z, ż). The one RK4 step of every
+    2-state loop (sweeps, harmonic-balance jump integration, free decays, sampled inputs).
+    """
+    a1 = _accel_kind(z, v, u0, p, kind)
+    z2 = z + 0.5 * h * v
+    v2 = v + 0.5 * h * a1
+    a2 = _accel_kind(z2, v2, um, p, kind)
+    z3 = z + 0.5 * h * v2
+    v3 = v + 0.5 * h * a2
+    a3 = _accel_kind(z3, v3, um, p, kind)
+    z4 = z + h * v3
+    v4 = v + h * a3
+    a4 = _accel_kind(z4, v4, u1, p, kind)
+    return z + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4), v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+
+
+@njit(cache=True)
+def fastest_rate_rad_per_s(p, amplitude_m):
+    """Largest rate of the unforced mechanics at displacement amplitude ``amplitude_m``, rad/s:
+    the backbone frequency of the stiffened spring at that amplitude (k + |k2|A + ¾ k_nl A²,
+    hardening only) and the damping rate R/m. The RK4 step is sized from it, not only from the
+    drive period."""
+    m = p[P_MASS]
+    kt = abs(p[P_K]) + abs(p[P_K2]) * amplitude_m + 0.75 * max(p[P_KNL], 0.0) * amplitude_m * amplitude_m
+    return max(np.sqrt(kt / m), p[P_DAMP] / m)
+
+
+@njit(cache=True)
+def steps_per_period_for(n_min, omega, p, amplitude_m):
+    """Even RK4 steps per drive period (angular frequency ``omega``): at least ``n_min`` and at
+    least ``MIN_STEPS_FAST_PERIOD`` per period of the fastest mechanical rate."""
+    ratio = fastest_rate_rad_per_s(p, amplitude_m) / omega
+    n = n_min
+    if ratio * MIN_STEPS_FAST_PERIOD > n_min:
+        n = int(min(np.ceil(ratio * MIN_STEPS_FAST_PERIOD), MAX_STEPS_PER_PERIOD))
+    return n + (n % 2)
+
+
 @njit(cache=True)
 def _rk4_cycle(z, v, p, su, n, h, zlo, zhi, zlim, zs, vs, record, kind):
     """One drive period of RK4 for the 2-state current-driven system; su = u at the half steps."""
@@ -546,21 +590,7 @@ def _rk4_cycle(z, v, p, su, n, h, zlo, zhi, zlim, zs, vs, record, kind):
         if record:
             zs[k] = z
             vs[k] = v
-        u0 = su[2 * k]
-        um = su[2 * k + 1]
-        u1 = su[2 * k + 2]
-        a1 = _accel_kind(z, v, u0, p, kind)
-        z2 = z + 0.5 * h * v
-        v2 = v + 0.5 * h * a1
-        a2 = _accel_kind(z2, v2, um, p, kind)
-        z3 = z + 0.5 * h * v2
-        v3 = v + 0.5 * h * a2
-        a3 = _accel_kind(z3, v3, um, p, kind)
-        z4 = z + h * v3
-        v4 = v + h * a3
-        a4 = _accel_kind(z4, v4, u1, p, kind)
-        z = z + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-        v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        z, v = rk4_step(z, v, su[2 * k], su[2 * k + 1], su[2 * k + 2], h, p, kind)
         if z < zmin:
             zmin = z
         if z > zmax:
@@ -679,6 +709,9 @@ def analyse_cycle(zs, vs, su, n, p, n_harm, harm_amp, harm_phase, scalars):
 # orbit. It is taken only when M is contracting (spectral radius < _EXTRAP_RHO_MAX, i.e. the orbit being
 # approached is stable — so jumps and hysteresis are unchanged) and the step is moderate; integration then
 # continues and the point is still declared by the cycle-to-cycle criterion.
+MIN_STEPS_FAST_PERIOD = 32  # RK4 steps per period of the fastest mechanical rate (stable below ~2.3)
+MAX_STEPS_PER_PERIOD = 1 << 22  # refuse-level bound; callers estimate the work before they start
+_STEP_REFINEMENTS = 3       # a divergence that vanishes with a 4x finer step was numerical, not physical
 _EXTRAP_RHO_MAX = 0.95
 _EXTRAP_STEP_MAX = 0.5     # largest step, relative to the amplitude (energy norm)
 _EXTRAP_MAX = 4            # extrapolations per frequency
@@ -731,12 +764,14 @@ def _sweep_one(s, p, freqs, amp_peak, n, tol, min_cycles, max_cycles, zlo, zhi, 
     literally(kind)
     nf = freqs.shape[1]
     amp = amp_peak[s]
-    omega_n = np.sqrt(p[P_K] / p[P_MASS])
-    su = np.empty(2 * n + 1)
-    zs = np.empty(n)
-    vs = np.empty(n)
+    omega_n = np.sqrt(max(p[P_K], 0.0) / p[P_MASS])
+    cap = n
+    su = np.empty(2 * cap + 1)
+    zs = np.empty(cap)
+    vs = np.empty(cap)
     z = z_init[s]
     v = v_init[s]
+    a_prev = abs(z)
     failed = ST_OK
     for j in range(nf):
         out = scalars[s, j]
@@ -746,71 +781,106 @@ def _sweep_one(s, p, freqs, amp_peak, n, tol, min_cycles, max_cycles, zlo, zhi, 
             continue
         f = freqs[s, j]
         period = 1.0 / f
-        h = period / n
         w = 2.0 * np.pi * f
-        for m in range(2 * n + 1):
-            su[m] = amp * np.sin(w * (0.5 * h * m))
-        e_prev = np.inf
-        r_prev = 1.0
-        est = np.inf
-        cycles = 0
-        status = ST_NOT_CONVERGED
-        nhist = 0
-        n_extrap = 0
-        d0z = d0v = d1z = d1v = 0.0
-        while cycles < max_cycles:
-            z0 = z
-            v0 = v
-            z, v, zmin, zmax, st = _rk4_cycle(z, v, p, su, n, h, zlo, zhi, zlim, zs, vs, False, kind)
-            cycles += 1
-            if st != ST_OK:
-                status = st
-                break
-            scale = omega_n * max(0.5 * (zmax - zmin), 1e-300)
-            d2z = omega_n * (z - z0)
-            d2v = v - v0
-            e = np.sqrt(d2z * d2z + d2v * d2v) / scale
-            r = e / e_prev if e_prev > 0.0 else 0.0
-            rr = max(r, r_prev)
-            est = e * rr / (1.0 - rr) if rr < 1.0 else np.inf
-            if cycles >= min_cycles and e <= tol and (est <= tol or e <= tol * _TOL_FLOOR):
-                status = ST_OK
-                if e <= tol * _TOL_FLOOR:
-                    est = min(est, e)
-                break
-            e_prev = e
-            r_prev = r
-            nhist += 1
-            if accelerate and nhist >= 3 and n_extrap < _EXTRAP_MAX:
-                ok, sz, sv, rho = _extrapolation_step(d0z, d0v, d1z, d1v, d2z, d2v)
-                if ok and np.hypot(sz, sv) <= _EXTRAP_STEP_MAX * scale:
-                    z += sz / omega_n
-                    v += sv
-                    n_extrap += 1
-                    nhist = 0
-                    e_prev = np.inf
-                    r_prev = 1.0
-                    continue
-            d0z = d1z
-            d0v = d1v
-            d1z = d2z
-            d1v = d2v
+        # the step follows the fastest time scale (drive, natural or stiffened-spring period), so a
+        # drive far below resonance or a very stiff spring does not make RK4 unstable
+        nj = steps_per_period_for(n, w, p, a_prev)
+        z_start = z
+        v_start = v
+        refinements = 0
+        cycles_total = 0
+        while True:
+            if nj > cap:
+                cap = nj
+                su = np.empty(2 * cap + 1)
+                zs = np.empty(cap)
+                vs = np.empty(cap)
+            h = period / nj
+            for m in range(2 * nj + 1):
+                su[m] = amp * np.sin(w * (0.5 * h * m))
+            scale_w = omega_n if omega_n > 0.0 else w  # energy norm; the drive frequency without a spring
+            e_prev = np.inf
+            r_prev = 1.0
+            est = np.inf
+            cycles = 0
+            status = ST_NOT_CONVERGED
+            nhist = 0
+            n_extrap = 0
+            zmin = 0.0
+            zmax = 0.0
+            d0z = d0v = d1z = d1v = 0.0
+            need = nj
+            while cycles < max_cycles:
+                z0 = z
+                v0 = v
+                z, v, zmin, zmax, st = _rk4_cycle(z, v, p, su, nj, h, zlo, zhi, zlim, zs, vs, False, kind)
+                cycles += 1
+                if st != ST_OK:
+                    status = st
+                    break
+                need = steps_per_period_for(n, w, p, 0.5 * (zmax - zmin) + abs(0.5 * (zmax + zmin)))
+                if need > nj + nj // 8 and refinements < _STEP_REFINEMENTS:
+                    break  # the spring stiffened beyond what this step resolves: restart finer
+                scale = scale_w * max(0.5 * (zmax - zmin), 1e-300)
+                d2z = scale_w * (z - z0)
+                d2v = v - v0
+                e = np.sqrt(d2z * d2z + d2v * d2v) / scale
+                r = e / e_prev if e_prev > 0.0 else 0.0
+                rr = max(r, r_prev)
+                est = e * rr / (1.0 - rr) if rr < 1.0 else np.inf
+                if cycles >= min_cycles and e <= tol and (est <= tol or e <= tol * _TOL_FLOOR):
+                    status = ST_OK
+                    if e <= tol * _TOL_FLOOR:
+                        est = min(est, e)
+                    break
+                e_prev = e
+                r_prev = r
+                nhist += 1
+                if accelerate and nhist >= 3 and n_extrap < _EXTRAP_MAX:
+                    ok, sz, sv, rho = _extrapolation_step(d0z, d0v, d1z, d1v, d2z, d2v)
+                    if ok and np.hypot(sz, sv) <= _EXTRAP_STEP_MAX * scale:
+                        z += sz / scale_w
+                        v += sv
+                        n_extrap += 1
+                        nhist = 0
+                        e_prev = np.inf
+                        r_prev = 1.0
+                        continue
+                d0z = d1z
+                d0v = d1v
+                d1z = d2z
+                d1v = d2v
+            cycles_total += cycles
+            diverged = status != ST_OK and status != ST_NOT_CONVERGED
+            if not diverged:
+                need = steps_per_period_for(n, w, p, 0.5 * (zmax - zmin) + abs(0.5 * (zmax + zmin)))
+            if refinements < _STEP_REFINEMENTS and nj < MAX_STEPS_PER_PERIOD and (
+                    diverged or need > nj + nj // 8):
+                refinements += 1
+                nj = min(max(need, 4 * nj if diverged else nj), MAX_STEPS_PER_PERIOD)
+                nj += nj % 2
+                z = z_start
+                v = v_start
+                continue
+            break
         if status != ST_OK and status != ST_NOT_CONVERGED:
             failed = status
             out[S_STATUS] = status
-            out[S_CYCLES] = cycles
+            out[S_CYCLES] = cycles_total
             continue
-        z, v, zmin, zmax, st = _rk4_cycle(z, v, p, su, n, h, zlo, zhi, zlim, zs, vs, True, kind)
-        cycles += 1
+        z, v, zmin, zmax, st = _rk4_cycle(z, v, p, su, nj, h, zlo, zhi, zlim, zs, vs, True, kind)
+        cycles_total += 1
         if st != ST_OK:
             failed = st
             out[S_STATUS] = st
-            out[S_CYCLES] = cycles
+            out[S_CYCLES] = cycles_total
             continue
-        analyse_cycle(zs, vs, su, n, p, n_harm, harm_amp[s, j], harm_phase[s, j], out)
-        out[S_CYCLES] = cycles
+        analyse_cycle(zs, vs, su, nj, p, n_harm, harm_amp[s, j], harm_phase[s, j], out)
+        a_prev = out[S_AMPLITUDE] + abs(out[S_OFFSET])
+        out[S_CYCLES] = cycles_total
         out[S_ERROR] = est
         out[S_STATUS] = status
+        out[S_STEPS] = nj
     # hand the final state (drive phase 0 after the last frequency) back to the caller
     z_init[s] = z
     v_init[s] = v

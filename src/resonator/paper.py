@@ -22,12 +22,12 @@ from scipy.optimize import brentq
 from emfield.errors import InputError
 from resonator.model import Model
 from resonator.power import PowerLedger, power_ledger
-from resonator.steady import SweepResult, sweep, sweep_hb_result
+from resonator.steady import SweepResult, sweep
 
 __all__ = [
     "PAPER_SECTION5", "PAPER_RESONANCE_HZ", "PAPER_CUBIC_STIFFNESS_N_PER_M3", "FIG8_CURRENTS_RMS_A",
     "FIG10_CURRENT_RMS_A", "paper_model", "fig8", "fig10", "section5", "Fig8Result", "Fig10Result",
-    "Section5Result", "Section5Row", "run_sweep",
+    "Section5Result", "Section5Row",
 ]
 
 PAPER_RESONANCE_HZ = 267.0
@@ -71,15 +71,6 @@ def paper_model(device=None, table=None, coupling: str = "constant", **overrides
 
         device = paper_prototype()
     return Model.from_device(device, table=table, coupling=coupling, **overrides)
-
-
-def run_sweep(model: Model, frequency_Hz, current_rms_A, direction: str = "both", method: str = "time") -> SweepResult:
-    """A sweep by the time-domain engine or, with method='hb', by resonator.hb.sweep_hb."""
-    if method == "time":
-        return sweep(model, frequency_Hz, current_rms_A, direction)
-    if method == "hb":
-        return sweep_hb_result(model, frequency_Hz, current_rms_A, direction)
-    raise InputError(f"sweep method expected 'time' or 'hb', got {method!r}")
 
 
 def _refined_peak_Hz(f: np.ndarray, a: np.ndarray) -> float:
@@ -154,7 +145,7 @@ def fig8(model: Model | None = None, currents_rms_A=FIG8_CURRENTS_RMS_A, f_start
     """
     model = (model or paper_model()).replace(cubic_stiffness_N_per_m3=0.0)
     f = np.linspace(f_start_Hz, f_stop_Hz, int(points))
-    res = run_sweep(model, f, currents_rms_A, "up", method)
+    res = sweep(model, f, currents_rms_A, "up", method=method)
     peaks = np.array([_refined_peak_Hz(res.frequency_Hz, res.amplitude_m[a, 0]) for a in range(len(res.current_rms_A))])
     spread = float(peaks.max() - peaks.min())
     f1 = model.natural_frequency_Hz
@@ -227,8 +218,8 @@ def fig10(model: Model | None = None, current_rms_A: float = FIG10_CURRENT_RMS_A
     """
     base = model or paper_model()
     f = np.linspace(f_start_Hz, f_stop_Hz, int(points))
-    lin = run_sweep(base.replace(cubic_stiffness_N_per_m3=0.0), f, [current_rms_A], "both", method)
-    duf = run_sweep(base.replace(cubic_stiffness_N_per_m3=cubic_stiffness_N_per_m3), f, [current_rms_A], "both", method)
+    lin = sweep(base.replace(cubic_stiffness_N_per_m3=0.0), f, [current_rms_A], "both", method=method)
+    duf = sweep(base.replace(cubic_stiffness_N_per_m3=cubic_stiffness_N_per_m3), f, [current_rms_A], "both", method=method)
     jumps = duf.jumps()
     up = [0.5 * (j.frequency_from_Hz + j.frequency_to_Hz) for j in jumps if j.sweep == "up"]
     down = [0.5 * (j.frequency_from_Hz + j.frequency_to_Hz) for j in jumps if j.sweep == "down"]

@@ -41,10 +41,11 @@ from resonator._checks import finite_vector
 from resonator.model import Model
 from resonator.simulate import divergence_message, motion_limits_m
 
-__all__ = ["sweep", "sweep_hb_result", "SweepResult", "DIRECTIONS", "SWEEP_CSV_COLUMNS", "Jump"]
+__all__ = ["sweep", "SweepResult", "METHODS", "DIRECTIONS", "SWEEP_CSV_COLUMNS", "Jump"]
 
+METHODS = ("time", "hb")
 DIRECTIONS = ("up", "down", "both")
-SWEEP_CSV_COLUMNS = ("frequency_Hz", "current_rms_A", "amplitude_m", "sweep", "phase_rad", "offset_m")
+SWEEP_CSV_COLUMNS = ("frequency_Hz", "current_rms_A", "amplitude_m", "sweep", "phase_rad", "offset_m", "converged")
 DEFAULT_STEPS_PER_PERIOD = 64   # RK4 phase error per period ~5e-6 rad: amplitude error ~2e-5 at Q = 13
 DEFAULT_TOL = 1e-5              # estimated relative distance to the periodic orbit
 DEFAULT_MIN_CYCLES = 3
@@ -97,11 +98,14 @@ class SweepResult:
     method : str
         'time' (this engine) or 'hb'.
     status : str
-        'ok' or 'not_converged' (some points hit max_cycles; their values are the last cycle's).
+        'ok' or 'not_converged' (some points did not converge: they hold NaN, ``converged`` False).
     message : str
         Summary.
     model : Model
         The swept model.
+    fold_passed : ndarray of bool (na, nd, nf)
+        The harmonic balance passed a fold (the branch ended) on the way to this point; False for
+        the time-domain engine, which has no fold information.
     """
 
     frequency_Hz: np.ndarray
@@ -121,24 +125,50 @@ class SweepResult:
     status: str
     message: str
     model: Any = field(repr=False, default=None)
+    fold_passed: np.ndarray | None = field(repr=False, default=None)
+
+    def __post_init__(self):
+        if self.fold_passed is None:
+            object.__setattr__(self, "fold_passed", np.zeros(self.amplitude_m.shape, dtype=bool))
+
+    def _order(self, direction: str) -> np.ndarray:
+        """Frequency indices in the order the sweep visited them."""
+        idx = np.arange(len(self.frequency_Hz))
+        return idx if direction == "up" else idx[::-1]
 
     def rows(self):
-        """Rows (frequency_Hz, current_rms_A, amplitude_m, sweep, phase_rad, offset_m) in sweep order."""
+        """Rows (frequency_Hz, current_rms_A, amplitude_m, sweep, phase_rad, offset_m, converged) in sweep order."""
         for a, level in enumerate(self.current_rms_A):
             for d, name in enumerate(self.directions):
-                order = range(len(self.frequency_Hz)) if name == "up" else range(len(self.frequency_Hz) - 1, -1, -1)
-                for j in order:
+                for j in self._order(name):
                     yield (float(self.frequency_Hz[j]), float(level), float(self.amplitude_m[a, d, j]), name,
-                           float(self.phase_rad[a, d, j]), float(self.offset_m[a, d, j]))
+                           float(self.phase_rad[a, d, j]), float(self.offset_m[a, d, j]),
+                           bool(self.converged[a, d, j]))
 
     def to_csv(self, path) -> Path:
-        """Write the measured-sweep schema (``frequency_Hz,current_rms_A,amplitude_m,sweep,phase_rad,offset_m``)."""
+        """Write the sweep schema ``frequency_Hz,current_rms_A,amplitude_m,sweep,phase_rad,offset_m,converged``
+        in sweep order (unconverged points: NaN values, converged = 0). The parent folder must exist."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        lines = [",".join(SWEEP_CSV_COLUMNS)]
-        for f, i, amp, name, ph, off in self.rows():
-            lines.append(f"{f:.10g},{i:.10g},{amp:.10e},{name},{ph:.10f},{off:.10e}")
-        path.write_text("\n".join(lines) + "\n")
+        na, nd, nf = self.amplitude_m.shape
+        cols = []
+        for a in range(na):
+            for d, name in enumerate(self.directions):
+                j = self._order(name)
+                cols.append(np.column_stack([self.frequency_Hz[j], np.full(nf, self.current_rms_A[a]),
+                                             self.amplitude_m[a, d, j], np.full(nf, d), self.phase_rad[a, d, j],
+                                             self.offset_m[a, d, j], self.converged[a, d, j]]))
+        table = np.concatenate(cols) if cols else np.zeros((0, 7))
+        names = np.asarray(self.directions)[table[:, 3].astype(int)] if table.size else np.zeros(0, dtype=str)
+        # one vectorised format pass: no per-row Python formatting on large sweeps
+        num = [np.char.mod(fmt, table[:, k]) for k, fmt in ((0, "%.10g"), (1, "%.10g"), (2, "%.10e"),
+                                                             (4, "%.10f"), (5, "%.10e"))]
+        conv = np.where(table[:, 6] > 0, "1", "0")
+        body = [num[0], num[1], num[2], names, num[3], num[4], conv]
+        lines = body[0]
+        for column in body[1:]:
+            lines = np.char.add(np.char.add(lines, ","), column)
+        text = ",".join(SWEEP_CSV_COLUMNS) + "\n" + ("\n".join(lines.tolist()) + "\n" if len(lines) else "")
+        path.write_text(text)
         return path
 
     def plot(self, path, title: str | None = None) -> Path:
@@ -148,15 +178,27 @@ class SweepResult:
         return plot_sweep(self, path, title=title)
 
     def jumps(self, threshold: float = JUMP_THRESHOLD) -> list[Jump]:
-        """Neighbouring points (in sweep order) whose amplitudes differ by more than ``threshold`` (relative)."""
+        """Jumps: neighbouring converged points (in sweep order) whose amplitudes differ by more than
+        ``threshold`` (relative), where there is evidence of one — the other sweep direction differs
+        there by more than ``threshold / 2`` (hysteresis), or the harmonic balance passed a fold there.
+        A steep but single-valued curve on a coarse grid is not a jump."""
         out = []
+        both = set(self.directions) == {"up", "down"}
         for a, level in enumerate(self.current_rms_A):
             for d, name in enumerate(self.directions):
                 amp = self.amplitude_m[a, d]
-                idx = np.arange(len(amp)) if name == "up" else np.arange(len(amp))[::-1]
-                for j0, j1 in zip(idx[:-1], idx[1:]):
+                other = self.amplitude_m[a, 1 - d] if both else None
+                order = self._order(name)
+                for j0, j1 in zip(order[:-1], order[1:]):
+                    if not (self.converged[a, d, j0] and self.converged[a, d, j1]):
+                        continue
                     a0, a1 = amp[j0], amp[j1]
-                    if abs(a1 - a0) > threshold * max(a0, a1, 1e-300):
+                    if not abs(a1 - a0) > threshold * max(a0, a1, 1e-300):
+                        continue
+                    hysteretic = other is not None and any(
+                        self.converged[a, 1 - d, j] and abs(amp[j] - other[j]) > 0.5 * threshold * max(amp[j], other[j])
+                        for j in (j0, j1))
+                    if hysteretic or bool(self.fold_passed[a, d, j1]):
                         out.append(Jump(float(level), name, float(self.frequency_Hz[j0]),
                                         float(self.frequency_Hz[j1]), float(a0), float(a1)))
         return out
@@ -167,24 +209,33 @@ class SweepResult:
             return np.zeros(len(self.current_rms_A))
         u = self.directions.index("up")
         d = self.directions.index("down")
-        diff = np.abs(self.amplitude_m[:, u] - self.amplitude_m[:, d]).max(axis=1)
-        return diff / np.maximum(self.amplitude_m.max(axis=(1, 2)), 1e-300)
+        diff = np.abs(self.amplitude_m[:, u] - self.amplitude_m[:, d])
+        both = self.converged[:, u] & self.converged[:, d]
+        diff = np.where(both, diff, 0.0).max(axis=1)
+        return diff / np.maximum(np.where(self.converged, self.amplitude_m, 0.0).max(axis=(1, 2)), 1e-300)
 
     def peak_frequency_Hz(self) -> np.ndarray:
-        """Frequency of the largest amplitude per (level, direction), Hz."""
-        return self.frequency_Hz[np.argmax(self.amplitude_m, axis=2)]
+        """Frequency of the largest converged amplitude per (level, direction), Hz."""
+        return self.frequency_Hz[np.argmax(np.where(self.converged, self.amplitude_m, -np.inf), axis=2)]
 
 
 def _check_array(name: str, values, positive: bool) -> np.ndarray:
     return finite_vector("sweep", name, values, positive=positive, nonneg=not positive)
 
 
-def sweep(model: Model, frequency_Hz: Sequence[float], current_rms_A: Sequence[float], direction: str = "both",
-          *, steps_per_period: int = DEFAULT_STEPS_PER_PERIOD, tol: float = DEFAULT_TOL,
-          min_cycles: int = DEFAULT_MIN_CYCLES, max_cycles: int = DEFAULT_MAX_CYCLES,
-          harmonics: int = DEFAULT_HARMONICS, parallel: bool = True, accelerate: bool = True,
-          initial_displacement_m: float = 0.0, initial_velocity_m_per_s: float = 0.0) -> SweepResult:
+# Options of each method (keyword name -> default); an option of the other method is an error.
+_TIME_OPTIONS = {"steps_per_period": DEFAULT_STEPS_PER_PERIOD, "tol": DEFAULT_TOL, "min_cycles": DEFAULT_MIN_CYCLES,
+                 "max_cycles": DEFAULT_MAX_CYCLES, "harmonics": DEFAULT_HARMONICS, "parallel": True,
+                 "accelerate": True, "initial_displacement_m": 0.0, "initial_velocity_m_per_s": 0.0}
+_HB_OPTIONS = {"harmonics": None, "tol": None}
+
+
+def sweep(model: Model, frequency_Hz: Sequence[float], current_rms_A, direction: str = "both", *,
+          method: str = "time", **options) -> SweepResult:
     """Steady-state response over frequencies × drive levels, up and/or down, state carried.
+
+    One call for both engines, in the manner of ``scipy.integrate.solve_ivp(method=...)``: the
+    same drive, the same default direction and one :class:`SweepResult` with the same array shapes.
 
     Parameters
     ----------
@@ -193,42 +244,59 @@ def sweep(model: Model, frequency_Hz: Sequence[float], current_rms_A: Sequence[f
         "current" is a force in N).
     frequency_Hz : sequence of float
         Frequencies, Hz (> 0); sorted ascending internally, swept in the requested direction(s).
-    current_rms_A : sequence of float
-        Drive levels, rms of the sinusoidal current, A (>= 0).
+    current_rms_A : float or sequence of float
+        Drive levels, rms of the sinusoidal current i = √2·I_rms·sin(2π f t), A (>= 0).
     direction : {'up', 'down', 'both'}
         Sweep direction(s).
-    steps_per_period : int
-        RK4 steps per drive period (even, >= 16).
-    tol : float
-        Convergence tolerance on the relative distance to the periodic orbit.
-    min_cycles, max_cycles : int
-        Bounds on the periods integrated per frequency before the recorded one.
-    harmonics : int
-        Number of displacement harmonics reported (1..steps_per_period/2 − 1).
-    parallel : bool
-        Run the independent sweeps on all cores.
-    accelerate : bool
-        Shorten transients by secant extrapolation to the (stable) periodic orbit from three
-        cycle-to-cycle differences (see :mod:`resonator._kernels`); the point is still declared by
-        the cycle-to-cycle criterion. False = plain time marching.
-    initial_displacement_m, initial_velocity_m_per_s : float
-        State at the first frequency of every sweep (m, m/s).
+    method : {'time', 'hb'}
+        'time': RK4 periods until the cycle-to-cycle change is below ``tol`` (this module).
+        'hb': branch-following harmonic balance (:func:`resonator.hb.sweep_hb`), with the jumps
+        integrated in the time domain.
+    **options
+        method='time': ``steps_per_period`` (int, minimum RK4 steps per drive period, even,
+        >= 16; raised where the natural or stiffened-spring period is shorter), ``tol`` (relative
+        distance to the periodic orbit), ``min_cycles``, ``max_cycles`` (periods per frequency),
+        ``harmonics`` (reported displacement harmonics), ``parallel`` (bool, all cores),
+        ``accelerate`` (bool, secant extrapolation of transients), ``initial_displacement_m``,
+        ``initial_velocity_m_per_s`` (state at the first frequency, m and m/s).
+        method='hb': ``harmonics`` (H of the Fourier ansatz) and ``tol`` (Newton step / |x|).
 
     Returns
     -------
     SweepResult
+        Points that did not converge hold NaN and ``converged`` False; they are never data.
 
     Raises
     ------
     InputError
-        Bad arguments, or a divergence (softening escape, leaving the k_em table).
+        Bad arguments, an option of the other method, or a divergence (softening escape,
+        leaving the k_em table) — the same error for both methods.
     """
+    if method not in METHODS:
+        raise InputError(f"sweep: method expected one of {METHODS}, got {method!r}")
+    allowed = _TIME_OPTIONS if method == "time" else _HB_OPTIONS
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        other = "'hb'" if method == "time" else "'time'"
+        known = set(_TIME_OPTIONS) | set(_HB_OPTIONS)
+        what = "an option of method=" + other + " only" if set(unknown) <= known else "not a sweep option"
+        raise InputError(f"sweep: {unknown[0]!r} is {what}; method={method!r} takes "
+                         f"{', '.join(sorted(allowed))}")
     if not isinstance(model, Model):
         raise InputError(f"sweep: model expected a resonator.Model, got {type(model).__name__}")
     if direction not in DIRECTIONS:
         raise InputError(f"sweep: direction expected one of {DIRECTIONS}, got {direction!r}")
     f = np.sort(_check_array("frequency_Hz", frequency_Hz, positive=True))
-    levels = _check_array("current_rms_A", current_rms_A, positive=False)
+    levels = _check_array("current_rms_A", np.atleast_1d(current_rms_A), positive=False)
+    if method == "hb":
+        return _sweep_hb(model, f, levels, direction, **{**_HB_OPTIONS, **options})
+    return _sweep_time(model, f, levels, direction, **{**_TIME_OPTIONS, **options})
+
+
+def _sweep_time(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *, steps_per_period: int,
+                tol: float, min_cycles: int, max_cycles: int, harmonics: int, parallel: bool, accelerate: bool,
+                initial_displacement_m: float, initial_velocity_m_per_s: float) -> SweepResult:
+    """The time-domain engine of :func:`sweep` (arguments validated there, f ascending)."""
     if not (isinstance(steps_per_period, (int, np.integer)) and steps_per_period >= 16 and steps_per_period % 2 == 0):
         raise InputError(f"sweep: steps_per_period expected an even integer >= 16, got {steps_per_period!r}")
     if not (isinstance(harmonics, (int, np.integer)) and 1 <= harmonics <= steps_per_period // 2 - 1):
@@ -286,16 +354,19 @@ def sweep(model: Model, frequency_Hz: Sequence[float], current_rms_A: Sequence[f
     sc = grid(scalars)
     converged = sc[..., K.S_STATUS].astype(int) == K.ST_OK
     n_bad = int(np.count_nonzero(~converged))
+    h_amp, h_ph = grid(h_amp), grid(h_ph)
+    for values in (sc[..., :K.S_CYCLES], h_amp, h_ph):
+        values[~converged] = np.nan  # the last period of an unconverged point is not a steady state
     total_cycles = int(sc[..., K.S_CYCLES].sum())
     message = (f"time-domain sweep: {na} level(s) x {nd} direction(s) x {nf} frequencies, "
                f"{steps_per_period} RK4 steps/period, {total_cycles} periods in total")
     if n_bad:
-        message += (f"; {n_bad} point(s) did not converge within {max_cycles} periods (values from the last "
-                    f"period; increase max_cycles)")
+        message += (f"; {n_bad} point(s) did not converge within {max_cycles} periods (written as NaN; "
+                    f"increase max_cycles)")
     return SweepResult(
         frequency_Hz=f, current_rms_A=levels, directions=dirs,
         amplitude_m=sc[..., K.S_AMPLITUDE], offset_m=sc[..., K.S_OFFSET],
-        phase_rad=grid(h_ph)[..., 0], harmonic_amplitude_m=grid(h_amp), harmonic_phase_rad=grid(h_ph),
+        phase_rad=h_ph[..., 0], harmonic_amplitude_m=h_amp, harmonic_phase_rad=h_ph,
         power_W={"source": sc[..., K.S_P_SOURCE], "joule": sc[..., K.S_P_JOULE], "mgy": sc[..., K.S_P_MGY],
                  "damping": sc[..., K.S_P_DAMP], "quadratic_damping": sc[..., K.S_P_C2],
                  "friction": sc[..., K.S_P_FC]},
@@ -308,9 +379,8 @@ def sweep(model: Model, frequency_Hz: Sequence[float], current_rms_A: Sequence[f
 HB_POWER_SAMPLES = 64  # time samples per period for the cycle-mean powers of an HB solution
 
 
-def sweep_hb_result(model: Model, frequency_Hz: Sequence[float], current_rms_A: Sequence[float],
-                    direction: str = "both") -> SweepResult:
-    """The same sweep by harmonic balance (:func:`resonator.hb.sweep_hb`), as a :class:`SweepResult`.
+def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *, harmonics, tol) -> SweepResult:
+    """The harmonic-balance engine of :func:`sweep` (:func:`resonator.hb.sweep_hb` per level).
 
     Harmonics, phases and offsets come from the HB Fourier series; the cycle-mean powers are
     evaluated from it on ``HB_POWER_SAMPLES`` points per period. HB uses the drive i = U cos ωt; the
@@ -319,17 +389,17 @@ def sweep_hb_result(model: Model, frequency_Hz: Sequence[float], current_rms_A: 
     """
     from resonator import hb
 
-    if direction not in DIRECTIONS:
-        raise InputError(f"sweep: direction expected one of {DIRECTIONS}, got {direction!r}")
-    f = np.sort(_check_array("frequency_Hz", frequency_Hz, positive=True))
-    levels = _check_array("current_rms_A", current_rms_A, positive=False)
+    hb_options = {k: v for k, v in (("harmonics", harmonics), ("tol", tol)) if v is not None}
     dirs = ("up", "down") if direction == "both" else (direction,)
     na, nd, nf = levels.size, len(dirs), f.size
     shape = (na, nd, nf)
-    amp, off, ph = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+    # points the continuation did not reach stay NaN: an unsolved steady state is not data
+    amp, off, ph = np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan)
+    solved = np.zeros(shape, dtype=bool)
+    folds = np.zeros(shape, dtype=bool)
     n_harm = hb.REPORTED_HARMONICS
-    h_amp, h_ph = np.zeros(shape + (n_harm,)), np.zeros(shape + (n_harm,))
-    powers = {k: np.zeros(shape) for k in ("source", "joule", "mgy", "damping", "quadratic_damping", "friction")}
+    h_amp, h_ph = np.full(shape + (n_harm,), np.nan), np.full(shape + (n_harm,), np.nan)
+    powers = {k: np.full(shape, np.nan) for k in ("source", "joule", "mgy", "damping", "quadratic_damping", "friction")}
     final = np.zeros((na, nd, 2))
     p = model.pack()
     theta = 2.0 * np.pi * np.arange(HB_POWER_SAMPLES) / HB_POWER_SAMPLES
@@ -337,7 +407,7 @@ def sweep_hb_result(model: Model, frequency_Hz: Sequence[float], current_rms_A: 
     status = "ok"
     for a, level in enumerate(levels):
         u_peak = SQRT2 * float(level)
-        res = hb.sweep_hb(model, u_peak, f, direction)
+        res = hb.sweep_hb(model, u_peak, f, direction, **hb_options)
         if res.status in ("escaped", "out_of_table"):
             raise InputError(f"sweep (hb): at {level * 1e3:.4g} mA rms: {res.message}")
         if res.status != "ok":
@@ -347,6 +417,8 @@ def sweep_hb_result(model: Model, frequency_Hz: Sequence[float], current_rms_A: 
             sel = np.flatnonzero(res.sweep == name)
             fj = res.frequency_Hz[sel]
             idx = np.searchsorted(f, fj)
+            solved[a, d, idx] = True
+            folds[a, d, idx] = res.jumped[sel]
             amp[a, d, idx] = res.amplitude_m[sel]
             off[a, d, idx] = res.offset_m[sel]
             ph[a, d, idx] = res.phase_rad[sel]
@@ -368,9 +440,9 @@ def sweep_hb_result(model: Model, frequency_Hz: Sequence[float], current_rms_A: 
                 powers["source"][a, d, j] = powers["joule"][a, d, j] + powers["mgy"][a, d, j]
                 powers["damping"][a, d, j] = np.mean(model.damping_N_s_per_m * v * v)
                 powers["quadratic_damping"][a, d, j] = np.mean(model.quadratic_damping_N_s2_per_m2 * np.abs(v) ** 3)
-                if model.coulomb_force_N:
-                    powers["friction"][a, d, j] = np.mean(
-                        model.coulomb_force_N * np.tanh(v / model.coulomb_smoothing_m_per_s) * v)
+                powers["friction"][a, d, j] = (np.mean(model.coulomb_force_N
+                                                       * np.tanh(v / model.coulomb_smoothing_m_per_s) * v)
+                                               if model.coulomb_force_N else 0.0)
             if sel.size:
                 c = res.coefficients_m[sel[-1]]
                 w = 2.0 * np.pi * fj[-1]
@@ -380,12 +452,12 @@ def sweep_hb_result(model: Model, frequency_Hz: Sequence[float], current_rms_A: 
                 final[a, d, 1] = np.sum(hs * w * (c[2::2] * np.cos(hs * t0) - c[1::2] * np.sin(hs * t0)))
             if sel.size < nf:
                 status = "not_converged"
-    ok = np.ones(shape, dtype=bool) if status == "ok" else amp > 0
     message = (f"harmonic-balance sweep: {na} level(s) x {nd} direction(s) x {nf} frequencies"
                + ("; " + "; ".join(messages) if messages else ""))
     return SweepResult(
         frequency_Hz=f, current_rms_A=levels, directions=dirs, amplitude_m=amp, offset_m=off, phase_rad=ph,
         harmonic_amplitude_m=h_amp, harmonic_phase_rad=h_ph, power_W=powers,
-        cycles=np.zeros(shape, dtype=int), converged=ok, error_estimate=np.zeros(shape), final_state=final,
+        cycles=np.zeros(shape, dtype=int), converged=solved, error_estimate=np.where(solved, 0.0, np.nan),
+        final_state=final, fold_passed=folds,
         method="hb", status=status, message=message, model=model,
     )

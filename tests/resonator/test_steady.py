@@ -109,7 +109,70 @@ def test_not_converged_is_reported():
     res = sweep(m, [267.0], [0.06], "up", max_cycles=3, tol=1e-12)
     assert res.status == "not_converged" and not res.converged.any()
     assert "did not converge" in res.message
-    assert np.all(np.isfinite(res.amplitude_m))
+    # the last period of an unconverged point is not a steady state: no number is presented as one
+    assert np.all(np.isnan(res.amplitude_m)) and np.all(np.isnan(res.power_W["source"]))
+    assert res.jumps() == []
+
+
+def test_unconverged_rows_round_trip_as_ignored_points(tmp_path):
+    from resonator.diagnosis.measured import read_measured
+
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM))
+    f = np.linspace(250.0, 290.0, 8)
+    res = sweep(m, f, [0.02], "up")
+    conv = res.converged.copy()
+    conv[0, 0, 3] = False
+    amp = res.amplitude_m.copy()
+    amp[0, 0, 3] = np.nan
+    broken = type(res)(**{**res.__dict__, "converged": conv, "amplitude_m": amp})
+    text = broken.to_csv(tmp_path / "s.csv").read_text().splitlines()
+    assert text[4].split(",")[2] == "nan" and text[4].endswith(",0")
+    back = read_measured(tmp_path / "s.csv")
+    sw = back.sweeps[0]
+    assert sw.valid.tolist() == [True, True, True, False, True, True, True, True]
+    assert any("unconverged" in w for w in back.warnings)
+
+
+@pytest.mark.parametrize("method", ["time", "hb"])
+def test_one_sweep_call_for_both_methods(method):
+    """Same drive meaning, default direction, shapes and converged flags from both engines."""
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM, cubic_stiffness_N_per_m3=126e6))
+    f = np.linspace(250.0, 300.0, 11)
+    res = sweep(m, f, [0.02, 0.06], method=method)
+    assert res.method == method and res.directions == ("up", "down")
+    assert res.amplitude_m.shape == res.phase_rad.shape == res.converged.shape == (2, 2, 11)
+    assert res.harmonic_amplitude_m.shape[:3] == (2, 2, 11)
+    assert res.converged.all() and np.all(np.isfinite(res.amplitude_m))
+    lin = m.replace(cubic_stiffness_N_per_m3=0.0)
+    zc = np.abs(_closed_form(lin, f, 0.06))
+    got = sweep(lin, f, 0.06, method=method).amplitude_m[0]
+    assert np.max(np.abs(got / zc - 1)) < 1e-4  # rms drive, the same meaning in both engines
+
+
+def test_methods_agree_and_reject_the_other_methods_options():
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM, cubic_stiffness_N_per_m3=126e6))
+    f = np.linspace(250.0, 330.0, 41)
+    td = sweep(m, f, 0.08, method="time", tol=1e-8, steps_per_period=256)
+    hb = sweep(m, f, 0.08, method="hb", harmonics=9)
+    assert np.max(np.abs(td.amplitude_m / hb.amplitude_m - 1)) < 1e-4
+    with pytest.raises(InputError, match="steps_per_period.*method='time' only"):
+        sweep(m, f, 0.08, method="hb", steps_per_period=128)
+    with pytest.raises(InputError, match="not a sweep option"):
+        sweep(m, f, 0.08, method="time", rtol=1e-3)
+    with pytest.raises(InputError, match="method expected"):
+        sweep(m, f, 0.08, method="bdf")
+
+
+@pytest.mark.parametrize("method", ["time", "hb"])
+def test_no_jump_without_evidence_on_a_coarse_grid(method):
+    """Three points across a linear resonance change by far more than the jump threshold; without
+    hysteresis or a fold that is a steep curve, not a jump."""
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM))
+    res = sweep(m, [200.0, 267.0, 350.0], [0.06], method=method)
+    assert res.jumps() == []
+    duf = Model(**paper_mechanics(kem_rest_N_per_A=KEM, cubic_stiffness_N_per_m3=126e6))
+    jumps = sweep(duf, np.linspace(250.0, 340.0, 46), [0.08], method=method).jumps()
+    assert {j.sweep for j in jumps} == {"up", "down"}
 
 
 def test_csv_rows_in_sweep_order(tmp_path):
@@ -133,3 +196,29 @@ def test_extrapolation_changes_speed_not_results():
     assert np.max(np.abs(fast.amplitude_m / slow.amplitude_m - 1)) < 1e-5
     assert [(j.sweep, j.frequency_from_Hz) for j in fast.jumps()] == [(j.sweep, j.frequency_from_Hz) for j in slow.jumps()]
     assert fast.cycles.sum() < 0.5 * slow.cycles.sum()
+
+
+def test_step_follows_the_natural_period_far_below_resonance():
+    """64 steps of a 5 Hz drive period are ~1 step per natural period (unstable RK4); the step is
+    sized from the fastest time scale instead, so the quasi-static amplitude is right."""
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM))
+    f = np.array([1.0, 5.0, 20.0])
+    res = sweep(m, f, [0.06], "up", tol=1e-8)
+    assert res.converged.all()
+    zc = np.abs(_closed_form(m, f, 0.06))
+    assert np.max(np.abs(res.amplitude_m[0, 0] / zc - 1)) < 1e-4
+
+
+def test_step_follows_the_stiffened_spring():
+    """k_nl = 1e18 N/m³ stiffens the spring ~15x at the response amplitude: 64 steps per drive
+    period then damp the spring's free oscillation numerically. With the step sized from the
+    stiffened period the quasi-static response matches the static balance k z + k_nl z³ = F."""
+    from scipy.optimize import brentq
+
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM, cubic_stiffness_N_per_m3=1e18, damping_N_s_per_m=5e-3))
+    f = np.array([20.0])
+    res = sweep(m, f, [0.06], "up", tol=1e-8)
+    assert res.converged.all()
+    force = abs(KEM) * math.sqrt(2) * 0.06
+    z_static = brentq(lambda z: m.stiffness_N_per_m * z + 1e18 * z ** 3 - force, 0.0, 1e-3, xtol=1e-18)
+    assert res.amplitude_m[0, 0, 0] == pytest.approx(z_static, rel=2e-3)  # inertia/damping at 20 Hz: < 0.1 %

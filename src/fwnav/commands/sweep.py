@@ -35,7 +35,7 @@ def register(sub) -> None:
 def run(args) -> int:
     import numpy as np
 
-    from resonator.paper import run_sweep
+    from resonator.steady import sweep
 
     if args.points < 2:
         raise InputError(f"--points expected an integer >= 2, got {args.points}")
@@ -43,7 +43,7 @@ def run(args) -> int:
         raise InputError(f"--f-start/--f-stop expected 0 < F1 < F2, got {args.f_start} and {args.f_stop}")
     _, model = build_model(args)
     f = np.linspace(args.f_start, args.f_stop, args.points)
-    res = run_sweep(model, f, args.current_rms, args.direction, args.method)
+    res = sweep(model, f, args.current_rms, args.direction, method=args.method)
     log.info(res.message)
     for a, level in enumerate(res.current_rms_A):
         for d, name in enumerate(res.directions):

@@ -20,7 +20,8 @@ Import rule: this package imports :mod:`emfield` and :mod:`resonator`; neither i
 It never prints: warnings go through :mod:`warnings` and :mod:`logging`.
 """
 
-from resonator.diagnosis.diagnose import Diagnosis, diagnose
 from resonator.diagnosis.measured import MeasuredDataError, MeasuredSet, read_measured, read_measured_set
 
-__all__ = ["diagnose", "Diagnosis", "read_measured", "read_measured_set", "MeasuredSet", "MeasuredDataError"]
+# The entry point is resonator.diagnosis.diagnose.diagnose(data); it is not re-exported here so
+# that the name resonator.diagnosis.diagnose keeps one meaning (the module).
+__all__ = ["read_measured", "read_measured_set", "MeasuredSet", "MeasuredDataError"]

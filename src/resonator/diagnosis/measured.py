@@ -66,7 +66,7 @@ SERIES_OUTLIER_SIGMAS = 10.0
 SERIES_OUTLIER_FRACTION = 0.1
 
 _KIND_COLUMNS = {
-    "frequency_sweep": ({"frequency_Hz", "amplitude_m"}, {"sweep", "phase_rad", "offset_m"}),
+    "frequency_sweep": ({"frequency_Hz", "amplitude_m"}, {"sweep", "phase_rad", "offset_m", "converged"}),
     "ring_down": ({"time_s", "displacement_m"}, set()),
     "static_curve": ({"displacement_m", "force_N"}, set()),
     "time_series": ({"time_s", "displacement_m"}, {"voltage_V"}),
@@ -331,9 +331,19 @@ def _parse_table(path: str, header: list[str], rows: list[tuple[int, list[str]]]
                 x = float(cell)
             except ValueError:
                 raise _fail(path, lineno, name, f"expected a number, got {cell!r}") from None
-            if not math.isfinite(x):
+            if not math.isfinite(x) and not (math.isnan(x) and "converged" in header):
                 raise _fail(path, lineno, name, f"expected a finite number, got {cell!r}")
             values[name][r] = x
+    if "converged" in values:
+        # simulated sweeps write unconverged points as NaN with converged = 0; nowhere else
+        conv = values["converged"]
+        bad = np.nonzero((conv != 0.0) & (conv != 1.0))[0]
+        if bad.size:
+            raise _fail(path, int(lines[bad[0]]), "converged", f"expected 0 or 1, got {conv[bad[0]]:g}")
+        for name in numeric:
+            nan = np.nonzero(np.isnan(values[name]) & (conv == 1.0))[0]
+            if nan.size:
+                raise _fail(path, int(lines[nan[0]]), name, "expected a finite number on a converged row, got nan")
     return values, sweep_col, lines
 
 
@@ -556,7 +566,14 @@ def _split_sweeps(path, values, sweep_col, lines, drive_col, warnings) -> list[F
             raise _fail(path, int(ln[i]), "frequency_Hz", f"rows of the {label} are in measurement order, so the "
                         f"frequency must {trend}: got {f[i]:g} Hz after {f[i - 1]:g} Hz (line {int(ln[i - 1])})")
         valid = np.ones(idx.size, dtype=bool)
-        zeros = np.nonzero(a == 0.0)[0]
+        if "converged" in values:
+            unsolved = np.nonzero(values["converged"][idx] == 0.0)[0]
+            if unsolved.size:
+                valid[unsolved] = False
+                a = np.where(valid, a, 0.0)
+                warnings.append(f"{path}: ignored {unsolved.size} unconverged simulated point(s) of the {label} "
+                                f"(lines {_lines_text(ln[unsolved])}, converged = 0)")
+        zeros = np.nonzero((a == 0.0) & valid)[0]
         if zeros.size:
             valid[zeros] = False
             warnings.append(f"{path}: ignored {zeros.size} zero amplitude reading(s) of the {label} as dropouts "
