@@ -561,11 +561,11 @@ def rk4_step(z, v, u0, um, u1, h, p, kind):
 @njit(cache=True)
 def fastest_rate_rad_per_s(p, amplitude_m):
     """Largest rate of the unforced mechanics at displacement amplitude ``amplitude_m``, rad/s:
-    the backbone frequency of the stiffened spring at that amplitude (k + |k2|A + ¾ k_nl A²,
+    the frequency of the tangent stiffness at the largest displacement (k + 2|k2|A + 3 k_nl A²,
     hardening only) and the damping rate R/m. The RK4 step is sized from it, not only from the
     drive period."""
     m = p[P_MASS]
-    kt = abs(p[P_K]) + abs(p[P_K2]) * amplitude_m + 0.75 * max(p[P_KNL], 0.0) * amplitude_m * amplitude_m
+    kt = abs(p[P_K]) + 2.0 * abs(p[P_K2]) * amplitude_m + 3.0 * max(p[P_KNL], 0.0) * amplitude_m * amplitude_m
     return max(np.sqrt(kt / m), p[P_DAMP] / m)
 
 

@@ -37,6 +37,9 @@ DEFAULT_MAX_STEPS = 50_000_000
 ESCAPE_FACTOR = 2.0                # stop when |z| exceeds 2x the softening escape displacement
 HARD_LIMIT_M = 1.0                 # no device of this class moves a metre: the state has diverged
 STIFF_STEP_FRACTION = 1.0          # RK4 step <= this x L/R_b in voltage mode (RK4 stable to 2.78)
+STEP_REFINEMENTS = 3               # default RK4 step: re-runs at the stiffened-spring period
+MAX_OUTPUT_BYTES = 4 * 2 ** 30     # refuse a run whose output would not fit comfortably in memory
+MAX_STEPS_TOTAL = 2e10             # ~ an hour of RK4: refuse with the estimate instead of hanging
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,6 +158,19 @@ def _time_scale_s(model: Model, drive) -> float:
     return min(t_nat, float(drive.time_s[1] - drive.time_s[0]) * DEFAULT_SAMPLES_PER_PERIOD)
 
 
+def _check_work(where: str, steps: float, samples: float) -> int:
+    """Refuse before allocating: the output memory and the step count, with the estimate."""
+    mem = (samples + 1.0) * K.N_STATE * 8.0 * 2.0  # state rows + the derived output arrays
+    if not (math.isfinite(mem) and mem <= MAX_OUTPUT_BYTES):
+        raise InputError(f"{where}: the output would need about {mem / 2 ** 30:.3g} GiB ({samples:.3g} samples); "
+                         f"the limit is {MAX_OUTPUT_BYTES / 2 ** 30:.3g} GiB: shorten the duration or sample "
+                         f"less often (sample_interval_s)")
+    if not (math.isfinite(steps) and steps <= MAX_STEPS_TOTAL):
+        raise InputError(f"{where}: about {steps:.3g} integration steps (limit {MAX_STEPS_TOTAL:.3g}); the "
+                         f"duration spans too many periods of the fastest time scale: shorten it")
+    return int(math.floor(samples + 1e-9)) if steps < samples else int(math.ceil(steps - 1e-9))
+
+
 def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
              step_s: float | None = None, steps_per_period: int = DEFAULT_STEPS_PER_PERIOD,
              sample_interval_s: float | None = None, rtol: float = DEFAULT_RTOL,
@@ -176,7 +192,9 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
     step_s : float, optional
         RK4 step, s (default: shortest period / steps_per_period; <= L/R_b in voltage mode).
     steps_per_period : int
-        RK4 steps per shortest period when step_s is not given.
+        RK4 steps per shortest period when step_s is not given: the drive, the natural period and,
+        once the amplitude is known, the period of the spring's tangent stiffness at that amplitude
+        (the run is repeated with the finer step when the spring stiffened).
     sample_interval_s : float, optional
         Output spacing, s (default: the RK4 step, or shortest period/64 for dopri5). For RK4 it is
         rounded to a whole number of steps.
@@ -230,21 +248,35 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
     stiff = model.inductance_H / model.resistance_ohm if mode == K.MODE_VOLTAGE else math.inf
 
     if method == "rk4":
-        if step_s is None:
+        auto_step = step_s is None
+        if auto_step:
             if not (isinstance(steps_per_period, (int, np.integer)) and steps_per_period >= 4):
                 raise InputError(f"simulate: steps_per_period expected an integer >= 4, got {steps_per_period!r}")
             step_s = min(t_scale / steps_per_period, STIFF_STEP_FRACTION * stiff)
         if not (math.isfinite(step_s) and step_s > 0.0):
             raise InputError(f"simulate: step_s expected a finite number > 0, got {step_s!r}")
-        interval = step_s if sample_interval_s is None else float(sample_interval_s)
-        if not (math.isfinite(interval) and interval > 0.0):
-            raise InputError(f"simulate: sample_interval_s expected > 0, got {sample_interval_s!r}")
-        every = max(1, int(round(interval / step_s)))
-        h = interval / every if sample_interval_s is not None else step_s
-        n_steps = int(math.ceil(duration_s / h - 1e-9))
-        n_steps = max(every, (n_steps + every - 1) // every * every)
-        out = np.zeros((n_steps // every + 1, K.N_STATE))
-        status, done = K.integrate_rk4(y0, float(t_start_s), h, n_steps, every, p, d, mode, zlo, zhi, zlim, out)
+        for refinement in range(STEP_REFINEMENTS + 1):
+            interval = step_s if sample_interval_s is None else float(sample_interval_s)
+            if not (math.isfinite(interval) and interval > 0.0):
+                raise InputError(f"simulate: sample_interval_s expected > 0, got {sample_interval_s!r}")
+            every = max(1, int(round(interval / step_s)))
+            h = interval / every if sample_interval_s is not None else step_s
+            n_steps = _check_work("simulate", duration_s / h, duration_s / interval)
+            n_steps = max(every, (n_steps + every - 1) // every * every)
+            out = np.zeros((n_steps // every + 1, K.N_STATE))
+            status, done = K.integrate_rk4(y0, float(t_start_s), h, n_steps, every, p, d, mode, zlo, zhi, zlim, out)
+            if not auto_step or refinement == STEP_REFINEMENTS:
+                break
+            # the default step follows the stiffened spring at the amplitude reached, and a divergence
+            # that a 4x finer step removes was numerical, not physical
+            amp = float(np.max(np.abs(out[: done // every + 1, K.Y_Z])))
+            rate = K.fastest_rate_rad_per_s(p, amp) if math.isfinite(amp) else math.inf
+            finer = 2.0 * math.pi / rate / steps_per_period if math.isfinite(rate) else 0.25 * step_s
+            if status != K.ST_OK:
+                finer = min(finer, 0.25 * step_s)
+            if not finer < 0.9 * step_s:
+                break
+            step_s = finer
         if status != K.ST_OK:
             raise InputError("simulate: " + divergence_message(status, t_start_s + done * h, model))
         t = t_start_s + h * every * np.arange(out.shape[0])
@@ -255,7 +287,7 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
             raise InputError(f"simulate: sample_interval_s expected > 0, got {sample_interval_s!r}")
         if not (math.isfinite(rtol) and 1e-15 <= rtol < 1.0):
             raise InputError(f"simulate: rtol expected in [1e-15, 1), got {rtol!r}")
-        n_out = int(math.floor(duration_s / interval + 1e-9)) + 1
+        n_out = _check_work("simulate", duration_s / t_scale * 200.0, duration_s / interval) + 1
         t = t_start_s + interval * np.arange(n_out)
         if t[-1] < t_start_s + duration_s * (1 - 1e-12):
             t = np.append(t, t_start_s + duration_s)

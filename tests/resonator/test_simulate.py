@@ -233,3 +233,24 @@ def test_drive_mixins_validate_and_pack_both_quantities():
         CurrentMultisine(["a"], [1.0])
     with pytest.raises(InputError, match="VoltageWaveform: voltage_V contains NaN"):
         VoltageWaveform([0.0, 1.0], [0.0, float("nan")])
+
+
+def test_default_rk4_step_follows_the_stiffened_spring():
+    """k_nl = 1e20 N/m³ makes the spring ~100x stiffer at the amplitude reached; the default RK4
+    step is re-sized from that period, so RK4 agrees with a tight DOPRI5 run."""
+    m = Model(**paper_mechanics(kem_rest_N_per_A=-0.0042, cubic_stiffness_N_per_m3=1e20, damping_N_s_per_m=5e-3))
+    d = CurrentSine(frequency_Hz=267.0, current_rms_A=0.06)
+    a = simulate(m, d, 0.02)
+    b = simulate(m, d, 0.02, method="dopri5", rtol=1e-10, sample_interval_s=float(a.time_s[1] - a.time_s[0]))
+    n = min(a.time_s.size, b.time_s.size) - 1  # DOPRI5 adds the end point
+    assert np.allclose(a.time_s[:n], b.time_s[:n], rtol=0, atol=1e-12)
+    scale = np.max(np.abs(b.displacement_m))
+    assert np.max(np.abs(a.displacement_m[:n] - b.displacement_m[:n])) / scale < 1e-3
+
+
+def test_absurd_sizes_are_refused_with_the_estimate():
+    m = Model(**paper_mechanics())
+    with pytest.raises(InputError, match=r"GiB .*shorten the duration"):
+        simulate(m, CurrentSine(frequency_Hz=267.0, current_rms_A=0.06), 1e5)
+    with pytest.raises(InputError, match=r"GiB"):
+        simulate(m, CurrentSine(frequency_Hz=1e9, current_rms_A=0.06), 1.0, method="dopri5")
