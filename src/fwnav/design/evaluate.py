@@ -1,0 +1,201 @@
+"""Layer 2: evaluate a chunk of designs at the target operating point (vectorised; k_em by numba).
+
+For each design (docs/design.md derives every line):
+
+* winding: turns = turns_per_layer x layers, pitch 2 (wire_radius + insulation), turn centres as
+  :mod:`emfield.geometry`; wire length = sum of 2 pi r over the turn centres;
+* R_b = resistivity x length / (pi wire_radius^2); coil mass = density x pi wire_radius^2 x length
+  (bare conductor); magnet mass = density x pi (D/2)^2 h;
+* actuator mass = magnet + coil; moving mass m = structure + magnet; link stiffness k = m omega1^2;
+* k_em at rest (given offset or the |k_em| peak) and at ``stroke_positions`` offsets rest + A u,
+  u in [-1, 1]; kem_stroke_fraction = min k_em(rest + A u) / k_em(rest);
+* at resonance under current drive: beta = k_em^2/R_b, eta_e = beta/(beta + R_m),
+  i_rms = R_m omega A / (sqrt 2 |k_em|), U_rms = (R_b + k_em^2/R_m) i_rms, P_in = U_rms i_rms,
+  current density i_rms / (pi wire_radius^2);
+* feasible when every constraint holds; ``reason`` lists the violated ones.
+
+Quantities that do not exist for a design (k_em of a magnet that does not fit the bore) are NaN
+in the arrays and empty in the CSV; ``reason`` says why.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from emfield.geometry import cross_section_rule
+from fwnav.design._kernels import designs_kem
+from fwnav.design.space import PEAK, DesignSpace
+
+__all__ = ["COLUMNS", "VARIABLE_COLUMNS", "DesignTable", "evaluate_ids", "evaluate_values",
+           "electrical_efficiency", "prototype_values", "stroke_fractions", "REASONS"]
+
+VARIABLE_COLUMNS = ("magnet_diameter_m", "magnet_height_m", "polarization_T", "coil_inner_radius_m",
+                    "coil_gap_m", "wire_radius_m", "turns_per_layer", "turns", "layers", "material",
+                    "insulation_m", "magnet_density_kg_per_m3", "rest_offset_m")
+RESULT_COLUMNS = ("kem_rest_N_per_A", "resistance_ohm", "wire_length_m", "magnet_mass_kg", "coil_mass_kg",
+                  "actuator_mass_kg", "moving_mass_kg", "stiffness_N_per_m", "eta_e", "current_rms_A",
+                  "voltage_rms_V", "input_power_W", "current_density_A_per_m2", "kem_stroke_fraction",
+                  "feasible", "reason")
+COLUMNS = ("design_id",) + VARIABLE_COLUMNS + RESULT_COLUMNS
+
+# reason token -> what it means (design.html lists them)
+REASONS = {
+    "magnet_does_not_fit": "coil inner radius not larger than the magnet radius",
+    "no_coupling": "k_em is zero at the rest offset",
+    "actuator_mass": "actuator mass above actuator_mass_kg_max",
+    "current": "rms current above current_rms_A_max",
+    "voltage": "rms voltage above voltage_rms_V_max",
+    "current_density": "current density above current_density_A_per_m2_max",
+    "stroke_coupling": "k_em over the stroke falls below kem_stroke_fraction_min of its rest value",
+}
+
+
+@dataclass(frozen=True)
+class DesignTable:
+    """Evaluated designs, one array per column of :data:`COLUMNS` (SI units in the names)."""
+
+    columns: dict
+    status: str = "ok"
+    message: str = ""
+
+    def __len__(self) -> int:
+        return int(self.columns["design_id"].shape[0])
+
+
+def electrical_efficiency(kem_N_per_A, resistance_ohm, damping_N_s_per_m):
+    """eta_e = beta/(beta + R_m), beta = k_em^2/R_b: current drive at the velocity resonance.
+
+    Parameters
+    ----------
+    kem_N_per_A : float or ndarray
+        Coupling at rest, N/A.
+    resistance_ohm : float or ndarray
+        Coil resistance R_b, ohm.
+    damping_N_s_per_m : float or ndarray
+        Mechanical load R_m, N·s/m.
+    """
+    beta = np.asarray(kem_N_per_A) ** 2 / np.asarray(resistance_ohm)
+    return beta / (beta + damping_N_s_per_m)
+
+
+def stroke_fractions(n: int) -> np.ndarray:
+    """The n stroke positions as fractions of the amplitude, evenly spaced on [-1, 1]."""
+    return np.linspace(-1.0, 1.0, n)
+
+
+def prototype_values(space: DesignSpace) -> dict:
+    """The paper prototype as design variables (copper, its declared rest offset), one-element arrays."""
+    from fwnav.design.space import _prototype_fixed
+
+    return {k: np.array([v]) for k, v in _prototype_fixed().items()}
+
+
+def evaluate_ids(space: DesignSpace, ids) -> DesignTable:
+    """Evaluate the designs of the product space with these ids (see :meth:`DesignSpace.decode`)."""
+    ids = np.asarray(ids, dtype=np.int64)
+    lv = space.decode(ids)
+    values = {name: np.array(space.levels[name], dtype=object)[lv[:, j]] for j, name in enumerate(space.names)}
+    return evaluate_values(space, values, ids)
+
+
+def _float(values: dict, key: str, n: int) -> np.ndarray:
+    return np.broadcast_to(np.asarray(values[key], dtype=np.float64), (n,)).copy()
+
+
+def evaluate_values(space: DesignSpace, values: dict, ids=None) -> DesignTable:
+    """Evaluate designs given as variable arrays (names of :data:`fwnav.design.space.VARIABLES`).
+
+    Parameters
+    ----------
+    space : DesignSpace
+        Target, constraints, materials and evaluation options.
+    values : dict of str -> array
+        One entry per variable (coil_inner_radius_m or coil_gap_m); rest_offset_m may hold "peak".
+    ids : array of int, optional
+        Design ids to report (default -1: not a point of the product space).
+    """
+    n = len(next(iter(values.values())))
+    ids = np.full(n, -1, dtype=np.int64) if ids is None else np.asarray(ids, dtype=np.int64)
+    tgt, con, opt = space.target, space.constraints, space.search
+    d = _float(values, "magnet_diameter_m", n)
+    h = _float(values, "magnet_height_m", n)
+    pol = _float(values, "polarization_T", n)
+    radius = 0.5 * d
+    if "coil_gap_m" in values:
+        gap = _float(values, "coil_gap_m", n)
+        inner = radius + gap
+    else:
+        inner = _float(values, "coil_inner_radius_m", n)
+        gap = inner - radius
+    a = _float(values, "wire_radius_m", n)
+    ins = _float(values, "insulation_m", n)
+    tpl = np.asarray(values["turns_per_layer"], dtype=np.int64)
+    layers = np.asarray(values["layers"], dtype=np.int64)
+    material = np.asarray(values["material"], dtype=object)
+    rest_in = np.asarray(values["rest_offset_m"], dtype=object)
+    find_peak = np.array([v == PEAK for v in rest_in], dtype=bool)
+    rest_given = np.array([0.0 if v == PEAK else float(v) for v in rest_in])
+    rho_e = np.array([space.materials[m].resistivity_ohm_m for m in material])
+    rho_m = np.array([space.materials[m].density_kg_per_m3 for m in material])
+
+    turns = tpl * layers
+    pitch = 2.0 * (a + ins)
+    first = inner + a + ins
+    # sum over layers of 2 pi r_layer * turns_per_layer, r_layer = first + pitch * layer
+    wire_length = 2.0 * math.pi * tpl * (layers * first + pitch * 0.5 * layers * (layers - 1))
+    area = math.pi * a * a
+    resistance = rho_e * wire_length / area
+    coil_mass = rho_m * area * wire_length
+    magnet_mass = _float(values, "magnet_density_kg_per_m3", n) * math.pi * radius * radius * h
+    actuator_mass = magnet_mass + coil_mass
+    moving_mass = tgt.structure_mass_kg + magnet_mass
+    omega = 2.0 * math.pi * tgt.frequency_Hz
+    stiffness = moving_mass * omega * omega
+
+    fits = inner > radius
+    rule = cross_section_rule(opt.quadrature)
+    rest, kem, ratio = designs_kem(fits, radius, h, pol, first, pitch, tpl, layers, a, rest_given, find_peak,
+                                   tgt.amplitude_m, stroke_fractions(opt.stroke_positions),
+                                   rule.dx, rule.dy, rule.weight)
+    r_m = tgt.mechanical_damping_N_s_per_m
+    coupled = fits & (kem != 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        eta = np.where(coupled, electrical_efficiency(kem, resistance, r_m), np.nan)
+        current = np.where(coupled, r_m * omega * tgt.amplitude_m / (math.sqrt(2.0) * np.abs(kem)), np.nan)
+    voltage = (resistance + kem * kem / r_m) * current
+    power = voltage * current
+    density = current / area
+
+    checks = (
+        ("magnet_does_not_fit", ~fits),
+        ("no_coupling", fits & ~coupled),
+        ("actuator_mass", actuator_mass > con.actuator_mass_kg_max),
+        ("current", coupled & (current > con.current_rms_A_max)),
+        ("voltage", coupled & (voltage > con.voltage_rms_V_max)),
+        ("current_density", coupled & (density > con.current_density_A_per_m2_max)),
+        ("stroke_coupling", coupled & (ratio < con.kem_stroke_fraction_min)),
+    )
+    reason = np.full(n, "", dtype=object)
+    for token, bad in checks:
+        for k in np.flatnonzero(bad):
+            reason[k] = token if not reason[k] else reason[k] + ";" + token
+    feasible = reason == ""
+
+    cols = {
+        "design_id": ids,
+        "magnet_diameter_m": d, "magnet_height_m": h, "polarization_T": pol,
+        "coil_inner_radius_m": inner, "coil_gap_m": gap, "wire_radius_m": a,
+        "turns_per_layer": tpl, "turns": turns, "layers": layers, "material": material,
+        "insulation_m": ins, "magnet_density_kg_per_m3": _float(values, "magnet_density_kg_per_m3", n),
+        "rest_offset_m": rest,
+        "kem_rest_N_per_A": kem, "resistance_ohm": resistance, "wire_length_m": wire_length,
+        "magnet_mass_kg": magnet_mass, "coil_mass_kg": coil_mass, "actuator_mass_kg": actuator_mass,
+        "moving_mass_kg": moving_mass, "stiffness_N_per_m": stiffness, "eta_e": eta,
+        "current_rms_A": current, "voltage_rms_V": voltage, "input_power_W": power,
+        "current_density_A_per_m2": density, "kem_stroke_fraction": ratio,
+        "feasible": feasible, "reason": reason,
+    }
+    return DesignTable(cols, "ok", f"{n} designs, {int(feasible.sum())} feasible")
