@@ -1,0 +1,96 @@
+"""Edge: designs as CSV (designs.csv, pareto.csv and the stored chunks), exact round trip.
+
+Floats are written with ``repr`` (shortest text that reads back to the same double), so a file
+read back is bit-identical to the arrays written; NaN (a quantity the design does not have) is an
+empty cell. Chunk files start with one comment line naming the format version and the space
+fingerprint, so a chunk of another space is never mixed in.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from fwnav.design.evaluate import COLUMNS, DesignTable
+from fwnav.design.space import SpaceError
+
+__all__ = ["CHUNK_SCHEMA_VERSION", "write_csv", "read_csv", "concat", "take"]
+
+CHUNK_SCHEMA_VERSION = 1
+_INT = {"design_id", "turns_per_layer", "turns", "layers"}
+_STR = {"material", "reason"}
+_BOOL = {"feasible"}
+
+
+def _cell(name: str, v) -> str:
+    if name in _STR:
+        return str(v)
+    if name in _BOOL:
+        return "true" if v else "false"
+    if name in _INT:
+        return str(int(v))
+    x = float(v)
+    return "" if math.isnan(x) else repr(x)
+
+
+def write_csv(table: DesignTable, path: str | Path, header: str | None = None) -> Path:
+    """Write all columns of :data:`COLUMNS`, atomically (temporary file, then rename)."""
+    path = Path(path)
+    buf = io.StringIO()
+    if header is not None:
+        buf.write(f"# {header}\n")
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(COLUMNS)
+    cols = [table.columns[c] for c in COLUMNS]
+    for k in range(len(table)):
+        w.writerow([_cell(name, col[k]) for name, col in zip(COLUMNS, cols)])
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(buf.getvalue(), encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+def read_csv(path: str | Path) -> tuple[DesignTable, str | None]:
+    """(table, header comment or None) of a file written by :func:`write_csv`."""
+    path = Path(path)
+    text = path.read_text(encoding="utf-8")
+    header = None
+    if text.startswith("# "):
+        first, _, text = text.partition("\n")
+        header = first[2:]
+    rows = list(csv.reader(io.StringIO(text)))
+    if not rows or tuple(rows[0]) != COLUMNS:
+        raise SpaceError(f"{path}: not a designs CSV of this version (expected the columns {', '.join(COLUMNS)})")
+    body = rows[1:]
+    cols = {}
+    for j, name in enumerate(COLUMNS):
+        vals = [r[j] for r in body]
+        if name in _STR:
+            cols[name] = np.array(vals, dtype=object)
+        elif name in _BOOL:
+            cols[name] = np.array([v == "true" for v in vals], dtype=bool)
+        elif name in _INT:
+            cols[name] = np.array([int(v) for v in vals], dtype=np.int64)
+        else:
+            cols[name] = np.array([float(v) if v else math.nan for v in vals], dtype=np.float64)
+    return DesignTable(cols, "ok", f"{len(body)} designs from {path}"), header
+
+
+def concat(tables: list[DesignTable]) -> DesignTable:
+    """One table of all rows, in the given order."""
+    if not tables:
+        return DesignTable({c: np.empty(0, dtype=object if c in _STR else (np.int64 if c in _INT else
+                                                                              (bool if c in _BOOL else np.float64)))
+                            for c in COLUMNS}, "ok", "0 designs")
+    cols = {c: np.concatenate([t.columns[c] for t in tables]) for c in COLUMNS}
+    return DesignTable(cols, "ok", f"{len(cols['design_id'])} designs")
+
+
+def take(table: DesignTable, index) -> DesignTable:
+    """The rows at ``index`` (array of positions or a boolean mask)."""
+    return DesignTable({c: v[index] for c, v in table.columns.items()}, table.status, table.message)

@@ -1,0 +1,206 @@
+"""Edge: evaluate designs on Dask, storing each finished chunk in DIR/chunks/ (resumable).
+
+:class:`Engine` owns a Dask client (a ``distributed.LocalCluster`` of one single-threaded process
+per core by default, or ``scheduler="tcp://host:8786"``; ``workers=0`` evaluates in this process)
+and a chunk store. ``Engine.evaluate(ids)`` returns the rows of those design ids: ids already
+stored (this run or an interrupted one) are read back, the others are split into chunks of
+``chunk_size`` ids, sent to the workers and written to ``DIR/chunks/chunk_NNNNNN.csv`` as they
+arrive (atomic rename: a killed run leaves only whole chunks). Each design's numbers depend only
+on the design and the space, and the CSV round trip is exact, so the results are bit-identical
+whatever the number of workers or the interruptions.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fwnav.design.csvfile import CHUNK_SCHEMA_VERSION, concat, read_csv, take, write_csv
+from fwnav.design.evaluate import DesignTable, evaluate_ids
+from fwnav.design.space import DesignSpace, SpaceError
+
+__all__ = ["Engine", "MANIFEST"]
+
+MANIFEST = "run.json"
+CHUNK_DIR = "chunks"
+
+
+def _evaluate_chunk(space: DesignSpace, ids: np.ndarray) -> DesignTable:
+    # module-level so Dask workers import it by name
+    return evaluate_ids(space, ids)
+
+
+class Engine:
+    """Chunked, resumable evaluation of design ids (use as a context manager).
+
+    Parameters
+    ----------
+    space : DesignSpace
+        The space (its fingerprint guards the chunk store).
+    out_dir : str or Path
+        Output directory; chunks go to ``out_dir/chunks``.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:8786``); default a local cluster.
+    workers : int, optional
+        Local cluster size (default: this machine's cores); 0 = no cluster, in this process.
+    progress : bool
+        Show a tqdm bar with designs/s on stderr.
+    expected_total : int, optional
+        Length of the progress bar (designs this run will ask for).
+    """
+
+    def __init__(self, space: DesignSpace, out_dir, scheduler: str | None = None, workers: int | None = None,
+                 progress: bool = False, expected_total: int | None = None) -> None:
+        self.space = space
+        self.out_dir = Path(out_dir)
+        self.scheduler = scheduler
+        self.workers = (os.cpu_count() or 1) if workers is None else int(workers)
+        if self.workers < 0:
+            raise SpaceError(f"--workers: expected an integer >= 0, got {workers}")
+        self.progress = progress
+        self.expected_total = expected_total
+        self.evaluated = 0
+        self.reused = 0
+        self.elapsed_s = 0.0
+        self._client = None
+        self._cluster = None
+        self._bar = None
+        self._tables: list[DesignTable] = []
+        self._row: dict[int, tuple[int, int]] = {}
+        self._seq = 0
+        self._all = None
+        self._offsets = None
+
+    # -- store -------------------------------------------------------------------------------
+    @property
+    def chunk_dir(self) -> Path:
+        return self.out_dir / CHUNK_DIR
+
+    def _header(self) -> str:
+        return f"fwnav design chunk, schema_version {CHUNK_SCHEMA_VERSION}, space {self.space.fingerprint()}"
+
+    def _open_store(self) -> None:
+        self.chunk_dir.mkdir(parents=True, exist_ok=True)
+        manifest = self.out_dir / MANIFEST
+        mine = {"schema_version": CHUNK_SCHEMA_VERSION, "space_fingerprint": self.space.fingerprint(),
+                "space_source": self.space.source}
+        if manifest.is_file():
+            try:
+                theirs = json.loads(manifest.read_text(encoding="utf-8"))
+            except (OSError, ValueError) as exc:
+                raise SpaceError(f"{manifest}: unreadable run manifest ({exc}); remove {self.out_dir} or use another --out") from exc
+            if theirs.get("space_fingerprint") != mine["space_fingerprint"] or \
+                    theirs.get("schema_version") != CHUNK_SCHEMA_VERSION:
+                raise SpaceError(f"{self.out_dir}: holds the results of another design space "
+                                 f"({theirs.get('space_source')}); use another --out, or --fresh to discard them")
+        else:
+            manifest.write_text(json.dumps(mine, indent=2), encoding="utf-8")
+        for tmp in self.chunk_dir.glob("*.tmp"):
+            tmp.unlink()  # a write that was interrupted before its rename
+        for path in sorted(self.chunk_dir.glob("chunk_*.csv")):
+            table, header = read_csv(path)
+            if header != self._header():
+                raise SpaceError(f"{path}: chunk of another space or format ({header!r}); use --fresh")
+            self._add(table)
+            self._seq = max(self._seq, int(path.stem.split("_")[1]) + 1)
+
+    def _add(self, table: DesignTable) -> None:
+        t = len(self._tables)
+        self._tables.append(table)
+        self._all = None
+        for k, i in enumerate(table.columns["design_id"]):
+            self._row.setdefault(int(i), (t, k))
+
+    def stored(self) -> DesignTable:
+        """Every design stored so far, one row per id, sorted by id."""
+        ids = np.array(sorted(self._row), dtype=np.int64)
+        return self._rows(ids)
+
+    def _rows(self, ids: np.ndarray) -> DesignTable:
+        if self._all is None:
+            self._all = concat(self._tables)
+            self._offsets = np.cumsum([0] + [len(t) for t in self._tables])
+        pos = np.array([self._offsets[t] + k for t, k in (self._row[int(i)] for i in ids)], dtype=np.int64)
+        return take(self._all, pos)
+
+    # -- execution ---------------------------------------------------------------------------
+    def __enter__(self) -> Engine:
+        self._open_store()
+        return self
+
+    def _start_bar(self) -> None:
+        # after the cluster is up, so the rate is designs/s of evaluation, not of cluster start-up
+        if self.progress and self._bar is None:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=self.expected_total, unit="designs", file=sys.stderr, dynamic_ncols=True,
+                             desc="evaluating", smoothing=0.1)
+
+    def __exit__(self, *exc) -> None:
+        if self._bar is not None:
+            self._bar.close()
+        if self._client is not None:
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+    def _connect(self):
+        if self._client is not None or (self.workers == 0 and self.scheduler is None):
+            return self._client
+        from distributed import Client, LocalCluster
+
+        if self.scheduler is not None:
+            try:
+                self._client = Client(self.scheduler, timeout="20s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise SpaceError(f"--scheduler {self.scheduler}: cannot connect ({exc})") from exc
+        else:
+            self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                         dashboard_address=None, scheduler_kwargs={"dashboard": False},
+                                         silence_logs=logging.ERROR)
+            self._client = self._cluster.get_client()
+        return self._client
+
+    def evaluate(self, ids) -> DesignTable:
+        """Rows of these design ids, in this order (stored ones reused, the rest computed and stored)."""
+        ids = np.asarray(ids, dtype=np.int64)
+        unique = np.unique(ids)
+        missing = np.array([i for i in unique if int(i) not in self._row], dtype=np.int64)
+        self.reused += int(unique.size - missing.size)
+        if missing.size:
+            self._connect()
+        self._start_bar()
+        if self._bar is not None and unique.size > missing.size:
+            self._bar.update(int(unique.size - missing.size))
+        if missing.size:
+            t0 = time.perf_counter()
+            size = self.space.search.chunk_size
+            chunks = [missing[lo:lo + size] for lo in range(0, missing.size, size)]
+            client = self._connect()
+            if client is None:
+                for c in chunks:
+                    self._store(_evaluate_chunk(self.space, c))
+            else:
+                from distributed import as_completed
+
+                space_f = client.scatter(self.space, broadcast=True)
+                futures = [client.submit(_evaluate_chunk, space_f, c, pure=False) for c in chunks]
+                for fut in as_completed(futures):
+                    self._store(fut.result())
+                    fut.release()
+            self.elapsed_s += time.perf_counter() - t0
+        return self._rows(ids)
+
+    def _store(self, table: DesignTable) -> None:
+        write_csv(table, self.chunk_dir / f"chunk_{self._seq:06d}.csv", header=self._header())
+        self._seq += 1
+        self._add(table)
+        self.evaluated += len(table)
+        if self._bar is not None:
+            self._bar.update(len(table))
