@@ -1,0 +1,86 @@
+"""Edge: the `fwnav design` subcommand (``add_parser(subparsers)``, ``run(args) -> int``).
+
+The dispatcher registers it with ``add_parser(sub)``; the parser's ``func`` is :func:`run`.
+Bad input raises :class:`~emfield.errors.InputError` (the dispatcher's exit 2).
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers):
+    """Add the ``design`` subparser; returns it."""
+    p = subparsers.add_parser(
+        "design", help="search magnet and coil designs for efficiency and mass (Pareto front)",
+        description="Evaluate a design space (SPACE.toml; default: a bundled space of ~18 000 designs around the "
+                    "paper prototype) with the closed-form coupling, on a Dask cluster (local by default), and "
+                    "write designs.csv, pareto.csv, best.toml, figures and design.html to DIR. An interrupted run "
+                    "resumes from DIR/chunks.",
+        epilog="example: fwnav design --out design_out/   |   fwnav design space.toml --out d/ --method nsga2 "
+               "--scheduler tcp://host:8786")
+    p.add_argument("space", nargs="?", default=None, metavar="SPACE.toml",
+                   help="design space (default: the bundled space around the paper prototype)")
+    p.add_argument("--out", default="fwnav-design", metavar="DIR", help="output directory (default: fwnav-design)")
+    p.add_argument("--method", choices=("grid", "nsga2"), help="search method (default: the SPACE file's, else grid)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address, e.g. tcp://host:8786 "
+                   "(default: a local cluster on this machine's cores)")
+    p.add_argument("--workers", type=int, metavar="N", help="local cluster size (default: cores; 0 = in this process)")
+    p.add_argument("--fresh", action="store_true", help="discard stored chunks of DIR and start over")
+    p.add_argument("--no-recheck", action="store_true", help="skip the time-domain re-check of best.toml")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    from fwnav.design.outputs import choose_best, write_best_toml, write_figures, write_html, write_tables
+    from fwnav.design.recheck import recheck
+    from fwnav.design.run import CHUNK_DIR, MANIFEST
+    from fwnav.design.search import search
+    from fwnav.design.space import SpaceError, load_space
+
+    space = load_space(args.space)
+    if args.workers is not None and args.workers < 0:
+        raise SpaceError(f"--workers: expected an integer >= 0, got {args.workers}")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise SpaceError(f"--out {out}: exists and is not a directory")
+    if args.fresh:
+        shutil.rmtree(out / CHUNK_DIR, ignore_errors=True)
+        (out / MANIFEST).unlink(missing_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
+    quiet = bool(getattr(args, "quiet", False))
+    print(f"design space {space.source}: {space.size} designs, varied: {', '.join(space.varied) or 'none'}")
+    result = search(space, out, args.method, args.scheduler, args.workers, progress=not quiet)
+    rate = result.evaluated / result.elapsed_s if result.elapsed_s > 0 else float("nan")
+    print(f"{result.message}; {result.evaluated} computed ({rate:.0f} designs/s), "
+          f"{result.reused} reused from {out / CHUNK_DIR}")
+    written = write_tables(result, out)
+    chosen = choose_best(result, space)
+    proto = chosen.prototype.columns
+    print(f"paper prototype as a design: eta_e {proto['eta_e'][0]:.2%}, actuator {proto['actuator_mass_kg'][0] * 1e6:.2f} mg, "
+          f"input power {proto['input_power_W'][0] * 1e6:.4g} uW ({proto['reason'][0] or 'feasible'})")
+    check = None
+    if chosen.status == "ok":
+        b = {k: v[0] for k, v in chosen.best.columns.items()}
+        print(f"best: eta_e {b['eta_e']:.2%}, actuator {b['actuator_mass_kg'] * 1e6:.2f} mg, input power "
+              f"{b['input_power_W'] * 1e6:.4g} uW, {b['material']} {int(b['turns'])} turns "
+              f"({int(b['layers'])} layers) of {b['wire_radius_m'] * 1e6:g} um wire")
+        written.append(write_best_toml(chosen, space, out))
+        if not args.no_recheck:
+            check = recheck(out / "best.toml", b, space.target.frequency_Hz, space.target.amplitude_m,
+                            space.search.quadrature)
+            print(f"re-check (time domain, k_em(z) table): eta_e {check.eta_e_simulated:.2%} vs estimate "
+                  f"{check.eta_e_estimate:.2%}; input power {check.input_power_simulated_W * 1e6:.4g} vs "
+                  f"{check.input_power_estimate_W * 1e6:.4g} uW")
+    else:
+        print(chosen.message)
+    figures = write_figures(result, chosen, space, out)
+    written += figures
+    written.append(write_html(result, chosen, space, out, figures, check))
+    for path in written:
+        print(f"wrote {path}")
+    return 0

@@ -1,0 +1,265 @@
+"""Edge: what `fwnav design` writes in DIR: CSVs, best.toml, figures and design.html.
+
+* ``designs.csv`` (every evaluated design, by id) and ``pareto.csv`` (the feasible front);
+* ``best.toml``: the device file of the chosen front point (the most efficient feasible design, or
+  the one of least input power with ``objective = "input_power"``), read by
+  :func:`emfield.load_device` and ``fwnav reproduce --device``;
+* ``pareto.png`` (front, all feasible designs, the paper prototype marked), ``eta_map.png`` (best
+  eta_e over the two map variables), ``kem.png`` (k_em(s) of the best design and the prototype);
+* ``design.html``: what changed from the prototype and why, and the time-domain re-check.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from emfield import load_device, paper_prototype
+from emfield._loop import winding_kem
+from emfield.geometry import cross_section_rule
+from fwnav.design.csvfile import take, write_csv
+from fwnav.design.evaluate import DesignTable, electrical_efficiency, evaluate_values, prototype_values
+from fwnav.design.materials import conductance_per_mass
+from fwnav.design.search import SearchResult
+from fwnav.design.space import DesignSpace
+
+__all__ = ["Chosen", "choose_best", "device_toml", "write_tables", "write_best_toml", "write_figures",
+           "write_html", "prototype_row", "explain_changes"]
+
+
+@dataclass(frozen=True)
+class Chosen:
+    """The chosen front point (a one-row table) and the prototype evaluated the same way."""
+
+    best: DesignTable
+    prototype: DesignTable
+    status: str = "ok"
+    message: str = ""
+
+
+def prototype_row(space: DesignSpace) -> DesignTable:
+    """The paper prototype evaluated as a design under the space's target and constraints."""
+    return evaluate_values(space, prototype_values(space))
+
+
+def choose_best(result: SearchResult, space: DesignSpace) -> Chosen:
+    """Most efficient (or least input power) feasible design; status 'none' when nothing is feasible."""
+    proto = prototype_row(space)
+    if result.front.size == 0:
+        return Chosen(take(result.designs, np.array([], dtype=np.int64)), proto, "none",
+                      "no feasible design: relax [constraints] or widen [space]")
+    c = take(result.designs, result.front).columns
+    k = int(np.argmax(c["eta_e"]) if space.search.objective == "eta_e" else np.argmin(c["input_power_W"]))
+    return Chosen(take(result.designs, result.front[[k]]), proto)
+
+
+def _row(table: DesignTable) -> dict:
+    return {k: v[0] for k, v in table.columns.items()}
+
+
+def device_toml(row: dict, space: DesignSpace) -> str:
+    """A device file (emfield.device format) of one design row."""
+    mat = space.materials[row["material"]]
+
+    def f(x) -> str:
+        return repr(float(x))
+
+    return "\n".join([
+        f"# Chosen by `fwnav design` (design id {int(row['design_id'])}, {row['material']} wire, "
+        f"density {mat.density_kg_per_m3:g} kg/m^3).",
+        f"# eta_e {row['eta_e']:.4f} at {space.target.amplitude_m:g} m, {space.target.frequency_Hz:g} Hz; "
+        f"actuator mass {row['actuator_mass_kg']:.6g} kg.",
+        "# resistance_ohm is not declared: it follows from the wire length and resistivity_ohm_m.",
+        "",
+        "[magnet]",
+        f"diameter_m = {f(row['magnet_diameter_m'])}",
+        f"height_m = {f(row['magnet_height_m'])}",
+        f"polarization_T = {f(row['polarization_T'])}",
+        "",
+        "[coil]",
+        f"inner_radius_m = {f(row['coil_inner_radius_m'])}",
+        f"wire_radius_m = {f(row['wire_radius_m'])}",
+        f"turns = {int(row['turns'])}",
+        f"layers = {int(row['layers'])}",
+        f"insulation_m = {f(row['insulation_m'])}",
+        f"resistivity_ohm_m = {f(mat.resistivity_ohm_m)}",
+        "",
+        "[mechanics]",
+        f"mass_kg = {f(row['moving_mass_kg'])}            # structure + magnet",
+        f"stiffness_N_per_m = {f(row['stiffness_N_per_m'])}  # k = m (2 pi f1)^2",
+        f"damping_N_s_per_m = {f(space.target.mechanical_damping_N_s_per_m)}",
+        f"rest_offset_m = {f(row['rest_offset_m'])}",
+        "",
+    ])
+
+
+def write_tables(result: SearchResult, out_dir) -> list[Path]:
+    """designs.csv and pareto.csv."""
+    out = Path(out_dir)
+    return [write_csv(result.designs, out / "designs.csv"), write_csv(take(result.designs, result.front), out / "pareto.csv")]
+
+
+def write_best_toml(chosen: Chosen, space: DesignSpace, out_dir) -> Path:
+    """best.toml, validated by reading it back with :func:`emfield.load_device`."""
+    path = Path(out_dir) / "best.toml"
+    path.write_text(device_toml(_row(chosen.best), space), encoding="utf-8")
+    load_device(path)
+    return path
+
+
+def _kem_curve(row: dict, space: DesignSpace, s: np.ndarray) -> np.ndarray:
+    rule = cross_section_rule(space.search.quadrature)
+    a, ins = float(row["wire_radius_m"]), float(row["insulation_m"])
+    return winding_kem(s, 0.5 * float(row["magnet_diameter_m"]), float(row["magnet_height_m"]),
+                       float(row["polarization_T"]), float(row["coil_inner_radius_m"]) + a + ins, 2.0 * (a + ins),
+                       int(row["turns_per_layer"]), int(row["layers"]), a, rule.dx, rule.dy, rule.weight)
+
+
+def write_figures(result: SearchResult, chosen: Chosen, space: DesignSpace, out_dir) -> list[Path]:
+    """pareto.png, eta_map.png (when two map variables exist), kem.png."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    paths = []
+    c = result.designs.columns
+    feas = c["feasible"]
+    perf_name = "eta_e" if space.search.objective == "eta_e" else "input_power_W"
+    scale = 100.0 if perf_name == "eta_e" else 1e6
+    label = "eta_e [%]" if perf_name == "eta_e" else "input power [uW]"
+    proto = _row(chosen.prototype)
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    ax.scatter(c["actuator_mass_kg"][feas] * 1e6, c[perf_name][feas] * scale, s=4, c="0.75", label="feasible designs")
+    fr = take(result.designs, result.front).columns
+    ax.plot(fr["actuator_mass_kg"] * 1e6, fr[perf_name] * scale, "o-", ms=3, c="C0", label="Pareto front")
+    ax.plot([proto["actuator_mass_kg"] * 1e6], [proto[perf_name] * scale], "r*", ms=14, label="paper prototype")
+    if chosen.status == "ok":
+        b = _row(chosen.best)
+        ax.plot([b["actuator_mass_kg"] * 1e6], [b[perf_name] * scale], "D", c="C2", ms=8, label="best.toml")
+    if math.isfinite(space.constraints.actuator_mass_kg_max):
+        ax.axvline(space.constraints.actuator_mass_kg_max * 1e6, ls="--", c="0.4", lw=1, label="mass budget")
+    ax.set_xlabel("actuator mass (magnet + coil) [mg]")
+    ax.set_ylabel(label)
+    ax.set_title(f"{space.target.amplitude_m * 1e6:g} um at {space.target.frequency_Hz:g} Hz")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "pareto.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+
+    if len(space.map_variables) == 2:
+        xn, yn = space.map_variables
+        xs, ys = space.levels[xn], space.levels[yn]
+        grid = np.full((len(ys), len(xs)), np.nan)
+        for i, yv in enumerate(ys):
+            for j, xv in enumerate(xs):
+                sel = feas & (c[xn] == xv) & (c[yn] == yv)
+                if np.any(sel):
+                    grid[i, j] = np.max(c["eta_e"][sel]) * 100.0
+        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+        im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+        ax.set_xticks(range(len(xs)), [f"{v * 1e6:g}" if xn.endswith("_m") else str(v) for v in xs])
+        ax.set_yticks(range(len(ys)), [f"{v * 1e6:g}" if yn.endswith("_m") else str(v) for v in ys])
+        ax.set_xlabel(xn.replace("_m", " [um]") if xn.endswith("_m") else xn)
+        ax.set_ylabel(yn.replace("_m", " [um]") if yn.endswith("_m") else yn)
+        fig.colorbar(im, ax=ax, label="best feasible eta_e [%] (blank: none feasible)")
+        fig.tight_layout()
+        paths.append(out / "eta_map.png")
+        fig.savefig(paths[-1], dpi=120)
+        plt.close(fig)
+
+    s = np.linspace(-3e-3, 3e-3, 601)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    a_t = space.target.amplitude_m
+    for row, name, col in ((proto, "paper prototype", "C3"),
+                           (_row(chosen.best) if chosen.status == "ok" else None, "best.toml", "C2")):
+        if row is None:
+            continue
+        ax.plot(s * 1e3, _kem_curve(row, space, s) * 1e3, c=col, label=name)
+        r0 = float(row["rest_offset_m"])
+        ax.axvspan((r0 - a_t) * 1e3, (r0 + a_t) * 1e3, color=col, alpha=0.15)
+    ax.set_xlabel("s = magnet centre - coil centre [mm] (bands: rest +- stroke)")
+    ax.set_ylabel("k_em [mN/A]")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "kem.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+    return paths
+
+
+_LABELS = {
+    "magnet_diameter_m": ("magnet diameter", 1e3, "mm"), "magnet_height_m": ("magnet height", 1e3, "mm"),
+    "polarization_T": ("polarization", 1.0, "T"), "coil_inner_radius_m": ("coil inner radius", 1e3, "mm"),
+    "coil_gap_m": ("gap to the magnet", 1e6, "um"), "wire_radius_m": ("wire radius", 1e6, "um"),
+    "turns_per_layer": ("turns per layer", 1, ""), "layers": ("layers", 1, ""), "turns": ("turns", 1, ""),
+    "rest_offset_m": ("rest offset", 1e3, "mm"),
+}
+
+
+def explain_changes(best: dict, proto: dict, space: DesignSpace) -> list[str]:
+    """Sentences: each changed variable, then why eta_e moved (k_em, R_b, mass split, material)."""
+    out = []
+    for key, (name, sc, unit) in _LABELS.items():
+        b, p = best[key], proto[key]
+        if not np.isclose(float(b), float(p), rtol=1e-12, atol=0.0):
+            out.append(f"{name}: {float(p) * sc:.4g} -> {float(b) * sc:.4g} {unit}".rstrip())
+    if best["material"] != proto["material"]:
+        mb, mp = space.materials[best["material"]], space.materials[proto["material"]]
+        g = conductance_per_mass(mb) / conductance_per_mass(mp)
+        out.append(f"wire: {proto['material']} -> {best['material']}: resistivity x{mb.resistivity_ohm_m / mp.resistivity_ohm_m:.2f}, "
+                   f"density x{mb.density_kg_per_m3 / mp.density_kg_per_m3:.2f}, so {g:.2f} x the conductance per unit "
+                   f"coil mass (1/(resistivity x density)): the same coil mass buys a {g:.2f} x lower R_b")
+    rk = abs(best["kem_rest_N_per_A"] / proto["kem_rest_N_per_A"])
+    rr = best["resistance_ohm"] / proto["resistance_ohm"]
+    bb = best["kem_rest_N_per_A"] ** 2 / best["resistance_ohm"]
+    bp = proto["kem_rest_N_per_A"] ** 2 / proto["resistance_ohm"]
+    out.append(f"motor constant beta = k_em^2/R_b: {bp * 1e3:.4g} -> {bb * 1e3:.4g} mN s/m (x{bb / bp:.2f}; k_em x{rk:.2f}, "
+               f"R_b x{rr:.2f}) against R_m = {space.target.mechanical_damping_N_s_per_m * 1e3:.4g} mN s/m, so eta_e = "
+               f"beta/(beta+R_m): {proto['eta_e']:.2%} -> {best['eta_e']:.2%}")
+    out.append(f"mass split: magnet {proto['magnet_mass_kg'] * 1e6:.2f} -> {best['magnet_mass_kg'] * 1e6:.2f} mg, coil "
+               f"{proto['coil_mass_kg'] * 1e6:.2f} -> {best['coil_mass_kg'] * 1e6:.2f} mg (actuator "
+               f"{proto['actuator_mass_kg'] * 1e6:.2f} -> {best['actuator_mass_kg'] * 1e6:.2f} mg); the links follow "
+               f"the moving mass: k {proto['stiffness_N_per_m']:.4g} -> {best['stiffness_N_per_m']:.4g} N/m keeps "
+               f"f1 = {space.target.frequency_Hz:g} Hz")
+    return out
+
+
+def write_html(result: SearchResult, chosen: Chosen, space: DesignSpace, out_dir, figures, recheck=None) -> Path:
+    """design.html (jinja2 template ``fwnav/design/data/design.html.j2``)."""
+    import jinja2
+
+    text = resources.files("fwnav.design").joinpath("data", "design.html.j2").read_text(encoding="utf-8")
+    env = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined)
+    proto = _row(chosen.prototype)
+    best = _row(chosen.best) if chosen.status == "ok" else None
+    declared = paper_prototype().coil.resistance_ohm
+    keys = ("kem_rest_N_per_A", "resistance_ohm", "turns", "wire_radius_m", "material", "magnet_mass_kg", "coil_mass_kg",
+            "actuator_mass_kg", "moving_mass_kg", "stiffness_N_per_m", "rest_offset_m", "eta_e", "current_rms_A",
+            "voltage_rms_V", "input_power_W", "current_density_A_per_m2", "kem_stroke_fraction", "feasible", "reason")
+    rows = [(k, _fmt(proto[k]), _fmt(best[k]) if best else "") for k in keys]
+    html = env.from_string(text).render(
+        space=space, result=result, best=best, proto=proto, rows=rows,
+        changes=explain_changes(best, proto, space) if best else [],
+        figures=[Path(p).name for p in figures], recheck=recheck,
+        n_feasible=int(result.designs.columns["feasible"].sum()), chosen=chosen,
+        declared_ohm=declared, declared_eta=float(electrical_efficiency(
+            proto["kem_rest_N_per_A"], declared, space.target.mechanical_damping_N_s_per_m)),
+    )
+    path = Path(out_dir) / "design.html"
+    path.write_text(html, encoding="utf-8")
+    return path
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (str, bool, np.bool_)):
+        return str(v) if v != "" else "-"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    return "" if math.isnan(float(v)) else f"{float(v):.5g}"
