@@ -35,8 +35,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from emfield.device import _EXPECT, _check_value, _suggest, paper_prototype
-from emfield.errors import InputError
+from emfield.device import _EXPECT, _suggest, paper_prototype
+from emfield.device import _check_value as _device_check
+from emfield.errors import DeviceError, InputError
 from fwnav.design.materials import BUILTIN_MATERIALS, Material
 
 __all__ = ["SpaceError", "DesignSpace", "Target", "Constraints", "SearchOptions", "VARIABLES",
@@ -213,6 +214,14 @@ class DesignSpace:
             "materials": {k: [m.resistivity_ohm_m, m.density_kg_per_m3] for k, m in self.materials.items()},
         }
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:20]
+
+
+def _check_value(source: str, section: str, key: str, kind: str, value: Any):
+    """The device files' value check (same wording), raised as a SpaceError."""
+    try:
+        return _device_check(source, section, key, kind, value)
+    except DeviceError as exc:
+        raise SpaceError(str(exc)) from None
 
 
 def _fail(source: str, where: str, message: str) -> SpaceError:
