@@ -45,6 +45,8 @@ Coulomb friction is smoothed as ``Fc·tanh(v/v_s)``: exact ``Fc·sign(v)`` for `
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import literally, njit, prange
 
@@ -538,13 +540,10 @@ def accel_kind_of(p):
 
 
 @njit(cache=True, inline="always")
-def rk4_step(z, v, u0, um, u1, h, p, kind):
-    """One classical RK4 step of the 2-state current-driven system m z'' = g(z) u − f(z, ż).
-
-    u0, um, u1: drive at the start, middle and end of the step; ``kind`` (literal) selects the
-    acceleration kernel (:func:`accel_kind_of`). Returns the new (z, ż). The one RK4 step of every
-    2-state loop (sweeps, harmonic-balance jump integration, free decays, sampled inputs).
-    """
+def rk4_step(z, v, h, u0, um, u1, p, kind):
+    """One classical RK4 step of the 2-state current-driven resonator (the one RK4 of the
+    time-domain engine and the harmonic balance's time-domain fallback): drive u0, um, u1 at the
+    start, middle and end of the step; ``kind`` (literal) as :func:`_accel_kind`. Returns (z, v)."""
     a1 = _accel_kind(z, v, u0, p, kind)
     z2 = z + 0.5 * h * v
     v2 = v + 0.5 * h * a1
@@ -590,7 +589,7 @@ def _rk4_cycle(z, v, p, su, n, h, zlo, zhi, zlim, zs, vs, record, kind):
         if record:
             zs[k] = z
             vs[k] = v
-        z, v = rk4_step(z, v, su[2 * k], su[2 * k + 1], su[2 * k + 2], h, p, kind)
+        z, v = rk4_step(z, v, h, su[2 * k], su[2 * k + 1], su[2 * k + 2], p, kind)
         if z < zmin:
             zmin = z
         if z > zmax:
@@ -709,6 +708,11 @@ def analyse_cycle(zs, vs, su, n, p, n_harm, harm_amp, harm_phase, scalars):
 # orbit. It is taken only when M is contracting (spectral radius < _EXTRAP_RHO_MAX, i.e. the orbit being
 # approached is stable — so jumps and hysteresis are unchanged) and the step is moderate; integration then
 # continues and the point is still declared by the cycle-to-cycle criterion.
+# Grouped arguments of the sweep kernels (numba takes namedtuples as typed tuples).
+SweepSettings = namedtuple("SweepSettings", "steps_per_period tol min_cycles max_cycles n_harm accelerate")
+MotionLimits = namedtuple("MotionLimits", "zlo zhi zlim")  # table range and escape limit of z, m
+SweepOut = namedtuple("SweepOut", "scalars harm_amp harm_phase")  # [sweep, frequency, ...] result arrays
+
 MIN_STEPS_FAST_PERIOD = 32  # RK4 steps per period of the fastest mechanical rate (stable below ~2.3)
 MAX_STEPS_PER_PERIOD = 1 << 22  # refuse-level bound; callers estimate the work before they start
 _STEP_REFINEMENTS = 3       # a divergence that vanishes with a 4x finer step was numerical, not physical
@@ -754,14 +758,16 @@ def _extrapolation_step(a, c, b, d, e, f):
 
 
 @njit(cache=True)
-def _sweep_one(s, p, freqs, amp_peak, n, tol, min_cycles, max_cycles, zlo, zhi, zlim, n_harm,
-               z_init, v_init, scalars, harm_amp, harm_phase, kind, accelerate):
+def _sweep_one(s, p, freqs, amp_peak, settings, limits, z_init, v_init, out_arrays, kind):
     """One sweep: frequencies freqs[s, :] in the given order at drive peak amp_peak[s], state carried.
 
     z_init[s], v_init[s] give the starting state and receive the final one; ``kind`` (literal) is
     :func:`accel_kind_of` (p); ``accelerate`` enables the secant extrapolation described above.
     """
     literally(kind)
+    n, tol, min_cycles, max_cycles, n_harm, accelerate = settings
+    zlo, zhi, zlim = limits
+    scalars, harm_amp, harm_phase = out_arrays
     nf = freqs.shape[1]
     amp = amp_peak[s]
     omega_n = np.sqrt(max(p[P_K], 0.0) / p[P_MASS])
@@ -887,9 +893,9 @@ def _sweep_one(s, p, freqs, amp_peak, n, tol, min_cycles, max_cycles, zlo, zhi, 
 
 
 @njit(cache=True, parallel=True)
-def sweep_parallel(p, freqs, amp_peak, n, tol, min_cycles, max_cycles, zlo, zhi, zlim, n_harm,
-                   z_init, v_init, scalars, harm_amp, harm_phase, kind, accelerate):
-    """Independent sweeps (rows of freqs) on all cores (numba prange); results into the out arrays.
+def sweep_parallel(p, freqs, amp_peak, settings, limits, z_init, v_init, out_arrays, kind):
+    """Independent sweeps (rows of freqs) on all cores (numba prange); results into ``out_arrays``
+    (a :data:`SweepOut`), with ``settings`` a :data:`SweepSettings` and ``limits`` a :data:`MotionLimits`.
 
     ``kind`` must be :func:`accel_kind_of` (p), passed as a Python int: numba compiles (and caches)
     only the specialisation that is used. For a single-threaded run call it under
@@ -898,5 +904,4 @@ def sweep_parallel(p, freqs, amp_peak, n, tol, min_cycles, max_cycles, zlo, zhi,
     """
     literally(kind)
     for s in prange(freqs.shape[0]):
-        _sweep_one(s, p, freqs, amp_peak, n, tol, min_cycles, max_cycles, zlo, zhi, zlim, n_harm,
-                   z_init, v_init, scalars, harm_amp, harm_phase, kind, accelerate)
+        _sweep_one(s, p, freqs, amp_peak, settings, limits, z_init, v_init, out_arrays, kind)

@@ -329,9 +329,10 @@ def _sweep_time(model: Model, f: np.ndarray, levels: np.ndarray, direction: str,
     if not (parallel and ns > 1):
         numba.set_num_threads(1)
     try:
-        K.sweep_parallel(p, freqs, amps, int(steps_per_period), float(tol), int(min_cycles), int(max_cycles),
-                         zlo, zhi, zlim, int(harmonics), z0, v0, scalars, h_amp, h_ph, int(K.accel_kind_of(p)),
-                         bool(accelerate))
+        settings = K.SweepSettings(int(steps_per_period), float(tol), int(min_cycles), int(max_cycles),
+                                   int(harmonics), bool(accelerate))
+        K.sweep_parallel(p, freqs, amps, settings, K.MotionLimits(float(zlo), float(zhi), float(zlim)), z0, v0,
+                         K.SweepOut(scalars, h_amp, h_ph), int(K.accel_kind_of(p)))
     finally:
         numba.set_num_threads(threads)
     status = scalars[..., K.S_STATUS].astype(int)
