@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Benchmark: the time-domain steady-state sweep engine (resonator.steady) on the paper sweep set.
 
-Workload (issue #3): the paper prototype (Table 2, k_nl = 126e6 N/m^3, k_em(rest + z) from the emfield
+Workload: the paper prototype (Table 2, k_nl = 126e6 N/m^3, k_em(rest + z) from the emfield
 table), 5 currents 10–80 mA rms × up/down × 200 frequencies 200–350 Hz, amplitude accurate to 1e-4
 relative (checked in the same run against a fine reference: 512 RK4 steps/period, tol 1e-10; and for
 the linear constant-coupling model against the closed form).

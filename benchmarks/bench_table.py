@@ -1,7 +1,7 @@
 """Benchmark: k_em table build for the paper coil vs raw Magpylib getB, and cache-hit load time.
 
 Run: python benchmarks/bench_table.py [--repeats N]
-Prints a table and writes benchmarks/results/bench_table.json. Goals (issue #2): field points per
+Prints a table and writes benchmarks/results/bench_table.json. Goals: field points per
 second of the whole table build >= 0.8x raw ``magpylib.getB`` on the same number of points in the
 same run; cache-hit load < 10 ms. Timings are best-of-N wall clock (median for the cache hit).
 """
