@@ -36,6 +36,8 @@ branch-following sweep cheap. The validated API cross-checks this with Hill's ei
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
@@ -105,13 +107,12 @@ def _series_derivs(x, H, tau):
 
 
 @njit(cache=True)
-def _friction_sign_means(x, omega, H, p, v, Kq, Qc, Qs, Kc, Dc, Ds):
+def _friction_sign_means(x, omega, H, p, v, Kq, Qc, Qs, Kc, Dc, Ds, cr):
     """Add the exact means <F cos kτ>, <F sin kτ> (k ≤ Kq) of the friction force to Qc, Qs and,
     if Kc >= 0, those of its tangent damping (k ≤ Kc) to Dc, Ds (see FRICTION_SIGN_RATIO).
     Returns False when v has no sign change on the grid (caller samples instead)."""
     N = v.shape[0]
     h = _TWO_PI / N
-    cr = np.empty(N)
     m = 0
     for j in range(N):
         va = v[j]
@@ -289,20 +290,53 @@ def _assemble(Gs, Gc, f2, kind, omega, m, J):
 
 
 # ----------------------------------------------------------------------------------------------
+# workspace: every buffer of a point solve, allocated once per sweep (no allocation in the loop)
+# ----------------------------------------------------------------------------------------------
+HBWork = namedtuple("HBWork", [
+    "z", "v", "q", "s", "c", "cr",          # samples (N)
+    "Qc", "Qs",                             # force means, harmonics 0..H+1 (H+1: truncation)
+    "Sc", "Ss", "Dc", "Ds",                 # tangent stiffness / damping means, 0..2H
+    "Gs", "Gc", "Gsh", "Gch",               # Galerkin matrices (full n x n, half 2H x 2H)
+    "r", "rt", "drdw", "dx", "step", "xt",  # vectors (n)
+    "J", "Jt", "lu", "piv",                 # Jacobians and the kept LU factorisation
+    "luh", "pivh", "bh",                    # half-harmonic Hill matrix (period doubling)
+    "f2", "kind", "f2h", "kindh",           # bases
+])
+
+
+@njit(cache=True)
+def make_work(H, N, Sc, Ss, Dc, Ds):
+    """Workspace for H harmonics on N samples around the caller's tangent-mean buffers (2H+1)."""
+    n = 2 * H + 1
+    nh = 2 * H
+    f2, kind = _basis_full(H)
+    f2h, kindh = _basis_half(H)
+    return HBWork(np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N),
+                  np.zeros(H + 2), np.zeros(H + 2), Sc, Ss, Dc, Ds,
+                  np.empty((n, n)), np.empty((n, n)), np.empty((nh, nh)), np.empty((nh, nh)),
+                  np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+                  np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.zeros(n, dtype=np.int64),
+                  np.empty((nh, nh)), np.zeros(nh, dtype=np.int64), np.empty(nh),
+                  f2, kind, f2h, kindh)
+
+
+@njit(cache=True)
+def _new_work(H, N):
+    k = 2 * H + 1
+    return make_work(H, N, np.zeros(k), np.zeros(k), np.zeros(k), np.zeros(k))
+
+
+# ----------------------------------------------------------------------------------------------
 # residual and Jacobian
 # ----------------------------------------------------------------------------------------------
 @njit(cache=True)
-def _hill_jacobian(Sc, Ss, Dc, Ds, f2, kind, omega, m, J):
+def _hill_jacobian(Sc, Ss, Dc, Ds, f2, kind, omega, m, J, Gs, Gc):
     """J (N/m) from the Fourier means of the tangent stiffness (Sc, Ss) and damping (Dc, Ds) on
-    the basis (f2, kind): Galerkin matrices G[s], G[c], then J = G[s] + ω G[c] D − m ω² K².
-    Returns G[c] (∂r/∂ω needs it)."""
-    n = J.shape[0]
-    Gs = np.empty((n, n))
-    Gc = np.empty((n, n))
+    the basis (f2, kind): Galerkin matrices G[s] -> Gs, G[c] -> Gc, then J = G[s] + ω G[c] D − m ω² K²
+    (G[c] is kept: ∂r/∂ω needs it)."""
     _galerkin(Sc, Ss, f2, kind, Gs)
     _galerkin(Dc, Ds, f2, kind, Gc)
     _assemble(Gs, Gc, f2, kind, omega, m, J)
-    return Gc
 
 
 @njit(cache=True, inline="always")
@@ -346,55 +380,49 @@ def _force_samples(z, v, U, p, ct, q, smooth):
 
 
 @njit(cache=True)
-def _residual(x, omega, U, p, H, ct, st, r, allow_exact):
-    """Harmonic-balance residual; friction from its zero-crossing means when allow_exact and
-    v_s is small enough (FRICTION_SIGN_RATIO), else sampled with the other forces."""
-    N = ct.shape[1]
-    z = np.empty(N)
-    v = np.empty(N)
-    _signals(x, omega, H, ct, st, z, v)
-    q = np.empty(N)
-    exact = allow_exact and _use_sign_friction(v, p)
-    finite = _force_samples(z, v, U, p, ct, q, p[P_FC] == 0.0 or exact)
-    Qc = np.empty(H + 1)
-    Qs = np.empty(H + 1)
-    _fourier(q, H, ct, st, Qc, Qs)
+def _eval_residual(x, omega, U, p, H, ct, st, w, r, allow_exact):
+    """Harmonic-balance residual r into w's buffers; friction from its zero-crossing means when
+    allow_exact and v_s is small enough (FRICTION_SIGN_RATIO), else sampled with the other forces.
+    Also leaves the force means of harmonic H+1 in w.Qc/w.Qs (truncation estimate)."""
+    _signals(x, omega, H, ct, st, w.z, w.v)
+    exact = allow_exact and _use_sign_friction(w.v, p)
+    finite = _force_samples(w.z, w.v, U, p, ct, w.q, p[P_FC] == 0.0 or exact)
+    Kq = min(H + 1, ct.shape[0] - 1)
+    _fourier(w.q, Kq, ct, st, w.Qc, w.Qs)
     if exact:
-        dummy = np.empty(1)
-        if not _friction_sign_means(x, omega, H, p, v, H, Qc, Qs, -1, dummy, dummy):
+        if not _friction_sign_means(x, omega, H, p, w.v, H, w.Qc, w.Qs, -1, w.bh, w.bh, w.cr):
             # no sign change of v on the grid: sample the friction like the other forces
-            finite = _force_samples(z, v, U, p, ct, q, False)
-            _fourier(q, H, ct, st, Qc, Qs)
-    m = p[P_MASS]
-    _assemble_residual(x, omega, m, H, Qc, Qs, r)
+            finite = _force_samples(w.z, w.v, U, p, ct, w.q, False)
+            _fourier(w.q, Kq, ct, st, w.Qc, w.Qs)
+    _assemble_residual(x, omega, p[P_MASS], H, w.Qc, w.Qs, r)
     return finite
 
 
 @njit(cache=True)
 def hb_residual_sampled(x, omega, U, p, H, ct, st, r):
     """Residual with every force sampled on the grid (the general AFT path)."""
-    return _residual(x, omega, U, p, H, ct, st, r, False)
+    return _eval_residual(x, omega, U, p, H, ct, st, _new_work(H, ct.shape[1]), r, False)
 
 
 @njit(cache=True)
 def hb_residual(x, omega, U, p, H, ct, st, r):
     """Harmonic-balance residual r (N) of the series x (m) at ω (rad/s), drive amplitude U."""
-    return _residual(x, omega, U, p, H, ct, st, r, True)
+    return _eval_residual(x, omega, U, p, H, ct, st, _new_work(H, ct.shape[1]), r, True)
 
 
 @njit(cache=True)
-def hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds):
-    """Residual r, Jacobian J = ∂r/∂x and ∂r/∂ω at (x, ω); keeps the Fourier means of the
-    tangent stiffness s (Sc, Ss) and damping c (Dc, Ds) up to 2H for the stability tests.
-    Returns False if a force was not finite."""
+def _eval_full(x, omega, U, p, H, ct, st, w, r, J):
+    """Residual r, Jacobian J = ∂r/∂x and ∂r/∂ω (w.drdw) at (x, ω); keeps the Fourier means of
+    the tangent stiffness s (w.Sc, w.Ss) and damping c (w.Dc, w.Ds) up to 2H for the stability
+    tests. Returns False if a force was not finite."""
     N = ct.shape[1]
     n = 2 * H + 1
-    z = np.empty(N)
-    v = np.empty(N)
+    z = w.z
+    v = w.v
+    q = w.q
+    s = w.s
+    c = w.c
     _signals(x, omega, H, ct, st, z, v)
-    q = np.empty(N)
-    s = np.empty(N)
-    c = np.empty(N)
     exact = _use_sign_friction(v, p)
     if p[P_FC] == 0.0 or exact:
         for j in range(N):
@@ -412,25 +440,26 @@ def hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds):
     for j in range(N):
         if not (np.isfinite(q[j]) and np.isfinite(s[j]) and np.isfinite(c[j])):
             finite = False
-    Qc = np.empty(H + 1)
-    Qs = np.empty(H + 1)
-    _fourier(q, H, ct, st, Qc, Qs)
-    _fourier(s, 2 * H, ct, st, Sc, Ss)
-    _fourier(c, 2 * H, ct, st, Dc, Ds)
-    if exact and not _friction_sign_means(x, omega, H, p, v, H, Qc, Qs, 2 * H, Dc, Ds):
+    Kq = min(H + 1, ct.shape[0] - 1)
+    _fourier(q, Kq, ct, st, w.Qc, w.Qs)
+    _fourier(s, 2 * H, ct, st, w.Sc, w.Ss)
+    _fourier(c, 2 * H, ct, st, w.Dc, w.Ds)
+    if exact and not _friction_sign_means(x, omega, H, p, v, H, w.Qc, w.Qs, 2 * H, w.Dc, w.Ds, w.cr):
         # no sign change of v on the grid: sample the friction like the other forces
         for j in range(N):
             cu = U * ct[1, j]
             q[j] = internal_force(z[j], v[j], p) - gain(z[j], p) * cu
             c[j] = internal_force_dv(z[j], v[j], p)
-        _fourier(q, H, ct, st, Qc, Qs)
-        _fourier(c, 2 * H, ct, st, Dc, Ds)
+        _fourier(q, Kq, ct, st, w.Qc, w.Qs)
+        _fourier(c, 2 * H, ct, st, w.Dc, w.Ds)
     m = p[P_MASS]
-    _assemble_residual(x, omega, m, H, Qc, Qs, r)
-    f2, kind = _basis_full(H)
-    Gc = _hill_jacobian(Sc, Ss, Dc, Ds, f2, kind, omega, m, J)
+    _assemble_residual(x, omega, m, H, w.Qc, w.Qs, r)
+    _hill_jacobian(w.Sc, w.Ss, w.Dc, w.Ds, w.f2, w.kind, omega, m, J, w.Gs, w.Gc)
     # ∂r/∂ω = −2 m ω K² x + G[c]·(D x)   (v = ω·(D x) on the grid)
-    dx = np.zeros(n)
+    dx = w.dx
+    drdw = w.drdw
+    Gc = w.Gc
+    dx[0] = 0.0
     for k in range(1, H + 1):
         dx[2 * k - 1] = k * x[2 * k]
         dx[2 * k] = -k * x[2 * k - 1]
@@ -446,52 +475,88 @@ def hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds):
 
 
 @njit(cache=True)
-def _lu_solve(A, b):
-    """Solve A y = b in place (b <- y, A destroyed), partial pivoting; returns sign(det A), 0 if
-    singular."""
+def hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds):
+    """Residual r, Jacobian J = ∂r/∂x and ∂r/∂ω at (x, ω); keeps the Fourier means of the
+    tangent stiffness s (Sc, Ss) and damping c (Dc, Ds) up to 2H for the stability tests.
+    Returns False if a force was not finite."""
+    w = make_work(H, ct.shape[1], Sc, Ss, Dc, Ds)
+    ok = _eval_full(x, omega, U, p, H, ct, st, w, r, J)
+    drdw[:] = w.drdw
+    return ok
+
+
+@njit(cache=True)
+def _lu_factor(A, piv):
+    """LU factorisation of A in place (unit-lower multipliers below the diagonal), partial
+    pivoting, row swaps in piv; returns sign(det A), 0 if singular."""
     n = A.shape[0]
     sign = 1.0
     for k in range(n):
-        piv = k
+        p = k
         amax = abs(A[k, k])
         for i in range(k + 1, n):
             if abs(A[i, k]) > amax:
                 amax = abs(A[i, k])
-                piv = i
+                p = i
+        piv[k] = p
         if not (amax > 1e-300) or not np.isfinite(amax):
             return 0.0
-        if piv != k:
+        if p != k:
             for j in range(n):
                 t = A[k, j]
-                A[k, j] = A[piv, j]
-                A[piv, j] = t
-            t = b[k]
-            b[k] = b[piv]
-            b[piv] = t
+                A[k, j] = A[p, j]
+                A[p, j] = t
             sign = -sign
         akk = A[k, k]
         if akk < 0.0:
             sign = -sign
         for i in range(k + 1, n):
             f = A[i, k] / akk
+            A[i, k] = f
             if f != 0.0:
                 for j in range(k + 1, n):
                     A[i, j] -= f * A[k, j]
-                b[i] -= f * b[k]
+    return sign
+
+
+@njit(cache=True)
+def _lu_apply(A, piv, b):
+    """Solve with the factorisation of :func:`_lu_factor`: b <- A⁻¹ b."""
+    n = A.shape[0]
+    for k in range(n):                 # P b first: the multipliers are in final row order
+        p = piv[k]
+        if p != k:
+            t = b[k]
+            b[k] = b[p]
+            b[p] = t
+    for k in range(n):
+        bk = b[k]
+        if bk != 0.0:
+            for i in range(k + 1, n):
+                b[i] -= A[i, k] * bk
     for i in range(n - 1, -1, -1):
         acc = b[i]
         for j in range(i + 1, n):
             acc -= A[i, j] * b[j]
         b[i] = acc / A[i, i]
+
+
+@njit(cache=True)
+def _lu_solve(A, b):
+    """Solve A y = b in place (b <- y, A destroyed), partial pivoting; returns sign(det A), 0 if
+    singular."""
+    piv = np.empty(A.shape[0], dtype=np.int64)
+    sign = _lu_factor(A, piv)
+    if sign != 0.0:
+        _lu_apply(A, piv, b)
     return sign
 
 
 @njit(cache=True)
 def _det_sign(A):
-    n = A.shape[0]
     B = A.copy()
-    b = np.zeros(n)
-    return _lu_solve(B, b)
+    piv = np.empty(A.shape[0], dtype=np.int64)
+    return _lu_factor(B, piv)
 
 
 @njit(cache=True)
@@ -513,34 +578,38 @@ def _norminf(r):
 
 
 @njit(cache=True)
-def hb_newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
-    """Newton with backtracking line search on ||r||₂ at fixed ω; x is updated in place.
+def _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
+    """Full Newton with backtracking line search on ||r||₂ at fixed ω; x is updated in place.
 
     Converged when the Newton step, or the next step predicted from quadratic convergence, is
     below ``tol·max(||x||∞, xfloor)``. Trial points are evaluated with their Jacobian so an
-    accepted trial costs no second evaluation. Sc..Ds hold the tangent Fourier means at the last
-    evaluated point. Returns (converged, sign of det J at the solution, iterations).
+    accepted trial costs no second evaluation. The tangent means of w hold the last evaluated
+    point, w.lu/w.piv the last factorisation (reused by the chord iterations of the sweep).
+    Returns (converged, sign of det J at the solution, iterations).
     """
     n = 2 * H + 1
-    r = np.empty(n)
-    J = np.empty((n, n))
-    rt = np.empty(n)
-    Jt = np.empty((n, n))
-    drdw = np.empty(n)
-    xt = np.empty(n)
-    step = np.empty(n)
+    r = w.r
+    J = w.J
+    rt = w.rt
+    Jt = w.Jt
+    xt = w.xt
+    step = w.step
+    lu = w.lu
     prev = np.inf
     have = False
     for it in range(maxit):
         if not have:
-            if not hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds):
+            if not _eval_full(x, omega, U, p, H, ct, st, w, r, J):
                 return False, 0.0, it
         have = False
         for i in range(n):
             step[i] = -r[i]
-        sign = _lu_solve(J, step)
+            for j in range(n):
+                lu[i, j] = J[i, j]
+        sign = _lu_factor(lu, w.piv)
         if sign == 0.0:
             return False, 0.0, it
+        _lu_apply(lu, w.piv, step)
         scale = max(_norminf(x), xfloor)
         sn = _norminf(step)
         if sn <= tol * scale or (it > 0 and sn < 0.1 * prev and sn * sn / prev <= tol * scale):
@@ -556,7 +625,7 @@ def hb_newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
         for ls in range(_LS_MAX):
             for i in range(n):
                 xt[i] = x[i] + alpha * step[i]
-            if hb_eval(xt, omega, U, p, H, ct, st, rt, Jt, drdw, Sc, Ss, Dc, Ds):
+            if _eval_full(xt, omega, U, p, H, ct, st, w, rt, Jt):
                 if _norm2(rt) <= (1.0 - 1e-4 * alpha) * r0:
                     accepted = True
                     break
@@ -577,25 +646,68 @@ def hb_newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
 
 
 @njit(cache=True)
+def hb_newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
+    """Newton with backtracking line search at fixed ω (see :func:`_newton`); x is updated in
+    place, Sc..Ds hold the tangent Fourier means at the last evaluated point.
+    Returns (converged, sign of det J at the solution, iterations)."""
+    return _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit,
+                   make_work(H, ct.shape[1], Sc, Ss, Dc, Ds))
+
+
+@njit(cache=True)
+def _chord(x, omega, U, p, H, ct, st, tol, xfloor, maxit, theta_max, w):
+    """Chord (modified) Newton at fixed ω with the kept factorisation w.lu/w.piv: residual-only
+    iterations. Converged when the error left after the last step, estimated from the observed
+    contraction θ as θ/(1−θ)·step, is below ``tol·max(||x||∞, xfloor)``. Gives up (x then holds
+    garbage) when a contraction exceeds ``theta_max``. Returns (converged, largest θ, iterations)."""
+    n = 2 * H + 1
+    r = w.r
+    step = w.step
+    prev = np.inf
+    theta = 0.0
+    for it in range(maxit):
+        if not _eval_residual(x, omega, U, p, H, ct, st, w, r, True):
+            return False, theta, it
+        for i in range(n):
+            step[i] = -r[i]
+        _lu_apply(w.lu, w.piv, step)
+        sn = _norminf(step)
+        if not np.isfinite(sn):
+            return False, theta, it + 1
+        for i in range(n):
+            x[i] += step[i]
+        scale = max(_norminf(x), xfloor)
+        if it > 0:
+            th = sn / prev
+            if th > theta:
+                theta = th
+            if theta > theta_max:
+                return False, theta, it + 1
+            if theta * sn <= (1.0 - theta) * tol * scale:
+                return True, theta, it + 1
+        elif sn <= 1e-3 * tol * scale:
+            return True, theta, it + 1
+        prev = sn
+    return False, theta, maxit
+
+
+@njit(cache=True)
 def hb_stability_signs(H, omega, m, Sc, Ss, Dc, Ds):
     """(sign det J, sign det J_half) from the Fourier means of the tangent stiffness and damping
     kept by :func:`hb_eval`. Both +1 on a stable branch (see the module docstring)."""
     n = 2 * H + 1
-    f2, kind = _basis_full(H)
+    w = make_work(H, 1, Sc, Ss, Dc, Ds)
     J = np.empty((n, n))
-    _hill_jacobian(Sc, Ss, Dc, Ds, f2, kind, omega, m, J)
-    return _det_sign(J), _half_det_sign(H, omega, m, Sc, Ss, Dc, Ds)
+    _hill_jacobian(Sc, Ss, Dc, Ds, w.f2, w.kind, omega, m, J, w.Gs, w.Gc)
+    return _det_sign(J), _half_det_sign(H, omega, m, w)
 
 
 @njit(cache=True)
-def _half_det_sign(H, omega, m, Sc, Ss, Dc, Ds):
-    """sign det of the Hill matrix on half-integer harmonics (period-doubling test)."""
-    nh = 2 * H
-    f2h, kindh = _basis_half(H)
-    Jh = np.empty((nh, nh))
-    _hill_jacobian(Sc, Ss, Dc, Ds, f2h, kindh, omega, m, Jh)
-    b = np.zeros(nh)
-    return _lu_solve(Jh, b)
+def _half_det_sign(H, omega, m, w):
+    """sign det of the Hill matrix on half-integer harmonics (period-doubling test), from the
+    tangent means kept in w."""
+    _hill_jacobian(w.Sc, w.Ss, w.Dc, w.Ds, w.f2h, w.kindh, omega, m, w.luh, w.Gsh, w.Gch)
+    return _lu_factor(w.luh, w.pivh)
 
 
 @njit(cache=True)
@@ -603,17 +715,11 @@ def hill_matrices(x, omega, U, p, H, ct, st):
     """Hill's quadratic eigenproblem λ² m I + λ B + J = 0 at (x, ω): returns (J, B) with
     B = 2 m ω D + G[c] (perturbation y = e^{λt}·Σ harmonics)."""
     n = 2 * H + 1
-    r = np.empty(n)
+    w = _new_work(H, ct.shape[1])
     J = np.empty((n, n))
-    drdw = np.empty(n)
-    Sc = np.empty(2 * H + 1)
-    Ss = np.empty(2 * H + 1)
-    Dc = np.empty(2 * H + 1)
-    Ds = np.empty(2 * H + 1)
-    hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds)
-    f2, kind = _basis_full(H)
+    _eval_full(x, omega, U, p, H, ct, st, w, w.r, J)
     B = np.empty((n, n))
-    _galerkin(Dc, Ds, f2, kind, B)
+    _galerkin(w.Dc, w.Ds, w.f2, w.kind, B)
     m = p[P_MASS]
     for k in range(1, H + 1):
         B[2 * k, 2 * k - 1] -= 2.0 * m * omega * k
@@ -772,13 +878,13 @@ def _check_bounds(zmax, zmin, tab_lo, tab_hi, esc_lo, esc_hi):
 
 
 @njit(cache=True)
-def _try_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
+def _try_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
     """Newton from x at ω; True if converged to a stable solution."""
-    ok, sgn, its = hb_newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds)
+    ok, sgn, its = _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w)
     if not ok or sgn <= 0.0:
         return False
     # det J > 0 came with Newton's last factorisation; the period-doubling test remains
-    return _half_det_sign(H, omega, p[P_MASS], Sc, Ss, Dc, Ds) > 0.0
+    return _half_det_sign(H, omega, p[P_MASS], w) > 0.0
 
 
 @njit(cache=True)
@@ -787,7 +893,7 @@ def _rel_change(xa, xb, xref, xfloor):
 
 
 @njit(cache=True)
-def _td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds,
+def _td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w,
                   steps_per_sample, max_cycles, esc_lo, esc_hi):
     """Integrate from the state of x at phase 0 until Newton (started from the last period)
     converges to a stable solution; x is overwritten with it. Returns status."""
@@ -806,7 +912,7 @@ def _td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds,
         # settled enough to be in the attractor's basin: let Newton finish (cheap next to RK4)
         if change <= 5e-2 * amp:
             xt = xs.copy()
-            if _try_point(xt, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
+            if _try_point(xt, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
                 zmax, zmin = waveform_extrema(xt, H, ct, st)
                 if zmax <= esc_hi and zmin >= esc_lo:
                     for i in range(n):
@@ -817,7 +923,7 @@ def _td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds,
 
 @njit(cache=True)
 def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws, max_steps,
-                       Sc, Ss, Dc, Ds):
+                       w):
     """Where the branch through (x, w_from) that ends at a fold before w_to lands: follow it by
     pseudo-arclength through the fold(s) (unstable part included) to its first *stable* crossing
     of w_to; x is overwritten. Returns True if found within max_steps."""
@@ -830,7 +936,7 @@ def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws,
     y[n] = w_from / Ws
     t0 = np.zeros(n1)
     t0[n] = 1.0 if w_to > w_from else -1.0
-    tan = _tangent(y, t0, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
+    tan = _tangent(y, t0, U, p, H, ct, st, Lz, Ws, w)
     if _norm2(tan) == 0.0:
         return False
     ds = 0.01
@@ -838,7 +944,7 @@ def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws,
     for step in range(max_steps):
         ok = False
         while not ok:
-            yn, tn, ok, its = _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
+            yn, tn, ok, its = _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w)
             if not ok:
                 ds *= 0.5
                 if ds < 1e-7:
@@ -849,7 +955,7 @@ def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws,
             lam = (w_to - wa) / (wb - wa)
             for i in range(n):
                 xe[i] = (y[i] + lam * (yn[i] - y[i])) * Lz
-            if _try_point(xe, w_to, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
+            if _try_point(xe, w_to, U, p, H, ct, st, tol, xfloor, maxit, w):
                 for i in range(n):
                     x[i] = xe[i]
                 return True
@@ -863,7 +969,7 @@ def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws,
 
 
 @njit(cache=True)
-def _first_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds,
+def _first_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w,
                  steps_per_sample, max_cycles, esc_lo, esc_hi):
     """Stable solution at the first frequency, as a slow ramp of the drive would find it.
 
@@ -873,7 +979,7 @@ def _first_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds,
     """
     n = 2 * H + 1
     xl = linear_guess(omega, U, p, H)
-    if _try_point(xl, omega, U, p, H, ct, st, tol, xfloor, 4 * maxit, Sc, Ss, Dc, Ds):
+    if _try_point(xl, omega, U, p, H, ct, st, tol, xfloor, 4 * maxit, w):
         for i in range(n):
             x[i] = xl[i]
         return ST_OK
@@ -883,7 +989,7 @@ def _first_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds,
     while u < U and du > U * 1e-4:
         ut = min(u + du, U)
         xt = xg * (ut / u) if u > 0.0 else linear_guess(omega, ut, p, H)
-        if _try_point(xt, omega, ut, p, H, ct, st, tol, xfloor, 2 * maxit, Sc, Ss, Dc, Ds):
+        if _try_point(xt, omega, ut, p, H, ct, st, tol, xfloor, 2 * maxit, w):
             xg = xt
             u = ut
             du *= 1.5
@@ -895,83 +1001,209 @@ def _first_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds,
         return ST_OK
     for i in range(n):
         x[i] = xg[i]
-    return _td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, 4 * maxit, Sc, Ss, Dc, Ds,
+    return _td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, 4 * maxit, w,
                          steps_per_sample, max_cycles, esc_lo, esc_hi)
 
 
+# options and outputs of hb_sweep (grouped: numba passes namedtuples of scalars/arrays as is)
+SweepOpts = namedtuple("SweepOpts", [
+    "tol", "xfloor", "maxit", "max_rel_change", "substeps", "steps_per_sample", "max_cycles",
+    "tab_lo", "tab_hi", "esc_lo", "esc_hi"])
+SweepOut = namedtuple("SweepOut", ["x", "zmax", "zmin", "jump", "trunc_m", "stats"])
+
+# per-sweep counters in SweepOut.stats (the profile in docs/benchmarks.md reads them)
+STAT_CHORD_POINTS = 0       # points solved by chord iterations on the kept factorisation
+STAT_CHORD_ITERS = 1        # residual-only evaluations of those
+STAT_NEWTON_POINTS = 2      # points solved by full Newton (fresh Jacobian every iteration)
+STAT_REFRESHES = 3          # Jacobian + Hill stability refreshed at a chord solution
+STAT_SUBSTEP_POINTS = 4     # points that needed adaptive sub-steps
+STAT_JUMPS = 5              # jumps landed by continuation through the fold
+STAT_TD_FALLBACKS = 6       # jumps landed by the time-domain fallback
+STAT_BACKTRACKS = 7         # re-solved stretches after a refresh found a stability change
+N_STATS = 8
+
+# chord (modified Newton) policy of the sweep: the factorisation is kept while the observed
+# contraction θ stays below CHORD_THETA_MAX; the error estimate θ/(1−θ)·step is driven to
+# CHORD_TOL_FACTOR·tol so the answers match full Newton's (converged to ~1e-12) to ~tol/10.
+CHORD_MAXIT = 8
+CHORD_THETA_MAX = 0.3
+CHORD_TOL_FACTOR = 0.1
+# Chord convergence implies sign det J = sign det J_ref (all eigenvalues μ of J_ref⁻¹J have
+# |1 − μ| < 1, so Re μ > 0), so a fold cannot be crossed unseen; the period-doubling determinant
+# has no such guarantee and is re-checked (with the Jacobian) when θ or the drift from the
+# reference point exceeds these.
+REFRESH_THETA = 0.1
+REFRESH_DRIFT = 0.02        # ||x − x_ref||∞ / ||x_ref||∞, and |ω − ω_ref| / ω_ref
+
+
+@njit(cache=True)
+def _truncation_estimate(w, omega, p, H):
+    """Amplitude (m) of harmonic H+1 the truncated series leaves out, from the force means of
+    harmonic H+1 at the last evaluated point: 2|Q_{H+1}| / |k − m ω² (H+1)²| (its linear response)."""
+    k1 = H + 1
+    den = abs(internal_force_dz(0.0, 0.0, p) - p[P_MASS] * omega * omega * k1 * k1)
+    return 2.0 * np.hypot(w.Qc[k1], w.Qs[k1]) / max(den, 1e-300)
+
+
+@njit(cache=True)
+def _refresh(x, omega, U, p, H, ct, st, w):
+    """Fresh Jacobian at the solution x (factorised into w.lu for the next chord points) and the
+    Hill stability there: True if stable (det J > 0 and det J_half > 0)."""
+    n = 2 * H + 1
+    _eval_full(x, omega, U, p, H, ct, st, w, w.r, w.J)
+    for i in range(n):
+        for j in range(n):
+            w.lu[i, j] = w.J[i, j]
+    sgn = _lu_factor(w.lu, w.piv)
+    if sgn == 0.0:
+        return False
+    return sgn > 0.0 and _half_det_sign(H, omega, p[P_MASS], w) > 0.0
+
+
+@njit(cache=True)
+def _predict(omegas, i, out_x, branch_len, xt):
+    """Predictor at omegas[i] from the solutions before it on the same branch: quadratic
+    extrapolation through three, secant through two, else the last one."""
+    n = xt.shape[0]
+    w1 = omegas[i]
+    if branch_len >= 3 and omegas[i - 1] != omegas[i - 2] and omegas[i - 2] != omegas[i - 3] \
+            and omegas[i - 1] != omegas[i - 3]:
+        a = omegas[i - 1]
+        b = omegas[i - 2]
+        c = omegas[i - 3]
+        la = (w1 - b) * (w1 - c) / ((a - b) * (a - c))
+        lb = (w1 - a) * (w1 - c) / ((b - a) * (b - c))
+        lc = (w1 - a) * (w1 - b) / ((c - a) * (c - b))
+        for j in range(n):
+            xt[j] = la * out_x[i - 1, j] + lb * out_x[i - 2, j] + lc * out_x[i - 3, j]
+    elif branch_len >= 2 and omegas[i - 1] != omegas[i - 2]:
+        fac = (w1 - omegas[i - 1]) / (omegas[i - 1] - omegas[i - 2])
+        for j in range(n):
+            xt[j] = out_x[i - 1, j] + fac * (out_x[i - 1, j] - out_x[i - 2, j])
+    else:
+        for j in range(n):
+            xt[j] = out_x[i - 1, j]
+
+
 @njit(cache=True, nogil=True)  # callers may run independent sweeps in threads
-def hb_sweep(p, U, omegas, H, ct, st, tol, xfloor, maxit, max_rel_change, substeps,
-             steps_per_sample, max_cycles, tab_lo, tab_hi, esc_lo, esc_hi,
-             out_x, out_zmax, out_zmin, out_jump):
+def hb_sweep(p, U, omegas, H, ct, st, o, out):
     """Follow the branch a slow sweep through ``omegas`` (in that order) stays on.
 
-    Natural continuation (secant predictor); a step whose Newton fails, lands on an unstable
-    solution or changes the series by more than ``max_rel_change`` is retried with adaptive
-    sub-steps (first 1/substeps of the step, halved on failure, doubled on success); if even
-    1/(64·substeps) of the step fails, the branch has ended (fold) and the state jumps. The
-    landing point is where the response curve, followed by pseudo-arclength through the fold and
-    its unstable part, first crosses the new frequency on a stable solution (in a 1-DOF oscillator
-    with one S-shaped fold pair this is the only other stable branch); failing that, a
-    time-domain integration from the last good state at the new frequency finds the attractor,
-    polished by Newton. Returns (points done, status); out_jump marks points reached by a jump.
+    ``o`` is a :data:`SweepOpts`, ``out`` a :data:`SweepOut` (arrays of len(omegas) rows).
+    Each point starts from a quadratic (or secant) predictor along the branch and is solved by
+    chord iterations on the factorisation kept from an earlier point; Hill stability and a fresh
+    factorisation are computed only where a stability change is possible (see REFRESH_THETA);
+    a refresh that finds one re-solves the stretch since the last checked point with full checks.
+    A point the chord cannot solve gets full Newton (and the stability tests); a step whose
+    Newton fails, lands on an unstable solution or changes the series by more than
+    ``max_rel_change`` is retried with adaptive sub-steps (first 1/substeps of the step, halved on
+    failure, doubled on success); if even 1/(64·substeps) of the step fails, the branch has ended
+    (fold) and the state jumps. The landing point is where the response curve, followed by
+    pseudo-arclength through the fold and its unstable part, first crosses the new frequency on a
+    stable solution (in a 1-DOF oscillator with one S-shaped fold pair this is the only other
+    stable branch); failing that, a time-domain integration from the last good state at the new
+    frequency finds the attractor, polished by Newton. Returns (points done, status).
     """
     n = 2 * H + 1
     npts = omegas.shape[0]
+    tol = o.tol
+    xfloor = o.xfloor
+    maxit = o.maxit
+    stats = out.stats
+    for k in range(stats.shape[0]):
+        stats[k] = 0
     ws = max(abs(omegas[npts - 1] - omegas[0]), 1e-3 * abs(omegas[0]))   # ω scale of arclength
     jump_steps = 400
-    Sc = np.empty(2 * H + 1)
-    Ss = np.empty(2 * H + 1)
-    Dc = np.empty(2 * H + 1)
-    Ds = np.empty(2 * H + 1)
+    w = _new_work(H, ct.shape[1])
     x = np.empty(n)
-    st0 = _first_point(x, omegas[0], U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds,
-                       steps_per_sample, max_cycles, esc_lo, esc_hi)
+    st0 = _first_point(x, omegas[0], U, p, H, ct, st, tol, xfloor, maxit, w,
+                       o.steps_per_sample, o.max_cycles, o.esc_lo, o.esc_hi)
     if st0 != ST_OK:
         return 0, st0
     zmax, zmin = waveform_extrema(x, H, ct, st)
-    st0 = _check_bounds(zmax, zmin, tab_lo, tab_hi, esc_lo, esc_hi)
+    st0 = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)
     if st0 != ST_OK:
         return 0, st0
-    out_x[0, :] = x
-    out_zmax[0] = zmax
-    out_zmin[0] = zmin
-    out_jump[0] = False
-    xprev = x.copy()
-    xprev2 = x.copy()
-    have_secant = False
+    _eval_residual(x, omegas[0], U, p, H, ct, st, w, w.r, True)
+    out.x[0, :] = x
+    out.zmax[0] = zmax
+    out.zmin[0] = zmin
+    out.jump[0] = False
+    out.trunc_m[0] = _truncation_estimate(w, omegas[0], p, H)
     xt = np.empty(n)
     xs = np.empty(n)
-    for i in range(1, npts):
+    xq = np.empty(n)
+    xpred = np.empty(n)
+    xref = np.empty(n)
+    lu_ok = False           # w.lu holds a factorisation usable by the chord
+    i_ref = 0               # last point whose stability was checked (stable)
+    w_ref = omegas[0]
+    careful_until = 0       # points <= this one are solved with full checks (after a backtrack)
+    branch_len = 1          # solutions on the current branch ending at point i-1
+    branch_at_ref = 1
+    i = 1
+    while i < npts:
         w0 = omegas[i - 1]
         w1 = omegas[i]
-        # secant predictor along the branch
-        if have_secant and w0 != omegas[i - 2]:
-            fac = (w1 - w0) / (w0 - omegas[i - 2])
-            for j in range(n):
-                xt[j] = xprev[j] + fac * (xprev[j] - xprev2[j])
-        else:
-            for j in range(n):
-                xt[j] = xprev[j]
-        xpred = xt.copy()
-        good = _try_point(xt, w1, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds)
-        if good and _rel_change(xt, xpred, xprev, xfloor) > max_rel_change:
-            good = False
+        _predict(omegas, i, out.x, branch_len, xt)
+        for j in range(n):
+            xpred[j] = xt[j]
+        xprev = out.x[i - 1]
+        good = False
+        checked = False
+        trunc = 0.0
+        if lu_ok and i > careful_until:
+            ok, theta, its = _chord(xt, w1, U, p, H, ct, st, CHORD_TOL_FACTOR * tol, xfloor,
+                                    CHORD_MAXIT, CHORD_THETA_MAX, w)
+            stats[STAT_CHORD_ITERS] += its
+            if ok and _rel_change(xt, xpred, xprev, xfloor) <= o.max_rel_change:
+                good = True
+                stats[STAT_CHORD_POINTS] += 1
+                trunc = _truncation_estimate(w, w1, p, H)
+                drift = _rel_change(xt, xref, xref, xfloor)
+                if theta > REFRESH_THETA or drift > REFRESH_DRIFT \
+                        or abs(w1 - w_ref) > REFRESH_DRIFT * abs(w_ref):
+                    stats[STAT_REFRESHES] += 1
+                    if _refresh(xt, w1, U, p, H, ct, st, w):
+                        checked = True
+                    else:
+                        # stability changed since the last checked point: re-solve from there
+                        # with full checks (the sub-steps and jump logic below see it then)
+                        stats[STAT_BACKTRACKS] += 1
+                        careful_until = i
+                        lu_ok = False
+                        branch_len = branch_at_ref
+                        i = i_ref + 1
+                        continue
+            if not good:
+                for j in range(n):
+                    xt[j] = xpred[j]
         jumped = False
         if not good:
+            stats[STAT_NEWTON_POINTS] += 1
+            good = _try_point(xt, w1, U, p, H, ct, st, tol, xfloor, maxit, w)
+            if good and _rel_change(xt, xpred, xprev, xfloor) > o.max_rel_change:
+                good = False
+            if good:
+                checked = True
+                trunc = _truncation_estimate(w, w1, p, H)
+        if not good:
+            stats[STAT_SUBSTEP_POINTS] += 1
             # adaptive sub-steps from the last good point: a steep branch is resolved by smaller
             # steps, a branch that ends (fold) fails down to the smallest sub-step
             for j in range(n):
                 xs[j] = xprev[j]
             wc = w0
-            dw = (w1 - w0) / substeps
-            dw_min = (w1 - w0) / (substeps * 64.0)
+            dw = (w1 - w0) / o.substeps
+            dw_min = (w1 - w0) / (o.substeps * 64.0)
             ended = False
             while (w1 - wc) * (w1 - w0) > 0.0:
                 if abs(dw) > abs(w1 - wc):
                     dw = w1 - wc
-                xq = xs.copy()
-                okq = _try_point(xq, wc + dw, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds)
-                if okq and _rel_change(xq, xs, xs, xfloor) > max_rel_change:
+                for j in range(n):
+                    xq[j] = xs[j]
+                okq = _try_point(xq, wc + dw, U, p, H, ct, st, tol, xfloor, maxit, w)
+                if okq and _rel_change(xq, xs, xs, xfloor) > o.max_rel_change:
                     okq = False
                 if okq:
                     wc = wc + dw
@@ -989,31 +1221,42 @@ def hb_sweep(p, U, omegas, H, ct, st, tol, xfloor, maxit, max_rel_change, subste
                 # the branch ends at a fold in (wc, w1): land on the branch the curve continues
                 # to (through its unstable part), else let a time-domain run find the attractor
                 found = _jump_continuation(xt, wc, w1, U, p, H, ct, st, tol, xfloor, maxit, ws,
-                                           jump_steps, Sc, Ss, Dc, Ds)
+                                           jump_steps, w)
                 if found:
                     zmax, zmin = waveform_extrema(xt, H, ct, st)
-                    found = _check_bounds(zmax, zmin, tab_lo, tab_hi, esc_lo, esc_hi) == ST_OK
-                if not found:
+                    found = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi) == ST_OK
+                if found:
+                    stats[STAT_JUMPS] += 1
+                else:
+                    stats[STAT_TD_FALLBACKS] += 1
                     for j in range(n):
                         xt[j] = xs[j]
                     status = _td_attractor(xt, w1, U, p, H, ct, st, tol, xfloor, 4 * maxit,
-                                           Sc, Ss, Dc, Ds, steps_per_sample, max_cycles,
-                                           esc_lo, esc_hi)
+                                           w, o.steps_per_sample, o.max_cycles, o.esc_lo, o.esc_hi)
                     if status != ST_OK:
                         return i, status
                 jumped = True
+            _eval_residual(xt, w1, U, p, H, ct, st, w, w.r, True)
+            trunc = _truncation_estimate(w, w1, p, H)
+            lu_ok = False
         zmax, zmin = waveform_extrema(xt, H, ct, st)
-        status = _check_bounds(zmax, zmin, tab_lo, tab_hi, esc_lo, esc_hi)
+        status = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)
         if status != ST_OK:
             return i, status
-        out_x[i, :] = xt
-        out_zmax[i] = zmax
-        out_zmin[i] = zmin
-        out_jump[i] = jumped
-        for j in range(n):
-            xprev2[j] = xprev[j]
-            xprev[j] = xt[j]
-        have_secant = not jumped
+        out.x[i, :] = xt
+        out.zmax[i] = zmax
+        out.zmin[i] = zmin
+        out.jump[i] = jumped
+        out.trunc_m[i] = trunc
+        branch_len = 1 if jumped else branch_len + 1
+        if checked:
+            lu_ok = True
+            i_ref = i
+            w_ref = w1
+            branch_at_ref = branch_len
+            for j in range(n):
+                xref[j] = xt[j]
+        i += 1
     return npts, ST_OK
 
 
@@ -1021,7 +1264,7 @@ def hb_sweep(p, U, omegas, H, ct, st, tol, xfloor, maxit, max_rel_change, subste
 # pseudo-arclength continuation in frequency
 # ----------------------------------------------------------------------------------------------
 @njit(cache=True)
-def _ext_system(y, ypred, tan, U, p, H, ct, st, Lz, Ws, A, b, Sc, Ss, Dc, Ds):
+def _ext_system(y, ypred, tan, U, p, H, ct, st, Lz, Ws, A, b, w):
     """Extended (n+1) system of the arclength corrector in scaled variables y = (x/Lz, ω/Ws):
     A = [[J·Lz, ∂r/∂ω·Ws], [tanᵀ]], b = −[r, tan·(y − ypred)]. Returns False on bad forces."""
     n = 2 * H + 1
@@ -1029,10 +1272,10 @@ def _ext_system(y, ypred, tan, U, p, H, ct, st, Lz, Ws, A, b, Sc, Ss, Dc, Ds):
     for i in range(n):
         x[i] = y[i] * Lz
     omega = y[n] * Ws
-    r = np.empty(n)
-    J = np.empty((n, n))
-    drdw = np.empty(n)
-    ok = hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds)
+    r = w.r
+    J = w.J
+    ok = _eval_full(x, omega, U, p, H, ct, st, w, r, J)
+    drdw = w.drdw
     for i in range(n):
         for j in range(n):
             A[i, j] = J[i, j] * Lz
@@ -1047,12 +1290,12 @@ def _ext_system(y, ypred, tan, U, p, H, ct, st, Lz, Ws, A, b, Sc, Ss, Dc, Ds):
 
 
 @njit(cache=True)
-def _tangent(y, tprev, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds):
+def _tangent(y, tprev, U, p, H, ct, st, Lz, Ws, w):
     """Unit tangent at y with tangent·tprev > 0 (bordered system); zero vector if singular."""
     n1 = 2 * H + 2
     A = np.empty((n1, n1))
     b = np.empty(n1)
-    _ext_system(y, y, tprev, U, p, H, ct, st, Lz, Ws, A, b, Sc, Ss, Dc, Ds)
+    _ext_system(y, y, tprev, U, p, H, ct, st, Lz, Ws, A, b, w)
     rhs = np.zeros(n1)
     rhs[n1 - 1] = 1.0
     sgn = _lu_solve(A, rhs)
@@ -1063,14 +1306,14 @@ def _tangent(y, tprev, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds):
 
 
 @njit(cache=True)
-def _corrector(ypred, tan, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds):
+def _corrector(ypred, tan, U, p, H, ct, st, Lz, Ws, tol, maxit, w):
     """Newton on the extended system from ypred; returns (y, converged, iterations)."""
     n1 = 2 * H + 2
     y = ypred.copy()
     A = np.empty((n1, n1))
     b = np.empty(n1)
     for it in range(maxit):
-        if not _ext_system(y, ypred, tan, U, p, H, ct, st, Lz, Ws, A, b, Sc, Ss, Dc, Ds):
+        if not _ext_system(y, ypred, tan, U, p, H, ct, st, Lz, Ws, A, b, w):
             return y, False, it
         if _lu_solve(A, b) == 0.0:
             return y, False, it
@@ -1088,22 +1331,22 @@ _MIN_TANGENT_COSINE = 0.94
 
 
 @njit(cache=True)
-def _corrected(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds):
+def _corrected(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w):
     """Corrector from the predictor y + ds·tan, then the tangent there (oriented along tan).
     Returns (yn, tn, converged, corrector iterations); tn = tan when the corrector failed."""
-    yn, ok, its = _corrector(y + ds * tan, tan, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
+    yn, ok, its = _corrector(y + ds * tan, tan, U, p, H, ct, st, Lz, Ws, tol, maxit, w)
     tn = tan
     if ok:
-        tn = _tangent(yn, tan, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
+        tn = _tangent(yn, tan, U, p, H, ct, st, Lz, Ws, w)
     return yn, tn, ok, its
 
 
 @njit(cache=True)
-def _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds):
+def _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w):
     """One pseudo-arclength step of length ds from (y, tan): predictor, corrector, new tangent.
     Returns (yn, tn, ok, corrector iterations); ok is False when the corrector failed or the
     tangent turned too sharply."""
-    yn, tn, ok, its = _corrected(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
+    yn, tn, ok, its = _corrected(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w)
     if ok:
         cosang = 0.0
         for j in range(tn.shape[0]):
@@ -1114,7 +1357,7 @@ def _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds):
 
 
 @njit(cache=True)
-def _refine_fold(ya, ta, dsab, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds):
+def _refine_fold(ya, ta, dsab, U, p, H, ct, st, Lz, Ws, tol, maxit, w):
     """Fold between the point ya (tangent ta, ta[ω] > 0 in the march direction) and the point
     reached with step dsab: regula falsi (Illinois) on σ for the ω-component of the tangent of
     the point corrected at ya + σ·ta. Returns (y at the fold, converged)."""
@@ -1122,7 +1365,7 @@ def _refine_fold(ya, ta, dsab, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, 
     lo = 0.0
     flo = ta[n]
     hi = dsab
-    y, th, ok, its = _corrected(ya, ta, hi, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
+    y, th, ok, its = _corrected(ya, ta, hi, U, p, H, ct, st, Lz, Ws, tol, maxit, w)
     if not ok:
         return ya, False
     fhi = th[n]
@@ -1132,7 +1375,7 @@ def _refine_fold(ya, ta, dsab, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, 
     side = 0
     for it in range(60):
         sig = (lo * fhi - hi * flo) / (fhi - flo)
-        y, ty, ok, its = _corrected(ya, ta, sig, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
+        y, ty, ok, its = _corrected(ya, ta, sig, U, p, H, ct, st, Lz, Ws, tol, maxit, w)
         if not ok:
             return ybest, False
         fm = ty[n]
@@ -1167,10 +1410,7 @@ def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max,
     """
     n = 2 * H + 1
     n1 = n + 1
-    Sc = np.empty(2 * H + 1)
-    Ss = np.empty(2 * H + 1)
-    Dc = np.empty(2 * H + 1)
-    Ds = np.empty(2 * H + 1)
+    w = _new_work(H, ct.shape[1])
     direction = 1.0 if w_end > w0 else -1.0
     y = np.empty(n1)
     for i in range(n):
@@ -1178,7 +1418,7 @@ def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max,
     y[n] = w0 / Ws
     t0 = np.zeros(n1)
     t0[n] = direction
-    tan = _tangent(y, t0, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
+    tan = _tangent(y, t0, U, p, H, ct, st, Lz, Ws, w)
     if _norm2(tan) == 0.0:
         return 0, 0, ST_NOT_CONVERGED
     npts = 0
@@ -1190,10 +1430,8 @@ def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max,
         # store the current point
         x = y[:n] * Lz
         omega = y[n] * Ws
-        r = np.empty(n)
-        J = np.empty((n, n))
-        drdw = np.empty(n)
-        hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds)
+        _eval_full(x, omega, U, p, H, ct, st, w, w.r, w.J)
+        J = w.J
         out_x[npts, :] = x
         out_w[npts] = omega
         out_sign[npts] = _det_sign(J)
@@ -1208,7 +1446,7 @@ def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max,
             return npts, nfold, ST_MAX_POINTS
         # next point
         while True:
-            yn, tn, ok, its = _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, Sc, Ss, Dc, Ds)
+            yn, tn, ok, its = _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w)
             if ok:
                 break
             ds *= 0.5
@@ -1219,17 +1457,17 @@ def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max,
         if (wn - w_end) * direction > 0.0 and (omega - w_end) * direction < 0.0:
             lam = (w_end - omega) / (wn - omega)
             xe = (y[:n] + lam * (yn[:n] - y[:n])) * Lz
-            okn, sg, it2 = hb_newton(xe, w_end, U, p, H, ct, st, tol, 1e-300, 4 * maxit,
-                                     Sc, Ss, Dc, Ds)
+            okn, sg, it2 = _newton(xe, w_end, U, p, H, ct, st, tol, 1e-300, 4 * maxit,
+                                     w)
             if okn:
                 for i in range(n):
                     yn[i] = xe[i] / Lz
                 yn[n] = w_end / Ws
-                tn = _tangent(yn, tan, U, p, H, ct, st, Lz, Ws, Sc, Ss, Dc, Ds)
+                tn = _tangent(yn, tan, U, p, H, ct, st, Lz, Ws, w)
         # fold between y and yn?
         if tan[n] * tn[n] < 0.0 and nfold < fold_w.shape[0]:
             yf, okf = _refine_fold(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit,
-                                   Sc, Ss, Dc, Ds)
+                                   w)
             fold_x[nfold, :] = yf[:n] * Lz
             fold_w[nfold] = yf[n] * Ws
             nfold += 1

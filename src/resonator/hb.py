@@ -35,7 +35,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -241,6 +241,10 @@ class HBSweep:
     ``jumped[i]`` is True where the state jumped onto another branch between row i-1 and i
     (the previous branch ended at a fold). ``coefficients_m`` holds the Fourier series
     ``[a0, a1, b1, ..., aH, bH]`` of ``z(t) = a0 + Σ a_k cos kωt + b_k sin kωt``.
+    ``truncation_m[i]`` estimates the amplitude of the first harmonic left out (H+1), m: the
+    truncation error of the row (:attr:`truncation_rel` relative to its amplitude).
+    ``kernel_stats`` counts how the points were solved (chord, full Newton, refreshes of the
+    Jacobian and stability, sub-steps, jumps, time-domain fallbacks), summed over directions.
     """
 
     frequency_Hz: np.ndarray
@@ -257,11 +261,18 @@ class HBSweep:
     samples: int
     status: str
     message: str
+    truncation_m: np.ndarray | None = None
+    kernel_stats: dict = field(default_factory=dict)
 
     @property
     def jump_frequencies_Hz(self) -> np.ndarray:
         """Frequencies of the first rows after each jump, Hz."""
         return self.frequency_Hz[self.jumped]
+
+    @property
+    def truncation_rel(self) -> np.ndarray:
+        """Estimated truncation error of each row relative to its amplitude."""
+        return self.truncation_m / np.maximum(self.amplitude_m, 1e-300)
 
     def to_csv(self, path=None, current_rms_A: float | None = None, extended: bool = False) -> str:
         """CSV in the measured-sweep schema of :mod:`resonator.measured` (``frequency_Hz,
@@ -299,20 +310,21 @@ class HBSweep:
 
 
 def _sweep_one(p, U, f_sorted, H, N, tol):
+    """One branch-following sweep in the given order: (coefficients, zmax, zmin, jumped, status,
+    points done, truncation estimate in m, kernel stage counters)."""
     ct, st = _tables(N, H)
     omegas = 2.0 * np.pi * f_sorted
     n = omegas.shape[0]
-    out_x = np.zeros((n, 2 * H + 1))
-    out_zmax = np.zeros(n)
-    out_zmin = np.zeros(n)
-    out_jump = np.zeros(n, dtype=np.bool_)
+    out = HK.SweepOut(np.zeros((n, 2 * H + 1)), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.bool_),
+                      np.zeros(n), np.zeros(HK.N_STATS, dtype=np.int64))
     tab_lo, tab_hi = K.table_range(p)
     esc_lo, esc_hi = _escape_bounds(p)
-    steps_per_sample = max(1, -(-TD_STEPS_PER_PERIOD // N))
-    done, status = HK.hb_sweep(p, U, omegas, H, ct, st, tol, _xfloor(p, U), NEWTON_MAXIT,
-                               MAX_REL_CHANGE, SUBSTEPS, steps_per_sample, TD_MAX_CYCLES,
-                               tab_lo, tab_hi, esc_lo, esc_hi, out_x, out_zmax, out_zmin, out_jump)
-    return (out_x[:done], out_zmax[:done], out_zmin[:done], out_jump[:done], int(status), int(done))
+    opts = HK.SweepOpts(float(tol), float(_xfloor(p, U)), NEWTON_MAXIT, MAX_REL_CHANGE, SUBSTEPS,
+                        max(1, -(-TD_STEPS_PER_PERIOD // N)), TD_MAX_CYCLES,
+                        float(tab_lo), float(tab_hi), float(esc_lo), float(esc_hi))
+    done, status = HK.hb_sweep(p, float(U), omegas, H, ct, st, opts, out)
+    return (out.x[:done], out.zmax[:done], out.zmin[:done], out.jump[:done], int(status), int(done),
+            out.trunc_m[:done], out.stats)
 
 
 def _failure_message(status: int, f_Hz: float, what: str, p) -> str:
@@ -334,7 +346,7 @@ def _failure_message(status: int, f_Hz: float, what: str, p) -> str:
 
 def sweep_hb(model_or_p, drive_amplitude, frequencies_Hz, direction: str = "up",
              harmonics: int = DEFAULT_HARMONICS, samples: int | None = None,
-             tol: float = DEFAULT_TOL) -> HBSweep:
+             tol: float = DEFAULT_TOL, truncation_tol: float | None = None) -> HBSweep:
     """Steady response a slow frequency sweep follows, by harmonic balance (jumps modelled).
 
     Parameters
@@ -351,36 +363,61 @@ def sweep_hb(model_or_p, drive_amplitude, frequencies_Hz, direction: str = "up",
     direction : {'up', 'down', 'both'}
         Sweep direction; 'both' returns the up rows followed by the down rows.
     harmonics : int
-        Number of harmonics H of the Fourier series (plus the DC term).
+        Number of harmonics H of the Fourier series (plus the DC term); with ``truncation_tol``
+        the first H tried.
     samples : int or None
-        AFT time samples per period (default :func:`default_samples`).
+        AFT time samples per period (default :func:`default_samples` of each H tried).
     tol : float
         Newton tolerance on the step relative to the largest coefficient.
+    truncation_tol : float or None
+        Adaptive H: raise H (by 2, up to MAX_HARMONICS) until every row's estimated truncation
+        error relative to its amplitude (:attr:`HBSweep.truncation_rel`) is at most this (> 0).
 
     Returns
     -------
     HBSweep
         ``status`` 'ok', or 'escaped' / 'out_of_table' / 'not_converged' with the rows solved
-        before the failure and a ``message`` naming the frequency.
+        before the failure and a ``message`` naming the frequency; 'not_converged' also when
+        ``truncation_tol`` was not reached at MAX_HARMONICS.
     """
     p = pack_model(model_or_p)
     U = _check_float("drive_amplitude", drive_amplitude, nonneg=True)
     H, N = _check_harmonics(harmonics, samples, p)
     tol = _check_float("tol", tol, positive=True)
+    if truncation_tol is not None:
+        truncation_tol = _check_float("truncation_tol", truncation_tol, positive=True)
     f = np.asarray(frequencies_Hz, dtype=np.float64).ravel()
     if f.shape[0] < 1 or not np.all(np.isfinite(f)) or np.any(f <= 0.0):
         raise InputError("frequencies_Hz: expected one or more finite frequencies > 0 Hz")
-    f_up = np.sort(f, kind="stable")      # repeated frequencies allowed (re-measured points)
     if direction not in ("up", "down", "both"):
         raise InputError(f"direction: expected 'up', 'down' or 'both', got {direction!r}")
+    while True:
+        res = _sweep_fixed_h(p, U, f, direction, H, N, tol)
+        if truncation_tol is None or res.status != "ok":
+            return res
+        worst = float(np.max(res.truncation_rel)) if res.frequency_Hz.size else 0.0
+        if worst <= truncation_tol:
+            return res
+        if H >= MAX_HARMONICS:
+            return replace(res, status="not_converged",
+                           message=f"truncation error estimate {worst:.2e} above truncation_tol = "
+                                   f"{truncation_tol:.2e} at H = {MAX_HARMONICS} harmonics; {res.message}")
+        H, N = _check_harmonics(min(H + 2, MAX_HARMONICS), samples if samples is None or
+                                samples >= 2 * min(H + 2, MAX_HARMONICS) + 2 else None, p)
+
+
+def _sweep_fixed_h(p, U, f, direction, H, N, tol) -> HBSweep:
+    f_up = np.sort(f, kind="stable")      # repeated frequencies allowed (re-measured points)
     dirs = ("up", "down") if direction == "both" else (direction,)
     parts = []
     status_txt = "ok"
     messages = []
+    stats = np.zeros(HK.N_STATS, dtype=np.int64)
     for d in dirs:
         fs = f_up if d == "up" else f_up[::-1].copy()
-        xs, zmax, zmin, jump, status, done = _sweep_one(p, U, fs, H, N, tol)
-        parts.append((fs[:done], xs, zmax, zmin, jump, np.full(done, d)))
+        xs, zmax, zmin, jump, status, done, trunc, st = _sweep_one(p, U, fs, H, N, tol)
+        stats += st
+        parts.append((fs[:done], xs, zmax, zmin, jump, np.full(done, d), trunc))
         if status != HK.ST_OK:
             status_txt = _STATUS[status]
             messages.append(_failure_message(status, float(fs[min(done, fs.shape[0] - 1)]), f"{d} sweep", p))
@@ -395,7 +432,13 @@ def sweep_hb(model_or_p, drive_amplitude, frequencies_Hz, direction: str = "up",
                    harmonic_amplitude_m=hamp, harmonic_phase_rad=hph,
                    jumped=np.concatenate([q[4] for q in parts]),
                    sweep=np.concatenate([q[5] for q in parts]).astype(str), coefficients_m=coeffs,
-                   drive_amplitude=U, harmonics=H, samples=N, status=status_txt, message=message)
+                   drive_amplitude=U, harmonics=H, samples=N, status=status_txt, message=message,
+                   truncation_m=np.concatenate([q[6] for q in parts]),
+                   kernel_stats={name: int(stats[getattr(HK, "STAT_" + name.upper())]) for name in _STAT_NAMES})
+
+
+_STAT_NAMES = ("chord_points", "chord_iters", "newton_points", "refreshes", "substep_points", "jumps",
+               "td_fallbacks", "backtracks")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -546,7 +589,7 @@ def harmonic_balance(model, drive_amplitude, f_start_Hz, f_stop_Hz,
     # the amplitude scale of the curve (up reaches the hardening peak, down the softening one).
     fc = np.linspace(min(f0, f1), max(f0, f1), COARSE_POINTS)
     first = "up" if f1 > f0 else "down"
-    xs, _, _, _, status, done = _sweep_one(p, U, fc if first == "up" else fc[::-1].copy(), H, N, tol)
+    xs, _, _, _, status, done, _, _ = _sweep_one(p, U, fc if first == "up" else fc[::-1].copy(), H, N, tol)
     if done == 0:
         return _empty_result(p, U, H, N, status, f0)
     other = _sweep_one(p, U, fc[::-1].copy() if first == "up" else fc, H, N, tol)
