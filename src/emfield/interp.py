@@ -20,7 +20,7 @@ from numba import njit
 __all__ = ["kem_interp", "kem_interp_slope", "kem_interp_array", "kem_interp_slope_array"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # called per sample in the HB and RK4 loops
 def _locate(s, z0, dz, n):
     """Cell index i in [0, n-2] and local coordinate t in [0, 1]; t<0 / t>1 flag outside."""
     x = (s - z0) / dz
@@ -33,7 +33,7 @@ def _locate(s, z0, dz, n):
     return i, t
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # called per sample in the HB and RK4 loops
 def kem_interp(s, z0, dz, kem, dkem):
     """k_em at table coordinate s (m), N/A; end value held outside the grid."""
     n = kem.shape[0]
@@ -53,7 +53,7 @@ def kem_interp(s, z0, dz, kem, dkem):
     return h00 * kem[i] + h10 * dz * dkem[i] + h01 * kem[i + 1] + h11 * dz * dkem[i + 1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # called per sample in the HB and RK4 loops
 def kem_interp_slope(s, z0, dz, kem, dkem):
     """dk_em/ds at table coordinate s (m), N/(A·m); 0 outside the grid."""
     n = kem.shape[0]

@@ -39,10 +39,11 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+from numba import literally, njit
 
-from ._kernels import (P_C2, P_DAMP, P_FC, P_MASS, P_VSMOOTH, gain, gain_slope,
-                       internal_force, internal_force_dv, internal_force_dz, smooth_force)
+from ._kernels import (ACCEL_CONST, ACCEL_CONST_FC, ACCEL_TABLE, ACCEL_TABLE_FC, P_C2, P_DAMP, P_FC, P_MASS,
+                       P_VSMOOTH, accel_kind_of, gain, gain_samples, internal_force, internal_force_dv,
+                       internal_force_dz, rk4_step, smooth_force)
 
 __all__ = [
     "ST_OK", "ST_ESCAPED", "ST_OUT_OF_TABLE", "ST_NOT_CONVERGED", "ST_MAX_POINTS",
@@ -186,7 +187,7 @@ def trig_tables(n_samples, k_max):
     return ct, st
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _signals(x, omega, H, ct, st, z, v):
     """Displacement (m) and velocity (m/s) of the series x on the N samples."""
     N = z.shape[0]
@@ -204,7 +205,7 @@ def _signals(x, omega, H, ct, st, z, v):
         v[j] = omega * vv
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _fourier(w, K, ct, st, Cc, Cs):
     """Plain means Cc[k] = <w cos kτ>, Cs[k] = <w sin kτ>, k = 0..K."""
     N = w.shape[0]
@@ -293,7 +294,7 @@ def _assemble(Gs, Gc, f2, kind, omega, m, J):
 # workspace: every buffer of a point solve, allocated once per sweep (no allocation in the loop)
 # ----------------------------------------------------------------------------------------------
 HBWork = namedtuple("HBWork", [
-    "z", "v", "q", "s", "c", "cr",          # samples (N)
+    "z", "v", "q", "s", "c", "cr", "g", "gs",  # samples (N)
     "Qc", "Qs",                             # force means, harmonics 0..H+1 (H+1: truncation)
     "Sc", "Ss", "Dc", "Ds",                 # tangent stiffness / damping means, 0..2H
     "Gs", "Gc", "Gsh", "Gch",               # Galerkin matrices (full n x n, half 2H x 2H)
@@ -312,6 +313,7 @@ def make_work(H, N, Sc, Ss, Dc, Ds):
     f2, kind = _basis_full(H)
     f2h, kindh = _basis_half(H)
     return HBWork(np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N),
+                  np.empty(N), np.empty(N),
                   np.zeros(H + 2), np.zeros(H + 2), Sc, Ss, Dc, Ds,
                   np.empty((n, n)), np.empty((n, n)), np.empty((nh, nh)), np.empty((nh, nh)),
                   np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
@@ -362,16 +364,17 @@ def _use_sign_friction(v, p):
 
 
 @njit(cache=True, inline="always")
-def _force_samples(z, v, U, p, ct, q, smooth):
-    """q[j] = internal force minus drive force on the grid, N (smooth: without friction; the branch
-    stays outside the loops, see the friction-free fast path). Returns False if a value is not finite."""
+def _force_samples(z, v, U, p, ct, q, g, smooth):
+    """q[j] = internal force minus drive force on the grid, N, with the gain samples g (smooth:
+    without friction; the branch stays outside the loops, see the friction-free fast path).
+    Returns False if a value is not finite."""
     N = q.shape[0]
     if smooth:
         for j in range(N):
-            q[j] = smooth_force(z[j], v[j], p) - gain(z[j], p) * U * ct[1, j]
+            q[j] = smooth_force(z[j], v[j], p) - g[j] * U * ct[1, j]
     else:
         for j in range(N):
-            q[j] = internal_force(z[j], v[j], p) - gain(z[j], p) * U * ct[1, j]
+            q[j] = internal_force(z[j], v[j], p) - g[j] * U * ct[1, j]
     finite = True
     for j in range(N):
         if not np.isfinite(q[j]):
@@ -379,20 +382,21 @@ def _force_samples(z, v, U, p, ct, q, smooth):
     return finite
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _eval_residual(x, omega, U, p, H, ct, st, w, r, allow_exact):
     """Harmonic-balance residual r into w's buffers; friction from its zero-crossing means when
     allow_exact and v_s is small enough (FRICTION_SIGN_RATIO), else sampled with the other forces.
     Also leaves the force means of harmonic H+1 in w.Qc/w.Qs (truncation estimate)."""
     _signals(x, omega, H, ct, st, w.z, w.v)
     exact = allow_exact and _use_sign_friction(w.v, p)
-    finite = _force_samples(w.z, w.v, U, p, ct, w.q, p[P_FC] == 0.0 or exact)
+    gain_samples(w.z, p, w.g, w.g[:0])
+    finite = _force_samples(w.z, w.v, U, p, ct, w.q, w.g, p[P_FC] == 0.0 or exact)
     Kq = min(H + 1, ct.shape[0] - 1)
     _fourier(w.q, Kq, ct, st, w.Qc, w.Qs)
     if exact:
         if not _friction_sign_means(x, omega, H, p, w.v, H, w.Qc, w.Qs, -1, w.bh, w.bh, w.cr):
             # no sign change of v on the grid: sample the friction like the other forces
-            finite = _force_samples(w.z, w.v, U, p, ct, w.q, False)
+            finite = _force_samples(w.z, w.v, U, p, ct, w.q, w.g, False)
             _fourier(w.q, Kq, ct, st, w.Qc, w.Qs)
     _assemble_residual(x, omega, p[P_MASS], H, w.Qc, w.Qs, r)
     return finite
@@ -410,7 +414,7 @@ def hb_residual(x, omega, U, p, H, ct, st, r):
     return _eval_residual(x, omega, U, p, H, ct, st, _new_work(H, ct.shape[1]), r, True)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _eval_full(x, omega, U, p, H, ct, st, w, r, J):
     """Residual r, Jacobian J = ∂r/∂x and ∂r/∂ω (w.drdw) at (x, ω); keeps the Fourier means of
     the tangent stiffness s (w.Sc, w.Ss) and damping c (w.Dc, w.Ds) up to 2H for the stability
@@ -424,17 +428,20 @@ def _eval_full(x, omega, U, p, H, ct, st, w, r, J):
     c = w.c
     _signals(x, omega, H, ct, st, z, v)
     exact = _use_sign_friction(v, p)
+    g = w.g
+    gs = w.gs
+    gain_samples(z, p, g, gs)
     if p[P_FC] == 0.0 or exact:
         for j in range(N):
             cu = U * ct[1, j]
-            q[j] = smooth_force(z[j], v[j], p) - gain(z[j], p) * cu
-            s[j] = internal_force_dz(z[j], v[j], p) - gain_slope(z[j], p) * cu
+            q[j] = smooth_force(z[j], v[j], p) - g[j] * cu
+            s[j] = internal_force_dz(z[j], v[j], p) - gs[j] * cu
             c[j] = _smooth_force_dv(z[j], v[j], p)
     else:
         for j in range(N):
             cu = U * ct[1, j]
-            q[j] = internal_force(z[j], v[j], p) - gain(z[j], p) * cu
-            s[j] = internal_force_dz(z[j], v[j], p) - gain_slope(z[j], p) * cu
+            q[j] = internal_force(z[j], v[j], p) - g[j] * cu
+            s[j] = internal_force_dz(z[j], v[j], p) - gs[j] * cu
             c[j] = internal_force_dv(z[j], v[j], p)
     finite = True
     for j in range(N):
@@ -448,7 +455,7 @@ def _eval_full(x, omega, U, p, H, ct, st, w, r, J):
         # no sign change of v on the grid: sample the friction like the other forces
         for j in range(N):
             cu = U * ct[1, j]
-            q[j] = internal_force(z[j], v[j], p) - gain(z[j], p) * cu
+            q[j] = internal_force(z[j], v[j], p) - g[j] * cu
             c[j] = internal_force_dv(z[j], v[j], p)
         _fourier(q, Kq, ct, st, w.Qc, w.Qs)
         _fourier(c, 2 * H, ct, st, w.Dc, w.Ds)
@@ -519,7 +526,7 @@ def _lu_factor(A, piv):
     return sign
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _lu_apply(A, piv, b):
     """Solve with the factorisation of :func:`_lu_factor`: b <- A⁻¹ b."""
     n = A.shape[0]
@@ -815,24 +822,15 @@ def linear_guess(omega, U, p, H):
 # short time-domain integration (to find the attractor after a jump)
 # ----------------------------------------------------------------------------------------------
 @njit(cache=True)
-def _accel(z, v, t, omega, U, p, minv):
-    return (gain(z, p) * U * np.cos(omega * t) - internal_force(z, v, p)) * minv
-
-
-@njit(cache=True)
-def td_cycles(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi, x_out):
-    """Fixed-step RK4 over ``n_cycles`` drive periods from (z, v) at drive phase 0, with the shared
-    force kernels. Fills x_out with the Fourier series (H harmonics) of the last period.
-
-    Returns (z, v, status, cycle change): status ST_OK, ST_ESCAPED (non-finite or |z| beyond
-    the escape bound ``zlo/zhi`` given for it) — the caller decides which bound it was; the
-    change is max(|Δz|, |Δv|/ω) between the last two period starts.
-    """
+def _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi, x_out, kind):
+    """:func:`td_cycles` for the literal acceleration ``kind`` of the shared RK4 step."""
+    literally(kind)
     N = ct.shape[1]
     spp = N * steps_per_sample
-    T = _TWO_PI / omega
-    h = T / spp
-    minv = 1.0 / p[P_MASS]
+    h = _TWO_PI / omega / spp
+    su = np.empty(2 * spp + 1)             # drive at the half steps: one trig table per call
+    for m in range(2 * spp + 1):
+        su[m] = U * np.cos(omega * (0.5 * h * m))
     zs = np.empty(N)
     change = np.inf
     for cyc in range(n_cycles):
@@ -841,17 +839,7 @@ def td_cycles(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi
         for i in range(spp):
             if i % steps_per_sample == 0:
                 zs[i // steps_per_sample] = z
-            t = i * h
-            k1z = v
-            k1v = _accel(z, v, t, omega, U, p, minv)
-            k2z = v + 0.5 * h * k1v
-            k2v = _accel(z + 0.5 * h * k1z, k2z, t + 0.5 * h, omega, U, p, minv)
-            k3z = v + 0.5 * h * k2v
-            k3v = _accel(z + 0.5 * h * k2z, k3z, t + 0.5 * h, omega, U, p, minv)
-            k4z = v + h * k3v
-            k4v = _accel(z + h * k3z, k4z, t + h, omega, U, p, minv)
-            z = z + h / 6.0 * (k1z + 2.0 * k2z + 2.0 * k3z + k4z)
-            v = v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+            z, v = rk4_step(z, v, h, su[2 * i], su[2 * i + 1], su[2 * i + 2], p, kind)
             if not (np.isfinite(z) and np.isfinite(v)) or z < zlo or z > zhi:
                 return z, v, ST_ESCAPED, change
         change = max(abs(z - z_start), abs(v - v_start) / omega)
@@ -863,6 +851,30 @@ def td_cycles(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi
         x_out[2 * k - 1] = 2.0 * Qc[k]
         x_out[2 * k] = 2.0 * Qs[k]
     return z, v, ST_OK, change
+
+
+@njit(cache=True)
+def td_cycles(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi, x_out):
+    """Fixed-step RK4 (the shared :func:`resonator._kernels.rk4_step`) over ``n_cycles`` drive
+    periods of ``U cos ωt`` from (z, v) at drive phase 0. Fills x_out with the Fourier series
+    (H harmonics) of the last period.
+
+    Returns (z, v, status, cycle change): status ST_OK, ST_ESCAPED (non-finite or |z| beyond
+    the escape bound ``zlo/zhi`` given for it) — the caller decides which bound it was; the
+    change is max(|Δz|, |Δv|/ω) between the last two period starts.
+    """
+    kind = accel_kind_of(p)
+    if kind == ACCEL_CONST:
+        return _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi,
+                               x_out, ACCEL_CONST)
+    if kind == ACCEL_CONST_FC:
+        return _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi,
+                               x_out, ACCEL_CONST_FC)
+    if kind == ACCEL_TABLE:
+        return _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi,
+                               x_out, ACCEL_TABLE)
+    return _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi,
+                           x_out, ACCEL_TABLE_FC)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -160,11 +160,38 @@ def table_range(p):
 
 
 @njit(cache=True)
+def gain_samples(z, p, g, gs):
+    """g[j] = :func:`gain` (z[j]) and, when gs has the length of z, gs[j] = :func:`gain_slope` (z[j]).
+
+    The coupling branch and the table slicing are hoisted out of the sample loop (per-sample
+    :func:`gain` calls cost ~15 ns each even with constant coupling; this costs the interpolation)."""
+    N = z.shape[0]
+    slope = gs.shape[0] == N
+    if p[P_COUPLING] == 0.0:
+        for j in range(N):
+            g[j] = p[P_KEM0]
+        if slope:
+            for j in range(N):
+                gs[j] = 0.0
+        return
+    n = int(p[P_TAB_N])
+    kem = p[P_TAB:P_TAB + n]
+    dkem = p[P_TAB + n:P_TAB + 2 * n]
+    z0 = p[P_TAB_Z0]
+    dz = p[P_TAB_DZ]
+    zr = p[P_ZREST]
+    for j in range(N):
+        g[j] = kem_interp(zr + z[j], z0, dz, kem, dkem)
+    if slope:
+        for j in range(N):
+            gs[j] = kem_interp_slope(zr + z[j], z0, dz, kem, dkem)
+
+
+@njit(cache=True)
 def gain_array(z, p):
     """:func:`gain` over a 1-D float64 array of displacements z (m)."""
     out = np.empty(z.shape[0])
-    for j in range(z.shape[0]):
-        out[j] = gain(z[j], p)
+    gain_samples(z, p, out, out[:0])
     return out
 
 
@@ -536,6 +563,24 @@ def accel_kind_of(p):
     return ACCEL_CONST_FC if p[P_FC] != 0.0 else ACCEL_CONST
 
 
+@njit(cache=True, inline="always")
+def rk4_step(z, v, h, u0, um, u1, p, kind):
+    """One classical RK4 step of the 2-state current-driven resonator (the one RK4 of the
+    time-domain engine and the harmonic balance's time-domain fallback): drive u0, um, u1 at the
+    start, middle and end of the step; ``kind`` (literal) as :func:`_accel_kind`. Returns (z, v)."""
+    a1 = _accel_kind(z, v, u0, p, kind)
+    z2 = z + 0.5 * h * v
+    v2 = v + 0.5 * h * a1
+    a2 = _accel_kind(z2, v2, um, p, kind)
+    z3 = z + 0.5 * h * v2
+    v3 = v + 0.5 * h * a2
+    a3 = _accel_kind(z3, v3, um, p, kind)
+    z4 = z + h * v3
+    v4 = v + h * a3
+    a4 = _accel_kind(z4, v4, u1, p, kind)
+    return z + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4), v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+
+
 @njit(cache=True)
 def _rk4_cycle(z, v, p, su, n, h, zlo, zhi, zlim, zs, vs, record, kind):
     """One drive period of RK4 for the 2-state current-driven system; su = u at the half steps."""
@@ -546,21 +591,7 @@ def _rk4_cycle(z, v, p, su, n, h, zlo, zhi, zlim, zs, vs, record, kind):
         if record:
             zs[k] = z
             vs[k] = v
-        u0 = su[2 * k]
-        um = su[2 * k + 1]
-        u1 = su[2 * k + 2]
-        a1 = _accel_kind(z, v, u0, p, kind)
-        z2 = z + 0.5 * h * v
-        v2 = v + 0.5 * h * a1
-        a2 = _accel_kind(z2, v2, um, p, kind)
-        z3 = z + 0.5 * h * v2
-        v3 = v + 0.5 * h * a2
-        a3 = _accel_kind(z3, v3, um, p, kind)
-        z4 = z + h * v3
-        v4 = v + h * a3
-        a4 = _accel_kind(z4, v4, u1, p, kind)
-        z = z + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-        v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        z, v = rk4_step(z, v, h, su[2 * k], su[2 * k + 1], su[2 * k + 2], p, kind)
         if z < zmin:
             zmin = z
         if z > zmax:
