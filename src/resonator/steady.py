@@ -50,6 +50,7 @@ DEFAULT_TOL = 1e-5              # estimated relative distance to the periodic or
 DEFAULT_MIN_CYCLES = 3
 DEFAULT_MAX_CYCLES = 5000
 DEFAULT_HARMONICS = 5
+_CSV_ROW = "%.10g,%.10g,%.10e,%s,%.10f,%.10e\n"   # one row of SweepResult.to_csv
 JUMP_THRESHOLD = 0.25           # relative amplitude change between neighbours that counts as a jump
 SQRT2 = math.sqrt(2.0)
 
@@ -122,12 +123,16 @@ class SweepResult:
     message: str
     model: Any = field(repr=False, default=None)
 
+    def _order(self, name: str) -> np.ndarray:
+        """Frequency indices in sweep order ('up' ascending, 'down' descending)."""
+        idx = np.arange(len(self.frequency_Hz))
+        return idx if name == "up" else idx[::-1]
+
     def rows(self):
         """Rows (frequency_Hz, current_rms_A, amplitude_m, sweep, phase_rad, offset_m) in sweep order."""
         for a, level in enumerate(self.current_rms_A):
             for d, name in enumerate(self.directions):
-                order = range(len(self.frequency_Hz)) if name == "up" else range(len(self.frequency_Hz) - 1, -1, -1)
-                for j in order:
+                for j in self._order(name):
                     yield (float(self.frequency_Hz[j]), float(level), float(self.amplitude_m[a, d, j]), name,
                            float(self.phase_rad[a, d, j]), float(self.offset_m[a, d, j]))
 
@@ -135,10 +140,22 @@ class SweepResult:
         """Write the measured-sweep schema (``frequency_Hz,current_rms_A,amplitude_m,sweep,phase_rad,offset_m``)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        lines = [",".join(SWEEP_CSV_COLUMNS)]
-        for f, i, amp, name, ph, off in self.rows():
-            lines.append(f"{f:.10g},{i:.10g},{amp:.10e},{name},{ph:.10f},{off:.10e}")
-        path.write_text("\n".join(lines) + "\n")
+        blocks = []
+        for a, level in enumerate(self.current_rms_A):
+            for d, name in enumerate(self.directions):
+                j = self._order(name)
+                block = np.empty((j.size, 6), dtype=object)
+                block[:, 0] = self.frequency_Hz[j].tolist()
+                block[:, 1] = float(level)
+                block[:, 2] = self.amplitude_m[a, d, j].tolist()
+                block[:, 3] = name
+                block[:, 4] = self.phase_rad[a, d, j].tolist()
+                block[:, 5] = self.offset_m[a, d, j].tolist()
+                blocks.append(block)
+        values = np.concatenate(blocks) if blocks else np.empty((0, 6), dtype=object)
+        # one %-format over all rows: no per-row Python formatting
+        body = (_CSV_ROW * values.shape[0]) % tuple(values.ravel().tolist())
+        path.write_text(",".join(SWEEP_CSV_COLUMNS) + "\n" + body)
         return path
 
     def plot(self, path, title: str | None = None) -> Path:
@@ -152,13 +169,13 @@ class SweepResult:
         out = []
         for a, level in enumerate(self.current_rms_A):
             for d, name in enumerate(self.directions):
-                amp = self.amplitude_m[a, d]
-                idx = np.arange(len(amp)) if name == "up" else np.arange(len(amp))[::-1]
-                for j0, j1 in zip(idx[:-1], idx[1:]):
-                    a0, a1 = amp[j0], amp[j1]
-                    if abs(a1 - a0) > threshold * max(a0, a1, 1e-300):
-                        out.append(Jump(float(level), name, float(self.frequency_Hz[j0]),
-                                        float(self.frequency_Hz[j1]), float(a0), float(a1)))
+                idx = self._order(name)
+                amp = self.amplitude_m[a, d, idx]
+                a0, a1 = amp[:-1], amp[1:]
+                big = np.abs(a1 - a0) > threshold * np.maximum(np.maximum(a0, a1), 1e-300)
+                for k in np.flatnonzero(big):
+                    out.append(Jump(float(level), name, float(self.frequency_Hz[idx[k]]),
+                                    float(self.frequency_Hz[idx[k + 1]]), float(a0[k]), float(a1[k])))
         return out
 
     def hysteresis(self) -> np.ndarray:
@@ -308,6 +325,29 @@ def sweep(model: Model, frequency_Hz: Sequence[float], current_rms_A: Sequence[f
 HB_POWER_SAMPLES = 64  # time samples per period for the cycle-mean powers of an HB solution
 
 
+def _hb_powers(model: Model, p, coeffs, omega, u_peak, theta, out, idx) -> None:
+    """Cycle-mean powers of the HB rows (Fourier series ``coeffs``, one row per ω) on the samples
+    ``theta`` of the cos drive, into ``out[name][idx]`` — all rows at once."""
+    hs = np.arange(1, (coeffs.shape[1] - 1) // 2 + 1)
+    cos_t = np.cos(np.outer(hs, theta))              # (H, S)
+    sin_t = np.sin(np.outer(hs, theta))
+    a, b = coeffs[:, 1::2], coeffs[:, 2::2]
+    z = coeffs[:, :1] + a @ cos_t + b @ sin_t        # (rows, S)
+    v = omega[:, None] * ((hs * b) @ cos_t - (hs * a) @ sin_t)
+    i = u_peak * np.cos(theta)
+    g = K.gain_array(z.ravel(), p).reshape(z.shape)
+    joule = np.mean(model.resistance_ohm * i * i)
+    mgy = np.mean(g * v * i, axis=1)
+    out["joule"][idx] = joule
+    out["mgy"][idx] = mgy
+    out["source"][idx] = joule + mgy
+    out["damping"][idx] = np.mean(model.damping_N_s_per_m * v * v, axis=1)
+    out["quadratic_damping"][idx] = np.mean(model.quadratic_damping_N_s2_per_m2 * np.abs(v) ** 3, axis=1)
+    if model.coulomb_force_N:
+        out["friction"][idx] = np.mean(model.coulomb_force_N * np.tanh(v / model.coulomb_smoothing_m_per_s) * v,
+                                       axis=1)
+
+
 def sweep_hb_result(model: Model, frequency_Hz: Sequence[float], current_rms_A: Sequence[float],
                     direction: str = "both") -> SweepResult:
     """The same sweep by harmonic balance (:func:`resonator.hb.sweep_hb`), as a :class:`SweepResult`.
@@ -352,25 +392,9 @@ def sweep_hb_result(model: Model, frequency_Hz: Sequence[float], current_rms_A: 
             ph[a, d, idx] = res.phase_rad[sel]
             h_amp[a, d, idx] = res.harmonic_amplitude_m[sel]
             h_ph[a, d, idx] = res.harmonic_phase_rad[sel]
-            for row, j in zip(sel, idx):
-                c = res.coefficients_m[row]
-                w = 2.0 * np.pi * f[j]
-                z = np.full_like(theta, c[0])
-                v = np.zeros_like(theta)
-                for hh in range(1, (c.shape[0] - 1) // 2 + 1):
-                    ak, bk = c[2 * hh - 1], c[2 * hh]
-                    z += ak * np.cos(hh * theta) + bk * np.sin(hh * theta)
-                    v += hh * w * (bk * np.cos(hh * theta) - ak * np.sin(hh * theta))
-                i = u_peak * np.cos(theta)
-                g = K.gain_array(z, p)
-                powers["joule"][a, d, j] = np.mean(model.resistance_ohm * i * i)
-                powers["mgy"][a, d, j] = np.mean(g * v * i)
-                powers["source"][a, d, j] = powers["joule"][a, d, j] + powers["mgy"][a, d, j]
-                powers["damping"][a, d, j] = np.mean(model.damping_N_s_per_m * v * v)
-                powers["quadratic_damping"][a, d, j] = np.mean(model.quadratic_damping_N_s2_per_m2 * np.abs(v) ** 3)
-                if model.coulomb_force_N:
-                    powers["friction"][a, d, j] = np.mean(
-                        model.coulomb_force_N * np.tanh(v / model.coulomb_smoothing_m_per_s) * v)
+            if sel.size:
+                _hb_powers(model, p, res.coefficients_m[sel], 2.0 * np.pi * f[idx], u_peak, theta,
+                           {k: v[a, d] for k, v in powers.items()}, idx)
             if sel.size:
                 c = res.coefficients_m[sel[-1]]
                 w = 2.0 * np.pi * fj[-1]
