@@ -1,21 +1,27 @@
-"""Benchmark: harmonic-balance sweeps (resonator.hb) vs scipy solve_ivp on the paper sweep set.
+"""Benchmark: harmonic-balance sweeps (resonator.hb) — kernel and `fwnav sweep --method hb` path —
+vs scipy solve_ivp and the PyPI package `harmonicbalance`, on the paper sweep set.
 
-Run: python benchmarks/bench_hb.py [--repeats N] [--scipy-points N]
+Run: python benchmarks/bench_hb.py [--repeats N] [--scipy-points N] [--peer-points N]
 Prints a table and writes benchmarks/results/bench_hb.json.
 
-Workload (issue #3): the paper prototype (Table 2, k_nl = 126e6 N/m^3, k_em(z) from the emfield
-table), 5 currents 10–80 mA rms × up/down × 200 frequencies 200–350 Hz, H = 5 harmonics.
-Goals: whole set < 0.1 s with amplitude accurate to 1e-4 relative (checked against H = 15 at
-tight tolerance); per point >= 3000x faster than scipy ``solve_ivp`` (DOP853, Python right-hand
-side, rtol 1e-8, period by period until the cycle-to-cycle change is < 1e-5 of the amplitude — error
-~5e-5, checked against HB in the run — state carried
-between frequencies) measured on a subset in the same run. Also: the continuation time and how
-sweep time grows with the number of points. Timings are best-of-N wall clock.
+Workload: the paper prototype (Table 2, k_nl = 126e6 N/m^3, k_em(z) from the emfield table),
+5 currents 10–80 mA rms × up/down × 200, 2000 and 6000 frequencies 200–350 Hz, H = 5.
+Per set: µs per point of the kernel (``sweep_hb`` in-process) and of the CLI path
+(``fwnav sweep --method hb ... --out`` run in-process: model, sweeps, powers, report lines, CSV);
+amplitude error against H = 15 at tol 1e-13; per-point ratio to scipy ``solve_ivp`` (DOP853,
+Python right-hand side, rtol 1e-8, period by period until the cycle-to-cycle change is < 1e-5 of
+the amplitude, state carried between frequencies) measured on a subset in the same run.
+Side by side: `harmonicbalance` (optional ``bench`` extra) on the constant-coupling model, warm
+start from the previous point with a cold retry, against ``sweep_hb`` on the same points.
+Timings are best-of-N process CPU time (the machine is shared; wall clock is also recorded).
+Goals: kernel <= 5 us/point, CLI path <= 1.5x kernel, >= 3000x solve_ivp on every set.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import math
 import platform
@@ -34,9 +40,11 @@ from resonator.model import Model
 
 CURRENTS_RMS_A = np.linspace(0.010, 0.080, 5)
 F_HZ = np.linspace(200.0, 350.0, 200)
+SET_POINTS = (200, 2000, 6000)
 HARMONICS = 5
 REF_HARMONICS = 15
-GOAL_SET_S = 0.1
+GOAL_KERNEL_US = 5.0
+GOAL_CLI_FACTOR = 1.5
 GOAL_RATIO = 3000.0
 GOAL_ACCURACY = 1e-4
 SCIPY_RTOL = 1e-8
@@ -45,18 +53,68 @@ RESULTS = Path(__file__).resolve().parent / "results" / "bench_hb.json"
 
 
 def _best(fn, repeats):
-    times = []
+    """(best process CPU time, best wall time, last result) over ``repeats`` runs, s."""
+    cpu, wall = [], []
     out = None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, w0 = time.process_time(), time.perf_counter()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
+        cpu.append(time.process_time() - t0)
+        wall.append(time.perf_counter() - w0)
+    return min(cpu), min(wall), out
 
 
-def _paper_set(p):
-    return [hb.sweep_hb(p, i_rms * math.sqrt(2.0), F_HZ, d, harmonics=HARMONICS)
+def _paper_set(p, f=F_HZ, harmonics=HARMONICS, tol=hb.DEFAULT_TOL):
+    return [hb.sweep_hb(p, i_rms * math.sqrt(2.0), f, d, harmonics=harmonics, tol=tol)
             for i_rms in CURRENTS_RMS_A for d in ("up", "down")]
+
+
+def _cli(nf, out_csv):
+    """`fwnav sweep --method hb` on the paper set, in-process (stdout captured)."""
+    from resonator.cli import main as cli_main
+
+    args = ["sweep", "--method", "hb", "--cubic-stiffness", "126e6", "--current-rms",
+            *[f"{i:g}" for i in CURRENTS_RMS_A], "--f-start", f"{F_HZ[0]:g}", "--f-stop", f"{F_HZ[-1]:g}",
+            "--points", str(nf), "--out", str(out_csv)]
+    with contextlib.redirect_stdout(io.StringIO()):
+        rc = cli_main(args)
+    if rc != 0:
+        raise RuntimeError(f"fwnav sweep exited {rc}")
+
+
+def _peer(p_const, i_pk, freqs, h):
+    """`harmonicbalance` warm-start loop (cold retry on failure) on the constant-coupling model:
+    (amplitudes, seconds) or (None, reason) when the package is not installed or fails."""
+    try:
+        from harmonicbalance.fourier import Fourier
+        from harmonicbalance.solvers import fouriersolve
+    except ImportError as exc:
+        return None, f"harmonicbalance not installed ({exc}); pip install '.[bench]'"
+    m, r, k, knl, g = (p_const[K.P_MASS], p_const[K.P_DAMP], p_const[K.P_K], p_const[K.P_KNL],
+                       p_const[K.P_KEM0])
+    amps = []
+    x0 = None
+    t0 = time.process_time()
+    with contextlib.redirect_stdout(io.StringIO()):       # its solver wrapper prints timings
+        for f in freqs:
+            w = 2.0 * math.pi * f
+            drive = Fourier(0.0, np.eye(h)[0] * g * i_pk, np.zeros(h), w, h)
+
+            def residual(X):
+                return m * X.dt().dt() + r * X.dt() + k * X + knl * X ** 3 - drive
+
+            guess = x0 if x0 is not None else Fourier(0.0, np.zeros(h), np.zeros(h), w, h)
+            guess = Fourier.from_coeffs(guess.coeffs(), w)
+            sol, info = fouriersolve(residual, guess)
+            if not info.success:
+                sol, info = fouriersolve(residual, Fourier(0.0, np.zeros(h), np.zeros(h), w, h))
+            if not info.success:
+                return None, f"harmonicbalance: no solution at {f:.2f} Hz ({info.message})"
+            x0 = sol
+            tt = np.linspace(0.0, 2.0 * math.pi / w, 4097)[:-1]
+            zt = np.asarray(sol(tt), dtype=float)
+            amps.append(0.5 * (zt.max() - zt.min()))
+    return np.array(amps), time.process_time() - t0
 
 
 def _scipy_sweep(p, i_pk, freqs, y0):
@@ -101,87 +159,141 @@ def _refined_half_p2p(zs):
     return 0.5 * (ext(zs) + ext(-zs))
 
 
+def _scipy_subset(p, sweeps, n_sub):
+    """scipy on consecutive points of the 80 mA up sweep from 280 Hz (through the resonance),
+    started from the HB steady state of the grid point before: (seconds per point, rel. error)."""
+    i_pk = CURRENTS_RMS_A[-1] * math.sqrt(2.0)
+    hb_up = sweeps[-2]
+    j0 = int(np.argmin(np.abs(F_HZ - 280.0)))
+    sub = F_HZ[j0:j0 + n_sub]
+    x = hb_up.coefficients_m[j0 - 1]
+    w_prev = 2.0 * math.pi * F_HZ[j0 - 1]
+    y0 = (x[0] + x[1::2].sum(), w_prev * sum(k * x[2 * k] for k in range(1, HARMONICS + 1)))
+    t_sp, _, amp_sp = _best(lambda: _scipy_sweep(p, i_pk, sub, y0), 1)
+    err_sp = float(np.max(np.abs(hb_up.amplitude_m[j0:j0 + sub.size] / amp_sp - 1.0)))
+    return sub, t_sp / sub.size, err_sp
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--scipy-points", type=int, default=8,
                     help="consecutive frequencies of the scipy subset (80 mA up sweep from 280 Hz)")
+    ap.add_argument("--peer-points", type=int, default=20,
+                    help="frequencies of the harmonicbalance side-by-side (80 mA up, 280-300 Hz)")
     args = ap.parse_args(argv)
     dev = load_device(None)
     model = Model.from_device(dev, coupling="table", cubic_stiffness_N_per_m3=126e6)
     p = model.pack()
-    n_points = CURRENTS_RMS_A.size * 2 * F_HZ.size
+    p_const = Model.from_device(dev, coupling="constant", cubic_stiffness_N_per_m3=126e6).pack()
+    tmp_csv = RESULTS.parent / "_bench_hb_cli.csv"
 
     _paper_set(p)                                      # compile / load the numba cache
-    t_set, sweeps = _best(lambda: _paper_set(p), args.repeats)
-    refs = [hb.sweep_hb(p, i_rms * math.sqrt(2.0), F_HZ, d, harmonics=REF_HARMONICS, tol=1e-13)
-            for i_rms in CURRENTS_RMS_A for d in ("up", "down")]
-    err = max(float(np.max(np.abs(s.amplitude_m / r.amplitude_m - 1.0))) for s, r in zip(sweeps, refs))
-    same_jumps = all(np.array_equal(s.jumped, r.jumped) for s, r in zip(sweeps, refs))
-    jumps = sum(int(np.count_nonzero(s.jumped)) for s in sweeps)
+    _cli(F_HZ.size, tmp_csv)
+    sets = []
+    sweeps200 = None
+    for nf in SET_POINTS:
+        f = np.linspace(F_HZ[0], F_HZ[-1], nf)
+        n_points = CURRENTS_RMS_A.size * 2 * nf
+        reps = args.repeats if nf <= 2000 else max(1, args.repeats // 2)
+        t_k, w_k, sweeps = _best(lambda: _paper_set(p, f), reps)
+        t_c, w_c, _ = _best(lambda: _cli(nf, tmp_csv), reps)
+        refs = _paper_set(p, f, REF_HARMONICS, 1e-13)
+        err = max(float(np.max(np.abs(s.amplitude_m / r.amplitude_m - 1.0))) for s, r in zip(sweeps, refs))
+        same_jumps = all(np.array_equal(s.jumped, r.jumped) for s, r in zip(sweeps, refs))
+        stats = {}
+        for sw in sweeps:
+            for key, v in sw.kernel_stats.items():
+                stats[key] = stats.get(key, 0) + v
+        trunc = max(float(np.max(sw.truncation_rel)) for sw in sweeps)
+        sets.append({"frequencies": nf, "points": n_points,
+                     "kernel_s": t_k, "kernel_us_per_point": 1e6 * t_k / n_points, "kernel_wall_s": w_k,
+                     "cli_s": t_c, "cli_us_per_point": 1e6 * t_c / n_points, "cli_wall_s": w_c,
+                     "cli_over_kernel": t_c / t_k, "amplitude_rel_error_vs_H15": err,
+                     "same_jumps_as_H15": same_jumps,
+                     "jumps": sum(int(np.count_nonzero(sw.jumped)) for sw in sweeps),
+                     "truncation_rel_estimate_max": trunc, "kernel_stats": stats})
+        if nf == F_HZ.size:
+            sweeps200 = sweeps
+    tmp_csv.unlink(missing_ok=True)
 
-    # scipy subset: consecutive points of the 80 mA up sweep through the resonance, started from
-    # the HB steady state of the grid point before (as inside the full sweep)
+    sub, sp_s_per_pt, err_sp = _scipy_subset(p, sweeps200, args.scipy_points)
+    for st in sets:
+        st["ratio_scipy_kernel"] = sp_s_per_pt / (st["kernel_s"] / st["points"])
+        st["ratio_scipy_cli"] = sp_s_per_pt / (st["cli_s"] / st["points"])
+
+    # side by side with harmonicbalance (constant coupling: its residual is written in numpy)
     i_pk = CURRENTS_RMS_A[-1] * math.sqrt(2.0)
-    hb_up = sweeps[-2]
-    j0 = int(np.argmin(np.abs(F_HZ - 280.0)))
-    sub = F_HZ[j0:j0 + args.scipy_points]
-    x = hb_up.coefficients_m[j0 - 1]
-    w_prev = 2.0 * math.pi * F_HZ[j0 - 1]
-    y0 = (x[0] + x[1::2].sum(), w_prev * sum(k * x[2 * k] for k in range(1, HARMONICS + 1)))
-    t_sp, amp_sp = _best(lambda: _scipy_sweep(p, i_pk, sub, y0), 1)
-    err_sp = float(np.max(np.abs(hb_up.amplitude_m[j0:j0 + sub.size] / amp_sp - 1.0)))
-    pp_sp = t_sp / sub.size
-    pp_hb = t_set / n_points
-    ratio = pp_sp / pp_hb
+    fp = np.linspace(280.0, 300.0, args.peer_points)
+    ours_t, _, ours = _best(lambda: hb.sweep_hb(p_const, i_pk, fp, "up", harmonics=HARMONICS), args.repeats)
+    ref = hb.sweep_hb(p_const, i_pk, fp, "up", harmonics=REF_HARMONICS, tol=1e-13)
+    peer_amp, peer_t = _peer(p_const, i_pk, fp, HARMONICS)
+    peer = {"points": int(fp.size), "frequencies_Hz": [float(fp[0]), float(fp[-1])],
+            "ours_us_per_point": 1e6 * ours_t / fp.size,
+            "ours_rel_error_vs_H15": float(np.max(np.abs(ours.amplitude_m / ref.amplitude_m - 1.0)))}
+    if peer_amp is None:
+        peer.update({"available": False, "reason": peer_t})
+    else:
+        peer.update({"available": True, "peer_ms_per_point": 1e3 * peer_t / fp.size,
+                     "peer_rel_error_vs_H15": float(np.max(np.abs(peer_amp / ref.amplitude_m - 1.0))),
+                     "ratio_peer_ours": (peer_t / fp.size) / (ours_t / fp.size)})
 
-    t_cont, cont = _best(lambda: hb.harmonic_balance(model, i_pk, 200.0, 350.0, harmonics=HARMONICS),
-                         max(1, args.repeats // 2))
-    scaling = []
-    for n in (50, 200, 800, 3200):
-        f = np.linspace(200.0, 350.0, n)
-        t_n, _ = _best(lambda: hb.sweep_hb(p, i_pk, f, "up", harmonics=HARMONICS), args.repeats)
-        scaling.append({"points": n, "time_s": t_n, "us_per_point": 1e6 * t_n / n})
+    t_cont, _, cont = _best(lambda: hb.harmonic_balance(model, i_pk, 200.0, 350.0, harmonics=HARMONICS),
+                            max(1, args.repeats // 2))
 
-    rows = [
-        ("paper set (5 I x up/down x 200 f), H=5", f"{t_set * 1e3:.1f} ms", f"goal < {GOAL_SET_S * 1e3:.0f} ms",
-         "PASS" if t_set < GOAL_SET_S else "MISS"),
-        ("  per point", f"{pp_hb * 1e6:.1f} us", "", ""),
-        ("  amplitude error vs H=15", f"{err:.1e}", f"goal <= {GOAL_ACCURACY:g}",
-         "PASS" if err <= GOAL_ACCURACY and same_jumps else "MISS"),
-        ("  jumps in the set", f"{jumps}", "", ""),
-        (f"scipy DOP853 subset ({sub.size} pts, 80 mA up)", f"{pp_sp * 1e3:.1f} ms/pt",
+    def verdict(ok):
+        return "PASS" if ok else "MISS"
+
+    rows = []
+    for st in sets:
+        nf = st["frequencies"]
+        rows += [
+            (f"paper set 5 I x up/down x {nf} f: kernel", f"{st['kernel_us_per_point']:.2f} us/pt",
+             f"goal <= {GOAL_KERNEL_US:g} us", verdict(st["kernel_us_per_point"] <= GOAL_KERNEL_US)),
+            ("  CLI path (fwnav sweep --method hb --out)", f"{st['cli_us_per_point']:.2f} us/pt",
+             f"{st['cli_over_kernel']:.2f}x kernel, goal <= {GOAL_CLI_FACTOR:g}x",
+             verdict(st["cli_over_kernel"] <= GOAL_CLI_FACTOR)),
+            ("  ratio scipy/kernel, scipy/CLI", f"{st['ratio_scipy_kernel']:.0f}x / {st['ratio_scipy_cli']:.0f}x",
+             f"goal >= {GOAL_RATIO:.0f}x", verdict(min(st["ratio_scipy_kernel"], st["ratio_scipy_cli"]) >= GOAL_RATIO)),
+            ("  amplitude error vs H=15, same jumps", f"{st['amplitude_rel_error_vs_H15']:.1e}",
+             f"{st['jumps']} jumps, goal <= {GOAL_ACCURACY:g}",
+             verdict(st["amplitude_rel_error_vs_H15"] <= GOAL_ACCURACY and st["same_jumps_as_H15"])),
+        ]
+    rows += [
+        (f"scipy DOP853 subset ({sub.size} pts, 80 mA up)", f"{sp_s_per_pt * 1e3:.1f} ms/pt",
          f"{sub[0]:.1f}-{sub[-1]:.1f} Hz", ""),
-        ("  HB vs scipy amplitude", f"{err_sp:.1e}", f"<= {GOAL_ACCURACY:g}",
-         "PASS" if err_sp <= GOAL_ACCURACY else "MISS"),
-        ("  per-point ratio scipy/HB", f"{ratio:.0f}x", f"goal >= {GOAL_RATIO:.0f}x",
-         "PASS" if ratio >= GOAL_RATIO else "MISS"),
-        ("continuation 200-350 Hz, 80 mA", f"{t_cont * 1e3:.1f} ms",
-         f"{cont.frequency_Hz.size} pts, {len(cont.folds)} folds", cont.status),
-    ] + [(f"sweep_hb {s['points']} points", f"{s['time_s'] * 1e3:.2f} ms", f"{s['us_per_point']:.1f} us/pt", "")
-         for s in scaling]
+        ("  HB vs scipy amplitude", f"{err_sp:.1e}", f"<= {GOAL_ACCURACY:g}", verdict(err_sp <= GOAL_ACCURACY)),
+        (f"sweep_hb, constant coupling, {fp.size} pts 280-300 Hz", f"{peer['ours_us_per_point']:.1f} us/pt",
+         f"err vs H=15 {peer['ours_rel_error_vs_H15']:.1e}", ""),
+    ]
+    if peer["available"]:
+        rows.append(("  harmonicbalance 0.2 (warm start, cold retry)", f"{peer['peer_ms_per_point']:.2f} ms/pt",
+                     f"err {peer['peer_rel_error_vs_H15']:.1e}, {peer['ratio_peer_ours']:.0f}x slower", ""))
+    else:
+        rows.append(("  harmonicbalance", "not run", peer["reason"], ""))
+    rows.append(("continuation 200-350 Hz, 80 mA", f"{t_cont * 1e3:.1f} ms",
+                 f"{cont.frequency_Hz.size} pts, {len(cont.folds)} folds", cont.status))
     w = max(len(r[0]) for r in rows)
-    print(f"{'case':<{w}}  {'value':>14}  {'goal / note':<24} result")
+    print(f"{'case':<{w}}  {'value':>18}  {'goal / note':<34} result")
     for r in rows:
-        print(f"{r[0]:<{w}}  {r[1]:>14}  {r[2]:<24} {r[3]}")
+        print(f"{r[0]:<{w}}  {r[1]:>18}  {r[2]:<34} {r[3]}")
 
     out = {
         "benchmark": "bench_hb",
         "date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                     "processor": platform.processor()},
+        "timing": "best-of-N process CPU time (wall clock in *_wall_s)",
         "model": "paper prototype, Table 2, k_nl = 126e6 N/m^3, k_em(z) table coupling",
-        "harmonics": HARMONICS, "samples": sweeps[0].samples, "repeats": args.repeats,
-        "paper_set": {"points": n_points, "time_s": t_set, "us_per_point": pp_hb * 1e6,
-                      "goal_s": GOAL_SET_S, "amplitude_rel_error_vs_H15": err,
-                      "same_jumps_as_H15": same_jumps, "jumps": jumps},
-        "scipy_subset": {"points": int(sub.size), "frequencies_Hz": sub.tolist(), "time_s": t_sp,
-                         "ms_per_point": pp_sp * 1e3, "rtol": SCIPY_RTOL,
-                         "cycle_tol": SCIPY_CYCLE_TOL, "hb_vs_scipy_rel_error": err_sp,
-                         "per_point_ratio": ratio, "goal_ratio": GOAL_RATIO},
+        "harmonics": HARMONICS, "samples": sweeps200[0].samples, "repeats": args.repeats,
+        "goals": {"kernel_us_per_point": GOAL_KERNEL_US, "cli_over_kernel": GOAL_CLI_FACTOR,
+                  "ratio_scipy": GOAL_RATIO, "accuracy": GOAL_ACCURACY},
+        "sets": sets,
+        "scipy_subset": {"points": int(sub.size), "frequencies_Hz": sub.tolist(), "s_per_point": sp_s_per_pt,
+                         "rtol": SCIPY_RTOL, "cycle_tol": SCIPY_CYCLE_TOL, "hb_vs_scipy_rel_error": err_sp},
+        "harmonicbalance": peer,
         "continuation": {"time_s": t_cont, "points": int(cont.frequency_Hz.size),
                          "folds_Hz": [q.frequency_Hz for q in cont.folds], "status": cont.status},
-        "scaling": scaling,
     }
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(out, indent=2))

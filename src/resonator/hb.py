@@ -32,8 +32,6 @@ then hold the points solved before it and ``message`` says where and why.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
@@ -219,12 +217,17 @@ def _measures(coeffs: np.ndarray, H: int, zmax: np.ndarray, zmin: np.ndarray):
     return amp, offset, hph[:, 0].copy(), hamp, hph
 
 
-def _write_csv(path, header, rows) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    w.writerows(rows)
-    text = buf.getvalue()
+def _write_csv(path, header, columns) -> str:
+    """CSV text of equal-length columns (floats as repr, like the csv module; other values as
+    str), one %-format over all rows (no per-row Python formatting); also written to ``path``."""
+    nrow = len(columns[0]) if columns else 0
+    table = np.empty((nrow, len(columns)), dtype=object)
+    fmt = []
+    for j, col in enumerate(columns):
+        col = np.asarray(col)
+        table[:, j] = col.tolist()
+        fmt.append("%r" if col.dtype.kind == "f" else "%s")
+    text = ",".join(header) + "\n" + ((",".join(fmt) + "\n") * nrow) % tuple(table.ravel().tolist())
     if path is not None:
         Path(path).write_text(text)
     return text
@@ -284,14 +287,12 @@ class HBSweep:
         header = ["frequency_Hz", "current_rms_A", "amplitude_m", "sweep", "phase_rad", "offset_m"]
         if extended:
             header += [f"harmonic_{k}_m" for k in range(1, REPORTED_HARMONICS + 1)] + ["jumped"]
-        rows = []
-        for i in range(self.frequency_Hz.shape[0]):
-            row = [repr(float(self.frequency_Hz[i])), repr(irms), repr(float(self.amplitude_m[i])),
-                   str(self.sweep[i]), repr(float(self.phase_rad[i])), repr(float(self.offset_m[i]))]
-            if extended:
-                row += [repr(float(a)) for a in self.harmonic_amplitude_m[i]] + [str(int(self.jumped[i]))]
-            rows.append(row)
-        return _write_csv(path, header, rows)
+        cols = [self.frequency_Hz, np.full(self.frequency_Hz.shape, irms), self.amplitude_m, self.sweep,
+                self.phase_rad, self.offset_m]
+        if extended:
+            cols += [self.harmonic_amplitude_m[:, k] for k in range(REPORTED_HARMONICS)]
+            cols += [self.jumped.astype(int)]
+        return _write_csv(path, header, cols)
 
     def plot(self, ax=None):
         """Amplitude vs frequency (up and down marked); returns the matplotlib Axes."""
@@ -491,12 +492,9 @@ class HBResult:
         """CSV: ``frequency_Hz, amplitude_m, offset_m, phase_rad, stable, harmonic_k_m``."""
         header = ["frequency_Hz", "amplitude_m", "offset_m", "phase_rad", "stable"]
         header += [f"harmonic_{k}_m" for k in range(1, REPORTED_HARMONICS + 1)]
-        rows = []
-        for i in range(self.frequency_Hz.shape[0]):
-            rows.append([repr(float(self.frequency_Hz[i])), repr(float(self.amplitude_m[i])),
-                         repr(float(self.offset_m[i])), repr(float(self.phase_rad[i])),
-                         str(int(self.stable[i]))] + [repr(float(a)) for a in self.harmonic_amplitude_m[i]])
-        return _write_csv(path, header, rows)
+        cols = [self.frequency_Hz, self.amplitude_m, self.offset_m, self.phase_rad, self.stable.astype(int)]
+        cols += [self.harmonic_amplitude_m[:, k] for k in range(REPORTED_HARMONICS)]
+        return _write_csv(path, header, cols)
 
     def plot(self, ax=None):
         """Amplitude vs frequency, stable solid, unstable dashed, folds marked; returns the Axes."""
