@@ -295,7 +295,7 @@ def _assemble(Gs, Gc, f2, kind, omega, m, J):
 # ----------------------------------------------------------------------------------------------
 HBWork = namedtuple("HBWork", [
     "z", "v", "q", "s", "c", "cr", "g", "gs",  # samples (N)
-    "Qc", "Qs",                             # force means, harmonics 0..H+1 (H+1: truncation)
+    "Qc", "Qs",                             # force means, harmonics 0..H+2 (above H: truncation)
     "Sc", "Ss", "Dc", "Ds",                 # tangent stiffness / damping means, 0..2H
     "Gs", "Gc", "Gsh", "Gch",               # Galerkin matrices (full n x n, half 2H x 2H)
     "r", "rt", "drdw", "dx", "step", "xt",  # vectors (n)
@@ -314,7 +314,7 @@ def make_work(H, N, Sc, Ss, Dc, Ds):
     f2h, kindh = _basis_half(H)
     return HBWork(np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N),
                   np.empty(N), np.empty(N),
-                  np.zeros(H + 2), np.zeros(H + 2), Sc, Ss, Dc, Ds,
+                  np.zeros(H + 3), np.zeros(H + 3), Sc, Ss, Dc, Ds,
                   np.empty((n, n)), np.empty((n, n)), np.empty((nh, nh)), np.empty((nh, nh)),
                   np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
                   np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.zeros(n, dtype=np.int64),
@@ -386,12 +386,12 @@ def _force_samples(z, v, U, p, ct, q, g, smooth):
 def _eval_residual(x, omega, U, p, H, ct, st, w, r, allow_exact):
     """Harmonic-balance residual r into w's buffers; friction from its zero-crossing means when
     allow_exact and v_s is small enough (FRICTION_SIGN_RATIO), else sampled with the other forces.
-    Also leaves the force means of harmonic H+1 in w.Qc/w.Qs (truncation estimate)."""
+    Also leaves the force means of harmonics H+1, H+2 in w.Qc/w.Qs (truncation estimate)."""
     _signals(x, omega, H, ct, st, w.z, w.v)
     exact = allow_exact and _use_sign_friction(w.v, p)
     gain_samples(w.z, p, w.g, w.g[:0])
     finite = _force_samples(w.z, w.v, U, p, ct, w.q, w.g, p[P_FC] == 0.0 or exact)
-    Kq = min(H + 1, ct.shape[0] - 1)
+    Kq = min(H + 2, ct.shape[0] - 1)
     _fourier(w.q, Kq, ct, st, w.Qc, w.Qs)
     if exact:
         if not _friction_sign_means(x, omega, H, p, w.v, H, w.Qc, w.Qs, -1, w.bh, w.bh, w.cr):
@@ -447,7 +447,7 @@ def _eval_full(x, omega, U, p, H, ct, st, w, r, J):
     for j in range(N):
         if not (np.isfinite(q[j]) and np.isfinite(s[j]) and np.isfinite(c[j])):
             finite = False
-    Kq = min(H + 1, ct.shape[0] - 1)
+    Kq = min(H + 2, ct.shape[0] - 1)
     _fourier(q, Kq, ct, st, w.Qc, w.Qs)
     _fourier(s, 2 * H, ct, st, w.Sc, w.Ss)
     _fourier(c, 2 * H, ct, st, w.Dc, w.Ds)
@@ -1049,12 +1049,17 @@ REFRESH_DRIFT = 0.02        # ||x − x_ref||∞ / ||x_ref||∞, and |ω − ω_
 
 
 @njit(cache=True)
-def _truncation_estimate(w, omega, p, H):
-    """Amplitude (m) of harmonic H+1 the truncated series leaves out, from the force means of
-    harmonic H+1 at the last evaluated point: 2|Q_{H+1}| / |k − m ω² (H+1)²| (its linear response)."""
-    k1 = H + 1
-    den = abs(internal_force_dz(0.0, 0.0, p) - p[P_MASS] * omega * omega * k1 * k1)
-    return 2.0 * np.hypot(w.Qc[k1], w.Qs[k1]) / max(den, 1e-300)
+def _truncation_estimate(w, omega, p, H, K_max):
+    """Amplitude (m) of the harmonics H+1, H+2 the truncated series leaves out (one odd, one even:
+    a symmetric cubic spring only excites odd ones), from the force means of the last evaluated
+    point: the linear response 2|Q_k| / |k_s − m ω² k²| of each, root sum of squares. K_max is
+    the highest harmonic the trig tables hold (2H)."""
+    acc = 0.0
+    for k1 in range(H + 1, min(H + 2, K_max) + 1):
+        den = abs(internal_force_dz(0.0, 0.0, p) - p[P_MASS] * omega * omega * k1 * k1)
+        a = 2.0 * np.hypot(w.Qc[k1], w.Qs[k1]) / max(den, 1e-300)
+        acc += a * a
+    return np.sqrt(acc)
 
 
 @njit(cache=True)
@@ -1141,7 +1146,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
     out.zmax[0] = zmax
     out.zmin[0] = zmin
     out.jump[0] = False
-    out.trunc_m[0] = _truncation_estimate(w, omegas[0], p, H)
+    out.trunc_m[0] = _truncation_estimate(w, omegas[0], p, H, ct.shape[0] - 1)
     xt = np.empty(n)
     xs = np.empty(n)
     xq = np.empty(n)
@@ -1171,7 +1176,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
             if ok and _rel_change(xt, xpred, xprev, xfloor) <= o.max_rel_change:
                 good = True
                 stats[STAT_CHORD_POINTS] += 1
-                trunc = _truncation_estimate(w, w1, p, H)
+                trunc = _truncation_estimate(w, w1, p, H, ct.shape[0] - 1)
                 drift = _rel_change(xt, xref, xref, xfloor)
                 if theta > REFRESH_THETA or drift > REFRESH_DRIFT \
                         or abs(w1 - w_ref) > REFRESH_DRIFT * abs(w_ref):
@@ -1198,7 +1203,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
                 good = False
             if good:
                 checked = True
-                trunc = _truncation_estimate(w, w1, p, H)
+                trunc = _truncation_estimate(w, w1, p, H, ct.shape[0] - 1)
         if not good:
             stats[STAT_SUBSTEP_POINTS] += 1
             # adaptive sub-steps from the last good point: a steep branch is resolved by smaller
@@ -1249,7 +1254,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
                         return i, status
                 jumped = True
             _eval_residual(xt, w1, U, p, H, ct, st, w, w.r, True)
-            trunc = _truncation_estimate(w, w1, p, H)
+            trunc = _truncation_estimate(w, w1, p, H, ct.shape[0] - 1)
             lu_ok = False
         zmax, zmin = waveform_extrema(xt, H, ct, st)
         status = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)

@@ -100,7 +100,8 @@ def default_samples(harmonics: int, friction: bool = False, quadratic_damping: b
 
 @lru_cache(maxsize=32)
 def _tables(n_samples: int, harmonics: int):
-    ct, st = HK.trig_tables(n_samples, 2 * harmonics)
+    # up to 2H for the Jacobian, and H+2 for the truncation estimate when H = 1
+    ct, st = HK.trig_tables(n_samples, max(2 * harmonics, harmonics + 2))
     ct.setflags(write=False)
     st.setflags(write=False)
     return ct, st
@@ -244,7 +245,7 @@ class HBSweep:
     ``jumped[i]`` is True where the state jumped onto another branch between row i-1 and i
     (the previous branch ended at a fold). ``coefficients_m`` holds the Fourier series
     ``[a0, a1, b1, ..., aH, bH]`` of ``z(t) = a0 + Σ a_k cos kωt + b_k sin kωt``.
-    ``truncation_m[i]`` estimates the amplitude of the first harmonic left out (H+1), m: the
+    ``truncation_m[i]`` estimates the amplitude of the first harmonics left out (H+1, H+2), m: the
     truncation error of the row (:attr:`truncation_rel` relative to its amplitude).
     ``kernel_stats`` counts how the points were solved (chord, full Newton, refreshes of the
     Jacobian and stability, sub-steps, jumps, time-domain fallbacks), summed over directions.
