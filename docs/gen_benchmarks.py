@@ -32,12 +32,22 @@ BENCHMARKS = {
          ("per_point_ratio", "ratio vs scipy per point", "×", 1.0)],
     ),
     "bench_hb": (
-        "harmonic-balance sweeps on the same paper set; scipy solve_ivp on a subset; continuation",
-        "paper set < 0.1 s; ≥ 3000× scipy per point",
-        [("paper_set.time_s", "paper sweep set", "s", 1.0),
-         ("paper_set.amplitude_rel_error_vs_H15", "amplitude error vs H = 15", "", 1.0),
-         ("scipy_subset.per_point_ratio", "ratio vs scipy per point", "×", 1.0),
-         ("continuation.time_s", "continuation through the folds", "s", 1.0)],
+        "harmonic-balance sweeps on the paper set (5 currents × up/down × 200, 2000, 6000 frequencies): the "
+        "kernel (`sweep_hb`) and the `fwnav sweep --method hb --out` path in-process; scipy solve_ivp on a "
+        "subset; `harmonicbalance` 0.2 side by side (constant coupling); continuation",
+        "kernel ≤ 5 µs/point; CLI path ≤ 1.5× kernel; ≥ 3000× scipy per point on every set",
+        [(f"sets.{i}.{key}", f"{n} f: {label}", unit, 1.0)
+         for i, n in enumerate((200, 2000, 6000))
+         for key, label, unit in (("kernel_us_per_point", "kernel", "µs/point"),
+                                  ("cli_us_per_point", "CLI path", "µs/point"),
+                                  ("cli_over_kernel", "CLI path / kernel", "×"),
+                                  ("ratio_scipy_kernel", "kernel vs scipy per point", "×"),
+                                  ("ratio_scipy_cli", "CLI path vs scipy per point", "×"),
+                                  ("amplitude_rel_error_vs_H15", "amplitude error vs H = 15", ""))]
+        + [("harmonicbalance.ours_us_per_point", "constant coupling, sweep_hb", "µs/point", 1.0),
+           ("harmonicbalance.peer_ms_per_point", "constant coupling, harmonicbalance 0.2", "ms/point", 1.0),
+           ("harmonicbalance.ratio_peer_ours", "harmonicbalance / sweep_hb per point", "×", 1.0),
+           ("continuation.time_s", "continuation through the folds", "s", 1.0)],
     ),
     "bench_diagnose": (
         "full diagnosis (baseline, all candidates and pairs, cross-validation) of 5 levels × up/down × 30 points",
@@ -70,11 +80,14 @@ the last saved run on the 2-core development machine (shared, so noisy); regener
 """
 
 
-def _get(d: dict, path: str):
+def _get(d, path: str):
     for part in path.split("."):
-        if not isinstance(d, dict) or part not in d:
+        if isinstance(d, list) and part.isdigit() and int(part) < len(d):
+            d = d[int(part)]
+        elif isinstance(d, dict) and part in d:
+            d = d[part]
+        else:
             return None
-        d = d[part]
     return d
 
 
@@ -102,6 +115,9 @@ def render() -> str:
             seen.add(label)
             out.append(f"| {label} | {float(value) * scale:.4g} {unit} |")
         out.append("")
+        notes = ROOT / "docs" / f"{name}_profile.md"
+        if notes.exists():
+            out.append(notes.read_text(encoding="utf-8"))
     return "\n".join(out) + "\n"
 
 
