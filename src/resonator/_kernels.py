@@ -162,11 +162,38 @@ def table_range(p):
 
 
 @njit(cache=True)
+def gain_samples(z, p, g, gs):
+    """g[j] = :func:`gain` (z[j]) and, when gs has the length of z, gs[j] = :func:`gain_slope` (z[j]).
+
+    The coupling branch and the table slicing are hoisted out of the sample loop (per-sample
+    :func:`gain` calls cost ~15 ns each even with constant coupling; this costs the interpolation)."""
+    N = z.shape[0]
+    slope = gs.shape[0] == N
+    if p[P_COUPLING] == 0.0:
+        for j in range(N):
+            g[j] = p[P_KEM0]
+        if slope:
+            for j in range(N):
+                gs[j] = 0.0
+        return
+    n = int(p[P_TAB_N])
+    kem = p[P_TAB:P_TAB + n]
+    dkem = p[P_TAB + n:P_TAB + 2 * n]
+    z0 = p[P_TAB_Z0]
+    dz = p[P_TAB_DZ]
+    zr = p[P_ZREST]
+    for j in range(N):
+        g[j] = kem_interp(zr + z[j], z0, dz, kem, dkem)
+    if slope:
+        for j in range(N):
+            gs[j] = kem_interp_slope(zr + z[j], z0, dz, kem, dkem)
+
+
+@njit(cache=True)
 def gain_array(z, p):
     """:func:`gain` over a 1-D float64 array of displacements z (m)."""
     out = np.empty(z.shape[0])
-    for j in range(z.shape[0]):
-        out[j] = gain(z[j], p)
+    gain_samples(z, p, out, out[:0])
     return out
 
 

@@ -51,6 +51,7 @@ DEFAULT_TOL = 1e-5              # estimated relative distance to the periodic or
 DEFAULT_MIN_CYCLES = 3
 DEFAULT_MAX_CYCLES = 5000
 DEFAULT_HARMONICS = 5
+_CSV_ROW = "%.10g,%.10g,%.10e,%s,%.10f,%.10e,%d\n"   # one row of SweepResult.to_csv
 JUMP_THRESHOLD = 0.25           # relative amplitude change between neighbours that counts as a jump
 SQRT2 = math.sqrt(2.0)
 
@@ -149,26 +150,23 @@ class SweepResult:
         """Write the sweep schema ``frequency_Hz,current_rms_A,amplitude_m,sweep,phase_rad,offset_m,converged``
         in sweep order (unconverged points: NaN values, converged = 0). The parent folder must exist."""
         path = Path(path)
-        na, nd, nf = self.amplitude_m.shape
-        cols = []
-        for a in range(na):
+        blocks = []
+        for a, level in enumerate(self.current_rms_A):
             for d, name in enumerate(self.directions):
                 j = self._order(name)
-                cols.append(np.column_stack([self.frequency_Hz[j], np.full(nf, self.current_rms_A[a]),
-                                             self.amplitude_m[a, d, j], np.full(nf, d), self.phase_rad[a, d, j],
-                                             self.offset_m[a, d, j], self.converged[a, d, j]]))
-        table = np.concatenate(cols) if cols else np.zeros((0, 7))
-        names = np.asarray(self.directions)[table[:, 3].astype(int)] if table.size else np.zeros(0, dtype=str)
-        # one vectorised format pass: no per-row Python formatting on large sweeps
-        num = [np.char.mod(fmt, table[:, k]) for k, fmt in ((0, "%.10g"), (1, "%.10g"), (2, "%.10e"),
-                                                             (4, "%.10f"), (5, "%.10e"))]
-        conv = np.where(table[:, 6] > 0, "1", "0")
-        body = [num[0], num[1], num[2], names, num[3], num[4], conv]
-        lines = body[0]
-        for column in body[1:]:
-            lines = np.char.add(np.char.add(lines, ","), column)
-        text = ",".join(SWEEP_CSV_COLUMNS) + "\n" + ("\n".join(lines.tolist()) + "\n" if len(lines) else "")
-        path.write_text(text)
+                block = np.empty((j.size, 7), dtype=object)
+                block[:, 0] = self.frequency_Hz[j].tolist()
+                block[:, 1] = float(level)
+                block[:, 2] = self.amplitude_m[a, d, j].tolist()
+                block[:, 3] = name
+                block[:, 4] = self.phase_rad[a, d, j].tolist()
+                block[:, 5] = self.offset_m[a, d, j].tolist()
+                block[:, 6] = self.converged[a, d, j].astype(int).tolist()
+                blocks.append(block)
+        values = np.concatenate(blocks) if blocks else np.empty((0, 7), dtype=object)
+        # one %-format over all rows: no per-row Python formatting
+        body = (_CSV_ROW * values.shape[0]) % tuple(values.ravel().tolist())
+        path.write_text(",".join(SWEEP_CSV_COLUMNS) + "\n" + body)
         return path
 
     def plot(self, path, title: str | None = None) -> Path:
@@ -186,21 +184,22 @@ class SweepResult:
         both = set(self.directions) == {"up", "down"}
         for a, level in enumerate(self.current_rms_A):
             for d, name in enumerate(self.directions):
-                amp = self.amplitude_m[a, d]
-                other = self.amplitude_m[a, 1 - d] if both else None
-                order = self._order(name)
-                for j0, j1 in zip(order[:-1], order[1:]):
-                    if not (self.converged[a, d, j0] and self.converged[a, d, j1]):
-                        continue
-                    a0, a1 = amp[j0], amp[j1]
-                    if not abs(a1 - a0) > threshold * max(a0, a1, 1e-300):
-                        continue
-                    hysteretic = other is not None and any(
-                        self.converged[a, 1 - d, j] and abs(amp[j] - other[j]) > 0.5 * threshold * max(amp[j], other[j])
-                        for j in (j0, j1))
-                    if hysteretic or bool(self.fold_passed[a, d, j1]):
-                        out.append(Jump(float(level), name, float(self.frequency_Hz[j0]),
-                                        float(self.frequency_Hz[j1]), float(a0), float(a1)))
+                idx = self._order(name)
+                amp = self.amplitude_m[a, d, idx]
+                ok = self.converged[a, d, idx]
+                a0, a1 = amp[:-1], amp[1:]
+                big = ok[:-1] & ok[1:] & (np.abs(a1 - a0) > threshold * np.maximum(np.maximum(a0, a1), 1e-300))
+                if both:
+                    other = self.amplitude_m[a, 1 - d, idx]
+                    differs = self.converged[a, 1 - d, idx] & (
+                        np.abs(amp - other) > 0.5 * threshold * np.maximum(amp, other))
+                    evidence = differs[:-1] | differs[1:]
+                else:
+                    evidence = np.zeros(big.size, dtype=bool)
+                evidence |= self.fold_passed[a, d, idx][1:]
+                for k in np.flatnonzero(big & evidence):
+                    out.append(Jump(float(level), name, float(self.frequency_Hz[idx[k]]),
+                                    float(self.frequency_Hz[idx[k + 1]]), float(a0[k]), float(a1[k])))
         return out
 
     def hysteresis(self) -> np.ndarray:
@@ -380,6 +379,28 @@ def _sweep_time(model: Model, f: np.ndarray, levels: np.ndarray, direction: str,
 HB_POWER_SAMPLES = 64  # time samples per period for the cycle-mean powers of an HB solution
 
 
+def _hb_powers(model: Model, p, coeffs, omega, u_peak, theta, out, idx) -> None:
+    """Cycle-mean powers of the HB rows (Fourier series ``coeffs``, one row per ω) on the samples
+    ``theta`` of the cos drive, into ``out[name][idx]`` — all rows at once."""
+    hs = np.arange(1, (coeffs.shape[1] - 1) // 2 + 1)
+    cos_t = np.cos(np.outer(hs, theta))              # (H, S)
+    sin_t = np.sin(np.outer(hs, theta))
+    a, b = coeffs[:, 1::2], coeffs[:, 2::2]
+    z = coeffs[:, :1] + a @ cos_t + b @ sin_t        # (rows, S)
+    v = omega[:, None] * ((hs * b) @ cos_t - (hs * a) @ sin_t)
+    i = u_peak * np.cos(theta)
+    g = K.gain_array(z.ravel(), p).reshape(z.shape)
+    joule = np.mean(model.resistance_ohm * i * i)
+    mgy = np.mean(g * v * i, axis=1)
+    out["joule"][idx] = joule
+    out["mgy"][idx] = mgy
+    out["source"][idx] = joule + mgy
+    out["damping"][idx] = np.mean(model.damping_N_s_per_m * v * v, axis=1)
+    out["quadratic_damping"][idx] = np.mean(model.quadratic_damping_N_s2_per_m2 * np.abs(v) ** 3, axis=1)
+    out["friction"][idx] = (np.mean(model.coulomb_force_N * np.tanh(v / model.coulomb_smoothing_m_per_s) * v,
+                                    axis=1) if model.coulomb_force_N else 0.0)
+
+
 def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *, harmonics, tol) -> SweepResult:
     """The harmonic-balance engine of :func:`sweep` (:func:`resonator.hb.sweep_hb` per level).
 
@@ -425,25 +446,9 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
             ph[a, d, idx] = res.phase_rad[sel]
             h_amp[a, d, idx] = res.harmonic_amplitude_m[sel]
             h_ph[a, d, idx] = res.harmonic_phase_rad[sel]
-            for row, j in zip(sel, idx):
-                c = res.coefficients_m[row]
-                w = 2.0 * np.pi * f[j]
-                z = np.full_like(theta, c[0])
-                v = np.zeros_like(theta)
-                for hh in range(1, (c.shape[0] - 1) // 2 + 1):
-                    ak, bk = c[2 * hh - 1], c[2 * hh]
-                    z += ak * np.cos(hh * theta) + bk * np.sin(hh * theta)
-                    v += hh * w * (bk * np.cos(hh * theta) - ak * np.sin(hh * theta))
-                i = u_peak * np.cos(theta)
-                g = K.gain_array(z, p)
-                powers["joule"][a, d, j] = np.mean(model.resistance_ohm * i * i)
-                powers["mgy"][a, d, j] = np.mean(g * v * i)
-                powers["source"][a, d, j] = powers["joule"][a, d, j] + powers["mgy"][a, d, j]
-                powers["damping"][a, d, j] = np.mean(model.damping_N_s_per_m * v * v)
-                powers["quadratic_damping"][a, d, j] = np.mean(model.quadratic_damping_N_s2_per_m2 * np.abs(v) ** 3)
-                powers["friction"][a, d, j] = (np.mean(model.coulomb_force_N
-                                                       * np.tanh(v / model.coulomb_smoothing_m_per_s) * v)
-                                               if model.coulomb_force_N else 0.0)
+            if sel.size:
+                _hb_powers(model, p, res.coefficients_m[sel], 2.0 * np.pi * f[idx], u_peak, theta,
+                           {k: v[a, d] for k, v in powers.items()}, idx)
             if sel.size:
                 c = res.coefficients_m[sel[-1]]
                 w = 2.0 * np.pi * fj[-1]
