@@ -7,10 +7,15 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from resonator.diagnosis.datasets import SHARED_ENV_VAR
 
 REPO = Path(__file__).resolve().parents[1]
+
+# Every random choice is seeded: hypothesis draws the same examples on every run and machine.
+settings.register_profile("fwnav", derandomize=True, deadline=None, print_blob=True)
+settings.load_profile("fwnav")
 
 
 def pytest_configure(config):

@@ -895,6 +895,9 @@ def _sweep_one(s, p, freqs, amp_peak, settings, limits, z_init, v_init, out_arra
                 z = z_start
                 v = v_start
                 continue
+            if status == ST_NONFINITE or (diverged and nj >= MAX_STEPS_PER_PERIOD):
+                # still blowing up at the finest step tried: numerical, not a physical escape
+                status = ST_MAX_STEPS
             break
         if status != ST_OK and status != ST_NOT_CONVERGED:
             failed = status

@@ -292,6 +292,27 @@ def sweep(model: Model, frequency_Hz: Sequence[float], current_rms_A, direction:
     return _sweep_time(model, f, levels, direction, **{**_TIME_OPTIONS, **options})
 
 
+MAX_SWEEP_STEPS = 5e10  # ~ 10 minutes of RK4 on one core: refuse with the estimate instead
+
+
+def _check_time_scales(model: Model, p: np.ndarray, f: np.ndarray, steps_per_period: int, sweeps: int,
+                       min_cycles: int) -> None:
+    """Refuse a time-domain sweep whose fastest mechanical rate makes the RK4 work absurd (a unit
+    slip in the mass or stiffness, usually), with the estimate, before integrating anything."""
+    n = int(K.steps_per_period_for(steps_per_period, 2.0 * math.pi * float(f[0]), p, 0.0))
+    work = float(n) * f.size * sweeps * min_cycles
+    if n < K.MAX_STEPS_PER_PERIOD and work <= MAX_SWEEP_STEPS:
+        return
+    rate = float(K.fastest_rate_rad_per_s(p, 0.0))
+    raise InputError(
+        f"sweep: the fastest time scale of the model (natural frequency {model.natural_frequency_Hz:.3g} Hz, "
+        f"damping rate R/m = {model.damping_N_s_per_m / model.mass_kg:.3g} 1/s, from mass {model.mass_kg:g} kg, "
+        f"stiffness {model.stiffness_N_per_m:g} N/m, damping {model.damping_N_s_per_m:g} N s/m) is "
+        f"{rate / (2.0 * math.pi * float(f[0])):.3g} times faster than the drive at {float(f[0]):g} Hz: about "
+        f"{work:.3g} RK4 steps would be needed (limit {MAX_SWEEP_STEPS:.3g}); check the units of the mass and "
+        f"stiffness, or use method='hb'")
+
+
 def _sweep_time(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *, steps_per_period: int,
                 tol: float, min_cycles: int, max_cycles: int, harmonics: int, parallel: bool, accelerate: bool,
                 initial_displacement_m: float, initial_velocity_m_per_s: float) -> SweepResult:
@@ -319,6 +340,7 @@ def _sweep_time(model: Model, f: np.ndarray, levels: np.ndarray, direction: str,
                          f"table range [{zlo:.4g}, {zhi:.4g}] m")
     p = model.pack()
     ns = na * nd
+    _check_time_scales(model, p, f, int(steps_per_period), ns, int(min_cycles))
     scalars = np.zeros((ns, nf, K.N_SCALARS))
     h_amp = np.zeros((ns, nf, harmonics))
     h_ph = np.zeros((ns, nf, harmonics))
@@ -340,8 +362,13 @@ def _sweep_time(model: Model, f: np.ndarray, levels: np.ndarray, direction: str,
         s, j = np.argwhere(bad)[0]
         code = int(status[s, j])
         level = levels[s // nd]
-        raise InputError(f"sweep: at {level * 1e3:.4g} mA rms, {dirs[s % nd]} sweep, {freqs[s, j]:.6g} Hz: "
-                         + divergence_message(code, 0.0, model).replace(" at t = 0 s", ""))
+        where = f"sweep: at {level * 1e3:.4g} mA rms, {dirs[s % nd]} sweep, {freqs[s, j]:.6g} Hz: "
+        if code == K.ST_MAX_STEPS:
+            raise InputError(where + f"the RK4 integration stays unstable at the finest step tried: the spring "
+                             f"stiffens too much at the response amplitude (k_nl = {model.cubic_stiffness_N_per_m3:g} "
+                             f"N/m^3, k2 = {model.quadratic_stiffness_N_per_m2:g} N/m^2) for a step of the drive "
+                             f"period's scale; check the units of the non-linear stiffness, or use method='hb'")
+        raise InputError(where + divergence_message(code, 0.0, model).replace(" at t = 0 s", ""))
 
     def grid(values: np.ndarray) -> np.ndarray:
         """(ns, nf, ...) in sweep order -> (na, nd, nf, ...) at ascending frequency."""

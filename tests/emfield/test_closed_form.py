@@ -61,4 +61,5 @@ def test_winding_kem_is_odd_in_s(s, q):
     # a winding centred on the coil centre: k_em(-s) = -k_em(s)
     device = _multilayer()
     k = _closed_form(device, [s, -s], q)
-    assert k[1] == pytest.approx(-k[0], rel=1e-12, abs=1e-18)
+    # near s = 0 k_em is a cancellation of terms of the peak size (~5 mN/A): tolerance scaled to those
+    assert k[1] == pytest.approx(-k[0], rel=1e-12, abs=1e-12 * 5e-3)

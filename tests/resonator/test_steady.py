@@ -222,3 +222,15 @@ def test_step_follows_the_stiffened_spring():
     force = abs(KEM) * math.sqrt(2) * 0.06
     z_static = brentq(lambda z: m.stiffness_N_per_m * z + 1e18 * z ** 3 - force, 0.0, 1e-3, xtol=1e-18)
     assert res.amplitude_m[0, 0, 0] == pytest.approx(z_static, rel=2e-3)  # inertia/damping at 20 Hz: < 0.1 %
+
+
+@pytest.mark.parametrize("override, words", [
+    ({"mass_kg": 1e-300}, "natural frequency"), ({"stiffness_N_per_m": 1e300}, "natural frequency"),
+    ({"damping_N_s_per_m": 1e300}, "damping rate"), ({"cubic_stiffness_N_per_m3": 1e300}, "stays unstable"),
+])
+def test_absurd_time_scales_are_one_clear_error(override, words):
+    """Unit slips by hundreds of decades: an InputError naming the cause, never an overflow or a
+    misleading 'left the table'."""
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM, **override))
+    with pytest.raises(InputError, match=words):
+        sweep(m, [267.0], [0.06], "up")
