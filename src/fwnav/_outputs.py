@@ -21,7 +21,7 @@ from typing import Iterable, Iterator
 
 from emfield.errors import InputError
 
-__all__ = ["FIGURE_SUFFIXES", "check_output", "check_output_folder", "write_text", "write_figure",
+__all__ = ["FIGURE_SUFFIXES", "check_output", "check_output_folder", "write_text", "write_with", "write_figure",
            "output_folder", "writing"]
 
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
@@ -140,6 +140,13 @@ def write_text(option: str, path: Path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` in one piece; returns the path."""
     with _atomic(option, path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+    return path
+
+
+def write_with(option: str, path: Path, writer) -> Path:
+    """Call ``writer(temporary_path)`` (a library's own file writer) and rename the result onto ``path``."""
+    with _atomic(option, path) as tmp:
+        writer(tmp)
     return path
 
 

@@ -38,6 +38,7 @@ COMMAND_MODULES = (
     "sweep",
     "efficiency",
     "diagnose",
+    "design",
 )
 
 THIRD_PARTY_LOGGERS = ("numba", "matplotlib", "PIL", "h5py", "filelock", "magpylib")

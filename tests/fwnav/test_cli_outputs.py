@@ -115,6 +115,7 @@ def test_out_json_writes_json_and_other_extensions_fail(tmp_path, capsys, comman
     doc = json.loads(out.read_text())
     if command == "sweep":
         assert doc["rows"][0]["amplitude_m"] > 0 and doc["rows"][0]["converged"] is True
+        assert set(doc["rows"][0]) == set(importlib.import_module("resonator.steady").SWEEP_CSV_COLUMNS)
     else:
         assert len(doc["time_s"]) == len(doc["displacement_m"]) > 10
     assert main(argv + ["--out", str(tmp_path / "r.txt")]) == 2

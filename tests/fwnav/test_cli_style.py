@@ -98,21 +98,11 @@ def test_coarse_linear_grid_reports_no_jump(capsys):
     assert "jump" not in capsys.readouterr().out
 
 
-def test_duffing_jump_is_reported_with_evidence(capsys):
-    from fwnav.commands.sweep import evidenced_jumps
-    from resonator.paper import paper_model
-    from resonator.steady import sweep
-
-    model = paper_model(cubic_stiffness_N_per_m3=126e6)
-    res = sweep(model, np.linspace(250, 330, 41), [0.08], "both")
-    jumps = evidenced_jumps(res)
-    assert {j.sweep for j in jumps} == {"up", "down"}
-    one_way = sweep(model, np.linspace(250, 330, 41), [0.08], "up")
-    assert one_way.jumps() and not evidenced_jumps(one_way)  # no model: no fold to look for
-    assert [j.sweep for j in evidenced_jumps(one_way, model)] == ["up"]  # the harmonic-balance fold
-    linear = paper_model()
-    coarse = sweep(linear, np.linspace(250, 290, 3), [0.06], "up")
-    assert coarse.jumps() and not evidenced_jumps(coarse, linear)
+def test_duffing_jumps_are_reported_both_ways(capsys):
+    assert main(["sweep", "--current-rms", "0.08", "--cubic-stiffness", "126e6", "--f-start", "250", "--f-stop", "330",
+                 "--points", "41", "-q"]) == 0
+    out = capsys.readouterr().out
+    assert "jump (up, 80 mA)" in out and "jump (down, 80 mA)" in out
 
 
 def test_tight_tolerance_matches_the_closed_form(tmp_path):
@@ -131,9 +121,11 @@ def test_tight_tolerance_matches_the_closed_form(tmp_path):
         assert r["amplitude_m"] == pytest.approx(exact, rel=1e-6)
 
 
-def test_hb_settings_are_refused_clearly(capsys):
-    assert main(SWEEP + ["--current-rms", "0.02", "--method", "hb", "--tol", "1e-8"]) == 2
-    assert "--tol" in capsys.readouterr().err
+def test_hb_settings_are_reachable_and_time_settings_refused(capsys):
+    assert main(SWEEP + ["--current-rms", "0.02", "--method", "hb", "--harmonics", "7", "--tol", "1e-10", "-q"]) == 0
+    assert main(SWEEP + ["--current-rms", "0.02", "--method", "hb", "--max-cycles", "10"]) == 2
+    err = capsys.readouterr().err
+    assert "--max-cycles" in err and "max_cycles" not in err
 
 
 def test_unconverged_points_are_nan_and_exit_3(tmp_path, capsys):
@@ -141,14 +133,14 @@ def test_unconverged_points_are_nan_and_exit_3(tmp_path, capsys):
     code = main(SWEEP + ["--current-rms", "0.02", "--max-cycles", "3", "--tol", "1e-12", "--out", str(out)])
     assert code == 3
     lines = out.read_text().splitlines()
-    assert lines[0].endswith(",converged") and all(",nan," in ln and ln.endswith("false") for ln in lines[1:])
+    assert lines[0].endswith(",converged") and all(",nan," in ln and ln.endswith(",0") for ln in lines[1:])
     err = capsys.readouterr().err
     assert err.count("did not converge") == 1 and "--max-cycles" in err
     assert main(SWEEP + ["--current-rms", "0.02", "--max-cycles", "3", "--tol", "1e-12", "--allow-unconverged",
                          "-q"]) == 0
 
 
-def test_both_methods_stop_with_the_same_error_when_the_motion_leaves_the_table(capsys):
+def test_both_methods_stop_with_a_clear_error_when_the_motion_leaves_the_table(capsys):
     errors = {}
     for method in ("time", "hb"):
         code = main(["sweep", "--z-range", "0.3e-3", "0.8e-3", "--current-rms", "0.1", "--f-start", "250",
@@ -156,32 +148,7 @@ def test_both_methods_stop_with_the_same_error_when_the_motion_leaves_the_table(
         assert code == 2
         errors[method] = capsys.readouterr().err
         assert "left the k_em table" in errors[method] and "--z-range" in errors[method]
-        assert "Traceback" not in errors[method]
-    assert errors["hb"].startswith(errors["time"].rstrip().split(" (here:")[0])
-
-
-def test_hb_without_a_solution_is_checked_by_the_time_engine(monkeypatch, capsys):
-    steady = importlib.import_module("resonator.steady")
-    real = steady.sweep_hb_result
-
-    def unsolved(*a, **k):
-        import dataclasses
-
-        res = real(*a, **k)
-        conv = res.converged.copy()
-        conv[..., 1:] = False
-        return dataclasses.replace(res, converged=conv, status="not_converged")
-
-    def leaves(*a, **k):
-        from emfield.errors import InputError
-
-        raise InputError("sweep: at 100 mA rms, up sweep, 260 Hz: the magnet left the k_em table")
-
-    monkeypatch.setattr(steady, "sweep_hb_result", unsolved)
-    monkeypatch.setattr(steady, "sweep", leaves)
-    assert main(SWEEP + ["--current-rms", "0.02", "--method", "hb", "-q"]) == 2
-    err = capsys.readouterr().err
-    assert "left the k_em table" in err and "harmonic balance" in err
+        assert "Traceback" not in errors[method] and len(errors[method].strip().splitlines()) == 1
 
 
 def test_table_option_uses_a_table_file(tmp_path, capsys):

@@ -1,9 +1,9 @@
 """`fwnav sweep`: steady-state amplitude vs frequency (time domain or harmonic balance), as CSV or JSON.
 
-A point that did not converge is written as NaN with ``converged = false`` and makes the command
-exit 3 unless ``--allow-unconverged`` is given: an unconverged number is never presented as data.
-A jump is reported only with evidence that the response is bistable there: the up and down sweeps
-differ at one of its two frequencies (a coarse grid on a sharp peak is not a jump).
+A point that did not converge is written as NaN with ``converged = 0`` (by
+:meth:`resonator.steady.SweepResult.to_csv`) and makes the command exit 3 unless
+``--allow-unconverged`` is given: an unconverged number is never presented as data. The jumps are
+those of :meth:`~resonator.steady.SweepResult.jumps` (only with evidence: hysteresis or a fold).
 """
 
 from __future__ import annotations
@@ -13,23 +13,22 @@ import logging
 import math
 
 from emfield.errors import InputError
-from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text
-from resonator.steady import DEFAULT_STEPS_PER_PERIOD
+from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text, write_with
+from resonator.steady import DEFAULT_STEPS_PER_PERIOD, SWEEP_CSV_COLUMNS
 from fwnav.commands._common import (add_device_argument, add_model_arguments, build_model, cli_advice, finish_parser,
                                     input_paths, positive_float, positive_int, progress_of)
 
-__all__ = ["register", "run", "evidenced_jumps", "EXIT_UNCONVERGED"]
+__all__ = ["register", "run", "EXIT_UNCONVERGED"]
 
 log = logging.getLogger(__name__)
 
 EXIT_UNCONVERGED = 3
 OUT_SUFFIXES = (".csv", ".json")
-CSV_COLUMNS = ("frequency_Hz", "current_rms_A", "amplitude_m", "sweep", "phase_rad", "offset_m", "converged")
-# Up and down amplitudes that differ by more than this (relative) are evidence of two stable branches.
-BISTABLE_FRACTION = 0.05
 
 
 def register(sub) -> None:
+    from resonator.hb import DEFAULT_HARMONICS as HB_HARMONICS
+    from resonator.hb import DEFAULT_TOL as HB_TOL
     from resonator.steady import DEFAULT_HARMONICS, DEFAULT_MAX_CYCLES, DEFAULT_TOL
 
     p = sub.add_parser(
@@ -45,19 +44,21 @@ def register(sub) -> None:
     p.add_argument("--f-stop", type=positive_float, required=True, metavar="F2", help="last frequency, Hz")
     p.add_argument("--points", type=positive_int, required=True, metavar="N", help="number of frequencies (>= 2)")
     p.add_argument("--direction", choices=("up", "down", "both"), default="both",
-                   help="sweep direction(s); jumps are only reported with both (default: %(default)s)")
+                   help="sweep direction(s) (default: %(default)s)")
     p.add_argument("--method", choices=("time", "hb"), default="time",
                    help="time-domain engine or harmonic balance (default: %(default)s)")
     add_model_arguments(p)
     p.add_argument("--tol", type=positive_float, metavar="TOL",
-                   help=f"time method: convergence tolerance on the distance to the periodic orbit "
-                        f"(default: {DEFAULT_TOL:g})")
+                   help=f"time: convergence tolerance on the distance to the periodic orbit (default: "
+                        f"{DEFAULT_TOL:g}); hb: Newton step tolerance (default: {HB_TOL:g})")
     p.add_argument("--max-cycles", type=positive_int, metavar="N",
-                   help=f"time method: most drive periods per frequency (default: {DEFAULT_MAX_CYCLES})")
+                   help=f"time: most drive periods per frequency (default: {DEFAULT_MAX_CYCLES})")
     p.add_argument("--steps-per-period", type=positive_int, metavar="N",
-                   help=f"time method: RK4 steps per drive period, even, >= 16 (default: {DEFAULT_STEPS_PER_PERIOD})")
+                   help=f"time: least RK4 steps per drive period, even, >= 16; raised where the model is faster "
+                        f"(default: {DEFAULT_STEPS_PER_PERIOD})")
     p.add_argument("--harmonics", type=positive_int, metavar="H",
-                   help=f"time method: displacement harmonics analysed (default: {DEFAULT_HARMONICS})")
+                   help=f"time: displacement harmonics analysed (default: {DEFAULT_HARMONICS}); hb: harmonics of "
+                        f"the Fourier ansatz (default: {HB_HARMONICS})")
     p.add_argument("--allow-unconverged", action="store_true",
                    help="exit 0 even when some points did not converge (they are written as NaN)")
     p.add_argument("--out", metavar="FILE.csv", help="write the sweep as CSV (.csv) or JSON (.json)")
@@ -65,91 +66,30 @@ def register(sub) -> None:
     finish_parser(p, run)
 
 
-def evidenced_jumps(res, model=None) -> list:
-    """The jumps of ``res.jumps()`` between converged points that have evidence of two stable branches.
-
-    Evidence: at the jump's start or end frequency the up and down amplitudes differ by more
-    than :data:`BISTABLE_FRACTION`; or, for a single-direction sweep of ``model``, harmonic
-    balance finds a fold (saddle-node) of that level's response curve between the two frequencies,
-    jumping in that direction. A coarse grid over a sharp linear peak has neither.
-    """
-    import numpy as np
-
-    index = {float(f): j for j, f in enumerate(res.frequency_Hz)}
-    both = set(res.directions) == {"up", "down"}
-    folds: dict[float, list] = {}
-    out = []
-    for jmp in res.jumps():
-        a = int(np.flatnonzero(res.current_rms_A == jmp.current_rms_A)[0])
-        j0, j1 = index[jmp.frequency_from_Hz], index[jmp.frequency_to_Hz]
-        if not (res.converged[a, :, j0].all() and res.converged[a, :, j1].all()):
-            continue
-        if both:
-            up, down = res.amplitude_m[a, res.directions.index("up")], res.amplitude_m[a, res.directions.index("down")]
-            if any(abs(up[j] - down[j]) > BISTABLE_FRACTION * max(up[j], down[j], 1e-300) for j in (j0, j1)):
-                out.append(jmp)
-        elif model is not None:
-            if jmp.current_rms_A not in folds:
-                folds[jmp.current_rms_A] = _folds(model, jmp.current_rms_A, res.frequency_Hz)
-            lo, hi = sorted((jmp.frequency_from_Hz, jmp.frequency_to_Hz))
-            if any(lo <= f.frequency_Hz <= hi and f.jump_sweep == jmp.sweep for f in folds[jmp.current_rms_A]):
-                out.append(jmp)
-    return out
-
-
-def _folds(model, current_rms_A: float, frequency_Hz) -> list:
-    """Folds of the harmonic-balance response curve over the sweep's band (none when it does not solve)."""
-    from resonator.hb import harmonic_balance
-
-    curve = harmonic_balance(model, math.sqrt(2.0) * current_rms_A, float(frequency_Hz[0]), float(frequency_Hz[-1]))
-    return list(curve.folds) if curve.status == "ok" else []
+# Options of resonator.steady.sweep per method (the CLI flag is the name with dashes).
+_METHOD_OPTIONS = {"time": ("tol", "max_cycles", "steps_per_period", "harmonics"), "hb": ("tol", "harmonics")}
 
 
 def _solver_kwargs(args) -> dict:
-    names = ("tol", "max_cycles", "steps_per_period", "harmonics")
+    names = _METHOD_OPTIONS["time"]
     given = {n: getattr(args, n) for n in names if getattr(args, n) is not None}
-    if args.method == "hb" and given:
-        flags = ", ".join("--" + n.replace("_", "-") for n in given)
-        raise InputError(f"{flags}: settings of the time-domain method; harmonic balance (--method hb) uses its "
-                         f"own fixed settings here; drop them or use --method time")
+    foreign = [n for n in given if n not in _METHOD_OPTIONS[args.method]]
+    if foreign:
+        flags = ", ".join("--" + n.replace("_", "-") for n in foreign)
+        raise InputError(f"{flags}: settings of the time-domain method, not of --method {args.method}; drop them "
+                         f"or use --method time")
     if "max_cycles" in given:
         given["max_cycles"] = max(given["max_cycles"], 3)
-    steps = given.get("steps_per_period", DEFAULT_STEPS_PER_PERIOD)
-    if steps < 16 or steps % 2:
-        raise InputError(f"--steps-per-period expected an even integer >= 16, got {steps}")
-    if not given.get("harmonics", 1) <= steps // 2 - 1:
-        raise InputError(f"--harmonics expected at most {steps // 2 - 1} with {steps} steps per period, "
-                         f"got {given['harmonics']}")
+    if args.method == "time":
+        steps = given.get("steps_per_period", DEFAULT_STEPS_PER_PERIOD)
+        if steps < 16 or steps % 2:
+            raise InputError(f"--steps-per-period expected an even integer >= 16, got {steps}")
+        if not given.get("harmonics", 1) <= steps // 2 - 1:
+            raise InputError(f"--harmonics expected at most {steps // 2 - 1} with {steps} steps per period, "
+                             f"got {given['harmonics']}")
     if not given.get("tol", 0.5) < 1:
         raise InputError(f"--tol expected a tolerance in (0, 1), got {given['tol']:g}")
     return given
-
-
-def _time_domain_verdict(model, f, levels, direction, progress) -> None:
-    """Where harmonic balance failed or left the table, the time engine's error (the same words as
-    ``--method time``), raised; nothing when the time engine finds the motion inside the table."""
-    from resonator.steady import sweep
-
-    for level in levels:
-        with progress.step(f"time-domain check of the harmonic-balance failure at {level * 1e3:.4g} mA"):
-            try:
-                sweep(model, f, [level], direction)
-            except InputError as exc:
-                raise InputError(f"{exc} (harmonic balance stopped there too)") from None
-
-
-def _hb_sweep(model, f, args, progress):
-    from resonator.steady import sweep_hb_result
-
-    try:
-        res = sweep_hb_result(model, f, args.current_rms, args.direction)
-    except InputError as exc:
-        _time_domain_verdict(model, f, args.current_rms, args.direction, progress)
-        raise exc from None
-    unsolved = [level for a, level in enumerate(res.current_rms_A) if not res.converged[a].all()]
-    if unsolved:
-        _time_domain_verdict(model, f, unsolved, args.direction, progress)
-    return res
 
 
 def _rows(res):
@@ -167,25 +107,17 @@ def _rows(res):
                        val(res.phase_rad[a, d, j]), val(res.offset_m[a, d, j]), ok)
 
 
-def _csv_text(res) -> str:
-    lines = [",".join(CSV_COLUMNS)]
-    for f, i, amp, name, ph, off, ok in _rows(res):
-        lines.append(f"{f:.10g},{i:.10g},{amp:.10e},{name},{ph:.10f},{off:.10e},{'true' if ok else 'false'}")
-    return "\n".join(lines) + "\n"
-
-
-def _json_text(res, jumps) -> str:
+def _json_rows(res) -> list[dict]:
     def num(x):
         return None if not math.isfinite(x) else x
 
-    doc = {
-        "method": res.method,
-        "status": res.status,
-        "message": res.message,
-        "rows": [dict(zip(CSV_COLUMNS, (f, i, num(amp), name, num(ph), num(off), ok)))
-                 for f, i, amp, name, ph, off, ok in _rows(res)],
-        "jumps": [j.__dict__ for j in jumps],
-    }
+    return [dict(zip(SWEEP_CSV_COLUMNS, (f, i, num(amp), name, num(ph), num(off), ok)))
+            for f, i, amp, name, ph, off, ok in _rows(res)]
+
+
+def _json_text(res, jumps) -> str:
+    doc = {"method": res.method, "status": res.status, "message": res.message, "rows": _json_rows(res),
+           "jumps": [j.__dict__ for j in jumps]}
     return json.dumps(doc, indent=2) + "\n"
 
 
@@ -230,11 +162,8 @@ def run(args) -> int:
     f = np.linspace(args.f_start, args.f_stop, args.points)
     with progress.step(f"{args.method} sweep ({len(args.current_rms)} level(s) x {args.points} frequencies)"), \
             cli_advice():
-        if args.method == "time":
-            res = sweep(model, f, args.current_rms, args.direction, **kwargs)
-        else:
-            res = _hb_sweep(model, f, args, progress)
-    jumps = evidenced_jumps(res, model)
+        res = sweep(model, f, args.current_rms, args.direction, method=args.method, **kwargs)
+    jumps = res.jumps()
     for a, level in enumerate(res.current_rms_A):
         for d, name in enumerate(res.directions):
             ok = res.converged[a, d]
@@ -262,8 +191,11 @@ def run(args) -> int:
     else:
         log.info("%s", res.message)
     if out is not None:
-        text = _json_text(res, jumps) if out.suffix.lower() == ".json" else _csv_text(res)
-        print(f"wrote {write_text('--out', out, text)}")
+        if out.suffix.lower() == ".json":
+            write_text("--out", out, _json_text(res, jumps))
+        else:
+            write_with("--out", out, res.to_csv)
+        print(f"wrote {out}")
     if plot is not None:
         print(f"wrote {write_figure('--plot', plot, _figure(res, jumps))}")
     if n_bad and not args.allow_unconverged:
