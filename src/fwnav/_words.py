@@ -21,7 +21,7 @@ def slug(text: str) -> str:
 
 
 # Library texts written for a terminal, shown with the page's Unicode symbols.
-_UNICODE = (("mOhm", "mΩ"), ("Ohm", "Ω"), ("ohm", "Ω"), ("eta_", "η_"), ("<", "⟨"), (">", "⟩"), ("z'", "ż"),
+_UNICODE = (("mOhm", "mΩ"), ("uOhm", "µΩ"), ("Ohm", "Ω"), ("ohm", "Ω"), ("eta_", "η_"), ("<", "⟨"), (">", "⟩"), ("z'", "ż"),
             ("w^2", "ω²"), ("zdot", "ż"), ("^2", "²"), ("^3", "³"), ("uW", "µW"), (" um", " µm"), ("omega", "ω"))
 
 

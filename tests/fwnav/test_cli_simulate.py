@@ -48,7 +48,7 @@ def test_efficiency_table_and_json(tmp_path, capsys):
     rc = main(["efficiency", "--current-rms", "0.06", "--json", str(js)])
     assert rc == 0
     text = capsys.readouterr().out
-    assert "R_eq" in text and "closure residual" in text and "eta_e" in text
+    assert "R_eq" in text and "closure residual" in text and "η_e" in text
     d = json.loads(js.read_text())
     assert d["closure_residual"] < 1e-6 and 0 < d["eta_e"] < 1
     assert d["joule_share"] + d["mechanical_share"] == pytest.approx(1.0)

@@ -185,3 +185,11 @@ def test_solver_settings_are_checked_with_their_flag_names(extra, needle, capsys
     assert main(SWEEP + ["--current-rms", "0.02"] + extra) == 2
     err = capsys.readouterr().err
     assert needle in err and "steps_per_period" not in err
+
+
+def test_efficiency_table_in_unicode_units(capsys):
+    assert main(["efficiency", "--current-rms", "0.02", "-q"]) == 0
+    out = capsys.readouterr().out
+    assert "µW" in out and "η_e" in out and "ω" in out and "µΩ" in out
+    for ascii_unit in (" uW", "[uW]", " um", "uOhm", "mOhm", "omega", "eta_"):
+        assert ascii_unit not in out, ascii_unit

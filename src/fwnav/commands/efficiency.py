@@ -8,6 +8,7 @@ import math
 
 from emfield.errors import InputError
 from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text
+from fwnav._words import unicode_text
 from fwnav.commands._common import (add_device_argument, add_model_arguments, build_model, cli_advice, finish_parser,
                                     input_paths, positive_float, positive_int, progress_of)
 
@@ -78,8 +79,8 @@ def run(args) -> int:
     with progress.step("power ledger"), cli_advice():
         led = power_ledger(model, args.current_rms, f, tight=args.tight, voltage_rms_V=args.voltage_rms, **kwargs)
     check_motion(device, model, led.amplitude_m, led.current_rms_A, f)
-    print(led.table())
-    print("coil: " + inductance_report(device.coil, model.resistance_ohm, f).summary()
+    print(unicode_text(led.table()))  # the library's terminal table, with the page's symbols (µW, η)
+    print("coil: " + unicode_text(inductance_report(device.coil, model.resistance_ohm, f).summary())
           + ("" if device.coil.inductance_H is None else f" (model uses the declared {model.inductance_H:g} H)"))
     if out_json is not None:
         print(f"wrote {write_text('--json', out_json, json.dumps(led.to_dict(), indent=2) + chr(10))}")
