@@ -110,8 +110,7 @@ def test_tight_tolerance_matches_the_closed_form(tmp_path):
 
     out = tmp_path / "s.json"
     assert main(["sweep", "--coupling", "constant", "--current-rms", "0.05", "--f-start", "240", "--f-stop", "300",
-                 "--points", "4", "--direction", "up", "--tol", "1e-8", "--steps-per-period", "256",
-                 "--out", str(out), "-q"]) == 0
+                 "--points", "4", "--direction", "up", "--tol", "1e-8", "--out", str(out), "-q"]) == 0
     m = paper_model()
     rows = json.loads(out.read_text())["rows"]
     for r in rows:

@@ -14,7 +14,7 @@ import math
 
 from emfield.errors import InputError
 from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text, write_with
-from resonator.steady import DEFAULT_STEPS_PER_PERIOD, SWEEP_CSV_COLUMNS
+from resonator.steady import DEFAULT_STEPS_PER_PERIOD, DEFAULT_TOL, SWEEP_CSV_COLUMNS
 from fwnav.commands._common import (add_device_argument, add_model_arguments, build_model, cli_advice, finish_parser,
                                     input_paths, positive_float, positive_int, progress_of)
 
@@ -29,7 +29,7 @@ OUT_SUFFIXES = (".csv", ".json")
 def register(sub) -> None:
     from resonator.hb import DEFAULT_HARMONICS as HB_HARMONICS
     from resonator.hb import DEFAULT_TOL as HB_TOL
-    from resonator.steady import DEFAULT_HARMONICS, DEFAULT_MAX_CYCLES, DEFAULT_TOL
+    from resonator.steady import DEFAULT_HARMONICS, DEFAULT_MAX_CYCLES
 
     p = sub.add_parser(
         "sweep", help="steady-state frequency sweeps (up/down, state carried: jumps and hysteresis)",
@@ -49,8 +49,9 @@ def register(sub) -> None:
                    help="time-domain engine or harmonic balance (default: %(default)s)")
     add_model_arguments(p)
     p.add_argument("--tol", type=positive_float, metavar="TOL",
-                   help=f"time: convergence tolerance on the distance to the periodic orbit (default: "
-                        f"{DEFAULT_TOL:g}); hb: Newton step tolerance (default: {HB_TOL:g})")
+                   help=f"time: convergence tolerance on the distance to the periodic orbit; a tighter one also "
+                        f"raises --steps-per-period as (default/TOL)^(1/4) unless given (default: {DEFAULT_TOL:g}); "
+                        f"hb: Newton step tolerance (default: {HB_TOL:g})")
     p.add_argument("--max-cycles", type=positive_int, metavar="N",
                    help=f"time: most drive periods per frequency (default: {DEFAULT_MAX_CYCLES})")
     p.add_argument("--steps-per-period", type=positive_int, metavar="N",
@@ -81,6 +82,11 @@ def _solver_kwargs(args) -> dict:
     if "max_cycles" in given:
         given["max_cycles"] = max(given["max_cycles"], 3)
     if args.method == "time":
+        if "tol" in given and "steps_per_period" not in given and given["tol"] < DEFAULT_TOL:
+            # The RK4 error of the amplitude (~2e-5 at the default 64 steps) falls as steps^-4: a tighter
+            # --tol gets the steps that bring the discretisation error under it as well.
+            scale = (DEFAULT_TOL / given["tol"]) ** 0.25
+            given["steps_per_period"] = 2 * math.ceil(DEFAULT_STEPS_PER_PERIOD * scale / 2)
         steps = given.get("steps_per_period", DEFAULT_STEPS_PER_PERIOD)
         if steps < 16 or steps % 2:
             raise InputError(f"--steps-per-period expected an even integer >= 16, got {steps}")
