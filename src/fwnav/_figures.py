@@ -10,23 +10,22 @@ a :class:`FigureRecord` with the labels it found. The report writes these record
 from __future__ import annotations
 
 import re
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import matplotlib
 
 matplotlib.use("Agg", force=False)
 
 import numpy as np  # noqa: E402
-from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+
+from resonator._plotting import COLORS, DPI, LINE_STYLES, new_figure, styled  # noqa: E402  (the one style)
 
 __all__ = [
     "FigureRecord",
     "AxisRecord",
-    "STYLE",
     "COLORS",
     "DPI",
     "UNIT_PATTERN",
@@ -42,31 +41,8 @@ __all__ = [
     "plot_power_bars",
 ]
 
-DPI = 150  # sharp on high-density screens; the page scales the images to its column
-FIG_WIDTH_IN = 7.6
 UNIT_PATTERN = re.compile(r"\[[^\[\]]+\]\s*$")
-# Colour-blind-safe palette (Okabe-Ito without its yellow, too pale on white), shared by every figure.
-COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#999999")
-STYLE: Mapping[str, object] = {
-    "font.size": 9.5,
-    "axes.titlesize": 10,
-    "axes.labelsize": 9.5,
-    "legend.fontsize": 8.5,
-    "xtick.labelsize": 8.5,
-    "ytick.labelsize": 8.5,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
-    "grid.linewidth": 0.6,
-    "axes.spines.top": False,
-    "axes.spines.right": False,
-    "lines.linewidth": 1.6,
-    "axes.prop_cycle": matplotlib.cycler(color=list(COLORS)),
-    "savefig.dpi": DPI,
-    "figure.dpi": DPI,
-    "font.family": "DejaVu Sans",  # bundled with matplotlib: no system font needed
-}
 _CATEGORICAL_ATTR = "_fwnav_categorical"
-LINE_STYLES = ("-", "--", "-.", ":")
 # A bar smaller than this fraction of the largest one is labelled 0 (a cycle mean that vanishes
 # up to round-off, e.g. the mass and the springs in steady state).
 NEGLIGIBLE_FRACTION = 1e-6
@@ -127,21 +103,6 @@ class FigureRecord:
             "height_px": self.height_px,
             "axes": [a.__dict__.copy() for a in self.axes],
         }
-
-
-@contextmanager
-def styled() -> Iterator[None]:
-    """The shared style, active while a figure is built and saved."""
-    with matplotlib.rc_context(STYLE):
-        yield
-
-
-def new_figure(nrows: int = 1, ncols: int = 1, height_in: float = 3.6, **subplot_kw) -> tuple[Figure, np.ndarray]:
-    """A Figure (not registered with pyplot) and its axes as a 2-D array; call inside :func:`styled`."""
-    fig = Figure(figsize=(FIG_WIDTH_IN, height_in), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(nrows, ncols, squeeze=False, **subplot_kw)
-    return fig, axes
 
 
 def mark_categorical(ax, which: str) -> None:

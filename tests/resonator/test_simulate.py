@@ -254,3 +254,18 @@ def test_absurd_sizes_are_refused_with_the_estimate():
         simulate(m, CurrentSine(frequency_Hz=267.0, current_rms_A=0.06), 1e5)
     with pytest.raises(InputError, match=r"GiB"):
         simulate(m, CurrentSine(frequency_Hz=1e9, current_rms_A=0.06), 1.0, method="dopri5")
+
+
+def test_result_plots_follow_the_extension_and_the_shared_style(tmp_path):
+    from resonator._plotting import DPI
+
+    model = Model(**paper_mechanics(kem_rest_N_per_A=-0.0042))
+    res = simulate(model, CurrentSine(0.06, 267.0), 0.002)
+    assert res.plot(tmp_path / "s.svg").read_text().lstrip().startswith("<?xml")
+    assert res.plot(tmp_path / "s.pdf").read_bytes()[:4] == b"%PDF"
+    png = res.plot(tmp_path / "s.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    width = int.from_bytes(png[16:20], "big")
+    assert width == round(7.6 * DPI)
+    with pytest.raises(InputError, match="ending in .png"):
+        res.plot(tmp_path / "s.txt")
