@@ -227,7 +227,7 @@ def fig10(model: Model | None = None, current_rms_A: float = FIG10_CURRENT_RMS_A
     hyst = float(duf.hysteresis()[0])
     msg = (f"at {current_rms_A * 1e3:.3g} mA rms the Duffing resonance moves up by {shift:.1f} Hz; the up sweep "
            f"jumps down at {up[0] if up else 0:.1f} Hz, the down sweep jumps up at {down[0] if down else 0:.1f} Hz; "
-           f"linear peak {lin.amplitude_m.max() * 1e6:.1f} um vs Duffing {duf.amplitude_m.max() * 1e6:.1f} um")
+           f"linear peak {lin.amplitude_m.max() * 1e6:.1f} µm vs Duffing {duf.amplitude_m.max() * 1e6:.1f} µm")
     status = "ok" if lin.status == duf.status == "ok" else "not_converged"
     return Fig10Result(lin, duf, jumps, up[0] if up else 0.0, down[0] if down else 0.0, shift, hyst, status, msg)
 
@@ -311,12 +311,12 @@ def _paper_arithmetic() -> dict:
         "P_m_implied_W": eta_e * p["P_a_W"],
         "P_u_from_eta_e_eta_m_W": eta_e * eta_m * p["P_a_W"],
         "P_Req_implied_W": p["P_u_W"] * p["mechanical_share"] / eta_m,
-        "text": (f"P_a = U_rms I_rms = {p['U_rms_V'] * 1e3:g} mV x {i * 1e3:g} mA = {p['U_rms_V'] * i * 1e6:.0f} uW "
-                 f"= R_b I^2 with R_b = {p['P_a_W'] / i ** 2 * 1e3:.0f} mOhm (and U_rms/I_rms = "
-                 f"{p['U_rms_V'] / i * 1e3:.0f} mOhm): the paper's voltage is the resistive drop alone, the back-EMF "
-                 f"is not visible in it. P_u/P_a = {p['P_u_W'] / p['P_a_W']:.2%} while eta_e eta_m = "
+        "text": (f"P_a = U_rms I_rms = {p['U_rms_V'] * 1e3:g} mV × {i * 1e3:g} mA = {p['U_rms_V'] * i * 1e6:.0f} µW "
+                 f"= R_b I² with R_b = {p['P_a_W'] / i ** 2 * 1e3:.0f} mΩ (and U_rms/I_rms = "
+                 f"{p['U_rms_V'] / i * 1e3:.0f} mΩ): the paper's voltage is the resistive drop alone, the back-EMF "
+                 f"is not visible in it. P_u/P_a = {p['P_u_W'] / p['P_a_W']:.2%} while η_e η_m = "
                  f"(1 - 0.98)(1 - 0.27) = {eta_e * eta_m:.2%}: the printed 1.4 % is the product of the shares, "
-                 f"the printed 4.6 uW would give 1.6 %."),
+                 f"the printed 4.6 µW would give 1.6 %."),
     }
 
 
@@ -397,7 +397,7 @@ def section5(model: Model | None = None, current_rms_A: float = PAPER_SECTION5["
                     "operating frequency (ours: displacement peak of the linear model)",
                     "the paper does not state the frequency of Section V"),
         Section5Row("R_b", "ohm", arith["R_b_from_P_a_ohm"], model.resistance_ohm,
-                    "coil resistance (paper: implied by P_a/I^2)", "ours: Table 1 theoretical 75 mOhm"),
+                    "coil resistance (paper: implied by P_a/I^2)", "ours: Table 1 theoretical 75 mΩ"),
         Section5Row("P_a", "W", p["P_a_W"], led.power_source_W, "<U i> active electrical input power",
                     "ours includes the mechanical power drawn through the back-EMF"),
         Section5Row("U_rms", "V", p["U_rms_V"], led.voltage_rms_V, "rms of U = R_b i + L di/dt + k_em z'",
@@ -427,11 +427,11 @@ def section5(model: Model | None = None, current_rms_A: float = PAPER_SECTION5["
         arith["text"],
         (f"Our k_em at the rest offset {model.rest_offset_m * 1e3:.3g} mm is {kem * 1e3:.3g} mN/A (per-turn Magpylib "
          f"table); at {frequency_Hz:.1f} Hz and {current_rms_A * 1e3:.3g} mA it moves the magnet {led.amplitude_m * 1e6:.0f} um "
-         f"and draws P_m = {led.power_mgy_W * 1e6:.1f} uW, {led.power_mgy_W / arith['P_m_implied_W']:.1f}x the "
-         f"{arith['P_m_implied_W'] * 1e6:.1f} uW implied by the paper's 98 % Joule share: the paper's simulation had a "
+         f"and draws P_m = {led.power_mgy_W * 1e6:.1f} µW, {led.power_mgy_W / arith['P_m_implied_W']:.1f}x the "
+         f"{arith['P_m_implied_W'] * 1e6:.1f} µW implied by the paper's 98 % Joule share: the paper's simulation had a "
          f"smaller k_em (P_m scales with k_em^2) or ran off resonance."),
-        (f"Our R_b = {model.resistance_ohm * 1e3:.0f} mOhm (Table 1) gives R_b I^2 = {led.power_joule_W * 1e6:.0f} uW; the "
-         f"paper's 288 uW needs 80 mOhm (inside the measured 65-93 mOhm)."),
+        (f"Our R_b = {model.resistance_ohm * 1e3:.0f} mΩ (Table 1) gives R_b I² = {led.power_joule_W * 1e6:.0f} µW; the "
+         f"paper's 288 µW needs 80 mΩ (inside the measured 65-93 mΩ)."),
         (f"Our U_rms = {led.voltage_rms_V * 1e3:.2f} mV contains the back-EMF k_em z' (and omega L i, "
          f"omega L/R_b = {2 * math.pi * frequency_Hz * model.inductance_H / max(model.resistance_ohm, 1e-300):.1e}); "
          f"the paper's 4.8 mV is R_b I alone."),
@@ -444,12 +444,12 @@ def section5(model: Model | None = None, current_rms_A: float = PAPER_SECTION5["
     if best:
         expl.append(
             f"Best reading: P_u = {best['reading']} at {best['frequency_Hz']:.1f} Hz (where our mechanical share equals "
-            f"27 %): there P_u = {best['P_u_W'] * 1e6:.2f} uW, eta_t = {best['eta_t']:.2%}, Joule share "
+            f"27 %): there P_u = {best['P_u_W'] * 1e6:.2f} µW, η_t = {best['eta_t']:.2%}, Joule share "
             f"{best['joule_share']:.1%}; with k_em = {best['kem_for_paper_P_u_N_per_A'] * 1e3:.2f} mN/A instead of "
-            f"{kem * 1e3:.2f} mN/A it would be exactly the paper's 4.6 uW. At the resonance itself the reactive reading "
+            f"{kem * 1e3:.2f} mN/A it would be exactly the paper's 4.6 µW. At the resonance itself the reactive reading "
             f"is 0 and the shares cannot be 27 %: the paper's Section V numbers imply operation off resonance.")
     if led_tab is not None:
-        expl.append(f"With k_em(rest + z) from the table instead of constant: P_m = {led_tab.power_mgy_W * 1e6:.1f} uW, "
+        expl.append(f"With k_em(rest + z) from the table instead of constant: P_m = {led_tab.power_mgy_W * 1e6:.1f} µW, "
                     f"amplitude {led_tab.amplitude_m * 1e6:.0f} um (the coupling varies over the stroke).")
     msg = f"section V at {current_rms_A * 1e3:.3g} mA rms, {frequency_Hz:.2f} Hz; closure {led.closure_residual:.1e}"
     return Section5Result(rows, led, led_tab, arith, readings, best, tuple(expl), "ok", msg, model)

@@ -72,8 +72,8 @@ READING_TEXT = {
     "active": "cycle mean of P_I + P_C (the active power; 0 in steady state)",
     "rms": "rms of the instantaneous P_I + P_C over a cycle",
     "amplitude": "half peak-to-peak of the instantaneous P_I + P_C",
-    "reactive": "reactive power of I and C: omega (m<zdot^2> - k<z^2>)",
-    "reactive_magnitude": "sum of the reactive magnitudes of I and C: omega (m<zdot^2> + k<z^2>)",
+    "reactive": "reactive power of I and C: ω (m⟨ż²⟩ − k⟨z²⟩)",
+    "reactive_magnitude": "sum of the reactive magnitudes of I and C: ω (m⟨ż²⟩ + k⟨z²⟩)",
 }
 
 
@@ -200,19 +200,19 @@ class PowerLedger:
     def table(self) -> str:
         """The ledger as a plain-text table (the CLI prints it)."""
         lines = [f"Bond Graph power ledger at {self.frequency_Hz:.6g} Hz, {self.current_rms_A * 1e3:.4g} mA rms "
-                 f"(amplitude {self.amplitude_m * 1e6:.2f} um, U_rms {self.voltage_rms_V * 1e3:.4g} mV)",
-                 f"{'element':<12}{'type':<6}{'mean [uW]':>12}{'rms [uW]':>12}{'ampl. [uW]':>12}{'<E> [nJ]':>12}"]
+                 f"(amplitude {self.amplitude_m * 1e6:.2f} µm, U_rms {self.voltage_rms_V * 1e3:.4g} mV)",
+                 f"{'element':<12}{'type':<6}{'mean [µW]':>12}{'rms [µW]':>12}{'ampl. [µW]':>12}{'<E> [nJ]':>12}"]
         for e in self.elements:
             lines.append(f"{e.name:<12}{e.kind:<6}{e.mean_W * 1e6:12.4f}{e.rms_W * 1e6:12.4f}"
                          f"{e.amplitude_W * 1e6:12.4f}{e.stored_energy_mean_J * 1e9:12.4f}")
-        lines.append(f"P_a = {self.power_source_W * 1e6:.3f} uW, P_m = {self.power_mgy_W * 1e6:.3f} uW, "
-                     f"eta_e = {self.eta_e:.4%}, eta_m = {self.eta_m:.3g}, eta_t = {self.eta_t:.3g}")
+        lines.append(f"P_a = {self.power_source_W * 1e6:.3f} µW, P_m = {self.power_mgy_W * 1e6:.3f} µW, "
+                     f"η_e = {self.eta_e:.4%}, η_m = {self.eta_m:.3g}, η_t = {self.eta_t:.3g}")
         lines.append(f"Joule share of losses {self.joule_share:.2%}, mechanical share {self.mechanical_share:.2%}; "
                      f"closure residual {self.closure_residual:.2e}")
         lines.append("paper's P_u = P_I + P_C, read as:")
         for name in READINGS:
             r = self.readings[name]
-            lines.append(f"  {name:<19} P_u = {r['P_u_W'] * 1e6:10.4f} uW  eta_t = {r['eta_t']:.3%}  "
+            lines.append(f"  {name:<19} P_u = {r['P_u_W'] * 1e6:10.4f} µW  η_t = {r['eta_t']:.3%}  "
                          f"mech. share = {r['mechanical_share']:.1%}  ({r['text']})")
         return "\n".join(lines)
 

@@ -60,4 +60,4 @@ def test_section5_arithmetic_and_readings(model):
     for q_name in ("P_a", "U_rms", "eta_t (active)", "Joule share of losses"):
         assert q_name in names
     text = s.table()
-    assert "288" in text and "80 mOhm" in text
+    assert "288" in text and "80 mΩ" in text
