@@ -458,7 +458,14 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
         u_peak = SQRT2 * float(level)
         res = hb.sweep_hb(model, u_peak, f, direction, **hb_options)
         if res.status in ("escaped", "out_of_table"):
-            raise InputError(f"sweep (hb): at {level * 1e3:.4g} mA rms: {res.message}")
+            # the same error as the time engine: the level, the sweep and the frequency it failed at
+            code = K.ST_ESCAPED if res.status == "escaped" else K.ST_LEFT_TABLE
+            name = next((n for n in dirs if np.count_nonzero(res.sweep == n) < nf), dirs[-1])
+            done = res.frequency_Hz[res.sweep == name]
+            order = f if name == "up" else f[::-1]
+            f_fail = float(order[min(done.size, nf - 1)])
+            raise InputError(f"sweep: at {level * 1e3:.4g} mA rms, {name} sweep, {f_fail:.6g} Hz: "
+                             + divergence_message(code, 0.0, model).replace(" at t = 0 s", ""))
         if res.status != "ok":
             status = "not_converged"
             messages.append(res.message)

@@ -148,6 +148,10 @@ def test_both_methods_stop_with_a_clear_error_when_the_motion_leaves_the_table(c
         errors[method] = capsys.readouterr().err
         assert "left the k_em table" in errors[method] and "--z-range" in errors[method]
         assert "Traceback" not in errors[method] and len(errors[method].strip().splitlines()) == 1
+    # one wording for both engines: the same level and sentence (the frequency is where each one failed)
+    words = {m: e.split(" Hz: ", 1) for m, e in errors.items()}
+    assert words["time"][1] == words["hb"][1]
+    assert words["time"][0].rsplit(",", 1)[0] == words["hb"][0].rsplit(",", 1)[0]
 
 
 def test_table_option_uses_a_table_file(tmp_path, capsys):
