@@ -2,14 +2,20 @@
 
 File ``kem_<identity>.h5`` holds datasets ``z_m``, ``kem_N_per_A``, ``dkem_dz_N_per_A_m``, ``flux_Wb``
 and the table metadata as attributes (``schema_version``, ``identity``, ``method``, ``quadrature``,
-grid, ``geometry_json``, ``magpylib_version``, ``created_utc``, ...).
+grid, ``geometry_json``, ``magpylib_version``, ``created_utc``, ``arrays_sha256``, ...).
 
 * A hit loads without computing any field.
-* Writes are atomic: a temporary file in the same directory, then ``os.replace``.
+* ``arrays_sha256`` is the SHA-256 of the four datasets (float64, little-endian, in the order
+  above); a file whose arrays do not match it was altered and is never used.
+* Writes are atomic: the HDF5 image is built in memory, written to a temporary file in the same
+  directory, then ``os.replace``-d. Files get the usual permissions (0666 minus the umask, so the
+  cache can be shared). A failed write (read-only or full disk) is reported through ``logging``
+  and the table is used from memory.
 * A truncated, corrupted or foreign file (wrong/missing schema, identity, datasets, shapes,
-  non-finite values, grid) is reported through ``logging`` and rebuilt, never used.
+  checksum, non-finite values, grid) is reported through ``logging`` once and rebuilt, never used.
 * Concurrent builders serialise on a ``filelock`` next to the file; the second one finds the
-  first one's valid file and loads it.
+  first one's valid file and loads it. Temporary files left by a killed writer are removed when
+  their table's lock is free.
 
 Cache directory: the argument, else ``$FWNAV_CACHE``, else ``<repo>/cache`` when running from the
 source tree (a parent directory with ``pyproject.toml`` and ``cache/``), else ``~/.cache/fwnav``
@@ -18,9 +24,12 @@ source tree (a parent directory with ``pyproject.toml`` and ``cache/``), else ``
 
 from __future__ import annotations
 
+import hashlib
+import io
 import logging
 import os
-import tempfile
+import secrets
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,11 +39,9 @@ import numpy as np
 from filelock import FileLock, Timeout
 
 from emfield.device import Device
-from emfield.errors import CacheError, InputError
+from emfield.errors import CacheError, InputError, TableWarning
 from emfield.table import (
-    DEFAULT_POINTS,
     DEFAULT_QUADRATURE,
-    DEFAULT_Z_RANGE_M,
     SCHEMA_VERSION,
     KemTable,
     TableSpec,
@@ -50,6 +57,7 @@ __all__ = [
     "get_table",
     "read_table_file",
     "write_table_file",
+    "arrays_checksum",
     "CacheEntry",
     "list_tables",
     "clear_tables",
@@ -64,6 +72,11 @@ DATASETS = ("z_m", "kem_N_per_A", "dkem_dz_N_per_A_m", "flux_Wb")
 LOCK_TIMEOUT_S = 600.0
 # Relative tolerance on the stored grid against the expected one (values are written exactly).
 GRID_RTOL = 1e-12
+
+CHECKSUM_ATTR = "arrays_sha256"
+FILE_MODE = 0o666  # minus the umask, as any file the user creates
+# The lock files (filelock's default is 0644 too, but say it): shared caches need group/other read.
+LOCK_MODE = 0o644
 
 log = logging.getLogger(__name__)
 
@@ -146,6 +159,11 @@ def _read(path: Path, expected: TableSpec | None) -> KemTable:
             raise _InvalidCacheFile(f"dataset {name!r} has shape {arr.shape}, expected ({n},)")
         if not np.all(np.isfinite(arr)):
             raise _InvalidCacheFile(f"dataset {name!r} has non-finite values")
+    stored = meta.get(CHECKSUM_ATTR)
+    if not isinstance(stored, str):
+        raise _InvalidCacheFile(f"attribute {CHECKSUM_ATTR} missing")
+    if stored != arrays_checksum(*(arrays[name] for name in DATASETS)):
+        raise _InvalidCacheFile(f"the arrays do not match their checksum {CHECKSUM_ATTR} (the file was altered)")
     z = arrays["z_m"]
     grid = np.linspace(float(meta.get("z_min_m", np.nan)), float(meta.get("z_max_m", np.nan)), n)
     if not np.allclose(z, grid, rtol=0.0, atol=GRID_RTOL * np.max(np.abs(grid))):
@@ -162,37 +180,88 @@ def _read(path: Path, expected: TableSpec | None) -> KemTable:
     return KemTable(z, arrays["kem_N_per_A"], arrays["dkem_dz_N_per_A_m"], arrays["flux_Wb"], meta, path)
 
 
-def write_table_file(table: KemTable, path: str | os.PathLike) -> Path:
-    """Write a table atomically (temporary file in the same directory, then os.replace)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=TMP_SUFFIX, dir=path.parent)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            for name, arr in zip(DATASETS, (table.z_m, table.kem_N_per_A, table.dkem_dz_N_per_A_m, table.flux_Wb)):
-                f.create_dataset(name, data=np.asarray(arr, dtype=np.float64))
-            for key, value in table.meta.items():
+def arrays_checksum(*arrays) -> str:
+    """SHA-256 (hex) of arrays as float64 little-endian, in order, each prefixed by its length."""
+    h = hashlib.sha256()
+    for arr in arrays:
+        a = np.ascontiguousarray(arr, dtype="<f8")
+        h.update(a.size.to_bytes(8, "little"))
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _hdf5_image(table: KemTable) -> bytes:
+    """The complete HDF5 file in memory: the disk is touched only by plain writes (clean ENOSPC)."""
+    arrays = [np.asarray(a, dtype=np.float64) for a in
+              (table.z_m, table.kem_N_per_A, table.dkem_dz_N_per_A_m, table.flux_Wb)]
+    buf = io.BytesIO()
+    with h5py.File(buf, "w") as f:
+        for name, arr in zip(DATASETS, arrays):
+            f.create_dataset(name, data=arr)
+        for key, value in table.meta.items():
+            if key != CHECKSUM_ATTR:
                 f.attrs[key] = value
+        f.attrs[CHECKSUM_ATTR] = arrays_checksum(*arrays)
+    return buf.getvalue()
+
+
+def write_table_file(table: KemTable, path: str | os.PathLike) -> Path:
+    """Write a table atomically (temporary file in the same directory, then os.replace); OSError on failure."""
+    path = Path(path)
+    image = _hdf5_image(table)
+    tmp = path.parent / f"{path.name}.{secrets.token_hex(6)}{TMP_SUFFIX}"
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, FILE_MODE)
+    try:
+        try:
+            view = memoryview(image)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
     return path
 
 
-def _try_load(path: Path, spec: TableSpec) -> KemTable | None:
+def _try_load(path: Path, spec: TableSpec, warned: set[str]) -> KemTable | None:
+    """The valid cache file, or None; an invalid file is reported once per reason."""
     if not path.exists():
         return None
     try:
         return _read(path, spec)
     except _InvalidCacheFile as exc:
-        log.warning("cache file %s is invalid (%s); it will be rebuilt", path, exc)
+        if str(exc) not in warned:
+            warned.add(str(exc))
+            log.warning("cache file %s is invalid (%s); it will be rebuilt", path, exc)
         return None
 
 
+def _orphans(d: Path, name: str = "*") -> list[Path]:
+    return sorted(d.glob(f"{FILE_PREFIX}{name}{FILE_SUFFIX}.*{TMP_SUFFIX}"))
+
+
+def _remove_orphans(d: Path) -> int:
+    """Remove temporary files whose table lock is free (their writer was killed); returns how many."""
+    n = 0
+    for tmp in _orphans(d):
+        target = tmp.name.split(FILE_SUFFIX + ".", 1)[0] + FILE_SUFFIX
+        lock = FileLock(str(d / target) + LOCK_SUFFIX, timeout=0, mode=LOCK_MODE)
+        try:
+            with lock:
+                tmp.unlink(missing_ok=True)
+                n += 1
+        except (Timeout, OSError):  # a live writer, or a read-only directory: leave it
+            continue
+    return n
+
+
 def get_table(device: Device, method: str = "per_turn", quadrature: int = DEFAULT_QUADRATURE,
-              z_range_m=DEFAULT_Z_RANGE_M, points: int = DEFAULT_POINTS,
-              cache_dir: str | os.PathLike | None = None, sliding_radius: str = "inner") -> KemTable:
+              z_range_m=None, points: int | None = None,
+              cache_dir: str | os.PathLike | None = None, sliding_radius: str = "inner",
+              allow_long: bool = False) -> KemTable:
     """The k_em table of a device: a valid cache file if there is one, else build, store and return it.
 
     Parameters
@@ -203,21 +272,37 @@ def get_table(device: Device, method: str = "per_turn", quadrature: int = DEFAUL
         Coupling model.
     quadrature : int
         Wire cross-section quadrature order (1 = filament at the wire centre).
-    z_range_m : (float, float)
-        Range of s = magnet centre minus coil centre, m.
-    points : int
-        Number of uniform grid points.
+    z_range_m : (float, float) or None
+        Range of s = magnet centre minus coil centre, m; None = sized from the geometry.
+    points : int or None
+        Number of uniform grid points; None = step <= 3 um.
     cache_dir : path, optional
         Cache directory (default: $FWNAV_CACHE, <repo>/cache, ~/.cache/fwnav).
     sliding_radius : {'inner', 'mean'}
         R of the sliding average.
+    allow_long : bool
+        Build even when the work estimate exceeds emfield.table.MAX_BUILD_S.
+
+    Warns
+    -----
+    TableWarning
+        The peak of |k_em| is at the edge of the table, or the device's rest offset lies outside it
+        or near its edge (:meth:`KemTable.summary`).
     """
-    spec = table_spec(device, method, quadrature, z_range_m, points, sliding_radius)
-    path = table_path(spec, cache_dir)
-    table = _try_load(path, spec)
+    spec = table_spec(device, method, quadrature, z_range_m, points, sliding_radius, allow_long)
+    table = _get(device, spec, table_path(spec, cache_dir))
+    rest = device.mechanics.rest_offset_m if device.mechanics is not None else None
+    for note in table.summary(rest)["warnings"]:
+        warnings.warn(note, TableWarning, stacklevel=2)
+    return table
+
+
+def _get(device: Device, spec: TableSpec, path: Path) -> KemTable:
+    warned: set[str] = set()
+    table = _try_load(path, spec, warned)
     if table is not None:
         return table
-    lock = FileLock(str(path) + LOCK_SUFFIX, timeout=LOCK_TIMEOUT_S)
+    lock = FileLock(str(path) + LOCK_SUFFIX, timeout=LOCK_TIMEOUT_S, mode=LOCK_MODE)
     try:
         lock.acquire()
     except Timeout as exc:
@@ -226,7 +311,9 @@ def get_table(device: Device, method: str = "per_turn", quadrature: int = DEFAUL
         log.warning("cache directory %s is not writable (%s); building the table without caching", path.parent, exc)
         return _build(device, spec, path, store=False)
     try:
-        table = _try_load(path, spec)  # another process may have built it meanwhile
+        for tmp in _orphans(path.parent, spec.identity):  # we hold the lock: no writer of ours is alive
+            tmp.unlink(missing_ok=True)
+        table = _try_load(path, spec, warned)  # another process may have built it meanwhile
         if table is not None:
             return table
         return _build(device, spec, path, store=True)
@@ -242,9 +329,12 @@ def _build(device: Device, spec: TableSpec, path: Path, store: bool) -> KemTable
     if store:
         try:
             stored = write_table_file(built, path)
-        except OSError as exc:
-            log.warning("cannot write cache file %s (%s); the table is used without caching", path, exc)
-    return KemTable(built.z_m, built.kem_N_per_A, built.dkem_dz_N_per_A_m, built.flux_Wb, built.meta, stored)
+        except OSError as exc:  # full disk, read-only file system, quota
+            log.warning("cannot write cache file %s (%s); the table is used from memory without caching",
+                        path, exc.strerror or exc)
+    meta = {**built.meta, CHECKSUM_ATTR: arrays_checksum(built.z_m, built.kem_N_per_A,
+                                                           built.dkem_dz_N_per_A_m, built.flux_Wb)}
+    return KemTable(built.z_m, built.kem_N_per_A, built.dkem_dz_N_per_A_m, built.flux_Wb, meta, stored)
 
 
 @dataclass(frozen=True)
@@ -259,26 +349,40 @@ class CacheEntry:
 
 
 def list_tables(cache_dir: str | os.PathLike | None = None) -> list[CacheEntry]:
-    """All ``kem_*.h5`` files of the cache directory, validated (sorted by name)."""
+    """All ``kem_*.h5`` files of the cache directory, validated (sorted by name); orphan temporaries removed."""
     d = resolve_cache_dir(cache_dir)
+    _remove_orphans(d)
     out = []
     for p in sorted(d.glob(f"{FILE_PREFIX}*{FILE_SUFFIX}")):
         try:
+            size = p.stat().st_size
+        except OSError:  # removed meanwhile by another process
+            continue
+        try:
             tab = _read(p, None)
-            out.append(CacheEntry(p, p.stat().st_size, True, tab.meta))
+            out.append(CacheEntry(p, size, True, tab.meta))
         except _InvalidCacheFile as exc:
-            out.append(CacheEntry(p, p.stat().st_size, False, {}, str(exc)))
+            out.append(CacheEntry(p, size, False, {}, str(exc)))
     return out
 
 
 def clear_tables(cache_dir: str | os.PathLike | None = None) -> int:
-    """Remove the table, lock and temporary files of the cache directory; returns how many tables were removed."""
+    """Remove the table, lock and temporary files of the cache directory; returns how many tables were removed.
+
+    Raises
+    ------
+    InputError
+        A file cannot be removed (read-only cache directory); the files already removed stay removed.
+    """
     d = resolve_cache_dir(cache_dir)
     n = 0
-    for p in d.glob(f"{FILE_PREFIX}*"):
-        if p.name.endswith(FILE_SUFFIX):
-            n += 1
-        if p.name.endswith((FILE_SUFFIX, LOCK_SUFFIX, TMP_SUFFIX)):
+    for p in sorted(d.glob(f"{FILE_PREFIX}*")):
+        if not p.name.endswith((FILE_SUFFIX, LOCK_SUFFIX, TMP_SUFFIX)):
+            continue
+        try:
             p.unlink(missing_ok=True)
+        except OSError as exc:
+            raise InputError(f"cache directory {d}: cannot remove {p.name} ({exc.strerror or exc}); "
+                             f"{n} table file(s) removed before it") from exc
+        n += p.name.endswith(FILE_SUFFIX)
     return n
-

@@ -52,6 +52,9 @@ MAX_LENGTH_M = 0.1
 # No permanent magnet exceeds ~1.5 T; above this bound the number is not a polarization in tesla.
 MAX_POLARIZATION_T = 2.5
 PAPER_PROTOTYPE_RESOURCE = "paper_prototype.toml"
+# Wire and varnish are specified in µm: a slip is suggested in the unit that lands in this range.
+WIRE_RADIUS_PLAUSIBLE_M = (1e-6, 1e-3)
+_MICROMETRE_KEYS = ("wire_radius_m", "insulation_m")
 
 # Value kinds: "length" (> 0, finite, <= MAX_LENGTH_M), "length0" (>= 0, same bound),
 # "offset" (finite, |x| <= MAX_LENGTH_M), "positive" (> 0 finite), "finite", "count" (int >= 1),
@@ -114,11 +117,7 @@ def _check_value(source: str, section: str, key: str, kind: str, value: Any) -> 
     if not math.isfinite(x):
         raise _fail(source, section, key, f"expected {expect}, got non-finite {value!r}")
     if kind in ("length", "length0", "offset") and abs(x) > MAX_LENGTH_M:
-        raise _fail(
-            source, section, key,
-            f"expected {expect}, got {x:g} m: this looks like millimetres written as metres "
-            f"(did you mean {x:g}e-3?)",
-        )
+        raise _fail(source, section, key, f"expected {expect}, got {x:g} m: {_unit_slip_hint(key, x)}")
     if kind in ("length", "positive") and x <= 0.0:
         raise _fail(source, section, key, f"expected {expect}, got {x:g}")
     if kind == "length0" and x < 0.0:
@@ -126,6 +125,16 @@ def _check_value(source: str, section: str, key: str, kind: str, value: Any) -> 
     if kind == "tesla" and not (0.0 < x <= MAX_POLARIZATION_T):
         raise _fail(source, section, key, f"expected {expect}, got {x:g}")
     return x
+
+
+def _unit_slip_hint(key: str, x: float) -> str:
+    """The likely unit slip behind an implausible length: wire sizes are µm, other lengths mm."""
+    if key in _MICROMETRE_KEYS:
+        for exponent, unit in ((-3, "millimetres"), (-6, "micrometres")):
+            if WIRE_RADIUS_PLAUSIBLE_M[0] <= abs(x) * 10.0 ** exponent <= WIRE_RADIUS_PLAUSIBLE_M[1]:
+                return (f"this looks like {unit} written as metres (did you mean {x:g}e{exponent}, "
+                        f"{abs(x) * 10.0 ** (exponent + 6):g} µm?)")
+    return f"this looks like millimetres written as metres (did you mean {x:g}e-3?)"
 
 
 def _check_section(source: str, section: str, obj: Any) -> None:
@@ -201,6 +210,7 @@ class Coil:
     def __post_init__(self) -> None:
         _check_section("Coil(...)", "coil", self)
         _check_winding("Coil(...)", self.turns, self.layers)
+        _check_coil_extent("Coil(...)", self)
 
     @property
     def turns_per_layer(self) -> int:
@@ -234,6 +244,26 @@ def _check_winding(source: str, turns: int, layers: int) -> None:
             source, "coil", "layers",
             f"expected a divisor of turns = {turns} (turns per layer = turns/layers), got {layers}",
         )
+
+
+def _check_coil_extent(source: str, coil: Coil) -> None:
+    """Cross-key checks of a winding: the wire fits the bore, and the winding is mm-scale, not metres."""
+    a, bore = coil.wire_radius_m, coil.inner_radius_m
+    if a >= bore:
+        raise _fail(
+            source, "coil", "wire_radius_m",
+            f"expected a wire radius smaller than the bore radius (inner_radius_m = {bore:g} m), got {a:g} m: "
+            + _unit_slip_hint("wire_radius_m", a),
+        )
+    for what, value, keys in (("height", coil.height_m, "turns/layers x 2*(wire_radius_m + insulation_m)"),
+                              ("outer radius", coil.outer_radius_m,
+                               "inner_radius_m + layers x 2*(wire_radius_m + insulation_m)")):
+        if not value <= MAX_LENGTH_M:
+            raise _fail(
+                source, "coil", "turns",
+                f"the winding's {what} {keys} = {value:.3g} m exceeds {MAX_LENGTH_M} m: expected a mm-scale coil "
+                f"(turns = {coil.turns}, layers = {coil.layers}, wire_radius_m = {a:g})",
+            )
 
 
 @dataclass(frozen=True)
@@ -368,8 +398,13 @@ def parse_device(data: Mapping[str, Any], source: str = "<dict>") -> Device:
             elif default is _REQUIRED:
                 raise _fail(source, name, key, f"missing required key (expected {_EXPECT[kind]})")
         if name == "coil":
-            # Cross-key check here so the message names the file, not "Coil(...)".
+            # Cross-key checks here so the message names the file, not "Coil(...)".
             _check_winding(source, kwargs["turns"], kwargs["layers"])
+            try:
+                sections[name] = Coil(**kwargs)
+            except DeviceError as exc:
+                raise DeviceError(str(exc).replace("Coil(...)", source, 1)) from None
+            continue
         sections[name] = _SECTION_TYPES[name](**kwargs)
     return Device(source=source, **sections)
 
@@ -400,7 +435,7 @@ def load_device(path: str | Path | None = None) -> Device:
         what = "is a directory, not a device file" if p.is_dir() else "no such device file"
         raise DeviceError(f"{p}: {what}")
     try:
-        text = p.read_text(encoding="utf-8")
+        text = p.read_text(encoding="utf-8-sig")  # a BOM (Windows editors) is not TOML syntax
     except (OSError, UnicodeDecodeError) as exc:
         raise DeviceError(f"{p}: cannot read device file: {exc}") from exc
     return _parse_text(text, str(p))

@@ -6,7 +6,7 @@ bad measured data, bad arguments. Anything else reaching the CLI is an internal 
 
 from __future__ import annotations
 
-__all__ = ["InputError", "DeviceError", "CacheError"]
+__all__ = ["InputError", "DeviceError", "CacheError", "TableWarning"]
 
 
 class InputError(ValueError):
@@ -19,3 +19,7 @@ class DeviceError(InputError):
 
 class CacheError(RuntimeError):
     """A cache file could not be read or written (not the user's fault: it is rebuilt)."""
+
+
+class TableWarning(UserWarning):
+    """A k_em table is valid but may mislead: its peak or the rest position is at (or near) its edge."""

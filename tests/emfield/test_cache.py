@@ -77,7 +77,7 @@ def test_invalidation_new_geometry_method_grid_schema(tmp_path, monkeypatch):
     monkeypatch.setattr(cache, "SCHEMA_VERSION", 99)
     new = get_table(dev, cache_dir=tmp_path, **ARGS)
     assert new.path != base.path and new.meta["schema_version"] == 99
-    with pytest.raises(InputError, match="schema_version 1, expected 99"):
+    with pytest.raises(InputError, match=f"schema_version {base.meta['schema_version']}, expected 99"):
         read_table_file(base.path)
 
 

@@ -44,8 +44,14 @@ def test_interpolation_between_nodes_matches_direct_computation(table):
 def test_summary_and_peak(table):
     rest = paper_prototype().mechanics.rest_offset_m
     summ = table.summary(rest)
-    assert summ["peak_s_m"] > 0  # of the two symmetric peaks, the one near the rest offset
-    assert abs(summ["peak_s_m"] - rest) < 0.05e-3
+    # Two symmetric peaks (k_em is odd): peak_s_m is the lowest-s one whatever the rest offset,
+    # so that build, show and KemTable.peak() give one answer; peak(near_m) picks the rest side.
+    assert summ["peak_s_m"] == table.peak()[0] == table.meta["peak_s_m"] < 0
+    assert summ["peak_s_all_m"] == pytest.approx([summ["peak_s_m"], -summ["peak_s_m"]], abs=1e-15)
+    assert summ["peak_kem_all_N_per_A"][0] == pytest.approx(-summ["peak_kem_all_N_per_A"][1], rel=1e-9)
+    s_near, k_near = table.peak(near_m=rest)
+    assert abs(s_near - rest) < 0.05e-3 and k_near == summ["peak_kem_all_N_per_A"][1]
+    assert summ["warnings"] == []
     assert summ["peak_abs_kem_N_per_A"] == pytest.approx(np.abs(table.kem_N_per_A).max())
     assert abs(summ["kem_at_rest_N_per_A"]) > 0.99 * summ["peak_abs_kem_N_per_A"]
     assert 0.10 < table.meta["sliding_vs_per_turn_at_peak"] < 0.20

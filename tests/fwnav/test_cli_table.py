@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from emfield.table import SCHEMA_VERSION
 from fwnav.cli import main
 
 SMALL = ["--points", "201", "--quadrature", "2"]
@@ -45,7 +46,7 @@ def test_show_list_clear(tmp_path, capsys):
     capsys.readouterr()
     assert main(["table", "show", str(path)]) == 0
     out = capsys.readouterr().out
-    assert "schema_version: 1" in out and "geometry_json" in out
+    assert f"schema_version: {SCHEMA_VERSION}" in out and "geometry_json" in out
     assert main(["table", "list", "--cache-dir", str(tmp_path)]) == 0
     assert path.name in capsys.readouterr().out
     assert main(["table", "clear", "--cache-dir", str(tmp_path)]) == 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -19,8 +20,8 @@ from emfield import (
     resolve_cache_dir,
 )
 from emfield.coupling import METHODS, SLIDING_RADII
-from emfield.errors import InputError
-from emfield.table import DEFAULT_POINTS, DEFAULT_QUADRATURE, DEFAULT_Z_RANGE_M
+from emfield.errors import InputError, TableWarning
+from emfield.table import DEFAULT_QUADRATURE, MAX_BUILD_S
 from fwnav.commands._common import add_device_argument, finish_parser, one_line_errors
 
 __all__ = ["register", "run", "build_report"]
@@ -42,9 +43,12 @@ def register(sub) -> None:
                    help="R of the sliding average (paper: inner)")
     b.add_argument("--quadrature", type=int, default=DEFAULT_QUADRATURE,
                    help="wire cross-section quadrature order (1 = filament; default %(default)s)")
-    b.add_argument("--z-range", type=float, nargs=2, metavar=("ZMIN", "ZMAX"), default=DEFAULT_Z_RANGE_M,
-                   help="range of s in metres (default %(default)s)")
-    b.add_argument("--points", type=int, default=DEFAULT_POINTS, help="grid points (default %(default)s)")
+    b.add_argument("--z-range", type=float, nargs=2, metavar=("ZMIN", "ZMAX"), default=None,
+                   help="range of s in metres (default: ±(magnet height + coil height + 2 coil outer radii))")
+    b.add_argument("--points", type=int, default=None,
+                   help="grid points (default: a step of at most 3 µm over the range)")
+    b.add_argument("--allow-long", action="store_true",
+                   help=f"build even when the estimate exceeds {MAX_BUILD_S:g} s")
     b.add_argument("--plot", metavar="FILE.png", help="write a k_em(s) figure")
     b.add_argument("--json", metavar="FILE", help="write the printed numbers and the path as JSON")
     b.add_argument("--cache-dir", metavar="DIR", help="cache directory (default: $FWNAV_CACHE, <repo>/cache)")
@@ -86,7 +90,9 @@ def _print_report(rep: dict[str, Any]) -> None:
     print(f"table:     {rep.get('path')}")
     print(f"method:    {rep['method']} (quadrature {rep.get('quadrature')}), {rep['points']} points, "
           f"s = {rep['z_min_m'] * 1e3:g} .. {rep['z_max_m'] * 1e3:g} mm")
-    print(f"peak |k_em| = {rep['peak_abs_kem_N_per_A'] * 1e3:.6g} mN/A at s = {rep['peak_s_m'] * 1e3:.4g} mm")
+    where = " and ".join(f"s = {s * 1e3:+.4g} mm (k_em {k * 1e3:+.6g} mN/A)"
+                         for s, k in zip(rep["peak_s_all_m"], rep["peak_kem_all_N_per_A"]))
+    print(f"peak |k_em| = {rep['peak_abs_kem_N_per_A'] * 1e3:.6g} mN/A at {where}")
     if "kem_at_rest_N_per_A" in rep:
         print(f"k_em at rest (s = {rep['rest_offset_m'] * 1e3:.4g} mm) = {rep['kem_at_rest_N_per_A'] * 1e3:.6g} mN/A, "
               f"dk_em/ds = {rep['dkem_dz_at_rest_N_per_A_m']:.4g} N/(A m)")
@@ -98,6 +104,8 @@ def _print_report(rep: dict[str, Any]) -> None:
            if rep.get(k) is not None]
     if dev:
         print("paper's sliding average (R = inner) vs per_turn: " + ", ".join(dev))
+    for note in rep.get("warnings", ()):
+        print(f"warning: {note}")
 
 
 def _write_json(path: str, data: dict[str, Any]) -> None:
@@ -136,8 +144,12 @@ def run(args) -> int:
     action = args.table_command
     if action == "build":
         device = load_device(args.device).require("magnet", "coil")
-        table = get_table(device, method=args.method, quadrature=args.quadrature, z_range_m=tuple(args.z_range),
-                          points=args.points, cache_dir=args.cache_dir, sliding_radius=args.sliding_radius)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", TableWarning)  # printed once below, with the report
+            table = get_table(device, method=args.method, quadrature=args.quadrature,
+                              z_range_m=None if args.z_range is None else tuple(args.z_range),
+                              points=args.points, cache_dir=args.cache_dir, sliding_radius=args.sliding_radius,
+                              allow_long=args.allow_long)
         rep = build_report(table, device)
         _print_report(rep)
         if args.plot:
