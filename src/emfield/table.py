@@ -74,6 +74,9 @@ _PEAK_TIE_RTOL = 1e-9
 _EDGE_TOL_STEPS = 1e-6
 # A rest offset closer than this fraction of the range to an edge leaves little room for motion.
 REST_ROOM_FRACTION = 0.1
+# Below this fraction of the peak, k_em at rest means a drive that barely couples (k_em(0) = 0 for a
+# centred magnet; a mm slip in a height puts the magnet faces far from the winding).
+WEAK_REST_FRACTION = 0.1
 
 
 @dataclass(frozen=True)
@@ -380,6 +383,11 @@ class KemTable:
             else:
                 out["kem_at_rest_N_per_A"] = float(self.kem_at(rest))
                 out["dkem_dz_at_rest_N_per_A_m"] = float(self.slope_at(rest))
+                ratio = abs(out["kem_at_rest_N_per_A"]) / abs(k_pk) if k_pk != 0.0 else 0.0
+                if ratio < WEAK_REST_FRACTION:
+                    notes.append(f"|k_em| at the rest offset s = {rest * 1e3:.4g} mm is only {ratio * 100:.3g} % of its "
+                                 f"peak (at |s| = {abs(s_pk) * 1e3:.4g} mm): the drive barely couples there; check "
+                                 "[mechanics] rest_offset_m and the [magnet]/[coil] sizes (a unit slip?)")
                 room = min(rest - self.z0_m, float(self.z_m[-1]) - rest)
                 if room < REST_ROOM_FRACTION * (float(self.z_m[-1]) - self.z0_m):
                     notes.append(f"the rest offset s = {rest * 1e3:.4g} mm is {room * 1e3:.3g} mm from the edge of "

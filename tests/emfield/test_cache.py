@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import errno
+import hashlib
 import logging
 import multiprocessing as mp
 import os
+import shutil
+import stat
+import subprocess
 import time
 from pathlib import Path
 
@@ -116,14 +121,27 @@ def _damage_empty(p: Path):
     p.write_bytes(b"")
 
 
+def _damage_scaled(p: Path):
+    """Structurally valid, every check but the checksum passes: k_em and its slope x10."""
+    with h5py.File(p, "r+") as f:
+        f["kem_N_per_A"][...] = 10.0 * f["kem_N_per_A"][()]
+        f["dkem_dz_N_per_A_m"][...] = 10.0 * f["dkem_dz_N_per_A_m"][()]
+
+
+def _damage_no_checksum(p: Path):
+    with h5py.File(p, "r+") as f:
+        del f.attrs["arrays_sha256"]
+
+
 @pytest.mark.parametrize("damage", [_damage_truncate, _damage_garbage, _damage_foreign, _damage_nan, _damage_shape,
-                                    _damage_identity, _damage_empty])
-def test_corrupted_file_is_reported_and_rebuilt(tmp_path, caplog, damage):
+                                    _damage_identity, _damage_empty, _damage_scaled, _damage_no_checksum])
+def test_corrupted_file_is_reported_once_and_rebuilt(tmp_path, caplog, damage):
     good = get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
     damage(good.path)
     with caplog.at_level(logging.WARNING, logger="emfield.cache"):
         again = get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
-    assert any("invalid" in r.getMessage() and "rebuilt" in r.getMessage() for r in caplog.records)
+    invalid = [r for r in caplog.records if "invalid" in r.getMessage() and "rebuilt" in r.getMessage()]
+    assert len(invalid) == 1  # once, not once before and once under the lock
     assert again.path == good.path
     np.testing.assert_array_equal(again.kem_N_per_A, good.kem_N_per_A)
     reread = read_table_file(good.path)  # the file on disk is valid again
@@ -212,3 +230,106 @@ def test_list_and_clear(tmp_path):
     assert [e.valid for e in entries].count(True) == 2 and [e.valid for e in entries].count(False) == 1
     assert cache.clear_tables(tmp_path) == 3
     assert not [n for n in os.listdir(tmp_path) if n.startswith("kem_")]
+
+
+def test_checksum_is_of_the_arrays_and_detects_a_single_changed_value(tmp_path):
+    tab = get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
+    with h5py.File(tab.path, "r") as f:
+        stored = f.attrs["arrays_sha256"]
+    h = hashlib.sha256()  # the documented recipe, written out independently
+    for name in ("z_m", "kem_N_per_A", "dkem_dz_N_per_A_m", "flux_Wb"):
+        a = np.ascontiguousarray(getattr(tab, name), "<f8")
+        h.update(a.size.to_bytes(8, "little") + a.tobytes())
+    assert stored == h.hexdigest()
+    with h5py.File(tab.path, "r+") as f:
+        f["flux_Wb"][3] = np.nextafter(f["flux_Wb"][3], np.inf)
+    with pytest.raises(InputError, match="checksum"):
+        read_table_file(tab.path)
+
+
+def _enospc(*a, **k):
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def test_disk_full_warns_keeps_the_table_in_memory_and_leaves_nothing(tmp_path, monkeypatch, caplog):
+    monkeypatch.setattr(cache.os, "write", _enospc)
+    with caplog.at_level(logging.WARNING, logger="emfield.cache"):
+        tab = get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
+    assert tab.path is None and np.all(np.isfinite(tab.kem_N_per_A)) and tab.points == POINTS
+    assert any("No space left on device" in r.getMessage() and "from memory" in r.getMessage()
+               for r in caplog.records)
+    assert not [n for n in _files(tmp_path) if n.endswith((".h5", ".tmp"))]
+    monkeypatch.undo()
+    stored = get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)  # space again: stored, same numbers
+    np.testing.assert_array_equal(stored.kem_N_per_A, tab.kem_N_per_A)
+
+
+@pytest.fixture
+def full_tmpfs(tmp_path):
+    """A 1 MiB tmpfs filled to the last byte (needs root; skipped otherwise)."""
+    mnt = tmp_path / "full"
+    mnt.mkdir()
+    if shutil.which("mount") is None or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)],
+                                                         capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    try:
+        with open(mnt / "fill", "wb") as fh:
+            try:
+                while True:
+                    fh.write(b"\0" * 65536)
+                    fh.flush()
+            except OSError:
+                pass
+        yield mnt
+    finally:
+        subprocess.run(["umount", str(mnt)], check=False)
+
+
+@pytest.mark.slow
+def test_real_full_disk_in_a_child_process(full_tmpfs):
+    """The whole CLI on a really full file system: the table is printed, one warning, exit 0."""
+    env = {**os.environ, "FWNAV_CACHE": str(full_tmpfs)}
+    proc = subprocess.run([os.sys.executable, "-m", "fwnav.cli", "table", "build", "--quadrature", "1",
+                           "--points", "401"], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "k_em at rest" in proc.stdout and "in memory only" in proc.stdout
+    assert "No space left on device" in proc.stderr and "Traceback" not in proc.stderr
+    assert not [p for p in full_tmpfs.iterdir() if p.name.endswith((".h5", ".tmp"))]
+
+
+def test_cache_files_are_shareable_0644(tmp_path):
+    old = os.umask(0o022)
+    try:
+        tab = get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(tab.path.stat().st_mode) == 0o644
+
+
+def test_orphan_temporaries_are_removed_unless_their_writer_is_alive(tmp_path):
+    spec = table_spec(paper_prototype(), **ARGS)
+    mine = tmp_path / f"kem_{spec.identity}.h5.dead01.tmp"      # a killed writer of this table
+    other = tmp_path / "kem_0123456789abcdef0123.h5.dead02.tmp"  # of another table, lock free
+    busy = tmp_path / "kem_fedcba9876543210fedc.h5.live03.tmp"   # of a table whose writer is alive
+    for p in (mine, other, busy):
+        p.write_bytes(b"partial")
+    get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
+    assert not mine.exists() and other.exists()
+    from filelock import FileLock
+
+    with FileLock(str(tmp_path / "kem_fedcba9876543210fedc.h5.lock")):
+        cache.list_tables(tmp_path)
+        assert not other.exists() and busy.exists()
+    cache.list_tables(tmp_path)
+    assert not busy.exists()
+
+
+def test_clear_on_a_read_only_cache_is_one_clear_error(tmp_path, monkeypatch):
+    get_table(paper_prototype(), cache_dir=tmp_path, **ARGS)
+
+    def refuse(self, missing_ok=False):
+        raise PermissionError(errno.EROFS, os.strerror(errno.EROFS), str(self))
+
+    monkeypatch.setattr(Path, "unlink", refuse)
+    with pytest.raises(InputError, match=r"cache directory .*: cannot remove kem_.*Read-only file system"):
+        cache.clear_tables(tmp_path)

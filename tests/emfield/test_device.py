@@ -114,6 +114,14 @@ def test_syntax_error_names_line(tmp_path):
         ("inner_radius_m = 1.0e-3", "inner_radius_m = 0.5e-3", r"\[coil\] inner_radius_m: expected larger than the magnet radius"),
         ("layers = 1", "layers = 3", r"\[coil\] layers: expected a divisor of turns = 8"),
         ("height_m = 0.5e-3\n", "", r"\[magnet\] height_m: missing required key"),
+        # Cross-checks: a wire bigger than the bore, a winding metres tall; wire sizes are µm.
+        ("wire_radius_m = 60e-6", "wire_radius_m = 0.04",
+         r"\[coil\] wire_radius_m: expected a wire radius smaller than the bore .*did you mean 0\.04e-3, 40 µm\?"),
+        ("wire_radius_m = 60e-6", "wire_radius_m = 0.06", r"\[coil\] wire_radius_m: .*smaller than the bore"),
+        ("wire_radius_m = 60e-6", "wire_radius_m = 40",
+         r"\[coil\] wire_radius_m: .*micrometres written as metres \(did you mean 40e-6, 40 µm\?\)"),
+        ("turns = 8", "turns = 100000000000000000000", r"\[coil\] turns: the winding's height .* exceeds 0\.1 m"),
+        ("turns = 8", "turns = 1000000", r"\[coil\] turns: the winding's height .*= 120 m exceeds"),
     ],
 )
 def test_bad_input_one_clear_message(tmp_path, old, new, pattern):
@@ -150,3 +158,11 @@ def test_geometry_json_is_canonical_and_field_only():
     assert a.geometry_json() == b.geometry_json()  # resistance and mechanics do not change the field
     c = Device(magnet=a.magnet, coil=Coil(1.0e-3, 60e-6, 8, 2))
     assert c.geometry_json() != a.geometry_json()
+
+
+def test_utf8_bom_is_accepted(tmp_path):
+    p = tmp_path / "bom.toml"
+    p.write_bytes(b"\xef\xbb\xbf" + GOOD.encode("utf-8"))
+    d = load_device(p)
+    ref = load_device(_write(tmp_path, GOOD, "plain.toml"))
+    assert (d.magnet, d.coil, d.mechanics) == (ref.magnet, ref.coil, ref.mechanics)

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import errno
 import json
+import os
+from pathlib import Path
 
 import pytest
 
@@ -60,6 +63,8 @@ def test_show_list_clear(tmp_path, capsys):
         (["table", "build", "missing.toml"], "no such device file"),
         (["table", "build", "--quadrature", "0"], "quadrature"),
         (["table", "build", "--z-range", "1e-3", "-1e-3"], "ZMIN < ZMAX"),
+        (["table", "build", "--points", "3"], "points"),
+        (["table", "build", "--points", "40"], "use at least"),
         (["table", "show", "nothing.h5"], "no such table file"),
     ],
 )
@@ -75,3 +80,57 @@ def test_show_rejects_foreign_file(tmp_path, capsys):
     bad.write_bytes(b"garbage")
     assert main(["table", "show", str(bad)]) == 2
     assert "not a valid fwnav k_em table" in capsys.readouterr().err
+
+
+def _peak_line(text: str) -> str:
+    return next(line for line in text.splitlines() if line.startswith("peak |k_em|"))
+
+
+def test_build_and_show_give_one_peak_answer(tmp_path, capsys):
+    """The same peak (both symmetric locations, with the sign of k_em at each) from build, show and the API."""
+    assert main(["table", "build", "--cache-dir", str(tmp_path), *SMALL, "--json", str(tmp_path / "b.json")]) == 0
+    built = capsys.readouterr().out
+    path = next(tmp_path.glob("kem_*.h5"))
+    assert main(["table", "show", str(path), "--json", str(tmp_path / "s.json")]) == 0
+    shown = capsys.readouterr().out
+    assert _peak_line(built) == _peak_line(shown)
+    b, s = (json.loads((tmp_path / n).read_text()) for n in ("b.json", "s.json"))
+    from emfield import read_table_file
+
+    s_pk, k_pk = read_table_file(path).peak()
+    assert b["peak_s_m"] == s["peak_s_m"] == s_pk and b["peak_kem_N_per_A"] == s["peak_kem_N_per_A"] == k_pk
+    lo, hi = b["peak_s_all_m"]
+    assert f"s = {lo * 1e3:+.4g} mm" in _peak_line(built) and f"s = {hi * 1e3:+.4g} mm" in _peak_line(built)
+
+
+def test_z_range_without_the_rest_offset_gives_no_k_em_at_rest(tmp_path, capsys):
+    rc = main(["table", "build", "--cache-dir", str(tmp_path), "--quadrature", "1", "--z-range", "-2e-4", "2e-4"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "k_em at rest (s =" not in out and "mN/A, dk_em/ds" not in out
+    assert "warning: the rest offset s = 0.55 mm lies outside the table" in out
+    assert out.count("warning: |k_em| is largest at the edge") == 1
+
+
+def test_clear_on_a_read_only_cache_exits_2(tmp_path, capsys, monkeypatch):
+    assert main(["table", "build", "--cache-dir", str(tmp_path), *SMALL]) == 0
+    capsys.readouterr()
+
+    def refuse(self, missing_ok=False):
+        raise PermissionError(errno.EROFS, os.strerror(errno.EROFS), str(self))
+
+    monkeypatch.setattr(Path, "unlink", refuse)
+    assert main(["table", "clear", "--cache-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "cannot remove" in err and "Read-only file system" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_absurd_coil_is_refused_with_an_estimate(tmp_path, capsys):
+    dev = tmp_path / "big.toml"
+    dev.write_text("[magnet]\ndiameter_m = 1.5e-3\nheight_m = 0.5e-3\npolarization_T = 1.4\n"
+                   "[coil]\ninner_radius_m = 1.0e-3\nwire_radius_m = 5e-6\nturns = 100000\nlayers = 100\n")
+    assert main(["table", "build", str(dev), "--cache-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "would take long" in err and "--allow-long" in err and "field evaluations" in err
+    assert not list(tmp_path.glob("kem_*"))

@@ -87,7 +87,7 @@ def build_report(table: KemTable, device) -> dict[str, Any]:
 
 
 def _print_report(rep: dict[str, Any]) -> None:
-    print(f"table:     {rep.get('path')}")
+    print(f"table:     {rep.get('path') or '(in memory only: not stored in the cache)'}")
     print(f"method:    {rep['method']} (quadrature {rep.get('quadrature')}), {rep['points']} points, "
           f"s = {rep['z_min_m'] * 1e3:g} .. {rep['z_max_m'] * 1e3:g} mm")
     where = " and ".join(f"s = {s * 1e3:+.4g} mm (k_em {k * 1e3:+.6g} mN/A)"
