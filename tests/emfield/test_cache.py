@@ -266,20 +266,14 @@ def test_disk_full_warns_keeps_the_table_in_memory_and_leaves_nothing(tmp_path, 
 
 @pytest.fixture
 def full_tmpfs(tmp_path):
-    """A 1 MiB tmpfs filled to the last byte (needs root; skipped otherwise)."""
+    """A 1 MiB tmpfs with 24 KiB left: a table file starts to be written, then ENOSPC (needs root)."""
     mnt = tmp_path / "full"
     mnt.mkdir()
     if shutil.which("mount") is None or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)],
                                                          capture_output=True).returncode != 0:
         pytest.skip("cannot mount a tmpfs here (needs root)")
     try:
-        with open(mnt / "fill", "wb") as fh:
-            try:
-                while True:
-                    fh.write(b"\0" * 65536)
-                    fh.flush()
-            except OSError:
-                pass
+        (mnt / "fill").write_bytes(b"\0" * (1000 * 1024))
         yield mnt
     finally:
         subprocess.run(["umount", str(mnt)], check=False)
@@ -289,8 +283,8 @@ def full_tmpfs(tmp_path):
 def test_real_full_disk_in_a_child_process(full_tmpfs):
     """The whole CLI on a really full file system: the table is printed, one warning, exit 0."""
     env = {**os.environ, "FWNAV_CACHE": str(full_tmpfs)}
-    proc = subprocess.run([os.sys.executable, "-m", "fwnav.cli", "table", "build", "--quadrature", "1",
-                           "--points", "401"], capture_output=True, text=True, env=env, timeout=300)
+    proc = subprocess.run([os.sys.executable, "-m", "fwnav.cli", "table", "build", "--quadrature", "1"],
+                          capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "k_em at rest" in proc.stdout and "in memory only" in proc.stdout
     assert "No space left on device" in proc.stderr and "Traceback" not in proc.stderr
