@@ -29,6 +29,7 @@ import numpy as np
 from scipy.special import ellipe, ellipk
 
 from emfield.errors import InputError
+from emfield.geometry import turn_centres
 
 __all__ = [
     "MU0_H_PER_M",
@@ -47,12 +48,8 @@ _EXTERNAL_INDUCTANCE_TERM = 2.0
 
 def turn_positions_m(coil) -> tuple[np.ndarray, np.ndarray]:
     """Radii and heights (relative to the coil centre) of every turn centre, m."""
-    npl = coil.turns_per_layer
-    pitch = coil.pitch_m
-    z_layer = (np.arange(npl) - 0.5 * (npl - 1)) * pitch
-    r = np.repeat(coil.first_turn_radius_m + pitch * np.arange(coil.layers), npl)
-    z = np.tile(z_layer, coil.layers)
-    return r.astype(float), z.astype(float)
+    c = turn_centres(coil)
+    return c.r_m, c.z_m
 
 
 def loop_self_inductance_H(loop_radius_m: float, wire_radius_m: float) -> float:
@@ -86,14 +83,28 @@ def mutual_inductance_H(radius_a_m, radius_b_m, distance_m) -> np.ndarray:
 
 
 def coil_inductance_H(coil) -> float:
-    """Self inductance of the whole winding, H: sum of loop self terms and all mutual terms."""
-    r, z = turn_positions_m(coil)
+    """Self inductance of the whole winding, H: sum of loop self terms and all mutual terms.
+
+    Two turns' mutual term depends only on their two layer radii and their axial index distance d, so
+    the sum over all ordered pairs is ``sum_(layers a, b) sum_d (n - |d|) M(r_a, r_b, d pitch)``
+    (d != 0 when a == b): layers² x 2n elliptic evaluations instead of turns², exactly the same sum.
+    """
+    n = coil.turns_per_layer
+    r_layers = coil.first_turn_radius_m + coil.pitch_m * np.arange(coil.layers)
     a = coil.wire_radius_m
-    total = sum(loop_self_inductance_H(float(ri), a) for ri in r)
-    n = r.shape[0]
-    if n > 1:
-        i, j = np.triu_indices(n, k=1)
-        total += 2.0 * float(np.sum(mutual_inductance_H(r[i], r[j], z[i] - z[j])))
+    total = n * sum(loop_self_inductance_H(float(ri), a) for ri in r_layers)
+    d = np.arange(-(n - 1), n)
+    weight = (n - np.abs(d)).astype(float)
+    dist = d * coil.pitch_m
+    off_centre = d != 0
+    for i, ra in enumerate(r_layers):
+        for j in range(i, coil.layers):
+            rb = r_layers[j]
+            mask = off_centre if i == j else np.ones(d.size, dtype=bool)
+            if not mask.any():
+                continue
+            pair = float(np.dot(weight[mask], mutual_inductance_H(ra, rb, dist[mask])))
+            total += pair if i == j else 2.0 * pair  # (a, b) and (b, a)
     return float(total)
 
 

@@ -84,3 +84,22 @@ def test_report_omega_l_over_r_at_resonance():
     assert rep.omega_L_over_R == pytest.approx(2 * math.pi * f1 * rep.inductance_H / 0.075)
     assert rep.omega_L_over_R < 1e-2  # the paper may neglect L: omega L / R_b ~ 3e-3
     assert "omega*L" in rep.summary()
+
+
+@pytest.mark.parametrize("turns,layers", [(1, 1), (8, 1), (12, 3), (10, 5)])
+def test_coil_inductance_equals_the_all_pairs_sum(turns, layers):
+    """The layers x offsets sum is the plain sum over every ordered pair of turns (written out here)."""
+    coil = Coil(inner_radius_m=1e-3, wire_radius_m=40e-6, turns=turns, layers=layers, insulation_m=3e-6)
+    r, z = turn_positions_m(coil)
+    brute = sum(loop_self_inductance_H(float(x), coil.wire_radius_m) for x in r)
+    for i in range(r.size):
+        for j in range(r.size):
+            if i != j:
+                brute += float(mutual_inductance_H(r[i], r[j], z[i] - z[j]))
+    assert coil_inductance_H(coil) == pytest.approx(brute, rel=1e-12)
+
+
+def test_coil_inductance_of_many_turns_is_fast_enough_to_compute():
+    coil = Coil(inner_radius_m=1e-3, wire_radius_m=10e-6, turns=20_000, layers=10)  # 4e8 pairs, 4e4 terms
+    value = coil_inductance_H(coil)
+    assert math.isfinite(value) and value > 0
