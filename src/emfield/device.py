@@ -52,6 +52,10 @@ MAX_LENGTH_M = 0.1
 # No permanent magnet exceeds ~1.5 T; above this bound the number is not a polarization in tesla.
 MAX_POLARIZATION_T = 2.5
 PAPER_PROTOTYPE_RESOURCE = "paper_prototype.toml"
+# Mechanical resonators of this device class (and the MEMS ones of the measured data) lie far inside
+# this band; outside it mass and stiffness cannot both be in kg and N/m (and the step counts of a
+# simulation would overflow).
+NATURAL_FREQUENCY_RANGE_HZ = (1e-3, 1e8)
 # Wire and varnish are specified in µm: a slip is suggested in the unit that lands in this range.
 WIRE_RADIUS_PLAUSIBLE_M = (1e-6, 1e-3)
 _MICROMETRE_KEYS = ("wire_radius_m", "insulation_m")
@@ -292,6 +296,20 @@ class Mechanics:
 
     def __post_init__(self) -> None:
         _check_section("Mechanics(...)", "mechanics", self)
+        _check_natural_frequency("Mechanics(...)", self)
+
+
+def _check_natural_frequency(source: str, mech: Mechanics) -> None:
+    """Mass and stiffness together: a resonance outside NATURAL_FREQUENCY_RANGE_HZ is a slip, not a device."""
+    f = math.sqrt(mech.stiffness_N_per_m) / math.sqrt(mech.mass_kg) / (2.0 * math.pi)  # no overflow
+    lo, hi = NATURAL_FREQUENCY_RANGE_HZ
+    if not lo <= f <= hi:
+        raise _fail(
+            source, "mechanics", "mass_kg",
+            f"with stiffness_N_per_m = {mech.stiffness_N_per_m:g} the natural frequency sqrt(k/m)/(2 pi) is "
+            f"{f:.3g} Hz, outside {lo:g} .. {hi:g} Hz: expected a mass in kg and a stiffness in N/m "
+            f"(got mass_kg = {mech.mass_kg:g})",
+        )
 
 
 _SECTION_TYPES = {"magnet": Magnet, "coil": Coil, "mechanics": Mechanics}
