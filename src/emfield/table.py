@@ -11,7 +11,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import warnings
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -28,7 +27,7 @@ from emfield.coupling import (
     compute_coupling,
 )
 from emfield.device import MAX_LENGTH_M, Device
-from emfield.errors import InputError, TableWarning
+from emfield.errors import InputError
 from emfield.geometry import MAX_QUADRATURE_ORDER
 from emfield.interp import kem_interp_array, kem_interp_slope_array
 
@@ -394,13 +393,6 @@ class KemTable:
                                  "the table: a motion larger than that leaves it")
         out["warnings"] = notes
         return out
-
-    def warn(self, rest_offset_m: float | None = None) -> list[str]:
-        """Issue :meth:`summary`'s warnings as :class:`~emfield.errors.TableWarning`; returns them."""
-        notes = self.summary(rest_offset_m)["warnings"]
-        for note in notes:
-            warnings.warn(note, TableWarning, stacklevel=2)
-        return notes
 
 
 def _offsets(s_m) -> np.ndarray:

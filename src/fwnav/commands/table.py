@@ -46,7 +46,7 @@ def register(sub) -> None:
     b.add_argument("--z-range", type=float, nargs=2, metavar=("ZMIN", "ZMAX"), default=None,
                    help="range of s in metres (default: ±(magnet height + coil height + 2 coil outer radii))")
     b.add_argument("--points", type=int, default=None,
-                   help="grid points (default: a step of at most 3 µm over the range)")
+                   help="grid points (default: a step of at most 3 µm and 1/80 of the magnet-coil gap)")
     b.add_argument("--allow-long", action="store_true",
                    help=f"build even when the estimate exceeds {MAX_BUILD_S:g} s")
     b.add_argument("--plot", metavar="FILE.png", help="write a k_em(s) figure")
