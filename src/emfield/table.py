@@ -3,7 +3,12 @@
 A table holds k_em, dk_em/ds and Phi on a uniform grid of the table coordinate s (magnet centre
 minus coil centre, m) plus metadata (canonical geometry, method, grid, versions, creation time).
 ``kem_at``/``slope_at`` wrap the O(1) numba kernels of :mod:`emfield.interp`, which the resonator
-calls directly on ``(z0_m, dz_m, kem_N_per_A, dkem_dz_N_per_A_m)``.
+calls directly on ``(z0_m, dz_m, kem_N_per_A, dkem_dz_N_per_A_m)``; unlike the kernels they raise
+outside the grid unless ``clamp=True``.
+
+The default grid is sized from the geometry (:func:`default_z_range_m`, :func:`default_points`);
+:func:`table_spec` refuses grids too coarse for the geometry and builds whose estimated cost
+(:func:`estimate_work`) is out of proportion, before any field is computed.
 """
 
 from __future__ import annotations
