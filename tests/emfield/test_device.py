@@ -166,3 +166,16 @@ def test_utf8_bom_is_accepted(tmp_path):
     d = load_device(p)
     ref = load_device(_write(tmp_path, GOOD, "plain.toml"))
     assert (d.magnet, d.coil, d.mechanics) == (ref.magnet, ref.coil, ref.mechanics)
+
+
+@pytest.mark.parametrize("key,value", [("mass_kg", "1e300"), ("mass_kg", "1e-300"), ("stiffness_N_per_m", "1e300"),
+                                       ("stiffness_N_per_m", "1e-300")])
+def test_extreme_mechanics_is_one_clear_error_not_an_overflow(tmp_path, key, value):
+    line = next(x for x in GOOD.splitlines() if x.startswith(key))
+    with pytest.raises(DeviceError, match=r"\[mechanics\] mass_kg: .*natural frequency .* outside 0\.001 \.\. 1e\+08 Hz"):
+        load_device(_write(tmp_path, _replace(line, f"{key} = {value}")))
+
+
+def test_prototype_natural_frequency_is_inside_the_plausible_band():
+    m = paper_prototype().mechanics
+    assert 1e-3 < math.sqrt(m.stiffness_N_per_m / m.mass_kg) / (2 * math.pi) < 1e8
