@@ -28,6 +28,7 @@ Independent sweeps (levels × directions) run in parallel on all cores (numba ``
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -84,7 +85,7 @@ class SweepResult:
         Half peak-to-peak displacement (m), mean displacement (m), fundamental phase vs drive (rad).
     harmonic_amplitude_m, harmonic_phase_rad : ndarray (na, nd, nf, H)
         Harmonics 1..H of z: z_h = A_h sin(h ω t + φ_h).
-    power_W : dict of str -> ndarray (na, nd, nf)
+    power_W : mapping of str -> ndarray (na, nd, nf)
         Cycle means: 'source' <U i>, 'joule' <R_b i²>, 'mgy' <k_em ż i>, 'damping' <R_eq ż²>,
         'quadratic_damping' <c2|ż|³>, 'friction' <Fc tanh(ż/v_s) ż>, W.
     cycles : ndarray of int (na, nd, nf)
@@ -117,7 +118,7 @@ class SweepResult:
     phase_rad: np.ndarray
     harmonic_amplitude_m: np.ndarray
     harmonic_phase_rad: np.ndarray
-    power_W: dict
+    power_W: Mapping
     cycles: np.ndarray
     converged: np.ndarray
     error_estimate: np.ndarray
@@ -404,6 +405,33 @@ def _sweep_time(model: Model, f: np.ndarray, levels: np.ndarray, direction: str,
 
 
 HB_POWER_SAMPLES = 64  # time samples per period for the cycle-mean powers of an HB solution
+POWER_NAMES = ("source", "joule", "mgy", "damping", "quadratic_damping", "friction")
+
+
+class _DeferredPowers(Mapping):
+    """The ``power_W`` mapping of a harmonic-balance sweep, evaluated on first access: a sweep
+    that only needs amplitudes (the CLI, the diagnosis) does not pay for the cycle means."""
+
+    def __init__(self, fill, shape):
+        self._fill = fill
+        self._shape = shape
+        self._values = None
+
+    def _get(self) -> dict:
+        if self._values is None:
+            self._values = {k: np.full(self._shape, np.nan) for k in POWER_NAMES}
+            self._fill(self._values)
+            self._fill = None
+        return self._values
+
+    def __getitem__(self, key):
+        return self._get()[key]
+
+    def __iter__(self):
+        return iter(POWER_NAMES)
+
+    def __len__(self):
+        return len(POWER_NAMES)
 
 
 def _hb_powers(model: Model, p, coeffs, omega, u_peak, theta, out, idx) -> None:
@@ -448,7 +476,7 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
     folds = np.zeros(shape, dtype=bool)
     n_harm = hb.REPORTED_HARMONICS
     h_amp, h_ph = np.full(shape + (n_harm,), np.nan), np.full(shape + (n_harm,), np.nan)
-    powers = {k: np.full(shape, np.nan) for k in ("source", "joule", "mgy", "damping", "quadratic_damping", "friction")}
+    pending = []  # (level, direction, coefficients, frequency indices, drive peak) for the deferred powers
     final = np.zeros((na, nd, 2))
     p = model.pack()
     theta = 2.0 * np.pi * np.arange(HB_POWER_SAMPLES) / HB_POWER_SAMPLES
@@ -481,8 +509,7 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
             h_amp[a, d, idx] = res.harmonic_amplitude_m[sel]
             h_ph[a, d, idx] = res.harmonic_phase_rad[sel]
             if sel.size:
-                _hb_powers(model, p, res.coefficients_m[sel], 2.0 * np.pi * f[idx], u_peak, theta,
-                           {k: v[a, d] for k, v in powers.items()}, idx)
+                pending.append((a, d, res.coefficients_m[sel], idx, u_peak))
             if sel.size:
                 c = res.coefficients_m[sel[-1]]
                 w = 2.0 * np.pi * fj[-1]
@@ -492,11 +519,15 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
                 final[a, d, 1] = np.sum(hs * w * (c[2::2] * np.cos(hs * t0) - c[1::2] * np.sin(hs * t0)))
             if sel.size < nf:
                 status = "not_converged"
+    def fill(out: dict) -> None:
+        for a, d, coeffs, idx, u_peak in pending:
+            _hb_powers(model, p, coeffs, 2.0 * np.pi * f[idx], u_peak, theta, {k: v[a, d] for k, v in out.items()}, idx)
+
     message = (f"harmonic-balance sweep: {na} level(s) x {nd} direction(s) x {nf} frequencies"
                + ("; " + "; ".join(messages) if messages else ""))
     return SweepResult(
         frequency_Hz=f, current_rms_A=levels, directions=dirs, amplitude_m=amp, offset_m=off, phase_rad=ph,
-        harmonic_amplitude_m=h_amp, harmonic_phase_rad=h_ph, power_W=powers,
+        harmonic_amplitude_m=h_amp, harmonic_phase_rad=h_ph, power_W=_DeferredPowers(fill, shape),
         cycles=np.zeros(shape, dtype=int), converged=solved, error_estimate=np.where(solved, 0.0, np.nan),
         final_state=final, fold_passed=folds,
         method="hb", status=status, message=message, model=model,
