@@ -4,6 +4,7 @@ bundled example, the report, and the pieces (features, held-out approximation) a
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from importlib import resources
@@ -76,7 +77,7 @@ def test_gain_per_level_grows_with_amplitude(example_run):
 def test_report_page_links_existing_pngs(example_run):
     _, out = example_run
     page = (out / "report" / "index.html").read_text()
-    links = [s.split("'")[0] for s in page.split("src='")[1:]]
+    links = re.findall(r"""src=["']([^"']+)["']""", page)
     assert {f"figures/{n}.png" for n in ("levels", "residuals", "features", "ringdown")} <= set(links)
     for name in links:
         data = (out / "report" / name).read_bytes()
