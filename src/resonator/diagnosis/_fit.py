@@ -23,8 +23,8 @@ __all__: list[str] = []
 
 ROBUST_SCALE = 3.0
 HELDOUT_CAP = 10.0          # noise units: largest contribution of one held-out point (see robust_score)
-FULL_MAX_NFEV = 25          # per free parameter (+1), finite-difference Jacobian evaluations
-HELDOUT_MAX_NFEV = 12
+FULL_MAX_NFEV = 10          # per free parameter (+1); the describing-function start is close already
+HELDOUT_MAX_NFEV = 6
 DIFF_STEP = 1e-4
 # χ² needs ~0.1 absolute on a few hundred residuals: 1e-5 relative is ample
 FTOL = 1e-5
@@ -142,7 +142,8 @@ def fit(space: Space, prob: Problem, theta0: np.ndarray, exclude_group: int | No
         return normalized(raw, prob, exclude_group=exclude_group, only_level=only_level)
 
     n_free = x0.size
-    nfev = (max_nfev if max_nfev is not None else FULL_MAX_NFEV) * (n_free + 1)
+    # max_nfev = 0: evaluate the start only (with its Jacobian, for the held-out step)
+    nfev = max((max_nfev if max_nfev is not None else FULL_MAX_NFEV) * (n_free + 1), 1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", OptimizeWarning)
         res = least_squares(fun, x0, bounds=(lo, hi), method="trf", loss="soft_l1", f_scale=ROBUST_SCALE,

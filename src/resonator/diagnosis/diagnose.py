@@ -50,6 +50,7 @@ from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, fit
                                  robust_score)
 from resonator.diagnosis._model import (EFFECTS, RingDownBlock, Scales, Space, StaticBlock, SweepBlock)
 from resonator.diagnosis.measured import MeasuredSet
+from resonator.diagnosis import _describing as _DF
 
 __all__ = ["Diagnosis", "Candidate", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VERSION"]
 
@@ -71,9 +72,9 @@ NOISE_FLOOR = {"amp": 1e-5, "off": 1e-6, "rd": 1e-5, "ph": 1e-6, "st": 1e-12}
 MIN_LEVELS_FOR_LOLO = 3
 INTERLEAVED_FOLDS = 5
 RINGDOWN_MIN_EXTREMA = 6
-# The cubic fit is retried from the opposite sign unless it already fits to about the noise
-# (χ²/dof below this, in the start-value noise units).
-CUBIC_RETRY_CHI2 = 1.5
+# damping multiples of the start (the level-0 estimate can be far off when every level is non-linear)
+DF_DAMPING_STARTS = (0.3, 1.0, 3.0)
+DF_MAX_POINTS = 500            # describing-function start fits use at most this many points
 MAX_WORKERS = 2                # the candidate fits are few and heavy; more processes only add start-up
 # Measurement that separates two look-alike effects.
 _SEPARATORS = {
@@ -267,6 +268,57 @@ def _rough_rel_noise(values: list[np.ndarray]) -> float:
     return float(max(np.median(np.abs(dd)) / 0.6745 / math.sqrt(20.0), 1e-4))
 
 
+def _data_rel_noise(sweeps) -> float:
+    """Relative amplitude noise of the sweeps, model-free: the largest of the local-smoothness
+    estimate (third differences of log A), the up/down agreement where both sweeps of a level are
+    far from any jump, and the scatter of repeated frequencies within a sweep."""
+    est = [_rough_rel_noise([s.amplitude_m[s.valid] for s in sweeps])]
+    est += [v for v in (_updown_rel_noise(sweeps), _repeat_rel_noise(sweeps)) if v is not None]
+    return float(max(est))
+
+
+def _updown_rel_noise(sweeps) -> float | None:
+    """σ of log A from up and down sweeps of one level at shared frequencies where they agree to
+    within a factor 1.5 (hysteresis excluded): half the robust spread of their log ratio, √2 apart."""
+    d = []
+    by_level: dict[float, dict[str, Any]] = {}
+    for s in sweeps:
+        by_level.setdefault(s.drive, {})[s.direction] = s
+    for pair in by_level.values():
+        if "up" not in pair or "down" not in pair:
+            continue
+        u, w = pair["up"], pair["down"]
+        fu, au = u.frequency_Hz[u.valid], u.amplitude_m[u.valid]
+        fd, ad = w.frequency_Hz[w.valid], w.amplitude_m[w.valid]
+        common, iu, idn = np.intersect1d(np.round(fu, 9), np.round(fd, 9), return_indices=True)
+        if common.size < 8:
+            continue
+        r = np.log(au[iu] / ad[idn])
+        d.append(r[np.abs(r) < math.log(1.5)])
+    if not d or sum(x.size for x in d) < 8:
+        return None
+    dd = np.concatenate(d)
+    return float(max(1.4826 * np.median(np.abs(dd - np.median(dd))) / math.sqrt(2.0), 1e-5))
+
+
+def _repeat_rel_noise(sweeps) -> float | None:
+    """σ of log A from frequencies measured more than once within one sweep."""
+    d = []
+    for s in sweeps:
+        f, a = s.frequency_Hz[s.valid], s.amplitude_m[s.valid]
+        _, inv, cnt = np.unique(np.round(f, 9), return_inverse=True, return_counts=True)
+        rep = cnt[inv] > 1
+        if np.count_nonzero(rep) < 2:
+            continue
+        la = np.log(a[rep])
+        mean = np.bincount(inv[rep], la) / np.maximum(np.bincount(inv[rep]), 1)
+        d.append((la - mean[inv[rep]]) * np.sqrt(cnt[inv[rep]] / np.maximum(cnt[inv[rep]] - 1, 1)))
+    if not d or sum(x.size for x in d) < 6:
+        return None
+    dd = np.concatenate(d)
+    return float(max(1.4826 * np.median(np.abs(dd)), 1e-5))
+
+
 def _rough_abs_noise(values: list[np.ndarray]) -> float:
     d = [np.diff(v, 3) for v in values if v.size >= 5]
     if not d:
@@ -294,6 +346,9 @@ class _Setup:
     level_drives: list[float]
     effects: tuple[str, ...]
     gain_sign: float
+    data_noise: dict = field(default_factory=dict)
+    points: Any = None
+    rest_start: float = 0.0
 
 
 def _setup(data: MeasuredSet, device, table) -> _Setup:
@@ -341,9 +396,8 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
                              f"at least {RINGDOWN_MIN_EXTREMA} are needed")
         ringdowns.append(RingDownBlock(tt - tt[0], ee, r.path))
     statics = [StaticBlock(s.displacement_m[s.valid], s.force_N[s.valid], s.path) for s in data.statics]
-    # noise start values
-    # start values of the noise from the roughness of each measured sweep (before interleaving)
-    noise = {"amp": _rough_rel_noise([s.amplitude_m[s.valid] for s in sweeps]),
+    # the data's own noise, without a model: smoothness of each sweep, up/down agreement, repeats
+    noise = {"amp": _data_rel_noise(sweeps),
              "off": _rough_abs_noise([b.offset_m / b.amplitude_m for b in blocks if b.offset_m is not None]),
              "ph": _rough_abs_noise([b.phase_rad for b in blocks if b.phase_rad is not None]),
              "rd": _rough_rel_noise([np.abs(r.extrema_m) for r in ringdowns]) if ringdowns else INITIAL_REL_NOISE,
@@ -413,7 +467,11 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     # friction smoothing: well below the peak speed of the data (sign-like), never below 1e-3 of it
     template[K.P_VSMOOTH] = min(DEFAULT_COULOMB_SMOOTHING_M_PER_S, 1e-2 * w0 * amp_ref)
     fit_mass = bool(statics)
-    return _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign)
+    st = _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign,
+                data_noise=dict(noise), points=_DF.Points(blocks, DF_MAX_POINTS, noise["amp"]))
+    if tab is not None:
+        st.rest_start = _rest_start(st, device)
+    return st
 
 
 def _linear_start(w: np.ndarray, a: np.ndarray, U: float):
@@ -460,40 +518,76 @@ def _space(st: _Setup, effects: tuple[str, ...]) -> Space:
     return Space(effects, st.scales, st.template, st.fit_mass, st.table)
 
 
-def _theta_for(space: Space, base_theta: np.ndarray, prob: Problem, init: dict[str, float]) -> np.ndarray:
-    nb = 4 if space.fit_mass else 3
-    th = list(base_theta[:nb])
-    for e in space.effects:
-        th.append(init[e])
-    th += list(base_theta[-prob.n_nuisance():]) if prob.n_nuisance() else []
-    return np.asarray(th, float)
+def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[str, ...], np.ndarray]:
+    """θ (without nuisances) of the baseline and of every candidate set from describing-function fits.
+
+    The backbone gives k and κ = k_nl/k, the jump amplitude the damping (the drive per unit mass
+    over ω·A at each level's peak), a few damping multiples and both cubic and k2 signs are
+    tried; a pair starts from the better of its two singles."""
+    prob, sc = st.prob, st.scales
+    pts = st.points
+    noise = st.data_noise["amp"]
+    f0, kappa, peaks = _DF.backbone_start(prob.sweeps, len(st.level_labels))
+    w0 = 2 * math.pi * f0
+    base_space = _space(st, ())
+    out: dict[tuple[str, ...], np.ndarray] = {}
+    scores: dict[tuple[str, ...], float] = {}
+    best = None
+    for rf in DF_DAMPING_STARTS:
+        R = sc.damping_N_s_per_m * rf
+        g = float(np.median([R * 2 * math.pi * f * a / u for u, f, a in peaks if u > 0]))
+        th = np.array([math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m), math.log(rf),
+                       math.log(max(g, 1e-300) / abs(sc.gain))])
+        th, score = _DF.fit_implicit(base_space, pts, th, noise)
+        if best is None or score < best[1]:
+            best = (th, score)
+    out[()], scores[()] = best
+    theta_nl = {"cubic_stiffness": [kappa * sc.amp_ref_m ** 2] if abs(kappa * sc.amp_ref_m ** 2) > 1e-3
+                else [0.05, -0.05],
+                "quadratic_stiffness": [0.1, -0.1], "quadratic_damping": [0.1], "coulomb_friction": [0.05],
+                "coupling_variation": [st.rest_start]}
+    # the backbone's k is not the low-amplitude fit's k: restart k from f0 when the cubic is free
+    k_bb = math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m)
+    for size in (1, 2):
+        for eff in [(e,) for e in allowed] if size == 1 else (
+                list(itertools.combinations(allowed, 2)) if pairs else []):
+            sp = _space(st, eff)
+            if size == 1:
+                parent = out[()]
+                trials = []
+                for v in theta_nl[eff[0]]:
+                    th = np.concatenate([parent, [v]])
+                    if eff[0] == "cubic_stiffness":
+                        th[0] = k_bb
+                    trials.append(th)
+            else:
+                parent_eff = min(((e,) for e in eff), key=lambda e: scores[e])
+                other = next(e for e in eff if (e,) != parent_eff)
+                th = np.zeros(len(sp.names))
+                psp = _space(st, parent_eff)
+                for j, name in enumerate(psp.names):
+                    th[sp.index(name)] = out[parent_eff][j]
+                th[sp.index(other)] = out[(other,)][-1]
+                trials = [th]
+            best = None
+            for th in trials:
+                th, score = _DF.fit_implicit(sp, pts, th, noise)
+                if best is None or score < best[1]:
+                    best = (th, score)
+            out[eff], scores[eff] = best
+    return {e: (out[e], scores[e]) for e in out}
 
 
-def _effect_starts(st: _Setup, feats: list[dict], low_fit: Fit, space: Space) -> dict[str, float]:
-    """Starting θ of each effect: the cubic from the backbone against the lowest level's linear fit,
-    signs of k2 from the offsets/static curve, small values otherwise."""
-    init = {"cubic_stiffness": 0.02, "quadratic_stiffness": 0.1, "quadratic_damping": 0.05,
-            "coulomb_friction": 0.02, "coupling_variation": 0.0}
-    phys = space.physical(low_fit.theta[:len(space.names)])
-    f_low = math.sqrt(phys["stiffness_N_per_m"] / phys["mass_kg"]) / (2 * math.pi)
-    top = max(range(len(st.prob.sweeps)), key=lambda i: np.max(st.prob.sweeps[i].amplitude_m))
-    b = st.prob.sweeps[top]
-    f_pk, _, a_pk, _ = F.peak_of(b.frequency_Hz[b.valid], b.amplitude_m, st.prob.noise["amp"])
-    # backbone of a Duffing spring: f_pk/f0 ≈ sqrt(1 + (3/4)·k_nl·A²/k), and θ = k_nl·A_ref²/k
-    est = 4.0 / 3.0 * ((f_pk / f_low) ** 2 - 1.0) * (st.scales.amp_ref_m / max(a_pk, 1e-12)) ** 2
-    est = float(np.clip(est, -5.0, 5.0))
-    if abs(est) > 0.02:
-        init["cubic_stiffness"] = est
-    for f in feats:
-        if f["feature"] == "resonance_shift_largest_level" and abs(est) <= 0.02 and f["value"] < 0:
-            init["cubic_stiffness"] = -0.02
-        if f["feature"] in ("static_asymmetry_k2",) and f["value"] < 0:
-            init["quadratic_stiffness"] = -0.1
-        if f["feature"] == "dc_offset_per_amplitude_squared" and f["value"] > 0:
-            init["quadratic_stiffness"] = -0.1      # z0 = −k2 A²/(2k)
-    if st.table is not None:
-        init["coupling_variation"] = float(np.clip(0.0, *_space(st, ("coupling_variation",))._rest_bounds()))
-    return init
+def _screen(st: _Setup, starts: dict, sets: list) -> set:
+    """Sets whose start fit does not beat each parent's by the BIC penalty plus IC_MARGIN (start-fit
+    noise units): scored at their start only, without the costly branch-following refinement."""
+    n = max(st.points.amp.size, 2)
+    out = set()
+    for eff in sets:
+        parents = [()] if len(eff) == 1 else [(e,) for e in eff]
+        if any(starts[eff][1] > starts[p][1] - (math.log(n) + IC_MARGIN) for p in parents if p in starts):
+            out.add(eff)
+    return out
 
 
 def _rest_start(st: _Setup, device) -> float:
@@ -655,23 +749,24 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     allowed = st.effects if effects is None else tuple(e for e in effects if e in st.effects)
     n_levels = len(st.level_labels)
 
-    # 1. baseline
+    # 1. start values: describing-function fits (no jumps, no branches) from the backbone
     say("fitting the linear baseline")
     t0 = time.perf_counter()
     base_space = _space(st, ())
-    th0 = np.zeros(len(base_space.names) + prob.n_nuisance())
-    base_fit = fit(base_space, prob, th0)
-    # the lowest level is the least non-linear: its linear fit is the start of every extension
-    low_fit = fit(base_space, prob, base_fit.theta, only_level=0) if n_levels > 1 else base_fit
+    starts = _df_starts(st, allowed, pairs)
+    # robustness scale of the fits: the data noise, or the start's lack of fit where larger (a
+    # soft-L1 loss whose scale is far below every residual is an L1 fit that ignores the bulk)
+    best_start = min(starts, key=lambda e: starts[e][1])
+    r_start = st.points.residuals(_space(st, best_start).pack(starts[best_start][0]))
+    prob.noise["amp"] = float(max(st.data_noise["amp"], 1.4826 * np.median(np.abs(r_start))))
+    timings["start_values"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    nuis = np.zeros(prob.n_nuisance())
+    base_fit = fit(base_space, prob, np.concatenate([starts[()][0], nuis]))
     timings["baseline_fit"] = time.perf_counter() - t0
-
-    # features of the baseline (also give starting signs)
     feats = _features(st, base_space, base_fit)
-    init = _effect_starts(st, feats, low_fit, base_space)
-    if "coupling_variation" in allowed:
-        init["coupling_variation"] = _rest_start(st, device)
 
-    # 2. candidates: singles then pairs (warm starts)
+    # 2. candidates: singles then pairs, each from its own describing-function start
     say(f"fitting {len(allowed)} single effects" + (" and their pairs" if pairs else ""))
     t0 = time.perf_counter()
     sets: list[tuple[str, ...]] = [(e,) for e in allowed]
@@ -680,31 +775,19 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     fits: dict[tuple[str, ...], tuple[Space, Fit]] = {(): (base_space, base_fit)}
     cand_times: dict[str, float] = {}
     cand_evals: dict[str, int] = {}
-    jobs = []
-    for phase in (1, 2):        # pairs start from the singles' fits
-        for eff in (e for e in sets if len(e) == phase):
-            sp = _space(st, eff)
-            start = _theta_for(sp, low_fit.theta, prob, init)
-            if phase == 2:
-                # warm start from the better of the two singles' fits
-                bsp, bfit = min((fits[(e,)] for e in eff if (e,) in fits),
-                                key=lambda sf: robust_score(normalized(sf[1].raw, prob)))
-                for j, name in enumerate(bsp.names):
-                    start[sp.index(name)] = bfit.theta[j]
-                if prob.n_nuisance():
-                    start[-prob.n_nuisance():] = bfit.theta[-prob.n_nuisance():]
-            jobs.append((eff, sp, start))
-        for eff, sp, fitted, n_eval, secs, s_eval in _run_fits(prob, jobs):
-            fits[eff] = (sp, fitted)
-            cand_times["+".join(eff)] = secs
-            cand_evals["+".join(eff)] = n_eval
-            prob.evaluations += n_eval
-            prob.eval_seconds += s_eval
-        jobs = []
+    screened = _screen(st, starts, sets)
+    jobs = [(eff, _space(st, eff), np.concatenate([starts[eff][0], nuis]), eff not in screened) for eff in sets]
+    for eff, sp, fitted, n_eval, secs, s_eval in _run_fits(prob, jobs):
+        fits[eff] = (sp, fitted)
+        cand_times["+".join(eff)] = secs
+        cand_evals["+".join(eff)] = n_eval
+        prob.evaluations += n_eval
+        prob.eval_seconds += s_eval
     timings["candidate_fits"] = time.perf_counter() - t0
 
-    # 3. noise from the best model (per kind), then scores
-    noise = _reestimate_noise(prob, fits)
+    # 3. selection units: the data's own noise, raised to the lack of fit of the best candidate when
+    # no candidate reaches it (χ² margins in units the data cannot resolve would select anything)
+    noise = _selection_noise(prob, fits, st.data_noise)
 
     # 4. held-out
     say(f"cross-validating over {len(prob.groups)} held-out groups")
@@ -797,19 +880,12 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
                      ts_json, plot)
 
 
-def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, start: np.ndarray):
-    """One candidate fit (the cubic retried from the other sign unless it already fits to the noise)."""
+def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, start: np.ndarray, refine: bool = True):
+    """One candidate fit from its describing-function start (both cubic signs were tried there);
+    ``refine=False`` scores the start as it is (a set screened out by the start fits)."""
     tc = time.perf_counter()
     e0, s0 = prob.evaluations, prob.eval_seconds
-    fitted = fit(sp, prob, start)
-    x = normalized(fitted.raw, prob)
-    if eff == ("cubic_stiffness",) and robust_score(x) > CUBIC_RETRY_CHI2 * max(x.size - start.size, 1):
-        # the backbone sign can be masked by other effects: try the other sign too, keep the better
-        other = start.copy()
-        other[sp.index("cubic_stiffness")] *= -0.1
-        alt = fit(sp, prob, other)
-        if robust_score(normalized(alt.raw, prob)) < robust_score(x):
-            fitted = alt
+    fitted = fit(sp, prob, start, max_nfev=None if refine else 0)
     n_eval, s_eval = prob.evaluations - e0, prob.eval_seconds - s0
     # the caller adds the counts (workers cannot update the parent's counters)
     prob.evaluations, prob.eval_seconds = e0, s0
@@ -820,8 +896,7 @@ _POOL_PROBLEM: Problem | None = None
 
 
 def _pool_job(job):
-    eff, sp, start = job
-    return _fit_job(_POOL_PROBLEM, eff, sp, start)
+    return _fit_job(_POOL_PROBLEM, *job)
 
 
 def _workers(n_jobs: int) -> int:
@@ -855,7 +930,7 @@ def _run_fits(prob: Problem, jobs: list) -> list:
             log.debug("diagnose: worker processes unavailable (%s); fitting sequentially", exc)
         finally:
             _POOL_PROBLEM = None
-    return [_fit_job(prob, eff, sp, start) for eff, sp, start in jobs]
+    return [_fit_job(prob, *job) for job in jobs]
 
 
 def _noise_ratio2(prob: Problem, noise: dict) -> float:
@@ -863,17 +938,18 @@ def _noise_ratio2(prob: Problem, noise: dict) -> float:
     return (noise["amp"] / prob.noise["amp"]) ** 2
 
 
-def _reestimate_noise(prob: Problem, fits: dict) -> dict:
-    """Per-kind noise from the best-fitting candidate (smallest robust χ² per degree of freedom)."""
+def _selection_noise(prob: Problem, fits: dict, data_noise: dict) -> dict:
+    """Per-kind units of the selection χ²: the data's own (model-free) noise, or the robust residual
+    scale of the best-fitting candidate where that is larger (then no candidate reaches the noise
+    and a χ² drop in noise units would reward any parameter)."""
     best = None
     for eff, (sp, ft) in fits.items():
         x = normalized(ft.raw, prob)
-        dof = max(x.size - ft.theta.size, 1)
-        score = robust_score(x) / dof
+        score = robust_score(x) / max(x.size - ft.theta.size, 1)
         if best is None or score < best[0]:
             best = (score, ft)
     ft = best[1]
-    noise = dict(prob.noise)
+    noise = dict(data_noise)
     n_total = normalized(ft.raw, prob).size
     for kind in ("amp", "off", "ph", "rd", "st"):
         parts = [r for (k, _), r in ft.raw.blocks.items() if k == kind]
@@ -883,10 +959,9 @@ def _reestimate_noise(prob: Problem, fits: dict) -> dict:
         r = r[np.isfinite(r)]
         if r.size < 3:
             continue
-        # robust: 1.4826·MAD, corrected for the fitted parameters; a floor keeps noiseless data finite
         dof_frac = max(1.0 - ft.theta.size / max(n_total, 1), 0.1)
         s = 1.4826 * np.median(np.abs(r - np.median(r))) / math.sqrt(dof_frac)
-        noise[kind] = float(max(s, NOISE_FLOOR[kind]))
+        noise[kind] = float(max(s, data_noise[kind], NOISE_FLOOR[kind]))
     return noise
 
 

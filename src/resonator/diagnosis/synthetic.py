@@ -285,3 +285,99 @@ def _timeseries(rng, model: Model, i_rms, noise, path, comment) -> Path:
     z = res.displacement_m + noise * 0.05 * np.max(np.abs(res.displacement_m)) * rng.standard_normal(t.size)
     return _write_csv(path, ["time_s", "current_A", "displacement_m"],
                       [(t[i], res.current_A[i], z[i]) for i in range(t.size)], comment)
+
+
+# ---------------------------------------------------------------------------------------------
+# strong regime: high-Q, strongly non-linear beams under base acceleration, no device file
+
+
+@dataclass
+class StrongCase:
+    """One strong-regime data set (see :func:`make_strong_case`)."""
+
+    seed: int
+    label: str
+    path: Path
+    quality_factor: float
+    natural_frequency_Hz: float
+    backbone_shift: float
+    up_branch_ratio: float
+    points_per_sweep: int
+    truth_model: Model
+
+    def describe(self) -> str:
+        return (f"seed={self.seed} {self.label} f0={self.natural_frequency_Hz:.4g} Hz Q={self.quality_factor:.0f} "
+                f"shift={self.backbone_shift:.0%} up/low-branch={self.up_branch_ratio:.1f} "
+                f"points={self.points_per_sweep}")
+
+
+def make_strong_case(seed: int, label: str, outdir: Path | str = ".", *, quality_factor: float | None = None,
+                     shift: float | None = None, n_levels: int = 6, points: int | None = None,
+                     noise_rel: float = 0.01, dropout_fraction: float = 0.01) -> StrongCase:
+    """Write a sweep file of a high-Q beam with a strong cubic spring, driven by base acceleration.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of every random choice.
+    label : str
+        'cubic_stiffness:hardening' or 'cubic_stiffness:softening'.
+    outdir : path
+        Folder of the ``sweeps.csv`` written.
+    quality_factor : float or None
+        Q (default log-uniform in 100–1000).
+    shift : float or None
+        Backbone shift at the largest up-branch amplitude, relative to f0 (default 20–70 %
+        hardening, 15–25 % softening: a softer cubic spring escapes its potential well).
+    n_levels : int
+        Base-acceleration levels (geometric, amplitude ratio 4 from the lowest to the largest).
+    points : int or None
+        Points per sweep (default 150–300), one grid per file, up and down.
+    noise_rel : float
+        Relative amplitude noise (Gaussian, per point).
+    dropout_fraction : float
+        Fraction of rows whose amplitude reads 0 (a lost lock; the reader flags them).
+    """
+    rng = np.random.default_rng(seed)
+    hard = label.endswith("hardening")
+    q = float(quality_factor if quality_factor is not None else math.exp(rng.uniform(math.log(100), math.log(1000))))
+    s = float(shift if shift is not None else (rng.uniform(0.2, 0.7) if hard else rng.uniform(0.15, 0.25)))
+    f0 = float(rng.uniform(100.0, 220.0))
+    a_top = float(rng.uniform(0.4e-3, 1.5e-3))              # largest amplitude on the resonant branch, m
+    m = float(rng.uniform(0.5e-3, 5e-3))                    # a beam's modal mass, kg (not identifiable)
+    w0 = 2 * math.pi * f0
+    k = m * w0 ** 2
+    ratio_bb = (1.0 + s) if hard else (1.0 - s)
+    k3 = (ratio_bb ** 2 - 1.0) * k / (0.75 * a_top ** 2)
+    R = math.sqrt(k * m) / q
+    model = Model(mass_kg=m, stiffness_N_per_m=k, damping_N_s_per_m=R, cubic_stiffness_N_per_m3=k3,
+                  kem_rest_N_per_A=m)
+    # peak on the backbone: A = a·m/(R·ω_pk)
+    a_base_top = a_top * R * w0 * ratio_bb / m
+    levels = [float(f"{a_base_top * r:.4g}") for r in np.geomspace(0.25, 1.0, n_levels)]
+    npts = int(points if points is not None else rng.integers(150, 301))
+    lo = f0 * (0.85 if hard else ratio_bb * 0.85)
+    hi = f0 * ((ratio_bb * 1.12) if hard else 1.15)
+    fgrid = np.linspace(lo, hi, npts)
+    p = model.pack()
+    rows = []
+    top_ratio = 0.0
+    for ab in levels:
+        amps = {}
+        for d in ("up", "down"):
+            fs = fgrid if d == "up" else fgrid[::-1]
+            r = sweep_hb(p, ab, fs, d, harmonics=GEN_HARMONICS, samples=GEN_SAMPLES)
+            if r.status != "ok":
+                raise RuntimeError(f"generator: {r.message}")
+            amps[d] = r.amplitude_m
+            a = r.amplitude_m * (1 + noise_rel * rng.standard_normal(fs.size))
+            drop = rng.uniform(size=fs.size) < dropout_fraction
+            a[drop] = 0.0
+            rows += [(fs[j], ab, a[j], d) for j in range(fs.size)]
+        ride = amps["up"] if hard else amps["down"]
+        other = amps["down"][::-1] if hard else amps["up"][::-1]
+        top_ratio = float(np.max(ride) / np.max(other))
+    Path(outdir).mkdir(parents=True, exist_ok=True)
+    path = _write_csv(Path(outdir) / "sweeps.csv", ["frequency_Hz", "base_acceleration_peak_m_s2", "amplitude_m", "sweep"],
+                      rows, f"strong-regime test case seed {seed}: {label}, Q {q:.0f}, backbone shift {s:.0%}")
+    return StrongCase(seed, label, path, q, f0, s, top_ratio, npts, model)
