@@ -15,7 +15,7 @@ import pytest
 from resonator.diagnosis import _features as F
 from fwnav.cli import main
 
-EXAMPLE = resources.files("resonator").joinpath("data", "example")
+EXAMPLE = resources.files("fwnav").joinpath("data", "example")
 ISSUE_KEYS = {"schema_version", "data", "baseline", "discrepancies", "candidates", "selected", "gain",
               "ambiguous_with", "cause"}
 
@@ -166,7 +166,8 @@ def test_one_step_heldout_matches_refit_for_the_baseline(tmp_path):
     """The held-out one-step Gauss-Newton prediction equals a full refit for a near-linear fit."""
     from resonator.diagnosis import synthetic as S
     from emfield import load_device
-    from resonator.diagnosis import diagnose as D
+    import importlib
+    D = importlib.import_module("resonator.diagnosis.diagnose")
     from resonator.diagnosis._fit import fit, normalized, one_step_heldout, robust_score
     from resonator.diagnosis.measured import read_measured_set
 

@@ -260,5 +260,5 @@ def misfit(rms_base_m: float, chi2: float, n: int) -> dict:
     """Baseline residual against the noise: sqrt(χ²/n) and its z-score (χ² − n)/sqrt(2n)."""
     ratio = math.sqrt(max(chi2, 0.0) / max(n, 1))
     text = (f"the linear model misses the data by {rms_base_m * 1e6:.3g} µm rms on the sweeps, {ratio:.2g} times "
-            f"the measurement noise")
+            f"the data's own (model-free) noise")
     return feature("baseline_misfit_vs_noise", ratio, "1", (chi2 - n) / math.sqrt(2.0 * max(n, 1)), text)

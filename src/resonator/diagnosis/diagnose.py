@@ -67,6 +67,9 @@ AMBIGUITY_MARGIN = 10.0   # BIC within this of the winner (and also earning its 
 # it is fixed at this nominal value (the paper's used mass) and k, R, gain scale with it.
 NOMINAL_MASS_KG = 6.78e-6
 INITIAL_REL_NOISE = 0.02
+# a selected model whose held-out residual scale exceeds this many times the data's own noise is
+# reported as inadequate (with the discrepancy it leaves)
+ADEQUACY_RATIO = 3.0
 # Smallest noise level the re-estimate may return (relative for amp/off/rd, rad, N).
 NOISE_FLOOR = {"amp": 1e-5, "off": 1e-6, "rd": 1e-5, "ph": 1e-6, "st": 1e-12}
 MIN_LEVELS_FOR_LOLO = 3
@@ -268,13 +271,16 @@ def _rough_rel_noise(values: list[np.ndarray]) -> float:
     return float(max(np.median(np.abs(dd)) / 0.6745 / math.sqrt(20.0), 1e-4))
 
 
-def _data_rel_noise(sweeps) -> float:
-    """Relative amplitude noise of the sweeps, model-free: the largest of the local-smoothness
-    estimate (third differences of log A), the up/down agreement where both sweeps of a level are
-    far from any jump, and the scatter of repeated frequencies within a sweep."""
-    est = [_rough_rel_noise([s.amplitude_m[s.valid] for s in sweeps])]
-    est += [v for v in (_updown_rel_noise(sweeps), _repeat_rel_noise(sweeps)) if v is not None]
-    return float(max(est))
+def _noise_estimates(sweeps) -> dict:
+    """Relative amplitude noise of the sweeps, model-free (the largest is used): local smoothness
+    (third differences of log A), the up/down agreement where both sweeps of a level are far from
+    any jump (drift between sweeps is noise to any steady-state model), and the scatter of repeated
+    frequencies within a sweep."""
+    out = {"third_difference": _rough_rel_noise([s.amplitude_m[s.valid] for s in sweeps])}
+    for name, v in (("up_down_agreement", _updown_rel_noise(sweeps)), ("repeated_points", _repeat_rel_noise(sweeps))):
+        if v is not None:
+            out[name] = v
+    return out
 
 
 def _updown_rel_noise(sweeps) -> float | None:
@@ -347,6 +353,7 @@ class _Setup:
     effects: tuple[str, ...]
     gain_sign: float
     data_noise: dict = field(default_factory=dict)
+    noise_estimates: dict = field(default_factory=dict)
     points: Any = None
     rest_start: float = 0.0
 
@@ -397,7 +404,8 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
         ringdowns.append(RingDownBlock(tt - tt[0], ee, r.path))
     statics = [StaticBlock(s.displacement_m[s.valid], s.force_N[s.valid], s.path) for s in data.statics]
     # the data's own noise, without a model: smoothness of each sweep, up/down agreement, repeats
-    noise = {"amp": _data_rel_noise(sweeps),
+    estimates = _noise_estimates(sweeps)
+    noise = {"amp": float(max(estimates.values())),
              "off": _rough_abs_noise([b.offset_m / b.amplitude_m for b in blocks if b.offset_m is not None]),
              "ph": _rough_abs_noise([b.phase_rad for b in blocks if b.phase_rad is not None]),
              "rd": _rough_rel_noise([np.abs(r.extrema_m) for r in ringdowns]) if ringdowns else INITIAL_REL_NOISE,
@@ -468,7 +476,7 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     template[K.P_VSMOOTH] = min(DEFAULT_COULOMB_SMOOTHING_M_PER_S, 1e-2 * w0 * amp_ref)
     fit_mass = bool(statics)
     st = _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign,
-                data_noise=dict(noise), points=_DF.Points(blocks, DF_MAX_POINTS, noise["amp"]))
+                data_noise=dict(noise), noise_estimates=estimates, points=_DF.Points(blocks, DF_MAX_POINTS, noise["amp"]))
     if tab is not None:
         st.rest_start = _rest_start(st, device)
     return st
@@ -689,6 +697,21 @@ def _params(s: _Scored, noise_scale2: float) -> dict:
     if s.space.fit_mass:
         g[i_m] = 0.5 / m
     out["quality_factor"] = {"value": q, "uncertainty": q * math.sqrt(max(g @ pc @ g, 0.0)), "unit": "1"}
+    # what sweeps identify without a mass: ratios to the stiffness and to the mass
+    gn = vals["gain"]
+    g = np.zeros(len(keys))
+    g[keys.index("gain")] = 1.0 / m
+    if s.space.fit_mass:
+        g[i_m] = -gn / m ** 2
+    unit = {"N/A": "N/(A·kg)", "1": "1/kg", "kg": "1"}.get(s.space.scales.gain_unit, "")
+    out["gain_per_mass"] = {"value": gn / m, "uncertainty": math.sqrt(max(g @ pc @ g, 0.0)), "unit": unit}
+    if "cubic_stiffness_N_per_m3" in vals:
+        knl = vals["cubic_stiffness_N_per_m3"]
+        g = np.zeros(len(keys))
+        g[keys.index("cubic_stiffness_N_per_m3")] = 1.0 / kk
+        g[i_k] = -knl / kk ** 2
+        out["cubic_over_linear_stiffness_per_m2"] = {"value": knl / kk,
+                                                     "uncertainty": math.sqrt(max(g @ pc @ g, 0.0)), "unit": "1/m²"}
     return out
 
 
@@ -856,10 +879,12 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     sep = _separator(chosen, ambiguous)
     amb_labels = tuple(lab for a in ambiguous for lab in cands[a].labels if lab not in sel.labels)
     # discrepancies: recompute the misfit with the final noise
-    plain = normalized(base_fit.raw, prob, noise=noise)
-    feats = _features(st, base_space, base_fit, noise=noise, chi2=float(np.sum(plain ** 2)), n=n_data,
+    # discrepancies and adequacy against the data's own noise, never against a fitted model's
+    plain = normalized(base_fit.raw, prob, noise=st.data_noise)
+    feats = _features(st, base_space, base_fit, noise=st.data_noise, chi2=float(np.sum(plain ** 2)), n=n_data,
                       rms=base.rms_error_m)
-    cause = _cause(sel, gain, feats, amb_labels, sep) + ts_note
+    adequacy = _adequacy(st, scored[chosen])
+    cause = _cause(sel, gain, feats, amb_labels, sep, adequacy) + ts_note
     timings["total"] = time.perf_counter() - t_start
     timings["per_candidate_s"] = cand_times
     timings["evaluations_per_candidate"] = cand_evals
@@ -873,10 +898,11 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
            f"selected {list(sel.labels) or 'nothing'}")
     data_json = tuple({"path": f.path, "kind": f.kind, "rows": f.rows, "warnings": list(f.warnings)}
                       for f in data.files)
-    plot = {"setup": st, "baseline": scored[()], "selected": scored[chosen], "noise": noise}
+    plot = {"setup": st, "baseline": scored[()], "selected": scored[chosen], "noise": st.data_noise}
     return Diagnosis(data_json, base, tuple(feats), tuple(c for e, c in cands.items() if e), sel.labels,
                      sel, float(gain), gain_lv, tuple(st.level_labels), amb_labels, sep, cause,
-                     {k: float(v) for k, v in noise.items()}, tuple(data.warnings), timings, status, msg,
+                     _noise_json(st, noise, adequacy), tuple(data.warnings) + _identifiability(st, device),
+                     timings, status, msg,
                      ts_json, plot)
 
 
@@ -1053,14 +1079,51 @@ def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2
     return feats
 
 
-def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...], sep: str) -> str:
-    """One sentence: the leading discrepancy, the cause with its fitted numbers, the gain, ambiguity."""
+def _adequacy(st: _Setup, s: _Scored) -> dict:
+    """The selected model's residuals against the data's own noise: robust relative scale
+    (1.4826·MAD) of the full-data and the held-out amplitude residuals, their ratio to the noise,
+    and the largest discrepancy the model still leaves."""
+    prob = st.prob
+    full = np.concatenate([r for (k, _), r in s.fit.raw.blocks.items() if k == "amp"])
+    held = np.concatenate([r for g in prob.groups for (k, i), r in s.heldout[g].blocks.items()
+                           if k == "amp" and prob.sweeps[i].group == g])
+
+    def scale(r):
+        r = r[np.isfinite(r)]
+        return float(1.4826 * np.median(np.abs(r - np.median(r)))) if r.size else float("inf")
+
+    sigma = st.data_noise["amp"]
+    ratio = scale(held) / sigma
+    left = [f for f in _features(st, s.space, s.fit, noise=st.data_noise) if f["significant"]]
+    return {"noise_rel": sigma, "residual_rel": scale(full), "heldout_residual_rel": scale(held),
+            "ratio": ratio, "adequate": bool(ratio <= ADEQUACY_RATIO),
+            "remaining": left[0]["text"] if left else ""}
+
+
+def _adequacy_text(ad: dict, what: str) -> str:
+    if ad["adequate"]:
+        return (f"{what} fits to the data's own noise (held-out residuals {ad['heldout_residual_rel']:.2%} of the "
+                f"amplitude, noise {ad['noise_rel']:.2%})")
+    text = (f"{what} is inadequate: its held-out residuals are {ad['heldout_residual_rel']:.2%} of the amplitude, "
+            f"{ad['ratio']:.3g} times the data's own noise ({ad['noise_rel']:.2%}, model-free)")
+    if ad["remaining"]:
+        text += f"; it still leaves: {ad['remaining']}"
+    else:
+        text += "; no single feature of the sweeps names the remaining misfit (outside the candidate set)"
+    return text
+
+
+def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...], sep: str, ad: dict) -> str:
+    """One sentence: the leading discrepancy, the cause with its fitted numbers, the gain, ambiguity,
+    and whether the selected model reaches the data's own noise (the same numbers as the list)."""
     sig = [f for f in feats if f["significant"] and f["feature"] != "baseline_misfit_vs_noise"]
     if not sel.effects:
-        if sig:
-            return (f"no extension earns its parameters out of sample; the linear model is adequate within the "
-                    f"noise (largest discrepancy: {sig[0]['text']})")
-        return "the linear model is adequate: no discrepancy beyond the noise and no extension earns its parameters"
+        if ad["adequate"]:
+            return ("the linear model is adequate: no extension earns its parameters and "
+                    + _adequacy_text(ad, "it"))
+        lead = f" (largest discrepancy: {sig[0]['text']})" if sig else ""
+        return ("no extension of the candidate set earns its parameters out of sample; "
+                + _adequacy_text(ad, "the linear model") + lead)
     words = " together with ".join(_EFFECT_WORDS[lab] for lab in sel.labels)
     nums = []
     for k, unit in (("cubic_stiffness_N_per_m3", "N/m³"), ("quadratic_stiffness_N_per_m2", "N/m²"),
@@ -1070,12 +1133,33 @@ def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...],
             v = sel.params[k]
             nums.append(f"{k.split('_N')[0].split('_m')[0].replace('_', ' ')} = {v['value']:.3g} ± "
                         f"{v['uncertainty']:.2g} {unit}")
+    if "cubic_over_linear_stiffness_per_m2" in sel.params:
+        v = sel.params["cubic_over_linear_stiffness_per_m2"]
+        nums.append(f"k_nl/k = {v['value']:.3g} ± {v['uncertainty']:.2g} 1/m²")
     lead = sig[0]["text"] if sig else "the baseline misses the data beyond the noise"
     text = (f"{lead}; the cause is {words} ({'; '.join(nums)}), which cuts the held-out error "
             f"{gain:.3g}-fold")
     if amb:
         text += f" — {', '.join(amb)} explains the data about as well ({sep})"
-    return text
+    return text + "; " + _adequacy_text(ad, "the selected model")
+
+
+def _noise_json(st: _Setup, selection: dict, ad: dict) -> dict:
+    """The data's own noise per kind (model-free), the units of the selection χ² and the adequacy."""
+    out = {k: float(v) for k, v in st.data_noise.items()}
+    out["amp_estimates"] = dict(st.noise_estimates)
+    out["selection_units"] = {k: float(v) for k, v in selection.items()}
+    out["selected_model"] = {k: (float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v)
+                             for k, v in ad.items()}
+    return out
+
+
+def _identifiability(st: _Setup, device) -> tuple[str, ...]:
+    if device is not None and device.mechanics is not None:
+        return ()
+    return (f"without a device file the mass is not identified by sweeps: k, R, gain and k_nl are given for the "
+            f"nominal mass {NOMINAL_MASS_KG:g} kg and scale with it; the data identify f0, Q, k_nl/k (1/m²), the "
+            f"backbone Δf/A² and the force per unit mass (gain/m)",)
 
 
 # ---------------------------------------------------------------------------------------------
