@@ -87,7 +87,7 @@ def test_implicit_residual_is_zero_on_the_first_harmonic_curve():
     m, k, R, knl, F = 1e-3, 1e3, 0.02, 3e8, 0.05
     p = np.zeros(K.P_FIXED_SIZE)
     p[K.P_MASS], p[K.P_K], p[K.P_DAMP], p[K.P_KNL], p[K.P_KEM0], p[K.P_VSMOOTH] = m, k, R, knl, 1.0, 1e-3
-    for a in (1e-4, 1e-3, 2e-3):
+    for a in (1e-4, 5e-4, 1.5e-3):      # below the peak amplitude F/(Rω) ≈ 1.8 mm
         keq = k + 0.75 * knl * a * a
         # ω where the curve passes through amplitude a (the upper root of the quadratic in ω²)
         c = [m * m, -(2 * m * keq - R * R), keq * keq - (F / a) ** 2]

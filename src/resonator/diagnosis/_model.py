@@ -33,6 +33,7 @@ FIT_HARMONICS = 3                 # DC + 3 harmonics: k2's DC/2nd-harmonic coupl
 FIT_SAMPLES = 32
 FIT_TOL = 1e-8                    # HB Newton tolerance; far below the 1 % measurement noise
 RINGDOWN_STEPS_PER_CYCLE = 64     # RK4 steps per natural period in the free decay
+FRICTION_MAX = 0.7                # largest Fc over R·ω_ref·A_ref (see Space)
 PENALTY = 50.0                    # normalized residual of a point the model cannot reach (escape)
 
 
@@ -108,9 +109,14 @@ class Space:
         hi = [3.0, 5.0, 5.0] + ([3.0] if self.fit_mass else [])
         for e in self.effects:
             names.append(e)
-            if e in ("quadratic_damping", "coulomb_friction"):
+            if e == "quadratic_damping":
                 lo.append(0.0)
                 hi.append(50.0)
+            elif e == "coulomb_friction":
+                # Fc in units of the viscous force at the largest peak (≈ the drive there): a friction
+                # near the drive would stop the motion that the sweeps measured
+                lo.append(0.0)
+                hi.append(FRICTION_MAX)
             elif e == "coupling_variation":
                 lo.append(self._rest_bounds()[0])
                 hi.append(self._rest_bounds()[1])

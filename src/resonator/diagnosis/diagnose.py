@@ -77,6 +77,12 @@ INTERLEAVED_FOLDS = 5
 RINGDOWN_MIN_EXTREMA = 6
 # damping multiples of the start (the level-0 estimate can be far off when every level is non-linear)
 DF_DAMPING_STARTS = (0.3, 1.0, 3.0)
+# start-fit screen: a single effect is refined when its score is within this of the best single's
+SCREEN_FACTOR = 1.5
+# friction smoothing speed over the peak speed of the data: sign-like at the peak, yet smooth enough
+# for a 3-harmonic balance to converge in a few Newton steps
+FRICTION_SMOOTHING = 0.05
+SCREEN_MARGIN = 50.0
 DF_MAX_POINTS = 500            # describing-function start fits use at most this many points
 MAX_WORKERS = 2                # the candidate fits are few and heavy; more processes only add start-up
 # Measurement that separates two look-alike effects.
@@ -473,7 +479,7 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     from resonator.model import DEFAULT_COULOMB_SMOOTHING_M_PER_S
 
     # friction smoothing: well below the peak speed of the data (sign-like), never below 1e-3 of it
-    template[K.P_VSMOOTH] = min(DEFAULT_COULOMB_SMOOTHING_M_PER_S, 1e-2 * w0 * amp_ref)
+    template[K.P_VSMOOTH] = min(DEFAULT_COULOMB_SMOOTHING_M_PER_S, FRICTION_SMOOTHING * w0 * amp_ref)
     fit_mass = bool(statics)
     st = _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign,
                 data_noise=dict(noise), noise_estimates=estimates, points=_DF.Points(blocks, DF_MAX_POINTS, noise["amp"]))
@@ -587,13 +593,18 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
 
 
 def _screen(st: _Setup, starts: dict, sets: list) -> set:
-    """Sets whose start fit does not beat each parent's by the BIC penalty plus IC_MARGIN (start-fit
-    noise units): scored at their start only, without the costly branch-following refinement."""
+    """Sets scored at their start only, without the costly branch-following refinement (start-fit
+    scores, noise units): a single effect far behind the best single (it can neither win nor be a
+    look-alike of the winner), and a pair that does not contain a refined single or does not beat
+    each of its singles by the BIC penalty plus IC_MARGIN."""
     n = max(st.points.amp.size, 2)
-    out = set()
-    for eff in sets:
-        parents = [()] if len(eff) == 1 else [(e,) for e in eff]
-        if any(starts[eff][1] > starts[p][1] - (math.log(n) + IC_MARGIN) for p in parents if p in starts):
+    singles = [e for e in sets if len(e) == 1]
+    best = min((starts[e][1] for e in singles), default=0.0)
+    out = {e for e in singles if starts[e][1] > SCREEN_FACTOR * best + SCREEN_MARGIN}
+    for eff in (e for e in sets if len(e) == 2):
+        parents = [(e,) for e in eff]
+        if all(p in out for p in parents) or any(starts[eff][1] > starts[p][1] - (math.log(n) + IC_MARGIN)
+                                                 for p in parents):
             out.add(eff)
     return out
 
