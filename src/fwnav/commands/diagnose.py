@@ -78,7 +78,7 @@ def run(args) -> int:
 
         page = write_report(result, Path(args.report))
         log.info("diagnose: report written to %s", page)
-    print(f"selected: {', '.join(result.selected) if result.selected else '[] (the linear model is adequate)'}")
+    print(f"selected: {', '.join(result.selected) if result.selected else '[] (no extension earns its parameters)'}")
     print(f"gain: {result.gain:.3g} (held-out rms error {result.baseline.heldout_rms_error_m * 1e6:.3g} µm -> "
           f"{result.selected_candidate.heldout_rms_error_m * 1e6:.3g} µm)")
     if result.ambiguous_with:

@@ -30,10 +30,10 @@ from resonator import _kernels as K
 __all__: list[str] = []
 
 DF_SAMPLES = 24
-DF_OFFSET_NEWTON = 4
+DF_OFFSET_NEWTON = 2
 DF_ROBUST_SCALE = 3.0
 JUMP_DROP = 1.3           # amplitude ratio across one step that makes a drop-off jump
-DF_MAX_NFEV = 20          # per free parameter (+1): a start needs to be close, not converged to 1e-8
+DF_MAX_NFEV = 10          # per free parameter (+1): a start needs to be close, not converged to 1e-8
 
 
 @njit(cache=True)
@@ -179,11 +179,17 @@ def fit_implicit(space, points: Points, theta0: np.ndarray, noise_rel: float,
         return np.where(np.isfinite(r), r, 1e3) if j.size == 0 else np.concatenate(
             [np.where(np.isfinite(r), r, 1e3), np.where(np.isfinite(j), j, 1e3)])
 
+    # robustness scale: the noise, or the start's typical misfit where larger (a soft-L1 loss whose
+    # scale is far below every residual is an L1 fit, slow and blind to the bulk)
+    r0 = fun(x0)
+    c = max(DF_ROBUST_SCALE, float(1.4826 * np.median(np.abs(r0))))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", OptimizeWarning)
-        res = least_squares(fun, x0, bounds=(lo, hi), method="trf", loss="soft_l1", f_scale=DF_ROBUST_SCALE,
+        res = least_squares(fun, x0, bounds=(lo, hi), method="trf", loss="soft_l1", f_scale=c,
                             x_scale=1.0, diff_step=1e-6, max_nfev=DF_MAX_NFEV * (x0.size + 1), xtol=1e-6, ftol=1e-6)
-    return res.x.copy(), float(2.0 * res.cost)
+    r = fun(res.x)
+    c = DF_ROBUST_SCALE
+    return res.x.copy(), float(np.sum(2.0 * c * c * (np.sqrt(1.0 + (r / c) ** 2) - 1.0)))
 
 
 def backbone_start(sweeps, n_levels: int) -> tuple[float, float, list[tuple[float, float, float]]]:

@@ -24,7 +24,7 @@ __all__: list[str] = []
 ROBUST_SCALE = 3.0
 HELDOUT_CAP = 10.0          # noise units: largest contribution of one held-out point (see robust_score)
 FULL_MAX_NFEV = 10          # per free parameter (+1); the describing-function start is close already
-HELDOUT_MAX_NFEV = 6
+HELDOUT_MAX_NFEV = 4
 DIFF_STEP = 1e-4
 # χ² needs ~0.1 absolute on a few hundred residuals: 1e-5 relative is ample
 FTOL = 1e-5

@@ -46,8 +46,8 @@ import numpy as np
 from emfield.errors import InputError
 from resonator.diagnosis import _features as F
 from resonator import _kernels as K
-from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, fit, normalized, one_step_heldout,
-                                 robust_score)
+from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, evaluate, fit, normalized,
+                                      one_step_heldout, robust_score)
 from resonator.diagnosis._model import (EFFECTS, RingDownBlock, Scales, Space, StaticBlock, SweepBlock)
 from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis import _describing as _DF
@@ -79,11 +79,13 @@ RINGDOWN_MIN_EXTREMA = 6
 DF_DAMPING_STARTS = (0.3, 1.0, 3.0)
 # start-fit screen: a single effect is refined when its score is within this of the best single's
 SCREEN_FACTOR = 1.5
+# multiples of the backbone's k_nl/k tried as cubic starts (the best for the branch-following model wins)
+CUBIC_START_FACTORS = (1.0, 0.6, 1.6)
 # friction smoothing speed over the peak speed of the data: sign-like at the peak, yet smooth enough
 # for a 3-harmonic balance to converge in a few Newton steps
 FRICTION_SMOOTHING = 0.05
 SCREEN_MARGIN = 50.0
-DF_MAX_POINTS = 500            # describing-function start fits use at most this many points
+DF_MAX_POINTS = 600            # describing-function start fits use at most this many points
 MAX_WORKERS = 2                # the candidate fits are few and heavy; more processes only add start-up
 # Measurement that separates two look-alike effects.
 _SEPARATORS = {
@@ -533,7 +535,8 @@ def _space(st: _Setup, effects: tuple[str, ...]) -> Space:
 
 
 def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[str, ...], np.ndarray]:
-    """θ (without nuisances) of the baseline and of every candidate set from describing-function fits.
+    """θ (without nuisances), score and the other trials' θ of the baseline and of every candidate set
+    from describing-function fits.
 
     The backbone gives k and κ = k_nl/k, the jump amplitude the damping (the drive per unit mass
     over ω·A at each level's peak), a few damping multiples and both cubic and k2 signs are
@@ -546,6 +549,7 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
     base_space = _space(st, ())
     out: dict[tuple[str, ...], np.ndarray] = {}
     scores: dict[tuple[str, ...], float] = {}
+    others: dict[tuple[str, ...], list] = {}
     best = None
     for rf in DF_DAMPING_STARTS:
         R = sc.damping_N_s_per_m * rf
@@ -556,8 +560,8 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
         if best is None or score < best[1]:
             best = (th, score)
     out[()], scores[()] = best
-    theta_nl = {"cubic_stiffness": [kappa * sc.amp_ref_m ** 2] if abs(kappa * sc.amp_ref_m ** 2) > 1e-3
-                else [0.05, -0.05],
+    kap = kappa * sc.amp_ref_m ** 2
+    theta_nl = {"cubic_stiffness": [kap * f for f in CUBIC_START_FACTORS] if abs(kap) > 1e-3 else [0.05, -0.05],
                 "quadratic_stiffness": [0.1, -0.1], "quadratic_damping": [0.1], "coulomb_friction": [0.05],
                 "coupling_variation": [st.rest_start]}
     # the backbone's k is not the low-amplitude fit's k: restart k from f0 when the cubic is free
@@ -583,13 +587,10 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
                     th[sp.index(name)] = out[parent_eff][j]
                 th[sp.index(other)] = out[(other,)][-1]
                 trials = [th]
-            best = None
-            for th in trials:
-                th, score = _DF.fit_implicit(sp, pts, th, noise)
-                if best is None or score < best[1]:
-                    best = (th, score)
-            out[eff], scores[eff] = best
-    return {e: (out[e], scores[e]) for e in out}
+            fitted = sorted((_DF.fit_implicit(sp, pts, th, noise) for th in trials), key=lambda r: r[1])
+            out[eff], scores[eff] = fitted[0]
+            others[eff] = [th for th, _ in fitted[1:]]
+    return {e: (out[e], scores[e], others.get(e, [])) for e in out}
 
 
 def _screen(st: _Setup, starts: dict, sets: list) -> set:
@@ -810,7 +811,8 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     cand_times: dict[str, float] = {}
     cand_evals: dict[str, int] = {}
     screened = _screen(st, starts, sets)
-    jobs = [(eff, _space(st, eff), np.concatenate([starts[eff][0], nuis]), eff not in screened) for eff in sets]
+    jobs = [(eff, _space(st, eff), [np.concatenate([th, nuis]) for th in [starts[eff][0]] + starts[eff][2]],
+             eff not in screened) for eff in sets]
     for eff, sp, fitted, n_eval, secs, s_eval in _run_fits(prob, jobs):
         fits[eff] = (sp, fitted)
         cand_times["+".join(eff)] = secs
@@ -854,11 +856,12 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     t0 = time.perf_counter()
     while True:
         chain = [(), chosen] if len(chosen) <= 1 else [(), (chosen[0],), (chosen[1],), chosen]
-        for eff in chain:
-            if not cands[eff].heldout_exact:
-                s = scored[eff]
-                s.heldout = _heldout(s.space, prob, s.fit, exact=True)
-                cands[eff] = candidate(s, True)
+        todo = [eff for eff in chain if not cands[eff].heldout_exact]
+        jobs = [("heldout", eff, scored[eff].space, scored[eff].fit.theta, g) for eff in todo for g in prob.groups]
+        for (_, eff, _, _, g), raw in zip(jobs, _run_fits(prob, jobs)):
+            scored[eff].heldout[g] = raw
+        for eff in todo:
+            cands[eff] = candidate(scored[eff], True)
         if not chosen or _confirmed(cands, chosen, n_data):
             break
         ambiguous = []
@@ -917,11 +920,14 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
                      ts_json, plot)
 
 
-def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, start: np.ndarray, refine: bool = True):
-    """One candidate fit from its describing-function start (both cubic signs were tried there);
-    ``refine=False`` scores the start as it is (a set screened out by the start fits)."""
+def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, starts: list, refine: bool = True):
+    """One candidate fit from the describing-function start that the branch-following model
+    scores best (one evaluation each: the start fits do not see which branch a sweep can reach);
+    ``refine=False`` scores that start as it is (a set screened out by the start fits)."""
     tc = time.perf_counter()
     e0, s0 = prob.evaluations, prob.eval_seconds
+    start = starts[0] if len(starts) == 1 else min(
+        starts, key=lambda th: robust_score(normalized(evaluate(sp, th, prob), prob)))
     fitted = fit(sp, prob, start, max_nfev=None if refine else 0)
     n_eval, s_eval = prob.evaluations - e0, prob.eval_seconds - s0
     # the caller adds the counts (workers cannot update the parent's counters)
@@ -932,8 +938,19 @@ def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, start: np.ndarray, 
 _POOL_PROBLEM: Problem | None = None
 
 
+def _heldout_job(prob: Problem, sp: Space, theta: np.ndarray, g: int):
+    """Residuals of held-out group g from a warm-started refit without it."""
+    return fit(sp, prob, theta, exclude_group=g, max_nfev=_heldout_nfev()).raw
+
+
+def _run_job(prob: Problem, job):
+    if job[0] == "heldout":
+        return _heldout_job(prob, *job[2:])
+    return _fit_job(prob, *job)
+
+
 def _pool_job(job):
-    return _fit_job(_POOL_PROBLEM, *job)
+    return _run_job(_POOL_PROBLEM, job)
 
 
 def _workers(n_jobs: int) -> int:
@@ -967,7 +984,7 @@ def _run_fits(prob: Problem, jobs: list) -> list:
             log.debug("diagnose: worker processes unavailable (%s); fitting sequentially", exc)
         finally:
             _POOL_PROBLEM = None
-    return [_fit_job(prob, *job) for job in jobs]
+    return [_run_job(prob, job) for job in jobs]
 
 
 def _noise_ratio2(prob: Problem, noise: dict) -> float:
@@ -1106,9 +1123,10 @@ def _adequacy(st: _Setup, s: _Scored) -> dict:
     sigma = st.data_noise["amp"]
     ratio = scale(held) / sigma
     left = [f for f in _features(st, s.space, s.fit, noise=st.data_noise) if f["significant"]]
+    # the feature sentences name the model they were measured on as the baseline
+    remaining = left[0]["text"].replace("the linear model", "the selected model") if left else ""
     return {"noise_rel": sigma, "residual_rel": scale(full), "heldout_residual_rel": scale(held),
-            "ratio": ratio, "adequate": bool(ratio <= ADEQUACY_RATIO),
-            "remaining": left[0]["text"] if left else ""}
+            "ratio": ratio, "adequate": bool(ratio <= ADEQUACY_RATIO), "remaining": remaining}
 
 
 def _adequacy_text(ad: dict, what: str) -> str:
@@ -1132,7 +1150,7 @@ def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...],
         if ad["adequate"]:
             return ("the linear model is adequate: no extension earns its parameters and "
                     + _adequacy_text(ad, "it"))
-        lead = f" (largest discrepancy: {sig[0]['text']})" if sig else ""
+        lead = f" (largest discrepancy: {sig[0]['text']})" if sig and sig[0]["text"] != ad["remaining"] else ""
         return ("no extension of the candidate set earns its parameters out of sample; "
                 + _adequacy_text(ad, "the linear model") + lead)
     words = " together with ".join(_EFFECT_WORDS[lab] for lab in sel.labels)
