@@ -30,7 +30,9 @@ ROOT = Path(__file__).resolve().parents[1]
 from resonator.diagnosis import synthetic as S  # noqa: E402
 
 from emfield import load_device  # noqa: E402
-from resonator.diagnosis import diagnose as D  # noqa: E402
+import importlib  # noqa: E402
+
+D = importlib.import_module("resonator.diagnosis.diagnose")
 from resonator.diagnosis.measured import read_measured_set  # noqa: E402
 
 GOAL_S = 10.0

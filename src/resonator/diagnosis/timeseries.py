@@ -104,6 +104,7 @@ DEFAULT_HOLDOUT_FRACTION = 0.3
 SIG_Z = 4.0
 MIN_NOISE_FRACTION = 1.0
 MIN_GAIN = 1.2
+MIN_MSE_SHARE = 0.1            # without a measurable noise floor: the least share of the MSE an effect removes
 MAX_CORRELATION_LAGS = 2000
 N_GAIN_SEGMENTS = 4
 # Discrepancy features: windows of at least this many resonance periods ...
@@ -1183,23 +1184,33 @@ def _improvement(e_a: np.ndarray, e_b: np.ndarray) -> tuple[float, float]:
     return float(d.mean()), se
 
 
-def _beats(a: TimeSeriesFit, b: TimeSeriesFit, n_fit: int, noise2: float) -> bool:
-    """Whether the richer fit b beats a on the held-out part beyond noise and parameters."""
+def _beats(a: TimeSeriesFit, b: TimeSeriesFit, n_fit: int, noise2: float | None,
+           min_gain: float = MIN_GAIN) -> bool:
+    """Whether the richer fit b beats a on the held-out part beyond noise and parameters.
+
+    ``noise2`` is the variance of the measurement noise, not of a fit's residual: on a long record
+    the held-out test (SIG_Z standard errors, correlation counted) resolves an effect smaller than
+    the remaining lack of fit, and demanding that it explain more than that misfit rejects a real
+    second effect. ``min_gain`` applies to the first effect over the baseline (a second effect
+    over a selected one needs only the test, the noise and the BIC)."""
     if b.status == "diverged" or b.heldout_rms_error_m is None or a.heldout_rms_error_m is None:
         return False
     mean, se = _improvement(a.residual_m[n_fit:], b.residual_m[n_fit:])
     gain = a.heldout_rms_error_m / max(b.heldout_rms_error_m, 1e-300)
-    return bool(mean > SIG_Z * se and mean > MIN_NOISE_FRACTION * noise2 and gain > MIN_GAIN
-                and b.bic < a.bic)
+    # no model-free noise (the motion fills the band up to Nyquist): a practical size instead, a
+    # share of the simpler model's held-out mean squared error
+    size = MIN_NOISE_FRACTION * noise2 if noise2 is not None else MIN_MSE_SHARE * a.heldout_rms_error_m ** 2
+    return bool(mean > SIG_Z * se and mean > size and gain > min_gain and b.bic < a.bic)
 
 
-def _same_quality(a: TimeSeriesFit, b: TimeSeriesFit, n_fit: int, noise2: float) -> bool:
+def _same_quality(a: TimeSeriesFit, b: TimeSeriesFit, n_fit: int, noise2: float | None) -> bool:
     """Whether neither fit beats the other on the held-out part beyond the noise."""
     ea, eb = a.residual_m[n_fit:], b.residual_m[n_fit:]
     if np.mean(ea ** 2) < np.mean(eb ** 2):
         ea, eb = eb, ea  # eb: the better of the two, whose residual is closest to the noise
     mean, se = _improvement(ea, eb)
-    return bool(mean <= max(SIG_Z * se, MIN_NOISE_FRACTION * noise2))
+    size = MIN_NOISE_FRACTION * noise2 if noise2 is not None else MIN_MSE_SHARE * float(np.mean(ea ** 2))
+    return bool(mean <= max(SIG_Z * se, size))
 
 
 def _default_candidates(drive_kind: str, table) -> tuple[tuple[str, ...], ...]:
@@ -1306,7 +1317,9 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     # the extrapolation error of the best model, which would make the threshold too strict)
     noise = float(min([base_split.rms_error_m] + [f.rms_error_m for f in fits.values()
                                                  if f.status != "diverged"]))
-    noise2 = noise ** 2
+    # the selection's noise: the model-free floor of the record (spectrum above the motion's band)
+    # where it can be measured, else the best in-sample fit (an upper bound of the noise)
+    noise2 = prob.noise_floor_m ** 2 if prob.noise_floor_m is not None and prob.noise_floor_m < noise else None
     results = []
     for eff, f in fits.items():
         sig = _beats(base_split, f, n_fit, noise2)
@@ -1319,8 +1332,8 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     if sig_single:
         chosen = min(sig_single, key=lambda r: r.heldout_rms_error_m)
         pairs = [r for r in results if len(r.effects) == 2 and r.significant
-                 and _beats(chosen.fit, r.fit, n_fit, noise2)
-                 and all(_beats(fits[(e,)], r.fit, n_fit, noise2) for e in r.effects if (e,) in fits)]
+                 and _beats(chosen.fit, r.fit, n_fit, noise2, 1.0)
+                 and all(_beats(fits[(e,)], r.fit, n_fit, noise2, 1.0) for e in r.effects if (e,) in fits)]
         if pairs:
             chosen = min(pairs, key=lambda r: r.heldout_rms_error_m)
     else:
