@@ -274,3 +274,20 @@ def test_time_series_spike_is_an_outlier_but_edges_and_peaks_are_not(tmp_path):
     assert m.kind == "time_series"
     assert np.flatnonzero(~m.series.valid).tolist() == [123]
     assert any("outlier" in w and "lines 125" in w for w in m.warnings)
+
+
+def test_declared_sensor_units_are_kept_and_said(tmp_path):
+    """'# response_unit = ...' / '# drive_unit = ...' before the header: the set carries the units,
+    a warning says the diagnosis works in them, two files may not disagree."""
+    from resonator.diagnosis.measured import MeasuredDataError, read_measured_set
+
+    rows = "\n".join(f"{200 + 5 * i},0.5,{1e-6 * (1 + i)},up" for i in range(6))
+    a = tmp_path / "a.csv"
+    a.write_text(f"# response_unit = strain\n# drive_unit: V\nfrequency_Hz,base_acceleration_peak_m_s2,amplitude_m,sweep\n{rows}\n")
+    m = read_measured_set([a])
+    assert m.units == {"response_unit": "strain", "drive_unit": "V"}
+    assert any("declared in strain" in w and "works in strain" in w for w in m.warnings)
+    b = tmp_path / "b.csv"
+    b.write_text(f"# response_unit = V\nfrequency_Hz,base_acceleration_peak_m_s2,amplitude_m,sweep\n{rows}\n")
+    with pytest.raises(MeasuredDataError, match="one unit per quantity"):
+        read_measured_set([a, b])

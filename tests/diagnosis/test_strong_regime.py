@@ -98,17 +98,24 @@ def test_implicit_residual_is_zero_on_the_first_harmonic_curve():
 
 
 @pytest.mark.slow
-def test_frid_magmech_sweeps(shared_data):
-    """Real base-excited magnet cantilever (strain in the metre column, drive in generator volts)."""
-    path = shared_data / "frid_magmech" / "sweeps.csv"
-    if not path.is_file():
-        pytest.skip(f"{path} not present")
+def test_frid_magmech_sweeps(shared_data, tmp_path):
+    """Real base-excited magnet cantilever. Its README says the metre column holds strain and the drive
+    is in generator volts: a copy declares that (the shared file stays read-only)."""
+    src = shared_data / "frid_magmech" / "sweeps.csv"
+    if not src.is_file():
+        pytest.skip(f"{src} not present")
+    path = tmp_path / "sweeps.csv"
+    path.write_text("# response_unit = strain\n# drive_unit = V\n" + src.read_text())
     d = diagnose(read_measured_set([path]))
     assert d.selected[0] == HARD, d.cause
+    assert any("works in strain" in w for w in d.warnings)
     ad = d.noise["selected_model"]
-    # the residual is compared with the model-free noise, and the sentence says what remains
+    # the residual is compared with the model-free noise, and the sentence carries the same numbers
     assert ad["noise_rel"] < 0.02
+    assert max(d.noise["amp_estimates"].values()) == pytest.approx(ad["noise_rel"])
+    assert ad["ratio"] == pytest.approx(ad["heldout_residual_rel"] / ad["noise_rel"])
     if not ad["adequate"]:
-        assert "inadequate" in d.cause and f"{ad['ratio']:.3g} times" in d.cause
+        assert "inadequate" in d.cause and f"{ad['ratio']:.3g} times" in d.cause and ad["remaining"]
     assert "adequate within" not in d.cause
+    # the hardening spring is the cause (gain 3.9 today; the 5x goal is not reached, see docs/diagnosis.md)
     assert d.gain > 3.0

@@ -910,7 +910,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     status = "ok" if all(s.fit.success for s in scored.values()) else "degraded"
     msg = (f"{len(cands) - 1} candidate sets fitted on {n_data} residuals from {len(data.files)} file(s); "
            f"selected {list(sel.labels) or 'nothing'}")
-    data_json = tuple({"path": f.path, "kind": f.kind, "rows": f.rows, "warnings": list(f.warnings)}
+    data_json = tuple({"path": f.path, "kind": f.kind, "rows": f.rows, "warnings": list(f.warnings), "units": dict(f.units)}
                       for f in data.files)
     plot = {"setup": st, "baseline": scored[()], "selected": scored[chosen], "noise": st.data_noise}
     return Diagnosis(data_json, base, tuple(feats), tuple(c for e, c in cands.items() if e), sel.labels,
@@ -1240,7 +1240,7 @@ def _from_timeseries(data: MeasuredSet, results: list, timings: dict, t_start: f
     timings["total"] = time.perf_counter() - t_start
     timings.update({f"timeseries_{k}": float(v) for k, v in d.timings_s.items()
                     if isinstance(v, (int, float))})
-    data_json = tuple({"path": f.path, "kind": f.kind, "rows": f.rows, "warnings": list(f.warnings)}
+    data_json = tuple({"path": f.path, "kind": f.kind, "rows": f.rows, "warnings": list(f.warnings), "units": dict(f.units)}
                       for f in data.files)
     amb = tuple(lab for a in d.ambiguous_with for lab in a)
     ts = tuple({k: v for k, v in x.items() if k != "diagnosis"} for x in results)

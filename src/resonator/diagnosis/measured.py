@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import logging
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -50,6 +51,8 @@ log = logging.getLogger(__name__)
 SWEEP_DRIVE_COLUMNS = ("current_rms_A", "current_peak_A", "force_peak_N", "base_acceleration_peak_m_s2")
 SERIES_DRIVE_COLUMNS = ("current_A", "force_N", "base_acceleration_m_s2")
 MIN_SWEEP_POINTS = 5
+# "# response_unit = strain" or "# drive_unit: V" before the header: uncalibrated sensor units
+_UNIT_LINE = re.compile(r"^#\s*(response_unit|drive_unit)\s*[:=]\s*(\S.*)$", re.IGNORECASE)
 # Without a device file: bounds beyond which a value is almost surely in the wrong unit for this
 # device class (mm-scale magnet-in-coil actuators driven by tens of milliamperes).
 GENERIC_MAX_DISPLACEMENT_M = 0.01
@@ -171,6 +174,7 @@ class MeasuredFile:
     static: StaticCurve | None = None
     series: TimeSeries | None = None
     warnings: tuple[str, ...] = ()
+    units: dict = field(default_factory=dict)   # declared sensor units: 'response_unit', 'drive_unit'
 
 
 @dataclass(frozen=True)
@@ -179,6 +183,7 @@ class MeasuredSet:
 
     files: tuple[MeasuredFile, ...]
     warnings: tuple[str, ...] = field(default=())
+    units: dict = field(default_factory=dict)   # declared sensor units of the set (see MeasuredFile)
 
     @property
     def sweeps(self) -> list[FrequencySweep]:
@@ -228,8 +233,9 @@ def _fail(path: str, line: int | None, column: str | None, message: str) -> Meas
     return MeasuredDataError(f"{where}: {message}")
 
 
-def _read_rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]]]:
-    """Header, its line number and the data rows with their line numbers."""
+def _read_rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]], dict[str, str]]:
+    """Header, its line number, the data rows with their line numbers, and the units declared in
+    ``# response_unit = ...`` / ``# drive_unit = ...`` comment lines before the header."""
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
@@ -241,11 +247,15 @@ def _read_rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]]]
     header: list[str] | None = None
     header_line = 0
     rows: list[tuple[int, list[str]]] = []
+    units: dict[str, str] = {}
     for lineno, raw in enumerate(text.splitlines(), start=1):
         stripped = raw.strip()
         if not stripped:
             continue
         if header is None and stripped.startswith("#"):
+            m = _UNIT_LINE.match(stripped)
+            if m:
+                units[m.group(1).lower()] = m.group(2).strip()
             continue
         cells = next(csv.reader([raw]))
         if header is None:
@@ -256,7 +266,7 @@ def _read_rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]]]
         rows.append((lineno, [c.strip() for c in cells]))
     if header is None:
         raise MeasuredDataError(f"{path}: no header line found (expected a CSV header after the # comments)")
-    return header, header_line, rows
+    return header, header_line, rows, units
 
 
 def _classify(path: str, header: list[str], line: int) -> tuple[str, str | None]:
@@ -487,13 +497,22 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
     """
     p = Path(path)
     spath = str(p)
-    header, header_line, rows = _read_rows(p)
+    header, header_line, rows, units = _read_rows(p)
     kind, drive_col = _classify(spath, header, header_line)
     if not rows:
         raise _fail(spath, header_line, None, "the file has a header but no data rows")
     values, sweep_col, lines = _parse_table(spath, header, rows)
     warnings: list[str] = []
-    plaus = _Plausibility(device, warnings)
+    plaus = _Plausibility(device if not units else None, warnings)
+    if "response_unit" in units:
+        u = units["response_unit"]
+        warnings.append(f"{spath}: the response (amplitude_m / displacement_m) is declared in {u} (uncalibrated "
+                        f"sensor units): the diagnosis works in {u}, every amplitude it prints in m (µm) is in {u} "
+                        f"(10⁻⁶ {u}) and k_nl/k is per {u}²; no absolute SI value follows")
+    if "drive_unit" in units:
+        u = units["drive_unit"]
+        warnings.append(f"{spath}: the drive column is declared in {u} (uncalibrated): the gain and the force per "
+                        f"unit mass are per {u}, and a drive not proportional to {u} is not modelled")
     out: dict = {}
     if kind == "frequency_sweep":
         _check_sign(spath, values, lines, "frequency_Hz", True, "frequency")
@@ -525,7 +544,7 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
                                    values["displacement_m"], values.get("voltage_V"), lines, valid)
     for w in warnings:
         log.warning(w)
-    return MeasuredFile(spath, kind, len(rows), warnings=tuple(warnings), **out)
+    return MeasuredFile(spath, kind, len(rows), warnings=tuple(warnings), units=units, **out)
 
 
 def _split_sweeps(path, values, sweep_col, lines, drive_col, warnings) -> list[FrequencySweep]:
@@ -622,9 +641,15 @@ def read_measured_set(paths: Sequence[str | Path], device=None) -> MeasuredSet:
     if len(columns) > 1:
         raise MeasuredDataError("the sweep files use different drive columns (" + ", ".join(sorted(columns))
                                 + "); one diagnosis needs one kind of drive")
+    units: dict[str, str] = {}
+    for f in files:
+        for k, v in f.units.items():
+            if units.setdefault(k, v) != v:
+                raise MeasuredDataError(f"{f.path}: {k} = {v}, but another file declares {units[k]}; one diagnosis "
+                                        f"needs one unit per quantity")
     if device is None:
         msg = ("no device file given: plausibility of amplitudes and currents is only checked against generic "
                "bounds, and every parameter comes from the data")
         log.warning(msg)
         warnings.append(msg)
-    return MeasuredSet(files, tuple(warnings))
+    return MeasuredSet(files, tuple(warnings), units)
