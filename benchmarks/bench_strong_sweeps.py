@@ -45,6 +45,7 @@ def _timed(data, workers: str | None):
 
 
 def main() -> int:
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     tmp = Path(tempfile.mkdtemp(prefix="bench_strong_"))
     case = make_strong_case(SEED, "cubic_stiffness:hardening", tmp, quality_factor=500.0, shift=0.6, points=256,
                             n_levels=6)
@@ -60,7 +61,8 @@ def main() -> int:
             ("held-out residual / noise", f"{d.noise['selected_model']['ratio']:.3g}"),
             ("warm-up run, s", f"{warmup:.1f}"), ("diagnose (default workers), s", f"{t_default:.1f}"),
             ("diagnose (1 process), s", f"{t_one:.1f}"), ("ratio 1 process / default", f"{t_one / t_default:.2f}"),
-            ("goal, s", f"{GOAL_S:.0f}"), ("meets goal", str(t_default < GOAL_S))]
+            ("goal, s", f"{GOAL_S:.0f}"), ("meets goal", str(t_default < GOAL_S)),
+            ("load average at start (2 cpus)", f"{load:.2f}")]
     rows += [(f"  stage {k}, s", f"{v:.2f}") for k, v in d.timings_s.items() if isinstance(v, float)]
     w = max(len(r[0]) for r in rows)
     for k, v in rows:
@@ -69,7 +71,7 @@ def main() -> int:
            "case": case.describe(), "selected": list(d.selected), "cause_named": ok, "gain": d.gain,
            "residual_over_noise": d.noise["selected_model"]["ratio"], "warmup_s": warmup,
            "diagnose_default_workers_s": t_default, "diagnose_one_process_s": t_one, "goal_s": GOAL_S,
-           "meets_goal": t_default < GOAL_S,
+           "meets_goal": t_default < GOAL_S, "load_average_1min": load,
            "stages_s": {k: v for k, v in d.timings_s.items() if isinstance(v, float)}}
     res = ROOT / "benchmarks" / "results"
     res.mkdir(parents=True, exist_ok=True)

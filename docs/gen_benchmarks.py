@@ -45,6 +45,15 @@ BENCHMARKS = {
         [("diagnosis_s", "full diagnosis", "s", 1.0), ("total_s", "full diagnosis", "s", 1.0),
          ("timings_s.total", "full diagnosis", "s", 1.0)],
     ),
+    "bench_strong_sweeps": (
+        "diagnosis of a strong-regime file: 6 base-acceleration levels × up/down × 256 points, Q 500, "
+        "backbone shift 60 %, no device file (default workers; 1 process is the baseline of the ratio)",
+        "< 15 s",
+        [("diagnose_default_workers_s", "full diagnosis", "s", 1.0),
+         ("diagnose_one_process_s", "full diagnosis, 1 process", "s", 1.0), ("gain", "held-out gain", "×", 1.0),
+         ("residual_over_noise", "held-out residual / data noise", "", 1.0),
+         ("load_average_1min", "machine load average at start (2 cpus)", "", 1.0)],
+    ),
     "bench_silverbox": (
         "time-series diagnosis of the Silverbox record (real data)",
         "< 60 s",

@@ -291,3 +291,30 @@ def test_declared_sensor_units_are_kept_and_said(tmp_path):
     b.write_text(f"# response_unit = V\nfrequency_Hz,base_acceleration_peak_m_s2,amplitude_m,sweep\n{rows}\n")
     with pytest.raises(MeasuredDataError, match="one unit per quantity"):
         read_measured_set([a, b])
+
+
+def test_spike_at_a_resonance_is_flagged_by_the_other_direction(tmp_path):
+    """A point ×10 at the resonance of a sharp peak: its neighbours disagree (the one-sweep rule
+    cannot call it), but the down sweep at the same frequency and the neighbours agree."""
+    from resonator.diagnosis.measured import read_measured_set
+
+    f = np.linspace(250, 290, 21)
+    a = 1e-5 / np.sqrt((1 - (f / 268) ** 2) ** 2 + (f / 268 / 40) ** 2)
+    up = a.copy()
+    i = int(np.argmin(np.abs(f - 270)))
+    up[i] *= 10
+    rows = [f"{f[k]},0.02,{up[k]},up" for k in range(f.size)] + [f"{f[k]},0.02,{a[k]},down" for k in
+                                                                  range(f.size - 1, -1, -1)]
+    p = tmp_path / "s.csv"
+    p.write_text("frequency_Hz,current_rms_A,amplitude_m,sweep\n" + "\n".join(rows) + "\n")
+    m = read_measured_set([p])
+    s_up = next(s for s in m.sweeps if s.direction == "up")
+    assert not s_up.valid[i] and s_up.valid.sum() == f.size - 1
+    assert any("down sweep at the same frequency" in w and f"lines {i + 2}" in w for w in m.warnings)
+    # a real hysteresis (the up sweep on the upper branch) is not an outlier
+    up2 = a.copy()
+    up2[8:12] *= 4
+    rows = [f"{f[k]},0.02,{up2[k]},up" for k in range(f.size)] + [f"{f[k]},0.02,{a[k]},down" for k in
+                                                                   range(f.size - 1, -1, -1)]
+    p.write_text("frequency_Hz,current_rms_A,amplitude_m,sweep\n" + "\n".join(rows) + "\n")
+    assert all(s.valid.all() for s in read_measured_set([p]).sweeps)

@@ -587,6 +587,11 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
                     th[sp.index(name)] = out[parent_eff][j]
                 th[sp.index(other)] = out[(other,)][-1]
                 trials = [th]
+                best_single = min(scores[(e,)] for e in allowed)
+                if all(scores[(e,)] > SCREEN_FACTOR * best_single + SCREEN_MARGIN for e in eff):
+                    # neither single can win: the pair is screened out, its start is not refined
+                    out[eff], scores[eff] = th, min(scores[(e,)] for e in eff)
+                    continue
             fitted = sorted((_DF.fit_implicit(sp, pts, th, noise) for th in trials), key=lambda r: r[1])
             out[eff], scores[eff] = fitted[0]
             others[eff] = [th for th, _ in fitted[1:]]
@@ -858,8 +863,10 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         chain = [(), chosen] if len(chosen) <= 1 else [(), (chosen[0],), (chosen[1],), chosen]
         todo = [eff for eff in chain if not cands[eff].heldout_exact]
         jobs = [("heldout", eff, scored[eff].space, scored[eff].fit.theta, g) for eff in todo for g in prob.groups]
-        for (_, eff, _, _, g), raw in zip(jobs, _run_fits(prob, jobs)):
+        for (_, eff, _, _, g), (raw, n_eval, s_eval) in zip(jobs, _run_fits(prob, jobs)):
             scored[eff].heldout[g] = raw
+            prob.evaluations += n_eval
+            prob.eval_seconds += s_eval
         for eff in todo:
             cands[eff] = candidate(scored[eff], True)
         if not chosen or _confirmed(cands, chosen, n_data):
@@ -939,8 +946,13 @@ _POOL_PROBLEM: Problem | None = None
 
 
 def _heldout_job(prob: Problem, sp: Space, theta: np.ndarray, g: int):
-    """Residuals of held-out group g from a warm-started refit without it."""
-    return fit(sp, prob, theta, exclude_group=g, max_nfev=_heldout_nfev()).raw
+    """Residuals of held-out group g from a warm-started refit without it, and the evaluation
+    count and time (added by the caller, as for the candidate fits)."""
+    e0, s0 = prob.evaluations, prob.eval_seconds
+    raw = fit(sp, prob, theta, exclude_group=g, max_nfev=_heldout_nfev()).raw
+    n_eval, s_eval = prob.evaluations - e0, prob.eval_seconds - s0
+    prob.evaluations, prob.eval_seconds = e0, s0
+    return raw, n_eval, s_eval
 
 
 def _run_job(prob: Problem, job):

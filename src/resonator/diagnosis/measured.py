@@ -623,6 +623,52 @@ def _flag_static(path, z, f, lines, warnings) -> np.ndarray:
     return valid
 
 
+def _updown_outliers(sweeps: Sequence[FrequencySweep], warnings: list[str]) -> None:
+    """Flag points of a sweep that stand SPIKE_FACTOR above (or below) both neighbours and the other
+    direction's sweep of the same level at the same frequency, where the neighbours agree with the
+    other sweep within NEIGHBOUR_AGREEMENT (no hysteresis there). Near a resonance the neighbours
+    of a point differ too much for the one-sweep rule; the other direction tells a spike from a
+    sharp peak (a resonance is measured by both sweeps)."""
+    by_level: dict[float, dict[str, FrequencySweep]] = {}
+    for s in sweeps:
+        by_level.setdefault(_level_key(s.drive), {})[s.direction] = s
+    for pair in by_level.values():
+        if "up" not in pair or "down" not in pair:
+            continue
+        for me, other in ((pair["up"], pair["down"]), (pair["down"], pair["up"])):
+            ov = other.valid
+            fo, ao = other.frequency_Hz[ov], other.amplitude_m[ov]
+            order = np.argsort(fo)
+            fo, ao = fo[order], ao[order]
+            idx = np.nonzero(me.valid)[0]
+            bad = []
+            for k in range(1, idx.size - 1):
+                i, lo, hi = idx[k], idx[k - 1], idx[k + 1]
+                a, al, ah = me.amplitude_m[i], me.amplitude_m[lo], me.amplitude_m[hi]
+                j = np.searchsorted(fo, me.frequency_Hz[i])
+                if not (0 < j < fo.size) or not np.isclose(fo[j], me.frequency_Hz[i], rtol=1e-9, atol=0.0):
+                    continue
+                ref = ao[j]
+                if min(al, ah, ref) <= 0:
+                    continue
+                spike = (a > SPIKE_FACTOR * max(al, ah, ref)) or (a < min(al, ah, ref) / SPIKE_FACTOR)
+                agree = (max(al, ao[j - 1]) / min(al, ao[j - 1]) < NEIGHBOUR_AGREEMENT if j - 1 >= 0 else False) \
+                    and (max(ah, ao[j + 1]) / min(ah, ao[j + 1]) < NEIGHBOUR_AGREEMENT if j + 1 < fo.size else False)
+                # the neighbours of a down sweep are mirrored; accept either order
+                agree = agree or ((j + 1 < fo.size and j - 1 >= 0)
+                                  and max(al, ao[j + 1]) / min(al, ao[j + 1]) < NEIGHBOUR_AGREEMENT
+                                  and max(ah, ao[j - 1]) / min(ah, ao[j - 1]) < NEIGHBOUR_AGREEMENT)
+                if spike and agree:
+                    bad.append(i)
+            if bad:
+                me.valid[bad] = False
+                label = f"{_format_drive(me.drive_column, me.drive)} {me.direction} sweep"
+                warnings.append(f"{me.path}: ignored {len(bad)} outlier(s) of the {label} (more than "
+                                f"{SPIKE_FACTOR:g}x away from both neighbours and from the {other.direction} sweep "
+                                f"at the same frequency, which agree): lines {_lines_text(me.lines[bad])}")
+                log.warning(warnings[-1])
+
+
 def read_measured_set(paths: Sequence[str | Path], device=None) -> MeasuredSet:
     """Read several files (any mix of kinds) into one :class:`MeasuredSet`.
 
@@ -637,6 +683,7 @@ def read_measured_set(paths: Sequence[str | Path], device=None) -> MeasuredSet:
         raise MeasuredDataError("no measured-data files given")
     files = tuple(read_measured(p, device) for p in paths)
     warnings = [w for f in files for w in f.warnings]
+    _updown_outliers([s for f in files for s in f.sweeps], warnings)
     columns = {s.drive_column for f in files for s in f.sweeps}
     if len(columns) > 1:
         raise MeasuredDataError("the sweep files use different drive columns (" + ", ".join(sorted(columns))
