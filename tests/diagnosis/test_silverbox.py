@@ -67,6 +67,8 @@ def test_diagnosis_names_hardening_cubic_stiffness(data):
     tv = data.sets["train_val"]
     d = diagnose_timeseries(tv.time_s, tv.u_V, tv.y_V, "force")
     assert "cubic_stiffness:hardening" in d.selected, d.cause
+    # the second effect is resolved on train_val's held-out part (see docs/diagnosis.md)
+    assert set(d.selected) == {"cubic_stiffness:hardening", "quadratic_damping"}, d.cause
     assert d.gain >= 5.0, d.cause
     assert d.cause.startswith("hardening cubic stiffness")
     stiff = {f["feature"]: f for f in d.discrepancies}["timeseries_stiffness_vs_amplitude"]

@@ -112,7 +112,7 @@ def test_frid_magmech_sweeps(shared_data, tmp_path):
     ad = d.noise["selected_model"]
     # the residual is compared with the model-free noise, and the sentence carries the same numbers
     assert ad["noise_rel"] < 0.02
-    assert max(d.noise["amp_estimates"].values()) == pytest.approx(ad["noise_rel"])
+    assert min(d.noise["amp_estimates"].values()) == pytest.approx(ad["noise_rel"])
     assert ad["ratio"] == pytest.approx(ad["heldout_residual_rel"] / ad["noise_rel"])
     if not ad["adequate"]:
         assert "inadequate" in d.cause and f"{ad['ratio']:.3g} times" in d.cause and ad["remaining"]

@@ -280,7 +280,7 @@ def _rough_rel_noise(values: list[np.ndarray]) -> float:
 
 
 def _noise_estimates(sweeps) -> dict:
-    """Relative amplitude noise of the sweeps, model-free (the largest is used): local smoothness
+    """Relative amplitude noise of the sweeps, model-free (the smallest is used): local smoothness
     (third differences of log A), the up/down agreement where both sweeps of a level are far from
     any jump (drift between sweeps is noise to any steady-state model), and the scatter of repeated
     frequencies within a sweep."""
@@ -413,7 +413,9 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     statics = [StaticBlock(s.displacement_m[s.valid], s.force_N[s.valid], s.path) for s in data.statics]
     # the data's own noise, without a model: smoothness of each sweep, up/down agreement, repeats
     estimates = _noise_estimates(sweeps)
-    noise = {"amp": float(max(estimates.values())),
+    # every estimate is an upper bound of the white noise (curvature on a coarse grid inflates the
+    # third differences, drift between sweeps the up/down spread): the smallest is the noise
+    noise = {"amp": float(min(estimates.values())),
              "off": _rough_abs_noise([b.offset_m / b.amplitude_m for b in blocks if b.offset_m is not None]),
              "ph": _rough_abs_noise([b.phase_rad for b in blocks if b.phase_rad is not None]),
              "rd": _rough_rel_noise([np.abs(r.extrema_m) for r in ringdowns]) if ringdowns else INITIAL_REL_NOISE,
@@ -555,7 +557,7 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
         R = sc.damping_N_s_per_m * rf
         g = float(np.median([R * 2 * math.pi * f * a / u for u, f, a in peaks if u > 0]))
         th = np.array([math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m), math.log(rf),
-                       math.log(max(g, 1e-300) / abs(sc.gain))])
+                       math.log(max(g, 1e-300) / abs(sc.gain))] + ([0.0] if st.fit_mass else []))
         th, score = _DF.fit_implicit(base_space, pts, th, noise)
         if best is None or score < best[1]:
             best = (th, score)
@@ -602,7 +604,15 @@ def _screen(st: _Setup, starts: dict, sets: list) -> set:
     """Sets scored at their start only, without the costly branch-following refinement (start-fit
     scores, noise units): a single effect far behind the best single (it can neither win nor be a
     look-alike of the winner), and a pair that does not contain a refined single or does not beat
-    each of its singles by the BIC penalty plus IC_MARGIN."""
+    each of its singles by the BIC penalty plus IC_MARGIN. Only amplitude-only sweep data are
+    screened (the start fits see nothing else)."""
+    prob = st.prob
+    # the start fits see the sweep amplitudes only: with offsets, phases, ring-downs or static curves
+    # (or the coupling table, which they leave out) they cannot judge a set, and nothing is screened
+    if (prob.ringdowns or prob.statics or any(b.offset_m is not None or b.phase_rad is not None
+                                              for b in prob.sweeps)):
+        return set()
+    sets = [e for e in sets if "coupling_variation" not in e]
     n = max(st.points.amp.size, 2)
     singles = [e for e in sets if len(e) == 1]
     best = min((starts[e][1] for e in singles), default=0.0)
