@@ -486,7 +486,7 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     template[K.P_VSMOOTH] = min(DEFAULT_COULOMB_SMOOTHING_M_PER_S, FRICTION_SMOOTHING * w0 * amp_ref)
     fit_mass = bool(statics)
     st = _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign,
-                data_noise=dict(noise), noise_estimates=estimates, points=_DF.Points(blocks, DF_MAX_POINTS, noise["amp"]))
+                data_noise=dict(noise), noise_estimates=estimates, points=_DF.Points(blocks, DF_MAX_POINTS, max(estimates.values())))
     if tab is not None:
         st.rest_start = _rest_start(st, device)
     return st
@@ -545,7 +545,9 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
     tried; a pair starts from the better of its two singles."""
     prob, sc = st.prob, st.scales
     pts = st.points
-    noise = st.data_noise["amp"]
+    # the start fits weigh amplitude against frequency errors with the largest model-free estimate:
+    # drift between sweeps is an error a steady-state model must absorb too
+    noise = max(st.noise_estimates.values())
     f0, kappa, peaks = _DF.backbone_start(prob.sweeps, len(st.level_labels))
     w0 = 2 * math.pi * f0
     base_space = _space(st, ())
@@ -826,14 +828,27 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     cand_times: dict[str, float] = {}
     cand_evals: dict[str, int] = {}
     screened = _screen(st, starts, sets)
-    jobs = [(eff, _space(st, eff), [np.concatenate([th, nuis]) for th in [starts[eff][0]] + starts[eff][2]],
-             eff not in screened) for eff in sets]
-    for eff, sp, fitted, n_eval, secs, s_eval in _run_fits(prob, jobs):
-        fits[eff] = (sp, fitted)
-        cand_times["+".join(eff)] = secs
-        cand_evals["+".join(eff)] = n_eval
-        prob.evaluations += n_eval
-        prob.eval_seconds += s_eval
+    for size in (1, 2):     # pairs also start from the better of their singles' fits
+        jobs = []
+        for eff in (e for e in sets if len(e) == size):
+            sp = _space(st, eff)
+            cands_th = [np.concatenate([th, nuis]) for th in [starts[eff][0]] + starts[eff][2]]
+            if size == 2:
+                bsp, bfit = min((fits[(e,)] for e in eff if (e,) in fits),
+                                key=lambda sf: robust_score(normalized(sf[1].raw, prob)))
+                warm = cands_th[0].copy()
+                for j, name in enumerate(bsp.names):
+                    warm[sp.index(name)] = bfit.theta[j]
+                if prob.n_nuisance():
+                    warm[-prob.n_nuisance():] = bfit.theta[-prob.n_nuisance():]
+                cands_th.append(warm)
+            jobs.append((eff, sp, cands_th, eff not in screened))
+        for eff, sp, fitted, n_eval, secs, s_eval in _run_fits(prob, jobs):
+            fits[eff] = (sp, fitted)
+            cand_times["+".join(eff)] = secs
+            cand_evals["+".join(eff)] = n_eval
+            prob.evaluations += n_eval
+            prob.eval_seconds += s_eval
     timings["candidate_fits"] = time.perf_counter() - t0
 
     # 3. selection units: the data's own noise, raised to the lack of fit of the best candidate when
