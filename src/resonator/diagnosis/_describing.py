@@ -37,26 +37,12 @@ DF_MAX_NFEV = 10          # per free parameter (+1): a start needs to be close, 
 
 
 @njit(cache=True)
-def _drive_error(p, w, a, u, quadrature=False):
-    """Relative drive error of one point (ω, A, U) on the first-harmonic curve of p; with
-    ``quadrature`` the error of the dissipative part alone (the drive at the resonance peak)."""
-    m = p[K.P_MASS]
-    g = abs(p[K.P_KEM0])
+def _harmonic_force(p, z0, a, w):
+    """Over one cycle z = z0 + A cos θ, v = −Aω sin θ: the mean internal force, the mean tangent
+    stiffness, and the first-harmonic in-phase and quadrature parts P, Q."""
     ns = DF_SAMPLES
-    z0 = 0.0
-    # a symmetric force (no k2) has no offset: skip the DC balance
-    for _ in range(DF_OFFSET_NEWTON if p[K.P_K2] != 0.0 else 0):
-        fm = 0.0
-        dm = 0.0
-        for j in range(ns):
-            th = 2.0 * math.pi * j / ns
-            z = z0 + a * math.cos(th)
-            v = -a * w * math.sin(th)
-            fm += K.internal_force(z, v, p)
-            dm += K.internal_force_dz(z, v, p)
-        if dm == 0.0:
-            break
-        z0 -= fm / dm
+    fm = 0.0
+    dm = 0.0
     pc = 0.0
     qs = 0.0
     for j in range(ns):
@@ -64,10 +50,27 @@ def _drive_error(p, w, a, u, quadrature=False):
         z = z0 + a * math.cos(th)
         v = -a * w * math.sin(th)
         f = K.internal_force(z, v, p)
+        fm += f
+        dm += K.internal_force_dz(z, v, p)
         pc += f * math.cos(th)
         qs += f * math.sin(th)
-    pc *= 2.0 / ns
-    qs *= -2.0 / ns
+    return fm / ns, dm / ns, 2.0 * pc / ns, -2.0 * qs / ns
+
+
+@njit(cache=True)
+def _drive_error(p, w, a, u, quadrature=False):
+    """Relative drive error of one point (ω, A, U) on the first-harmonic curve of p; with
+    ``quadrature`` the error of the dissipative part alone (the drive at the resonance peak)."""
+    m = p[K.P_MASS]
+    g = abs(p[K.P_KEM0])
+    z0 = 0.0
+    # a symmetric force (no k2) has no offset: skip the DC balance
+    for _ in range(DF_OFFSET_NEWTON if p[K.P_K2] != 0.0 else 0):
+        fm, dm, _, _ = _harmonic_force(p, z0, a, w)
+        if dm == 0.0:
+            break
+        z0 -= fm / dm
+    _, _, pc, qs = _harmonic_force(p, z0, a, w)
     re = 0.0 if quadrature else pc - m * w * w * a
     den = g * u
     return math.sqrt(re * re + qs * qs) / den - 1.0 if den > 0.0 else 0.0

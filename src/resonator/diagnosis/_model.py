@@ -27,8 +27,6 @@ from resonator.hb import sweep_hb
 
 __all__: list[str] = []
 
-EFFECTS = ("cubic_stiffness", "quadratic_stiffness", "quadratic_damping", "coulomb_friction",
-           "coupling_variation")
 FIT_HARMONICS = 3                 # DC + 3 harmonics: k2's DC/2nd-harmonic coupling is captured
 FIT_SAMPLES = 32
 FIT_TOL = 1e-8                    # HB Newton tolerance; far below the 1 % measurement noise

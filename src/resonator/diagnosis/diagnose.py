@@ -48,7 +48,8 @@ from resonator.diagnosis import _features as F
 from resonator import _kernels as K
 from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, evaluate, fit, normalized,
                                       one_step_heldout, robust_score)
-from resonator.diagnosis._model import (EFFECTS, RingDownBlock, Scales, Space, StaticBlock, SweepBlock)
+from resonator.diagnosis._model import RingDownBlock, Scales, Space, StaticBlock, SweepBlock
+from resonator.diagnosis.vocabulary import EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis import _describing as _DF
 
@@ -57,8 +58,6 @@ __all__ = ["Diagnosis", "Candidate", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VE
 log = logging.getLogger(__name__)
 
 SCHEMA_VERSION = 1
-LABELS = ("cubic_stiffness:hardening", "cubic_stiffness:softening", "quadratic_stiffness",
-          "quadratic_damping", "coulomb_friction", "coupling_variation")
 # Selection thresholds, in χ² (noise) units.
 IC_MARGIN = 10.0          # full-data χ² drop must exceed ln(n)·Δk + IC_MARGIN (BIC, "very strong")
 HELDOUT_MARGIN = 10.0     # held-out χ² drop of a kept set over its parent
@@ -87,40 +86,6 @@ FRICTION_SMOOTHING = 0.05
 SCREEN_MARGIN = 50.0
 DF_MAX_POINTS = 600            # describing-function start fits use at most this many points
 MAX_WORKERS = 2                # the candidate fits are few and heavy; more processes only add start-up
-# Measurement that separates two look-alike effects.
-_SEPARATORS = {
-    frozenset({"cubic_stiffness", "quadratic_stiffness"}):
-        "a static force–displacement curve (k2 makes it asymmetric, k_nl curves it symmetrically) or the "
-        "DC offset of the sweeps (offset_m) separates them",
-    frozenset({"quadratic_damping", "coulomb_friction"}):
-        "a ring-down separates them (quadratic damping decays faster at large amplitude, friction at small "
-        "amplitude), as do sweeps at lower drive",
-    frozenset({"quadratic_damping", "coupling_variation"}):
-        "a ring-down separates them (the coupling does not act in a free decay; quadratic damping does), as "
-        "does the phase of the sweeps (phase_rad)",
-    frozenset({"coulomb_friction", "coupling_variation"}):
-        "a ring-down (friction makes the envelope linear in time) or sweeps at lower drive separate them",
-    frozenset({"cubic_stiffness", "coupling_variation"}):
-        "a static force–displacement curve (the coupling does not change it) or a ring-down separates them",
-    frozenset({"quadratic_stiffness", "coupling_variation"}):
-        "a static force–displacement curve (asymmetric only for k2) separates them",
-    frozenset({"cubic_stiffness", "quadratic_damping"}):
-        "a ring-down (the envelope shape) or a static curve separates them",
-    frozenset({"cubic_stiffness", "coulomb_friction"}):
-        "a ring-down (the envelope shape) or a static curve separates them",
-    frozenset({"quadratic_stiffness", "quadratic_damping"}):
-        "a static force–displacement curve or the DC offset of the sweeps separates them",
-    frozenset({"quadratic_stiffness", "coulomb_friction"}):
-        "a static force–displacement curve or the DC offset of the sweeps separates them",
-}
-_EFFECT_WORDS = {
-    "cubic_stiffness:hardening": "a hardening cubic spring (geometric non-linearity, k_nl > 0)",
-    "cubic_stiffness:softening": "a softening cubic spring (k_nl < 0)",
-    "quadratic_stiffness": "an asymmetric (quadratic) spring k2·z²",
-    "quadratic_damping": "quadratic (drag-like) damping c2·ż|ż|",
-    "coulomb_friction": "Coulomb friction Fc·sign(ż)",
-    "coupling_variation": "the position dependence of the coupling k_em(z) (magnet moving in the coil's field)",
-}
 _PARAM_UNITS = {
     "mass_kg": "kg", "stiffness_N_per_m": "N/m", "damping_N_s_per_m": "N·s/m", "gain": "",
     "cubic_stiffness_N_per_m3": "N/m³", "quadratic_stiffness_N_per_m2": "N/m²",
@@ -1100,9 +1065,9 @@ def _separator(chosen: tuple[str, ...], ambiguous: list[tuple[str, ...]]) -> str
         for x in a:
             for y in chosen:
                 if x != y:
-                    t = _SEPARATORS.get(frozenset({x, y}))
-                    if t and t not in texts:
-                        texts.append(f"{x} vs {y}: {t}")
+                    t = separating_measurement(x, y)
+                    if t and f"{x} vs {y}: {t} separates them" not in texts:
+                        texts.append(f"{x} vs {y}: {t} separates them")
     return "; ".join(texts)
 
 
@@ -1190,7 +1155,7 @@ def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...],
         lead = f" (largest discrepancy: {sig[0]['text']})" if sig and sig[0]["text"] != ad["remaining"] else ""
         return ("no extension of the candidate set earns its parameters out of sample; "
                 + _adequacy_text(ad, "the linear model") + lead)
-    words = " together with ".join(_EFFECT_WORDS[lab] for lab in sel.labels)
+    words = " together with ".join(EFFECT_WORDS[lab] for lab in sel.labels)
     nums = []
     for k, unit in (("cubic_stiffness_N_per_m3", "N/m³"), ("quadratic_stiffness_N_per_m2", "N/m²"),
                     ("quadratic_damping_N_s2_per_m2", "N·s²/m²"), ("coulomb_force_N", "N"),

@@ -49,6 +49,7 @@ from scipy.optimize import least_squares
 from emfield.errors import InputError
 from resonator import _kernels as K
 from resonator.diagnosis import _ts_kernels as TK
+from resonator.diagnosis.vocabulary import EFFECT_NAMES, EFFECTS, SEPARATE_DEFAULT, separating_measurement
 
 __all__ = [
     "EFFECTS", "DRIVE_KINDS", "INTERPOLATIONS", "DRIVE_COLUMN_KINDS",
@@ -57,8 +58,6 @@ __all__ = [
     "effect_label",
 ]
 
-EFFECTS = ("cubic_stiffness", "quadratic_stiffness", "quadratic_damping", "coulomb_friction",
-           "coupling_variation")
 DRIVE_KINDS = ("force", "current", "base_acceleration")
 INTERPOLATIONS = ("band_limited", "cubic", "linear", "zoh")
 # measured-data drive column (issue #4 CSV) -> drive_kind
@@ -115,28 +114,6 @@ DEFAULT_INITIAL_SAMPLES = 50
 
 _GAIN_NAMES = {"force": "force_gain", "current": "kem_rest_N_per_A",
                "base_acceleration": "base_gain_kg"}
-_EFFECT_TEXT = {
-    "cubic_stiffness:hardening": "hardening cubic stiffness",
-    "cubic_stiffness:softening": "softening cubic stiffness",
-    "quadratic_stiffness": "asymmetric (quadratic) stiffness",
-    "quadratic_damping": "quadratic damping",
-    "coulomb_friction": "Coulomb friction",
-    "coupling_variation": "position-dependent coupling k_em(z)",
-}
-_SEPARATE = {
-    frozenset({"cubic_stiffness", "quadratic_damping"}):
-        "a frequency sweep at two drive levels (cubic stiffness moves the resonance, quadratic damping "
-        "only flattens the peak)",
-    frozenset({"cubic_stiffness", "coupling_variation"}):
-        "a static force-displacement curve (cubic stiffness bends it, a varying coupling does not)",
-    frozenset({"quadratic_damping", "coulomb_friction"}):
-        "a ring-down (quadratic damping decays fastest at large amplitude, Coulomb friction decays "
-        "linearly and stops)",
-    frozenset({"quadratic_stiffness", "coupling_variation"}):
-        "a static force-displacement curve (quadratic stiffness makes it asymmetric, a varying "
-        "coupling does not)",
-}
-_SEPARATE_DEFAULT = "a frequency sweep at several drive levels together with a ring-down"
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1349,10 +1326,9 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
                     and _same_quality(chosen.fit, r.fit, n_fit, noise2)):
                 ambiguous.append(r.labels)
         if ambiguous:
-            keys = {frozenset({a, b}) for other in ambiguous for a in chosen.effects
-                    for b in (lbl.split(":")[0] for lbl in other) if a != b}
-            texts = [_SEPARATE[k] for k in keys if k in _SEPARATE]
-            separating = "; ".join(sorted(set(texts))) if texts else _SEPARATE_DEFAULT
+            texts = {separating_measurement(a, b) for other in ambiguous for a in chosen.effects
+                     for b in (lbl.split(":")[0] for lbl in other) if a != b} - {None}
+            separating = "; ".join(sorted(texts)) if texts else SEPARATE_DEFAULT
     timings["selection_s"] = time.perf_counter() - t3
 
     # 4. final fits on the whole record, gain, features
@@ -1463,7 +1439,7 @@ def _cause_sentence(base: TimeSeriesFit, chosen, final, gain: float, noise: floa
     parts = []
     for e, lbl in zip(final.effects, final.labels):
         sym, name, unit = _EFFECT_PARAM[e]
-        parts.append(f"{_EFFECT_TEXT[lbl]} ({sym} = {_fmt_param(final, name)} {unit})")
+        parts.append(f"{EFFECT_NAMES[lbl]} ({sym} = {_fmt_param(final, name)} {unit})")
     return (f"{' and '.join(parts)}: the held-out simulation error falls from "
             f"{base.heldout_rms_error_m:.3g} m (linear) to {chosen.heldout_rms_error_m:.3g} m, a gain "
             f"of {gain:.3g}x")

@@ -1,0 +1,64 @@
+"""The effects the diagnosis can name: their names, labels, words and the measurement that tells
+two look-alikes apart (one table for the sweep and the time-series diagnoses)."""
+
+from __future__ import annotations
+
+__all__ = ["EFFECTS", "LABELS", "EFFECT_WORDS", "EFFECT_NAMES", "separating_measurement", "SEPARATE_DEFAULT"]
+
+EFFECTS = ("cubic_stiffness", "quadratic_stiffness", "quadratic_damping", "coulomb_friction",
+           "coupling_variation")
+# the cubic is labelled by the sign of the fitted k_nl
+LABELS = ("cubic_stiffness:hardening", "cubic_stiffness:softening", "quadratic_stiffness",
+          "quadratic_damping", "coulomb_friction", "coupling_variation")
+# the cause sentence of a sweep diagnosis
+EFFECT_WORDS = {
+    "cubic_stiffness:hardening": "a hardening cubic spring (geometric non-linearity, k_nl > 0)",
+    "cubic_stiffness:softening": "a softening cubic spring (k_nl < 0)",
+    "quadratic_stiffness": "an asymmetric (quadratic) spring k2·z²",
+    "quadratic_damping": "quadratic (drag-like) damping c2·ż|ż|",
+    "coulomb_friction": "Coulomb friction Fc·sign(ż)",
+    "coupling_variation": "the position dependence of the coupling k_em(z) (magnet moving in the coil's field)",
+}
+# short names (time-series cause, lists)
+EFFECT_NAMES = {
+    "cubic_stiffness:hardening": "hardening cubic stiffness",
+    "cubic_stiffness:softening": "softening cubic stiffness",
+    "quadratic_stiffness": "asymmetric (quadratic) stiffness",
+    "quadratic_damping": "quadratic damping",
+    "coulomb_friction": "Coulomb friction",
+    "coupling_variation": "position-dependent coupling k_em(z)",
+}
+# measurement (a noun phrase) that separates two effects
+_SEPARATE = {
+    frozenset({"cubic_stiffness", "quadratic_stiffness"}):
+        "a static force–displacement curve (k2 makes it asymmetric, k_nl curves it symmetrically) or the "
+        "DC offset of the sweeps (offset_m)",
+    frozenset({"quadratic_damping", "coulomb_friction"}):
+        "a ring-down (quadratic damping decays fastest at large amplitude, Coulomb friction decays linearly "
+        "and stops) or sweeps at lower drive",
+    frozenset({"quadratic_damping", "coupling_variation"}):
+        "a ring-down (the coupling does not act in a free decay; quadratic damping does) or the phase of the "
+        "sweeps (phase_rad)",
+    frozenset({"coulomb_friction", "coupling_variation"}):
+        "a ring-down (friction makes the envelope linear in time) or sweeps at lower drive",
+    frozenset({"cubic_stiffness", "coupling_variation"}):
+        "a static force–displacement curve (cubic stiffness bends it, the coupling does not change it) or a "
+        "ring-down",
+    frozenset({"quadratic_stiffness", "coupling_variation"}):
+        "a static force–displacement curve (asymmetric only for k2)",
+    frozenset({"cubic_stiffness", "quadratic_damping"}):
+        "a frequency sweep at two drive levels (cubic stiffness moves the resonance, quadratic damping only "
+        "flattens the peak), a ring-down (the envelope shape) or a static curve",
+    frozenset({"cubic_stiffness", "coulomb_friction"}):
+        "a ring-down (the envelope shape) or a static curve",
+    frozenset({"quadratic_stiffness", "quadratic_damping"}):
+        "a static force–displacement curve or the DC offset of the sweeps",
+    frozenset({"quadratic_stiffness", "coulomb_friction"}):
+        "a static force–displacement curve or the DC offset of the sweeps",
+}
+SEPARATE_DEFAULT = "a frequency sweep at several drive levels together with a ring-down"
+
+
+def separating_measurement(a: str, b: str) -> str | None:
+    """The measurement that separates effects ``a`` and ``b`` (names or labels), or None."""
+    return _SEPARATE.get(frozenset({a.split(":")[0], b.split(":")[0]}))
