@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Benchmark of the full diagnosis (issue #4): 5 drive levels × up/down × 30 points.
+"""Benchmark of the full diagnosis: 5 drive levels × up/down × 30 points.
 
 Measures, in one run: the full `diagnose` (baseline, every single effect and pair, held-out
 selection; goal < 10 s on the 2-core machine) in one process and with the candidate fits spread

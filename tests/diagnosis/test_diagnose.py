@@ -1,4 +1,4 @@
-"""The diagnosis (resonator.diagnosis.diagnose, `fwnav diagnose`, issue #4): JSON schema, CLI behaviour, the
+"""The diagnosis (resonator.diagnosis.diagnose, `fwnav diagnose`): JSON schema, CLI behaviour, the
 bundled example, the report, and the pieces (features, held-out approximation) against closed forms."""
 
 from __future__ import annotations

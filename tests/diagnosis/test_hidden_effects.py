@@ -1,4 +1,4 @@
-"""Hide an effect in synthetic measured data and require `fwnav diagnose` to name it (issue #4).
+"""Hide an effect in synthetic measured data and require `fwnav diagnose` to name it.
 
 Each case is written by the seeded generator of ``tests/_synthetic.py`` from the full model with
 one effect of the vocabulary, none, or two, at a random magnitude in the detectable range, 1–3 %

@@ -1,4 +1,4 @@
-"""Reader and validation of measured-data CSV files (resonator.diagnosis.measured, issue #4)."""
+"""Reader and validation of measured-data CSV files (resonator.diagnosis.measured)."""
 
 from __future__ import annotations
 

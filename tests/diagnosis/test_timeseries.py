@@ -1,4 +1,4 @@
-"""Tests of resonator.diagnosis.timeseries and resonator.diagnosis._ts_kernels (time-series identification, issue #4).
+"""Tests of resonator.diagnosis.timeseries and resonator.diagnosis._ts_kernels (time-series identification).
 
 References are independent of the code under test: scipy solve_ivp at tight tolerance on the
 continuous-time ODE (with the input given as an analytic function or as its exact piecewise form),

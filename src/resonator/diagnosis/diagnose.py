@@ -1,4 +1,4 @@
-"""Layer 2 (validated API): diagnosis from measured data (issue #4).
+"""Layer 2 (validated API): diagnosis from measured data (rules: docs/diagnosis.md).
 
 Shows what the paper's linear model gets wrong on a measured data set, names the cause among the
 effects the resonator model knows, fits the extension and measures the out-of-sample gain:
@@ -11,18 +11,19 @@ effects the resonator model knows, fits the extension and measures the out-of-sa
    jumps, DC offset, ring-down envelope shape, static asymmetry and curvature; time-series
    harmonics/offset come from :func:`resonator.diagnosis.timeseries.diagnose_timeseries`.
 3. **Candidates**: every effect of :data:`EFFECTS` and every pair, each fitted with the
-   branch-following harmonic balance :func:`resonator.hb.sweep_hb` (jumps modelled, not averaged),
-   the free-decay and static forms of the same parameter array for ring-down and static data.
+   branch-following harmonic balance :func:`resonator.hb.sweep_hb` (jumps modelled, not averaged)
+   from describing-function start values (:mod:`resonator.diagnosis._describing`: no branches,
+   the fold balance at each drop-off jump, the backbone as start), the free-decay and static forms
+   of the same parameter array for ring-down and static data.
 4. **Selection out of sample**: leave-one-drive-level-out (leave-one-sweep-out, or interleaved
    folds, when there are fewer than three levels) plus BIC. A set is kept over its parent (one
    effect less) when both its full-data χ² drop beats the BIC penalty by ``IC_MARGIN`` and its
-   held-out χ² drop exceeds ``HELDOUT_MARGIN`` (noise units, the noise re-estimated from the
-   best candidate's residuals); the smallest such set wins; nothing when no extension earns its
-   parameters. Every candidate is screened with held-out predictions from one Gauss-Newton step
-   of its fit without the group (exact for a linear model); the winner, its parents and the
-   baseline are then refitted without each group and the choice must survive those exact
-   held-out scores. Candidates within ``AMBIGUITY_MARGIN`` of the winner are reported with the
-   measurement that would separate them.
+   held-out χ² drop exceeds ``HELDOUT_MARGIN``, in units of the data's model-free noise raised to
+   the best candidate's lack of fit where no candidate reaches it; the smallest such set wins.
+   Every candidate is screened with held-out predictions from one Gauss-Newton step; the winner,
+   its parents and the baseline are then refitted without each group and must survive. The
+   selected model's held-out residual is compared with the data's own noise and called
+   inadequate, with the discrepancy it leaves, above ``ADEQUACY_RATIO``.
 5. **Gain**: held-out rms error of the baseline over the selected model's, overall and per level.
 
 :func:`diagnose` returns a :class:`Diagnosis`; :meth:`Diagnosis.to_json` gives the issue's JSON.

@@ -1,5 +1,6 @@
-"""Seeded generator of measured data sets with hidden effects (tests of issue #4; also used by
-scripts/make_example_data.py and benchmarks/bench_diagnose.py).
+"""Seeded generator of measured data sets with hidden effects (the diagnosis tests; also used by
+scripts/make_example_data.py and the benchmarks), including a strong regime: high-Q beams with a
+strong cubic spring under base acceleration, no device file (:func:`make_strong_case`).
 
 The "truth" is the full resonator model (:class:`resonator.model.Model`) with one effect of the
 vocabulary (or none, or two) at a random magnitude in the detectable range; the data are what a

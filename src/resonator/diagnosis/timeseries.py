@@ -1,4 +1,4 @@
-"""Layer 2 (validated API): identification of the resonator from a driven time series (issue #4).
+"""Layer 2 (validated API): identification of the resonator from a driven time series.
 
 Output-error (simulation-error) least squares: the numba simulator of :mod:`resonator.diagnosis._ts_kernels`
 (the shared force kernels of :mod:`resonator._kernels`, driven by the *sampled* input) is run over
@@ -60,7 +60,7 @@ __all__ = [
 
 DRIVE_KINDS = ("force", "current", "base_acceleration")
 INTERPOLATIONS = ("band_limited", "cubic", "linear", "zoh")
-# measured-data drive column (issue #4 CSV) -> drive_kind
+# measured-data drive column (CSV) -> drive_kind
 DRIVE_COLUMN_KINDS = {"force_N": "force", "current_A": "current",
                       "base_acceleration_m_s2": "base_acceleration"}
 _INTERP_CODE = {"zoh": TK.INTERP_ZOH, "linear": TK.INTERP_LINEAR, "cubic": TK.INTERP_CUBIC}
