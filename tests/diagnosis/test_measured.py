@@ -318,3 +318,39 @@ def test_spike_at_a_resonance_is_flagged_by_the_other_direction(tmp_path):
                                                                    range(f.size - 1, -1, -1)]
     p.write_text("frequency_Hz,current_rms_A,amplitude_m,sweep\n" + "\n".join(rows) + "\n")
     assert all(s.valid.all() for s in read_measured_set([p]).sweeps)
+
+
+def test_series_outlier_loop_matches_the_greedy_reference():
+    """The heap-based outlier loop flags exactly what 'remove the worst, recompute everything, repeat'
+    flags (the reference below), spikes in clusters included."""
+    from resonator.diagnosis import measured as M
+
+    rng = np.random.default_rng(3)
+    t = np.arange(4000) / 40.0
+    x = np.sin(2 * np.pi * t) * np.exp(-t / 60) + 1e-3 * rng.standard_normal(t.size)
+    spikes = rng.choice(np.arange(10, t.size - 10), 40, replace=False)
+    x[spikes] += rng.choice([-1, 1], spikes.size) * rng.uniform(0.5, 0.8, spikes.size)
+    x[spikes[:5] + 1] += 0.5                  # neighbouring spikes
+    _, got = M._series_flags(x)
+
+    n = x.size
+    y = x.copy()
+
+    def dev_of(v):
+        d = np.full(n, np.nan)
+        d[2:-2] = np.abs(v[2:-2] - (-v[:-4] + 4.0 * v[1:-3] + 4.0 * v[3:-1] - v[4:]) / 6.0)
+        return d
+
+    dev = dev_of(y)
+    sigma = 1.4826 * np.median(dev[np.isfinite(dev)])
+    thresh = max(M.SERIES_OUTLIER_SIGMAS * sigma, M.SERIES_OUTLIER_FRACTION * np.max(np.abs(x)))
+    ref = []
+    for _ in range(n // 10):
+        j = int(np.nanargmax(dev))
+        if not dev[j] > thresh:
+            break
+        ref.append(j)
+        y[j] = np.nan
+        dev = dev_of(y)
+    assert list(got) == sorted(ref)
+    assert len(set(spikes) & set(got)) >= 0.9 * spikes.size

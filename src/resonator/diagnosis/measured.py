@@ -20,6 +20,7 @@ silently: each is listed in the file's ``warnings`` (also logged) with the line 
 from __future__ import annotations
 
 import csv
+import heapq
 import logging
 import math
 import re
@@ -430,16 +431,14 @@ def _series_flags(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Dropout and outlier indices of a sampled displacement record."""
     n = x.size
     big = np.max(np.abs(x)) if n else 0.0
-    drop = []
-    for i in range(n):
-        if x[i] != 0.0:
-            continue
-        prev = x[i - 1] if i > 0 else x[i + 1] if n > 1 else 0.0
-        nxt = x[i + 1] if i + 1 < n else prev
-        # A true zero crossing has neighbours of opposite sign; a dropout sits inside same-sign data.
-        if prev * nxt > 0.0 and min(abs(prev), abs(nxt)) > 0.05 * big:
-            drop.append(i)
-    drop = np.asarray(drop, dtype=np.int64)
+    # A true zero crossing has neighbours of opposite sign; a dropout sits inside same-sign data.
+    if n > 1:
+        prev = np.concatenate([[x[1]], x[:-1]])
+        nxt = np.concatenate([x[1:], [prev[-1]]])
+        drop = np.nonzero((x == 0.0) & (prev * nxt > 0.0) & (np.minimum(np.abs(prev), np.abs(nxt)) > 0.05 * big))[0]
+    else:
+        drop = np.zeros(0, dtype=np.int64)
+    drop = drop.astype(np.int64)
     if n < 7:
         return drop, np.zeros(0, dtype=np.int64)
     y = x.copy()
@@ -455,15 +454,23 @@ def _series_flags(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     finite = np.isfinite(dev)
     sigma = 1.4826 * np.median(dev[finite]) if finite.any() else 0.0
     thresh = max(SERIES_OUTLIER_SIGMAS * sigma, SERIES_OUTLIER_FRACTION * big)
-    # remove the worst sample and look again: a spike also spoils its neighbours' predictions
+    # remove the worst sample and look again: a spike also spoils its neighbours' predictions. Only
+    # the five deviations around a removed sample change, so a heap with stale entries skipped keeps
+    # this greedy loop at O(n log n) (it was a full recomputation per spike)
+    heap = [(-d, i) for i, d in enumerate(dev) if np.isfinite(d) and d > thresh]
+    heapq.heapify(heap)
     found = []
-    for _ in range(max(n // 10, 1)):
-        j = int(np.nanargmax(dev)) if np.isfinite(dev).any() else -1
-        if j < 0 or not dev[j] > thresh:
-            break
+    limit = max(n // 10, 1)
+    while heap and len(found) < limit:
+        d, j = heapq.heappop(heap)
+        if -d != dev[j] or not dev[j] > thresh:
+            continue                      # stale (its neighbourhood changed) or no longer an outlier
         found.append(j)
         y[j] = np.nan
-        dev = deviations(y)
+        for i in range(max(j - 2, 2), min(j + 3, n - 2)):
+            dev[i] = abs(y[i] - (-y[i - 2] + 4.0 * y[i - 1] + 4.0 * y[i + 1] - y[i + 2]) / 6.0)
+            if np.isfinite(dev[i]) and dev[i] > thresh:
+                heapq.heappush(heap, (-dev[i], i))
     outl = np.asarray(sorted(found), dtype=np.int64)
     return drop, outl
 
