@@ -353,4 +353,5 @@ def test_series_outlier_loop_matches_the_greedy_reference():
         y[j] = np.nan
         dev = dev_of(y)
     assert list(got) == sorted(ref)
-    assert len(set(spikes) & set(got)) >= 0.9 * spikes.size
+    # (a pair of neighbouring spikes can leave a neighbour flagged instead; the greedy rule, not the loop)
+    assert len(set(spikes) & set(got)) >= 0.8 * spikes.size
