@@ -225,3 +225,36 @@ def test_worker_processes_give_the_same_diagnosis(tmp_path, monkeypatch):
     assert one.selected == two.selected == ("quadratic_damping",)
     assert [c.chi2 for c in one.candidates] == [c.chi2 for c in two.candidates]
     assert one.timings_s["model_evaluations"] == two.timings_s["model_evaluations"]
+
+
+@pytest.mark.parametrize("kind", ["zero_drive", "flat", "kilohertz"])
+def test_sweeps_that_identify_nothing_are_refused(tmp_path, kind):
+    """A zero drive and a flat response without resonance: one clear InputError each, no diagnosis;
+    frequencies written in kHz: a warning naming the likely slip."""
+    from emfield.errors import InputError
+    from resonator.diagnosis.diagnose import diagnose
+    from resonator.diagnosis.measured import read_measured_set
+
+    f = np.linspace(200.0, 350.0, 31)
+    a = 1e-5 / np.sqrt((1 - (f / 267) ** 2) ** 2 + (f / 267 / 15) ** 2)
+    drives = [0.01, 0.02]
+    if kind == "zero_drive":
+        drives = [0.0, 0.02]
+    if kind == "flat":
+        a = 1e-5 * (1 + 1e-3 * np.sin(f))
+    if kind == "kilohertz":
+        f = f / 1e3
+    rows = [f"{float(f[i])!r},{d},{float(a[i]) * (d if d else 1) / 0.01!r},up" for d in drives for i in range(f.size)]
+    p = tmp_path / "s.csv"
+    p.write_text("frequency_Hz,current_rms_A,amplitude_m,sweep\n" + "\n".join(rows) + "\n")
+    if kind == "kilohertz":
+        # a clean resonance at 0.267 "Hz" is identifiable; the reader says what the numbers look like
+        assert any("kHz" in w and "multiply by 1000" in w for w in read_measured_set([p]).warnings)
+        return
+    with pytest.raises(InputError) as err:
+        diagnose(read_measured_set([p]))
+    msg = str(err.value)
+    if kind == "zero_drive":
+        assert "drive of 0" in msg and "s.csv" in msg
+    else:
+        assert "no resonance the data can identify" in msg

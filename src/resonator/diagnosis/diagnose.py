@@ -70,6 +70,7 @@ INITIAL_REL_NOISE = 0.02
 # a selected model whose held-out residual scale exceeds this many times the data's own noise is
 # reported as inadequate (with the discrepancy it leaves)
 ADEQUACY_RATIO = 3.0
+RESONANCE_BAND_FACTOR = 1.5     # f0 beyond the measured band by more than this: nothing is identifiable
 # Smallest noise level the re-estimate may return (relative for amp/off/rd, rad, N).
 NOISE_FLOOR = {"amp": 1e-5, "off": 1e-6, "rd": 1e-5, "ph": 1e-6, "st": 1e-12}
 MIN_LEVELS_FOR_LOLO = 3
@@ -339,6 +340,10 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
                          "(ring-down and static curves complement sweeps; time series alone go to the "
                          "time-series diagnosis)")
     col = sweeps[0].drive_column
+    for s in sweeps:
+        if not s.drive > 0:
+            raise InputError(f"{s.path}: line {int(s.lines[0])}: the {s.direction} sweep has a drive of {s.drive:g} "
+                             f"({col}); a forced response needs a drive > 0")
     levels = data.levels()
     level_labels = []
     level_drives = []
@@ -456,6 +461,21 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     if tab is not None:
         st.rest_start = _rest_start(st, device)
     return st
+
+
+def _check_resonance_in_band(st: _Setup, space: Space, ft: Fit) -> None:
+    """The sweeps must contain a resonance they can identify: the linear fit's f0 inside the measured
+    band (widened by a factor 1.5 each way), else the data identify no parameter and nothing is
+    diagnosed."""
+    f = np.concatenate([b.frequency_Hz[b.valid] for b in st.prob.sweeps])
+    v = space.physical(ft.theta[:len(space.names)])
+    f0 = math.sqrt(v["stiffness_N_per_m"] / v["mass_kg"]) / (2 * math.pi)
+    lo, hi = float(f.min()), float(f.max())
+    if not (lo / RESONANCE_BAND_FACTOR <= f0 <= hi * RESONANCE_BAND_FACTOR):
+        hint = (" (frequencies below 5 Hz: kHz written in the frequency_Hz column?)" if hi < 5.0 else "")
+        raise InputError(f"diagnose: the sweeps show no resonance the data can "
+                         f"identify: the linear fit puts f0 at {f0:.4g} Hz, outside the measured band "
+                         f"{lo:.4g}–{hi:.4g} Hz; measure across the resonance{hint}")
 
 
 def _linear_start(w: np.ndarray, a: np.ndarray, U: float):
@@ -782,6 +802,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     nuis = np.zeros(prob.n_nuisance())
     base_fit = fit(base_space, prob, np.concatenate([starts[()][0], nuis]))
     timings["baseline_fit"] = time.perf_counter() - t0
+    _check_resonance_in_band(st, base_space, base_fit)
     feats = _features(st, base_space, base_fit)
 
     # 2. candidates: singles then pairs, each from its own describing-function start

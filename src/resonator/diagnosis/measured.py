@@ -52,6 +52,7 @@ log = logging.getLogger(__name__)
 SWEEP_DRIVE_COLUMNS = ("current_rms_A", "current_peak_A", "force_peak_N", "base_acceleration_peak_m_s2")
 SERIES_DRIVE_COLUMNS = ("current_A", "force_N", "base_acceleration_m_s2")
 MIN_SWEEP_POINTS = 5
+MIN_PLAUSIBLE_FREQUENCY_HZ = 5.0   # a sweep entirely below this is most likely kHz written as Hz
 # "# response_unit = strain" or "# drive_unit: V" before the header: uncalibrated sensor units
 _UNIT_LINE = re.compile(r"^#\s*(response_unit|drive_unit)\s*[:=]\s*(\S.*)$", re.IGNORECASE)
 # Without a device file: bounds beyond which a value is almost surely in the wrong unit for this
@@ -525,6 +526,10 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
         _check_sign(spath, values, lines, "frequency_Hz", True, "frequency")
         _check_sign(spath, values, lines, "amplitude_m", False, "amplitude")
         _check_sign(spath, values, lines, drive_col, False, "drive amplitude")
+        if np.max(values["frequency_Hz"]) < MIN_PLAUSIBLE_FREQUENCY_HZ:
+            warnings.append(f"{spath}: column 'frequency_Hz': every frequency is below {MIN_PLAUSIBLE_FREQUENCY_HZ:g} Hz "
+                            f"(largest {np.max(values['frequency_Hz']):g}); if these are kHz, multiply by 1000 — "
+                            f"the diagnosis reads them as Hz")
         plaus.displacement(spath, values["amplitude_m"], lines, "amplitude_m")
         if drive_col.startswith("current"):
             plaus.current(spath, values[drive_col], lines, drive_col)
