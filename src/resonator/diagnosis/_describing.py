@@ -138,8 +138,11 @@ class Points:
                 w.append(2 * math.pi * f[i])
                 a.append(am[i])
                 u.append(b.drive_peak)
-                # the fold lies between this point and the next: the branch's last step bounds it
-                sg.append(max(sigma_a, step))
+                # the fold lies between this point and the next: the branch's last step bounds it.
+                # It is the only point of the sweep that sees the damping (the branch itself does
+                # not): weighted as the sweep's points together, so that a misfit elsewhere cannot
+                # outvote it
+                sg.append(max(sigma_a, step) / math.sqrt(am.size))
                 grp.append(b.group)
         self.jump_omega, self.jump_amp = np.asarray(w, float), np.asarray(a, float)
         self.jump_drive, self.jump_sigma = np.asarray(u, float), np.asarray(sg, float)
