@@ -237,7 +237,7 @@ def write_report(d, out: Path) -> Path:
 table{{border-collapse:collapse}}td,th{{border:1px solid #bbb;padding:2px 8px;text-align:right}}
 td:first-child{{text-align:left}}li.sig{{font-weight:bold}}figure{{margin:1em 0}}</style></head><body>
 <h1>Diagnosis of the measured data</h1>
-<p><b>Selected:</b> {e(', '.join(d.selected) or 'nothing — the linear model is adequate')}.
+<p><b>Selected:</b> {e(', '.join(d.selected) or 'nothing — no extension earns its parameters')}.
 <b>Gain</b> (held-out rms error, linear / selected): {d.gain:.3g}.</p>
 <p><b>Cause:</b> {e(d.cause)}</p>{amb}
 <h2>Parameters of the selected model</h2><ul>{params}</ul>
