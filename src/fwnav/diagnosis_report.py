@@ -272,7 +272,7 @@ def page_data(d) -> dict:
                            "ratio": f"{ratio:.3g}",
                            "selected": tuple(c.labels) == tuple(d.selected) and bool(c.effects or not d.selected)})
     return {
-        "selected": effect_words(d.selected) if d.selected else "nothing — the linear model is adequate",
+        "selected": effect_words(d.selected) if d.selected else "nothing — no extension earns its parameters",
         "error_ratio": f"{d.gain:.3g}",
         "cause": diagnosis_words(d.cause),
         "ambiguous": (f"{effect_words(d.ambiguous_with)} — {d.separating_measurement}" if d.ambiguous_with else ""),

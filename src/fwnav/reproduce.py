@@ -918,7 +918,7 @@ def _step_diagnosis(ctx: _Context) -> Section:
                "computed", digits=9),
         ))
     selected = Text("diagnosis.selected", "selected extension",
-                    effect_words(result.selected) if result.selected else "nothing (the linear model is adequate)",
+                    effect_words(result.selected) if result.selected else "nothing (no extension earns its parameters)",
                     "computed", badge=True)
     gain = _q("diagnosis.heldout_error_ratio", "held-out error ratio: rms error of the baseline ÷ that of the "
               "selected model", result.gain, "×", "computed")

@@ -1,4 +1,4 @@
-"""Reader and validation of measured-data CSV files (resonator.diagnosis.measured, issue #4)."""
+"""Reader and validation of measured-data CSV files (resonator.diagnosis.measured)."""
 
 from __future__ import annotations
 
@@ -274,3 +274,84 @@ def test_time_series_spike_is_an_outlier_but_edges_and_peaks_are_not(tmp_path):
     assert m.kind == "time_series"
     assert np.flatnonzero(~m.series.valid).tolist() == [123]
     assert any("outlier" in w and "lines 125" in w for w in m.warnings)
+
+
+def test_declared_sensor_units_are_kept_and_said(tmp_path):
+    """'# response_unit = ...' / '# drive_unit = ...' before the header: the set carries the units,
+    a warning says the diagnosis works in them, two files may not disagree."""
+    from resonator.diagnosis.measured import MeasuredDataError, read_measured_set
+
+    rows = "\n".join(f"{200 + 5 * i},0.5,{1e-6 * (1 + i)},up" for i in range(6))
+    a = tmp_path / "a.csv"
+    a.write_text(f"# response_unit = strain\n# drive_unit: V\nfrequency_Hz,base_acceleration_peak_m_s2,amplitude_m,sweep\n{rows}\n")
+    m = read_measured_set([a])
+    assert m.units == {"response_unit": "strain", "drive_unit": "V"}
+    assert any("declared in strain" in w and "works in strain" in w for w in m.warnings)
+    b = tmp_path / "b.csv"
+    b.write_text(f"# response_unit = V\nfrequency_Hz,base_acceleration_peak_m_s2,amplitude_m,sweep\n{rows}\n")
+    with pytest.raises(MeasuredDataError, match="one unit per quantity"):
+        read_measured_set([a, b])
+
+
+def test_spike_at_a_resonance_is_flagged_by_the_other_direction(tmp_path):
+    """A point ×10 at the resonance of a sharp peak: its neighbours disagree (the one-sweep rule
+    cannot call it), but the down sweep at the same frequency and the neighbours agree."""
+    from resonator.diagnosis.measured import read_measured_set
+
+    f = np.linspace(250, 290, 21)
+    a = 1e-5 / np.sqrt((1 - (f / 268) ** 2) ** 2 + (f / 268 / 40) ** 2)
+    up = a.copy()
+    i = int(np.argmin(np.abs(f - 270)))
+    up[i] *= 10
+    rows = [f"{f[k]},0.02,{up[k]},up" for k in range(f.size)] + [f"{f[k]},0.02,{a[k]},down" for k in
+                                                                  range(f.size - 1, -1, -1)]
+    p = tmp_path / "s.csv"
+    p.write_text("frequency_Hz,current_rms_A,amplitude_m,sweep\n" + "\n".join(rows) + "\n")
+    m = read_measured_set([p])
+    s_up = next(s for s in m.sweeps if s.direction == "up")
+    assert not s_up.valid[i] and s_up.valid.sum() == f.size - 1
+    assert any("down sweep at the same frequency" in w and f"lines {i + 2}" in w for w in m.warnings)
+    # a real hysteresis (the up sweep on the upper branch) is not an outlier
+    up2 = a.copy()
+    up2[8:12] *= 4
+    rows = [f"{f[k]},0.02,{up2[k]},up" for k in range(f.size)] + [f"{f[k]},0.02,{a[k]},down" for k in
+                                                                   range(f.size - 1, -1, -1)]
+    p.write_text("frequency_Hz,current_rms_A,amplitude_m,sweep\n" + "\n".join(rows) + "\n")
+    assert all(s.valid.all() for s in read_measured_set([p]).sweeps)
+
+
+def test_series_outlier_loop_matches_the_greedy_reference():
+    """The heap-based outlier loop flags exactly what 'remove the worst, recompute everything, repeat'
+    flags (the reference below), spikes in clusters included."""
+    from resonator.diagnosis import measured as M
+
+    rng = np.random.default_rng(3)
+    t = np.arange(4000) / 40.0
+    x = np.sin(2 * np.pi * t) * np.exp(-t / 60) + 1e-3 * rng.standard_normal(t.size)
+    spikes = rng.choice(np.arange(10, t.size - 10), 40, replace=False)
+    x[spikes] += rng.choice([-1, 1], spikes.size) * rng.uniform(0.5, 0.8, spikes.size)
+    x[spikes[:5] + 1] += 0.5                  # neighbouring spikes
+    _, got = M._series_flags(x)
+
+    n = x.size
+    y = x.copy()
+
+    def dev_of(v):
+        d = np.full(n, np.nan)
+        d[2:-2] = np.abs(v[2:-2] - (-v[:-4] + 4.0 * v[1:-3] + 4.0 * v[3:-1] - v[4:]) / 6.0)
+        return d
+
+    dev = dev_of(y)
+    sigma = 1.4826 * np.median(dev[np.isfinite(dev)])
+    thresh = max(M.SERIES_OUTLIER_SIGMAS * sigma, M.SERIES_OUTLIER_FRACTION * np.max(np.abs(x)))
+    ref = []
+    for _ in range(n // 10):
+        j = int(np.nanargmax(dev))
+        if not dev[j] > thresh:
+            break
+        ref.append(j)
+        y[j] = np.nan
+        dev = dev_of(y)
+    assert list(got) == sorted(ref)
+    # (a pair of neighbouring spikes can leave a neighbour flagged instead; the greedy rule, not the loop)
+    assert len(set(spikes) & set(got)) >= 0.8 * spikes.size

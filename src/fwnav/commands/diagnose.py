@@ -122,7 +122,7 @@ def run(args) -> int:
         with progress.step("report"), output_folder("--report", report_dir) as tmp, writing("--report", tmp):
             write_report(result, tmp)
         log.info("diagnose: report written to %s", report_dir / "index.html")
-    print(f"selected: {effect_words(result.selected) if result.selected else 'nothing (the linear model is adequate)'}")
+    print(f"selected: {effect_words(result.selected) if result.selected else 'nothing (no extension earns its parameters)'}")
     print(f"held-out error ratio (baseline ÷ selected): {result.gain:.3g} (held-out rms error "
           f"{result.baseline.heldout_rms_error_m * 1e6:.3g} µm -> "
           f"{result.selected_candidate.heldout_rms_error_m * 1e6:.3g} µm)")

@@ -1,4 +1,4 @@
-"""Layer 2 (validated API): diagnosis from measured data (issue #4).
+"""Layer 2 (validated API): diagnosis from measured data (rules: docs/diagnosis.md).
 
 Shows what the paper's linear model gets wrong on a measured data set, names the cause among the
 effects the resonator model knows, fits the extension and measures the out-of-sample gain:
@@ -11,18 +11,19 @@ effects the resonator model knows, fits the extension and measures the out-of-sa
    jumps, DC offset, ring-down envelope shape, static asymmetry and curvature; time-series
    harmonics/offset come from :func:`resonator.diagnosis.timeseries.diagnose_timeseries`.
 3. **Candidates**: every effect of :data:`EFFECTS` and every pair, each fitted with the
-   branch-following harmonic balance :func:`resonator.hb.sweep_hb` (jumps modelled, not averaged),
-   the free-decay and static forms of the same parameter array for ring-down and static data.
+   branch-following harmonic balance :func:`resonator.hb.sweep_hb` (jumps modelled, not averaged)
+   from describing-function start values (:mod:`resonator.diagnosis._describing`: no branches,
+   the fold balance at each drop-off jump, the backbone as start), the free-decay and static forms
+   of the same parameter array for ring-down and static data.
 4. **Selection out of sample**: leave-one-drive-level-out (leave-one-sweep-out, or interleaved
    folds, when there are fewer than three levels) plus BIC. A set is kept over its parent (one
    effect less) when both its full-data χ² drop beats the BIC penalty by ``IC_MARGIN`` and its
-   held-out χ² drop exceeds ``HELDOUT_MARGIN`` (noise units, the noise re-estimated from the
-   best candidate's residuals); the smallest such set wins; nothing when no extension earns its
-   parameters. Every candidate is screened with held-out predictions from one Gauss-Newton step
-   of its fit without the group (exact for a linear model); the winner, its parents and the
-   baseline are then refitted without each group and the choice must survive those exact
-   held-out scores. Candidates within ``AMBIGUITY_MARGIN`` of the winner are reported with the
-   measurement that would separate them.
+   held-out χ² drop exceeds ``HELDOUT_MARGIN``, in units of the data's model-free noise raised to
+   the best candidate's lack of fit where no candidate reaches it; the smallest such set wins.
+   Every candidate is screened with held-out predictions from one Gauss-Newton step; the winner,
+   its parents and the baseline are then refitted without each group and must survive. The
+   selected model's held-out residual is compared with the data's own noise and called
+   inadequate, with the discrepancy it leaves, above ``ADEQUACY_RATIO``.
 5. **Gain**: held-out rms error of the baseline over the selected model's, overall and per level.
 
 :func:`diagnose` returns a :class:`Diagnosis`; :meth:`Diagnosis.to_json` gives the issue's JSON.
@@ -46,18 +47,18 @@ import numpy as np
 from emfield.errors import InputError
 from resonator.diagnosis import _features as F
 from resonator import _kernels as K
-from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, fit, normalized, one_step_heldout,
-                                 robust_score)
-from resonator.diagnosis._model import (EFFECTS, RingDownBlock, Scales, Space, StaticBlock, SweepBlock)
+from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, evaluate, fit, normalized,
+                                      one_step_heldout, robust_score)
+from resonator.diagnosis._model import RingDownBlock, Scales, Space, StaticBlock, SweepBlock
+from resonator.diagnosis.vocabulary import EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
+from resonator.diagnosis import _describing as _DF
 
 __all__ = ["Diagnosis", "Candidate", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VERSION"]
 
 log = logging.getLogger(__name__)
 
 SCHEMA_VERSION = 1
-LABELS = ("cubic_stiffness:hardening", "cubic_stiffness:softening", "quadratic_stiffness",
-          "quadratic_damping", "coulomb_friction", "coupling_variation")
 # Selection thresholds, in χ² (noise) units.
 IC_MARGIN = 10.0          # full-data χ² drop must exceed ln(n)·Δk + IC_MARGIN (BIC, "very strong")
 HELDOUT_MARGIN = 10.0     # held-out χ² drop of a kept set over its parent
@@ -66,49 +67,27 @@ AMBIGUITY_MARGIN = 10.0   # BIC within this of the winner (and also earning its 
 # it is fixed at this nominal value (the paper's used mass) and k, R, gain scale with it.
 NOMINAL_MASS_KG = 6.78e-6
 INITIAL_REL_NOISE = 0.02
+# a selected model whose held-out residual scale exceeds this many times the data's own noise is
+# reported as inadequate (with the discrepancy it leaves)
+ADEQUACY_RATIO = 3.0
+RESONANCE_BAND_FACTOR = 1.5     # f0 beyond the measured band by more than this: nothing is identifiable
 # Smallest noise level the re-estimate may return (relative for amp/off/rd, rad, N).
 NOISE_FLOOR = {"amp": 1e-5, "off": 1e-6, "rd": 1e-5, "ph": 1e-6, "st": 1e-12}
 MIN_LEVELS_FOR_LOLO = 3
 INTERLEAVED_FOLDS = 5
 RINGDOWN_MIN_EXTREMA = 6
-# The cubic fit is retried from the opposite sign unless it already fits to about the noise
-# (χ²/dof below this, in the start-value noise units).
-CUBIC_RETRY_CHI2 = 1.5
+# damping multiples of the start (the level-0 estimate can be far off when every level is non-linear)
+DF_DAMPING_STARTS = (0.3, 1.0, 3.0)
+# start-fit screen: a single effect is refined when its score is within this of the best single's
+SCREEN_FACTOR = 1.5
+# multiples of the backbone's k_nl/k tried as cubic starts (the best for the branch-following model wins)
+CUBIC_START_FACTORS = (1.0, 0.6, 1.6)
+# friction smoothing speed over the peak speed of the data: sign-like at the peak, yet smooth enough
+# for a 3-harmonic balance to converge in a few Newton steps
+FRICTION_SMOOTHING = 0.05
+SCREEN_MARGIN = 50.0
+DF_MAX_POINTS = 600            # describing-function start fits use at most this many points
 MAX_WORKERS = 2                # the candidate fits are few and heavy; more processes only add start-up
-# Measurement that separates two look-alike effects.
-_SEPARATORS = {
-    frozenset({"cubic_stiffness", "quadratic_stiffness"}):
-        "a static force–displacement curve (k2 makes it asymmetric, k_nl curves it symmetrically) or the "
-        "DC offset of the sweeps (offset_m) separates them",
-    frozenset({"quadratic_damping", "coulomb_friction"}):
-        "a ring-down separates them (quadratic damping decays faster at large amplitude, friction at small "
-        "amplitude), as do sweeps at lower drive",
-    frozenset({"quadratic_damping", "coupling_variation"}):
-        "a ring-down separates them (the coupling does not act in a free decay; quadratic damping does), as "
-        "does the phase of the sweeps (phase_rad)",
-    frozenset({"coulomb_friction", "coupling_variation"}):
-        "a ring-down (friction makes the envelope linear in time) or sweeps at lower drive separate them",
-    frozenset({"cubic_stiffness", "coupling_variation"}):
-        "a static force–displacement curve (the coupling does not change it) or a ring-down separates them",
-    frozenset({"quadratic_stiffness", "coupling_variation"}):
-        "a static force–displacement curve (asymmetric only for k2) separates them",
-    frozenset({"cubic_stiffness", "quadratic_damping"}):
-        "a ring-down (the envelope shape) or a static curve separates them",
-    frozenset({"cubic_stiffness", "coulomb_friction"}):
-        "a ring-down (the envelope shape) or a static curve separates them",
-    frozenset({"quadratic_stiffness", "quadratic_damping"}):
-        "a static force–displacement curve or the DC offset of the sweeps separates them",
-    frozenset({"quadratic_stiffness", "coulomb_friction"}):
-        "a static force–displacement curve or the DC offset of the sweeps separates them",
-}
-_EFFECT_WORDS = {
-    "cubic_stiffness:hardening": "a hardening cubic spring (geometric non-linearity, k_nl > 0)",
-    "cubic_stiffness:softening": "a softening cubic spring (k_nl < 0)",
-    "quadratic_stiffness": "an asymmetric (quadratic) spring k2·z²",
-    "quadratic_damping": "quadratic (drag-like) damping c2·ż|ż|",
-    "coulomb_friction": "Coulomb friction Fc·sign(ż)",
-    "coupling_variation": "the position dependence of the coupling k_em(z) (magnet moving in the coil's field)",
-}
 _PARAM_UNITS = {
     "mass_kg": "kg", "stiffness_N_per_m": "N/m", "damping_N_s_per_m": "N·s/m", "gain": "",
     "cubic_stiffness_N_per_m3": "N/m³", "quadratic_stiffness_N_per_m2": "N/m²",
@@ -267,6 +246,60 @@ def _rough_rel_noise(values: list[np.ndarray]) -> float:
     return float(max(np.median(np.abs(dd)) / 0.6745 / math.sqrt(20.0), 1e-4))
 
 
+def _noise_estimates(sweeps) -> dict:
+    """Relative amplitude noise of the sweeps, model-free (the smallest is used): local smoothness
+    (third differences of log A), the up/down agreement where both sweeps of a level are far from
+    any jump (drift between sweeps is noise to any steady-state model), and the scatter of repeated
+    frequencies within a sweep."""
+    out = {"third_difference": _rough_rel_noise([s.amplitude_m[s.valid] for s in sweeps])}
+    for name, v in (("up_down_agreement", _updown_rel_noise(sweeps)), ("repeated_points", _repeat_rel_noise(sweeps))):
+        if v is not None:
+            out[name] = v
+    return out
+
+
+def _updown_rel_noise(sweeps) -> float | None:
+    """σ of log A from up and down sweeps of one level at shared frequencies where they agree to
+    within a factor 1.5 (hysteresis excluded): half the robust spread of their log ratio, √2 apart."""
+    d = []
+    by_level: dict[float, dict[str, Any]] = {}
+    for s in sweeps:
+        by_level.setdefault(s.drive, {})[s.direction] = s
+    for pair in by_level.values():
+        if "up" not in pair or "down" not in pair:
+            continue
+        u, w = pair["up"], pair["down"]
+        fu, au = u.frequency_Hz[u.valid], u.amplitude_m[u.valid]
+        fd, ad = w.frequency_Hz[w.valid], w.amplitude_m[w.valid]
+        common, iu, idn = np.intersect1d(np.round(fu, 9), np.round(fd, 9), return_indices=True)
+        if common.size < 8:
+            continue
+        r = np.log(au[iu] / ad[idn])
+        d.append(r[np.abs(r) < math.log(1.5)])
+    if not d or sum(x.size for x in d) < 8:
+        return None
+    dd = np.concatenate(d)
+    return float(max(1.4826 * np.median(np.abs(dd - np.median(dd))) / math.sqrt(2.0), 1e-5))
+
+
+def _repeat_rel_noise(sweeps) -> float | None:
+    """σ of log A from frequencies measured more than once within one sweep."""
+    d = []
+    for s in sweeps:
+        f, a = s.frequency_Hz[s.valid], s.amplitude_m[s.valid]
+        _, inv, cnt = np.unique(np.round(f, 9), return_inverse=True, return_counts=True)
+        rep = cnt[inv] > 1
+        if np.count_nonzero(rep) < 2:
+            continue
+        la = np.log(a[rep])
+        mean = np.bincount(inv[rep], la) / np.maximum(np.bincount(inv[rep]), 1)
+        d.append((la - mean[inv[rep]]) * np.sqrt(cnt[inv[rep]] / np.maximum(cnt[inv[rep]] - 1, 1)))
+    if not d or sum(x.size for x in d) < 6:
+        return None
+    dd = np.concatenate(d)
+    return float(max(1.4826 * np.median(np.abs(dd)), 1e-5))
+
+
 def _rough_abs_noise(values: list[np.ndarray]) -> float:
     d = [np.diff(v, 3) for v in values if v.size >= 5]
     if not d:
@@ -294,6 +327,10 @@ class _Setup:
     level_drives: list[float]
     effects: tuple[str, ...]
     gain_sign: float
+    data_noise: dict = field(default_factory=dict)
+    noise_estimates: dict = field(default_factory=dict)
+    points: Any = None
+    rest_start: float = 0.0
 
 
 def _setup(data: MeasuredSet, device, table) -> _Setup:
@@ -303,6 +340,10 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
                          "(ring-down and static curves complement sweeps; time series alone go to the "
                          "time-series diagnosis)")
     col = sweeps[0].drive_column
+    for s in sweeps:
+        if not s.drive > 0:
+            raise InputError(f"{s.path}: line {int(s.lines[0])}: the {s.direction} sweep has a drive of {s.drive:g} "
+                             f"({col}); a forced response needs a drive > 0")
     levels = data.levels()
     level_labels = []
     level_drives = []
@@ -341,9 +382,11 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
                              f"at least {RINGDOWN_MIN_EXTREMA} are needed")
         ringdowns.append(RingDownBlock(tt - tt[0], ee, r.path))
     statics = [StaticBlock(s.displacement_m[s.valid], s.force_N[s.valid], s.path) for s in data.statics]
-    # noise start values
-    # start values of the noise from the roughness of each measured sweep (before interleaving)
-    noise = {"amp": _rough_rel_noise([s.amplitude_m[s.valid] for s in sweeps]),
+    # the data's own noise, without a model: smoothness of each sweep, up/down agreement, repeats
+    estimates = _noise_estimates(sweeps)
+    # every estimate is an upper bound of the white noise (curvature on a coarse grid inflates the
+    # third differences, drift between sweeps the up/down spread): the smallest is the noise
+    noise = {"amp": float(min(estimates.values())),
              "off": _rough_abs_noise([b.offset_m / b.amplitude_m for b in blocks if b.offset_m is not None]),
              "ph": _rough_abs_noise([b.phase_rad for b in blocks if b.phase_rad is not None]),
              "rd": _rough_rel_noise([np.abs(r.extrema_m) for r in ringdowns]) if ringdowns else INITIAL_REL_NOISE,
@@ -411,9 +454,28 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     from resonator.model import DEFAULT_COULOMB_SMOOTHING_M_PER_S
 
     # friction smoothing: well below the peak speed of the data (sign-like), never below 1e-3 of it
-    template[K.P_VSMOOTH] = min(DEFAULT_COULOMB_SMOOTHING_M_PER_S, 1e-2 * w0 * amp_ref)
+    template[K.P_VSMOOTH] = min(DEFAULT_COULOMB_SMOOTHING_M_PER_S, FRICTION_SMOOTHING * w0 * amp_ref)
     fit_mass = bool(statics)
-    return _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign)
+    st = _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign,
+                data_noise=dict(noise), noise_estimates=estimates, points=_DF.Points(blocks, DF_MAX_POINTS, max(estimates.values())))
+    if tab is not None:
+        st.rest_start = _rest_start(st, device)
+    return st
+
+
+def _check_resonance_in_band(st: _Setup, space: Space, ft: Fit) -> None:
+    """The sweeps must contain a resonance they can identify: the linear fit's f0 inside the measured
+    band (widened by a factor 1.5 each way), else the data identify no parameter and nothing is
+    diagnosed."""
+    f = np.concatenate([b.frequency_Hz[b.valid] for b in st.prob.sweeps])
+    v = space.physical(ft.theta[:len(space.names)])
+    f0 = math.sqrt(v["stiffness_N_per_m"] / v["mass_kg"]) / (2 * math.pi)
+    lo, hi = float(f.min()), float(f.max())
+    if not (lo / RESONANCE_BAND_FACTOR <= f0 <= hi * RESONANCE_BAND_FACTOR):
+        hint = (" (frequencies below 5 Hz: kHz written in the frequency_Hz column?)" if hi < 5.0 else "")
+        raise InputError(f"diagnose: the sweeps show no resonance the data can "
+                         f"identify: the linear fit puts f0 at {f0:.4g} Hz, outside the measured band "
+                         f"{lo:.4g}–{hi:.4g} Hz; measure across the resonance{hint}")
 
 
 def _linear_start(w: np.ndarray, a: np.ndarray, U: float):
@@ -460,40 +522,95 @@ def _space(st: _Setup, effects: tuple[str, ...]) -> Space:
     return Space(effects, st.scales, st.template, st.fit_mass, st.table)
 
 
-def _theta_for(space: Space, base_theta: np.ndarray, prob: Problem, init: dict[str, float]) -> np.ndarray:
-    nb = 4 if space.fit_mass else 3
-    th = list(base_theta[:nb])
-    for e in space.effects:
-        th.append(init[e])
-    th += list(base_theta[-prob.n_nuisance():]) if prob.n_nuisance() else []
-    return np.asarray(th, float)
+def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[str, ...], np.ndarray]:
+    """θ (without nuisances), score and the other trials' θ of the baseline and of every candidate set
+    from describing-function fits.
+
+    The backbone gives k and κ = k_nl/k, the jump amplitude the damping (the drive per unit mass
+    over ω·A at each level's peak), a few damping multiples and both cubic and k2 signs are
+    tried; a pair starts from the better of its two singles."""
+    prob, sc = st.prob, st.scales
+    pts = st.points
+    # the start fits weigh amplitude against frequency errors with the largest model-free estimate:
+    # drift between sweeps is an error a steady-state model must absorb too
+    noise = max(st.noise_estimates.values())
+    f0, kappa, peaks = _DF.backbone_start(prob.sweeps, len(st.level_labels))
+    w0 = 2 * math.pi * f0
+    base_space = _space(st, ())
+    out: dict[tuple[str, ...], np.ndarray] = {}
+    scores: dict[tuple[str, ...], float] = {}
+    others: dict[tuple[str, ...], list] = {}
+    best = None
+    for rf in DF_DAMPING_STARTS:
+        R = sc.damping_N_s_per_m * rf
+        g = float(np.median([R * 2 * math.pi * f * a / u for u, f, a in peaks if u > 0]))
+        th = np.array([math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m), math.log(rf),
+                       math.log(max(g, 1e-300) / abs(sc.gain))] + ([0.0] if st.fit_mass else []))
+        th, score = _DF.fit_implicit(base_space, pts, th, noise)
+        if best is None or score < best[1]:
+            best = (th, score)
+    out[()], scores[()] = best
+    kap = kappa * sc.amp_ref_m ** 2
+    theta_nl = {"cubic_stiffness": [kap * f for f in CUBIC_START_FACTORS] if abs(kap) > 1e-3 else [0.05, -0.05],
+                "quadratic_stiffness": [0.1, -0.1], "quadratic_damping": [0.1], "coulomb_friction": [0.05],
+                "coupling_variation": [st.rest_start]}
+    # the backbone's k is not the low-amplitude fit's k: restart k from f0 when the cubic is free
+    k_bb = math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m)
+    for size in (1, 2):
+        for eff in [(e,) for e in allowed] if size == 1 else (
+                list(itertools.combinations(allowed, 2)) if pairs else []):
+            sp = _space(st, eff)
+            if size == 1:
+                parent = out[()]
+                trials = []
+                for v in theta_nl[eff[0]]:
+                    th = np.concatenate([parent, [v]])
+                    if eff[0] == "cubic_stiffness":
+                        th[0] = k_bb
+                    trials.append(th)
+            else:
+                parent_eff = min(((e,) for e in eff), key=lambda e: scores[e])
+                other = next(e for e in eff if (e,) != parent_eff)
+                th = np.zeros(len(sp.names))
+                psp = _space(st, parent_eff)
+                for j, name in enumerate(psp.names):
+                    th[sp.index(name)] = out[parent_eff][j]
+                th[sp.index(other)] = out[(other,)][-1]
+                trials = [th]
+                best_single = min(scores[(e,)] for e in allowed)
+                if all(scores[(e,)] > SCREEN_FACTOR * best_single + SCREEN_MARGIN for e in eff):
+                    # neither single can win: the pair is screened out, its start is not refined
+                    out[eff], scores[eff] = th, min(scores[(e,)] for e in eff)
+                    continue
+            fitted = sorted((_DF.fit_implicit(sp, pts, th, noise) for th in trials), key=lambda r: r[1])
+            out[eff], scores[eff] = fitted[0]
+            others[eff] = [th for th, _ in fitted[1:]]
+    return {e: (out[e], scores[e], others.get(e, [])) for e in out}
 
 
-def _effect_starts(st: _Setup, feats: list[dict], low_fit: Fit, space: Space) -> dict[str, float]:
-    """Starting θ of each effect: the cubic from the backbone against the lowest level's linear fit,
-    signs of k2 from the offsets/static curve, small values otherwise."""
-    init = {"cubic_stiffness": 0.02, "quadratic_stiffness": 0.1, "quadratic_damping": 0.05,
-            "coulomb_friction": 0.02, "coupling_variation": 0.0}
-    phys = space.physical(low_fit.theta[:len(space.names)])
-    f_low = math.sqrt(phys["stiffness_N_per_m"] / phys["mass_kg"]) / (2 * math.pi)
-    top = max(range(len(st.prob.sweeps)), key=lambda i: np.max(st.prob.sweeps[i].amplitude_m))
-    b = st.prob.sweeps[top]
-    f_pk, _, a_pk, _ = F.peak_of(b.frequency_Hz[b.valid], b.amplitude_m, st.prob.noise["amp"])
-    # backbone of a Duffing spring: f_pk/f0 ≈ sqrt(1 + (3/4)·k_nl·A²/k), and θ = k_nl·A_ref²/k
-    est = 4.0 / 3.0 * ((f_pk / f_low) ** 2 - 1.0) * (st.scales.amp_ref_m / max(a_pk, 1e-12)) ** 2
-    est = float(np.clip(est, -5.0, 5.0))
-    if abs(est) > 0.02:
-        init["cubic_stiffness"] = est
-    for f in feats:
-        if f["feature"] == "resonance_shift_largest_level" and abs(est) <= 0.02 and f["value"] < 0:
-            init["cubic_stiffness"] = -0.02
-        if f["feature"] in ("static_asymmetry_k2",) and f["value"] < 0:
-            init["quadratic_stiffness"] = -0.1
-        if f["feature"] == "dc_offset_per_amplitude_squared" and f["value"] > 0:
-            init["quadratic_stiffness"] = -0.1      # z0 = −k2 A²/(2k)
-    if st.table is not None:
-        init["coupling_variation"] = float(np.clip(0.0, *_space(st, ("coupling_variation",))._rest_bounds()))
-    return init
+def _screen(st: _Setup, starts: dict, sets: list) -> set:
+    """Sets scored at their start only, without the costly branch-following refinement (start-fit
+    scores, noise units): a single effect far behind the best single (it can neither win nor be a
+    look-alike of the winner), and a pair that does not contain a refined single or does not beat
+    each of its singles by the BIC penalty plus IC_MARGIN. Only amplitude-only sweep data are
+    screened (the start fits see nothing else)."""
+    prob = st.prob
+    # the start fits see the sweep amplitudes only: with offsets, phases, ring-downs or static curves
+    # (or the coupling table, which they leave out) they cannot judge a set, and nothing is screened
+    if (prob.ringdowns or prob.statics or any(b.offset_m is not None or b.phase_rad is not None
+                                              for b in prob.sweeps)):
+        return set()
+    sets = [e for e in sets if "coupling_variation" not in e]
+    n = max(st.points.amp.size, 2)
+    singles = [e for e in sets if len(e) == 1]
+    best = min((starts[e][1] for e in singles), default=0.0)
+    out = {e for e in singles if starts[e][1] > SCREEN_FACTOR * best + SCREEN_MARGIN}
+    for eff in (e for e in sets if len(e) == 2):
+        parents = [(e,) for e in eff]
+        if all(p in out for p in parents) or any(starts[eff][1] > starts[p][1] - (math.log(n) + IC_MARGIN)
+                                                 for p in parents):
+            out.add(eff)
+    return out
 
 
 def _rest_start(st: _Setup, device) -> float:
@@ -595,6 +712,21 @@ def _params(s: _Scored, noise_scale2: float) -> dict:
     if s.space.fit_mass:
         g[i_m] = 0.5 / m
     out["quality_factor"] = {"value": q, "uncertainty": q * math.sqrt(max(g @ pc @ g, 0.0)), "unit": "1"}
+    # what sweeps identify without a mass: ratios to the stiffness and to the mass
+    gn = vals["gain"]
+    g = np.zeros(len(keys))
+    g[keys.index("gain")] = 1.0 / m
+    if s.space.fit_mass:
+        g[i_m] = -gn / m ** 2
+    unit = {"N/A": "N/(A·kg)", "1": "1/kg", "kg": "1"}.get(s.space.scales.gain_unit, "")
+    out["gain_per_mass"] = {"value": gn / m, "uncertainty": math.sqrt(max(g @ pc @ g, 0.0)), "unit": unit}
+    if "cubic_stiffness_N_per_m3" in vals:
+        knl = vals["cubic_stiffness_N_per_m3"]
+        g = np.zeros(len(keys))
+        g[keys.index("cubic_stiffness_N_per_m3")] = 1.0 / kk
+        g[i_k] = -knl / kk ** 2
+        out["cubic_over_linear_stiffness_per_m2"] = {"value": knl / kk,
+                                                     "uncertainty": math.sqrt(max(g @ pc @ g, 0.0)), "unit": "1/m²"}
     return out
 
 
@@ -655,23 +787,25 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     allowed = st.effects if effects is None else tuple(e for e in effects if e in st.effects)
     n_levels = len(st.level_labels)
 
-    # 1. baseline
+    # 1. start values: describing-function fits (no jumps, no branches) from the backbone
     say("fitting the linear baseline")
     t0 = time.perf_counter()
     base_space = _space(st, ())
-    th0 = np.zeros(len(base_space.names) + prob.n_nuisance())
-    base_fit = fit(base_space, prob, th0)
-    # the lowest level is the least non-linear: its linear fit is the start of every extension
-    low_fit = fit(base_space, prob, base_fit.theta, only_level=0) if n_levels > 1 else base_fit
+    starts = _df_starts(st, allowed, pairs)
+    # robustness scale of the fits: the data noise, or the start's lack of fit where larger (a
+    # soft-L1 loss whose scale is far below every residual is an L1 fit that ignores the bulk)
+    best_start = min(starts, key=lambda e: starts[e][1])
+    r_start = st.points.residuals(_space(st, best_start).pack(starts[best_start][0]))
+    prob.noise["amp"] = float(max(st.data_noise["amp"], 1.4826 * np.median(np.abs(r_start))))
+    timings["start_values"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    nuis = np.zeros(prob.n_nuisance())
+    base_fit = fit(base_space, prob, np.concatenate([starts[()][0], nuis]))
     timings["baseline_fit"] = time.perf_counter() - t0
-
-    # features of the baseline (also give starting signs)
+    _check_resonance_in_band(st, base_space, base_fit)
     feats = _features(st, base_space, base_fit)
-    init = _effect_starts(st, feats, low_fit, base_space)
-    if "coupling_variation" in allowed:
-        init["coupling_variation"] = _rest_start(st, device)
 
-    # 2. candidates: singles then pairs (warm starts)
+    # 2. candidates: singles then pairs, each from its own describing-function start
     say(f"fitting {len(allowed)} single effects" + (" and their pairs" if pairs else ""))
     t0 = time.perf_counter()
     sets: list[tuple[str, ...]] = [(e,) for e in allowed]
@@ -680,31 +814,33 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     fits: dict[tuple[str, ...], tuple[Space, Fit]] = {(): (base_space, base_fit)}
     cand_times: dict[str, float] = {}
     cand_evals: dict[str, int] = {}
-    jobs = []
-    for phase in (1, 2):        # pairs start from the singles' fits
-        for eff in (e for e in sets if len(e) == phase):
+    screened = _screen(st, starts, sets)
+    for size in (1, 2):     # pairs also start from the better of their singles' fits
+        jobs = []
+        for eff in (e for e in sets if len(e) == size):
             sp = _space(st, eff)
-            start = _theta_for(sp, low_fit.theta, prob, init)
-            if phase == 2:
-                # warm start from the better of the two singles' fits
+            cands_th = [np.concatenate([th, nuis]) for th in [starts[eff][0]] + starts[eff][2]]
+            if size == 2:
                 bsp, bfit = min((fits[(e,)] for e in eff if (e,) in fits),
                                 key=lambda sf: robust_score(normalized(sf[1].raw, prob)))
+                warm = cands_th[0].copy()
                 for j, name in enumerate(bsp.names):
-                    start[sp.index(name)] = bfit.theta[j]
+                    warm[sp.index(name)] = bfit.theta[j]
                 if prob.n_nuisance():
-                    start[-prob.n_nuisance():] = bfit.theta[-prob.n_nuisance():]
-            jobs.append((eff, sp, start))
+                    warm[-prob.n_nuisance():] = bfit.theta[-prob.n_nuisance():]
+                cands_th.append(warm)
+            jobs.append((eff, sp, cands_th, eff not in screened))
         for eff, sp, fitted, n_eval, secs, s_eval in _run_fits(prob, jobs):
             fits[eff] = (sp, fitted)
             cand_times["+".join(eff)] = secs
             cand_evals["+".join(eff)] = n_eval
             prob.evaluations += n_eval
             prob.eval_seconds += s_eval
-        jobs = []
     timings["candidate_fits"] = time.perf_counter() - t0
 
-    # 3. noise from the best model (per kind), then scores
-    noise = _reestimate_noise(prob, fits)
+    # 3. selection units: the data's own noise, raised to the lack of fit of the best candidate when
+    # no candidate reaches it (χ² margins in units the data cannot resolve would select anything)
+    noise = _selection_noise(prob, fits, st.data_noise)
 
     # 4. held-out
     say(f"cross-validating over {len(prob.groups)} held-out groups")
@@ -737,11 +873,14 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     t0 = time.perf_counter()
     while True:
         chain = [(), chosen] if len(chosen) <= 1 else [(), (chosen[0],), (chosen[1],), chosen]
-        for eff in chain:
-            if not cands[eff].heldout_exact:
-                s = scored[eff]
-                s.heldout = _heldout(s.space, prob, s.fit, exact=True)
-                cands[eff] = candidate(s, True)
+        todo = [eff for eff in chain if not cands[eff].heldout_exact]
+        jobs = [("heldout", eff, scored[eff].space, scored[eff].fit.theta, g) for eff in todo for g in prob.groups]
+        for (_, eff, _, _, g), (raw, n_eval, s_eval) in zip(jobs, _run_fits(prob, jobs)):
+            scored[eff].heldout[g] = raw
+            prob.evaluations += n_eval
+            prob.eval_seconds += s_eval
+        for eff in todo:
+            cands[eff] = candidate(scored[eff], True)
         if not chosen or _confirmed(cands, chosen, n_data):
             break
         ambiguous = []
@@ -773,10 +912,12 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     sep = _separator(chosen, ambiguous)
     amb_labels = tuple(lab for a in ambiguous for lab in cands[a].labels if lab not in sel.labels)
     # discrepancies: recompute the misfit with the final noise
-    plain = normalized(base_fit.raw, prob, noise=noise)
-    feats = _features(st, base_space, base_fit, noise=noise, chi2=float(np.sum(plain ** 2)), n=n_data,
+    # discrepancies and adequacy against the data's own noise, never against a fitted model's
+    plain = normalized(base_fit.raw, prob, noise=st.data_noise)
+    feats = _features(st, base_space, base_fit, noise=st.data_noise, chi2=float(np.sum(plain ** 2)), n=n_data,
                       rms=base.rms_error_m)
-    cause = _cause(sel, gain, feats, amb_labels, sep) + ts_note
+    adequacy = _adequacy(st, scored[chosen])
+    cause = _cause(sel, gain, feats, amb_labels, sep, adequacy) + ts_note
     timings["total"] = time.perf_counter() - t_start
     timings["per_candidate_s"] = cand_times
     timings["evaluations_per_candidate"] = cand_evals
@@ -788,28 +929,25 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     status = "ok" if all(s.fit.success for s in scored.values()) else "degraded"
     msg = (f"{len(cands) - 1} candidate sets fitted on {n_data} residuals from {len(data.files)} file(s); "
            f"selected {list(sel.labels) or 'nothing'}")
-    data_json = tuple({"path": f.path, "kind": f.kind, "rows": f.rows, "warnings": list(f.warnings)}
+    data_json = tuple({"path": f.path, "kind": f.kind, "rows": f.rows, "warnings": list(f.warnings), "units": dict(f.units)}
                       for f in data.files)
-    plot = {"setup": st, "baseline": scored[()], "selected": scored[chosen], "noise": noise}
+    plot = {"setup": st, "baseline": scored[()], "selected": scored[chosen], "noise": st.data_noise}
     return Diagnosis(data_json, base, tuple(feats), tuple(c for e, c in cands.items() if e), sel.labels,
                      sel, float(gain), gain_lv, tuple(st.level_labels), amb_labels, sep, cause,
-                     {k: float(v) for k, v in noise.items()}, tuple(data.warnings), timings, status, msg,
+                     _noise_json(st, noise, adequacy), tuple(data.warnings) + _identifiability(st, device),
+                     timings, status, msg,
                      ts_json, plot)
 
 
-def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, start: np.ndarray):
-    """One candidate fit (the cubic retried from the other sign unless it already fits to the noise)."""
+def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, starts: list, refine: bool = True):
+    """One candidate fit from the describing-function start that the branch-following model
+    scores best (one evaluation each: the start fits do not see which branch a sweep can reach);
+    ``refine=False`` scores that start as it is (a set screened out by the start fits)."""
     tc = time.perf_counter()
     e0, s0 = prob.evaluations, prob.eval_seconds
-    fitted = fit(sp, prob, start)
-    x = normalized(fitted.raw, prob)
-    if eff == ("cubic_stiffness",) and robust_score(x) > CUBIC_RETRY_CHI2 * max(x.size - start.size, 1):
-        # the backbone sign can be masked by other effects: try the other sign too, keep the better
-        other = start.copy()
-        other[sp.index("cubic_stiffness")] *= -0.1
-        alt = fit(sp, prob, other)
-        if robust_score(normalized(alt.raw, prob)) < robust_score(x):
-            fitted = alt
+    start = starts[0] if len(starts) == 1 else min(
+        starts, key=lambda th: robust_score(normalized(evaluate(sp, th, prob), prob)))
+    fitted = fit(sp, prob, start, max_nfev=None if refine else 0)
     n_eval, s_eval = prob.evaluations - e0, prob.eval_seconds - s0
     # the caller adds the counts (workers cannot update the parent's counters)
     prob.evaluations, prob.eval_seconds = e0, s0
@@ -819,9 +957,24 @@ def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, start: np.ndarray):
 _POOL_PROBLEM: Problem | None = None
 
 
+def _heldout_job(prob: Problem, sp: Space, theta: np.ndarray, g: int):
+    """Residuals of held-out group g from a warm-started refit without it, and the evaluation
+    count and time (added by the caller, as for the candidate fits)."""
+    e0, s0 = prob.evaluations, prob.eval_seconds
+    raw = fit(sp, prob, theta, exclude_group=g, max_nfev=_heldout_nfev()).raw
+    n_eval, s_eval = prob.evaluations - e0, prob.eval_seconds - s0
+    prob.evaluations, prob.eval_seconds = e0, s0
+    return raw, n_eval, s_eval
+
+
+def _run_job(prob: Problem, job):
+    if job[0] == "heldout":
+        return _heldout_job(prob, *job[2:])
+    return _fit_job(prob, *job)
+
+
 def _pool_job(job):
-    eff, sp, start = job
-    return _fit_job(_POOL_PROBLEM, eff, sp, start)
+    return _run_job(_POOL_PROBLEM, job)
 
 
 def _workers(n_jobs: int) -> int:
@@ -855,7 +1008,7 @@ def _run_fits(prob: Problem, jobs: list) -> list:
             log.debug("diagnose: worker processes unavailable (%s); fitting sequentially", exc)
         finally:
             _POOL_PROBLEM = None
-    return [_fit_job(prob, eff, sp, start) for eff, sp, start in jobs]
+    return [_run_job(prob, job) for job in jobs]
 
 
 def _noise_ratio2(prob: Problem, noise: dict) -> float:
@@ -863,17 +1016,18 @@ def _noise_ratio2(prob: Problem, noise: dict) -> float:
     return (noise["amp"] / prob.noise["amp"]) ** 2
 
 
-def _reestimate_noise(prob: Problem, fits: dict) -> dict:
-    """Per-kind noise from the best-fitting candidate (smallest robust χ² per degree of freedom)."""
+def _selection_noise(prob: Problem, fits: dict, data_noise: dict) -> dict:
+    """Per-kind units of the selection χ²: the data's own (model-free) noise, or the robust residual
+    scale of the best-fitting candidate where that is larger (then no candidate reaches the noise
+    and a χ² drop in noise units would reward any parameter)."""
     best = None
     for eff, (sp, ft) in fits.items():
         x = normalized(ft.raw, prob)
-        dof = max(x.size - ft.theta.size, 1)
-        score = robust_score(x) / dof
+        score = robust_score(x) / max(x.size - ft.theta.size, 1)
         if best is None or score < best[0]:
             best = (score, ft)
     ft = best[1]
-    noise = dict(prob.noise)
+    noise = dict(data_noise)
     n_total = normalized(ft.raw, prob).size
     for kind in ("amp", "off", "ph", "rd", "st"):
         parts = [r for (k, _), r in ft.raw.blocks.items() if k == kind]
@@ -883,10 +1037,9 @@ def _reestimate_noise(prob: Problem, fits: dict) -> dict:
         r = r[np.isfinite(r)]
         if r.size < 3:
             continue
-        # robust: 1.4826·MAD, corrected for the fitted parameters; a floor keeps noiseless data finite
         dof_frac = max(1.0 - ft.theta.size / max(n_total, 1), 0.1)
         s = 1.4826 * np.median(np.abs(r - np.median(r))) / math.sqrt(dof_frac)
-        noise[kind] = float(max(s, NOISE_FLOOR[kind]))
+        noise[kind] = float(max(s, data_noise[kind], NOISE_FLOOR[kind]))
     return noise
 
 
@@ -934,9 +1087,9 @@ def _separator(chosen: tuple[str, ...], ambiguous: list[tuple[str, ...]]) -> str
         for x in a:
             for y in chosen:
                 if x != y:
-                    t = _SEPARATORS.get(frozenset({x, y}))
-                    if t and t not in texts:
-                        texts.append(f"{x} vs {y}: {t}")
+                    t = separating_measurement(x, y)
+                    if t and f"{x} vs {y}: {t} separates them" not in texts:
+                        texts.append(f"{x} vs {y}: {t} separates them")
     return "; ".join(texts)
 
 
@@ -978,15 +1131,53 @@ def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2
     return feats
 
 
-def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...], sep: str) -> str:
-    """One sentence: the leading discrepancy, the cause with its fitted numbers, the gain, ambiguity."""
+def _adequacy(st: _Setup, s: _Scored) -> dict:
+    """The selected model's residuals against the data's own noise: robust relative scale
+    (1.4826·MAD) of the full-data and the held-out amplitude residuals, their ratio to the noise,
+    and the largest discrepancy the model still leaves."""
+    prob = st.prob
+    full = np.concatenate([r for (k, _), r in s.fit.raw.blocks.items() if k == "amp"])
+    held = np.concatenate([r for g in prob.groups for (k, i), r in s.heldout[g].blocks.items()
+                           if k == "amp" and prob.sweeps[i].group == g])
+
+    def scale(r):
+        r = r[np.isfinite(r)]
+        return float(1.4826 * np.median(np.abs(r - np.median(r)))) if r.size else float("inf")
+
+    sigma = st.data_noise["amp"]
+    ratio = scale(held) / sigma
+    left = [f for f in _features(st, s.space, s.fit, noise=st.data_noise) if f["significant"]]
+    # the feature sentences name the model they were measured on as the baseline
+    remaining = left[0]["text"].replace("the linear model", "the selected model") if left else ""
+    return {"noise_rel": sigma, "residual_rel": scale(full), "heldout_residual_rel": scale(held),
+            "ratio": ratio, "adequate": bool(ratio <= ADEQUACY_RATIO), "remaining": remaining}
+
+
+def _adequacy_text(ad: dict, what: str) -> str:
+    if ad["adequate"]:
+        return (f"{what} fits to the data's own noise (held-out residuals {ad['heldout_residual_rel']:.2%} of the "
+                f"amplitude, noise {ad['noise_rel']:.2%})")
+    text = (f"{what} is inadequate: its held-out residuals are {ad['heldout_residual_rel']:.2%} of the amplitude, "
+            f"{ad['ratio']:.3g} times the data's own noise ({ad['noise_rel']:.2%}, model-free)")
+    if ad["remaining"]:
+        text += f"; it still leaves: {ad['remaining']}"
+    else:
+        text += "; no single feature of the sweeps names the remaining misfit (outside the candidate set)"
+    return text
+
+
+def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...], sep: str, ad: dict) -> str:
+    """One sentence: the leading discrepancy, the cause with its fitted numbers, the gain, ambiguity,
+    and whether the selected model reaches the data's own noise (the same numbers as the list)."""
     sig = [f for f in feats if f["significant"] and f["feature"] != "baseline_misfit_vs_noise"]
     if not sel.effects:
-        if sig:
-            return (f"no extension earns its parameters out of sample; the linear model is adequate within the "
-                    f"noise (largest discrepancy: {sig[0]['text']})")
-        return "the linear model is adequate: no discrepancy beyond the noise and no extension earns its parameters"
-    words = " together with ".join(_EFFECT_WORDS[lab] for lab in sel.labels)
+        if ad["adequate"]:
+            return ("the linear model is adequate: no extension earns its parameters and "
+                    + _adequacy_text(ad, "it"))
+        lead = f" (largest discrepancy: {sig[0]['text']})" if sig and sig[0]["text"] != ad["remaining"] else ""
+        return ("no extension of the candidate set earns its parameters out of sample; "
+                + _adequacy_text(ad, "the linear model") + lead)
+    words = " together with ".join(EFFECT_WORDS[lab] for lab in sel.labels)
     nums = []
     for k, unit in (("cubic_stiffness_N_per_m3", "N/m³"), ("quadratic_stiffness_N_per_m2", "N/m²"),
                     ("quadratic_damping_N_s2_per_m2", "N·s²/m²"), ("coulomb_force_N", "N"),
@@ -995,12 +1186,33 @@ def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...],
             v = sel.params[k]
             nums.append(f"{k.split('_N')[0].split('_m')[0].replace('_', ' ')} = {v['value']:.3g} ± "
                         f"{v['uncertainty']:.2g} {unit}")
+    if "cubic_over_linear_stiffness_per_m2" in sel.params:
+        v = sel.params["cubic_over_linear_stiffness_per_m2"]
+        nums.append(f"k_nl/k = {v['value']:.3g} ± {v['uncertainty']:.2g} 1/m²")
     lead = sig[0]["text"] if sig else "the baseline misses the data beyond the noise"
     text = (f"{lead}; the cause is {words} ({'; '.join(nums)}), which cuts the held-out error "
             f"{gain:.3g}-fold")
     if amb:
         text += f" — {', '.join(amb)} explains the data about as well ({sep})"
-    return text
+    return text + "; " + _adequacy_text(ad, "the selected model")
+
+
+def _noise_json(st: _Setup, selection: dict, ad: dict) -> dict:
+    """The data's own noise per kind (model-free), the units of the selection χ² and the adequacy."""
+    out = {k: float(v) for k, v in st.data_noise.items()}
+    out["amp_estimates"] = dict(st.noise_estimates)
+    out["selection_units"] = {k: float(v) for k, v in selection.items()}
+    out["selected_model"] = {k: (float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v)
+                             for k, v in ad.items()}
+    return out
+
+
+def _identifiability(st: _Setup, device) -> tuple[str, ...]:
+    if device is not None and device.mechanics is not None:
+        return ()
+    return (f"without a device file the mass is not identified by sweeps: k, R, gain and k_nl are given for the "
+            f"nominal mass {NOMINAL_MASS_KG:g} kg and scale with it; the data identify f0, Q, k_nl/k (1/m²), the "
+            f"backbone Δf/A² and the force per unit mass (gain/m)",)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1052,7 +1264,7 @@ def _from_timeseries(data: MeasuredSet, results: list, timings: dict, t_start: f
     timings["total"] = time.perf_counter() - t_start
     timings.update({f"timeseries_{k}": float(v) for k, v in d.timings_s.items()
                     if isinstance(v, (int, float))})
-    data_json = tuple({"path": f.path, "kind": f.kind, "rows": f.rows, "warnings": list(f.warnings)}
+    data_json = tuple({"path": f.path, "kind": f.kind, "rows": f.rows, "warnings": list(f.warnings), "units": dict(f.units)}
                       for f in data.files)
     amb = tuple(lab for a in d.ambiguous_with for lab in a)
     ts = tuple({k: v for k, v in x.items() if k != "diagnosis"} for x in results)

@@ -1,4 +1,4 @@
-"""Layer 2 (validated API) + its CSV edge: measured data files for the diagnosis (issue #4).
+"""Layer 2 (validated API) + its CSV edge: measured data files for the diagnosis.
 
 Four kinds of CSV file, told apart by their columns (SI units in every column name; ``#`` comment
 lines are allowed before the header; blank lines are skipped):
@@ -20,8 +20,10 @@ silently: each is listed in the file's ``warnings`` (also logged) with the line 
 from __future__ import annotations
 
 import csv
+import heapq
 import logging
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -50,6 +52,9 @@ log = logging.getLogger(__name__)
 SWEEP_DRIVE_COLUMNS = ("current_rms_A", "current_peak_A", "force_peak_N", "base_acceleration_peak_m_s2")
 SERIES_DRIVE_COLUMNS = ("current_A", "force_N", "base_acceleration_m_s2")
 MIN_SWEEP_POINTS = 5
+MIN_PLAUSIBLE_FREQUENCY_HZ = 5.0   # a sweep entirely below this is most likely kHz written as Hz
+# "# response_unit = strain" or "# drive_unit: V" before the header: uncalibrated sensor units
+_UNIT_LINE = re.compile(r"^#\s*(response_unit|drive_unit)\s*[:=]\s*(\S.*)$", re.IGNORECASE)
 # Without a device file: bounds beyond which a value is almost surely in the wrong unit for this
 # device class (mm-scale magnet-in-coil actuators driven by tens of milliamperes).
 GENERIC_MAX_DISPLACEMENT_M = 0.01
@@ -171,6 +176,7 @@ class MeasuredFile:
     static: StaticCurve | None = None
     series: TimeSeries | None = None
     warnings: tuple[str, ...] = ()
+    units: dict = field(default_factory=dict)   # declared sensor units: 'response_unit', 'drive_unit'
 
 
 @dataclass(frozen=True)
@@ -179,6 +185,7 @@ class MeasuredSet:
 
     files: tuple[MeasuredFile, ...]
     warnings: tuple[str, ...] = field(default=())
+    units: dict = field(default_factory=dict)   # declared sensor units of the set (see MeasuredFile)
 
     @property
     def sweeps(self) -> list[FrequencySweep]:
@@ -228,8 +235,9 @@ def _fail(path: str, line: int | None, column: str | None, message: str) -> Meas
     return MeasuredDataError(f"{where}: {message}")
 
 
-def _read_rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]]]:
-    """Header, its line number and the data rows with their line numbers."""
+def _read_rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]], dict[str, str]]:
+    """Header, its line number, the data rows with their line numbers, and the units declared in
+    ``# response_unit = ...`` / ``# drive_unit = ...`` comment lines before the header."""
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
@@ -241,11 +249,15 @@ def _read_rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]]]
     header: list[str] | None = None
     header_line = 0
     rows: list[tuple[int, list[str]]] = []
+    units: dict[str, str] = {}
     for lineno, raw in enumerate(text.splitlines(), start=1):
         stripped = raw.strip()
         if not stripped:
             continue
         if header is None and stripped.startswith("#"):
+            m = _UNIT_LINE.match(stripped)
+            if m:
+                units[m.group(1).lower()] = m.group(2).strip()
             continue
         cells = next(csv.reader([raw]))
         if header is None:
@@ -256,7 +268,7 @@ def _read_rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]]]
         rows.append((lineno, [c.strip() for c in cells]))
     if header is None:
         raise MeasuredDataError(f"{path}: no header line found (expected a CSV header after the # comments)")
-    return header, header_line, rows
+    return header, header_line, rows, units
 
 
 def _classify(path: str, header: list[str], line: int) -> tuple[str, str | None]:
@@ -430,16 +442,14 @@ def _series_flags(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Dropout and outlier indices of a sampled displacement record."""
     n = x.size
     big = np.max(np.abs(x)) if n else 0.0
-    drop = []
-    for i in range(n):
-        if x[i] != 0.0:
-            continue
-        prev = x[i - 1] if i > 0 else x[i + 1] if n > 1 else 0.0
-        nxt = x[i + 1] if i + 1 < n else prev
-        # A true zero crossing has neighbours of opposite sign; a dropout sits inside same-sign data.
-        if prev * nxt > 0.0 and min(abs(prev), abs(nxt)) > 0.05 * big:
-            drop.append(i)
-    drop = np.asarray(drop, dtype=np.int64)
+    # A true zero crossing has neighbours of opposite sign; a dropout sits inside same-sign data.
+    if n > 1:
+        prev = np.concatenate([[x[1]], x[:-1]])
+        nxt = np.concatenate([x[1:], [prev[-1]]])
+        drop = np.nonzero((x == 0.0) & (prev * nxt > 0.0) & (np.minimum(np.abs(prev), np.abs(nxt)) > 0.05 * big))[0]
+    else:
+        drop = np.zeros(0, dtype=np.int64)
+    drop = drop.astype(np.int64)
     if n < 7:
         return drop, np.zeros(0, dtype=np.int64)
     y = x.copy()
@@ -455,15 +465,23 @@ def _series_flags(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     finite = np.isfinite(dev)
     sigma = 1.4826 * np.median(dev[finite]) if finite.any() else 0.0
     thresh = max(SERIES_OUTLIER_SIGMAS * sigma, SERIES_OUTLIER_FRACTION * big)
-    # remove the worst sample and look again: a spike also spoils its neighbours' predictions
+    # remove the worst sample and look again: a spike also spoils its neighbours' predictions. Only
+    # the five deviations around a removed sample change, so a heap with stale entries skipped keeps
+    # this greedy loop at O(n log n) (it was a full recomputation per spike)
+    heap = [(-d, i) for i, d in enumerate(dev) if np.isfinite(d) and d > thresh]
+    heapq.heapify(heap)
     found = []
-    for _ in range(max(n // 10, 1)):
-        j = int(np.nanargmax(dev)) if np.isfinite(dev).any() else -1
-        if j < 0 or not dev[j] > thresh:
-            break
+    limit = max(n // 10, 1)
+    while heap and len(found) < limit:
+        d, j = heapq.heappop(heap)
+        if -d != dev[j] or not dev[j] > thresh:
+            continue                      # stale (its neighbourhood changed) or no longer an outlier
         found.append(j)
         y[j] = np.nan
-        dev = deviations(y)
+        for i in range(max(j - 2, 2), min(j + 3, n - 2)):
+            dev[i] = abs(y[i] - (-y[i - 2] + 4.0 * y[i - 1] + 4.0 * y[i + 1] - y[i + 2]) / 6.0)
+            if np.isfinite(dev[i]) and dev[i] > thresh:
+                heapq.heappush(heap, (-dev[i], i))
     outl = np.asarray(sorted(found), dtype=np.int64)
     return drop, outl
 
@@ -497,18 +515,31 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
     """
     p = Path(path)
     spath = str(p)
-    header, header_line, rows = _read_rows(p)
+    header, header_line, rows, units = _read_rows(p)
     kind, drive_col = _classify(spath, header, header_line)
     if not rows:
         raise _fail(spath, header_line, None, "the file has a header but no data rows")
     values, sweep_col, lines = _parse_table(spath, header, rows)
     warnings: list[str] = []
-    plaus = _Plausibility(device, warnings)
+    plaus = _Plausibility(device if not units else None, warnings)
+    if "response_unit" in units:
+        u = units["response_unit"]
+        warnings.append(f"{spath}: the response (amplitude_m / displacement_m) is declared in {u} (uncalibrated "
+                        f"sensor units): the diagnosis works in {u}, every amplitude it prints in m (µm) is in {u} "
+                        f"(10⁻⁶ {u}) and k_nl/k is per {u}²; no absolute SI value follows")
+    if "drive_unit" in units:
+        u = units["drive_unit"]
+        warnings.append(f"{spath}: the drive column is declared in {u} (uncalibrated): the gain and the force per "
+                        f"unit mass are per {u}, and a drive not proportional to {u} is not modelled")
     out: dict = {}
     if kind == "frequency_sweep":
         _check_sign(spath, values, lines, "frequency_Hz", True, "frequency")
         _check_sign(spath, values, lines, "amplitude_m", False, "amplitude")
         _check_sign(spath, values, lines, drive_col, False, "drive amplitude")
+        if np.max(values["frequency_Hz"]) < MIN_PLAUSIBLE_FREQUENCY_HZ:
+            warnings.append(f"{spath}: column 'frequency_Hz': every frequency is below {MIN_PLAUSIBLE_FREQUENCY_HZ:g} Hz "
+                            f"(largest {np.max(values['frequency_Hz']):g}); if these are kHz, multiply by 1000 — "
+                            f"the diagnosis reads them as Hz")
         plaus.displacement(spath, values["amplitude_m"], lines, "amplitude_m")
         if drive_col.startswith("current"):
             plaus.current(spath, values[drive_col], lines, drive_col)
@@ -535,7 +566,7 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
                                    values["displacement_m"], values.get("voltage_V"), lines, valid)
     for w in warnings:
         log.warning(w)
-    return MeasuredFile(spath, kind, len(rows), warnings=tuple(warnings), **out)
+    return MeasuredFile(spath, kind, len(rows), warnings=tuple(warnings), units=units, **out)
 
 
 def _split_sweeps(path, values, sweep_col, lines, drive_col, warnings) -> list[FrequencySweep]:
@@ -621,6 +652,52 @@ def _flag_static(path, z, f, lines, warnings) -> np.ndarray:
     return valid
 
 
+def _updown_outliers(sweeps: Sequence[FrequencySweep], warnings: list[str]) -> None:
+    """Flag points of a sweep that stand SPIKE_FACTOR above (or below) both neighbours and the other
+    direction's sweep of the same level at the same frequency, where the neighbours agree with the
+    other sweep within NEIGHBOUR_AGREEMENT (no hysteresis there). Near a resonance the neighbours
+    of a point differ too much for the one-sweep rule; the other direction tells a spike from a
+    sharp peak (a resonance is measured by both sweeps)."""
+    by_level: dict[float, dict[str, FrequencySweep]] = {}
+    for s in sweeps:
+        by_level.setdefault(_level_key(s.drive), {})[s.direction] = s
+    for pair in by_level.values():
+        if "up" not in pair or "down" not in pair:
+            continue
+        for me, other in ((pair["up"], pair["down"]), (pair["down"], pair["up"])):
+            ov = other.valid
+            fo, ao = other.frequency_Hz[ov], other.amplitude_m[ov]
+            order = np.argsort(fo)
+            fo, ao = fo[order], ao[order]
+            idx = np.nonzero(me.valid)[0]
+            bad = []
+            for k in range(1, idx.size - 1):
+                i, lo, hi = idx[k], idx[k - 1], idx[k + 1]
+                a, al, ah = me.amplitude_m[i], me.amplitude_m[lo], me.amplitude_m[hi]
+                j = np.searchsorted(fo, me.frequency_Hz[i])
+                if not (0 < j < fo.size) or not np.isclose(fo[j], me.frequency_Hz[i], rtol=1e-9, atol=0.0):
+                    continue
+                ref = ao[j]
+                if min(al, ah, ref) <= 0:
+                    continue
+                spike = (a > SPIKE_FACTOR * max(al, ah, ref)) or (a < min(al, ah, ref) / SPIKE_FACTOR)
+                agree = (max(al, ao[j - 1]) / min(al, ao[j - 1]) < NEIGHBOUR_AGREEMENT if j - 1 >= 0 else False) \
+                    and (max(ah, ao[j + 1]) / min(ah, ao[j + 1]) < NEIGHBOUR_AGREEMENT if j + 1 < fo.size else False)
+                # the neighbours of a down sweep are mirrored; accept either order
+                agree = agree or ((j + 1 < fo.size and j - 1 >= 0)
+                                  and max(al, ao[j + 1]) / min(al, ao[j + 1]) < NEIGHBOUR_AGREEMENT
+                                  and max(ah, ao[j - 1]) / min(ah, ao[j - 1]) < NEIGHBOUR_AGREEMENT)
+                if spike and agree:
+                    bad.append(i)
+            if bad:
+                me.valid[bad] = False
+                label = f"{_format_drive(me.drive_column, me.drive)} {me.direction} sweep"
+                warnings.append(f"{me.path}: ignored {len(bad)} outlier(s) of the {label} (more than "
+                                f"{SPIKE_FACTOR:g}x away from both neighbours and from the {other.direction} sweep "
+                                f"at the same frequency, which agree): lines {_lines_text(me.lines[bad])}")
+                log.warning(warnings[-1])
+
+
 def read_measured_set(paths: Sequence[str | Path], device=None) -> MeasuredSet:
     """Read several files (any mix of kinds) into one :class:`MeasuredSet`.
 
@@ -635,13 +712,20 @@ def read_measured_set(paths: Sequence[str | Path], device=None) -> MeasuredSet:
         raise MeasuredDataError("no measured-data files given")
     files = tuple(read_measured(p, device) for p in paths)
     warnings = [w for f in files for w in f.warnings]
+    _updown_outliers([s for f in files for s in f.sweeps], warnings)
     columns = {s.drive_column for f in files for s in f.sweeps}
     if len(columns) > 1:
         raise MeasuredDataError("the sweep files use different drive columns (" + ", ".join(sorted(columns))
                                 + "); one diagnosis needs one kind of drive")
+    units: dict[str, str] = {}
+    for f in files:
+        for k, v in f.units.items():
+            if units.setdefault(k, v) != v:
+                raise MeasuredDataError(f"{f.path}: {k} = {v}, but another file declares {units[k]}; one diagnosis "
+                                        f"needs one unit per quantity")
     if device is None:
         msg = ("no device file given: plausibility of amplitudes and currents is only checked against generic "
                "bounds, and every parameter comes from the data")
         log.warning(msg)
         warnings.append(msg)
-    return MeasuredSet(files, tuple(warnings))
+    return MeasuredSet(files, tuple(warnings), units)

@@ -1,4 +1,4 @@
-"""Layer 2 (validated API): identification of the resonator from a driven time series (issue #4).
+"""Layer 2 (validated API): identification of the resonator from a driven time series.
 
 Output-error (simulation-error) least squares: the numba simulator of :mod:`resonator.diagnosis._ts_kernels`
 (the shared force kernels of :mod:`resonator._kernels`, driven by the *sampled* input) is run over
@@ -49,6 +49,7 @@ from scipy.optimize import least_squares
 from emfield.errors import InputError
 from resonator import _kernels as K
 from resonator.diagnosis import _ts_kernels as TK
+from resonator.diagnosis.vocabulary import EFFECT_NAMES, EFFECTS, SEPARATE_DEFAULT, separating_measurement
 
 __all__ = [
     "EFFECTS", "DRIVE_KINDS", "INTERPOLATIONS", "DRIVE_COLUMN_KINDS",
@@ -57,11 +58,9 @@ __all__ = [
     "effect_label",
 ]
 
-EFFECTS = ("cubic_stiffness", "quadratic_stiffness", "quadratic_damping", "coulomb_friction",
-           "coupling_variation")
 DRIVE_KINDS = ("force", "current", "base_acceleration")
 INTERPOLATIONS = ("band_limited", "cubic", "linear", "zoh")
-# measured-data drive column (issue #4 CSV) -> drive_kind
+# measured-data drive column (CSV) -> drive_kind
 DRIVE_COLUMN_KINDS = {"force_N": "force", "current_A": "current",
                       "base_acceleration_m_s2": "base_acceleration"}
 _INTERP_CODE = {"zoh": TK.INTERP_ZOH, "linear": TK.INTERP_LINEAR, "cubic": TK.INTERP_CUBIC}
@@ -104,6 +103,7 @@ DEFAULT_HOLDOUT_FRACTION = 0.3
 SIG_Z = 4.0
 MIN_NOISE_FRACTION = 1.0
 MIN_GAIN = 1.2
+MIN_MSE_SHARE = 0.1            # without a measurable noise floor: the least share of the MSE an effect removes
 MAX_CORRELATION_LAGS = 2000
 N_GAIN_SEGMENTS = 4
 # Discrepancy features: windows of at least this many resonance periods ...
@@ -114,28 +114,6 @@ DEFAULT_INITIAL_SAMPLES = 50
 
 _GAIN_NAMES = {"force": "force_gain", "current": "kem_rest_N_per_A",
                "base_acceleration": "base_gain_kg"}
-_EFFECT_TEXT = {
-    "cubic_stiffness:hardening": "hardening cubic stiffness",
-    "cubic_stiffness:softening": "softening cubic stiffness",
-    "quadratic_stiffness": "asymmetric (quadratic) stiffness",
-    "quadratic_damping": "quadratic damping",
-    "coulomb_friction": "Coulomb friction",
-    "coupling_variation": "position-dependent coupling k_em(z)",
-}
-_SEPARATE = {
-    frozenset({"cubic_stiffness", "quadratic_damping"}):
-        "a frequency sweep at two drive levels (cubic stiffness moves the resonance, quadratic damping "
-        "only flattens the peak)",
-    frozenset({"cubic_stiffness", "coupling_variation"}):
-        "a static force-displacement curve (cubic stiffness bends it, a varying coupling does not)",
-    frozenset({"quadratic_damping", "coulomb_friction"}):
-        "a ring-down (quadratic damping decays fastest at large amplitude, Coulomb friction decays "
-        "linearly and stops)",
-    frozenset({"quadratic_stiffness", "coupling_variation"}):
-        "a static force-displacement curve (quadratic stiffness makes it asymmetric, a varying "
-        "coupling does not)",
-}
-_SEPARATE_DEFAULT = "a frequency sweep at several drive levels together with a ring-down"
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1183,23 +1161,33 @@ def _improvement(e_a: np.ndarray, e_b: np.ndarray) -> tuple[float, float]:
     return float(d.mean()), se
 
 
-def _beats(a: TimeSeriesFit, b: TimeSeriesFit, n_fit: int, noise2: float) -> bool:
-    """Whether the richer fit b beats a on the held-out part beyond noise and parameters."""
+def _beats(a: TimeSeriesFit, b: TimeSeriesFit, n_fit: int, noise2: float | None,
+           min_gain: float = MIN_GAIN) -> bool:
+    """Whether the richer fit b beats a on the held-out part beyond noise and parameters.
+
+    ``noise2`` is the variance of the measurement noise, not of a fit's residual: on a long record
+    the held-out test (SIG_Z standard errors, correlation counted) resolves an effect smaller than
+    the remaining lack of fit, and demanding that it explain more than that misfit rejects a real
+    second effect. ``min_gain`` applies to the first effect over the baseline (a second effect
+    over a selected one needs only the test, the noise and the BIC)."""
     if b.status == "diverged" or b.heldout_rms_error_m is None or a.heldout_rms_error_m is None:
         return False
     mean, se = _improvement(a.residual_m[n_fit:], b.residual_m[n_fit:])
     gain = a.heldout_rms_error_m / max(b.heldout_rms_error_m, 1e-300)
-    return bool(mean > SIG_Z * se and mean > MIN_NOISE_FRACTION * noise2 and gain > MIN_GAIN
-                and b.bic < a.bic)
+    # no model-free noise (the motion fills the band up to Nyquist): a practical size instead, a
+    # share of the simpler model's held-out mean squared error
+    size = MIN_NOISE_FRACTION * noise2 if noise2 is not None else MIN_MSE_SHARE * a.heldout_rms_error_m ** 2
+    return bool(mean > SIG_Z * se and mean > size and gain > min_gain and b.bic < a.bic)
 
 
-def _same_quality(a: TimeSeriesFit, b: TimeSeriesFit, n_fit: int, noise2: float) -> bool:
+def _same_quality(a: TimeSeriesFit, b: TimeSeriesFit, n_fit: int, noise2: float | None) -> bool:
     """Whether neither fit beats the other on the held-out part beyond the noise."""
     ea, eb = a.residual_m[n_fit:], b.residual_m[n_fit:]
     if np.mean(ea ** 2) < np.mean(eb ** 2):
         ea, eb = eb, ea  # eb: the better of the two, whose residual is closest to the noise
     mean, se = _improvement(ea, eb)
-    return bool(mean <= max(SIG_Z * se, MIN_NOISE_FRACTION * noise2))
+    size = MIN_NOISE_FRACTION * noise2 if noise2 is not None else MIN_MSE_SHARE * float(np.mean(ea ** 2))
+    return bool(mean <= max(SIG_Z * se, size))
 
 
 def _default_candidates(drive_kind: str, table) -> tuple[tuple[str, ...], ...]:
@@ -1306,7 +1294,9 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     # the extrapolation error of the best model, which would make the threshold too strict)
     noise = float(min([base_split.rms_error_m] + [f.rms_error_m for f in fits.values()
                                                  if f.status != "diverged"]))
-    noise2 = noise ** 2
+    # the selection's noise: the model-free floor of the record (spectrum above the motion's band)
+    # where it can be measured, else the best in-sample fit (an upper bound of the noise)
+    noise2 = prob.noise_floor_m ** 2 if prob.noise_floor_m is not None and prob.noise_floor_m < noise else None
     results = []
     for eff, f in fits.items():
         sig = _beats(base_split, f, n_fit, noise2)
@@ -1319,8 +1309,8 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     if sig_single:
         chosen = min(sig_single, key=lambda r: r.heldout_rms_error_m)
         pairs = [r for r in results if len(r.effects) == 2 and r.significant
-                 and _beats(chosen.fit, r.fit, n_fit, noise2)
-                 and all(_beats(fits[(e,)], r.fit, n_fit, noise2) for e in r.effects if (e,) in fits)]
+                 and _beats(chosen.fit, r.fit, n_fit, noise2, 1.0)
+                 and all(_beats(fits[(e,)], r.fit, n_fit, noise2, 1.0) for e in r.effects if (e,) in fits)]
         if pairs:
             chosen = min(pairs, key=lambda r: r.heldout_rms_error_m)
     else:
@@ -1336,10 +1326,9 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
                     and _same_quality(chosen.fit, r.fit, n_fit, noise2)):
                 ambiguous.append(r.labels)
         if ambiguous:
-            keys = {frozenset({a, b}) for other in ambiguous for a in chosen.effects
-                    for b in (lbl.split(":")[0] for lbl in other) if a != b}
-            texts = [_SEPARATE[k] for k in keys if k in _SEPARATE]
-            separating = "; ".join(sorted(set(texts))) if texts else _SEPARATE_DEFAULT
+            texts = {separating_measurement(a, b) for other in ambiguous for a in chosen.effects
+                     for b in (lbl.split(":")[0] for lbl in other) if a != b} - {None}
+            separating = "; ".join(sorted(texts)) if texts else SEPARATE_DEFAULT
     timings["selection_s"] = time.perf_counter() - t3
 
     # 4. final fits on the whole record, gain, features
@@ -1450,7 +1439,7 @@ def _cause_sentence(base: TimeSeriesFit, chosen, final, gain: float, noise: floa
     parts = []
     for e, lbl in zip(final.effects, final.labels):
         sym, name, unit = _EFFECT_PARAM[e]
-        parts.append(f"{_EFFECT_TEXT[lbl]} ({sym} = {_fmt_param(final, name)} {unit})")
+        parts.append(f"{EFFECT_NAMES[lbl]} ({sym} = {_fmt_param(final, name)} {unit})")
     return (f"{' and '.join(parts)}: the held-out simulation error falls from "
             f"{base.heldout_rms_error_m:.3g} m (linear) to {chosen.heldout_rms_error_m:.3g} m, a gain "
             f"of {gain:.3g}x")
