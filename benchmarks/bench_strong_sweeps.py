@@ -21,7 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from resonator.diagnosis import diagnose
+from resonator.diagnosis.diagnose import diagnose
 from resonator.diagnosis.measured import read_measured_set
 from resonator.diagnosis.synthetic import make_strong_case
 
