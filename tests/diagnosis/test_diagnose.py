@@ -186,6 +186,7 @@ def test_one_step_heldout_matches_refit_for_the_baseline(tmp_path):
         assert a == pytest.approx(e, rel=0.05, abs=2.0)
 
 
+@pytest.mark.slow
 def test_single_sweep_force_drive_without_device(tmp_path):
     """One sweep, force drive, no device file: interleaved held-out folds, a Duffing spring found."""
     from resonator.hb import sweep_hb
@@ -208,6 +209,7 @@ def test_single_sweep_force_drive_without_device(tmp_path):
     assert "coupling_variation" not in {e for c in doc["candidates"] for e in c["effects"]}
 
 
+@pytest.mark.slow
 def test_worker_processes_give_the_same_diagnosis(tmp_path, monkeypatch):
     """The candidate fits in forked worker processes reproduce the one-process result exactly."""
     from resonator.diagnosis import synthetic as S
