@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
-import importlib
 import json
 import logging
 import os
@@ -41,8 +40,21 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from emfield import coupling as em_coupling
+from emfield.cache import get_table, table_path
+from emfield.coupling import SLIDING_RADII, effective_resistance_ohm
+from emfield.device import load_device
 from emfield.errors import InputError
-from fwnav import _figures as F
+from emfield.inductance import inductance_report
+from emfield.table import table_spec
+from fwnav.diagnosis_report import write_figures
+from resonator import paper
+from resonator.diagnosis.diagnose import diagnose
+from resonator.diagnosis.measured import read_measured_set
+from resonator.hb import sweep_hb
+from resonator.model import Model
+from resonator.paper import PAPER_RESONANCE_HZ
+from fwnav import _figures as figures
 from fwnav._outputs import check_output_folder, output_folder, writing
 from fwnav._words import (FEATURE_LABELS, diagnosis_words, discrepancy_words, effect_words, param_label, slug,
                           unicode_text)
@@ -206,21 +218,6 @@ class _Context:
     measured: Any = None  # resonator.diagnosis.measured.MeasuredSet, or _Missing when that module is absent
 
 
-def _need(module: str, *names: str):
-    """Import ``module`` and return it or its attributes ``names``; _Missing when not in this build."""
-    try:
-        mod = importlib.import_module(module)
-    except ImportError as exc:
-        raise _Missing(f"{module} is not available in this build ({exc})") from exc
-    if not names:
-        return mod
-    missing = [n for n in names if not hasattr(mod, n)]
-    if missing:
-        raise _Missing(f"{module} has no {', '.join(missing)} in this build")
-    out = tuple(getattr(mod, n) for n in names)
-    return out[0] if len(out) == 1 else out
-
-
 def example_data_paths() -> tuple[Path, ...]:
     """The bundled synthetic example measurement set (``fwnav/data/example/*.csv``)."""
     folder = Path(str(resources.files("fwnav").joinpath("data", EXAMPLE_DATA_DIR)))
@@ -240,10 +237,6 @@ def _data_paths(config: ReproduceConfig) -> tuple[Path, ...]:
 def _read_measured(ctx: _Context):
     if not ctx.data_paths:
         return _Missing("the bundled example measurement set (fwnav/data/example/*.csv) is not in this build")
-    try:
-        read_measured_set = _need("resonator.diagnosis.measured", "read_measured_set")
-    except _Missing as exc:
-        return exc
     return read_measured_set(ctx.data_paths, ctx.device)
 
 
@@ -294,8 +287,6 @@ def _rest_quantity(dev) -> Quantity:
 
 
 def _step_kem(ctx: _Context) -> Section:
-    get_table, table_path = _need("emfield.cache", "get_table", "table_path")
-    table_spec = _need("emfield.table", "table_spec")
     dev = ctx.device.require("magnet", "coil")
     cached = table_path(table_spec(dev, method="per_turn"), ctx.config.cache_dir).is_file()
     with ctx.progress.step("k_em(s) table, per turn " + ("(from the cache)" if cached else "(building)")):
@@ -303,7 +294,7 @@ def _step_kem(ctx: _Context) -> Section:
         per_turn = get_table(dev, method="per_turn", cache_dir=ctx.config.cache_dir)
         build_s = time.perf_counter() - t0
     sliding = {}
-    for radius in _need("emfield.coupling", "SLIDING_RADII"):  # "inner" (the paper's R) first
+    for radius in SLIDING_RADII:  # "inner" (the paper's R) first
         with ctx.progress.step(f"k_em(s) table, sliding average (R = {radius})"):
             sliding[radius] = get_table(dev, method="sliding_average", sliding_radius=radius,
                                          cache_dir=ctx.config.cache_dir)
@@ -350,8 +341,8 @@ def _step_kem(ctx: _Context) -> Section:
             *diff_quantities[radius],
         ))
     rest_q = _rest_quantity(dev)
-    fig = F.plot_kem(s, curves, "per turn", rest)
-    rec = F.save_figure(fig, ctx.out_dir, "kem", "k_em(s) per turn and the sliding average; differences below")
+    fig = figures.plot_kem(s, curves, "per turn", rest)
+    rec = figures.save_figure(fig, ctx.out_dir, "kem", "k_em(s) per turn and the sliding average; differences below")
     d_inner = diff_quantities["inner"]
     return Section("kem", SECTION_TITLES["kem"], blocks=(
         ("The coupling k_em(s) is the axial force on the magnet per ampere of coil current, as a function of "
@@ -380,7 +371,7 @@ def _step_kem(ctx: _Context) -> Section:
 
 
 def _step_table1(ctx: _Context) -> Section:
-    coupling = _need("emfield.coupling")
+    coupling = em_coupling
     comparison = coupling.table1_comparison()
     rows = []
     for r in comparison.rows:
@@ -418,7 +409,6 @@ def _step_table1(ctx: _Context) -> Section:
     ]
     dev = ctx.device
     if dev.coil is not None:
-        effective_resistance_ohm = _need("emfield.coupling", "effective_resistance_ohm")
         used = effective_resistance_ohm(dev.coil)
         declared = dev.coil.resistance_ohm is not None
         sentence: list = [
@@ -428,11 +418,7 @@ def _step_table1(ctx: _Context) -> Section:
                note="[coil] resistance_ohm when given, else computed from the wire length"),
             " (declared in the device file)." if declared else " (computed from the wire length).",
         ]
-        try:
-            inductance_report = _need("emfield.inductance", "inductance_report")
-        except _Missing:
-            inductance_report = None
-        if inductance_report is not None and dev.mechanics is not None:
+        if dev.mechanics is not None:
             f1 = float(np.sqrt(dev.mechanics.stiffness_N_per_m / dev.mechanics.mass_kg) / (2 * np.pi))
             ind = inductance_report(dev.coil, used, f1)
             sentence += [
@@ -448,8 +434,7 @@ def _step_table1(ctx: _Context) -> Section:
 
 
 def _step_table2(ctx: _Context) -> Section:
-    Model = _need("resonator.model", "Model")
-    paper_resonance_Hz = _need("resonator.paper", "PAPER_RESONANCE_HZ")
+    paper_resonance_Hz = PAPER_RESONANCE_HZ
     dev = ctx.device.require("mechanics")
     mech = dev.mechanics
     units = {"stiffness_N_per_m": ("N/m", "k_eq"), "mass_kg": ("mg", "m_eq"), "damping_N_s_per_m": ("N·s/m", "R_eq")}
@@ -501,7 +486,6 @@ _S5_DISPLAY = {"A": "mA", "Hz": "Hz", "ohm": "mΩ", "W": "µW", "V": "mV", "1": 
 def _paper_results(ctx: _Context):
     """Fig. 8, Fig. 10 and Section V of :mod:`resonator.paper`, computed once for four sections."""
     if ctx.paper is None:
-        paper = _need("resonator.paper")
         dev = ctx.device.require("mechanics")
         model = paper.paper_model(dev, ctx.tables.get("per_turn"))  # the paper's linear, constant-k_em model
         with ctx.progress.step("Fig. 8 analog: linear sweeps"):
@@ -519,9 +503,9 @@ def _step_fig8(ctx: _Context) -> Section:
     sw = fig8.sweep
     up = sw.directions.index("up")
     labels = [f"{i * 1e3:g} mA rms" for i in sw.current_rms_A]
-    fig = F.plot_amplitude_sweeps(sw.frequency_Hz, [sw.amplitude_m[a, up] for a in range(len(labels))], labels,
+    fig = figures.plot_amplitude_sweeps(sw.frequency_Hz, [sw.amplitude_m[a, up] for a in range(len(labels))], labels,
                                   marker_Hz=fig8.natural_frequency_Hz, marker_label="f1 = √(k/m)/2π")
-    rec = F.save_figure(fig, ctx.out_dir, "fig8", "linear model: amplitude vs frequency for several currents")
+    rec = figures.save_figure(fig, ctx.out_dir, "fig8", "linear model: amplitude vs frequency for several currents")
     rows = tuple(
         (_q(f"fig8.level_{slug(labels[a])}.current_mA", "rms drive current", float(i), "mA", "computed"),
          _q(f"fig8.level_{slug(labels[a])}.peak_um", f"peak amplitude at {labels[a]}", float(sw.amplitude_m[a, up].max()), "µm",
@@ -563,8 +547,8 @@ def _step_fig10(ctx: _Context) -> Section:
                            "style": "-" if direction == "up" else "--", "color": color})
     jumps = [{"frequency_Hz": 0.5 * (j.frequency_from_Hz + j.frequency_to_Hz), "from_m": j.amplitude_from_m,
               "to_m": j.amplitude_to_m, "label": f"{j.sweep}-sweep jump"} for j in fig10.jumps]
-    fig = F.plot_duffing_sweeps(curves, jumps)
-    rec = F.save_figure(fig, ctx.out_dir, "fig10", "linear vs Duffing, up and down sweeps, jumps marked")
+    fig = figures.plot_duffing_sweeps(curves, jumps)
+    rec = figures.save_figure(fig, ctx.out_dir, "fig10", "linear vs Duffing, up and down sweeps, jumps marked")
     current = _q("fig10.current_mA", "rms drive current of the sweeps", float(duf.current_rms_A[0]), "mA", "computed")
     knl = _q("fig10.knl_N_per_m3", "cubic stiffness k_nl of the Duffing model (Section IV)",
              paper.PAPER_CUBIC_STIFFNESS_N_PER_M3, "N/m³", "paper")
@@ -604,10 +588,6 @@ def _hb_jumps(ctx: _Context, model, current_rms_A: float, frequency_Hz: np.ndarr
 
     (:func:`resonator.hb.sweep_hb`, the diagnosis' fast path: its kernels are compiled once for both.)
     """
-    try:
-        sweep_hb = _need("resonator.hb", "sweep_hb")
-    except _Missing:
-        return None
     with ctx.progress.step("Fig. 10: harmonic-balance sweeps (cross-check)"):
         hb = sweep_hb(model, current_rms_A * np.sqrt(2.0), frequency_Hz, direction="both")
     if hb.status != "ok":
@@ -749,12 +729,12 @@ def _fig11_section(ctx: _Context, ledger, context: tuple) -> Section:
         "electromagnetic side: source → R_b, L, MGY": [n for n in _ELECTRICAL_ELEMENTS if n in present],
         "mechanical side: MGY → mass, springs, dampers": [n for n in _MECHANICAL_ELEMENTS if n in present],
     }
-    fig = F.plot_power_cycle(np.asarray(ledger.time_s)[cyc], {n: np.asarray(ledger.power_W[n])[cyc] for n in present},
+    fig = figures.plot_power_cycle(np.asarray(ledger.time_s)[cyc], {n: np.asarray(ledger.power_W[n])[cyc] for n in present},
                              groups)
-    rec_cycle = F.save_figure(fig, ctx.out_dir, "fig11_cycle", "instantaneous power per element over one cycle")
+    rec_cycle = figures.save_figure(fig, ctx.out_dir, "fig11_cycle", "instantaneous power per element over one cycle")
     means = {_ELEMENT_WORDS.get(e.name, e.name): _snap(e.mean_W, ledger.power_source_W)[0]
              for e in ledger.elements if e.name in present}
-    rec_bars = F.save_figure(F.plot_power_bars(means), ctx.out_dir, "fig11_bars",
+    rec_bars = figures.save_figure(figures.plot_power_bars(means), ctx.out_dir, "fig11_bars",
                              "cycle-mean power per Bond Graph element")
     rows = []
     for e in ledger.elements:
@@ -845,7 +825,6 @@ def _comment_header(path: str, max_chars: int = 400) -> str:
 
 
 def _step_diagnosis(ctx: _Context) -> Section:
-    diagnose = _need("resonator.diagnosis.diagnose", "diagnose")
     if isinstance(ctx.measured, _Missing):
         raise ctx.measured
     table = ctx.tables.get("per_turn")
@@ -969,7 +948,6 @@ def _step_diagnosis(ctx: _Context) -> Section:
 
 def _diagnosis_figures(ctx: _Context, result) -> list:
     """The diagnosis' own figures (saved through the shared label check) under ``diagnosis/``."""
-    write_figures = _need("fwnav.diagnosis_report", "write_figures")
     folder = Path("diagnosis")
     with ctx.progress.step("diagnosis figures"):
         records = write_figures(result, ctx.out_dir / folder)
@@ -1173,7 +1151,6 @@ def _figures_subdir(value: str | os.PathLike | None) -> str | None:
 
 def _run_steps(config, progress, out_dir: Path, start: float, started_utc: str, figures_dir: str | None):
     ctx = _Context(config=config, progress=progress, out_dir=out_dir)
-    load_device = _need("emfield.device", "load_device")
     with progress.step("device and measured data"):
         ctx.device = load_device(config.device_path)
         # Read (and so validate) the data before any long step: bad input fails in a second.

@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from emfield.errors import InputError
+from resonator._checks import finite_number
 
 from . import _hb_kernels as HK
 from . import _kernels as K
@@ -184,16 +185,6 @@ def _check_harmonics(harmonics, samples, p) -> tuple[int, int]:
     return H, N
 
 
-def _check_float(name: str, value, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise InputError(f"{name}: expected a number, got {value!r}")
-    x = float(value)
-    if not math.isfinite(x) or (positive and x <= 0.0) or (nonneg and x < 0.0):
-        need = "> 0" if positive else (">= 0" if nonneg else "finite")
-        raise InputError(f"{name}: expected a finite number {need}, got {value!r}")
-    return x
-
-
 def _xfloor(p: np.ndarray, U: float) -> float:
     """Absolute scale of the unknowns: static deflection of the drive (m), tiny floor for U = 0."""
     return max(abs(K.gain(0.0, p) * U) / p[K.P_K], 1e-300) * 1e-3
@@ -260,7 +251,7 @@ class HBSweep:
     jumped: np.ndarray
     sweep: np.ndarray
     coefficients_m: np.ndarray
-    drive_amplitude: float
+    current_peak_A: float
     harmonics: int
     samples: int
     status: str
@@ -283,8 +274,8 @@ class HBSweep:
         current_rms_A, amplitude_m, sweep, phase_rad, offset_m``), so simulated and measured sweeps
         are read by the same code; ``extended=True`` appends ``harmonic_k_m`` and ``jumped``
         (not readable as measured data). Returns the text, also writes ``path`` if given.
-        ``current_rms_A`` defaults to drive_amplitude/√2 (current drive)."""
-        irms = self.drive_amplitude / math.sqrt(2.0) if current_rms_A is None else float(current_rms_A)
+        ``current_rms_A`` defaults to current_peak_A/√2 (current drive)."""
+        irms = self.current_peak_A / math.sqrt(2.0) if current_rms_A is None else float(current_rms_A)
         header = ["frequency_Hz", "current_rms_A", "amplitude_m", "sweep", "phase_rad", "offset_m"]
         if extended:
             header += [f"harmonic_{k}_m" for k in range(1, REPORTED_HARMONICS + 1)] + ["jumped"]
@@ -346,7 +337,7 @@ def _failure_message(status: int, f_Hz: float, what: str, p) -> str:
             f"be period-doubled or chaotic, e.g. near escape; or try more harmonics / a finer grid)")
 
 
-def sweep_hb(model_or_p, drive_amplitude, frequencies_Hz, direction: str = "up",
+def sweep_hb(model_or_p, current_peak_A, frequencies_Hz, direction: str = "up",
              harmonics: int = DEFAULT_HARMONICS, samples: int | None = None,
              tol: float = DEFAULT_TOL, truncation_tol: float | None = None) -> HBSweep:
     """Steady response a slow frequency sweep follows, by harmonic balance (jumps modelled).
@@ -355,7 +346,7 @@ def sweep_hb(model_or_p, drive_amplitude, frequencies_Hz, direction: str = "up",
     ----------
     model_or_p : resonator.Model or numpy.ndarray
         The model, or its packed parameter array ``p`` (``Model.pack()``; fastest).
-    drive_amplitude : float
+    current_peak_A : float
         Drive amplitude U (peak): coil current in A (current drive, i = U cos ωt multiplies
         g(z) = k_em); force in N or base acceleration in m/s² for a model packed with constant
         coupling and P_KEM0 = 1 or m. >= 0.
@@ -383,11 +374,11 @@ def sweep_hb(model_or_p, drive_amplitude, frequencies_Hz, direction: str = "up",
         ``truncation_tol`` was not reached at MAX_HARMONICS.
     """
     p = pack_model(model_or_p)
-    U = _check_float("drive_amplitude", drive_amplitude, nonneg=True)
+    U = finite_number("sweep_hb", "current_peak_A", current_peak_A, nonneg=True)
     H, N = _check_harmonics(harmonics, samples, p)
-    tol = _check_float("tol", tol, positive=True)
+    tol = finite_number("sweep_hb", "tol", tol, positive=True)
     if truncation_tol is not None:
-        truncation_tol = _check_float("truncation_tol", truncation_tol, positive=True)
+        truncation_tol = finite_number("sweep_hb", "truncation_tol", truncation_tol, positive=True)
     f = np.asarray(frequencies_Hz, dtype=np.float64).ravel()
     if f.shape[0] < 1 or not np.all(np.isfinite(f)) or np.any(f <= 0.0):
         raise InputError("frequencies_Hz: expected one or more finite frequencies > 0 Hz")
@@ -434,7 +425,7 @@ def _sweep_fixed_h(p, U, f, direction, H, N, tol) -> HBSweep:
                    harmonic_amplitude_m=hamp, harmonic_phase_rad=hph,
                    jumped=np.concatenate([q[4] for q in parts]),
                    sweep=np.concatenate([q[5] for q in parts]).astype(str), coefficients_m=coeffs,
-                   drive_amplitude=U, harmonics=H, samples=N, status=status_txt, message=message,
+                   current_peak_A=U, harmonics=H, samples=N, status=status_txt, message=message,
                    truncation_m=np.concatenate([q[6] for q in parts]),
                    kernel_stats={name: int(stats[getattr(HK, "STAT_" + name.upper())]) for name in _STAT_NAMES})
 
@@ -479,7 +470,7 @@ class HBResult:
     floquet_max_real_1_per_s: np.ndarray
     coefficients_m: np.ndarray
     folds: tuple = field(default_factory=tuple)
-    drive_amplitude: float = 0.0
+    current_peak_A: float = 0.0
     harmonics: int = DEFAULT_HARMONICS
     samples: int = 0
     status: str = "ok"
@@ -540,7 +531,7 @@ def _hill_exponents(x, omega, U, p, H, ct, st) -> np.ndarray:
     return np.array([lam_a, lam_b])
 
 
-def harmonic_balance(model, drive_amplitude, f_start_Hz, f_stop_Hz,
+def harmonic_balance(model, current_peak_A, f_start_Hz, f_stop_Hz,
                      harmonics: int = DEFAULT_HARMONICS, samples: int | None = None,
                      tol: float = DEFAULT_TOL, max_points: int = CONT_MAX_POINTS,
                      max_step: float = CONT_DS_MAX) -> HBResult:
@@ -550,7 +541,7 @@ def harmonic_balance(model, drive_amplitude, f_start_Hz, f_stop_Hz,
     ----------
     model : resonator.Model or numpy.ndarray
         The model or its packed parameter array.
-    drive_amplitude : float
+    current_peak_A : float
         Drive amplitude U (peak): A for current drive (see :func:`sweep_hb`), N or m/s² otherwise.
     f_start_Hz, f_stop_Hz : float
         Start and end frequency of the continuation, Hz (> 0, distinct; either order).
@@ -571,14 +562,14 @@ def harmonic_balance(model, drive_amplitude, f_start_Hz, f_stop_Hz,
         All points along the curve, stability flags, folds; ``status`` and ``message``.
     """
     p = pack_model(model)
-    U = _check_float("drive_amplitude", drive_amplitude, nonneg=True)
-    f0 = _check_float("f_start_Hz", f_start_Hz, positive=True)
-    f1 = _check_float("f_stop_Hz", f_stop_Hz, positive=True)
+    U = finite_number("harmonic_balance", "current_peak_A", current_peak_A, nonneg=True)
+    f0 = finite_number("harmonic_balance", "f_start_Hz", f_start_Hz, positive=True)
+    f1 = finite_number("harmonic_balance", "f_stop_Hz", f_stop_Hz, positive=True)
     if f0 == f1:
         raise InputError("f_start_Hz and f_stop_Hz must differ")
     H, N = _check_harmonics(harmonics, samples, p)
-    tol = _check_float("tol", tol, positive=True)
-    max_step = _check_float("max_step", max_step, positive=True)
+    tol = finite_number("harmonic_balance", "tol", tol, positive=True)
+    max_step = finite_number("harmonic_balance", "max_step", max_step, positive=True)
     if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 2:
         raise InputError(f"max_points: expected an integer >= 2, got {max_points!r}")
     ct, st = _tables(N, H)
@@ -645,7 +636,7 @@ def harmonic_balance(model, drive_amplitude, f_start_Hz, f_stop_Hz,
     return HBResult(frequency_Hz=freq, amplitude_m=amp, offset_m=off, phase_rad=ph,
                     harmonic_amplitude_m=hamp, harmonic_phase_rad=hph, stable=stable,
                     floquet_max_real_1_per_s=fmax, coefficients_m=coeffs, folds=tuple(folds),
-                    drive_amplitude=U, harmonics=H, samples=N, status=_STATUS[cstatus], message=message)
+                    current_peak_A=U, harmonics=H, samples=N, status=_STATUS[cstatus], message=message)
 
 
 def _jump_sweep(freq, amp, stable, ffold, afold) -> str:
@@ -664,6 +655,6 @@ def _empty_result(p, U, H, N, status, f0) -> HBResult:
                     harmonic_amplitude_m=np.zeros((0, REPORTED_HARMONICS)),
                     harmonic_phase_rad=np.zeros((0, REPORTED_HARMONICS)),
                     stable=np.zeros(0, dtype=bool), floquet_max_real_1_per_s=z,
-                    coefficients_m=np.zeros((0, 2 * H + 1)), folds=(), drive_amplitude=U,
+                    coefficients_m=np.zeros((0, 2 * H + 1)), folds=(), current_peak_A=U,
                     harmonics=H, samples=N, status=_STATUS[int(status)],
                     message="no start solution: " + _failure_message(int(status), f0, "start sweep", p))
