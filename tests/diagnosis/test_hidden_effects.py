@@ -113,7 +113,9 @@ def test_hidden_effect_through_a_real_subprocess(tmp_path):
     assert r.returncode == 0, r.stderr
     doc = json.loads(out.read_text())
     assert doc["selected"] == [C2]
-    assert "selected: quadratic_damping" in r.stdout
+    from fwnav._words import effect_words
+
+    assert f"selected: {effect_words([C2])}" in r.stdout  # the CLI names effects for people
 
 
 @pytest.mark.slow
