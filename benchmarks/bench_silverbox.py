@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Benchmark of the time-series diagnosis on the Silverbox record (issue #4, real data).
+"""Benchmark of the time-series diagnosis on the Silverbox record (real data).
 
 Measures, in one run:
 

@@ -1,6 +1,6 @@
 """Hide an effect in synthetic measured data and require `fwnav diagnose` to name it.
 
-Each case is written by the seeded generator of ``tests/_synthetic.py`` from the full model with
+Each case is written by the seeded generator of :mod:`resonator.diagnosis.synthetic` from the full model with
 one effect of the vocabulary, none, or two, at a random magnitude in the detectable range, 1–3 %
 noise, random frequency grids, drive levels, file layouts and column orders. The diagnosis runs
 through the CLI (in-process for speed, one case through a real subprocess) without being told the

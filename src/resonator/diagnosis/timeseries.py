@@ -302,7 +302,7 @@ class TimeSeriesDiagnosis:
     message: str
 
     def to_json_dict(self) -> dict:
-        """The issue-#4 ``--json`` keys of this diagnosis (plain floats, lists and dicts)."""
+        """The ``--json`` keys of this diagnosis (plain floats, lists and dicts)."""
         def fit_dict(f: TimeSeriesFit) -> dict:
             return {"params": dict(f.params), "uncertainty": dict(f.uncertainty),
                     "rms_error_m": f.rms_error_m, "heldout_rms_error_m": f.heldout_rms_error_m,
@@ -385,7 +385,7 @@ def _check_effects(effects, drive_kind: str, table) -> tuple[str, ...]:
 
 
 def effect_label(effect: str, params: dict) -> str:
-    """Issue-#4 label of a fitted effect: the cubic stiffness carries its sign."""
+    """label of a fitted effect: the cubic stiffness carries its sign."""
     if effect == "cubic_stiffness":
         return ("cubic_stiffness:hardening" if params.get("cubic_stiffness_N_per_m3", 0.0) >= 0.0
                 else "cubic_stiffness:softening")
