@@ -21,11 +21,16 @@ def slug(text: str) -> str:
 
 
 # Library texts written for a terminal, shown with the page's Unicode symbols.
-_UNICODE = (("mOhm", "mΩ"), ("uOhm", "µΩ"), ("Ohm", "Ω"), ("ohm", "Ω"), ("eta_", "η_"), ("<", "⟨"), (">", "⟩"), ("z'", "ż"),
+_UNICODE = (("mOhm", "mΩ"), ("uOhm", "µΩ"), ("Ohm", "Ω"), ("ohm", "Ω"), ("eta_", "η_"), ("z'", "ż"),
             ("w^2", "ω²"), ("zdot", "ż"), ("^2", "²"), ("^3", "³"), ("uW", "µW"), (" um", " µm"), ("omega", "ω"))
 
 
+# A cycle mean <x> becomes ⟨x⟩; a lone comparison sign (k_nl > 0) stays as it is.
+_MEAN = re.compile(r"<([^<>\s]+)>")
+
+
 def unicode_text(text: str) -> str:
+    text = _MEAN.sub(r"⟨\1⟩", text)
     for old, new in _UNICODE:
         text = text.replace(old, new)
     return text

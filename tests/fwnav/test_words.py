@@ -26,3 +26,9 @@ def test_a_feature_within_the_noise_claims_nothing():
     assert "super-linearly" not in words and "within the noise" in words and "1.6 σ" in words
     d["significant"] = True
     assert "super-linearly" in discrepancy_words(d)
+
+
+def test_unicode_keeps_comparison_signs_and_marks_means():
+    from fwnav._words import unicode_text
+
+    assert unicode_text("hardening (k_nl > 0), mean <zdot^2>") == "hardening (k_nl > 0), mean ⟨ż²⟩"
