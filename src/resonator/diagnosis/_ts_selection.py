@@ -1,0 +1,370 @@
+"""Private to :mod:`resonator.diagnosis.timeseries`: the time-series diagnosis — candidates fitted on
+the first part of the record, selected on the held-out rest against the noise, and the cause."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+from itertools import combinations
+from typing import Sequence
+
+import numpy as np
+from emfield.errors import InputError
+
+from resonator import _kernels as K
+from resonator.diagnosis import _ts_kernels as TK
+from resonator.diagnosis._ts_features import timeseries_discrepancies
+from resonator.diagnosis._ts_fit import (
+    DEFAULT_HOLDOUT_FRACTION,
+    INTERPOLATIONS,
+    MAX_NFEV_CANDIDATE,
+    MIN_SAMPLES,
+    CandidateResult,
+    TimeSeriesDiagnosis,
+    TimeSeriesFit,
+    _check_effects,
+    _filled_note,
+    _fit_staged,
+    _linear_f0,
+    _make_problem,
+    _n_fit,
+    _prepare,
+    _Problem,
+    _q_from_fit,
+    _run_fit,
+    _start_p,
+    _start_q,
+    _with_equation_error,
+)
+from resonator.diagnosis.vocabulary import (
+    EFFECT_NAMES,
+    EFFECTS,
+    SEPARATE_DEFAULT,
+    separating_measurement,
+)
+
+# Selection: a richer model wins over a simpler one when its held-out mean squared error is lower
+# by more than SIG_Z standard errors of the noise (see _improvement), by at least
+# MIN_NOISE_FRACTION of the noise variance (an effect whose contribution is below the noise is no
+# discovery), with held-out rms gain above MIN_GAIN and a lower BIC.
+SIG_Z = 4.0
+MIN_NOISE_FRACTION = 1.0
+MIN_GAIN = 1.2
+MIN_MSE_SHARE = 0.1            # without a measurable noise floor: the least share of the MSE an effect removes
+MAX_CORRELATION_LAGS = 2000
+N_GAIN_SEGMENTS = 4
+
+
+# ------------------------------------------------------------------------------------------------
+# diagnosis
+def _effective_samples(e: np.ndarray) -> float:
+    """Independent samples in a residual record: n / (1 + 2 Σ ρ_k), ρ summed to its first zero."""
+    n = e.shape[0]
+    x = e - e.mean()
+    var = float(x @ x)
+    if var <= 0.0:
+        return float(n)
+    spec = np.fft.rfft(x, 2 * n)
+    acf = np.fft.irfft(np.abs(spec) ** 2)[:min(n, MAX_CORRELATION_LAGS)] / var
+    neg = np.flatnonzero(acf[1:] <= 0.0)
+    tail = acf[1:1 + (int(neg[0]) if neg.size else acf.shape[0] - 1)]
+    return float(n / max(1.0 + 2.0 * float(tail.sum()), 1.0))
+
+
+def _improvement(e_a: np.ndarray, e_b: np.ndarray) -> tuple[float, float]:
+    """Mean of e_a² − e_b² on the held-out part and its standard error under the noise.
+
+    With Δ = e_a − e_b (the difference of the two simulations) and e_b ≈ noise, the mean is
+    mean(Δ²) + 2·mean(Δ·e_b); its noise part has standard error 2·rms(Δ)·rms(e_b)/sqrt(n_eff),
+    n_eff counting the correlation of the residual.
+    """
+    d = e_a ** 2 - e_b ** 2
+    delta = e_a - e_b
+    se = 2.0 * math.sqrt(float(np.mean(delta ** 2)) * float(np.mean(e_b ** 2)) /
+                         _effective_samples(e_b))
+    return float(d.mean()), se
+
+
+def _beats(a: TimeSeriesFit, b: TimeSeriesFit, n_fit: int, noise2: float | None,
+           min_gain: float = MIN_GAIN) -> bool:
+    """Whether the richer fit b beats a on the held-out part beyond noise and parameters.
+
+    ``noise2`` is the variance of the measurement noise, not of a fit's residual: on a long record
+    the held-out test (SIG_Z standard errors, correlation counted) resolves an effect smaller than
+    the remaining lack of fit, and demanding that it explain more than that misfit rejects a real
+    second effect. ``min_gain`` applies to the first effect over the baseline (a second effect
+    over a selected one needs only the test, the noise and the BIC)."""
+    if b.status == "diverged" or b.heldout_rms_error_m is None or a.heldout_rms_error_m is None:
+        return False
+    mean, se = _improvement(a.residual_m[n_fit:], b.residual_m[n_fit:])
+    gain = a.heldout_rms_error_m / max(b.heldout_rms_error_m, 1e-300)
+    # no model-free noise (the motion fills the band up to Nyquist): a practical size instead, a
+    # share of the simpler model's held-out mean squared error
+    size = MIN_NOISE_FRACTION * noise2 if noise2 is not None else MIN_MSE_SHARE * a.heldout_rms_error_m ** 2
+    return bool(mean > SIG_Z * se and mean > size and gain > min_gain and b.bic < a.bic)
+
+
+def _same_quality(a: TimeSeriesFit, b: TimeSeriesFit, n_fit: int, noise2: float | None) -> bool:
+    """Whether neither fit beats the other on the held-out part beyond the noise."""
+    ea, eb = a.residual_m[n_fit:], b.residual_m[n_fit:]
+    if np.mean(ea ** 2) < np.mean(eb ** 2):
+        ea, eb = eb, ea  # eb: the better of the two, whose residual is closest to the noise
+    mean, se = _improvement(ea, eb)
+    size = MIN_NOISE_FRACTION * noise2 if noise2 is not None else MIN_MSE_SHARE * float(np.mean(ea ** 2))
+    return bool(mean <= max(SIG_Z * se, size))
+
+
+def _default_candidates(drive_kind: str, table) -> tuple[tuple[str, ...], ...]:
+    singles = [e for e in EFFECTS if e != "coupling_variation"
+               or (drive_kind == "current" and table is not None)]
+    return tuple((e,) for e in singles) + tuple(combinations(singles, 2))
+
+
+def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force",
+                        candidates: Sequence[Sequence[str]] | None = None, initial=None, *,
+                        holdout_fraction: float = DEFAULT_HOLDOUT_FRACTION,
+                        input_interpolation: str = "auto", substeps: int | None = None,
+                        input_delay_s: float = 0.0) -> TimeSeriesDiagnosis:
+    """Time-series diagnosis: linear baseline, candidate extensions, held-out selection and gain.
+
+    Parameters
+    ----------
+    time_s, drive, displacement_m : array_like
+        Uniform sample times (s), drive (N, A or m/s² per ``drive_kind``), displacement (m).
+    drive_kind : {'force', 'current', 'base_acceleration'}
+        Physical meaning of ``drive``.
+    candidates : sequence of sequences of str or None
+        Candidate effect sets; None: every single effect of :data:`EFFECTS` that applies
+        ('coupling_variation' only for current drive with a table in ``initial``) and every pair.
+    initial : resonator.model.Model or None
+        Device model for starting values, the fixed mass (current / base acceleration) and the table.
+    holdout_fraction : float
+        Last fraction of the record held out for selection.
+    input_interpolation : {'auto', 'band_limited', 'cubic', 'linear', 'zoh'}
+        Input reconstruction; 'auto' picks the lowest held-out error of the baseline and of the best
+        single candidate.
+    substeps : int or None
+        RK4 sub-steps per sample (None: automatic).
+    input_delay_s : float
+        Drive delay relative to the displacement samples, s.
+
+    Returns
+    -------
+    TimeSeriesDiagnosis
+    """
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    t, dt, u, y, table, fixed_mass, n_filled = _prepare(time_s, drive, displacement_m, drive_kind,
+                                                        initial, input_interpolation, substeps,
+                                                        input_delay_s, allow_auto=True)
+    if candidates is None:
+        cand_sets = _default_candidates(drive_kind, table)
+    else:
+        cand_sets = []
+        for c in candidates:
+            eff = _check_effects(c, drive_kind, table)
+            if not eff:
+                raise InputError("candidates: an empty effect set is the baseline, not a candidate")
+            if eff not in cand_sets:
+                cand_sets.append(eff)
+        cand_sets = tuple(cand_sets)
+        if not cand_sets:
+            raise InputError("candidates: expected at least one effect set")
+    n = t.shape[0]
+    n_fit = _n_fit(n, holdout_fraction)
+    if n - n_fit < MIN_SAMPLES:
+        raise InputError(f"holdout_fraction={holdout_fraction}: leaves only {n - n_fit} held-out "
+                         f"samples (need {MIN_SAMPLES})")
+    f0 = _linear_f0(dt, u, y, initial)
+    delay = float(input_delay_s)
+
+    def problem(interp):
+        return _make_problem(dt, u, y, drive_kind, interp, f0, substeps, table, fixed_mass, delay)
+
+    # 1.-2. baseline and candidates with band-limited input reconstruction (or the one asked for)
+    first = INTERPOLATIONS[0] if input_interpolation == "auto" else input_interpolation
+    prob, p_lin, base_split, fits = _fit_all(problem(first), cand_sets, n_fit, initial)
+    timings["fits_s"] = time.perf_counter() - t0
+    scores: dict[str, tuple] = {}
+    interp = first
+    if input_interpolation == "auto":
+        # The reconstruction is judged with the best-fitting structure (a wrong structure's error
+        # hides it): refit that structure with every other reconstruction; switch, and refit all,
+        # only when one beats band-limited on the held-out part beyond the noise.
+        t_i = time.perf_counter()
+        best_eff = min(fits, key=lambda e: fits[e].heldout_rms_error_m)
+        ref = fits[best_eff]
+        scores[first] = (ref.heldout_rms_error_m, None)
+        noise2_ref = min([base_split.heldout_rms_error_m]
+                         + [f.heldout_rms_error_m for f in fits.values()]) ** 2
+        winner, winner_fit = first, ref
+        for other in INTERPOLATIONS[1:]:
+            pr = problem(other)
+            q_r, n_pr = _q_from_fit(ref)
+            f_o = _fit_staged(pr, [q_r], n_pr, best_eff, n_fit, MAX_NFEV_CANDIDATE)
+            scores[other] = (f_o.heldout_rms_error_m, pr)
+            if (f_o.heldout_rms_error_m < winner_fit.heldout_rms_error_m
+                    and _beats(ref, f_o, n_fit, noise2_ref)):
+                winner, winner_fit = other, f_o
+        timings["interpolation_s"] = time.perf_counter() - t_i
+        if winner != first:
+            interp = winner
+            prob, p_lin, base_split, fits = _fit_all(scores[winner][1], cand_sets, n_fit, initial)
+    timings["per_candidate_s"] = timings["fits_s"] / max(len(fits) + 1, 1)
+
+    # 3. selection
+    t3 = time.perf_counter()
+    # noise level: the smallest in-sample rms error of all fits (the held-out errors also contain
+    # the extrapolation error of the best model, which would make the threshold too strict)
+    noise = float(min([base_split.rms_error_m] + [f.rms_error_m for f in fits.values()
+                                                 if f.status != "diverged"]))
+    # the selection's noise: the model-free floor of the record (spectrum above the motion's band)
+    # where it can be measured, else the best in-sample fit (an upper bound of the noise)
+    noise2 = prob.noise_floor_m ** 2 if prob.noise_floor_m is not None and prob.noise_floor_m < noise else None
+    results = []
+    for eff, f in fits.items():
+        sig = _beats(base_split, f, n_fit, noise2)
+        results.append(CandidateResult(
+            effects=eff, labels=f.labels, fit=f, heldout_rms_error_m=float(f.heldout_rms_error_m),
+            gain=float(base_split.heldout_rms_error_m / max(f.heldout_rms_error_m, 1e-300)),
+            delta_bic=float(f.bic - base_split.bic), significant=sig))
+    sig_single = [r for r in results if len(r.effects) == 1 and r.significant]
+    chosen: CandidateResult | None = None
+    if sig_single:
+        chosen = min(sig_single, key=lambda r: r.heldout_rms_error_m)
+        pairs = [r for r in results if len(r.effects) == 2 and r.significant
+                 and _beats(chosen.fit, r.fit, n_fit, noise2, 1.0)
+                 and all(_beats(fits[(e,)], r.fit, n_fit, noise2, 1.0) for e in r.effects if (e,) in fits)]
+        if pairs:
+            chosen = min(pairs, key=lambda r: r.heldout_rms_error_m)
+    else:
+        # a pair can matter when no single effect does (two effects masking each other)
+        sig_pairs = [r for r in results if len(r.effects) == 2 and r.significant]
+        if sig_pairs:
+            chosen = min(sig_pairs, key=lambda r: r.heldout_rms_error_m)
+    ambiguous: list[tuple[str, ...]] = []
+    separating = ""
+    if chosen is not None:
+        for r in results:
+            if (r is not chosen and len(r.effects) == len(chosen.effects) and r.significant
+                    and _same_quality(chosen.fit, r.fit, n_fit, noise2)):
+                ambiguous.append(r.labels)
+        if ambiguous:
+            texts = {separating_measurement(a, b) for other in ambiguous for a in chosen.effects
+                     for b in (lbl.split(":")[0] for lbl in other) if a != b} - {None}
+            separating = "; ".join(sorted(texts)) if texts else SEPARATE_DEFAULT
+    timings["selection_s"] = time.perf_counter() - t3
+
+    # 4. final fits on the whole record, gain, features
+    t2 = time.perf_counter()
+    q_b, n_pb = _q_from_fit(base_split)
+    baseline = _run_fit(prob, q_b, n_pb, (), n)
+    baseline = _with_heldout(baseline, base_split.heldout_rms_error_m)
+    selected_fit = None
+    if chosen is not None:
+        q_s, n_ps = _q_from_fit(chosen.fit)
+        selected_fit = _with_heldout(_run_fit(prob, q_s, n_ps, chosen.effects, n),
+                                     chosen.fit.heldout_rms_error_m)
+        gain = chosen.gain
+        seg_gain = tuple(
+            float(np.sqrt(np.mean(a ** 2)) / max(np.sqrt(np.mean(b ** 2)), 1e-300))
+            for a, b in zip(np.array_split(base_split.residual_m[n_fit:], N_GAIN_SEGMENTS),
+                            np.array_split(chosen.fit.residual_m[n_fit:], N_GAIN_SEGMENTS)))
+        selected = selected_fit.labels
+    else:
+        gain, seg_gain, selected = 1.0, tuple(1.0 for _ in range(N_GAIN_SEGMENTS)), ()
+    features = timeseries_discrepancies(baseline, t, u, y, noise_rms_m=noise)
+    timings["final_s"] = time.perf_counter() - t2
+    timings["total_s"] = time.perf_counter() - t0
+    cause = _cause_sentence(base_split, chosen, selected_fit, gain, noise)
+    # candidates that do not fit the data often wander to the iteration limit: only the fits the
+    # answer rests on decide the status
+    key_fits = [baseline, base_split] + ([selected_fit, chosen.fit] if chosen is not None else [])
+    bad = [f for f in key_fits if f.status in ("diverged", "max_iterations")]
+    unclean = sum(f.status != "ok" for f in fits.values())
+    status = "degraded" if bad else "ok"
+    message = (f"{len(fits)} candidates fitted on {n_fit} samples, scored on {n - n_fit} held-out "
+               f"samples with {interp} input interpolation and {prob.n_sub} RK4 sub-steps per sample"
+               + (f"; {unclean} candidate fit(s) ended with a warning status" if unclean else "")
+               + ("; the baseline or the selected fit did not converge cleanly" if bad else "")
+               + _filled_note(n_filled))
+    return TimeSeriesDiagnosis(
+        baseline=baseline, baseline_split=base_split, candidates=tuple(results),
+        selected=tuple(selected), selected_fit=selected_fit, gain=float(gain),
+        gain_per_segment=seg_gain, ambiguous_with=tuple(ambiguous),
+        separating_measurement=separating, discrepancies=tuple(features), noise_rms_m=noise,
+        input_interpolation=interp,
+        interpolation_heldout_m={k: float(v[0]) for k, v in scores.items()},
+        holdout_start_index=int(n_fit), cause=cause, timings_s=timings,
+        status=status, message=message)
+
+
+def _fit_all(prob: _Problem, cand_sets, n_fit: int, initial):
+    """Linear baseline and every candidate fitted on the first n_fit samples of one problem."""
+    p_lin = _start_p(prob, initial)
+    q0, n_p = _start_q(prob, None, (), p_lin, initial)
+    base_split = _fit_staged(prob, [q0], n_p, (), n_fit)
+    fits: dict[tuple[str, ...], TimeSeriesFit] = {}
+    for eff in sorted(cand_sets, key=len):
+        q, n_p = _start_q(prob, base_split, eff, p_lin, initial)
+        starts = [q]
+        if len(eff) > 1:
+            # a pair also starts from its better single (same optimum when the pair is real)
+            singles = [fits[(e,)] for e in eff if (e,) in fits]
+            if singles:
+                starts.append(_merge_start(q, n_p, min(singles, key=lambda f: f.rms_error_m)))
+        starts = _with_equation_error(prob, q, n_p, eff, n_fit, starts)
+        fits[eff] = _fit_staged(prob, starts, n_p, eff, n_fit, MAX_NFEV_CANDIDATE)
+    return prob, p_lin, base_split, fits
+
+
+def _merge_start(q: np.ndarray, n_p: int, fit: TimeSeriesFit) -> np.ndarray:
+    """Copy the fitted values of a single-effect fit into the start of a pair (same layout head)."""
+    q2 = q.copy()
+    p = fit.p
+    for idx in (K.P_MASS, K.P_DAMP, K.P_K, K.P_KNL, K.P_K2, K.P_C2, K.P_FC, K.P_KEM0):
+        q2[idx] = p[idx]
+    if p[K.P_FC] != 0.0:
+        q2[K.P_VSMOOTH] = p[K.P_VSMOOTH]
+    if p[K.P_COUPLING] == K.COUPLING_TABLE and q2[K.P_COUPLING] == K.COUPLING_TABLE:
+        q2[K.P_ZREST] = p[K.P_ZREST]
+        q2[K.P_TAB:n_p] = p[K.P_TAB:]
+    q2[n_p + TK.X_F0] = fit.force_offset_N
+    q2[n_p + TK.X_Z0], q2[n_p + TK.X_V0] = fit.initial_state
+    return q2
+
+
+def _with_heldout(fit: TimeSeriesFit, held: float | None) -> TimeSeriesFit:
+    return replace(fit, heldout_rms_error_m=held)
+
+
+def _fmt_param(fit: TimeSeriesFit, name: str) -> str:
+    v = fit.params.get(name, 0.0)
+    s = fit.uncertainty.get(name, 0.0)
+    return f"{v:.4g} ± {s:.2g}"
+
+
+_EFFECT_PARAM = {"cubic_stiffness": ("k_nl", "cubic_stiffness_N_per_m3", "N/m³"),
+                 "quadratic_stiffness": ("k2", "quadratic_stiffness_N_per_m2", "N/m²"),
+                 "quadratic_damping": ("c2", "quadratic_damping_N_s2_per_m2", "N·s²/m²"),
+                 "coulomb_friction": ("Fc", "coulomb_force_N", "N"),
+                 "coupling_variation": ("s_rest", "rest_offset_m", "m")}
+
+
+def _cause_sentence(base: TimeSeriesFit, chosen, final, gain: float, noise: float) -> str:
+    if chosen is None:
+        held = base.heldout_rms_error_m
+        if held <= 2.0 * noise:
+            return (f"no extension earns its parameters: the linear model's held-out error "
+                    f"{held:.3g} m is at the noise level ({noise:.3g} m)")
+        return (f"no candidate extension earns its parameters, although the linear model's held-out "
+                f"error {held:.3g} m is {held / noise:.3g} times the noise level ({noise:.3g} m): the "
+                f"discrepancy is outside the candidate set")
+    parts = []
+    for e, lbl in zip(final.effects, final.labels):
+        sym, name, unit = _EFFECT_PARAM[e]
+        parts.append(f"{EFFECT_NAMES[lbl]} ({sym} = {_fmt_param(final, name)} {unit})")
+    return (f"{' and '.join(parts)}: the held-out simulation error falls from "
+            f"{base.heldout_rms_error_m:.3g} m (linear) to {chosen.heldout_rms_error_m:.3g} m, a gain "
+            f"of {gain:.3g}x")
