@@ -61,5 +61,5 @@ for name, p in result.selected_candidate.params.items():
     print(f"  {name} = {p['value']:.4g} ± {p['uncertainty']:.2g} {p['unit']}")
 print(f"cause: {result.cause}")
 out_json = args.out / "diagnosis.json"
-out_json.write_text(json.dumps(result.to_json(), indent=2, default=float) + "\n", encoding="utf-8")
+out_json.write_text(result.to_json(), encoding="utf-8")
 print(f"wrote {out_json}")

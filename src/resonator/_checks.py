@@ -40,3 +40,29 @@ def finite_vector(where: str, name: str, values, positive: bool = False, nonneg:
     if nonneg and np.any(a < 0.0):
         raise InputError(f"{where}: {name} expected all >= 0, got min {a.min():g}")
     return a
+
+
+def plain(obj):
+    """``obj`` with numpy scalars and arrays as Python values and non-finite floats as None (JSON has
+    no NaN): the ``to_dict()`` form of every result."""
+    if isinstance(obj, dict):
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return plain(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        x = float(obj)
+        return x if math.isfinite(x) else None
+    return obj
+
+
+def json_text(data, indent: int | None = 2) -> str:
+    """JSON text of a ``to_dict()`` result (UTF-8 characters kept)."""
+    import json
+
+    return json.dumps(plain(data), indent=indent, ensure_ascii=False) + "\n"

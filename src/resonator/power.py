@@ -40,7 +40,6 @@ mechanical share ``⟨P_Req⟩ / (⟨P_Req⟩ + P_u)`` (the split the paper's Fi
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from emfield.errors import InputError
+from resonator._checks import json_text
 from resonator import _kernels as K
 from resonator.drive import CurrentSine
 from resonator.model import Model
@@ -190,12 +190,9 @@ class PowerLedger:
             "message": self.message,
         }
 
-    def to_json(self, path) -> Path:
-        """Write :meth:`to_dict` as JSON; returns the path."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=2))
-        return path
+    def to_json(self, indent: int | None = 2) -> str:
+        """:meth:`to_dict` as JSON text."""
+        return json_text(self.to_dict(), indent)
 
     def table(self) -> str:
         """The ledger as a plain-text table (the CLI prints it)."""

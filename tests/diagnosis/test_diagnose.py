@@ -261,3 +261,12 @@ def test_sweeps_that_identify_nothing_are_refused(tmp_path, kind):
         assert "drive of 0" in msg and "s.csv" in msg
     else:
         assert "no resonance the data can identify" in msg
+
+
+def test_to_dict_is_json_ready_and_to_json_is_its_text(example_run):
+    """The library gives the --json document: to_dict() plain values (no NaN), to_json() the text."""
+    doc, _ = example_run
+    from resonator._checks import plain
+
+    assert plain({"a": float("nan"), "b": np.float64(2.0), "c": np.arange(2)}) == {"a": None, "b": 2.0, "c": [0, 1]}
+    assert isinstance(doc, dict) and doc["selected"] == ["cubic_stiffness:hardening"]

@@ -344,7 +344,8 @@ def test_diagnosis_json_dict_is_plain():
     t, u, y, z = _record(seed=9, T=2.0, knl=0.2 * K_N_PER_M / A_M ** 2)
     d = diagnose_timeseries(t, u, y, "force", candidates=[("cubic_stiffness",), ("quadratic_damping",)],
                             input_interpolation="band_limited")
-    j = json.loads(json.dumps(d.to_json_dict()))
+    j = json.loads(d.to_json())
+    assert j == d.to_dict()
     assert j["selected"] == ["cubic_stiffness:hardening"]
     assert j["gain"] == pytest.approx(d.gain)
     assert {c["effects"][0] for c in j["candidates"]} == {"cubic_stiffness", "quadratic_damping"}

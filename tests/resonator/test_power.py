@@ -86,7 +86,8 @@ def test_table_and_json(tmp_path):
     for name in ("source", "R_b", "MGY", "mass", "spring_k", "R_eq", "closure residual", "reactive"):
         assert name in text
     import json
-    d = json.loads(led.to_json(tmp_path / "l.json").read_text())
+    d = json.loads(led.to_json())
+    assert d == json.loads(json.dumps(led.to_dict()))  # to_dict is JSON-ready; to_json is its text
     assert d["power_source_W"] == pytest.approx(led.power_source_W)
     assert len(d["elements"]) == 11
 

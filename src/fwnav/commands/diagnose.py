@@ -7,9 +7,7 @@ JSON (``--json``) and the report folder (``--report``).
 
 from __future__ import annotations
 
-import json
 import logging
-import math
 import time
 from pathlib import Path
 
@@ -62,29 +60,6 @@ def _cli_message(exc: InputError, data) -> str:
     return text
 
 
-def _json_default(obj):
-    import numpy as np
-
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
-
-
-def _finite(obj):
-    """Replace non-finite floats (JSON has none) by None."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
-
-
 def run(args) -> int:
     from emfield import load_device
     from resonator.diagnosis.diagnose import diagnose
@@ -112,9 +87,8 @@ def run(args) -> int:
             raise InputError(_cli_message(exc, data)) from None
         if last["text"] is not None:
             progress.info(f"  {last['text']}: {time.perf_counter() - last['t']:.1f} s")
-    doc = _finite(json.loads(json.dumps(result.to_json(), default=_json_default)))
     if out_json is not None:
-        write_text("--json", out_json, json.dumps(doc, indent=2, ensure_ascii=False) + "\n")
+        write_text("--json", out_json, result.to_json())
     if report_dir is not None:
         from fwnav._outputs import output_folder, writing
         from fwnav.diagnosis_report import write_report

@@ -11,6 +11,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from emfield.errors import InputError
+from resonator._checks import json_text, plain
 from resonator import _kernels as K
 from resonator.diagnosis import _ts_kernels as TK
 from resonator.diagnosis.vocabulary import EFFECTS
@@ -244,8 +245,15 @@ class TimeSeriesDiagnosis:
     status: str
     message: str
 
-    def to_json_dict(self) -> dict:
-        """The ``--json`` keys of this diagnosis (plain floats, lists and dicts)."""
+    def to_json(self, indent: int | None = 2) -> str:
+        """:meth:`to_dict` as JSON text."""
+        return json_text(self.to_dict(), indent)
+
+    def to_dict(self) -> dict:
+        """The ``--json`` keys of this diagnosis: plain values, non-finite numbers as None."""
+        return plain(self._document())
+
+    def _document(self) -> dict:
         def fit_dict(f: TimeSeriesFit) -> dict:
             return {"params": dict(f.params), "uncertainty": dict(f.uncertainty),
                     "rms_error_m": f.rms_error_m, "heldout_rms_error_m": f.heldout_rms_error_m,

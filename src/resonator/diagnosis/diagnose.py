@@ -26,7 +26,8 @@ effects the resonator model knows, fits the extension and measures the out-of-sa
    inadequate, with the discrepancy it leaves, above ``ADEQUACY_RATIO``.
 5. **Gain**: held-out rms error of the baseline over the selected model's, overall and per level.
 
-:func:`diagnose` returns a :class:`Diagnosis`; :meth:`Diagnosis.to_json` gives the issue's JSON.
+:func:`diagnose` returns a :class:`Diagnosis`; :meth:`Diagnosis.to_dict` is the ``--json`` document and
+:meth:`Diagnosis.to_json` its text.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from emfield.errors import InputError
+from resonator._checks import json_text, plain
 from resonator.diagnosis import _features as F
 from resonator import _kernels as K
 from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, evaluate, fit, normalized,
@@ -140,7 +142,7 @@ class Candidate:
 
 @dataclass(frozen=True)
 class Diagnosis:
-    """Result of :func:`diagnose` (see the module docstring); ``to_json()`` is the CLI output."""
+    """Result of :func:`diagnose` (see the module docstring); ``to_dict()`` / ``to_json()`` are the CLI output."""
 
     data: tuple[dict, ...]
     baseline: Candidate
@@ -162,8 +164,15 @@ class Diagnosis:
     timeseries: tuple[dict, ...] = ()
     plot_data: Any = field(repr=False, compare=False, default=None)
 
-    def to_json(self) -> dict:
-        """The issue's JSON (``schema_version`` 1) plus extra keys."""
+    def to_json(self, indent: int | None = 2) -> str:
+        """:meth:`to_dict` as JSON text (the ``fwnav diagnose --json`` document)."""
+        return json_text(self.to_dict(), indent)
+
+    def to_dict(self) -> dict:
+        """The JSON-ready document (``schema_version`` 1): plain values, non-finite numbers as None."""
+        return plain(self._document())
+
+    def _document(self) -> dict:
         def cand(c: Candidate) -> dict:
             gain = self.baseline.heldout_rms_error_m / c.heldout_rms_error_m if c.heldout_rms_error_m > 0 else 1.0
             return {"effects": list(c.effects), "labels": list(c.labels), "params": c.params,
