@@ -23,6 +23,7 @@ Magnitudes are set by a dimensionless strength at the largest amplitude (``_stre
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -42,25 +43,18 @@ LABEL_EFFECT = {
 }
 GEN_HARMONICS = 9
 GEN_SAMPLES = 128
-DEVICE_TEXT = """# synthetic test device: the paper prototype geometry with nominal mechanics
-[magnet]
-diameter_m = 1.5e-3
-height_m = 0.5e-3
-polarization_T = 1.4
 
-[coil]
-inner_radius_m = 1.0e-3
-wire_radius_m = 60e-6
-turns = 8
-layers = 1
-resistance_ohm = 0.075
 
-[mechanics]
-mass_kg = 6.78e-6
-stiffness_N_per_m = 19.1
-damping_N_s_per_m = 0.00085
-rest_offset_m = {rest}
-"""
+def _device_text(rest_offset_m: float) -> str:
+    """The synthetic cases' device: the built-in paper prototype (one home for its numbers) with the
+    magnet at ``rest_offset_m`` and the linear mechanics of Table 2."""
+    from importlib import resources
+
+    text = resources.files("emfield").joinpath("data", "paper_prototype.toml").read_text(encoding="utf-8")
+    text = "\n".join(line for line in text.splitlines() if not line.lstrip().startswith("#"))
+    text = re.sub(r"^cubic_stiffness_N_per_m3 = .*$", "cubic_stiffness_N_per_m3 = 0.0", text, flags=re.M)
+    text = re.sub(r"^rest_offset_m = .*$", f"rest_offset_m = {rest_offset_m!r}", text, flags=re.M)
+    return "# synthetic test device: the paper prototype geometry with nominal mechanics\n" + text + "\n"
 
 
 @dataclass
@@ -239,7 +233,7 @@ def make_case(seed: int, labels=(), outdir: Path | str = ".", kinds=("sweeps",),
     device = None
     if with_device:
         device = out / "device.toml"
-        device.write_text(DEVICE_TEXT.format(rest=repr(rest)))
+        device.write_text(_device_text(rest))
     expected = () if weak else labels
     truth = {k: v for k, v in (("k_nl", model.cubic_stiffness_N_per_m3), ("k2", model.quadratic_stiffness_N_per_m2),
                                ("c2", model.quadratic_damping_N_s2_per_m2), ("Fc", model.coulomb_force_N))
