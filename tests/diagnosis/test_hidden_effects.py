@@ -116,6 +116,7 @@ def test_hidden_effect_through_a_real_subprocess(tmp_path):
     from fwnav._words import effect_words
 
     assert f"selected: {effect_words([C2])}" in r.stdout  # the CLI names effects for people
+    assert "fitted force gain k_em: -" in r.stdout and "mN/A" in r.stdout  # with a device: k_em, signed
 
 
 @pytest.mark.slow

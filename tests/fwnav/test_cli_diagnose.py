@@ -20,7 +20,9 @@ def test_diagnose_report_page_for_people(tmp_path, capsys):
                  "--json", str(tmp_path / "d.json")]) == 0
     captured = capsys.readouterr()
     assert "diagnosis: " in captured.err and " s" in captured.err  # durations of the long steps
-    assert "held-out error ratio" in captured.out and "fitted force gain k_em" in captured.out
+    assert "held-out error ratio" in captured.out
+    # no device file: the drive gain is identified only per unit of the hidden mass, and says so
+    assert "gain per unit mass" in captured.out and "mN/A" not in captured.out
     page = (out / "index.html").read_text(encoding="utf-8")
     assert "Held-out error ratio" in page and "stiffness k" in page and "force gain k_em" in page
     for identifier in ("stiffness_N_per_m", "baseline_misfit_vs_noise", "^1.", "e+08", "uW", "omega"):

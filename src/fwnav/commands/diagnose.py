@@ -100,11 +100,19 @@ def run(args) -> int:
     print(f"held-out error ratio (baseline ÷ selected): {result.gain:.3g} (held-out rms error "
           f"{result.baseline.heldout_rms_error_m * 1e6:.3g} µm -> "
           f"{result.selected_candidate.heldout_rms_error_m * 1e6:.3g} µm)")
-    force = result.selected_candidate.params.get("gain")
-    if force is not None:
+    params = result.selected_candidate.params
+    gain = params.get("gain")
+    if gain is not None and device is None and "gain_per_mass" in params:
+        # Sweeps fix the drive gain only per unit of the (hidden) mass: print what the data identifies.
+        per_mass = params["gain_per_mass"]
+        unit = per_mass.get("unit", "")
+        print(f"fitted drive gain per unit mass: {per_mass['value']:.4g}{'' if unit in ('', '1') else ' ' + unit} "
+              f"(the mass, and with it k_em, needs --device)")
+    elif gain is not None and gain.get("unit", "N/A") == "N/A":
         # Amplitudes fix |k_em| only; with a device the fit takes the sign of its k_em at rest (as the report).
-        sign_note = "" if device is not None else " (magnitude: the sign follows from --device)"
-        print(f"fitted force gain k_em: {force['value'] * 1e3:.4g} mN/A{sign_note}")
+        print(f"fitted force gain k_em: {gain['value'] * 1e3:.4g} mN/A")
+    elif gain is not None:
+        print(f"fitted drive gain: {gain['value']:.4g} {gain.get('unit', '')}")
     if result.ambiguous_with:
         print(f"ambiguous with: {effect_words(result.ambiguous_with)} ({result.separating_measurement})")
     print(f"cause: {diagnosis_words(result.cause)}")
