@@ -355,3 +355,15 @@ def test_series_outlier_loop_matches_the_greedy_reference():
     assert list(got) == sorted(ref)
     # (a pair of neighbouring spikes can leave a neighbour flagged instead; the greedy rule, not the loop)
     assert len(set(spikes) & set(got)) >= 0.8 * spikes.size
+
+
+@pytest.mark.parametrize("text, words", [
+    ("frequency_Hz;current_rms_A;amplitude_m\n250;0,02;1e-5\n", "separated by semicolons"),
+    ("frequency_Hz\tcurrent_rms_A\tamplitude_m\n250\t0.02\t1e-5\n", "separated by tabs"),
+    ("frequency_Hz,current_rms_A,amplitude_m\n250,0,02,0,00001\n", "decimal commas"),
+])
+def test_spreadsheet_exports_get_a_hint_naming_the_cause(tmp_path, text, words):
+    path = tmp_path / "export.csv"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(MeasuredDataError, match=words):
+        read_measured(path)

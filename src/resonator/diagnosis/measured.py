@@ -262,6 +262,11 @@ def _read_rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]],
         cells = next(csv.reader([raw]))
         if header is None:
             header, header_line = [c.strip() for c in cells], lineno
+            if len(header) == 1 and (";" in raw or "\t" in raw):
+                sep = "semicolons" if ";" in raw else "tabs"
+                raise _fail(str(path), lineno, None, f"the header is one column {header[0]!r}: the file looks "
+                            f"separated by {sep}; fwnav reads comma-separated values with '.' decimals "
+                            f"(a spreadsheet's CSV export with a comma separator)")
             continue
         if stripped.startswith("#"):
             raise _fail(str(path), lineno, None, "comment lines are allowed only before the header")
@@ -329,7 +334,11 @@ def _parse_table(path: str, header: list[str], rows: list[tuple[int, list[str]]]
     for r, (lineno, cells) in enumerate(rows):
         lines[r] = lineno
         if len(cells) != len(header):
-            raise _fail(path, lineno, None, f"expected {len(header)} cells (one per header column), got {len(cells)}")
+            # more cells than columns on a numeric row is the mark of decimal commas
+            hint = ("; decimal commas? (write 1.5, not 1,5: the comma separates the columns)"
+                    if len(cells) > len(header) else "")
+            raise _fail(path, lineno, None, f"expected {len(header)} cells (one per header column), got "
+                        f"{len(cells)}{hint}")
         for name, cell in zip(header, cells):
             if name == "sweep":
                 word = cell.lower()
