@@ -20,7 +20,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import literally, njit
+from numba import njit
 
 from resonator import _kernels as K
 from resonator.hb import sweep_hb
@@ -36,11 +36,12 @@ PENALTY = 50.0                    # normalized residual of a point the model can
 
 
 @njit(cache=True)
-def _free_decay_extrema(p, z0, t_end, dt, out_t, out_z, kind):
+def _free_decay_extrema(p, z0, t_end, dt, out_t, out_z):
     """RK4 free decay from (z0, 0): times and values of the successive extrema (v = 0), returns count.
 
-    ``kind`` is :func:`resonator._kernels.accel_kind_of` (p), passed as a Python int (a literal)."""
-    literally(kind)
+    Its own RK4 step, not :func:`resonator._kernels.rk4_step`: that one takes the acceleration kind
+    as a literal, and a literal is re-dispatched on each of the thousands of calls a fit makes."""
+    m = p[K.P_MASS]
     z = z0
     v = 0.0
     t = 0.0
@@ -49,7 +50,18 @@ def _free_decay_extrema(p, z0, t_end, dt, out_t, out_z, kind):
     out_z[0] = z0
     count = 1
     while t < t_end and count < nmax:
-        zn, vn = K.rk4_step(z, v, dt, 0.0, 0.0, 0.0, p, kind)  # no drive: the free decay
+        a1 = -K.internal_force(z, v, p) / m
+        z2 = z + 0.5 * dt * v
+        v2 = v + 0.5 * dt * a1
+        a2 = -K.internal_force(z2, v2, p) / m
+        z3 = z + 0.5 * dt * v2
+        v3 = v + 0.5 * dt * a2
+        a3 = -K.internal_force(z3, v3, p) / m
+        z4 = z + dt * v3
+        v4 = v + dt * a3
+        a4 = -K.internal_force(z4, v4, p) / m
+        zn = z + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+        vn = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         if not (np.isfinite(zn) and np.isfinite(vn)):
             return -1
         if v != 0.0 and vn * v < 0.0:
@@ -249,7 +261,7 @@ class RingDownBlock:
         nmax = int(4 * t_end / period) + 8
         out_t = np.empty(nmax)
         out_z = np.empty(nmax)
-        cnt = _free_decay_extrema(p, z_start, t_end, dt, out_t, out_z, int(K.accel_kind_of(p)))
+        cnt = _free_decay_extrema(p, z_start, t_end, dt, out_t, out_z)
         pred = np.zeros(self.extrema_m.size)
         if cnt <= 0:
             return pred
