@@ -395,10 +395,7 @@ def parse_device(data: Mapping[str, Any], source: str = "<dict>") -> Device:
     source : str
         Label used in error messages (the file path).
     """
-    for name in data:
-        if name not in _SPEC:
-            raise DeviceError(f"{source}: unknown section [{name}]{_suggest(name, _SPEC)}; valid sections: "
-                              + ", ".join(f"[{s}]" for s in _SPEC))
+    check_sections(source, data, _SPEC, DeviceError)
     sections: dict[str, Any] = {}
     for name, spec in _SPEC.items():
         if name not in data:
@@ -425,6 +422,15 @@ def parse_device(data: Mapping[str, Any], source: str = "<dict>") -> Device:
             continue
         sections[name] = _SECTION_TYPES[name](**kwargs)
     return Device(source=source, **sections)
+
+
+def check_sections(source: str, data, valid, error: type[Exception]) -> None:
+    """Raise ``error`` naming the first section of ``data`` that is not in ``valid``, with the nearest
+    valid name (TOML files of devices and of design spaces)."""
+    for name in data:
+        if name not in valid:
+            raise error(f"{source}: unknown section [{name}]{_suggest(name, valid)}; valid sections: "
+                        + ", ".join(f"[{s}]" for s in valid))
 
 
 def _suggest(word: str, valid) -> str:

@@ -35,7 +35,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from emfield.device import _EXPECT, _suggest, paper_prototype
+from emfield.device import _EXPECT, _suggest, check_sections, paper_prototype
 from emfield.device import _check_value as _device_check
 from emfield.errors import DeviceError, InputError
 from fwnav.design.materials import BUILTIN_MATERIALS, Material
@@ -318,10 +318,7 @@ def parse_space(data: Mapping[str, Any], source: str = "<dict>") -> DesignSpace:
     source : str
         Label used in error messages (the file path).
     """
-    for name in data:
-        if name not in _SECTIONS:
-            raise SpaceError(f"{source}: unknown section [{name}]{_suggest(name, _SECTIONS)}; valid sections: "
-                             + ", ".join(f"[{s}]" for s in _SECTIONS))
+    check_sections(source, data, _SECTIONS, SpaceError)
     materials = dict(BUILTIN_MATERIALS)
     for name, spec in _table(source, data, "materials").items():
         if not isinstance(spec, Mapping):
