@@ -8,16 +8,33 @@ ends::
     F_z / i = (J/mu0) [M(d_top) - M(d_bottom)],   d_top = z - h/2,  d_bottom = z + h/2,
 
 with z the filament height relative to the magnet centre and M(d) the mutual inductance of two
-coaxial circles (radii a, r, distance d). In Bulirsch's form (k^2 = 4 a r / beta^2, kc^2 = 1 - k^2)::
+coaxial circles (radii a, r, distance d), Maxwell's
+``M/mu0 = sqrt(a r) [(2/k - k) K(k) - (2/k) E(k)]``, ``k^2 = 4 a r / beta^2``,
+``beta^2 = (a + r)^2 + d^2``, ``alpha^2 = (a - r)^2 + d^2``.
 
-    M(d) / mu0 = 2 a r / beta * cel(kc, 1, -1, 1),   beta^2 = (a + r)^2 + d^2,
+It is evaluated with the arithmetic-geometric mean started at (beta, alpha):
+``a_0 = beta, b_0 = alpha``, ``a_{n+1} = (a_n + b_n)/2``, ``b_{n+1} = sqrt(a_n b_n)``,
+``c_{n+1} = (a_n - b_n)/2``, limit A. Legendre's K = pi beta / (2 A) and
+E = K (1 - sum_{n>=0} 2^(n-1) c_n^2 / beta^2) turn Maxwell's bracket into a sum of positive terms::
 
-because (2/k - k) K - (2/k) E = k cel(kc, 1, -1, 1). Each filament and offset therefore costs two
-cel evaluations, done with the cel kernel of :mod:`emfield._sheet`. The sign convention is the one
-of :mod:`emfield.coupling`: k_em = sum_q w_q 2 pi r_q B_r(r_q, z_q - s), which this equals.
+    M / mu0 = pi / (4 A) * sum_{n>=1} 2^n c_n^2,   c_1 = 2 a r / (alpha + beta),
 
-A winding is passed as its parameters, in the convention of :mod:`emfield.geometry` (turn centres
-at ``first_radius + pitch*layer`` and ``(i - (n_axial-1)/2) * pitch``) plus the unit-disc
+so nothing cancels (the bracket itself loses ~log10(16/k^4) digits for distant loops). c_1 comes
+from that quotient, not from beta - alpha; the later c_n from differences, whose error is a few
+ulp of a_n and so negligible in c_n^2. The last half step is free of square roots, and its
+c_{N+1} corrects the mean to second order (A ~ a_{N+1} - c_{N+1}^2 / (4 a_{N+1})), so N square-root
+steps leave a relative error of order eps_{N+1}^4 / 16, eps_n = c_n / a_n; :func:`agm_steps` picks
+N from the smallest k_c = alpha/beta of a circle (d = 0), where the mean converges slowest.
+
+The winding kernel evaluates a fixed number of steps without branches over a contiguous array of
+squared face distances, which LLVM vectorises (``error_model='numpy'``: no zero-division checks in
+the loop; IEEE sqrt and division, no fast-math). Per circle radius (layer and cross-section node)
+the terms (a +/- r)^2 and a r are computed once; per cross-section node the squared distances are
+computed once for all layers.
+
+Sign convention as :mod:`emfield.coupling`: k_em = sum_q w_q 2 pi r_q B_r(r_q, z_q - s), which this
+equals. A winding is passed as its parameters, in the convention of :mod:`emfield.geometry` (turn
+centres at ``first_radius + pitch*layer`` and ``(i - (n_axial-1)/2) * pitch``) plus the unit-disc
 cross-section rule ``(dx, dy, weight)`` of :func:`emfield.geometry.cross_section_rule`.
 """
 
@@ -28,41 +45,158 @@ import math
 import numpy as np
 from numba import njit
 
-from emfield._sheet import cel
+__all__ = ["AGM_TOLERANCE", "agm_steps", "loop_mutual_per_mu0", "winding_kem", "winding_kem_into",
+           "winding_workspace"]
 
-__all__ = ["loop_mutual_per_mu0", "filament_kem", "winding_kem_at", "winding_kem"]
+# eps_{N+1} bound: the neglected terms are ~eps^4/16 ~ 2e-19 relative.
+AGM_TOLERANCE = 2.0 ** -14
+_MAX_STEPS = 60
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
+def agm_steps(kc):
+    """Square-root steps N after which eps_{N+1} <= AGM_TOLERANCE, for modulus complement kc in (0, 1]."""
+    e = (1.0 - kc) / (1.0 + kc)  # eps_1 (eps_0 = k)
+    n = 1
+    while e > AGM_TOLERANCE and n < _MAX_STEPS:
+        t = e / (1.0 + math.sqrt((1.0 - e) * (1.0 + e)))
+        e = t * t
+        n += 1
+    return max(1, n - 1)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _start(s2, t2, d2):
+    """First AGM step from beta^2 = s2 + d2, alpha^2 = t2 + d2: (a_1, b_1, alpha + beta)."""
+    beta = math.sqrt(s2 + d2)
+    alpha = math.sqrt(t2 + d2)
+    return 0.5 * (alpha + beta), math.sqrt(alpha * beta), alpha + beta
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _step(a, b, rest, w):
+    """One AGM step; rest accumulates 2^n c_n^2 (n >= 2), w = 2^(n-1) on entry."""
+    c = 0.5 * (a - b)
+    w = 2.0 * w
+    return 0.5 * (a + b), math.sqrt(a * b), rest + w * c * c, w
+
+
+@njit(cache=True, error_model="numpy")
+def _finish(ar, u, a, b, rest, w):
+    """M/mu0 from the last square-root step: free half step, second-order correction of the mean."""
+    c = 0.5 * (a - b)
+    rest = rest + 2.0 * w * c * c
+    a = 0.5 * (a + b)
+    u2 = u * u
+    # pi/(4A) (2 c_1^2 + rest), A = a - c^2/(4a), 2 c_1^2 = 8 (a r)^2 / u^2
+    return math.pi * a * (8.0 * ar * ar + u2 * rest) / (u2 * (4.0 * a * a - c * c))
+
+
+@njit(cache=True, error_model="numpy")
+def _mutual_map(ar, s2, t2, steps, d2, out, n):
+    """out[k] = M/mu0 at squared distances d2[k], k < n, with ``steps`` square-root steps (at least)."""
+    # one branch-free loop per step count, each vectorised
+    if steps <= 2:
+        for k in range(n):
+            a, b, u = _start(s2, t2, d2[k])
+            a, b, rest, w = _step(a, b, 0.0, 2.0)
+            out[k] = _finish(ar, u, a, b, rest, w)
+    elif steps == 3:
+        for k in range(n):
+            a, b, u = _start(s2, t2, d2[k])
+            a, b, rest, w = _step(a, b, 0.0, 2.0)
+            a, b, rest, w = _step(a, b, rest, w)
+            out[k] = _finish(ar, u, a, b, rest, w)
+    elif steps == 4:
+        for k in range(n):
+            a, b, u = _start(s2, t2, d2[k])
+            a, b, rest, w = _step(a, b, 0.0, 2.0)
+            a, b, rest, w = _step(a, b, rest, w)
+            a, b, rest, w = _step(a, b, rest, w)
+            out[k] = _finish(ar, u, a, b, rest, w)
+    elif steps == 5:
+        for k in range(n):
+            a, b, u = _start(s2, t2, d2[k])
+            a, b, rest, w = _step(a, b, 0.0, 2.0)
+            a, b, rest, w = _step(a, b, rest, w)
+            a, b, rest, w = _step(a, b, rest, w)
+            a, b, rest, w = _step(a, b, rest, w)
+            out[k] = _finish(ar, u, a, b, rest, w)
+    else:  # circles nearly touching the magnet's rim: scalar loop
+        for k in range(n):
+            a, b, u = _start(s2, t2, d2[k])
+            rest = 0.0
+            w = 2.0
+            for _ in range(steps - 1):
+                a, b, rest, w = _step(a, b, rest, w)
+            out[k] = _finish(ar, u, a, b, rest, w)
+
+
+@njit(cache=True, error_model="numpy")
 def loop_mutual_per_mu0(a, r, d):
-    """M/mu0 (m) of two coaxial circles of radii a, r (m) at axial distance d (m)."""
-    s = a + r
-    beta2 = s * s + d * d
-    diff = a - r
-    kc = math.sqrt((diff * diff + d * d) / beta2)
-    return 2.0 * a * r / math.sqrt(beta2) * cel(kc, 1.0, -1.0, 1.0)
+    """M/mu0 (m) of two coaxial circles of radii a, r (m) at axial distance d (m); a != r or d != 0."""
+    s2 = (a + r) * (a + r)
+    t2 = (a - r) * (a - r)
+    d2 = d * d
+    x, y, u = _start(s2, t2, d2)
+    rest = 0.0
+    w = 2.0
+    for _ in range(agm_steps(math.sqrt((t2 + d2) / (s2 + d2))) - 1):
+        x, y, rest, w = _step(x, y, rest, w)
+    return _finish(a * r, u, x, y, rest, w)
 
 
 @njit(cache=True)
-def filament_kem(r, z, radius, height, polarization):
-    """Axial force on the magnet per ampere (N/A) of a filament of radius r at height z from its centre (m)."""
+def winding_workspace(n_positions, n_axial):
+    """Scratch arrays (squared distances, mutual inductances) for :func:`winding_kem_into`."""
+    size = 2 * n_positions * n_axial
+    return np.empty(size), np.empty(size)
+
+
+@njit(cache=True, error_model="numpy")
+def winding_kem_into(s, radius, height, polarization, first_radius, pitch, n_axial, layers, wire_radius,
+                     dx, dy, weight, out, d2buf, mbuf):
+    """k_em (N/A) at offsets s[j] written to out[j]; scratch from :func:`winding_workspace`.
+
+    Parameters as :func:`winding_kem`; ``out`` has at least ``s.shape[0]`` elements.
+    """
+    n_pos = s.shape[0]
+    n = n_axial
+    block = 2 * n
+    size = n_pos * block
     half = 0.5 * height
-    return polarization * (loop_mutual_per_mu0(radius, r, z - half) - loop_mutual_per_mu0(radius, r, z + half))
-
-
-@njit(cache=True)
-def winding_kem_at(s, radius, height, polarization, first_radius, pitch, n_axial, layers, wire_radius,
-                   dx, dy, weight):
-    """k_em (N/A) of a winding at one magnet offset s (m); parameters as :func:`winding_kem`."""
-    total = 0.0
-    for layer in range(layers):
-        rc = first_radius + pitch * layer
-        for i in range(n_axial):
-            zc = (i - 0.5 * (n_axial - 1)) * pitch - s
-            for q in range(weight.shape[0]):
-                total += weight[q] * filament_kem(rc + wire_radius * dx[q], zc + wire_radius * dy[q],
-                                                  radius, height, polarization)
-    return total
+    z_first = -0.5 * (n - 1) * pitch
+    for j in range(n_pos):
+        out[j] = 0.0
+    for q in range(weight.shape[0]):
+        # squared face distances, per position: the n top faces, then the n bottom faces
+        for j in range(n_pos):
+            base = z_first + wire_radius * dy[q] - s[j]
+            o = j * block
+            for i in range(n):
+                z = base + i * pitch
+                dt = z - half
+                db = z + half
+                d2buf[o + i] = dt * dt
+                d2buf[o + n + i] = db * db
+        wq = weight[q] * polarization
+        for layer in range(layers):
+            r = first_radius + pitch * layer + wire_radius * dx[q]
+            sp = radius + r
+            sm = radius - r
+            _mutual_map(radius * r, sp * sp, sm * sm, agm_steps(abs(sm) / sp), d2buf, mbuf, size)
+            for j in range(n_pos):
+                o = j * block
+                acc0 = 0.0
+                acc1 = 0.0
+                i = 0
+                while i + 1 < n:  # two chains: half the add latency, fixed order
+                    acc0 += mbuf[o + i] - mbuf[o + n + i]
+                    acc1 += mbuf[o + i + 1] - mbuf[o + n + i + 1]
+                    i += 2
+                if i < n:
+                    acc0 += mbuf[o + i] - mbuf[o + n + i]
+                out[j] += wq * (acc0 + acc1)
 
 
 @njit(cache=True)
@@ -86,7 +220,7 @@ def winding_kem(s, radius, height, polarization, first_radius, pitch, n_axial, l
         Cross-section rule on the unit disc (weights sum to 1).
     """
     out = np.empty(s.shape[0])
-    for j in range(s.shape[0]):
-        out[j] = winding_kem_at(s[j], radius, height, polarization, first_radius, pitch, n_axial, layers,
-                                wire_radius, dx, dy, weight)
+    d2buf, mbuf = winding_workspace(s.shape[0], n_axial)
+    winding_kem_into(s, radius, height, polarization, first_radius, pitch, n_axial, layers, wire_radius,
+                     dx, dy, weight, out, d2buf, mbuf)
     return out

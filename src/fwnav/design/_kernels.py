@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
-from emfield._loop import winding_kem_at
+from emfield._loop import winding_kem_into, winding_workspace
 
 __all__ = ["designs_kem", "PEAK_SCAN", "PEAK_GOLDEN_STEPS"]
 
@@ -25,13 +25,23 @@ _INV_PHI = 0.6180339887498949
 
 
 @njit(cache=True)
-def _peak(radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w):
+def _kem_at(s, radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w, one, out, d2buf, mbuf):
+    """k_em at one offset s (m), through the workspace (one = a 1-element array)."""
+    one[0] = s
+    winding_kem_into(one, radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w, out, d2buf, mbuf)
+    return out[0]
+
+
+@njit(cache=True)
+def _peak(radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w, scan, one, out, d2buf, mbuf):
     s_hi = 0.5 * n_axial * pitch + 0.5 * height + 2.0 * (r1 + pitch * layers)
+    for i in range(PEAK_SCAN):
+        scan[i] = s_hi * i / (PEAK_SCAN - 1)
+    winding_kem_into(scan, radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w, out, d2buf, mbuf)
     best_i = 0
     best = -1.0
     for i in range(PEAK_SCAN):
-        v = abs(winding_kem_at(s_hi * i / (PEAK_SCAN - 1), radius, height, pol, r1, pitch, n_axial, layers,
-                               a, dx, dy, w))
+        v = abs(out[i])
         if v > best:
             best = v
             best_i = i
@@ -41,21 +51,22 @@ def _peak(radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w):
     s_best = best_i * step
     c = hi - _INV_PHI * (hi - lo)
     d = lo + _INV_PHI * (hi - lo)
-    fc = abs(winding_kem_at(c, radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w))
-    fd = abs(winding_kem_at(d, radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w))
+    ws = (one, out, d2buf, mbuf)
+    fc = abs(_kem_at(c, radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w, *ws))
+    fd = abs(_kem_at(d, radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w, *ws))
     for _ in range(PEAK_GOLDEN_STEPS):
         if fc > fd:
             hi = d
             d = c
             fd = fc
             c = hi - _INV_PHI * (hi - lo)
-            fc = abs(winding_kem_at(c, radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w))
+            fc = abs(_kem_at(c, radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w, *ws))
         else:
             lo = c
             c = d
             fc = fd
             d = lo + _INV_PHI * (hi - lo)
-            fd = abs(winding_kem_at(d, radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w))
+            fd = abs(_kem_at(d, radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w, *ws))
     if fc > best:
         best = fc
         s_best = c
@@ -92,6 +103,13 @@ def designs_kem(valid, magnet_radius, magnet_height, polarization, first_radius,
     rest = np.full(n, np.nan)
     kem = np.full(n, np.nan)
     ratio = np.full(n, np.nan)
+    n_stroke = stroke_u.shape[0]
+    n_pos = max(PEAK_SCAN, n_stroke)
+    d2buf, mbuf = winding_workspace(n_pos, max(1, np.max(n_axial)) if n > 0 else 1)
+    out = np.empty(n_pos)
+    scan = np.empty(PEAK_SCAN)
+    one = np.empty(1)
+    offsets = np.empty(n_stroke)
     for k in range(n):
         if not valid[k]:
             continue
@@ -99,17 +117,21 @@ def designs_kem(valid, magnet_radius, magnet_height, polarization, first_radius,
                 n_axial[k], layers[k], wire_radius[k])
         s0 = rest_offset[k]
         if find_peak[k]:
-            s0 = _peak(args[0], args[1], args[2], args[3], args[4], args[5], args[6], args[7], dx, dy, w)
-        k0 = winding_kem_at(s0, args[0], args[1], args[2], args[3], args[4], args[5], args[6], args[7], dx, dy, w)
+            s0 = _peak(args[0], args[1], args[2], args[3], args[4], args[5], args[6], args[7], dx, dy, w,
+                       scan, one, out, d2buf, mbuf)
+        k0 = _kem_at(s0, args[0], args[1], args[2], args[3], args[4], args[5], args[6], args[7], dx, dy, w,
+                     one, out, d2buf, mbuf)
         rest[k] = s0
         kem[k] = k0
         if k0 == 0.0:
             ratio[k] = 0.0  # no coupling at rest: nothing to keep over the stroke
             continue
+        for j in range(n_stroke):
+            offsets[j] = s0 + amplitude * stroke_u[j]
+        winding_kem_into(offsets, args[0], args[1], args[2], args[3], args[4], args[5], args[6], args[7],
+                         dx, dy, w, out, d2buf, mbuf)
         worst = math.inf
-        for j in range(stroke_u.shape[0]):
-            kj = winding_kem_at(s0 + amplitude * stroke_u[j], args[0], args[1], args[2], args[3], args[4],
-                                args[5], args[6], args[7], dx, dy, w)
-            worst = min(worst, kj / k0)
+        for j in range(n_stroke):
+            worst = min(worst, out[j] / k0)
         ratio[k] = worst
     return rest, kem, ratio
