@@ -1,5 +1,13 @@
-"""Benchmark of `fwnav design`: closed-form k_em vs Magpylib getB on the same turns and positions,
+"""Benchmark of `fwnav design`: closed-form k_em vs Magpylib on the same turns and positions,
 designs/s of the evaluator on 2 workers, and the default example's wall time.
+
+Both Magpylib routes give k_em the way :mod:`emfield.coupling` does: B_r at every wire node
+(filament, or the Gauss nodes of the cross-section) at every offset, then sum w_q 2 pi r_q B_r.
+``getB`` is ``magpylib.getB(Cylinder, observers)`` (the source built once, outside the timing);
+"functional" is ``magpylib.func.cylinder_field``, its fastest route. The closed form gets the same
+winding and offsets and does two mutual inductances per pair. Single-thread figures are the
+comparison (Magpylib is single-threaded); the 2-thread variant splits the offsets over two numba
+threads and is reported on its own.
 
 Run: python benchmarks/bench_design.py   (prints a table, writes benchmarks/results/bench_design.json)
 """
@@ -8,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import shutil
 import subprocess
@@ -16,16 +25,21 @@ import tempfile
 import time
 from pathlib import Path
 
+import magpylib as magpy
 import numpy as np
+from magpylib.func import cylinder_field
+from numba import njit, prange
 
 import emfield
-from emfield._loop import winding_kem
+from emfield._loop import _mutual_map, agm_steps, winding_kem, winding_kem_into, winding_workspace
 from emfield.coupling import coupling_nodes
-from emfield.field import magnet_field_rz
 from emfield.geometry import cross_section_rule
 
-POSITIONS = 22  # rest + 21 stroke positions
+STROKE = 21  # the evaluator's stroke check: rest + A u, u = linspace(-1, 1, 21)
+POSITIONS = STROKE + 1  # and the rest offset itself
 TURNS = (8, 50, 200)
+QUADRATURES = (1, 3)  # filament, and 3 x 6 Gauss nodes over the wire cross-section
+REST_M, AMPLITUDE_M = 0.55e-3, 100e-6
 
 
 def _device(turns: int) -> emfield.Device:
@@ -43,31 +57,93 @@ def _best_time(fn, repeat: int) -> float:
     return best
 
 
+@njit(parallel=True, cache=True)
+def _winding_kem_threads(s, radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w, n_threads):
+    """winding_kem with the positions split over n_threads (each its own workspace)."""
+    out = np.empty(s.shape[0])
+    bounds = np.linspace(0, s.shape[0], n_threads + 1).astype(np.int64)
+    for t in prange(n_threads):
+        lo, hi = bounds[t], bounds[t + 1]
+        d2buf, mbuf = winding_workspace(hi - lo, n_axial)
+        part = np.empty(hi - lo)
+        winding_kem_into(s[lo:hi], radius, height, pol, r1, pitch, n_axial, layers, a, dx, dy, w, part, d2buf, mbuf)
+        out[lo:hi] = part
+    return out
+
+
+def _magpylib_routes(device, s, quadrature):
+    """The two Magpylib routes to k_em at offsets s: B_r at every wire node, then sum w_q 2 pi r_q B_r."""
+    m = device.magnet
+    nodes = coupling_nodes(device, "per_turn", quadrature)
+    source = magpy.magnet.Cylinder(dimension=(m.diameter_m, m.height_m), polarization=(0.0, 0.0, m.polarization_T))
+    n_nodes = nodes.r_m.size
+
+    def observers():
+        pts = np.zeros((s.size * n_nodes, 3))
+        pts[:, 0] = np.tile(nodes.r_m, s.size)  # the x-z half plane: B_r = B_x
+        pts[:, 2] = (nodes.z_m[None, :] - s[:, None]).ravel()
+        return pts
+
+    def get_b():
+        return magpy.getB(source, observers())[:, 0].reshape(s.size, n_nodes) @ nodes.kem_weight_m
+
+    def functional():
+        b = cylinder_field("B", observers=observers(), dimensions=(m.diameter_m, m.height_m),
+                           polarizations=(0.0, 0.0, m.polarization_T), squeeze=False)
+        return b.reshape(-1, 3)[:, 0].reshape(s.size, n_nodes) @ nodes.kem_weight_m
+
+    return get_b, functional
+
+
 def bench_kernels() -> list[dict]:
+    """Per design (one winding, rest + 21 stroke offsets): closed form vs both Magpylib routes."""
     rows = []
-    s = 0.55e-3 + 100e-6 * np.linspace(-1, 1, POSITIONS)
-    rule = cross_section_rule(1)
-    for n in TURNS:
-        d = _device(n)
-        m, c = d.magnet, d.coil
-        args = (m.radius_m, m.height_m, m.polarization_T, c.first_turn_radius_m, c.pitch_m, c.turns_per_layer,
-                c.layers, c.wire_radius_m, rule.dx, rule.dy, rule.weight)
-        winding_kem(s, *args)
-        nodes = coupling_nodes(d, "per_turn", 1)
-        r = np.broadcast_to(nodes.r_m[None, :], (s.size, nodes.r_m.size))
-        z = nodes.z_m[None, :] - s[:, None]
-
-        def magpy():
-            return magnet_field_rz(m, r, z).br_T @ nodes.kem_weight_m
-
-        assert np.allclose(magpy(), winding_kem(s, *args), rtol=1e-9, atol=0)
-        reps = max(3, int(2000 / n))
-        t_cf = _best_time(lambda: [winding_kem(s, *args) for _ in range(reps)], 3) / reps
-        t_mp = _best_time(magpy, 5)
-        rows.append({"turns": n, "positions": POSITIONS, "closed_form_s": t_cf, "magpylib_s": t_mp,
-                     "speedup": t_mp / t_cf, "closed_form_designs_per_s_1core": 1 / t_cf,
-                     "magpylib_designs_per_s_1core": 1 / t_mp})
+    s = REST_M + AMPLITUDE_M * np.concatenate([[0.0], np.linspace(-1.0, 1.0, STROKE)])
+    for quadrature in QUADRATURES:
+        rule = cross_section_rule(quadrature)
+        for n in TURNS:
+            d = _device(n)
+            m, c = d.magnet, d.coil
+            args = (m.radius_m, m.height_m, m.polarization_T, c.first_turn_radius_m, c.pitch_m, c.turns_per_layer,
+                    c.layers, c.wire_radius_m, rule.dx, rule.dy, rule.weight)
+            get_b, functional = _magpylib_routes(d, s, quadrature)
+            ref = get_b()
+            cf = winding_kem(s, *args)
+            th = _winding_kem_threads(s, *args, 2)
+            away = np.abs(ref) > 1e-3 * np.abs(ref).max()
+            rel = float(np.max(np.abs(cf[away] / ref[away] - 1.0)))
+            assert rel <= 1e-9 and np.array_equal(cf, th) and np.allclose(functional(), ref, rtol=1e-12, atol=0)
+            pairs = n * POSITIONS * rule.weight.size  # filament-position pairs: one B_r point each
+            reps = max(3, int(20000 / pairs) + 1)
+            t_cf = _best_time(lambda: [winding_kem(s, *args) for _ in range(reps)], 5) / reps
+            t_th = _best_time(lambda: [_winding_kem_threads(s, *args, 2) for _ in range(reps)], 5) / reps
+            mp_reps = max(1, int(2000 / pairs))
+            t_getb = _best_time(lambda: [get_b() for _ in range(mp_reps)], 5) / mp_reps
+            t_func = _best_time(lambda: [functional() for _ in range(mp_reps)], 5) / mp_reps
+            rows.append({
+                "turns": n, "positions": POSITIONS, "quadrature": quadrature, "nodes_per_turn": int(rule.weight.size),
+                "filament_positions": pairs, "max_rel_diff_vs_getB": rel,
+                "closed_form_s": t_cf, "closed_form_2threads_s": t_th, "getB_s": t_getb, "functional_s": t_func,
+                "closed_form_ns_per_filament_position": t_cf / pairs * 1e9,
+                "closed_form_2threads_ns_per_filament_position": t_th / pairs * 1e9,
+                "getB_ns_per_filament_position": t_getb / pairs * 1e9,
+                "functional_ns_per_filament_position": t_func / pairs * 1e9,
+                "speedup_vs_getB": t_getb / t_cf, "speedup_vs_functional": t_func / t_cf,
+                "speedup_2threads_vs_getB": t_getb / t_th, "speedup_2threads_vs_functional": t_func / t_th,
+                "closed_form_designs_per_s_1core": 1 / t_cf})
     return rows
+
+
+def bench_mutual() -> dict:
+    """One mutual inductance over a long contiguous array: the kernel's floor, vs Magpylib's per point."""
+    a, r = 0.75e-3, 1.03e-3
+    d2 = np.linspace(-4e-3, 4e-3, 8192) ** 2
+    out = np.empty(d2.size)
+    steps = agm_steps(abs(a - r) / (a + r))
+    _mutual_map(a * r, (a + r) ** 2, (a - r) ** 2, steps, d2, out, d2.size)
+    t = _best_time(lambda: [_mutual_map(a * r, (a + r) ** 2, (a - r) ** 2, steps, d2, out, d2.size)
+                            for _ in range(20)], 5) / 20
+    return {"circle_radii_m": [a, r], "agm_steps": int(steps), "ns_per_mutual_inductance": t / d2.size * 1e9}
 
 
 def bench_evaluator(workers: int = 2) -> dict:
@@ -115,12 +191,23 @@ def bench_default_example() -> dict:
 
 
 def main() -> None:
+    load = os.getloadavg()[0]
+    mutual = bench_mutual()
     kern = bench_kernels()
     ev = bench_evaluator()
     dflt = bench_default_example()
-    print(f"{'turns':>6} {'closed form [us]':>17} {'Magpylib [us]':>14} {'speed-up':>9}   ({POSITIONS} positions, filament rule)")
+    print(f"k_em per design: rest + {STROKE} stroke offsets; time per filament-position pair (one B_r point); "
+          f"load average {load:.1f} on {os.cpu_count()} cpus")
+    print(f"{'turns':>5} {'nodes':>5} {'closed form':>12} {'2 threads':>10} {'getB':>9} {'functional':>10} "
+          f"{'vs getB':>8} {'vs func':>8} {'2thr/getB':>9} {'2thr/func':>9}   [ns per pair]")
     for r in kern:
-        print(f"{r['turns']:6d} {r['closed_form_s'] * 1e6:17.1f} {r['magpylib_s'] * 1e6:14.1f} {r['speedup']:9.0f}x")
+        print(f"{r['turns']:5d} {r['nodes_per_turn']:5d} {r['closed_form_ns_per_filament_position']:12.1f} "
+              f"{r['closed_form_2threads_ns_per_filament_position']:10.1f} {r['getB_ns_per_filament_position']:9.0f} "
+              f"{r['functional_ns_per_filament_position']:10.0f} {r['speedup_vs_getB']:7.0f}x "
+              f"{r['speedup_vs_functional']:7.0f}x {r['speedup_2threads_vs_getB']:8.0f}x "
+              f"{r['speedup_2threads_vs_functional']:8.0f}x")
+    print(f"one mutual inductance (contiguous array, {mutual['agm_steps']} AGM steps): "
+          f"{mutual['ns_per_mutual_inductance']:.2f} ns (two per pair)")
     print(f"evaluator: {ev['designs']} designs, turns {ev['turns_min']}-{ev['turns_max']} (mean {ev['turns_mean']:.0f}), "
           f"{ev['workers']} workers: {ev['designs_per_s']:.0f} designs/s "
           f"({ev['evaluation_s']:.2f} s; {ev['wall_incl_cluster_start_s']:.2f} s with cluster start)")
@@ -128,8 +215,9 @@ def main() -> None:
     results = Path(__file__).resolve().parent / "results"
     results.mkdir(exist_ok=True)
     (results / "bench_design.json").write_text(json.dumps(
-        {"machine": platform.platform(), "python": platform.python_version(), "kernels": kern, "evaluator": ev,
-         "default_example": dflt}, indent=2))
+        {"machine": platform.platform(), "python": platform.python_version(),
+         "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()), "load_average_1min": load,
+         "mutual": mutual, "kernels": kern, "evaluator": ev, "default_example": dflt}, indent=2))
     print(f"wrote {results / 'bench_design.json'}")
 
 

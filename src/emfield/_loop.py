@@ -46,11 +46,15 @@ import numpy as np
 from numba import njit
 
 __all__ = ["AGM_TOLERANCE", "agm_steps", "loop_mutual_per_mu0", "winding_kem", "winding_kem_into",
-           "winding_workspace"]
+           "winding_kem_grid", "winding_kem_grid_into", "winding_workspace", "shared_lattice"]
 
 # eps_{N+1} bound: the neglected terms are ~eps^4/16 ~ 2e-19 relative.
 AGM_TOLERANCE = 2.0 ** -14
 _MAX_STEPS = 60
+# A shared lattice g = step/D is looked for with D up to this; commensurate means within this
+# relative tolerance (a few ulp: decimal inputs such as 60e-6 / 10e-6 are not exact in binary).
+_LATTICE_MAX_DIVISOR = 8
+_LATTICE_TOLERANCE = 64 * 2.220446049250313e-16
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -160,14 +164,13 @@ def winding_kem_into(s, radius, height, polarization, first_radius, pitch, n_axi
 
     Parameters as :func:`winding_kem`; ``out`` has at least ``s.shape[0]`` elements.
     """
+    _winding_prepare(s.shape[0], out)
     n_pos = s.shape[0]
     n = n_axial
     block = 2 * n
     size = n_pos * block
     half = 0.5 * height
     z_first = -0.5 * (n - 1) * pitch
-    for j in range(n_pos):
-        out[j] = 0.0
     for q in range(weight.shape[0]):
         # squared face distances, per position: the n top faces, then the n bottom faces
         for j in range(n_pos):
@@ -223,4 +226,88 @@ def winding_kem(s, radius, height, polarization, first_radius, pitch, n_axial, l
     d2buf, mbuf = winding_workspace(s.shape[0], n_axial)
     winding_kem_into(s, radius, height, polarization, first_radius, pitch, n_axial, layers, wire_radius,
                      dx, dy, weight, out, d2buf, mbuf)
+    return out
+
+
+@njit(cache=True)
+def _winding_prepare(n_pos, out):
+    for j in range(n_pos):
+        out[j] = 0.0
+
+
+@njit(cache=True)
+def shared_lattice(step, pitch, height):
+    """(D, P, H) with step = D g, pitch = P g, height = H g for one g (D <= 8), or (0, 0, 0).
+
+    When they exist, every face distance of a uniform offset grid (spacing ``step``) lies on
+    ``base + q g`` with integer q, so each distinct distance is evaluated once.
+    """
+    for dd in range(1, _LATTICE_MAX_DIVISOR + 1):
+        g = step / dd
+        p = pitch / g
+        h = height / g
+        pr = round(p)
+        hr = round(h)
+        if pr >= 1 and abs(p - pr) <= _LATTICE_TOLERANCE * p and abs(h - hr) <= _LATTICE_TOLERANCE * max(h, 1.0):
+            return dd, int(pr), int(hr)
+    return 0, 0, 0
+
+
+@njit(cache=True, error_model="numpy")
+def winding_kem_grid_into(s, s_step, radius, height, polarization, first_radius, pitch, n_axial, layers,
+                          wire_radius, dx, dy, weight, out, d2buf, mbuf):
+    """As :func:`winding_kem_into` for a uniform grid ``s[j] = s[0] + j s_step``, reusing repeated distances.
+
+    When the grid spacing, the turn pitch and the magnet height share a lattice
+    (:func:`shared_lattice`) and that needs fewer distances than the 2 n_axial x positions
+    pairs, M is evaluated once per lattice distance and each pair reads its two values; otherwise
+    this is :func:`winding_kem_into`. The lattice distances differ from the directly computed ones
+    by rounding only (relative <= ~1e-14 of the winding length).
+    """
+    n_pos = s.shape[0]
+    n = n_axial
+    dd, pp, hh = shared_lattice(s_step, pitch, height) if s_step > 0.0 else (0, 0, 0)
+    q_min = -(n_pos - 1) * dd
+    count = (n - 1) * pp + hh - q_min + 1
+    if dd == 0 or count >= 2 * n * n_pos:
+        winding_kem_into(s, radius, height, polarization, first_radius, pitch, n_axial, layers, wire_radius,
+                         dx, dy, weight, out, d2buf, mbuf)
+        return
+    g = s_step / dd
+    _winding_prepare(n_pos, out)
+    z_first = -0.5 * (n - 1) * pitch
+    for q in range(weight.shape[0]):
+        base = z_first + wire_radius * dy[q] - s[0] - 0.5 * height  # top face distance of (i, j) = (0, 0)
+        for k in range(count):
+            dist = base + (k + q_min) * g
+            d2buf[k] = dist * dist
+        wq = weight[q] * polarization
+        for layer in range(layers):
+            r = first_radius + pitch * layer + wire_radius * dx[q]
+            sp = radius + r
+            sm = radius - r
+            _mutual_map(radius * r, sp * sp, sm * sm, agm_steps(abs(sm) / sp), d2buf, mbuf, count)
+            for j in range(n_pos):
+                k = -j * dd - q_min  # top face of turn 0 at offset j; turn i adds i P, the bottom face H
+                acc0 = 0.0
+                acc1 = 0.0
+                i = 0
+                while i + 1 < n:
+                    acc0 += mbuf[k] - mbuf[k + hh]
+                    acc1 += mbuf[k + pp] - mbuf[k + pp + hh]
+                    k += 2 * pp
+                    i += 2
+                if i < n:
+                    acc0 += mbuf[k] - mbuf[k + hh]
+                out[j] += wq * (acc0 + acc1)
+
+
+@njit(cache=True)
+def winding_kem_grid(s, s_step, radius, height, polarization, first_radius, pitch, n_axial, layers, wire_radius,
+                     dx, dy, weight):
+    """k_em (N/A) on a uniform offset grid s (spacing s_step, m); see :func:`winding_kem_grid_into`."""
+    out = np.empty(s.shape[0])
+    d2buf, mbuf = winding_workspace(s.shape[0], n_axial)
+    winding_kem_grid_into(s, s_step, radius, height, polarization, first_radius, pitch, n_axial, layers,
+                          wire_radius, dx, dy, weight, out, d2buf, mbuf)
     return out

@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
-from emfield._loop import winding_kem_into, winding_workspace
+from emfield._loop import winding_kem_grid_into, winding_kem_into, winding_workspace
 
 __all__ = ["designs_kem", "PEAK_SCAN", "PEAK_GOLDEN_STEPS"]
 
@@ -110,6 +110,13 @@ def designs_kem(valid, magnet_radius, magnet_height, polarization, first_radius,
     scan = np.empty(PEAK_SCAN)
     one = np.empty(1)
     offsets = np.empty(n_stroke)
+    # a uniform stroke grid lets repeated face distances be shared (emfield._loop.winding_kem_grid_into)
+    du = (stroke_u[n_stroke - 1] - stroke_u[0]) / (n_stroke - 1) if n_stroke > 1 else 0.0
+    uniform = du > 0.0
+    for j in range(n_stroke):
+        if abs(stroke_u[j] - (stroke_u[0] + j * du)) > 4.0 * 2.220446049250313e-16 * (1.0 + abs(stroke_u[j])):
+            uniform = False
+    s_step = amplitude * du if uniform else 0.0
     for k in range(n):
         if not valid[k]:
             continue
@@ -128,8 +135,8 @@ def designs_kem(valid, magnet_radius, magnet_height, polarization, first_radius,
             continue
         for j in range(n_stroke):
             offsets[j] = s0 + amplitude * stroke_u[j]
-        winding_kem_into(offsets, args[0], args[1], args[2], args[3], args[4], args[5], args[6], args[7],
-                         dx, dy, w, out, d2buf, mbuf)
+        winding_kem_grid_into(offsets, s_step, args[0], args[1], args[2], args[3], args[4], args[5], args[6],
+                              args[7], dx, dy, w, out, d2buf, mbuf)
         worst = math.inf
         for j in range(n_stroke):
             worst = min(worst, out[j] / k0)
