@@ -31,12 +31,12 @@ from magpylib.func import cylinder_field
 from numba import njit, prange
 
 import emfield
-from emfield._loop import _mutual_map, agm_steps, winding_kem, winding_kem_into, winding_workspace
+from emfield._loop import (_mutual_map, agm_steps, shared_lattice, winding_kem, winding_kem_grid, winding_kem_into,
+                           winding_workspace)
 from emfield.coupling import coupling_nodes
 from emfield.geometry import cross_section_rule
 
-STROKE = 21  # the evaluator's stroke check: rest + A u, u = linspace(-1, 1, 21)
-POSITIONS = STROKE + 1  # and the rest offset itself
+POSITIONS = 21  # the evaluator's stroke check: rest + A u, u = linspace(-1, 1, 21) (u = 0 is the rest)
 TURNS = (8, 50, 200)
 QUADRATURES = (1, 3)  # filament, and 3 x 6 Gauss nodes over the wire cross-section
 REST_M, AMPLITUDE_M = 0.55e-3, 100e-6
@@ -96,9 +96,10 @@ def _magpylib_routes(device, s, quadrature):
 
 
 def bench_kernels() -> list[dict]:
-    """Per design (one winding, rest + 21 stroke offsets): closed form vs both Magpylib routes."""
+    """Per design (one winding, 21 stroke offsets): closed form vs both Magpylib routes."""
     rows = []
-    s = REST_M + AMPLITUDE_M * np.concatenate([[0.0], np.linspace(-1.0, 1.0, STROKE)])
+    s = REST_M + AMPLITUDE_M * np.linspace(-1.0, 1.0, POSITIONS)
+    step = 2.0 * AMPLITUDE_M / (POSITIONS - 1)
     for quadrature in QUADRATURES:
         rule = cross_section_rule(quadrature)
         for n in TURNS:
@@ -110,19 +111,28 @@ def bench_kernels() -> list[dict]:
             ref = get_b()
             cf = winding_kem(s, *args)
             th = _winding_kem_threads(s, *args, 2)
+            grid = winding_kem_grid(s, step, *args)
             away = np.abs(ref) > 1e-3 * np.abs(ref).max()
             rel = float(np.max(np.abs(cf[away] / ref[away] - 1.0)))
-            assert rel <= 1e-9 and np.array_equal(cf, th) and np.allclose(functional(), ref, rtol=1e-12, atol=0)
+            rel_grid = float(np.max(np.abs(grid[away] / ref[away] - 1.0)))
+            assert rel <= 1e-9 and rel_grid <= 1e-9 and np.array_equal(cf, th)
+            assert np.allclose(functional(), ref, rtol=1e-12, atol=0)
             pairs = n * POSITIONS * rule.weight.size  # filament-position pairs: one B_r point each
             reps = max(3, int(20000 / pairs) + 1)
             t_cf = _best_time(lambda: [winding_kem(s, *args) for _ in range(reps)], 5) / reps
             t_th = _best_time(lambda: [_winding_kem_threads(s, *args, 2) for _ in range(reps)], 5) / reps
+            t_grid = _best_time(lambda: [winding_kem_grid(s, step, *args) for _ in range(reps)], 5) / reps
             mp_reps = max(1, int(2000 / pairs))
             t_getb = _best_time(lambda: [get_b() for _ in range(mp_reps)], 5) / mp_reps
             t_func = _best_time(lambda: [functional() for _ in range(mp_reps)], 5) / mp_reps
             rows.append({
                 "turns": n, "positions": POSITIONS, "quadrature": quadrature, "nodes_per_turn": int(rule.weight.size),
-                "filament_positions": pairs, "max_rel_diff_vs_getB": rel,
+                "filament_positions": pairs, "max_rel_diff_vs_getB": rel, "max_rel_diff_grid_vs_getB": rel_grid,
+                "shared_lattice_D_P_H": list(shared_lattice(step, c.pitch_m, m.height_m)),
+                "closed_form_shared_distances_s": t_grid,
+                "closed_form_shared_distances_ns_per_filament_position": t_grid / pairs * 1e9,
+                "speedup_shared_distances_vs_getB": t_getb / t_grid,
+                "speedup_shared_distances_vs_functional": t_func / t_grid,
                 "closed_form_s": t_cf, "closed_form_2threads_s": t_th, "getB_s": t_getb, "functional_s": t_func,
                 "closed_form_ns_per_filament_position": t_cf / pairs * 1e9,
                 "closed_form_2threads_ns_per_filament_position": t_th / pairs * 1e9,
@@ -196,16 +206,19 @@ def main() -> None:
     kern = bench_kernels()
     ev = bench_evaluator()
     dflt = bench_default_example()
-    print(f"k_em per design: rest + {STROKE} stroke offsets; time per filament-position pair (one B_r point); "
-          f"load average {load:.1f} on {os.cpu_count()} cpus")
-    print(f"{'turns':>5} {'nodes':>5} {'closed form':>12} {'2 threads':>10} {'getB':>9} {'functional':>10} "
-          f"{'vs getB':>8} {'vs func':>8} {'2thr/getB':>9} {'2thr/func':>9}   [ns per pair]")
+    print(f"k_em per design at {POSITIONS} stroke offsets; ns per filament-position pair (one B_r point for "
+          f"Magpylib, two mutual inductances for the closed form); load average {load:.1f} on {os.cpu_count()} cpus")
+    print(f"{'turns':>5} {'nodes':>5} | {'getB':>6} {'func':>6} | {'closed':>6} {'vs getB':>8} {'vs func':>8} | "
+          f"{'shared':>6} {'vs getB':>8} {'vs func':>8} | {'2 thr':>6} {'vs getB':>8} {'vs func':>8}")
     for r in kern:
-        print(f"{r['turns']:5d} {r['nodes_per_turn']:5d} {r['closed_form_ns_per_filament_position']:12.1f} "
-              f"{r['closed_form_2threads_ns_per_filament_position']:10.1f} {r['getB_ns_per_filament_position']:9.0f} "
-              f"{r['functional_ns_per_filament_position']:10.0f} {r['speedup_vs_getB']:7.0f}x "
-              f"{r['speedup_vs_functional']:7.0f}x {r['speedup_2threads_vs_getB']:8.0f}x "
-              f"{r['speedup_2threads_vs_functional']:8.0f}x")
+        cols = [(r[f"closed_form{k}_ns_per_filament_position"], r[f"speedup{v}_vs_getB"], r[f"speedup{v}_vs_functional"])
+                for k, v in (("", ""), ("_shared_distances", "_shared_distances"), ("_2threads", "_2threads"))]
+        print(f"{r['turns']:5d} {r['nodes_per_turn']:5d} | {r['getB_ns_per_filament_position']:6.0f} "
+              f"{r['functional_ns_per_filament_position']:6.0f} | "
+              + " | ".join(f"{t:6.1f} {a:7.0f}x {b:7.0f}x" for t, a, b in cols))
+    print("closed = single thread, general kernel; shared = single thread, repeated distances evaluated once "
+          "(applies here: stroke step 10 um, pitch 60 um, magnet height 500 um share a 10 um lattice); "
+          "2 thr = general kernel, offsets split over 2 threads (not a single-thread figure)")
     print(f"one mutual inductance (contiguous array, {mutual['agm_steps']} AGM steps): "
           f"{mutual['ns_per_mutual_inductance']:.2f} ns (two per pair)")
     print(f"evaluator: {ev['designs']} designs, turns {ev['turns_min']}-{ev['turns_max']} (mean {ev['turns_mean']:.0f}), "

@@ -16,7 +16,7 @@ magnet: the integrand is analytic on the sheet, so this converges exponentially)
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import ellipe, ellipk
+from scipy.special import ellipe, ellipk, ellipkm1
 
 SEGMENTS = 8
 NODES_PER_SEGMENT = 24
@@ -69,3 +69,24 @@ def dipole_field(moment_A_m2, rho, z):
     r5 = r2 ** 2.5
     pref = mu0 * moment_A_m2 / (4.0 * np.pi)
     return pref * 3.0 * rho * z / r5, pref * (3.0 * z * z - r2) / r5
+
+
+def loop_mutual_maxwell(a, r, d):
+    """M/mu0 (m) of coaxial circles (radii a, r, distance d) by Maxwell's formula with scipy's K(m), E(m).
+
+    ``M/mu0 = sqrt(a r) [(2/k - k) K - (2/k) E]``, m = k^2 = 4 a r / ((a + r)^2 + d^2). K takes
+    1 - m = ((a - r)^2 + d^2)/((a + r)^2 + d^2) directly (``ellipkm1``: nearly touching circles keep
+    their digits). The bracket cancels for distant circles: its relative rounding error is
+    ~ 50 eps / k^4 (see :func:`maxwell_rounding`).
+    """
+    a, r, d = (np.asarray(x, dtype=float) for x in (a, r, d))
+    m1 = ((a - r) ** 2 + d ** 2) / ((a + r) ** 2 + d ** 2)
+    m = 4.0 * a * r / ((a + r) ** 2 + d ** 2)
+    k = np.sqrt(m)
+    return np.sqrt(a * r) * ((2.0 / k - k) * ellipkm1(m1) - 2.0 / k * ellipe(m))
+
+
+def maxwell_rounding(a, r, d):
+    """Relative rounding error bound of :func:`loop_mutual_maxwell` (its bracket ~ pi k^4 / 16)."""
+    m = 4.0 * np.asarray(a) * r / ((np.asarray(a) + r) ** 2 + np.asarray(d) ** 2)
+    return 64.0 * np.finfo(float).eps / (m * m)
