@@ -40,6 +40,7 @@ POSITIONS = 21  # the evaluator's stroke check: rest + A u, u = linspace(-1, 1, 
 TURNS = (8, 50, 200)
 QUADRATURES = (1, 3)  # filament, and 3 x 6 Gauss nodes over the wire cross-section
 REST_M, AMPLITUDE_M = 0.55e-3, 100e-6
+REPEAT = 9  # best of: the machine is shared
 
 
 def _device(turns: int) -> emfield.Device:
@@ -119,12 +120,12 @@ def bench_kernels() -> list[dict]:
             assert np.allclose(functional(), ref, rtol=1e-12, atol=0)
             pairs = n * POSITIONS * rule.weight.size  # filament-position pairs: one B_r point each
             reps = max(3, int(20000 / pairs) + 1)
-            t_cf = _best_time(lambda: [winding_kem(s, *args) for _ in range(reps)], 5) / reps
-            t_th = _best_time(lambda: [_winding_kem_threads(s, *args, 2) for _ in range(reps)], 5) / reps
-            t_grid = _best_time(lambda: [winding_kem_grid(s, step, *args) for _ in range(reps)], 5) / reps
+            t_cf = _best_time(lambda: [winding_kem(s, *args) for _ in range(reps)], REPEAT) / reps
+            t_th = _best_time(lambda: [_winding_kem_threads(s, *args, 2) for _ in range(reps)], REPEAT) / reps
+            t_grid = _best_time(lambda: [winding_kem_grid(s, step, *args) for _ in range(reps)], REPEAT) / reps
             mp_reps = max(1, int(2000 / pairs))
-            t_getb = _best_time(lambda: [get_b() for _ in range(mp_reps)], 5) / mp_reps
-            t_func = _best_time(lambda: [functional() for _ in range(mp_reps)], 5) / mp_reps
+            t_getb = _best_time(lambda: [get_b() for _ in range(mp_reps)], REPEAT) / mp_reps
+            t_func = _best_time(lambda: [functional() for _ in range(mp_reps)], REPEAT) / mp_reps
             rows.append({
                 "turns": n, "positions": POSITIONS, "quadrature": quadrature, "nodes_per_turn": int(rule.weight.size),
                 "filament_positions": pairs, "max_rel_diff_vs_getB": rel, "max_rel_diff_grid_vs_getB": rel_grid,

@@ -23,6 +23,29 @@ BENCHMARKS = {
         [("build_s", "table build", "s", 1.0), ("ratio_build_vs_getB", "points/s vs raw getB", "×", 1.0),
          ("cache_hit_s", "cache-hit load", "ms", 1e3)],
     ),
+    "bench_design": (
+        "`fwnav design`: closed-form k_em per design (one winding at the 21 stroke offsets) against Magpylib on "
+        "the same turns and offsets: `magpylib.getB(Cylinder, observers)` and the functional core "
+        "`magpylib.func.cylinder_field`, both giving B_r at every wire node and then sum w_q 2 pi r_q B_r; "
+        "times per filament-position pair (one B_r point, two mutual inductances); the evaluator on 2 Dask "
+        "workers (8-200 turns, given rest offset, 21 stroke positions); the default example end to end",
+        "closed form ≥ 100× getB throughput; evaluator ≥ 2000 designs/s on 2 cores; default example < 60 s",
+        [("load_average_1min", "machine load average at start (2 cpus)", "", 1.0),
+         ("mutual.ns_per_mutual_inductance", "one mutual inductance (contiguous array)", "ns", 1.0)]
+        + [(f"kernels.{i}.{key}", f"{n} turns, {nodes} node(s)/turn: {label}", unit, 1.0)
+           for i, (nodes, n) in enumerate((q, n) for q in (1, 18) for n in (8, 50, 200))
+           for key, label, unit in (("getB_ns_per_filament_position", "getB", "ns/pair"),
+                                    ("functional_ns_per_filament_position", "functional core", "ns/pair"),
+                                    ("closed_form_ns_per_filament_position", "closed form, 1 thread", "ns/pair"),
+                                    ("speedup_vs_getB", "closed form vs getB", "×"),
+                                    ("speedup_vs_functional", "closed form vs functional core", "×"),
+                                    ("speedup_shared_distances_vs_getB", "shared distances vs getB", "×"),
+                                    ("speedup_shared_distances_vs_functional", "shared distances vs functional core",
+                                     "×"),
+                                    ("speedup_2threads_vs_getB", "2 threads vs getB (not single-thread)", "×"))]
+        + [("evaluator.designs_per_s", "evaluator, 2 workers", "designs/s", 1.0),
+           ("default_example.wall_s", "default example `fwnav design`", "s", 1.0)],
+    ),
     "bench_sweep_time": (
         "time-domain steady-state sweeps: 5 currents × up/down × 200 frequencies, amplitude to 1e-4; "
         "scipy solve_ivp (DOP853) on a subset",
