@@ -96,44 +96,44 @@ def _finish(ar, u, a, b, rest, w):
     return math.pi * a * (8.0 * ar * ar + u2 * rest) / (u2 * (4.0 * a * a - c * c))
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _mutual(ar, s2, t2, d2, steps):
+    """M/mu0 at squared distance d2 with ``steps`` square-root steps (a constant here unrolls the loop)."""
+    a, b, u = _start(s2, t2, d2)
+    rest = 0.0
+    w = 2.0
+    for _ in range(steps - 1):
+        a, b, rest, w = _step(a, b, rest, w)
+    return _finish(ar, u, a, b, rest, w)
+
+
 @njit(cache=True, error_model="numpy")
 def _mutual_map(ar, s2, t2, steps, d2, out, n):
     """out[k] = M/mu0 at squared distances d2[k], k < n, with ``steps`` square-root steps (at least)."""
-    # one branch-free loop per step count, each vectorised
+    # one loop per literal step count: unrolled, branch-free, vectorised
     if steps <= 2:
         for k in range(n):
-            a, b, u = _start(s2, t2, d2[k])
-            a, b, rest, w = _step(a, b, 0.0, 2.0)
-            out[k] = _finish(ar, u, a, b, rest, w)
+            out[k] = _mutual(ar, s2, t2, d2[k], 2)
     elif steps == 3:
         for k in range(n):
-            a, b, u = _start(s2, t2, d2[k])
-            a, b, rest, w = _step(a, b, 0.0, 2.0)
-            a, b, rest, w = _step(a, b, rest, w)
-            out[k] = _finish(ar, u, a, b, rest, w)
+            out[k] = _mutual(ar, s2, t2, d2[k], 3)
     elif steps == 4:
         for k in range(n):
-            a, b, u = _start(s2, t2, d2[k])
-            a, b, rest, w = _step(a, b, 0.0, 2.0)
-            a, b, rest, w = _step(a, b, rest, w)
-            a, b, rest, w = _step(a, b, rest, w)
-            out[k] = _finish(ar, u, a, b, rest, w)
+            out[k] = _mutual(ar, s2, t2, d2[k], 4)
     elif steps == 5:
         for k in range(n):
-            a, b, u = _start(s2, t2, d2[k])
-            a, b, rest, w = _step(a, b, 0.0, 2.0)
-            a, b, rest, w = _step(a, b, rest, w)
-            a, b, rest, w = _step(a, b, rest, w)
-            a, b, rest, w = _step(a, b, rest, w)
-            out[k] = _finish(ar, u, a, b, rest, w)
+            out[k] = _mutual(ar, s2, t2, d2[k], 5)
     else:  # circles nearly touching the magnet's rim: scalar loop
         for k in range(n):
-            a, b, u = _start(s2, t2, d2[k])
-            rest = 0.0
-            w = 2.0
-            for _ in range(steps - 1):
-                a, b, rest, w = _step(a, b, rest, w)
-            out[k] = _finish(ar, u, a, b, rest, w)
+            out[k] = _mutual(ar, s2, t2, d2[k], steps)
+
+
+@njit(cache=True, error_model="numpy")
+def _circle_mutuals(radius, r, d2, out, n):
+    """M/mu0 of the magnet rim (radius) and a circle of radius r at squared distances d2[:n]."""
+    sp = radius + r
+    sm = radius - r
+    _mutual_map(radius * r, sp * sp, sm * sm, agm_steps(abs(sm) / sp), d2, out, n)
 
 
 @njit(cache=True, error_model="numpy")
@@ -142,12 +142,7 @@ def loop_mutual_per_mu0(a, r, d):
     s2 = (a + r) * (a + r)
     t2 = (a - r) * (a - r)
     d2 = d * d
-    x, y, u = _start(s2, t2, d2)
-    rest = 0.0
-    w = 2.0
-    for _ in range(agm_steps(math.sqrt((t2 + d2) / (s2 + d2))) - 1):
-        x, y, rest, w = _step(x, y, rest, w)
-    return _finish(a * r, u, x, y, rest, w)
+    return _mutual(a * r, s2, t2, d2, agm_steps(math.sqrt((t2 + d2) / (s2 + d2))))
 
 
 @njit(cache=True)
@@ -184,10 +179,7 @@ def winding_kem_into(s, radius, height, polarization, first_radius, pitch, n_axi
                 d2buf[o + n + i] = db * db
         wq = weight[q] * polarization
         for layer in range(layers):
-            r = first_radius + pitch * layer + wire_radius * dx[q]
-            sp = radius + r
-            sm = radius - r
-            _mutual_map(radius * r, sp * sp, sm * sm, agm_steps(abs(sm) / sp), d2buf, mbuf, size)
+            _circle_mutuals(radius, first_radius + pitch * layer + wire_radius * dx[q], d2buf, mbuf, size)
             for j in range(n_pos):
                 o = j * block
                 acc0 = 0.0
@@ -283,10 +275,7 @@ def winding_kem_grid_into(s, s_step, radius, height, polarization, first_radius,
             d2buf[k] = dist * dist
         wq = weight[q] * polarization
         for layer in range(layers):
-            r = first_radius + pitch * layer + wire_radius * dx[q]
-            sp = radius + r
-            sm = radius - r
-            _mutual_map(radius * r, sp * sp, sm * sm, agm_steps(abs(sm) / sp), d2buf, mbuf, count)
+            _circle_mutuals(radius, first_radius + pitch * layer + wire_radius * dx[q], d2buf, mbuf, count)
             for j in range(n_pos):
                 k = -j * dd - q_min  # top face of turn 0 at offset j; turn i adds i P, the bottom face H
                 acc0 = 0.0
