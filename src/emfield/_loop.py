@@ -30,7 +30,9 @@ The winding kernel evaluates a fixed number of steps without branches over a con
 squared face distances, which LLVM vectorises (``error_model='numpy'``: no zero-division checks in
 the loop; IEEE sqrt and division, no fast-math). Per circle radius (layer and cross-section node)
 the terms (a +/- r)^2 and a r are computed once; per cross-section node the squared distances are
-computed once for all layers.
+computed once for all layers. On a uniform offset grid whose spacing shares a lattice with the turn
+pitch and the magnet height (:func:`shared_lattice`), every face distance is base + q g with
+integer q, and :func:`winding_kem_grid_into` evaluates each distinct one once.
 
 Sign convention as :mod:`emfield.coupling`: k_em = sum_q w_q 2 pi r_q B_r(r_q, z_q - s), which this
 equals. A winding is passed as its parameters, in the convention of :mod:`emfield.geometry` (turn
