@@ -261,6 +261,9 @@ def winding_kem_grid_into(s, s_step, radius, height, polarization, first_radius,
     n_pos = s.shape[0]
     n = n_axial
     dd, pp, hh = shared_lattice(s_step, pitch, height) if s_step > 0.0 else (0, 0, 0)
+    for j in range(n_pos):  # not the grid it claims to be: the direct route
+        if abs(s[j] - (s[0] + j * s_step)) > _LATTICE_TOLERANCE * (abs(s[0]) + j * s_step):
+            dd = 0
     q_min = -(n_pos - 1) * dd
     count = (n - 1) * pp + hh - q_min + 1
     if dd == 0 or count >= 2 * n * n_pos:

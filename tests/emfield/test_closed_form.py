@@ -126,3 +126,10 @@ def test_winding_kem_is_odd_in_s(s, q):
     k = _closed_form(device, [s, -s], q)
     # near s = 0 k_em is a cancellation of terms of the peak size (~5 mN/A): tolerance scaled to those
     assert k[1] == pytest.approx(-k[0], rel=1e-12, abs=1e-12 * 5e-3)
+
+
+def test_grid_route_checks_its_grid():
+    # offsets that are not the uniform grid they claim fall back to the direct route
+    device = _commensurate()
+    s = 0.55e-3 + 100e-6 * np.linspace(-1.0, 1.0, 21) ** 3
+    assert np.array_equal(winding_kem_grid(s, 10e-6, *_winding_args(device, 1)), _closed_form(device, s, 1))
