@@ -21,10 +21,17 @@ E = K (1 - sum_{n>=0} 2^(n-1) c_n^2 / beta^2) turn Maxwell's bracket into a sum 
 
 so nothing cancels (the bracket itself loses ~log10(16/k^4) digits for distant loops). c_1 comes
 from that quotient, not from beta - alpha; the later c_n from differences, whose error is a few
-ulp of a_n and so negligible in c_n^2. The last half step is free of square roots, and its
-c_{N+1} corrects the mean to second order (A ~ a_{N+1} - c_{N+1}^2 / (4 a_{N+1})), so N square-root
-steps leave a relative error of order eps_{N+1}^4 / 16, eps_n = c_n / a_n; :func:`agm_steps` picks
-N from the smallest k_c = alpha/beta of a circle (d = 0), where the mean converges slowest.
+ulp of a_n and so negligible in c_n^2. The last half step is free of square roots; what is left
+after it is a series in y = (c_{N+1}/a_{N+1})^2 (Legendre's relations for the AGM restarted at
+(a_{N+1}, b_{N+1}), modulus c_{N+1}/a_{N+1})::
+
+    pi/(4A) = pi/(4 a_{N+1}) (1 + y/4 + 9y^2/64 + 25y^3/256 + 1225y^4/16384 + ...)
+    sum_{m>=N+2} 2^m c_m^2 = 2^(N+1) a_{N+1}^2 (y^2/8 + y^3/16 + 41y^4/1024 + ...),
+
+kept to y^4 and multiplied through by powers of a_{N+1} so one division remains (a^15 stays a
+normal float for lengths from 1e-20 to 1e18 m). N square-root steps then leave a relative error of
+order 0.1 eps_{N+1}^10, eps_n = c_n / a_n; :func:`agm_steps` picks N from the smallest k_c =
+alpha/beta of a circle (d = 0), where the mean converges slowest.
 
 The winding kernel evaluates a fixed number of steps without branches over a contiguous array of
 squared face distances, which LLVM vectorises (``error_model='numpy'``: no zero-division checks in
@@ -50,8 +57,8 @@ from numba import njit
 __all__ = ["AGM_TOLERANCE", "agm_steps", "loop_mutual_per_mu0", "winding_kem", "winding_kem_into",
            "winding_kem_grid", "winding_kem_grid_into", "winding_workspace", "shared_lattice"]
 
-# eps_{N+1} bound: the neglected terms are ~eps^4/16 ~ 2e-19 relative.
-AGM_TOLERANCE = 2.0 ** -14
+# eps_{N+1} bound: the first neglected tail terms are ~0.1 eps^10 ~ 1e-19 relative.
+AGM_TOLERANCE = 2.0 ** -6
 _MAX_STEPS = 60
 # A shared lattice g = step/D is looked for with D up to this; commensurate means within this
 # relative tolerance (a few ulp: decimal inputs such as 60e-6 / 10e-6 are not exact in binary).
@@ -59,7 +66,7 @@ _LATTICE_MAX_DIVISOR = 8
 _LATTICE_TOLERANCE = 64 * 2.220446049250313e-16
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True)
 def agm_steps(kc):
     """Square-root steps N after which eps_{N+1} <= AGM_TOLERANCE, for modulus complement kc in (0, 1]."""
     e = (1.0 - kc) / (1.0 + kc)  # eps_1 (eps_0 = k)
@@ -87,15 +94,26 @@ def _step(a, b, rest, w):
     return 0.5 * (a + b), math.sqrt(a * b), rest + w * c * c, w
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _finish(ar, u, a, b, rest, w):
-    """M/mu0 from the last square-root step: free half step, second-order correction of the mean."""
+    """M/mu0 from the last square-root step: the free half step, then the tail as a series in c/a."""
     c = 0.5 * (a - b)
-    rest = rest + 2.0 * w * c * c
+    w = 2.0 * w  # 2^(N+1)
     a = 0.5 * (a + b)
+    c2 = c * c
+    rest = rest + w * c2
+    a2 = a * a
+    a4 = a2 * a2
+    a6 = a4 * a2
+    c4 = c2 * c2
+    c6 = c4 * c2
+    c8 = c4 * c4
+    # y = c^2/a^2: pi/(4A) = pi P(y)/(4a), sum_{m>=N+2} 2^m c_m^2 = 2^(N+1) a^2 Q(y); both to y^4,
+    # multiplied through by powers of a so that one division remains
+    p8 = a4 * a4 + 0.25 * a6 * c2 + (9.0 / 64.0) * a4 * c4 + (25.0 / 256.0) * a2 * c6 + (1225.0 / 16384.0) * c8
+    q6 = w * (0.125 * a4 * c4 + 0.0625 * a2 * c6 + (41.0 / 1024.0) * c8)
     u2 = u * u
-    # pi/(4A) (2 c_1^2 + rest), A = a - c^2/(4a), 2 c_1^2 = 8 (a r)^2 / u^2
-    return math.pi * a * (8.0 * ar * ar + u2 * rest) / (u2 * (4.0 * a * a - c * c))
+    return 0.25 * math.pi * (8.0 * ar * ar * a6 + u2 * (rest * a6 + q6)) * p8 / (u2 * a6 * a6 * a2 * a)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -113,7 +131,10 @@ def _mutual(ar, s2, t2, d2, steps):
 def _mutual_map(ar, s2, t2, steps, d2, out, n):
     """out[k] = M/mu0 at squared distances d2[k], k < n, with ``steps`` square-root steps (at least)."""
     # one loop per literal step count: unrolled, branch-free, vectorised
-    if steps <= 2:
+    if steps <= 1:
+        for k in range(n):
+            out[k] = _mutual(ar, s2, t2, d2[k], 1)
+    elif steps == 2:
         for k in range(n):
             out[k] = _mutual(ar, s2, t2, d2[k], 2)
     elif steps == 3:

@@ -36,12 +36,12 @@ def _commensurate():
     # pitch 60 um, height 0.5 mm and the table's 10 um step share a 10 um lattice
     return emfield.Device(
         magnet=emfield.Magnet(diameter_m=1.5e-3, height_m=0.5e-3, polarization_T=1.4),
-        coil=emfield.Coil(inner_radius_m=1e-3, wire_radius_m=30e-6, turns=40, layers=2),
+        coil=emfield.Coil(inner_radius_m=1e-3, wire_radius_m=30e-6, turns=24, layers=2),
     )
 
 
 def _close_to_the_rim():
-    # inner radius 2 um outside the magnet: k_c ~ 1.7e-3, the five-step branch
+    # inner radius 2 um outside the magnet: k_c ~ 1.7e-3, four square-root steps (the bundled space takes 2)
     return emfield.Device(
         magnet=emfield.Magnet(diameter_m=1.5e-3, height_m=0.5e-3, polarization_T=1.4),
         coil=emfield.Coil(inner_radius_m=0.752e-3, wire_radius_m=0.5e-6, turns=6, layers=1),
@@ -64,10 +64,10 @@ def test_closed_form_equals_magpylib_per_turn_table(make, quadrature):
 
 
 @pytest.mark.parametrize("quadrature", [1, 2])
-def test_rim_coil_takes_the_longest_vectorised_branch(quadrature):
+def test_rim_coil_takes_more_agm_steps(quadrature):
     device = _close_to_the_rim()
     m, c = device.magnet, device.coil
-    assert agm_steps((c.first_turn_radius_m - m.radius_m) / (c.first_turn_radius_m + m.radius_m)) == 5
+    assert agm_steps((c.first_turn_radius_m - m.radius_m) / (c.first_turn_radius_m + m.radius_m)) == 4
     s = np.linspace(0.05e-3, 0.6e-3, 23)
     ref = emfield.compute_coupling(device, s, "per_turn", quadrature).kem_N_per_A
     assert np.max(np.abs(_closed_form(device, s, quadrature) / ref - 1.0)) <= 1e-9
@@ -106,7 +106,7 @@ def test_vectorised_mutual_is_maxwells_formula(a, ratio, d):
     assert np.all(np.abs(out / ref - 1.0) <= 1e-13 + maxwell_rounding(a, r, dist))
 
 
-@pytest.mark.parametrize("kc", [0.99, 0.9, 0.5, 0.2, 0.05, 1e-2, 1e-3, 1e-5, 1e-7])
+@pytest.mark.parametrize("kc", [0.99, 0.9, 0.5, 0.2, 0.05, 1e-2, 1e-3, 1e-5, 1e-7, 1e-10])
 def test_agm_steps_are_enough(kc):
     # three more steps than chosen (the scalar branch) change M by rounding only
     a, d2 = 1e-3, np.array([0.0, 1e-8, 1e-6])
@@ -115,7 +115,7 @@ def test_agm_steps_are_enough(kc):
     out = np.empty((2, 3))
     for row, steps in enumerate((n, n + 3)):
         _mutual_map(a * r, (a + r) ** 2, (a - r) ** 2, steps, d2, out[row], 3)
-    assert np.max(np.abs(out[0] / out[1] - 1.0)) <= 4e-16
+    assert np.max(np.abs(out[0] / out[1] - 1.0)) <= 1e-15  # a few ulp
 
 
 @settings(max_examples=30, deadline=None)
