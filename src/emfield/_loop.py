@@ -127,28 +127,28 @@ def _mutual(ar, s2, t2, d2, steps):
     return _finish(ar, u, a, b, rest, w)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _map_steps(ar, s2, t2, d2, out, n, steps):
+    for k in range(n):
+        out[k] = _mutual(ar, s2, t2, d2[k], steps)
+
+
 @njit(cache=True, error_model="numpy")
 def _mutual_map(ar, s2, t2, steps, d2, out, n):
     """out[k] = M/mu0 at squared distances d2[k], k < n, with ``steps`` square-root steps (at least)."""
     # one loop per literal step count: unrolled, branch-free, vectorised
     if steps <= 1:
-        for k in range(n):
-            out[k] = _mutual(ar, s2, t2, d2[k], 1)
+        _map_steps(ar, s2, t2, d2, out, n, 1)
     elif steps == 2:
-        for k in range(n):
-            out[k] = _mutual(ar, s2, t2, d2[k], 2)
+        _map_steps(ar, s2, t2, d2, out, n, 2)
     elif steps == 3:
-        for k in range(n):
-            out[k] = _mutual(ar, s2, t2, d2[k], 3)
+        _map_steps(ar, s2, t2, d2, out, n, 3)
     elif steps == 4:
-        for k in range(n):
-            out[k] = _mutual(ar, s2, t2, d2[k], 4)
+        _map_steps(ar, s2, t2, d2, out, n, 4)
     elif steps == 5:
-        for k in range(n):
-            out[k] = _mutual(ar, s2, t2, d2[k], 5)
-    else:  # circles nearly touching the magnet's rim: scalar loop
-        for k in range(n):
-            out[k] = _mutual(ar, s2, t2, d2[k], steps)
+        _map_steps(ar, s2, t2, d2, out, n, 5)
+    else:  # circles touching the magnet's rim to ~1e-12: a loop of steps in each element
+        _map_steps(ar, s2, t2, d2, out, n, steps)
 
 
 @njit(cache=True, error_model="numpy")
