@@ -55,6 +55,7 @@ from resonator.diagnosis._model import RingDownBlock, Scales, Space, StaticBlock
 from resonator.diagnosis.vocabulary import EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis import _describing as _DF
+from resonator.diagnosis._extrema import half_cycle_extrema
 
 __all__ = ["Diagnosis", "Candidate", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VERSION"]
 
@@ -212,35 +213,6 @@ class Diagnosis:
 # data preparation
 
 
-def _ringdown_extrema(t: np.ndarray, x: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Signed extrema of each half cycle (parabolic refinement), stopping where they sink into noise."""
-    t, x = t[valid], x[valid]
-    sign = np.sign(x)
-    cuts = np.nonzero(np.diff(sign) != 0)[0] + 1
-    segs = np.split(np.arange(x.size), cuts)
-    tt, ee = [], []
-    for seg in segs[1:-1]:          # first and last half cycles may be cut by the record
-        if seg.size < 3:
-            continue
-        i = seg[np.argmax(np.abs(x[seg]))]
-        if i == 0 or i == x.size - 1:
-            continue
-        y0, y1, y2 = x[i - 1], x[i], x[i + 1]
-        den = y0 - 2 * y1 + y2
-        d = 0.5 * (y0 - y2) / den if den != 0 else 0.0
-        d = float(np.clip(d, -0.5, 0.5))
-        tt.append(t[i] + d * (t[i + 1] - t[i - 1]) / 2)
-        ee.append(y1 - 0.25 * (y0 - y2) * d)
-    tt, ee = np.asarray(tt), np.asarray(ee)
-    if ee.size == 0:
-        return tt, ee
-    # noise floor: residual of x about a smooth local fit (running second difference)
-    noise = np.median(np.abs(np.diff(x, 2))) / math.sqrt(6) if x.size > 3 else 0.0
-    keep = np.abs(ee) > 10 * noise
-    last = np.argmin(keep) if not keep.all() else keep.size
-    return tt[:last], ee[:last]
-
-
 def _rough_rel_noise(values: list[np.ndarray]) -> float:
     """Relative noise of smooth positive curves from third differences of log values (median, robust)."""
     d = []
@@ -385,7 +357,7 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
         blocks = _interleave(blocks[0])
     ringdowns = []
     for r in data.ring_downs:
-        tt, ee = _ringdown_extrema(r.time_s, r.displacement_m, r.valid)
+        tt, ee = half_cycle_extrema(r.time_s, r.displacement_m, r.valid)
         if ee.size < RINGDOWN_MIN_EXTREMA:
             raise InputError(f"{r.path}: the ring-down has {ee.size} usable half-cycle extrema above the noise; "
                              f"at least {RINGDOWN_MIN_EXTREMA} are needed")

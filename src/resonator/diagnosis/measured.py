@@ -20,6 +20,7 @@ silently: each is listed in the file's ``warnings`` (also logged) with the line 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import heapq
 import logging
 import math
@@ -31,6 +32,7 @@ from typing import Sequence
 import numpy as np
 
 from emfield.errors import InputError
+from resonator.diagnosis._binning import MAX_SWEEP_POINTS, SWEEP_BINS, bin_sweep
 
 __all__ = [
     "MeasuredDataError",
@@ -235,9 +237,7 @@ def _fail(path: str, line: int | None, column: str | None, message: str) -> Meas
     return MeasuredDataError(f"{where}: {message}")
 
 
-def _read_rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]], dict[str, str]]:
-    """Header, its line number, the data rows with their line numbers, and the units declared in
-    ``# response_unit = ...`` / ``# drive_unit = ...`` comment lines before the header."""
+def _read_lines(path: Path) -> list[str]:
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
@@ -246,34 +246,82 @@ def _read_rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]],
         raise MeasuredDataError(f"{path}: is a directory, not a CSV data file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise MeasuredDataError(f"{path}: cannot read data file: {exc}") from exc
-    header: list[str] | None = None
-    header_line = 0
-    rows: list[tuple[int, list[str]]] = []
+    return text.splitlines()
+
+
+def _read_header(path: Path, lines: list[str]) -> tuple[list[str], int, dict[str, str]]:
+    """Header, its line number and the units declared in ``# response_unit = ...`` /
+    ``# drive_unit = ...`` comment lines before it."""
     units: dict[str, str] = {}
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    for lineno, raw in enumerate(lines, start=1):
         stripped = raw.strip()
         if not stripped:
             continue
-        if header is None and stripped.startswith("#"):
+        if stripped.startswith("#"):
             m = _UNIT_LINE.match(stripped)
             if m:
                 units[m.group(1).lower()] = m.group(2).strip()
             continue
-        cells = next(csv.reader([raw]))
-        if header is None:
-            header, header_line = [c.strip() for c in cells], lineno
-            if len(header) == 1 and (";" in raw or "\t" in raw):
-                sep = "semicolons" if ";" in raw else "tabs"
-                raise _fail(str(path), lineno, None, f"the header is one column {header[0]!r}: the file looks "
-                            f"separated by {sep}; fwnav reads comma-separated values with '.' decimals "
-                            f"(a spreadsheet's CSV export with a comma separator)")
+        header = [c.strip() for c in next(csv.reader([raw]))]
+        if len(header) == 1 and (";" in raw or "\t" in raw):
+            sep = "semicolons" if ";" in raw else "tabs"
+            raise _fail(str(path), lineno, None, f"the header is one column {header[0]!r}: the file looks "
+                        f"separated by {sep}; fwnav reads comma-separated values with '.' decimals "
+                        f"(a spreadsheet's CSV export with a comma separator)")
+        return header, lineno, units
+    raise MeasuredDataError(f"{path}: no header line found (expected a CSV header after the # comments)")
+
+
+def _data_rows(path: str, lines: list[str], header_line: int) -> list[tuple[int, list[str]]]:
+    """The rows after the header with their line numbers, cell by cell (the exact path)."""
+    rows: list[tuple[int, list[str]]] = []
+    for lineno in range(header_line + 1, len(lines) + 1):
+        raw = lines[lineno - 1]
+        stripped = raw.strip()
+        if not stripped:
             continue
         if stripped.startswith("#"):
-            raise _fail(str(path), lineno, None, "comment lines are allowed only before the header")
-        rows.append((lineno, [c.strip() for c in cells]))
-    if header is None:
-        raise MeasuredDataError(f"{path}: no header line found (expected a CSV header after the # comments)")
-    return header, header_line, rows, units
+            raise _fail(path, lineno, None, "comment lines are allowed only before the header")
+        rows.append((lineno, [c.strip() for c in next(csv.reader([raw]))]))
+    return rows
+
+
+def _parse_fast(header: list[str], lines: list[str], header_line: int):
+    """The numeric block parsed at once: the result of :func:`_parse_table` for a well-formed file,
+    or None at the first sign of anything the exact path must judge (it then names the line)."""
+    body = lines[header_line:]
+    blank = [i for i, s in enumerate(body) if not s or s.isspace()]
+    if blank:
+        keep = np.ones(len(body), dtype=bool)
+        keep[blank] = False
+        numbers = np.nonzero(keep)[0] + header_line + 1
+        body = [body[i] for i in np.nonzero(keep)[0]]
+    else:
+        numbers = np.arange(header_line + 1, header_line + 1 + len(body), dtype=np.int64)
+    if not body:
+        return None
+    commas = len(header) - 1
+    if any(s.count(",") != commas or '"' in s for s in body):
+        return None                       # cell counts, quoting: the exact path names the line
+    numeric = [i for i, c in enumerate(header) if c != "sweep"]
+    try:
+        table = np.loadtxt(body, delimiter=",", usecols=numeric, comments=None, ndmin=2, dtype=float)
+        words = (np.loadtxt(body, delimiter=",", usecols=[header.index("sweep")], comments=None, dtype=str,
+                            ndmin=1) if "sweep" in header else None)
+    except ValueError:
+        return None
+    finite = np.isfinite(table)
+    if not finite.all() and not ("converged" in header and not np.isinf(table).any()):
+        return None
+    sweep_col = None
+    if words is not None:
+        words = np.char.lower(np.char.strip(words)) if not np.isin(words, ("up", "down")).all() else words
+        words = np.where(words == "", "up", words)
+        if not np.isin(words, ("up", "down")).all():
+            return None
+        sweep_col = words
+    values = {header[j]: np.ascontiguousarray(table[:, k]) for k, j in enumerate(numeric)}
+    return values, sweep_col, numbers.astype(np.int64)
 
 
 def _classify(path: str, header: list[str], line: int) -> tuple[str, str | None]:
@@ -355,17 +403,21 @@ def _parse_table(path: str, header: list[str], rows: list[tuple[int, list[str]]]
             if not math.isfinite(x) and not (math.isnan(x) and "converged" in header):
                 raise _fail(path, lineno, name, f"expected a finite number, got {cell!r}")
             values[name][r] = x
+    _check_converged(path, values, lines)
+    return values, sweep_col, lines
+
+
+def _check_converged(path, values, lines):
     if "converged" in values:
         # simulated sweeps write unconverged points as NaN with converged = 0; nowhere else
         conv = values["converged"]
         bad = np.nonzero((conv != 0.0) & (conv != 1.0))[0]
         if bad.size:
             raise _fail(path, int(lines[bad[0]]), "converged", f"expected 0 or 1, got {conv[bad[0]]:g}")
-        for name in numeric:
+        for name in values:
             nan = np.nonzero(np.isnan(values[name]) & (conv == 1.0))[0]
             if nan.size:
                 raise _fail(path, int(lines[nan[0]]), name, "expected a finite number on a converged row, got nan")
-    return values, sweep_col, lines
 
 
 def _check_sign(path, values, lines, column, strict, what):
@@ -435,16 +487,15 @@ class _Plausibility:
 
 def _sweep_spikes(a: np.ndarray) -> np.ndarray:
     """Indices of isolated spikes among positive amplitudes (see SPIKE_FACTOR)."""
-    out = []
-    for i in range(1, a.size - 1):
-        lo, hi = a[i - 1], a[i + 1]
-        if lo <= 0 or hi <= 0 or a[i] <= 0:
-            continue
-        if max(lo, hi) / min(lo, hi) > NEIGHBOUR_AGREEMENT:
-            continue
-        if a[i] > SPIKE_FACTOR * max(lo, hi) or a[i] < min(lo, hi) / SPIKE_FACTOR:
-            out.append(i)
-    return np.asarray(out, dtype=np.int64)
+    if a.size < 3:
+        return np.zeros(0, dtype=np.int64)
+    lo, mid, hi = a[:-2], a[1:-1], a[2:]
+    small, big = np.minimum(lo, hi), np.maximum(lo, hi)
+    positive = (small > 0) & (mid > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        agree = positive & (big <= NEIGHBOUR_AGREEMENT * small)
+    spike = agree & ((mid > SPIKE_FACTOR * big) | (mid < small / SPIKE_FACTOR))
+    return (np.nonzero(spike)[0] + 1).astype(np.int64)
 
 
 def _series_flags(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -524,11 +575,20 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
     """
     p = Path(path)
     spath = str(p)
-    header, header_line, rows, units = _read_rows(p)
+    text_lines = _read_lines(p)
+    header, header_line, units = _read_header(p, text_lines)
     kind, drive_col = _classify(spath, header, header_line)
-    if not rows:
-        raise _fail(spath, header_line, None, "the file has a header but no data rows")
-    values, sweep_col, lines = _parse_table(spath, header, rows)
+    parsed = _parse_fast(header, text_lines, header_line)
+    if parsed is None:
+        rows = _data_rows(spath, text_lines, header_line)
+        if not rows:
+            raise _fail(spath, header_line, None, "the file has a header but no data rows")
+        parsed = _parse_table(spath, header, rows)
+    else:
+        _check_converged(spath, parsed[0], parsed[2])
+    del text_lines
+    values, sweep_col, lines = parsed
+    n_rows = lines.size
     warnings: list[str] = []
     plaus = _Plausibility(device if not units else None, warnings)
     if "response_unit" in units:
@@ -560,9 +620,9 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
         out["ring_down"] = RingDown(spath, values["time_s"], values["displacement_m"], lines, valid)
     elif kind == "static_curve":
         plaus.displacement(spath, values["displacement_m"], lines, "displacement_m")
-        if len(rows) < MIN_SWEEP_POINTS:
+        if n_rows < MIN_SWEEP_POINTS:
             raise _fail(spath, int(lines[0]), None, f"a static curve needs at least {MIN_SWEEP_POINTS} points, "
-                        f"got {len(rows)}")
+                        f"got {n_rows}")
         valid = _flag_static(spath, values["displacement_m"], values["force_N"], lines, warnings)
         out["static"] = StaticCurve(spath, values["displacement_m"], values["force_N"], lines, valid)
     else:
@@ -575,22 +635,23 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
                                    values["displacement_m"], values.get("voltage_V"), lines, valid)
     for w in warnings:
         log.warning(w)
-    return MeasuredFile(spath, kind, len(rows), warnings=tuple(warnings), units=units, **out)
+    return MeasuredFile(spath, kind, n_rows, warnings=tuple(warnings), units=units, **out)
 
 
 def _split_sweeps(path, values, sweep_col, lines, drive_col, warnings) -> list[FrequencySweep]:
     n = lines.size
-    direction = np.array(sweep_col if sweep_col is not None else ["up"] * n)
+    down = np.asarray(sweep_col) == "down" if sweep_col is not None else np.zeros(n, dtype=bool)
     drive = values[drive_col]
-    keys = [(_level_key(d), s) for d, s in zip(drive, direction)]
-    order: list[tuple[float, str]] = []
-    for k in keys:
-        if k not in order:
-            order.append(k)
+    # one sweep per (drive level, direction), in order of first appearance
+    distinct, inverse = np.unique(drive, return_inverse=True)
+    level_of = np.array([_level_key(d) for d in distinct])
+    levels, level_index = np.unique(level_of, return_inverse=True)
+    code = level_index[inverse.reshape(-1)] * 2 + down
+    codes, first = np.unique(code, return_index=True)
     sweeps = []
-    for key in order:
-        idx = np.array([i for i, k in enumerate(keys) if k == key], dtype=np.int64)
-        level, way = key
+    for c in codes[np.argsort(first)]:
+        idx = np.nonzero(code == c)[0].astype(np.int64)
+        level, way = float(levels[c // 2]), ("down" if c % 2 else "up")
         f = values["frequency_Hz"][idx]
         a = values["amplitude_m"][idx]
         ln = lines[idx]
@@ -678,36 +739,72 @@ def _updown_outliers(sweeps: Sequence[FrequencySweep], warnings: list[str]) -> N
             fo, ao = other.frequency_Hz[ov], other.amplitude_m[ov]
             order = np.argsort(fo)
             fo, ao = fo[order], ao[order]
-            idx = np.nonzero(me.valid)[0]
-            bad = []
-            for k in range(1, idx.size - 1):
-                i, lo, hi = idx[k], idx[k - 1], idx[k + 1]
-                a, al, ah = me.amplitude_m[i], me.amplitude_m[lo], me.amplitude_m[hi]
-                j = np.searchsorted(fo, me.frequency_Hz[i])
-                if not (0 < j < fo.size) or not np.isclose(fo[j], me.frequency_Hz[i], rtol=1e-9, atol=0.0):
-                    continue
-                ref = ao[j]
-                if min(al, ah, ref) <= 0:
-                    continue
-                spike = (a > SPIKE_FACTOR * max(al, ah, ref)) or (a < min(al, ah, ref) / SPIKE_FACTOR)
-                agree = (max(al, ao[j - 1]) / min(al, ao[j - 1]) < NEIGHBOUR_AGREEMENT if j - 1 >= 0 else False) \
-                    and (max(ah, ao[j + 1]) / min(ah, ao[j + 1]) < NEIGHBOUR_AGREEMENT if j + 1 < fo.size else False)
-                # the neighbours of a down sweep are mirrored; accept either order
-                agree = agree or ((j + 1 < fo.size and j - 1 >= 0)
-                                  and max(al, ao[j + 1]) / min(al, ao[j + 1]) < NEIGHBOUR_AGREEMENT
-                                  and max(ah, ao[j - 1]) / min(ah, ao[j - 1]) < NEIGHBOUR_AGREEMENT)
-                if spike and agree:
-                    bad.append(i)
-            if bad:
+            bad = _updown_spikes(me, fo, ao)
+            if bad.size:
                 me.valid[bad] = False
                 label = f"{_format_drive(me.drive_column, me.drive)} {me.direction} sweep"
-                warnings.append(f"{me.path}: ignored {len(bad)} outlier(s) of the {label} (more than "
+                warnings.append(f"{me.path}: ignored {bad.size} outlier(s) of the {label} (more than "
                                 f"{SPIKE_FACTOR:g}x away from both neighbours and from the {other.direction} sweep "
                                 f"at the same frequency, which agree): lines {_lines_text(me.lines[bad])}")
                 log.warning(warnings[-1])
 
 
-def read_measured_set(paths: Sequence[str | Path], device=None) -> MeasuredSet:
+def _updown_spikes(me: FrequencySweep, fo: np.ndarray, ao: np.ndarray) -> np.ndarray:
+    """Rows of ``me`` that the other direction (frequencies ``fo`` ascending, amplitudes ``ao``)
+    shows to be isolated spikes (see :func:`_updown_outliers`)."""
+    idx = np.nonzero(me.valid)[0]
+    if idx.size < 3 or fo.size < 2:
+        return np.zeros(0, dtype=np.int64)
+    i, lo, hi = idx[1:-1], idx[:-2], idx[2:]
+    a, al, ah = me.amplitude_m[i], me.amplitude_m[lo], me.amplitude_m[hi]
+    f = me.frequency_Hz[i]
+    j = np.searchsorted(fo, f)
+    jc = np.clip(j, 1, fo.size - 1)
+    same = (j > 0) & (j < fo.size) & np.isclose(fo[jc], f, rtol=1e-9, atol=0.0)
+    ref = ao[jc]
+    up_next = j + 1 < fo.size
+    before, after = ao[jc - 1], ao[np.minimum(jc + 1, fo.size - 1)]
+
+    def close(x, y):
+        return np.maximum(x, y) < NEIGHBOUR_AGREEMENT * np.minimum(x, y)
+
+    positive = np.minimum(np.minimum(al, ah), ref) > 0
+    spike = (a > SPIKE_FACTOR * np.maximum(np.maximum(al, ah), ref)) | \
+        (a < np.minimum(np.minimum(al, ah), ref) / SPIKE_FACTOR)
+    # the neighbours of a down sweep are mirrored; accept either order
+    agree = up_next & ((close(al, before) & close(ah, after)) | (close(al, after) & close(ah, before)))
+    return i[same & positive & spike & agree].astype(np.int64)
+
+
+def _bin_dense(f: MeasuredFile, max_points: int, warnings: list[str]) -> MeasuredFile:
+    """The file with each sweep of more than ``max_points`` usable points binned (and said)."""
+    if not any(int(s.valid.sum()) > max_points for s in f.sweeps):
+        return f
+    sweeps, notes = [], []
+    for s in f.sweeps:
+        v = s.valid
+        if int(v.sum()) <= max_points:
+            sweeps.append(s)
+            continue
+        b = bin_sweep(s.frequency_Hz[v], s.amplitude_m[v], SWEEP_BINS)
+        sweeps.append(FrequencySweep(
+            s.path, s.drive_column, s.drive, s.direction, b.frequency_Hz, b.values(s.amplitude_m[v], positive=True),
+            None if s.phase_rad is None else b.values(s.phase_rad[v]),
+            None if s.offset_m is None else b.values(s.offset_m[v]),
+            s.lines[v][b.start], np.ones(b.start.size, dtype=bool)))
+        cut = f", cut at {b.jumps.size} jump(s)" if b.jumps.size else ""
+        notes.append(f"{s.path}: the {s.label} sweep has {int(v.sum())} usable points: the diagnosis fits "
+                     f"{b.start.size} bins of about {int(np.median(b.count))} consecutive points each (mean "
+                     f"frequency, mean response corrected for its curvature across the bin{cut}; raw noise "
+                     f"{b.noise_rel:.2%} per point), which bounds the fitting cost")
+    for w in notes:
+        log.warning(w)
+    warnings.extend(notes)
+    return dataclasses.replace(f, sweeps=tuple(sweeps), warnings=f.warnings + tuple(notes))
+
+
+def read_measured_set(paths: Sequence[str | Path], device=None,
+                      max_sweep_points: int | None = MAX_SWEEP_POINTS) -> MeasuredSet:
     """Read several files (any mix of kinds) into one :class:`MeasuredSet`.
 
     Parameters
@@ -716,12 +813,17 @@ def read_measured_set(paths: Sequence[str | Path], device=None) -> MeasuredSet:
         The CSV files (at least one).
     device : emfield.Device or None
         See :func:`read_measured`.
+    max_sweep_points : int or None
+        A sweep with more usable points is binned (:mod:`resonator.diagnosis._binning`) into about
+        ``SWEEP_BINS`` points, said in the warnings; None keeps every point.
     """
     if not paths:
         raise MeasuredDataError("no measured-data files given")
     files = tuple(read_measured(p, device) for p in paths)
     warnings = [w for f in files for w in f.warnings]
     _updown_outliers([s for f in files for s in f.sweeps], warnings)
+    if max_sweep_points is not None:
+        files = tuple(_bin_dense(f, max_sweep_points, warnings) for f in files)
     columns = {s.drive_column for f in files for s in f.sweeps}
     if len(columns) > 1:
         raise MeasuredDataError("the sweep files use different drive columns (" + ", ".join(sorted(columns))
