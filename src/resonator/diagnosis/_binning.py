@@ -20,6 +20,12 @@ __all__ = ["SweepBins", "bin_sweep", "relative_noise", "MAX_SWEEP_POINTS", "SWEE
 
 MAX_SWEEP_POINTS = 2000       # a sweep with more usable points than this is binned
 SWEEP_BINS = 300              # ... into about this many bins (more where jumps cut it)
+MAX_BINS_FACTOR = 3.0         # ... and at most this many times SWEEP_BINS after halving curved bins
+SPLIT_NOISE_FRACTION = 0.5    # a bin is halved while its curvature correction exceeds this many of its sigmas
+MAX_SPLIT_ROUNDS = 12
+SPLIT_PER_ROUND = 0.25        # ... the worst of them, at most this fraction of SWEEP_BINS a round
+MIN_BIN_POINTS = 4
+MIN_NOISE_REL = 1e-4          # noise floor of the halving rule (a noise-free record still stops)
 JUMP_WINDOW = 16              # a jump: the mean log amplitude of this many points either side differs
 JUMP_SIGMAS = 8.0             # ... by more than this many sigmas of that difference
 JUMP_MIN_LOG_STEP = math.log(1.1)   # ... and by more than a 10 % change
@@ -112,10 +118,28 @@ def bin_sweep(frequency_Hz: np.ndarray, amplitude_m: np.ndarray, bins: int = SWE
         edges = s0 + np.round(np.linspace(0, s1 - s0, nb + 1)).astype(np.int64)
         starts.append(edges[:-1])
         seg.append(np.full(nb, k))
-    start = np.concatenate(starts)
+    start, segment = np.concatenate(starts), np.concatenate(seg)
+    # where the curvature correction is not small against the averaged noise (a resonance narrow
+    # against the bins), halve the bins: the error left after the correction falls ~16-fold
+    noise_floor = max(noise, MIN_NOISE_REL)
+    for _ in range(MAX_SPLIT_ROUNDS):
+        count = np.diff(np.concatenate([start, [n]]))
+        f_mean = np.add.reduceat(frequency_Hz, start) / count
+        mean, corrected = _corrected_means(amplitude_m, start, count, frequency_Hz, f_mean, segment)
+        sigma = noise_floor * np.abs(mean) / np.sqrt(count)
+        split = (np.abs(corrected - mean) > SPLIT_NOISE_FRACTION * sigma) & (count >= 2 * MIN_BIN_POINTS)
+        room = min(int(MAX_BINS_FACTOR * bins) - start.size, max(1, int(SPLIT_PER_ROUND * bins)))
+        if not split.any() or room <= 0:
+            break
+        chosen = np.flatnonzero(split)
+        chosen = chosen[np.argsort(-np.abs(corrected - mean)[chosen] / sigma[chosen])][:room]
+        start = np.concatenate([start, start[chosen] + count[chosen] // 2])
+        segment = np.concatenate([segment, segment[chosen]])
+        order = np.argsort(start, kind="stable")
+        start, segment = start[order], segment[order]
     count = np.diff(np.concatenate([start, [n]]))
     f_mean = np.add.reduceat(frequency_Hz, start) / count
-    return SweepBins(start, count, f_mean, jumps, noise, frequency_Hz, np.concatenate(seg))
+    return SweepBins(start, count, f_mean, jumps, noise, frequency_Hz, segment)
 
 
 def _corrected_means(y, start, count, f, fc, seg) -> np.ndarray:
