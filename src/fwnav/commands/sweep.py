@@ -24,6 +24,11 @@ log = logging.getLogger(__name__)
 
 EXIT_UNCONVERGED = 3
 OUT_SUFFIXES = (".csv", ".json")
+# Conservative cost of one steady-state point at the default settings (measured on this 2-core
+# machine class under load: hb ~45 µs, time ~210 µs per point, paper prototype with its k_em table),
+# scaled with the harmonics (hb, squared: the Newton system) or the RK4 steps per period (time).
+SECONDS_PER_POINT = {"hb": 100e-6, "time": 500e-6}
+MAX_SWEEP_S = 60.0     # longer sweeps need --allow-long
 
 
 def register(sub) -> None:
@@ -60,6 +65,8 @@ def register(sub) -> None:
     p.add_argument("--harmonics", type=positive_int, metavar="H",
                    help=f"time: displacement harmonics analysed (default: {DEFAULT_HARMONICS}); hb: harmonics of "
                         f"the Fourier ansatz (default: {HB_HARMONICS})")
+    p.add_argument("--allow-long", action="store_true",
+                   help=f"run even when the estimate exceeds {MAX_SWEEP_S:g} s")
     p.add_argument("--allow-unconverged", action="store_true",
                    help="exit 0 even when some points did not converge (they are written as NaN)")
     p.add_argument("--out", metavar="FILE.csv", help="write the sweep as CSV (.csv) or JSON (.json)")
@@ -96,6 +103,29 @@ def _solver_kwargs(args) -> dict:
     if not given.get("tol", 0.5) < 1:
         raise InputError(f"--tol expected a tolerance in (0, 1), got {given['tol']:g}")
     return given
+
+
+def estimate_seconds(method: str, points: int, levels: int, directions: int, kwargs: dict) -> float:
+    """Conservative wall time of a sweep, s (see SECONDS_PER_POINT)."""
+    from resonator.hb import DEFAULT_HARMONICS as HB_HARMONICS
+
+    per = SECONDS_PER_POINT[method]
+    if method == "hb":
+        per *= max(kwargs.get("harmonics", HB_HARMONICS) / HB_HARMONICS, 1.0) ** 2
+    else:
+        per *= max(kwargs.get("steps_per_period", DEFAULT_STEPS_PER_PERIOD) / DEFAULT_STEPS_PER_PERIOD, 1.0)
+    return per * points * levels * directions
+
+
+def _check_work(args, kwargs: dict) -> None:
+    directions = 2 if args.direction == "both" else 1
+    seconds = estimate_seconds(args.method, args.points, len(args.current_rms), directions, kwargs)
+    if seconds > MAX_SWEEP_S and not args.allow_long:
+        took = f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.0f} min"
+        raise InputError(f"sweep would take long: {len(args.current_rms)} level(s) x {directions} direction(s) x "
+                         f"{args.points} frequencies at up to {SECONDS_PER_POINT[args.method] * 1e6:.0f} µs a point "
+                         f"({args.method}) is about {took}; pass --allow-long to run it anyway, or use fewer "
+                         f"--points or levels")
 
 
 def _rows(res):
@@ -161,6 +191,7 @@ def run(args) -> int:
     if not args.f_start < args.f_stop:
         raise InputError(f"--f-start/--f-stop expected F1 < F2, got {args.f_start:g} and {args.f_stop:g}")
     kwargs = _solver_kwargs(args)
+    _check_work(args, kwargs)
     progress = progress_of(args)
     device, model = build_model(args, progress)
     for level in args.current_rms:
