@@ -367,3 +367,29 @@ def test_spreadsheet_exports_get_a_hint_naming_the_cause(tmp_path, text, words):
     path.write_text(text, encoding="utf-8")
     with pytest.raises(MeasuredDataError, match=words):
         read_measured(path)
+
+
+def _swapped_sweep(tmp_path, header):
+    f = np.linspace(200.0, 350.0, 12)
+    a = 1e-4 / np.sqrt((1 - (f / 270) ** 2) ** 2 + (f / 270 / 15) ** 2) / 1e3
+    rows = [f"{x:.6g},0.02,{y:.6g},up" for x, y in zip(f, a)] + [f"{x:.6g},0.04,{2 * y:.6g},up" for x, y in zip(f, a)]
+    return _write(tmp_path, header + "\n" + "\n".join(rows) + "\n")
+
+
+@pytest.mark.parametrize("header, words", [
+    ("amplitude_m,current_rms_A,frequency_Hz,sweep", "frequency_Hz and amplitude_m|two columns look exchanged"),
+    ("frequency_Hz,amplitude_m,current_rms_A,sweep", "current_rms_A and amplitude_m look exchanged"),
+])
+def test_swapped_sweep_columns_are_named(tmp_path, header, words):
+    p = _swapped_sweep(tmp_path, header)
+    with pytest.raises(MeasuredDataError, match=words) as err:
+        read_measured(p)
+    assert str(err.value).startswith(f"{p}:1")
+
+
+def test_swapped_time_and_displacement_are_named(tmp_path):
+    t = np.arange(40) / 2000.0
+    x = 1e-4 * np.exp(-20 * t) * np.cos(2 * np.pi * 250 * t)
+    p = _write(tmp_path, "displacement_m,time_s\n" + "\n".join(f"{a:.6g},{b:.6g}" for a, b in zip(t, x)) + "\n")
+    with pytest.raises(MeasuredDataError, match="time_s and displacement_m columns exchanged"):
+        read_measured(p)

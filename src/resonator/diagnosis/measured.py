@@ -429,13 +429,36 @@ def _check_sign(path, values, lines, column, strict, what):
         raise _fail(path, int(lines[i]), column, f"{what} must be {expect}, got {x[i]:g}")
 
 
-def _check_increasing(path, t, lines, column):
+def _check_increasing(path, t, lines, column, other=None):
     d = np.diff(t)
     bad = np.nonzero(d <= 0.0)[0]
     if bad.size:
         i = bad[0] + 1
+        hint = ""
+        if other is not None and other.size > 2 and np.all(np.diff(other) > 0):
+            hint = ("; the displacement_m column increases from row to row like a time: are the time_s and "
+                    "displacement_m columns exchanged (the header names in the wrong order)?")
         raise _fail(path, int(lines[i]), column, f"time must increase from row to row, got {t[i]:g} s "
-                    f"after {t[i - 1]:g} s (line {int(lines[i - 1])})")
+                    f"after {t[i - 1]:g} s (line {int(lines[i - 1])}){hint}")
+
+
+def _check_swapped_sweep(path, values, lines, drive_col, header_line):
+    """Columns of a sweep file exchanged (header names in the wrong order) are named as such: a
+    frequency column of amplitude-sized values next to an amplitude column of frequencies, or a
+    drive column that changes on every row next to an amplitude column in a few constant groups."""
+    f, a, u = values["frequency_Hz"], values["amplitude_m"], values[drive_col]
+    n = f.size
+    if np.all(np.abs(f) < GENERIC_MAX_DISPLACEMENT_M) and np.all(a > MIN_PLAUSIBLE_FREQUENCY_HZ):
+        raise _fail(path, header_line, None, f"the frequency_Hz column holds {np.min(f):g} .. {np.max(f):g} (sizes "
+                    f"of a displacement in m) and amplitude_m holds {np.min(a):g} .. {np.max(a):g} (a band in Hz): "
+                    f"the two columns look exchanged; swap their names in the header")
+    if n >= 2 * MIN_SWEEP_POINTS:
+        n_drive, n_amp = np.unique(u).size, np.unique(a).size
+        if n_drive > n // 2 and n_amp <= n // MIN_SWEEP_POINTS:
+            raise _fail(path, header_line, None, f"the drive column {drive_col} takes {n_drive} different values in "
+                        f"{n} rows while amplitude_m takes only {n_amp}: a drive is constant over a sweep and the "
+                        f"response is not, so {drive_col} and amplitude_m look exchanged; swap their names in "
+                        f"the header")
 
 
 def _unit_hint(value: float, limit: float, si: str, prefixes=(("milli", 1e-3), ("micro", 1e-6))) -> str:
@@ -602,6 +625,7 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
                         f"unit mass are per {u}, and a drive not proportional to {u} is not modelled")
     out: dict = {}
     if kind == "frequency_sweep":
+        _check_swapped_sweep(spath, values, lines, drive_col, header_line)
         _check_sign(spath, values, lines, "frequency_Hz", True, "frequency")
         _check_sign(spath, values, lines, "amplitude_m", False, "amplitude")
         _check_sign(spath, values, lines, drive_col, False, "drive amplitude")
@@ -614,7 +638,7 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
             plaus.current(spath, values[drive_col], lines, drive_col)
         out["sweeps"] = tuple(_split_sweeps(spath, values, sweep_col, lines, drive_col, warnings))
     elif kind == "ring_down":
-        _check_increasing(spath, values["time_s"], lines, "time_s")
+        _check_increasing(spath, values["time_s"], lines, "time_s", values["displacement_m"])
         plaus.displacement(spath, values["displacement_m"], lines, "displacement_m")
         valid = _flag_series(spath, values["displacement_m"], lines, "displacement_m", warnings)
         out["ring_down"] = RingDown(spath, values["time_s"], values["displacement_m"], lines, valid)
@@ -626,7 +650,7 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
         valid = _flag_static(spath, values["displacement_m"], values["force_N"], lines, warnings)
         out["static"] = StaticCurve(spath, values["displacement_m"], values["force_N"], lines, valid)
     else:
-        _check_increasing(spath, values["time_s"], lines, "time_s")
+        _check_increasing(spath, values["time_s"], lines, "time_s", values["displacement_m"])
         plaus.displacement(spath, values["displacement_m"], lines, "displacement_m")
         if drive_col == "current_A":
             plaus.current(spath, values[drive_col], lines, drive_col)
