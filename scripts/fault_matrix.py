@@ -1,0 +1,494 @@
+#!/usr/bin/env python
+"""Run every bad input and fault named in the reliability list (outputs and the disk; numbers
+that are not results; cross-checks; big inputs) as a real `fwnav` command, and say how each ends:
+
+* ``clear error``: exit 2, one ``error:`` line, no traceback (and the case's own check, e.g. the
+  input file unchanged);
+* ``correct``: the command ran and its result passed the case's check (a closed form, the other
+  integrator, the known cause);
+* ``misbehaved``: anything else (traceback, another exit code, a wrong or misleading result, a
+  refusal where a result was due, a time-out);
+* ``not run``: the fault cannot be made on this machine (say, a tmpfs mount without privileges).
+
+Each case runs in its own temporary folder (under the system temp dir, never in the repository)
+with the cache in ``<tmp>/cache`` unless the case sets it. Usage::
+
+    python scripts/fault_matrix.py [--big] [--only WORD] [--json OUT.json]
+
+``--big`` adds the 1.2M-row sweep (slow to generate); the table goes to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "src" / "fwnav" / "data" / "example"
+DEVICE = ROOT / "src" / "emfield" / "data" / "paper_prototype.toml"
+FWNAV = shutil.which("fwnav") or str(Path(sys.executable).parent / "fwnav")
+UNWRITABLE = "/proc/fwnav-no-such-dir"      # not creatable, even by root
+KEM_REST_N_PER_A = -4.18911e-3              # the paper prototype at rest (fwnav table build)
+
+
+@dataclass
+class Case:
+    item: int
+    name: str
+    expect: str                          # "error", "result" or "either"
+    argv: list[str]
+    setup: Callable[[Path], str | None] | None = None   # returns a reason when the fault cannot be made
+    check: Callable[["Run"], str | None] | None = None  # returns what is wrong, None when right
+    timeout_s: float = 300.0
+    env: dict = field(default_factory=dict)
+    interrupt_after_s: float | None = None
+
+
+@dataclass
+class Run:
+    rc: int | None
+    out: str
+    err: str
+    seconds: float
+    tmp: Path
+
+
+def device_text(**over) -> str:
+    text = DEVICE.read_text(encoding="utf-8")
+    for key, value in over.items():
+        text, n = re.subn(rf"^{key} = [^#\n]*", f"{key} = {value}", text, flags=re.M)
+        assert n == 1, key
+    return text
+
+
+def write_device(name: str, bom: bool = False, **over):
+    def setup(tmp: Path) -> None:
+        (tmp / name).write_text(("\ufeff" if bom else "") + device_text(**over), encoding="utf-8")
+    return setup
+
+
+def linear_peak_m(f_Hz: float, i_rms: float) -> float:
+    """Closed-form steady amplitude of the linear paper prototype (constant k_em at rest)."""
+    m, k, r = 6.78e-6, 19.1, 0.00085
+    w = 2 * math.pi * f_Hz
+    return abs(KEM_REST_N_PER_A) * i_rms * math.sqrt(2) / math.hypot(k - m * w * w, r * w)
+
+
+def peaks(out: str) -> list[tuple[float, float]]:
+    return [(float(a), float(f)) for a, f in re.findall(r"peak ([0-9.eE+-]+) m at ([0-9.]+) Hz", out)]
+
+
+# ---------------------------------------------------------------------------------------------
+# data files
+
+
+def sweep_rows(f, i_rms, a, way="up"):
+    return [f"{x:.9g},{i_rms},{y:.9g},{way}" for x, y in zip(f, a)]
+
+
+def write_sweep(name, f_scale=1.0, flat=False, drive=0.02, header="frequency_Hz,current_rms_A,amplitude_m,sweep",
+                sep=",", decimal="."):
+    def setup(tmp: Path) -> None:
+        f = np.linspace(200.0, 350.0, 31)
+        a = np.full(f.size, 3e-5) if flat else np.array([linear_peak_m(x, 0.02) for x in f])
+        rng = np.random.default_rng(1)
+        a = a * (1 + 0.01 * rng.standard_normal(f.size))
+        rows = []
+        for lv in (drive, 2 * drive):
+            for way, ff, aa in (("up", f, a), ("down", f[::-1], a[::-1])):
+                rows += [f"{x * f_scale:.9g},{lv:g},{y * (lv / drive if drive else 1):.9g},{way}" for x, y in zip(ff, aa)]
+        text = header + "\n" + "\n".join(rows) + "\n"
+        if sep != ",":
+            text = text.replace(",", sep)
+        if decimal != ".":
+            text = text.replace(".", decimal)
+        (tmp / name).write_text(text)
+    return setup
+
+
+def write_ringdown_1mhz(tmp: Path) -> None:
+    rng = np.random.default_rng(0)
+    t = np.arange(120_000) / 1e6
+    wn, zeta = 2 * math.pi * 268.0, 0.03
+    x = 50e-6 * np.exp(-zeta * wn * t) * np.cos(wn * math.sqrt(1 - zeta ** 2) * t)
+    x += 50e-6 / 600 * rng.standard_normal(t.size)
+    (tmp / "rd.csv").write_text("time_s,displacement_m\n" + "\n".join(f"{a:.7f},{b:.6e}" for a, b in zip(t, x)) + "\n")
+
+
+def write_ringdown_spikes(tmp: Path) -> None:
+    rng = np.random.default_rng(2)
+    t = np.arange(1_000_000) / 2e5
+    wn = 2 * math.pi * 268.0
+    x = 50e-6 * np.exp(-0.01 * wn * t) * np.cos(wn * t) + 5e-8 * rng.standard_normal(t.size)
+    spikes = rng.choice(t.size, 2000, replace=False)
+    x[spikes] += 40e-6
+    (tmp / "rd.csv").write_text("time_s,displacement_m\n" + "\n".join(f"{a:.7f},{b:.6e}" for a, b in zip(t, x)) + "\n")
+
+
+def write_big_sweep(points: int):
+    def setup(tmp: Path) -> None:
+        from resonator.diagnosis.synthetic import make_case
+
+        make_case(9, ("cubic_stiffness:hardening",), tmp, n_levels=3, points=points, layout="one_file",
+                  with_device=False)
+    return setup
+
+
+def write_timeseries(tmp: Path) -> None:
+    from resonator.diagnosis.synthetic import make_case
+
+    make_case(5, ("cubic_stiffness:hardening",), tmp, kinds=("sweeps", "timeseries"), with_device=False)
+
+
+def mount_tmpfs(tmp: Path) -> str | None:
+    d = tmp / "full"
+    d.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(d)], capture_output=True, text=True)
+    if r.returncode != 0:
+        return f"cannot mount a 1 MiB tmpfs here ({r.stderr.strip() or r.returncode})"
+    subprocess.run(["dd", "if=/dev/zero", f"of={d}/fill", "bs=4k"], capture_output=True)
+    return None
+
+
+def tampered_cache(tmp: Path) -> None:
+    import glob
+
+    import h5py
+
+    cache = tmp / "cache"
+    subprocess.run([FWNAV, "-q", "table", "build", "--cache-dir", str(cache)], check=True, capture_output=True)
+    path = sorted(glob.glob(str(cache / "kem_*.h5")))[0]
+    with h5py.File(path, "r+") as f:
+        f["kem_N_per_A"][...] = 10 * f["kem_N_per_A"][...]
+
+
+def orphan_tmp(tmp: Path) -> None:
+    cache = tmp / "cache"
+    cache.mkdir()
+    (cache / "kem_0123456789abcdef0123.h5.tmp").write_bytes(b"partial")
+    old = time.time() - 3600
+    os.utime(cache / "kem_0123456789abcdef0123.h5.tmp", (old, old))
+
+
+def old_results(tmp: Path) -> None:
+    d = tmp / "results"
+    d.mkdir()
+    (d / "report.html").write_text("OLD REPORT")
+    (d / "ringdown.png").write_bytes(b"old figure")
+
+
+# ---------------------------------------------------------------------------------------------
+# checks
+
+
+def unchanged(name: str, text: str | None = None):
+    def check(run: Run) -> str | None:
+        p = run.tmp / name
+        if not p.exists():
+            return f"{name} was removed"
+        return None if text is None or p.read_text().startswith(text) else f"{name} was overwritten"
+    return check
+
+
+def says(*words: str, absent: tuple[str, ...] = ()):
+    def check(run: Run) -> str | None:
+        text = run.out + run.err
+        miss = [w for w in words if w.lower() not in text.lower()]
+        bad = [w for w in absent if w.lower() in text.lower()]
+        if miss:
+            return f"does not say {miss}"
+        if bad:
+            return f"says {bad}"
+        return None
+    return check
+
+
+def closed_form_peak(f_Hz: float, i_rms: float, rel: float = 0.03):
+    def check(run: Run) -> str | None:
+        p = peaks(run.out)
+        if not p:
+            return "no peak printed"
+        want = linear_peak_m(f_Hz, i_rms)
+        got = max(a for a, _ in p)
+        return None if abs(got / want - 1) < rel else f"peak {got:.4g} m, closed form {want:.4g} m"
+    return check
+
+
+def hb_unconverged(run: Run) -> str | None:
+    if run.rc != 3:
+        return f"exit {run.rc}, not 3 (unconverged points)"
+    rows = (run.tmp / "s.csv").read_text().splitlines()[1:]
+    zero = [r for r in rows if r.split(",")[2] in ("0", "0.0")]
+    if zero:
+        return f"{len(zero)} rows written as amplitude 0"
+    if re.search(r"-> \S+ Hz, \S+ -> 0\.0+e\+00 m", run.out):
+        return "a jump to 0 is printed"
+    return None
+
+
+def same_as_dopri5(run: Run) -> str | None:
+    other = subprocess.run([FWNAV, "-q", "simulate", *SIM_KNL, "--method", "dopri5"], capture_output=True, text=True,
+                           cwd=run.tmp, timeout=600)
+    pattern = r"amplitude over the last tenth of the run ([0-9.eE+-]+) m"
+    a = re.findall(pattern, run.out)
+    b = re.findall(pattern, other.stdout)
+    if other.returncode != 0 or not a or not b:
+        return f"no comparison (dopri5 exit {other.returncode})"
+    x, y = float(a[0]), float(b[0])
+    return None if abs(x / y - 1) < 0.01 else f"rk4 {x:.4g} m vs dopri5 {y:.4g} m"
+
+
+def kem_at_rest(run: Run) -> str | None:
+    m = re.search(r"k_em at rest \(s = [^)]*\) = ([-0-9.]+) mN/A", run.out)
+    if not m:
+        return "no k_em at rest printed"
+    got = float(m.group(1)) * 1e-3
+    return None if abs(got / KEM_REST_N_PER_A - 1) < 1e-3 else f"k_em at rest {got * 1e3:.4g} mN/A"
+
+
+def tampered_rebuilt(run: Run) -> str | None:
+    wrong = kem_at_rest(run)
+    if wrong:
+        return wrong
+    n = run.err.lower().count("invalid")
+    return None if n == 1 else f"the invalid-cache warning is printed {n} times"
+
+
+def tmp_cleaned(run: Run) -> str | None:
+    left = list((run.tmp / "cache").glob("*.tmp"))
+    mode = [oct(p.stat().st_mode & 0o777) for p in (run.tmp / "cache").glob("kem_*.h5")]
+    if left:
+        return f"orphan {left[0].name} left"
+    if not mode or mode[0] != "0o644":
+        return f"cache file mode {mode}"
+    return None
+
+
+def interrupted_keeps_old(run: Run) -> str | None:
+    d = run.tmp / "results"
+    if (d / "report.html").read_text() != "OLD REPORT":
+        return "the old report was replaced by a partial one"
+    if (d / "ringdown.png").read_bytes() != b"old figure":
+        return "old figure replaced"
+    extra = [p.name for p in d.iterdir() if p.name not in ("report.html", "ringdown.png")]
+    return f"new files mixed in: {extra[:3]}" if extra else None
+
+
+def cause(word: str, budget_s: float | None = None):
+    def check(run: Run) -> str | None:
+        if word not in run.out:
+            return f"cause is not {word!r}"
+        if budget_s is not None and run.seconds > budget_s:
+            return f"took {run.seconds:.0f} s (goal {budget_s:.0f} s)"
+        return None
+    return check
+
+
+def read_within(budget_s: float):
+    def check(run: Run) -> str | None:
+        m = re.search(r"read the measured data: ([0-9.]+) s", run.err + run.out)
+        took = float(m.group(1)) if m else 0.0
+        return None if took < budget_s else f"reading took {took:.1f} s (goal {budget_s:g} s)"
+    return check
+
+
+def cli_advice_named(run: Run) -> str | None:
+    if run.rc != 2:
+        return None
+    if "initial=" in run.err:
+        return "API advice (initial=...) on the CLI"
+    return None if "timeseries.csv" in run.err else "the message does not name the file"
+
+
+# ---------------------------------------------------------------------------------------------
+# the cases
+
+SWEEP = ["sweep", "--current-rms", "0.02", "--f-start", "200", "--f-stop", "350", "--points", "31"]
+SIM = ["simulate", "--current-rms", "0.02", "--frequency", "268", "--duration", "0.05"]
+SIM_KNL = ["--current-rms", "0.02", "--frequency", "268", "--duration", "0.2", "--cubic-stiffness", "1e20",
+           "--coupling", "constant"]
+EX_SWEEPS = str(EXAMPLE / "sweeps.csv")
+
+CASES = [
+    Case(1, "sweep --out unwritable", "error", [*SWEEP, "--out", f"{UNWRITABLE}/s.csv"]),
+    Case(1, "sweep --plot unwritable", "error", [*SWEEP, "--plot", f"{UNWRITABLE}/s.png"]),
+    Case(1, "simulate --out unwritable", "error", [*SIM, "--out", f"{UNWRITABLE}/s.csv"]),
+    Case(1, "efficiency --json unwritable", "error", ["efficiency", "--current-rms", "0.02", "--json",
+                                                      f"{UNWRITABLE}/e.json"]),
+    Case(1, "diagnose --json unwritable", "error", ["diagnose", EX_SWEEPS, "--json", f"{UNWRITABLE}/d.json"]),
+    Case(1, "diagnose --report unwritable", "error", ["diagnose", EX_SWEEPS, "--report", f"{UNWRITABLE}/r"]),
+    Case(2, "sweep with the cache on a full 1 MiB tmpfs", "result", [*SWEEP, "--cache-dir", "{tmp}/full"],
+         setup=mount_tmpfs, check=closed_form_peak(268.0, 0.02, rel=0.05)),
+    Case(3, "reproduce --out unwritable", "error", ["reproduce", "--out", f"{UNWRITABLE}/results"]),
+    Case(4, "reproduce interrupted into an existing results/", "either", ["reproduce", "--out", "{tmp}/results"],
+         setup=old_results, check=interrupted_keeps_old, interrupt_after_s=8.0),
+    Case(5, "diagnose x.csv --json x.csv", "error", ["diagnose", "{tmp}/x.csv", "--json", "{tmp}/x.csv"],
+         setup=write_sweep("x.csv"), check=unchanged("x.csv", "frequency_Hz")),
+    Case(6, "k_em values x10 in a valid cache file", "result", ["table", "build", "--cache-dir", "{tmp}/cache"],
+         setup=tampered_cache, check=tampered_rebuilt),
+    Case(6, "orphan *.tmp in the cache; file mode", "result", ["table", "build", "--cache-dir", "{tmp}/cache"],
+         setup=orphan_tmp, check=tmp_cleaned),
+    Case(7, "sweep --method hb --current-rms 2", "result",
+         ["sweep", "--method", "hb", "--current-rms", "2", "--f-start", "200", "--f-stop", "350", "--points", "62",
+          "--out", "{tmp}/s.csv"], check=hb_unconverged),
+    Case(7, "time-domain sweep at damping 1e-6", "either",
+         ["sweep", "--device", "{tmp}/d.toml", "--current-rms", "0.001", "--f-start", "200", "--f-stop", "350",
+          "--points", "9", "--coupling", "constant"],
+         setup=write_device("d.toml", damping_N_s_per_m="1e-6"), check=says(absent=("inf",))),
+    Case(8, "sweep --f-start 5", "result",
+         ["sweep", "--current-rms", "0.02", "--f-start", "5", "--f-stop", "6", "--points", "3", "--coupling",
+          "constant"], check=closed_form_peak(5.0, 0.02, rel=0.02), timeout_s=600),
+    Case(8, "efficiency --frequency 1", "result", ["efficiency", "--current-rms", "0.02", "--frequency", "1"],
+         check=says(absent=("left the table", "escape displacement")), timeout_s=600),
+    Case(8, "sweep --cubic-stiffness 1e20", "either", [*SWEEP, "--cubic-stiffness", "1e20"],
+         check=says(absent=("escape displacement inf",))),
+    Case(8, "simulate --cubic-stiffness 1e20 (rk4 vs dopri5)", "result", ["simulate", *SIM_KNL],
+         check=same_as_dopri5, timeout_s=600),
+    Case(9, "turns = 1e20", "error", ["table", "build", "--device", "{tmp}/d.toml", "--cache-dir", "{tmp}/cache"],
+         setup=write_device("d.toml", turns="1e20")),
+    Case(9, "turns = 1e6", "error", ["table", "build", "--device", "{tmp}/d.toml", "--cache-dir", "{tmp}/cache"],
+         setup=write_device("d.toml", turns="1000000"), timeout_s=120),
+    Case(9, "simulate --frequency 1e9", "error", ["simulate", "--current-rms", "0.02", "--frequency", "1e9",
+                                                  "--duration", "1"]),
+    Case(9, "simulate --duration 1e5", "error", ["simulate", "--current-rms", "0.02", "--frequency", "268",
+                                                 "--duration", "1e5"]),
+    Case(9, "sweep --method hb --points 1e6", "error", [*SWEEP[:-2], "--points", "1e6", "--method", "hb"],
+         timeout_s=120),
+    Case(9, "mass 1e300", "error", [*SWEEP, "--device", "{tmp}/d.toml"], setup=write_device("d.toml", mass_kg="1e300")),
+    Case(9, "stiffness 1e300", "error", [*SWEEP, "--device", "{tmp}/d.toml"],
+         setup=write_device("d.toml", stiffness_N_per_m="1e300")),
+    Case(9, "damping 1e300", "error", [*SWEEP, "--device", "{tmp}/d.toml"],
+         setup=write_device("d.toml", damping_N_s_per_m="1e300")),
+    Case(10, "wire radius bigger than the bore", "error", ["table", "build", "--device", "{tmp}/d.toml",
+                                                           "--cache-dir", "{tmp}/cache"],
+         setup=write_device("d.toml", wire_radius_m="2e-3")),
+    Case(10, "wire_radius_m = 0.06", "error", ["table", "build", "--device", "{tmp}/d.toml", "--cache-dir",
+                                                "{tmp}/cache"], setup=write_device("d.toml", wire_radius_m="0.06")),
+    Case(10, "magnet height_m = 0.05", "either", ["table", "build", "--device", "{tmp}/d.toml", "--cache-dir",
+                                                   "{tmp}/cache"], setup=write_device("d.toml", height_m="0.05"),
+         check=says(absent=("= 0 mN/A", "+0 mN/A", "-0 mN/A"))),
+    Case(10, "table build --z-range excluding the rest offset", "either",
+         ["table", "build", "--z-range", "1e-3", "3e-3", "--cache-dir", "{tmp}/cache"], check=kem_at_rest),
+    Case(10, "UTF-8 BOM in a device file", "result", ["table", "build", "--device", "{tmp}/d.toml", "--cache-dir",
+                                                      "{tmp}/cache"], setup=write_device("d.toml", bom=True),
+         check=kem_at_rest),
+    Case(11, "frequencies in kHz", "error", ["diagnose", "{tmp}/k.csv"], setup=write_sweep("k.csv", f_scale=1e-3)),
+    Case(11, "flat response, no resonance in the band", "error", ["diagnose", "{tmp}/f.csv"],
+         setup=write_sweep("f.csv", flat=True)),
+    Case(11, "drive of 0", "error", ["diagnose", "{tmp}/z.csv"], setup=write_sweep("z.csv", drive=0.0)),
+    Case(11, "frequency and amplitude columns exchanged", "error", ["diagnose", "{tmp}/s.csv"],
+         setup=write_sweep("s.csv", header="amplitude_m,current_rms_A,frequency_Hz,sweep"),
+         check=says("exchanged")),
+    Case(11, "drive and response columns exchanged", "error", ["diagnose", "{tmp}/s.csv"],
+         setup=write_sweep("s.csv", header="frequency_Hz,amplitude_m,current_rms_A,sweep"), check=says("exchanged")),
+    Case(11, "semicolon separators", "error", ["diagnose", "{tmp}/s.csv"], setup=write_sweep("s.csv", sep=";"),
+         check=says("semicolon")),
+    Case(11, "decimal commas", "error", ["diagnose", "{tmp}/s.csv"],
+         setup=write_sweep("s.csv", sep=";", decimal=","), check=says("decimal")),
+    Case(11, "1 MHz ring-down, SNR 600", "result", ["diagnose", EX_SWEEPS, "{tmp}/rd.csv"], setup=write_ringdown_1mhz,
+         check=says("selected", absent=("half-cycle extrema",)), timeout_s=900),
+    Case(12, "time series without a device: CLI advice", "either", ["diagnose", "{tmp}/timeseries.csv"],
+         setup=write_timeseries, check=cli_advice_named, timeout_s=900),
+    Case(13, "120k-row sweep", "result", ["diagnose", "{tmp}/sweeps.csv"], setup=write_big_sweep(20_000),
+         check=cause("hardening", 120.0), timeout_s=900),
+    Case(14, "1M-row ring-down with spikes", "either", ["diagnose", "{tmp}/rd.csv", EX_SWEEPS],
+         setup=write_ringdown_spikes, check=read_within(10.0), timeout_s=900),
+]
+BIG = [Case(13, "1.2M-row sweep", "result", ["diagnose", "{tmp}/sweeps.csv"], setup=write_big_sweep(200_000),
+            check=cause("hardening", 60.0), timeout_s=1800)]
+
+
+def run_case(case: Case, root: Path) -> tuple[str, str, float]:
+    tmp = Path(tempfile.mkdtemp(prefix="case-", dir=root))
+    why = case.setup(tmp) if case.setup else None
+    if why:
+        return "not run", why, 0.0
+    argv = [a.replace("{tmp}", str(tmp)) for a in case.argv]
+    env = {**os.environ, "FWNAV_CACHE": str(tmp / "cache"), **case.env}
+    if "--cache-dir" not in argv and case.item not in (6,):
+        env["FWNAV_CACHE"] = str(root / "shared-cache")
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([FWNAV, *argv], cwd=tmp, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        if case.interrupt_after_s is not None:
+            try:
+                out, err = proc.communicate(timeout=case.interrupt_after_s)
+            except subprocess.TimeoutExpired:
+                proc.send_signal(signal.SIGINT)
+                out, err = proc.communicate(timeout=120)
+        else:
+            out, err = proc.communicate(timeout=case.timeout_s)
+        rc = proc.returncode
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+        return "misbehaved", f"no end within {case.timeout_s:g} s", time.perf_counter() - t0
+    run = Run(rc, out, err, time.perf_counter() - t0, tmp)
+    verdict, why = classify(case, run)
+    if (tmp / "full").is_mount():
+        subprocess.run(["umount", str(tmp / "full")], capture_output=True)
+    return verdict, why, run.seconds
+
+
+def classify(case: Case, run: Run) -> tuple[str, str]:
+    if "Traceback" in run.err or "Segmentation" in run.err:
+        return "misbehaved", f"traceback (exit {run.rc})"
+    errors = [line for line in run.err.splitlines() if ": error:" in line]
+    extra = case.check(run) if case.check else None
+    if case.interrupt_after_s is not None:
+        return ("correct", f"interrupted, exit {run.rc}") if extra is None else ("misbehaved", extra)
+    if run.rc == 2:
+        if len(errors) != 1:
+            return "misbehaved", f"exit 2 with {len(errors)} error lines"
+        if case.expect == "result":
+            return "misbehaved", "refused: " + errors[0][:140]
+        if extra and case.expect == "error":
+            return "misbehaved", extra + ": " + errors[0][:100]
+        return "clear error", errors[0][:160]
+    if run.rc in (0, 3):
+        if case.expect == "error":
+            return "misbehaved", f"accepted (exit {run.rc})" + (f"; {extra}" if extra else "")
+        return ("correct", f"exit {run.rc}") if extra is None else ("misbehaved", extra)
+    return "misbehaved", f"exit {run.rc}: " + (errors[0][:120] if errors else run.err.strip()[-120:])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--big", action="store_true", help="also the 1.2M-row sweep")
+    ap.add_argument("--only", help="run the cases whose name contains this word")
+    ap.add_argument("--json", type=Path, help="write the table as JSON")
+    args = ap.parse_args(argv)
+    cases = CASES + (BIG if args.big else [])
+    if args.only:
+        cases = [c for c in cases if args.only.lower() in c.name.lower()]
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="fwnav-faults-") as root:
+        for c in cases:
+            verdict, why, secs = run_case(c, Path(root))
+            rows.append({"item": c.item, "case": c.name, "verdict": verdict, "seconds": round(secs, 1), "detail": why})
+            print(f"{c.item:>2}  {c.name:<50} {verdict:<12} {secs:6.1f} s  {why}", flush=True)
+    counts = {v: sum(r["verdict"] == v for r in rows) for v in ("clear error", "correct", "misbehaved", "not run")}
+    print(f"\ntried {len(rows)}: {counts['clear error']} clear error, {counts['correct']} correct result, "
+          f"{counts['misbehaved']} misbehaved, {counts['not run']} not run")
+    if args.json:
+        args.json.write_text(json.dumps({"rows": rows, "counts": counts}, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
