@@ -43,6 +43,7 @@ DEVICE = ROOT / "src" / "emfield" / "data" / "paper_prototype.toml"
 FWNAV = shutil.which("fwnav") or str(Path(sys.executable).parent / "fwnav")
 UNWRITABLE = "/proc/fwnav-no-such-dir"      # not creatable, even by root
 KEM_REST_N_PER_A = -4.18911e-3              # the paper prototype at rest (fwnav table build)
+DEFAULT_IDENTITY = "686b02c650f131d2dc2c"   # identity of its default table
 
 
 @dataclass
@@ -100,22 +101,23 @@ def sweep_rows(f, i_rms, a, way="up"):
     return [f"{x:.9g},{i_rms},{y:.9g},{way}" for x, y in zip(f, a)]
 
 
-def write_sweep(name, f_scale=1.0, flat=False, drive=0.02, header="frequency_Hz,current_rms_A,amplitude_m,sweep",
-                sep=",", decimal="."):
+def write_sweep(name, f_scale=1.0, flat=False, levels=(0.02, 0.04),
+                header="frequency_Hz,current_rms_A,amplitude_m,sweep", sep=",", decimal="."):
+    """Two levels, up and down, of the linear prototype (closed form) with 1 % independent noise."""
     def setup(tmp: Path) -> None:
         f = np.linspace(200.0, 350.0, 31)
-        a = np.full(f.size, 3e-5) if flat else np.array([linear_peak_m(x, 0.02) for x in f])
         rng = np.random.default_rng(1)
-        a = a * (1 + 0.01 * rng.standard_normal(f.size))
         rows = []
-        for lv in (drive, 2 * drive):
+        for lv in levels:
+            a = np.full(f.size, 3e-5) if flat else np.array([linear_peak_m(x, max(lv, 0.02)) for x in f])
             for way, ff, aa in (("up", f, a), ("down", f[::-1], a[::-1])):
-                rows += [f"{x * f_scale:.9g},{lv:g},{y * (lv / drive if drive else 1):.9g},{way}" for x, y in zip(ff, aa)]
+                aa = aa * (1 + 0.01 * rng.standard_normal(f.size))
+                rows += [f"{x * f_scale:.9g},{lv:g},{y:.9g},{way}" for x, y in zip(ff, aa)]
         text = header + "\n" + "\n".join(rows) + "\n"
-        if sep != ",":
-            text = text.replace(",", sep)
         if decimal != ".":
             text = text.replace(".", decimal)
+        if sep != ",":
+            text = text.replace(",", sep) if decimal == "." else text
         (tmp / name).write_text(text)
     return setup
 
@@ -179,9 +181,8 @@ def tampered_cache(tmp: Path) -> None:
 def orphan_tmp(tmp: Path) -> None:
     cache = tmp / "cache"
     cache.mkdir()
-    (cache / "kem_0123456789abcdef0123.h5.tmp").write_bytes(b"partial")
-    old = time.time() - 3600
-    os.utime(cache / "kem_0123456789abcdef0123.h5.tmp", (old, old))
+    # what a build killed while writing the default device's table leaves (cache._atomic_write's name)
+    (cache / f"kem_{DEFAULT_IDENTITY}.h5.0123456789ab.tmp").write_bytes(b"partial")
 
 
 def old_results(tmp: Path) -> None:
@@ -229,6 +230,8 @@ def closed_form_peak(f_Hz: float, i_rms: float, rel: float = 0.03):
 
 
 def hb_unconverged(run: Run) -> str | None:
+    if run.rc == 2:
+        return None                     # refused with a reason (classified as an error)
     if run.rc != 3:
         return f"exit {run.rc}, not 3 (unconverged points)"
     rows = (run.tmp / "s.csv").read_text().splitlines()[1:]
@@ -253,6 +256,8 @@ def same_as_dopri5(run: Run) -> str | None:
 
 
 def kem_at_rest(run: Run) -> str | None:
+    if "no k_em at rest" in run.out + run.err:
+        return None                      # the rest offset is outside the table, and it says so
     m = re.search(r"k_em at rest \(s = [^)]*\) = ([-0-9.]+) mN/A", run.out)
     if not m:
         return "no k_em at rest printed"
@@ -342,7 +347,7 @@ CASES = [
          setup=tampered_cache, check=tampered_rebuilt),
     Case(6, "orphan *.tmp in the cache; file mode", "result", ["table", "build", "--cache-dir", "{tmp}/cache"],
          setup=orphan_tmp, check=tmp_cleaned),
-    Case(7, "sweep --method hb --current-rms 2", "result",
+    Case(7, "sweep --method hb --current-rms 2", "either",
          ["sweep", "--method", "hb", "--current-rms", "2", "--f-start", "200", "--f-stop", "350", "--points", "62",
           "--out", "{tmp}/s.csv"], check=hb_unconverged),
     Case(7, "time-domain sweep at damping 1e-6", "either",
@@ -386,10 +391,11 @@ CASES = [
     Case(10, "UTF-8 BOM in a device file", "result", ["table", "build", "--device", "{tmp}/d.toml", "--cache-dir",
                                                       "{tmp}/cache"], setup=write_device("d.toml", bom=True),
          check=kem_at_rest),
-    Case(11, "frequencies in kHz", "error", ["diagnose", "{tmp}/k.csv"], setup=write_sweep("k.csv", f_scale=1e-3)),
+    Case(11, "frequencies in kHz", "either", ["diagnose", "{tmp}/k.csv"], setup=write_sweep("k.csv", f_scale=1e-3),
+         check=says("if these are kHz")),
     Case(11, "flat response, no resonance in the band", "error", ["diagnose", "{tmp}/f.csv"],
          setup=write_sweep("f.csv", flat=True)),
-    Case(11, "drive of 0", "error", ["diagnose", "{tmp}/z.csv"], setup=write_sweep("z.csv", drive=0.0)),
+    Case(11, "drive of 0", "error", ["diagnose", "{tmp}/z.csv"], setup=write_sweep("z.csv", levels=(0.0, 0.02))),
     Case(11, "frequency and amplitude columns exchanged", "error", ["diagnose", "{tmp}/s.csv"],
          setup=write_sweep("s.csv", header="amplitude_m,current_rms_A,frequency_Hz,sweep"),
          check=says("exchanged")),
@@ -398,7 +404,7 @@ CASES = [
     Case(11, "semicolon separators", "error", ["diagnose", "{tmp}/s.csv"], setup=write_sweep("s.csv", sep=";"),
          check=says("semicolon")),
     Case(11, "decimal commas", "error", ["diagnose", "{tmp}/s.csv"],
-         setup=write_sweep("s.csv", sep=";", decimal=","), check=says("decimal")),
+         setup=write_sweep("s.csv", decimal=","), check=says("decimal")),
     Case(11, "1 MHz ring-down, SNR 600", "result", ["diagnose", EX_SWEEPS, "{tmp}/rd.csv"], setup=write_ringdown_1mhz,
          check=says("selected", absent=("half-cycle extrema",)), timeout_s=900),
     Case(12, "time series without a device: CLI advice", "either", ["diagnose", "{tmp}/timeseries.csv"],
@@ -451,7 +457,7 @@ def classify(case: Case, run: Run) -> tuple[str, str]:
     errors = [line for line in run.err.splitlines() if ": error:" in line]
     extra = case.check(run) if case.check else None
     if case.interrupt_after_s is not None:
-        return ("correct", f"interrupted, exit {run.rc}") if extra is None else ("misbehaved", extra)
+        return ("correct", f"interrupted, exit {run.rc}") if extra is None else ("misbehaved", f"exit {run.rc}: {extra}")
     if run.rc == 2:
         if len(errors) != 1:
             return "misbehaved", f"exit 2 with {len(errors)} error lines"

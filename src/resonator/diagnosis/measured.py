@@ -453,11 +453,12 @@ def _check_swapped_sweep(path, values, lines, drive_col, header_line):
                     f"of a displacement in m) and amplitude_m holds {np.min(a):g} .. {np.max(a):g} (a band in Hz): "
                     f"the two columns look exchanged; swap their names in the header")
     if n >= 2 * MIN_SWEEP_POINTS:
-        n_drive, n_amp = np.unique(u).size, np.unique(a).size
-        if n_drive > n // 2 and n_amp <= n // MIN_SWEEP_POINTS:
-            raise _fail(path, header_line, None, f"the drive column {drive_col} takes {n_drive} different values in "
-                        f"{n} rows while amplitude_m takes only {n_amp}: a drive is constant over a sweep and the "
-                        f"response is not, so {drive_col} and amplitude_m look exchanged; swap their names in "
+        # a drive changes between sweeps only, a response from row to row
+        drive_changes, amp_changes = np.mean(np.diff(u) != 0), np.mean(np.diff(a) != 0)
+        if drive_changes > 0.5 and amp_changes < 1.0 / MIN_SWEEP_POINTS:
+            raise _fail(path, header_line, None, f"the drive column {drive_col} changes on {drive_changes:.0%} of the "
+                        f"rows while amplitude_m changes on {amp_changes:.0%}: a drive is constant over a sweep and "
+                        f"the response is not, so {drive_col} and amplitude_m look exchanged; swap their names in "
                         f"the header")
 
 
