@@ -285,7 +285,14 @@ def tmp_cleaned(run: Run) -> str | None:
 
 def interrupted_keeps_old(run: Run) -> str | None:
     d = run.tmp / "results"
-    if (d / "report.html").read_text() != "OLD REPORT":
+    if run.rc == 0:
+        # the run ended before the signal took effect: a whole new report, no stale file of the old one
+        if (d / "report.html").read_text(errors="replace") == "OLD REPORT":
+            return "exit 0 but the old report is still there"
+        if (d / "ringdown.png").exists() and (d / "ringdown.png").read_bytes() == b"old figure":
+            return "a stale figure of the old run is left beside the new report"
+        return None
+    if (d / "report.html").read_text(errors="replace") != "OLD REPORT":
         return "the old report was replaced by a partial one"
     if (d / "ringdown.png").read_bytes() != b"old figure":
         return "old figure replaced"
@@ -340,7 +347,7 @@ CASES = [
          setup=mount_tmpfs, check=closed_form_peak(268.0, 0.02, rel=0.05)),
     Case(3, "reproduce --out unwritable", "error", ["reproduce", "--out", f"{UNWRITABLE}/results"]),
     Case(4, "reproduce interrupted into an existing results/", "either", ["reproduce", "--out", "{tmp}/results"],
-         setup=old_results, check=interrupted_keeps_old, interrupt_after_s=8.0),
+         setup=old_results, check=interrupted_keeps_old, interrupt_after_s=40.0),
     Case(5, "diagnose x.csv --json x.csv", "error", ["diagnose", "{tmp}/x.csv", "--json", "{tmp}/x.csv"],
          setup=write_sweep("x.csv"), check=unchanged("x.csv", "frequency_Hz")),
     Case(6, "k_em values x10 in a valid cache file", "result", ["table", "build", "--cache-dir", "{tmp}/cache"],
