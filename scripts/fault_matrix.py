@@ -44,6 +44,7 @@ FWNAV = shutil.which("fwnav") or str(Path(sys.executable).parent / "fwnav")
 UNWRITABLE = "/proc/fwnav-no-such-dir"      # not creatable, even by root
 KEM_REST_N_PER_A = -4.18911e-3              # the paper prototype at rest (fwnav table build)
 DEFAULT_IDENTITY = "686b02c650f131d2dc2c"   # identity of its default table
+MOUNTS: list[Path] = []                     # mounts made by the current case's setup
 
 
 @dataclass
@@ -162,7 +163,22 @@ def mount_tmpfs(tmp: Path) -> str | None:
     r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(d)], capture_output=True, text=True)
     if r.returncode != 0:
         return f"cannot mount a 1 MiB tmpfs here ({r.stderr.strip() or r.returncode})"
+    MOUNTS.append(d)
     subprocess.run(["dd", "if=/dev/zero", f"of={d}/fill", "bs=4k"], capture_output=True)
+    return None
+
+
+def read_only_cache(tmp: Path) -> str | None:
+    d = tmp / "ro"
+    d.mkdir()
+    (d / f"kem_{DEFAULT_IDENTITY}.h5").write_bytes(b"not a table")
+    r = subprocess.run(["mount", "--bind", "-o", "ro", str(d), str(d)], capture_output=True, text=True)
+    if r.returncode == 0:
+        MOUNTS.append(d)
+    else:
+        if os.geteuid() == 0:
+            return f"root writes into read-only folders and a read-only bind mount failed ({r.stderr.strip()})"
+        d.chmod(0o555)
     return None
 
 
@@ -230,14 +246,21 @@ def closed_form_peak(f_Hz: float, i_rms: float, rel: float = 0.03):
 
 
 def hb_unconverged(run: Run) -> str | None:
+    """Unconverged points are NaN with converged = 0 and exit 3; none is written as 0 or jumps to 0."""
     if run.rc == 2:
         return None                     # refused with a reason (classified as an error)
-    if run.rc != 3:
-        return f"exit {run.rc}, not 3 (unconverged points)"
-    rows = (run.tmp / "s.csv").read_text().splitlines()[1:]
-    zero = [r for r in rows if r.split(",")[2] in ("0", "0.0")]
+    lines = (run.tmp / "s.csv").read_text().splitlines()
+    rows = [r.split(",") for r in lines[1:] if r and not r.startswith("#")]
+    col = lines[0].split(",") if not lines[0].startswith("#") else next(r for r in lines if not r.startswith("#")).split(",")
+    amp, conv = col.index("amplitude_m"), col.index("converged")
+    zero = [r for r in rows if r[amp] in ("0", "0.0")]
+    bad = [r for r in rows if r[conv] not in ("1", "1.0", "True")]
     if zero:
         return f"{len(zero)} rows written as amplitude 0"
+    if bad and run.rc != 3:
+        return f"{len(bad)} unconverged rows but exit {run.rc}"
+    if any(r[amp].lower() != "nan" for r in bad):
+        return "an unconverged row carries a number"
     if re.search(r"-> \S+ Hz, \S+ -> 0\.0+e\+00 m", run.out):
         return "a jump to 0 is printed"
     return None
@@ -354,8 +377,13 @@ CASES = [
          setup=tampered_cache, check=tampered_rebuilt),
     Case(6, "orphan *.tmp in the cache; file mode", "result", ["table", "build", "--cache-dir", "{tmp}/cache"],
          setup=orphan_tmp, check=tmp_cleaned),
+    Case(6, "table clear on a read-only cache", "either", ["table", "clear", "--cache-dir", "{tmp}/ro"],
+         setup=read_only_cache),
     Case(7, "sweep --method hb --current-rms 2", "either",
          ["sweep", "--method", "hb", "--current-rms", "2", "--f-start", "200", "--f-stop", "350", "--points", "62",
+          "--out", "{tmp}/s.csv"], check=hb_unconverged),
+    Case(7, "sweep --method hb --current-rms 0.5 (past the folds)", "either",
+         ["sweep", "--method", "hb", "--current-rms", "0.5", "--f-start", "200", "--f-stop", "350", "--points", "62",
           "--out", "{tmp}/s.csv"], check=hb_unconverged),
     Case(7, "time-domain sweep at damping 1e-6", "either",
          ["sweep", "--device", "{tmp}/d.toml", "--current-rms", "0.001", "--f-start", "200", "--f-stop", "350",
@@ -426,6 +454,14 @@ BIG = [Case(13, "1.2M-row sweep", "result", ["diagnose", "{tmp}/sweeps.csv"], se
 
 
 def run_case(case: Case, root: Path) -> tuple[str, str, float]:
+    try:
+        return _run_case(case, root)
+    finally:
+        while MOUNTS:                    # the mounts a setup made end with its case
+            subprocess.run(["umount", str(MOUNTS.pop())], capture_output=True)
+
+
+def _run_case(case: Case, root: Path) -> tuple[str, str, float]:
     tmp = Path(tempfile.mkdtemp(prefix="case-", dir=root))
     why = case.setup(tmp) if case.setup else None
     if why:
@@ -453,8 +489,6 @@ def run_case(case: Case, root: Path) -> tuple[str, str, float]:
         return "misbehaved", f"no end within {case.timeout_s:g} s", time.perf_counter() - t0
     run = Run(rc, out, err, time.perf_counter() - t0, tmp)
     verdict, why = classify(case, run)
-    if (tmp / "full").is_mount():
-        subprocess.run(["umount", str(tmp / "full")], capture_output=True)
     return verdict, why, run.seconds
 
 
