@@ -64,6 +64,18 @@ BENCHMARKS = {
          ("residual_over_noise", "held-out residual / data noise", "", 1.0),
          ("load_average_1min", "machine load average at start (2 cpus)", "", 1.0)],
     ),
+    "bench_big_sweeps": (
+        "a 1.2M-row sweep file (synthetic, 3 levels × up/down × 200 000 frequencies, hidden hardening cubic "
+        "spring): the vectorised reader against the exact cell-by-cell path (baseline), and `fwnav diagnose` "
+        "under /usr/bin/time -v; identified ratios against the truth",
+        "< 60 s and < 1 GiB for the whole diagnosis",
+        [("read_fast_s", "read, vectorised", "s", 1.0), ("read_exact_s", "read, exact path (baseline)", "s", 1.0),
+         ("read_speedup", "reader speed-up", "×", 1.0), ("diagnose_wall_s", "fwnav diagnose, wall", "s", 1.0),
+         ("diagnose_user_s", "fwnav diagnose, CPU user", "s", 1.0),
+         ("diagnose_max_rss_bytes", "fwnav diagnose, peak memory", "GiB", 2.0 ** -30),
+         ("identified.k_nl/k.sigmas", "k_nl/k − truth", "σ", 1.0), ("identified.R/m.sigmas", "R/m − truth", "σ", 1.0),
+         ("load_average_before.0", "machine load average at start (2 cpus)", "", 1.0)],
+    ),
     "bench_silverbox": (
         "time-series diagnosis of the Silverbox record (real data)",
         "< 60 s",
