@@ -1,9 +1,13 @@
 """Layer 1 (kernels): the resonator driven by a *sampled* input, for output-error identification.
 
-Pure ``@njit(cache=True)`` functions over float64 arrays; the physics is the shared
-:func:`resonator._kernels.internal_force` / :func:`resonator._kernels.gain`::
+Pure ``@njit(cache=True)`` functions over float64 arrays; the physics and the RK4 step are the
+shared :func:`resonator._kernels.rk4_step` (its acceleration from ``internal_force`` and ``gain``)::
 
-    m z'' = g(z)·u(t) + F0 − internal_force(z, z', p)          (F0: time-series extension)
+    m z'' = g(z)·(u(t) + F0/g(0)) − internal_force(z, z', p)   (F0: time-series extension)
+
+The force offset rides on the drive samples as a bias F0/g(0), so the one shared step serves: with
+constant coupling (force, base-acceleration and most current records) that is exactly a constant
+force F0; with the k_em table it is a bias of the drive chain whose force at rest is F0.
 
 Parameter vector ``q`` = ``p`` (the packed array of docs/architecture.md, length ``n_p``) followed by
 the time-series extension block (indices relative to ``n_p``):
@@ -29,9 +33,10 @@ set to ``z_limit`` so that a least-squares step into an unstable region is rejec
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import literally, njit
 
-from resonator._kernels import gain, internal_force
+from resonator._kernels import (ACCEL_CONST, ACCEL_CONST_FC, ACCEL_TABLE, ACCEL_TABLE_FC, accel_kind_of,
+                                gain, rk4_step)
 
 __all__ = [
     "X_F0", "X_Z0", "X_V0", "X_SIZE",
@@ -107,45 +112,45 @@ def input_on_substeps(u, n_sub, mode, delay_samples):
 
 
 @njit(cache=True)
-def _accel(z, v, u, p, f0, inv_m):
-    return (gain(z, p) * u + f0 - internal_force(z, v, p)) * inv_m
-
-
-@njit(cache=True)
-def simulate_sampled(u3, q, n_p, n_sub, dt, z_limit, out):
-    """Fixed-step RK4 over all sub-steps; writes z at the n sample times into out; returns status."""
+def _simulate_kind(u3, q, n_p, n_sub, dt, z_limit, out, kind):
+    """:func:`simulate_sampled` for the literal acceleration ``kind`` of the shared RK4 step."""
+    literally(kind)
     p = q[:n_p]
-    f0 = q[n_p + X_F0]
+    # F0 enters as a drive bias F0/g(0): exact for constant coupling (g(z) = P_KEM0); for the k_em
+    # table the offset is a bias of the drive chain, force g(z)·F0/g(0) (F0 is the force at rest)
+    bias = q[n_p + X_F0] / gain(0.0, p)
     z = q[n_p + X_Z0]
     v = q[n_p + X_V0]
-    inv_m = 1.0 / p[0]
     hs = dt / n_sub
     n = out.shape[0]
     out[0] = z
     for k in range(n - 1):
         for i in range(n_sub):
             j = k * n_sub + i
-            ua = u3[j, 0]
-            ub = u3[j, 1]
-            uc = u3[j, 2]
-            a1 = _accel(z, v, ua, p, f0, inv_m)
-            z2 = z + 0.5 * hs * v
-            v2 = v + 0.5 * hs * a1
-            a2 = _accel(z2, v2, ub, p, f0, inv_m)
-            z3 = z + 0.5 * hs * v2
-            v3 = v + 0.5 * hs * a2
-            a3 = _accel(z3, v3, ub, p, f0, inv_m)
-            z4 = z + hs * v3
-            v4 = v + hs * a3
-            a4 = _accel(z4, v4, uc, p, f0, inv_m)
-            z = z + hs * (v + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
-            v = v + hs * (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0
+            z, v = rk4_step(z, v, hs, u3[j, 0] + bias, u3[j, 1] + bias, u3[j, 2] + bias, p, kind)
         if not (abs(z) <= z_limit and abs(v) < np.inf):
             for r in range(k + 1, n):
                 out[r] = z_limit
             return STATUS_DIVERGED
         out[k + 1] = z
     return STATUS_OK
+
+
+@njit(cache=True)
+def simulate_sampled(u3, q, n_p, n_sub, dt, z_limit, out):
+    """Fixed-step RK4 (the shared :func:`resonator._kernels.rk4_step`) over all sub-steps; writes z
+    at the n sample times into out; returns status.
+
+    Not itself literal: the kind is chosen here, inside compiled code, so a call from Python (the
+    least squares calls it thousands of times) costs no re-dispatch."""
+    kind = accel_kind_of(q[:n_p])
+    if kind == ACCEL_CONST:
+        return _simulate_kind(u3, q, n_p, n_sub, dt, z_limit, out, ACCEL_CONST)
+    if kind == ACCEL_CONST_FC:
+        return _simulate_kind(u3, q, n_p, n_sub, dt, z_limit, out, ACCEL_CONST_FC)
+    if kind == ACCEL_TABLE:
+        return _simulate_kind(u3, q, n_p, n_sub, dt, z_limit, out, ACCEL_TABLE)
+    return _simulate_kind(u3, q, n_p, n_sub, dt, z_limit, out, ACCEL_TABLE_FC)
 
 
 @njit(cache=True)
