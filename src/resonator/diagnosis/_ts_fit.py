@@ -13,6 +13,7 @@ from scipy.optimize import least_squares
 from emfield.errors import InputError
 from resonator._checks import json_text, plain
 from resonator import _kernels as K
+from resonator.diagnosis import _ts_inverse as INV
 from resonator.diagnosis import _ts_kernels as TK
 from resonator.diagnosis.vocabulary import EFFECTS
 
@@ -38,7 +39,21 @@ BAND_LIMITED_PAD = 512
 Z_LIMIT_FACTOR = 1e3
 # Coulomb friction smoothing speed as a fraction of the rms velocity: sharp enough to act as
 # sign(v) for 97 % of the motion, smooth enough for the fixed-step RK4 (no stiffness blow-up).
+# Used where the record cannot be differentiated; otherwise see _friction_problem.
 FRICTION_SMOOTHING_FRACTION = 0.03
+# Where it can: v_ε as small as the RK4 sub-step allows. Below v_ε the friction is a damper
+# Fc/v_ε, a rate λ = Fc/(m·v_ε); the sub-step keeps h·λ <= FRICTION_STEP_RATE for a friction up to
+# FRICTION_MARGIN times the equation-error estimate, with at most MAX_FRICTION_SUBSTEPS sub-steps.
+FRICTION_STEP_RATE = 0.5
+FRICTION_MARGIN = 2.0
+MAX_FRICTION_SUBSTEPS = 16
+# No spring: a closed-form stiffness below this share of m·ω² at the lowest excited frequency (or
+# negative by no more than this share at the highest) is a free mass, started at k = 0; the fit
+# keeps k >= 0.
+FREE_MASS_TOLERANCE = 0.05
+# Scale of the stiffness in the fit: never below this share of m·ω² at the top of the drive band,
+# so that k -> 0 keeps a well-conditioned step (it is far below any real spring's k).
+STIFFNESS_SCALE_FLOOR = 0.01
 # Excited FFT bins for the closed-form linear start: drive power above this fraction of the peak.
 EXCITED_BIN_FRACTION = 1e-4
 LEAKAGE_BINS = 3
@@ -402,6 +417,8 @@ class _Problem:
     delay_s: float
     f_drive_max_Hz: float = 0.0
     noise_floor_m: float | None = None
+    friction_smoothing_m_per_s: float = 1.0
+    cache: dict = field(default_factory=dict, repr=False)
 
 
 def _amplitude(y: np.ndarray) -> float:
@@ -420,8 +437,64 @@ def _make_problem(dt, u, y, drive_kind, interpolation, f0_Hz, substeps, table, f
     excited = np.flatnonzero(U > EXCITED_BIN_FRACTION * np.max(U))
     f_drive_max = float(f[excited[-1]]) if excited.size else 0.0
     floor = _noise_floor(y, dt, max(f0_Hz, f_drive_max))
+    v_rms = float(np.std(np.diff(y))) / dt
     return _Problem(dt, u, y, drive_kind, interpolation, n_sub, u3, z_limit, amp, f0_Hz, table,
-                    fixed_mass_kg, delay_s, f_drive_max, floor)
+                    fixed_mass_kg, delay_s, f_drive_max, floor,
+                    max(FRICTION_SMOOTHING_FRACTION * v_rms, 1e-30))
+
+
+def _ee_cut_Hz(prob: _Problem) -> float:
+    # just above the band of the motion: the noise in ÿ grows with f_cut², biasing the mass
+    return min(0.45 / prob.dt, EE_BAND_FACTOR * max(prob.f0_Hz, prob.f_drive_max_Hz))
+
+
+def _derivatives(prob: _Problem, n_fit: int) -> INV.Derivatives | None:
+    """Savitzky–Golay derivatives of the fitted part (None: it cannot be differentiated)."""
+    key = ("derivatives", n_fit)
+    if key not in prob.cache:
+        prob.cache[key] = INV.derivatives(prob.y[:n_fit], prob.dt, _ee_cut_Hz(prob), prob.noise_floor_m)
+    return prob.cache[key]
+
+
+def _friction_problem(prob: _Problem, n_fit: int) -> _Problem:
+    """The problem for candidates with Coulomb friction: v_ε and the RK4 sub-step sized together.
+
+    A record that cannot be differentiated keeps the problem as it is (v_ε a share of the rms
+    velocity). Otherwise v_ε is the smallest the sub-steps allow for FRICTION_MARGIN times the
+    equation-error friction, never below the velocity noise: the smaller v_ε, the less a body that
+    sticks in the data creeps in the simulation (without a spring such creep never comes back).
+    """
+    key = ("friction", n_fit)
+    if key in prob.cache:
+        return prob.cache[key]
+    out = prob
+    d = _derivatives(prob, n_fit)
+    if d is not None:
+        p = np.zeros(K.P_FIXED_SIZE)
+        p[K.P_MASS] = 1.0  # only Fc/m is used, and it does not depend on a held mass
+        p[K.P_KEM0] = 1.0
+        p[K.P_VSMOOTH] = INV.regressor_smoothing(d)
+        q = _equation_error_q(prob, np.concatenate([p, np.zeros(TK.X_SIZE)]), K.P_FIXED_SIZE,
+                              ("coulomb_friction",), n_fit)
+        v_noise = INV.regressor_smoothing(d)
+        a_fc = FRICTION_MARGIN * q[K.P_FC] / q[K.P_MASS] if q is not None else 0.0
+        n_sub = prob.n_sub
+        if a_fc > 0.0:
+            need = int(math.ceil(prob.dt * a_fc / (FRICTION_STEP_RATE * v_noise)))
+            n_sub = int(min(max(n_sub, need), max(MAX_FRICTION_SUBSTEPS, n_sub)))
+        v_eps = max(v_noise, prob.dt / n_sub * a_fc / FRICTION_STEP_RATE)
+        u3 = prob.u3 if n_sub == prob.n_sub else _input_points(prob.u, n_sub, prob.interpolation,
+                                                                  prob.delay_s / prob.dt)
+        out = replace(prob, n_sub=n_sub, u3=u3, friction_smoothing_m_per_s=v_eps, cache={})
+        out.cache[("derivatives", n_fit)] = d
+        out.cache[key] = out
+    prob.cache[key] = out
+    return out
+
+
+def problem_for(prob: _Problem, effects, n_fit: int) -> _Problem:
+    """The problem a candidate is fitted on (its own sub-steps with Coulomb friction)."""
+    return _friction_problem(prob, n_fit) if "coulomb_friction" in effects else prob
 
 
 # ------------------------------------------------------------------------------------------------
@@ -452,6 +525,15 @@ def _linear_closed_form(dt: float, u: np.ndarray, y: np.ndarray) -> tuple[float,
     col[col == 0.0] = 1.0
     sol, *_ = np.linalg.lstsq(Ar / col, br, rcond=None)
     k_g, m_g, r_g = sol / col
+    if m_g > 0.0 and k_g <= FREE_MASS_TOLERANCE * m_g * float(ws.min()) ** 2:
+        # friction and feedback bend a stage's response; only a negative k that matters even at the
+        # top of the excited band is not a free mass
+        if k_g < -FREE_MASS_TOLERANCE * m_g * float(ws.max()) ** 2:
+            raise InputError("time series: the drive-to-displacement response does not look like a "
+                             "resonator or a free mass (the linear fit gives a negative stiffness); "
+                             "check the drive and displacement columns")
+        # no spring: a free mass (a stage), its damping from the same fit
+        return 0.0, float(m_g), float(max(r_g, 1e-3 * m_g * float(ws.min())))
     if not (k_g > 0.0 and m_g > 0.0):
         raise InputError("time series: the drive-to-displacement response does not look like a "
                          "resonator (the linear fit gives a negative stiffness or mass); check the "
@@ -529,8 +611,10 @@ def _free_parameters(prob: _Problem, q: np.ndarray, n_p: int, effects: tuple[str
     p = q[:n_p]
     m, k, r = p[K.P_MASS], p[K.P_K], p[K.P_DAMP]
     amp = prob.amp_m
-    w0 = math.sqrt(abs(k) / m) if m > 0 else 2.0 * math.pi * max(prob.f0_Hz, 1.0)
-    r_scale = max(abs(r), 1e-3 * math.sqrt(abs(k) * m))
+    w_band = 2.0 * math.pi * max(prob.f0_Hz, prob.f_drive_max_Hz)
+    k_scale = max(abs(k), STIFFNESS_SCALE_FLOOR * m * w_band ** 2)
+    w0 = math.sqrt(k_scale / m) if m > 0 else 2.0 * math.pi * max(prob.f0_Hz, 1.0)
+    r_scale = max(abs(r), 1e-3 * math.sqrt(k_scale * m))
     v_amp = w0 * amp
     free: list[_Free] = []
 
@@ -545,9 +629,9 @@ def _free_parameters(prob: _Problem, q: np.ndarray, n_p: int, effects: tuple[str
     elif prob.drive_kind == "current" and "coupling_variation" not in effects:
         g = p[K.P_KEM0]
         add(_GAIN_NAMES["current"], K.P_KEM0, abs(g) if g != 0 else 1.0)
-    add("stiffness_N_per_m", K.P_K, abs(k))
+    add("stiffness_N_per_m", K.P_K, k_scale, 0.0)
     add("damping_N_s_per_m", K.P_DAMP, r_scale, 0.0)
-    add("force_offset_N", n_p + TK.X_F0, abs(k) * amp)
+    add("force_offset_N", n_p + TK.X_F0, k_scale * amp)
     add("initial_displacement_m", n_p + TK.X_Z0, amp)
     add("initial_velocity_m_per_s", n_p + TK.X_V0, v_amp)
     for e in effects:
@@ -721,8 +805,7 @@ def _start_q(prob: _Problem, base_fit: TimeSeriesFit | None, effects, p_lin,
         x = np.array([p[K.P_K] * float(np.mean(prob.y)) - p[K.P_KEM0] * float(np.mean(prob.u)),
                       y0, (prob.y[1] - prob.y[0]) / prob.dt])
     if "coulomb_friction" in effects:
-        v_rms = float(np.std(np.diff(prob.y))) / prob.dt
-        p[K.P_VSMOOTH] = max(FRICTION_SMOOTHING_FRACTION * v_rms, 1e-30)
+        p[K.P_VSMOOTH] = prob.friction_smoothing_m_per_s
     if "coupling_variation" in effects:
         rest = float(initial.rest_offset_m) if initial is not None else 0.0
         p = _table_p(p, prob.table, rest)
@@ -750,25 +833,27 @@ def _smooth_derivatives(y: np.ndarray, dt: float, f_cut_Hz: float):
     return ys, yd, ydd
 
 
-def _equation_error_q(prob: _Problem, q_template: np.ndarray, n_p: int, effects: tuple[str, ...],
-                      n_fit: int) -> np.ndarray | None:
-    """Start values by equation error: g·u + F0 − m·ÿ = internal_force(y, ẏ), linear least squares.
+_EE_NAMES = {K.P_MASS: "mass_kg", K.P_KEM0: "gain", K.P_DAMP: "damping_N_s_per_m",
+             K.P_K: "stiffness_N_per_m", K.P_KNL: "cubic_stiffness", K.P_K2: "quadratic_stiffness",
+             K.P_C2: "quadratic_damping", K.P_FC: "coulomb_friction"}
 
-    Every coefficient (k, R, k_nl, k2, c2, Fc, F0 and m or the gain) enters linearly, so one
-    lstsq on band-limited derivatives of the measured displacement gives a start near the
-    output-error optimum even where the linear model's start sits in another valley (output-error
-    costs of lightly damped resonances have several). None when it does not apply (table coupling)
-    or gives a non-physical mass.
-    """
-    if "coupling_variation" in effects:
-        return None
+
+def _inverse_fit(prob: _Problem, q_template: np.ndarray, n_p: int, effects: tuple[str, ...], n_fit: int):
+    """Equation error g·u + F0 − m·ÿ = internal_force(y, ẏ) on the fitted part: (InverseFit with
+    columns named by _EE_NAMES and 'force_offset_N', the parameter indices, ys, yd) or None.
+
+    Savitzky–Golay derivatives where the record can be differentiated (the Coulomb regressor then
+    smoothed at a few velocity-noise deviations), else Fourier band-limited ones."""
     y = prob.y[:n_fit]
     u = prob.u[:n_fit]
-    # just above the band of the motion: the noise in ÿ grows with f_cut², biasing the mass
-    f_cut = min(0.45 / prob.dt, EE_BAND_FACTOR * max(prob.f0_Hz, prob.f_drive_max_Hz))
-    ys, yd, ydd = _smooth_derivatives(y, prob.dt, f_cut)
+    d = _derivatives(prob, n_fit)
     p = q_template[:n_p].copy()
-    vs = p[K.P_VSMOOTH]
+    if d is not None:
+        ys, yd, ydd = d.displacement_m, d.velocity_m_per_s, d.acceleration_m_per_s2
+        vs = INV.regressor_smoothing(d)
+    else:
+        ys, yd, ydd = _smooth_derivatives(y, prob.dt, _ee_cut_Hz(prob))
+        vs = p[K.P_VSMOOTH]
     phis = {"cubic_stiffness": (K.P_KNL, ys ** 3), "quadratic_stiffness": (K.P_K2, ys ** 2),
             "quadratic_damping": (K.P_C2, yd * np.abs(yd)),
             "coulomb_friction": (K.P_FC, np.tanh(yd / vs) if vs > 0 else np.sign(yd))}
@@ -787,12 +872,27 @@ def _equation_error_q(prob: _Problem, q_template: np.ndarray, n_p: int, effects:
     else:
         rhs = m * (u - ydd)
     trim = slice(n_fit // 20, n_fit - n_fit // 20)  # the FFT derivative is worst at the ends
-    A = np.column_stack(cols)[trim]
-    b = rhs[trim]
-    norm = np.linalg.norm(A, axis=0)
-    norm[norm == 0.0] = 1.0
-    sol, *_ = np.linalg.lstsq(A / norm, b, rcond=None)
-    sol = sol / norm
+    res = INV.solve([_EE_NAMES[i] for i in idx] + ["force_offset_N"], [c[trim] for c in cols], rhs[trim])
+    return None if res is None else (res, idx, ys, yd)
+
+
+def _equation_error_q(prob: _Problem, q_template: np.ndarray, n_p: int, effects: tuple[str, ...],
+                      n_fit: int) -> np.ndarray | None:
+    """Start values by equation error (:func:`_inverse_fit`), linear least squares.
+
+    Every coefficient (k, R, k_nl, k2, c2, Fc, F0 and m or the gain) enters linearly, so one
+    lstsq on band-limited derivatives of the measured displacement gives a start near the
+    output-error optimum even where the linear model's start sits in another valley (output-error
+    costs of lightly damped resonances have several). None when it does not apply (table coupling)
+    or gives a non-physical mass.
+    """
+    if "coupling_variation" in effects:
+        return None
+    fitted = _inverse_fit(prob, q_template, n_p, effects, n_fit)
+    if fitted is None:
+        return None
+    res, idx, ys, yd = fitted
+    sol = res.coef
     q = q_template.copy()
     for i, v in zip(idx, sol[:-1]):
         q[i] = v
@@ -801,7 +901,7 @@ def _equation_error_q(prob: _Problem, q_template: np.ndarray, n_p: int, effects:
         q[K.P_KEM0] = q[K.P_MASS]
     if not (q[K.P_MASS] > 0.0 and np.all(np.isfinite(q))):
         return None
-    for i in (K.P_DAMP, K.P_C2, K.P_FC):
+    for i in (K.P_K, K.P_DAMP, K.P_C2, K.P_FC):
         q[i] = max(q[i], 0.0)
     q[n_p + TK.X_Z0] = ys[0]
     q[n_p + TK.X_V0] = yd[0]
@@ -810,8 +910,11 @@ def _equation_error_q(prob: _Problem, q_template: np.ndarray, n_p: int, effects:
 
 def _with_equation_error(prob: _Problem, q: np.ndarray, n_p: int, effects, n_fit: int,
                          starts: list[np.ndarray] | None = None) -> list[np.ndarray]:
-    """The starts (default [q]) plus the equation-error start when it applies."""
+    """The starts (default [q]) plus the equation-error start when it applies (for the linear
+    baseline only where the record can be differentiated: a free mass has no closed-form start)."""
     out = list(starts) if starts is not None else [q]
+    if not effects and _derivatives(prob, n_fit) is None:
+        return out
     q_ee = _equation_error_q(prob, q, n_p, effects, n_fit)
     if q_ee is not None:
         out.append(q_ee)
@@ -985,10 +1088,11 @@ def fit_timeseries(time_s, drive, displacement_m, effects: Sequence[str] = (), i
                          float(input_delay_s))
     p_lin = _start_p(prob, initial)
     q0, n_p = _start_q(prob, None, (), p_lin, initial)
-    base = _fit_staged(prob, [q0], n_p, (), n_fit, max_nfev)
+    base = _fit_staged(prob, _with_equation_error(prob, q0, n_p, (), n_fit), n_p, (), n_fit, max_nfev)
     if effects:
-        q1, n_p1 = _start_q(prob, base, effects, p_lin, initial)
-        base = _fit_staged(prob, _with_equation_error(prob, q1, n_p1, effects, n_fit), n_p1,
+        pe = problem_for(prob, effects, n_fit)
+        q1, n_p1 = _start_q(pe, base, effects, p_lin, initial)
+        base = _fit_staged(pe, _with_equation_error(pe, q1, n_p1, effects, n_fit), n_p1,
                            effects, n_fit, max_nfev)
     return replace(base, message=base.message + _filled_note(n_filled)) if n_filled else base
 

@@ -36,6 +36,7 @@ from resonator.diagnosis._ts_fit import (
     _start_p,
     _start_q,
     _with_equation_error,
+    problem_for,
 )
 from resonator.diagnosis.vocabulary import (
     EFFECT_NAMES,
@@ -198,11 +199,15 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         scores[first] = (ref.heldout_rms_error_m, None)
         noise2_ref = min([base_split.heldout_rms_error_m]
                          + [f.heldout_rms_error_m for f in fits.values()]) ** 2
+        if prob.noise_floor_m is not None:
+            # the model-free floor where it can be measured, as in the selection below
+            noise2_ref = min(noise2_ref, prob.noise_floor_m ** 2)
         winner, winner_fit = first, ref
         for other in INTERPOLATIONS[1:]:
             pr = problem(other)
             q_r, n_pr = _q_from_fit(ref)
-            f_o = _fit_staged(pr, [q_r], n_pr, best_eff, n_fit, MAX_NFEV_CANDIDATE)
+            f_o = _fit_staged(problem_for(pr, best_eff, n_fit), [q_r], n_pr, best_eff, n_fit,
+                              MAX_NFEV_CANDIDATE)
             scores[other] = (f_o.heldout_rms_error_m, pr)
             if (f_o.heldout_rms_error_m < winner_fit.heldout_rms_error_m
                     and _beats(ref, f_o, n_fit, noise2_ref)):
@@ -264,7 +269,8 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     selected_fit = None
     if chosen is not None:
         q_s, n_ps = _q_from_fit(chosen.fit)
-        selected_fit = _with_heldout(_run_fit(prob, q_s, n_ps, chosen.effects, n),
+        selected_fit = _with_heldout(_run_fit(problem_for(prob, chosen.effects, n_fit), q_s, n_ps,
+                                              chosen.effects, n),
                                      chosen.fit.heldout_rms_error_m)
         gain = chosen.gain
         seg_gain = tuple(
@@ -304,18 +310,19 @@ def _fit_all(prob: _Problem, cand_sets, n_fit: int, initial):
     """Linear baseline and every candidate fitted on the first n_fit samples of one problem."""
     p_lin = _start_p(prob, initial)
     q0, n_p = _start_q(prob, None, (), p_lin, initial)
-    base_split = _fit_staged(prob, [q0], n_p, (), n_fit)
+    base_split = _fit_staged(prob, _with_equation_error(prob, q0, n_p, (), n_fit), n_p, (), n_fit)
     fits: dict[tuple[str, ...], TimeSeriesFit] = {}
     for eff in sorted(cand_sets, key=len):
-        q, n_p = _start_q(prob, base_split, eff, p_lin, initial)
+        pe = problem_for(prob, eff, n_fit)
+        q, n_p = _start_q(pe, base_split, eff, p_lin, initial)
         starts = [q]
         if len(eff) > 1:
             # a pair also starts from its better single (same optimum when the pair is real)
             singles = [fits[(e,)] for e in eff if (e,) in fits]
             if singles:
                 starts.append(_merge_start(q, n_p, min(singles, key=lambda f: f.rms_error_m)))
-        starts = _with_equation_error(prob, q, n_p, eff, n_fit, starts)
-        fits[eff] = _fit_staged(prob, starts, n_p, eff, n_fit, MAX_NFEV_CANDIDATE)
+        starts = _with_equation_error(pe, q, n_p, eff, n_fit, starts)
+        fits[eff] = _fit_staged(pe, starts, n_p, eff, n_fit, MAX_NFEV_CANDIDATE)
     return prob, p_lin, base_split, fits
 
 

@@ -376,3 +376,120 @@ def make_strong_case(seed: int, label: str, outdir: Path | str = ".", *, quality
     path = _write_csv(Path(outdir) / "sweeps.csv", ["frequency_Hz", "base_acceleration_peak_m_s2", "amplitude_m", "sweep"],
                       rows, f"strong-regime test case seed {seed}: {label}, Q {q:.0f}, backbone shift {s:.0%}")
     return StrongCase(seed, label, path, q, f0, s, top_ratio, npts, model)
+
+
+# ---------------------------------------------------------------------------------------------
+# a positioning stage under closed-loop control: motor force in, position out
+
+
+@dataclass
+class StageRecord:
+    """One closed-loop stage record (see :func:`make_stage_record`); SI units."""
+
+    seed: int
+    time_s: np.ndarray = field(repr=False)
+    force_N: np.ndarray = field(repr=False)
+    displacement_m: np.ndarray = field(repr=False)
+    truth: dict = field(default_factory=dict)
+    path: Path | None = None
+
+
+def _free_mass_step(x, v, force, h, m, c, fc):
+    """Exact motion of m x'' + c x' + fc·sign(x') = force over h (constant force, c > 0), with
+    sticking: at v = 0 the body stays when |force| <= fc (Coulomb's static law)."""
+    tau = m / c
+    rem = h
+    while rem > 0.0:
+        if v == 0.0:
+            if abs(force) <= fc:
+                return x, 0.0
+            s = math.copysign(1.0, force)
+        else:
+            s = math.copysign(1.0, v)
+        v_inf = (force - fc * s) / c
+        # time to reach v = 0 when decelerating towards it
+        t_zero = tau * math.log((v - v_inf) / (-v_inf)) if v != 0.0 and v_inf * s < 0.0 else math.inf
+        tt = min(t_zero, rem)
+        e = math.exp(-tt / tau)
+        x = x + v_inf * tt + (v - v_inf) * tau * (1.0 - e)
+        v = 0.0 if t_zero <= rem else v_inf + (v - v_inf) * e
+        rem -= tt
+    return x, v
+
+
+def make_stage_record(seed: int, *, n_samples: int = 20000, sample_rate_Hz: float = 1000.0,
+                      mass_kg: float = 0.5, viscous_N_s_per_m: float = 2.0, coulomb_N: float = 1.5,
+                      stiffness_N_per_m: float = 0.0, noise_m: float = 0.5e-6, bandwidth_Hz: float = 20.0,
+                      stroke_m: float = 5e-3, outdir: Path | str | None = None) -> StageRecord:
+    """A positioning stage tracking a multi-tone reference under digital PD control.
+
+    The motor force is computed from the *measured* (noisy) position at each sample and held
+    until the next (zero-order hold); the carriage obeys m x'' + c x' + k x + Fc·sign(x') = F,
+    solved exactly over each hold interval: piecewise exponentials with Coulomb sticking (k = 0),
+    or the exact discretisation of the linear oscillator (Fc = 0). No RK4, no smoothed sign: the
+    diagnosis is not handed its own model.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the reference tones and of the sensor noise.
+    n_samples, sample_rate_Hz : int, float
+        Record length and the controller's sample rate, Hz.
+    mass_kg, viscous_N_s_per_m, coulomb_N, stiffness_N_per_m : float
+        The carriage (Coulomb friction needs stiffness 0; a spring needs no friction).
+    noise_m : float
+        RMS white position-sensor noise, m (it also enters the force through the loop).
+    bandwidth_Hz : float
+        Closed-loop bandwidth of the PD controller (damping ratio 0.7), Hz.
+    stroke_m : float
+        Amplitude of the largest reference tone, m.
+    outdir : path or None
+        Write ``stage.csv`` (time_s, force_N, displacement_m) there when given.
+    """
+    if coulomb_N > 0.0 and stiffness_N_per_m != 0.0:
+        raise ValueError("make_stage_record: Coulomb friction is solved exactly only without a spring")
+    rng = np.random.default_rng(seed)
+    dt = 1.0 / sample_rate_Hz
+    t = np.arange(n_samples) * dt
+    f_ref = np.array([0.37, 0.81, 1.53, 2.9]) * rng.uniform(0.9, 1.1, 4)
+    a_ref = stroke_m * np.array([1.0, 0.6, 0.35, 0.2])
+    ph = rng.uniform(0.0, 2.0 * math.pi, 4)
+    w_ref = 2.0 * math.pi * f_ref
+    r = (a_ref[:, None] * np.sin(w_ref[:, None] * t + ph[:, None])).sum(0)
+    rd = (a_ref[:, None] * w_ref[:, None] * np.cos(w_ref[:, None] * t + ph[:, None])).sum(0)
+    m, c, k, fc = mass_kg, viscous_N_s_per_m, stiffness_N_per_m, coulomb_N
+    wc = 2.0 * math.pi * bandwidth_Hz
+    kp = m * wc * wc
+    kd = 2.0 * 0.7 * m * wc
+    a_f = math.exp(-dt * 2.0 * math.pi * 10.0 * bandwidth_Hz)  # first-order filter of the D term
+    if fc == 0.0:
+        from scipy.linalg import expm
+
+        big = np.zeros((3, 3))
+        big[0, 1] = 1.0
+        big[1, 0], big[1, 1], big[1, 2] = -k / m, -c / m, 1.0 / m
+        phi = expm(big * dt)  # exact zero-order-hold discretisation of the linear carriage
+    x, v = float(r[0]), float(rd[0])
+    force = np.empty(n_samples)
+    y = np.empty(n_samples)
+    noise = noise_m * rng.standard_normal(n_samples)
+    v_f = v
+    for i in range(n_samples):
+        y[i] = x + noise[i]
+        if i:
+            v_f = a_f * v_f + (1.0 - a_f) * (y[i] - y[i - 1]) / dt
+        force[i] = kp * (r[i] - y[i]) + kd * (rd[i] - v_f)
+        if fc == 0.0:
+            x, v = (phi[0, 0] * x + phi[0, 1] * v + phi[0, 2] * force[i],
+                    phi[1, 0] * x + phi[1, 1] * v + phi[1, 2] * force[i])
+        else:
+            x, v = _free_mass_step(x, v, float(force[i]), dt, m, c, fc)
+    truth = {"mass_kg": m, "damping_N_s_per_m": c, "stiffness_N_per_m": k, "coulomb_force_N": fc,
+             "noise_m": noise_m}
+    path = None
+    if outdir is not None:
+        Path(outdir).mkdir(parents=True, exist_ok=True)
+        path = _write_csv(Path(outdir) / "stage.csv", ["time_s", "force_N", "displacement_m"],
+                          [(t[i], force[i], y[i]) for i in range(n_samples)],
+                          f"closed-loop stage seed {seed}: m {m} kg, c {c} N·s/m, k {k} N/m, Fc {fc} N")
+    return StageRecord(seed, t, force, y, truth, path)
