@@ -41,7 +41,11 @@ from resonator.diagnosis._ts_fit import (
 from resonator.diagnosis.vocabulary import (
     EFFECT_NAMES,
     EFFECTS,
+    FREE_MASS_DRIFT_WORDS,
+    INADEQUATE_WORDS,
+    NO_SPRING_WORDS,
     SEPARATE_DEFAULT,
+    VISCOUS,
     separating_measurement,
 )
 
@@ -55,6 +59,11 @@ MIN_GAIN = 1.2
 MIN_MSE_SHARE = 0.1            # without a measurable noise floor: the least share of the MSE an effect removes
 MAX_CORRELATION_LAGS = 2000
 N_GAIN_SEGMENTS = 4
+# Cause sentence: a selected model whose held-out error is above this multiple of the model-free
+# noise floor is called inadequate; a spring force k·A below this share of the rms drive force is
+# "no restoring spring".
+ADEQUACY_RATIO = 3.0
+NO_SPRING_SHARE = 0.01
 
 
 # ------------------------------------------------------------------------------------------------
@@ -284,6 +293,8 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     timings["final_s"] = time.perf_counter() - t2
     timings["total_s"] = time.perf_counter() - t0
     cause = _cause_sentence(base_split, chosen, selected_fit, gain, noise)
+    if selected_fit is not None:
+        cause += _fit_notes(selected_fit, chosen.heldout_rms_error_m, prob)
     # candidates that do not fit the data often wander to the iteration limit: only the fits the
     # answer rests on decide the status
     key_fits = [baseline, base_split] + ([selected_fit, chosen.fit] if chosen is not None else [])
@@ -357,6 +368,24 @@ _EFFECT_PARAM = {"cubic_stiffness": ("k_nl", "cubic_stiffness_N_per_m3", "N/m³"
                  "quadratic_damping": ("c2", "quadratic_damping_N_s2_per_m2", "N·s²/m²"),
                  "coulomb_friction": ("Fc", "coulomb_force_N", "N"),
                  "coupling_variation": ("s_rest", "rest_offset_m", "m")}
+
+
+def _fit_notes(fit: TimeSeriesFit, heldout_m: float, prob: _Problem) -> str:
+    """What the cause must add about the selected fit: no spring, its adequacy, the look-alike."""
+    notes = []
+    g = abs(float(K.gain(0.0, fit.p)))
+    f_rms = g * float(np.std(prob.u))
+    k = fit.params["stiffness_N_per_m"]
+    free = f_rms > 0.0 and abs(k) * prob.amp_m < NO_SPRING_SHARE * f_rms
+    if free:
+        notes.append(NO_SPRING_WORDS.format(k=_fmt_param(fit, "stiffness_N_per_m"),
+                                            share=100.0 * abs(k) * prob.amp_m / f_rms))
+    if prob.noise_floor_m is not None and heldout_m > ADEQUACY_RATIO * prob.noise_floor_m:
+        notes.append(INADEQUATE_WORDS.format(ratio=heldout_m / prob.noise_floor_m, noise=prob.noise_floor_m)
+                     + (f"; {FREE_MASS_DRIFT_WORDS}" if free and "coulomb_friction" in fit.effects else ""))
+    if "coulomb_friction" in fit.effects:
+        notes.append(f"told apart from viscous damping by {separating_measurement(VISCOUS, 'coulomb_friction')}")
+    return "".join(f"; {n}" for n in notes)
 
 
 def _cause_sentence(base: TimeSeriesFit, chosen, final, gain: float, noise: float) -> str:

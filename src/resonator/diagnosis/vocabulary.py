@@ -3,7 +3,8 @@ two look-alikes apart (one table for the sweep and the time-series diagnoses).""
 
 from __future__ import annotations
 
-__all__ = ["EFFECTS", "LABELS", "EFFECT_WORDS", "EFFECT_NAMES", "separating_measurement", "SEPARATE_DEFAULT"]
+__all__ = ["EFFECTS", "LABELS", "EFFECT_WORDS", "EFFECT_NAMES", "separating_measurement", "SEPARATE_DEFAULT",
+           "VISCOUS", "NO_SPRING_WORDS", "INADEQUATE_WORDS", "FREE_MASS_DRIFT_WORDS"]
 
 EFFECTS = ("cubic_stiffness", "quadratic_stiffness", "quadratic_damping", "coulomb_friction",
            "coupling_variation")
@@ -28,14 +29,28 @@ EFFECT_NAMES = {
     "coulomb_friction": "Coulomb friction",
     "coupling_variation": "position-dependent coupling k_em(z)",
 }
+# the linear model's own dissipation, the look-alike of every other damping effect
+VISCOUS = "viscous_damping"
+# time-series cause sentence: a fit without a restoring spring (k·A negligible against the drive)
+NO_SPRING_WORDS = ("no restoring spring: k = {k} N/m, its force k·A is {share:.2g} % of the rms drive "
+                   "force (a free mass, such as a stage)")
+# ... a selected model far above the record's model-free noise
+INADEQUATE_WORDS = ("the selected model is inadequate: its held-out error is {ratio:.3g} times the record's "
+                    "model-free noise ({noise:.3g} m)")
+FREE_MASS_DRIFT_WORDS = ("without a spring the simulated position keeps every force error as a drift (a body "
+                         "that sticks in the data creeps in the smoothed friction model)")
 # measurement (a noun phrase) that separates two effects
 _SEPARATE = {
+    frozenset({VISCOUS, "coulomb_friction"}):
+        "a ring-down (viscous damping decays exponentially, Coulomb friction linearly and to a stop) or the "
+        "motion at velocity reversals (Coulomb friction holds the body still for a dead-band until the drive "
+        "exceeds Fc; viscous damping does not)",
     frozenset({"cubic_stiffness", "quadratic_stiffness"}):
         "a static force–displacement curve (k2 makes it asymmetric, k_nl curves it symmetrically) or the "
         "DC offset of the sweeps (offset_m)",
     frozenset({"quadratic_damping", "coulomb_friction"}):
         "a ring-down (quadratic damping decays fastest at large amplitude, Coulomb friction decays linearly "
-        "and stops) or sweeps at lower drive",
+        "and stops), sweeps at lower drive or the motion at velocity reversals (a friction dead-band)",
     frozenset({"quadratic_damping", "coupling_variation"}):
         "a ring-down (the coupling does not act in a free decay; quadratic damping does) or the phase of the "
         "sweeps (phase_rad)",
@@ -60,5 +75,5 @@ SEPARATE_DEFAULT = "a frequency sweep at several drive levels together with a ri
 
 
 def separating_measurement(a: str, b: str) -> str | None:
-    """The measurement that separates effects ``a`` and ``b`` (names or labels), or None."""
+    """The measurement that separates effects ``a`` and ``b`` (names, labels or :data:`VISCOUS`), or None."""
     return _SEPARATE.get(frozenset({a.split(":")[0], b.split(":")[0]}))
