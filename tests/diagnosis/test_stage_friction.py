@@ -102,6 +102,7 @@ def test_savitzky_golay_derivatives_and_their_noise():
 
 
 def test_stage_with_coulomb_friction_is_named_with_no_spring():
+    """PD-controlled rigid carriage, viscous + Coulomb friction, 0.5 µm sensor noise."""
     r = make_stage_record(0, n_samples=3000)
     d = diagnose_timeseries(r.time_s, r.force_N, r.displacement_m, drive_kind="force",
                             candidates=[("coulomb_friction",)], input_interpolation="zoh")
@@ -113,15 +114,21 @@ def test_stage_with_coulomb_friction_is_named_with_no_spring():
     assert "no restoring spring" in d.cause and V.separating_measurement(V.VISCOUS, "coulomb_friction") in d.cause
     # honest about the drift: far above the 0.5 µm sensor noise, and it says so
     assert f.heldout_rms_error_m > 10 * r.truth["noise_m"] and "inadequate" in d.cause
+    dwell = {x["feature"]: x for x in d.discrepancies}["timeseries_reversal_dwell"]
+    assert dwell["significant"] and "dead-band" in dwell["text"]
 
 
 def test_spring_mass_without_friction_is_not_coulomb():
+    """The same loop around a spring-mass (f0 = 4.5 Hz) without friction: nothing is named, and
+    the velocity reversals show no dead-band."""
     r = make_stage_record(1, n_samples=3000, coulomb_N=0.0, stiffness_N_per_m=400.0)
     d = diagnose_timeseries(r.time_s, r.force_N, r.displacement_m, drive_kind="force",
                             candidates=[("coulomb_friction",)])
     assert d.selected == ()
     assert d.baseline.params["stiffness_N_per_m"] == pytest.approx(400.0, rel=1e-3)
     assert "no restoring spring" not in d.cause
+    dwell = {x["feature"]: x for x in d.discrepancies}["timeseries_reversal_dwell"]
+    assert not dwell["significant"]
 
 
 @pytest.mark.slow

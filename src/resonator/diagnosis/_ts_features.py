@@ -9,12 +9,20 @@ import numpy as np
 from emfield.errors import InputError
 
 from resonator import _kernels as K
+from resonator.diagnosis import _ts_inverse as INV
 from resonator.diagnosis._ts_fit import TimeSeriesFit, _as_series, _sample_interval
 
 # Discrepancy features: windows of at least this many resonance periods ...
 FEATURE_WINDOW_PERIODS = 3.0
 FEATURE_WINDOW_DECAYS = 4.0    # ... and at least this many amplitude decay times
 FEATURE_T = 4.0                # |t| for a feature to be called significant
+# Reversal dead-band: |ẏ| below this many velocity-noise deviations (and this share of the rms
+# velocity) counts as standing still; fewer reversals than MIN_REVERSALS say nothing.
+STILL_NOISE_FACTOR = 3.0
+STILL_VELOCITY_SHARE = 0.02
+MIN_REVERSALS = 6
+DWELL_RATIO = 2.0              # measured dwell over the model's for a dead-band to be significant
+REVERSAL_BAND_FACTOR = 2.0     # filter band of the dwell, over the motion's (falls back to 1)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -87,8 +95,50 @@ def _backbone_features(fit: TimeSeriesFit, dt: float, u: np.ndarray, y: np.ndarr
     return out
 
 
+def _dwells(v: np.ndarray, still: float) -> np.ndarray:
+    """Samples spent with |v| <= still around each reversal (a sign change between two runs of
+    |v| > still), one entry per reversal."""
+    moving = np.flatnonzero(np.abs(v) > still)
+    if moving.size < 2:
+        return np.zeros(0)
+    gaps = np.diff(moving)
+    flips = np.sign(v[moving[1:]]) != np.sign(v[moving[:-1]])
+    return (gaps[flips] - 1).astype(float)
+
+
+def _reversal_feature(fit: TimeSeriesFit, dt: float, y: np.ndarray, band_Hz: float,
+                      noise_floor_m: float) -> list[dict]:
+    """Dead-band at velocity reversals: how long the measured body stands still where its velocity
+    changes sign, against the same measure of the fit's simulation (same filter, no noise)."""
+    # a short stick needs a short filter: the widest band the record can still be differentiated in
+    band = REVERSAL_BAND_FACTOR * band_Hz
+    d = INV.derivatives(y, dt, band, noise_floor_m)
+    if d is None:
+        band = band_Hz
+        d = INV.derivatives(y, dt, band, noise_floor_m)
+    if d is None:
+        return []
+    still = max(STILL_NOISE_FACTOR * d.velocity_noise_m_per_s,
+                STILL_VELOCITY_SHARE * float(np.std(d.velocity_m_per_s)))
+    meas = _dwells(d.velocity_m_per_s, still)
+    sim_v = INV.derivatives(fit.simulated_m, dt, band, noise_floor_m)
+    if meas.size < MIN_REVERSALS or sim_v is None:
+        return []
+    model = _dwells(sim_v.velocity_m_per_s, still)
+    dm = float(np.mean(meas)) * dt
+    dsim = float(np.mean(model)) * dt if model.size else 0.0
+    se = float(np.std(meas)) * dt / math.sqrt(meas.size)
+    sig = bool(dm > DWELL_RATIO * dsim and dm - dsim > FEATURE_T * se)
+    return [_feature(
+        "timeseries_reversal_dwell", dm, "s", sig,
+        f"at its {meas.size} velocity reversals the measured body stands still (|v| <= {still:.2g} m/s) for "
+        f"{dm:.3g} s on average, the {'linear ' if not fit.effects else ''}model for {dsim:.3g} s"
+        + (": a friction dead-band (the drive must exceed Fc before the body moves back)" if sig else ""))]
+
+
 def timeseries_discrepancies(fit: TimeSeriesFit, time_s, drive, displacement_m,
-                             noise_rms_m: float | None = None) -> list[dict]:
+                             noise_rms_m: float | None = None, *, noise_floor_m: float | None = None,
+                             band_Hz: float | None = None) -> list[dict]:
     """What a (linear) fit gets wrong in a time series, as plain feature dicts.
 
     Parameters
@@ -99,13 +149,17 @@ def timeseries_discrepancies(fit: TimeSeriesFit, time_s, drive, displacement_m,
         The record the fit was made on (s, drive unit, m).
     noise_rms_m : float or None
         Noise level, m (None: the fit's own rms error, i.e. nothing counts as beyond it).
+    noise_floor_m, band_Hz : float or None
+        Model-free white-noise level of the displacement (m) and the motion's band (Hz): with both,
+        and a record that can be differentiated, the dead-band at velocity reversals is measured.
 
     Returns
     -------
     list of dict
         ``{feature, value, unit, significant, text}`` for: the amplitude exponent of the error,
-        the amplitude-dependent DC offset of the residual, the error against the noise, and the
-        2nd/3rd harmonics of the residual when the drive is a single tone.
+        the amplitude-dependent DC offset of the residual, the error against the noise, the
+        dwell at velocity reversals (friction dead-band), and the 2nd/3rd harmonics of the residual
+        when the drive is a single tone.
     """
     t = _as_series("time_s", time_s)
     dt = _sample_interval(t)
@@ -154,6 +208,8 @@ def timeseries_discrepancies(fit: TimeSeriesFit, time_s, drive, displacement_m,
             f"the residual's mean shifts by {shift:.3g} m (±{se_shift:.1g}) between zero and the "
             f"largest amplitude {a_max:.3g} m, growing with amplitude squared"))
     out.extend(_backbone_features(fit, dt, u, y, win))
+    if noise_floor_m is not None and band_Hz is not None:
+        out.extend(_reversal_feature(fit, dt, y, band_Hz, noise_floor_m))
     # harmonics of the residual for a single-tone drive
     uc = u - np.mean(u)
     U = np.abs(np.fft.rfft(uc * np.hanning(uc.shape[0])))

@@ -24,6 +24,7 @@ from resonator.diagnosis._ts_fit import (
     TimeSeriesDiagnosis,
     TimeSeriesFit,
     _check_effects,
+    _ee_cut_Hz,
     _filled_note,
     _fit_staged,
     _linear_f0,
@@ -289,7 +290,8 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         selected = selected_fit.labels
     else:
         gain, seg_gain, selected = 1.0, tuple(1.0 for _ in range(N_GAIN_SEGMENTS)), ()
-    features = timeseries_discrepancies(baseline, t, u, y, noise_rms_m=noise)
+    features = timeseries_discrepancies(baseline, t, u, y, noise_rms_m=noise, noise_floor_m=prob.noise_floor_m,
+                                        band_Hz=_ee_cut_Hz(prob))
     timings["final_s"] = time.perf_counter() - t2
     timings["total_s"] = time.perf_counter() - t0
     cause = _cause_sentence(base_split, chosen, selected_fit, gain, noise)
