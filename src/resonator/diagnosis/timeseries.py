@@ -21,6 +21,12 @@ Start values, because output-error costs of lightly damped resonances have sever
 * a second, growing-horizon attempt (first 20 % of the record, then all of it) when the first
   result stays above the record's measured noise floor.
 
+Where the displacement can be differentiated (:mod:`~resonator.diagnosis._ts_inverse`:
+Savitzky–Golay derivatives, a measurable noise floor), the equation error also starts the linear
+baseline, and a free mass (k → 0, a stage) is allowed: k ≥ 0 with a scale that stays well
+conditioned. Coulomb friction candidates get their own RK4 sub-steps, so that the friction
+smoothing speed v_ε can be small (docs/diagnosis.md, section 6).
+
 Time-series extensions beyond the contract's parameter array ``p`` (kept in this module and in
 ``_ts_kernels``, named so): a constant force offset ``force_offset_N`` (static bias of the drive or
 sensor chain; always fitted) and the initial state ``initial_displacement_m``,
