@@ -226,7 +226,8 @@ class TimeSeriesDiagnosis:
     discrepancies : tuple of dict
         Features of the baseline residual: {feature, value, unit, significant, text}.
     noise_rms_m : float
-        Noise level estimate (smallest in-sample rms error of all fits), m.
+        Noise level, m: the record's model-free noise floor (spectrum above the motion's band) where
+        it can be measured and is the smaller, else the smallest in-sample rms error of all fits.
     input_interpolation : str
         Input reconstruction used (chosen by held-out error when 'auto').
     interpolation_heldout_m : dict of str to float

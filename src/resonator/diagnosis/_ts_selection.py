@@ -237,6 +237,8 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     # the selection's noise: the model-free floor of the record (spectrum above the motion's band)
     # where it can be measured, else the best in-sample fit (an upper bound of the noise)
     noise2 = prob.noise_floor_m ** 2 if prob.noise_floor_m is not None and prob.noise_floor_m < noise else None
+    # the same noise in the features and the cause: the model-free floor where the selection uses it
+    noise = math.sqrt(noise2) if noise2 is not None else noise
     results = []
     for eff, f in fits.items():
         sig = _beats(base_split, f, n_fit, noise2)
