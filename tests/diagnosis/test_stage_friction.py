@@ -116,6 +116,8 @@ def test_stage_with_coulomb_friction_is_named_with_no_spring():
     assert f.heldout_rms_error_m > 10 * r.truth["noise_m"] and "inadequate" in d.cause
     dwell = {x["feature"]: x for x in d.discrepancies}["timeseries_reversal_dwell"]
     assert dwell["significant"] and "dead-band" in dwell["text"]
+    # the inverse dynamics alone already points at the friction
+    assert d.equation_error["coulomb_friction"]["named"] and "names Coulomb friction" in d.message
 
 
 def test_spring_mass_without_friction_is_not_coulomb():
@@ -129,6 +131,7 @@ def test_spring_mass_without_friction_is_not_coulomb():
     assert "no restoring spring" not in d.cause
     dwell = {x["feature"]: x for x in d.discrepancies}["timeseries_reversal_dwell"]
     assert not dwell["significant"]
+    assert not d.equation_error["coulomb_friction"]["named"]
 
 
 @pytest.mark.slow

@@ -234,6 +234,10 @@ class TimeSeriesDiagnosis:
         With 'auto': held-out rms error of the simplest candidate per input reconstruction, m.
     holdout_start_index : int
         First held-out sample.
+    equation_error : dict
+        Where the record can be differentiated: per single effect, the inverse-dynamics (equation
+        error) screen {coefficient, t_value, residual_drop} and whether it names the effect; empty
+        otherwise.
     cause : str
         One sentence naming the cause with numbers.
     timings_s : dict
@@ -260,6 +264,7 @@ class TimeSeriesDiagnosis:
     timings_s: dict
     status: str
     message: str
+    equation_error: dict = field(default_factory=dict)
 
     def to_json(self, indent: int | None = 2) -> str:
         """:meth:`to_dict` as JSON text."""
@@ -289,6 +294,7 @@ class TimeSeriesDiagnosis:
             "separating_measurement": self.separating_measurement,
             "cause": self.cause,
             "noise_rms_m": self.noise_rms_m,
+            "equation_error": {k: dict(v) for k, v in self.equation_error.items()},
             "input_interpolation": self.input_interpolation,
             "timings_s": dict(self.timings_s),
             "status": self.status,

@@ -24,7 +24,7 @@ from scipy.signal import savgol_coeffs, savgol_filter
 SG_ORDER = 4                 # polynomial order of the Savitzky–Golay filter (exact for quartics)
 # ÿ must beat its own noise by this factor (rms of the filtered ÿ over the noise the filter passes)
 MIN_ACCELERATION_SNR = 10.0
-MAX_WINDOW_FRACTION = 0.05   # a window longer than this share of the record smooths the motion away
+MAX_WINDOW_FRACTION = 0.2    # a window longer than this share of the record leaves too little to fit
 MIN_WINDOW = 2 * SG_ORDER + 1
 VELOCITY_NOISE_FACTOR = 3.0  # v_ε of the regressor, in velocity-noise standard deviations
 

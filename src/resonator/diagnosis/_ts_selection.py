@@ -24,7 +24,10 @@ from resonator.diagnosis._ts_fit import (
     TimeSeriesDiagnosis,
     TimeSeriesFit,
     _check_effects,
+    effect_label,
+    _derivatives,
     _ee_cut_Hz,
+    _inverse_fit,
     _filled_note,
     _fit_staged,
     _linear_f0,
@@ -65,6 +68,11 @@ N_GAIN_SEGMENTS = 4
 # "no restoring spring".
 ADEQUACY_RATIO = 3.0
 NO_SPRING_SHARE = 0.01
+# Inverse-dynamics screen: an effect whose force term removes this share of the equation error's
+# rms, at this |t| (white-residual t, so a high bar), is named by the screen (a hint in the message;
+# the selection stays out of sample).
+INVERSE_NAME_DROP = 0.05
+INVERSE_NAME_T = 20.0
 
 
 # ------------------------------------------------------------------------------------------------
@@ -228,6 +236,8 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
             prob, p_lin, base_split, fits = _fit_all(scores[winner][1], cand_sets, n_fit, initial)
     timings["per_candidate_s"] = timings["fits_s"] / max(len(fits) + 1, 1)
 
+    screen = _inverse_screen(prob, base_split, cand_sets, n_fit)
+
     # 3. selection
     t3 = time.perf_counter()
     # noise level: the smallest in-sample rms error of all fits (the held-out errors also contain
@@ -309,6 +319,7 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
                f"samples with {interp} input interpolation and {prob.n_sub} RK4 sub-steps per sample"
                + (f"; {unclean} candidate fit(s) ended with a warning status" if unclean else "")
                + ("; the baseline or the selected fit did not converge cleanly" if bad else "")
+               + _screen_note(screen)
                + _filled_note(n_filled))
     return TimeSeriesDiagnosis(
         baseline=baseline, baseline_split=base_split, candidates=tuple(results),
@@ -318,7 +329,42 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         input_interpolation=interp,
         interpolation_heldout_m={k: float(v[0]) for k, v in scores.items()},
         holdout_start_index=int(n_fit), cause=cause, timings_s=timings,
-        status=status, message=message)
+        status=status, message=message, equation_error=screen)
+
+
+def _inverse_screen(prob: _Problem, base: TimeSeriesFit, cand_sets, n_fit: int) -> dict:
+    """Equation error of the linear model and of each single candidate effect on the fitted part
+    (where it can be differentiated): the effect's coefficient, its t-value and the share of the
+    equation error's rms its force term removes."""
+    if _derivatives(prob, n_fit) is None:
+        return {}
+    q, n_p = _q_from_fit(base)
+    lin = _inverse_fit(prob, q, n_p, (), n_fit)
+    singles = sorted({e for c in cand_sets for e in c if e != "coupling_variation"}, key=EFFECTS.index)
+    out = {}
+    for e in singles:
+        fitted = _inverse_fit(prob, q, n_p, (e,), n_fit)
+        if lin is None or fitted is None:
+            continue
+        r = fitted[0]
+        t = r.t_value(e)
+        drop = 1.0 - r.rms_residual / max(lin[0].rms_residual, 1e-300)
+        coef = float(r.coef[r.names.index(e)])
+        # dissipation cannot be negative: such a coefficient fits something else (a filter's lag)
+        physical = e not in ("quadratic_damping", "coulomb_friction") or coef > 0.0
+        out[e] = {"coefficient": coef, "t_value": float(t), "residual_drop": float(drop),
+                  "named": bool(physical and drop > INVERSE_NAME_DROP and abs(t) > INVERSE_NAME_T)}
+    return out
+
+
+def _screen_note(screen: dict) -> str:
+    named = [(e, v) for e, v in screen.items() if v["named"]]
+    if not named:
+        return "; the inverse dynamics (equation error) names no effect" if screen else ""
+    return "; the inverse dynamics (equation error) names " + ", ".join(
+        f"{EFFECT_NAMES[effect_label(e, {'cubic_stiffness_N_per_m3': v['coefficient']})]}"
+        f" (its term removes {100.0 * v['residual_drop']:.3g} % of the equation error, t = {v['t_value']:.3g})"
+        for e, v in named)
 
 
 def _fit_all(prob: _Problem, cand_sets, n_fit: int, initial):
