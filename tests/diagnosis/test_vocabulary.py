@@ -24,3 +24,11 @@ def test_both_engines_use_the_vocabulary():
     series = importlib.import_module("resonator.diagnosis.timeseries")
     assert sweeps.EFFECTS is V.EFFECTS is series.EFFECTS
     assert sweeps.LABELS is V.LABELS
+
+
+def test_viscous_and_coulomb_have_a_separator():
+    """The linear model's damping and Coulomb friction look alike in one record: the vocabulary
+    names the envelope shape and the dead-band at velocity reversals."""
+    text = V.separating_measurement(V.VISCOUS, "coulomb_friction")
+    assert text == V.separating_measurement("coulomb_friction", V.VISCOUS)
+    assert "linearly" in text and "exponentially" in text and "dead-band" in text
