@@ -1252,6 +1252,7 @@ def _timeseries(series, device, table) -> dict:
             "selected_heldout_rms_error_m": float((d.selected_fit.heldout_rms_error_m if d.selected_fit is not None
                                                    else d.baseline.heldout_rms_error_m) or 0.0),
             "discrepancies": [dict(x) for x in d.discrepancies], "cause": d.cause, "status": d.status,
+            "equation_error": {k: dict(v) for k, v in d.equation_error.items()}, "message": d.message,
             "diagnosis": d}
 
 
