@@ -315,8 +315,11 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     bad = [f for f in key_fits if f.status in ("diverged", "max_iterations")]
     unclean = sum(f.status != "ok" for f in fits.values())
     status = "degraded" if bad else "ok"
+    fc_prob = problem_for(prob, ("coulomb_friction",), n_fit)
+    n_sub_fc, v_eps_fc = fc_prob.n_sub, fc_prob.friction_smoothing_m_per_s
     message = (f"{len(fits)} candidates fitted on {n_fit} samples, scored on {n - n_fit} held-out "
                f"samples with {interp} input interpolation and {prob.n_sub} RK4 sub-steps per sample"
+               + (f" ({n_sub_fc} with Coulomb friction, v_ε = {v_eps_fc:.3g} m/s)" if n_sub_fc != prob.n_sub else "")
                + (f"; {unclean} candidate fit(s) ended with a warning status" if unclean else "")
                + ("; the baseline or the selected fit did not converge cleanly" if bad else "")
                + _screen_note(screen)
