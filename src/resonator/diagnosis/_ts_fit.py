@@ -44,9 +44,11 @@ FRICTION_SMOOTHING_FRACTION = 0.03
 # Where it can: v_ε as small as the RK4 sub-step allows. Below v_ε the friction is a damper
 # Fc/v_ε, a rate λ = Fc/(m·v_ε); the sub-step keeps h·λ <= FRICTION_STEP_RATE for a friction up to
 # FRICTION_MARGIN times the equation-error estimate, with at most MAX_FRICTION_SUBSTEPS sub-steps.
-FRICTION_STEP_RATE = 0.5
+# RK4 is stable on a damper up to h·λ ≈ 2.79; a fit step beyond it diverges and is rejected. (On the
+# stage of the tests 2.0 with 8 sub-steps halves the held-out error of 0.5 with 16, in half the time.)
+FRICTION_STEP_RATE = 2.0
 FRICTION_MARGIN = 2.0
-MAX_FRICTION_SUBSTEPS = 16
+MAX_FRICTION_SUBSTEPS = 8
 # No spring: a closed-form stiffness below this share of m·ω² at the lowest excited frequency (or
 # negative by no more than this share at the highest) is a free mass, started at k = 0; the fit
 # keeps k >= 0.
