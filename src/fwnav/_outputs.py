@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 from emfield.errors import InputError
+from resonator._csv import atomic_path, umask
 
 __all__ = ["FIGURE_SUFFIXES", "check_output", "check_output_folder", "write_text", "write_with", "write_figure",
            "output_folder", "writing"]
@@ -119,21 +120,8 @@ def _atomic(option: str, path: Path) -> Iterator[Path]:
     """A temporary file next to ``path``, renamed onto it when the block succeeds, removed otherwise."""
     with writing(option, path):
         path.parent.mkdir(exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        os.close(fd)
-        tmp = Path(tmp_name)
-        try:
+        with atomic_path(path) as tmp:
             yield tmp
-            os.chmod(tmp, 0o666 & ~_umask())
-            tmp.replace(path)
-        finally:
-            tmp.unlink(missing_ok=True)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def write_text(option: str, path: Path, text: str) -> Path:
@@ -177,7 +165,7 @@ def output_folder(option: str, target: Path) -> Iterator[Path]:
     try:
         yield tmp
         with writing(option, target):
-            os.chmod(tmp, 0o777 & ~_umask())
+            os.chmod(tmp, 0o777 & ~umask())
             old = None
             if target.exists():
                 old = target.absolute().parent / f".{target.name}.old-{os.getpid()}"

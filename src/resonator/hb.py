@@ -41,6 +41,7 @@ import numpy as np
 
 from emfield.errors import InputError
 from resonator._checks import finite_number
+from resonator._csv import SWEEP_COLUMNS, csv_text, write_text
 
 from . import _hb_kernels as HK
 from . import _kernels as K
@@ -209,19 +210,11 @@ def _measures(coeffs: np.ndarray, H: int, zmax: np.ndarray, zmin: np.ndarray):
     return amp, offset, hph[:, 0].copy(), hamp, hph
 
 
-def _write_csv(path, header, columns) -> str:
-    """CSV text of equal-length columns (floats as repr, like the csv module; other values as
-    str), one %-format over all rows (no per-row Python formatting); also written to ``path``."""
-    nrow = len(columns[0]) if columns else 0
-    table = np.empty((nrow, len(columns)), dtype=object)
-    fmt = []
-    for j, col in enumerate(columns):
-        col = np.asarray(col)
-        table[:, j] = col.tolist()
-        fmt.append("%r" if col.dtype.kind == "f" else "%s")
-    text = ",".join(header) + "\n" + ((",".join(fmt) + "\n") * nrow) % tuple(table.ravel().tolist())
+def _csv(path, header, columns) -> str:
+    """CSV text of equal-length columns (floats as repr, the shortest exact text); also written to ``path``."""
+    text = csv_text(dict(zip(header, columns)))
     if path is not None:
-        Path(path).write_text(text)
+        write_text(path, text)
     return text
 
 
@@ -276,7 +269,7 @@ class HBSweep:
         (not readable as measured data). Returns the text, also writes ``path`` if given.
         ``current_rms_A`` defaults to current_peak_A/√2 (current drive)."""
         irms = self.current_peak_A / math.sqrt(2.0) if current_rms_A is None else float(current_rms_A)
-        header = ["frequency_Hz", "current_rms_A", "amplitude_m", "sweep", "phase_rad", "offset_m"]
+        header = list(SWEEP_COLUMNS[:SWEEP_COLUMNS.index("converged")])
         if extended:
             header += [f"harmonic_{k}_m" for k in range(1, REPORTED_HARMONICS + 1)] + ["jumped"]
         cols = [self.frequency_Hz, np.full(self.frequency_Hz.shape, irms), self.amplitude_m, self.sweep,
@@ -284,7 +277,7 @@ class HBSweep:
         if extended:
             cols += [self.harmonic_amplitude_m[:, k] for k in range(REPORTED_HARMONICS)]
             cols += [self.jumped.astype(int)]
-        return _write_csv(path, header, cols)
+        return _csv(path, header, cols)
 
     def plot(self, ax=None):
         """Amplitude vs frequency (up and down marked); returns the matplotlib Axes."""
@@ -486,7 +479,7 @@ class HBResult:
         header += [f"harmonic_{k}_m" for k in range(1, REPORTED_HARMONICS + 1)]
         cols = [self.frequency_Hz, self.amplitude_m, self.offset_m, self.phase_rad, self.stable.astype(int)]
         cols += [self.harmonic_amplitude_m[:, k] for k in range(REPORTED_HARMONICS)]
-        return _write_csv(path, header, cols)
+        return _csv(path, header, cols)
 
     def plot(self, ax=None):
         """Amplitude vs frequency, stable solid, unstable dashed, folds marked; returns the Axes."""

@@ -24,6 +24,7 @@ import numpy as np
 
 from emfield.errors import InputError
 from resonator import _kernels as K
+from resonator._csv import TIME_SERIES_COLUMNS, write_csv
 from resonator.drive import Drive, highest_frequency_Hz
 from resonator.model import Model
 
@@ -91,13 +92,12 @@ class SimulationResult:
     model: Any = field(repr=False)
 
     def to_csv(self, path) -> Path:
-        """Write ``time_s,current_A,voltage_V,displacement_m`` (one row per sample); returns the path."""
+        """Write ``time_s,current_A,voltage_V,displacement_m`` (one row per sample, in one piece; the
+        parent folders are created); returns the path."""
         path = Path(path)
-        data = np.column_stack([self.time_s, self.current_A, self.voltage_V, self.displacement_m])
         path.parent.mkdir(parents=True, exist_ok=True)
-        np.savetxt(path, data, delimiter=",", header="time_s,current_A,voltage_V,displacement_m",
-                   comments="", fmt="%.10e")
-        return path
+        columns = dict(zip(TIME_SERIES_COLUMNS, (self.time_s, self.current_A, self.voltage_V, self.displacement_m)))
+        return write_csv(path, columns, "%.10e")
 
     def plot(self, path) -> Path:
         """Figure of displacement, current and voltage versus time (PNG); returns the path."""

@@ -39,6 +39,7 @@ import numpy as np
 from emfield.errors import InputError
 from resonator import _kernels as K
 from resonator._checks import finite_vector
+from resonator._csv import SWEEP_COLUMNS, write_csv
 from resonator.model import Model
 from resonator.simulate import divergence_message, motion_limits_m
 
@@ -46,13 +47,13 @@ __all__ = ["sweep", "SweepResult", "METHODS", "DIRECTIONS", "SWEEP_CSV_COLUMNS",
 
 METHODS = ("time", "hb")
 DIRECTIONS = ("up", "down", "both")
-SWEEP_CSV_COLUMNS = ("frequency_Hz", "current_rms_A", "amplitude_m", "sweep", "phase_rad", "offset_m", "converged")
+SWEEP_CSV_COLUMNS = SWEEP_COLUMNS
 DEFAULT_STEPS_PER_PERIOD = 64   # RK4 phase error per period ~5e-6 rad: amplitude error ~2e-5 at Q = 13
 DEFAULT_TOL = 1e-5              # estimated relative distance to the periodic orbit
 DEFAULT_MIN_CYCLES = 3
 DEFAULT_MAX_CYCLES = 5000
 DEFAULT_HARMONICS = 5
-_CSV_ROW = "%.10g,%.10g,%.10e,%s,%.10f,%.10e,%d\n"   # one row of SweepResult.to_csv
+_CSV_FORMATS = ("%.10g", "%.10g", "%.10e", "%s", "%.10f", "%.10e", "%d")   # the columns of SweepResult.to_csv
 JUMP_THRESHOLD = 0.25           # relative amplitude change between neighbours that counts as a jump
 SQRT2 = math.sqrt(2.0)
 
@@ -149,26 +150,17 @@ class SweepResult:
 
     def to_csv(self, path) -> Path:
         """Write the sweep schema ``frequency_Hz,current_rms_A,amplitude_m,sweep,phase_rad,offset_m,converged``
-        in sweep order (unconverged points: NaN values, converged = 0). The parent folder must exist."""
-        path = Path(path)
-        blocks = []
-        for a, level in enumerate(self.current_rms_A):
-            for d, name in enumerate(self.directions):
-                j = self._order(name)
-                block = np.empty((j.size, 7), dtype=object)
-                block[:, 0] = self.frequency_Hz[j].tolist()
-                block[:, 1] = float(level)
-                block[:, 2] = self.amplitude_m[a, d, j].tolist()
-                block[:, 3] = name
-                block[:, 4] = self.phase_rad[a, d, j].tolist()
-                block[:, 5] = self.offset_m[a, d, j].tolist()
-                block[:, 6] = self.converged[a, d, j].astype(int).tolist()
-                blocks.append(block)
-        values = np.concatenate(blocks) if blocks else np.empty((0, 7), dtype=object)
-        # one %-format over all rows: no per-row Python formatting
-        body = (_CSV_ROW * values.shape[0]) % tuple(values.ravel().tolist())
-        path.write_text(",".join(SWEEP_CSV_COLUMNS) + "\n" + body)
-        return path
+        in sweep order (unconverged points: NaN values, converged = 0), in one piece. The parent
+        folder must exist."""
+        na, nd, nf = len(self.current_rms_A), len(self.directions), len(self.frequency_Hz)
+        a = np.repeat(np.arange(na), nd * nf)           # row -> level, direction, frequency index
+        d = np.tile(np.repeat(np.arange(nd), nf), na)
+        j = np.tile(np.concatenate([self._order(name) for name in self.directions] or [np.empty(0, int)]), na)
+        columns = dict(zip(SWEEP_CSV_COLUMNS, (
+            self.frequency_Hz[j], np.asarray(self.current_rms_A, dtype=float)[a], self.amplitude_m[a, d, j],
+            np.array(self.directions, dtype=object)[d], self.phase_rad[a, d, j], self.offset_m[a, d, j],
+            self.converged[a, d, j].astype(int))))
+        return write_csv(path, columns, dict(zip(SWEEP_CSV_COLUMNS, _CSV_FORMATS)))
 
     def plot(self, path, title: str | None = None) -> Path:
         """Amplitude vs frequency, one colour per level, up solid / down dashed (PNG)."""

@@ -11,13 +11,13 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
 from fwnav.design.evaluate import COLUMNS, DesignTable
 from fwnav.design.space import SpaceError
+from resonator import _csv
 
 __all__ = ["CHUNK_SCHEMA_VERSION", "write_csv", "read_csv", "concat", "take"]
 
@@ -27,32 +27,18 @@ _STR = {"material", "reason"}
 _BOOL = {"feasible"}
 
 
-def _cell(name: str, v) -> str:
-    if name in _STR:
-        return str(v)
-    if name in _BOOL:
-        return "true" if v else "false"
-    if name in _INT:
-        return str(int(v))
-    x = float(v)
-    return "" if math.isnan(x) else repr(x)
-
-
 def write_csv(table: DesignTable, path: str | Path, header: str | None = None) -> Path:
     """Write all columns of :data:`COLUMNS`, atomically (temporary file, then rename)."""
-    path = Path(path)
-    buf = io.StringIO()
-    if header is not None:
-        buf.write(f"# {header}\n")
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(COLUMNS)
-    cols = [table.columns[c] for c in COLUMNS]
-    for k in range(len(table)):
-        w.writerow([_cell(name, col[k]) for name, col in zip(COLUMNS, cols)])
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(buf.getvalue(), encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    def column(name):
+        col = table.columns[name]
+        if name in _BOOL:
+            return np.where(np.asarray(col, dtype=bool), "true", "false")
+        if name in _STR or name in _INT:
+            return np.asarray(col, dtype=object)
+        return np.asarray(col, dtype=np.float64)
+
+    return _csv.write_csv(path, {name: column(name) for name in COLUMNS}, dict.fromkeys(_INT, "%d"),
+                          comments=() if header is None else (header,), nan="")
 
 
 def read_csv(path: str | Path) -> tuple[DesignTable, str | None]:

@@ -20,9 +20,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
+from numba import literally, njit
 
 from resonator import _kernels as K
+from resonator._kernels import ACCEL_CONST, ACCEL_CONST_FC  # globals: literal constants in numba
 from resonator.hb import sweep_hb
 
 __all__: list[str] = []
@@ -36,12 +37,9 @@ PENALTY = 50.0                    # normalized residual of a point the model can
 
 
 @njit(cache=True)
-def _free_decay_extrema(p, z0, t_end, dt, out_t, out_z):
-    """RK4 free decay from (z0, 0): times and values of the successive extrema (v = 0), returns count.
-
-    Its own RK4 step, not :func:`resonator._kernels.rk4_step`: that one takes the acceleration kind
-    as a literal, and a literal is re-dispatched on each of the thousands of calls a fit makes."""
-    m = p[K.P_MASS]
+def _free_decay_kind(p, z0, t_end, dt, out_t, out_z, kind):
+    """:func:`_free_decay_extrema` for the literal acceleration ``kind`` of the shared RK4 step."""
+    literally(kind)
     z = z0
     v = 0.0
     t = 0.0
@@ -50,18 +48,7 @@ def _free_decay_extrema(p, z0, t_end, dt, out_t, out_z):
     out_z[0] = z0
     count = 1
     while t < t_end and count < nmax:
-        a1 = -K.internal_force(z, v, p) / m
-        z2 = z + 0.5 * dt * v
-        v2 = v + 0.5 * dt * a1
-        a2 = -K.internal_force(z2, v2, p) / m
-        z3 = z + 0.5 * dt * v2
-        v3 = v + 0.5 * dt * a2
-        a3 = -K.internal_force(z3, v3, p) / m
-        z4 = z + dt * v3
-        v4 = v + dt * a3
-        a4 = -K.internal_force(z4, v4, p) / m
-        zn = z + dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-        vn = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        zn, vn = K.rk4_step(z, v, dt, 0.0, 0.0, 0.0, p, kind)  # no drive: the free decay
         if not (np.isfinite(zn) and np.isfinite(vn)):
             return -1
         if v != 0.0 and vn * v < 0.0:
@@ -75,6 +62,18 @@ def _free_decay_extrema(p, z0, t_end, dt, out_t, out_z):
         v = vn
         t += dt
     return count
+
+
+@njit(cache=True)
+def _free_decay_extrema(p, z0, t_end, dt, out_t, out_z):
+    """RK4 free decay from (z0, 0): times and values of the successive extrema (v = 0), returns count.
+
+    Called from Python thousands of times per fit, so it takes no literal itself: the kind is chosen
+    here, in compiled code. Without drive the coupling multiplies zero, so the constant-coupling
+    kinds give the same acceleration without the table lookup."""
+    if p[K.P_FC] != 0.0:
+        return _free_decay_kind(p, z0, t_end, dt, out_t, out_z, ACCEL_CONST_FC)
+    return _free_decay_kind(p, z0, t_end, dt, out_t, out_z, ACCEL_CONST)
 
 
 @dataclass

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from emfield import get_table, paper_prototype
+from resonator._csv import write_csv
 from resonator.hb import sweep_hb
 from resonator.model import Model
 
@@ -143,13 +144,15 @@ def _grid(rng, f0, n, hard):
     return f
 
 
-def _write_csv(path: Path, header: list[str], rows, comment: str) -> Path:
-    lines = [f"# SYNTHETIC data (generated, not measured): {comment}"]
-    lines.append(",".join(header))
-    for r in rows:
-        lines.append(",".join(x if isinstance(x, str) else f"{x:.9g}" for x in r))
-    path.write_text("\n".join(lines) + "\n")
-    return path
+def _write_csv(path: Path, columns: dict, comment: str) -> Path:
+    """A data file: the synthetic-data comment, then the columns (numbers to 9 significant digits)."""
+    formats = {name: "%s" if np.asarray(col).dtype.kind in "OUS" else "%.9g" for name, col in columns.items()}
+    return write_csv(path, columns, formats, comments=(f"SYNTHETIC data (generated, not measured): {comment}",))
+
+
+def _columns(header: list[str], rows) -> dict:
+    """Rows of values (in ``header`` order) as columns."""
+    return {name: np.array(col) for name, col in zip(header, zip(*rows) if rows else [()] * len(header))}
 
 
 def make_case(seed: int, labels=(), outdir: Path | str = ".", kinds=("sweeps",), weak=False,
@@ -216,13 +219,15 @@ def make_case(seed: int, labels=(), outdir: Path | str = ".", kinds=("sweeps",),
 
     files = []
     if layout == "one_file":
-        files.append(_write_csv(out / "sweeps.csv", header, [row_of(r) for r in rows], comment))
+        files.append(_write_csv(out / "sweeps.csv", _columns(header, [row_of(r) for r in rows]), comment))
     elif layout == "per_level":
         for i, c in enumerate(currents):
-            files.append(_write_csv(out / f"sweep_{i}.csv", header, [row_of(r) for r in rows if r[0] == c], comment))
+            files.append(_write_csv(out / f"sweep_{i}.csv", _columns(header, [row_of(r) for r in rows if r[0] == c]),
+                                    comment))
     else:
         for d in ("up", "down"):
-            files.append(_write_csv(out / f"sweeps_{d}.csv", header, [row_of(r) for r in rows if r[1] == d], comment))
+            files.append(_write_csv(out / f"sweeps_{d}.csv", _columns(header, [row_of(r) for r in rows if r[1] == d]),
+                                    comment))
     kinds = tuple(kinds)
     if "ringdown" in kinds:
         files.append(_ringdown(rng, model, amp, noise, out / "ringdown.csv", comment))
@@ -256,7 +261,7 @@ def _ringdown(rng, model: Model, amp, noise, path, comment) -> Path:
                    initial_displacement_m=z0)
     t = res.time_s
     z = res.displacement_m + noise * 0.1 * z0 * rng.standard_normal(t.size)
-    return _write_csv(path, ["time_s", "displacement_m"], [(t[i], z[i]) for i in range(t.size)], comment)
+    return _write_csv(path, {"time_s": t, "displacement_m": z}, comment)
 
 
 def _static(rng, model: Model, amp, noise, path, comment) -> Path:
@@ -265,7 +270,7 @@ def _static(rng, model: Model, amp, noise, path, comment) -> Path:
     k, k2, k3 = model.stiffness_N_per_m, model.quadratic_stiffness_N_per_m2, model.cubic_stiffness_N_per_m3
     f = k * z + k2 * z ** 2 + k3 * z ** 3
     fn = f + noise * 0.3 * k * zmax * rng.standard_normal(z.size)
-    return _write_csv(path, ["displacement_m", "force_N"], [(z[i], fn[i]) for i in range(z.size)], comment)
+    return _write_csv(path, {"displacement_m": z, "force_N": fn}, comment)
 
 
 def _timeseries(rng, model: Model, i_rms, noise, path, comment) -> Path:
@@ -278,8 +283,7 @@ def _timeseries(rng, model: Model, i_rms, noise, path, comment) -> Path:
     res = simulate(model, CurrentSine(i_rms, f), 60.0 / f, sample_interval_s=1.0 / fs)
     t = res.time_s
     z = res.displacement_m + noise * 0.05 * np.max(np.abs(res.displacement_m)) * rng.standard_normal(t.size)
-    return _write_csv(path, ["time_s", "current_A", "displacement_m"],
-                      [(t[i], res.current_A[i], z[i]) for i in range(t.size)], comment)
+    return _write_csv(path, {"time_s": t, "current_A": res.current_A, "displacement_m": z}, comment)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -373,6 +377,7 @@ def make_strong_case(seed: int, label: str, outdir: Path | str = ".", *, quality
         other = amps["down"][::-1] if hard else amps["up"][::-1]
         top_ratio = float(np.max(ride) / np.max(other))
     Path(outdir).mkdir(parents=True, exist_ok=True)
-    path = _write_csv(Path(outdir) / "sweeps.csv", ["frequency_Hz", "base_acceleration_peak_m_s2", "amplitude_m", "sweep"],
-                      rows, f"strong-regime test case seed {seed}: {label}, Q {q:.0f}, backbone shift {s:.0%}")
+    columns = _columns(["frequency_Hz", "base_acceleration_peak_m_s2", "amplitude_m", "sweep"], rows)
+    path = _write_csv(Path(outdir) / "sweeps.csv", columns,
+                      f"strong-regime test case seed {seed}: {label}, Q {q:.0f}, backbone shift {s:.0%}")
     return StrongCase(seed, label, path, q, f0, s, top_ratio, npts, model)
