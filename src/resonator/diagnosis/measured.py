@@ -31,6 +31,7 @@ from typing import Sequence
 import numpy as np
 
 from emfield.errors import InputError
+from resonator._csv import SWEEP_COLUMNS, TIME_SERIES_COLUMNS
 
 __all__ = [
     "MeasuredDataError",
@@ -70,11 +71,15 @@ NEIGHBOUR_AGREEMENT = 1.5
 SERIES_OUTLIER_SIGMAS = 10.0
 SERIES_OUTLIER_FRACTION = 0.1
 
+_SWEEP_REQUIRED = {"frequency_Hz", "amplitude_m"}
+_SERIES_REQUIRED = {"time_s", "displacement_m"}
+# (required, optional) columns of each kind; the optional ones of sweeps and time series are what
+# the simulated results write (resonator._csv) beyond the required and drive columns
 _KIND_COLUMNS = {
-    "frequency_sweep": ({"frequency_Hz", "amplitude_m"}, {"sweep", "phase_rad", "offset_m", "converged"}),
-    "ring_down": ({"time_s", "displacement_m"}, set()),
+    "frequency_sweep": (_SWEEP_REQUIRED, set(SWEEP_COLUMNS) - _SWEEP_REQUIRED - set(SWEEP_DRIVE_COLUMNS)),
+    "ring_down": (_SERIES_REQUIRED, set()),
     "static_curve": ({"displacement_m", "force_N"}, set()),
-    "time_series": ({"time_s", "displacement_m"}, {"voltage_V"}),
+    "time_series": (_SERIES_REQUIRED, set(TIME_SERIES_COLUMNS) - _SERIES_REQUIRED - set(SERIES_DRIVE_COLUMNS)),
 }
 
 

@@ -1,0 +1,86 @@
+"""The one CSV writer: exact numbers, the csv module's quoting, comments, and no half-written file."""
+
+import csv
+import io
+import math
+import os
+import stat
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from resonator._csv import TIME_SERIES_COLUMNS, csv_text, write_csv
+
+_TEXT = st.text(alphabet=st.characters(blacklist_categories=("Cs",), blacklist_characters="\r"), max_size=8)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(allow_nan=False), st.integers(-2**62, 2**62), _TEXT), max_size=12))
+def test_cells_read_back_exactly_as_the_csv_module_writes_them(rows):
+    columns = {"x_m": np.array([r[0] for r in rows], dtype=float), "n": np.array([r[1] for r in rows], dtype=np.int64),
+               "label": np.array([r[2] for r in rows], dtype=object)}
+    text = csv_text(columns)
+    ref = io.StringIO()
+    w = csv.writer(ref, lineterminator="\n")
+    w.writerow(columns)
+    w.writerows([(repr(a), str(b), c) for a, b, c in rows])
+    assert text == ref.getvalue()
+    back = list(csv.reader(io.StringIO(text, newline="")))[1:]
+    assert [float(r[0]) for r in back] == [r[0] for r in rows]
+    assert all(math.copysign(1.0, float(b[0])) == math.copysign(1.0, r[0]) for b, r in zip(back, rows))
+    assert [(int(b[1]), b[2]) for b in back] == [(r[1], r[2]) for r in rows]
+
+
+def test_formats_nan_text_comments_and_empty_tables():
+    cols = {"f_Hz": np.array([250.0, np.nan]), "ok": np.array([True, False]), "name": np.array(["up", "down"])}
+    assert csv_text(cols, {"f_Hz": "%.3e"}, comments=("first", "two\nlines")) == (
+        "# first\n# two\n# lines\nf_Hz,ok,name\n2.500e+02,1,up\nnan,0,down\n")
+    assert csv_text(cols, nan="").splitlines()[2] == ",0,down"
+    assert csv_text(cols, "%s") .splitlines()[1] == "250.0,True,up"
+    assert csv_text({"a_s": np.empty(0), "b_m": np.empty(0)}) == "a_s,b_m\n"
+    assert csv_text({"t": ["a\rb"]}) == 't\n"a\rb"\n'     # a bare CR would end the row for a reader
+    with pytest.raises(ValueError, match="different lengths"):
+        csv_text({"a_s": np.zeros(2), "b_m": np.zeros(3)})
+    with pytest.raises(ValueError, match="one-dimensional"):
+        csv_text({"a_s": np.zeros((2, 2))})
+
+
+def test_write_is_atomic_with_the_usual_permissions(tmp_path, monkeypatch):
+    path = tmp_path / "t.csv"
+    write_csv(path, {"time_s": np.arange(3.0)})
+    assert path.read_text() == "time_s\n0.0\n1.0\n2.0\n"
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask
+
+    class Boom(Exception):
+        pass
+
+    def fail(self, data):
+        with open(self, "wb") as fh:          # a partial file, then the disk "fails"
+            fh.write(data[:5])
+        raise Boom()
+
+    monkeypatch.setattr(type(path), "write_bytes", fail)
+    with pytest.raises(Boom):
+        write_csv(path, {"time_s": np.arange(5.0)})
+    assert path.read_text() == "time_s\n0.0\n1.0\n2.0\n"   # the old file, whole
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
+
+
+def test_simulated_time_series_is_read_as_measured_data(tmp_path):
+    from resonator.diagnosis.measured import read_measured
+    from resonator.simulate import SimulationResult
+
+    t = np.linspace(0.0, 1e-2, 50)
+    z = 1e-5 * np.sin(2 * np.pi * 267.0 * t)
+    res = SimulationResult(time_s=t, displacement_m=z, velocity_m_per_s=z, current_A=0.06 * np.cos(2 * np.pi * 267.0 * t),
+                           voltage_V=0.1 * np.ones_like(t), kem_N_per_A=z, force_N=z, energy_J={}, drive_mode="current",
+                           method="rk4", steps=49, rejected_steps=0, status="ok", message="", model=None)
+    path = res.to_csv(tmp_path / "sim.csv")
+    assert path.read_text().splitlines()[0] == ",".join(TIME_SERIES_COLUMNS)
+    series = read_measured(path).series
+    assert np.allclose(series.displacement_m, z, rtol=1e-9, atol=0.0)
+    assert series.voltage_V is not None and series.drive_column == "current_A"
