@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence, Union
 
 from fwnav._figures import FigureRecord
+from resonator._csv import atomic_write_text
 
 __all__ = [
     "SOURCES",
@@ -554,13 +555,7 @@ def write_report(doc: Document, out_dir: str | Path, extra: dict | None = None,
             folder = folder.parent
     records = [dataclasses.replace(r, file=moved.get(r.name)) for r in records]
     summary = summary_dict(doc, extra, records)
-    _atomic_write(html_path, page)
-    _atomic_write(summary_path, json.dumps(summary, indent=2, ensure_ascii=False) + "\n")
-    _atomic_write(figures_path, json.dumps([r.to_dict() for r in records], indent=2, ensure_ascii=False) + "\n")
+    atomic_write_text(html_path, page)
+    atomic_write_text(summary_path, json.dumps(summary, indent=2, ensure_ascii=False) + "\n")
+    atomic_write_text(figures_path, json.dumps([r.to_dict() for r in records], indent=2, ensure_ascii=False) + "\n")
     return ReportFiles(html_path, summary_path, figures_path)
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)

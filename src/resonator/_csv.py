@@ -19,7 +19,7 @@ from typing import Iterable, Iterator, Mapping
 
 import numpy as np
 
-__all__ = ["SWEEP_COLUMNS", "TIME_SERIES_COLUMNS", "REPR", "csv_text", "write_csv", "write_text",
+__all__ = ["SWEEP_COLUMNS", "TIME_SERIES_COLUMNS", "REPR", "csv_text", "write_csv", "atomic_write_text",
            "atomic_path", "umask"]
 
 # A frequency sweep: frequency, the drive level, the response, then the optional columns.
@@ -95,10 +95,10 @@ def write_csv(path: str | os.PathLike, columns: Mapping[str, Iterable], formats:
 
     The parent folder must exist. Parameters as :func:`csv_text`.
     """
-    return write_text(path, csv_text(columns, formats, comments=comments, nan=nan))
+    return atomic_write_text(path, csv_text(columns, formats, comments=comments, nan=nan))
 
 
-def write_text(path: str | os.PathLike, text: str) -> Path:
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` to ``path`` (UTF-8, line ends as given) in one piece; returns the path."""
     path = Path(path)
     with atomic_path(path) as tmp:

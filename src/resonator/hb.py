@@ -35,13 +35,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
 from emfield.errors import InputError
 from resonator._checks import finite_number
-from resonator._csv import SWEEP_COLUMNS, csv_text, write_text
+from resonator._csv import SWEEP_COLUMNS, atomic_write_text, csv_text
 
 from . import _hb_kernels as HK
 from . import _kernels as K
@@ -214,7 +213,7 @@ def _csv(path, header, columns) -> str:
     """CSV text of equal-length columns (floats as repr, the shortest exact text); also written to ``path``."""
     text = csv_text(dict(zip(header, columns)))
     if path is not None:
-        write_text(path, text)
+        atomic_write_text(path, text)
     return text
 
 

@@ -240,7 +240,7 @@ def test_reproduce_write_error_keeps_the_old_report(tmp_path, capsys, monkeypatc
     def full_disk(path, text):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(report, "_atomic_write", full_disk)
+    monkeypatch.setattr(report, "atomic_write_text", full_disk)
     assert main(["reproduce", "-q", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "No space left" in err and "Traceback" not in err
