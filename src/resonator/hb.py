@@ -209,7 +209,7 @@ def _measures(coeffs: np.ndarray, H: int, zmax: np.ndarray, zmin: np.ndarray):
     return amp, offset, hph[:, 0].copy(), hamp, hph
 
 
-def _csv(path, header, columns) -> str:
+def _table_csv(path, header, columns) -> str:
     """CSV text of equal-length columns (floats as repr, the shortest exact text); also written to ``path``."""
     text = csv_text(dict(zip(header, columns)))
     if path is not None:
@@ -268,7 +268,7 @@ class HBSweep:
         (not readable as measured data). Returns the text, also writes ``path`` if given.
         ``current_rms_A`` defaults to current_peak_A/√2 (current drive)."""
         irms = self.current_peak_A / math.sqrt(2.0) if current_rms_A is None else float(current_rms_A)
-        header = list(SWEEP_COLUMNS[:SWEEP_COLUMNS.index("converged")])
+        header = [c for c in SWEEP_COLUMNS if c != "converged"]   # every row of it is a converged point
         if extended:
             header += [f"harmonic_{k}_m" for k in range(1, REPORTED_HARMONICS + 1)] + ["jumped"]
         cols = [self.frequency_Hz, np.full(self.frequency_Hz.shape, irms), self.amplitude_m, self.sweep,
@@ -276,7 +276,7 @@ class HBSweep:
         if extended:
             cols += [self.harmonic_amplitude_m[:, k] for k in range(REPORTED_HARMONICS)]
             cols += [self.jumped.astype(int)]
-        return _csv(path, header, cols)
+        return _table_csv(path, header, cols)
 
     def plot(self, ax=None):
         """Amplitude vs frequency (up and down marked); returns the matplotlib Axes."""
@@ -478,7 +478,7 @@ class HBResult:
         header += [f"harmonic_{k}_m" for k in range(1, REPORTED_HARMONICS + 1)]
         cols = [self.frequency_Hz, self.amplitude_m, self.offset_m, self.phase_rad, self.stable.astype(int)]
         cols += [self.harmonic_amplitude_m[:, k] for k in range(REPORTED_HARMONICS)]
-        return _csv(path, header, cols)
+        return _table_csv(path, header, cols)
 
     def plot(self, ax=None):
         """Amplitude vs frequency, stable solid, unstable dashed, folds marked; returns the Axes."""
