@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import tempfile
 from contextlib import contextmanager
+from itertools import chain
 from pathlib import Path
 from typing import Iterable, Iterator, Mapping
 
@@ -40,25 +41,31 @@ def _default_format(values: np.ndarray) -> str:
     return "%s"
 
 
-def _cells(values, fmt: str | None, nan: str | None) -> list[str]:
-    """The text of every cell of one column (printf-style ``fmt``; NaN as ``nan`` when given)."""
+def _column(values, fmt: str | None, nan: str | None) -> tuple[str, list]:
+    """(printf format, cell values) of one column: cells that need more than the format (NaN
+    written as ``nan``, text quoted for the csv module's reader) are given as finished text."""
     values = np.asarray(values)
     if values.ndim != 1:
         raise ValueError(f"a CSV column must be one-dimensional, got shape {values.shape}")
     fmt = _default_format(values) if fmt is None else fmt
-    cells = list(map(fmt.__mod__, values.tolist()))
+    cells = values.tolist()
     if nan is not None and values.dtype.kind == "f":
         where = np.flatnonzero(np.isnan(values))
         if where.size:
-            text = np.array(cells, dtype=object)
+            text = np.array(list(map(fmt.__mod__, cells)), dtype=object)
             text[where] = nan
-            cells = text.tolist()
-    if values.dtype.kind in "OUS" and cells:
-        # the csv module's minimal quoting, decided once per distinct text
-        unique, inverse = np.unique(np.array(cells, dtype=object), return_inverse=True)
-        quoted = ['"' + u.replace('"', '""') + '"' if any(q in u for q in _QUOTE) else u for u in unique.tolist()]
-        cells = np.array(quoted, dtype=object)[inverse].tolist()
-    return cells
+            return "%s", text.tolist()
+    if values.dtype.kind in "OUS":
+        if not (values.dtype.kind == "U" and fmt == "%s"):
+            cells = list(map(fmt.__mod__, cells))
+            fmt = "%s"
+        joined = "".join(cells)
+        if any(q in joined for q in _QUOTE):
+            # the csv module's minimal quoting, decided once per distinct text
+            unique, inverse = np.unique(np.array(cells, dtype=object), return_inverse=True)
+            quoted = ['"' + u.replace('"', '""') + '"' if any(q in u for q in _QUOTE) else u for u in unique.tolist()]
+            cells = np.array(quoted, dtype=object)[inverse].tolist()
+    return fmt, cells
 
 
 def csv_text(columns: Mapping[str, Iterable], formats: Mapping[str, str] | str | None = None, *,
@@ -79,14 +86,14 @@ def csv_text(columns: Mapping[str, Iterable], formats: Mapping[str, str] | str |
     """
     names = list(columns)
     per_column = formats if isinstance(formats, Mapping) else {name: formats for name in names}
-    cells = [_cells(columns[name], per_column.get(name), nan) for name in names]
+    fmts, cells = zip(*[_column(columns[name], per_column.get(name), nan) for name in names]) if names else ((), ())
     lengths = {len(c) for c in cells}
     if len(lengths) > 1:
         raise ValueError(f"CSV columns of different lengths: {dict(zip(names, map(len, cells)))}")
+    nrow = lengths.pop() if lengths else 0
     head = "".join(f"# {line}\n" for comment in comments for line in comment.split("\n"))
-    head += ",".join(names) + "\n"
-    rows = "\n".join(map(",".join, zip(*cells)))
-    return head + rows + ("\n" if rows else "")
+    # one %-format over all rows: no per-row Python code
+    return head + ",".join(names) + "\n" + ((",".join(fmts) + "\n") * nrow) % tuple(chain.from_iterable(zip(*cells)))
 
 
 def write_csv(path: str | os.PathLike, columns: Mapping[str, Iterable], formats: Mapping[str, str] | str | None = None,

@@ -33,9 +33,9 @@ def write_csv(table: DesignTable, path: str | Path, header: str | None = None) -
         col = table.columns[name]
         if name in _BOOL:
             return np.where(np.asarray(col, dtype=bool), "true", "false")
-        if name in _STR or name in _INT:
+        if name in _STR:
             return np.asarray(col, dtype=object)
-        return np.asarray(col, dtype=np.float64)
+        return np.asarray(col) if name in _INT else np.asarray(col, dtype=np.float64)
 
     return _csv.write_csv(path, {name: column(name) for name in COLUMNS}, dict.fromkeys(_INT, "%d"),
                           comments=() if header is None else (header,), nan="")
