@@ -569,8 +569,9 @@ def accel_kind_of(p):
 @njit(cache=True, inline="always")
 def rk4_step(z, v, h, u0, um, u1, p, kind):
     """One classical RK4 step of the 2-state current-driven resonator (the one RK4 of the
-    time-domain engine and the harmonic balance's time-domain fallback): drive u0, um, u1 at the
-    start, middle and end of the step; ``kind`` (literal) as :func:`_accel_kind`. Returns (z, v)."""
+    time-domain engine, the harmonic balance's time-domain fallback and the diagnosis ring-down):
+    drive u0, um, u1 at the start, middle and end of the step; ``kind`` (literal) as
+    :func:`_accel_kind`. Returns (z, v)."""
     a1 = _accel_kind(z, v, u0, p, kind)
     z2 = z + 0.5 * h * v
     v2 = v + 0.5 * h * a1
