@@ -187,7 +187,7 @@ def trig_tables(n_samples, k_max):
     return ct, st
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _signals(x, omega, H, ct, st, z, v):
     """Displacement (m) and velocity (m/s) of the series x on the N samples."""
     N = z.shape[0]
@@ -205,7 +205,7 @@ def _signals(x, omega, H, ct, st, z, v):
         v[j] = omega * vv
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _fourier(w, K, ct, st, Cc, Cs):
     """Plain means Cc[k] = <w cos kτ>, Cs[k] = <w sin kτ>, k = 0..K."""
     N = w.shape[0]
@@ -341,7 +341,7 @@ def _hill_jacobian(Sc, Ss, Dc, Ds, f2, kind, omega, m, J, Gs, Gc):
     _assemble(Gs, Gc, f2, kind, omega, m, J)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _assemble_residual(x, omega, m, H, Qc, Qs, r):
     """r = Fourier means of the internal-minus-drive force plus the inertia term −m ω² k² x_k, N."""
     r[0] = Qc[0]
@@ -363,7 +363,7 @@ def _use_sign_friction(v, p):
     return p[P_VSMOOTH] < FRICTION_SIGN_RATIO * vmax
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _force_samples(z, v, U, p, ct, q, g, smooth):
     """q[j] = internal force minus drive force on the grid, N, with the gain samples g (smooth:
     without friction; the branch stays outside the loops, see the friction-free fast path).
@@ -382,7 +382,7 @@ def _force_samples(z, v, U, p, ct, q, g, smooth):
     return finite
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _eval_residual(x, omega, U, p, H, ct, st, w, r, allow_exact):
     """Harmonic-balance residual r into w's buffers; friction from its zero-crossing means when
     allow_exact and v_s is small enough (FRICTION_SIGN_RATIO), else sampled with the other forces.
@@ -394,9 +394,9 @@ def _eval_residual(x, omega, U, p, H, ct, st, w, r, allow_exact):
     Kq = min(H + 2, ct.shape[0] - 1)
     _fourier(w.q, Kq, ct, st, w.Qc, w.Qs)
     if exact:
-        if not _friction_sign_means(x, omega, H, p, w.v, H, w.Qc, w.Qs, -1, w.bh, w.bh, w.cr):
+        if not _friction_sign_means(x, omega, H, p, w.v, H, w.Qc, w.Qs, np.int64(-1), w.bh, w.bh, w.cr):
             # no sign change of v on the grid: sample the friction like the other forces
-            finite = _force_samples(w.z, w.v, U, p, ct, w.q, w.g, False)
+            finite = _force_samples(w.z, w.v, U, p, ct, w.q, w.g, p[P_FC] == 0.0)
             _fourier(w.q, Kq, ct, st, w.Qc, w.Qs)
     _assemble_residual(x, omega, p[P_MASS], H, w.Qc, w.Qs, r)
     return finite
@@ -414,7 +414,7 @@ def hb_residual(x, omega, U, p, H, ct, st, r):
     return _eval_residual(x, omega, U, p, H, ct, st, _new_work(H, ct.shape[1]), r, True)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _eval_full(x, omega, U, p, H, ct, st, w, r, J):
     """Residual r, Jacobian J = ∂r/∂x and ∂r/∂ω (w.drdw) at (x, ω); keeps the Fourier means of
     the tangent stiffness s (w.Sc, w.Ss) and damping c (w.Dc, w.Ds) up to 2H for the stability
@@ -488,7 +488,8 @@ def hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds):
     Returns False if a force was not finite."""
     w = make_work(H, ct.shape[1], Sc, Ss, Dc, Ds)
     ok = _eval_full(x, omega, U, p, H, ct, st, w, r, J)
-    drdw[:] = w.drdw
+    for i in range(drdw.shape[0]):
+        drdw[i] = w.drdw[i]
     return ok
 
 
@@ -526,7 +527,7 @@ def _lu_factor(A, piv):
     return sign
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _lu_apply(A, piv, b):
     """Solve with the factorisation of :func:`_lu_factor`: b <- A⁻¹ b."""
     n = A.shape[0]
@@ -564,6 +565,13 @@ def _det_sign(A):
     B = A.copy()
     piv = np.empty(A.shape[0], dtype=np.int64)
     return _lu_factor(B, piv)
+
+
+@njit(cache=True)
+def _set_row(a, i, x):
+    """a[i, :] = x (a loop: a slice assignment compiles numba's shape-mismatch error path)."""
+    for j in range(x.shape[0]):
+        a[i, j] = x[j]
 
 
 @njit(cache=True)
@@ -901,7 +909,10 @@ def _try_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
 
 @njit(cache=True)
 def _rel_change(xa, xb, xref, xfloor):
-    return _norminf(xa - xb) / max(_norminf(xref), xfloor)
+    acc = 0.0
+    for i in range(xa.shape[0]):
+        acc = max(acc, abs(xa[i] - xb[i]))
+    return acc / max(_norminf(xref), xfloor)
 
 
 @njit(cache=True)
@@ -913,7 +924,7 @@ def _td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w,
     z, v = _state_at_zero(x, omega, H)
     xs = np.empty(n)
     done = 0
-    batch = 4
+    batch = np.int64(4)
     while done < max_cycles:
         z, v, status, change = td_cycles(z, v, omega, U, p, batch, steps_per_sample, ct, st, H,
                                          esc_lo, esc_hi, xs)
@@ -1142,7 +1153,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
     if st0 != ST_OK:
         return 0, st0
     _eval_residual(x, omegas[0], U, p, H, ct, st, w, w.r, True)
-    out.x[0, :] = x
+    _set_row(out.x, np.int64(0), x)
     out.zmax[0] = zmax
     out.zmin[0] = zmin
     out.jump[0] = False
@@ -1156,9 +1167,9 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
     i_ref = 0               # last point whose stability was checked (stable)
     w_ref = omegas[0]
     careful_until = 0       # points <= this one are solved with full checks (after a backtrack)
-    branch_len = 1          # solutions on the current branch ending at point i-1
-    branch_at_ref = 1
-    i = 1
+    branch_len = np.int64(1)    # solutions on the current branch ending at point i-1
+    branch_at_ref = branch_len
+    i = np.int64(1)
     while i < npts:
         w0 = omegas[i - 1]
         w1 = omegas[i]
@@ -1260,7 +1271,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
         status = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)
         if status != ST_OK:
             return i, status
-        out.x[i, :] = xt
+        _set_row(out.x, i, xt)
         out.zmax[i] = zmax
         out.zmin[i] = zmin
         out.jump[i] = jumped
@@ -1317,9 +1328,13 @@ def _tangent(y, tprev, U, p, H, ct, st, Lz, Ws, w):
     rhs[n1 - 1] = 1.0
     sgn = _lu_solve(A, rhs)
     if sgn == 0.0:
-        return rhs * 0.0
+        for i in range(n1):
+            rhs[i] = 0.0
+        return rhs
     nrm = _norm2(rhs)
-    return rhs / nrm
+    for i in range(n1):
+        rhs[i] /= nrm
+    return rhs
 
 
 @njit(cache=True)
@@ -1438,7 +1453,7 @@ def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max,
     tan = _tangent(y, t0, U, p, H, ct, st, Lz, Ws, w)
     if _norm2(tan) == 0.0:
         return 0, 0, ST_NOT_CONVERGED
-    npts = 0
+    npts = np.int64(0)
     nfold = 0
     ds = ds0
     w_lo = min(w0, w_end) - 0.5 * abs(w_end - w0)
@@ -1449,7 +1464,7 @@ def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max,
         omega = y[n] * Ws
         _eval_full(x, omega, U, p, H, ct, st, w, w.r, w.J)
         J = w.J
-        out_x[npts, :] = x
+        _set_row(out_x, npts, x)
         out_w[npts] = omega
         out_sign[npts] = _det_sign(J)
         npts += 1
@@ -1485,7 +1500,8 @@ def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max,
         if tan[n] * tn[n] < 0.0 and nfold < fold_w.shape[0]:
             yf, okf = _refine_fold(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit,
                                    w)
-            fold_x[nfold, :] = yf[:n] * Lz
+            for i in range(n):
+                fold_x[nfold, i] = yf[i] * Lz
             fold_w[nfold] = yf[n] * Ws
             nfold += 1
         y = yn
