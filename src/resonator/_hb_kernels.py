@@ -293,39 +293,38 @@ def _assemble(Gs, Gc, f2, kind, omega, m, J):
 # ----------------------------------------------------------------------------------------------
 # workspace: every buffer of a point solve, allocated once per sweep (no allocation in the loop)
 # ----------------------------------------------------------------------------------------------
+# Few fields, each a stack of same-shaped buffers: numba passes a namedtuple field by field, so
+# every call taking the workspace costs compile time (and reference counting) per field.
 HBWork = namedtuple("HBWork", [
-    "z", "v", "q", "s", "c", "cr", "g", "gs",  # samples (N)
-    "Qc", "Qs",                             # force means, harmonics 0..H+2 (above H: truncation)
-    "Sc", "Ss", "Dc", "Ds",                 # tangent stiffness / damping means, 0..2H
-    "Gs", "Gc", "Gsh", "Gch",               # Galerkin matrices (full n x n, half 2H x 2H)
-    "r", "rt", "drdw", "dx", "step", "xt",  # vectors (n)
-    "J", "Jt", "lu", "piv",                 # Jacobians and the kept LU factorisation
-    "luh", "pivh", "bh",                    # half-harmonic Hill matrix (period doubling)
-    "f2", "kind", "f2h", "kindh",           # bases
+    "smp",                  # samples (8, N): z, v, q, s, c, cr, g, gs (rows _Z.._GS)
+    "Q",                    # force means (2, H+3): cos, sin of harmonics 0..H+2 (above H: truncation)
+    "tm",                   # tangent means (4, 2H+1): stiffness cos/sin, damping cos/sin, 0..2H
+    "vec",                  # vectors (6, n): r, rt, drdw, dx, step, xt
+    "mat",                  # matrices (5, n, n): G[s], G[c], J, J trial, kept LU
+    "math",                 # half-harmonic Hill matrices (3, 2H, 2H): G[s], G[c], LU
+    "piv", "pivh", "bh",    # LU pivots (n, 2H), half-harmonic vector (2H)
+    "bas", "bash",          # bases (2, n) and (2, 2H): doubled frequency, cos/sin kind
 ])
 
 
 @njit(cache=True)
-def make_work(H, N, Sc, Ss, Dc, Ds):
-    """Workspace for H harmonics on N samples around the caller's tangent-mean buffers (2H+1)."""
+def _new_work(H, N):
+    """Workspace for H harmonics on N samples."""
     n = 2 * H + 1
     nh = 2 * H
+    bas = np.empty((2, n), dtype=np.int64)
+    bash = np.empty((2, nh), dtype=np.int64)
     f2, kind = _basis_full(H)
     f2h, kindh = _basis_half(H)
-    return HBWork(np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N),
-                  np.empty(N), np.empty(N),
-                  np.zeros(H + 3), np.zeros(H + 3), Sc, Ss, Dc, Ds,
-                  np.empty((n, n)), np.empty((n, n)), np.empty((nh, nh)), np.empty((nh, nh)),
-                  np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
-                  np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.zeros(n, dtype=np.int64),
-                  np.empty((nh, nh)), np.zeros(nh, dtype=np.int64), np.empty(nh),
-                  f2, kind, f2h, kindh)
-
-
-@njit(cache=True)
-def _new_work(H, N):
-    k = 2 * H + 1
-    return make_work(H, N, np.zeros(k), np.zeros(k), np.zeros(k), np.zeros(k))
+    for j in range(n):
+        bas[0, j] = f2[j]
+        bas[1, j] = kind[j]
+    for j in range(nh):
+        bash[0, j] = f2h[j]
+        bash[1, j] = kindh[j]
+    return HBWork(np.zeros((8, N)), np.zeros((2, H + 3)), np.zeros((4, n)), np.zeros((6, n)),
+                  np.zeros((5, n, n)), np.zeros((3, nh, nh)), np.zeros(n, dtype=np.int64),
+                  np.zeros(nh, dtype=np.int64), np.zeros(nh), bas, bash)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -386,50 +385,50 @@ def _force_samples(z, v, U, p, ct, q, g, smooth):
 def _eval_residual(x, omega, U, p, H, ct, st, w, r, allow_exact):
     """Harmonic-balance residual r into w's buffers; friction from its zero-crossing means when
     allow_exact and v_s is small enough (FRICTION_SIGN_RATIO), else sampled with the other forces.
-    Also leaves the force means of harmonics H+1, H+2 in w.Qc/w.Qs (truncation estimate)."""
-    _signals(x, omega, H, ct, st, w.z, w.v)
-    exact = allow_exact and _use_sign_friction(w.v, p)
-    gain_samples(w.z, p, w.g, w.g[:0])
-    finite = _force_samples(w.z, w.v, U, p, ct, w.q, w.g, p[P_FC] == 0.0 or exact)
+    Also leaves the force means of harmonics H+1, H+2 in w.Q[0]/w.Q[1] (truncation estimate)."""
+    _signals(x, omega, H, ct, st, w.smp[0], w.smp[1])
+    exact = allow_exact and _use_sign_friction(w.smp[1], p)
+    gain_samples(w.smp[0], p, w.smp[6], w.smp[6, :0])
+    finite = _force_samples(w.smp[0], w.smp[1], U, p, ct, w.smp[2], w.smp[6], p[P_FC] == 0.0 or exact)
     Kq = min(H + 2, ct.shape[0] - 1)
-    _fourier(w.q, Kq, ct, st, w.Qc, w.Qs)
+    _fourier(w.smp[2], Kq, ct, st, w.Q[0], w.Q[1])
     if exact:
-        if not _friction_sign_means(x, omega, H, p, w.v, H, w.Qc, w.Qs, np.int64(-1), w.bh, w.bh, w.cr):
+        if not _friction_sign_means(x, omega, H, p, w.smp[1], H, w.Q[0], w.Q[1], np.int64(-1), w.bh, w.bh, w.smp[5]):
             # no sign change of v on the grid: sample the friction like the other forces
-            finite = _force_samples(w.z, w.v, U, p, ct, w.q, w.g, p[P_FC] == 0.0)
-            _fourier(w.q, Kq, ct, st, w.Qc, w.Qs)
-    _assemble_residual(x, omega, p[P_MASS], H, w.Qc, w.Qs, r)
+            finite = _force_samples(w.smp[0], w.smp[1], U, p, ct, w.smp[2], w.smp[6], p[P_FC] == 0.0)
+            _fourier(w.smp[2], Kq, ct, st, w.Q[0], w.Q[1])
+    _assemble_residual(x, omega, p[P_MASS], H, w.Q[0], w.Q[1], r)
     return finite
 
 
 @njit(cache=True)
 def hb_residual_sampled(x, omega, U, p, H, ct, st, r):
     """Residual with every force sampled on the grid (the general AFT path)."""
-    return _eval_residual(x, omega, U, p, H, ct, st, _new_work(H, ct.shape[1]), r, False)
+    return _eval_residual(x, omega, U, p, H, ct, st, _new_work(H, ct.shape[1]), r, np.bool_(False))
 
 
 @njit(cache=True)
 def hb_residual(x, omega, U, p, H, ct, st, r):
     """Harmonic-balance residual r (N) of the series x (m) at ω (rad/s), drive amplitude U."""
-    return _eval_residual(x, omega, U, p, H, ct, st, _new_work(H, ct.shape[1]), r, True)
+    return _eval_residual(x, omega, U, p, H, ct, st, _new_work(H, ct.shape[1]), r, np.bool_(True))
 
 
 @njit(cache=True)
 def _eval_full(x, omega, U, p, H, ct, st, w, r, J):
-    """Residual r, Jacobian J = ∂r/∂x and ∂r/∂ω (w.drdw) at (x, ω); keeps the Fourier means of
-    the tangent stiffness s (w.Sc, w.Ss) and damping c (w.Dc, w.Ds) up to 2H for the stability
+    """Residual r, Jacobian J = ∂r/∂x and ∂r/∂ω (w.vec[2]) at (x, ω); keeps the Fourier means of
+    the tangent stiffness s (w.tm[0], w.tm[1]) and damping c (w.tm[2], w.tm[3]) up to 2H for the stability
     tests. Returns False if a force was not finite."""
     N = ct.shape[1]
     n = 2 * H + 1
-    z = w.z
-    v = w.v
-    q = w.q
-    s = w.s
-    c = w.c
+    z = w.smp[0]
+    v = w.smp[1]
+    q = w.smp[2]
+    s = w.smp[3]
+    c = w.smp[4]
     _signals(x, omega, H, ct, st, z, v)
     exact = _use_sign_friction(v, p)
-    g = w.g
-    gs = w.gs
+    g = w.smp[6]
+    gs = w.smp[7]
     gain_samples(z, p, g, gs)
     if p[P_FC] == 0.0 or exact:
         for j in range(N):
@@ -448,24 +447,24 @@ def _eval_full(x, omega, U, p, H, ct, st, w, r, J):
         if not (np.isfinite(q[j]) and np.isfinite(s[j]) and np.isfinite(c[j])):
             finite = False
     Kq = min(H + 2, ct.shape[0] - 1)
-    _fourier(q, Kq, ct, st, w.Qc, w.Qs)
-    _fourier(s, 2 * H, ct, st, w.Sc, w.Ss)
-    _fourier(c, 2 * H, ct, st, w.Dc, w.Ds)
-    if exact and not _friction_sign_means(x, omega, H, p, v, H, w.Qc, w.Qs, 2 * H, w.Dc, w.Ds, w.cr):
+    _fourier(q, Kq, ct, st, w.Q[0], w.Q[1])
+    _fourier(s, 2 * H, ct, st, w.tm[0], w.tm[1])
+    _fourier(c, 2 * H, ct, st, w.tm[2], w.tm[3])
+    if exact and not _friction_sign_means(x, omega, H, p, v, H, w.Q[0], w.Q[1], 2 * H, w.tm[2], w.tm[3], w.smp[5]):
         # no sign change of v on the grid: sample the friction like the other forces
         for j in range(N):
             cu = U * ct[1, j]
             q[j] = internal_force(z[j], v[j], p) - g[j] * cu
             c[j] = internal_force_dv(z[j], v[j], p)
-        _fourier(q, Kq, ct, st, w.Qc, w.Qs)
-        _fourier(c, 2 * H, ct, st, w.Dc, w.Ds)
+        _fourier(q, Kq, ct, st, w.Q[0], w.Q[1])
+        _fourier(c, 2 * H, ct, st, w.tm[2], w.tm[3])
     m = p[P_MASS]
-    _assemble_residual(x, omega, m, H, w.Qc, w.Qs, r)
-    _hill_jacobian(w.Sc, w.Ss, w.Dc, w.Ds, w.f2, w.kind, omega, m, J, w.Gs, w.Gc)
+    _assemble_residual(x, omega, m, H, w.Q[0], w.Q[1], r)
+    _hill_jacobian(w.tm[0], w.tm[1], w.tm[2], w.tm[3], w.bas[0], w.bas[1], omega, m, J, w.mat[0], w.mat[1])
     # ∂r/∂ω = −2 m ω K² x + G[c]·(D x)   (v = ω·(D x) on the grid)
-    dx = w.dx
-    drdw = w.drdw
-    Gc = w.Gc
+    dx = w.vec[3]
+    drdw = w.vec[2]
+    Gc = w.mat[1]
     dx[0] = 0.0
     for k in range(1, H + 1):
         dx[2 * k - 1] = k * x[2 * k]
@@ -486,11 +485,22 @@ def hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds):
     """Residual r, Jacobian J = ∂r/∂x and ∂r/∂ω at (x, ω); keeps the Fourier means of the
     tangent stiffness s (Sc, Ss) and damping c (Dc, Ds) up to 2H for the stability tests.
     Returns False if a force was not finite."""
-    w = make_work(H, ct.shape[1], Sc, Ss, Dc, Ds)
+    w = _new_work(H, ct.shape[1])
     ok = _eval_full(x, omega, U, p, H, ct, st, w, r, J)
     for i in range(drdw.shape[0]):
-        drdw[i] = w.drdw[i]
+        drdw[i] = w.vec[2, i]
+    _tangent_means_out(w, Sc, Ss, Dc, Ds)
     return ok
+
+
+@njit(cache=True)
+def _tangent_means_out(w, Sc, Ss, Dc, Ds):
+    """Copy the tangent means kept in w into the caller's buffers (2H+1 each)."""
+    for j in range(Sc.shape[0]):
+        Sc[j] = w.tm[0, j]
+        Ss[j] = w.tm[1, j]
+        Dc[j] = w.tm[2, j]
+        Ds[j] = w.tm[3, j]
 
 
 @njit(cache=True)
@@ -599,17 +609,17 @@ def _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
     Converged when the Newton step, or the next step predicted from quadratic convergence, is
     below ``tol·max(||x||∞, xfloor)``. Trial points are evaluated with their Jacobian so an
     accepted trial costs no second evaluation. The tangent means of w hold the last evaluated
-    point, w.lu/w.piv the last factorisation (reused by the chord iterations of the sweep).
+    point, w.mat[4]/w.piv the last factorisation (reused by the chord iterations of the sweep).
     Returns (converged, sign of det J at the solution, iterations).
     """
     n = 2 * H + 1
-    r = w.r
-    J = w.J
-    rt = w.rt
-    Jt = w.Jt
-    xt = w.xt
-    step = w.step
-    lu = w.lu
+    r = w.vec[0]
+    J = w.mat[2]
+    rt = w.vec[1]
+    Jt = w.mat[3]
+    xt = w.vec[5]
+    step = w.vec[4]
+    lu = w.mat[4]
     prev = np.inf
     have = False
     for it in range(maxit):
@@ -665,27 +675,29 @@ def hb_newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
     """Newton with backtracking line search at fixed ω (see :func:`_newton`); x is updated in
     place, Sc..Ds hold the tangent Fourier means at the last evaluated point.
     Returns (converged, sign of det J at the solution, iterations)."""
-    return _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit,
-                   make_work(H, ct.shape[1], Sc, Ss, Dc, Ds))
+    w = _new_work(H, ct.shape[1])
+    res = _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w)
+    _tangent_means_out(w, Sc, Ss, Dc, Ds)
+    return res
 
 
 @njit(cache=True)
 def _chord(x, omega, U, p, H, ct, st, tol, xfloor, maxit, theta_max, w):
-    """Chord (modified) Newton at fixed ω with the kept factorisation w.lu/w.piv: residual-only
+    """Chord (modified) Newton at fixed ω with the kept factorisation w.mat[4]/w.piv: residual-only
     iterations. Converged when the error left after the last step, estimated from the observed
     contraction θ as θ/(1−θ)·step, is below ``tol·max(||x||∞, xfloor)``. Gives up (x then holds
     garbage) when a contraction exceeds ``theta_max``. Returns (converged, largest θ, iterations)."""
     n = 2 * H + 1
-    r = w.r
-    step = w.step
+    r = w.vec[0]
+    step = w.vec[4]
     prev = np.inf
     theta = 0.0
     for it in range(maxit):
-        if not _eval_residual(x, omega, U, p, H, ct, st, w, r, True):
+        if not _eval_residual(x, omega, U, p, H, ct, st, w, r, np.bool_(True)):
             return False, theta, it
         for i in range(n):
             step[i] = -r[i]
-        _lu_apply(w.lu, w.piv, step)
+        _lu_apply(w.mat[4], w.piv, step)
         sn = _norminf(step)
         if not np.isfinite(sn):
             return False, theta, it + 1
@@ -711,9 +723,14 @@ def hb_stability_signs(H, omega, m, Sc, Ss, Dc, Ds):
     """(sign det J, sign det J_half) from the Fourier means of the tangent stiffness and damping
     kept by :func:`hb_eval`. Both +1 on a stable branch (see the module docstring)."""
     n = 2 * H + 1
-    w = make_work(H, 1, Sc, Ss, Dc, Ds)
+    w = _new_work(H, np.int64(1))
+    for j in range(n):
+        w.tm[0, j] = Sc[j]
+        w.tm[1, j] = Ss[j]
+        w.tm[2, j] = Dc[j]
+        w.tm[3, j] = Ds[j]
     J = np.empty((n, n))
-    _hill_jacobian(Sc, Ss, Dc, Ds, w.f2, w.kind, omega, m, J, w.Gs, w.Gc)
+    _hill_jacobian(Sc, Ss, Dc, Ds, w.bas[0], w.bas[1], omega, m, J, w.mat[0], w.mat[1])
     return _det_sign(J), _half_det_sign(H, omega, m, w)
 
 
@@ -721,8 +738,8 @@ def hb_stability_signs(H, omega, m, Sc, Ss, Dc, Ds):
 def _half_det_sign(H, omega, m, w):
     """sign det of the Hill matrix on half-integer harmonics (period-doubling test), from the
     tangent means kept in w."""
-    _hill_jacobian(w.Sc, w.Ss, w.Dc, w.Ds, w.f2h, w.kindh, omega, m, w.luh, w.Gsh, w.Gch)
-    return _lu_factor(w.luh, w.pivh)
+    _hill_jacobian(w.tm[0], w.tm[1], w.tm[2], w.tm[3], w.bash[0], w.bash[1], omega, m, w.math[2], w.math[0], w.math[1])
+    return _lu_factor(w.math[2], w.pivh)
 
 
 @njit(cache=True)
@@ -732,9 +749,9 @@ def hill_matrices(x, omega, U, p, H, ct, st):
     n = 2 * H + 1
     w = _new_work(H, ct.shape[1])
     J = np.empty((n, n))
-    _eval_full(x, omega, U, p, H, ct, st, w, w.r, J)
+    _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], J)
     B = np.empty((n, n))
-    _galerkin(w.Dc, w.Ds, w.f2, w.kind, B)
+    _galerkin(w.tm[2], w.tm[3], w.bas[0], w.bas[1], B)
     m = p[P_MASS]
     for k in range(1, H + 1):
         B[2 * k, 2 * k - 1] -= 2.0 * m * omega * k
@@ -1068,21 +1085,21 @@ def _truncation_estimate(w, omega, p, H, K_max):
     acc = 0.0
     for k1 in range(H + 1, min(H + 2, K_max) + 1):
         den = abs(internal_force_dz(0.0, 0.0, p) - p[P_MASS] * omega * omega * k1 * k1)
-        a = 2.0 * np.hypot(w.Qc[k1], w.Qs[k1]) / max(den, 1e-300)
+        a = 2.0 * np.hypot(w.Q[0, k1], w.Q[1, k1]) / max(den, 1e-300)
         acc += a * a
     return np.sqrt(acc)
 
 
 @njit(cache=True)
 def _refresh(x, omega, U, p, H, ct, st, w):
-    """Fresh Jacobian at the solution x (factorised into w.lu for the next chord points) and the
+    """Fresh Jacobian at the solution x (factorised into w.mat[4] for the next chord points) and the
     Hill stability there: True if stable (det J > 0 and det J_half > 0)."""
     n = 2 * H + 1
-    _eval_full(x, omega, U, p, H, ct, st, w, w.r, w.J)
+    _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], w.mat[2])
     for i in range(n):
         for j in range(n):
-            w.lu[i, j] = w.J[i, j]
-    sgn = _lu_factor(w.lu, w.piv)
+            w.mat[4, i, j] = w.mat[2, i, j]
+    sgn = _lu_factor(w.mat[4], w.piv)
     if sgn == 0.0:
         return False
     return sgn > 0.0 and _half_det_sign(H, omega, p[P_MASS], w) > 0.0
@@ -1141,7 +1158,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
     for k in range(stats.shape[0]):
         stats[k] = 0
     ws = max(abs(omegas[npts - 1] - omegas[0]), 1e-3 * abs(omegas[0]))   # ω scale of arclength
-    jump_steps = 400
+    jump_steps = np.int64(400)
     w = _new_work(H, ct.shape[1])
     x = np.empty(n)
     st0 = _first_point(x, omegas[0], U, p, H, ct, st, tol, xfloor, maxit, w,
@@ -1152,7 +1169,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
     st0 = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)
     if st0 != ST_OK:
         return 0, st0
-    _eval_residual(x, omegas[0], U, p, H, ct, st, w, w.r, True)
+    _eval_residual(x, omegas[0], U, p, H, ct, st, w, w.vec[0], np.bool_(True))
     _set_row(out.x, np.int64(0), x)
     out.zmax[0] = zmax
     out.zmin[0] = zmin
@@ -1163,7 +1180,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
     xq = np.empty(n)
     xpred = np.empty(n)
     xref = np.empty(n)
-    lu_ok = False           # w.lu holds a factorisation usable by the chord
+    lu_ok = False           # w.mat[4] holds a factorisation usable by the chord
     i_ref = 0               # last point whose stability was checked (stable)
     w_ref = omegas[0]
     careful_until = 0       # points <= this one are solved with full checks (after a backtrack)
@@ -1182,7 +1199,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
         trunc = 0.0
         if lu_ok and i > careful_until:
             ok, theta, its = _chord(xt, w1, U, p, H, ct, st, CHORD_TOL_FACTOR * tol, xfloor,
-                                    CHORD_MAXIT, CHORD_THETA_MAX, w)
+                                    np.int64(CHORD_MAXIT), CHORD_THETA_MAX, w)
             stats[STAT_CHORD_ITERS] += its
             if ok and _rel_change(xt, xpred, xprev, xfloor) <= o.max_rel_change:
                 good = True
@@ -1264,7 +1281,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
                     if status != ST_OK:
                         return i, status
                 jumped = True
-            _eval_residual(xt, w1, U, p, H, ct, st, w, w.r, True)
+            _eval_residual(xt, w1, U, p, H, ct, st, w, w.vec[0], np.bool_(True))
             trunc = _truncation_estimate(w, w1, p, H, ct.shape[0] - 1)
             lu_ok = False
         zmax, zmin = waveform_extrema(xt, H, ct, st)
@@ -1300,10 +1317,10 @@ def _ext_system(y, ypred, tan, U, p, H, ct, st, Lz, Ws, A, b, w):
     for i in range(n):
         x[i] = y[i] * Lz
     omega = y[n] * Ws
-    r = w.r
-    J = w.J
+    r = w.vec[0]
+    J = w.mat[2]
     ok = _eval_full(x, omega, U, p, H, ct, st, w, r, J)
-    drdw = w.drdw
+    drdw = w.vec[2]
     for i in range(n):
         for j in range(n):
             A[i, j] = J[i, j] * Lz
@@ -1462,8 +1479,8 @@ def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max,
         # store the current point
         x = y[:n] * Lz
         omega = y[n] * Ws
-        _eval_full(x, omega, U, p, H, ct, st, w, w.r, w.J)
-        J = w.J
+        _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], w.mat[2])
+        J = w.mat[2]
         _set_row(out_x, npts, x)
         out_w[npts] = omega
         out_sign[npts] = _det_sign(J)
