@@ -59,3 +59,14 @@ def paper_mechanics(**kw):
                 coupling="constant", kem_rest_N_per_A=0.01, resistance_ohm=0.075)
     base.update(kw)
     return base
+
+
+def hb_trig_tables(n_samples: int, k_max: int):
+    """The harmonic-balance trig tables, read-only as resonator.hb passes them to the kernels: a
+    writable pair would make numba compile every kernel a test calls a second time."""
+    from resonator import _hb_kernels as HK
+
+    ct, st = HK.trig_tables(n_samples, k_max)
+    ct.setflags(write=False)
+    st.setflags(write=False)
+    return ct, st

@@ -15,6 +15,7 @@ from hypothesis import given, settings, strategies as st
 from numba import njit
 
 from emfield.errors import InputError
+from _resonator_helpers import hb_trig_tables
 from resonator import _hb_kernels as HK
 from resonator import _kernels as K
 from resonator import hb
@@ -282,7 +283,7 @@ def test_stability_hill_vs_determinants_and_time_domain(duffing_curve):
     model = _model(0.004, **DUFF)
     p = model.pack()
     H = r.harmonics
-    ct, st_ = HK.trig_tables(r.samples, 2 * H)
+    ct, st_ = hb_trig_tables(r.samples, 2 * H)
     f_lo, f_hi = sorted(q.frequency_Hz for q in r.folds)
     n_unstable = int(np.count_nonzero(~r.stable))
     assert n_unstable > 5
@@ -545,7 +546,7 @@ def test_jacobian_matches_finite_differences(fc):
     p[K.P_TAB_DZ] = s[1] - s[0]
     H = 4
     n = 2 * H + 1
-    ct, st_ = HK.trig_tables(40, 2 * H)
+    ct, st_ = hb_trig_tables(40, 2 * H)
     rng = np.random.default_rng(7)
     x = rng.normal(size=n) * np.r_[2e-5, np.repeat(2e-4 / np.arange(1, H + 1) ** 2, 2)]
     w = 2.0 * np.pi * 290.0
@@ -612,12 +613,12 @@ def test_friction_exact_means_match_fine_sampling(vs):
     x = np.array([1e-6, 1.2e-4, -1.5e-4, 3e-6, -2e-6, 4e-6, 1e-6, 0, 5e-7, -3e-7, 2e-7])
     w = 2.0 * np.pi * 290.0
     fine = np.empty(n)
-    ct, st_ = HK.trig_tables(2 ** 18, 2 * H)
+    ct, st_ = hb_trig_tables(2 ** 18, 2 * H)
     HK.hb_residual_sampled(x, w, 0.1, p, H, ct, st_, fine)
     # v_s/v_τ: 4e-4 and 1e-2 → second-order tanh correction leaves O(ratio⁴) relative error
     tol = (1e-10 if vs == 1e-4 else 1e-6) * 2e-5
     for N in (32, 64, 200):
-        ct, st_ = HK.trig_tables(N, 2 * H)
+        ct, st_ = hb_trig_tables(N, 2 * H)
         r = np.empty(n)
         HK.hb_residual(x, w, 0.1, p, H, ct, st_, r)
         assert np.max(np.abs(r - fine)) <= tol, (N, np.max(np.abs(r - fine)))
@@ -647,7 +648,7 @@ def test_period_doubling_detected_by_both_stability_tests():
     assert r.status == "ok"
     H = r.harmonics
     n = 2 * H + 1
-    ct, st_ = HK.trig_tables(r.samples, 2 * H)
+    ct, st_ = hb_trig_tables(r.samples, 2 * H)
     Sc, Ss, Dc, Ds = (np.empty(2 * H + 1) for _ in range(4))
     pd = []
     for i in range(r.frequency_Hz.shape[0]):

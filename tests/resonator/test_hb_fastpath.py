@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from _resonator_helpers import hb_trig_tables
 from resonator import _hb_kernels as HK
 from resonator import hb
 from resonator.model import Model
@@ -55,7 +56,7 @@ def test_fast_path_equals_full_newton_to_1e9(sweeps):
     converged to 1e-13) at the same frequency: the chord answers agree to 1e-9."""
     p, _, s, _ = sweeps
     H = s.harmonics
-    ct, st_ = HK.trig_tables(s.samples, 2 * H)
+    ct, st_ = hb_trig_tables(s.samples, 2 * H)
     buf = [np.empty(2 * H + 1) for _ in range(4)]
     worst = 0.0
     for i in range(0, s.frequency_Hz.size, 7):
@@ -132,7 +133,7 @@ def test_backtrack_keeps_period_doubling_detection():
     # careful reference: each point solved with full Newton and both stability tests, from the
     # previous row (what the sweep does without the kept factorisation)
     H = s.harmonics
-    ct, st_ = HK.trig_tables(s.samples, 2 * H)
+    ct, st_ = hb_trig_tables(s.samples, 2 * H)
     buf = [np.empty(2 * H + 1) for _ in range(4)]
     n = 2 * H + 1
     for i in range(1, s.frequency_Hz.size):
