@@ -961,6 +961,11 @@ def _td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w,
     return ST_NOT_CONVERGED
 
 
+# arclength steps of the jump landing, in the scaled variables (x/||x||∞, ω/sweep range)
+_JUMP_DS0 = 0.01
+_JUMP_DS_MAX = 0.2
+
+
 @njit(cache=True)
 def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws, max_steps,
                        w):
@@ -979,7 +984,7 @@ def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws,
     tan = _tangent(y, t0, U, p, H, ct, st, Lz, Ws, w)
     if _norm2(tan) == 0.0:
         return False
-    ds = 0.01
+    ds = _JUMP_DS0
     xe = np.empty(n)
     for step in range(max_steps):
         ok = False
@@ -1002,7 +1007,7 @@ def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws,
         y = yn
         tan = tn
         if its <= 3:
-            ds = min(ds * 1.6, 0.05)
+            ds = min(ds * 1.6, _JUMP_DS_MAX)
         elif its >= 6:
             ds *= 0.6
     return False
