@@ -330,7 +330,7 @@ def _new_work(H, N):
 # ----------------------------------------------------------------------------------------------
 # residual and Jacobian
 # ----------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _hill_jacobian(Sc, Ss, Dc, Ds, f2, kind, omega, m, J, Gs, Gc):
     """J (N/m) from the Fourier means of the tangent stiffness (Sc, Ss) and damping (Dc, Ds) on
     the basis (f2, kind): Galerkin matrices G[s] -> Gs, G[c] -> Gc, then J = G[s] + ω G[c] D − m ω² K²
@@ -350,7 +350,7 @@ def _assemble_residual(x, omega, m, H, Qc, Qs, r):
         r[2 * k] = 2.0 * Qs[k] - mk * x[2 * k]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _use_sign_friction(v, p):
     """True when friction is on and v_s < FRICTION_SIGN_RATIO·max|v| on the grid."""
     if p[P_FC] == 0.0:
@@ -559,7 +559,7 @@ def _lu_apply(A, piv, b):
         b[i] = acc / A[i, i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _lu_solve(A, b):
     """Solve A y = b in place (b <- y, A destroyed), partial pivoting; returns sign(det A), 0 if
     singular."""
@@ -570,21 +570,21 @@ def _lu_solve(A, b):
     return sign
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _det_sign(A):
     B = A.copy()
     piv = np.empty(A.shape[0], dtype=np.int64)
     return _lu_factor(B, piv)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _set_row(a, i, x):
     """a[i, :] = x (a loop: a slice assignment compiles numba's shape-mismatch error path)."""
     for j in range(x.shape[0]):
         a[i, j] = x[j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _norm2(r):
     acc = 0.0
     for i in range(r.shape[0]):
@@ -592,7 +592,7 @@ def _norm2(r):
     return np.sqrt(acc)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _norminf(r):
     acc = 0.0
     for i in range(r.shape[0]):
@@ -734,7 +734,7 @@ def hb_stability_signs(H, omega, m, Sc, Ss, Dc, Ds):
     return _det_sign(J), _half_det_sign(H, omega, m, w)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _half_det_sign(H, omega, m, w):
     """sign det of the Hill matrix on half-integer harmonics (period-doubling test), from the
     tangent means kept in w."""
@@ -814,7 +814,7 @@ def waveform_extrema(x, H, ct, st):
     return zmax, zmin
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _state_at_zero(x, omega, H):
     """(z, v) at τ = 0 (phase zero of the drive)."""
     z = x[0]
@@ -905,7 +905,7 @@ def td_cycles(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi
 # ----------------------------------------------------------------------------------------------
 # branch-following sweep (what a slow experimental sweep does)
 # ----------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _check_bounds(zmax, zmin, tab_lo, tab_hi, esc_lo, esc_hi):
     if zmax > esc_hi or zmin < esc_lo:
         return ST_ESCAPED
@@ -914,7 +914,7 @@ def _check_bounds(zmax, zmin, tab_lo, tab_hi, esc_lo, esc_hi):
     return ST_OK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _try_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
     """Newton from x at ω; True if converged to a stable solution."""
     ok, sgn, its = _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w)
@@ -924,7 +924,7 @@ def _try_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
     return _half_det_sign(H, omega, p[P_MASS], w) > 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rel_change(xa, xb, xref, xfloor):
     acc = 0.0
     for i in range(xa.shape[0]):
@@ -1081,7 +1081,7 @@ REFRESH_THETA = 0.1
 REFRESH_DRIFT = 0.02        # ||x − x_ref||∞ / ||x_ref||∞, and |ω − ω_ref| / ω_ref
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _truncation_estimate(w, omega, p, H, K_max):
     """Amplitude (m) of the harmonics H+1, H+2 the truncated series leaves out (one odd, one even:
     a symmetric cubic spring only excites odd ones), from the force means of the last evaluated
@@ -1095,7 +1095,7 @@ def _truncation_estimate(w, omega, p, H, K_max):
     return np.sqrt(acc)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _refresh(x, omega, U, p, H, ct, st, w):
     """Fresh Jacobian at the solution x (factorised into w.mat[4] for the next chord points) and the
     Hill stability there: True if stable (det J > 0 and det J_half > 0)."""
@@ -1384,7 +1384,7 @@ def _corrector(ypred, tan, U, p, H, ct, st, Lz, Ws, tol, maxit, w):
 _MIN_TANGENT_COSINE = 0.94
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _corrected(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w):
     """Corrector from the predictor y + ds·tan, then the tangent there (oriented along tan).
     Returns (yn, tn, converged, corrector iterations); tn = tan when the corrector failed."""
@@ -1395,7 +1395,7 @@ def _corrected(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w):
     return yn, tn, ok, its
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w):
     """One pseudo-arclength step of length ds from (y, tan): predictor, corrector, new tangent.
     Returns (yn, tn, ok, corrector iterations); ok is False when the corrector failed or the
