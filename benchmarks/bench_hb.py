@@ -14,7 +14,10 @@ the amplitude, state carried between frequencies) measured on a subset in the sa
 Side by side: `harmonicbalance` (optional ``bench`` extra) on the constant-coupling model, warm
 start from the previous point with a cold retry, against ``sweep_hb`` on the same points.
 Timings are best-of-N process CPU time (the machine is shared; wall clock is also recorded).
-Goals: kernel <= 5 us/point, CLI path <= 1.5x kernel, >= 3000x solve_ivp on every set.
+Cold compile: process CPU time of the first ``sweep_hb`` call in a fresh process with an empty
+numba cache (``--no-cold-compile`` skips it).
+Goals: kernel <= 5 us/point, CLI path <= 1.5x kernel, >= 3000x solve_ivp on every set,
+cold compile <= 20 s.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import contextlib
 import io
 import json
 import math
+import os
 import platform
 import sys
 import time
@@ -47,6 +51,7 @@ GOAL_KERNEL_US = 5.0
 GOAL_CLI_FACTOR = 1.5
 GOAL_RATIO = 3000.0
 GOAL_ACCURACY = 1e-4
+GOAL_COLD_COMPILE_S = 20.0   # per test worker on a clean clone (the README's test run compiles it twice)
 SCIPY_RTOL = 1e-8
 SCIPY_CYCLE_TOL = 1e-5   # contraction ~0.8/period at Q = 13: distance to the orbit ~5x this
 RESULTS = Path(__file__).resolve().parent / "results" / "bench_hb.json"
@@ -174,6 +179,33 @@ def _scipy_subset(p, sweeps, n_sub):
     return sub, t_sp / sub.size, err_sp
 
 
+_COLD_SNIPPET = """
+import math, sys, time
+import numpy as np
+from resonator import hb
+from resonator.model import Model
+from emfield import load_device
+p = Model.from_device(load_device(None), coupling=sys.argv[1], cubic_stiffness_N_per_m3=126e6).pack()
+f = np.linspace(200.0, 350.0, 20)
+t0 = time.process_time()
+hb.sweep_hb(p, 0.08 * math.sqrt(2.0), f, "both")
+print(time.process_time() - t0)
+"""
+
+
+def _cold_compile_s(coupling):
+    """Process CPU time of the first ``sweep_hb`` call in a fresh process with an empty numba
+    cache (what a clean clone or CI pays in each test worker), s."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        out = subprocess.run([sys.executable, "-c", _COLD_SNIPPET, coupling], env=env, check=True,
+                             capture_output=True, text=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
@@ -181,7 +213,11 @@ def main(argv=None) -> int:
                     help="consecutive frequencies of the scipy subset (80 mA up sweep from 280 Hz)")
     ap.add_argument("--peer-points", type=int, default=20,
                     help="frequencies of the harmonicbalance side-by-side (80 mA up, 280-300 Hz)")
+    ap.add_argument("--no-cold-compile", action="store_true",
+                    help="skip the cold numba compile measurement (a fresh process, ~40 s)")
     args = ap.parse_args(argv)
+    load_start = os.getloadavg()[0]
+    cold = None if args.no_cold_compile else _cold_compile_s("table")
     dev = load_device(None)
     model = Model.from_device(dev, coupling="table", cubic_stiffness_N_per_m3=126e6)
     p = model.pack()
@@ -273,6 +309,9 @@ def main(argv=None) -> int:
         rows.append(("  harmonicbalance", "not run", peer["reason"], ""))
     rows.append(("continuation 200-350 Hz, 80 mA", f"{t_cont * 1e3:.1f} ms",
                  f"{cont.frequency_Hz.size} pts, {len(cont.folds)} folds", cont.status))
+    if cold is not None:
+        rows.append(("cold compile: first sweep_hb, empty numba cache", f"{cold:.1f} s CPU",
+                     f"goal <= {GOAL_COLD_COMPILE_S:g} s", verdict(cold <= GOAL_COLD_COMPILE_S)))
     w = max(len(r[0]) for r in rows)
     print(f"{'case':<{w}}  {'value':>18}  {'goal / note':<34} result")
     for r in rows:
@@ -287,11 +326,14 @@ def main(argv=None) -> int:
         "model": "paper prototype, Table 2, k_nl = 126e6 N/m^3, k_em(z) table coupling",
         "harmonics": HARMONICS, "samples": sweeps200[0].samples, "repeats": args.repeats,
         "goals": {"kernel_us_per_point": GOAL_KERNEL_US, "cli_over_kernel": GOAL_CLI_FACTOR,
-                  "ratio_scipy": GOAL_RATIO, "accuracy": GOAL_ACCURACY},
+                  "ratio_scipy": GOAL_RATIO, "accuracy": GOAL_ACCURACY,
+                  "cold_compile_s": GOAL_COLD_COMPILE_S},
         "sets": sets,
         "scipy_subset": {"points": int(sub.size), "frequencies_Hz": sub.tolist(), "s_per_point": sp_s_per_pt,
                          "rtol": SCIPY_RTOL, "cycle_tol": SCIPY_CYCLE_TOL, "hb_vs_scipy_rel_error": err_sp},
         "harmonicbalance": peer,
+        "cold_compile_s": cold,
+        "load_average_1min": {"start": load_start, "end": os.getloadavg()[0], "cpus": os.cpu_count()},
         "continuation": {"time_s": t_cont, "points": int(cont.frequency_Hz.size),
                          "folds_Hz": [q.frequency_Hz for q in cont.folds], "status": cont.status},
     }

@@ -35,7 +35,7 @@ BENCHMARKS = {
         "harmonic-balance sweeps on the paper set (5 currents × up/down × 200, 2000, 6000 frequencies): the "
         "kernel (`sweep_hb`) and the `fwnav sweep --method hb --out` path in-process; scipy solve_ivp on a "
         "subset; `harmonicbalance` 0.2 side by side (constant coupling); continuation",
-        "kernel ≤ 5 µs/point; CLI path ≤ 1.5× kernel; ≥ 3000× scipy per point on every set",
+        "kernel ≤ 5 µs/point; CLI path ≤ 1.5× kernel; ≥ 3000× scipy per point on every set; cold compile ≤ 20 s",
         [(f"sets.{i}.{key}", f"{n} f: {label}", unit, 1.0)
          for i, n in enumerate((200, 2000, 6000))
          for key, label, unit in (("kernel_us_per_point", "kernel", "µs/point"),
@@ -47,7 +47,9 @@ BENCHMARKS = {
         + [("harmonicbalance.ours_us_per_point", "constant coupling, sweep_hb", "µs/point", 1.0),
            ("harmonicbalance.peer_ms_per_point", "constant coupling, harmonicbalance 0.2", "ms/point", 1.0),
            ("harmonicbalance.ratio_peer_ours", "harmonicbalance / sweep_hb per point", "×", 1.0),
-           ("continuation.time_s", "continuation through the folds", "s", 1.0)],
+           ("continuation.time_s", "continuation through the folds", "s", 1.0),
+           ("cold_compile_s", "cold compile: first sweep_hb with an empty numba cache (CPU)", "s", 1.0),
+           ("load_average_1min.start", "machine load average at start (2 cpus)", "", 1.0)],
     ),
     "bench_diagnose": (
         "full diagnosis (baseline, all candidates and pairs, cross-validation) of 5 levels × up/down × 30 points",
