@@ -24,7 +24,12 @@ __all__: list[str] = []
 ROBUST_SCALE = 3.0
 HELDOUT_CAP = 10.0          # noise units: largest contribution of one held-out point (see robust_score)
 FULL_MAX_NFEV = 10          # per free parameter (+1); the describing-function start is close already
-HELDOUT_MAX_NFEV = 4
+# held-out refits: Gauss-Newton iterations with the full-data Jacobian (each one model evaluation of
+# the remaining sweeps), step halvings when the robust score does not fall
+HELDOUT_REFIT_ITERATIONS = 6
+HELDOUT_REFIT_HALVINGS = 3
+_SWEEP_KINDS = ("amp", "off", "ph")
+_ORDER = {"amp": 0, "off": 1, "ph": 2, "rd": 3, "st": 4}      # block order of a full evaluation
 DIFF_STEP = 1e-4
 # χ² needs ~0.1 absolute on a few hundred residuals: 1e-5 relative is ample
 FTOL = 1e-5
@@ -55,14 +60,22 @@ class Raw:
     predictions: dict[int, tuple] = field(default_factory=dict)   # sweep index -> (amp, off, ph, jumped)
 
 
-def evaluate(space: Space, theta: np.ndarray, prob: Problem) -> Raw:
-    """Predict every block at θ (+ nuisance) and return raw residuals (NaN where unreachable)."""
+def evaluate(space: Space, theta: np.ndarray, prob: Problem, exclude_group: int | None = None,
+             only_group: int | None = None) -> Raw:
+    """Predict every block at θ (+ nuisance) and return raw residuals (NaN where unreachable).
+
+    ``exclude_group`` leaves the sweeps of that held-out group out (a fit without them need not
+    predict them); ``only_group`` predicts that group's sweeps alone (its held-out prediction). The
+    blocks keep the order of the full evaluation, so the rows of :func:`normalized` line up."""
     t0 = time.perf_counter()
     nth = len(space.names)
     p = space.pack(theta[:nth])
     out: dict[tuple[str, int], np.ndarray] = {}
     preds: dict[int, tuple] = {}
     for i, b in enumerate(prob.sweeps):
+        if (exclude_group is not None and b.group == exclude_group) or (only_group is not None
+                                                                         and b.group != only_group):
+            continue
         amp, off, ph, jumped = b.predict(p)
         preds[i] = (amp, off, ph, jumped)
         out[("amp", i)] = (amp - b.amplitude_m) / b.amplitude_m
@@ -71,11 +84,11 @@ def evaluate(space: Space, theta: np.ndarray, prob: Problem) -> Raw:
             out[("off", i)] = (off - b.offset_m) / b.amplitude_m
         if b.phase_rad is not None:
             out[("ph", i)] = np.angle(np.exp(1j * (ph - b.phase_rad)))
-    for j, r in enumerate(prob.ringdowns):
+    for j, r in enumerate(prob.ringdowns if only_group is None else ()):
         z0 = r.extrema_m[0] * math.exp(theta[nth + j])
         pred = r.predict(p, z0)
         out[("rd", j)] = (pred - r.extrema_m) / np.abs(r.extrema_m)
-    for j, s in enumerate(prob.statics):
+    for j, s in enumerate(prob.statics if only_group is None else ()):
         out[("st", j)] = s.predict(p) - s.force_N
     prob.evaluations += 1
     prob.eval_seconds += time.perf_counter() - t0
@@ -88,7 +101,7 @@ def normalized(raw: Raw, prob: Problem, exclude_group: int | None = None, only_g
     noise = prob.noise if noise is None else noise
     parts = []
     for (kind, i), r in raw.blocks.items():
-        if kind in ("amp", "off", "ph"):
+        if kind in _SWEEP_KINDS:
             g = prob.sweeps[i].group
             if exclude_group is not None and g == exclude_group:
                 continue
@@ -137,7 +150,7 @@ def fit(space: Space, prob: Problem, theta0: np.ndarray, exclude_group: int | No
     cache: dict[bytes, Raw] = {}
 
     def fun(th):
-        raw = evaluate(space, th, prob)
+        raw = evaluate(space, th, prob, exclude_group=exclude_group)
         cache[th.tobytes()] = raw
         return normalized(raw, prob, exclude_group=exclude_group, only_level=only_level)
 
@@ -150,7 +163,10 @@ def fit(space: Space, prob: Problem, theta0: np.ndarray, exclude_group: int | No
                             diff_step=DIFF_STEP, x_scale=1.0, max_nfev=nfev, xtol=XTOL, ftol=FTOL)
     raw = cache.get(res.x.tobytes())
     if raw is None:
-        raw = evaluate(space, res.x, prob)
+        raw = evaluate(space, res.x, prob, exclude_group=exclude_group)
+    if exclude_group is not None:
+        # the fit never predicted the held-out group: its prediction at the fitted θ completes the result
+        raw = merged(raw, evaluate(space, res.x, prob, only_group=exclude_group))
     del nth
     return Fit(res.x.copy(), raw, np.asarray(res.jac), res.fun.size, int(res.nfev), bool(res.status > 0))
 
@@ -170,7 +186,7 @@ def row_groups(raw: Raw, prob: Problem) -> np.ndarray:
     """Held-out group of every row of :func:`normalized` (no exclusion); -1 for non-sweep blocks."""
     parts = []
     for (kind, i), r in raw.blocks.items():
-        g = prob.sweeps[i].group if kind in ("amp", "off", "ph") else -1
+        g = prob.sweeps[i].group if kind in _SWEEP_KINDS else -1
         parts.append(np.full(r.size, g))
     return np.concatenate(parts) if parts else np.zeros(0, dtype=int)
 
@@ -188,7 +204,7 @@ def one_step_heldout(space: Space, prob: Problem, f: Fit) -> dict:
     groups = row_groups(f.raw, prob)
     z = (r / ROBUST_SCALE) ** 2
     # scipy's soft-L1 'jac' rows are ∇r·sqrt(ρ' + 2ρ''z) = ∇r·(1+z)^(-3/4)
-    J = f.jac * ((1.0 + z) ** 0.75)[:, None]
+    J = _unscaled_jacobian(f, r)
     w = 1.0 / np.sqrt(1.0 + z)
     lo = np.concatenate([space.lower, np.full(prob.n_nuisance(), -1.0)])
     hi = np.concatenate([space.upper, np.full(prob.n_nuisance(), 1.0)])
@@ -204,5 +220,68 @@ def one_step_heldout(space: Space, prob: Problem, f: Fit) -> dict:
         except np.linalg.LinAlgError:
             delta = np.zeros(f.theta.size)
         th = np.clip(f.theta + delta, lo, hi)
-        out[g] = evaluate(space, th, prob)
+        out[g] = evaluate(space, th, prob, only_group=g)
     return out
+
+
+def _unscaled_jacobian(f: Fit, r: np.ndarray) -> np.ndarray:
+    """∇r of the normalized residuals from scipy's soft-L1 'jac' rows, ∇r·(1+z)^(-3/4)."""
+    z = (r / ROBUST_SCALE) ** 2
+    return f.jac * ((1.0 + z) ** 0.75)[:, None]
+
+
+def refit_heldout(space: Space, prob: Problem, f: Fit, g: int) -> Raw:
+    """The fit without held-out group g, then its prediction of g: iteratively reweighted
+    Gauss-Newton on the remaining rows from the full-data optimum, with the full-data Jacobian
+    (the held-out optimum is a small step away, where ∇r barely changes; the residuals and the
+    soft-L1 weights are recomputed at every iterate, the step halved while the robust score does
+    not fall). Its first step is that of :func:`one_step_heldout`; each further one costs one
+    evaluation of the remaining sweeps instead of a finite-difference Jacobian."""
+    r_all = normalized(f.raw, prob)
+    keep = row_groups(f.raw, prob) != g
+    J = _unscaled_jacobian(f, r_all)[keep]
+    r = r_all[keep]
+    lo = np.concatenate([space.lower, np.full(prob.n_nuisance(), -1.0)])
+    hi = np.concatenate([space.upper, np.full(prob.n_nuisance(), 1.0)])
+    theta = f.theta.copy()
+    score = robust_score(r)
+    raw_rest = None
+    for _ in range(HELDOUT_REFIT_ITERATIONS):
+        w = 1.0 / np.sqrt(1.0 + (r / ROBUST_SCALE) ** 2)
+        H = (J * w[:, None]).T @ J
+        try:
+            delta = np.linalg.lstsq(H, -(J.T @ (w * r)), rcond=1e-10)[0]
+        except np.linalg.LinAlgError:
+            break
+        accepted = False
+        for _ in range(HELDOUT_REFIT_HALVINGS + 1):
+            th = np.clip(theta + delta, lo, hi)
+            raw = evaluate(space, th, prob, exclude_group=g)
+            r_new = normalized(raw, prob)
+            s_new = robust_score(r_new)
+            if s_new < score:
+                accepted = True
+                break
+            delta = 0.5 * delta
+        if not accepted:
+            break
+        done = score - s_new <= FTOL * max(score, 1.0) or np.max(np.abs(th - theta)) <= XTOL
+        theta, r, score, raw_rest = th, r_new, s_new, raw
+        if done:
+            break
+    if raw_rest is None:
+        raw_rest = Raw({k: v for k, v in f.raw.blocks.items() if k[0] not in _SWEEP_KINDS
+                        or prob.sweeps[k[1]].group != g}, dict(f.raw.predictions))
+    return merged(raw_rest, evaluate(space, theta, prob, only_group=g))
+
+
+
+def merged(a: Raw, b: Raw) -> Raw:
+    """The blocks of two partial evaluations (b wins on a shared key) in the order of a full one."""
+    blocks = {**a.blocks, **b.blocks}
+
+    def key(k):
+        kind, i = k
+        return (0, i, _ORDER[kind]) if kind in _SWEEP_KINDS else (_ORDER[kind], i, 0)
+
+    return Raw({k: blocks[k] for k in sorted(blocks, key=key)}, {**a.predictions, **b.predictions})

@@ -50,7 +50,7 @@ from resonator._checks import json_text, plain
 from resonator.diagnosis import _features as F
 from resonator import _kernels as K
 from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, evaluate, fit, normalized,
-                                      one_step_heldout, robust_score)
+                                      one_step_heldout, refit_heldout, robust_score)
 from resonator.diagnosis._model import RingDownBlock, Scales, Space, StaticBlock, SweepBlock
 from resonator.diagnosis.vocabulary import EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
@@ -638,20 +638,10 @@ class _Scored:
 
 
 def _heldout(space: Space, prob: Problem, full: Fit, exact: bool = False) -> dict:
-    """Held-out Raw per group: one Gauss-Newton step (default) or a warm-started refit."""
+    """Held-out Raw per group: one Gauss-Newton step (default) or the refit without the group."""
     if not exact:
         return one_step_heldout(space, prob, full)
-    out = {}
-    for g in prob.groups:
-        f = fit(space, prob, full.theta, exclude_group=g, max_nfev=_heldout_nfev())
-        out[g] = f.raw
-    return out
-
-
-def _heldout_nfev() -> int:
-    from resonator.diagnosis import _fit as _diag_fit
-
-    return _diag_fit.HELDOUT_MAX_NFEV
+    return {g: refit_heldout(space, prob, full, g) for g in prob.groups}
 
 
 def _chi2(raw, prob, noise, cap=None, **kw) -> float:
@@ -883,7 +873,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     while True:
         chain = [(), chosen] if len(chosen) <= 1 else [(), (chosen[0],), (chosen[1],), chosen]
         todo = [eff for eff in chain if not cands[eff].heldout_exact]
-        jobs = [("heldout", eff, scored[eff].space, scored[eff].fit.theta, g) for eff in todo for g in prob.groups]
+        jobs = [("heldout", eff, scored[eff].space, scored[eff].fit, g) for eff in todo for g in prob.groups]
         for (_, eff, _, _, g), (raw, n_eval, s_eval) in zip(jobs, _run_fits(prob, jobs)):
             scored[eff].heldout[g] = raw
             prob.evaluations += n_eval
@@ -966,11 +956,11 @@ def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, starts: list, refin
 _POOL_PROBLEM: Problem | None = None
 
 
-def _heldout_job(prob: Problem, sp: Space, theta: np.ndarray, g: int):
-    """Residuals of held-out group g from a warm-started refit without it, and the evaluation
-    count and time (added by the caller, as for the candidate fits)."""
+def _heldout_job(prob: Problem, sp: Space, full: Fit, g: int):
+    """Residuals of held-out group g from the refit without it, and the evaluation count and time
+    (added by the caller, as for the candidate fits)."""
     e0, s0 = prob.evaluations, prob.eval_seconds
-    raw = fit(sp, prob, theta, exclude_group=g, max_nfev=_heldout_nfev()).raw
+    raw = refit_heldout(sp, prob, full, g)
     n_eval, s_eval = prob.evaluations - e0, prob.eval_seconds - s0
     prob.evaluations, prob.eval_seconds = e0, s0
     return raw, n_eval, s_eval
