@@ -33,6 +33,9 @@ _ORDER = {"amp": 0, "off": 1, "ph": 2, "rd": 3, "st": 4}      # block order of a
 DIFF_STEP = 1e-4
 # χ² needs ~0.1 absolute on a few hundred residuals: 1e-5 relative is ample
 FTOL = 1e-5
+# ...and never finer than this absolute χ² drop per step (noise units): the selection margins are 10,
+# so a fit whose steps gain less has converged for every decision made with it
+CHI2_TOL = 0.5
 XTOL = 1e-6
 
 
@@ -150,17 +153,22 @@ def fit(space: Space, prob: Problem, theta0: np.ndarray, exclude_group: int | No
     cache: dict[bytes, Raw] = {}
 
     def fun(th):
-        raw = evaluate(space, th, prob, exclude_group=exclude_group)
-        cache[th.tobytes()] = raw
+        raw = cache.get(th.tobytes())
+        if raw is None:
+            raw = evaluate(space, th, prob, exclude_group=exclude_group)
+            cache[th.tobytes()] = raw
         return normalized(raw, prob, exclude_group=exclude_group, only_level=only_level)
 
     n_free = x0.size
     # max_nfev = 0: evaluate the start only (with its Jacobian, for the held-out step)
     nfev = max((max_nfev if max_nfev is not None else FULL_MAX_NFEV) * (n_free + 1), 1)
+    # scipy's cost is half the robust χ²: stop once a step gains less than CHI2_TOL of it
+    start_chi2 = robust_score(fun(x0))
+    ftol = max(FTOL, 0.5 * CHI2_TOL / max(0.5 * start_chi2, 1e-300))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", OptimizeWarning)
         res = least_squares(fun, x0, bounds=(lo, hi), method="trf", loss="soft_l1", f_scale=ROBUST_SCALE,
-                            diff_step=DIFF_STEP, x_scale=1.0, max_nfev=nfev, xtol=XTOL, ftol=FTOL)
+                            diff_step=DIFF_STEP, x_scale=1.0, max_nfev=nfev, xtol=XTOL, ftol=min(ftol, 0.1))
     raw = cache.get(res.x.tobytes())
     if raw is None:
         raw = evaluate(space, res.x, prob, exclude_group=exclude_group)
