@@ -10,9 +10,9 @@ from resonator.diagnosis import vocabulary as V
 
 
 def test_every_label_and_pair_is_covered():
-    assert {lab.split(":")[0] for lab in V.LABELS} == set(V.EFFECTS)
+    assert {lab.split(":")[0] for lab in V.LABELS} == set(V.SWEEP_EFFECTS)
     assert set(V.EFFECT_WORDS) == set(V.LABELS) == set(V.EFFECT_NAMES)
-    for a, b in combinations(V.EFFECTS, 2):
+    for a, b in combinations(V.SWEEP_EFFECTS, 2):
         text = V.separating_measurement(a, b)
         assert text and text == V.separating_measurement(b, a)
     assert V.separating_measurement("cubic_stiffness:softening", "quadratic_stiffness") == \

@@ -148,23 +148,24 @@ class Points:
         self.jump_drive, self.jump_sigma = np.asarray(u, float), np.asarray(sg, float)
         self.jump_group = np.asarray(grp, int)
 
-    def residuals(self, p: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
-        if rows is None:
-            out = np.empty(self.omega.size)
-            implicit_residuals(p, self.omega, self.amp, self.drive, self.sigma_a, self.sigma_f, out)
-            return out
-        out = np.empty(int(np.count_nonzero(rows)))
-        implicit_residuals(p, self.omega[rows], self.amp[rows], self.drive[rows], self.sigma_a, self.sigma_f, out)
+    def residuals(self, p: np.ndarray, rows: np.ndarray | None = None, drive=None) -> np.ndarray:
+        """Implicit residuals; ``drive(levels)`` maps declared levels to the delivered excitation."""
+        sel = slice(None) if rows is None else rows
+        u = self.drive[sel] if drive is None else drive(self.drive[sel])
+        omega = self.omega[sel]
+        out = np.empty(omega.size)
+        implicit_residuals(p, omega, self.amp[sel], np.ascontiguousarray(u, dtype=float), self.sigma_a,
+                           self.sigma_f, out)
         return out
 
-
-    def jump_residuals(self, p: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+    def jump_residuals(self, p: np.ndarray, rows: np.ndarray | None = None, drive=None) -> np.ndarray:
         """Fold residuals of the drop-off jumps (noise units)."""
         sel = slice(None) if rows is None else rows
         w = self.jump_omega[sel]
         out = np.empty(w.size)
         if w.size:
-            jump_residuals(p, w, self.jump_amp[sel], self.jump_drive[sel], self.jump_sigma[sel], out)
+            u = self.jump_drive[sel] if drive is None else drive(self.jump_drive[sel])
+            jump_residuals(p, w, self.jump_amp[sel], np.ascontiguousarray(u, dtype=float), self.jump_sigma[sel], out)
         return out
 
 
@@ -180,8 +181,9 @@ def fit_implicit(space, points: Points, theta0: np.ndarray, noise_rel: float,
 
     def fun(th):
         p = space.pack(th)
-        r = points.residuals(p, rows) / noise_rel
-        j = points.jump_residuals(p, jrows)
+        drive = (lambda u: space.drive(th, u)) if "drive_exponent" in space.effects else None
+        r = points.residuals(p, rows, drive) / noise_rel
+        j = points.jump_residuals(p, jrows, drive)
         return np.where(np.isfinite(r), r, 1e3) if j.size == 0 else np.concatenate(
             [np.where(np.isfinite(r), r, 1e3), np.where(np.isfinite(j), j, 1e3)])
 

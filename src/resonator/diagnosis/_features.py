@@ -61,10 +61,17 @@ def peak_of(f: np.ndarray, a: np.ndarray, rel_noise: float) -> tuple[float, floa
 
 
 def _fmt_drive(label: str) -> str:
-    return label.rsplit(" ", 1)[0]
+    """A level label without its 'peak'/'rms' qualifier ("80 mA peak" -> "80 mA"; "2 V" stays)."""
+    head, _, tail = label.rpartition(" ")
+    return head if tail in ("peak", "rms") else label
 
 
-def backbone(levels, noise_amp: float) -> list[dict]:
+def _micro(x: float, unit: str = "m") -> str:
+    """A response length in millionths of its unit: µm, or µ of a declared sensor unit (µstrain)."""
+    return f"{x * 1e6:.3g} µ{unit}"
+
+
+def backbone(levels, noise_amp: float, unit: str = "m") -> list[dict]:
     """levels: list of (drive label, f, a_meas, a_base) per level (all rows of one sweep)."""
     rows = []
     for label, f, am, ab in levels:
@@ -83,8 +90,8 @@ def backbone(levels, noise_amp: float) -> list[dict]:
     k = int(np.argmax(np.abs(df) / s))
     label, d, sd, amp, fb_top = rows[int(np.argmax(A))]
     direction = "low" if d > 0 else "high"
-    text = (f"the linear model places the {_fmt_drive(label)} resonance {abs(d):.3g} Hz too {direction} "
-            f"(peak amplitude {amp * 1e6:.3g} µm; {abs(d) / sd:.1f} σ)")
+    text = (f"the linear model places the resonance at {_fmt_drive(label)} {abs(d):.3g} Hz too {direction} "
+            f"(peak amplitude {_micro(amp, unit)}; {abs(d) / sd:.1f} σ)")
     if len(rows) >= 2:
         w = 1.0 / s ** 2
         a2 = A ** 2
@@ -153,10 +160,10 @@ def hysteresis(pairs, noise_amp: float) -> list[dict]:
         return []
     z, label, fj, rel, wide = best
     if wide.size >= 1:
-        text = (f"the {_fmt_drive(label)} up and down sweeps differ by {rel * 100:.3g} % at {fj:.4g} Hz, "
+        text = (f"the up and down sweeps at {_fmt_drive(label)} differ by {rel * 100:.3g} % at {fj:.4g} Hz, "
                 f"over {wide.min():.4g}–{wide.max():.4g} Hz (hysteresis; the linear model has none; {z:.1f} σ)")
     else:
-        text = (f"the {_fmt_drive(label)} up and down sweeps differ by at most {rel * 100:.3g} % "
+        text = (f"the up and down sweeps at {_fmt_drive(label)} differ by at most {rel * 100:.3g} % "
                 f"(at {fj:.4g} Hz; {z:.1f} σ)")
     return [feature("up_down_hysteresis", rel * 100, "%", z, text)]
 
@@ -189,7 +196,7 @@ def jumps(sweeps, noise_amp: float) -> list[dict]:
     return [feature("largest_jump", abs(rm) * 100, "%", z, text)]
 
 
-def offsets(points, noise_off_rel: float) -> list[dict]:
+def offsets(points, noise_off_rel: float, unit: str = "m") -> list[dict]:
     """points: (amplitude, offset) arrays over all sweeps; DC offset against amplitude squared.
 
     The offset noise is relative to the amplitude (``noise_off_rel``), so offset/amplitude is fitted
@@ -205,7 +212,7 @@ def offsets(points, noise_off_rel: float) -> list[dict]:
     se = math.sqrt(max(cov[0, 0], 1e-300))
     slope = float(coef[0])
     at = float(np.max(a))
-    text = (f"the measured DC offset moves by {slope * at * at * 1e6:.3g} µm at {at * 1e6:.3g} µm amplitude "
+    text = (f"the measured DC offset moves by {_micro(slope * at * at, unit)} at {_micro(at, unit)} amplitude "
             f"(∝ amplitude²; the linear model has no offset; {abs(slope) / se:.1f} σ)"
             + (": an asymmetric spring" if abs(slope) / se >= SIGNIFICANCE else ""))
     return [feature("dc_offset_per_amplitude_squared", slope, "1/m", slope / se, text)]
@@ -256,9 +263,9 @@ def static(z: np.ndarray, f: np.ndarray) -> list[dict]:
     return out
 
 
-def misfit(rms_base_m: float, chi2: float, n: int) -> dict:
+def misfit(rms_base_m: float, chi2: float, n: int, unit: str = "m") -> dict:
     """Baseline residual against the noise: sqrt(χ²/n) and its z-score (χ² − n)/sqrt(2n)."""
     ratio = math.sqrt(max(chi2, 0.0) / max(n, 1))
-    text = (f"the linear model misses the data by {rms_base_m * 1e6:.3g} µm rms on the sweeps, {ratio:.2g} times "
+    text = (f"the linear model misses the data by {_micro(rms_base_m, unit)} rms on the sweeps, {ratio:.2g} times "
             f"the data's own (model-free) noise")
     return feature("baseline_misfit_vs_noise", ratio, "1", (chi2 - n) / math.sqrt(2.0 * max(n, 1)), text)

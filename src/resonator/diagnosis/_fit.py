@@ -79,7 +79,7 @@ def evaluate(space: Space, theta: np.ndarray, prob: Problem, exclude_group: int 
         if (exclude_group is not None and b.group == exclude_group) or (only_group is not None
                                                                          and b.group != only_group):
             continue
-        amp, off, ph, jumped = b.predict(p)
+        amp, off, ph, jumped = b.predict(p, space.drive(theta, b.drive_peak))
         preds[i] = (amp, off, ph, jumped)
         out[("amp", i)] = (amp - b.amplitude_m) / b.amplitude_m
         if b.offset_m is not None:

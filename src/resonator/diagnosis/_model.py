@@ -89,6 +89,7 @@ class Scales:
     omega_ref: float
     coil_scale_m: float = 1e-3
     gain_unit: str = "N/A"
+    drive_ref: float = 1.0            # declared drive level at which the fitted gain holds (drive_exponent)
 
 
 @dataclass
@@ -121,6 +122,10 @@ class Space:
             elif e == "coupling_variation":
                 lo.append(self._rest_bounds()[0])
                 hi.append(self._rest_bounds()[1])
+            elif e == "drive_exponent":
+                # α − 1: from a drive that barely grows with the level to one growing with its cube
+                lo.append(-0.9)
+                hi.append(2.0)
             else:
                 lo.append(-50.0)
                 hi.append(50.0)
@@ -159,7 +164,18 @@ class Space:
                 out["coulomb_force_N"] = t * R * s.omega_ref * s.amp_ref_m
             elif e == "coupling_variation":
                 out["rest_offset_m"] = t * s.coil_scale_m
+            elif e == "drive_exponent":
+                out["drive_exponent"] = 1.0 + t
         return out
+
+    def drive(self, theta: np.ndarray, level):
+        """The excitation a declared drive level U delivers: U_ref·(U/U_ref)^α with drive_exponent,
+        else U itself (the gain turns it into a force)."""
+        if "drive_exponent" not in self.effects:
+            return level
+        alpha = 1.0 + theta[self.index("drive_exponent")]
+        ref = self.scales.drive_ref
+        return ref * (np.asarray(level, dtype=float) / ref) ** alpha
 
     def pack(self, theta: np.ndarray) -> np.ndarray:
         v = self.physical(theta)
@@ -230,9 +246,10 @@ class SweepBlock:
     phase_rad: np.ndarray | None
     label: str
 
-    def predict(self, p: np.ndarray):
-        """(amplitude, offset, phase) on the valid rows, or None when the model escaped."""
-        res = sweep_hb(p, self.drive_peak, self.frequency_Hz, self.direction, harmonics=FIT_HARMONICS,
+    def predict(self, p: np.ndarray, drive: float | None = None):
+        """(amplitude, offset, phase) on the valid rows, or None when the model escaped; ``drive``
+        is the excitation delivered (default the declared level)."""
+        res = sweep_hb(p, self.drive_peak if drive is None else float(drive), self.frequency_Hz, self.direction, harmonics=FIT_HARMONICS,
                        samples=FIT_SAMPLES, tol=FIT_TOL)
         n = self.frequency_Hz.size
         amp = np.full(n, np.nan)

@@ -52,7 +52,7 @@ from resonator import _kernels as K
 from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, evaluate, fit, normalized,
                                       one_step_heldout, refit_heldout, robust_score)
 from resonator.diagnosis._model import RingDownBlock, Scales, Space, StaticBlock, SweepBlock
-from resonator.diagnosis.vocabulary import EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
+from resonator.diagnosis.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis import _describing as _DF
 
@@ -94,6 +94,7 @@ _PARAM_UNITS = {
     "mass_kg": "kg", "stiffness_N_per_m": "N/m", "damping_N_s_per_m": "N·s/m", "gain": "",
     "cubic_stiffness_N_per_m3": "N/m³", "quadratic_stiffness_N_per_m2": "N/m²",
     "quadratic_damping_N_s2_per_m2": "N·s²/m²", "coulomb_force_N": "N", "rest_offset_m": "m",
+    "drive_exponent": "1",
 }
 
 
@@ -317,7 +318,9 @@ def _rough_abs_noise(values: list[np.ndarray]) -> float:
     return float(max(np.median(np.abs(dd)) / 0.6745 / math.sqrt(20.0), 1e-300))
 
 
-def _drive_label(col: str, value: float) -> str:
+def _drive_label(col: str, value: float, unit: str | None = None) -> str:
+    if unit is not None:
+        return f"{value:.4g} {unit}"
     if col.startswith("current"):
         return f"{value * 1e3:.4g} mA {'rms' if col.endswith('rms_A') else 'peak'}"
     if col.startswith("force"):
@@ -340,6 +343,7 @@ class _Setup:
     noise_estimates: dict = field(default_factory=dict)
     points: Any = None
     rest_start: float = 0.0
+    response_unit: str = "m"          # declared sensor unit of the amplitudes (texts print µ of it)
 
 
 def _setup(data: MeasuredSet, device, table) -> _Setup:
@@ -358,7 +362,7 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     level_drives = []
     for lv in levels:
         s = next(s for s in sweeps if data.level_index(s) == levels.index(lv))
-        level_labels.append(_drive_label(col, s.drive))
+        level_labels.append(_drive_label(col, s.drive, data.units.get("drive_unit")))
         level_drives.append(lv)
     # held-out groups
     if len(levels) >= MIN_LEVELS_FOR_LOLO:
@@ -437,6 +441,10 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     gain_sign = 1.0
     tab = None
     effects = list(EFFECTS)
+    if "drive_unit" in data.units and len(levels) >= MIN_LEVELS_FOR_LOLO:
+        # a drive declared in uncalibrated units (generator volts) need not be proportional to the
+        # excitation it makes; three levels or more let a held-out level test the law
+        effects += list(DRIVE_EFFECTS)
     if table is not None and current:
         kem = np.ascontiguousarray(table.kem_N_per_A, dtype=float)
         dkem = np.ascontiguousarray(table.dkem_dz_N_per_A_m, dtype=float)
@@ -458,7 +466,7 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
                  "base_acceleration_peak_m_s2": "kg"}[col]
     scales = Scales(mass, k0, R0, g0 * gain_sign, amp_ref, w0,
                     coil_scale_m=(device.coil.height_m if device is not None and device.coil is not None else 1e-3),
-                    gain_unit=gain_unit)
+                    gain_unit=gain_unit, drive_ref=float(np.exp(np.mean(np.log([b.drive_peak for b in blocks])))))
     template = np.zeros(K.P_FIXED_SIZE)
     from resonator.model import DEFAULT_COULOMB_SMOOTHING_M_PER_S
 
@@ -466,7 +474,8 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     template[K.P_VSMOOTH] = min(DEFAULT_COULOMB_SMOOTHING_M_PER_S, FRICTION_SMOOTHING * w0 * amp_ref)
     fit_mass = bool(statics)
     st = _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign,
-                data_noise=dict(noise), noise_estimates=estimates, points=_DF.Points(blocks, DF_MAX_POINTS, max(estimates.values())))
+                data_noise=dict(noise), noise_estimates=estimates, points=_DF.Points(blocks, DF_MAX_POINTS, max(estimates.values())),
+                response_unit=data.units.get("response_unit", "m"))
     if tab is not None:
         st.rest_start = _rest_start(st, device)
     return st
@@ -562,7 +571,7 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
     kap = kappa * sc.amp_ref_m ** 2
     theta_nl = {"cubic_stiffness": [kap * f for f in CUBIC_START_FACTORS] if abs(kap) > 1e-3 else [0.05, -0.05],
                 "quadratic_stiffness": [0.1, -0.1], "quadratic_damping": [0.1], "coulomb_friction": [0.05],
-                "coupling_variation": [st.rest_start]}
+                "coupling_variation": [st.rest_start], "drive_exponent": [0.0]}
     # the backbone's k is not the low-amplitude fit's k: restart k from f0 when the cubic is free
     k_bb = math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m)
     for size in (1, 2):
@@ -794,7 +803,8 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     # robustness scale of the fits: the data noise, or the start's lack of fit where larger (a
     # soft-L1 loss whose scale is far below every residual is an L1 fit that ignores the bulk)
     best_start = min(starts, key=lambda e: starts[e][1])
-    r_start = st.points.residuals(_space(st, best_start).pack(starts[best_start][0]))
+    sp_start, th_start = _space(st, best_start), starts[best_start][0]
+    r_start = st.points.residuals(sp_start.pack(th_start), drive=lambda u: sp_start.drive(th_start, u))
     prob.noise["amp"] = float(max(st.data_noise["amp"], 1.4826 * np.median(np.abs(r_start))))
     timings["start_values"] = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -1099,7 +1109,7 @@ def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2
     preds = ft.raw.predictions
     feats: list[dict] = []
     if chi2 is not None:
-        feats.append(F.misfit(rms, chi2, n))
+        feats.append(F.misfit(rms, chi2, n, st.response_unit))
     per_level = []
     lin = []
     for lv, label in enumerate(st.level_labels):
@@ -1108,7 +1118,7 @@ def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2
         fv = b.frequency_Hz[b.valid]
         per_level.append((label, fv, b.amplitude_m, preds[i][0]))
         lin.append((label, st.level_drives[lv], fv, b.amplitude_m))
-    feats += F.backbone(per_level, noise["amp"])
+    feats += F.backbone(per_level, noise["amp"], st.response_unit)
     feats += F.linearity(lin, noise["amp"])
     pairs = []
     for lv, label in enumerate(st.level_labels):
@@ -1122,7 +1132,8 @@ def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2
                       for i, b in enumerate(prob.sweeps)], noise["amp"])
     offs = [(b.amplitude_m, b.offset_m) for b in prob.sweeps if b.offset_m is not None]
     if offs:
-        feats += F.offsets((np.concatenate([o[0] for o in offs]), np.concatenate([o[1] for o in offs])), noise["off"])
+        feats += F.offsets((np.concatenate([o[0] for o in offs]), np.concatenate([o[1] for o in offs])), noise["off"],
+                           st.response_unit)
     for r in prob.ringdowns:
         feats += F.ringdown(r.t_s, r.extrema_m, noise["rd"])
     for s in prob.statics:
@@ -1180,11 +1191,11 @@ def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...],
     nums = []
     for k, unit in (("cubic_stiffness_N_per_m3", "N/m³"), ("quadratic_stiffness_N_per_m2", "N/m²"),
                     ("quadratic_damping_N_s2_per_m2", "N·s²/m²"), ("coulomb_force_N", "N"),
-                    ("rest_offset_m", "m")):
+                    ("rest_offset_m", "m"), ("drive_exponent", "")):
         if k in sel.params:
             v = sel.params[k]
             nums.append(f"{k.split('_N')[0].split('_m')[0].replace('_', ' ')} = {v['value']:.3g} ± "
-                        f"{v['uncertainty']:.2g} {unit}")
+                        f"{v['uncertainty']:.2g}" + (f" {unit}" if unit else ""))
     if "cubic_over_linear_stiffness_per_m2" in sel.params:
         v = sel.params["cubic_over_linear_stiffness_per_m2"]
         nums.append(f"k_nl/k = {v['value']:.3g} ± {v['uncertainty']:.2g} 1/m²")

@@ -539,7 +539,8 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
     if "drive_unit" in units:
         u = units["drive_unit"]
         warnings.append(f"{spath}: the drive column is declared in {u} (uncalibrated): the gain and the force per "
-                        f"unit mass are per {u}, and a drive not proportional to {u} is not modelled")
+                        f"unit mass are per {u}, and with three levels or more a drive not proportional to {u} "
+                        f"(drive_exponent) is among the candidates")
     out: dict = {}
     if kind == "frequency_sweep":
         _check_sign(spath, values, lines, "frequency_Hz", True, "frequency")

@@ -3,13 +3,19 @@ two look-alikes apart (one table for the sweep and the time-series diagnoses).""
 
 from __future__ import annotations
 
-__all__ = ["EFFECTS", "LABELS", "EFFECT_WORDS", "EFFECT_NAMES", "separating_measurement", "SEPARATE_DEFAULT"]
+__all__ = ["EFFECTS", "DRIVE_EFFECTS", "SWEEP_EFFECTS", "LABELS", "EFFECT_WORDS", "EFFECT_NAMES",
+           "separating_measurement", "SEPARATE_DEFAULT"]
 
+# effects of the resonator model (both diagnoses)
 EFFECTS = ("cubic_stiffness", "quadratic_stiffness", "quadratic_damping", "coulomb_friction",
            "coupling_variation")
+# effects of the excitation (sweep diagnosis, drive declared in uncalibrated units such as generator
+# volts): the actuator delivers U_ref·(U/U_ref)^α, not a force proportional to the declared level U
+DRIVE_EFFECTS = ("drive_exponent",)
+SWEEP_EFFECTS = EFFECTS + DRIVE_EFFECTS
 # the cubic is labelled by the sign of the fitted k_nl
 LABELS = ("cubic_stiffness:hardening", "cubic_stiffness:softening", "quadratic_stiffness",
-          "quadratic_damping", "coulomb_friction", "coupling_variation")
+          "quadratic_damping", "coulomb_friction", "coupling_variation", "drive_exponent")
 # the cause sentence of a sweep diagnosis
 EFFECT_WORDS = {
     "cubic_stiffness:hardening": "a hardening cubic spring (geometric non-linearity, k_nl > 0)",
@@ -18,6 +24,7 @@ EFFECT_WORDS = {
     "quadratic_damping": "quadratic (drag-like) damping c2·ż|ż|",
     "coulomb_friction": "Coulomb friction Fc·sign(ż)",
     "coupling_variation": "the position dependence of the coupling k_em(z) (magnet moving in the coil's field)",
+    "drive_exponent": "a drive not proportional to its declared level (the actuator delivers ∝ U^α)",
 }
 # short names (time-series cause, lists)
 EFFECT_NAMES = {
@@ -27,6 +34,7 @@ EFFECT_NAMES = {
     "quadratic_damping": "quadratic damping",
     "coulomb_friction": "Coulomb friction",
     "coupling_variation": "position-dependent coupling k_em(z)",
+    "drive_exponent": "non-proportional drive",
 }
 # measurement (a noun phrase) that separates two effects
 _SEPARATE = {
@@ -56,6 +64,11 @@ _SEPARATE = {
     frozenset({"quadratic_stiffness", "coulomb_friction"}):
         "a static force–displacement curve or the DC offset of the sweeps",
 }
+# a calibrated measurement of the excitation tells the actuator from the resonator
+for _e in EFFECTS:
+    _SEPARATE[frozenset({_e, "drive_exponent"})] = (
+        "a calibrated measurement of the excitation at each level (an accelerometer on the base or a force "
+        "gauge), or a ring-down (the drive does not act in a free decay)")
 SEPARATE_DEFAULT = "a frequency sweep at several drive levels together with a ring-down"
 
 
