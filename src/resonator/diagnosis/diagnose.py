@@ -838,6 +838,13 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
                 if prob.n_nuisance():
                     warm[-prob.n_nuisance():] = bfit.theta[-prob.n_nuisance():]
                 cands_th.append(warm)
+                other = next(e for e in eff if e not in bsp.effects)
+                if other != "coupling_variation":
+                    # the better single itself (the other effect switched off): the pair's fit then
+                    # starts no worse than its parent's, whatever the describing-function start did
+                    nested = warm.copy()
+                    nested[sp.index(other)] = 0.0
+                    cands_th.append(nested)
             jobs.append((eff, sp, cands_th, eff not in screened))
         for eff, sp, fitted, n_eval, secs, s_eval in _run_fits(prob, jobs):
             fits[eff] = (sp, fitted)
