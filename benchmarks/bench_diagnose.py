@@ -35,7 +35,7 @@ import importlib  # noqa: E402
 D = importlib.import_module("resonator.diagnosis.diagnose")
 from resonator.diagnosis.measured import read_measured_set  # noqa: E402
 
-GOAL_S = 10.0
+GOAL_S = 3.0
 SEED = 7
 
 
@@ -68,9 +68,14 @@ def main() -> int:
     else:
         os.environ["FWNAV_WORKERS"] = saved
     workers = D._workers(15)
+    c0 = os.times()
     t0 = time.perf_counter()
     D.diagnose(data, dev)
     total_noprof = time.perf_counter() - t0
+    c1 = os.times()
+    cpu = (c1.user - c0.user) + (c1.system - c0.system) + (c1.children_user - c0.children_user) \
+        + (c1.children_system - c0.children_system)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     # exact leave-one-level-out vs the one-step approximation, for the selected candidate
     st = res.plot_data["setup"]
     sel = res.plot_data["selected"]
@@ -100,7 +105,10 @@ def main() -> int:
     print(f"{'TOTAL, one process':38s} {total_sequential:9.3f}")
     print(f"{f'TOTAL, {workers} worker process(es)':38s} {total_noprof:9.3f}   goal < {GOAL_S:g} s: "
           f"{'met' if total_noprof < GOAL_S else 'NOT met'} (speed-up {total_sequential / total_noprof:.2f}x)")
+    print(f"{'CPU time of that run (all processes)':38s} {cpu:9.3f}")
+    print(f"{'load average after it (2 cpus)':38s} {load:9.2f}")
     print(f"{'warm-up run (cache load)':38s} {warmup:9.3f}")
+    print(f"harmonic-balance sweeps {tim['hb_sweeps']} ({tim['hb_sweeps_per_stage']})")
     print(f"model evaluations {tim['model_evaluations']}, {tim['seconds_per_evaluation'] * 1e3:.2f} ms each "
           f"({tim['seconds_per_evaluation'] / len(data.sweeps) * 1e3:.2f} ms per sweep)")
     print(f"held-out of the selected set: exact refits {t_exact:.3f} s vs one-step {t_one:.3f} s "
@@ -120,6 +128,8 @@ def main() -> int:
         "heldout_s": tim["heldout_fits"],
         "per_candidate_s": tim["per_candidate_s"], "evaluations_per_candidate": tim["evaluations_per_candidate"],
         "model_evaluations": tim["model_evaluations"], "seconds_per_evaluation": tim["seconds_per_evaluation"],
+        "hb_sweeps": tim["hb_sweeps"], "hb_sweeps_per_stage": tim["hb_sweeps_per_stage"],
+        "cpu_s": cpu, "load_average_1min": load,
         "heldout_exact_s": t_exact, "heldout_one_step_s": t_one, "heldout_exact_over_one_step": t_exact / t_one,
         "selected": list(res.selected), "gain": res.gain,
         "profile_top_cumulative": top,

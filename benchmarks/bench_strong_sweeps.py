@@ -35,9 +35,14 @@ def _timed(data, workers: str | None):
     if workers is not None:
         os.environ["FWNAV_WORKERS"] = workers
     try:
+        c0 = os.times()
         t0 = time.perf_counter()
         d = diagnose(data)
-        return d, time.perf_counter() - t0
+        wall = time.perf_counter() - t0
+        c1 = os.times()
+        d.timings_s["cpu_s"] = (c1.user - c0.user) + (c1.system - c0.system) + (c1.children_user - c0.children_user) \
+            + (c1.children_system - c0.children_system)
+        return d, wall
     finally:
         os.environ.pop("FWNAV_WORKERS", None)
         if saved is not None:
@@ -62,7 +67,11 @@ def main() -> int:
             ("warm-up run, s", f"{warmup:.1f}"), ("diagnose (default workers), s", f"{t_default:.1f}"),
             ("diagnose (1 process), s", f"{t_one:.1f}"), ("ratio 1 process / default", f"{t_one / t_default:.2f}"),
             ("goal, s", f"{GOAL_S:.0f}"), ("meets goal", str(t_default < GOAL_S)),
-            ("load average at start (2 cpus)", f"{load:.2f}")]
+            ("CPU time, default workers (all processes), s", f"{d.timings_s['cpu_s']:.1f}"),
+            ("model evaluations", str(d.timings_s["model_evaluations"])),
+            ("harmonic-balance sweeps", f"{d.timings_s['hb_sweeps']} {d.timings_s['hb_sweeps_per_stage']}"),
+            ("load average at start (2 cpus)", f"{load:.2f}"),
+            ("load average at the end", f"{os.getloadavg()[0]:.2f}")]
     rows += [(f"  stage {k}, s", f"{v:.2f}") for k, v in d.timings_s.items() if isinstance(v, float)]
     w = max(len(r[0]) for r in rows)
     for k, v in rows:
@@ -72,6 +81,9 @@ def main() -> int:
            "residual_over_noise": d.noise["selected_model"]["ratio"], "warmup_s": warmup,
            "diagnose_default_workers_s": t_default, "diagnose_one_process_s": t_one, "goal_s": GOAL_S,
            "meets_goal": t_default < GOAL_S, "load_average_1min": load,
+           "load_average_1min_end": os.getloadavg()[0], "cpu_s": d.timings_s["cpu_s"],
+           "model_evaluations": d.timings_s["model_evaluations"], "hb_sweeps": d.timings_s["hb_sweeps"],
+           "hb_sweeps_per_stage": d.timings_s["hb_sweeps_per_stage"],
            "stages_s": {k: v for k, v in d.timings_s.items() if isinstance(v, float)}}
     res = ROOT / "benchmarks" / "results"
     res.mkdir(parents=True, exist_ok=True)

@@ -51,9 +51,12 @@ BENCHMARKS = {
     ),
     "bench_diagnose": (
         "full diagnosis (baseline, all candidates and pairs, cross-validation) of 5 levels × up/down × 30 points",
-        "< 10 s",
+        "< 3 s",
         [("diagnosis_s", "full diagnosis", "s", 1.0), ("total_s", "full diagnosis", "s", 1.0),
-         ("timings_s.total", "full diagnosis", "s", 1.0)],
+         ("timings_s.total", "full diagnosis", "s", 1.0), ("total_one_process_s", "full diagnosis, 1 process", "s", 1.0),
+         ("cpu_s", "CPU time of the run (all processes)", "s", 1.0), ("model_evaluations", "model evaluations", "", 1.0),
+         ("hb_sweeps", "harmonic-balance sweeps", "", 1.0),
+         ("load_average_1min", "machine load average after the run (2 cpus)", "", 1.0)],
     ),
     "bench_strong_sweeps": (
         "diagnosis of a strong-regime file: 6 base-acceleration levels × up/down × 256 points, Q 500, "
@@ -62,7 +65,10 @@ BENCHMARKS = {
         [("diagnose_default_workers_s", "full diagnosis", "s", 1.0),
          ("diagnose_one_process_s", "full diagnosis, 1 process", "s", 1.0), ("gain", "held-out gain", "×", 1.0),
          ("residual_over_noise", "held-out residual / data noise", "", 1.0),
-         ("load_average_1min", "machine load average at start (2 cpus)", "", 1.0)],
+         ("cpu_s", "CPU time, default workers (all processes)", "s", 1.0),
+         ("model_evaluations", "model evaluations", "", 1.0), ("hb_sweeps", "harmonic-balance sweeps", "", 1.0),
+         ("load_average_1min", "machine load average at start (2 cpus)", "", 1.0),
+         ("load_average_1min_end", "machine load average at the end", "", 1.0)],
     ),
     "bench_silverbox": (
         "time-series diagnosis of the Silverbox record (real data)",

@@ -97,9 +97,11 @@ def run(args) -> int:
             write_report(result, tmp)
         log.info("diagnose: report written to %s", report_dir / "index.html")
     print(f"selected: {effect_words(result.selected) if result.selected else 'nothing (no extension earns its parameters)'}")
+    # amplitudes in µ of the declared sensor unit (µstrain), else µm
+    micro = "µ" + data.units.get("response_unit", "m")
     print(f"held-out error ratio (baseline ÷ selected): {result.gain:.3g} (held-out rms error "
-          f"{result.baseline.heldout_rms_error_m * 1e6:.3g} µm -> "
-          f"{result.selected_candidate.heldout_rms_error_m * 1e6:.3g} µm)")
+          f"{result.baseline.heldout_rms_error_m * 1e6:.3g} {micro} -> "
+          f"{result.selected_candidate.heldout_rms_error_m * 1e6:.3g} {micro})")
     params = result.selected_candidate.params
     gain = params.get("gain")
     if gain is not None and device is None and "gain_per_mass" in params:

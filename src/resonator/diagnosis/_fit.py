@@ -50,6 +50,22 @@ class Problem:
     groups: list[int]                  # held-out group ids present
     evaluations: int = 0
     eval_seconds: float = 0.0
+    sweeps_solved: int = 0             # harmonic-balance sweeps run by the evaluations
+
+    def counters(self) -> tuple[int, float, int]:
+        return self.evaluations, self.eval_seconds, self.sweeps_solved
+
+    def spent_since(self, start: tuple[int, float, int]) -> tuple[int, float, int]:
+        """The counters' growth since ``start``, which are then reset to it: a worker reports what it
+        spent and the parent adds it (:meth:`add`), so one process and several count alike."""
+        now = self.counters()
+        self.evaluations, self.eval_seconds, self.sweeps_solved = start
+        return now[0] - start[0], now[1] - start[1], now[2] - start[2]
+
+    def add(self, spent: tuple[int, float, int]) -> None:
+        self.evaluations += spent[0]
+        self.eval_seconds += spent[1]
+        self.sweeps_solved += spent[2]
 
     def n_nuisance(self) -> int:
         return len(self.ringdowns)
@@ -80,6 +96,7 @@ def evaluate(space: Space, theta: np.ndarray, prob: Problem, exclude_group: int 
                                                                          and b.group != only_group):
             continue
         amp, off, ph, jumped = b.predict(p, space.drive(theta, b.drive_peak))
+        prob.sweeps_solved += 1
         preds[i] = (amp, off, ph, jumped)
         out[("amp", i)] = (amp - b.amplitude_m) / b.amplitude_m
         if b.offset_m is not None:

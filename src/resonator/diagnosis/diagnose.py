@@ -21,7 +21,9 @@ effects the resonator model knows, fits the extension and measures the out-of-sa
    held-out χ² drop exceeds ``HELDOUT_MARGIN``, in units of the data's model-free noise raised to
    the best candidate's lack of fit where no candidate reaches it; the smallest such set wins.
    Every candidate is screened with held-out predictions from one Gauss-Newton step; the winner,
-   its parents and the baseline are then refitted without each group and must survive. The
+   its parents and the baseline are then refitted without each group (reweighted Gauss-Newton
+   iterations with the full-data Jacobian, :func:`resonator.diagnosis._fit.refit_heldout`) and
+   must survive. The
    selected model's held-out residual is compared with the data's own noise and called
    inadequate, with the discrepancy it leaves, above ``ADEQUACY_RATIO``.
 5. **Gain**: held-out rms error of the baseline over the selected model's, overall and per level.
@@ -90,6 +92,7 @@ FRICTION_SMOOTHING = 0.05
 SCREEN_MARGIN = 50.0
 DF_MAX_POINTS = 600            # describing-function start fits use at most this many points
 MAX_WORKERS = 2                # the candidate fits are few and heavy; more processes only add start-up
+_HELDOUT_METHOD = {False: "one Gauss-Newton step", True: "refit without each group (iterated Gauss-Newton)"}
 _PARAM_UNITS = {
     "mass_kg": "kg", "stiffness_N_per_m": "N/m", "damping_N_s_per_m": "N·s/m", "gain": "",
     "cubic_stiffness_N_per_m3": "N/m³", "quadratic_stiffness_N_per_m2": "N/m²",
@@ -180,7 +183,7 @@ class Diagnosis:
                     "heldout_rms_error_m": c.heldout_rms_error_m, "gain": gain,
                     "rms_error_m": c.rms_error_m, "chi2": c.chi2, "bic": c.bic,
                     "heldout_chi2": c.heldout_chi2, "n_params": c.n_params,
-                    "heldout_method": "exact refits" if c.heldout_exact else "one Gauss-Newton step",
+                    "heldout_method": _HELDOUT_METHOD[c.heldout_exact],
                     "heldout_rms_per_level_m": list(c.heldout_rms_per_level_m)}
 
         return {
@@ -189,7 +192,7 @@ class Diagnosis:
             "baseline": {"params": self.baseline.params, "rms_error_m": self.baseline.rms_error_m,
                          "heldout_rms_error_m": self.baseline.heldout_rms_error_m,
                          "heldout_rms_per_level_m": list(self.baseline.heldout_rms_per_level_m),
-                         "heldout_method": "exact refits" if self.baseline.heldout_exact else "one Gauss-Newton step"},
+                         "heldout_method": _HELDOUT_METHOD[self.baseline.heldout_exact]},
             "discrepancies": [{k: d.get(k) for k in ("feature", "value", "unit", "significant", "text", "sigma")}
                               for d in self.discrepancies],
             "candidates": [cand(c) for c in self.candidates],
@@ -778,7 +781,8 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     Diagnosis
     """
     t_start = time.perf_counter()
-    timings: dict[str, float] = {}
+    timings: dict[str, Any] = {}
+    sweeps_per_stage: dict[str, int] = {}
     say = progress or (lambda text: log.debug(text))
     if table is None and device is not None and device.magnet is not None and device.coil is not None \
             and data.sweeps and data.sweeps[0].drive_column.startswith("current"):
@@ -811,6 +815,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     nuis = np.zeros(prob.n_nuisance())
     base_fit = fit(base_space, prob, np.concatenate([starts[()][0], nuis]))
     timings["baseline_fit"] = time.perf_counter() - t0
+    sweeps_per_stage["baseline_fit"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
     _check_resonance_in_band(st, base_space, base_fit)
     feats = _features(st, base_space, base_fit)
 
@@ -846,13 +851,13 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
                     nested[sp.index(other)] = 0.0
                     cands_th.append(nested)
             jobs.append((eff, sp, cands_th, eff not in screened))
-        for eff, sp, fitted, n_eval, secs, s_eval in _run_fits(prob, jobs):
+        for eff, sp, fitted, spent, secs in _run_fits(prob, jobs):
             fits[eff] = (sp, fitted)
             cand_times["+".join(eff)] = secs
-            cand_evals["+".join(eff)] = n_eval
-            prob.evaluations += n_eval
-            prob.eval_seconds += s_eval
+            cand_evals["+".join(eff)] = spent[0]
+            prob.add(spent)
     timings["candidate_fits"] = time.perf_counter() - t0
+    sweeps_per_stage["candidate_fits"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
 
     # 3. selection units: the data's own noise, raised to the lack of fit of the best candidate when
     # no candidate reaches it (χ² margins in units the data cannot resolve would select anything)
@@ -868,6 +873,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         scored[eff] = _Scored(eff, sp, ft, ho, ft.theta.size)
         cand_times["+".join(eff) or "baseline"] = cand_times.get("+".join(eff), 0.0) + time.perf_counter() - tc
     timings["heldout_fits"] = time.perf_counter() - t0
+    sweeps_per_stage["heldout_fits"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
 
     n_data = normalized(base_fit.raw, prob).size
 
@@ -891,10 +897,9 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         chain = [(), chosen] if len(chosen) <= 1 else [(), (chosen[0],), (chosen[1],), chosen]
         todo = [eff for eff in chain if not cands[eff].heldout_exact]
         jobs = [("heldout", eff, scored[eff].space, scored[eff].fit, g) for eff in todo for g in prob.groups]
-        for (_, eff, _, _, g), (raw, n_eval, s_eval) in zip(jobs, _run_fits(prob, jobs)):
+        for (_, eff, _, _, g), (raw, spent) in zip(jobs, _run_fits(prob, jobs)):
             scored[eff].heldout[g] = raw
-            prob.evaluations += n_eval
-            prob.eval_seconds += s_eval
+            prob.add(spent)
         for eff in todo:
             cands[eff] = candidate(scored[eff], True)
         if not chosen or _confirmed(cands, chosen, n_data):
@@ -903,6 +908,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         chosen = max((c for c in chain[1:-1] if _passes(cands[c], cands[()], n_data)),
                      key=lambda c: -cands[c].bic, default=())
     timings["heldout_exact_refits"] = time.perf_counter() - t0
+    sweeps_per_stage["heldout_exact_refits"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
 
     # a time series can settle an ambiguity the sweeps leave open
     ts_note = ""
@@ -938,6 +944,8 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     timings["per_candidate_s"] = cand_times
     timings["evaluations_per_candidate"] = cand_evals
     timings["model_evaluations"] = prob.evaluations
+    timings["hb_sweeps"] = prob.sweeps_solved
+    timings["hb_sweeps_per_stage"] = sweeps_per_stage
     timings["seconds_per_evaluation"] = prob.eval_seconds / max(prob.evaluations, 1)
     ts_json = tuple({k: v for k, v in r.items() if k != "diagnosis"} for r in series_results)
     for r in series_results:
@@ -960,14 +968,12 @@ def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, starts: list, refin
     scores best (one evaluation each: the start fits do not see which branch a sweep can reach);
     ``refine=False`` scores that start as it is (a set screened out by the start fits)."""
     tc = time.perf_counter()
-    e0, s0 = prob.evaluations, prob.eval_seconds
+    c0 = prob.counters()
     start = starts[0] if len(starts) == 1 else min(
         starts, key=lambda th: robust_score(normalized(evaluate(sp, th, prob), prob)))
     fitted = fit(sp, prob, start, max_nfev=None if refine else 0)
-    n_eval, s_eval = prob.evaluations - e0, prob.eval_seconds - s0
     # the caller adds the counts (workers cannot update the parent's counters)
-    prob.evaluations, prob.eval_seconds = e0, s0
-    return eff, sp, fitted, n_eval, time.perf_counter() - tc, s_eval
+    return eff, sp, fitted, prob.spent_since(c0), time.perf_counter() - tc
 
 
 _POOL_PROBLEM: Problem | None = None
@@ -976,11 +982,9 @@ _POOL_PROBLEM: Problem | None = None
 def _heldout_job(prob: Problem, sp: Space, full: Fit, g: int):
     """Residuals of held-out group g from the refit without it, and the evaluation count and time
     (added by the caller, as for the candidate fits)."""
-    e0, s0 = prob.evaluations, prob.eval_seconds
+    c0 = prob.counters()
     raw = refit_heldout(sp, prob, full, g)
-    n_eval, s_eval = prob.evaluations - e0, prob.eval_seconds - s0
-    prob.evaluations, prob.eval_seconds = e0, s0
-    return raw, n_eval, s_eval
+    return raw, prob.spent_since(c0)
 
 
 def _run_job(prob: Problem, job):

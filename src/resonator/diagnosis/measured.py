@@ -534,8 +534,9 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
     if "response_unit" in units:
         u = units["response_unit"]
         warnings.append(f"{spath}: the response (amplitude_m / displacement_m) is declared in {u} (uncalibrated "
-                        f"sensor units): the diagnosis works in {u}, every amplitude it prints in m (µm) is in {u} "
-                        f"(10⁻⁶ {u}) and k_nl/k is per {u}²; no absolute SI value follows")
+                        f"sensor units): the diagnosis works in {u}: its sentences print amplitudes in µ{u} (10⁻⁶ {u}), "
+                        f"the values of the JSON keys ending in _m are in {u}, and k_nl/k is per {u}²; no absolute SI "
+                        f"value follows")
     if "drive_unit" in units:
         u = units["drive_unit"]
         warnings.append(f"{spath}: the drive column is declared in {u} (uncalibrated): the gain and the force per "
