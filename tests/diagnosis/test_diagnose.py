@@ -270,3 +270,67 @@ def test_to_dict_is_json_ready_and_to_json_is_its_text(example_run):
 
     assert plain({"a": float("nan"), "b": np.float64(2.0), "c": np.arange(2)}) == {"a": None, "b": 2.0, "c": [0, 1]}
     assert isinstance(doc, dict) and doc["selected"] == ["cubic_stiffness:hardening"]
+
+
+def test_gauss_newton_heldout_refit_reaches_the_least_squares_refit(tmp_path):
+    """The held-out refit (reweighted Gauss-Newton with the full-data Jacobian) ends at the training
+    score of a trust-region least-squares refit without the group; the held-out scores of the two,
+    which depend on where along its flat directions each stops, agree within 20 %."""
+    from resonator.diagnosis import synthetic as S
+    from emfield import load_device
+    import importlib
+    D = importlib.import_module("resonator.diagnosis.diagnose")
+    from resonator.diagnosis._fit import fit, normalized, refit_heldout, robust_score
+    from resonator.diagnosis.measured import read_measured_set
+
+    case = S.make_case(104, ("cubic_stiffness:hardening",), tmp_path, n_levels=3, points=20, noise_rel=0.02,
+                       phase=False, offset=False, layout="one_file")
+    dev = load_device(case.device)
+    st = D._setup(read_measured_set(case.files, dev), dev, None)
+    sp = D._space(st, ("cubic_stiffness",))
+    full = fit(sp, st.prob, np.array([0.0, 0.0, 0.0, 0.1]))
+    for g in st.prob.groups:
+        gn = refit_heldout(sp, st.prob, full, g)
+        ls = fit(sp, st.prob, full.theta, exclude_group=g).raw
+        train_gn = robust_score(normalized(gn, st.prob, exclude_group=g))
+        train_ls = robust_score(normalized(ls, st.prob, exclude_group=g))
+        assert train_gn <= train_ls * 1.01 + 1.0
+        held = lambda raw: robust_score(normalized(raw, st.prob, only_group=g))
+        assert held(gn) == pytest.approx(held(ls), rel=0.2, abs=3.0)
+        assert set(gn.blocks) == set(full.raw.blocks)
+
+
+def test_drive_exponent_scales_the_excitation_as_a_power_of_the_level():
+    """drive_exponent: the delivered excitation is U_ref·(U/U_ref)^α, so far below resonance (where a
+    linear resonator's amplitude is the static deflection g·U/k) two levels' amplitudes differ by
+    (U2/U1)^α; without the effect the declared level is the excitation."""
+    from resonator import _kernels as K
+    from resonator.diagnosis._model import Scales, Space, SweepBlock
+
+    sc = Scales(1e-3, 1e3, 1e-2, 1e-3, 1e-4, 1e3, drive_ref=1.0)
+    tmpl = np.zeros(K.P_FIXED_SIZE)
+    tmpl[K.P_VSMOOTH] = 1e-3
+    sp = Space(("drive_exponent",), sc, tmpl, False)
+    theta = np.array([0.0, 0.0, 0.0, -0.2])          # α = 0.8
+    assert sp.physical(theta)["drive_exponent"] == pytest.approx(0.8)
+    assert sp.drive(theta, 4.0) == pytest.approx(4.0 ** 0.8)
+    assert Space((), sc, tmpl, False).drive(theta[:3], 4.0) == 4.0
+    f = np.array([0.5])                               # f0 ≈ 159 Hz: quasi-static
+    amps = []
+    for u in (0.5, 2.0):
+        b = SweepBlock(0, 0, "up", f, u, np.ones(1), np.ones(1, bool), None, None, "x")
+        amps.append(b.predict(sp.pack(theta), sp.drive(theta, u))[0][0])
+    assert amps[1] / amps[0] == pytest.approx(4.0 ** 0.8, rel=1e-5)
+    assert amps[0] == pytest.approx(sc.gain * 0.5 ** 0.8 / sc.stiffness_N_per_m, rel=1e-4)
+
+
+def test_level_labels_and_amplitudes_carry_the_declared_units():
+    """Sentences name a level with its unit ('the resonance at 2 V', not 'the 2 resonance') and print
+    amplitudes in µ of a declared sensor unit."""
+    f = np.linspace(90, 110, 41)
+    lin = lambda f0: 1e-4 / np.sqrt((1 - (f / f0) ** 2) ** 2 + (f / f0 / 50) ** 2)
+    levels = [("1 V", f, lin(100.0) * 1e-2, lin(100.0) * 1e-2), ("2 V", f, lin(101.0) * 2e-2, lin(100.0) * 2e-2),
+              ("3 V", f, lin(102.5) * 3e-2, lin(100.0) * 3e-2)]
+    text = F.backbone(levels, 1e-3, "strain")[0]["text"]
+    assert "the resonance at 3 V" in text and "µstrain" in text
+    assert F._fmt_drive("80 mA peak") == "80 mA" and F._fmt_drive("2 m/s²") == "2 m/s²"
