@@ -91,6 +91,9 @@ CUBIC_START_FACTORS = (1.0, 0.6, 1.6)
 FRICTION_SMOOTHING = 0.05
 SCREEN_MARGIN = 50.0
 DF_MAX_POINTS = 600            # describing-function start fits use at most this many points
+# fewer start-fit points than this: a start fit costs about what forking the workers does, and the
+# start fits run in this process
+DF_POOL_MIN_POINTS = 400
 MAX_WORKERS = 2                # the candidate fits are few and heavy; more processes only add start-up
 _HELDOUT_METHOD = {False: "one Gauss-Newton step", True: "refit without each group (iterated Gauss-Newton)"}
 _PARAM_UNITS = {
@@ -551,7 +554,6 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
     over ω·A at each level's peak), a few damping multiples and both cubic and k2 signs are
     tried; a pair starts from the better of its two singles."""
     prob, sc = st.prob, st.scales
-    pts = st.points
     # the start fits weigh amplitude against frequency errors with the largest model-free estimate:
     # drift between sweeps is an error a steady-state model must absorb too
     noise = max(st.noise_estimates.values())
@@ -562,12 +564,13 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
     scores: dict[tuple[str, ...], float] = {}
     others: dict[tuple[str, ...], list] = {}
     best = None
+    base_trials = []
     for rf in DF_DAMPING_STARTS:
         R = sc.damping_N_s_per_m * rf
         g = float(np.median([R * 2 * math.pi * f * a / u for u, f, a in peaks if u > 0]))
-        th = np.array([math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m), math.log(rf),
-                       math.log(max(g, 1e-300) / abs(sc.gain))] + ([0.0] if st.fit_mass else []))
-        th, score = _DF.fit_implicit(base_space, pts, th, noise)
+        base_trials.append(np.array([math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m), math.log(rf),
+                                     math.log(max(g, 1e-300) / abs(sc.gain))] + ([0.0] if st.fit_mass else [])))
+    for th, score in _df_fits(st, [(base_space, th) for th in base_trials], noise):
         if best is None or score < best[1]:
             best = (th, score)
     out[()], scores[()] = best
@@ -578,6 +581,7 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
     # the backbone's k is not the low-amplitude fit's k: restart k from f0 when the cubic is free
     k_bb = math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m)
     for size in (1, 2):
+        batch = []          # the start fits of one size are independent: fitted together
         for eff in [(e,) for e in allowed] if size == 1 else (
                 list(itertools.combinations(allowed, 2)) if pairs else []):
             sp = _space(st, eff)
@@ -603,10 +607,22 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
                     # neither single can win: the pair is screened out, its start is not refined
                     out[eff], scores[eff] = th, min(scores[(e,)] for e in eff)
                     continue
-            fitted = sorted((_DF.fit_implicit(sp, pts, th, noise) for th in trials), key=lambda r: r[1])
+            batch.append((eff, sp, trials))
+        results = iter(_df_fits(st, [(sp, th) for _, sp, trials in batch for th in trials], noise))
+        for eff, sp, trials in batch:
+            fitted = sorted([next(results) for _ in trials], key=lambda r: r[1])
             out[eff], scores[eff] = fitted[0]
             others[eff] = [th for th, _ in fitted[1:]]
     return {e: (out[e], scores[e], others.get(e, [])) for e in out}
+
+
+def _df_fits(st: _Setup, items: list, noise: float) -> list:
+    """Describing-function fits of (space, θ0) items: (θ, score) each, in the worker pool when the
+    start fits are long enough to pay for forking it."""
+    jobs = [("df", sp, st.points, th, noise) for sp, th in items]
+    if st.points.omega.size < DF_POOL_MIN_POINTS:
+        return [_run_job(st.prob, job) for job in jobs]
+    return _run_fits(st.prob, jobs)
 
 
 def _screen(st: _Setup, starts: dict, sets: list) -> set:
@@ -988,6 +1004,8 @@ def _heldout_job(prob: Problem, sp: Space, full: Fit, g: int):
 
 
 def _run_job(prob: Problem, job):
+    if job[0] == "df":
+        return _DF.fit_implicit(*job[1:])
     if job[0] == "heldout":
         return _heldout_job(prob, *job[2:])
     return _fit_job(prob, *job)
