@@ -117,5 +117,8 @@ def test_frid_magmech_sweeps(shared_data, tmp_path):
     if not ad["adequate"]:
         assert "inadequate" in d.cause and f"{ad['ratio']:.3g} times" in d.cause and ad["remaining"]
     assert "adequate within" not in d.cause
-    # the hardening spring is the cause (gain 3.9 today; the 5x goal is not reached, see docs/diagnosis.md)
+    # the hardening spring is the cause (gain 3.3-5.3 with the candidate set and files; the 5x goal
+    # is not reached robustly, see docs/diagnosis.md)
     assert d.gain > 3.0
+    # the drive is declared in volts: the non-proportional drive is a candidate, fitted like the others
+    assert any(c.effects == ("drive_exponent",) for c in d.candidates)
