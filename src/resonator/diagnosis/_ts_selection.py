@@ -24,6 +24,10 @@ from resonator.diagnosis._ts_fit import (
     TimeSeriesDiagnosis,
     TimeSeriesFit,
     _check_effects,
+    effect_label,
+    _derivatives,
+    _ee_cut_Hz,
+    _inverse_fit,
     _filled_note,
     _fit_staged,
     _linear_f0,
@@ -36,11 +40,16 @@ from resonator.diagnosis._ts_fit import (
     _start_p,
     _start_q,
     _with_equation_error,
+    problem_for,
 )
 from resonator.diagnosis.vocabulary import (
     EFFECT_NAMES,
     EFFECTS,
+    FREE_MASS_DRIFT_WORDS,
+    INADEQUATE_WORDS,
+    NO_SPRING_WORDS,
     SEPARATE_DEFAULT,
+    VISCOUS,
     separating_measurement,
 )
 
@@ -54,6 +63,16 @@ MIN_GAIN = 1.2
 MIN_MSE_SHARE = 0.1            # without a measurable noise floor: the least share of the MSE an effect removes
 MAX_CORRELATION_LAGS = 2000
 N_GAIN_SEGMENTS = 4
+# Cause sentence: a selected model whose held-out error is above this multiple of the model-free
+# noise floor is called inadequate; a spring force k·A below this share of the rms drive force is
+# "no restoring spring".
+ADEQUACY_RATIO = 3.0
+NO_SPRING_SHARE = 0.01
+# Inverse-dynamics screen: an effect whose force term removes this share of the equation error's
+# rms, at this |t| (white-residual t, so a high bar), is named by the screen (a hint in the message;
+# the selection stays out of sample).
+INVERSE_NAME_DROP = 0.05
+INVERSE_NAME_T = 20.0
 
 
 # ------------------------------------------------------------------------------------------------
@@ -198,11 +217,15 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         scores[first] = (ref.heldout_rms_error_m, None)
         noise2_ref = min([base_split.heldout_rms_error_m]
                          + [f.heldout_rms_error_m for f in fits.values()]) ** 2
+        if prob.noise_floor_m is not None:
+            # the model-free floor where it can be measured, as in the selection below
+            noise2_ref = min(noise2_ref, prob.noise_floor_m ** 2)
         winner, winner_fit = first, ref
         for other in INTERPOLATIONS[1:]:
             pr = problem(other)
             q_r, n_pr = _q_from_fit(ref)
-            f_o = _fit_staged(pr, [q_r], n_pr, best_eff, n_fit, MAX_NFEV_CANDIDATE)
+            f_o = _fit_staged(problem_for(pr, best_eff, n_fit), [q_r], n_pr, best_eff, n_fit,
+                              MAX_NFEV_CANDIDATE)
             scores[other] = (f_o.heldout_rms_error_m, pr)
             if (f_o.heldout_rms_error_m < winner_fit.heldout_rms_error_m
                     and _beats(ref, f_o, n_fit, noise2_ref)):
@@ -213,6 +236,8 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
             prob, p_lin, base_split, fits = _fit_all(scores[winner][1], cand_sets, n_fit, initial)
     timings["per_candidate_s"] = timings["fits_s"] / max(len(fits) + 1, 1)
 
+    screen = _inverse_screen(prob, base_split, cand_sets, n_fit)
+
     # 3. selection
     t3 = time.perf_counter()
     # noise level: the smallest in-sample rms error of all fits (the held-out errors also contain
@@ -222,6 +247,8 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     # the selection's noise: the model-free floor of the record (spectrum above the motion's band)
     # where it can be measured, else the best in-sample fit (an upper bound of the noise)
     noise2 = prob.noise_floor_m ** 2 if prob.noise_floor_m is not None and prob.noise_floor_m < noise else None
+    # the same noise in the features and the cause: the model-free floor where the selection uses it
+    noise = math.sqrt(noise2) if noise2 is not None else noise
     results = []
     for eff, f in fits.items():
         sig = _beats(base_split, f, n_fit, noise2)
@@ -264,7 +291,8 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     selected_fit = None
     if chosen is not None:
         q_s, n_ps = _q_from_fit(chosen.fit)
-        selected_fit = _with_heldout(_run_fit(prob, q_s, n_ps, chosen.effects, n),
+        selected_fit = _with_heldout(_run_fit(problem_for(prob, chosen.effects, n_fit), q_s, n_ps,
+                                              chosen.effects, n),
                                      chosen.fit.heldout_rms_error_m)
         gain = chosen.gain
         seg_gain = tuple(
@@ -274,20 +302,27 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         selected = selected_fit.labels
     else:
         gain, seg_gain, selected = 1.0, tuple(1.0 for _ in range(N_GAIN_SEGMENTS)), ()
-    features = timeseries_discrepancies(baseline, t, u, y, noise_rms_m=noise)
+    features = timeseries_discrepancies(baseline, t, u, y, noise_rms_m=noise, noise_floor_m=prob.noise_floor_m,
+                                        band_Hz=_ee_cut_Hz(prob))
     timings["final_s"] = time.perf_counter() - t2
     timings["total_s"] = time.perf_counter() - t0
     cause = _cause_sentence(base_split, chosen, selected_fit, gain, noise)
+    if selected_fit is not None:
+        cause += _fit_notes(selected_fit, chosen.heldout_rms_error_m, prob)
     # candidates that do not fit the data often wander to the iteration limit: only the fits the
     # answer rests on decide the status
     key_fits = [baseline, base_split] + ([selected_fit, chosen.fit] if chosen is not None else [])
     bad = [f for f in key_fits if f.status in ("diverged", "max_iterations")]
     unclean = sum(f.status != "ok" for f in fits.values())
     status = "degraded" if bad else "ok"
+    fc_prob = problem_for(prob, ("coulomb_friction",), n_fit)
+    n_sub_fc, v_eps_fc = fc_prob.n_sub, fc_prob.friction_smoothing_m_per_s
     message = (f"{len(fits)} candidates fitted on {n_fit} samples, scored on {n - n_fit} held-out "
                f"samples with {interp} input interpolation and {prob.n_sub} RK4 sub-steps per sample"
+               + (f" ({n_sub_fc} with Coulomb friction, v_ε = {v_eps_fc:.3g} m/s)" if n_sub_fc != prob.n_sub else "")
                + (f"; {unclean} candidate fit(s) ended with a warning status" if unclean else "")
                + ("; the baseline or the selected fit did not converge cleanly" if bad else "")
+               + _screen_note(screen)
                + _filled_note(n_filled))
     return TimeSeriesDiagnosis(
         baseline=baseline, baseline_split=base_split, candidates=tuple(results),
@@ -297,25 +332,61 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         input_interpolation=interp,
         interpolation_heldout_m={k: float(v[0]) for k, v in scores.items()},
         holdout_start_index=int(n_fit), cause=cause, timings_s=timings,
-        status=status, message=message)
+        status=status, message=message, equation_error=screen)
+
+
+def _inverse_screen(prob: _Problem, base: TimeSeriesFit, cand_sets, n_fit: int) -> dict:
+    """Equation error of the linear model and of each single candidate effect on the fitted part
+    (where it can be differentiated): the effect's coefficient, its t-value and the share of the
+    equation error's rms its force term removes."""
+    if _derivatives(prob, n_fit) is None:
+        return {}
+    q, n_p = _q_from_fit(base)
+    lin = _inverse_fit(prob, q, n_p, (), n_fit)
+    singles = sorted({e for c in cand_sets for e in c if e != "coupling_variation"}, key=EFFECTS.index)
+    out = {}
+    for e in singles:
+        fitted = _inverse_fit(prob, q, n_p, (e,), n_fit)
+        if lin is None or fitted is None:
+            continue
+        r = fitted[0]
+        t = r.t_value(e)
+        drop = 1.0 - r.rms_residual / max(lin[0].rms_residual, 1e-300)
+        coef = float(r.coef[r.names.index(e)])
+        # dissipation cannot be negative: such a coefficient fits something else (a filter's lag)
+        physical = e not in ("quadratic_damping", "coulomb_friction") or coef > 0.0
+        out[e] = {"coefficient": coef, "t_value": float(t), "residual_drop": float(drop),
+                  "named": bool(physical and drop > INVERSE_NAME_DROP and abs(t) > INVERSE_NAME_T)}
+    return out
+
+
+def _screen_note(screen: dict) -> str:
+    named = [(e, v) for e, v in screen.items() if v["named"]]
+    if not named:
+        return "; the inverse dynamics (equation error) names no effect" if screen else ""
+    return "; the inverse dynamics (equation error) names " + ", ".join(
+        f"{EFFECT_NAMES[effect_label(e, {'cubic_stiffness_N_per_m3': v['coefficient']})]}"
+        f" (its term removes {100.0 * v['residual_drop']:.3g} % of the equation error, t = {v['t_value']:.3g})"
+        for e, v in named)
 
 
 def _fit_all(prob: _Problem, cand_sets, n_fit: int, initial):
     """Linear baseline and every candidate fitted on the first n_fit samples of one problem."""
     p_lin = _start_p(prob, initial)
     q0, n_p = _start_q(prob, None, (), p_lin, initial)
-    base_split = _fit_staged(prob, [q0], n_p, (), n_fit)
+    base_split = _fit_staged(prob, _with_equation_error(prob, q0, n_p, (), n_fit), n_p, (), n_fit)
     fits: dict[tuple[str, ...], TimeSeriesFit] = {}
     for eff in sorted(cand_sets, key=len):
-        q, n_p = _start_q(prob, base_split, eff, p_lin, initial)
+        pe = problem_for(prob, eff, n_fit)
+        q, n_p = _start_q(pe, base_split, eff, p_lin, initial)
         starts = [q]
         if len(eff) > 1:
             # a pair also starts from its better single (same optimum when the pair is real)
             singles = [fits[(e,)] for e in eff if (e,) in fits]
             if singles:
                 starts.append(_merge_start(q, n_p, min(singles, key=lambda f: f.rms_error_m)))
-        starts = _with_equation_error(prob, q, n_p, eff, n_fit, starts)
-        fits[eff] = _fit_staged(prob, starts, n_p, eff, n_fit, MAX_NFEV_CANDIDATE)
+        starts = _with_equation_error(pe, q, n_p, eff, n_fit, starts)
+        fits[eff] = _fit_staged(pe, starts, n_p, eff, n_fit, MAX_NFEV_CANDIDATE)
     return prob, p_lin, base_split, fits
 
 
@@ -350,6 +421,24 @@ _EFFECT_PARAM = {"cubic_stiffness": ("k_nl", "cubic_stiffness_N_per_m3", "N/m³"
                  "quadratic_damping": ("c2", "quadratic_damping_N_s2_per_m2", "N·s²/m²"),
                  "coulomb_friction": ("Fc", "coulomb_force_N", "N"),
                  "coupling_variation": ("s_rest", "rest_offset_m", "m")}
+
+
+def _fit_notes(fit: TimeSeriesFit, heldout_m: float, prob: _Problem) -> str:
+    """What the cause must add about the selected fit: no spring, its adequacy, the look-alike."""
+    notes = []
+    g = abs(float(K.gain(0.0, fit.p)))
+    f_rms = g * float(np.std(prob.u))
+    k = fit.params["stiffness_N_per_m"]
+    free = f_rms > 0.0 and abs(k) * prob.amp_m < NO_SPRING_SHARE * f_rms
+    if free:
+        notes.append(NO_SPRING_WORDS.format(k=_fmt_param(fit, "stiffness_N_per_m"),
+                                            share=100.0 * abs(k) * prob.amp_m / f_rms))
+    if prob.noise_floor_m is not None and heldout_m > ADEQUACY_RATIO * prob.noise_floor_m:
+        notes.append(INADEQUATE_WORDS.format(ratio=heldout_m / prob.noise_floor_m, noise=prob.noise_floor_m)
+                     + (f"; {FREE_MASS_DRIFT_WORDS}" if free and "coulomb_friction" in fit.effects else ""))
+    if "coulomb_friction" in fit.effects:
+        notes.append(f"told apart from viscous damping by {separating_measurement(VISCOUS, 'coulomb_friction')}")
+    return "".join(f"; {n}" for n in notes)
 
 
 def _cause_sentence(base: TimeSeriesFit, chosen, final, gain: float, noise: float) -> str:
