@@ -21,7 +21,9 @@ effects the resonator model knows, fits the extension and measures the out-of-sa
    held-out χ² drop exceeds ``HELDOUT_MARGIN``, in units of the data's model-free noise raised to
    the best candidate's lack of fit where no candidate reaches it; the smallest such set wins.
    Every candidate is screened with held-out predictions from one Gauss-Newton step; the winner,
-   its parents and the baseline are then refitted without each group and must survive. The
+   its parents and the baseline are then refitted without each group (reweighted Gauss-Newton
+   iterations with the full-data Jacobian, :func:`resonator.diagnosis._fit.refit_heldout`) and
+   must survive. The
    selected model's held-out residual is compared with the data's own noise and called
    inadequate, with the discrepancy it leaves, above ``ADEQUACY_RATIO``.
 5. **Gain**: held-out rms error of the baseline over the selected model's, overall and per level.
@@ -50,9 +52,9 @@ from resonator._checks import json_text, plain
 from resonator.diagnosis import _features as F
 from resonator import _kernels as K
 from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, evaluate, fit, normalized,
-                                      one_step_heldout, robust_score)
+                                      one_step_heldout, refit_heldout, robust_score)
 from resonator.diagnosis._model import RingDownBlock, Scales, Space, StaticBlock, SweepBlock
-from resonator.diagnosis.vocabulary import EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
+from resonator.diagnosis.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis import _describing as _DF
 from resonator.diagnosis._extrema import half_cycle_extrema
@@ -90,11 +92,16 @@ CUBIC_START_FACTORS = (1.0, 0.6, 1.6)
 FRICTION_SMOOTHING = 0.05
 SCREEN_MARGIN = 50.0
 DF_MAX_POINTS = 600            # describing-function start fits use at most this many points
+# fewer start-fit points than this: a start fit costs about what forking the workers does, and the
+# start fits run in this process
+DF_POOL_MIN_POINTS = 400
 MAX_WORKERS = 2                # the candidate fits are few and heavy; more processes only add start-up
+_HELDOUT_METHOD = {False: "one Gauss-Newton step", True: "refit without each group (iterated Gauss-Newton)"}
 _PARAM_UNITS = {
     "mass_kg": "kg", "stiffness_N_per_m": "N/m", "damping_N_s_per_m": "N·s/m", "gain": "",
     "cubic_stiffness_N_per_m3": "N/m³", "quadratic_stiffness_N_per_m2": "N/m²",
     "quadratic_damping_N_s2_per_m2": "N·s²/m²", "coulomb_force_N": "N", "rest_offset_m": "m",
+    "drive_exponent": "1",
 }
 
 
@@ -180,7 +187,7 @@ class Diagnosis:
                     "heldout_rms_error_m": c.heldout_rms_error_m, "gain": gain,
                     "rms_error_m": c.rms_error_m, "chi2": c.chi2, "bic": c.bic,
                     "heldout_chi2": c.heldout_chi2, "n_params": c.n_params,
-                    "heldout_method": "exact refits" if c.heldout_exact else "one Gauss-Newton step",
+                    "heldout_method": _HELDOUT_METHOD[c.heldout_exact],
                     "heldout_rms_per_level_m": list(c.heldout_rms_per_level_m)}
 
         return {
@@ -189,7 +196,7 @@ class Diagnosis:
             "baseline": {"params": self.baseline.params, "rms_error_m": self.baseline.rms_error_m,
                          "heldout_rms_error_m": self.baseline.heldout_rms_error_m,
                          "heldout_rms_per_level_m": list(self.baseline.heldout_rms_per_level_m),
-                         "heldout_method": "exact refits" if self.baseline.heldout_exact else "one Gauss-Newton step"},
+                         "heldout_method": _HELDOUT_METHOD[self.baseline.heldout_exact]},
             "discrepancies": [{k: d.get(k) for k in ("feature", "value", "unit", "significant", "text", "sigma")}
                               for d in self.discrepancies],
             "candidates": [cand(c) for c in self.candidates],
@@ -289,7 +296,9 @@ def _rough_abs_noise(values: list[np.ndarray]) -> float:
     return float(max(np.median(np.abs(dd)) / 0.6745 / math.sqrt(20.0), 1e-300))
 
 
-def _drive_label(col: str, value: float) -> str:
+def _drive_label(col: str, value: float, unit: str | None = None) -> str:
+    if unit is not None:
+        return f"{value:.4g} {unit}"
     if col.startswith("current"):
         return f"{value * 1e3:.4g} mA {'rms' if col.endswith('rms_A') else 'peak'}"
     if col.startswith("force"):
@@ -312,6 +321,7 @@ class _Setup:
     noise_estimates: dict = field(default_factory=dict)
     points: Any = None
     rest_start: float = 0.0
+    response_unit: str = "m"          # declared sensor unit of the amplitudes (texts print µ of it)
 
 
 def _setup(data: MeasuredSet, device, table) -> _Setup:
@@ -330,7 +340,7 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     level_drives = []
     for lv in levels:
         s = next(s for s in sweeps if data.level_index(s) == levels.index(lv))
-        level_labels.append(_drive_label(col, s.drive))
+        level_labels.append(_drive_label(col, s.drive, data.units.get("drive_unit")))
         level_drives.append(lv)
     # held-out groups
     if len(levels) >= MIN_LEVELS_FOR_LOLO:
@@ -409,6 +419,10 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     gain_sign = 1.0
     tab = None
     effects = list(EFFECTS)
+    if "drive_unit" in data.units and len(levels) >= MIN_LEVELS_FOR_LOLO:
+        # a drive declared in uncalibrated units (generator volts) need not be proportional to the
+        # excitation it makes; three levels or more let a held-out level test the law
+        effects += list(DRIVE_EFFECTS)
     if table is not None and current:
         kem = np.ascontiguousarray(table.kem_N_per_A, dtype=float)
         dkem = np.ascontiguousarray(table.dkem_dz_N_per_A_m, dtype=float)
@@ -430,7 +444,7 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
                  "base_acceleration_peak_m_s2": "kg"}[col]
     scales = Scales(mass, k0, R0, g0 * gain_sign, amp_ref, w0,
                     coil_scale_m=(device.coil.height_m if device is not None and device.coil is not None else 1e-3),
-                    gain_unit=gain_unit)
+                    gain_unit=gain_unit, drive_ref=float(np.exp(np.mean(np.log([b.drive_peak for b in blocks])))))
     template = np.zeros(K.P_FIXED_SIZE)
     from resonator.model import DEFAULT_COULOMB_SMOOTHING_M_PER_S
 
@@ -438,7 +452,8 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     template[K.P_VSMOOTH] = min(DEFAULT_COULOMB_SMOOTHING_M_PER_S, FRICTION_SMOOTHING * w0 * amp_ref)
     fit_mass = bool(statics)
     st = _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign,
-                data_noise=dict(noise), noise_estimates=estimates, points=_DF.Points(blocks, DF_MAX_POINTS, max(estimates.values())))
+                data_noise=dict(noise), noise_estimates=estimates, points=_DF.Points(blocks, DF_MAX_POINTS, max(estimates.values())),
+                response_unit=data.units.get("response_unit", "m"))
     if tab is not None:
         st.rest_start = _rest_start(st, device)
     return st
@@ -511,7 +526,6 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
     over ω·A at each level's peak), a few damping multiples and both cubic and k2 signs are
     tried; a pair starts from the better of its two singles."""
     prob, sc = st.prob, st.scales
-    pts = st.points
     # the start fits weigh amplitude against frequency errors with the largest model-free estimate:
     # drift between sweeps is an error a steady-state model must absorb too
     noise = max(st.noise_estimates.values())
@@ -522,22 +536,24 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
     scores: dict[tuple[str, ...], float] = {}
     others: dict[tuple[str, ...], list] = {}
     best = None
+    base_trials = []
     for rf in DF_DAMPING_STARTS:
         R = sc.damping_N_s_per_m * rf
         g = float(np.median([R * 2 * math.pi * f * a / u for u, f, a in peaks if u > 0]))
-        th = np.array([math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m), math.log(rf),
-                       math.log(max(g, 1e-300) / abs(sc.gain))] + ([0.0] if st.fit_mass else []))
-        th, score = _DF.fit_implicit(base_space, pts, th, noise)
+        base_trials.append(np.array([math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m), math.log(rf),
+                                     math.log(max(g, 1e-300) / abs(sc.gain))] + ([0.0] if st.fit_mass else [])))
+    for th, score in _df_fits(st, [(base_space, th) for th in base_trials], noise):
         if best is None or score < best[1]:
             best = (th, score)
     out[()], scores[()] = best
     kap = kappa * sc.amp_ref_m ** 2
     theta_nl = {"cubic_stiffness": [kap * f for f in CUBIC_START_FACTORS] if abs(kap) > 1e-3 else [0.05, -0.05],
                 "quadratic_stiffness": [0.1, -0.1], "quadratic_damping": [0.1], "coulomb_friction": [0.05],
-                "coupling_variation": [st.rest_start]}
+                "coupling_variation": [st.rest_start], "drive_exponent": [0.0]}
     # the backbone's k is not the low-amplitude fit's k: restart k from f0 when the cubic is free
     k_bb = math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m)
     for size in (1, 2):
+        batch = []          # the start fits of one size are independent: fitted together
         for eff in [(e,) for e in allowed] if size == 1 else (
                 list(itertools.combinations(allowed, 2)) if pairs else []):
             sp = _space(st, eff)
@@ -563,10 +579,22 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
                     # neither single can win: the pair is screened out, its start is not refined
                     out[eff], scores[eff] = th, min(scores[(e,)] for e in eff)
                     continue
-            fitted = sorted((_DF.fit_implicit(sp, pts, th, noise) for th in trials), key=lambda r: r[1])
+            batch.append((eff, sp, trials))
+        results = iter(_df_fits(st, [(sp, th) for _, sp, trials in batch for th in trials], noise))
+        for eff, sp, trials in batch:
+            fitted = sorted([next(results) for _ in trials], key=lambda r: r[1])
             out[eff], scores[eff] = fitted[0]
             others[eff] = [th for th, _ in fitted[1:]]
     return {e: (out[e], scores[e], others.get(e, [])) for e in out}
+
+
+def _df_fits(st: _Setup, items: list, noise: float) -> list:
+    """Describing-function fits of (space, θ0) items: (θ, score) each, in the worker pool when the
+    start fits are long enough to pay for forking it."""
+    jobs = [("df", sp, st.points, th, noise) for sp, th in items]
+    if st.points.omega.size < DF_POOL_MIN_POINTS:
+        return [_run_job(st.prob, job) for job in jobs]
+    return _run_fits(st.prob, jobs)
 
 
 def _screen(st: _Setup, starts: dict, sets: list) -> set:
@@ -610,20 +638,10 @@ class _Scored:
 
 
 def _heldout(space: Space, prob: Problem, full: Fit, exact: bool = False) -> dict:
-    """Held-out Raw per group: one Gauss-Newton step (default) or a warm-started refit."""
+    """Held-out Raw per group: one Gauss-Newton step (default) or the refit without the group."""
     if not exact:
         return one_step_heldout(space, prob, full)
-    out = {}
-    for g in prob.groups:
-        f = fit(space, prob, full.theta, exclude_group=g, max_nfev=_heldout_nfev())
-        out[g] = f.raw
-    return out
-
-
-def _heldout_nfev() -> int:
-    from resonator.diagnosis import _fit as _diag_fit
-
-    return _diag_fit.HELDOUT_MAX_NFEV
+    return {g: refit_heldout(space, prob, full, g) for g in prob.groups}
 
 
 def _chi2(raw, prob, noise, cap=None, **kw) -> float:
@@ -751,7 +769,8 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     Diagnosis
     """
     t_start = time.perf_counter()
-    timings: dict[str, float] = {}
+    timings: dict[str, Any] = {}
+    sweeps_per_stage: dict[str, int] = {}
     say = progress or (lambda text: log.debug(text))
     if table is None and device is not None and device.magnet is not None and device.coil is not None \
             and data.sweeps and data.sweeps[0].drive_column.startswith("current"):
@@ -776,13 +795,15 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     # robustness scale of the fits: the data noise, or the start's lack of fit where larger (a
     # soft-L1 loss whose scale is far below every residual is an L1 fit that ignores the bulk)
     best_start = min(starts, key=lambda e: starts[e][1])
-    r_start = st.points.residuals(_space(st, best_start).pack(starts[best_start][0]))
+    sp_start, th_start = _space(st, best_start), starts[best_start][0]
+    r_start = st.points.residuals(sp_start.pack(th_start), drive=lambda u: sp_start.drive(th_start, u))
     prob.noise["amp"] = float(max(st.data_noise["amp"], 1.4826 * np.median(np.abs(r_start))))
     timings["start_values"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     nuis = np.zeros(prob.n_nuisance())
     base_fit = fit(base_space, prob, np.concatenate([starts[()][0], nuis]))
     timings["baseline_fit"] = time.perf_counter() - t0
+    sweeps_per_stage["baseline_fit"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
     _check_resonance_in_band(st, base_space, base_fit)
     feats = _features(st, base_space, base_fit)
 
@@ -810,14 +831,21 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
                 if prob.n_nuisance():
                     warm[-prob.n_nuisance():] = bfit.theta[-prob.n_nuisance():]
                 cands_th.append(warm)
+                other = next(e for e in eff if e not in bsp.effects)
+                if other != "coupling_variation":
+                    # the better single itself (the other effect switched off): the pair's fit then
+                    # starts no worse than its parent's, whatever the describing-function start did
+                    nested = warm.copy()
+                    nested[sp.index(other)] = 0.0
+                    cands_th.append(nested)
             jobs.append((eff, sp, cands_th, eff not in screened))
-        for eff, sp, fitted, n_eval, secs, s_eval in _run_fits(prob, jobs):
+        for eff, sp, fitted, spent, secs in _run_fits(prob, jobs):
             fits[eff] = (sp, fitted)
             cand_times["+".join(eff)] = secs
-            cand_evals["+".join(eff)] = n_eval
-            prob.evaluations += n_eval
-            prob.eval_seconds += s_eval
+            cand_evals["+".join(eff)] = spent[0]
+            prob.add(spent)
     timings["candidate_fits"] = time.perf_counter() - t0
+    sweeps_per_stage["candidate_fits"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
 
     # 3. selection units: the data's own noise, raised to the lack of fit of the best candidate when
     # no candidate reaches it (χ² margins in units the data cannot resolve would select anything)
@@ -833,6 +861,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         scored[eff] = _Scored(eff, sp, ft, ho, ft.theta.size)
         cand_times["+".join(eff) or "baseline"] = cand_times.get("+".join(eff), 0.0) + time.perf_counter() - tc
     timings["heldout_fits"] = time.perf_counter() - t0
+    sweeps_per_stage["heldout_fits"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
 
     n_data = normalized(base_fit.raw, prob).size
 
@@ -855,11 +884,10 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     while True:
         chain = [(), chosen] if len(chosen) <= 1 else [(), (chosen[0],), (chosen[1],), chosen]
         todo = [eff for eff in chain if not cands[eff].heldout_exact]
-        jobs = [("heldout", eff, scored[eff].space, scored[eff].fit.theta, g) for eff in todo for g in prob.groups]
-        for (_, eff, _, _, g), (raw, n_eval, s_eval) in zip(jobs, _run_fits(prob, jobs)):
+        jobs = [("heldout", eff, scored[eff].space, scored[eff].fit, g) for eff in todo for g in prob.groups]
+        for (_, eff, _, _, g), (raw, spent) in zip(jobs, _run_fits(prob, jobs)):
             scored[eff].heldout[g] = raw
-            prob.evaluations += n_eval
-            prob.eval_seconds += s_eval
+            prob.add(spent)
         for eff in todo:
             cands[eff] = candidate(scored[eff], True)
         if not chosen or _confirmed(cands, chosen, n_data):
@@ -868,6 +896,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         chosen = max((c for c in chain[1:-1] if _passes(cands[c], cands[()], n_data)),
                      key=lambda c: -cands[c].bic, default=())
     timings["heldout_exact_refits"] = time.perf_counter() - t0
+    sweeps_per_stage["heldout_exact_refits"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
 
     # a time series can settle an ambiguity the sweeps leave open
     ts_note = ""
@@ -903,6 +932,8 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     timings["per_candidate_s"] = cand_times
     timings["evaluations_per_candidate"] = cand_evals
     timings["model_evaluations"] = prob.evaluations
+    timings["hb_sweeps"] = prob.sweeps_solved
+    timings["hb_sweeps_per_stage"] = sweeps_per_stage
     timings["seconds_per_evaluation"] = prob.eval_seconds / max(prob.evaluations, 1)
     ts_json = tuple({k: v for k, v in r.items() if k != "diagnosis"} for r in series_results)
     for r in series_results:
@@ -925,30 +956,28 @@ def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, starts: list, refin
     scores best (one evaluation each: the start fits do not see which branch a sweep can reach);
     ``refine=False`` scores that start as it is (a set screened out by the start fits)."""
     tc = time.perf_counter()
-    e0, s0 = prob.evaluations, prob.eval_seconds
+    c0 = prob.counters()
     start = starts[0] if len(starts) == 1 else min(
         starts, key=lambda th: robust_score(normalized(evaluate(sp, th, prob), prob)))
     fitted = fit(sp, prob, start, max_nfev=None if refine else 0)
-    n_eval, s_eval = prob.evaluations - e0, prob.eval_seconds - s0
     # the caller adds the counts (workers cannot update the parent's counters)
-    prob.evaluations, prob.eval_seconds = e0, s0
-    return eff, sp, fitted, n_eval, time.perf_counter() - tc, s_eval
+    return eff, sp, fitted, prob.spent_since(c0), time.perf_counter() - tc
 
 
 _POOL_PROBLEM: Problem | None = None
 
 
-def _heldout_job(prob: Problem, sp: Space, theta: np.ndarray, g: int):
-    """Residuals of held-out group g from a warm-started refit without it, and the evaluation
-    count and time (added by the caller, as for the candidate fits)."""
-    e0, s0 = prob.evaluations, prob.eval_seconds
-    raw = fit(sp, prob, theta, exclude_group=g, max_nfev=_heldout_nfev()).raw
-    n_eval, s_eval = prob.evaluations - e0, prob.eval_seconds - s0
-    prob.evaluations, prob.eval_seconds = e0, s0
-    return raw, n_eval, s_eval
+def _heldout_job(prob: Problem, sp: Space, full: Fit, g: int):
+    """Residuals of held-out group g from the refit without it, and the evaluation count and time
+    (added by the caller, as for the candidate fits)."""
+    c0 = prob.counters()
+    raw = refit_heldout(sp, prob, full, g)
+    return raw, prob.spent_since(c0)
 
 
 def _run_job(prob: Problem, job):
+    if job[0] == "df":
+        return _DF.fit_implicit(*job[1:])
     if job[0] == "heldout":
         return _heldout_job(prob, *job[2:])
     return _fit_job(prob, *job)
@@ -1081,7 +1110,7 @@ def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2
     preds = ft.raw.predictions
     feats: list[dict] = []
     if chi2 is not None:
-        feats.append(F.misfit(rms, chi2, n))
+        feats.append(F.misfit(rms, chi2, n, st.response_unit))
     per_level = []
     lin = []
     for lv, label in enumerate(st.level_labels):
@@ -1090,7 +1119,7 @@ def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2
         fv = b.frequency_Hz[b.valid]
         per_level.append((label, fv, b.amplitude_m, preds[i][0]))
         lin.append((label, st.level_drives[lv], fv, b.amplitude_m))
-    feats += F.backbone(per_level, noise["amp"])
+    feats += F.backbone(per_level, noise["amp"], st.response_unit)
     feats += F.linearity(lin, noise["amp"])
     pairs = []
     for lv, label in enumerate(st.level_labels):
@@ -1104,7 +1133,8 @@ def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2
                       for i, b in enumerate(prob.sweeps)], noise["amp"])
     offs = [(b.amplitude_m, b.offset_m) for b in prob.sweeps if b.offset_m is not None]
     if offs:
-        feats += F.offsets((np.concatenate([o[0] for o in offs]), np.concatenate([o[1] for o in offs])), noise["off"])
+        feats += F.offsets((np.concatenate([o[0] for o in offs]), np.concatenate([o[1] for o in offs])), noise["off"],
+                           st.response_unit)
     for r in prob.ringdowns:
         feats += F.ringdown(r.t_s, r.extrema_m, noise["rd"])
     for s in prob.statics:
@@ -1162,11 +1192,11 @@ def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...],
     nums = []
     for k, unit in (("cubic_stiffness_N_per_m3", "N/m³"), ("quadratic_stiffness_N_per_m2", "N/m²"),
                     ("quadratic_damping_N_s2_per_m2", "N·s²/m²"), ("coulomb_force_N", "N"),
-                    ("rest_offset_m", "m")):
+                    ("rest_offset_m", "m"), ("drive_exponent", "")):
         if k in sel.params:
             v = sel.params[k]
             nums.append(f"{k.split('_N')[0].split('_m')[0].replace('_', ' ')} = {v['value']:.3g} ± "
-                        f"{v['uncertainty']:.2g} {unit}")
+                        f"{v['uncertainty']:.2g}" + (f" {unit}" if unit else ""))
     if "cubic_over_linear_stiffness_per_m2" in sel.params:
         v = sel.params["cubic_over_linear_stiffness_per_m2"]
         nums.append(f"k_nl/k = {v['value']:.3g} ± {v['uncertainty']:.2g} 1/m²")
