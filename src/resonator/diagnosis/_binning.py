@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from resonator.diagnosis._noise import third_difference_sd
+
 __all__ = ["SweepBins", "bin_sweep", "relative_noise", "MAX_SWEEP_POINTS", "SWEEP_BINS"]
 
 MAX_SWEEP_POINTS = 2000       # a sweep with more usable points than this is binned
@@ -67,10 +69,8 @@ class SweepBins:
 
 def relative_noise(a: np.ndarray) -> float:
     """σ of log A between neighbouring points, from third differences (robust to the smooth curve)."""
-    la = np.log(a[a > 0])
-    if la.size < 8:
-        return 0.0
-    return float(np.median(np.abs(np.diff(la, 3))) / 0.6745 / math.sqrt(20.0))
+    sd = third_difference_sd([np.log(a[a > 0])], min_points=8)
+    return 0.0 if sd is None else sd
 
 
 def _jumps(a: np.ndarray, noise_rel: float) -> np.ndarray:

@@ -58,6 +58,7 @@ from resonator.diagnosis.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, EFFECTS,
 from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis import _describing as _DF
 from resonator.diagnosis._extrema import half_cycle_extrema
+from resonator.diagnosis._noise import third_difference_sd
 
 __all__ = ["Diagnosis", "Candidate", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VERSION"]
 
@@ -222,16 +223,8 @@ class Diagnosis:
 
 def _rough_rel_noise(values: list[np.ndarray]) -> float:
     """Relative noise of smooth positive curves from third differences of log values (median, robust)."""
-    d = []
-    for a in values:
-        la = np.log(a[a > 0])
-        if la.size >= 5:
-            d.append(np.diff(la, 3))
-    if not d:
-        return INITIAL_REL_NOISE
-    dd = np.concatenate(d)
-    # var of a 3rd difference of white noise = 20 σ²; median |.| = 0.6745 sd
-    return float(max(np.median(np.abs(dd)) / 0.6745 / math.sqrt(20.0), 1e-4))
+    sd = third_difference_sd([np.log(a[a > 0]) for a in values])
+    return INITIAL_REL_NOISE if sd is None else max(sd, 1e-4)
 
 
 def _noise_estimates(sweeps) -> dict:
@@ -289,11 +282,8 @@ def _repeat_rel_noise(sweeps) -> float | None:
 
 
 def _rough_abs_noise(values: list[np.ndarray]) -> float:
-    d = [np.diff(v, 3) for v in values if v.size >= 5]
-    if not d:
-        return 1.0
-    dd = np.concatenate(d)
-    return float(max(np.median(np.abs(dd)) / 0.6745 / math.sqrt(20.0), 1e-300))
+    sd = third_difference_sd(values)
+    return 1.0 if sd is None else max(sd, 1e-300)
 
 
 def _drive_label(col: str, value: float, unit: str | None = None) -> str:
