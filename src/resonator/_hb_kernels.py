@@ -39,9 +39,9 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
-from numba import literally, njit
+from numba import njit
 
-from ._kernels import (ACCEL_CONST, ACCEL_CONST_FC, ACCEL_TABLE, ACCEL_TABLE_FC, P_C2, P_DAMP, P_FC, P_MASS,
+from ._kernels import (P_C2, P_DAMP, P_FC, P_MASS,
                        P_VSMOOTH, accel_kind_of, gain, gain_samples, internal_force, internal_force_dv,
                        internal_force_dz, rk4_step, smooth_force)
 
@@ -848,8 +848,7 @@ def linear_guess(omega, U, p, H):
 # ----------------------------------------------------------------------------------------------
 @njit(cache=True)
 def _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi, x_out, kind):
-    """:func:`td_cycles` for the literal acceleration ``kind`` of the shared RK4 step."""
-    literally(kind)
+    """:func:`td_cycles` for the acceleration ``kind`` of the shared RK4 step."""
     N = ct.shape[1]
     spp = N * steps_per_sample
     h = _TWO_PI / omega / spp
@@ -888,18 +887,8 @@ def td_cycles(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi
     the escape bound ``zlo/zhi`` given for it) — the caller decides which bound it was; the
     change is max(|Δz|, |Δv|/ω) between the last two period starts.
     """
-    kind = accel_kind_of(p)
-    if kind == ACCEL_CONST:
-        return _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi,
-                               x_out, ACCEL_CONST)
-    if kind == ACCEL_CONST_FC:
-        return _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi,
-                               x_out, ACCEL_CONST_FC)
-    if kind == ACCEL_TABLE:
-        return _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi,
-                               x_out, ACCEL_TABLE)
-    return _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi,
-                           x_out, ACCEL_TABLE_FC)
+    return _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi, x_out,
+                           accel_kind_of(p))
 
 
 # ----------------------------------------------------------------------------------------------

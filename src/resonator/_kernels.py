@@ -48,7 +48,7 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
-from numba import literally, njit, prange
+from numba import njit, prange
 
 from emfield.interp import kem_interp, kem_interp_slope
 
@@ -512,9 +512,10 @@ _PEAK_HARMONICS = 24     # harmonics used to locate the extrema of the trigonome
 _PEAK_NEWTON_ITERS = 8
 
 
-# Four specialisations of the acceleration, selected by a *literal* ``kind`` (numba.literally) so the
-# choice is made at compile time: a run-time branch on Fc or on the coupling inside the step loop lets
-# LLVM evaluate tanh speculatively at every call (measured ~2-3x slower steps).
+# Four accelerations, selected by an integer ``kind`` fixed for a whole run (a branch the CPU predicts;
+# a branch on the float Fc inside the step let LLVM evaluate tanh speculatively at every call, ~2-3x
+# slower). A run-time kind compiles each kernel once; a literal kind (numba.literally) compiled every
+# caller once per kind, several seconds each on a cold cache, for no measured gain in steps per second.
 ACCEL_CONST = 0
 ACCEL_CONST_FC = 1
 ACCEL_TABLE = 2
@@ -547,8 +548,7 @@ def _accel_table_fc(z, v, u, p):
 
 @njit(cache=True)
 def _accel_kind(z, v, u, p, kind):
-    """Acceleration z'' (m/s²) of the current-driven resonator, specialised on the literal ``kind``."""
-    literally(kind)
+    """Acceleration z'' (m/s²) of the current-driven resonator for ``kind`` (:func:`accel_kind_of`)."""
     if kind == ACCEL_CONST:
         return _accel_const(z, v, u, p)
     elif kind == ACCEL_CONST_FC:
@@ -570,7 +570,7 @@ def accel_kind_of(p):
 def rk4_step(z, v, h, u0, um, u1, p, kind):
     """One classical RK4 step of the 2-state current-driven resonator (the one RK4 of the
     time-domain engine, the harmonic balance's time-domain fallback and the diagnosis ring-down):
-    drive u0, um, u1 at the start, middle and end of the step; ``kind`` (literal) as
+    drive u0, um, u1 at the start, middle and end of the step; ``kind`` as
     :func:`_accel_kind`. Returns (z, v)."""
     a1 = _accel_kind(z, v, u0, p, kind)
     z2 = z + 0.5 * h * v
@@ -610,7 +610,6 @@ def steps_per_period_for(n_min, omega, p, amplitude_m):
 @njit(cache=True)
 def _rk4_cycle(z, v, p, su, n, h, zlo, zhi, zlim, zs, vs, record, kind):
     """One drive period of RK4 for the 2-state current-driven system; su = u at the half steps."""
-    literally(kind)
     zmin = np.inf
     zmax = -np.inf
     for k in range(n):
@@ -789,10 +788,9 @@ def _extrapolation_step(a, c, b, d, e, f):
 def _sweep_one(s, p, freqs, amp_peak, settings, limits, z_init, v_init, out_arrays, kind):
     """One sweep: frequencies freqs[s, :] in the given order at drive peak amp_peak[s], state carried.
 
-    z_init[s], v_init[s] give the starting state and receive the final one; ``kind`` (literal) is
+    z_init[s], v_init[s] give the starting state and receive the final one; ``kind`` is
     :func:`accel_kind_of` (p); ``accelerate`` enables the secant extrapolation described above.
     """
-    literally(kind)
     n, tol, min_cycles, max_cycles, n_harm, accelerate = settings
     zlo, zhi, zlim = limits
     scalars, harm_amp, harm_phase = out_arrays
@@ -928,11 +926,9 @@ def sweep_parallel(p, freqs, amp_peak, settings, limits, z_init, v_init, out_arr
     """Independent sweeps (rows of freqs) on all cores (numba prange); results into ``out_arrays``
     (a :data:`SweepOut`), with ``settings`` a :data:`SweepSettings` and ``limits`` a :data:`MotionLimits`.
 
-    ``kind`` must be :func:`accel_kind_of` (p), passed as a Python int: numba compiles (and caches)
-    only the specialisation that is used. For a single-threaded run call it under
+    ``kind`` must be :func:`accel_kind_of` (p). For a single-threaded run call it under
     ``numba.set_num_threads(1)``: a plain serial loop around :func:`_sweep_one` was measured 3-5x
     slower per step than this prange version on one thread (numba 0.68), so there is no serial twin.
     """
-    literally(kind)
     for s in prange(freqs.shape[0]):
         _sweep_one(s, p, freqs, amp_peak, settings, limits, z_init, v_init, out_arrays, kind)

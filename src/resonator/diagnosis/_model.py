@@ -20,10 +20,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import literally, njit
+from numba import njit
 
 from resonator import _kernels as K
-from resonator._kernels import ACCEL_CONST, ACCEL_CONST_FC  # globals: literal constants in numba
+from resonator._kernels import ACCEL_CONST, ACCEL_CONST_FC
 from resonator.hb import sweep_hb
 
 __all__: list[str] = []
@@ -38,8 +38,7 @@ PENALTY = 50.0                    # normalized residual of a point the model can
 
 @njit(cache=True)
 def _free_decay_kind(p, z0, t_end, dt, out_t, out_z, kind):
-    """:func:`_free_decay_extrema` for the literal acceleration ``kind`` of the shared RK4 step."""
-    literally(kind)
+    """:func:`_free_decay_extrema` for the acceleration ``kind`` of the shared RK4 step."""
     z = z0
     v = 0.0
     t = 0.0
@@ -68,12 +67,10 @@ def _free_decay_kind(p, z0, t_end, dt, out_t, out_z, kind):
 def _free_decay_extrema(p, z0, t_end, dt, out_t, out_z):
     """RK4 free decay from (z0, 0): times and values of the successive extrema (v = 0), returns count.
 
-    Called from Python thousands of times per fit, so it takes no literal itself: the kind is chosen
-    here, in compiled code. Without drive the coupling multiplies zero, so the constant-coupling
-    kinds give the same acceleration without the table lookup."""
-    if p[K.P_FC] != 0.0:
-        return _free_decay_kind(p, z0, t_end, dt, out_t, out_z, ACCEL_CONST_FC)
-    return _free_decay_kind(p, z0, t_end, dt, out_t, out_z, ACCEL_CONST)
+    Without drive the coupling multiplies zero, so the constant-coupling kinds give the same
+    acceleration without the table lookup."""
+    kind = ACCEL_CONST_FC if p[K.P_FC] != 0.0 else ACCEL_CONST
+    return _free_decay_kind(p, z0, t_end, dt, out_t, out_z, kind)
 
 
 @dataclass

@@ -33,9 +33,9 @@ set to ``z_limit`` so that a least-squares step into an unstable region is rejec
 from __future__ import annotations
 
 import numpy as np
-from numba import literally, njit
+from numba import njit
 
-from resonator._kernels import (ACCEL_CONST, ACCEL_CONST_FC, ACCEL_TABLE, ACCEL_TABLE_FC, accel_kind_of,
+from resonator._kernels import (accel_kind_of,
                                 gain, rk4_step)
 
 __all__ = [
@@ -113,8 +113,7 @@ def input_on_substeps(u, n_sub, mode, delay_samples):
 
 @njit(cache=True)
 def _simulate_kind(u3, q, n_p, n_sub, dt, z_limit, out, kind):
-    """:func:`simulate_sampled` for the literal acceleration ``kind`` of the shared RK4 step."""
-    literally(kind)
+    """:func:`simulate_sampled` for the acceleration ``kind`` of the shared RK4 step."""
     p = q[:n_p]
     # F0 enters as a drive bias F0/g(0): exact for constant coupling (g(z) = P_KEM0); for the k_em
     # table the offset is a bias of the drive chain, force g(z)·F0/g(0) (F0 is the force at rest)
@@ -141,16 +140,8 @@ def simulate_sampled(u3, q, n_p, n_sub, dt, z_limit, out):
     """Fixed-step RK4 (the shared :func:`resonator._kernels.rk4_step`) over all sub-steps; writes z
     at the n sample times into out; returns status.
 
-    Not itself literal: the kind is chosen here, inside compiled code, so a call from Python (the
-    least squares calls it thousands of times) costs no re-dispatch."""
-    kind = accel_kind_of(q[:n_p])
-    if kind == ACCEL_CONST:
-        return _simulate_kind(u3, q, n_p, n_sub, dt, z_limit, out, ACCEL_CONST)
-    if kind == ACCEL_CONST_FC:
-        return _simulate_kind(u3, q, n_p, n_sub, dt, z_limit, out, ACCEL_CONST_FC)
-    if kind == ACCEL_TABLE:
-        return _simulate_kind(u3, q, n_p, n_sub, dt, z_limit, out, ACCEL_TABLE)
-    return _simulate_kind(u3, q, n_p, n_sub, dt, z_limit, out, ACCEL_TABLE_FC)
+    The acceleration kind is chosen here, from the parameters."""
+    return _simulate_kind(u3, q, n_p, n_sub, dt, z_limit, out, accel_kind_of(q[:n_p]))
 
 
 @njit(cache=True)
