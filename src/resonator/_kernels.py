@@ -596,14 +596,23 @@ def fastest_rate_rad_per_s(p, amplitude_m):
 
 
 @njit(cache=True)
-def steps_per_period_for(n_min, omega, p, amplitude_m):
+def steps_per_period_with(n_min, n_fast, omega, p, amplitude_m):
     """Even RK4 steps per drive period (angular frequency ``omega``): at least ``n_min`` and at
-    least ``MIN_STEPS_FAST_PERIOD`` per period of the fastest mechanical rate."""
+    least ``n_fast`` per period of the fastest mechanical rate at ``amplitude_m`` — the one rule by
+    which every RK4 caller (sweeps, :func:`resonator.simulate.simulate`, the power ledger) sizes
+    its step, so a whole number of steps spans the drive period."""
     ratio = fastest_rate_rad_per_s(p, amplitude_m) / omega
     n = n_min
-    if ratio * MIN_STEPS_FAST_PERIOD > n_min:
-        n = int(min(np.ceil(ratio * MIN_STEPS_FAST_PERIOD), MAX_STEPS_PER_PERIOD))
+    if ratio * n_fast > n_min:
+        n = int(min(np.ceil(ratio * n_fast), MAX_STEPS_PER_PERIOD))
     return n + (n % 2)
+
+
+@njit(cache=True)
+def steps_per_period_for(n_min, omega, p, amplitude_m):
+    """:func:`steps_per_period_with` at ``MIN_STEPS_FAST_PERIOD`` per fastest period: enough for a
+    steady state, whose free oscillation has decayed, to stay stable and accurate."""
+    return steps_per_period_with(n_min, MIN_STEPS_FAST_PERIOD, omega, p, amplitude_m)
 
 
 @njit(cache=True)

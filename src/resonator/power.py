@@ -58,7 +58,7 @@ from resonator.steady import sweep
 __all__ = ["power_ledger", "PowerLedger", "ElementPower", "READINGS", "closure_residual",
            "DEFAULT_STEPS_PER_PERIOD", "TIGHT_RTOL"]
 
-DEFAULT_STEPS_PER_PERIOD = 256   # RK4 in the recorded window: closure residual ~1e-9
+DEFAULT_STEPS_PER_PERIOD = 256   # RK4 per shortest period in the recorded window: closure residual ~1e-9
 DEFAULT_CYCLES = 4
 TIGHT_RTOL = 1e-12               # DOPRI5 tolerance of the tight ledger (closure <= 1e-9)
 SETTLE_TOL = 1e-10
@@ -263,7 +263,8 @@ def power_ledger(model: Model, current_rms_A: float | None, frequency_Hz: float,
     tight : bool
         Integrate the window with DOPRI5 at rtol 1e-12 (closure <= 1e-9) instead of RK4.
     steps_per_period : int
-        RK4 steps per period of the default (non-tight) window.
+        RK4 steps per period of the default (non-tight) window: per drive period and per period of the
+        fastest mechanical rate (natural, stiffened spring), whichever is shorter.
 
     Returns
     -------
@@ -298,7 +299,9 @@ def power_ledger(model: Model, current_rms_A: float | None, frequency_Hz: float,
                        atol_m=TIGHT_RTOL * ATOL_PER_RTOL_M, sample_interval_s=period / DOPRI5_SAMPLES_PER_PERIOD,
                        initial_displacement_m=z0, initial_velocity_m_per_s=v0)
     else:
-        res = simulate(model, drive, duration, method="rk4", step_s=period / steps_per_period,
+        # the step follows the fastest time scale, as in the settling sweep, and stays a divisor of
+        # the period so the recorded cycles are whole
+        res = simulate(model, drive, duration, method="rk4", steps_per_period=steps_per_period,
                        initial_displacement_m=z0, initial_velocity_m_per_s=v0)
     return _ledger_from(res, model, float(current_rms_A), float(frequency_Hz))
 

@@ -149,13 +149,29 @@ def divergence_message(status: int, t_s: float, model: Model) -> str:
     return f"integrator status {status} at t = {t_s:.6g} s"
 
 
-def _time_scale_s(model: Model, drive) -> float:
-    """Shortest period that matters: the drive's highest frequency or the natural period."""
-    t_nat = 1.0 / model.natural_frequency_Hz
+def _drive_period_s(drive) -> float:
+    """Period of the drive's highest frequency (a sampled waveform: 64 of its sample intervals)."""
     f = highest_frequency_Hz(drive)
     if f is not None:
-        return min(t_nat, 1.0 / f)
-    return min(t_nat, float(drive.time_s[1] - drive.time_s[0]) * DEFAULT_SAMPLES_PER_PERIOD)
+        return 1.0 / f
+    return float(drive.time_s[1] - drive.time_s[0]) * DEFAULT_SAMPLES_PER_PERIOD
+
+
+def _time_scale_s(model: Model, drive) -> float:
+    """Shortest period that matters: the drive's highest frequency or the natural period."""
+    return min(1.0 / model.natural_frequency_Hz, _drive_period_s(drive))
+
+
+def _rk4_step_s(p: np.ndarray, period_s: float, steps_per_period: int, amplitude_m: float) -> float:
+    """RK4 step: a whole number of steps per drive period, and ``steps_per_period`` of them per drive
+    period and per period of the fastest mechanical rate at ``amplitude_m`` (natural, stiffened spring,
+    damping), by the sweeps' rule; where the drive is so slow that this count passes the kernels' bound,
+    the fast period alone sets the step."""
+    omega = 2.0 * math.pi / period_s
+    n = int(K.steps_per_period_with(steps_per_period, steps_per_period, omega, p, amplitude_m))
+    if n < K.MAX_STEPS_PER_PERIOD:
+        return period_s / n
+    return 2.0 * math.pi / float(K.fastest_rate_rad_per_s(p, amplitude_m)) / steps_per_period
 
 
 def _check_work(where: str, steps: float, samples: float) -> int:
@@ -194,7 +210,8 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
     steps_per_period : int
         RK4 steps per shortest period when step_s is not given: the drive, the natural period and,
         once the amplitude is known, the period of the spring's tangent stiffness at that amplitude
-        (the run is repeated with the finer step when the spring stiffened).
+        (the run is repeated with the finer step when the spring stiffened); rounded so that a whole
+        number of steps spans the drive period.
     sample_interval_s : float, optional
         Output spacing, s (default: the RK4 step, or shortest period/64 for dopri5). For RK4 it is
         rounded to a whole number of steps.
@@ -252,7 +269,9 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
         if auto_step:
             if not (isinstance(steps_per_period, (int, np.integer)) and steps_per_period >= 4):
                 raise InputError(f"simulate: steps_per_period expected an integer >= 4, got {steps_per_period!r}")
-            step_s = min(t_scale / steps_per_period, STIFF_STEP_FRACTION * stiff)
+            period = _drive_period_s(drive)
+            step_s = min(_rk4_step_s(p, period, int(steps_per_period), abs(float(initial_displacement_m))),
+                         STIFF_STEP_FRACTION * stiff)
         if not (math.isfinite(step_s) and step_s > 0.0):
             raise InputError(f"simulate: step_s expected a finite number > 0, got {step_s!r}")
         for refinement in range(STEP_REFINEMENTS + 1):
@@ -270,8 +289,8 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
             # the default step follows the stiffened spring at the amplitude reached, and a divergence
             # that a 4x finer step removes was numerical, not physical
             amp = float(np.max(np.abs(out[: done // every + 1, K.Y_Z])))
-            rate = K.fastest_rate_rad_per_s(p, amp) if math.isfinite(amp) else math.inf
-            finer = 2.0 * math.pi / rate / steps_per_period if math.isfinite(rate) else 0.25 * step_s
+            finer = (min(_rk4_step_s(p, period, int(steps_per_period), amp), STIFF_STEP_FRACTION * stiff)
+                     if math.isfinite(amp) else 0.25 * step_s)
             if status != K.ST_OK:
                 finer = min(finer, 0.25 * step_s)
             if not finer < 0.9 * step_s:

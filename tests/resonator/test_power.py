@@ -35,6 +35,22 @@ def test_energy_closure_table_coupling():
     assert power_ledger(model, 0.05, 270.0, tight=True).closure_residual <= 1e-9
 
 
+@pytest.mark.parametrize("frequency_Hz", [1.0, 5.0])
+def test_ledger_far_below_resonance_matches_closed_form(frequency_Hz):
+    """At 1 and 5 Hz the drive period is 50-270 natural periods: the RK4 step of the recorded window
+    follows the natural period (not the drive period, which made RK4 unstable), so the quasi-static
+    amplitude and the damping power match the linear steady state."""
+    model = Model(**paper_mechanics(kem_rest_N_per_A=KEM))
+    led = power_ledger(model, 0.02, frequency_Hz)
+    w = 2 * math.pi * frequency_Hz
+    k, m, r = 19.1, 6.78e-6, 0.00085
+    zamp = abs(KEM) * math.sqrt(2) * 0.02 / math.hypot(k - m * w ** 2, r * w)
+    assert led.amplitude_m == pytest.approx(zamp, rel=1e-4)
+    el = {e.name: e for e in led.elements}
+    assert el["R_eq"].mean_W == pytest.approx(0.5 * r * (w * zamp) ** 2, rel=1e-4)
+    assert led.time_s[-1] - led.time_s[0] == pytest.approx(4.0 / frequency_Hz, rel=1e-12)  # whole cycles
+
+
 @pytest.mark.parametrize("method", ["rk4", "dopri5"])
 def test_zero_damping_zero_drive_conserves_energy(method):
     model = Model(**paper_mechanics(damping_N_s_per_m=0.0, cubic_stiffness_N_per_m3=126e6,

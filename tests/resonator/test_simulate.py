@@ -248,6 +248,28 @@ def test_default_rk4_step_follows_the_stiffened_spring():
     assert np.max(np.abs(a.displacement_m[:n] - b.displacement_m[:n])) / scale < 1e-3
 
 
+def test_rk4_step_follows_the_stiffened_spring_at_the_paper_damping():
+    """k_nl = 1e20 N/m³ at 20 mA: 3 k_nl z² is ~3000 k at the 14 nm reached, so the tangent period is
+    ~55x shorter than the natural one. Compared with an independent DOP853 run (rtol 1e-10) over the
+    first 10 ms: later, this strongly driven Duffing motion is chaotic (two references at rtol 1e-12
+    and 1e-13 part by 1e-9 m at 50 ms), so no integrator's trajectory is a reference there."""
+    m = Model(**paper_mechanics(kem_rest_N_per_A=-0.0042, cubic_stiffness_N_per_m3=1e20))
+    f, i_rms, duration = 268.0, 0.02, 0.01
+    res = simulate(m, CurrentSine(current_rms_A=i_rms, frequency_Hz=f), duration)
+    force = -0.0042 * math.sqrt(2) * i_rms
+
+    def rhs(t, y):
+        z, v = y
+        return [v, (force * math.sin(2 * math.pi * f * t) - 0.00085 * v - 19.1 * z - 1e20 * z ** 3) / 6.78e-6]
+
+    ref = solve_ivp(rhs, (0.0, res.time_s[-1]), [0.0, 0.0], method="DOP853", rtol=1e-10, atol=1e-22,
+                    t_eval=res.time_s).y[0]
+    tail = res.time_s >= 0.9 * duration
+    assert np.ptp(res.displacement_m[tail]) == pytest.approx(np.ptp(ref[tail]), rel=1e-3)
+    assert _rel(res.displacement_m, ref) < 1e-3
+    assert np.max(np.abs(ref)) > 1e-8  # the stiffened regime was reached: 3 k_nl z² > 1000 k
+
+
 def test_absurd_sizes_are_refused_with_the_estimate():
     m = Model(**paper_mechanics())
     with pytest.raises(InputError, match=r"GiB .*shorten the duration"):

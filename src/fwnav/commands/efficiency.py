@@ -36,7 +36,8 @@ def register(sub) -> None:
                    help="drive frequency, Hz (default: the linear displacement resonance)")
     add_model_arguments(p)
     p.add_argument("--steps-per-period", type=positive_int, metavar="N",
-                   help=f"RK4 steps per drive period in the recorded window (default: {DEFAULT_STEPS_PER_PERIOD})")
+                   help=f"RK4 steps per shortest period (drive, natural or stiffened spring) in the recorded "
+                        f"window (default: {DEFAULT_STEPS_PER_PERIOD})")
     p.add_argument("--tight", action="store_true", help="DOPRI5 at rtol 1e-12 (closure <= 1e-9)")
     p.add_argument("--json", metavar="FILE.json", help="write the ledger as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="write the instantaneous powers (.png, .svg or .pdf)")

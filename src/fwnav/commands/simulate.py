@@ -43,7 +43,8 @@ def register(sub) -> None:
     p.add_argument("--method", choices=("rk4", "dopri5"), default="rk4",
                    help="fixed-step RK4 or adaptive Dormand-Prince 5(4) (default: %(default)s)")
     p.add_argument("--steps-per-period", type=positive_int, metavar="N",
-                   help=f"rk4: steps per drive period (default: {DEFAULT_STEPS_PER_PERIOD})")
+                   help=f"rk4: steps per shortest period (drive, natural or stiffened spring; default: "
+                        f"{DEFAULT_STEPS_PER_PERIOD})")
     p.add_argument("--tol", type=positive_float, metavar="RTOL",
                    help=f"dopri5: relative tolerance (default: {DEFAULT_RTOL:g})")
     p.add_argument("--out", metavar="FILE.csv",
