@@ -266,14 +266,27 @@ def hb_unconverged(run: Run) -> str | None:
     return None
 
 
-def same_as_dopri5(run: Run) -> str | None:
-    other = subprocess.run([FWNAV, "-q", "simulate", *SIM_KNL, "--method", "dopri5"], capture_output=True, text=True,
-                           cwd=run.tmp, timeout=600)
+def same_as_dopri5(*sim_args: str):
+    """RK4 and DOPRI5 report the same amplitude, or both say the motion is not periodic: at k_nl = 1e20
+    the driven motion is chaotic after ~40 ms, so no integrator's amplitude is a steady state there."""
+    def check(run: Run) -> str | None:
+        return _same_as_dopri5(run, sim_args)
+    return check
+
+
+def _same_as_dopri5(run: Run, sim_args) -> str | None:
+    other = subprocess.run([FWNAV, "-q", "simulate", *sim_args, "--method", "dopri5"], capture_output=True,
+                           text=True, cwd=run.tmp, timeout=600)
     pattern = r"amplitude over the last tenth of the run ([0-9.eE+-]+) m"
     a = re.findall(pattern, run.out)
     b = re.findall(pattern, other.stdout)
     if other.returncode != 0 or not a or not b:
         return f"no comparison (dopri5 exit {other.returncode})"
+    flagged = ["not periodic" in text for text in (run.err, other.stderr)]
+    if all(flagged):
+        return None
+    if any(flagged):
+        return "only one of rk4 and dopri5 says the motion is not periodic"
     x, y = float(a[0]), float(b[0])
     return None if abs(x / y - 1) < 0.01 else f"rk4 {x:.4g} m vs dopri5 {y:.4g} m"
 
@@ -397,7 +410,10 @@ CASES = [
     Case(8, "sweep --cubic-stiffness 1e20", "either", [*SWEEP, "--cubic-stiffness", "1e20"],
          check=says(absent=("escape displacement inf",))),
     Case(8, "simulate --cubic-stiffness 1e20 (rk4 vs dopri5)", "result", ["simulate", *SIM_KNL],
-         check=same_as_dopri5, timeout_s=600),
+         check=same_as_dopri5(*SIM_KNL), timeout_s=600),
+    Case(8, "simulate --cubic-stiffness 1e20 for 10 ms (rk4 vs dopri5)", "result",
+         ["simulate", *SIM_KNL, "--duration", "0.01"], check=same_as_dopri5(*SIM_KNL, "--duration", "0.01"),
+         timeout_s=600),
     Case(9, "turns = 1e20", "error", ["table", "build", "--device", "{tmp}/d.toml", "--cache-dir", "{tmp}/cache"],
          setup=write_device("d.toml", turns="1e20")),
     Case(9, "turns = 1e6", "error", ["table", "build", "--device", "{tmp}/d.toml", "--cache-dir", "{tmp}/cache"],

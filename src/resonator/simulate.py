@@ -162,15 +162,15 @@ def _time_scale_s(model: Model, drive) -> float:
     return min(1.0 / model.natural_frequency_Hz, _drive_period_s(drive))
 
 
-def _rk4_step_s(p: np.ndarray, period_s: float, steps_per_period: int, amplitude_m: float) -> float:
-    """RK4 step: a whole number of steps per drive period, and ``steps_per_period`` of them per drive
-    period and per period of the fastest mechanical rate at ``amplitude_m`` (natural, stiffened spring,
-    damping), by the sweeps' rule; where the drive is so slow that this count passes the kernels' bound,
-    the fast period alone sets the step."""
+def _step_s(p: np.ndarray, period_s: float, steps_per_period: int, amplitude_m: float) -> float:
+    """RK4 step (or DOPRI5 output interval): a whole number of them per quarter drive period, and
+    ``steps_per_period`` of them per drive period and per period of the fastest mechanical rate at
+    ``amplitude_m`` (natural, stiffened spring, damping), by the sweeps' rule; where the drive is so slow
+    that this count passes the kernels' bound, the fast period alone sets the step."""
     omega = 2.0 * math.pi / period_s
     n = int(K.steps_per_period_with(steps_per_period, steps_per_period, omega, p, amplitude_m))
     if n < K.MAX_STEPS_PER_PERIOD:
-        return period_s / n
+        return period_s / (n + n % 4)  # whole quarter periods: the drive's extremes are sample points
     return 2.0 * math.pi / float(K.fastest_rate_rad_per_s(p, amplitude_m)) / steps_per_period
 
 
@@ -213,8 +213,9 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
         (the run is repeated with the finer step when the spring stiffened); rounded so that a whole
         number of steps spans the drive period.
     sample_interval_s : float, optional
-        Output spacing, s (default: the RK4 step, or shortest period/64 for dopri5). For RK4 it is
-        rounded to a whole number of steps.
+        Output spacing, s (default: the RK4 step, or for dopri5 1/64 of the shortest period, with the
+        run repeated at the finer spacing when the spring stiffened). For RK4 it is rounded to a whole
+        number of steps.
     rtol : float
         DOPRI5 relative tolerance.
     atol_m : float, optional
@@ -270,11 +271,14 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
             if not (isinstance(steps_per_period, (int, np.integer)) and steps_per_period >= 4):
                 raise InputError(f"simulate: steps_per_period expected an integer >= 4, got {steps_per_period!r}")
             period = _drive_period_s(drive)
-            step_s = min(_rk4_step_s(p, period, int(steps_per_period), abs(float(initial_displacement_m))),
+            step_s = min(_step_s(p, period, int(steps_per_period), abs(float(initial_displacement_m))),
                          STIFF_STEP_FRACTION * stiff)
         if not (math.isfinite(step_s) and step_s > 0.0):
             raise InputError(f"simulate: step_s expected a finite number > 0, got {step_s!r}")
         for refinement in range(STEP_REFINEMENTS + 1):
+            if auto_step and sample_interval_s is None and duration_s / step_s <= MAX_STEPS_TOTAL:
+                # end on duration_s: a whole number of steps, unchanged when it spans whole drive periods
+                step_s = duration_s / math.ceil(duration_s / step_s - 1e-9)
             interval = step_s if sample_interval_s is None else float(sample_interval_s)
             if not (math.isfinite(interval) and interval > 0.0):
                 raise InputError(f"simulate: sample_interval_s expected > 0, got {sample_interval_s!r}")
@@ -289,7 +293,7 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
             # the default step follows the stiffened spring at the amplitude reached, and a divergence
             # that a 4x finer step removes was numerical, not physical
             amp = float(np.max(np.abs(out[: done // every + 1, K.Y_Z])))
-            finer = (min(_rk4_step_s(p, period, int(steps_per_period), amp), STIFF_STEP_FRACTION * stiff)
+            finer = (min(_step_s(p, period, int(steps_per_period), amp), STIFF_STEP_FRACTION * stiff)
                      if math.isfinite(amp) else 0.25 * step_s)
             if status != K.ST_OK:
                 finer = min(finer, 0.25 * step_s)
@@ -301,15 +305,14 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
         t = t_start_s + h * every * np.arange(out.shape[0])
         steps, rejected = n_steps, 0
     else:
-        interval = t_scale / DEFAULT_SAMPLES_PER_PERIOD if sample_interval_s is None else float(sample_interval_s)
+        auto_interval = sample_interval_s is None
+        period = _drive_period_s(drive)
+        interval = (_step_s(p, period, DEFAULT_SAMPLES_PER_PERIOD, abs(float(initial_displacement_m)))
+                    if auto_interval else float(sample_interval_s))
         if not (math.isfinite(interval) and interval > 0.0):
             raise InputError(f"simulate: sample_interval_s expected > 0, got {sample_interval_s!r}")
         if not (math.isfinite(rtol) and 1e-15 <= rtol < 1.0):
             raise InputError(f"simulate: rtol expected in [1e-15, 1), got {rtol!r}")
-        n_out = _check_work("simulate", duration_s / t_scale * 200.0, duration_s / interval) + 1
-        t = t_start_s + interval * np.arange(n_out)
-        if t[-1] < t_start_s + duration_s * (1 - 1e-12):
-            t = np.append(t, t_start_s + duration_s)
         atol_z = rtol * 1e-6 if atol_m is None else float(atol_m)
         if not (math.isfinite(atol_z) and atol_z > 0.0):
             raise InputError(f"simulate: atol_m expected > 0, got {atol_m!r}")
@@ -317,12 +320,24 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
         # current tolerance from the force it makes: k_em·δi ~ k·δz
         kem = max(abs(model.kem_rest_N_per_A), 1e-12)
         atol = np.array([atol_z, atol_z * omega, atol_z * model.stiffness_N_per_m / kem])
-        out = np.zeros((t.shape[0], K.N_STATE))
         h0 = min(t_scale / 100.0, stiff)
-        status, steps, rejected, t_fail = K.integrate_dopri5(y0, float(t_start_s), t, h0, float(rtol), atol,
-                                                             int(max_steps), p, d, mode, zlo, zhi, zlim, out)
-        if status != K.ST_OK:
-            raise InputError("simulate: " + divergence_message(status, t_fail, model))
+        for refinement in range(STEP_REFINEMENTS + 1):
+            n_out = _check_work("simulate", duration_s / t_scale * 200.0, duration_s / interval) + 1
+            t = t_start_s + interval * np.arange(n_out)
+            if t[-1] < t_start_s + duration_s * (1 - 1e-12):
+                t = np.append(t, t_start_s + duration_s)
+            out = np.zeros((t.shape[0], K.N_STATE))
+            status, steps, rejected, t_fail = K.integrate_dopri5(y0, float(t_start_s), t, h0, float(rtol), atol,
+                                                                 int(max_steps), p, d, mode, zlo, zhi, zlim, out)
+            if status != K.ST_OK:
+                raise InputError("simulate: " + divergence_message(status, t_fail, model))
+            if not auto_interval or refinement == STEP_REFINEMENTS:
+                break
+            # the default samples resolve the stiffened spring at the amplitude reached, as RK4's step does
+            finer = _step_s(p, period, DEFAULT_SAMPLES_PER_PERIOD, float(np.max(np.abs(out[:, K.Y_Z]))))
+            if not finer < 0.9 * interval:
+                break
+            interval = finer
     z = out[:, K.Y_Z].copy()
     v = out[:, K.Y_V].copy()
     current = np.empty(t.shape[0])

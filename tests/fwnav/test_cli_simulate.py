@@ -21,6 +21,18 @@ def test_simulate_writes_csv(tmp_path, capsys):
     assert np.max(np.abs(data[:, 3])) > 1e-6
 
 
+@pytest.mark.parametrize("extra, periodic", [
+    (["--duration", "0.3"], True),   # linear, 30 decay times: steady
+    (["--duration", "0.1", "--cubic-stiffness", "1e20"], False),  # chaotic after ~40 ms
+])
+def test_simulate_says_when_the_tail_is_not_a_steady_state(extra, periodic, capsys):
+    rc = main(["simulate", "--current-rms", "0.02", "--frequency", "268", "--coupling", "constant", *extra])
+    assert rc == 0
+    captured = capsys.readouterr()
+    assert "amplitude over the last tenth" in captured.out
+    assert ("not periodic at the drive period" in captured.err) is not periodic
+
+
 def test_simulate_voltage_drive_constant_coupling(tmp_path):
     out = tmp_path / "v.csv"
     rc = main(["simulate", "--voltage-rms", "0.0045", "--frequency", "267",

@@ -270,6 +270,19 @@ def test_rk4_step_follows_the_stiffened_spring_at_the_paper_damping():
     assert np.max(np.abs(ref)) > 1e-8  # the stiffened regime was reached: 3 k_nl z² > 1000 k
 
 
+def test_default_dopri5_samples_follow_the_stiffened_spring():
+    """The default DOPRI5 output spacing (1/64 of the natural period here) would alias the ~55x faster
+    stiffened oscillation; it is re-sized like the RK4 step, so the sampled extremes match RK4's."""
+    m = Model(**paper_mechanics(kem_rest_N_per_A=-0.0042, cubic_stiffness_N_per_m3=1e20))
+    d = CurrentSine(current_rms_A=0.02, frequency_Hz=268.0)
+    a = simulate(m, d, 0.01)
+    b = simulate(m, d, 0.01, method="dopri5", rtol=1e-10)
+    assert np.diff(b.time_s[:-1]).max() < 1e-2 / 268.0  # far finer than the drive or natural period / 64
+    ta, tb = a.time_s >= 0.009, b.time_s >= 0.009
+    # 64 samples per tangent period: extremes within (π/64)²/2 ~ 1e-3 (aliased before: 6 %)
+    assert np.ptp(b.displacement_m[tb]) == pytest.approx(np.ptp(a.displacement_m[ta]), rel=5e-3)
+
+
 def test_absurd_sizes_are_refused_with_the_estimate():
     m = Model(**paper_mechanics())
     with pytest.raises(InputError, match=r"GiB .*shorten the duration"):

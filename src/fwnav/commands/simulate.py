@@ -18,6 +18,22 @@ log = logging.getLogger(__name__)
 
 OUT_SUFFIXES = (".csv", ".json")
 COLUMNS = ("time_s", "current_A", "voltage_V", "displacement_m")
+TAIL_FRACTION = 0.1      # the reported amplitude is that of the last tenth of the run
+PERIODIC_TOL = 1e-2      # largest change over one drive period, relative to the amplitude, of a steady tail
+
+
+def _period_change(time_s, z, period_s: float, amplitude_m: float) -> float | None:
+    """Largest |z(t) − z(t − T)| over the last tenth of the run, relative to the amplitude (None when
+    the tenth holds fewer than two drive periods): ~0 for a periodic (steady) motion."""
+    import numpy as np
+
+    t_end = float(time_s[-1])
+    span = TAIL_FRACTION * (t_end - float(time_s[0]))
+    if span < 2.0 * period_s or not amplitude_m > 0.0:
+        return None
+    sel = time_s >= t_end - span + period_s
+    earlier = np.interp(time_s[sel] - period_s, time_s, z)
+    return float(np.max(np.abs(z[sel] - earlier))) / amplitude_m
 
 
 def register(sub) -> None:
@@ -114,8 +130,15 @@ def run(args) -> int:
         res = simulate(model, drive, args.duration, method=args.method, **kwargs)
     log.info("%s", res.message)
     z = res.displacement_m
-    tail = z[-max(len(z) // 10, 2):]
+    tail = z[-max(int(len(z) * TAIL_FRACTION), 2):]
     amplitude = 0.5 * float(tail.max() - tail.min())
+    change = _period_change(res.time_s, z, 1.0 / args.frequency, amplitude)
+    if change is not None and change > PERIODIC_TOL:
+        # a still-decaying transient, or a motion that never repeats (a strongly stiffened spring can make
+        # it chaotic: then every integrator, at any step, follows a different trajectory)
+        log.warning("warning: the motion over the last tenth is not periodic at the drive period (it changes "
+                    "by %.3g of its amplitude from one period to the next), so its amplitude is not a steady "
+                    "state; for the steady state use a longer --duration or fwnav sweep", change)
     check_motion(device, model, amplitude, args.current_rms, args.frequency)
     if out is not None:
         print(f"wrote {write_text('--out', out, _text(res, out.suffix.lower()))}")
