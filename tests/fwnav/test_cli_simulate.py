@@ -106,3 +106,22 @@ def test_help_has_one_line_example(capsys):
             main(cmd + ["--help"])
         out = capsys.readouterr().out
         assert sum(line.startswith("example: fwnav ") for line in out.splitlines()) == 1, cmd
+
+
+def test_numerical_failure_advice_names_options_that_exist():
+    """The library's advice for an unstable step names its arguments; the CLI names its options."""
+    from emfield.errors import InputError
+    from fwnav.commands._common import cli_advice
+    from fwnav.commands.simulate import API_ADVICE
+    from resonator import _kernels as K
+    from resonator.model import Model
+    from resonator.simulate import divergence_message
+
+    model = Model(mass_kg=6.78e-6, stiffness_N_per_m=19.1, damping_N_s_per_m=0.00085, coupling="constant",
+                  kem_rest_N_per_A=-0.0042, resistance_ohm=0.075)
+    with pytest.raises(InputError) as err:
+        with cli_advice(API_ADVICE):
+            raise InputError("simulate: " + divergence_message(K.ST_NONFINITE, 0.1, model))
+    text = str(err.value)
+    assert "numerical" in text or "non-finite" in text
+    assert "--steps-per-period" in text and "--method dopri5" in text and "method='" not in text

@@ -106,12 +106,19 @@ def finish_parser(p, run) -> None:
 
 
 @contextmanager
-def cli_advice():
-    """Add the options of this command to the library's advice to build a wider k_em table."""
+def cli_advice(options: dict | None = None):
+    """Add the options of this command to the library's advice to build a wider k_em table, and name
+    the command's options (``options``: the library's phrase -> the option to name instead, e.g.
+    ``{"method='dopri5'": "--method dopri5"}``) where the library's advice names its arguments."""
     try:
         yield
     except InputError as exc:
         text = str(exc)
+        named = text
+        for phrase, option in (options or {}).items():
+            named = named.replace(phrase, option)
+        if named != text:
+            raise InputError(named) from None
         if "wider table" in text and "--table" not in text:
             raise InputError(f"{text} (here: --z-range ZMIN ZMAX in metres, or --table FILE.h5 from "
                              f"`fwnav table build --z-range ...`)") from None

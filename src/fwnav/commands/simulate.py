@@ -19,6 +19,9 @@ log = logging.getLogger(__name__)
 OUT_SUFFIXES = (".csv", ".json")
 COLUMNS = ("time_s", "current_A", "voltage_V", "displacement_m")
 TAIL_FRACTION = 0.1      # the reported amplitude is that of the last tenth of the run
+# the library's advice, in this command's options
+API_ADVICE = {"a smaller step": "a larger --steps-per-period", "method='dopri5'": "--method dopri5",
+              "loosen rtol": "loosen --tol"}
 PERIODIC_TOL = 1e-2      # largest change over one drive period, relative to the amplitude, of a steady tail
 
 
@@ -126,7 +129,7 @@ def run(args) -> int:
         kwargs["steps_per_period"] = args.steps_per_period
     if args.tol is not None:
         kwargs["rtol"] = args.tol
-    with progress.step(f"simulate {args.duration:g} s ({args.method})"), cli_advice():
+    with progress.step(f"simulate {args.duration:g} s ({args.method})"), cli_advice(API_ADVICE):
         res = simulate(model, drive, args.duration, method=args.method, **kwargs)
     log.info("%s", res.message)
     z = res.displacement_m

@@ -198,7 +198,7 @@ def run(args) -> int:
         check_current(device, model, level, "--current-rms")
     f = np.linspace(args.f_start, args.f_stop, args.points)
     with progress.step(f"{args.method} sweep ({len(args.current_rms)} level(s) x {args.points} frequencies)"), \
-            cli_advice():
+            cli_advice({"method='hb'": "--method hb"}):
         res = sweep(model, f, args.current_rms, args.direction, method=args.method, **kwargs)
     jumps = res.jumps()
     for a, level in enumerate(res.current_rms_A):
