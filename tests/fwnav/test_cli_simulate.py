@@ -125,3 +125,18 @@ def test_numerical_failure_advice_names_options_that_exist():
     text = str(err.value)
     assert "numerical" in text or "non-finite" in text
     assert "--steps-per-period" in text and "--method dopri5" in text and "method='" not in text
+
+
+def test_efficiency_far_below_resonance(capsys):
+    """1 Hz is 267 natural periods per drive period: the ledger's step follows the natural period, so
+    the quasi-static amplitude F/k is reported (not 'left the k_em table')."""
+    import math
+    import re
+
+    rc = main(["efficiency", "--current-rms", "0.02", "--frequency", "1", "--coupling", "constant", "-q"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    amplitude_um = float(re.search(r"amplitude ([0-9.]+) µm", out).group(1))
+    from emfield import paper_prototype
+    mech = paper_prototype().mechanics
+    assert amplitude_um == pytest.approx(4.19e-3 * math.sqrt(2) * 0.02 / mech.stiffness_N_per_m * 1e6, rel=5e-3)
