@@ -60,6 +60,7 @@ __all__ = ["power_ledger", "PowerLedger", "ElementPower", "READINGS", "closure_r
 
 DEFAULT_STEPS_PER_PERIOD = 256   # RK4 per shortest period in the recorded window: closure residual ~1e-9
 DEFAULT_CYCLES = 4
+MIN_STEPS_PER_PERIOD = 16        # below, RK4 at the natural period is unstable or far from the closure goal
 TIGHT_RTOL = 1e-12               # DOPRI5 tolerance of the tight ledger (closure <= 1e-9)
 SETTLE_TOL = 1e-10
 TIGHT_SETTLE_STEPS = 1024        # RK4 steps/period of the settling sweep of a tight ledger
@@ -279,6 +280,9 @@ def power_ledger(model: Model, current_rms_A: float | None, frequency_Hz: float,
             raise InputError(f"power_ledger: {name} expected a finite number > 0, got {val!r}")
     if not (isinstance(cycles, (int, np.integer)) and cycles >= 1):
         raise InputError(f"power_ledger: cycles expected an integer >= 1, got {cycles!r}")
+    if not (isinstance(steps_per_period, (int, np.integer)) and steps_per_period >= MIN_STEPS_PER_PERIOD):
+        raise InputError(f"power_ledger: steps_per_period expected an integer >= {MIN_STEPS_PER_PERIOD}, "
+                         f"got {steps_per_period!r}")
     period = 1.0 / frequency_Hz
     if voltage_rms_V is not None:
         return _voltage_ledger(model, float(voltage_rms_V), float(frequency_Hz), cycles, settle, tight)

@@ -117,3 +117,11 @@ def test_voltage_drive_ledger(inductance):
     assert led.power_mgy_W == pytest.approx(led.power_mech_dissipated_W, rel=1e-6)
     # the current the voltage source drives: |I| ~ U/|Z_e| with the back-EMF and L included
     assert 0.0 < led.current_rms_measured_A < 0.005 / 0.075
+
+
+@pytest.mark.parametrize("steps", [2, 15, 64.0])
+def test_too_few_steps_per_period_is_refused(steps):
+    from emfield.errors import InputError
+
+    with pytest.raises(InputError, match="steps_per_period expected an integer >= 16"):
+        power_ledger(Model(**paper_mechanics(kem_rest_N_per_A=KEM)), 0.02, 267.0, steps_per_period=steps)

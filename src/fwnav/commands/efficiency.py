@@ -77,7 +77,7 @@ def run(args) -> int:
     if not (math.isfinite(f) and f > 0):
         raise InputError(f"--frequency expected a frequency > 0 Hz, got {f}")
     kwargs = {} if args.steps_per_period is None else {"steps_per_period": args.steps_per_period}
-    with progress.step("power ledger"), cli_advice():
+    with progress.step("power ledger"), cli_advice({"power_ledger: steps_per_period": "--steps-per-period"}):
         led = power_ledger(model, args.current_rms, f, tight=args.tight, voltage_rms_V=args.voltage_rms, **kwargs)
     check_motion(device, model, led.amplitude_m, led.current_rms_A, f)
     print(unicode_text(led.table()))  # the library's terminal table, with the page's symbols (µW, η)
