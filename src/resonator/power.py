@@ -58,8 +58,9 @@ from resonator.steady import sweep
 __all__ = ["power_ledger", "PowerLedger", "ElementPower", "READINGS", "closure_residual",
            "DEFAULT_STEPS_PER_PERIOD", "TIGHT_RTOL"]
 
-DEFAULT_STEPS_PER_PERIOD = 256   # RK4 in the recorded window: closure residual ~1e-9
+DEFAULT_STEPS_PER_PERIOD = 256   # RK4 per shortest period in the recorded window: closure residual ~1e-9
 DEFAULT_CYCLES = 4
+MIN_STEPS_PER_PERIOD = 16        # below, RK4 at the natural period is unstable or far from the closure goal
 TIGHT_RTOL = 1e-12               # DOPRI5 tolerance of the tight ledger (closure <= 1e-9)
 SETTLE_TOL = 1e-10
 TIGHT_SETTLE_STEPS = 1024        # RK4 steps/period of the settling sweep of a tight ledger
@@ -263,7 +264,8 @@ def power_ledger(model: Model, current_rms_A: float | None, frequency_Hz: float,
     tight : bool
         Integrate the window with DOPRI5 at rtol 1e-12 (closure <= 1e-9) instead of RK4.
     steps_per_period : int
-        RK4 steps per period of the default (non-tight) window.
+        RK4 steps per period of the default (non-tight) window: per drive period and per period of the
+        fastest mechanical rate (natural, stiffened spring), whichever is shorter.
 
     Returns
     -------
@@ -278,6 +280,9 @@ def power_ledger(model: Model, current_rms_A: float | None, frequency_Hz: float,
             raise InputError(f"power_ledger: {name} expected a finite number > 0, got {val!r}")
     if not (isinstance(cycles, (int, np.integer)) and cycles >= 1):
         raise InputError(f"power_ledger: cycles expected an integer >= 1, got {cycles!r}")
+    if not (isinstance(steps_per_period, (int, np.integer)) and steps_per_period >= MIN_STEPS_PER_PERIOD):
+        raise InputError(f"power_ledger: steps_per_period expected an integer >= {MIN_STEPS_PER_PERIOD}, "
+                         f"got {steps_per_period!r}")
     period = 1.0 / frequency_Hz
     if voltage_rms_V is not None:
         return _voltage_ledger(model, float(voltage_rms_V), float(frequency_Hz), cycles, settle, tight)
@@ -298,7 +303,9 @@ def power_ledger(model: Model, current_rms_A: float | None, frequency_Hz: float,
                        atol_m=TIGHT_RTOL * ATOL_PER_RTOL_M, sample_interval_s=period / DOPRI5_SAMPLES_PER_PERIOD,
                        initial_displacement_m=z0, initial_velocity_m_per_s=v0)
     else:
-        res = simulate(model, drive, duration, method="rk4", step_s=period / steps_per_period,
+        # the step follows the fastest time scale, as in the settling sweep, and stays a divisor of
+        # the period so the recorded cycles are whole
+        res = simulate(model, drive, duration, method="rk4", steps_per_period=steps_per_period,
                        initial_displacement_m=z0, initial_velocity_m_per_s=v0)
     return _ledger_from(res, model, float(current_rms_A), float(frequency_Hz))
 

@@ -21,6 +21,18 @@ def test_simulate_writes_csv(tmp_path, capsys):
     assert np.max(np.abs(data[:, 3])) > 1e-6
 
 
+@pytest.mark.parametrize("extra, periodic", [
+    (["--duration", "0.3"], True),   # linear, 30 decay times: steady
+    (["--duration", "0.1", "--cubic-stiffness", "1e20"], False),  # chaotic after ~40 ms
+])
+def test_simulate_says_when_the_tail_is_not_a_steady_state(extra, periodic, capsys):
+    rc = main(["simulate", "--current-rms", "0.02", "--frequency", "268", "--coupling", "constant", *extra])
+    assert rc == 0
+    captured = capsys.readouterr()
+    assert "amplitude over the last tenth" in captured.out
+    assert ("not periodic at the drive period" in captured.err) is not periodic
+
+
 def test_simulate_voltage_drive_constant_coupling(tmp_path):
     out = tmp_path / "v.csv"
     rc = main(["simulate", "--voltage-rms", "0.0045", "--frequency", "267",
@@ -94,3 +106,37 @@ def test_help_has_one_line_example(capsys):
             main(cmd + ["--help"])
         out = capsys.readouterr().out
         assert sum(line.startswith("example: fwnav ") for line in out.splitlines()) == 1, cmd
+
+
+def test_numerical_failure_advice_names_options_that_exist():
+    """The library's advice for an unstable step names its arguments; the CLI names its options."""
+    from emfield.errors import InputError
+    from fwnav.commands._common import cli_advice
+    from fwnav.commands.simulate import API_ADVICE
+    from resonator import _kernels as K
+    from resonator.model import Model
+    from resonator.simulate import divergence_message
+
+    model = Model(mass_kg=6.78e-6, stiffness_N_per_m=19.1, damping_N_s_per_m=0.00085, coupling="constant",
+                  kem_rest_N_per_A=-0.0042, resistance_ohm=0.075)
+    with pytest.raises(InputError) as err:
+        with cli_advice(API_ADVICE):
+            raise InputError("simulate: " + divergence_message(K.ST_NONFINITE, 0.1, model))
+    text = str(err.value)
+    assert "numerical" in text or "non-finite" in text
+    assert "--steps-per-period" in text and "--method dopri5" in text and "method='" not in text
+
+
+def test_efficiency_far_below_resonance(capsys):
+    """1 Hz is 267 natural periods per drive period: the ledger's step follows the natural period, so
+    the quasi-static amplitude F/k is reported (not 'left the k_em table')."""
+    import math
+    import re
+
+    rc = main(["efficiency", "--current-rms", "0.02", "--frequency", "1", "--coupling", "constant", "-q"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    amplitude_um = float(re.search(r"amplitude ([0-9.]+) µm", out).group(1))
+    from emfield import paper_prototype
+    mech = paper_prototype().mechanics
+    assert amplitude_um == pytest.approx(4.19e-3 * math.sqrt(2) * 0.02 / mech.stiffness_N_per_m * 1e6, rel=5e-3)

@@ -36,7 +36,8 @@ def register(sub) -> None:
                    help="drive frequency, Hz (default: the linear displacement resonance)")
     add_model_arguments(p)
     p.add_argument("--steps-per-period", type=positive_int, metavar="N",
-                   help=f"RK4 steps per drive period in the recorded window (default: {DEFAULT_STEPS_PER_PERIOD})")
+                   help=f"RK4 steps per shortest period (drive, natural or stiffened spring) in the recorded "
+                        f"window (default: {DEFAULT_STEPS_PER_PERIOD})")
     p.add_argument("--tight", action="store_true", help="DOPRI5 at rtol 1e-12 (closure <= 1e-9)")
     p.add_argument("--json", metavar="FILE.json", help="write the ledger as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="write the instantaneous powers (.png, .svg or .pdf)")
@@ -76,7 +77,7 @@ def run(args) -> int:
     if not (math.isfinite(f) and f > 0):
         raise InputError(f"--frequency expected a frequency > 0 Hz, got {f}")
     kwargs = {} if args.steps_per_period is None else {"steps_per_period": args.steps_per_period}
-    with progress.step("power ledger"), cli_advice():
+    with progress.step("power ledger"), cli_advice({"power_ledger: steps_per_period": "--steps-per-period"}):
         led = power_ledger(model, args.current_rms, f, tight=args.tight, voltage_rms_V=args.voltage_rms, **kwargs)
     check_motion(device, model, led.amplitude_m, led.current_rms_A, f)
     print(unicode_text(led.table()))  # the library's terminal table, with the page's symbols (µW, η)

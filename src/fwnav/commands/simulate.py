@@ -18,6 +18,25 @@ log = logging.getLogger(__name__)
 
 OUT_SUFFIXES = (".csv", ".json")
 COLUMNS = ("time_s", "current_A", "voltage_V", "displacement_m")
+TAIL_FRACTION = 0.1      # the reported amplitude is that of the last tenth of the run
+# the library's advice, in this command's options
+API_ADVICE = {"a smaller step": "a larger --steps-per-period", "method='dopri5'": "--method dopri5",
+              "loosen rtol": "loosen --tol"}
+PERIODIC_TOL = 1e-2      # largest change over one drive period, relative to the amplitude, of a steady tail
+
+
+def _period_change(time_s, z, period_s: float, amplitude_m: float) -> float | None:
+    """Largest |z(t) − z(t − T)| over the last tenth of the run, relative to the amplitude (None when
+    the tenth holds fewer than two drive periods): ~0 for a periodic (steady) motion."""
+    import numpy as np
+
+    t_end = float(time_s[-1])
+    span = TAIL_FRACTION * (t_end - float(time_s[0]))
+    if span < 2.0 * period_s or not amplitude_m > 0.0:
+        return None
+    sel = time_s >= t_end - span + period_s
+    earlier = np.interp(time_s[sel] - period_s, time_s, z)
+    return float(np.max(np.abs(z[sel] - earlier))) / amplitude_m
 
 
 def register(sub) -> None:
@@ -43,7 +62,8 @@ def register(sub) -> None:
     p.add_argument("--method", choices=("rk4", "dopri5"), default="rk4",
                    help="fixed-step RK4 or adaptive Dormand-Prince 5(4) (default: %(default)s)")
     p.add_argument("--steps-per-period", type=positive_int, metavar="N",
-                   help=f"rk4: steps per drive period (default: {DEFAULT_STEPS_PER_PERIOD})")
+                   help=f"rk4: steps per shortest period (drive, natural or stiffened spring; default: "
+                        f"{DEFAULT_STEPS_PER_PERIOD})")
     p.add_argument("--tol", type=positive_float, metavar="RTOL",
                    help=f"dopri5: relative tolerance (default: {DEFAULT_RTOL:g})")
     p.add_argument("--out", metavar="FILE.csv",
@@ -109,12 +129,19 @@ def run(args) -> int:
         kwargs["steps_per_period"] = args.steps_per_period
     if args.tol is not None:
         kwargs["rtol"] = args.tol
-    with progress.step(f"simulate {args.duration:g} s ({args.method})"), cli_advice():
+    with progress.step(f"simulate {args.duration:g} s ({args.method})"), cli_advice(API_ADVICE):
         res = simulate(model, drive, args.duration, method=args.method, **kwargs)
     log.info("%s", res.message)
     z = res.displacement_m
-    tail = z[-max(len(z) // 10, 2):]
+    tail = z[-max(int(len(z) * TAIL_FRACTION), 2):]
     amplitude = 0.5 * float(tail.max() - tail.min())
+    change = _period_change(res.time_s, z, 1.0 / args.frequency, amplitude)
+    if change is not None and change > PERIODIC_TOL:
+        # a still-decaying transient, or a motion that never repeats (a strongly stiffened spring can make
+        # it chaotic: then every integrator, at any step, follows a different trajectory)
+        log.warning("warning: the motion over the last tenth is not periodic at the drive period (it changes "
+                    "by %.3g of its amplitude from one period to the next), so its amplitude is not a steady "
+                    "state; for the steady state use a longer --duration or fwnav sweep", change)
     check_motion(device, model, amplitude, args.current_rms, args.frequency)
     if out is not None:
         print(f"wrote {write_text('--out', out, _text(res, out.suffix.lower()))}")
