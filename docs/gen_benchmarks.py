@@ -54,6 +54,19 @@ BENCHMARKS = {
          ("rk4_steps_per_s_single_thread", "RK4 steps/s (one thread)", "", 1.0),
          ("per_point_ratio", "ratio vs scipy per point", "×", 1.0)],
     ),
+    "bench_simulate": (
+        "`simulate` and the power ledger: fixed-step RK4 with the step from the model's fastest time scale, "
+        "against scipy solve_ivp (DOP853, rtol 1e-10) on the same run; the ledger far below resonance "
+        "against the closed-form linear steady state",
+        "error ≤ 1e-3 against DOP853 (ledger ≤ 1e-4 against the closed form); ≥ 10× scipy",
+        [(f"rows.{i}.{key}", f"{case}: {label}", unit, 1.0)
+         for i, case in enumerate(("simulate 0.5 s at 268 Hz, 60 mA", "simulate 10 ms, k_nl = 1e20"))
+         for key, label, unit in (("ours_s", "RK4", "s"), ("ratio", "vs scipy", "×"), ("rel_error", "error", ""))]
+        + [(f"rows.{i}.{key}", f"{case}: {label}", unit, 1.0)
+           for i, case in ((2, "ledger at 1 Hz"), (3, "ledger at resonance"))
+           for key, label, unit in (("ours_s", "time", "s"), ("rel_error", "error vs closed form", ""))]
+        + [("machine.load_average", "machine load average (2 cpus)", "", 1.0)],
+    ),
     "bench_hb": (
         "harmonic-balance sweeps on the paper set (5 currents × up/down × 200, 2000, 6000 frequencies): the "
         "kernel (`sweep_hb`) and the `fwnav sweep --method hb --out` path in-process; scipy solve_ivp on a "
