@@ -230,10 +230,11 @@ def test_worker_processes_give_the_same_diagnosis(tmp_path, monkeypatch):
     assert one.timings_s["model_evaluations"] == two.timings_s["model_evaluations"]
 
 
-@pytest.mark.parametrize("kind", ["zero_drive", "flat", "kilohertz"])
+@pytest.mark.parametrize("kind", ["zero_drive", "flat", "flat_noisy", "kilohertz"])
 def test_sweeps_that_identify_nothing_are_refused(tmp_path, kind):
-    """A zero drive and a flat response without resonance: one clear InputError each, no diagnosis;
-    frequencies written in kHz: a warning naming the likely slip."""
+    """A zero drive and a flat response without resonance (also one with 1 % noise that does not follow
+    the drive, which a linear fit can still bend into an in-band resonance): one clear InputError each,
+    no diagnosis; frequencies written in kHz: a warning naming the likely slip."""
     from emfield.errors import InputError
     from resonator.diagnosis.diagnose import diagnose
     from resonator.diagnosis.measured import read_measured_set
@@ -248,6 +249,10 @@ def test_sweeps_that_identify_nothing_are_refused(tmp_path, kind):
     if kind == "kilohertz":
         f = f / 1e3
     rows = [f"{float(f[i])!r},{d},{float(a[i]) * (d if d else 1) / 0.01!r},up" for d in drives for i in range(f.size)]
+    if kind == "flat_noisy":
+        rng = np.random.default_rng(1)
+        rows = [f"{float(x)!r},{d},{3e-5 * (1 + 0.01 * rng.standard_normal())!r},{way}"
+                for d in drives for way, ff in (("up", f), ("down", f[::-1])) for x in ff]
     p = tmp_path / "s.csv"
     p.write_text("frequency_Hz,current_rms_A,amplitude_m,sweep\n" + "\n".join(rows) + "\n")
     if kind == "kilohertz":
@@ -261,6 +266,8 @@ def test_sweeps_that_identify_nothing_are_refused(tmp_path, kind):
         assert "drive of 0" in msg and "s.csv" in msg
     else:
         assert "no resonance the data can identify" in msg
+    if kind == "flat_noisy":
+        assert "flat response" in msg
 
 
 def test_to_dict_is_json_ready_and_to_json_is_its_text(example_run):

@@ -77,6 +77,7 @@ INITIAL_REL_NOISE = 0.02
 # reported as inadequate (with the discrepancy it leaves)
 ADEQUACY_RATIO = 3.0
 RESONANCE_BAND_FACTOR = 1.5     # f0 beyond the measured band by more than this: nothing is identifiable
+FLAT_SPREAD_NOISES = 3.0        # rms spread of log A within every sweep below this many noises: a flat response
 # Smallest noise level the re-estimate may return (relative for amp/off/rd, rad, N).
 NOISE_FLOOR = {"amp": 1e-5, "off": 1e-6, "rd": 1e-5, "ph": 1e-6, "st": 1e-12}
 MIN_LEVELS_FOR_LOLO = 3
@@ -450,10 +451,19 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
 
 
 def _check_resonance_in_band(st: _Setup, space: Space, ft: Fit) -> None:
-    """The sweeps must contain a resonance they can identify: the linear fit's f0 inside the measured
-    band (widened by a factor 1.5 each way), else the data identify no parameter and nothing is
-    diagnosed."""
+    """The sweeps must contain a resonance they can identify: an amplitude that changes over the band by
+    more than its noise, and the linear fit's f0 inside the measured band (widened by a factor 1.5 each
+    way); else the data identify no parameter and nothing is diagnosed."""
     f = np.concatenate([b.frequency_Hz[b.valid] for b in st.prob.sweeps])
+    # model-free first: a response that does not change over the band identifies no resonator, whatever
+    # a fit makes of it
+    spread = max(float(np.std(np.log(b.amplitude_m))) for b in st.prob.sweeps)
+    noise = st.data_noise["amp"]
+    if spread < FLAT_SPREAD_NOISES * noise:
+        raise InputError(f"diagnose: the sweeps show no resonance the data can identify: across "
+                         f"{f.min():.4g}–{f.max():.4g} Hz the amplitude varies by only {100 * spread:.2g} % rms "
+                         f"within each sweep, against a noise of {100 * noise:.2g} % (a flat response); "
+                         f"measure across the resonance")
     v = space.physical(ft.theta[:len(space.names)])
     f0 = math.sqrt(v["stiffness_N_per_m"] / v["mass_kg"]) / (2 * math.pi)
     lo, hi = float(f.min()), float(f.max())
