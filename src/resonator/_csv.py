@@ -122,7 +122,7 @@ def umask() -> int:
 
 @contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
-    """A temporary file next to ``path`` (``.NAME.XXXX.tmp``) to write; renamed onto ``path`` when
+    """A temporary file next to ``path`` (``.NAME.<random>.tmp``) to write; renamed onto ``path`` when
     the block succeeds (with the usual permissions, 0666 minus the umask), removed otherwise."""
     path = Path(path)
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
