@@ -90,11 +90,18 @@ def test_version():
     assert res.stdout.strip() == f"fwnav {version('fwnav')}"
 
 
-def test_usage_errors_exit_2():
-    for args in (("no-such-command",), (), ("reproduce", "--no-such-option"), ("-q", "-v", "reproduce")):
-        res = _fwnav(*args)
-        assert res.returncode == EXIT_INPUT, (args, res.stderr)
-        assert "Traceback" not in res.stderr
+def test_usage_errors_exit_2(capsys):
+    # the console entry point's real exit code once; the other usage errors through cli.main
+    res = _fwnav("no-such-command")
+    assert res.returncode == EXIT_INPUT and "Traceback" not in res.stderr, res.stderr
+    for args in ((), ("reproduce", "--no-such-option"), ("-q", "-v", "reproduce")):
+        try:
+            code = cli.main(list(args))
+        except SystemExit as exc:        # argparse's usage errors
+            code = exc.code
+        err = capsys.readouterr().err
+        assert code == EXIT_INPUT, (args, err)
+        assert "Traceback" not in err
 
 
 def test_bad_input_exits_2_with_one_line(tmp_path):

@@ -1,5 +1,7 @@
 """The three scripts in examples/ run as written (a subprocess each, in a temporary folder).
 
+Each builds its own coil table in a fresh process, so all three are slow tests (``.ci/run`` runs them).
+
 Each gets a fresh output folder and a private k_em cache (``FWNAV_CACHE``) so it cannot depend on
 files left by another run; the checks are on what a user would look at: exit code, the files it
 says it wrote, and the key lines of its output.
@@ -29,6 +31,7 @@ def _run(script: str, tmp_path: Path, *args: str) -> subprocess.CompletedProcess
     return res
 
 
+@pytest.mark.slow
 def test_new_coil_sweep(tmp_path):
     res = _run("new_coil_sweep.py", tmp_path, "out")
     assert "peak |k_em|" in res.stdout and "up   sweep" in res.stdout and "down sweep" in res.stdout
@@ -39,6 +42,7 @@ def test_new_coil_sweep(tmp_path):
     assert (tmp_path / "out" / "new_coil_sweep.png").read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_efficiency_vs_wire_radius(tmp_path):
     res = _run("efficiency_vs_wire_radius.py", tmp_path, "out")
     with open(tmp_path / "out" / "efficiency_vs_wire_radius.csv", newline="", encoding="utf-8") as fh:
