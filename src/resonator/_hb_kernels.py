@@ -187,64 +187,116 @@ def trig_tables(n_samples, k_max):
     return ct, st
 
 
+# rows of the sample buffer w.smp (rows of one array, not separate 1-D arrays: a view per
+# argument costs reference counting at every call in the point loop)
+_Z = 0      # displacement, m
+_V = 1      # velocity, m/s
+_Q = 2      # internal minus drive force, N
+_S = 3      # tangent stiffness, N/m
+_C = 4      # tangent damping, N·s/m
+_CR = 5     # zero crossings of v (friction means)
+_G = 6      # gain g(z)
+_GS = 7     # gain slope g'(z)
+
+
 @njit(cache=True)
-def _signals(x, omega, H, ct, st, z, v):
-    """Displacement (m) and velocity (m/s) of the series x on the N samples."""
-    N = z.shape[0]
+def _signals(x, omega, H, ct, st, a):
+    """Displacement (m) and velocity (m/s) of the series x on the N samples, into rows _Z, _V
+    of a (harmonic by harmonic: the sample loop is contiguous)."""
+    N = ct.shape[1]
+    x0 = x[0]
     for j in range(N):
-        zz = x[0]
-        vv = 0.0
-        for k in range(1, H + 1):
-            a = x[2 * k - 1]
-            b = x[2 * k]
+        a[_Z, j] = x0
+        a[_V, j] = 0.0
+    for k in range(1, H + 1):
+        xa = x[2 * k - 1]
+        xb = x[2 * k]
+        for j in range(N):
             ck = ct[k, j]
             sk = st[k, j]
-            zz += a * ck + b * sk
-            vv += k * (b * ck - a * sk)
-        z[j] = zz
-        v[j] = omega * vv
+            a[_Z, j] += xa * ck + xb * sk
+            a[_V, j] += k * (xb * ck - xa * sk)
+    for j in range(N):
+        a[_V, j] *= omega
 
 
 @njit(cache=True)
-def _fourier(w, K, ct, st, Cc, Cs):
-    """Plain means Cc[k] = <w cos kτ>, Cs[k] = <w sin kτ>, k = 0..K."""
-    N = w.shape[0]
+def _fourier(a, row, K, ct, st, C, rc):
+    """Plain means C[rc, k] = <w cos kτ>, C[rc+1, k] = <w sin kτ>, k = 0..K, of w = a[row].
+
+    Two harmonics per pass over the samples: four independent sums keep the adder busy (each
+    sum still runs over the samples in order, so the means do not depend on the pairing)."""
+    N = a.shape[1]
     inv = 1.0 / N
-    for k in range(K + 1):
-        a = 0.0
-        b = 0.0
+    k = 0
+    while k + 1 <= K:
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        s3 = 0.0
         for j in range(N):
-            a += w[j] * ct[k, j]
-            b += w[j] * st[k, j]
-        Cc[k] = a * inv
-        Cs[k] = b * inv
+            wj = a[row, j]
+            s0 += wj * ct[k, j]
+            s1 += wj * st[k, j]
+            s2 += wj * ct[k + 1, j]
+            s3 += wj * st[k + 1, j]
+        C[rc, k] = s0 * inv
+        C[rc + 1, k] = s1 * inv
+        C[rc, k + 1] = s2 * inv
+        C[rc + 1, k + 1] = s3 * inv
+        k += 2
+    if k == K:
+        s0 = 0.0
+        s1 = 0.0
+        for j in range(N):
+            wj = a[row, j]
+            s0 += wj * ct[k, j]
+            s1 += wj * st[k, j]
+        C[rc, k] = s0 * inv
+        C[rc + 1, k] = s1 * inv
 
 
 @njit(cache=True)
-def _galerkin(Cc, Cs, f2, kind, G):
-    """G_ij = weight_i <w φ_i φ_j> from the Fourier means of w (product-to-sum, exact on the grid).
+def _galerkin(C, rc, bas, M, ig):
+    """M[ig]_ij = weight_i <w φ_i φ_j> from the Fourier means C[rc] (cos), C[rc+1] (sin) of w
+    (product-to-sum, exact on the grid).
 
-    Basis function i is cos (kind 0) or sin (kind 1) of frequency f2[i]/2 (f2 = doubled integer
-    frequency, so half-integer harmonics share the code); weight 1 for the constant, else 2.
+    Basis function i is cos (bas[1, i] = 0) or sin (1) of frequency bas[0, i]/2 (the doubled
+    integer frequency, so half-integer harmonics share the code); weight 1 for the constant,
+    else 2.
     """
-    n = f2.shape[0]
+    n = bas.shape[1]
+    K = C.shape[1]
+    constant = C[rc + 1, 0] == 0.0
+    for k in range(1, K):
+        if C[rc, k] != 0.0 or C[rc + 1, k] != 0.0:
+            constant = False
+    if constant:
+        # w constant (linear damping): G = w·I (the basis is orthonormal under the weights)
+        for i in range(n):
+            for j in range(n):
+                M[ig, i, j] = 0.0
+            M[ig, i, i] = C[rc, 0]
+        return
     for i in range(n):
-        wi = 1.0 if f2[i] == 0 else 2.0
+        fi = bas[0, i]
+        ki = bas[1, i]
+        wi = 0.5 if fi == 0 else 1.0           # weight · ½ of the product-to-sum identities
         for j in range(n):
-            sp = (f2[i] + f2[j]) // 2          # frequency of the sum term
-            dm = (f2[i] - f2[j]) // 2          # signed frequency of the difference term (i − j)
+            fj = bas[0, j]
+            kj = bas[1, j]
+            sp = (fi + fj) // 2                 # frequency of the sum term
+            dm = (fi - fj) // 2                 # signed frequency of the difference term (i − j)
             ad = abs(dm)
-            if kind[i] == 0 and kind[j] == 0:
-                val = 0.5 * (Cc[ad] + Cc[sp])
-            elif kind[i] == 1 and kind[j] == 1:
-                val = 0.5 * (Cc[ad] - Cc[sp])
-            elif kind[i] == 0:                  # cos_i sin_j = ½[sin(j+i) + sin(j−i)]
-                sd = Cs[ad] if dm <= 0 else -Cs[ad]
-                val = 0.5 * (Cs[sp] + sd)
+            if ki == 0 and kj == 0:
+                val = C[rc, ad] + C[rc, sp]
+            elif ki == 1 and kj == 1:
+                val = C[rc, ad] - C[rc, sp]
+            elif ki == 0:                       # cos_i sin_j = ½[sin(j+i) + sin(j−i)]
+                val = C[rc + 1, sp] + (C[rc + 1, ad] if dm <= 0 else -C[rc + 1, ad])
             else:                               # sin_i cos_j = ½[sin(i+j) + sin(i−j)]
-                sd = Cs[ad] if dm >= 0 else -Cs[ad]
-                val = 0.5 * (Cs[sp] + sd)
-            G[i, j] = wi * val
+                val = C[rc + 1, sp] + (C[rc + 1, ad] if dm >= 0 else -C[rc + 1, ad])
+            M[ig, i, j] = wi * val
 
 
 @njit(cache=True)
@@ -272,22 +324,22 @@ def _basis_half(H):
 
 
 @njit(cache=True)
-def _assemble(Gs, Gc, f2, kind, omega, m, J):
-    """J = −m ω² K² + G[s] + ω G[c] D (D: d/dτ on the coefficients)."""
-    n = f2.shape[0]
+def _assemble(M, igs, igc, bas, omega, m, iJ):
+    """M[iJ] = −m ω² K² + G[s] + ω G[c] D (G[s] = M[igs], G[c] = M[igc]; D: d/dτ on the coefficients)."""
+    n = bas.shape[1]
     for i in range(n):
         for j in range(n):
-            fj = 0.5 * f2[j]
+            fj = 0.5 * bas[0, j]
             # column j of G[c]·D: d/dτ cos(fτ) = −f sin(fτ); d/dτ sin(fτ) = f cos(fτ)
-            if f2[j] == 0:
+            if bas[0, j] == 0:
                 gd = 0.0
-            elif kind[j] == 0:
-                gd = -fj * Gc[i, j + 1]
+            elif bas[1, j] == 0:
+                gd = -fj * M[igc, i, j + 1]
             else:
-                gd = fj * Gc[i, j - 1]
-            J[i, j] = Gs[i, j] + omega * gd
-        fi = 0.5 * f2[i]
-        J[i, i] -= m * omega * omega * fi * fi
+                gd = fj * M[igc, i, j - 1]
+            M[iJ, i, j] = M[igs, i, j] + omega * gd
+        fi = 0.5 * bas[0, i]
+        M[iJ, i, i] -= m * omega * omega * fi * fi
 
 
 # ----------------------------------------------------------------------------------------------
@@ -331,23 +383,24 @@ def _new_work(H, N):
 # residual and Jacobian
 # ----------------------------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def _hill_jacobian(Sc, Ss, Dc, Ds, f2, kind, omega, m, J, Gs, Gc):
-    """J (N/m) from the Fourier means of the tangent stiffness (Sc, Ss) and damping (Dc, Ds) on
-    the basis (f2, kind): Galerkin matrices G[s] -> Gs, G[c] -> Gc, then J = G[s] + ω G[c] D − m ω² K²
-    (G[c] is kept: ∂r/∂ω needs it)."""
-    _galerkin(Sc, Ss, f2, kind, Gs)
-    _galerkin(Dc, Ds, f2, kind, Gc)
-    _assemble(Gs, Gc, f2, kind, omega, m, J)
+def _hill_jacobian(tm, bas, omega, m, M, iJ):
+    """M[iJ] (N/m) from the Fourier means of the tangent stiffness (tm rows 0, 1) and damping
+    (rows 2, 3) on the basis bas: Galerkin matrices G[s] -> M[0], G[c] -> M[1], then
+    J = G[s] + ω G[c] D − m ω² K² (G[c] is kept: ∂r/∂ω needs it)."""
+    _galerkin(tm, np.int64(0), bas, M, np.int64(0))
+    _galerkin(tm, np.int64(2), bas, M, np.int64(1))
+    _assemble(M, np.int64(0), np.int64(1), bas, omega, m, iJ)
 
 
 @njit(cache=True)
-def _assemble_residual(x, omega, m, H, Qc, Qs, r):
-    """r = Fourier means of the internal-minus-drive force plus the inertia term −m ω² k² x_k, N."""
-    r[0] = Qc[0]
+def _assemble_residual(x, omega, m, H, Q, r):
+    """r = Fourier means of the internal-minus-drive force (Q rows cos, sin) plus the inertia term
+    −m ω² k² x_k, N."""
+    r[0] = Q[0, 0]
     for k in range(1, H + 1):
         mk = m * omega * omega * k * k
-        r[2 * k - 1] = 2.0 * Qc[k] - mk * x[2 * k - 1]
-        r[2 * k] = 2.0 * Qs[k] - mk * x[2 * k]
+        r[2 * k - 1] = 2.0 * Q[0, k] - mk * x[2 * k - 1]
+        r[2 * k] = 2.0 * Q[1, k] - mk * x[2 * k]
 
 
 @njit(cache=True, inline="always")
@@ -363,20 +416,20 @@ def _use_sign_friction(v, p):
 
 
 @njit(cache=True)
-def _force_samples(z, v, U, p, ct, q, g, smooth):
-    """q[j] = internal force minus drive force on the grid, N, with the gain samples g (smooth:
-    without friction; the branch stays outside the loops, see the friction-free fast path).
-    Returns False if a value is not finite."""
-    N = q.shape[0]
+def _force_samples(a, U, p, ct, smooth):
+    """a[_Q, j] = internal force minus drive force on the grid, N, from rows _Z, _V and the gain
+    row _G (smooth: without friction; the branch stays outside the loops, see the friction-free
+    fast path). Returns False if a value is not finite."""
+    N = a.shape[1]
     if smooth:
         for j in range(N):
-            q[j] = smooth_force(z[j], v[j], p) - g[j] * U * ct[1, j]
+            a[_Q, j] = smooth_force(a[_Z, j], a[_V, j], p) - a[_G, j] * U * ct[1, j]
     else:
         for j in range(N):
-            q[j] = internal_force(z[j], v[j], p) - g[j] * U * ct[1, j]
+            a[_Q, j] = internal_force(a[_Z, j], a[_V, j], p) - a[_G, j] * U * ct[1, j]
     finite = True
     for j in range(N):
-        if not np.isfinite(q[j]):
+        if not np.isfinite(a[_Q, j]):
             finite = False
     return finite
 
@@ -386,18 +439,19 @@ def _eval_residual(x, omega, U, p, H, ct, st, w, r, allow_exact):
     """Harmonic-balance residual r into w's buffers; friction from its zero-crossing means when
     allow_exact and v_s is small enough (FRICTION_SIGN_RATIO), else sampled with the other forces.
     Also leaves the force means of harmonics H+1, H+2 in w.Q[0]/w.Q[1] (truncation estimate)."""
-    _signals(x, omega, H, ct, st, w.smp[0], w.smp[1])
-    exact = allow_exact and _use_sign_friction(w.smp[1], p)
-    gain_samples(w.smp[0], p, w.smp[6], w.smp[6, :0])
-    finite = _force_samples(w.smp[0], w.smp[1], U, p, ct, w.smp[2], w.smp[6], p[P_FC] == 0.0 or exact)
+    smp = w.smp
+    _signals(x, omega, H, ct, st, smp)
+    exact = allow_exact and p[P_FC] != 0.0 and _use_sign_friction(smp[_V], p)
+    gain_samples(smp, np.int64(_Z), np.int64(_G), np.int64(-1), p)
+    finite = _force_samples(smp, U, p, ct, p[P_FC] == 0.0 or exact)
     Kq = min(H + 2, ct.shape[0] - 1)
-    _fourier(w.smp[2], Kq, ct, st, w.Q[0], w.Q[1])
+    _fourier(smp, np.int64(_Q), Kq, ct, st, w.Q, np.int64(0))
     if exact:
-        if not _friction_sign_means(x, omega, H, p, w.smp[1], H, w.Q[0], w.Q[1], np.int64(-1), w.bh, w.bh, w.smp[5]):
+        if not _friction_sign_means(x, omega, H, p, smp[_V], H, w.Q[0], w.Q[1], np.int64(-1), w.bh, w.bh, smp[_CR]):
             # no sign change of v on the grid: sample the friction like the other forces
-            finite = _force_samples(w.smp[0], w.smp[1], U, p, ct, w.smp[2], w.smp[6], p[P_FC] == 0.0)
-            _fourier(w.smp[2], Kq, ct, st, w.Q[0], w.Q[1])
-    _assemble_residual(x, omega, p[P_MASS], H, w.Q[0], w.Q[1], r)
+            finite = _force_samples(smp, U, p, ct, p[P_FC] == 0.0)
+            _fourier(smp, np.int64(_Q), Kq, ct, st, w.Q, np.int64(0))
+    _assemble_residual(x, omega, p[P_MASS], H, w.Q, r)
     return finite
 
 
@@ -414,69 +468,75 @@ def hb_residual(x, omega, U, p, H, ct, st, r):
 
 
 @njit(cache=True)
-def _eval_full(x, omega, U, p, H, ct, st, w, r, J):
-    """Residual r, Jacobian J = ∂r/∂x and ∂r/∂ω (w.vec[2]) at (x, ω); keeps the Fourier means of
-    the tangent stiffness s (w.tm[0], w.tm[1]) and damping c (w.tm[2], w.tm[3]) up to 2H for the stability
-    tests. Returns False if a force was not finite."""
+def _eval_full(x, omega, U, p, H, ct, st, w, r, iJ):
+    """Residual r, Jacobian J = ∂r/∂x (into w.mat[iJ]) and ∂r/∂ω (w.vec[2]) at (x, ω); keeps the
+    Fourier means of the tangent stiffness s (w.tm[0], w.tm[1]) and damping c (w.tm[2], w.tm[3])
+    up to 2H for the stability tests. Returns False if a force was not finite."""
     N = ct.shape[1]
     n = 2 * H + 1
-    z = w.smp[0]
-    v = w.smp[1]
-    q = w.smp[2]
-    s = w.smp[3]
-    c = w.smp[4]
-    _signals(x, omega, H, ct, st, z, v)
-    exact = _use_sign_friction(v, p)
-    g = w.smp[6]
-    gs = w.smp[7]
-    gain_samples(z, p, g, gs)
+    a = w.smp
+    _signals(x, omega, H, ct, st, a)
+    exact = p[P_FC] != 0.0 and _use_sign_friction(a[_V], p)
+    gain_samples(a, np.int64(_Z), np.int64(_G), np.int64(_GS), p)
     if p[P_FC] == 0.0 or exact:
         for j in range(N):
             cu = U * ct[1, j]
-            q[j] = smooth_force(z[j], v[j], p) - g[j] * cu
-            s[j] = internal_force_dz(z[j], v[j], p) - gs[j] * cu
-            c[j] = _smooth_force_dv(z[j], v[j], p)
+            z = a[_Z, j]
+            v = a[_V, j]
+            a[_Q, j] = smooth_force(z, v, p) - a[_G, j] * cu
+            a[_S, j] = internal_force_dz(z, v, p) - a[_GS, j] * cu
+            a[_C, j] = _smooth_force_dv(z, v, p)
     else:
         for j in range(N):
             cu = U * ct[1, j]
-            q[j] = internal_force(z[j], v[j], p) - g[j] * cu
-            s[j] = internal_force_dz(z[j], v[j], p) - gs[j] * cu
-            c[j] = internal_force_dv(z[j], v[j], p)
+            z = a[_Z, j]
+            v = a[_V, j]
+            a[_Q, j] = internal_force(z, v, p) - a[_G, j] * cu
+            a[_S, j] = internal_force_dz(z, v, p) - a[_GS, j] * cu
+            a[_C, j] = internal_force_dv(z, v, p)
     finite = True
     for j in range(N):
-        if not (np.isfinite(q[j]) and np.isfinite(s[j]) and np.isfinite(c[j])):
+        if not (np.isfinite(a[_Q, j]) and np.isfinite(a[_S, j]) and np.isfinite(a[_C, j])):
             finite = False
     Kq = min(H + 2, ct.shape[0] - 1)
-    _fourier(q, Kq, ct, st, w.Q[0], w.Q[1])
-    _fourier(s, 2 * H, ct, st, w.tm[0], w.tm[1])
-    _fourier(c, 2 * H, ct, st, w.tm[2], w.tm[3])
-    if exact and not _friction_sign_means(x, omega, H, p, v, H, w.Q[0], w.Q[1], 2 * H, w.tm[2], w.tm[3], w.smp[5]):
+    _fourier(a, np.int64(_Q), Kq, ct, st, w.Q, np.int64(0))
+    _fourier(a, np.int64(_S), 2 * H, ct, st, w.tm, np.int64(0))
+    if p[P_C2] == 0.0 and (p[P_FC] == 0.0 or exact):
+        # the smooth damping is linear: its means are exact without sampling
+        for k in range(2 * H + 1):
+            w.tm[2, k] = 0.0
+            w.tm[3, k] = 0.0
+        w.tm[2, 0] = _smooth_force_dv(0.0, 0.0, p)
+    else:
+        _fourier(a, np.int64(_C), 2 * H, ct, st, w.tm, np.int64(2))
+    if exact and not _friction_sign_means(x, omega, H, p, a[_V], H, w.Q[0], w.Q[1], 2 * H, w.tm[2], w.tm[3], a[_CR]):
         # no sign change of v on the grid: sample the friction like the other forces
         for j in range(N):
             cu = U * ct[1, j]
-            q[j] = internal_force(z[j], v[j], p) - g[j] * cu
-            c[j] = internal_force_dv(z[j], v[j], p)
-        _fourier(q, Kq, ct, st, w.Q[0], w.Q[1])
-        _fourier(c, 2 * H, ct, st, w.tm[2], w.tm[3])
+            z = a[_Z, j]
+            v = a[_V, j]
+            a[_Q, j] = internal_force(z, v, p) - a[_G, j] * cu
+            a[_C, j] = internal_force_dv(z, v, p)
+        _fourier(a, np.int64(_Q), Kq, ct, st, w.Q, np.int64(0))
+        _fourier(a, np.int64(_C), 2 * H, ct, st, w.tm, np.int64(2))
     m = p[P_MASS]
-    _assemble_residual(x, omega, m, H, w.Q[0], w.Q[1], r)
-    _hill_jacobian(w.tm[0], w.tm[1], w.tm[2], w.tm[3], w.bas[0], w.bas[1], omega, m, J, w.mat[0], w.mat[1])
+    _assemble_residual(x, omega, m, H, w.Q, r)
+    M = w.mat
+    _hill_jacobian(w.tm, w.bas, omega, m, M, iJ)
     # ∂r/∂ω = −2 m ω K² x + G[c]·(D x)   (v = ω·(D x) on the grid)
-    dx = w.vec[3]
-    drdw = w.vec[2]
-    Gc = w.mat[1]
-    dx[0] = 0.0
+    V = w.vec
+    V[3, 0] = 0.0
     for k in range(1, H + 1):
-        dx[2 * k - 1] = k * x[2 * k]
-        dx[2 * k] = -k * x[2 * k - 1]
+        V[3, 2 * k - 1] = k * x[2 * k]
+        V[3, 2 * k] = -k * x[2 * k - 1]
     for i in range(n):
         acc = 0.0
         for j in range(n):
-            acc += Gc[i, j] * dx[j]
-        drdw[i] = acc
+            acc += M[1, i, j] * V[3, j]
+        V[2, i] = acc
     for k in range(1, H + 1):
-        drdw[2 * k - 1] -= 2.0 * m * omega * k * k * x[2 * k - 1]
-        drdw[2 * k] -= 2.0 * m * omega * k * k * x[2 * k]
+        V[2, 2 * k - 1] -= 2.0 * m * omega * k * k * x[2 * k - 1]
+        V[2, 2 * k] -= 2.0 * m * omega * k * k * x[2 * k]
     return finite
 
 
@@ -486,9 +546,11 @@ def hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds):
     tangent stiffness s (Sc, Ss) and damping c (Dc, Ds) up to 2H for the stability tests.
     Returns False if a force was not finite."""
     w = _new_work(H, ct.shape[1])
-    ok = _eval_full(x, omega, U, p, H, ct, st, w, r, J)
+    ok = _eval_full(x, omega, U, p, H, ct, st, w, r, np.int64(2))
     for i in range(drdw.shape[0]):
         drdw[i] = w.vec[2, i]
+        for j in range(drdw.shape[0]):
+            J[i, j] = w.mat[2, i, j]
     _tangent_means_out(w, Sc, Ss, Dc, Ds)
     return ok
 
@@ -614,9 +676,9 @@ def _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
     """
     n = 2 * H + 1
     r = w.vec[0]
-    J = w.mat[2]
+    iJ = np.int64(2)
     rt = w.vec[1]
-    Jt = w.mat[3]
+    iJt = np.int64(3)
     xt = w.vec[5]
     step = w.vec[4]
     lu = w.mat[4]
@@ -624,13 +686,13 @@ def _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
     have = False
     for it in range(maxit):
         if not have:
-            if not _eval_full(x, omega, U, p, H, ct, st, w, r, J):
+            if not _eval_full(x, omega, U, p, H, ct, st, w, r, iJ):
                 return False, 0.0, it
         have = False
         for i in range(n):
             step[i] = -r[i]
             for j in range(n):
-                lu[i, j] = J[i, j]
+                lu[i, j] = w.mat[iJ, i, j]
         sign = _lu_factor(lu, w.piv)
         if sign == 0.0:
             return False, 0.0, it
@@ -650,7 +712,7 @@ def _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
         for ls in range(_LS_MAX):
             for i in range(n):
                 xt[i] = x[i] + alpha * step[i]
-            if _eval_full(xt, omega, U, p, H, ct, st, w, rt, Jt):
+            if _eval_full(xt, omega, U, p, H, ct, st, w, rt, iJt):
                 if _norm2(rt) <= (1.0 - 1e-4 * alpha) * r0:
                     accepted = True
                     break
@@ -665,7 +727,7 @@ def _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
         for i in range(n):
             x[i] = xt[i]
         r, rt = rt, r
-        J, Jt = Jt, J
+        iJ, iJt = iJt, iJ
         have = True
     return False, 0.0, maxit
 
@@ -682,15 +744,17 @@ def hb_newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
 
 
 @njit(cache=True)
-def _chord(x, omega, U, p, H, ct, st, tol, xfloor, maxit, theta_max, w):
+def _chord(x, omega, U, p, H, ct, st, tol, xfloor, maxit, theta_max, w, prev_step):
     """Chord (modified) Newton at fixed ω with the kept factorisation w.mat[4]/w.piv: residual-only
     iterations. Converged when the error left after the last step, estimated from the observed
     contraction θ as θ/(1−θ)·step, is below ``tol·max(||x||∞, xfloor)``. Gives up (x then holds
-    garbage) when a contraction exceeds ``theta_max``. Returns (converged, largest θ, iterations)."""
+    garbage) when a contraction exceeds ``theta_max``. ``prev_step``: ||step||∞ of a Newton step
+    just taken with the same factorisation (np.inf if none), so θ is known from the first
+    iteration. Returns (converged, largest θ, iterations)."""
     n = 2 * H + 1
     r = w.vec[0]
     step = w.vec[4]
-    prev = np.inf
+    prev = prev_step
     theta = 0.0
     for it in range(maxit):
         if not _eval_residual(x, omega, U, p, H, ct, st, w, r, np.bool_(True)):
@@ -704,7 +768,7 @@ def _chord(x, omega, U, p, H, ct, st, tol, xfloor, maxit, theta_max, w):
         for i in range(n):
             x[i] += step[i]
         scale = max(_norminf(x), xfloor)
-        if it > 0:
+        if prev < np.inf:
             th = sn / prev
             if th > theta:
                 theta = th
@@ -729,16 +793,15 @@ def hb_stability_signs(H, omega, m, Sc, Ss, Dc, Ds):
         w.tm[1, j] = Ss[j]
         w.tm[2, j] = Dc[j]
         w.tm[3, j] = Ds[j]
-    J = np.empty((n, n))
-    _hill_jacobian(Sc, Ss, Dc, Ds, w.bas[0], w.bas[1], omega, m, J, w.mat[0], w.mat[1])
-    return _det_sign(J), _half_det_sign(H, omega, m, w)
+    _hill_jacobian(w.tm, w.bas, omega, m, w.mat, np.int64(2))
+    return _det_sign(w.mat[2]), _half_det_sign(H, omega, m, w)
 
 
 @njit(cache=True, inline="always")
 def _half_det_sign(H, omega, m, w):
     """sign det of the Hill matrix on half-integer harmonics (period-doubling test), from the
     tangent means kept in w."""
-    _hill_jacobian(w.tm[0], w.tm[1], w.tm[2], w.tm[3], w.bash[0], w.bash[1], omega, m, w.math[2], w.math[0], w.math[1])
+    _hill_jacobian(w.tm, w.bash, omega, m, w.math, np.int64(2))
     return _lu_factor(w.math[2], w.pivh)
 
 
@@ -748,10 +811,10 @@ def hill_matrices(x, omega, U, p, H, ct, st):
     B = 2 m ω D + G[c] (perturbation y = e^{λt}·Σ harmonics)."""
     n = 2 * H + 1
     w = _new_work(H, ct.shape[1])
-    J = np.empty((n, n))
-    _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], J)
-    B = np.empty((n, n))
-    _galerkin(w.tm[2], w.tm[3], w.bas[0], w.bas[1], B)
+    _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], np.int64(2))
+    J = w.mat[2].copy()
+    _galerkin(w.tm, np.int64(2), w.bas, w.mat, np.int64(3))
+    B = w.mat[3].copy()
     m = p[P_MASS]
     for k in range(1, H + 1):
         B[2 * k, 2 * k - 1] -= 2.0 * m * omega * k
@@ -762,19 +825,30 @@ def hill_matrices(x, omega, U, p, H, ct, st):
 # ----------------------------------------------------------------------------------------------
 # waveform measures
 # ----------------------------------------------------------------------------------------------
+# Newton on z_τ = 0 stops after a step below this (rad): with quadratic convergence the
+# extremum time is then exact to ~1e-12 rad and the value to rounding
+_EXTREMUM_STEP_TOL = 1e-6
+
+
 @njit(cache=True)
-def waveform_extrema(x, H, ct, st):
-    """(max z, min z) over one period of the series (grid search on the AFT samples, then
-    Newton on z_τ = 0 bounded to one grid cell)."""
+def _extrema(x, H, ct, st, a, row):
+    """:func:`waveform_extrema` with the grid values of z in a[row] (a buffer: the grid is summed
+    harmonic by harmonic, which vectorises over the samples)."""
     N = ct.shape[1]
+    x0 = x[0]
+    for j in range(N):
+        a[row, j] = x0
+    for k in range(1, H + 1):
+        xa = x[2 * k - 1]
+        xb = x[2 * k]
+        for j in range(N):
+            a[row, j] += xa * ct[k, j] + xb * st[k, j]
     jmax = 0
     jmin = 0
     zmax = -np.inf
     zmin = np.inf
     for j in range(N):
-        zz = x[0]
-        for k in range(1, H + 1):
-            zz += x[2 * k - 1] * ct[k, j] + x[2 * k] * st[k, j]
+        zz = a[row, j]
         if zz > zmax:
             zmax = zz
             jmax = j
@@ -783,35 +857,46 @@ def waveform_extrema(x, H, ct, st):
             jmin = j
     h = _TWO_PI / N
     for pass_ in range(2):
-        t0 = (jmax if pass_ == 0 else jmin) * h
-        tau = t0
+        jc = jmax if pass_ == 0 else jmin
         best = zmax if pass_ == 0 else zmin
+        t0 = jc * h
+        zl = a[row, (jc - 1) % N]
+        zr = a[row, (jc + 1) % N]
+        den = zl - 2.0 * best + zr
+        tau = t0 + 0.5 * h * (zl - zr) / den if den != 0.0 else t0
+        if not (t0 - h < tau < t0 + h):
+            tau = t0
         for it in range(8):
             zz, d1, d2, _ = _series_derivs(x, H, tau)
             if (pass_ == 0 and zz > best) or (pass_ == 1 and zz < best):
                 best = zz
-            if d2 == 0.0:
-                break
-            dt = -d1 / d2
-            if (pass_ == 0 and d2 > 0.0) or (pass_ == 1 and d2 < 0.0):
-                break                           # not near the extremum: keep the grid value
-            tn = tau + dt
+            if d2 == 0.0 or (pass_ == 0 and d2 > 0.0) or (pass_ == 1 and d2 < 0.0):
+                break                           # not near the extremum: keep the best value
+            tn = tau - d1 / d2
             if tn > t0 + h:
                 tn = t0 + h
             elif tn < t0 - h:
                 tn = t0 - h
-            if abs(tn - tau) < 1e-13:
-                tau = tn
-                break
+            done = abs(tn - tau) < _EXTREMUM_STEP_TOL
             tau = tn
-        zz, d1, d2, _ = _series_derivs(x, H, tau)
-        if (pass_ == 0 and zz > best) or (pass_ == 1 and zz < best):
-            best = zz
+            if done:
+                zz, d1, d2, _ = _series_derivs(x, H, tau)
+                if (pass_ == 0 and zz > best) or (pass_ == 1 and zz < best):
+                    best = zz
+                break
         if pass_ == 0:
             zmax = best
         else:
             zmin = best
     return zmax, zmin
+
+
+@njit(cache=True)
+def waveform_extrema(x, H, ct, st):
+    """(max z, min z) over one period of the series (grid search on the AFT samples, then
+    Newton on z_τ = 0 from the vertex of the parabola through the three samples around the grid
+    extremum, bounded to one grid cell)."""
+    return _extrema(x, H, ct, st, np.empty((1, ct.shape[1])), np.int64(0))
 
 
 @njit(cache=True, inline="always")
@@ -855,25 +940,24 @@ def _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zl
     su = np.empty(2 * spp + 1)             # drive at the half steps: one trig table per call
     for m in range(2 * spp + 1):
         su[m] = U * np.cos(omega * (0.5 * h * m))
-    zs = np.empty(N)
+    zs = np.empty((1, N))
     change = np.inf
     for cyc in range(n_cycles):
         z_start = z
         v_start = v
         for i in range(spp):
             if i % steps_per_sample == 0:
-                zs[i // steps_per_sample] = z
+                zs[0, i // steps_per_sample] = z
             z, v = rk4_step(z, v, h, su[2 * i], su[2 * i + 1], su[2 * i + 2], p, kind)
             if not (np.isfinite(z) and np.isfinite(v)) or z < zlo or z > zhi:
                 return z, v, ST_ESCAPED, change
         change = max(abs(z - z_start), abs(v - v_start) / omega)
-    Qc = np.empty(H + 1)
-    Qs = np.empty(H + 1)
-    _fourier(zs, H, ct, st, Qc, Qs)
-    x_out[0] = Qc[0]
+    Q = np.empty((2, H + 1))
+    _fourier(zs, np.int64(0), H, ct, st, Q, np.int64(0))
+    x_out[0] = Q[0, 0]
     for k in range(1, H + 1):
-        x_out[2 * k - 1] = 2.0 * Qc[k]
-        x_out[2 * k] = 2.0 * Qs[k]
+        x_out[2 * k - 1] = 2.0 * Q[0, k]
+        x_out[2 * k] = 2.0 * Q[1, k]
     return z, v, ST_OK, change
 
 
@@ -958,9 +1042,10 @@ _JUMP_DS_MAX = 0.2
 @njit(cache=True)
 def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws, max_steps,
                        w):
-    """Where the branch through (x, w_from) that ends at a fold before w_to lands: follow it by
-    pseudo-arclength through the fold(s) (unstable part included) to its first *stable* crossing
-    of w_to; x is overwritten. Returns True if found within max_steps."""
+    """Where the branch through (x, w_from) lands at w_to: follow it by pseudo-arclength, through
+    any fold(s) and the unstable part after them, to its first *stable* crossing of w_to; x is
+    overwritten. Returns (found within max_steps, turned: the path passed a fold, so the landing
+    is a jump to another branch, not a steep stretch of the same one)."""
     n = 2 * H + 1
     n1 = n + 1
     Lz = max(_norminf(x), xfloor)
@@ -972,9 +1057,10 @@ def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws,
     t0[n] = 1.0 if w_to > w_from else -1.0
     tan = _tangent(y, t0, U, p, H, ct, st, Lz, Ws, w)
     if _norm2(tan) == 0.0:
-        return False
+        return False, False
     ds = _JUMP_DS0
     xe = np.empty(n)
+    turned = False
     for step in range(max_steps):
         ok = False
         while not ok:
@@ -982,7 +1068,9 @@ def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws,
             if not ok:
                 ds *= 0.5
                 if ds < 1e-7:
-                    return False
+                    return False, turned
+        if tn[n] * t0[n] < 0.0:
+            turned = True
         wa = y[n] * Ws
         wb = yn[n] * Ws
         if (wa - w_to) * (wb - w_to) <= 0.0 and wb != wa:
@@ -992,14 +1080,14 @@ def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws,
             if _try_point(xe, w_to, U, p, H, ct, st, tol, xfloor, maxit, w):
                 for i in range(n):
                     x[i] = xe[i]
-                return True
+                return True, turned
         y = yn
         tan = tn
         if its <= 3:
             ds = min(ds * 1.6, _JUMP_DS_MAX)
         elif its >= 6:
             ds *= 0.6
-    return False
+    return False, turned
 
 
 @njit(cache=True)
@@ -1041,20 +1129,21 @@ def _first_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w,
 
 # options and outputs of hb_sweep (grouped: numba passes namedtuples of scalars/arrays as is)
 SweepOpts = namedtuple("SweepOpts", [
-    "tol", "xfloor", "maxit", "max_rel_change", "substeps", "steps_per_sample", "max_cycles",
+    "tol", "xfloor", "maxit", "max_rel_change", "steps_per_sample", "max_cycles",
     "tab_lo", "tab_hi", "esc_lo", "esc_hi"])
 SweepOut = namedtuple("SweepOut", ["x", "zmax", "zmin", "jump", "trunc_m", "stats"])
 
 # per-sweep counters in SweepOut.stats (the profile in docs/benchmarks.md reads them)
 STAT_CHORD_POINTS = 0       # points solved by chord iterations on the kept factorisation
-STAT_CHORD_ITERS = 1        # residual-only evaluations of those
+STAT_CHORD_ITERS = 1        # residual-only evaluations of those and of the fresh points
 STAT_NEWTON_POINTS = 2      # points solved by full Newton (fresh Jacobian every iteration)
 STAT_REFRESHES = 3          # Jacobian + Hill stability refreshed at a chord solution
-STAT_SUBSTEP_POINTS = 4     # points that needed adaptive sub-steps
+STAT_ARC_POINTS = 4         # points Newton could not solve, landed by arclength from the point before
 STAT_JUMPS = 5              # jumps landed by continuation through the fold
 STAT_TD_FALLBACKS = 6       # jumps landed by the time-domain fallback
 STAT_BACKTRACKS = 7         # re-solved stretches after a refresh found a stability change
-N_STATS = 8
+STAT_FRESH_POINTS = 8       # points solved on a Jacobian (and Hill stability) fresh at the predictor
+N_STATS = 9
 
 # chord (modified Newton) policy of the sweep: the factorisation is kept while the observed
 # contraction θ stays below CHORD_THETA_MAX; the error estimate θ/(1−θ)·step is driven to
@@ -1089,7 +1178,7 @@ def _refresh(x, omega, U, p, H, ct, st, w):
     """Fresh Jacobian at the solution x (factorised into w.mat[4] for the next chord points) and the
     Hill stability there: True if stable (det J > 0 and det J_half > 0)."""
     n = 2 * H + 1
-    _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], w.mat[2])
+    _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], np.int64(2))
     for i in range(n):
         for j in range(n):
             w.mat[4, i, j] = w.mat[2, i, j]
@@ -1097,6 +1186,45 @@ def _refresh(x, omega, U, p, H, ct, st, w):
     if sgn == 0.0:
         return False
     return sgn > 0.0 and _half_det_sign(H, omega, p[P_MASS], w) > 0.0
+
+
+# outcomes of _fresh_point
+_FRESH_OK = 0
+_FRESH_FAILED = 1           # no convergence (or a force not finite): the caller tries full Newton
+_FRESH_UNSTABLE = 2         # det J or det J_half not positive at the predictor: stability may change
+
+
+@njit(cache=True)
+def _fresh_point(x, omega, U, p, H, ct, st, tol, xfloor, w):
+    """Solve at ω from the predictor x on the Jacobian evaluated there: its factorisation (kept in
+    w.mat[4] for the next chord points) gives one Newton step and the chord iterations after it, and
+    with the tangent means it gives the Hill stability at the predictor, so a point whose drift
+    from the last checked one calls for a check costs one Jacobian instead of a chord solve plus a
+    refresh. x is updated in place. Returns (outcome, residual-only iterations)."""
+    n = 2 * H + 1
+    if not _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], np.int64(2)):
+        return _FRESH_FAILED, 0
+    for i in range(n):
+        for j in range(n):
+            w.mat[4, i, j] = w.mat[2, i, j]
+    sgn = _lu_factor(w.mat[4], w.piv)
+    if sgn == 0.0:
+        return _FRESH_FAILED, 0
+    if sgn < 0.0 or _half_det_sign(H, omega, p[P_MASS], w) <= 0.0:
+        return _FRESH_UNSTABLE, 0
+    step = w.vec[4]
+    r = w.vec[0]
+    for i in range(n):
+        step[i] = -r[i]
+    _lu_apply(w.mat[4], w.piv, step)
+    sn = _norminf(step)
+    if not np.isfinite(sn):
+        return _FRESH_FAILED, 0
+    for i in range(n):
+        x[i] += step[i]
+    ok, theta, its = _chord(x, omega, U, p, H, ct, st, CHORD_TOL_FACTOR * tol, xfloor,
+                            np.int64(CHORD_MAXIT), CHORD_THETA_MAX, w, sn if sn > 0.0 else np.inf)
+    return (_FRESH_OK if ok else _FRESH_FAILED), its
 
 
 @njit(cache=True)
@@ -1129,18 +1257,19 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
     """Follow the branch a slow sweep through ``omegas`` (in that order) stays on.
 
     ``o`` is a :data:`SweepOpts`, ``out`` a :data:`SweepOut` (arrays of len(omegas) rows).
-    Each point starts from a quadratic (or secant) predictor along the branch and is solved by
-    chord iterations on the factorisation kept from an earlier point; Hill stability and a fresh
-    factorisation are computed only where a stability change is possible (see REFRESH_THETA);
-    a refresh that finds one re-solves the stretch since the last checked point with full checks.
-    A point the chord cannot solve gets full Newton (and the stability tests); a step whose
+    Each point starts from a quadratic (or secant) predictor along the branch. Where the
+    predictor has drifted from the last checked point (REFRESH_DRIFT), the point is solved on a
+    Jacobian fresh at the predictor, which also gives its Hill stability (:func:`_fresh_point`);
+    elsewhere by chord iterations on the factorisation kept from an earlier point, refreshed
+    with the stability tests when the contraction degrades (REFRESH_THETA). A check that finds a
+    stability change re-solves the stretch since the last checked point with full checks.
+    A point the chord cannot solve gets full Newton (and the stability tests). A step whose
     Newton fails, lands on an unstable solution or changes the series by more than
-    ``max_rel_change`` is retried with adaptive sub-steps (first 1/substeps of the step, halved on
-    failure, doubled on success); if even 1/(64·substeps) of the step fails, the branch has ended
-    (fold) and the state jumps. The landing point is where the response curve, followed by
-    pseudo-arclength through the fold and its unstable part, first crosses the new frequency on a
-    stable solution (in a 1-DOF oscillator with one S-shaped fold pair this is the only other
-    stable branch); failing that, a time-domain integration from the last good state at the new
+    ``max_rel_change`` follows the response curve from the point before by pseudo-arclength,
+    through a fold and its unstable part if there is one, to its first crossing of the new
+    frequency on a stable solution: the same branch when the curve is only steep, else the
+    jump's landing (in a 1-DOF oscillator with one S-shaped fold pair, the only other stable
+    branch). Failing that, a time-domain integration from the last good state at the new
     frequency finds the attractor, polished by Newton. Returns (points done, status).
     """
     n = 2 * H + 1
@@ -1159,7 +1288,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
                        o.steps_per_sample, o.max_cycles, o.esc_lo, o.esc_hi)
     if st0 != ST_OK:
         return 0, st0
-    zmax, zmin = waveform_extrema(x, H, ct, st)
+    zmax, zmin = _extrema(x, H, ct, st, w.smp, np.int64(_CR))
     st0 = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)
     if st0 != ST_OK:
         return 0, st0
@@ -1170,8 +1299,6 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
     out.jump[0] = False
     out.trunc_m[0] = _truncation_estimate(w, omegas[0], p, H, ct.shape[0] - 1)
     xt = np.empty(n)
-    xs = np.empty(n)
-    xq = np.empty(n)
     xpred = np.empty(n)
     xref = np.empty(n)
     lu_ok = False           # w.mat[4] holds a factorisation usable by the chord
@@ -1191,9 +1318,31 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
         good = False
         checked = False
         trunc = 0.0
-        if lu_ok and i > careful_until:
+        # a check is due before solving when the predictor has drifted from the last checked point
+        due = i > careful_until and (not lu_ok or _rel_change(xt, xref, xref, xfloor) > REFRESH_DRIFT
+                                     or abs(w1 - w_ref) > REFRESH_DRIFT * abs(w_ref))
+        if due:
+            outcome, its = _fresh_point(xt, w1, U, p, H, ct, st, tol, xfloor, w)
+            stats[STAT_CHORD_ITERS] += its
+            if outcome == _FRESH_OK and _rel_change(xt, xpred, xprev, xfloor) <= o.max_rel_change:
+                good = True
+                checked = True
+                stats[STAT_FRESH_POINTS] += 1
+                trunc = _truncation_estimate(w, w1, p, H, ct.shape[0] - 1)
+            elif outcome == _FRESH_UNSTABLE and lu_ok:
+                # as a refresh that finds a stability change: re-solve from the last checked point
+                stats[STAT_BACKTRACKS] += 1
+                careful_until = i
+                lu_ok = False
+                branch_len = branch_at_ref
+                i = i_ref + 1
+                continue
+            if not good:
+                for j in range(n):
+                    xt[j] = xpred[j]
+        elif lu_ok and i > careful_until:
             ok, theta, its = _chord(xt, w1, U, p, H, ct, st, CHORD_TOL_FACTOR * tol, xfloor,
-                                    np.int64(CHORD_MAXIT), CHORD_THETA_MAX, w)
+                                    np.int64(CHORD_MAXIT), CHORD_THETA_MAX, w, np.inf)
             stats[STAT_CHORD_ITERS] += its
             if ok and _rel_change(xt, xpred, xprev, xfloor) <= o.max_rel_change:
                 good = True
@@ -1227,58 +1376,34 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
                 checked = True
                 trunc = _truncation_estimate(w, w1, p, H, ct.shape[0] - 1)
         if not good:
-            stats[STAT_SUBSTEP_POINTS] += 1
-            # adaptive sub-steps from the last good point: a steep branch is resolved by smaller
-            # steps, a branch that ends (fold) fails down to the smallest sub-step
+            stats[STAT_ARC_POINTS] += 1
+            # the branch is steep here or ends at a fold before w1: follow the response curve from
+            # the last good point by arclength (through the fold and its unstable part) to its
+            # first stable crossing of w1, else let a time-domain run find the attractor
             for j in range(n):
-                xs[j] = xprev[j]
-            wc = w0
-            dw = (w1 - w0) / o.substeps
-            dw_min = (w1 - w0) / (o.substeps * 64.0)
-            ended = False
-            while (w1 - wc) * (w1 - w0) > 0.0:
-                if abs(dw) > abs(w1 - wc):
-                    dw = w1 - wc
-                for j in range(n):
-                    xq[j] = xs[j]
-                okq = _try_point(xq, wc + dw, U, p, H, ct, st, tol, xfloor, maxit, w)
-                if okq and _rel_change(xq, xs, xs, xfloor) > o.max_rel_change:
-                    okq = False
-                if okq:
-                    wc = wc + dw
-                    for j in range(n):
-                        xs[j] = xq[j]
-                    dw *= 2.0
-                else:
-                    dw *= 0.5
-                    if abs(dw) < abs(dw_min):
-                        ended = True
-                        break
-            for j in range(n):
-                xt[j] = xs[j]
-            if ended:
-                # the branch ends at a fold in (wc, w1): land on the branch the curve continues
-                # to (through its unstable part), else let a time-domain run find the attractor
-                found = _jump_continuation(xt, wc, w1, U, p, H, ct, st, tol, xfloor, maxit, ws,
-                                           jump_steps, w)
-                if found:
-                    zmax, zmin = waveform_extrema(xt, H, ct, st)
-                    found = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi) == ST_OK
-                if found:
+                xt[j] = xprev[j]
+            found, turned = _jump_continuation(xt, w0, w1, U, p, H, ct, st, tol, xfloor, maxit, ws,
+                                               jump_steps, w)
+            if found:
+                zmax, zmin = _extrema(xt, H, ct, st, w.smp, np.int64(_CR))
+                found = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi) == ST_OK
+            if found:
+                jumped = turned
+                if turned:
                     stats[STAT_JUMPS] += 1
-                else:
-                    stats[STAT_TD_FALLBACKS] += 1
-                    for j in range(n):
-                        xt[j] = xs[j]
-                    status = _td_attractor(xt, w1, U, p, H, ct, st, tol, xfloor, 4 * maxit,
-                                           w, o.steps_per_sample, o.max_cycles, o.esc_lo, o.esc_hi)
-                    if status != ST_OK:
-                        return i, status
-                jumped = True
+            else:
+                stats[STAT_TD_FALLBACKS] += 1
+                for j in range(n):
+                    xt[j] = xprev[j]
+                status = _td_attractor(xt, w1, U, p, H, ct, st, tol, xfloor, 4 * maxit,
+                                       w, o.steps_per_sample, o.max_cycles, o.esc_lo, o.esc_hi)
+                if status != ST_OK:
+                    return i, status
+                jumped = _rel_change(xt, xpred, xprev, xfloor) > o.max_rel_change
             _eval_residual(xt, w1, U, p, H, ct, st, w, w.vec[0], np.bool_(True))
             trunc = _truncation_estimate(w, w1, p, H, ct.shape[0] - 1)
             lu_ok = False
-        zmax, zmin = waveform_extrema(xt, H, ct, st)
+        zmax, zmin = _extrema(xt, H, ct, st, w.smp, np.int64(_CR))
         status = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)
         if status != ST_OK:
             return i, status
@@ -1312,8 +1437,8 @@ def _ext_system(y, ypred, tan, U, p, H, ct, st, Lz, Ws, A, b, w):
         x[i] = y[i] * Lz
     omega = y[n] * Ws
     r = w.vec[0]
+    ok = _eval_full(x, omega, U, p, H, ct, st, w, r, np.int64(2))
     J = w.mat[2]
-    ok = _eval_full(x, omega, U, p, H, ct, st, w, r, J)
     drdw = w.vec[2]
     for i in range(n):
         for j in range(n):
@@ -1473,13 +1598,13 @@ def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max,
         # store the current point
         x = y[:n] * Lz
         omega = y[n] * Ws
-        _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], w.mat[2])
+        _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], np.int64(2))
         J = w.mat[2]
         _set_row(out_x, npts, x)
         out_w[npts] = omega
         out_sign[npts] = _det_sign(J)
         npts += 1
-        zmax, zmin = waveform_extrema(x, H, ct, st)
+        zmax, zmin = _extrema(x, H, ct, st, w.smp, np.int64(_CR))
         status = _check_bounds(zmax, zmin, tab_lo, tab_hi, esc_lo, esc_hi)
         if status != ST_OK:
             return npts, nfold, status

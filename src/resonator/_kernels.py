@@ -162,19 +162,21 @@ def table_range(p):
 
 
 @njit(cache=True)
-def gain_samples(z, p, g, gs):
-    """g[j] = :func:`gain` (z[j]) and, when gs has the length of z, gs[j] = :func:`gain_slope` (z[j]).
+def gain_samples(a, iz, ig, igs, p):
+    """Rows of the 2-D array a: a[ig, j] = :func:`gain` (a[iz, j]) and, if igs >= 0,
+    a[igs, j] = :func:`gain_slope` (a[iz, j]).
 
     The coupling branch and the table slicing are hoisted out of the sample loop (per-sample
-    :func:`gain` calls cost ~15 ns each even with constant coupling; this costs the interpolation)."""
-    N = z.shape[0]
-    slope = gs.shape[0] == N
+    :func:`gain` calls cost ~15 ns each even with constant coupling; this costs the interpolation).
+    Rows of one array rather than 1-D arguments: a view per argument costs reference counting
+    at every call of the harmonic-balance kernels."""
+    N = a.shape[1]
     if p[P_COUPLING] == 0.0:
         for j in range(N):
-            g[j] = p[P_KEM0]
-        if slope:
+            a[ig, j] = p[P_KEM0]
+        if igs >= 0:
             for j in range(N):
-                gs[j] = 0.0
+                a[igs, j] = 0.0
         return
     n = int(p[P_TAB_N])
     kem = p[P_TAB:P_TAB + n]
@@ -183,18 +185,20 @@ def gain_samples(z, p, g, gs):
     dz = p[P_TAB_DZ]
     zr = p[P_ZREST]
     for j in range(N):
-        g[j] = kem_interp(zr + z[j], z0, dz, kem, dkem)
-    if slope:
+        a[ig, j] = kem_interp(zr + a[iz, j], z0, dz, kem, dkem)
+    if igs >= 0:
         for j in range(N):
-            gs[j] = kem_interp_slope(zr + z[j], z0, dz, kem, dkem)
+            a[igs, j] = kem_interp_slope(zr + a[iz, j], z0, dz, kem, dkem)
 
 
 @njit(cache=True)
 def gain_array(z, p):
     """:func:`gain` over a 1-D float64 array of displacements z (m)."""
-    out = np.empty(z.shape[0])
-    gain_samples(z, p, out, out[:0])
-    return out
+    a = np.empty((2, z.shape[0]))
+    for j in range(z.shape[0]):
+        a[0, j] = z[j]
+    gain_samples(a, np.int64(0), np.int64(1), np.int64(-1), p)
+    return a[1].copy()
 
 
 # --- drives -----------------------------------------------------------------------------------

@@ -56,7 +56,6 @@ MAX_HARMONICS = 60
 DEFAULT_TOL = 1e-9              # Newton step (or predicted next step) / |x|∞
 NEWTON_MAXIT = 12               # per sweep point (predictor is close)
 MAX_REL_CHANGE = 0.25           # larger change from the predictor = suspected branch switch
-SUBSTEPS = 8                    # sub-steps used to tell "branch ends here" from "steep branch"
 TD_STEPS_PER_PERIOD = 64        # RK4 steps per drive period (at least) in the jump integration
 TD_MAX_CYCLES = 4000            # cap of the jump integration, drive periods
 # Escape: |z| beyond this multiple of the barrier (where the static restoring force vanishes on a
@@ -304,7 +303,7 @@ def _sweep_one(p, U, f_sorted, H, N, tol):
                       np.zeros(n), np.zeros(HK.N_STATS, dtype=np.int64))
     tab_lo, tab_hi = K.table_range(p)
     esc_lo, esc_hi = _escape_bounds(p)
-    opts = HK.SweepOpts(float(tol), float(_xfloor(p, U)), NEWTON_MAXIT, MAX_REL_CHANGE, SUBSTEPS,
+    opts = HK.SweepOpts(float(tol), float(_xfloor(p, U)), NEWTON_MAXIT, MAX_REL_CHANGE,
                         max(1, -(-TD_STEPS_PER_PERIOD // N)), TD_MAX_CYCLES,
                         float(tab_lo), float(tab_hi), float(esc_lo), float(esc_hi))
     done, status = HK.hb_sweep(p, float(U), omegas, H, ct, st, opts, out)
@@ -422,8 +421,8 @@ def _sweep_fixed_h(p, U, f, direction, H, N, tol) -> HBSweep:
                    kernel_stats={name: int(stats[getattr(HK, "STAT_" + name.upper())]) for name in _STAT_NAMES})
 
 
-_STAT_NAMES = ("chord_points", "chord_iters", "newton_points", "refreshes", "substep_points", "jumps",
-               "td_fallbacks", "backtracks")
+_STAT_NAMES = ("chord_points", "chord_iters", "newton_points", "refreshes", "arc_points", "jumps",
+               "td_fallbacks", "backtracks", "fresh_points")
 
 
 # ----------------------------------------------------------------------------------------------

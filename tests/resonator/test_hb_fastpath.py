@@ -38,11 +38,13 @@ def sweeps():
 
 
 def test_fast_path_is_used_and_matches_h15(sweeps):
-    """Most points are solved by chord iterations, and the result agrees with the H = 15 reference
-    to the H = 5 truncation, with the same jumps."""
+    """Nearly every point is solved on the fast path (chord iterations on a kept factorisation, or
+    one Jacobian fresh at the predictor where a stability check is due), and the result agrees
+    with the H = 15 reference to the H = 5 truncation, with the same jumps."""
     _, _, s, ref = sweeps
     st = s.kernel_stats
-    assert st["chord_points"] > 0.8 * s.frequency_Hz.size
+    assert st["chord_points"] + st["fresh_points"] > 0.95 * s.frequency_Hz.size
+    assert st["newton_points"] + st["arc_points"] < 0.05 * s.frequency_Hz.size
     assert st["refreshes"] < 0.5 * st["chord_points"]
     assert np.array_equal(s.jumped, ref.jumped) and np.count_nonzero(s.jumped) == 2
     err = np.abs(s.amplitude_m / ref.amplitude_m - 1.0)
