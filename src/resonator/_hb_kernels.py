@@ -84,7 +84,7 @@ def _smooth_force_dv(z, v, p):
 FRICTION_SIGN_RATIO = 0.05
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _series_derivs(x, H, tau):
     """z, z_τ, z_ττ, z_τττ of the series x at τ (angle-addition recurrence: two trig calls);
     ṽ = z_τ is the velocity over ω, so (d1, d2, d3) are ṽ and its first two τ-derivatives."""
@@ -107,7 +107,7 @@ def _series_derivs(x, H, tau):
     return z, d1, d2, d3
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _friction_sign_means(x, omega, H, p, v, Kq, Qc, Qs, Kc, Dc, Ds, cr):
     """Add the exact means <F cos kτ>, <F sin kτ> (k ≤ Kq) of the friction force to Qc, Qs and,
     if Kc >= 0, those of its tangent damping (k ≤ Kc) to Dc, Ds (see FRICTION_SIGN_RATIO).
@@ -199,7 +199,7 @@ _G = 6      # gain g(z)
 _GS = 7     # gain slope g'(z)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _signals(x, omega, H, ct, st, a):
     """Displacement (m) and velocity (m/s) of the series x on the N samples, into rows _Z, _V
     of a (harmonic by harmonic: the sample loop is contiguous)."""
@@ -220,7 +220,7 @@ def _signals(x, omega, H, ct, st, a):
         a[_V, j] *= omega
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _fourier(a, row, K, ct, st, C, rc):
     """Plain means C[rc, k] = <w cos kτ>, C[rc+1, k] = <w sin kτ>, k = 0..K, of w = a[row].
 
@@ -256,7 +256,7 @@ def _fourier(a, row, K, ct, st, C, rc):
         C[rc + 1, k] = s1 * inv
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _galerkin(C, rc, bas, M, ig):
     """M[ig]_ij = weight_i <w φ_i φ_j> from the Fourier means C[rc] (cos), C[rc+1] (sin) of w
     (product-to-sum, exact on the grid).
@@ -323,7 +323,7 @@ def _basis_half(H):
     return f2, kind
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _assemble(M, igs, igc, bas, omega, m, iJ):
     """M[iJ] = −m ω² K² + G[s] + ω G[c] D (G[s] = M[igs], G[c] = M[igc]; D: d/dτ on the coefficients)."""
     n = bas.shape[1]
@@ -392,7 +392,7 @@ def _hill_jacobian(tm, bas, omega, m, M, iJ):
     _assemble(M, np.int64(0), np.int64(1), bas, omega, m, iJ)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _assemble_residual(x, omega, m, H, Q, r):
     """r = Fourier means of the internal-minus-drive force (Q rows cos, sin) plus the inertia term
     −m ω² k² x_k, N."""
@@ -415,7 +415,7 @@ def _use_sign_friction(v, p):
     return p[P_VSMOOTH] < FRICTION_SIGN_RATIO * vmax
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _force_samples(a, U, p, ct, smooth):
     """a[_Q, j] = internal force minus drive force on the grid, N, from rows _Z, _V and the gain
     row _G (smooth: without friction; the branch stays outside the loops, see the friction-free
@@ -434,7 +434,7 @@ def _force_samples(a, U, p, ct, smooth):
     return finite
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _eval_residual(x, omega, U, p, H, ct, st, w, r, allow_exact):
     """Harmonic-balance residual r into w's buffers; friction from its zero-crossing means when
     allow_exact and v_s is small enough (FRICTION_SIGN_RATIO), else sampled with the other forces.
@@ -467,7 +467,7 @@ def hb_residual(x, omega, U, p, H, ct, st, r):
     return _eval_residual(x, omega, U, p, H, ct, st, _new_work(H, ct.shape[1]), r, np.bool_(True))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _eval_full(x, omega, U, p, H, ct, st, w, r, iJ):
     """Residual r, Jacobian J = ∂r/∂x (into w.mat[iJ]) and ∂r/∂ω (w.vec[2]) at (x, ω); keeps the
     Fourier means of the tangent stiffness s (w.tm[0], w.tm[1]) and damping c (w.tm[2], w.tm[3])
@@ -565,7 +565,7 @@ def _tangent_means_out(w, Sc, Ss, Dc, Ds):
         Ds[j] = w.tm[3, j]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _lu_factor(A, piv):
     """LU factorisation of A in place (unit-lower multipliers below the diagonal), partial
     pivoting, row swaps in piv; returns sign(det A), 0 if singular."""
@@ -599,7 +599,7 @@ def _lu_factor(A, piv):
     return sign
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _lu_apply(A, piv, b):
     """Solve with the factorisation of :func:`_lu_factor`: b <- A⁻¹ b."""
     n = A.shape[0]
@@ -664,7 +664,7 @@ def _norminf(r):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
     """Full Newton with backtracking line search on ||r||₂ at fixed ω; x is updated in place.
 
@@ -743,7 +743,7 @@ def hb_newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, Sc, Ss, Dc, Ds):
     return res
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _chord(x, omega, U, p, H, ct, st, tol, xfloor, maxit, theta_max, w, prev_step):
     """Chord (modified) Newton at fixed ω with the kept factorisation w.mat[4]/w.piv: residual-only
     iterations. Converged when the error left after the last step, estimated from the observed
@@ -830,7 +830,7 @@ def hill_matrices(x, omega, U, p, H, ct, st):
 _EXTREMUM_STEP_TOL = 1e-6
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _extrema(x, H, ct, st, a, row):
     """:func:`waveform_extrema` with the grid values of z in a[row] (a buffer: the grid is summed
     harmonic by harmonic, which vectorises over the samples)."""
@@ -1064,7 +1064,8 @@ def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws,
     for step in range(max_steps):
         ok = False
         while not ok:
-            yn, tn, ok, its = _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w)
+            yn, tn, ok, its = _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w,
+                                        np.bool_(True))
             if not ok:
                 ds *= 0.5
                 if ds < 1e-7:
@@ -1194,7 +1195,7 @@ _FRESH_FAILED = 1           # no convergence (or a force not finite): the caller
 _FRESH_UNSTABLE = 2         # det J or det J_half not positive at the predictor: stability may change
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _fresh_point(x, omega, U, p, H, ct, st, tol, xfloor, w):
     """Solve at ω from the predictor x on the Jacobian evaluated there: its factorisation (kept in
     w.mat[4] for the next chord points) gives one Newton step and the chord iterations after it, and
@@ -1227,7 +1228,7 @@ def _fresh_point(x, omega, U, p, H, ct, st, tol, xfloor, w):
     return (_FRESH_OK if ok else _FRESH_FAILED), its
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _predict(omegas, i, out_x, branch_len, xt):
     """Predictor at omegas[i] from the solutions before it on the same branch: quadratic
     extrapolation through three, secant through two, else the last one."""
@@ -1474,23 +1475,42 @@ def _tangent(y, tprev, U, p, H, ct, st, Lz, Ws, w):
 
 
 @njit(cache=True)
-def _corrector(ypred, tan, U, p, H, ct, st, Lz, Ws, tol, maxit, w):
-    """Newton on the extended system from ypred; returns (y, converged, iterations)."""
+def _corrector(ypred, tan, U, p, H, ct, st, Lz, Ws, tol, maxit, w, quick, tn):
+    """Newton on the extended system from ypred; returns (y, converged, iterations).
+
+    quick (the jump landing, which needs no exact tangent): converged also when the next step
+    predicted from quadratic convergence is below tol, and tn receives the unit tangent from the
+    last factorisation (the bordered matrix at the last iterate, within one Newton step of y),
+    which saves the evaluation and factorisation of :func:`_tangent`; zero if singular."""
     n1 = 2 * H + 2
     y = ypred.copy()
     A = np.empty((n1, n1))
     b = np.empty(n1)
+    piv = np.empty(n1, dtype=np.int64)
+    prev = np.inf
     for it in range(maxit):
         if not _ext_system(y, ypred, tan, U, p, H, ct, st, Lz, Ws, A, b, w):
             return y, False, it
-        if _lu_solve(A, b) == 0.0:
+        if _lu_factor(A, piv) == 0.0:
             return y, False, it
+        _lu_apply(A, piv, b)
         for i in range(n1):
             y[i] += b[i]
         if not np.isfinite(_norminf(y)):
             return y, False, it
-        if _norminf(b) <= tol * max(1.0, _norminf(y)):
+        sn = _norminf(b)
+        scale = tol * max(1.0, _norminf(y))
+        if sn <= scale or (quick and it > 0 and sn < 0.1 * prev and sn * sn / prev <= scale):
+            if quick:
+                for i in range(n1):
+                    tn[i] = 0.0
+                tn[n1 - 1] = 1.0
+                _lu_apply(A, piv, tn)
+                nrm = _norm2(tn)
+                for i in range(n1):
+                    tn[i] /= nrm
             return y, True, it + 1
+        prev = sn
     return y, False, maxit
 
 
@@ -1499,22 +1519,24 @@ _MIN_TANGENT_COSINE = 0.94
 
 
 @njit(cache=True, inline="always")
-def _corrected(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w):
-    """Corrector from the predictor y + ds·tan, then the tangent there (oriented along tan).
-    Returns (yn, tn, converged, corrector iterations); tn = tan when the corrector failed."""
-    yn, ok, its = _corrector(y + ds * tan, tan, U, p, H, ct, st, Lz, Ws, tol, maxit, w)
+def _corrected(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w, quick):
+    """Corrector from the predictor y + ds·tan, then the tangent there (oriented along tan; from
+    the corrector's last factorisation when quick). Returns (yn, tn, converged, corrector
+    iterations); tn = tan when the corrector failed."""
+    tq = np.empty(tan.shape[0])
+    yn, ok, its = _corrector(y + ds * tan, tan, U, p, H, ct, st, Lz, Ws, tol, maxit, w, quick, tq)
     tn = tan
     if ok:
-        tn = _tangent(yn, tan, U, p, H, ct, st, Lz, Ws, w)
+        tn = tq if quick else _tangent(yn, tan, U, p, H, ct, st, Lz, Ws, w)
     return yn, tn, ok, its
 
 
 @njit(cache=True, inline="always")
-def _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w):
-    """One pseudo-arclength step of length ds from (y, tan): predictor, corrector, new tangent.
-    Returns (yn, tn, ok, corrector iterations); ok is False when the corrector failed or the
-    tangent turned too sharply."""
-    yn, tn, ok, its = _corrected(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w)
+def _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w, quick):
+    """One pseudo-arclength step of length ds from (y, tan): predictor, corrector, new tangent
+    (see :func:`_corrector` for quick). Returns (yn, tn, ok, corrector iterations); ok is False
+    when the corrector failed or the tangent turned too sharply."""
+    yn, tn, ok, its = _corrected(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w, quick)
     if ok:
         cosang = 0.0
         for j in range(tn.shape[0]):
@@ -1533,7 +1555,7 @@ def _refine_fold(ya, ta, dsab, U, p, H, ct, st, Lz, Ws, tol, maxit, w):
     lo = 0.0
     flo = ta[n]
     hi = dsab
-    y, th, ok, its = _corrected(ya, ta, hi, U, p, H, ct, st, Lz, Ws, tol, maxit, w)
+    y, th, ok, its = _corrected(ya, ta, hi, U, p, H, ct, st, Lz, Ws, tol, maxit, w, np.bool_(False))
     if not ok:
         return ya, False
     fhi = th[n]
@@ -1543,7 +1565,7 @@ def _refine_fold(ya, ta, dsab, U, p, H, ct, st, Lz, Ws, tol, maxit, w):
     side = 0
     for it in range(60):
         sig = (lo * fhi - hi * flo) / (fhi - flo)
-        y, ty, ok, its = _corrected(ya, ta, sig, U, p, H, ct, st, Lz, Ws, tol, maxit, w)
+        y, ty, ok, its = _corrected(ya, ta, sig, U, p, H, ct, st, Lz, Ws, tol, maxit, w, np.bool_(False))
         if not ok:
             return ybest, False
         fm = ty[n]
@@ -1614,7 +1636,7 @@ def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max,
             return npts, nfold, ST_MAX_POINTS
         # next point
         while True:
-            yn, tn, ok, its = _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w)
+            yn, tn, ok, its = _arc_step(y, tan, ds, U, p, H, ct, st, Lz, Ws, tol, maxit, w, np.bool_(False))
             if ok:
                 break
             ds *= 0.5

@@ -161,7 +161,7 @@ def table_range(p):
     return z0, z0 + (n - 1) * p[P_TAB_DZ]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def gain_samples(a, iz, ig, igs, p):
     """Rows of the 2-D array a: a[ig, j] = :func:`gain` (a[iz, j]) and, if igs >= 0,
     a[igs, j] = :func:`gain_slope` (a[iz, j]).
