@@ -22,15 +22,15 @@ __all__ = ["kem_interp", "kem_interp_slope", "kem_interp_array", "kem_interp_slo
 
 @njit(cache=True, inline="always")  # called per sample in the HB and RK4 loops
 def _locate(s, z0, dz, n):
-    """Cell index i in [0, n-2] and local coordinate t in [0, 1]; t<0 / t>1 flag outside."""
+    """Cell index i in [0, n-2] and local coordinate t in [0, 1] (clamped outside the grid, which
+    holds the end value), and whether s is inside [z0, z0 + (n-1)·dz]. Branch-free (min/max), so
+    sample loops over it vectorise."""
     x = (s - z0) / dz
-    i = int(np.floor(x))
-    if i < 0:
-        i = 0
-    elif i > n - 2:
-        i = n - 2
+    inside = (x >= 0.0) & (x <= n - 1.0)
+    x = min(max(x, 0.0), n - 1.0)
+    i = min(int(x), n - 2)              # x >= 0: truncation is floor
     t = x - i
-    return i, t
+    return i, t, inside
 
 
 @njit(cache=True, inline="always")  # called per sample in the HB and RK4 loops
@@ -39,11 +39,7 @@ def kem_interp(s, z0, dz, kem, dkem):
     n = kem.shape[0]
     if n == 1:
         return kem[0]
-    i, t = _locate(s, z0, dz, n)
-    if t <= 0.0 and i == 0:
-        return kem[0]
-    if t >= 1.0 and i == n - 2:
-        return kem[n - 1]
+    i, t, _ = _locate(s, z0, dz, n)
     t2 = t * t
     t3 = t2 * t
     h00 = 2.0 * t3 - 3.0 * t2 + 1.0
@@ -59,17 +55,14 @@ def kem_interp_slope(s, z0, dz, kem, dkem):
     n = kem.shape[0]
     if n == 1:
         return 0.0
-    i, t = _locate(s, z0, dz, n)
-    if t < 0.0 and i == 0:
-        return 0.0
-    if t > 1.0 and i == n - 2:
-        return 0.0
+    i, t, inside = _locate(s, z0, dz, n)
     t2 = t * t
     d00 = 6.0 * t2 - 6.0 * t
     d10 = 3.0 * t2 - 4.0 * t + 1.0
     d01 = -6.0 * t2 + 6.0 * t
     d11 = 3.0 * t2 - 2.0 * t
-    return (d00 * kem[i] + d01 * kem[i + 1]) / dz + d10 * dkem[i] + d11 * dkem[i + 1]
+    slope = (d00 * kem[i] + d01 * kem[i + 1]) / dz + d10 * dkem[i] + d11 * dkem[i + 1]
+    return slope if inside else 0.0
 
 
 @njit(cache=True)

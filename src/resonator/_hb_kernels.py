@@ -468,8 +468,8 @@ def hb_residual(x, omega, U, p, H, ct, st, r):
 
 
 @njit(cache=True, _nrt=False)
-def _eval_full(x, omega, U, p, H, ct, st, w, r, iJ):
-    """Residual r, Jacobian J = ∂r/∂x (into w.mat[iJ]) and ∂r/∂ω (w.vec[2]) at (x, ω); keeps the
+def _eval_full(x, omega, U, p, H, ct, st, w, r, iJ, with_drdw):
+    """Residual r, Jacobian J = ∂r/∂x (into w.mat[iJ]) and, if with_drdw, ∂r/∂ω (w.vec[2]) at (x, ω); keeps the
     Fourier means of the tangent stiffness s (w.tm[0], w.tm[1]) and damping c (w.tm[2], w.tm[3])
     up to 2H for the stability tests. Returns False if a force was not finite."""
     N = ct.shape[1]
@@ -523,6 +523,8 @@ def _eval_full(x, omega, U, p, H, ct, st, w, r, iJ):
     _assemble_residual(x, omega, m, H, w.Q, r)
     M = w.mat
     _hill_jacobian(w.tm, w.bas, omega, m, M, iJ)
+    if not with_drdw:
+        return finite
     # ∂r/∂ω = −2 m ω K² x + G[c]·(D x)   (v = ω·(D x) on the grid)
     V = w.vec
     V[3, 0] = 0.0
@@ -546,7 +548,7 @@ def hb_eval(x, omega, U, p, H, ct, st, r, J, drdw, Sc, Ss, Dc, Ds):
     tangent stiffness s (Sc, Ss) and damping c (Dc, Ds) up to 2H for the stability tests.
     Returns False if a force was not finite."""
     w = _new_work(H, ct.shape[1])
-    ok = _eval_full(x, omega, U, p, H, ct, st, w, r, np.int64(2))
+    ok = _eval_full(x, omega, U, p, H, ct, st, w, r, np.int64(2), np.bool_(True))
     for i in range(drdw.shape[0]):
         drdw[i] = w.vec[2, i]
         for j in range(drdw.shape[0]):
@@ -609,11 +611,11 @@ def _lu_apply(A, piv, b):
             t = b[k]
             b[k] = b[p]
             b[p] = t
-    for k in range(n):
-        bk = b[k]
-        if bk != 0.0:
-            for i in range(k + 1, n):
-                b[i] -= A[i, k] * bk
+    for i in range(1, n):              # row by row: contiguous, same operation order as by column
+        acc = b[i]
+        for k in range(i):
+            acc -= A[i, k] * b[k]
+        b[i] = acc
     for i in range(n - 1, -1, -1):
         acc = b[i]
         for j in range(i + 1, n):
@@ -686,7 +688,7 @@ def _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
     have = False
     for it in range(maxit):
         if not have:
-            if not _eval_full(x, omega, U, p, H, ct, st, w, r, iJ):
+            if not _eval_full(x, omega, U, p, H, ct, st, w, r, iJ, np.bool_(False)):
                 return False, 0.0, it
         have = False
         for i in range(n):
@@ -712,7 +714,7 @@ def _newton(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
         for ls in range(_LS_MAX):
             for i in range(n):
                 xt[i] = x[i] + alpha * step[i]
-            if _eval_full(xt, omega, U, p, H, ct, st, w, rt, iJt):
+            if _eval_full(xt, omega, U, p, H, ct, st, w, rt, iJt, np.bool_(False)):
                 if _norm2(rt) <= (1.0 - 1e-4 * alpha) * r0:
                     accepted = True
                     break
@@ -811,7 +813,7 @@ def hill_matrices(x, omega, U, p, H, ct, st):
     B = 2 m ω D + G[c] (perturbation y = e^{λt}·Σ harmonics)."""
     n = 2 * H + 1
     w = _new_work(H, ct.shape[1])
-    _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], np.int64(2))
+    _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
     J = w.mat[2].copy()
     _galerkin(w.tm, np.int64(2), w.bas, w.mat, np.int64(3))
     B = w.mat[3].copy()
@@ -1179,7 +1181,7 @@ def _refresh(x, omega, U, p, H, ct, st, w):
     """Fresh Jacobian at the solution x (factorised into w.mat[4] for the next chord points) and the
     Hill stability there: True if stable (det J > 0 and det J_half > 0)."""
     n = 2 * H + 1
-    _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], np.int64(2))
+    _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
     for i in range(n):
         for j in range(n):
             w.mat[4, i, j] = w.mat[2, i, j]
@@ -1203,7 +1205,7 @@ def _fresh_point(x, omega, U, p, H, ct, st, tol, xfloor, w):
     from the last checked one calls for a check costs one Jacobian instead of a chord solve plus a
     refresh. x is updated in place. Returns (outcome, residual-only iterations)."""
     n = 2 * H + 1
-    if not _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], np.int64(2)):
+    if not _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False)):
         return _FRESH_FAILED, 0
     for i in range(n):
         for j in range(n):
@@ -1438,7 +1440,7 @@ def _ext_system(y, ypred, tan, U, p, H, ct, st, Lz, Ws, A, b, w):
         x[i] = y[i] * Lz
     omega = y[n] * Ws
     r = w.vec[0]
-    ok = _eval_full(x, omega, U, p, H, ct, st, w, r, np.int64(2))
+    ok = _eval_full(x, omega, U, p, H, ct, st, w, r, np.int64(2), np.bool_(True))
     J = w.mat[2]
     drdw = w.vec[2]
     for i in range(n):
@@ -1620,7 +1622,7 @@ def hb_continuation(x0, w0, w_end, U, p, H, ct, st, Lz, Ws, ds0, ds_min, ds_max,
         # store the current point
         x = y[:n] * Lz
         omega = y[n] * Ws
-        _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], np.int64(2))
+        _eval_full(x, omega, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
         J = w.mat[2]
         _set_row(out_x, npts, x)
         out_w[npts] = omega

@@ -184,11 +184,14 @@ def gain_samples(a, iz, ig, igs, p):
     z0 = p[P_TAB_Z0]
     dz = p[P_TAB_DZ]
     zr = p[P_ZREST]
-    for j in range(N):
-        a[ig, j] = kem_interp(zr + a[iz, j], z0, dz, kem, dkem)
     if igs >= 0:
+        for j in range(N):          # one loop: the cell lookup is shared by value and slope
+            s = zr + a[iz, j]
+            a[ig, j] = kem_interp(s, z0, dz, kem, dkem)
+            a[igs, j] = kem_interp_slope(s, z0, dz, kem, dkem)
+    else:
         for j in range(N):
-            a[igs, j] = kem_interp_slope(zr + a[iz, j], z0, dz, kem, dkem)
+            a[ig, j] = kem_interp(zr + a[iz, j], z0, dz, kem, dkem)
 
 
 @njit(cache=True)
