@@ -229,8 +229,9 @@ class HBSweep:
     ``[a0, a1, b1, ..., aH, bH]`` of ``z(t) = a0 + Σ a_k cos kωt + b_k sin kωt``.
     ``truncation_m[i]`` estimates the amplitude of the first harmonics left out (H+1, H+2), m: the
     truncation error of the row (:attr:`truncation_rel` relative to its amplitude).
-    ``kernel_stats`` counts how the points were solved (chord, full Newton, refreshes of the
-    Jacobian and stability, sub-steps, jumps, time-domain fallbacks), summed over directions.
+    ``kernel_stats`` counts how the points were solved (chord, a Jacobian fresh at the predictor,
+    full Newton, refreshes of the Jacobian and stability, arclength landings, jumps, time-domain
+    fallbacks), summed over directions.
     """
 
     frequency_Hz: np.ndarray
