@@ -150,6 +150,26 @@ def test_backtrack_keeps_period_doubling_detection():
         assert s_full > 0 and s_half > 0, f"row {i} at {s.frequency_Hz[i]:.2f} Hz is not stable"
 
 
+def test_steep_branch_is_followed_not_jumped():
+    """A linear resonance at Q ≈ 1000 on a grid coarser than its bandwidth: the response changes by
+    far more than the branch-switch limit between rows, so those rows are landed by arclength from
+    the row before. The curve has no fold, so no row may be called a jump, and every amplitude is
+    the closed-form |Z| = g·U / |k − m ω² + i R ω|."""
+    r_high_q = math.sqrt(K_N_PER_M * M_KG) / 1000.0
+    model = Model(mass_kg=M_KG, stiffness_N_per_m=K_N_PER_M, damping_N_s_per_m=r_high_q,
+                  kem_rest_N_per_A=KEM_N_PER_A)
+    f0 = math.sqrt(K_N_PER_M / M_KG) / (2.0 * math.pi)
+    f = f0 * (1.0 + np.linspace(-0.004, 0.004, 9))        # bandwidth f0/Q: ~1 row
+    U = 0.01
+    s = hb.sweep_hb(model, U, f, "both")
+    assert s.status == "ok"
+    assert s.kernel_stats["arc_points"] > 0
+    assert not np.any(s.jumped)
+    w = 2.0 * np.pi * s.frequency_Hz
+    exact = KEM_N_PER_A * U / np.abs(K_N_PER_M - M_KG * w ** 2 + 1j * r_high_q * w)
+    assert np.max(np.abs(s.amplitude_m / exact - 1.0)) < 1e-9
+
+
 def test_vectorised_powers_and_csv_match_row_formulas(tmp_path):
     """sweep(method="hb")'s powers (all rows at once) against per-row means written here, and the
     CSV against per-row formatting of the same numbers."""

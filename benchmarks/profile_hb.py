@@ -1,0 +1,285 @@
+"""Profile of the harmonic-balance sweep (resonator.hb): where the time of one point goes.
+
+Run: python benchmarks/profile_hb.py [--perf-map SECONDS]
+Prints three tables and writes benchmarks/results/profile_hb.json:
+
+1. stage costs: each stage kernel of ``resonator._hb_kernels`` timed in an ``@njit`` loop at a
+   point of the 80 mA sweep near its resonance (µs per call, best of 5);
+2. per-point composition: for the paper set (5 levels × up/down, H = 5, k_nl = 126e6) at 200 and
+   2000 frequencies per sweep, how the points were solved (``HBSweep.kernel_stats`` summed over the
+   10 sweeps) and the process CPU time per point of the numba kernel alone (``hb_sweep``) and of the
+   whole ``sweep_hb`` call (the difference is the Python wrapper);
+3. the Python wrapper per call.
+
+``--perf-map S`` instead loops the 200-frequency set for S seconds after writing
+/tmp/perf-<pid>.map with the address of every compiled numba function, so that
+``perf record -F 2000 -o perf.data python benchmarks/profile_hb.py --perf-map 8`` then
+``perf report -i perf.data --no-children --sort symbol`` names the JIT functions (this is how the
+reference-counting cost, NRT_incref/NRT_decref, was found).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from emfield import load_device
+from resonator import _hb_kernels as HK
+from resonator import _kernels as K
+from resonator import hb
+from resonator.model import Model
+
+CURRENTS_RMS_A = np.linspace(0.010, 0.080, 5)
+HARMONICS = 5
+SAMPLES = 32
+CALLS = 20000
+RESULTS = Path(__file__).resolve().parent / "results" / "profile_hb.json"
+
+
+def _paper_p():
+    return Model.from_device(load_device(None), cubic_stiffness_N_per_m3=126e6).pack()
+
+
+@njit(cache=True)
+def _loop_residual(x, om, U, p, H, ct, st, n):
+    w = HK._new_work(H, ct.shape[1])
+    acc = 0.0
+    for _ in range(n):
+        HK._eval_residual(x, om, U, p, H, ct, st, w, w.vec[0], np.bool_(True))
+        acc += w.vec[0, 1]
+    return acc
+
+
+@njit(cache=True)
+def _loop_full(x, om, U, p, H, ct, st, n):
+    w = HK._new_work(H, ct.shape[1])
+    acc = 0.0
+    for _ in range(n):
+        HK._eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
+        acc += w.vec[0, 1]
+    return acc
+
+
+@njit(cache=True)
+def _loop_lu(x, om, U, p, H, ct, st, n):
+    w = HK._new_work(H, ct.shape[1])
+    HK._eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
+    m = 2 * H + 1
+    acc = 0.0
+    for _ in range(n):
+        for i in range(m):
+            for j in range(m):
+                w.mat[4, i, j] = w.mat[2, i, j]
+        acc += HK._lu_factor(w.mat[4], w.piv)
+    return acc
+
+
+@njit(cache=True)
+def _loop_solve(x, om, U, p, H, ct, st, n):
+    w = HK._new_work(H, ct.shape[1])
+    HK._eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
+    m = 2 * H + 1
+    for i in range(m):
+        for j in range(m):
+            w.mat[4, i, j] = w.mat[2, i, j]
+    HK._lu_factor(w.mat[4], w.piv)
+    acc = 0.0
+    for _ in range(n):
+        for i in range(m):
+            w.vec[4, i] = w.vec[0, i]
+        HK._lu_apply(w.mat[4], w.piv, w.vec[4])
+        acc += w.vec[4, 1]
+    return acc
+
+
+@njit(cache=True)
+def _loop_half(x, om, U, p, H, ct, st, n):
+    w = HK._new_work(H, ct.shape[1])
+    HK._eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
+    acc = 0.0
+    for _ in range(n):
+        acc += HK._half_det_sign(H, om, p[HK.P_MASS], w)
+    return acc
+
+
+@njit(cache=True)
+def _loop_extrema(x, om, U, p, H, ct, st, n):
+    w = HK._new_work(H, ct.shape[1])
+    acc = 0.0
+    for _ in range(n):
+        a, b = HK._extrema(x, H, ct, st, w.smp, np.int64(HK._CR))
+        acc += a - b
+    return acc
+
+
+@njit(cache=True)
+def _loop_fresh(x, om, U, p, H, ct, st, n):
+    """A point due for a check, from a predictor 1e-4 off the solution."""
+    w = HK._new_work(H, ct.shape[1])
+    xt = x.copy()
+    acc = 0.0
+    for _ in range(n):
+        for i in range(x.shape[0]):
+            xt[i] = x[i] * 1.0001
+        outcome, its = HK._fresh_point(xt, om, U, p, H, ct, st, hb.DEFAULT_TOL, 1e-12, w)
+        acc += its + outcome
+    return acc
+
+
+STAGES = {
+    "residual only (AFT: signals, gain, forces, projection)": _loop_residual,
+    "residual + Jacobian (tangent means, Galerkin matrices)": _loop_full,
+    "LU factorisation 11×11": _loop_lu,
+    "solve with the kept factors": _loop_solve,
+    "Hill period-doubling determinant (10×10 Galerkin + LU)": _loop_half,
+    "waveform extrema (grid + Newton on z_τ = 0)": _loop_extrema,
+    "fresh point (Jacobian at the predictor, Newton step, chord, Hill signs)": _loop_fresh,
+}
+
+
+def _stage_costs(p):
+    ct, st = HK.trig_tables(SAMPLES, 2 * HARMONICS)
+    f = np.linspace(200.0, 350.0, 200)
+    U = CURRENTS_RMS_A[-1] * math.sqrt(2.0)
+    s = hb.sweep_hb(p, U, f, "up")
+    i = int(np.argmax(s.amplitude_m))
+    x = s.coefficients_m[max(i - 10, 0)].copy()
+    om = 2.0 * math.pi * s.frequency_Hz[max(i - 10, 0)]
+    out = {}
+    for name, fn in STAGES.items():
+        fn(x, om, U, p, HARMONICS, ct, st, 10)
+        best = math.inf
+        for _ in range(5):
+            t0 = time.perf_counter()
+            fn(x, om, U, p, HARMONICS, ct, st, CALLS)
+            best = min(best, time.perf_counter() - t0)
+        out[name] = best / CALLS * 1e6
+    return out
+
+
+def _best_cpu(fn, repeats):
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
+def _composition(p, nf, repeats):
+    f = np.linspace(200.0, 350.0, nf)
+    dirs = ("up", "down")
+    levels = [i * math.sqrt(2.0) for i in CURRENTS_RMS_A]
+    sweeps = [hb.sweep_hb(p, U, f, d) for U in levels for d in dirs]
+    stats = {}
+    for s in sweeps:
+        for k, v in s.kernel_stats.items():
+            stats[k] = stats.get(k, 0) + v
+    N = hb.default_samples(HARMONICS)
+    ct, st = HK.trig_tables(N, 2 * HARMONICS)
+    f_up = np.sort(f)
+    tab_lo, tab_hi = K.table_range(p)
+    esc_lo, esc_hi = hb._escape_bounds(p)
+    args = []
+    for U in levels:
+        # the options resonator.hb passes to the kernel, built once outside the timing
+        opts = HK.SweepOpts(float(hb.DEFAULT_TOL), float(hb._xfloor(p, U)), hb.NEWTON_MAXIT,
+                            hb.MAX_REL_CHANGE, max(1, -(-hb.TD_STEPS_PER_PERIOD // N)),
+                            hb.TD_MAX_CYCLES, float(tab_lo), float(tab_hi), float(esc_lo), float(esc_hi))
+        for d in dirs:
+            fs = f_up if d == "up" else f_up[::-1].copy()
+            n = fs.shape[0]
+            out = HK.SweepOut(np.zeros((n, 2 * HARMONICS + 1)), np.zeros(n), np.zeros(n),
+                              np.zeros(n, dtype=np.bool_), np.zeros(n), np.zeros(HK.N_STATS, dtype=np.int64))
+            args.append((U, 2.0 * np.pi * fs, opts, out))
+
+    def kernel_only():
+        for U, om, opts, out in args:
+            HK.hb_sweep(p, U, om, HARMONICS, ct, st, opts, out)
+
+    def whole():
+        for U in levels:
+            for d in dirs:
+                hb.sweep_hb(p, U, f, d)
+
+    kernel_only()
+    t_kernel = _best_cpu(kernel_only, repeats)
+    t_whole = _best_cpu(whole, repeats)
+    pts = nf * len(args)
+    return {"frequencies_per_sweep": nf, "points": pts, "kernel_stats": stats,
+            "kernel_us_per_point": t_kernel / pts * 1e6, "sweep_hb_us_per_point": t_whole / pts * 1e6,
+            "wrapper_ms_per_call": (t_whole - t_kernel) / len(args) * 1e3}
+
+
+def _perf_map(p, seconds):
+    f = np.linspace(200.0, 350.0, 200)
+    levels = [i * math.sqrt(2.0) for i in CURRENTS_RMS_A]
+    for U in levels:
+        hb.sweep_hb(p, U, f, "up")
+    entries = []
+    for sig, cres in HK.hb_sweep.overloads.items():
+        lib = cres.library
+        for fn in lib._final_module.functions:
+            if fn.is_declaration:
+                continue
+            addr = lib.get_pointer_to_function(fn.name)
+            if addr:
+                entries.append((addr, fn.name))
+    entries.sort()
+    path = Path(f"/tmp/perf-{os.getpid()}.map")
+    with path.open("w") as fh:
+        for k, (a, name) in enumerate(entries):
+            size = entries[k + 1][0] - a if k + 1 < len(entries) else 0x1000
+            fh.write(f"{a:x} {size:x} {name}\n")
+    print(f"wrote {path} ({len(entries)} functions); looping {seconds:g} s")
+    t0 = time.time()
+    while time.time() - t0 < seconds:
+        for U in levels:
+            for d in ("up", "down"):
+                hb.sweep_hb(p, U, f, d)
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--perf-map", type=float, default=None, metavar="SECONDS")
+    args = ap.parse_args(argv)
+    p = _paper_p()
+    if args.perf_map is not None:
+        return _perf_map(p, args.perf_map)
+    stages = _stage_costs(p)
+    comps = [_composition(p, nf, args.repeats) for nf in (200, 2000)]
+    print(f"{'stage':74s} {'µs/call':>8s}")
+    for k, v in stages.items():
+        print(f"{k:74s} {v:8.3f}")
+    print()
+    keys = ["chord_points", "fresh_points", "newton_points", "arc_points", "jumps", "refreshes",
+            "backtracks", "chord_iters"]
+    print(f"{'frequencies/sweep':>18s} " + " ".join(f"{k:>13s}" for k in keys)
+          + f" {'kernel µs/pt':>12s} {'sweep_hb µs/pt':>14s} {'wrapper ms/call':>15s}")
+    for c in comps:
+        print(f"{c['frequencies_per_sweep']:18d} " + " ".join(f"{c['kernel_stats'].get(k, 0):13d}" for k in keys)
+              + f" {c['kernel_us_per_point']:12.2f} {c['sweep_hb_us_per_point']:14.2f} {c['wrapper_ms_per_call']:15.3f}")
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps({
+        "date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "machine": {"python": sys.version.split()[0], "platform": platform.platform(),
+                    "cpus": os.cpu_count(), "load_average": list(os.getloadavg())},
+        "stage_us_per_call": stages, "composition": comps}, indent=2) + "\n", encoding="utf-8")
+    print(f"wrote {RESULTS}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
