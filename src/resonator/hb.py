@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -124,26 +124,27 @@ def pack_model(model_or_p) -> np.ndarray:
     if p.ndim != 1 or p.shape[0] < K.P_FIXED_SIZE:
         raise InputError(f"model: packed parameter array must be 1-D with >= {K.P_FIXED_SIZE} "
                          f"entries, got shape {p.shape}")
-    if not np.all(np.isfinite(p)):
+    if not np.isfinite(p).all():
         bad = int(np.flatnonzero(~np.isfinite(p))[0])
         raise InputError(f"model: packed parameter p[{bad}] is not finite")
-    n = int(p[K.P_TAB_N])
-    if p[K.P_COUPLING] not in (K.COUPLING_CONSTANT, K.COUPLING_TABLE):
-        raise InputError(f"model: p[P_COUPLING] must be 0 (constant) or 1 (table), got {p[K.P_COUPLING]:g}")
-    if p[K.P_COUPLING] == K.COUPLING_TABLE and (n < 2 or p.shape[0] != K.P_FIXED_SIZE + 2 * n
-                                                 or p[K.P_TAB_DZ] <= 0.0):
+    q = p[:K.P_FIXED_SIZE].tolist()       # Python floats: cheaper to compare than numpy scalars
+    n = int(q[K.P_TAB_N])
+    if q[K.P_COUPLING] not in (K.COUPLING_CONSTANT, K.COUPLING_TABLE):
+        raise InputError(f"model: p[P_COUPLING] must be 0 (constant) or 1 (table), got {q[K.P_COUPLING]:g}")
+    if q[K.P_COUPLING] == K.COUPLING_TABLE and (n < 2 or p.shape[0] != K.P_FIXED_SIZE + 2 * n
+                                                 or q[K.P_TAB_DZ] <= 0.0):
         raise InputError(f"model: table coupling needs p[P_TAB_N] >= 2, p[P_TAB_DZ] > 0 and "
                          f"{K.P_FIXED_SIZE} + 2n entries; got n = {n}, {p.shape[0]} entries")
-    if p[K.P_MASS] <= 0.0 or p[K.P_K] <= 0.0:
-        raise InputError(f"model: mass and stiffness must be > 0, got m = {p[K.P_MASS]:g} kg, "
-                         f"k = {p[K.P_K]:g} N/m")
-    if p[K.P_DAMP] < 0.0 or p[K.P_C2] < 0.0 or p[K.P_FC] < 0.0:
+    if q[K.P_MASS] <= 0.0 or q[K.P_K] <= 0.0:
+        raise InputError(f"model: mass and stiffness must be > 0, got m = {q[K.P_MASS]:g} kg, "
+                         f"k = {q[K.P_K]:g} N/m")
+    if q[K.P_DAMP] < 0.0 or q[K.P_C2] < 0.0 or q[K.P_FC] < 0.0:
         raise InputError("model: damping R_eq, quadratic damping c2 and Coulomb force Fc must be >= 0")
-    if p[K.P_DAMP] + p[K.P_C2] + p[K.P_FC] <= 0.0:
+    if q[K.P_DAMP] + q[K.P_C2] + q[K.P_FC] <= 0.0:
         raise InputError("model: harmonic balance needs some damping (R_eq, c2 or Fc > 0): the "
                          "undamped forced response is unbounded at resonance")
-    if p[K.P_FC] > 0.0 and p[K.P_VSMOOTH] <= 0.0:
-        raise InputError(f"model: Coulomb friction needs a smoothing speed v_s > 0, got {p[K.P_VSMOOTH]:g}")
+    if q[K.P_FC] > 0.0 and q[K.P_VSMOOTH] <= 0.0:
+        raise InputError(f"model: Coulomb friction needs a smoothing speed v_s > 0, got {q[K.P_VSMOOTH]:g}")
     return np.ascontiguousarray(p)
 
 
@@ -153,7 +154,12 @@ def _escape_bounds(p: np.ndarray) -> tuple[float, float]:
     The static restoring force k z + k2 z² + k_nl z³ of a side that does not restore at large |z|
     vanishes at a barrier z_b; the bound is ESCAPE_FACTOR·z_b.
     """
-    k, k2, knl = p[K.P_K], p[K.P_K2], p[K.P_KNL]
+    return _escape_bounds_of(float(p[K.P_K]), float(p[K.P_K2]), float(p[K.P_KNL]))
+
+
+@lru_cache(maxsize=64)
+def _escape_bounds_of(k: float, k2: float, knl: float) -> tuple[float, float]:
+    # memoised: the companion-matrix roots cost more than the wrapper of a short sweep
     roots = np.roots([knl, k2, k]) if (knl != 0.0 or k2 != 0.0) else np.array([])
     real = [float(r.real) for r in np.atleast_1d(roots) if abs(r.imag) <= 1e-12 * abs(r)]
     # force/z at +inf and -inf: sign of knl (if nonzero) else ±k2 else k
@@ -193,20 +199,40 @@ def _xfloor(p: np.ndarray, U: float) -> float:
 # ----------------------------------------------------------------------------------------------
 # per-point measures
 # ----------------------------------------------------------------------------------------------
+def _harmonics(coeffs: np.ndarray, H: int, k_max: int = REPORTED_HARMONICS, amplitudes: bool = True):
+    """(amplitudes or None, phases) of harmonics 1..k_max of the Fourier rows ``coeffs``, (rows, k_max),
+    0 beyond H; phases in the shared convention."""
+    kr = min(H, k_max)
+    # (a_k, b_k) as two contiguous (rows, kr) blocks: the ufuncs below run faster than on strided columns
+    a, b = np.ascontiguousarray(coeffs[:, 1:2 * kr + 1].reshape(-1, kr, 2).transpose(2, 0, 1))
+    hamp = None
+    if amplitudes:
+        hamp = np.zeros((coeffs.shape[0], k_max))
+        hamp[:, :kr] = np.hypot(a, b)
+    # z_k = A_k cos(kωt + ψ) with ψ = atan2(−b, a) against the drive cos ωt; in the shared
+    # convention (drive sin ωt', z_k = A_k sin(kωt' + φ_k), docs/architecture.md)
+    # φ_k = ψ − (k−1)π/2, identical for the fundamental; wrapped into (−π, π] as angle(exp(iφ))
+    e = np.zeros(a.shape, dtype=np.complex128)
+    np.subtract(np.arctan2(-b, a), _PHASE_SHIFTS[:kr], out=e.imag)
+    e.imag += 0.0           # iφ as the product 1j·φ has it: imaginary part 0 + φ (a phase −0 becomes +0)
+    np.exp(e, out=e)
+    hph = np.zeros((coeffs.shape[0], k_max))
+    hph[:, :kr] = np.arctan2(e.imag, e.real)
+    return hamp, hph
+
+
+def _fundamental_phase(coeffs: np.ndarray) -> np.ndarray:
+    """Phase φ_1 of each row, rad: column 0 of the phases of :func:`_harmonics`, bit for bit."""
+    return np.angle(np.exp(1j * np.arctan2(-coeffs[:, 2], coeffs[:, 1])))
+
+
 def _measures(coeffs: np.ndarray, H: int, zmax: np.ndarray, zmin: np.ndarray):
     amp = 0.5 * (zmax - zmin)
-    offset = coeffs[:, 0].copy()
-    hamp = np.zeros((coeffs.shape[0], REPORTED_HARMONICS))
-    hph = np.zeros((coeffs.shape[0], REPORTED_HARMONICS))
-    for k in range(1, min(H, REPORTED_HARMONICS) + 1):
-        a = coeffs[:, 2 * k - 1]
-        b = coeffs[:, 2 * k]
-        hamp[:, k - 1] = np.hypot(a, b)
-        # z_k = A_k cos(kωt + ψ) with ψ = atan2(−b, a) against the drive cos ωt; in the shared
-        # convention (drive sin ωt', z_k = A_k sin(kωt' + φ_k), docs/architecture.md)
-        # φ_k = ψ − (k−1)π/2, identical for the fundamental
-        hph[:, k - 1] = np.angle(np.exp(1j * (np.arctan2(-b, a) - (k - 1) * 0.5 * np.pi)))
-    return amp, offset, hph[:, 0].copy(), hamp, hph
+    hamp, hph = _harmonics(coeffs, H)
+    return amp, coeffs[:, 0].copy(), hph[:, 0].copy(), hamp, hph
+
+
+_PHASE_SHIFTS = np.arange(REPORTED_HARMONICS) * 0.5 * np.pi     # (k−1)π/2
 
 
 def _table_csv(path, header, columns) -> str:
@@ -238,8 +264,6 @@ class HBSweep:
     amplitude_m: np.ndarray
     offset_m: np.ndarray
     phase_rad: np.ndarray
-    harmonic_amplitude_m: np.ndarray
-    harmonic_phase_rad: np.ndarray
     jumped: np.ndarray
     sweep: np.ndarray
     coefficients_m: np.ndarray
@@ -250,6 +274,17 @@ class HBSweep:
     message: str
     truncation_m: np.ndarray | None = None
     kernel_stats: dict = field(default_factory=dict)
+
+    # Evaluated from coefficients_m on first access: the fits read only amplitude, offset and phase.
+    @cached_property
+    def harmonic_amplitude_m(self) -> np.ndarray:
+        """Amplitudes A_k of harmonics k = 1..REPORTED_HARMONICS, (rows, 5), m; 0 beyond H."""
+        return _harmonics(self.coefficients_m, self.harmonics)[0]
+
+    @cached_property
+    def harmonic_phase_rad(self) -> np.ndarray:
+        """Phases φ_k of ``z_k = A_k sin(kωt' + φ_k)`` (shared convention), (rows, 5), rad; 0 beyond H."""
+        return _harmonics(self.coefficients_m, self.harmonics, amplitudes=False)[1]
 
     @property
     def jump_frequencies_Hz(self) -> np.ndarray:
@@ -294,7 +329,16 @@ class HBSweep:
         return ax
 
 
-def _sweep_one(p, U, f_sorted, H, N, tol):
+def _sweep_opts(p, U, N, tol):
+    """The :data:`resonator._hb_kernels.SweepOpts` of a sweep (the same for both directions)."""
+    tab_lo, tab_hi = K.table_range(p)
+    esc_lo, esc_hi = _escape_bounds(p)
+    return HK.SweepOpts(float(tol), float(_xfloor(p, U)), NEWTON_MAXIT, MAX_REL_CHANGE, SUBSTEPS,
+                        max(1, -(-TD_STEPS_PER_PERIOD // N)), TD_MAX_CYCLES,
+                        float(tab_lo), float(tab_hi), float(esc_lo), float(esc_hi))
+
+
+def _sweep_one(p, U, f_sorted, H, N, tol, opts=None):
     """One branch-following sweep in the given order: (coefficients, zmax, zmin, jumped, status,
     points done, truncation estimate in m, kernel stage counters)."""
     ct, st = _tables(N, H)
@@ -302,11 +346,8 @@ def _sweep_one(p, U, f_sorted, H, N, tol):
     n = omegas.shape[0]
     out = HK.SweepOut(np.zeros((n, 2 * H + 1)), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.bool_),
                       np.zeros(n), np.zeros(HK.N_STATS, dtype=np.int64))
-    tab_lo, tab_hi = K.table_range(p)
-    esc_lo, esc_hi = _escape_bounds(p)
-    opts = HK.SweepOpts(float(tol), float(_xfloor(p, U)), NEWTON_MAXIT, MAX_REL_CHANGE, SUBSTEPS,
-                        max(1, -(-TD_STEPS_PER_PERIOD // N)), TD_MAX_CYCLES,
-                        float(tab_lo), float(tab_hi), float(esc_lo), float(esc_hi))
+    if opts is None:
+        opts = _sweep_opts(p, U, N, tol)
     done, status = HK.hb_sweep(p, float(U), omegas, H, ct, st, opts, out)
     return (out.x[:done], out.zmax[:done], out.zmin[:done], out.jump[:done], int(status), int(done),
             out.trunc_m[:done], out.stats)
@@ -372,7 +413,7 @@ def sweep_hb(model_or_p, current_peak_A, frequencies_Hz, direction: str = "up",
     if truncation_tol is not None:
         truncation_tol = finite_number("sweep_hb", "truncation_tol", truncation_tol, positive=True)
     f = np.asarray(frequencies_Hz, dtype=np.float64).ravel()
-    if f.shape[0] < 1 or not np.all(np.isfinite(f)) or np.any(f <= 0.0):
+    if f.shape[0] < 1 or not np.isfinite(f).all() or (f <= 0.0).any():
         raise InputError("frequencies_Hz: expected one or more finite frequencies > 0 Hz")
     if direction not in ("up", "down", "both"):
         raise InputError(f"direction: expected 'up', 'down' or 'both', got {direction!r}")
@@ -394,36 +435,41 @@ def sweep_hb(model_or_p, current_peak_A, frequencies_Hz, direction: str = "up",
 def _sweep_fixed_h(p, U, f, direction, H, N, tol) -> HBSweep:
     f_up = np.sort(f, kind="stable")      # repeated frequencies allowed (re-measured points)
     dirs = ("up", "down") if direction == "both" else (direction,)
+    opts = _sweep_opts(p, U, N, tol)
     parts = []
     status_txt = "ok"
     messages = []
     stats = np.zeros(HK.N_STATS, dtype=np.int64)
     for d in dirs:
         fs = f_up if d == "up" else f_up[::-1].copy()
-        xs, zmax, zmin, jump, status, done, trunc, st = _sweep_one(p, U, fs, H, N, tol)
+        xs, zmax, zmin, jump, status, done, trunc, st = _sweep_one(p, U, fs, H, N, tol, opts)
         stats += st
-        parts.append((fs[:done], xs, zmax, zmin, jump, np.full(done, d), trunc))
+        parts.append((fs[:done], xs, zmax, zmin, jump, trunc))
         if status != HK.ST_OK:
             status_txt = _STATUS[status]
             messages.append(_failure_message(status, float(fs[min(done, fs.shape[0] - 1)]), f"{d} sweep", p))
-    freq = np.concatenate([q[0] for q in parts])
-    coeffs = np.concatenate([q[1] for q in parts]) if parts else np.zeros((0, 2 * H + 1))
-    zmax = np.concatenate([q[2] for q in parts])
-    zmin = np.concatenate([q[3] for q in parts])
-    amp, off, ph, hamp, hph = _measures(coeffs, H, zmax, zmin)
-    message = "; ".join(messages) if messages else (
-        f"{freq.shape[0]} points, {int(np.count_nonzero(np.concatenate([q[4] for q in parts])))} jump(s)")
-    return HBSweep(frequency_Hz=freq, amplitude_m=amp, offset_m=off, phase_rad=ph,
-                   harmonic_amplitude_m=hamp, harmonic_phase_rad=hph,
-                   jumped=np.concatenate([q[4] for q in parts]),
-                   sweep=np.concatenate([q[5] for q in parts]).astype(str), coefficients_m=coeffs,
-                   current_peak_A=U, harmonics=H, samples=N, status=status_txt, message=message,
-                   truncation_m=np.concatenate([q[6] for q in parts]),
-                   kernel_stats={name: int(stats[getattr(HK, "STAT_" + name.upper())]) for name in _STAT_NAMES})
+    if len(parts) == 1:
+        freq, coeffs, zmax, zmin, jumped, trunc = parts[0]
+    else:
+        freq, coeffs, zmax, zmin, jumped, trunc = (np.concatenate(q) for q in zip(*parts))
+    # the direction of each row, as text of the longest name swept ('up' only: <U2)
+    sweep = np.empty(freq.shape[0], dtype=f"<U{max(len(d) for d in dirs)}")
+    start = 0
+    for d, q in zip(dirs, parts):
+        sweep[start:start + q[0].shape[0]] = d
+        start += q[0].shape[0]
+    ph = _fundamental_phase(coeffs)
+    message = "; ".join(messages) if messages else f"{freq.shape[0]} points, {int(np.count_nonzero(jumped))} jump(s)"
+    return HBSweep(frequency_Hz=freq, amplitude_m=0.5 * (zmax - zmin), offset_m=coeffs[:, 0].copy(), phase_rad=ph,
+                   jumped=jumped, sweep=sweep,
+                   coefficients_m=coeffs, current_peak_A=U, harmonics=H, samples=N, status=status_txt,
+                   message=message, truncation_m=trunc,
+                   kernel_stats=dict(zip(_STAT_NAMES, stats[_STAT_INDEX].tolist())))
 
 
 _STAT_NAMES = ("chord_points", "chord_iters", "newton_points", "refreshes", "substep_points", "jumps",
                "td_fallbacks", "backtracks")
+_STAT_INDEX = np.array([getattr(HK, "STAT_" + name.upper()) for name in _STAT_NAMES])
 
 
 # ----------------------------------------------------------------------------------------------
