@@ -12,6 +12,7 @@ defined here, next to the writer, so the writers and the reader share them.
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from contextlib import contextmanager
 from itertools import chain
@@ -68,6 +69,235 @@ def _column(values, fmt: str | None, nan: str | None) -> tuple[str, list]:
     return fmt, cells
 
 
+# ----------------------------------------------------------------------------------------------
+# Vectorised cells: the bytes of printf's %.Ne, %.Nf, %.Ng, %d and plain text, built with array
+# arithmetic as an (rows, width) uint8 block padded with NUL bytes (removed when the rows are
+# joined). A float whose correctly rounded digits the double arithmetic cannot decide (within
+# _MARGIN of a rounding tie, out of range, NaN, inf) is formatted by Python itself, so every cell
+# is exactly the text of the %-format.
+# ----------------------------------------------------------------------------------------------
+_FLOAT_FORMAT = re.compile(r"%\.(\d{1,2})([efg])\Z")
+_MAX_DIGITS = 12              # significant digits decided in double precision (e/g formats)
+_MARGIN = 1e-3                # distance from a tie (in units of the last digit) that is decided
+_POW10 = np.array([float(f"1e{k}") for k in range(-300, 301)])   # correctly rounded 10**k
+_ZERO, _DOT, _MINUS, _PLUS, _E = 48, 46, 45, 43, 101
+
+
+def _digits(d: np.ndarray, count: int) -> np.ndarray:
+    """ASCII digits of the non-negative integers ``d``, zero-padded to ``count``: (rows, count) uint8."""
+    out = np.empty((count, d.shape[0]), dtype=np.uint8)      # digit-major: each pass writes one row
+    d = d.copy()
+    r = np.empty_like(d)
+    for j in range(count - 1, -1, -1):
+        np.divmod(d, 10, out=(d, r))
+        np.add(r, _ZERO, out=out[j], casting="unsafe")
+    return out.T
+
+
+def _significant(ax: np.ndarray, after: int):
+    """(digits as int, decimal exponent, decided) of |x| rounded to 1 + ``after`` significant digits,
+    as printf's %e: value = digits·10^(exponent − after). Zeros give (0, 0, True)."""
+    zero = ax == 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        e = np.floor(np.log10(np.where(zero, 1.0, ax)))
+    e = np.where(np.isfinite(e), e, 0.0).astype(np.int64)
+    k = after - e
+    ok = (k >= -300) & (k <= 300) & np.isfinite(ax) & (ax >= 1e-290)
+    m = ax * _POW10[np.clip(k, -300, 300) + 300]
+    lo, hi = 10.0 ** after, 10.0 ** (after + 1)
+    fl = np.floor(m)
+    frac = m - fl
+    ok &= (m >= lo) & (m < hi) & (np.abs(frac - 0.5) > _MARGIN)
+    d = np.where(ok, fl, 0.0).astype(np.int64) + (ok & (frac > 0.5))
+    carry = d == 10 ** (after + 1)                  # 9.99…95 rounded up to 10.0…0
+    d[carry] = 10 ** after
+    e[carry] += 1
+    d[zero] = 0
+    e[zero] = 0
+    return d, e, ok | zero
+
+
+def _exponent(e: np.ndarray) -> np.ndarray:
+    """'e±XX' (three digits when |X| >= 100, the unused one NUL) as a (rows, 5) block."""
+    out = np.zeros((e.shape[0], 5), dtype=np.uint8)
+    out[:, 0] = _E
+    out[:, 1] = np.where(e < 0, _MINUS, _PLUS)
+    ae = np.abs(e)
+    out[:, 2:] = _digits(ae, 3)
+    out[ae < 100, 2] = 0
+    return out
+
+
+def _float_block(values: np.ndarray, precision: int, style: str) -> tuple[np.ndarray, np.ndarray]:
+    """(block, decided) of ``'%.{precision}{style}'`` for finite floats; rows not decided are left to
+    Python."""
+    n = values.shape[0]
+    ax = np.abs(values)
+    sign = np.where(np.signbit(values), _MINUS, 0).astype(np.uint8)[:, None]
+    if style == "f":
+        m = ax * _POW10[precision + 300]
+        fl = np.floor(m)
+        frac = m - fl
+        # one rounding of an exact power of ten: error <= m·2^-53, far below the margin up to 2^40
+        ok = np.isfinite(m) & (m < 2.0 ** 40) & (np.abs(frac - 0.5) > _MARGIN)
+        d = np.where(ok, fl, 0.0).astype(np.int64) + (ok & (frac > 0.5))
+        unit = 10 ** precision
+        whole = d // unit
+        width = max(1, len(str(int(whole.max())))) if n else 1
+        intpart = _digits(whole, width)
+        # leading zeros of the integer part are padding, its last digit stays
+        lead = np.logical_and.accumulate(intpart == _ZERO, axis=1)
+        lead[:, -1] = False
+        intpart[lead] = 0
+        parts = [sign, intpart]
+        if precision:
+            parts += [np.full((n, 1), _DOT, dtype=np.uint8), _digits(d % unit, precision)]
+        return np.concatenate(parts, axis=1), ok
+    after = precision if style == "e" else max(precision, 1) - 1
+    d, e, ok = _significant(ax, after)
+    dig = _digits(d, after + 1)
+    if style == "e":
+        parts = [sign, dig[:, :1]]
+        if after:
+            parts += [np.full((n, 1), _DOT, dtype=np.uint8), dig[:, 1:]]
+        return np.concatenate(parts + [_exponent(e)], axis=1), ok
+    # %g: fixed notation when -4 <= X < P, else exponential; trailing zeros (and a bare point) dropped
+    p = after + 1
+    fixed = (e >= -4) & (e < p)
+    kept = np.logical_or.accumulate((dig != _ZERO)[:, ::-1], axis=1)[:, ::-1]   # a nonzero digit at or after j
+    point_after = np.where(fixed, np.maximum(e, 0), 0)          # the point follows this digit
+    j = np.arange(p)[None, :]
+    show = kept | (j <= point_after[:, None])                     # integer digits always shown
+    show[:, 0] = True
+    more = np.zeros((n, p), dtype=bool)                           # a shown digit after position j
+    more[:, :-1] = kept[:, 1:]
+    dots = (j == point_after[:, None]) & more & ~(fixed & (e < 0))[:, None]
+    slots = np.zeros((n, 2 * p), dtype=np.uint8)
+    slots[:, 0::2] = np.where(show, dig, 0)
+    slots[:, 1::2] = np.where(dots, _DOT, 0)
+    small = fixed & (e < 0)                                       # 0.000ddd
+    pre = np.zeros((n, 5), dtype=np.uint8)
+    pre[small, 0] = _ZERO
+    pre[small, 1] = _DOT
+    for z in range(3):
+        pre[small & (-e - 1 > z), 2 + z] = _ZERO
+    expo = _exponent(e)
+    expo[fixed] = 0
+    return np.concatenate([sign, pre, slots, expo], axis=1), ok
+
+
+def _int_block(values: np.ndarray) -> np.ndarray | None:
+    """The block of ``'%d'`` of integers or booleans, or None (outside int64)."""
+    if values.dtype.kind == "u" and values.size and values.max() > np.iinfo(np.int64).max:
+        return None
+    v = values.astype(np.int64)
+    if v.size and v.min() == np.iinfo(np.int64).min:
+        return None
+    av = np.abs(v)
+    width = len(str(int(av.max()))) if v.size else 1
+    dig = _digits(av, width)
+    lead = np.logical_and.accumulate(dig == _ZERO, axis=1)
+    lead[:, -1] = False
+    dig[lead] = 0
+    sign = np.where(v < 0, _MINUS, 0).astype(np.uint8)[:, None]
+    return np.concatenate([sign, dig], axis=1)
+
+
+_NEEDS_QUOTES = np.zeros(256, dtype=bool)
+_NEEDS_QUOTES[[ord(q) for q in _QUOTE]] = True
+
+
+def _text_block(values: np.ndarray) -> np.ndarray | None:
+    """The block of unicode text cells, or None when a cell is not plain ASCII (NUL, non-ASCII) or
+    needs the csv module's quoting."""
+    n, width = values.shape[0], values.dtype.itemsize // 4
+    if width == 0 or n == 0:
+        return np.zeros((n, width), dtype=np.uint8)
+    # numpy text is UCS-4: ASCII when every code point is < 128; padding is code point 0
+    codes = np.ascontiguousarray(values).view(np.uint32).reshape(n, width)
+    if (codes >= 128).any():
+        return None
+    block = codes.astype(np.uint8)
+    if _NEEDS_QUOTES[block].any() or ((block[:, :-1] == 0) & (block[:, 1:] != 0)).any():
+        return None
+    return block
+
+
+def _block(values, fmt: str | None, nan: str | None) -> np.ndarray | None:
+    """The cells of one column as a NUL-padded (rows, width) uint8 block, or None when the column
+    is for :func:`_column` (other formats, quoted or non-ASCII text)."""
+    values = np.asarray(values)
+    if values.ndim != 1:
+        return None
+    kind = values.dtype.kind
+    fmt = _default_format(values) if fmt is None else fmt
+    if kind in "iub":
+        return _int_block(values) if fmt == "%d" else None
+    if kind == "U":
+        return _text_block(values) if fmt == "%s" else None
+    spec = _FLOAT_FORMAT.match(fmt) if kind == "f" else None
+    # e/g: the significant digits a double decides; f: 10**precision within int64
+    if spec is None or int(spec[1]) + (spec[2] == "e") > (_MAX_DIGITS if spec[2] != "f" else 15):
+        return None
+    values = values.astype(np.float64, copy=False)
+    # repeated values (a frequency grid per sweep, one level per sweep) are formatted once;
+    # distinct by their bits, so -0.0 and 0.0 stay apart
+    bits, row = np.unique(values.view(np.int64), return_inverse=True)
+    if 2 * bits.size <= values.size:
+        block = _block(bits.view(np.float64), fmt, nan)
+        return block[row.ravel()]
+    with np.errstate(over="ignore", invalid="ignore"):
+        block, ok = _float_block(values, int(spec[1]), spec[2])
+    rest = np.flatnonzero(~ok)
+    if rest.size:
+        # the cells the arithmetic did not decide: Python's own text
+        text = [(nan if nan is not None and v != v else fmt % v).encode() for v in values[rest].tolist()]
+        width = max(block.shape[1], max(map(len, text)))
+        if width > block.shape[1]:
+            block = np.concatenate([block, np.zeros((block.shape[0], width - block.shape[1]), np.uint8)], axis=1)
+        block[rest] = 0
+        for i, t in zip(rest.tolist(), text):
+            block[i, :len(t)] = np.frombuffer(t, dtype=np.uint8)
+    return block
+
+
+def _blocks(columns, names, per_column, nan) -> list[np.ndarray] | None:
+    """The cell blocks of every column (those :func:`_block` leaves out from the cells of
+    :func:`_column`), or None for the per-cell path (no columns, a cell with a NUL character)."""
+    if not names:
+        return None
+    blocks = []
+    for name in names:
+        b = _block(columns[name], per_column.get(name), nan)
+        if b is None:
+            values = np.asarray(columns[name])
+            if values.ndim != 1:
+                return None
+            fmt, cells = _column(values, per_column.get(name), nan)
+            text = [fmt % (c,) for c in cells]
+            if any("\0" in t for t in text):
+                return None
+            u = np.array(text, dtype=str) if text else np.zeros(0, dtype="U1")
+            try:
+                b8 = u.astype("S")
+            except UnicodeEncodeError:
+                b8 = np.array([t.encode("utf-8") for t in text], dtype="S")
+            b = b8.view(np.uint8).reshape(len(text), b8.dtype.itemsize)
+        blocks.append(b)
+    return blocks
+
+
+def _fast_rows(blocks: list[np.ndarray]) -> str:
+    """The rows of equal-height cell blocks: cells joined by commas, NUL padding removed."""
+    n = blocks[0].shape[0]
+    sep = np.full((n, 1), ord(","), dtype=np.uint8)
+    parts = []
+    for b in blocks:
+        parts += [b, sep]
+    parts[-1] = np.full((n, 1), ord("\n"), dtype=np.uint8)
+    return np.concatenate(parts, axis=1).tobytes().translate(None, b"\0").decode("utf-8")
+
+
 def csv_text(columns: Mapping[str, Iterable], formats: Mapping[str, str] | str | None = None, *,
              comments: Iterable[str] = (), nan: str | None = None) -> str:
     """CSV text: ``# `` comment lines, the header of column names, one row per value.
@@ -86,12 +316,17 @@ def csv_text(columns: Mapping[str, Iterable], formats: Mapping[str, str] | str |
     """
     names = list(columns)
     per_column = formats if isinstance(formats, Mapping) else {name: formats for name in names}
+    head = "".join(f"# {line}\n" for comment in comments for line in comment.split("\n"))
+    blocks = _blocks(columns, names, per_column, nan)
+    if blocks is not None:
+        if len({b.shape[0] for b in blocks}) > 1:
+            raise ValueError(f"CSV columns of different lengths: {dict(zip(names, (b.shape[0] for b in blocks)))}")
+        return head + ",".join(names) + "\n" + (_fast_rows(blocks) if blocks[0].shape[0] else "")
     fmts, cells = zip(*[_column(columns[name], per_column.get(name), nan) for name in names]) if names else ((), ())
     lengths = {len(c) for c in cells}
     if len(lengths) > 1:
         raise ValueError(f"CSV columns of different lengths: {dict(zip(names, map(len, cells)))}")
     nrow = lengths.pop() if lengths else 0
-    head = "".join(f"# {line}\n" for comment in comments for line in comment.split("\n"))
     # one %-format over all rows: no per-row Python code
     return head + ",".join(names) + "\n" + ((",".join(fmts) + "\n") * nrow) % tuple(chain.from_iterable(zip(*cells)))
 

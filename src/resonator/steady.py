@@ -85,7 +85,7 @@ class SweepResult:
     amplitude_m, offset_m, phase_rad : ndarray (na, nd, nf)
         Half peak-to-peak displacement (m), mean displacement (m), fundamental phase vs drive (rad).
     harmonic_amplitude_m, harmonic_phase_rad : ndarray (na, nd, nf, H)
-        Harmonics 1..H of z: z_h = A_h sin(h ω t + φ_h).
+        Harmonics 1..H of z: z_h = A_h sin(h ω t + φ_h) (harmonic balance: evaluated on first access).
     power_W : mapping of str -> ndarray (na, nd, nf)
         Cycle means: 'source' <U i>, 'joule' <R_b i²>, 'mgy' <k_em ż i>, 'damping' <R_eq ż²>,
         'quadratic_damping' <c2|ż|³>, 'friction' <Fc tanh(ż/v_s) ż>, W.
@@ -117,8 +117,6 @@ class SweepResult:
     amplitude_m: np.ndarray
     offset_m: np.ndarray
     phase_rad: np.ndarray
-    harmonic_amplitude_m: np.ndarray
-    harmonic_phase_rad: np.ndarray
     power_W: Mapping
     cycles: np.ndarray
     converged: np.ndarray
@@ -129,10 +127,27 @@ class SweepResult:
     message: str
     model: Any = field(repr=False, default=None)
     fold_passed: np.ndarray | None = field(repr=False, default=None)
+    # (harmonic_amplitude_m, harmonic_phase_rad), or a function giving them when first read
+    _harmonics: Any = field(repr=False, default=None)
 
     def __post_init__(self):
         if self.fold_passed is None:
             object.__setattr__(self, "fold_passed", np.zeros(self.amplitude_m.shape, dtype=bool))
+
+    def _harmonic_arrays(self) -> tuple:
+        if callable(self._harmonics):
+            object.__setattr__(self, "_harmonics", self._harmonics())
+        return self._harmonics
+
+    @property
+    def harmonic_amplitude_m(self) -> np.ndarray:
+        """Amplitudes A_h of harmonics 1..H of z, (na, nd, nf, H), m."""
+        return self._harmonic_arrays()[0]
+
+    @property
+    def harmonic_phase_rad(self) -> np.ndarray:
+        """Phases φ_h of z_h = A_h sin(h ω t + φ_h), (na, nd, nf, H), rad."""
+        return self._harmonic_arrays()[1]
 
     def _order(self, direction: str) -> np.ndarray:
         """Frequency indices in the order the sweep visited them."""
@@ -158,7 +173,7 @@ class SweepResult:
         j = np.tile(np.concatenate([self._order(name) for name in self.directions] or [np.empty(0, int)]), na)
         columns = dict(zip(SWEEP_CSV_COLUMNS, (
             self.frequency_Hz[j], np.asarray(self.current_rms_A, dtype=float)[a], self.amplitude_m[a, d, j],
-            np.array(self.directions, dtype=object)[d], self.phase_rad[a, d, j], self.offset_m[a, d, j],
+            np.array(self.directions, dtype=str)[d], self.phase_rad[a, d, j], self.offset_m[a, d, j],
             self.converged[a, d, j].astype(int))))
         return write_csv(path, columns, dict(zip(SWEEP_CSV_COLUMNS, _CSV_FORMATS)))
 
@@ -386,7 +401,7 @@ def _sweep_time(model: Model, f: np.ndarray, levels: np.ndarray, direction: str,
     return SweepResult(
         frequency_Hz=f, current_rms_A=levels, directions=dirs,
         amplitude_m=sc[..., K.S_AMPLITUDE], offset_m=sc[..., K.S_OFFSET],
-        phase_rad=h_ph[..., 0], harmonic_amplitude_m=h_amp, harmonic_phase_rad=h_ph,
+        phase_rad=h_ph[..., 0], _harmonics=(h_amp, h_ph),
         power_W={"source": sc[..., K.S_P_SOURCE], "joule": sc[..., K.S_P_JOULE], "mgy": sc[..., K.S_P_MGY],
                  "damping": sc[..., K.S_P_DAMP], "quadratic_damping": sc[..., K.S_P_C2],
                  "friction": sc[..., K.S_P_FC]},
@@ -467,8 +482,8 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
     solved = np.zeros(shape, dtype=bool)
     folds = np.zeros(shape, dtype=bool)
     n_harm = hb.REPORTED_HARMONICS
-    h_amp, h_ph = np.full(shape + (n_harm,), np.nan), np.full(shape + (n_harm,), np.nan)
     pending = []  # (level, direction, coefficients, frequency indices, drive peak) for the deferred powers
+    rows = []     # (level, direction, frequency indices, HB result, its rows) for the deferred harmonics
     final = np.zeros((na, nd, 2))
     p = model.pack()
     theta = 2.0 * np.pi * np.arange(HB_POWER_SAMPLES) / HB_POWER_SAMPLES
@@ -498,8 +513,7 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
             amp[a, d, idx] = res.amplitude_m[sel]
             off[a, d, idx] = res.offset_m[sel]
             ph[a, d, idx] = res.phase_rad[sel]
-            h_amp[a, d, idx] = res.harmonic_amplitude_m[sel]
-            h_ph[a, d, idx] = res.harmonic_phase_rad[sel]
+            rows.append((a, d, idx, res, sel))
             if sel.size:
                 pending.append((a, d, res.coefficients_m[sel], idx, u_peak))
             if sel.size:
@@ -511,6 +525,14 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
                 final[a, d, 1] = np.sum(hs * w * (c[2::2] * np.cos(hs * t0) - c[1::2] * np.sin(hs * t0)))
             if sel.size < nf:
                 status = "not_converged"
+    def harmonics() -> tuple:
+        # read from the HB results only when asked for: the CLI and the fits do not need them
+        h_amp, h_ph = np.full(shape + (n_harm,), np.nan), np.full(shape + (n_harm,), np.nan)
+        for a, d, idx, res, sel in rows:
+            h_amp[a, d, idx] = res.harmonic_amplitude_m[sel]
+            h_ph[a, d, idx] = res.harmonic_phase_rad[sel]
+        return h_amp, h_ph
+
     def fill(out: dict) -> None:
         for a, d, coeffs, idx, u_peak in pending:
             _hb_powers(model, p, coeffs, 2.0 * np.pi * f[idx], u_peak, theta, {k: v[a, d] for k, v in out.items()}, idx)
@@ -519,7 +541,7 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
                + ("; " + "; ".join(messages) if messages else ""))
     return SweepResult(
         frequency_Hz=f, current_rms_A=levels, directions=dirs, amplitude_m=amp, offset_m=off, phase_rad=ph,
-        harmonic_amplitude_m=h_amp, harmonic_phase_rad=h_ph, power_W=_DeferredPowers(fill, shape),
+        _harmonics=harmonics, power_W=_DeferredPowers(fill, shape),
         cycles=np.zeros(shape, dtype=int), converged=solved, error_estimate=np.where(solved, 0.0, np.nan),
         final_state=final, fold_passed=folds,
         method="hb", status=status, message=message, model=model,
