@@ -22,8 +22,8 @@ from typing import Iterable, Iterator
 from emfield.errors import InputError
 from resonator._csv import atomic_path, umask
 
-__all__ = ["FIGURE_SUFFIXES", "check_output", "check_output_folder", "write_text", "write_with", "write_figure",
-           "output_folder", "writing"]
+__all__ = ["FIGURE_SUFFIXES", "check_output", "check_output_folder", "write_text", "write_with", "write_whole",
+           "write_figure", "output_folder", "writing"]
 
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
 FIGURE_DPI = 150
@@ -135,6 +135,15 @@ def write_with(option: str, path: Path, writer) -> Path:
     """Call ``writer(temporary_path)`` (a library's own file writer) and rename the result onto ``path``."""
     with _atomic(option, path) as tmp:
         writer(tmp)
+    return path
+
+
+def write_whole(option: str, path: Path, writer) -> Path:
+    """Call ``writer(path)``, a library writer that itself builds the file next to ``path`` and renames
+    it into place (no temporary file of ours around its own); returns the path."""
+    with writing(option, path):
+        path.parent.mkdir(exist_ok=True)
+        writer(path)
     return path
 
 

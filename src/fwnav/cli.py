@@ -55,7 +55,20 @@ def _version() -> str:
         return "0+unknown"
 
 
-def build_parser() -> argparse.ArgumentParser:
+GLOBAL_FLAGS = ("-q", "--quiet", "-v", "--verbose")
+
+
+def _command_in(argv: list[str] | None) -> str | None:
+    """The subcommand ``argv`` runs, when it is plainly named after the global flags; else None."""
+    for token in sys.argv[1:] if argv is None else argv:
+        if token not in GLOBAL_FLAGS:
+            return token if token in COMMAND_MODULES else None
+    return None
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand, or of ``command`` only (what :func:`main` builds when the
+    command line names one: a run does not import or build the other commands' parsers)."""
     parser = argparse.ArgumentParser(
         prog="fwnav",
         description="Actuator and resonator of a flapping-wing nano air vehicle (Bontemps et al.).",
@@ -68,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="print debugging detail and every step")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for name in COMMAND_MODULES:
+    for name in COMMAND_MODULES if command is None else (command,):
         module = importlib.import_module(f"fwnav.commands.{name}")
         module.register(sub)
     # Usage errors as one line everywhere (exit 2), like any other bad input.
@@ -90,7 +103,7 @@ def _all_subparsers(sub) -> list[argparse.ArgumentParser]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    parser = build_parser(_command_in(argv))
     args = parser.parse_args(argv)
     quiet, verbose = bool(getattr(args, "quiet", False)), bool(getattr(args, "verbose", False))
     if quiet and verbose:

@@ -67,6 +67,24 @@ def test_every_command_module_is_registered():
     assert set(cli.COMMAND_MODULES) <= set(_subcommands())
 
 
+def _choices(parser) -> dict:
+    return next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+
+
+def test_a_named_command_builds_the_same_parser_alone():
+    """main builds only the command it runs: that parser's help and parsing equal the full build's."""
+    full = cli.build_parser()
+    for name in cli.COMMAND_MODULES:
+        alone = cli.build_parser(name)
+        assert list(_choices(alone)) == [name]
+        assert _choices(alone)[name].format_help() == _choices(full)[name].format_help()
+    argv = ["-q", "sweep", "--method", "hb", "--current-rms", "0.01", "0.08", "--f-start", "200", "--f-stop", "350",
+            "--points", "9", "--out", "s.csv"]
+    assert vars(cli.build_parser(cli._command_in(argv)).parse_args(argv)) == vars(full.parse_args(argv))
+    assert [cli._command_in(a) for a in (["-q", "-v", "table"], ["--help", "sweep"], ["--qui", "sweep"], ["swee"], [])] \
+        == ["table", None, None, None, None]
+
+
 @pytest.mark.parametrize("name", _subcommands())
 def test_subcommand_help_has_a_one_line_example(name):
     text = _parser_of(name).format_help()
@@ -119,7 +137,7 @@ def test_internal_error_exits_1_with_traceback_and_report_line(monkeypatch, caps
 
     parser = cli.build_parser()
 
-    def patched_build():
+    def patched_build(command=None):
         sub = next(a for a in parser._actions if a.dest == "command").choices["reproduce"]
         sub.set_defaults(func=explode)
         return parser

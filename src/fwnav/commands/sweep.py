@@ -13,7 +13,7 @@ import logging
 import math
 
 from emfield.errors import InputError
-from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text, write_with
+from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text, write_whole
 from resonator.steady import DEFAULT_STEPS_PER_PERIOD, DEFAULT_TOL, SWEEP_CSV_COLUMNS
 from fwnav.commands._common import (add_device_argument, add_model_arguments, build_model, cli_advice, finish_parser,
                                     input_paths, positive_float, positive_int, progress_of)
@@ -231,7 +231,7 @@ def run(args) -> int:
         if out.suffix.lower() == ".json":
             write_text("--out", out, _json_text(res, jumps))
         else:
-            write_with("--out", out, res.to_csv)
+            write_whole("--out", out, res.to_csv)     # SweepResult.to_csv writes in one piece
         print(f"wrote {out}")
     if plot is not None:
         print(f"wrote {write_figure('--plot', plot, _figure(res, jumps))}")
