@@ -55,6 +55,14 @@ def _version() -> str:
         return "0+unknown"
 
 
+class _VersionAction(argparse._VersionAction):
+    """--version, reading the installed version only when asked (package metadata costs a run ~0.5 ms)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        self.version = f"fwnav {_version()}"
+        super().__call__(parser, namespace, values, option_string)
+
+
 GLOBAL_FLAGS = ("-q", "--quiet", "-v", "--verbose")
 
 
@@ -75,7 +83,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         epilog="example: fwnav reproduce --out results/",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--version", action="version", version=f"fwnav {_version()}")
+    parser.add_argument("--version", action=_VersionAction)
     parser.add_argument("-q", "--quiet", action="store_true", help="print only results and errors (also after the "
                         "subcommand)")
     parser.add_argument("-v", "--verbose", action="store_true", help="print debugging detail and every step")

@@ -242,10 +242,9 @@ def _block(values, fmt: str | None, nan: str | None) -> np.ndarray | None:
     values = values.astype(np.float64, copy=False)
     # repeated values (a frequency grid per sweep, one level per sweep) are formatted once;
     # distinct by their bits, so -0.0 and 0.0 stay apart
-    bits, row = np.unique(values.view(np.int64), return_inverse=True)
-    if 2 * bits.size <= values.size:
-        block = _block(bits.view(np.float64), fmt, nan)
-        return block[row.ravel()]
+    distinct, row = np.unique(values.view(np.int64), return_inverse=True)
+    if 2 * distinct.size <= values.size:
+        return _block(distinct.view(np.float64), fmt, nan)[row.ravel()]
     with np.errstate(over="ignore", invalid="ignore"):
         block, ok = _float_block(values, int(spec[1]), spec[2])
     rest = np.flatnonzero(~ok)
