@@ -71,27 +71,36 @@ def _column(values, fmt: str | None, nan: str | None) -> tuple[str, list]:
 
 # ----------------------------------------------------------------------------------------------
 # Vectorised cells: the bytes of printf's %.Ne, %.Nf, %.Ng, %d and plain text, built with array
-# arithmetic as an (rows, width) uint8 block padded with NUL bytes (removed when the rows are
-# joined). A float whose correctly rounded digits the double arithmetic cannot decide (within
-# _MARGIN of a rounding tie, out of range, NaN, inf) is formatted by Python itself, so every cell
-# is exactly the text of the %-format.
+# arithmetic as a (width, rows) uint8 block (byte position major: every step writes contiguous
+# rows) padded with NUL bytes, which are removed when the rows are joined. A float whose correctly
+# rounded digits the double arithmetic cannot decide (within _MARGIN of a rounding tie, out of
+# range, NaN, inf) is formatted by Python itself, so every cell is exactly the text of the %-format.
 # ----------------------------------------------------------------------------------------------
 _FLOAT_FORMAT = re.compile(r"%\.(\d{1,2})([efg])\Z")
 _MAX_DIGITS = 12              # significant digits decided in double precision (e/g formats)
 _MARGIN = 1e-3                # distance from a tie (in units of the last digit) that is decided
 _POW10 = np.array([float(f"1e{k}") for k in range(-300, 301)])   # correctly rounded 10**k
 _ZERO, _DOT, _MINUS, _PLUS, _E = 48, 46, 45, 43, 101
+_TRANSPOSE_ROWS = 4096        # rows per step of the final (width, rows) -> (rows, width) copy
 
 
 def _digits(d: np.ndarray, count: int) -> np.ndarray:
-    """ASCII digits of the non-negative integers ``d``, zero-padded to ``count``: (rows, count) uint8."""
-    out = np.empty((count, d.shape[0]), dtype=np.uint8)      # digit-major: each pass writes one row
+    """ASCII digits of the non-negative integers ``d``, zero-padded to ``count``: (count, rows) uint8."""
+    out = np.empty((count, d.shape[0]), dtype=np.uint8)
     d = d.copy()
     r = np.empty_like(d)
     for j in range(count - 1, -1, -1):
         np.divmod(d, 10, out=(d, r))
         np.add(r, _ZERO, out=out[j], casting="unsafe")
-    return out.T
+    return out
+
+
+def _unpadded(dig: np.ndarray) -> np.ndarray:
+    """``dig`` with its leading zeros turned to padding (the last digit kept)."""
+    lead = np.logical_and.accumulate(dig == _ZERO, axis=0)
+    lead[-1] = False
+    dig[lead] = 0
+    return dig
 
 
 def _significant(ax: np.ndarray, after: int):
@@ -118,22 +127,26 @@ def _significant(ax: np.ndarray, after: int):
 
 
 def _exponent(e: np.ndarray) -> np.ndarray:
-    """'e±XX' (three digits when |X| >= 100, the unused one NUL) as a (rows, 5) block."""
-    out = np.zeros((e.shape[0], 5), dtype=np.uint8)
-    out[:, 0] = _E
-    out[:, 1] = np.where(e < 0, _MINUS, _PLUS)
+    """'e±XX' (three digits when |X| >= 100, the unused one NUL) as a (5, rows) block."""
+    out = np.empty((5, e.shape[0]), dtype=np.uint8)
+    out[0] = _E
+    out[1] = np.where(e < 0, _MINUS, _PLUS)
     ae = np.abs(e)
-    out[:, 2:] = _digits(ae, 3)
-    out[ae < 100, 2] = 0
+    out[2:] = _digits(ae, 3)
+    out[2, ae < 100] = 0
     return out
 
 
+def _row(n: int, byte: int) -> np.ndarray:
+    return np.full((1, n), byte, dtype=np.uint8)
+
+
 def _float_block(values: np.ndarray, precision: int, style: str) -> tuple[np.ndarray, np.ndarray]:
-    """(block, decided) of ``'%.{precision}{style}'`` for finite floats; rows not decided are left to
+    """(block, decided) of ``'%.{precision}{style}'`` for finite floats; cells not decided are left to
     Python."""
     n = values.shape[0]
     ax = np.abs(values)
-    sign = np.where(np.signbit(values), _MINUS, 0).astype(np.uint8)[:, None]
+    sign = np.where(np.signbit(values), _MINUS, 0).astype(np.uint8)[None, :]
     if style == "f":
         m = ax * _POW10[precision + 300]
         fl = np.floor(m)
@@ -144,46 +157,41 @@ def _float_block(values: np.ndarray, precision: int, style: str) -> tuple[np.nda
         unit = 10 ** precision
         whole = d // unit
         width = max(1, len(str(int(whole.max())))) if n else 1
-        intpart = _digits(whole, width)
-        # leading zeros of the integer part are padding, its last digit stays
-        lead = np.logical_and.accumulate(intpart == _ZERO, axis=1)
-        lead[:, -1] = False
-        intpart[lead] = 0
-        parts = [sign, intpart]
+        parts = [sign, _unpadded(_digits(whole, width))]
         if precision:
-            parts += [np.full((n, 1), _DOT, dtype=np.uint8), _digits(d % unit, precision)]
-        return np.concatenate(parts, axis=1), ok
+            parts += [_row(n, _DOT), _digits(d % unit, precision)]
+        return np.concatenate(parts, axis=0), ok
     after = precision if style == "e" else max(precision, 1) - 1
     d, e, ok = _significant(ax, after)
     dig = _digits(d, after + 1)
     if style == "e":
-        parts = [sign, dig[:, :1]]
+        parts = [sign, dig[:1]]
         if after:
-            parts += [np.full((n, 1), _DOT, dtype=np.uint8), dig[:, 1:]]
-        return np.concatenate(parts + [_exponent(e)], axis=1), ok
+            parts += [_row(n, _DOT), dig[1:]]
+        return np.concatenate(parts + [_exponent(e)], axis=0), ok
     # %g: fixed notation when -4 <= X < P, else exponential; trailing zeros (and a bare point) dropped
     p = after + 1
     fixed = (e >= -4) & (e < p)
-    kept = np.logical_or.accumulate((dig != _ZERO)[:, ::-1], axis=1)[:, ::-1]   # a nonzero digit at or after j
+    kept = np.logical_or.accumulate((dig != _ZERO)[::-1], axis=0)[::-1]   # a nonzero digit at or after j
     point_after = np.where(fixed, np.maximum(e, 0), 0)          # the point follows this digit
-    j = np.arange(p)[None, :]
-    show = kept | (j <= point_after[:, None])                     # integer digits always shown
-    show[:, 0] = True
-    more = np.zeros((n, p), dtype=bool)                           # a shown digit after position j
-    more[:, :-1] = kept[:, 1:]
-    dots = (j == point_after[:, None]) & more & ~(fixed & (e < 0))[:, None]
-    slots = np.zeros((n, 2 * p), dtype=np.uint8)
-    slots[:, 0::2] = np.where(show, dig, 0)
-    slots[:, 1::2] = np.where(dots, _DOT, 0)
+    j = np.arange(p)[:, None]
+    show = kept | (j <= point_after)                              # integer digits always shown
+    show[0] = True
+    more = np.zeros((p, n), dtype=bool)                           # a shown digit after position j
+    more[:-1] = kept[1:]
     small = fixed & (e < 0)                                       # 0.000ddd
-    pre = np.zeros((n, 5), dtype=np.uint8)
-    pre[small, 0] = _ZERO
-    pre[small, 1] = _DOT
+    dots = (j == point_after) & more & ~small
+    slots = np.empty((2 * p, n), dtype=np.uint8)
+    slots[0::2] = np.where(show, dig, 0)
+    slots[1::2] = np.where(dots, _DOT, 0)
+    pre = np.zeros((5, n), dtype=np.uint8)
+    pre[0, small] = _ZERO
+    pre[1, small] = _DOT
     for z in range(3):
-        pre[small & (-e - 1 > z), 2 + z] = _ZERO
+        pre[2 + z, small & (-e - 1 > z)] = _ZERO
     expo = _exponent(e)
-    expo[fixed] = 0
-    return np.concatenate([sign, pre, slots, expo], axis=1), ok
+    expo[:, fixed] = 0
+    return np.concatenate([sign, pre, slots, expo], axis=0), ok
 
 
 def _int_block(values: np.ndarray) -> np.ndarray | None:
@@ -195,12 +203,8 @@ def _int_block(values: np.ndarray) -> np.ndarray | None:
         return None
     av = np.abs(v)
     width = len(str(int(av.max()))) if v.size else 1
-    dig = _digits(av, width)
-    lead = np.logical_and.accumulate(dig == _ZERO, axis=1)
-    lead[:, -1] = False
-    dig[lead] = 0
-    sign = np.where(v < 0, _MINUS, 0).astype(np.uint8)[:, None]
-    return np.concatenate([sign, dig], axis=1)
+    sign = np.where(v < 0, _MINUS, 0).astype(np.uint8)[None, :]
+    return np.concatenate([sign, _unpadded(_digits(av, width))], axis=0)
 
 
 _NEEDS_QUOTES = np.zeros(256, dtype=bool)
@@ -212,20 +216,27 @@ def _text_block(values: np.ndarray) -> np.ndarray | None:
     needs the csv module's quoting."""
     n, width = values.shape[0], values.dtype.itemsize // 4
     if width == 0 or n == 0:
-        return np.zeros((n, width), dtype=np.uint8)
+        return np.zeros((width, n), dtype=np.uint8)
     # numpy text is UCS-4: ASCII when every code point is < 128; padding is code point 0
     codes = np.ascontiguousarray(values).view(np.uint32).reshape(n, width)
     if (codes >= 128).any():
         return None
-    block = codes.astype(np.uint8)
-    if _NEEDS_QUOTES[block].any() or ((block[:, :-1] == 0) & (block[:, 1:] != 0)).any():
+    block = codes.T.astype(np.uint8, order="C")
+    if _NEEDS_QUOTES[block].any() or ((block[:-1] == 0) & (block[1:] != 0)).any():
         return None
     return block
 
 
 def _block(values, fmt: str | None, nan: str | None) -> np.ndarray | None:
-    """The cells of one column as a NUL-padded (rows, width) uint8 block, or None when the column
+    """The cells of one column as a NUL-padded (width, rows) uint8 block, or None when the column
     is for :func:`_column` (other formats, quoted or non-ASCII text)."""
+    block = _padded_block(values, fmt, nan)
+    # byte positions that are padding in every cell (a sign of positive numbers, a third exponent
+    # digit, unused %g slots) make the rows to join shorter when left out
+    return None if block is None else block[block.any(axis=1)]
+
+
+def _padded_block(values, fmt: str | None, nan: str | None) -> np.ndarray | None:
     values = np.asarray(values)
     if values.ndim != 1:
         return None
@@ -244,19 +255,19 @@ def _block(values, fmt: str | None, nan: str | None) -> np.ndarray | None:
     # distinct by their bits, so -0.0 and 0.0 stay apart
     distinct, row = np.unique(values.view(np.int64), return_inverse=True)
     if 2 * distinct.size <= values.size:
-        return _block(distinct.view(np.float64), fmt, nan)[row.ravel()]
+        return _block(distinct.view(np.float64), fmt, nan)[:, row.ravel()]
     with np.errstate(over="ignore", invalid="ignore"):
         block, ok = _float_block(values, int(spec[1]), spec[2])
     rest = np.flatnonzero(~ok)
     if rest.size:
         # the cells the arithmetic did not decide: Python's own text
         text = [(nan if nan is not None and v != v else fmt % v).encode() for v in values[rest].tolist()]
-        width = max(block.shape[1], max(map(len, text)))
-        if width > block.shape[1]:
-            block = np.concatenate([block, np.zeros((block.shape[0], width - block.shape[1]), np.uint8)], axis=1)
-        block[rest] = 0
+        width = max(block.shape[0], max(map(len, text)))
+        if width > block.shape[0]:
+            block = np.concatenate([block, np.zeros((width - block.shape[0], block.shape[1]), np.uint8)], axis=0)
+        block[:, rest] = 0
         for i, t in zip(rest.tolist(), text):
-            block[i, :len(t)] = np.frombuffer(t, dtype=np.uint8)
+            block[:len(t), i] = np.frombuffer(t, dtype=np.uint8)
     return block
 
 
@@ -281,20 +292,42 @@ def _blocks(columns, names, per_column, nan) -> list[np.ndarray] | None:
                 b8 = u.astype("S")
             except UnicodeEncodeError:
                 b8 = np.array([t.encode("utf-8") for t in text], dtype="S")
-            b = b8.view(np.uint8).reshape(len(text), b8.dtype.itemsize)
+            b = b8.view(np.uint8).reshape(len(text), b8.dtype.itemsize).T
         blocks.append(b)
     return blocks
 
 
-def _fast_rows(blocks: list[np.ndarray]) -> str:
-    """The rows of equal-height cell blocks: cells joined by commas, NUL padding removed."""
-    n = blocks[0].shape[0]
-    sep = np.full((n, 1), ord(","), dtype=np.uint8)
+def _fast_rows(blocks: list[np.ndarray]) -> bytes:
+    """The rows of equal-length cell blocks (UTF-8): cells joined by commas, NUL padding removed."""
+    n = blocks[0].shape[1]
     parts = []
     for b in blocks:
-        parts += [b, sep]
-    parts[-1] = np.full((n, 1), ord("\n"), dtype=np.uint8)
-    return np.concatenate(parts, axis=1).tobytes().translate(None, b"\0").decode("utf-8")
+        parts += [b, _row(n, ord(","))]
+    parts[-1] = _row(n, ord("\n"))
+    stacked = np.concatenate(parts, axis=0)
+    rows = np.empty(stacked.shape[::-1], dtype=np.uint8)
+    for s in range(0, n, _TRANSPOSE_ROWS):          # in cache-sized pieces
+        rows[s:s + _TRANSPOSE_ROWS] = stacked[:, s:s + _TRANSPOSE_ROWS].T
+    return rows.tobytes().translate(None, b"\0")
+
+
+def _table(columns, formats, comments, nan) -> str | bytes:
+    """The CSV of :func:`csv_text`: UTF-8 bytes when every column has a cell block, else text."""
+    names = list(columns)
+    per_column = formats if isinstance(formats, Mapping) else {name: formats for name in names}
+    head = "".join(f"# {line}\n" for comment in comments for line in comment.split("\n")) + ",".join(names) + "\n"
+    blocks = _blocks(columns, names, per_column, nan)
+    if blocks is not None:
+        if len({b.shape[1] for b in blocks}) > 1:
+            raise ValueError(f"CSV columns of different lengths: {dict(zip(names, (b.shape[1] for b in blocks)))}")
+        return head.encode("utf-8") + (_fast_rows(blocks) if blocks[0].shape[1] else b"")
+    fmts, cells = zip(*[_column(columns[name], per_column.get(name), nan) for name in names]) if names else ((), ())
+    lengths = {len(c) for c in cells}
+    if len(lengths) > 1:
+        raise ValueError(f"CSV columns of different lengths: {dict(zip(names, map(len, cells)))}")
+    nrow = lengths.pop() if lengths else 0
+    # one %-format over all rows: no per-row Python code
+    return head + ((",".join(fmts) + "\n") * nrow) % tuple(chain.from_iterable(zip(*cells)))
 
 
 def csv_text(columns: Mapping[str, Iterable], formats: Mapping[str, str] | str | None = None, *,
@@ -313,21 +346,8 @@ def csv_text(columns: Mapping[str, Iterable], formats: Mapping[str, str] | str |
     nan : str, optional
         Text of NaN cells in float columns (None: as the format writes NaN, ``nan``).
     """
-    names = list(columns)
-    per_column = formats if isinstance(formats, Mapping) else {name: formats for name in names}
-    head = "".join(f"# {line}\n" for comment in comments for line in comment.split("\n"))
-    blocks = _blocks(columns, names, per_column, nan)
-    if blocks is not None:
-        if len({b.shape[0] for b in blocks}) > 1:
-            raise ValueError(f"CSV columns of different lengths: {dict(zip(names, (b.shape[0] for b in blocks)))}")
-        return head + ",".join(names) + "\n" + (_fast_rows(blocks) if blocks[0].shape[0] else "")
-    fmts, cells = zip(*[_column(columns[name], per_column.get(name), nan) for name in names]) if names else ((), ())
-    lengths = {len(c) for c in cells}
-    if len(lengths) > 1:
-        raise ValueError(f"CSV columns of different lengths: {dict(zip(names, map(len, cells)))}")
-    nrow = lengths.pop() if lengths else 0
-    # one %-format over all rows: no per-row Python code
-    return head + ",".join(names) + "\n" + ((",".join(fmts) + "\n") * nrow) % tuple(chain.from_iterable(zip(*cells)))
+    table = _table(columns, formats, comments, nan)
+    return table if isinstance(table, str) else table.decode("utf-8")
 
 
 def write_csv(path: str | os.PathLike, columns: Mapping[str, Iterable], formats: Mapping[str, str] | str | None = None,
@@ -336,14 +356,19 @@ def write_csv(path: str | os.PathLike, columns: Mapping[str, Iterable], formats:
 
     The parent folder must exist. Parameters as :func:`csv_text`.
     """
-    return atomic_write_text(path, csv_text(columns, formats, comments=comments, nan=nan))
+    table = _table(columns, formats, comments, nan)
+    return _atomic_write_bytes(path, table.encode("utf-8") if isinstance(table, str) else table)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` to ``path`` (UTF-8, line ends as given) in one piece; returns the path."""
+    return _atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def _atomic_write_bytes(path, data: bytes) -> Path:
     path = Path(path)
     with atomic_path(path) as tmp:
-        tmp.write_bytes(text.encode("utf-8"))
+        tmp.write_bytes(data)
     return path
 
 

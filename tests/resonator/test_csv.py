@@ -33,6 +33,32 @@ def test_cells_read_back_exactly_as_the_csv_module_writes_them(rows):
     assert [(int(b[1]), b[2]) for b in back] == [(r[1], r[2]) for r in rows]
 
 
+# Cells the vectorised formatter must get exactly right: zeros of both signs, NaN, infinities,
+# subnormal and extreme magnitudes, decimal ties and near-ties, powers of ten and their neighbours.
+_POWERS = 10.0 ** np.arange(-300, 301, 7)
+_HARD = np.concatenate([[0.0, -0.0, np.nan, np.inf, -np.inf, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308,
+                         -1e-300, 0.5, 1.5, 2.5, -2.5, 0.125, 9.99999999995, 9.9999999995, 99999999995.0, 1e22, 1e23,
+                         1e-5, 9.999999999949999e-5, 0.00005, 4.9999999999e-11, 2.0 ** 40, 123456.789, -0.0275],
+                        _POWERS, np.nextafter(_POWERS, 0.0), np.nextafter(_POWERS, np.inf)])
+_FLOAT_FORMATS = ("%.10e", "%.10f", "%.10g", "%.3e", "%.0e", "%.0f", "%.2f", "%.6g", "%.0g", "%.11e", "%.12g", "%.15f")
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(), max_size=40), st.sampled_from(_FLOAT_FORMATS), st.booleans())
+def test_vectorised_cells_are_the_printf_text(xs, fmt, repeated):
+    """Cells built by array arithmetic equal Python's %-format of each value, byte for byte
+    (with repeated values too, formatted once: -0.0 stays -0.0)."""
+    x = np.concatenate([np.array(xs, dtype=float), _HARD])
+    if repeated:
+        x = np.tile(x, 3)
+    k = np.arange(x.size) - 7
+    side = np.array(["up", "down"])[np.arange(x.size) % 2]
+    text = csv_text({"x": x, "k": k, "s": side}, {"x": fmt})
+    assert text == "x,k,s\n" + "".join(f"{fmt % v},{i},{t}\n" for v, i, t in zip(x.tolist(), k.tolist(), side.tolist()))
+    assert csv_text({"x": x}, {"x": fmt}, nan="") == "x\n" + "".join(
+        ("" if v != v else fmt % v) + "\n" for v in x.tolist())
+
+
 def test_formats_nan_text_comments_and_empty_tables():
     cols = {"f_Hz": np.array([250.0, np.nan]), "ok": np.array([True, False]), "name": np.array(["up", "down"])}
     assert csv_text(cols, {"f_Hz": "%.3e"}, comments=("first", "two\nlines")) == (
