@@ -338,14 +338,19 @@ def _sweep_opts(p, U, N, tol):
                         float(tab_lo), float(tab_hi), float(esc_lo), float(esc_hi))
 
 
-def _sweep_one(p, U, f_sorted, H, N, tol, opts=None):
+def _sweep_out(n: int, H: int):
+    """Zeroed output arrays of :func:`resonator._hb_kernels.hb_sweep` for n frequencies."""
+    return HK.SweepOut(np.zeros((n, 2 * H + 1)), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.bool_),
+                       np.zeros(n), np.zeros(HK.N_STATS, dtype=np.int64))
+
+
+def _sweep_one(p, U, f_sorted, H, N, tol, opts=None, out=None):
     """One branch-following sweep in the given order: (coefficients, zmax, zmin, jumped, status,
-    points done, truncation estimate in m, kernel stage counters)."""
+    points done, truncation estimate in m, kernel stage counters); into ``out`` if given."""
     ct, st = _tables(N, H)
     omegas = 2.0 * np.pi * f_sorted
-    n = omegas.shape[0]
-    out = HK.SweepOut(np.zeros((n, 2 * H + 1)), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.bool_),
-                      np.zeros(n), np.zeros(HK.N_STATS, dtype=np.int64))
+    if out is None:
+        out = _sweep_out(omegas.shape[0], H)
     if opts is None:
         opts = _sweep_opts(p, U, N, tol)
     done, status = HK.hb_sweep(p, float(U), omegas, H, ct, st, opts, out)
@@ -436,20 +441,29 @@ def _sweep_fixed_h(p, U, f, direction, H, N, tol) -> HBSweep:
     f_up = np.sort(f, kind="stable")      # repeated frequencies allowed (re-measured points)
     dirs = ("up", "down") if direction == "both" else (direction,)
     opts = _sweep_opts(p, U, N, tol)
+    n = f_up.shape[0]
+    # both directions solve into one buffer: when the first one completes, the rows are its prefix
+    f_all = np.concatenate([f_up if d == "up" else f_up[::-1] for d in dirs])
+    buf = _sweep_out(f_all.shape[0], H)
     parts = []
     status_txt = "ok"
     messages = []
     stats = np.zeros(HK.N_STATS, dtype=np.int64)
-    for d in dirs:
-        fs = f_up if d == "up" else f_up[::-1].copy()
-        xs, zmax, zmin, jump, status, done, trunc, st = _sweep_one(p, U, fs, H, N, tol, opts)
+    for i, d in enumerate(dirs):
+        rows = slice(i * n, (i + 1) * n)
+        fs = f_all[rows]
+        out = buf._replace(**{k: getattr(buf, k)[rows] for k in buf._fields if k != "stats"},
+                           stats=np.zeros(HK.N_STATS, dtype=np.int64))
+        xs, zmax, zmin, jump, status, done, trunc, st = _sweep_one(p, U, fs, H, N, tol, opts, out)
         stats += st
         parts.append((fs[:done], xs, zmax, zmin, jump, trunc))
         if status != HK.ST_OK:
             status_txt = _STATUS[status]
             messages.append(_failure_message(status, float(fs[min(done, fs.shape[0] - 1)]), f"{d} sweep", p))
-    if len(parts) == 1:
-        freq, coeffs, zmax, zmin, jumped, trunc = parts[0]
+    if all(q[0].shape[0] == n for q in parts[:-1]):
+        k = n * (len(parts) - 1) + parts[-1][0].shape[0]
+        freq, coeffs, zmax, zmin, jumped, trunc = f_all[:k], buf.x[:k], buf.zmax[:k], buf.zmin[:k], buf.jump[:k], \
+            buf.trunc_m[:k]
     else:
         freq, coeffs, zmax, zmin, jumped, trunc = (np.concatenate(q) for q in zip(*parts))
     # the direction of each row, as text of the longest name swept ('up' only: <U2)
