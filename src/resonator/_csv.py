@@ -84,14 +84,24 @@ _ZERO, _DOT, _MINUS, _PLUS, _E = 48, 46, 45, 43, 101
 _TRANSPOSE_ROWS = 4096        # rows per step of the final (width, rows) -> (rows, width) copy
 
 
+_TENS = np.array([_ZERO + i // 10 for i in range(100)], dtype=np.uint8)   # digit pair i: tens, units
+_UNITS = np.array([_ZERO + i % 10 for i in range(100)], dtype=np.uint8)
+
+
 def _digits(d: np.ndarray, count: int) -> np.ndarray:
     """ASCII digits of the non-negative integers ``d``, zero-padded to ``count``: (count, rows) uint8."""
     out = np.empty((count, d.shape[0]), dtype=np.uint8)
     d = d.copy()
     r = np.empty_like(d)
-    for j in range(count - 1, -1, -1):
-        np.divmod(d, 10, out=(d, r))
-        np.add(r, _ZERO, out=out[j], casting="unsafe")
+    j = count
+    while j >= 2:                   # two digits per integer division
+        np.divmod(d, 100, out=(d, r))
+        np.take(_TENS, r, out=out[j - 2])
+        np.take(_UNITS, r, out=out[j - 1])
+        j -= 2
+    if j:
+        np.remainder(d, 10, out=d)
+        np.add(d, _ZERO, out=out[0], casting="unsafe")
     return out
 
 
