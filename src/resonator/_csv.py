@@ -1,9 +1,12 @@
 """Edge: the one CSV writer of the result tables, and the file write that leaves no half-file.
 
 A table is a mapping of column name (unit in the name) to a column of values. Each column is
-formatted in one pass over all its cells (no per-row Python code: harmonic-balance sweeps of
-1e5 rows are written), text cells are quoted where the csv module's reader needs it, and the file
-is built next to its target and renamed onto it, so it appears complete or not at all.
+formatted in one pass over all its cells, no per-row Python code (harmonic-balance sweeps of 1e5
+rows are written): the printf formats %.Ne, %.Nf, %.Ng, %d and plain text by array arithmetic,
+to the same bytes as Python's %-format (cells the arithmetic cannot decide are formatted by
+Python), any other format with one %-format over the column. Text cells are quoted where the csv
+module's reader needs it, and the file is built next to its target and renamed onto it, so it
+appears complete or not at all.
 
 The column names of the files that :mod:`resonator.diagnosis.measured` reads back as data are
 defined here, next to the writer, so the writers and the reader share them.
