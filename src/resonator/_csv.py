@@ -2,7 +2,8 @@
 
 A table is a mapping of column name (unit in the name) to a column of values. Each column is
 formatted in one pass over all its cells, no per-row Python code (harmonic-balance sweeps of 1e5
-rows are written): the printf formats %.Ne, %.Nf, %.Ng, %d and plain text by array arithmetic,
+rows are written; a column given as :class:`Indexed` is formatted once per distinct entry): the
+printf formats %.Ne, %.Nf, %.Ng, %d and plain text by array arithmetic,
 to the same bytes as Python's %-format (cells the arithmetic cannot decide are formatted by
 Python), any other format with one %-format over the column. Text cells are quoted where the csv
 module's reader needs it, and the file is built next to its target and renamed onto it, so it
@@ -20,12 +21,12 @@ import tempfile
 from contextlib import contextmanager
 from itertools import chain
 from pathlib import Path
-from typing import Iterable, Iterator, Mapping
+from typing import Iterable, Iterator, Mapping, NamedTuple
 
 import numpy as np
 
-__all__ = ["SWEEP_COLUMNS", "TIME_SERIES_COLUMNS", "REPR", "csv_text", "write_csv", "atomic_write_text",
-           "atomic_path", "umask"]
+__all__ = ["SWEEP_COLUMNS", "TIME_SERIES_COLUMNS", "REPR", "Indexed", "csv_text", "write_csv",
+           "atomic_write_text", "atomic_path", "umask"]
 
 # A frequency sweep: frequency, the drive level, the response, then the optional columns.
 SWEEP_COLUMNS = ("frequency_Hz", "current_rms_A", "amplitude_m", "sweep", "phase_rad", "offset_m", "converged")
@@ -33,6 +34,17 @@ SWEEP_COLUMNS = ("frequency_Hz", "current_rms_A", "amplitude_m", "sweep", "phase
 TIME_SERIES_COLUMNS = ("time_s", "current_A", "voltage_V", "displacement_m")
 
 REPR = "%r"                 # shortest text that reads back to the same double
+
+
+class Indexed(NamedTuple):
+    """A column given as ``values[rows]`` (a frequency grid repeated per sweep, one level per sweep):
+    each entry of ``values`` is formatted once."""
+
+    values: np.ndarray
+    rows: np.ndarray
+
+    def resolved(self) -> np.ndarray:
+        return np.asarray(self.values)[self.rows]
 _QUOTE = (",", '"', "\n", "\r")
 
 
@@ -264,11 +276,6 @@ def _padded_block(values, fmt: str | None, nan: str | None) -> np.ndarray | None
     if spec is None or int(spec[1]) + (spec[2] == "e") > (_MAX_DIGITS if spec[2] != "f" else 15):
         return None
     values = values.astype(np.float64, copy=False)
-    # repeated values (a frequency grid per sweep, one level per sweep) are formatted once;
-    # distinct by their bits, so -0.0 and 0.0 stay apart
-    distinct, row = np.unique(values.view(np.int64), return_inverse=True)
-    if 2 * distinct.size <= values.size:
-        return _block(distinct.view(np.float64), fmt, nan)[:, row.ravel()]
     with np.errstate(over="ignore", invalid="ignore"):
         block, ok = _float_block(values, int(spec[1]), spec[2])
     rest = np.flatnonzero(~ok)
@@ -291,9 +298,16 @@ def _blocks(columns, names, per_column, nan) -> list[np.ndarray] | None:
         return None
     blocks = []
     for name in names:
-        b = _block(columns[name], per_column.get(name), nan)
+        column = columns[name]
+        if isinstance(column, Indexed):
+            b = _block(column.values, per_column.get(name), nan)
+            if b is not None and np.ndim(column.rows) == 1:
+                blocks.append(b[:, column.rows])
+                continue
+            column = column.resolved()
+        b = _block(column, per_column.get(name), nan)
         if b is None:
-            values = np.asarray(columns[name])
+            values = np.asarray(column)
             if values.ndim != 1:
                 return None
             fmt, cells = _column(values, per_column.get(name), nan)
@@ -334,7 +348,8 @@ def _table(columns, formats, comments, nan) -> str | bytes:
         if len({b.shape[1] for b in blocks}) > 1:
             raise ValueError(f"CSV columns of different lengths: {dict(zip(names, (b.shape[1] for b in blocks)))}")
         return head.encode("utf-8") + (_fast_rows(blocks) if blocks[0].shape[1] else b"")
-    fmts, cells = zip(*[_column(columns[name], per_column.get(name), nan) for name in names]) if names else ((), ())
+    plain = {name: c.resolved() if isinstance(c, Indexed) else c for name, c in columns.items()}
+    fmts, cells = zip(*[_column(plain[name], per_column.get(name), nan) for name in names]) if names else ((), ())
     lengths = {len(c) for c in cells}
     if len(lengths) > 1:
         raise ValueError(f"CSV columns of different lengths: {dict(zip(names, map(len, cells)))}")
@@ -349,7 +364,7 @@ def csv_text(columns: Mapping[str, Iterable], formats: Mapping[str, str] | str |
 
     Parameters
     ----------
-    columns : mapping of str to 1-D array
+    columns : mapping of str to 1-D array or :class:`Indexed`
         Column name (with its unit) to values, in the order written; all of one length.
     formats : str or mapping of str to str, optional
         printf-style format of every column, or per column name; a column without one gets ``%r``

@@ -39,7 +39,7 @@ import numpy as np
 from emfield.errors import InputError
 from resonator import _kernels as K
 from resonator._checks import finite_vector
-from resonator._csv import SWEEP_COLUMNS, write_csv
+from resonator._csv import SWEEP_COLUMNS, Indexed, write_csv
 from resonator.model import Model
 from resonator.simulate import divergence_message, motion_limits_m
 
@@ -172,9 +172,9 @@ class SweepResult:
         d = np.tile(np.repeat(np.arange(nd), nf), na)
         j = np.tile(np.concatenate([self._order(name) for name in self.directions] or [np.empty(0, int)]), na)
         columns = dict(zip(SWEEP_CSV_COLUMNS, (
-            self.frequency_Hz[j], np.asarray(self.current_rms_A, dtype=float)[a], self.amplitude_m[a, d, j],
-            np.array(self.directions, dtype=str)[d], self.phase_rad[a, d, j], self.offset_m[a, d, j],
-            self.converged[a, d, j].astype(int))))
+            Indexed(self.frequency_Hz, j), Indexed(np.asarray(self.current_rms_A, dtype=float), a),
+            self.amplitude_m[a, d, j], Indexed(np.array(self.directions, dtype=str), d), self.phase_rad[a, d, j],
+            self.offset_m[a, d, j], self.converged[a, d, j].astype(int))))
         return write_csv(path, columns, dict(zip(SWEEP_CSV_COLUMNS, _CSV_FORMATS)))
 
     def plot(self, path, title: str | None = None) -> Path:

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from resonator._csv import TIME_SERIES_COLUMNS, csv_text, write_csv
+from resonator._csv import TIME_SERIES_COLUMNS, Indexed, csv_text, write_csv
 
 _TEXT = st.text(alphabet=st.characters(blacklist_categories=("Cs",), blacklist_characters="\r"), max_size=8)
 
@@ -47,15 +47,17 @@ _FLOAT_FORMATS = ("%.10e", "%.10f", "%.10g", "%.3e", "%.0e", "%.0f", "%.2f", "%.
 @given(st.lists(st.floats(), max_size=40), st.sampled_from(_FLOAT_FORMATS), st.booleans())
 def test_vectorised_cells_are_the_printf_text(xs, fmt, repeated):
     """Cells built by array arithmetic equal Python's %-format of each value, byte for byte
-    (with repeated values too, formatted once: -0.0 stays -0.0)."""
+    (also for a column given as Indexed(values, rows), formatted once per value)."""
     x = np.concatenate([np.array(xs, dtype=float), _HARD])
+    column = x
     if repeated:
-        x = np.tile(x, 3)
+        rows = np.tile(np.arange(x.size), 3)[::-1]
+        column, x = Indexed(x, rows), x[rows]
     k = np.arange(x.size) - 7
     side = np.array(["up", "down"])[np.arange(x.size) % 2]
-    text = csv_text({"x": x, "k": k, "s": side}, {"x": fmt})
+    text = csv_text({"x": column, "k": k, "s": side}, {"x": fmt})
     assert text == "x,k,s\n" + "".join(f"{fmt % v},{i},{t}\n" for v, i, t in zip(x.tolist(), k.tolist(), side.tolist()))
-    assert csv_text({"x": x}, {"x": fmt}, nan="") == "x\n" + "".join(
+    assert csv_text({"x": column}, {"x": fmt}, nan="") == "x\n" + "".join(
         ("" if v != v else fmt % v) + "\n" for v in x.tolist())
 
 
@@ -66,6 +68,8 @@ def test_formats_nan_text_comments_and_empty_tables():
     assert csv_text(cols, nan="").splitlines()[2] == ",0,down"
     assert csv_text(cols, "%s") .splitlines()[1] == "250.0,True,up"
     assert csv_text({"a_s": np.empty(0), "b_m": np.empty(0)}) == "a_s,b_m\n"
+    assert csv_text({"a_s": Indexed(np.array([0.1, 2.0]), np.array([1, 0, 1])), "t": ["x", "y,z", "w"]}) == (
+        'a_s,t\n2.0,x\n0.1,"y,z"\n2.0,w\n')        # %r and quoted text: the per-cell path
     assert csv_text({"t": ["a\rb"]}) == 't\n"a\rb"\n'     # a bare CR would end the row for a reader
     with pytest.raises(ValueError, match="different lengths"):
         csv_text({"a_s": np.zeros(2), "b_m": np.zeros(3)})
