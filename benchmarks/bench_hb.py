@@ -13,7 +13,8 @@ Python right-hand side, rtol 1e-8, period by period until the cycle-to-cycle cha
 the amplitude, state carried between frequencies) measured on a subset in the same run.
 Side by side: `harmonicbalance` (optional ``bench`` extra) on the constant-coupling model, warm
 start from the previous point with a cold retry, against ``sweep_hb`` on the same points.
-Timings are best-of-N process CPU time (the machine is shared; wall clock is also recorded).
+Timings are best-of-N process CPU time (the machine is shared; wall clock is also recorded); the
+kernel and CLI runs of a set alternate.
 Cold compile: process CPU time of the first ``sweep_hb`` call in a fresh process with an empty
 numba cache (``--no-cold-compile`` skips it).
 Goals: kernel <= 5 us/point, CLI path <= 1.5x kernel, >= 3000x solve_ivp on every set,
@@ -232,8 +233,12 @@ def main(argv=None) -> int:
         f = np.linspace(F_HZ[0], F_HZ[-1], nf)
         n_points = CURRENTS_RMS_A.size * 2 * nf
         reps = args.repeats if nf <= 2000 else max(1, args.repeats // 2)
-        t_k, w_k, sweeps = _best(lambda: _paper_set(p, f), reps)
-        t_c, w_c, _ = _best(lambda: _cli(nf, tmp_csv), reps)
+        # kernel and CLI runs alternate, so a change of the machine's load reaches both
+        t_k = w_k = t_c = w_c = math.inf
+        for _ in range(reps):
+            tk, wk, sweeps = _best(lambda: _paper_set(p, f), 1)
+            tc, wc, _ = _best(lambda: _cli(nf, tmp_csv), 1)
+            t_k, w_k, t_c, w_c = min(t_k, tk), min(w_k, wk), min(t_c, tc), min(w_c, wc)
         refs = _paper_set(p, f, REF_HARMONICS, 1e-13)
         err = max(float(np.max(np.abs(s.amplitude_m / r.amplitude_m - 1.0))) for s, r in zip(sweeps, refs))
         same_jumps = all(np.array_equal(s.jumped, r.jumped) for s, r in zip(sweeps, refs))
