@@ -25,6 +25,8 @@ from typing import Iterable, Iterator, Mapping, NamedTuple
 
 import numpy as np
 
+from . import _csv_kernels as CK
+
 __all__ = ["SWEEP_COLUMNS", "TIME_SERIES_COLUMNS", "REPR", "Indexed", "csv_text", "write_csv",
            "atomic_write_text", "atomic_path", "umask"]
 
@@ -85,20 +87,16 @@ def _column(values, fmt: str | None, nan: str | None) -> tuple[str, list]:
 
 
 # ----------------------------------------------------------------------------------------------
-# Vectorised cells: the bytes of printf's %.Ne, %.Nf, %.Ng, %d and plain text, built with array
-# arithmetic as a (width, rows) uint8 block (byte position major: every step writes contiguous
-# rows) padded with NUL bytes, which are removed when the rows are joined. A float whose correctly
-# rounded digits the double arithmetic cannot decide (within _MARGIN of a rounding tie, out of
-# range, NaN, inf) is formatted by Python itself, so every cell is exactly the text of the %-format.
+# Cells without per-cell Python: the bytes of printf's %.Ne, %.Nf, %.Ng (compiled, see
+# resonator._csv_kernels), %d and plain text (array arithmetic), as a (width, rows) uint8 block
+# padded with NUL bytes, which are left out when the rows are joined. A float whose correctly
+# rounded digits the double arithmetic cannot decide (near a rounding tie, out of range, NaN, inf)
+# is formatted by Python itself, so every cell is exactly the text of the %-format.
 # ----------------------------------------------------------------------------------------------
 _FLOAT_FORMAT = re.compile(r"%\.(\d{1,2})([efg])\Z")
 _MAX_DIGITS = 12              # significant digits decided in double precision (e/g formats)
-_MARGIN = 1e-3                # distance from a tie (in units of the last digit) that is decided
 _POW10 = np.array([float(f"1e{k}") for k in range(-300, 301)])   # correctly rounded 10**k
-_ZERO, _DOT, _MINUS, _PLUS, _E = 48, 46, 45, 43, 101
-_TRANSPOSE_ROWS = 4096        # rows per step of the final (width, rows) -> (rows, width) copy
-
-
+_ZERO, _MINUS = CK.ZERO, CK.MINUS
 _TENS = np.array([_ZERO + i // 10 for i in range(100)], dtype=np.uint8)   # digit pair i: tens, units
 _UNITS = np.array([_ZERO + i % 10 for i in range(100)], dtype=np.uint8)
 
@@ -128,95 +126,15 @@ def _unpadded(dig: np.ndarray) -> np.ndarray:
     return dig
 
 
-def _significant(ax: np.ndarray, after: int):
-    """(digits as int, decimal exponent, decided) of |x| rounded to 1 + ``after`` significant digits,
-    as printf's %e: value = digits·10^(exponent − after). Zeros give (0, 0, True)."""
-    zero = ax == 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        e = np.floor(np.log10(np.where(zero, 1.0, ax)))
-    e = np.where(np.isfinite(e), e, 0.0).astype(np.int64)
-    k = after - e
-    ok = (k >= -300) & (k <= 300) & np.isfinite(ax) & (ax >= 1e-290)
-    m = ax * _POW10[np.clip(k, -300, 300) + 300]
-    lo, hi = 10.0 ** after, 10.0 ** (after + 1)
-    fl = np.floor(m)
-    frac = m - fl
-    ok &= (m >= lo) & (m < hi) & (np.abs(frac - 0.5) > _MARGIN)
-    d = np.where(ok, fl, 0.0).astype(np.int64) + (ok & (frac > 0.5))
-    carry = d == 10 ** (after + 1)                  # 9.99…95 rounded up to 10.0…0
-    d[carry] = 10 ** after
-    e[carry] += 1
-    d[zero] = 0
-    e[zero] = 0
-    return d, e, ok | zero
-
-
-def _exponent(e: np.ndarray) -> np.ndarray:
-    """'e±XX' (three digits when |X| >= 100, the unused one NUL) as a (5, rows) block."""
-    out = np.empty((5, e.shape[0]), dtype=np.uint8)
-    out[0] = _E
-    out[1] = np.where(e < 0, _MINUS, _PLUS)
-    ae = np.abs(e)
-    out[2:] = _digits(ae, 3)
-    out[2, ae < 100] = 0
-    return out
-
-
-def _row(n: int, byte: int) -> np.ndarray:
-    return np.full((1, n), byte, dtype=np.uint8)
-
-
 def _float_block(values: np.ndarray, precision: int, style: str) -> tuple[np.ndarray, np.ndarray]:
-    """(block, decided) of ``'%.{precision}{style}'`` for finite floats; cells not decided are left to
-    Python."""
+    """(block, decided) of ``'%.{precision}{style}'`` for floats; cells not decided are left to Python."""
     n = values.shape[0]
-    ax = np.abs(values)
-    sign = np.where(np.signbit(values), _MINUS, 0).astype(np.uint8)[None, :]
-    if style == "f":
-        m = ax * _POW10[precision + 300]
-        fl = np.floor(m)
-        frac = m - fl
-        # one rounding of an exact power of ten: error <= m·2^-53, far below the margin up to 2^40
-        ok = np.isfinite(m) & (m < 2.0 ** 40) & (np.abs(frac - 0.5) > _MARGIN)
-        d = np.where(ok, fl, 0.0).astype(np.int64) + (ok & (frac > 0.5))
-        unit = 10 ** precision
-        whole = d // unit
-        width = max(1, len(str(int(whole.max())))) if n else 1
-        parts = [sign, _unpadded(_digits(whole, width))]
-        if precision:
-            parts += [_row(n, _DOT), _digits(d % unit, precision)]
-        return np.concatenate(parts, axis=0), ok
-    after = precision if style == "e" else max(precision, 1) - 1
-    d, e, ok = _significant(ax, after)
-    dig = _digits(d, after + 1)
-    if style == "e":
-        parts = [sign, dig[:1]]
-        if after:
-            parts += [_row(n, _DOT), dig[1:]]
-        return np.concatenate(parts + [_exponent(e)], axis=0), ok
-    # %g: fixed notation when -4 <= X < P, else exponential; trailing zeros (and a bare point) dropped
-    p = after + 1
-    fixed = (e >= -4) & (e < p)
-    kept = np.logical_or.accumulate((dig != _ZERO)[::-1], axis=0)[::-1]   # a nonzero digit at or after j
-    point_after = np.where(fixed, np.maximum(e, 0), 0)          # the point follows this digit
-    j = np.arange(p)[:, None]
-    show = kept | (j <= point_after)                              # integer digits always shown
-    show[0] = True
-    more = np.zeros((p, n), dtype=bool)                           # a shown digit after position j
-    more[:-1] = kept[1:]
-    small = fixed & (e < 0)                                       # 0.000ddd
-    dots = (j == point_after) & more & ~small
-    slots = np.empty((2 * p, n), dtype=np.uint8)
-    slots[0::2] = np.where(show, dig, 0)
-    slots[1::2] = np.where(dots, _DOT, 0)
-    pre = np.zeros((5, n), dtype=np.uint8)
-    pre[0, small] = _ZERO
-    pre[1, small] = _DOT
-    for z in range(3):
-        pre[2 + z, small & (-e - 1 > z)] = _ZERO
-    expo = _exponent(e)
-    expo[:, fixed] = 0
-    return np.concatenate([sign, pre, slots, expo], axis=0), ok
+    # widest cell: sign, 13 integer digits (f: below 2^40) or a 0.000 prefix (g), point, digits, e±XXX
+    width = 1 + max(precision + 14, 6 + max(precision, 1) + 6)
+    out = np.zeros((width, n), dtype=np.uint8)
+    ok = np.empty(n, dtype=np.bool_)
+    CK.float_cells(values, "efg".index(style), precision, _POW10, out, ok)
+    return out, ok
 
 
 def _int_block(values: np.ndarray) -> np.ndarray | None:
@@ -324,6 +242,10 @@ def _blocks(columns, names, per_column, nan) -> list[np.ndarray] | None:
     return blocks
 
 
+def _row(n: int, byte: int) -> np.ndarray:
+    return np.full((1, n), byte, dtype=np.uint8)
+
+
 def _fast_rows(blocks: list[np.ndarray]) -> bytes:
     """The rows of equal-length cell blocks (UTF-8): cells joined by commas, NUL padding removed."""
     n = blocks[0].shape[1]
@@ -332,10 +254,8 @@ def _fast_rows(blocks: list[np.ndarray]) -> bytes:
         parts += [b, _row(n, ord(","))]
     parts[-1] = _row(n, ord("\n"))
     stacked = np.concatenate(parts, axis=0)
-    rows = np.empty(stacked.shape[::-1], dtype=np.uint8)
-    for s in range(0, n, _TRANSPOSE_ROWS):          # in cache-sized pieces
-        rows[s:s + _TRANSPOSE_ROWS] = stacked[:, s:s + _TRANSPOSE_ROWS].T
-    return rows.tobytes().translate(None, b"\0")
+    out = np.empty(stacked.size, dtype=np.uint8)
+    return out[:CK.join_cells(stacked, out)].tobytes()
 
 
 def _table(columns, formats, comments, nan) -> str | bytes:
