@@ -35,7 +35,6 @@ from numba import njit
 
 from emfield import load_device
 from resonator import _hb_kernels as HK
-from resonator import _kernels as K
 from resonator import hb
 from resonator.model import Model
 
@@ -188,20 +187,12 @@ def _composition(p, nf, repeats):
     N = hb.default_samples(HARMONICS)
     ct, st = HK.trig_tables(N, 2 * HARMONICS)
     f_up = np.sort(f)
-    tab_lo, tab_hi = K.table_range(p)
-    esc_lo, esc_hi = hb._escape_bounds(p)
     args = []
     for U in levels:
-        # the options resonator.hb passes to the kernel, built once outside the timing
-        opts = HK.SweepOpts(float(hb.DEFAULT_TOL), float(hb._xfloor(p, U)), hb.NEWTON_MAXIT,
-                            hb.MAX_REL_CHANGE, max(1, -(-hb.TD_STEPS_PER_PERIOD // N)),
-                            hb.TD_MAX_CYCLES, float(tab_lo), float(tab_hi), float(esc_lo), float(esc_hi))
+        opts = hb._sweep_opts(p, U, N, hb.DEFAULT_TOL)     # built once, outside the timing
         for d in dirs:
             fs = f_up if d == "up" else f_up[::-1].copy()
-            n = fs.shape[0]
-            out = HK.SweepOut(np.zeros((n, 2 * HARMONICS + 1)), np.zeros(n), np.zeros(n),
-                              np.zeros(n, dtype=np.bool_), np.zeros(n), np.zeros(HK.N_STATS, dtype=np.int64))
-            args.append((U, 2.0 * np.pi * fs, opts, out))
+            args.append((U, 2.0 * np.pi * fs, opts, hb._sweep_out(fs.shape[0], HARMONICS)))
 
     def kernel_only():
         for U, om, opts, out in args:

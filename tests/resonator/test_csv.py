@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from resonator._csv import TIME_SERIES_COLUMNS, csv_text, write_csv
+from resonator._csv import TIME_SERIES_COLUMNS, Indexed, csv_text, write_csv
 
 _TEXT = st.text(alphabet=st.characters(blacklist_categories=("Cs",), blacklist_characters="\r"), max_size=8)
 
@@ -33,6 +33,34 @@ def test_cells_read_back_exactly_as_the_csv_module_writes_them(rows):
     assert [(int(b[1]), b[2]) for b in back] == [(r[1], r[2]) for r in rows]
 
 
+# Cells the vectorised formatter must get exactly right: zeros of both signs, NaN, infinities,
+# subnormal and extreme magnitudes, decimal ties and near-ties, powers of ten and their neighbours.
+_POWERS = 10.0 ** np.arange(-300, 301, 7)
+_HARD = np.concatenate([[0.0, -0.0, np.nan, np.inf, -np.inf, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308,
+                         -1e-300, 0.5, 1.5, 2.5, -2.5, 0.125, 9.99999999995, 9.9999999995, 99999999995.0, 1e22, 1e23,
+                         1e-5, 9.999999999949999e-5, 0.00005, 4.9999999999e-11, 2.0 ** 40, 123456.789, -0.0275],
+                        _POWERS, np.nextafter(_POWERS, 0.0), np.nextafter(_POWERS, np.inf)])
+_FLOAT_FORMATS = ("%.10e", "%.10f", "%.10g", "%.3e", "%.0e", "%.0f", "%.2f", "%.6g", "%.0g", "%.11e", "%.12g", "%.15f")
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(), max_size=40), st.sampled_from(_FLOAT_FORMATS), st.booleans())
+def test_vectorised_cells_are_the_printf_text(xs, fmt, repeated):
+    """Cells built by array arithmetic equal Python's %-format of each value, byte for byte
+    (also for a column given as Indexed(values, rows), formatted once per value)."""
+    x = np.concatenate([np.array(xs, dtype=float), _HARD])
+    column = x
+    if repeated:
+        rows = np.tile(np.arange(x.size), 3)[::-1]
+        column, x = Indexed(x, rows), x[rows]
+    k = np.arange(x.size) - 7
+    side = np.array(["up", "down"])[np.arange(x.size) % 2]
+    text = csv_text({"x": column, "k": k, "s": side}, {"x": fmt})
+    assert text == "x,k,s\n" + "".join(f"{fmt % v},{i},{t}\n" for v, i, t in zip(x.tolist(), k.tolist(), side.tolist()))
+    assert csv_text({"x": column}, {"x": fmt}, nan="") == "x\n" + "".join(
+        ("" if v != v else fmt % v) + "\n" for v in x.tolist())
+
+
 def test_formats_nan_text_comments_and_empty_tables():
     cols = {"f_Hz": np.array([250.0, np.nan]), "ok": np.array([True, False]), "name": np.array(["up", "down"])}
     assert csv_text(cols, {"f_Hz": "%.3e"}, comments=("first", "two\nlines")) == (
@@ -40,6 +68,8 @@ def test_formats_nan_text_comments_and_empty_tables():
     assert csv_text(cols, nan="").splitlines()[2] == ",0,down"
     assert csv_text(cols, "%s") .splitlines()[1] == "250.0,True,up"
     assert csv_text({"a_s": np.empty(0), "b_m": np.empty(0)}) == "a_s,b_m\n"
+    assert csv_text({"a_s": Indexed(np.array([0.1, 2.0]), np.array([1, 0, 1])), "t": ["x", "y,z", "w"]}) == (
+        'a_s,t\n2.0,x\n0.1,"y,z"\n2.0,w\n')        # %r and quoted text: the per-cell path
     assert csv_text({"t": ["a\rb"]}) == 't\n"a\rb"\n'     # a bare CR would end the row for a reader
     with pytest.raises(ValueError, match="different lengths"):
         csv_text({"a_s": np.zeros(2), "b_m": np.zeros(3)})
