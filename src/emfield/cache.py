@@ -226,17 +226,36 @@ def write_table_file(table: KemTable, path: str | os.PathLike) -> Path:
     return path
 
 
+# Valid cache files this process has read, by path, file status and table identity: a file is read
+# and checked again only when it changed on disk (a sweep or design loop asks for the same table at
+# every model it builds; the HDF5 read and its checks cost milliseconds). Bounded, arrays read-only.
+_LOADED: dict[tuple, KemTable] = {}
+_LOADED_MAX = 32
+
+
 def _try_load(path: Path, spec: TableSpec, warned: set[str]) -> KemTable | None:
     """The valid cache file, or None; an invalid file is reported once per reason."""
-    if not path.exists():
-        return None
     try:
-        return _read(path, spec)
+        st = path.stat()
+    except FileNotFoundError:
+        return None
+    key = (str(path), st.st_mtime_ns, st.st_size, st.st_ino, spec.identity)
+    table = _LOADED.get(key)
+    if table is not None:
+        return table
+    try:
+        table = _read(path, spec)
     except _InvalidCacheFile as exc:
         if str(exc) not in warned:
             warned.add(str(exc))
             log.warning("cache file %s is invalid (%s); it will be rebuilt", path, exc)
         return None
+    for arr in (table.z_m, table.kem_N_per_A, table.dkem_dz_N_per_A_m, table.flux_Wb):
+        arr.flags.writeable = False
+    if len(_LOADED) >= _LOADED_MAX:
+        _LOADED.clear()
+    _LOADED[key] = table
+    return table
 
 
 def _orphans(d: Path, name: str = "*") -> list[Path]:
