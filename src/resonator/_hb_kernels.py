@@ -1232,10 +1232,25 @@ def _fresh_point(x, omega, U, p, H, ct, st, tol, xfloor, w):
 
 @njit(cache=True, _nrt=False)
 def _predict(omegas, i, out_x, branch_len, xt):
-    """Predictor at omegas[i] from the solutions before it on the same branch: quadratic
-    extrapolation through three, secant through two, else the last one."""
+    """Predictor at omegas[i] from the solutions before it on the same branch: cubic
+    extrapolation through four (a chord iteration less than quadratic on coarse grids), quadratic
+    through three, secant through two, else the last one."""
     n = xt.shape[0]
     w1 = omegas[i]
+    if branch_len >= 4:
+        a = omegas[i - 1]
+        b = omegas[i - 2]
+        c = omegas[i - 3]
+        d = omegas[i - 4]
+        if a != b and a != c and a != d and b != c and b != d and c != d:
+            la = (w1 - b) * (w1 - c) * (w1 - d) / ((a - b) * (a - c) * (a - d))
+            lb = (w1 - a) * (w1 - c) * (w1 - d) / ((b - a) * (b - c) * (b - d))
+            lc = (w1 - a) * (w1 - b) * (w1 - d) / ((c - a) * (c - b) * (c - d))
+            ld = (w1 - a) * (w1 - b) * (w1 - c) / ((d - a) * (d - b) * (d - c))
+            for j in range(n):
+                xt[j] = la * out_x[i - 1, j] + lb * out_x[i - 2, j] + lc * out_x[i - 3, j] \
+                    + ld * out_x[i - 4, j]
+            return
     if branch_len >= 3 and omegas[i - 1] != omegas[i - 2] and omegas[i - 2] != omegas[i - 3] \
             and omegas[i - 1] != omegas[i - 3]:
         a = omegas[i - 1]
