@@ -1275,7 +1275,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
     """Follow the branch a slow sweep through ``omegas`` (in that order) stays on.
 
     ``o`` is a :data:`SweepOpts`, ``out`` a :data:`SweepOut` (arrays of len(omegas) rows).
-    Each point starts from a quadratic (or secant) predictor along the branch. Where the
+    Each point starts from a cubic (or lower-order) predictor along the branch. Where the
     predictor has drifted from the last checked point (REFRESH_DRIFT), the point is solved on a
     Jacobian fresh at the predictor, which also gives its Hill stability (:func:`_fresh_point`);
     elsewhere by chord iterations on the factorisation kept from an earlier point, refreshed
