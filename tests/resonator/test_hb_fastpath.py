@@ -38,11 +38,13 @@ def sweeps():
 
 
 def test_fast_path_is_used_and_matches_h15(sweeps):
-    """Most points are solved by chord iterations, and the result agrees with the H = 15 reference
-    to the H = 5 truncation, with the same jumps."""
+    """Nearly every point is solved on the fast path (chord iterations on a kept factorisation, or
+    one Jacobian fresh at the predictor where a stability check is due), and the result agrees
+    with the H = 15 reference to the H = 5 truncation, with the same jumps."""
     _, _, s, ref = sweeps
     st = s.kernel_stats
-    assert st["chord_points"] > 0.8 * s.frequency_Hz.size
+    assert st["chord_points"] + st["fresh_points"] > 0.95 * s.frequency_Hz.size
+    assert st["newton_points"] + st["arc_points"] < 0.05 * s.frequency_Hz.size
     assert st["refreshes"] < 0.5 * st["chord_points"]
     assert np.array_equal(s.jumped, ref.jumped) and np.count_nonzero(s.jumped) == 2
     err = np.abs(s.amplitude_m / ref.amplitude_m - 1.0)
@@ -146,6 +148,26 @@ def test_backtrack_keeps_period_doubling_detection():
         HK.hb_eval(x, w, 0.2, p, H, ct, st_, np.empty(n), np.empty((n, n)), np.empty(n), *buf)
         s_full, s_half = HK.hb_stability_signs(H, w, M_KG, *buf)
         assert s_full > 0 and s_half > 0, f"row {i} at {s.frequency_Hz[i]:.2f} Hz is not stable"
+
+
+def test_steep_branch_is_followed_not_jumped():
+    """A linear resonance at Q ≈ 1000 on a grid coarser than its bandwidth: the response changes by
+    far more than the branch-switch limit between rows, so those rows are landed by arclength from
+    the row before. The curve has no fold, so no row may be called a jump, and every amplitude is
+    the closed-form |Z| = g·U / |k − m ω² + i R ω|."""
+    r_high_q = math.sqrt(K_N_PER_M * M_KG) / 1000.0
+    model = Model(mass_kg=M_KG, stiffness_N_per_m=K_N_PER_M, damping_N_s_per_m=r_high_q,
+                  kem_rest_N_per_A=KEM_N_PER_A)
+    f0 = math.sqrt(K_N_PER_M / M_KG) / (2.0 * math.pi)
+    f = f0 * (1.0 + np.linspace(-0.004, 0.004, 9))        # bandwidth f0/Q: ~1 row
+    U = 0.01
+    s = hb.sweep_hb(model, U, f, "both")
+    assert s.status == "ok"
+    assert s.kernel_stats["arc_points"] > 0
+    assert not np.any(s.jumped)
+    w = 2.0 * np.pi * s.frequency_Hz
+    exact = KEM_N_PER_A * U / np.abs(K_N_PER_M - M_KG * w ** 2 + 1j * r_high_q * w)
+    assert np.max(np.abs(s.amplitude_m / exact - 1.0)) < 1e-9
 
 
 def test_vectorised_powers_and_csv_match_row_formulas(tmp_path):
