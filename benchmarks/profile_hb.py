@@ -33,6 +33,8 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from bench_hb import _best    # best process CPU time of N runs (same directory)
+
 from emfield import load_device
 from resonator import _hb_kernels as HK
 from resonator import hb
@@ -166,15 +168,6 @@ def _stage_costs(p):
     return out
 
 
-def _best_cpu(fn, repeats):
-    best = math.inf
-    for _ in range(repeats):
-        t0 = time.process_time()
-        fn()
-        best = min(best, time.process_time() - t0)
-    return best
-
-
 def _composition(p, nf, repeats):
     f = np.linspace(200.0, 350.0, nf)
     dirs = ("up", "down")
@@ -204,8 +197,8 @@ def _composition(p, nf, repeats):
                 hb.sweep_hb(p, U, f, d)
 
     kernel_only()
-    t_kernel = _best_cpu(kernel_only, repeats)
-    t_whole = _best_cpu(whole, repeats)
+    t_kernel = _best(kernel_only, repeats)[0]
+    t_whole = _best(whole, repeats)[0]
     pts = nf * len(args)
     return {"frequencies_per_sweep": nf, "points": pts, "kernel_stats": stats,
             "kernel_us_per_point": t_kernel / pts * 1e6, "sweep_hb_us_per_point": t_whole / pts * 1e6,

@@ -129,7 +129,7 @@ def _unpadded(dig: np.ndarray) -> np.ndarray:
 def _float_block(values: np.ndarray, precision: int, style: str) -> tuple[np.ndarray, np.ndarray]:
     """(block, decided) of ``'%.{precision}{style}'`` for floats; cells not decided are left to Python."""
     n = values.shape[0]
-    # widest cell: sign, 13 integer digits (f: below 2^40) or a 0.000 prefix (g), point, digits, e±XXX
+    # widest cell: sign, 13 integer digits (f: below 2^40) or a 0.000 prefix (g), point, digits, e±ddd
     width = 1 + max(precision + 14, 6 + max(precision, 1) + 6)
     out = np.zeros((width, n), dtype=np.uint8)
     ok = np.empty(n, dtype=np.bool_)

@@ -1339,6 +1339,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
         # a check is due before solving when the predictor has drifted from the last checked point
         due = i > careful_until and (not lu_ok or _rel_change(xt, xref, xref, xfloor) > REFRESH_DRIFT
                                      or abs(w1 - w_ref) > REFRESH_DRIFT * abs(w_ref))
+        changed = False         # a check found a stability change since the last checked point
         if due:
             outcome, its = _fresh_point(xt, w1, U, p, H, ct, st, tol, xfloor, w)
             stats[STAT_CHORD_ITERS] += its
@@ -1348,13 +1349,7 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
                 stats[STAT_FRESH_POINTS] += 1
                 trunc = _truncation_estimate(w, w1, p, H, ct.shape[0] - 1)
             elif outcome == _FRESH_UNSTABLE and lu_ok:
-                # as a refresh that finds a stability change: re-solve from the last checked point
-                stats[STAT_BACKTRACKS] += 1
-                careful_until = i
-                lu_ok = False
-                branch_len = branch_at_ref
-                i = i_ref + 1
-                continue
+                changed = True
             if not good:
                 for j in range(n):
                     xt[j] = xpred[j]
@@ -1373,17 +1368,19 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
                     if _refresh(xt, w1, U, p, H, ct, st, w):
                         checked = True
                     else:
-                        # stability changed since the last checked point: re-solve from there
-                        # with full checks (the sub-steps and jump logic below see it then)
-                        stats[STAT_BACKTRACKS] += 1
-                        careful_until = i
-                        lu_ok = False
-                        branch_len = branch_at_ref
-                        i = i_ref + 1
-                        continue
+                        changed = True
             if not good:
                 for j in range(n):
                     xt[j] = xpred[j]
+        if changed:
+            # re-solve from the last checked point with full checks (the Newton, arclength and
+            # jump logic below then see where the stability changes)
+            stats[STAT_BACKTRACKS] += 1
+            careful_until = i
+            lu_ok = False
+            branch_len = branch_at_ref
+            i = i_ref + 1
+            continue
         jumped = False
         if not good:
             stats[STAT_NEWTON_POINTS] += 1
