@@ -358,6 +358,75 @@ def _sweep_one(p, U, f_sorted, H, N, tol, opts=None, out=None):
             out.trunc_m[:done], out.stats)
 
 
+_DIVERGED = (HK.ST_ESCAPED, HK.ST_OUT_OF_TABLE)
+
+
+def _last_failure(codes) -> int:
+    failed = [int(c) for c in codes if c != HK.ST_OK]
+    return failed[-1] if failed else HK.ST_OK
+
+
+@dataclass(frozen=True, eq=False)
+class _LevelSweeps:
+    """Branch-following sweeps of several drive levels in one or two directions, solved into one
+    buffer: arrays indexed [level, direction, row in sweep order]; rows at or past ``done`` are
+    not solved (zeros)."""
+
+    f_up_Hz: np.ndarray       # the frequencies, ascending (stable sort of the input)
+    directions: tuple
+    coefficients_m: np.ndarray  # (na, nd, n, 2H+1)
+    zmax_m: np.ndarray
+    zmin_m: np.ndarray
+    jumped: np.ndarray
+    truncation_m: np.ndarray
+    stats: np.ndarray         # (na, nd, N_STATS)
+    done: np.ndarray          # (na, nd) rows solved
+    status: np.ndarray        # (na, nd) kernel status codes
+
+    def level_status(self, a: int) -> int:
+        """The status of level ``a``: that of its last direction that failed (ST_OK if none)."""
+        return _last_failure(self.status[a])
+
+    def sweep_Hz(self, d: int) -> np.ndarray:
+        """The frequencies of direction ``d`` in sweep order, Hz."""
+        return self.f_up_Hz if self.directions[d] == "up" else self.f_up_Hz[::-1]
+
+    def failure_messages(self, a: int, p) -> list[str]:
+        """The failure of each direction of level ``a`` that did not complete, in words."""
+        n = self.f_up_Hz.shape[0]
+        return [_failure_message(int(self.status[a, d]), float(self.sweep_Hz(d)[min(int(self.done[a, d]), n - 1)]),
+                                 f"{name} sweep", p)
+                for d, name in enumerate(self.directions) if self.status[a, d] != HK.ST_OK]
+
+
+def _sweep_levels(p, peaks_A, f, direction, H, N, tol, stop_on_divergence=False) -> _LevelSweeps:
+    """Branch-following sweeps of every drive peak in ``peaks_A`` (validated: p packed, H and N
+    from :func:`_check_harmonics`, tol > 0), each in the direction(s) asked for; with
+    ``stop_on_divergence`` the levels after one whose status (:meth:`_LevelSweeps.level_status`)
+    is an escape or a table exit are left unsolved."""
+    f_up = np.sort(f, kind="stable")      # repeated frequencies allowed (re-measured points)
+    dirs = ("up", "down") if direction == "both" else (direction,)
+    ct, st = _tables(N, H)
+    na, nd, n = len(peaks_A), len(dirs), f_up.shape[0]
+    w_up = 2.0 * np.pi * f_up
+    omegas = {"up": w_up, "down": np.ascontiguousarray(w_up[::-1])}   # the kernel's type: C-contiguous
+    x = np.zeros((na, nd, n, 2 * H + 1))
+    zmax, zmin, trunc = np.zeros((na, nd, n)), np.zeros((na, nd, n)), np.zeros((na, nd, n))
+    jump = np.zeros((na, nd, n), dtype=np.bool_)
+    stats = np.zeros((na, nd, HK.N_STATS), dtype=np.int64)
+    done = np.zeros((na, nd), dtype=np.int64)
+    status = np.full((na, nd), HK.ST_OK, dtype=np.int64)
+    for a, U in enumerate(peaks_A):
+        U = float(U)
+        opts = _sweep_opts(p, U, N, tol)
+        for d, name in enumerate(dirs):
+            out = HK.SweepOut(x[a, d], zmax[a, d], zmin[a, d], jump[a, d], trunc[a, d], stats[a, d])
+            done[a, d], status[a, d] = HK.hb_sweep(p, U, omegas[name], H, ct, st, opts, out)
+        if stop_on_divergence and _last_failure(status[a]) in _DIVERGED:
+            break
+    return _LevelSweeps(f_up, dirs, x, zmax, zmin, jump, trunc, stats, done, status)
+
+
 def _failure_message(status: int, f_Hz: float, what: str, p) -> str:
     if status == HK.ST_ESCAPED:
         lo, hi = _escape_bounds(p)
@@ -438,47 +507,34 @@ def sweep_hb(model_or_p, current_peak_A, frequencies_Hz, direction: str = "up",
 
 
 def _sweep_fixed_h(p, U, f, direction, H, N, tol) -> HBSweep:
-    f_up = np.sort(f, kind="stable")      # repeated frequencies allowed (re-measured points)
-    dirs = ("up", "down") if direction == "both" else (direction,)
-    opts = _sweep_opts(p, U, N, tol)
-    n = f_up.shape[0]
-    # both directions solve into one buffer: when the first one completes, the rows are its prefix
-    f_all = np.concatenate([f_up if d == "up" else f_up[::-1] for d in dirs])
-    buf = _sweep_out(f_all.shape[0], H)
-    parts = []
-    status_txt = "ok"
-    messages = []
-    stats = np.zeros(HK.N_STATS, dtype=np.int64)
-    for i, d in enumerate(dirs):
-        rows = slice(i * n, (i + 1) * n)
-        fs = f_all[rows]
-        out = buf._replace(**{k: getattr(buf, k)[rows] for k in buf._fields if k != "stats"},
-                           stats=np.zeros(HK.N_STATS, dtype=np.int64))
-        xs, zmax, zmin, jump, status, done, trunc, st = _sweep_one(p, U, fs, H, N, tol, opts, out)
-        stats += st
-        parts.append((fs[:done], xs, zmax, zmin, jump, trunc))
-        if status != HK.ST_OK:
-            status_txt = _STATUS[status]
-            messages.append(_failure_message(status, float(fs[min(done, fs.shape[0] - 1)]), f"{d} sweep", p))
-    if all(q[0].shape[0] == n for q in parts[:-1]):
-        k = n * (len(parts) - 1) + parts[-1][0].shape[0]
-        freq, coeffs, zmax, zmin, jumped, trunc = f_all[:k], buf.x[:k], buf.zmax[:k], buf.zmin[:k], buf.jump[:k], \
-            buf.trunc_m[:k]
+    lv = _sweep_levels(p, (U,), f, direction, H, N, tol)
+    dirs, n = lv.directions, lv.f_up_Hz.shape[0]
+    done = [int(k) for k in lv.done[0]]
+    rows = (slice(None),) if all(k == n for k in done[:-1]) else [np.arange(k) for k in done]
+    if len(rows) == 1:   # every direction but the last completed: the rows are a prefix of the buffer
+        k = n * (len(dirs) - 1) + done[-1]
+        freq = np.concatenate([lv.sweep_Hz(d) for d in range(len(dirs))])[:k]
+        coeffs, zmax, zmin, jumped, trunc = (v[0].reshape((-1,) + v.shape[3:])[:k] for v in
+                                             (lv.coefficients_m, lv.zmax_m, lv.zmin_m, lv.jumped, lv.truncation_m))
     else:
-        freq, coeffs, zmax, zmin, jumped, trunc = (np.concatenate(q) for q in zip(*parts))
+        freq = np.concatenate([lv.sweep_Hz(d)[:k] for d, k in enumerate(done)])
+        coeffs, zmax, zmin, jumped, trunc = (np.concatenate([v[0, d, :k] for d, k in enumerate(done)]) for v in
+                                             (lv.coefficients_m, lv.zmax_m, lv.zmin_m, lv.jumped, lv.truncation_m))
     # the direction of each row, as text of the longest name swept ('up' only: <U2)
     sweep = np.empty(freq.shape[0], dtype=f"<U{max(len(d) for d in dirs)}")
     start = 0
-    for d, q in zip(dirs, parts):
-        sweep[start:start + q[0].shape[0]] = d
-        start += q[0].shape[0]
+    for d, k in zip(dirs, done):
+        sweep[start:start + k] = d
+        start += k
     ph = _fundamental_phase(coeffs)
+    messages = lv.failure_messages(0, p)
+    status_txt = _STATUS[lv.level_status(0)]
     message = "; ".join(messages) if messages else f"{freq.shape[0]} points, {int(np.count_nonzero(jumped))} jump(s)"
     return HBSweep(frequency_Hz=freq, amplitude_m=0.5 * (zmax - zmin), offset_m=coeffs[:, 0].copy(), phase_rad=ph,
                    jumped=jumped, sweep=sweep,
                    coefficients_m=coeffs, current_peak_A=U, harmonics=H, samples=N, status=status_txt,
                    message=message, truncation_m=trunc,
-                   kernel_stats=dict(zip(_STAT_NAMES, stats[_STAT_INDEX].tolist())))
+                   kernel_stats=dict(zip(_STAT_NAMES, lv.stats[0].sum(axis=0)[_STAT_INDEX].tolist())))
 
 
 _STAT_NAMES = ("chord_points", "chord_iters", "newton_points", "refreshes", "arc_points", "jumps",

@@ -38,7 +38,8 @@ import numpy as np
 
 from emfield.errors import InputError
 from resonator import _kernels as K
-from resonator._checks import finite_vector
+from resonator import _hb_kernels as HK
+from resonator._checks import finite_number, finite_vector
 from resonator._csv import SWEEP_COLUMNS, Indexed, write_csv
 from resonator.model import Model
 from resonator.simulate import divergence_message, motion_limits_m
@@ -188,26 +189,34 @@ class SweepResult:
         ``threshold`` (relative), where there is evidence of one — the other sweep direction differs
         there by more than ``threshold / 2`` (hysteresis), or the harmonic balance passed a fold there.
         A steep but single-valued curve on a coarse grid is not a jump."""
+        dirs = self.directions
+        both = set(dirs) == {"up", "down"}
+        # every (level, direction) at once, in sweep order: column k of a down sweep is frequency nf-1-k
+        down = [d for d, name in enumerate(dirs) if name == "down"]
+
+        def swept(values):
+            out = values.copy()
+            for d in down:
+                out[:, d] = values[:, d, ::-1]
+            return out
+
+        amp, ok, fold = swept(self.amplitude_m), swept(self.converged), swept(self.fold_passed)
+        a0, a1 = amp[..., :-1], amp[..., 1:]
+        big = ok[..., :-1] & ok[..., 1:] & (np.abs(a1 - a0) > threshold * np.maximum(np.maximum(a0, a1), 1e-300))
+        if both:
+            # the other direction at the same frequencies, in this direction's order
+            other, other_ok = swept(self.amplitude_m[:, ::-1]), swept(self.converged[:, ::-1])
+            differs = other_ok & (np.abs(amp - other) > 0.5 * threshold * np.maximum(amp, other))
+            evidence = differs[..., :-1] | differs[..., 1:]
+        else:
+            evidence = np.zeros(big.shape, dtype=bool)
+        evidence |= fold[..., 1:]
         out = []
-        both = set(self.directions) == {"up", "down"}
-        for a, level in enumerate(self.current_rms_A):
-            for d, name in enumerate(self.directions):
-                idx = self._order(name)
-                amp = self.amplitude_m[a, d, idx]
-                ok = self.converged[a, d, idx]
-                a0, a1 = amp[:-1], amp[1:]
-                big = ok[:-1] & ok[1:] & (np.abs(a1 - a0) > threshold * np.maximum(np.maximum(a0, a1), 1e-300))
-                if both:
-                    other = self.amplitude_m[a, 1 - d, idx]
-                    differs = self.converged[a, 1 - d, idx] & (
-                        np.abs(amp - other) > 0.5 * threshold * np.maximum(amp, other))
-                    evidence = differs[:-1] | differs[1:]
-                else:
-                    evidence = np.zeros(big.size, dtype=bool)
-                evidence |= self.fold_passed[a, d, idx][1:]
-                for k in np.flatnonzero(big & evidence):
-                    out.append(Jump(float(level), name, float(self.frequency_Hz[idx[k]]),
-                                    float(self.frequency_Hz[idx[k + 1]]), float(a0[k]), float(a1[k])))
+        nf = len(self.frequency_Hz)
+        for a, d, k in zip(*np.nonzero(big & evidence)):
+            j0, j1 = (k, k + 1) if dirs[d] == "up" else (nf - 1 - k, nf - 2 - k)
+            out.append(Jump(float(self.current_rms_A[a]), dirs[d], float(self.frequency_Hz[j0]),
+                            float(self.frequency_Hz[j1]), float(a0[a, d, k]), float(a1[a, d, k])))
         return out
 
     def hysteresis(self) -> np.ndarray:
@@ -464,7 +473,8 @@ def _hb_powers(model: Model, p, coeffs, omega, u_peak, theta, out, idx) -> None:
 
 
 def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *, harmonics, tol) -> SweepResult:
-    """The harmonic-balance engine of :func:`sweep` (:func:`resonator.hb.sweep_hb` per level).
+    """The harmonic-balance engine of :func:`sweep` (:func:`resonator.hb.sweep_hb` of every level,
+    solved into one buffer).
 
     Harmonics, phases and offsets come from the HB Fourier series; the cycle-mean powers are
     evaluated from it on ``HB_POWER_SAMPLES`` points per period. HB uses the drive i = U cos ωt; the
@@ -473,69 +483,77 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
     """
     from resonator import hb
 
-    hb_options = {k: v for k, v in (("harmonics", harmonics), ("tol", tol)) if v is not None}
-    dirs = ("up", "down") if direction == "both" else (direction,)
+    p = model.pack()
+    # the checks and defaults of hb.sweep_hb, once for all levels
+    H, N = hb._check_harmonics(hb.DEFAULT_HARMONICS if harmonics is None else harmonics, None, p)
+    tol = hb.DEFAULT_TOL if tol is None else finite_number("sweep_hb", "tol", tol, positive=True)
+    u_peaks = SQRT2 * levels
+    lv = hb._sweep_levels(p, u_peaks, f, direction, H, N, tol, stop_on_divergence=True)
+    dirs = lv.directions
     na, nd, nf = levels.size, len(dirs), f.size
     shape = (na, nd, nf)
-    # points the continuation did not reach stay NaN: an unsolved steady state is not data
-    amp, off, ph = np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan)
-    solved = np.zeros(shape, dtype=bool)
-    folds = np.zeros(shape, dtype=bool)
-    n_harm = hb.REPORTED_HARMONICS
-    pending = []  # (level, direction, coefficients, frequency indices, drive peak) for the deferred powers
-    rows = []     # (level, direction, frequency indices, HB result, its rows) for the deferred harmonics
-    final = np.zeros((na, nd, 2))
-    p = model.pack()
-    theta = 2.0 * np.pi * np.arange(HB_POWER_SAMPLES) / HB_POWER_SAMPLES
     messages = []
     status = "ok"
     for a, level in enumerate(levels):
-        u_peak = SQRT2 * float(level)
-        res = hb.sweep_hb(model, u_peak, f, direction, **hb_options)
-        if res.status in ("escaped", "out_of_table"):
+        code = lv.level_status(a)
+        if code in hb._DIVERGED:
             # the same error as the time engine: the level, the sweep and the frequency it failed at
-            code = K.ST_ESCAPED if res.status == "escaped" else K.ST_LEFT_TABLE
-            name = next((n for n in dirs if np.count_nonzero(res.sweep == n) < nf), dirs[-1])
-            done = res.frequency_Hz[res.sweep == name]
-            order = f if name == "up" else f[::-1]
-            f_fail = float(order[min(done.size, nf - 1)])
-            raise InputError(f"sweep: at {level * 1e3:.4g} mA rms, {name} sweep, {f_fail:.6g} Hz: "
-                             + divergence_message(code, 0.0, model).replace(" at t = 0 s", ""))
-        if res.status != "ok":
-            status = "not_converged"
-            messages.append(res.message)
-        for d, name in enumerate(dirs):
-            sel = np.flatnonzero(res.sweep == name)
-            fj = res.frequency_Hz[sel]
-            idx = np.searchsorted(f, fj)
-            solved[a, d, idx] = True
-            folds[a, d, idx] = res.jumped[sel]
-            amp[a, d, idx] = res.amplitude_m[sel]
-            off[a, d, idx] = res.offset_m[sel]
-            ph[a, d, idx] = res.phase_rad[sel]
-            rows.append((a, d, idx, res, sel))
-            if sel.size:
-                pending.append((a, d, res.coefficients_m[sel], idx, u_peak))
-            if sel.size:
-                c = res.coefficients_m[sel[-1]]
-                w = 2.0 * np.pi * fj[-1]
-                t0 = -0.5 * np.pi  # sin-drive phase 0 = cos-drive phase -π/2
-                hs = np.arange(1, (c.shape[0] - 1) // 2 + 1)
-                final[a, d, 0] = c[0] + np.sum(c[1::2] * np.cos(hs * t0) + c[2::2] * np.sin(hs * t0))
-                final[a, d, 1] = np.sum(hs * w * (c[2::2] * np.cos(hs * t0) - c[1::2] * np.sin(hs * t0)))
-            if sel.size < nf:
-                status = "not_converged"
+            d = next((d for d in range(nd) if lv.done[a, d] < nf), nd - 1)
+            f_fail = float(lv.sweep_Hz(d)[min(int(lv.done[a, d]), nf - 1)])
+            raise InputError(f"sweep: at {level * 1e3:.4g} mA rms, {dirs[d]} sweep, {f_fail:.6g} Hz: "
+                             + divergence_message(K.ST_ESCAPED if code == HK.ST_ESCAPED else K.ST_LEFT_TABLE,
+                                                  0.0, model).replace(" at t = 0 s", ""))
+        if code != HK.ST_OK:
+            messages.append("; ".join(lv.failure_messages(a, p)))
+    # rows in sweep order -> ascending frequency (row k of a down sweep is frequency nf-1-k)
+    solved_rows = np.arange(nf) < lv.done[:, :, None]
+    if (lv.done < nf).any() or (lv.status != HK.ST_OK).any():
+        status = "not_converged"
+    down = [d for d, name in enumerate(dirs) if name == "down"]
+
+    def grid(rows, fill) -> np.ndarray:
+        # points the continuation did not reach stay ``fill``: an unsolved steady state is not data
+        mask = solved_rows.reshape(shape + (1,) * (np.ndim(rows) - 3))
+        out = np.where(mask, rows, fill)
+        for d in down:
+            out[:, d] = out[:, d, ::-1]
+        return out
+
+    coeffs = lv.coefficients_m
+    solved = grid(True, False)
+    folds = grid(lv.jumped, False)
+    amp = grid(0.5 * (lv.zmax_m - lv.zmin_m), np.nan)
+    off = grid(coeffs[..., 0], np.nan)
+    ph = grid(hb._fundamental_phase(coeffs.reshape(-1, coeffs.shape[-1])).reshape(shape), np.nan)
+    # (z, ż) at the sin-drive phase 0 (cos-drive phase -π/2) after the last solved row of each sweep
+    final = np.zeros((na, nd, 2))
+    has = lv.done > 0
+    if has.any():
+        last = np.maximum(lv.done - 1, 0)
+        c = np.take_along_axis(coeffs, last[:, :, None, None], axis=2)[:, :, 0]        # (na, nd, 2H+1)
+        w = 2.0 * np.pi * np.stack([lv.sweep_Hz(d)[last[:, d]] for d in range(nd)], axis=1)   # (na, nd)
+        t0 = -0.5 * np.pi
+        hs = np.arange(1, H + 1)
+        z0 = c[..., 0] + np.sum(c[..., 1::2] * np.cos(hs * t0) + c[..., 2::2] * np.sin(hs * t0), axis=-1)
+        v0 = np.sum(hs * w[..., None] * (c[..., 2::2] * np.cos(hs * t0) - c[..., 1::2] * np.sin(hs * t0)), axis=-1)
+        final[..., 0] = np.where(has, z0, 0.0)
+        final[..., 1] = np.where(has, v0, 0.0)
+    n_harm = hb.REPORTED_HARMONICS
+    theta = 2.0 * np.pi * np.arange(HB_POWER_SAMPLES) / HB_POWER_SAMPLES
+
     def harmonics() -> tuple:
-        # read from the HB results only when asked for: the CLI and the fits do not need them
-        h_amp, h_ph = np.full(shape + (n_harm,), np.nan), np.full(shape + (n_harm,), np.nan)
-        for a, d, idx, res, sel in rows:
-            h_amp[a, d, idx] = res.harmonic_amplitude_m[sel]
-            h_ph[a, d, idx] = res.harmonic_phase_rad[sel]
-        return h_amp, h_ph
+        # read from the HB series only when asked for: the CLI and the fits do not need them
+        h_amp, h_ph = hb._harmonics(coeffs.reshape(-1, coeffs.shape[-1]), H)
+        return grid(h_amp.reshape(shape + (n_harm,)), np.nan), grid(h_ph.reshape(shape + (n_harm,)), np.nan)
 
     def fill(out: dict) -> None:
-        for a, d, coeffs, idx, u_peak in pending:
-            _hb_powers(model, p, coeffs, 2.0 * np.pi * f[idx], u_peak, theta, {k: v[a, d] for k, v in out.items()}, idx)
+        for a in range(na):
+            for d in range(nd):
+                k = int(lv.done[a, d])
+                if k:
+                    idx = np.arange(k) if dirs[d] == "up" else nf - 1 - np.arange(k)
+                    _hb_powers(model, p, coeffs[a, d, :k], 2.0 * np.pi * f[idx], float(u_peaks[a]), theta,
+                               {name: v[a, d] for name, v in out.items()}, idx)
 
     message = (f"harmonic-balance sweep: {na} level(s) x {nd} direction(s) x {nf} frequencies"
                + ("; " + "; ".join(messages) if messages else ""))

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from emfield.errors import InputError
 from resonator.model import Model
@@ -234,3 +235,90 @@ def test_absurd_time_scales_are_one_clear_error(override, words):
     m = Model(**paper_mechanics(kem_rest_N_per_A=KEM, **override))
     with pytest.raises(InputError, match=words):
         sweep(m, [267.0], [0.06], "up")
+
+
+@pytest.mark.parametrize("method", ["time", "hb"])
+def test_a_repeated_frequency_is_solved_twice_not_left_unsolved(method):
+    """A re-measured frequency (a repeat in the grid) gets both its rows, equal, and every row is a
+    converged point: a sweep that reports "ok" has no NaN. (The time engine re-integrates the repeat
+    from the carried state, so its two rows agree to its tolerance.)"""
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM, cubic_stiffness_N_per_m3=126e6))
+    f = np.array([250.0, 260.0, 260.0, 270.0, 300.0])
+    res = sweep(m, f, [0.05], "both", method=method)
+    assert res.status == "ok" and res.converged.all() and np.isfinite(res.amplitude_m).all()
+    tol = 1e-4 if method == "time" else 1e-8    # each engine's convergence tolerance on the amplitude
+    for d in range(2):
+        assert res.amplitude_m[0, d, 1] == pytest.approx(res.amplitude_m[0, d, 2], rel=tol)
+
+
+def test_hb_sweep_of_levels_equals_sweep_hb_of_each_level():
+    """sweep(method='hb') solves all levels into one buffer; each level is what hb.sweep_hb gives for
+    it alone, bit for bit (rows in sweep order mapped onto ascending frequency), and the final state
+    is the Fourier series of the last row evaluated at the sin drive's phase 0."""
+    from resonator.hb import sweep_hb
+
+    m = Model(**paper_mechanics(kem_rest_N_per_A=KEM, cubic_stiffness_N_per_m3=126e6))
+    f = np.linspace(240.0, 340.0, 41)
+    levels = [0.01, 0.05, 0.08]
+    for direction in ("both", "up", "down"):
+        res = sweep(m, f, levels, direction, method="hb")
+        for a, level in enumerate(levels):
+            one = sweep_hb(m, math.sqrt(2) * level, f, direction)
+            for d, name in enumerate(res.directions):
+                rows = one.sweep == name
+                order = slice(None) if name == "up" else slice(None, None, -1)
+                assert np.array_equal(res.amplitude_m[a, d], one.amplitude_m[rows][order])
+                assert np.array_equal(res.phase_rad[a, d], one.phase_rad[rows][order])
+                assert np.array_equal(res.offset_m[a, d], one.offset_m[rows][order])
+                assert np.array_equal(res.fold_passed[a, d], one.jumped[rows][order])
+                c = one.coefficients_m[rows][-1]
+                w = 2 * np.pi * one.frequency_Hz[rows][-1]
+                t = -0.5 * np.pi / w     # sin(ωt') = cos(ωt' − π/2): the cos-drive time of sin phase 0
+                h = np.arange(1, (c.size - 1) // 2 + 1)
+                z = c[0] + np.sum(c[1::2] * np.cos(h * w * t) + c[2::2] * np.sin(h * w * t))
+                v = np.sum(h * w * (c[2::2] * np.cos(h * w * t) - c[1::2] * np.sin(h * w * t)))
+                assert res.final_state[a, d] == pytest.approx([z, v], rel=1e-12, abs=1e-12 * abs(v))
+
+
+def _jumps_reference(res, threshold):
+    """SweepResult.jumps written per (level, direction) in sweep order, the plain way."""
+    out = []
+    for a, level in enumerate(res.current_rms_A):
+        for d, name in enumerate(res.directions):
+            idx = np.arange(res.frequency_Hz.size)[::1 if name == "up" else -1]
+            amp, ok = res.amplitude_m[a, d, idx], res.converged[a, d, idx]
+            for k in range(idx.size - 1):
+                a0, a1 = amp[k], amp[k + 1]
+                if not (ok[k] and ok[k + 1] and abs(a1 - a0) > threshold * max(a0, a1, 1e-300)):
+                    continue
+                evidence = bool(res.fold_passed[a, d, idx[k + 1]])
+                if len(res.directions) == 2:
+                    other = res.amplitude_m[a, 1 - d, idx]
+                    oko = res.converged[a, 1 - d, idx]
+                    evidence |= any(oko[q] and abs(amp[q] - other[q]) > 0.5 * threshold * max(amp[q], other[q])
+                                    for q in (k, k + 1))
+                if evidence:
+                    out.append((float(level), name, float(res.frequency_Hz[idx[k]]),
+                                float(res.frequency_Hz[idx[k + 1]]), float(a0), float(a1)))
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2 ** 31 - 1), nf=st.integers(2, 9), na=st.integers(1, 3),
+       dirs=st.sampled_from([("up", "down"), ("up",), ("down",), ("down", "up")]))
+def test_jumps_match_a_plain_loop(seed, nf, na, dirs):
+    """The vectorised jump finder against the per-point loop above, on random amplitudes with steps,
+    unconverged points and fold flags."""
+    from resonator.steady import SweepResult
+
+    rng = np.random.default_rng(seed)
+    shape = (na, len(dirs), nf)
+    amp = rng.choice([1e-6, 1.1e-6, 3e-6, 5e-6], size=shape) * rng.uniform(0.95, 1.05, size=shape)
+    res = SweepResult(frequency_Hz=np.sort(rng.uniform(100, 400, nf)), current_rms_A=np.arange(1, na + 1) * 0.01,
+                      directions=dirs, amplitude_m=amp, offset_m=np.zeros(shape), phase_rad=np.zeros(shape),
+                      power_W={}, cycles=np.zeros(shape, int), converged=rng.random(shape) < 0.85,
+                      error_estimate=np.zeros(shape), final_state=np.zeros(shape[:2] + (2,)), method="time",
+                      status="ok", message="", fold_passed=rng.random(shape) < 0.2)
+    got = [(j.current_rms_A, j.sweep, j.frequency_from_Hz, j.frequency_to_Hz, j.amplitude_from_m, j.amplitude_to_m)
+           for j in res.jumps(0.25)]
+    assert got == _jumps_reference(res, 0.25)
