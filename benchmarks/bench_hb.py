@@ -233,9 +233,8 @@ def main(argv=None) -> int:
         f = np.linspace(F_HZ[0], F_HZ[-1], nf)
         n_points = CURRENTS_RMS_A.size * 2 * nf
         # best of more runs for the short sets (the 200-frequency set runs ~10 ms: one interruption
-        # of the shared machine is a large part of it), of fewer for the long one
-        reps = min(8 * args.repeats, args.repeats * max(1, 2000 // nf)) if nf <= 2000 \
-            else max(1, args.repeats // 2)
+        # of the shared machine is a large part of it); --repeats for the long one (~0.3 s a pair)
+        reps = min(8 * args.repeats, args.repeats * max(1, 2000 // nf)) if nf <= 2000 else args.repeats
         # kernel and CLI runs alternate, so a change of the machine's load reaches both
         t_k = w_k = t_c = w_c = math.inf
         for _ in range(reps):

@@ -14,9 +14,11 @@ dispatches and maps failures to exit codes:
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import logging
 import os
+import shutil
 import sys
 import traceback
 
@@ -77,11 +79,14 @@ def _command_in(argv: list[str] | None) -> str | None:
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The parser of every subcommand, or of ``command`` only (what :func:`main` builds when the
     command line names one: a run does not import or build the other commands' parsers)."""
+    # argparse builds a formatter, which asks the terminal for its width, for every argument added:
+    # the width HelpFormatter would find, asked once per build
+    width = shutil.get_terminal_size().columns - 2
     parser = argparse.ArgumentParser(
         prog="fwnav",
         description="Actuator and resonator of a flapping-wing nano air vehicle (Bontemps et al.).",
         epilog="example: fwnav reproduce --out results/",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=functools.partial(argparse.RawDescriptionHelpFormatter, width=width),
     )
     parser.add_argument("--version", action=_VersionAction)
     parser.add_argument("-q", "--quiet", action="store_true", help="print only results and errors (also after the "
@@ -89,6 +94,13 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="print debugging detail and every step")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
+    add_parser = sub.add_parser
+
+    def add_parser_of_width(name, **kwargs):
+        base = kwargs.pop("formatter_class", argparse.HelpFormatter)
+        return add_parser(name, formatter_class=functools.partial(base, width=width), **kwargs)
+
+    sub.add_parser = add_parser_of_width
     for name in COMMAND_MODULES if command is None else (command,):
         module = importlib.import_module(f"fwnav.commands.{name}")
         module.register(sub)

@@ -315,8 +315,9 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 def _atomic_write_bytes(path, data: bytes) -> Path:
     path = Path(path)
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
+    with _atomic_file(path) as (fd, _):
+        with open(fd, "wb") as fh:     # the temporary's own descriptor: no second open by name
+            fh.write(data)
     return path
 
 
@@ -331,13 +332,20 @@ def umask() -> int:
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """A temporary file next to ``path`` (``.NAME.<random>.tmp``) to write; renamed onto ``path`` when
     the block succeeds (with the usual permissions, 0666 minus the umask), removed otherwise."""
-    path = Path(path)
+    with _atomic_file(Path(path)) as (fd, tmp):
+        os.close(fd)
+        yield tmp
+
+
+@contextmanager
+def _atomic_file(path: Path) -> Iterator[tuple[int, Path]]:
+    """(descriptor, path) of the temporary of :func:`atomic_path`; the block closes the descriptor."""
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
     tmp = Path(tmp_name)
     try:
-        yield tmp
+        yield fd, tmp
         os.chmod(tmp, 0o666 & ~umask())
         tmp.replace(path)
-    finally:
+    except BaseException:
         tmp.unlink(missing_ok=True)
+        raise

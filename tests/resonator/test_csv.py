@@ -88,12 +88,13 @@ def test_write_is_atomic_with_the_usual_permissions(tmp_path, monkeypatch):
     class Boom(Exception):
         pass
 
-    def fail(self, data):
-        with open(self, "wb") as fh:          # a partial file, then the disk "fails"
-            fh.write(data[:5])
+    def fail(fd, mode):                     # a partial file, then the disk "fails"
+        os.write(fd, b"time_")
+        os.close(fd)
         raise Boom()
 
-    monkeypatch.setattr(type(path), "write_bytes", fail)
+    import resonator._csv as csv_module
+    monkeypatch.setattr(csv_module, "open", fail, raising=False)   # the module's open of the temporary
     with pytest.raises(Boom):
         write_csv(path, {"time_s": np.arange(5.0)})
     assert path.read_text() == "time_s\n0.0\n1.0\n2.0\n"   # the old file, whole
