@@ -9,7 +9,9 @@ Prints three tables and writes benchmarks/results/profile_hb.json:
    2000 frequencies per sweep, how the points were solved (``HBSweep.kernel_stats`` summed over the
    10 sweeps) and the process CPU time per point of the numba kernel alone (``hb_sweep``) and of the
    whole ``sweep_hb`` call (the difference is the Python wrapper);
-3. the Python wrapper per call.
+3. the Python wrapper per call;
+4. the ``fwnav sweep --method hb ... --out`` path stage by stage (``--cli-runs N`` runs in-process
+   at 200 frequencies per sweep, median and best wall time of each stage; ``0`` skips it).
 
 ``--perf-map S`` instead loops the 200-frequency set for S seconds after writing
 /tmp/perf-<pid>.map with the address of every compiled numba function, so that
@@ -205,6 +207,72 @@ def _composition(p, nf, repeats):
             "wrapper_ms_per_call": (t_whole - t_kernel) / len(args) * 1e3}
 
 
+def _cli_stages(runs, nf=200):
+    """Wall time of each stage of `fwnav sweep --method hb --out` (in-process, the paper set at ``nf``
+    frequencies), ms per run: {stage: (median, best)}, timed by wrapping the functions each stage calls."""
+    import argparse as _argparse
+    import contextlib
+    import io
+    import statistics
+    import tempfile
+
+    import fwnav.cli as cli
+    import fwnav.commands.sweep as sweep_cmd
+    import resonator._csv as csv_mod
+    import resonator.steady as steady
+
+    from bench_hb import _cli
+
+    cur = {}
+    saved = []
+
+    def wrap(owner, name, label):
+        fn = getattr(owner, name)
+        saved.append((owner, name, fn))
+
+        def timed(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                cur[label] = cur.get(label, 0.0) + time.perf_counter() - t0
+        setattr(owner, name, timed)
+
+    wrap(cli, "build_parser", "argument parser: build")
+    wrap(_argparse.ArgumentParser, "parse_args", "argument parser: parse")
+    wrap(sweep_cmd, "build_model", "device, model and k_em table")
+    wrap(steady, "sweep", "steady.sweep")
+    wrap(hb, "_sweep_levels", "hb._sweep_levels")
+    wrap(HK, "hb_sweep", "kernel (hb_sweep)")
+    wrap(steady.SweepResult, "jumps", "jump list")
+    wrap(steady.SweepResult, "to_csv", "CSV")
+    wrap(csv_mod, "_table", "CSV: cells and rows")
+    wrap(csv_mod, "_atomic_write_bytes", "CSV: write and rename")
+    rows = []
+    try:
+        with tempfile.TemporaryDirectory() as td:
+            out = Path(td) / "s.csv"
+            for _ in range(3):
+                _cli(nf, out)
+            for _ in range(runs):
+                cur.clear()
+                t0 = time.perf_counter()
+                _cli(nf, out)
+                cur["whole run"] = time.perf_counter() - t0
+                rows.append(dict(cur))
+    finally:
+        for owner, name, fn in reversed(saved):
+            setattr(owner, name, fn)
+    for r in rows:    # the parts between the wrapped stages
+        r["steady.sweep beyond hb._sweep_levels"] = r["steady.sweep"] - r["hb._sweep_levels"]
+        r["hb._sweep_levels beyond the kernel"] = r["hb._sweep_levels"] - r["kernel (hb_sweep)"]
+        r["CSV: column assembly"] = r["CSV"] - r["CSV: cells and rows"] - r["CSV: write and rename"]
+        r["report lines, checks, logging, rest"] = r["whole run"] - sum(
+            r[k] for k in ("argument parser: build", "argument parser: parse", "device, model and k_em table",
+                           "steady.sweep", "jump list", "CSV"))
+    return {k: (statistics.median(r[k] for r in rows) * 1e3, min(r[k] for r in rows) * 1e3) for k in rows[0]}
+
+
 def _perf_map(p, seconds):
     f = np.linspace(200.0, 350.0, 200)
     levels = [i * math.sqrt(2.0) for i in CURRENTS_RMS_A]
@@ -238,6 +306,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--perf-map", type=float, default=None, metavar="SECONDS")
+    ap.add_argument("--cli-runs", type=int, default=60, metavar="N",
+                    help="in-process `fwnav sweep` runs timed stage by stage (0: skip)")
     args = ap.parse_args(argv)
     p = _paper_p()
     if args.perf_map is not None:
@@ -255,12 +325,19 @@ def main(argv=None) -> int:
     for c in comps:
         print(f"{c['frequencies_per_sweep']:18d} " + " ".join(f"{c['kernel_stats'].get(k, 0):13d}" for k in keys)
               + f" {c['kernel_us_per_point']:12.2f} {c['sweep_hb_us_per_point']:14.2f} {c['wrapper_ms_per_call']:15.3f}")
+    cli_stages = _cli_stages(args.cli_runs) if args.cli_runs > 0 else {}
+    if cli_stages:
+        print()
+        print(f"{'fwnav sweep --method hb --out, 200 frequencies: stage':60s} {'median ms':>10s} {'best ms':>8s}")
+        for k, (med, best) in cli_stages.items():
+            print(f"{k:60s} {med:10.3f} {best:8.3f}")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps({
         "date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                     "cpus": os.cpu_count(), "load_average": list(os.getloadavg())},
-        "stage_us_per_call": stages, "composition": comps}, indent=2) + "\n", encoding="utf-8")
+        "stage_us_per_call": stages, "composition": comps,
+        "cli_stages_ms_median_best": cli_stages}, indent=2) + "\n", encoding="utf-8")
     print(f"wrote {RESULTS}")
     return 0
 

@@ -201,20 +201,25 @@ def run(args) -> int:
             cli_advice({"method='hb'": "--method hb"}):
         res = sweep(model, f, args.current_rms, args.direction, method=args.method, **kwargs)
     jumps = res.jumps()
-    for a, level in enumerate(res.current_rms_A):
+    # the peak of every sweep, and of every level over both directions, in one pass over the arrays
+    amp = np.where(res.converged, res.amplitude_m, -np.inf)
+    nf = res.frequency_Hz.size
+    j_peak = np.argmax(amp, axis=2)
+    a_peak = np.take_along_axis(amp, j_peak[..., None], axis=2)[..., 0].tolist()
+    f_peak = res.frequency_Hz[j_peak].tolist()
+    n_bad_sweep = (nf - np.count_nonzero(res.converged, axis=2)).tolist()
+    flat = amp.reshape(amp.shape[0], -1)
+    k_level = np.argmax(flat, axis=1)
+    for a, level in enumerate(res.current_rms_A.tolist()):
         for d, name in enumerate(res.directions):
-            ok = res.converged[a, d]
-            if not ok.any():
+            if n_bad_sweep[a][d] == nf:
                 print(f"{level * 1e3:8.3f} mA rms {name:>4}: no converged point")
                 continue
-            amp = np.where(ok, res.amplitude_m[a, d], -np.inf)
-            j = int(np.argmax(amp))
-            print(f"{level * 1e3:8.3f} mA rms {name:>4}: peak {res.amplitude_m[a, d, j]:.4e} m at "
-                  f"{res.frequency_Hz[j]:.2f} Hz" + ("" if ok.all() else f" ({int((~ok).sum())} unconverged)"))
-        amp = np.where(res.converged[a], res.amplitude_m[a], -np.inf)
-        if np.isfinite(amp.max()):
-            d, j = np.unravel_index(int(np.argmax(amp)), amp.shape)
-            check_motion(device, model, float(amp[d, j]), level, float(res.frequency_Hz[j]))
+            print(f"{level * 1e3:8.3f} mA rms {name:>4}: peak {a_peak[a][d]:.4e} m at {f_peak[a][d]:.2f} Hz"
+                  + (f" ({n_bad_sweep[a][d]} unconverged)" if n_bad_sweep[a][d] else ""))
+        top = float(flat[a, k_level[a]])
+        if math.isfinite(top):
+            check_motion(device, model, top, level, float(res.frequency_Hz[k_level[a] % nf]))
     for jmp in jumps:
         print(f"jump ({jmp.sweep}, {jmp.current_rms_A * 1e3:.3g} mA): {jmp.frequency_from_Hz:.2f} -> "
               f"{jmp.frequency_to_Hz:.2f} Hz, {jmp.amplitude_from_m:.3e} -> {jmp.amplitude_to_m:.3e} m")
