@@ -306,12 +306,12 @@ def get_table(device: Device, method: str = "per_turn", quadrature: int = DEFAUL
     -----
     TableWarning
         The peak of |k_em| is at the edge of the table, or the device's rest offset lies outside it
-        or near its edge (:meth:`KemTable.summary`).
+        or near its edge (:meth:`KemTable.warnings`).
     """
     spec = table_spec(device, method, quadrature, z_range_m, points, sliding_radius, allow_long)
     table = _get(device, spec, table_path(spec, cache_dir))
     rest = device.mechanics.rest_offset_m if device.mechanics is not None else None
-    for note in table.summary(rest)["warnings"]:
+    for note in table.warnings(rest):
         warnings.warn(note, TableWarning, stacklevel=2)
     return table
 

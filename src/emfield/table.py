@@ -358,10 +358,11 @@ class KemTable:
         """Peak |k_em| and where, and (when given and inside the table) k_em and its slope at the rest offset.
 
         ``peak_s_m`` is the lowest-s peak whatever the rest offset (one answer for build, show and
-        :meth:`peak`); ``peak_s_all_m`` lists the tied ones. ``warnings`` lists what may mislead: a peak
-        at the edge, a rest offset outside (then no k_em at rest is given) or near the edge.
+        :meth:`peak`); ``peak_s_all_m`` lists the tied ones. ``warnings`` lists what may mislead
+        (:meth:`warnings`).
         """
         s_pk, k_pk = self.peak()
+        peaks = self.peaks()
         out: dict[str, Any] = {
             "method": self.meta.get("method"),
             "points": self.points,
@@ -370,34 +371,43 @@ class KemTable:
             "peak_abs_kem_N_per_A": abs(k_pk),
             "peak_kem_N_per_A": k_pk,
             "peak_s_m": s_pk,
-            "peak_s_all_m": [float(v) for v in self.peaks()],
-            "peak_kem_all_N_per_A": [float(self.kem_N_per_A[int(np.argmin(np.abs(self.z_m - v)))])
-                                     for v in self.peaks()],
+            "peak_s_all_m": [float(v) for v in peaks],
+            "peak_kem_all_N_per_A": [float(self.kem_N_per_A[int(np.argmin(np.abs(self.z_m - v)))]) for v in peaks],
         }
+        if rest_offset_m is not None:
+            out["rest_offset_m"] = float(rest_offset_m)
+            if self.covers(float(rest_offset_m)):
+                out["kem_at_rest_N_per_A"] = float(self.kem_at(float(rest_offset_m)))
+                out["dkem_dz_at_rest_N_per_A_m"] = float(self.slope_at(float(rest_offset_m)))
+        out["warnings"] = self.warnings(rest_offset_m)
+        return out
+
+    def warnings(self, rest_offset_m: float | None = None) -> list[str]:
+        """What may mislead a user of the table: a peak of |k_em| at the edge, a rest offset
+        outside the table (no k_em at rest), where the drive barely couples, or near the edge."""
+        s_pk, k_pk = self.peak()
         notes = []
         if self.edge_peak():
             notes.append(f"|k_em| is largest at the edge of the table (s = {s_pk * 1e3:.4g} mm): the true peak "
                          "lies outside it; build a wider table (default range: sized from the geometry)")
-        if rest_offset_m is not None:
-            rest = float(rest_offset_m)
-            out["rest_offset_m"] = rest
-            if not self.covers(rest):
-                notes.append(f"the rest offset s = {rest * 1e3:.4g} mm lies outside the table "
-                             f"[{self.z0_m * 1e3:.4g}, {float(self.z_m[-1]) * 1e3:.4g}] mm: no k_em at rest")
-            else:
-                out["kem_at_rest_N_per_A"] = float(self.kem_at(rest))
-                out["dkem_dz_at_rest_N_per_A_m"] = float(self.slope_at(rest))
-                ratio = abs(out["kem_at_rest_N_per_A"]) / abs(k_pk) if k_pk != 0.0 else 0.0
-                if ratio < WEAK_REST_FRACTION:
-                    notes.append(f"|k_em| at the rest offset s = {rest * 1e3:.4g} mm is only {ratio * 100:.3g} % of its "
-                                 f"peak (at |s| = {abs(s_pk) * 1e3:.4g} mm): the drive barely couples there; check "
-                                 "[mechanics] rest_offset_m and the [magnet]/[coil] sizes (a unit slip?)")
-                room = min(rest - self.z0_m, float(self.z_m[-1]) - rest)
-                if room < REST_ROOM_FRACTION * (float(self.z_m[-1]) - self.z0_m):
-                    notes.append(f"the rest offset s = {rest * 1e3:.4g} mm is {room * 1e3:.3g} mm from the edge of "
-                                 "the table: a motion larger than that leaves it")
-        out["warnings"] = notes
-        return out
+        if rest_offset_m is None:
+            return notes
+        rest = float(rest_offset_m)
+        lo, hi = self.z0_m, float(self.z_m[-1])
+        if not self.covers(rest):
+            notes.append(f"the rest offset s = {rest * 1e3:.4g} mm lies outside the table "
+                         f"[{lo * 1e3:.4g}, {hi * 1e3:.4g}] mm: no k_em at rest")
+            return notes
+        ratio = abs(float(self.kem_at(rest))) / abs(k_pk) if k_pk != 0.0 else 0.0
+        if ratio < WEAK_REST_FRACTION:
+            notes.append(f"|k_em| at the rest offset s = {rest * 1e3:.4g} mm is only {ratio * 100:.3g} % of its "
+                         f"peak (at |s| = {abs(s_pk) * 1e3:.4g} mm): the drive barely couples there; check "
+                         "[mechanics] rest_offset_m and the [magnet]/[coil] sizes (a unit slip?)")
+        room = min(rest - lo, hi - rest)
+        if room < REST_ROOM_FRACTION * (hi - lo):
+            notes.append(f"the rest offset s = {rest * 1e3:.4g} mm is {room * 1e3:.3g} mm from the edge of "
+                         "the table: a motion larger than that leaves it")
+        return notes
 
 
 def _offsets(s_m) -> np.ndarray:

@@ -46,7 +46,7 @@ from ._kernels import (P_C2, P_DAMP, P_FC, P_MASS,
                        internal_force_dz, rk4_step, smooth_force)
 
 __all__ = [
-    "ST_OK", "ST_ESCAPED", "ST_OUT_OF_TABLE", "ST_NOT_CONVERGED", "ST_MAX_POINTS",
+    "ST_OK", "ST_ESCAPED", "ST_OUT_OF_TABLE", "ST_NOT_CONVERGED", "ST_MAX_POINTS", "ST_UNSTABLE",
     "FRICTION_SIGN_RATIO", "trig_tables", "hb_residual", "hb_residual_sampled", "hb_eval", "hb_newton", "hb_stability_signs",
     "waveform_extrema", "td_cycles", "hb_sweep", "hb_continuation", "linear_guess",
     "hill_matrices",
@@ -58,6 +58,9 @@ ST_ESCAPED = 1          # motion left the potential well (softening past its esc
 ST_OUT_OF_TABLE = 2     # motion left the k_em table range
 ST_NOT_CONVERGED = 3    # no periodic solution found (Newton and time-domain fallback failed)
 ST_MAX_POINTS = 4       # continuation stopped at its point budget
+# the time-domain fallback's fixed-step RK4 went non-finite without crossing an escape bound: a
+# numerical blow-up (a spring stiffening too much for the step), not the motion leaving a well
+ST_UNSTABLE = 5
 
 _LS_MAX = 8             # line-search halvings
 _TWO_PI = 2.0 * np.pi
@@ -951,8 +954,10 @@ def _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zl
             if i % steps_per_sample == 0:
                 zs[0, i // steps_per_sample] = z
             z, v = rk4_step(z, v, h, su[2 * i], su[2 * i + 1], su[2 * i + 2], p, kind)
-            if not (np.isfinite(z) and np.isfinite(v)) or z < zlo or z > zhi:
+            if z < zlo or z > zhi:             # an infinite bound is never crossed
                 return z, v, ST_ESCAPED, change
+            if not (np.isfinite(z) and np.isfinite(v)):
+                return z, v, ST_UNSTABLE, change
         change = max(abs(z - z_start), abs(v - v_start) / omega)
     Q = np.empty((2, H + 1))
     _fourier(zs, np.int64(0), H, ct, st, Q, np.int64(0))
@@ -969,9 +974,10 @@ def td_cycles(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi
     periods of ``U cos ωt`` from (z, v) at drive phase 0. Fills x_out with the Fourier series
     (H harmonics) of the last period.
 
-    Returns (z, v, status, cycle change): status ST_OK, ST_ESCAPED (non-finite or |z| beyond
-    the escape bound ``zlo/zhi`` given for it) — the caller decides which bound it was; the
-    change is max(|Δz|, |Δv|/ω) between the last two period starts.
+    Returns (z, v, status, cycle change): status ST_OK, ST_ESCAPED (z beyond the escape bound
+    ``zlo/zhi`` given for it; the caller decides which bound it was) or ST_UNSTABLE (a non-finite
+    state inside the bounds: the step is unstable); the change is max(|Δz|, |Δv|/ω) between the
+    last two period starts.
     """
     return _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi, x_out,
                            accel_kind_of(p))
@@ -1022,7 +1028,7 @@ def _td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w,
                                          esc_lo, esc_hi, xs)
         done += batch
         if status != ST_OK:
-            return ST_ESCAPED
+            return status
         amp = max(_norminf(xs), xfloor)
         # settled enough to be in the attractor's basin: let Newton finish (cheap next to RK4)
         if change <= 5e-2 * amp:

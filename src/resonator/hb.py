@@ -78,6 +78,7 @@ _STATUS = {
     HK.ST_OUT_OF_TABLE: "out_of_table",
     HK.ST_NOT_CONVERGED: "not_converged",
     HK.ST_MAX_POINTS: "max_points",
+    HK.ST_UNSTABLE: "not_converged",
 }
 
 
@@ -436,6 +437,11 @@ def _failure_message(status: int, f_Hz: float, what: str, p) -> str:
         lo, hi = K.table_range(p)
         return (f"{what}: the motion left the k_em table range [{lo:.3g}, {hi:.3g}] m "
                 f"(displacement from rest) at {f_Hz:.6g} Hz; build a wider table")
+    if status == HK.ST_UNSTABLE:
+        return (f"{what}: the time-domain fallback at {f_Hz:.6g} Hz blew up numerically (its fixed-step RK4 "
+                f"state went non-finite with no escape barrier crossed: the spring stiffens too much at this "
+                f"amplitude for the step, k_nl = {p[K.P_KNL]:g} N/m^3); check the units of the non-linear "
+                f"stiffness, or try more harmonics or a finer grid")
     if what == "continuation":
         return (f"continuation: the corrector failed beyond {f_Hz:.6g} Hz down to the smallest arclength "
                 f"step (a branch point or a non-smooth force; try more harmonics or samples)")

@@ -462,6 +462,18 @@ def test_softening_escape_is_a_status_not_nan():
     assert all(q.amplitude_m < zb for q in c.folds)
 
 
+def test_a_numerical_blow_up_of_a_hardening_spring_is_not_called_an_escape():
+    """k_nl = 1e20 N/m³ (a unit slip) has no potential well to leave: when the time-domain fallback's
+    RK4 goes non-finite, the sweep is 'not_converged' with that cause, never 'escaped' past an
+    infinite escape amplitude, and no row is NaN."""
+    stiff = _model(0.004, cubic_stiffness_N_per_m3=1e20)
+    assert hb._escape_bounds(stiff.pack()) == (-math.inf, math.inf)
+    r = hb.sweep_hb(stiff, 0.113, np.linspace(250.0, 290.0, 9), "both")
+    assert r.status == "not_converged"
+    assert "blew up numerically" in r.message and "escape" not in r.message.replace("no escape barrier", "")
+    assert "inf m" not in r.message and np.all(np.isfinite(r.amplitude_m))
+
+
 # ----------------------------------------------------------------------------------------------
 # API edges
 # ----------------------------------------------------------------------------------------------
