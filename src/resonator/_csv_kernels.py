@@ -18,6 +18,7 @@ __all__ = ["float_cells", "join_cells", "MARGIN", "ZERO", "MINUS"]
 
 MARGIN = 1e-3                 # distance from a tie (in units of the last digit) that is decided
 ZERO, MINUS, _DOT, _PLUS, _E = 48, 45, 46, 43, 101
+_LOG10_2 = 0.30102999566398120
 
 
 @njit(cache=True, inline="always")      # inlined: no array reference counting per cell
@@ -97,7 +98,13 @@ def float_cells(x, style, precision, pow10, out, ok):
             if not (ax >= 1e-290 and ax <= 1.7976931348623157e308):
                 ok[i] = False
                 continue
-            e = int(math.floor(math.log10(ax)))
+            # decimal exponent from the binary one (no log10): floor((b-1)·log10 2) is e or e-1
+            e = int(math.floor((math.frexp(ax)[1] - 1) * _LOG10_2))
+            if e >= 299:                             # 10**(e+1) beyond the table: Python's text
+                ok[i] = False
+                continue
+            if ax >= pow10[e + 301]:
+                e += 1
             k = after - e
             if k < -300 or k > 300:
                 ok[i] = False
@@ -114,9 +121,15 @@ def float_cells(x, style, precision, pow10, out, ok):
                 e += 1
         ok[i] = True
         t = np.uint64(d)
-        for j in range(after, -1, -1):
-            dig[j] = t % np.uint64(10)
-            t //= np.uint64(10)
+        j = after
+        while j >= 1:                                # two digits per division
+            r = t % np.uint64(100)
+            t //= np.uint64(100)
+            dig[j] = r % np.uint64(10)
+            dig[j - 1] = r // np.uint64(10)
+            j -= 2
+        if j == 0:
+            dig[0] = t % np.uint64(10)
         if style == 0:
             _put_scientific(out, pos, i, dig, after, e)
             continue
