@@ -31,6 +31,10 @@ HELDOUT_REFIT_HALVINGS = 3
 _SWEEP_KINDS = ("amp", "off", "ph")
 _ORDER = {"amp": 0, "off": 1, "ph": 2, "rd": 3, "st": 4}      # block order of a full evaluation
 DIFF_STEP = 1e-4
+# The two sides of a finite difference of the covariance's Jacobian: within this fraction of the
+# larger one they are one smooth derivative; one this many times the other has crossed a jump
+SIDE_AGREE = 0.5
+JUMP_SIDE_RATIO = 10.0
 # χ² needs ~0.1 absolute on a few hundred residuals: 1e-5 relative is ample
 FTOL = 1e-5
 # ...and never finer than this absolute χ² drop per step (noise units): the selection margins are 10,
@@ -196,9 +200,51 @@ def fit(space: Space, prob: Problem, theta0: np.ndarray, exclude_group: int | No
     return Fit(res.x.copy(), raw, np.asarray(res.jac), res.fun.size, int(res.nfev), bool(res.status > 0))
 
 
-def covariance(f: Fit, scale2: float = 1.0) -> np.ndarray:
-    """Gauss-Newton covariance of θ (noise units; times ``scale2`` for a re-estimated noise)."""
-    J = f.jac
+def jump_robust_jacobian(space: Space, prob: Problem, f: Fit) -> np.ndarray:
+    """The Jacobian of a full-data fit for its covariance, without the jumps of its prediction.
+
+    scipy's Jacobian (``f.jac``) is a forward difference of relative step DIFF_STEP. A data point
+    next to a jump of a predicted sweep (a fold) has a residual that is discontinuous in θ: where
+    the step moves the jump past it, its entry is the jump over the step, set by the step size and
+    not by the data, and it shrinks the covariance by orders of magnitude. So every column is also
+    differenced on the other side (one model evaluation each): rows whose two sides agree to
+    SIDE_AGREE keep scipy's entry; where they disagree, a side JUMP_SIDE_RATIO times the other has
+    crossed a jump and the other side is kept; else (curvature, a derivative near zero) the central
+    difference. Rows are scaled as scipy scales them for the soft-L1 loss.
+    """
+    th = f.theta
+    r0 = normalized(f.raw, prob)
+    J = _unscaled_jacobian(f, r0)
+    lo = np.concatenate([space.lower, np.full(prob.n_nuisance(), -1.0)])
+    hi = np.concatenate([space.upper, np.full(prob.n_nuisance(), 1.0)])
+    for j in range(th.size):
+        # scipy's step (_numdiff: sign of θ, at least DIFF_STEP, flipped when it would leave the bounds)
+        h = DIFF_STEP * (1.0 if th[j] >= 0.0 else -1.0) * max(1.0, abs(th[j]))
+        if not lo[j] <= th[j] + h <= hi[j]:
+            h = -h
+        other = th.copy()
+        other[j] = th[j] - h
+        if not lo[j] <= other[j] <= hi[j]:
+            continue                               # one side only: scipy's entry stays
+        r_other = normalized(evaluate(space, other, prob), prob)
+        if r_other.shape != r0.shape or not np.isfinite(r_other).all():
+            continue
+        d_fwd = J[:, j]
+        d_other = (r0 - r_other) / (th[j] - other[j])
+        a, b = np.abs(d_fwd), np.abs(d_other)
+        big = np.maximum(a, b)
+        split = np.abs(d_fwd - d_other) > SIDE_AGREE * big
+        jump = split & (big > JUMP_SIDE_RATIO * np.minimum(a, b))
+        J[:, j] = np.where(jump, np.where(a < b, d_fwd, d_other),
+                           np.where(split, 0.5 * (d_fwd + d_other), d_fwd))
+    z = (r0 / ROBUST_SCALE) ** 2
+    return J * ((1.0 + z) ** -0.75)[:, None]
+
+
+def covariance(f: Fit, scale2: float = 1.0, jac: np.ndarray | None = None) -> np.ndarray:
+    """Gauss-Newton covariance of θ (noise units; times ``scale2`` for a re-estimated noise), from
+    ``jac`` (e.g. :func:`jump_robust_jacobian`) or the fit's own Jacobian."""
+    J = f.jac if jac is None else jac
     JTJ = J.T @ J
     try:
         cov = np.linalg.pinv(JTJ, rcond=1e-12)

@@ -51,8 +51,8 @@ from emfield.errors import InputError
 from resonator._checks import json_text, plain
 from resonator.diagnosis import _features as F
 from resonator import _kernels as K
-from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, evaluate, fit, normalized,
-                                      one_step_heldout, refit_heldout, robust_score)
+from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, evaluate, fit, jump_robust_jacobian,
+                                      normalized, one_step_heldout, refit_heldout, robust_score)
 from resonator.diagnosis._model import RingDownBlock, Scales, Space, StaticBlock, SweepBlock
 from resonator.diagnosis.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
@@ -635,6 +635,7 @@ class _Scored:
     fit: Fit
     heldout: dict            # group -> Raw of the held-out fold prediction
     n_params: int
+    cov_jac: np.ndarray | None = None   # jump_robust_jacobian of the fit (for the uncertainties)
 
 
 def _heldout(space: Space, prob: Problem, full: Fit, exact: bool = False) -> dict:
@@ -683,7 +684,7 @@ def _params(s: _Scored, noise_scale2: float) -> dict:
     theta = s.fit.theta[:nth]
     vals = s.space.physical(theta)
     keys = list(vals)
-    cov = covariance(s.fit, noise_scale2)[:nth, :nth]
+    cov = covariance(s.fit, noise_scale2, s.cov_jac)[:nth, :nth]
     J = s.space.physical_jacobian(theta, keys)
     pc = J @ cov @ J.T
     out = {}
@@ -863,6 +864,15 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     timings["heldout_fits"] = time.perf_counter() - t0
     sweeps_per_stage["heldout_fits"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
 
+    # 4b. the Jacobians of the uncertainties, free of the prediction's jumps (one evaluation per parameter)
+    t0 = time.perf_counter()
+    jobs = [("covjac", eff, s.space, s.fit) for eff, s in scored.items()]
+    for (_, eff, _, _), (jac, spent) in zip(jobs, _run_fits(prob, jobs)):
+        scored[eff].cov_jac = jac
+        prob.add(spent)
+    timings["uncertainty_jacobians"] = time.perf_counter() - t0
+    sweeps_per_stage["uncertainty_jacobians"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
+
     n_data = normalized(base_fit.raw, prob).size
 
     def candidate(s: _Scored, exact: bool) -> Candidate:
@@ -975,11 +985,20 @@ def _heldout_job(prob: Problem, sp: Space, full: Fit, g: int):
     return raw, prob.spent_since(c0)
 
 
+def _covjac_job(prob: Problem, sp: Space, full: Fit):
+    """jump_robust_jacobian of a full-data fit, and the evaluation count and time."""
+    c0 = prob.counters()
+    jac = jump_robust_jacobian(sp, prob, full)
+    return jac, prob.spent_since(c0)
+
+
 def _run_job(prob: Problem, job):
     if job[0] == "df":
         return _DF.fit_implicit(*job[1:])
     if job[0] == "heldout":
         return _heldout_job(prob, *job[2:])
+    if job[0] == "covjac":
+        return _covjac_job(prob, *job[2:])
     return _fit_job(prob, *job)
 
 
