@@ -123,8 +123,12 @@ def _all_subparsers(sub) -> list[argparse.ArgumentParser]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser(_command_in(argv))
-    args = parser.parse_args(argv)
+    try:        # building the parser imports the command's module: Ctrl-C may land there too
+        parser = build_parser(_command_in(argv))
+        args = parser.parse_args(argv)
+    except KeyboardInterrupt:
+        print("fwnav: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     quiet, verbose = bool(getattr(args, "quiet", False)), bool(getattr(args, "verbose", False))
     if quiet and verbose:
         parser.error("-q/--quiet and -v/--verbose: give one")

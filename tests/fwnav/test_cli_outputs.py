@@ -246,3 +246,17 @@ def test_reproduce_write_error_keeps_the_old_report(tmp_path, capsys, monkeypatc
     assert "No space left" in err and "Traceback" not in err
     assert (out / "report.html").read_bytes() == old_page
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
+
+
+def test_ctrl_c_while_the_parser_is_built_is_one_line(capsys, monkeypatch):
+    """A Ctrl-C that lands while the command's module is imported (before the command runs) is the
+    same one line and exit 130 as one during the run, not a traceback."""
+    import fwnav.cli as cli
+
+    def interrupted(command=None):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "build_parser", interrupted)
+    assert cli.main(["sweep", "--help"]) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == "fwnav: interrupted" and "Traceback" not in err
