@@ -18,8 +18,16 @@ try:
 except _PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
 
-from fwnav.cli import main  # noqa: E402
-
 # The main job is fwnav.reproduce.reproduce(ReproduceConfig(...)); it is not re-exported here so
 # that the name fwnav.reproduce keeps one meaning (the module).
 __all__ = ["__version__", "main"]
+
+
+def __getattr__(name: str):
+    # fwnav.main without importing the CLI (numpy, h5py, numba) with the package: the console
+    # script (fwnav._console) imports it under its Ctrl-C guard
+    if name == "main":
+        from fwnav.cli import main
+
+        return main
+    raise AttributeError(f"module 'fwnav' has no attribute {name!r}")

@@ -23,13 +23,14 @@ import sys
 import traceback
 
 from emfield.errors import InputError
+from fwnav import _console
 
 __all__ = ["main", "build_parser"]
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_INPUT = 2
-EXIT_INTERRUPTED = 130
+EXIT_INTERRUPTED = _console.EXIT_INTERRUPTED
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for `yes | head -1`
 
 # Order is the order shown in `fwnav --help`.
@@ -79,28 +80,18 @@ def _command_in(argv: list[str] | None) -> str | None:
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The parser of every subcommand, or of ``command`` only (what :func:`main` builds when the
     command line names one: a run does not import or build the other commands' parsers)."""
-    # argparse builds a formatter, which asks the terminal for its width, for every argument added:
-    # the width HelpFormatter would find, asked once per build
-    width = shutil.get_terminal_size().columns - 2
-    parser = argparse.ArgumentParser(
+    parser = _parser_class()(
         prog="fwnav",
         description="Actuator and resonator of a flapping-wing nano air vehicle (Bontemps et al.).",
         epilog="example: fwnav reproduce --out results/",
-        formatter_class=functools.partial(argparse.RawDescriptionHelpFormatter, width=width),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action=_VersionAction)
     parser.add_argument("-q", "--quiet", action="store_true", help="print only results and errors (also after the "
                         "subcommand)")
     parser.add_argument("-v", "--verbose", action="store_true", help="print debugging detail and every step")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")   # its parsers: the same class
     sub.required = True
-    add_parser = sub.add_parser
-
-    def add_parser_of_width(name, **kwargs):
-        base = kwargs.pop("formatter_class", argparse.HelpFormatter)
-        return add_parser(name, formatter_class=functools.partial(base, width=width), **kwargs)
-
-    sub.add_parser = add_parser_of_width
     for name in COMMAND_MODULES if command is None else (command,):
         module = importlib.import_module(f"fwnav.commands.{name}")
         module.register(sub)
@@ -110,6 +101,19 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     for p in (parser, *_all_subparsers(sub)):
         one_line_errors(p)
     return parser
+
+
+def _parser_class() -> type[argparse.ArgumentParser]:
+    """ArgumentParser whose help formatters take the terminal width found once, when it is made:
+    argparse builds a formatter (which asks the terminal) for every argument added. Subparsers,
+    nested ones too, are of the class of their parent."""
+    width = shutil.get_terminal_size().columns - 2     # what HelpFormatter would find
+
+    class Parser(argparse.ArgumentParser):
+        def __init__(self, *args, formatter_class=argparse.HelpFormatter, **kwargs):
+            super().__init__(*args, formatter_class=functools.partial(formatter_class, width=width), **kwargs)
+
+    return Parser
 
 
 def _all_subparsers(sub) -> list[argparse.ArgumentParser]:

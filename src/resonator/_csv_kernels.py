@@ -100,7 +100,7 @@ def float_cells(x, style, precision, pow10, out, ok):
                 continue
             # decimal exponent from the binary one (no log10): floor((b-1)·log10 2) is e or e-1
             e = int(math.floor((math.frexp(ax)[1] - 1) * _LOG10_2))
-            if e >= 299:                             # 10**(e+1) beyond the table: Python's text
+            if e >= 300:                             # 10**(e+1) beyond the table: Python's text
                 ok[i] = False
                 continue
             if ax >= pow10[e + 301]:

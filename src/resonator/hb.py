@@ -362,9 +362,12 @@ def _sweep_one(p, U, f_sorted, H, N, tol, opts=None, out=None):
 _DIVERGED = (HK.ST_ESCAPED, HK.ST_OUT_OF_TABLE)
 
 
-def _last_failure(codes) -> int:
+def _level_failure(codes) -> int:
+    """The status of a level from those of its directions: an escape or a table exit wherever it
+    happened (the motion diverged, as in the time engine), else the last failure, else ST_OK."""
     failed = [int(c) for c in codes if c != HK.ST_OK]
-    return failed[-1] if failed else HK.ST_OK
+    diverged = [c for c in failed if c in _DIVERGED]
+    return diverged[0] if diverged else (failed[-1] if failed else HK.ST_OK)
 
 
 @dataclass(frozen=True, eq=False)
@@ -385,8 +388,8 @@ class _LevelSweeps:
     status: np.ndarray        # (na, nd) kernel status codes
 
     def level_status(self, a: int) -> int:
-        """The status of level ``a``: that of its last direction that failed (ST_OK if none)."""
-        return _last_failure(self.status[a])
+        """The status of level ``a`` (:func:`_level_failure` of its directions)."""
+        return _level_failure(self.status[a])
 
     def sweep_Hz(self, d: int) -> np.ndarray:
         """The frequencies of direction ``d`` in sweep order, Hz."""
@@ -423,7 +426,7 @@ def _sweep_levels(p, peaks_A, f, direction, H, N, tol, stop_on_divergence=False)
         for d, name in enumerate(dirs):
             out = HK.SweepOut(x[a, d], zmax[a, d], zmin[a, d], jump[a, d], trunc[a, d], stats[a, d])
             done[a, d], status[a, d] = HK.hb_sweep(p, U, omegas[name], H, ct, st, opts, out)
-        if stop_on_divergence and _last_failure(status[a]) in _DIVERGED:
+        if stop_on_divergence and _level_failure(status[a]) in _DIVERGED:
             break
     return _LevelSweeps(f_up, dirs, x, zmax, zmin, jump, trunc, stats, done, status)
 
@@ -439,9 +442,9 @@ def _failure_message(status: int, f_Hz: float, what: str, p) -> str:
                 f"(displacement from rest) at {f_Hz:.6g} Hz; build a wider table")
     if status == HK.ST_UNSTABLE:
         return (f"{what}: the time-domain fallback at {f_Hz:.6g} Hz blew up numerically (its fixed-step RK4 "
-                f"state went non-finite with no escape barrier crossed: the spring stiffens too much at this "
-                f"amplitude for the step, k_nl = {p[K.P_KNL]:g} N/m^3); check the units of the non-linear "
-                f"stiffness, or try more harmonics or a finer grid")
+                f"state went non-finite with no escape barrier crossed: the spring is too stiff at this "
+                f"amplitude for the step, k_nl = {p[K.P_KNL]:g} N/m^3, k2 = {p[K.P_K2]:g} N/m^2); check the "
+                f"units of the non-linear stiffness, or try more harmonics or a finer grid")
     if what == "continuation":
         return (f"continuation: the corrector failed beyond {f_Hz:.6g} Hz down to the smallest arclength "
                 f"step (a branch point or a non-smooth force; try more harmonics or samples)")

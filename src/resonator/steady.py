@@ -498,13 +498,13 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
         code = lv.level_status(a)
         if code in hb._DIVERGED:
             # the same error as the time engine: the level, the sweep and the frequency it failed at
-            d = next((d for d in range(nd) if lv.done[a, d] < nf), nd - 1)
+            d = next(d for d in range(nd) if lv.status[a, d] == code)
             f_fail = float(lv.sweep_Hz(d)[min(int(lv.done[a, d]), nf - 1)])
             raise InputError(f"sweep: at {level * 1e3:.4g} mA rms, {dirs[d]} sweep, {f_fail:.6g} Hz: "
                              + divergence_message(K.ST_ESCAPED if code == HK.ST_ESCAPED else K.ST_LEFT_TABLE,
                                                   0.0, model).replace(" at t = 0 s", ""))
         if code != HK.ST_OK:
-            messages.append("; ".join(lv.failure_messages(a, p)))
+            messages.append(f"{level * 1e3:.4g} mA rms: " + "; ".join(lv.failure_messages(a, p)))
     # rows in sweep order -> ascending frequency (row k of a down sweep is frequency nf-1-k)
     solved_rows = np.arange(nf) < lv.done[:, :, None]
     if (lv.done < nf).any() or (lv.status != HK.ST_OK).any():

@@ -13,13 +13,18 @@ from resonator.diagnosis.measured import read_measured_set
 D = importlib.import_module("resonator.diagnosis.diagnose")
 
 
-def _signed_jacobian(residuals, theta, rel_step, side=1.0):
-    """One-sided differences with scipy's step (relative, signed like θ), on ``side`` (+1 or -1) of it."""
+def _bounds(sp, prob):
+    return (np.concatenate([sp.lower, np.full(prob.n_nuisance(), -1.0)]),
+            np.concatenate([sp.upper, np.full(prob.n_nuisance(), 1.0)]))
+
+
+def _differences(residuals, theta, steps):
+    """One-sided differences of ``residuals`` over ``steps`` (one per parameter, signed)."""
     r0 = residuals(theta)
     J = np.empty((r0.size, theta.size))
     for q in range(theta.size):
         t = theta.copy()
-        t[q] += side * (1.0 if theta[q] >= 0.0 else -1.0) * rel_step * max(1.0, abs(theta[q]))
+        t[q] += steps[q]
         J[:, q] = (residuals(t) - r0) / (t[q] - theta[q])
     return J
 
@@ -59,15 +64,16 @@ def test_a_data_point_at_a_predicted_jump_does_not_shrink_the_uncertainty(tmp_pa
         t[j] = mid
         lo, hi = (mid, hi) if abs(residuals(t)[i] - rows[k, i]) < 0.5 * steps[k, i] else (lo, mid)
     theta = full.theta.copy()
-    theta[j] = lo - 0.5 * FF.DIFF_STEP * max(1.0, abs(lo))      # the forward step crosses the jump
+    theta[j] = lo - 0.5 * FF.DIFF_STEP * abs(lo)      # scipy's forward step (DIFF_STEP·|θ|) crosses the jump
 
     r0 = residuals(theta)
     scale = ((1.0 + (r0 / FF.ROBUST_SCALE) ** 2) ** -0.75)[:, None]   # scipy's soft-L1 rows
-    forward = _signed_jacobian(residuals, theta, FF.DIFF_STEP) * scale
+    steps = FF.scipy_forward_steps(theta, *_bounds(sp, prob))
+    assert 0.0 < theta[j] + steps[j] - lo < abs(steps[j])
+    forward = _differences(residuals, theta, steps) * scale
     at = FF.Fit(theta, FF.evaluate(sp, theta, prob), forward, r0.size, 0, True)
     robust = FF.jump_robust_jacobian(sp, prob, at)
-    fine = 0.5 * (_signed_jacobian(residuals, theta, 1e-3 * FF.DIFF_STEP)
-                  + _signed_jacobian(residuals, theta, 1e-3 * FF.DIFF_STEP, side=-1.0)) * scale
+    fine = 0.5 * (_differences(residuals, theta, 1e-3 * steps) + _differences(residuals, theta, -1e-3 * steps)) * scale
     assert abs(forward[i, j]) > 1e3 * abs(fine[i, j])          # the crossing this test is about
     assert np.max(np.abs(_sigma(robust) / _sigma(fine) - 1.0)) < 1e-3
     assert _sigma(forward)[j] < 0.2 * _sigma(fine)[j]
@@ -75,14 +81,21 @@ def test_a_data_point_at_a_predicted_jump_does_not_shrink_the_uncertainty(tmp_pa
 
 
 def test_smooth_rows_keep_the_fits_own_jacobian(tmp_path):
-    """Where no jump is crossed, the robust Jacobian is scipy's (rows whose two sides agree), and the
-    rest differ from it only by the curvature term: the covariance is the same to 1 %."""
+    """scipy's steps are what scipy_forward_steps says (a fit's own Jacobian is the forward difference
+    over them to 1e-9), and where no jump is crossed the robust Jacobian is scipy's (rows whose two
+    sides agree), the rest differing from it only by the curvature term: the covariance is the same
+    to 1 %."""
     case = S.make_case(11, (), tmp_path, n_levels=3, points=20, noise_rel=0.02, phase=False, offset=False,
                        layout="one_file")
     dev = load_device(case.device)
     st = D._setup(read_measured_set(case.files, dev), dev, None)
     sp = D._space(st, ())
     full = FF.fit(sp, st.prob, np.zeros(3))
+    r0 = FF.normalized(full.raw, st.prob)
+    own = FF._unscaled_jacobian(full, r0)
+    steps = FF.scipy_forward_steps(full.theta, *_bounds(sp, st.prob))
+    ours = _differences(lambda th: FF.normalized(FF.evaluate(sp, th, st.prob), st.prob), full.theta, steps)
+    assert np.max(np.abs(ours - own)) <= 1e-9 * np.max(np.abs(own))
     robust = FF.jump_robust_jacobian(sp, st.prob, full)
     assert robust.shape == full.jac.shape
     agree = np.isclose(robust, full.jac, rtol=1e-12, atol=0)

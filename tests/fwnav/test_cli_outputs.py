@@ -260,3 +260,24 @@ def test_ctrl_c_while_the_parser_is_built_is_one_line(capsys, monkeypatch):
     assert cli.main(["sweep", "--help"]) == 130
     err = capsys.readouterr().err
     assert err.strip() == "fwnav: interrupted" and "Traceback" not in err
+
+
+def test_ctrl_c_while_the_cli_is_imported_is_one_line(capsys, monkeypatch):
+    """The console script imports the CLI (numpy, h5py, numba) under the same guard; importing the
+    package alone does not load it."""
+    import subprocess
+    import types
+
+    from fwnav import _console
+
+    class Interrupting(types.ModuleType):
+        def __getattr__(self, name):
+            raise KeyboardInterrupt
+
+    monkeypatch.setitem(sys.modules, "fwnav.cli", Interrupting("fwnav.cli"))
+    assert _console.main() == 130
+    err = capsys.readouterr().err
+    assert err.strip() == "fwnav: interrupted" and "Traceback" not in err
+    out = subprocess.run([sys.executable, "-c", "import fwnav, sys; print('fwnav.cli' in sys.modules, "
+                          "'numpy' in sys.modules, callable(fwnav.main))"], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False", "True"]

@@ -251,33 +251,64 @@ def test_a_repeated_frequency_is_solved_twice_not_left_unsolved(method):
         assert res.amplitude_m[0, d, 1] == pytest.approx(res.amplitude_m[0, d, 2], rel=tol)
 
 
-def test_hb_sweep_of_levels_equals_sweep_hb_of_each_level():
-    """sweep(method='hb') solves all levels into one buffer; each level is what hb.sweep_hb gives for
-    it alone, bit for bit (rows in sweep order mapped onto ascending frequency), and the final state
-    is the Fourier series of the last row evaluated at the sin drive's phase 0."""
-    from resonator.hb import sweep_hb
+def test_hb_sweep_of_levels_equals_the_kernel_sweep_of_each_level():
+    """sweep(method='hb') solves all levels into one buffer; each level and direction is what one
+    kernel sweep (hb._sweep_one: hb_sweep on that level's frequencies in sweep order) gives, bit for
+    bit, mapped onto ascending frequency; unreached rows are NaN and not converged; the final state
+    is the Fourier series of the last row at the sin drive's phase 0."""
+    from resonator import hb
 
     m = Model(**paper_mechanics(kem_rest_N_per_A=KEM, cubic_stiffness_N_per_m3=126e6))
     f = np.linspace(240.0, 340.0, 41)
     levels = [0.01, 0.05, 0.08]
+    p = m.pack()
+    H, N = hb._check_harmonics(hb.DEFAULT_HARMONICS, None, p)
     for direction in ("both", "up", "down"):
         res = sweep(m, f, levels, direction, method="hb")
         for a, level in enumerate(levels):
-            one = sweep_hb(m, math.sqrt(2) * level, f, direction)
             for d, name in enumerate(res.directions):
-                rows = one.sweep == name
-                order = slice(None) if name == "up" else slice(None, None, -1)
-                assert np.array_equal(res.amplitude_m[a, d], one.amplitude_m[rows][order])
-                assert np.array_equal(res.phase_rad[a, d], one.phase_rad[rows][order])
-                assert np.array_equal(res.offset_m[a, d], one.offset_m[rows][order])
-                assert np.array_equal(res.fold_passed[a, d], one.jumped[rows][order])
-                c = one.coefficients_m[rows][-1]
-                w = 2 * np.pi * one.frequency_Hz[rows][-1]
+                order = f if name == "up" else f[::-1].copy()
+                x, zmax, zmin, jump, status, done, _, _ = hb._sweep_one(p, math.sqrt(2) * level, order, H, N,
+                                                                       hb.DEFAULT_TOL)
+                assert status == 0 and done == f.size
+                back = slice(None) if name == "up" else slice(None, None, -1)
+                assert np.array_equal(res.amplitude_m[a, d], (0.5 * (zmax - zmin))[back])
+                assert np.array_equal(res.offset_m[a, d], x[:, 0][back])
+                assert np.array_equal(res.phase_rad[a, d], hb._fundamental_phase(x)[back])
+                assert np.array_equal(res.fold_passed[a, d], jump[back])
+                c, w = x[-1], 2 * np.pi * order[-1]
                 t = -0.5 * np.pi / w     # sin(ωt') = cos(ωt' − π/2): the cos-drive time of sin phase 0
                 h = np.arange(1, (c.size - 1) // 2 + 1)
                 z = c[0] + np.sum(c[1::2] * np.cos(h * w * t) + c[2::2] * np.sin(h * w * t))
                 v = np.sum(h * w * (c[2::2] * np.cos(h * w * t) - c[1::2] * np.sin(h * w * t)))
                 assert res.final_state[a, d] == pytest.approx([z, v], rel=1e-12, abs=1e-12 * abs(v))
+
+
+def test_hb_sweeps_that_stop_early_hold_nan_and_an_escape_is_an_error_in_both_engines():
+    """A softening spring driven hard: the up sweep escapes, the down sweep then stops without a
+    solution; both engines raise the same escape error (level, direction, frequency), whichever
+    direction failed last."""
+    from resonator import hb
+
+    m = Model(mass_kg=6.78e-6, stiffness_N_per_m=19.1, damping_N_s_per_m=0.00085, kem_rest_N_per_A=0.004,
+              cubic_stiffness_N_per_m3=-2e8)
+    f = np.linspace(150.0, 400.0, 50)
+    big = float(np.geomspace(0.01, 2.0, 12)[6]) / math.sqrt(2)
+    errors = []
+    for method in ("hb", "time"):
+        with pytest.raises(InputError, match="escape") as exc:
+            sweep(m, f, [big], "both", method=method)
+        errors.append(str(exc.value))
+    assert errors[0] == errors[1] and "up sweep" in errors[0]
+    assert hb.sweep_hb(m, big * math.sqrt(2), f, "both").status == "escaped"
+    # sweeps that stop without escaping (a numerical blow-up of a unit-slip k_nl): nothing is data,
+    # and the message names each level's failure
+    stiff = Model(mass_kg=6.78e-6, stiffness_N_per_m=19.1, damping_N_s_per_m=0.00085, kem_rest_N_per_A=0.004,
+                  cubic_stiffness_N_per_m3=1e20)
+    res = sweep(stiff, np.linspace(250.0, 290.0, 9), [0.01, 0.08], "both", method="hb")
+    assert res.status == "not_converged" and not res.converged.any() and np.isnan(res.amplitude_m).all()
+    assert "10 mA rms: up sweep" in res.message and "80 mA rms: up sweep" in res.message
+    assert "blew up numerically" in res.message and "escape" not in res.message.replace("no escape barrier", "")
 
 
 def _jumps_reference(res, threshold):

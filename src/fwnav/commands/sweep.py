@@ -229,7 +229,9 @@ def run(args) -> int:
                   else "try --method time, a finer grid, or a smaller drive")
         log.warning("warning: %d of %d points did not converge and are written as NaN; %s",
                     n_bad, res.converged.size, advice)
-        log.debug("%s", res.message)
+        # harmonic balance names the cause of each failed sweep (level, direction, frequency); the time
+        # engine's message only repeats the count
+        (log.warning if args.method == "hb" else log.debug)("%s", res.message)
     else:
         log.info("%s", res.message)
     if out is not None:

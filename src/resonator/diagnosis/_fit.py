@@ -35,6 +35,7 @@ DIFF_STEP = 1e-4
 # larger one they are one smooth derivative; one this many times the other has crossed a jump
 SIDE_AGREE = 0.5
 JUMP_SIDE_RATIO = 10.0
+_SQRT_EPS = float(np.finfo(np.float64).eps) ** 0.5
 # χ² needs ~0.1 absolute on a few hundred residuals: 1e-5 relative is ample
 FTOL = 1e-5
 # ...and never finer than this absolute χ² drop per step (noise units): the selection margins are 10,
@@ -200,31 +201,44 @@ def fit(space: Space, prob: Problem, theta0: np.ndarray, exclude_group: int | No
     return Fit(res.x.copy(), raw, np.asarray(res.jac), res.fun.size, int(res.nfev), bool(res.status > 0))
 
 
+def scipy_forward_steps(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """The steps of the forward differences of :func:`fit`'s Jacobian: scipy's 2-point scheme with
+    ``rel_step = DIFF_STEP`` (``scipy.optimize._numdiff``: DIFF_STEP·|θ| signed like θ, √eps·max(1, |θ|)
+    where that step vanishes, reversed or shortened where it would leave the bounds).
+    ``tests/diagnosis/test_uncertainty.py`` checks them against a fit's own Jacobian."""
+    sign = np.where(theta >= 0.0, 1.0, -1.0)
+    h = DIFF_STEP * sign * np.abs(theta)
+    h = np.where((theta + h) - theta == 0.0, _SQRT_EPS * sign * np.maximum(1.0, np.abs(theta)), h)
+    below, above = theta - lower, upper - theta
+    leaves = ((theta + h) < lower) | ((theta + h) > upper)
+    fits = np.abs(h) <= np.maximum(below, above)
+    h = np.where(leaves & fits, -h, h)
+    h = np.where(~fits & (above >= below), above, h)
+    return np.where(~fits & (above < below), -below, h)
+
+
 def jump_robust_jacobian(space: Space, prob: Problem, f: Fit) -> np.ndarray:
     """The Jacobian of a full-data fit for its covariance, without the jumps of its prediction.
 
-    scipy's Jacobian (``f.jac``) is a forward difference of relative step DIFF_STEP. A data point
+    scipy's Jacobian (``f.jac``) is a forward difference (:func:`scipy_forward_steps`). A data point
     next to a jump of a predicted sweep (a fold) has a residual that is discontinuous in θ: where
     the step moves the jump past it, its entry is the jump over the step, set by the step size and
     not by the data, and it shrinks the covariance by orders of magnitude. So every column is also
-    differenced on the other side (one model evaluation each): rows whose two sides agree to
-    SIDE_AGREE keep scipy's entry; where they disagree, a side JUMP_SIDE_RATIO times the other has
-    crossed a jump and the other side is kept; else (curvature, a derivative near zero) the central
-    difference. Rows are scaled as scipy scales them for the soft-L1 loss.
+    differenced over the same step on the other side (one model evaluation each): rows whose two
+    sides agree to SIDE_AGREE keep scipy's entry; where they disagree, a side JUMP_SIDE_RATIO times
+    the other has crossed a jump and the other side is kept; else (curvature, a derivative near
+    zero) the central difference. Rows are scaled as scipy scales them for the soft-L1 loss.
     """
     th = f.theta
     r0 = normalized(f.raw, prob)
     J = _unscaled_jacobian(f, r0)
     lo = np.concatenate([space.lower, np.full(prob.n_nuisance(), -1.0)])
     hi = np.concatenate([space.upper, np.full(prob.n_nuisance(), 1.0)])
+    steps = scipy_forward_steps(th, lo, hi)
     for j in range(th.size):
-        # scipy's step (_numdiff: sign of θ, at least DIFF_STEP, flipped when it would leave the bounds)
-        h = DIFF_STEP * (1.0 if th[j] >= 0.0 else -1.0) * max(1.0, abs(th[j]))
-        if not lo[j] <= th[j] + h <= hi[j]:
-            h = -h
         other = th.copy()
-        other[j] = th[j] - h
-        if not lo[j] <= other[j] <= hi[j]:
+        other[j] = th[j] - steps[j]
+        if not lo[j] <= other[j] <= hi[j] or other[j] == th[j]:
             continue                               # one side only: scipy's entry stays
         r_other = normalized(evaluate(space, other, prob), prob)
         if r_other.shape != r0.shape or not np.isfinite(r_other).all():
