@@ -519,8 +519,7 @@ def _sweep_fixed_h(p, U, f, direction, H, N, tol) -> HBSweep:
     lv = _sweep_levels(p, (U,), f, direction, H, N, tol)
     dirs, n = lv.directions, lv.f_up_Hz.shape[0]
     done = [int(k) for k in lv.done[0]]
-    rows = (slice(None),) if all(k == n for k in done[:-1]) else [np.arange(k) for k in done]
-    if len(rows) == 1:   # every direction but the last completed: the rows are a prefix of the buffer
+    if all(k == n for k in done[:-1]):   # every direction but the last completed: a prefix of the buffer
         k = n * (len(dirs) - 1) + done[-1]
         freq = np.concatenate([lv.sweep_Hz(d) for d in range(len(dirs))])[:k]
         coeffs, zmax, zmin, jumped, trunc = (v[0].reshape((-1,) + v.shape[3:])[:k] for v in

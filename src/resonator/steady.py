@@ -191,14 +191,9 @@ class SweepResult:
         A steep but single-valued curve on a coarse grid is not a jump."""
         dirs = self.directions
         both = set(dirs) == {"up", "down"}
-        # every (level, direction) at once, in sweep order: column k of a down sweep is frequency nf-1-k
-        down = [d for d, name in enumerate(dirs) if name == "down"]
 
-        def swept(values):
-            out = values.copy()
-            for d in down:
-                out[:, d] = values[:, d, ::-1]
-            return out
+        def swept(values):     # every (level, direction) at once, in sweep order
+            return _reverse_down(values, dirs)
 
         amp, ok, fold = swept(self.amplitude_m), swept(self.converged), swept(self.fold_passed)
         a0, a1 = amp[..., :-1], amp[..., 1:]
@@ -233,6 +228,16 @@ class SweepResult:
     def peak_frequency_Hz(self) -> np.ndarray:
         """Frequency of the largest converged amplitude per (level, direction), Hz."""
         return self.frequency_Hz[np.argmax(np.where(self.converged, self.amplitude_m, -np.inf), axis=2)]
+
+
+def _reverse_down(values: np.ndarray, directions) -> np.ndarray:
+    """[level, direction, frequency, ...] arrays between ascending frequency and sweep order (a
+    down sweep visits frequency nf-1-k at step k; the map is its own inverse); a copy."""
+    out = np.array(values, copy=True)
+    for d, name in enumerate(directions):
+        if name == "down":
+            out[:, d] = out[:, d, ::-1].copy()
+    return out
 
 
 def _check_array(name: str, values, positive: bool) -> np.ndarray:
@@ -509,15 +514,11 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
     solved_rows = np.arange(nf) < lv.done[:, :, None]
     if (lv.done < nf).any() or (lv.status != HK.ST_OK).any():
         status = "not_converged"
-    down = [d for d, name in enumerate(dirs) if name == "down"]
 
     def grid(rows, fill) -> np.ndarray:
         # points the continuation did not reach stay ``fill``: an unsolved steady state is not data
         mask = solved_rows.reshape(shape + (1,) * (np.ndim(rows) - 3))
-        out = np.where(mask, rows, fill)
-        for d in down:
-            out[:, d] = out[:, d, ::-1]
-        return out
+        return _reverse_down(np.where(mask, rows, fill), dirs)
 
     coeffs = lv.coefficients_m
     solved = grid(True, False)
