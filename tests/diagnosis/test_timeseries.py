@@ -205,9 +205,13 @@ _CASES = [
      {"knl": 0.15 * K_N_PER_M / A_M ** 2, "c2": 1.5 * R_N_S_PER_M / V_AMP},
      ("cubic_stiffness:hardening", "quadratic_damping")),
 ]
+# the dearest cases (1.6-5 s each) run with -m slow; the fast selection keeps one of each kind of answer
+_SLOW_CASES = {"softening", "quadratic_stiffness", "coulomb_friction", "pair_hardening_quadratic_damping"}
 
 
-@pytest.mark.parametrize("name,terms,expected", _CASES, ids=[c[0] for c in _CASES])
+@pytest.mark.parametrize("name,terms,expected",
+                         [pytest.param(*c, marks=pytest.mark.slow) if c[0] in _SLOW_CASES else c for c in _CASES],
+                         ids=[c[0] for c in _CASES])
 def test_diagnosis_finds_the_hidden_effect(name, terms, expected):
     t, u, y, z = _record(seed=7, T=3.0, **terms)
     d = diagnose_timeseries(t, u, y, "force")
