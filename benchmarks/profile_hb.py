@@ -74,15 +74,21 @@ def _loop_full(x, om, U, p, H, ct, st, n):
 
 
 @njit(cache=True)
+def _copy_jacobian(w, m):
+    """The Jacobian (workspace matrix 2) into matrix 4, which the LU overwrites."""
+    for i in range(m):
+        for j in range(m):
+            w.mat[4, i, j] = w.mat[2, i, j]
+
+
+@njit(cache=True)
 def _loop_lu(x, om, U, p, H, ct, st, n):
     w = HK._new_work(H, ct.shape[1])
     HK._eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
     m = 2 * H + 1
     acc = 0.0
     for _ in range(n):
-        for i in range(m):
-            for j in range(m):
-                w.mat[4, i, j] = w.mat[2, i, j]
+        _copy_jacobian(w, m)
         acc += HK._lu_factor(w.mat[4], w.piv)
     return acc
 
@@ -92,9 +98,7 @@ def _loop_solve(x, om, U, p, H, ct, st, n):
     w = HK._new_work(H, ct.shape[1])
     HK._eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
     m = 2 * H + 1
-    for i in range(m):
-        for j in range(m):
-            w.mat[4, i, j] = w.mat[2, i, j]
+    _copy_jacobian(w, m)
     HK._lu_factor(w.mat[4], w.piv)
     acc = 0.0
     for _ in range(n):
