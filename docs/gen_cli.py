@@ -26,6 +26,7 @@ Generated from the argparse help by `python docs/gen_cli.py` — rerun it after 
   kept, followed by a line asking to report it); **130** interrupted (Ctrl-C); **141** the reader
   of the output went away (`fwnav table list | head -1`), quietly. `fwnav reproduce` also exits 1
   when one section of the report failed internally (the rest of the report is still written).
+  Standard output closed (`>&-`) or unwritable (`> /dev/full`) is one line with exit 2.
 * One style of flags: the device is `--device FILE` in every command (the positional
   `DEVICE.toml` of earlier versions still works for `simulate`, `sweep`, `efficiency` and
   `table build`); `--coupling` defaults to `table` everywhere; `-q/--quiet` (only results and
@@ -33,9 +34,15 @@ Generated from the argparse help by `python docs/gen_cli.py` — rerun it after 
   subcommand.
 * Output files follow their extension: `--plot` writes PNG, SVG or PDF; `--out` of `sweep` and
   `simulate` writes CSV or JSON; anything else is refused. Files are written whole (a temporary
-  file renamed into place) and fwnav creates at most the last folder of an output path.
-  `fwnav reproduce --out DIR` builds the report in a temporary folder next to DIR and renames it
-  at the end: an interrupted run leaves the previous report as it was.
+  file renamed into place) and fwnav creates at most the last folder of an output path
+  (`--out a/b/c` needs `a/b`). Two outputs on one path are refused.
+* Output folders (`reproduce --out`, `diagnose --report`, `design --out`): fwnav never deletes or
+  replaces a file it did not write. It builds its files in a hidden `.fwnav-building-*` folder
+  inside DIR and moves them into place at the end (an interrupted run leaves DIR as it was);
+  `DIR/.fwnav-manifest.json` names, per command, the files fwnav wrote, and only those are
+  replaced, or removed when a later run of the same command no longer writes them. A file of
+  yours on a name fwnav writes (say `index.html`) is refused, and so is an input file inside DIR;
+  both before any work. Every other file in DIR stays as it is.
 * Progress: every step longer than 1 s gets a line with its duration on stderr (a bar where a
   step has a count); warnings go to stderr once; results to stdout.
 * Drives are checked against the device: a current density that would fuse the wire is refused

@@ -8,7 +8,8 @@ dispatches and maps failures to exit codes:
 * 2 bad input or usage (one clear message on stderr, no traceback);
 * 3 `fwnav sweep`: some points did not converge (written as NaN; ``--allow-unconverged`` gives 0);
 * 1 internal error (traceback kept, with a line asking to report it);
-* 130 interrupted (Ctrl-C); 141 the reader of the output went away (``| head``): no message.
+* 130 interrupted (Ctrl-C); 141 the reader of the output went away (``| head``): no message;
+* 2 also when standard output is closed (``>&-``) or cannot be written (``> /dev/full``): one line.
 """
 
 from __future__ import annotations
@@ -133,6 +134,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("fwnav: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    if sys.stdout is None:           # started with stdout closed (`>&-`): nowhere to print results
+        print(f"fwnav {args.command}: error: standard output is closed; redirect it to a file or to "
+              f"/dev/null", file=sys.stderr)
+        return EXIT_INPUT
     quiet, verbose = bool(getattr(args, "quiet", False)), bool(getattr(args, "verbose", False))
     if quiet and verbose:
         parser.error("-q/--quiet and -v/--verbose: give one")
@@ -141,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     # --verbose is fwnav's detail, not the libraries': numba and matplotlib log thousands of lines at DEBUG.
     for name in THIRD_PARTY_LOGGERS:
         logging.getLogger(name).setLevel(max(level, logging.WARNING))
+    real_stdout, sys.stdout = sys.stdout, _GuardedStdout(sys.stdout)
     try:
         code = int(args.func(args) or EXIT_OK)
         sys.stdout.flush()  # a closed pipe shows up here for short outputs
@@ -148,6 +154,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         _silence_stdout()
         return EXIT_BROKEN_PIPE
+    except StdoutError as exc:
+        _silence_stdout()   # the unwritten buffer must not fail again at exit
+        print(f"fwnav {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
     except InputError as exc:
         print(f"fwnav {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
@@ -158,6 +168,37 @@ def main(argv: list[str] | None = None) -> int:
         traceback.print_exc()
         print(f"fwnav {args.command}: internal error: {REPORT_URL_HINT}", file=sys.stderr)
         return EXIT_INTERNAL
+    finally:
+        if isinstance(sys.stdout, _GuardedStdout):
+            sys.stdout = real_stdout
+
+
+class StdoutError(InputError):
+    """Standard output cannot be written (a full disk, a closed descriptor): not a bug of fwnav."""
+
+
+class _GuardedStdout:
+    """sys.stdout whose write errors (other than a closed pipe, exit 141) become one StdoutError."""
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+
+    def _guard(self, call, *args):
+        try:
+            return call(*args)
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise StdoutError(f"standard output: cannot write ({exc.strerror or exc})") from None
+
+    def write(self, text):
+        return self._guard(self._stream.write, text)
+
+    def flush(self):
+        return self._guard(self._stream.flush)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
 
 
 def _silence_stdout() -> None:

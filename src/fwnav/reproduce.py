@@ -1070,6 +1070,10 @@ def _lead(sections: Sequence[Section]) -> tuple:
     return tuple(parts)
 
 
+# What every run writes into --out (checked against the user's files before the work).
+REPORT_FILES = ("report.html", "summary.json", "figures.json")
+
+
 def reproduce(config: ReproduceConfig | None = None, progress: Progress | None = None) -> ReproduceResult:
     """Run every step of `fwnav reproduce` and write the report.
 
@@ -1098,9 +1102,9 @@ def reproduce(config: ReproduceConfig | None = None, progress: Progress | None =
     started_utc = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
     out_dir = Path(config.out_dir)
     inputs = (config.device_path, *(config.data_paths or ()))
-    check_output_folder(out_dir, "--out", inputs)
+    check_output_folder(out_dir, "--out", inputs, REPORT_FILES)
     figures_dir = _figures_subdir(config.figures_dir)
-    with output_folder("--out", out_dir) as build_dir:
+    with output_folder("--out", out_dir, "reproduce") as build_dir:
         doc, files_in_build, failures, input_failures, sections = _run_steps(config, progress, build_dir, start,
                                                                              started_utc, figures_dir)
     files = ReportFiles(*(out_dir / p.relative_to(build_dir) for p in dataclasses.astuple(files_in_build)))

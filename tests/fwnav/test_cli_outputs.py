@@ -179,7 +179,7 @@ def test_reproduce_unwritable_out_fails_before_any_step(tmp_path, capsys, monkey
 def test_reproduce_interrupted_leaves_the_old_report(tmp_path, capsys, monkeypatch, quick_steps):
     out = tmp_path / "results"
     assert main(["reproduce", "-q", "--out", str(out)]) == 0
-    (out / "ringdown.png").write_text("stale file of an earlier run")
+    (out / "ringdown.png").write_text("a file of the user's, not fwnav's")
     old_page = (out / "report.html").read_bytes()
 
     def interrupted(ctx):
@@ -188,13 +188,15 @@ def test_reproduce_interrupted_leaves_the_old_report(tmp_path, capsys, monkeypat
     monkeypatch.setattr(R, "_STEPS", (("table2", interrupted),))
     assert main(["reproduce", "-q", "--out", str(out)]) == 130
     assert (out / "report.html").read_bytes() == old_page
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]  # no building folder left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
+    assert not list(out.glob(".fwnav-building-*"))  # no building folder left
     monkeypatch.undo()
     monkeypatch.setattr(R, "_STEPS", tuple((k, fn) for k, fn in R._STEPS if k == "table2"))
     monkeypatch.setattr(R, "_read_measured", lambda ctx: None)
     assert main(["reproduce", "-q", "--out", str(out)]) == 0
-    assert not (out / "ringdown.png").exists()  # stale files go
-    assert sorted(p.name for p in out.iterdir()) == ["figures.json", "report.html", "summary.json"]
+    assert (out / "ringdown.png").read_text() == "a file of the user's, not fwnav's"  # never fwnav's to remove
+    assert sorted(p.name for p in out.iterdir()) == [".fwnav-manifest.json", "figures.json", "report.html",
+                                                     "ringdown.png", "summary.json"]
 
 
 def test_reproduce_figures_dir_keeps_png_files(tmp_path, monkeypatch):
@@ -246,6 +248,7 @@ def test_reproduce_write_error_keeps_the_old_report(tmp_path, capsys, monkeypatc
     assert "No space left" in err and "Traceback" not in err
     assert (out / "report.html").read_bytes() == old_page
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
+    assert not list(out.glob(".fwnav-building-*"))
 
 
 def test_ctrl_c_while_the_parser_is_built_is_one_line(capsys, monkeypatch):

@@ -12,11 +12,14 @@ import time
 from pathlib import Path
 
 from emfield.errors import InputError
-from fwnav._outputs import check_output, check_output_folder, write_text
+from fwnav._outputs import check_distinct, check_output, check_output_folder, write_text
 from fwnav._words import diagnosis_words, discrepancy_words, effect_words
 from fwnav.commands._common import add_device_argument, device_path, finish_parser, progress_of
 
 log = logging.getLogger(__name__)
+
+# What --report always writes (figures depend on the data; those are checked when they are moved in).
+REPORT_FILES = ("index.html",)
 
 EXAMPLE = "example: fwnav diagnose sweeps.csv ringdown.csv --device my_device.toml --json diagnosis.json"
 
@@ -33,7 +36,8 @@ def register(sub) -> None:
     p.add_argument("data", nargs="+", metavar="DATA", help="measured CSV files (any mix of kinds)")
     add_device_argument(p, positional_alias=False)
     p.add_argument("--json", metavar="OUT.json", help="write the diagnosis as JSON")
-    p.add_argument("--report", metavar="DIR", help="write figures and an HTML page into DIR")
+    p.add_argument("--report", metavar="DIR", help="write figures and an HTML page into DIR (only fwnav's own files there are "
+                   "replaced)")
     finish_parser(p, run)
 
 
@@ -67,7 +71,8 @@ def run(args) -> int:
 
     inputs = (*args.data, device_path(args))
     out_json = check_output(args.json, "--json", (".json",), inputs)
-    report_dir = check_output_folder(args.report, "--report", inputs)
+    report_dir = check_output_folder(args.report, "--report", inputs, REPORT_FILES)
+    check_distinct(("--json", out_json), ("--report", report_dir))
     progress = progress_of(args)
     device = load_device(device_path(args)) if device_path(args) else None
     with progress.step("read the measured data"):
@@ -93,7 +98,7 @@ def run(args) -> int:
         from fwnav._outputs import output_folder, writing
         from fwnav.diagnosis_report import write_report
 
-        with progress.step("report"), output_folder("--report", report_dir) as tmp, writing("--report", tmp):
+        with progress.step("report"), output_folder("--report", report_dir, "diagnose") as tmp, writing("--report", tmp):
             write_report(result, tmp)
         log.info("diagnose: report written to %s", report_dir / "index.html")
     print(f"selected: {effect_words(result.selected) if result.selected else 'nothing (no extension earns its parameters)'}")

@@ -28,7 +28,8 @@ def register(sub) -> None:
             "Rebuild the paper's k_em(z) figure, Tables 1 and 2, the Fig. 8 / 10 / 11 analogs and the\n"
             "Section V efficiency table from a device file, diagnose a measurement set, and write\n"
             "report.html (one self-contained page, figures embedded) + summary.json + figures.json into the\n"
-            "output folder; built next to it and renamed at the end, so an interrupted run keeps the old report."
+            "output folder; built inside it and moved into place at the end, so an interrupted run keeps the old\n"
+            "report. Only files fwnav wrote there before are replaced; every other file stays."
         ),
         epilog=EXAMPLE,
         formatter_class=argparse.RawDescriptionHelpFormatter,

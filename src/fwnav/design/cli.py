@@ -6,7 +6,6 @@ Bad input raises :class:`~emfield.errors.InputError` (the dispatcher's exit 2).
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 __all__ = ["add_parser", "run"]
@@ -24,7 +23,8 @@ def add_parser(subparsers):
                "--scheduler tcp://host:8786")
     p.add_argument("space", nargs="?", default=None, metavar="SPACE.toml",
                    help="design space (default: the bundled space around the paper prototype)")
-    p.add_argument("--out", default="fwnav-design", metavar="DIR", help="output directory (default: fwnav-design)")
+    p.add_argument("--out", default="fwnav-design", metavar="DIR", help="output directory (default: fwnav-design; only fwnav's own "
+                   "files there are replaced)")
     p.add_argument("--method", choices=("grid", "nsga2"), help="search method (default: the SPACE file's, else grid)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address, e.g. tcp://host:8786 "
                    "(default: a local cluster on this machine's cores)")
@@ -35,52 +35,76 @@ def add_parser(subparsers):
     return p
 
 
+# What a run writes into DIR: the results (moved in at the end, replacing only fwnav's own files) and
+# the resumable store (written in place while the work runs, named in the manifest first).
+RESULT_FILES = ("designs.csv", "pareto.csv", "best.toml", "pareto.png", "eta_map.png", "kem.png", "design.html")
+COMMAND = "design"
+
+
 def run(args) -> int:
+    from fwnav._outputs import check_output_folder, claim_outputs, output_folder, owned_files, writing
     from fwnav.design.outputs import choose_best, write_best_toml, write_figures, write_html, write_tables
     from fwnav.design.recheck import recheck
     from fwnav.design.run import CHUNK_DIR, MANIFEST
     from fwnav.design.search import search
     from fwnav.design.space import SpaceError, load_space
 
+    store = (MANIFEST, CHUNK_DIR + "/")
+    out = check_output_folder(args.out, "--out", (args.space,), (*RESULT_FILES, MANIFEST, CHUNK_DIR))
     space = load_space(args.space)
     if args.workers is not None and args.workers < 0:
         raise SpaceError(f"--workers: expected an integer >= 0, got {args.workers}")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise SpaceError(f"--out {out}: exists and is not a directory")
-    if args.fresh:
-        shutil.rmtree(out / CHUNK_DIR, ignore_errors=True)
-        (out / MANIFEST).unlink(missing_ok=True)
-    out.mkdir(parents=True, exist_ok=True)
+    if args.fresh and out.is_dir():
+        _discard_store(out, owned_files("--out", out), CHUNK_DIR, MANIFEST)
+    claim_outputs("--out", out, COMMAND, store)
     quiet = bool(getattr(args, "quiet", False))
     print(f"design space {space.source}: {space.size} designs, varied: {', '.join(space.varied) or 'none'}")
     result = search(space, out, args.method, args.scheduler, args.workers, progress=not quiet)
     rate = result.evaluated / result.elapsed_s if result.elapsed_s > 0 else float("nan")
     print(f"{result.message}; {result.evaluated} computed ({rate:.0f} designs/s), "
           f"{result.reused} reused from {out / CHUNK_DIR}")
-    written = write_tables(result, out)
-    chosen = choose_best(result, space)
-    proto = chosen.prototype.columns
-    print(f"paper prototype as a design: eta_e {proto['eta_e'][0]:.2%}, actuator {proto['actuator_mass_kg'][0] * 1e6:.2f} mg, "
-          f"input power {proto['input_power_W'][0] * 1e6:.4g} uW ({proto['reason'][0] or 'feasible'})")
-    check = None
-    if chosen.status == "ok":
-        b = {k: v[0] for k, v in chosen.best.columns.items()}
-        print(f"best: eta_e {b['eta_e']:.2%}, actuator {b['actuator_mass_kg'] * 1e6:.2f} mg, input power "
-              f"{b['input_power_W'] * 1e6:.4g} uW, {b['material']} {int(b['turns'])} turns "
-              f"({int(b['layers'])} layers) of {b['wire_radius_m'] * 1e6:g} um wire")
-        written.append(write_best_toml(chosen, space, out))
-        if not args.no_recheck:
-            check = recheck(out / "best.toml", b, space.target.frequency_Hz, space.target.amplitude_m,
-                            space.search.quadrature)
-            print(f"re-check (time domain, k_em(z) table): eta_e {check.eta_e_simulated:.2%} vs estimate "
-                  f"{check.eta_e_estimate:.2%}; input power {check.input_power_simulated_W * 1e6:.4g} vs "
-                  f"{check.input_power_estimate_W * 1e6:.4g} uW")
-    else:
-        print(chosen.message)
-    figures = write_figures(result, chosen, space, out)
-    written += figures
-    written.append(write_html(result, chosen, space, out, figures, check))
+    with output_folder("--out", out, COMMAND, keep=store) as stage, writing("--out", out):
+        written = write_tables(result, stage)
+        chosen = choose_best(result, space)
+        proto = chosen.prototype.columns
+        print(f"paper prototype as a design: eta_e {proto['eta_e'][0]:.2%}, actuator "
+              f"{proto['actuator_mass_kg'][0] * 1e6:.2f} mg, input power {proto['input_power_W'][0] * 1e6:.4g} uW "
+              f"({proto['reason'][0] or 'feasible'})")
+        check = None
+        if chosen.status == "ok":
+            b = {k: v[0] for k, v in chosen.best.columns.items()}
+            print(f"best: eta_e {b['eta_e']:.2%}, actuator {b['actuator_mass_kg'] * 1e6:.2f} mg, input power "
+                  f"{b['input_power_W'] * 1e6:.4g} uW, {b['material']} {int(b['turns'])} turns "
+                  f"({int(b['layers'])} layers) of {b['wire_radius_m'] * 1e6:g} um wire")
+            written.append(write_best_toml(chosen, space, stage))
+            if not args.no_recheck:
+                check = recheck(stage / "best.toml", b, space.target.frequency_Hz, space.target.amplitude_m,
+                                space.search.quadrature)
+                print(f"re-check (time domain, k_em(z) table): eta_e {check.eta_e_simulated:.2%} vs estimate "
+                      f"{check.eta_e_estimate:.2%}; input power {check.input_power_simulated_W * 1e6:.4g} vs "
+                      f"{check.input_power_estimate_W * 1e6:.4g} uW")
+        else:
+            print(chosen.message)
+        figures = write_figures(result, chosen, space, stage)
+        written += figures
+        written.append(write_html(result, chosen, space, stage, figures, check))
+        written = [out / Path(p).relative_to(stage) for p in written]
     for path in written:
         print(f"wrote {path}")
     return 0
+
+
+def _discard_store(out: Path, owned: set[str], chunk_dir: str, manifest: str) -> None:
+    """--fresh: remove the stored chunks and run manifest, when fwnav's manifest names them as its own."""
+    from fwnav._outputs import writing
+
+    with writing("--out", out):
+        if chunk_dir + "/" in owned and (out / chunk_dir).is_dir():
+            for p in [*(out / chunk_dir).glob("chunk_*.csv"), *(out / chunk_dir).glob("*.tmp")]:
+                p.unlink()
+            try:
+                (out / chunk_dir).rmdir()
+            except OSError:
+                pass                # a file of the user's in chunks/ keeps the folder
+        if manifest in owned:
+            (out / manifest).unlink(missing_ok=True)

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fwnav._outputs import write_text, writing
 from fwnav.design.csvfile import CHUNK_SCHEMA_VERSION, concat, read_csv, take, write_csv
 from fwnav.design.evaluate import DesignTable, evaluate_ids
 from fwnav.design.space import DesignSpace, SpaceError
@@ -86,7 +87,8 @@ class Engine:
         return f"fwnav design chunk, schema_version {CHUNK_SCHEMA_VERSION}, space {self.space.fingerprint()}"
 
     def _open_store(self) -> None:
-        self.chunk_dir.mkdir(parents=True, exist_ok=True)
+        with writing("--out", self.chunk_dir):
+            self.chunk_dir.mkdir(parents=True, exist_ok=True)
         manifest = self.out_dir / MANIFEST
         mine = {"schema_version": CHUNK_SCHEMA_VERSION, "space_fingerprint": self.space.fingerprint(),
                 "space_source": self.space.source}
@@ -100,7 +102,7 @@ class Engine:
                 raise SpaceError(f"{self.out_dir}: holds the results of another design space "
                                  f"({theirs.get('space_source')}); use another --out, or --fresh to discard them")
         else:
-            manifest.write_text(json.dumps(mine, indent=2), encoding="utf-8")
+            write_text("--out", manifest, json.dumps(mine, indent=2))
         for tmp in self.chunk_dir.glob("*.tmp"):
             tmp.unlink()  # a write that was interrupted before its rename
         for path in sorted(self.chunk_dir.glob("chunk_*.csv")):
@@ -198,7 +200,9 @@ class Engine:
         return self._rows(ids)
 
     def _store(self, table: DesignTable) -> None:
-        write_csv(table, self.chunk_dir / f"chunk_{self._seq:06d}.csv", header=self._header())
+        path = self.chunk_dir / f"chunk_{self._seq:06d}.csv"
+        with writing("--out", path):        # a full disk: one clear error; the chunks so far stay whole
+            write_csv(table, path, header=self._header())
         self._seq += 1
         self._add(table)
         self.evaluated += len(table)
