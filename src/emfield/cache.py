@@ -14,7 +14,8 @@ grid, ``geometry_json``, ``magpylib_version``, ``created_utc``, ``arrays_sha256`
 * A truncated, corrupted or foreign file (wrong/missing schema, identity, datasets, shapes,
   checksum, non-finite values, grid) is reported through ``logging`` once and rebuilt, never used.
 * Concurrent builders serialise on a ``filelock`` next to the file; the second one finds the
-  first one's valid file and loads it. Temporary files left by a killed writer are removed when
+  first one's valid file and loads it. The holder writes its pid beside the lock (``.lock.pid``);
+  a builder that waits longer than ``LOCK_NOTICE_S`` logs one warning naming that pid. Temporary files left by a killed writer are removed when
   their table's lock is free.
 
 Cache directory: the argument, else ``$FWNAV_CACHE``, else ``<repo>/cache`` when running from the
@@ -70,6 +71,9 @@ LOCK_SUFFIX = ".lock"
 TMP_SUFFIX = ".tmp"
 DATASETS = ("z_m", "kem_N_per_A", "dkem_dz_N_per_A_m", "flux_Wb")
 LOCK_TIMEOUT_S = 600.0
+# After this wait for another builder's lock, say so (with its pid): a silent 90 s wait looks hung.
+LOCK_NOTICE_S = 2.0
+HOLDER_SUFFIX = ".pid"   # beside the lock: the pid of the process that holds it
 # Relative tolerance on the stored grid against the expected one (values are written exactly).
 GRID_RTOL = 1e-12
 
@@ -322,14 +326,20 @@ def _get(device: Device, spec: TableSpec, path: Path) -> KemTable:
     if table is not None:
         return table
     lock = FileLock(str(path) + LOCK_SUFFIX, timeout=LOCK_TIMEOUT_S, mode=LOCK_MODE)
+    holder = Path(str(path) + LOCK_SUFFIX + HOLDER_SUFFIX)
     try:
-        lock.acquire()
+        try:
+            lock.acquire(timeout=LOCK_NOTICE_S)
+        except Timeout:
+            log.warning("waiting for another fwnav building the same table (pid %s)…", _holder_pid(holder))
+            lock.acquire(timeout=max(LOCK_TIMEOUT_S - LOCK_NOTICE_S, 0.0))
     except Timeout as exc:
         raise CacheError(f"cache file {path}: another process held its lock for {LOCK_TIMEOUT_S:g} s") from exc
     except OSError as exc:  # read-only cache directory: still give the table, just do not store it
         log.warning("cache directory %s is not writable (%s); building the table without caching", path.parent, exc)
         return _build(device, spec, path, store=False)
     try:
+        _write_holder(holder)
         for tmp in _orphans(path.parent, spec.identity):  # we hold the lock: no writer of ours is alive
             tmp.unlink(missing_ok=True)
         table = _try_load(path, spec, warned)  # another process may have built it meanwhile
@@ -337,7 +347,24 @@ def _get(device: Device, spec: TableSpec, path: Path) -> KemTable:
             return table
         return _build(device, spec, path, store=True)
     finally:
+        holder.unlink(missing_ok=True)
         lock.release()
+
+
+def _write_holder(holder: Path) -> None:
+    """Record this process as the lock's holder (best effort: the pid only feeds a message)."""
+    try:
+        holder.write_text(f"{os.getpid()}\n", encoding="ascii")
+    except OSError:
+        pass
+
+
+def _holder_pid(holder: Path) -> str:
+    try:
+        text = holder.read_text(encoding="ascii").strip()
+    except (OSError, UnicodeDecodeError):
+        return "unknown"
+    return text if text.isdigit() else "unknown"
 
 
 def _build(device: Device, spec: TableSpec, path: Path, store: bool) -> KemTable:
@@ -396,7 +423,7 @@ def clear_tables(cache_dir: str | os.PathLike | None = None) -> int:
     d = resolve_cache_dir(cache_dir)
     n = 0
     for p in sorted(d.glob(f"{FILE_PREFIX}*")):
-        if not p.name.endswith((FILE_SUFFIX, LOCK_SUFFIX, TMP_SUFFIX)):
+        if not p.name.endswith((FILE_SUFFIX, LOCK_SUFFIX, TMP_SUFFIX, LOCK_SUFFIX + HOLDER_SUFFIX)):
             continue
         try:
             p.unlink(missing_ok=True)

@@ -327,3 +327,39 @@ def test_clear_on_a_read_only_cache_is_one_clear_error(tmp_path, monkeypatch):
     monkeypatch.setattr(Path, "unlink", refuse)
     with pytest.raises(InputError, match=r"cache directory .*: cannot remove kem_.*Read-only file system"):
         cache.clear_tables(tmp_path)
+
+
+def test_a_held_lock_is_announced_with_the_holders_pid(tmp_path, monkeypatch, caplog):
+    """After LOCK_NOTICE_S of waiting, one line names the other builder's pid; then the wait goes on."""
+    import threading
+
+    from filelock import FileLock
+
+    monkeypatch.setattr(cache, "LOCK_NOTICE_S", 0.05)
+    def build(device, spec, path, store):      # while it holds the lock, this process is the named holder
+        return "built under the lock", int(Path(str(path) + cache.LOCK_SUFFIX + cache.HOLDER_SUFFIX).read_text())
+
+    monkeypatch.setattr(cache, "_build", build)
+    spec = table_spec(paper_prototype(), **ARGS)
+    path = cache.table_path(spec, tmp_path)
+    taken, done = threading.Event(), threading.Event()
+
+    def other_builder():            # one thread takes, holds and releases the lock (filelock is per thread)
+        with FileLock(str(path) + cache.LOCK_SUFFIX, timeout=5):
+            Path(str(path) + cache.LOCK_SUFFIX + cache.HOLDER_SUFFIX).write_text("4242\n")
+            taken.set()
+            done.wait(0.4)
+
+    thread = threading.Thread(target=other_builder)
+    thread.start()
+    assert taken.wait(5)
+    try:
+        with caplog.at_level(logging.WARNING, logger="emfield.cache"):
+            got = cache._get(paper_prototype(), spec, path)   # the build itself is not what this tests
+    finally:
+        done.set()
+        thread.join()
+    waits = [r.getMessage() for r in caplog.records if "waiting for another fwnav" in r.getMessage()]
+    assert waits == ["waiting for another fwnav building the same table (pid 4242)…"]
+    assert got == ("built under the lock", os.getpid())
+    assert not Path(str(path) + cache.LOCK_SUFFIX + cache.HOLDER_SUFFIX).exists()

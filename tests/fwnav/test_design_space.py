@@ -61,3 +61,21 @@ def test_extra_material_is_usable():
     sp = parse_space({"materials": {"gold": {"resistivity_ohm_m": 2.44e-8, "density_kg_per_m3": 19300.0}},
                       "space": {"material": ["copper", "gold"]}})
     assert sp.materials["gold"].density_kg_per_m3 == 19300.0
+
+
+def test_a_huge_range_is_counted_not_allocated(monkeypatch):
+    """n = 1e9 is refused from the count alone: linspace is never asked for it."""
+    import fwnav.design.space as space_mod
+
+    real = space_mod.np.linspace
+
+    def bounded(lo, hi, n, *a, **k):
+        assert n <= space_mod.MAX_LEVELS, f"linspace asked for {n} values"
+        return real(lo, hi, n, *a, **k)
+
+    monkeypatch.setattr(space_mod.np, "linspace", bounded)
+    with pytest.raises(SpaceError, match=r"polarization_T\.n: 1e\+09 values exceed the limit"):
+        parse_space({"space": {"polarization_T": {"min": 1.0, "max": 1.45, "n": 10 ** 9}}}, "big.toml")
+    with pytest.raises(SpaceError, match=r"1e\+15 designs exceed the limit"):
+        parse_space({"space": {k: {"min": 1e-4, "max": 2e-4, "n": 100_000} for k in
+                               ("magnet_height_m", "magnet_diameter_m", "wire_radius_m")}}, "wide.toml")

@@ -27,7 +27,7 @@ from fwnav.design.materials import conductance_per_mass
 from fwnav.design.search import SearchResult
 from fwnav.design.space import DesignSpace
 
-__all__ = ["Chosen", "choose_best", "device_toml", "write_tables", "write_best_toml", "write_figures",
+__all__ = ["Chosen", "choose_best", "device_toml", "eta_map", "write_tables", "write_best_toml", "write_figures",
            "write_html", "prototype_row", "explain_changes"]
 
 
@@ -119,6 +119,31 @@ def _kem_curve(row: dict, space: DesignSpace, s: np.ndarray) -> np.ndarray:
                        int(row["turns_per_layer"]), int(row["layers"]), a, rule.dx, rule.dy, rule.weight)
 
 
+MAP_CELLS_MAX = 200   # cells per axis of eta_map.png: a 10 000 x 10 000 level space is drawn in 200 x 200
+MAP_TICKS = 9
+
+
+def eta_map(designs: DesignTable, space: DesignSpace) -> tuple[np.ndarray, tuple, tuple, bool]:
+    """(grid [%], x levels, y levels, binned): the best feasible eta_e over the two map variables.
+
+    One pass over the evaluated designs (their level indices decoded from the design ids), into at
+    most :data:`MAP_CELLS_MAX` cells per axis (consecutive levels share a cell when there are more):
+    the cost follows what is drawn, never the size of the level product.
+    """
+    xn, yn = space.map_variables
+    xs, ys = space.levels[xn], space.levels[yn]
+    nx, ny = min(len(xs), MAP_CELLS_MAX), min(len(ys), MAP_CELLS_MAX)
+    c = designs.columns
+    feas = np.asarray(c["feasible"], dtype=bool)
+    idx = space.decode(np.asarray(c["design_id"], dtype=np.int64)[feas])
+    names = list(space.levels)
+    ix = idx[:, names.index(xn)] * nx // len(xs)
+    iy = idx[:, names.index(yn)] * ny // len(ys)
+    grid = np.full((ny, nx), np.nan)
+    np.fmax.at(grid, (iy, ix), np.asarray(c["eta_e"], dtype=np.float64)[feas] * 100.0)
+    return grid, xs, ys, (nx < len(xs) or ny < len(ys))
+
+
 def write_figures(result: SearchResult, chosen: Chosen, space: DesignSpace, out_dir) -> list[Path]:
     """pareto.png, eta_map.png (when two map variables exist), kem.png."""
     import matplotlib
@@ -155,20 +180,21 @@ def write_figures(result: SearchResult, chosen: Chosen, space: DesignSpace, out_
 
     if len(space.map_variables) == 2:
         xn, yn = space.map_variables
-        xs, ys = space.levels[xn], space.levels[yn]
-        grid = np.full((len(ys), len(xs)), np.nan)
-        for i, yv in enumerate(ys):
-            for j, xv in enumerate(xs):
-                sel = feas & (c[xn] == xv) & (c[yn] == yv)
-                if np.any(sel):
-                    grid[i, j] = np.max(c["eta_e"][sel]) * 100.0
+        grid, xs, ys, binned = eta_map(result.designs, space)
         fig, ax = plt.subplots(figsize=(6.4, 4.4))
         im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
-        ax.set_xticks(range(len(xs)), [f"{v * 1e6:g}" if xn.endswith("_m") else str(v) for v in xs])
-        ax.set_yticks(range(len(ys)), [f"{v * 1e6:g}" if yn.endswith("_m") else str(v) for v in ys])
+
+        def ticks(n_cells, values, name):
+            pos = np.unique(np.linspace(0, n_cells - 1, min(n_cells, MAP_TICKS)).round().astype(int))
+            first = pos * len(values) // n_cells         # the first level of each tick's cell
+            return pos, [f"{values[k] * 1e6:g}" if name.endswith("_m") else f"{values[k]:g}" for k in first]
+
+        ax.set_xticks(*ticks(grid.shape[1], xs, xn))
+        ax.set_yticks(*ticks(grid.shape[0], ys, yn))
         ax.set_xlabel(xn.replace("_m", " [um]") if xn.endswith("_m") else xn)
         ax.set_ylabel(yn.replace("_m", " [um]") if yn.endswith("_m") else yn)
-        fig.colorbar(im, ax=ax, label="best feasible eta_e [%] (blank: none feasible)")
+        fig.colorbar(im, ax=ax, label="best feasible eta_e [%] " + ("per cell of levels " if binned else "")
+                     + "(blank: none feasible)")
         fig.tight_layout()
         paths.append(out / "eta_map.png")
         fig.savefig(paths[-1], dpi=120)

@@ -48,6 +48,7 @@ METHODS = ("grid", "nsga2")
 OBJECTIVES = ("eta_e", "input_power")
 DEFAULT_SPACE_RESOURCE = "default_space.toml"
 MAX_DESIGNS = 10 ** 12  # mixed-radix ids must stay exact in int64
+MAX_LEVELS = 100_000    # values of one variable: its levels are held (and hashed) in memory
 MAX_QUADRATURE = 6      # order n costs 2n^2 filaments per turn
 
 
@@ -289,6 +290,28 @@ def _values(source: str, key: str, kind: str, spec: Any, materials) -> tuple:
     raise _fail(source, where, f"expected {{min = .., max = .., n = ..}} or a list of values, got {spec!r}")
 
 
+def _count_space(source: str, space_in: Mapping) -> int:
+    """Number of designs of ``[space]`` from the counts alone (``n`` of a range, length of a list)."""
+    total = 1
+    for key, spec in space_in.items():
+        n = 1
+        if isinstance(spec, Mapping) and "n" in spec:
+            n = spec["n"]
+            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+                raise _fail(source, f"[space] {key}.n", f"expected an integer >= 1, got {n!r}")
+            if n > MAX_LEVELS:
+                raise _fail(source, f"[space] {key}.n", f"{n:.3g} values exceed the limit of {MAX_LEVELS} per "
+                            f"variable; use fewer values (nsga2 searches a fine range without evaluating all of it)")
+        elif isinstance(spec, list):
+            n = max(len(spec), 1)
+            if n > MAX_LEVELS:
+                raise _fail(source, f"[space] {key}", f"{n} values exceed the limit of {MAX_LEVELS} per variable")
+        total *= n
+    if total > MAX_DESIGNS:
+        raise SpaceError(f"{source}: [space]: {total:.3g} designs exceed the limit {MAX_DESIGNS:.0e}")
+    return total
+
+
 def _table(source: str, data: Mapping, name: str) -> Mapping:
     t = data.get(name, {})
     if not isinstance(t, Mapping):
@@ -342,6 +365,7 @@ def parse_space(data: Mapping[str, Any], source: str = "<dict>") -> DesignSpace:
     if len(radial) == 2:
         raise _fail(source, "coil_gap_m", "give either coil_inner_radius_m or coil_gap_m, not both")
     skip = "coil_inner_radius_m" if radial == ["coil_gap_m"] else "coil_gap_m"
+    _count_space(source, space_in)       # before any level is made: n = 1e9 is refused, not allocated
     defaults = _prototype_fixed()
     levels: dict[str, tuple] = {}
     for key, kind in VARIABLES.items():
