@@ -6,7 +6,10 @@ grid, ``geometry_json``, ``magpylib_version``, ``created_utc``, ``arrays_sha256`
 
 * A hit loads without computing any field.
 * ``arrays_sha256`` is the SHA-256 of the four datasets (float64, little-endian, in the order
-  above); a file whose arrays do not match it was altered and is never used.
+  above); a file whose arrays do not match it was altered and is never used. ``geometry_key_sha256``
+  binds that checksum to the geometry, method and grid; and on load one point (the |k_em| peak) is
+  recomputed from the device and compared, so arrays edited with their checksums recomputed are
+  rebuilt too.
 * Writes are atomic: the HDF5 image is built in memory, written to a temporary file in the same
   directory, then ``os.replace``-d. Files get the usual permissions (0666 minus the umask, so the
   cache can be shared). A failed write (read-only or full disk) is reported through ``logging``
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+import json
 import logging
 import os
 import secrets
@@ -78,6 +82,13 @@ HOLDER_SUFFIX = ".pid"   # beside the lock: the pid of the process that holds it
 GRID_RTOL = 1e-12
 
 CHECKSUM_ATTR = "arrays_sha256"
+# The arrays' checksum bound to the geometry, method and grid they were computed for: arrays edited
+# with their arrays_sha256 recomputed, or copied from another table, do not match it.
+KEY_ATTR = "geometry_key_sha256"
+_KEYED = ("identity", "geometry_json", "method", "sliding_radius", "quadrature", "z_min_m", "z_max_m", "points")
+# One point of the table recomputed on load (at its |k_em| peak) must agree to this: the closed form
+# and the per-turn Magpylib build agree to 1e-9 (tests/emfield/test_closed_form.py).
+POINT_RTOL = 1e-6
 FILE_MODE = 0o666  # minus the umask, as any file the user creates
 # The lock files (filelock's default is 0644 too, but say it): shared caches need group/other read.
 LOCK_MODE = 0o644
@@ -168,6 +179,11 @@ def _read(path: Path, expected: TableSpec | None) -> KemTable:
         raise _InvalidCacheFile(f"attribute {CHECKSUM_ATTR} missing")
     if stored != arrays_checksum(*(arrays[name] for name in DATASETS)):
         raise _InvalidCacheFile(f"the arrays do not match their checksum {CHECKSUM_ATTR} (the file was altered)")
+    key = meta.get(KEY_ATTR)
+    if not isinstance(key, str):
+        raise _InvalidCacheFile(f"attribute {KEY_ATTR} missing (a file of an older fwnav)")
+    if key != geometry_key(meta, stored):
+        raise _InvalidCacheFile(f"the arrays do not match their geometry key {KEY_ATTR} (the file was altered)")
     z = arrays["z_m"]
     grid = np.linspace(float(meta.get("z_min_m", np.nan)), float(meta.get("z_max_m", np.nan)), n)
     if not np.allclose(z, grid, rtol=0.0, atol=GRID_RTOL * np.max(np.abs(grid))):
@@ -194,6 +210,37 @@ def arrays_checksum(*arrays) -> str:
     return h.hexdigest()
 
 
+def geometry_key(meta: dict, arrays_sha256: str) -> str:
+    """SHA-256 (hex) of the arrays' checksum with the geometry, method and grid of ``meta``."""
+    payload = json.dumps({k: meta.get(k) for k in _KEYED}, sort_keys=True) + "\n" + arrays_sha256
+    return hashlib.sha256(payload.encode("utf-8")).hexdigest()
+
+
+def _check_point(device: Device, table: KemTable) -> None:
+    """Recompute k_em at the table's |k_em| peak from the device and compare (microseconds for
+    per_turn: the closed form of emfield._loop; the sliding average: one coupling point)."""
+    k = int(np.argmax(np.abs(table.kem_N_per_A)))
+    s = float(table.z_m[k])
+    method, quadrature = table.meta.get("method"), int(table.meta.get("quadrature", 1))
+    if method == "per_turn":
+        from emfield._loop import winding_kem
+        from emfield.geometry import cross_section_rule
+
+        m, c, rule = device.magnet, device.coil, cross_section_rule(quadrature)
+        want = float(winding_kem(np.array([s]), m.radius_m, m.height_m, m.polarization_T, c.first_turn_radius_m,
+                                 c.pitch_m, c.turns_per_layer, c.layers, c.wire_radius_m, rule.dx, rule.dy,
+                                 rule.weight)[0])
+    else:
+        from emfield.coupling import compute_coupling
+
+        want = float(compute_coupling(device, [s], method, quadrature,
+                                      table.meta.get("sliding_radius", "inner")).kem_N_per_A[0])
+    got = float(table.kem_N_per_A[k])
+    if not abs(got - want) <= POINT_RTOL * abs(want):
+        raise _InvalidCacheFile(f"k_em at s = {s:.6g} m is {got:.9g} N/A, recomputed from the device "
+                                f"{want:.9g} N/A (the file was altered)")
+
+
 def _hdf5_image(table: KemTable) -> bytes:
     """The complete HDF5 file in memory: the disk is touched only by plain writes (clean ENOSPC)."""
     arrays = [np.asarray(a, dtype=np.float64) for a in
@@ -203,9 +250,11 @@ def _hdf5_image(table: KemTable) -> bytes:
         for name, arr in zip(DATASETS, arrays):
             f.create_dataset(name, data=arr)
         for key, value in table.meta.items():
-            if key != CHECKSUM_ATTR:
+            if key not in (CHECKSUM_ATTR, KEY_ATTR):
                 f.attrs[key] = value
-        f.attrs[CHECKSUM_ATTR] = arrays_checksum(*arrays)
+        checksum = arrays_checksum(*arrays)
+        f.attrs[CHECKSUM_ATTR] = checksum
+        f.attrs[KEY_ATTR] = geometry_key(table.meta, checksum)
     return buf.getvalue()
 
 
@@ -237,7 +286,7 @@ _LOADED: dict[tuple, KemTable] = {}
 _LOADED_MAX = 32
 
 
-def _try_load(path: Path, spec: TableSpec, warned: set[str]) -> KemTable | None:
+def _try_load(path: Path, spec: TableSpec, warned: set[str], device: Device) -> KemTable | None:
     """The valid cache file, or None; an invalid file is reported once per reason."""
     try:
         st = path.stat()
@@ -249,6 +298,7 @@ def _try_load(path: Path, spec: TableSpec, warned: set[str]) -> KemTable | None:
         return table
     try:
         table = _read(path, spec)
+        _check_point(device, table)
     except _InvalidCacheFile as exc:
         if str(exc) not in warned:
             warned.add(str(exc))
@@ -322,7 +372,7 @@ def get_table(device: Device, method: str = "per_turn", quadrature: int = DEFAUL
 
 def _get(device: Device, spec: TableSpec, path: Path) -> KemTable:
     warned: set[str] = set()
-    table = _try_load(path, spec, warned)
+    table = _try_load(path, spec, warned, device)
     if table is not None:
         return table
     lock = FileLock(str(path) + LOCK_SUFFIX, timeout=LOCK_TIMEOUT_S, mode=LOCK_MODE)
@@ -342,7 +392,7 @@ def _get(device: Device, spec: TableSpec, path: Path) -> KemTable:
         _write_holder(holder)
         for tmp in _orphans(path.parent, spec.identity):  # we hold the lock: no writer of ours is alive
             tmp.unlink(missing_ok=True)
-        table = _try_load(path, spec, warned)  # another process may have built it meanwhile
+        table = _try_load(path, spec, warned, device)  # another process may have built it meanwhile
         if table is not None:
             return table
         return _build(device, spec, path, store=True)
@@ -378,8 +428,8 @@ def _build(device: Device, spec: TableSpec, path: Path, store: bool) -> KemTable
         except OSError as exc:  # full disk, read-only file system, quota
             log.warning("cannot write cache file %s (%s); the table is used from memory without caching",
                         path, exc.strerror or exc)
-    meta = {**built.meta, CHECKSUM_ATTR: arrays_checksum(built.z_m, built.kem_N_per_A,
-                                                           built.dkem_dz_N_per_A_m, built.flux_Wb)}
+    checksum = arrays_checksum(built.z_m, built.kem_N_per_A, built.dkem_dz_N_per_A_m, built.flux_Wb)
+    meta = {**built.meta, CHECKSUM_ATTR: checksum, KEY_ATTR: geometry_key(built.meta, checksum)}
     return KemTable(built.z_m, built.kem_N_per_A, built.dkem_dz_N_per_A_m, built.flux_Wb, meta, stored)
 
 

@@ -363,3 +363,27 @@ def test_a_held_lock_is_announced_with_the_holders_pid(tmp_path, monkeypatch, ca
     assert waits == ["waiting for another fwnav building the same table (pid 4242)…"]
     assert got == ("built under the lock", os.getpid())
     assert not Path(str(path) + cache.LOCK_SUFFIX + cache.HOLDER_SUFFIX).exists()
+
+
+@pytest.mark.parametrize("rekey", [False, True], ids=["checksum recomputed", "checksum and key recomputed"])
+def test_edited_arrays_with_recomputed_checksums_are_rebuilt(tmp_path, caplog, rekey):
+    """k_em x10 with arrays_sha256 (and even the geometry key) recomputed: never used."""
+    dev = paper_prototype()
+    good = get_table(dev, cache_dir=tmp_path, **ARGS)
+    path = good.path
+    with h5py.File(path, "r+") as f:
+        f["kem_N_per_A"][...] = 10 * f["kem_N_per_A"][...]
+        arrays = [f[name][()] for name in cache.DATASETS]
+        f.attrs[cache.CHECKSUM_ATTR] = cache.arrays_checksum(*arrays)
+        if rekey:
+            meta = {k: cache._attr(v) for k, v in f.attrs.items()}
+            f.attrs[cache.KEY_ATTR] = cache.geometry_key(meta, f.attrs[cache.CHECKSUM_ATTR])
+    cache._LOADED.clear()
+    with caplog.at_level(logging.WARNING, logger="emfield.cache"):
+        again = get_table(dev, cache_dir=tmp_path, **ARGS)
+    why = "recomputed from the device" if rekey else "geometry key"
+    assert [r for r in caplog.records if why in r.getMessage()], [r.getMessage() for r in caplog.records]
+    np.testing.assert_array_equal(again.kem_N_per_A, good.kem_N_per_A)   # rebuilt, not the edited file
+    with h5py.File(path, "r") as f:                                   # and the file was replaced
+        assert f.attrs[cache.KEY_ATTR] == cache.geometry_key({k: cache._attr(v) for k, v in f.attrs.items()},
+                                                             cache._attr(f.attrs[cache.CHECKSUM_ATTR]))

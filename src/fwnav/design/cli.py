@@ -6,6 +6,7 @@ Bad input raises :class:`~emfield.errors.InputError` (the dispatcher's exit 2).
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from pathlib import Path
 
 __all__ = ["add_parser", "run"]
@@ -42,9 +43,8 @@ COMMAND = "design"
 
 
 def run(args) -> int:
-    from fwnav._outputs import check_output_folder, claim_outputs, output_folder, owned_files, writing
-    from fwnav.design.outputs import choose_best, write_best_toml, write_figures, write_html, write_tables
-    from fwnav.design.recheck import recheck
+    from fwnav._interrupt import deferred_interrupt
+    from fwnav._outputs import check_output_folder, claim_outputs, owned_files
     from fwnav.design.run import CHUNK_DIR, MANIFEST
     from fwnav.design.search import search
     from fwnav.design.space import SpaceError, load_space
@@ -59,7 +59,22 @@ def run(args) -> int:
     claim_outputs("--out", out, COMMAND, store)
     quiet = bool(getattr(args, "quiet", False))
     print(f"design space {space.source}: {space.size} designs, varied: {', '.join(space.varied) or 'none'}")
-    result = search(space, out, args.method, args.scheduler, args.workers, progress=not quiet)
+    # Ctrl-C is taken between kernel calls: inside a numba dispatcher it becomes a SystemError (exit 1).
+    # Dask workers share the terminal's SIGINT and stop by themselves; the client then ends at once.
+    in_process = args.workers == 0 and args.scheduler is None
+    with deferred_interrupt() if in_process else nullcontext():
+        result = search(space, out, args.method, args.scheduler, args.workers, progress=not quiet)
+    with deferred_interrupt():
+        return _outputs(args, space, out, store, result)
+
+
+def _outputs(args, space, out: Path, store: tuple[str, str], result) -> int:
+    from fwnav._interrupt import check_interrupt
+    from fwnav._outputs import output_folder, writing
+    from fwnav.design.outputs import choose_best, write_best_toml, write_figures, write_html, write_tables
+    from fwnav.design.recheck import recheck
+    from fwnav.design.run import CHUNK_DIR
+
     rate = result.evaluated / result.elapsed_s if result.elapsed_s > 0 else float("nan")
     print(f"{result.message}; {result.evaluated} computed ({rate:.0f} designs/s), "
           f"{result.reused} reused from {out / CHUNK_DIR}")
@@ -80,6 +95,7 @@ def run(args) -> int:
             if not args.no_recheck:
                 check = recheck(stage / "best.toml", b, space.target.frequency_Hz, space.target.amplitude_m,
                                 space.search.quadrature)
+                check_interrupt()
                 print(f"re-check (time domain, k_em(z) table): eta_e {check.eta_e_simulated:.2%} vs estimate "
                       f"{check.eta_e_estimate:.2%}; input power {check.input_power_simulated_W * 1e6:.4g} vs "
                       f"{check.input_power_estimate_W * 1e6:.4g} uW")
@@ -89,6 +105,7 @@ def run(args) -> int:
         written += figures
         written.append(write_html(result, chosen, space, stage, figures, check))
         written = [out / Path(p).relative_to(stage) for p in written]
+        check_interrupt()   # before the results are moved in: an interrupted run leaves DIR as it was
     for path in written:
         print(f"wrote {path}")
     return 0

@@ -3,12 +3,14 @@
 Floats are written with ``repr`` (shortest text that reads back to the same double), so a file
 read back is bit-identical to the arrays written; NaN (a quantity the design does not have) is an
 empty cell. Chunk files start with one comment line naming the format version and the space
-fingerprint, so a chunk of another space is never mixed in.
+fingerprint, so a chunk of another space is never mixed in, and the SHA-256 of its rows with that
+fingerprint (:func:`table_digest`), so a hand-edited chunk is detected on resume.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import math
 from pathlib import Path
@@ -19,9 +21,9 @@ from fwnav.design.evaluate import COLUMNS, DesignTable
 from fwnav.design.space import SpaceError
 from resonator import _csv
 
-__all__ = ["CHUNK_SCHEMA_VERSION", "write_csv", "read_csv", "concat", "take"]
+__all__ = ["CHUNK_SCHEMA_VERSION", "write_csv", "read_csv", "concat", "take", "table_digest"]
 
-CHUNK_SCHEMA_VERSION = 1
+CHUNK_SCHEMA_VERSION = 2   # 2: the header carries the sha256 of the rows with the space fingerprint
 _INT = {"design_id", "turns_per_layer", "turns", "layers"}
 _STR = {"material", "reason"}
 _BOOL = {"feasible"}
@@ -39,6 +41,25 @@ def write_csv(table: DesignTable, path: str | Path, header: str | None = None) -
 
     return _csv.write_csv(path, {name: column(name) for name in COLUMNS}, dict.fromkeys(_INT, "%d"),
                           comments=() if header is None else (header,), nan="")
+
+
+def table_digest(table: DesignTable, salt: str) -> str:
+    """SHA-256 (hex) of every column of the rows, after ``salt`` (the space fingerprint): what a
+    chunk was computed from and what it holds. NaN hashes as one value (the CSV keeps no payload)."""
+    h = hashlib.sha256(salt.encode("utf-8"))
+    for name in COLUMNS:
+        col = table.columns[name]
+        h.update(name.encode("ascii") + b"\0")
+        if name in _STR:
+            h.update("\0".join(str(v) for v in col).encode("utf-8"))
+        elif name in _BOOL:
+            h.update(np.asarray(col, dtype=bool).astype(np.uint8).tobytes())
+        elif name in _INT:
+            h.update(np.ascontiguousarray(col, dtype="<i8").tobytes())
+        else:
+            a = np.asarray(col, dtype=np.float64)
+            h.update(np.ascontiguousarray(np.where(np.isnan(a), np.nan, a), dtype="<f8").tobytes())
+    return h.hexdigest()
 
 
 def read_csv(path: str | Path) -> tuple[DesignTable, str | None]:

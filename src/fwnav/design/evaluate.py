@@ -26,11 +26,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from emfield.geometry import cross_section_rule
+from fwnav._interrupt import check_interrupt
 from fwnav.design._kernels import designs_kem
 from fwnav.design.space import PEAK, DesignSpace
 
 __all__ = ["COLUMNS", "VARIABLE_COLUMNS", "DesignTable", "evaluate_ids", "evaluate_values",
            "electrical_efficiency", "prototype_values", "stroke_fractions", "REASONS"]
+
+KERNEL_BATCH = 256   # designs per kernel call: a Ctrl-C waits at most one batch (~0.1 s)
 
 VARIABLE_COLUMNS = ("magnet_diameter_m", "magnet_height_m", "polarization_T", "coil_inner_radius_m",
                     "coil_gap_m", "wire_radius_m", "turns_per_layer", "turns", "layers", "material",
@@ -157,9 +160,17 @@ def evaluate_values(space: DesignSpace, values: dict, ids=None) -> DesignTable:
 
     fits = inner > radius
     rule = cross_section_rule(opt.quadrature)
-    rest, kem, ratio = designs_kem(fits, radius, h, pol, first, pitch, tpl, layers, a, rest_given, find_peak,
-                                   tgt.amplitude_m, stroke_fractions(opt.stroke_positions),
-                                   rule.dx, rule.dy, rule.weight)
+    rest, kem, ratio = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
+    stroke = stroke_fractions(opt.stroke_positions)
+    # In batches, a Ctrl-C checked between them: never raised inside the kernel (each design's
+    # numbers depend on that design only, so the batches change no bit of the results).
+    for lo in range(0, n, KERNEL_BATCH):
+        check_interrupt()
+        b = slice(lo, lo + KERNEL_BATCH)
+        rest[b], kem[b], ratio[b] = designs_kem(fits[b], radius[b], h[b], pol[b], first[b], pitch[b], tpl[b],
+                                                layers[b], a[b], rest_given[b], find_peak[b], tgt.amplitude_m,
+                                                stroke, rule.dx, rule.dy, rule.weight)
+    check_interrupt()
     r_m = tgt.mechanical_damping_N_s_per_m
     coupled = fits & (kem != 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -21,8 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
+from fwnav._interrupt import check_interrupt
 from fwnav._outputs import write_text, writing
-from fwnav.design.csvfile import CHUNK_SCHEMA_VERSION, concat, read_csv, take, write_csv
+from fwnav.design.csvfile import CHUNK_SCHEMA_VERSION, concat, read_csv, table_digest, take, write_csv
 from fwnav.design.evaluate import DesignTable, evaluate_ids
 from fwnav.design.space import DesignSpace, SpaceError
 
@@ -107,8 +108,12 @@ class Engine:
             tmp.unlink()  # a write that was interrupted before its rename
         for path in sorted(self.chunk_dir.glob("chunk_*.csv")):
             table, header = read_csv(path)
-            if header != self._header():
+            mine, _, digest = (header or "").partition(", sha256 ")
+            if mine != self._header():
                 raise SpaceError(f"{path}: chunk of another space or format ({header!r}); use --fresh")
+            if digest != table_digest(table, self.space.fingerprint()):
+                raise SpaceError(f"{path}: the rows do not match the chunk's sha256 (the file was edited or damaged); "
+                                 f"remove it to recompute its designs, or use --fresh")
             self._add(table)
             self._seq = max(self._seq, int(path.stem.split("_")[1]) + 1)
 
@@ -187,6 +192,7 @@ class Engine:
             client = self._connect()
             if client is None:
                 for c in chunks:
+                    check_interrupt()
                     self._store(_evaluate_chunk(self.space, c))
             else:
                 from distributed import as_completed
@@ -194,6 +200,7 @@ class Engine:
                 space_f = client.scatter(self.space, broadcast=True)
                 futures = [client.submit(_evaluate_chunk, space_f, c, pure=False) for c in chunks]
                 for fut in as_completed(futures):
+                    check_interrupt()
                     self._store(fut.result())
                     fut.release()
             self.elapsed_s += time.perf_counter() - t0
@@ -202,7 +209,7 @@ class Engine:
     def _store(self, table: DesignTable) -> None:
         path = self.chunk_dir / f"chunk_{self._seq:06d}.csv"
         with writing("--out", path):        # a full disk: one clear error; the chunks so far stay whole
-            write_csv(table, path, header=self._header())
+            write_csv(table, path, header=f"{self._header()}, sha256 {table_digest(table, self.space.fingerprint())}")
         self._seq += 1
         self._add(table)
         self.evaluated += len(table)
