@@ -58,6 +58,7 @@ class Case:
     timeout_s: float = 300.0
     env: dict = field(default_factory=dict)
     interrupt_after_s: float | None = None
+    stdout: str | None = None            # None: a pipe; "closed": no descriptor 1; else a path (/dev/full)
 
 
 @dataclass
@@ -469,6 +470,238 @@ BIG = [Case(13, "1.2M-row sweep", "result", ["diagnose", "{tmp}/sweeps.csv"], se
             check=cause("hardening", 60.0), timeout_s=1800)]
 
 
+# ---------------------------------------------------------------------------------------------
+# issue 23, items 1-5, 7-9, 16, 17: output folders, resource bounds, interrupts, integrity
+# (names start with "23-out": `--only 23-out` runs this block)
+
+USER_BYTES = b"the user's own notes \x00\xff\n"
+SMALL_SPACE = """
+[space]
+wire_radius_m = [40e-6, 60e-6, 80e-6]
+turns_per_layer = [4, 8]
+layers = [1, 2]
+material = ["copper", "aluminium"]
+
+[outputs]
+map_variables = ["wire_radius_m", "turns_per_layer"]
+"""
+DESIGN_SRC = ROOT / "src" / "fwnav" / "design" / "data" / "default_space.toml"
+
+
+def folder_with(name: str | None = None, folder: str = "D", space: str | None = None):
+    """A folder with the user's important.txt (and a sweep, or a space file, named ``name``)."""
+    def setup(tmp: Path) -> None:
+        d = tmp / folder
+        d.mkdir()
+        (d / "important.txt").write_bytes(USER_BYTES)
+        if space is not None:
+            (d / name).write_text(space)
+        elif name is not None:
+            write_sweep(name)(tmp)
+            (tmp / name).replace(d / name)
+    return setup
+
+
+def snapshot_kept(folder: str = "D", must: tuple[str, ...] = ()):
+    """Every file in the folder before the run is still there, byte for byte; ``must`` were written."""
+    def check(run: Run) -> str | None:
+        d = run.tmp / folder
+        if (d / "important.txt").read_bytes() != USER_BYTES:
+            return "important.txt changed or removed"
+        for name in d.iterdir():
+            if name.suffix == ".csv" and not name.read_text().startswith("frequency_Hz"):
+                return f"{name.name} overwritten"
+        missing = [m for m in must if not (d / m).exists()]
+        return f"not written: {missing}" if missing else None
+    return check
+
+
+def no_path(name: str):
+    def check(run: Run) -> str | None:
+        return f"{name} was created" if (run.tmp / name).exists() else None
+    return check
+
+
+def quick(budget_s: float, then=None):
+    def check(run: Run) -> str | None:
+        if run.seconds > budget_s:
+            return f"took {run.seconds:.1f} s (goal {budget_s:g} s: before the work)"
+        return then(run) if then else None
+    return check
+
+
+def write_space(name: str, text: str):
+    def setup(tmp: Path) -> None:
+        (tmp / name).write_text(text)
+    return setup
+
+
+def space_and_tmpfs(tmp: Path) -> str | None:
+    (tmp / "s.toml").write_text(SMALL_SPACE)
+    return mount_tmpfs(tmp)
+
+
+def big_space(tmp: Path) -> None:
+    """The bundled space with polarization_T varied over 10 values (181 440 designs)."""
+    text = DESIGN_SRC.read_text(encoding="utf-8")
+    text = re.sub(r"^polarization_T = .*$", "", text, flags=re.M)
+    text = text.replace("[space]\n", "[space]\npolarization_T = {min = 1.0, max = 1.45, n = 10}\n", 1)
+    (tmp / "big.toml").write_text(text)
+
+
+def interrupted_cleanly(run: Run) -> str | None:
+    if "SystemError" in run.err or "CPUDispatcher" in run.err:
+        return "SystemError from a numba dispatcher"
+    if run.rc != 130:
+        return f"exit {run.rc}, expected 130"
+    lines = [ln for ln in run.err.splitlines() if ln.strip()]
+    return None if lines and lines[-1] == "fwnav: interrupted" else f"last line {lines[-1:]!r}"
+
+
+def edited_chunk(tmp: Path) -> None:
+    (tmp / "s.toml").write_text(SMALL_SPACE)
+    subprocess.run([FWNAV, "-q", "design", str(tmp / "s.toml"), "--out", str(tmp / "d"), "--workers", "0",
+                    "--no-recheck"], check=True, capture_output=True, env={**os.environ, "FWNAV_CACHE": str(tmp / "cache")})
+    chunk = tmp / "d" / "chunks" / "chunk_000000.csv"
+    lines = chunk.read_text().split("\n")
+    col = lines[1].split(",").index("eta_e")
+    row = lines[2].split(",")
+    row[col] = "0.95"
+    lines[2] = ",".join(row)
+    chunk.write_text("\n".join(lines))
+
+
+def rekeyed_cache(rekey: bool):
+    """k_em x10 with arrays_sha256 recomputed (and, with rekey, the geometry key too)."""
+    def setup(tmp: Path) -> None:
+        import glob
+
+        import h5py
+
+        from emfield import cache as c
+
+        cache = tmp / "cache"
+        subprocess.run([FWNAV, "-q", "table", "build", "--cache-dir", str(cache)], check=True, capture_output=True)
+        path = sorted(glob.glob(str(cache / "kem_*.h5")))[0]
+        with h5py.File(path, "r+") as f:
+            f["kem_N_per_A"][...] = 10 * f["kem_N_per_A"][...]
+            checksum = c.arrays_checksum(*(f[n][()] for n in c.DATASETS))
+            f.attrs[c.CHECKSUM_ATTR] = checksum
+            if rekey:
+                f.attrs[c.KEY_ATTR] = c.geometry_key({k: c._attr(v) for k, v in f.attrs.items()}, checksum)
+    return setup
+
+
+HOLDER = """
+import os, sys, time
+from filelock import FileLock
+lock = FileLock(sys.argv[1])
+lock.acquire()
+open(sys.argv[1] + ".pid", "w").write(f"{os.getpid()}\\n")
+open(sys.argv[2], "w").write(f"{os.getpid()}\\n")
+time.sleep(float(sys.argv[3]))
+lock.release()
+"""
+
+
+def held_lock(tmp: Path) -> str | None:
+    """Another process holds the default table's lock for 5 s (and says so, as fwnav does)."""
+    cache = tmp / "cache"
+    cache.mkdir()
+    ready = tmp / "holder.pid"
+    subprocess.Popen([sys.executable, "-c", HOLDER, str(cache / f"kem_{DEFAULT_IDENTITY}.h5.lock"), str(ready), "5"],
+                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for _ in range(200):
+        if ready.exists() and ready.read_text().strip():
+            return None
+        time.sleep(0.05)
+    return "the lock holder did not start"
+
+
+def waited_with_pid(run: Run) -> str | None:
+    pid = (run.tmp / "holder.pid").read_text().strip()
+    want = f"waiting for another fwnav building the same table (pid {pid})"
+    if want not in run.err:
+        return f"does not say {want!r}"
+    return kem_at_rest(run)
+
+
+FINE_NSGA2 = """
+[space]
+wire_radius_m = {min = 20e-6, max = 80e-6, n = 10000}
+magnet_height_m = {min = 0.3e-3, max = 1.0e-3, n = 10000}
+coil_gap_m = {min = 0.25e-3, max = 0.4e-3, n = 10000}
+
+[search]
+method = "nsga2"
+population = 40
+generations = 10
+
+[outputs]
+map_variables = ["wire_radius_m", "magnet_height_m"]
+"""
+
+
+def design_outputs(folder: str, budget_s: float):
+    def check(run: Run) -> str | None:
+        if run.seconds > budget_s:
+            return f"took {run.seconds:.0f} s (goal {budget_s:g} s)"
+        missing = [n for n in ("designs.csv", "eta_map.png", "design.html") if not (run.tmp / folder / n).is_file()]
+        return f"not written: {missing}" if missing else None
+    return check
+
+
+DESIGN_SMALL = ["design", "{tmp}/s.toml", "--workers", "0", "--no-recheck"]
+
+OUTPUT_CASES = [
+    Case(1, "23-out diagnose D/data.csv --report D", "error", ["diagnose", "{tmp}/D/data.csv", "--report", "{tmp}/D"],
+         setup=folder_with("data.csv"), check=quick(10.0, snapshot_kept())),
+    Case(1, "23-out reproduce --data D/x.csv --out D", "error", ["reproduce", "--data", "{tmp}/D/x.csv", "--out",
+                                                                "{tmp}/D"],
+         setup=folder_with("x.csv"), check=quick(10.0, snapshot_kept())),
+    Case(1, "23-out diagnose --report D keeps the user's file", "result",
+         ["diagnose", EX_SWEEPS, "--report", "{tmp}/D"], setup=folder_with(), check=snapshot_kept(must=("index.html",)),
+         timeout_s=900),
+    Case(1, "23-out reproduce --out D keeps the user's file", "result", ["reproduce", "--out", "{tmp}/D"],
+         setup=folder_with(), check=snapshot_kept(must=("report.html", "summary.json")), timeout_s=1200),
+    Case(2, "23-out diagnose --json X --report X", "error",
+         ["diagnose", EX_SWEEPS, "--json", "{tmp}/x.json", "--report", "{tmp}/x.json"], check=quick(10.0, no_path("x.json"))),
+    Case(3, "23-out design D/best.toml --out D", "error", ["design", "{tmp}/D/best.toml", "--out", "{tmp}/D",
+                                                          "--workers", "0"],
+         setup=folder_with("best.toml", space=SMALL_SPACE), check=quick(10.0, unchanged("D/best.toml", "\n[space]"))),
+    Case(4, "23-out diagnose --report . with the data in .", "error", ["diagnose", "{tmp}/s.csv", "--report", "."],
+         setup=write_sweep("s.csv"), check=quick(10.0, unchanged("s.csv", "frequency_Hz"))),
+    Case(4, "23-out diagnose --report . (data elsewhere)", "result", ["diagnose", EX_SWEEPS, "--report", "."],
+         check=lambda run: None if (run.tmp / "index.html").is_file() else "no index.html in .", timeout_s=900),
+    Case(5, "23-out design --out /proc/x/d", "error", [*DESIGN_SMALL, "--out", "/proc/x/d"],
+         setup=write_space("s.toml", SMALL_SPACE)),
+    Case(5, "23-out design --out on a full 1 MiB tmpfs", "error", [*DESIGN_SMALL, "--out", "{tmp}/full/d"],
+         setup=space_and_tmpfs),
+    Case(5, "23-out table list >&- (stdout closed)", "error", ["table", "list"], stdout="closed"),
+    Case(5, "23-out table list > /dev/full", "error", ["table", "list"], stdout="/dev/full"),
+    Case(5, "23-out design --out a/b/c", "error", [*DESIGN_SMALL, "--out", "{tmp}/a/b/c"],
+         setup=write_space("s.toml", SMALL_SPACE), check=no_path("a")),
+    Case(7, "23-out design with a range of n = 1e9", "error", ["design", "{tmp}/s.toml", "--out", "{tmp}/d"],
+         setup=write_space("s.toml", "[space]\npolarization_T = {min = 1.0, max = 1.45, n = 1000000000}\n"),
+         check=quick(10.0, no_path("d"))),
+    Case(8, "23-out nsga2 over three n = 10000 ranges (eta map)", "result",
+         ["design", "{tmp}/s.toml", "--out", "{tmp}/d", "--workers", "0", "--no-recheck"],
+         setup=write_space("s.toml", FINE_NSGA2), check=design_outputs("d", 120.0), timeout_s=300),
+    Case(9, "23-out table build while another holds the lock", "result",
+         ["table", "build", "--cache-dir", "{tmp}/cache"], setup=held_lock, check=waited_with_pid, timeout_s=120),
+    *[Case(16, f"23-out Ctrl-C {t:g} s into design big.toml --workers 0", "either",
+           ["design", "{tmp}/big.toml", "--out", "{tmp}/d", "--workers", "0"], setup=big_space,
+           check=interrupted_cleanly, interrupt_after_s=t) for t in (8.0, 11.5, 15.0)],
+    Case(17, "23-out hand-edited eta_e in a chunk, resumed", "error", [*DESIGN_SMALL, "--out", "{tmp}/d"],
+         setup=edited_chunk, check=says("sha256")),
+    Case(17, "23-out cache k_em x10, arrays_sha256 recomputed", "result",
+         ["table", "build", "--cache-dir", "{tmp}/cache"], setup=rekeyed_cache(False), check=tampered_rebuilt),
+    Case(17, "23-out cache k_em x10, checksum and geometry key recomputed", "result",
+         ["table", "build", "--cache-dir", "{tmp}/cache"], setup=rekeyed_cache(True), check=tampered_rebuilt),
+]
+CASES += OUTPUT_CASES
+
+
 def run_case(case: Case, root: Path) -> tuple[str, str, float]:
     try:
         return _run_case(case, root)
@@ -487,8 +720,13 @@ def _run_case(case: Case, root: Path) -> tuple[str, str, float]:
     if "--cache-dir" not in argv and case.item not in (6,):
         env["FWNAV_CACHE"] = str(root / "shared-cache")
     t0 = time.perf_counter()
-    proc = subprocess.Popen([FWNAV, *argv], cwd=tmp, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    stdout, preexec = subprocess.PIPE, None
+    if case.stdout == "closed":
+        preexec = lambda: os.close(1)  # noqa: E731 - the child starts with stdout closed (`>&-`)
+    elif case.stdout is not None:
+        stdout = open(case.stdout, "w")
+    proc = subprocess.Popen([FWNAV, *argv], cwd=tmp, env=env, stdout=stdout, stderr=subprocess.PIPE,
+                            text=True, preexec_fn=preexec)
     try:
         if case.interrupt_after_s is not None:
             try:
@@ -503,6 +741,10 @@ def _run_case(case: Case, root: Path) -> tuple[str, str, float]:
         proc.kill()
         out, err = proc.communicate()
         return "misbehaved", f"no end within {case.timeout_s:g} s", time.perf_counter() - t0
+    finally:
+        if stdout is not subprocess.PIPE:
+            stdout.close()
+    out = out or ""
     run = Run(rc, out, err, time.perf_counter() - t0, tmp)
     verdict, why = classify(case, run)
     return verdict, why, run.seconds
