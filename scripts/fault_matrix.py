@@ -203,10 +203,13 @@ def orphan_tmp(tmp: Path) -> None:
 
 
 def old_results(tmp: Path) -> None:
+    """An earlier run's report: its files named in the folder's manifest, so they are fwnav's to replace."""
     d = tmp / "results"
     d.mkdir()
     (d / "report.html").write_text("OLD REPORT")
     (d / "ringdown.png").write_bytes(b"old figure")
+    (d / ".fwnav-manifest.json").write_text(json.dumps({"format": "fwnav output manifest", "version": 1,
+                                                       "writers": {"reproduce": ["report.html", "ringdown.png"]}}))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -333,7 +336,7 @@ def interrupted_keeps_old(run: Run) -> str | None:
         return "the old report was replaced by a partial one"
     if (d / "ringdown.png").read_bytes() != b"old figure":
         return "old figure replaced"
-    extra = [p.name for p in d.iterdir() if p.name not in ("report.html", "ringdown.png")]
+    extra = [p.name for p in d.iterdir() if p.name not in ("report.html", "ringdown.png", ".fwnav-manifest.json")]
     return f"new files mixed in: {extra[:3]}" if extra else None
 
 

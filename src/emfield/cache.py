@@ -7,9 +7,9 @@ grid, ``geometry_json``, ``magpylib_version``, ``created_utc``, ``arrays_sha256`
 * A hit loads without computing any field.
 * ``arrays_sha256`` is the SHA-256 of the four datasets (float64, little-endian, in the order
   above); a file whose arrays do not match it was altered and is never used. ``geometry_key_sha256``
-  binds that checksum to the geometry, method and grid; and on load one point (the |k_em| peak) is
-  recomputed from the device and compared, so arrays edited with their checksums recomputed are
-  rebuilt too.
+  binds that checksum to the geometry, method and grid (files of older versions have none); and on
+  load one point (the |k_em| peak) is recomputed from the device and compared, so arrays edited
+  with their checksums recomputed are rebuilt too.
 * Writes are atomic: the HDF5 image is built in memory, written to a temporary file in the same
   directory, then ``os.replace``-d. Files get the usual permissions (0666 minus the umask, so the
   cache can be shared). A failed write (read-only or full disk) is reported through ``logging``
@@ -180,9 +180,9 @@ def _read(path: Path, expected: TableSpec | None) -> KemTable:
     if stored != arrays_checksum(*(arrays[name] for name in DATASETS)):
         raise _InvalidCacheFile(f"the arrays do not match their checksum {CHECKSUM_ATTR} (the file was altered)")
     key = meta.get(KEY_ATTR)
-    if not isinstance(key, str):
-        raise _InvalidCacheFile(f"attribute {KEY_ATTR} missing (a file of an older fwnav)")
-    if key != geometry_key(meta, stored):
+    # A file of an older fwnav has no key: it is still used (no rebuild of every cache), and the
+    # point recomputed on load from the device is its check.
+    if key is not None and key != geometry_key(meta, stored):
         raise _InvalidCacheFile(f"the arrays do not match their geometry key {KEY_ATTR} (the file was altered)")
     z = arrays["z_m"]
     grid = np.linspace(float(meta.get("z_min_m", np.nan)), float(meta.get("z_max_m", np.nan)), n)

@@ -387,3 +387,17 @@ def test_edited_arrays_with_recomputed_checksums_are_rebuilt(tmp_path, caplog, r
     with h5py.File(path, "r") as f:                                   # and the file was replaced
         assert f.attrs[cache.KEY_ATTR] == cache.geometry_key({k: cache._attr(v) for k, v in f.attrs.items()},
                                                              cache._attr(f.attrs[cache.CHECKSUM_ATTR]))
+
+
+def test_a_file_without_the_geometry_key_is_used_when_its_point_agrees(tmp_path, caplog):
+    """Files of an older fwnav have no key: used as they are (not a rebuild of every cache)."""
+    dev = paper_prototype()
+    path = get_table(dev, cache_dir=tmp_path, **ARGS).path
+    with h5py.File(path, "r+") as f:
+        del f.attrs[cache.KEY_ATTR]
+    cache._LOADED.clear()
+    with caplog.at_level(logging.WARNING, logger="emfield.cache"):
+        tab = get_table(dev, cache_dir=tmp_path, **ARGS)
+    assert not caplog.records and tab.path == path
+    with h5py.File(path, "r") as f:
+        assert cache.KEY_ATTR not in f.attrs                 # loaded, not rebuilt
