@@ -396,8 +396,9 @@ def test_a_file_without_the_geometry_key_is_used_when_its_point_agrees(tmp_path,
     with h5py.File(path, "r+") as f:
         del f.attrs[cache.KEY_ATTR]
     cache._LOADED.clear()
-    with caplog.at_level(logging.WARNING, logger="emfield.cache"):
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="emfield.cache"):
         tab = get_table(dev, cache_dir=tmp_path, **ARGS)
-    assert not caplog.records and tab.path == path
+    assert not [r.getMessage() for r in caplog.records if r.name == "emfield.cache"] and tab.path == path
     with h5py.File(path, "r") as f:
         assert cache.KEY_ATTR not in f.attrs                 # loaded, not rebuilt
