@@ -60,6 +60,22 @@ def _cli_message(exc: InputError, data) -> str:
     return text
 
 
+# the SI unit of each drive column (its name's suffix)
+_DRIVE_SI_UNIT = {"current_rms_A": "A", "current_peak_A": "A", "force_peak_N": "N", "base_acceleration_peak_m_s2": "m/s²"}
+
+
+def _declared_per_mass_unit(data) -> str | None:
+    """Unit of the drive gain per unit mass when the file declares sensor units: the response per s²
+    per drive unit (R/(s²·D), which in SI is N/(A·kg) for a current); None without declared units."""
+    if not data.units or not data.sweeps:
+        return None
+    response = data.units.get("response_unit", "m")
+    drive = data.units.get("drive_unit") or _DRIVE_SI_UNIT[data.sweeps[0].drive_column]
+    if response == drive:
+        return f"1/s² ({response} of response per {drive} of drive)"
+    return f"{response}/(s²·{drive})"
+
+
 def run(args) -> int:
     from emfield import load_device
     from resonator.diagnosis.diagnose import diagnose
@@ -104,12 +120,14 @@ def run(args) -> int:
           f"{result.selected_candidate.heldout_rms_error_m * 1e6:.3g} {micro})")
     params = result.selected_candidate.params
     gain = params.get("gain")
-    if gain is not None and device is None and "gain_per_mass" in params:
+    if gain is not None and (device is None or data.units) and "gain_per_mass" in params:
         # Sweeps fix the drive gain only per unit of the (hidden) mass: print what the data identifies.
+        # In declared sensor units no SI force gain follows, with a device or not.
         per_mass = params["gain_per_mass"]
-        unit = per_mass.get("unit", "")
+        unit = _declared_per_mass_unit(data) or per_mass.get("unit", "")
         print(f"fitted drive gain per unit mass: {per_mass['value']:.4g}{'' if unit in ('', '1') else ' ' + unit} "
-              f"(the mass, and with it k_em, needs --device)")
+              + ("(in the declared sensor units: no SI force gain follows)" if data.units
+                 else "(the mass, and with it k_em, needs --device)"))
     elif gain is not None and gain.get("unit", "N/A") == "N/A":
         # Amplitudes fix |k_em| only; with a device the fit takes the sign of its k_em at rest (as the report).
         print(f"fitted force gain k_em: {gain['value'] * 1e3:.4g} mN/A")

@@ -21,16 +21,20 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import hashlib
 import heapq
 import logging
 import math
+import os
 import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
+from emfield.device import NATURAL_FREQUENCY_RANGE_HZ
 from emfield.errors import InputError
 from resonator._csv import SWEEP_COLUMNS, TIME_SERIES_COLUMNS
 from resonator.diagnosis._binning import MAX_SWEEP_POINTS, SWEEP_BINS, bin_sweep
@@ -55,7 +59,20 @@ log = logging.getLogger(__name__)
 SWEEP_DRIVE_COLUMNS = ("current_rms_A", "current_peak_A", "force_peak_N", "base_acceleration_peak_m_s2")
 SERIES_DRIVE_COLUMNS = ("current_A", "force_N", "base_acceleration_m_s2")
 MIN_SWEEP_POINTS = 5
+# Reading bounds: a 5M-row file takes ~1.3 GB and a minute to read; anything larger is binned or
+# split first. The first block is probed for NUL bytes (no CSV text has one).
+MAX_DATA_FILE_BYTES = 512 * 2 ** 20
+MAX_DATA_LINES = 5_000_000
+BINARY_PROBE_BYTES = 64 * 1024
+# No reading in any unit comes near this; beyond it the squares and cubes of the fits overflow float64.
+MAX_ABS_VALUE = 1e100
 MIN_PLAUSIBLE_FREQUENCY_HZ = 5.0   # a sweep entirely below this is most likely kHz written as Hz
+# A device's natural frequency this many times outside the measured band is another unit or another device.
+DEVICE_BAND_FACTOR = 100.0
+# Sweep levels: one whose drive and whose amplitude per unit drive both stand this many times apart
+# from the other levels' is a level written in another unit (mA as A); a nonlinearity changes the
+# amplitude per drive by a few times, not by two decades while the drive also jumps two decades.
+LEVEL_SCALE_FACTOR = 100.0
 # "# response_unit = strain" or "# drive_unit: V" before the header: uncalibrated sensor units
 _UNIT_LINE = re.compile(r"^#\s*(response_unit|drive_unit)\s*[:=]\s*(\S.*)$", re.IGNORECASE)
 # Without a device file: bounds beyond which a value is almost surely in the wrong unit for this
@@ -184,6 +201,7 @@ class MeasuredFile:
     series: TimeSeries | None = None
     warnings: tuple[str, ...] = ()
     units: dict = field(default_factory=dict)   # declared sensor units: 'response_unit', 'drive_unit'
+    sha256: str = ""                            # of the file's bytes: one measurement given twice is refused
 
 
 @dataclass(frozen=True)
@@ -242,22 +260,56 @@ def _fail(path: str, line: int | None, column: str | None, message: str) -> Meas
     return MeasuredDataError(f"{where}: {message}")
 
 
-def _read_lines(path: Path) -> list[str]:
+def _read_lines(path: Path) -> tuple[list[str], bytes]:
+    """The file's lines and its bytes (to tell two copies of one file apart), read with bounds: only a
+    regular file, at most MAX_DATA_FILE_BYTES and MAX_DATA_LINES, no NUL byte in the first block (a
+    device such as /dev/zero, a pipe or a binary file never reaches the parser, nor fills the memory)."""
     try:
-        text = path.read_text(encoding="utf-8-sig")
+        st = os.stat(path)
     except FileNotFoundError:
         raise MeasuredDataError(f"{path}: no such data file") from None
-    except IsADirectoryError:
-        raise MeasuredDataError(f"{path}: is a directory, not a CSV data file") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except OSError as exc:
         raise MeasuredDataError(f"{path}: cannot read data file: {exc}") from exc
-    return text.splitlines()
+    if stat.S_ISDIR(st.st_mode):
+        raise MeasuredDataError(f"{path}: is a directory, not a CSV data file")
+    if not stat.S_ISREG(st.st_mode):
+        raise MeasuredDataError(f"{path}: is not a regular file (a device, pipe or socket); expected a CSV data file")
+    if st.st_size > MAX_DATA_FILE_BYTES:
+        raise MeasuredDataError(f"{path}: {st.st_size / 2 ** 20:.0f} MiB is larger than the "
+                                f"{MAX_DATA_FILE_BYTES / 2 ** 20:.0f} MiB a data file may have; bin or split it")
+    try:
+        # O_NONBLOCK: a file replaced by a pipe between stat and open must not hang the open
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                raise MeasuredDataError(f"{path}: is not a regular file; expected a CSV data file")
+            first = fh.read(BINARY_PROBE_BYTES)
+            if b"\0" in first:
+                raise MeasuredDataError(f"{path}: binary content (NUL bytes) in its first "
+                                        f"{BINARY_PROBE_BYTES // 1024} KiB; expected a CSV text file")
+            # a file that grows while it is read is still bounded
+            data = first + fh.read(MAX_DATA_FILE_BYTES + 1 - len(first))
+    except OSError as exc:
+        raise MeasuredDataError(f"{path}: cannot read data file: {exc}") from exc
+    if len(data) > MAX_DATA_FILE_BYTES:
+        raise MeasuredDataError(f"{path}: larger than the {MAX_DATA_FILE_BYTES / 2 ** 20:.0f} MiB a data file may "
+                                f"have; bin or split it")
+    n_lines = data.count(b"\n")
+    if n_lines > MAX_DATA_LINES:
+        raise MeasuredDataError(f"{path}: {n_lines} lines, more than the {MAX_DATA_LINES} a data file may have; "
+                                f"bin or split it")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise MeasuredDataError(f"{path}: cannot read data file: not UTF-8 text ({exc})") from None
+    return text.splitlines(), data
 
 
 def _read_header(path: Path, lines: list[str]) -> tuple[list[str], int, dict[str, str]]:
     """Header, its line number and the units declared in ``# response_unit = ...`` /
     ``# drive_unit = ...`` comment lines before it."""
     units: dict[str, str] = {}
+    unit_lines: dict[str, int] = {}
     for lineno, raw in enumerate(lines, start=1):
         stripped = raw.strip()
         if not stripped:
@@ -265,7 +317,12 @@ def _read_header(path: Path, lines: list[str]) -> tuple[list[str], int, dict[str
         if stripped.startswith("#"):
             m = _UNIT_LINE.match(stripped)
             if m:
-                units[m.group(1).lower()] = m.group(2).strip()
+                key, value = m.group(1).lower(), m.group(2).strip()
+                if key in units:
+                    # which one the author meant is not ours to guess
+                    raise _fail(str(path), lineno, None, f"{key} is declared twice ({units[key]} on line "
+                                f"{unit_lines[key]}, {value} here); declare it once")
+                units[key], unit_lines[key] = value, lineno
             continue
         header = [c.strip() for c in next(csv.reader([raw]))]
         if len(header) == 1 and (";" in raw or "\t" in raw):
@@ -425,6 +482,15 @@ def _check_converged(path, values, lines):
                 raise _fail(path, int(lines[nan[0]]), name, "expected a finite number on a converged row, got nan")
 
 
+def _check_magnitude(path, values, lines):
+    for name, x in values.items():
+        big = np.nonzero(np.abs(x) > MAX_ABS_VALUE)[0]
+        if big.size:
+            i = big[0]
+            raise _fail(path, int(lines[i]), name, f"expected a number of magnitude at most {MAX_ABS_VALUE:g} "
+                        f"(larger ones overflow the fit's arithmetic), got {x[i]:g}")
+
+
 def _check_sign(path, values, lines, column, strict, what):
     x = values[column]
     bad = np.nonzero(x <= 0.0)[0] if strict else np.nonzero(x < 0.0)[0]
@@ -502,6 +568,26 @@ class _Plausibility:
             self._report(path, int(lines[i]), column,
                          f"displacement {x[i]:g} m is larger than {bound}; "
                          + _unit_hint(x[i], limit, "metre"))
+
+    def frequency(self, path, f, lines):
+        """A band entirely above any natural frequency a device file may have (a unit slip) is named;
+        with a device, a band two decades or more away from its natural frequency is refused."""
+        lo_f, hi_f = float(np.min(f)), float(np.max(f))
+        mech = getattr(self.device, "mechanics", None) if self.device is not None else None
+        if mech is not None:
+            f0 = math.sqrt(mech.stiffness_N_per_m / mech.mass_kg) / (2.0 * math.pi)
+            if not lo_f / DEVICE_BAND_FACTOR <= f0 <= hi_f * DEVICE_BAND_FACTOR:
+                i = int(np.argmin(f)) if f0 < lo_f else int(np.argmax(f))
+                raise _fail(path, int(lines[i]), "frequency_Hz",
+                            f"the sweeps span {lo_f:g} .. {hi_f:g} Hz, but the device's natural frequency "
+                            f"sqrt(stiffness_N_per_m/mass_kg)/(2 pi) is {f0:.4g} Hz ({self.device.source}), "
+                            f"{max(lo_f / f0, f0 / hi_f):.3g} times outside the band: the frequencies are in "
+                            f"another unit, or the device file describes another device")
+        elif lo_f > NATURAL_FREQUENCY_RANGE_HZ[1]:
+            self.warnings.append(f"{path}: column 'frequency_Hz': every frequency is above "
+                                 f"{NATURAL_FREQUENCY_RANGE_HZ[1]:g} Hz (smallest {lo_f:g}), beyond any natural "
+                                 f"frequency a device file may have; check the unit of the column — the diagnosis "
+                                 f"reads them as Hz")
 
     def current(self, path, x, lines, column):
         if x.size == 0:
@@ -604,7 +690,9 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
     """
     p = Path(path)
     spath = str(p)
-    text_lines = _read_lines(p)
+    text_lines, raw = _read_lines(p)
+    digest = hashlib.sha256(raw).hexdigest()
+    del raw
     header, header_line, units = _read_header(p, text_lines)
     kind, drive_col = _classify(spath, header, header_line)
     parsed = _parse_fast(header, text_lines, header_line)
@@ -617,6 +705,7 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
         _check_converged(spath, parsed[0], parsed[2])
     del text_lines
     values, sweep_col, lines = parsed
+    _check_magnitude(spath, values, lines)
     n_rows = lines.size
     warnings: list[str] = []
     plaus = _Plausibility(device if not units else None, warnings)
@@ -641,6 +730,7 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
             warnings.append(f"{spath}: column 'frequency_Hz': every frequency is below {MIN_PLAUSIBLE_FREQUENCY_HZ:g} Hz "
                             f"(largest {np.max(values['frequency_Hz']):g}); if these are kHz, multiply by 1000 — "
                             f"the diagnosis reads them as Hz")
+        plaus.frequency(spath, values["frequency_Hz"], lines)
         plaus.displacement(spath, values["amplitude_m"], lines, "amplitude_m")
         if drive_col.startswith("current"):
             plaus.current(spath, values[drive_col], lines, drive_col)
@@ -667,7 +757,7 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
                                    values["displacement_m"], values.get("voltage_V"), lines, valid)
     for w in warnings:
         log.warning(w)
-    return MeasuredFile(spath, kind, n_rows, warnings=tuple(warnings), units=units, **out)
+    return MeasuredFile(spath, kind, n_rows, warnings=tuple(warnings), units=units, sha256=digest, **out)
 
 
 def _split_sweeps(path, values, sweep_col, lines, drive_col, warnings) -> list[FrequencySweep]:
@@ -835,6 +925,87 @@ def _bin_dense(f: MeasuredFile, max_points: int, warnings: list[str]) -> Measure
     return dataclasses.replace(f, sweeps=tuple(sweeps), warnings=f.warnings + tuple(notes))
 
 
+def _check_level_scales(sweeps: Sequence[FrequencySweep]) -> None:
+    """Refuse a sweep level written in another unit (see LEVEL_SCALE_FACTOR), naming it and its lines:
+    otherwise the fit of all levels fails and blames the resonance."""
+    by_level: dict[float, list[FrequencySweep]] = {}
+    for s in sweeps:
+        by_level.setdefault(_level_key(s.drive_peak), []).append(s)
+    if len(by_level) < 2:
+        return
+    drives = np.array(list(by_level))
+    if not np.all(drives > 0):
+        return                             # a zero drive is named where the fit needs the drive
+    peak = np.array([max(float(np.max(s.amplitude_m[s.valid], initial=0.0)) for s in group)
+                     for group in by_level.values()])
+    if not np.all(peak > 0):
+        return
+    log_drive, log_gain = np.log10(drives), np.log10(peak / drives)
+    limit = math.log10(LEVEL_SCALE_FACTOR)
+    groups = list(by_level.values())
+    for i, group in enumerate(groups):
+        others = np.arange(drives.size) != i
+        d_drive = log_drive[i] - np.median(log_drive[others])
+        d_gain = log_gain[i] - np.median(log_gain[others])
+        if abs(d_drive) < limit or abs(d_gain) < limit:
+            continue
+        s = group[0]
+        decades = round(d_drive / 3) * 3
+        hint = (f"{s.drive_column} = {s.drive:g} looks like milli-units (mA, mN) written in the column's unit: "
+                f"divide this level by 1000" if decades == 3 and abs(d_gain + 3) < 1
+                else f"this level looks {10 ** abs(d_drive):.3g} times off (another unit?)")
+        if drives.size == 2:
+            t = groups[1 - i][0]
+            raise _fail(s.path, int(s.lines[0]), s.drive_column,
+                        f"the levels {_format_drive(s.drive_column, s.drive)} and "
+                        f"{_format_drive(t.drive_column, t.drive)} disagree: their drives differ "
+                        f"{10 ** abs(d_drive):.3g} times and their amplitudes per unit drive "
+                        f"{10 ** abs(d_gain):.3g} times; one of them is in another unit")
+        raise _fail(s.path, int(s.lines[0]), s.drive_column,
+                    f"the {_format_drive(s.drive_column, s.drive)} level (lines {min(int(g.lines.min()) for g in group)}–"
+                    f"{max(int(g.lines.max()) for g in group)}) "
+                    f"disagrees with the other levels: its drive is {10 ** abs(d_drive):.3g} times "
+                    f"{'larger' if d_drive > 0 else 'smaller'} and its amplitude per unit drive "
+                    f"{10 ** abs(d_gain):.3g} times {'larger' if d_gain > 0 else 'smaller'}; {hint}")
+
+
+def _distinct_paths(paths) -> list:
+    """``paths`` as a list, refusing one file named twice (also through another spelling or a link):
+    a measurement counted twice would halve its noise and double its weight."""
+    if isinstance(paths, (str, bytes, Path)):
+        raise TypeError(f"read_measured_set: paths expected a sequence of file paths, got the single "
+                        f"{type(paths).__name__} {paths!r}; pass [{paths!r}] (or use read_measured for one file)")
+    try:
+        paths = list(paths)
+    except TypeError:
+        raise TypeError(f"read_measured_set: paths expected a sequence of file paths, got "
+                        f"{type(paths).__name__}") from None
+    seen: dict[tuple[int, int], str] = {}
+    for p in paths:
+        if not isinstance(p, (str, Path)):
+            raise TypeError(f"read_measured_set: paths expected str or Path items, got {type(p).__name__} {p!r}")
+        try:
+            st = os.stat(p)
+        except OSError:
+            continue                      # read_measured names the missing file
+        key = (st.st_dev, st.st_ino)
+        if key in seen:
+            same = "" if str(seen[key]) == str(p) else f" (as {seen[key]})"
+            raise MeasuredDataError(f"{p}: the same file is given twice{same}; each measurement counts once: "
+                                    f"give it once")
+        seen[key] = p
+    return paths
+
+
+def _check_distinct_contents(files) -> None:
+    """Two files with the same bytes are one measurement copied (independent noise never repeats)."""
+    first: dict[str, str] = {}
+    for f in files:
+        if f.sha256 and first.setdefault(f.sha256, f.path) != f.path:
+            raise MeasuredDataError(f"{f.path}: the same contents as {first[f.sha256]} (a copy of one measurement); "
+                                    f"each measurement counts once: give it once")
+
+
 def read_measured_set(paths: Sequence[str | Path], device=None,
                       max_sweep_points: int | None = MAX_SWEEP_POINTS) -> MeasuredSet:
     """Read several files (any mix of kinds) into one :class:`MeasuredSet`.
@@ -851,7 +1022,8 @@ def read_measured_set(paths: Sequence[str | Path], device=None,
     """
     if not paths:
         raise MeasuredDataError("no measured-data files given")
-    files = tuple(read_measured(p, device) for p in paths)
+    files = tuple(read_measured(p, device) for p in _distinct_paths(paths))
+    _check_distinct_contents(files)
     warnings = [w for f in files for w in f.warnings]
     _updown_outliers([s for f in files for s in f.sweeps], warnings)
     if max_sweep_points is not None:
@@ -860,6 +1032,7 @@ def read_measured_set(paths: Sequence[str | Path], device=None,
     if len(columns) > 1:
         raise MeasuredDataError("the sweep files use different drive columns (" + ", ".join(sorted(columns))
                                 + "); one diagnosis needs one kind of drive")
+    _check_level_scales([s for f in files for s in f.sweeps])
     units: dict[str, str] = {}
     for f in files:
         for k, v in f.units.items():
