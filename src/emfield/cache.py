@@ -38,7 +38,7 @@ import h5py
 import numpy as np
 from filelock import FileLock, Timeout
 
-from emfield.device import Device
+from emfield.device import Device, require_device
 from emfield.errors import CacheError, InputError, TableWarning
 from emfield.table import (
     DEFAULT_QUADRATURE,
@@ -308,6 +308,7 @@ def get_table(device: Device, method: str = "per_turn", quadrature: int = DEFAUL
         The peak of |k_em| is at the edge of the table, or the device's rest offset lies outside it
         or near its edge (:meth:`KemTable.warnings`).
     """
+    require_device("get_table", device, "magnet", "coil")
     spec = table_spec(device, method, quadrature, z_range_m, points, sliding_radius, allow_long)
     table = _get(device, spec, table_path(spec, cache_dir))
     rest = device.mechanics.rest_offset_m if device.mechanics is not None else None

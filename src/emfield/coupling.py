@@ -26,8 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from emfield._sheet import sheet_flux_and_dbr_dz
-from emfield.device import COPPER_RESISTIVITY_OHM_M, Coil, Device
-from emfield.errors import InputError
+from emfield.device import COPPER_RESISTIVITY_OHM_M, Coil, Device, require_device
+from emfield.errors import InputError, check_type
 from emfield.field import magnet_field_rz
 from emfield.geometry import cross_section_rule, turn_centres
 
@@ -105,7 +105,7 @@ def coupling_nodes(device: Device, method: str = "per_turn", quadrature: int = 3
                    sliding_radius: str = "inner") -> CouplingNodes:
     """Field points and weights of a method (see the module docstring)."""
     _check_method(method, sliding_radius)
-    device.require("magnet", "coil")
+    require_device("coupling_nodes", device, "magnet", "coil")
     coil = device.coil
     if method == "per_turn":
         centres = turn_centres(coil)
@@ -207,6 +207,7 @@ def compare_methods(device: Device, s_m, quadrature: int = 3) -> MethodCompariso
 
 def wire_length_m(coil: Coil, turn_radius: str = "centre") -> float:
     """Wire length, m: ``sum 2 pi r_i`` over the true turn-centre radii ('centre'), or ``turns 2 pi inner_radius`` ('inner', the paper)."""
+    check_type("wire_length_m", "coil", coil, Coil, "an emfield.Coil (device.coil)")
     if turn_radius == "centre":
         return float(np.sum(2.0 * math.pi * turn_centres(coil).r_m))
     if turn_radius == "inner":
@@ -226,12 +227,14 @@ def coil_resistance_ohm(coil: Coil, turn_radius: str = "centre", resistivity_ohm
     resistivity_ohm_m : float, optional
         Overrides ``coil.resistivity_ohm_m``, ohm·m.
     """
+    check_type("coil_resistance_ohm", "coil", coil, Coil, "an emfield.Coil (device.coil)")
     rho = coil.resistivity_ohm_m if resistivity_ohm_m is None else float(resistivity_ohm_m)
     return rho * wire_length_m(coil, turn_radius) / (math.pi * coil.wire_radius_m ** 2)
 
 
 def effective_resistance_ohm(coil: Coil) -> float:
     """R_b used by the models, ohm: the declared ``resistance_ohm`` if given, else computed (true radii)."""
+    check_type("effective_resistance_ohm", "coil", coil, Coil, "an emfield.Coil (device.coil)")
     return coil.resistance_ohm if coil.resistance_ohm is not None else coil_resistance_ohm(coil)
 
 

@@ -31,7 +31,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
-from emfield.errors import DeviceError
+from emfield.errors import DeviceError, check_type
 
 __all__ = [
     "Magnet",
@@ -56,6 +56,10 @@ PAPER_PROTOTYPE_RESOURCE = "paper_prototype.toml"
 # this band; outside it mass and stiffness cannot both be in kg and N/m (and the step counts of a
 # simulation would overflow).
 NATURAL_FREQUENCY_RANGE_HZ = (1e-3, 1e8)
+# Only to tell which key of an implausible natural frequency is the slip (never a bound of its own):
+# moving masses of this class (magnet to MEMS proof mass) and their suspension stiffnesses.
+MASS_TYPICAL_KG = (1e-12, 1e-1)
+STIFFNESS_TYPICAL_N_PER_M = (1e-3, 1e6)
 # Wire and varnish are specified in µm: a slip is suggested in the unit that lands in this range.
 WIRE_RADIUS_PLAUSIBLE_M = (1e-6, 1e-3)
 _MICROMETRE_KEYS = ("wire_radius_m", "insulation_m")
@@ -300,16 +304,29 @@ class Mechanics:
 
 
 def _check_natural_frequency(source: str, mech: Mechanics) -> None:
-    """Mass and stiffness together: a resonance outside NATURAL_FREQUENCY_RANGE_HZ is a slip, not a device."""
-    f = math.sqrt(mech.stiffness_N_per_m) / math.sqrt(mech.mass_kg) / (2.0 * math.pi)  # no overflow
+    """Mass and stiffness together: a resonance outside NATURAL_FREQUENCY_RANGE_HZ is a slip, not a device.
+    The key blamed is the one outside its typical range (both keys when neither or both are)."""
+    m, k = mech.mass_kg, mech.stiffness_N_per_m
+    f = math.sqrt(k) / math.sqrt(m) / (2.0 * math.pi)  # no overflow
     lo, hi = NATURAL_FREQUENCY_RANGE_HZ
-    if not lo <= f <= hi:
+    if lo <= f <= hi:
+        return
+    odd_m = not MASS_TYPICAL_KG[0] <= m <= MASS_TYPICAL_KG[1]
+    odd_k = not STIFFNESS_TYPICAL_N_PER_M[0] <= k <= STIFFNESS_TYPICAL_N_PER_M[1]
+    if odd_m != odd_k:
+        key, other, value, typical, unit = (("mass_kg", f"stiffness_N_per_m = {k:g}", m, MASS_TYPICAL_KG, "kg")
+                                            if odd_m else ("stiffness_N_per_m", f"mass_kg = {m:g}", k,
+                                                           STIFFNESS_TYPICAL_N_PER_M, "N/m"))
         raise _fail(
-            source, "mechanics", "mass_kg",
-            f"with stiffness_N_per_m = {mech.stiffness_N_per_m:g} the natural frequency sqrt(k/m)/(2 pi) is "
-            f"{f:.3g} Hz, outside {lo:g} .. {hi:g} Hz: expected a mass in kg and a stiffness in N/m "
-            f"(got mass_kg = {mech.mass_kg:g})",
+            source, "mechanics", key,
+            f"got {value:g} {unit}, outside the typical {typical[0]:g} .. {typical[1]:g} {unit}: with {other} "
+            f"the natural frequency sqrt(k/m)/(2 pi) is {f:.3g} Hz, outside {lo:g} .. {hi:g} Hz (a unit slip?)",
         )
+    raise _fail(
+        source, "mechanics", "mass_kg, stiffness_N_per_m",
+        f"mass_kg = {m:g} and stiffness_N_per_m = {k:g} give the natural frequency sqrt(k/m)/(2 pi) "
+        f"{f:.3g} Hz, outside {lo:g} .. {hi:g} Hz: expected a mass in kg and a stiffness in N/m",
+    )
 
 
 _SECTION_TYPES = {"magnet": Magnet, "coil": Coil, "mechanics": Mechanics}
@@ -333,6 +350,11 @@ class Device:
     source: str = "<device>"
 
     def __post_init__(self) -> None:
+        for name, cls in _SECTION_TYPES.items():
+            value = getattr(self, name)
+            if value is not None:
+                check_type("Device(...)", name, value, cls, f"an emfield.{cls.__name__} or None")
+        check_type("Device(...)", "source", self.source, str, "a str (the file path or a label)")
         if self.magnet is not None and self.coil is not None:
             if not self.coil.inner_radius_m > self.magnet.radius_m:
                 raise _fail(
@@ -395,6 +417,9 @@ def parse_device(data: Mapping[str, Any], source: str = "<dict>") -> Device:
     source : str
         Label used in error messages (the file path).
     """
+    check_type("parse_device", "data", data, Mapping, "a mapping of sections (the parsed TOML; "
+               "load_device(path) reads a file)")
+    check_type("parse_device", "source", source, str, "a str (the file path or a label)")
     check_sections(source, data, _SPEC, DeviceError)
     sections: dict[str, Any] = {}
     for name, spec in _SPEC.items():
@@ -420,8 +445,19 @@ def parse_device(data: Mapping[str, Any], source: str = "<dict>") -> Device:
             except DeviceError as exc:
                 raise DeviceError(str(exc).replace("Coil(...)", source, 1)) from None
             continue
-        sections[name] = _SECTION_TYPES[name](**kwargs)
+        try:
+            sections[name] = _SECTION_TYPES[name](**kwargs)
+        except DeviceError as exc:     # cross-key checks: the message names the file, not "Mechanics(...)"
+            label = f"{_SECTION_TYPES[name].__name__}(...)"
+            raise DeviceError(str(exc).replace(label, source, 1)) from None
     return Device(source=source, **sections)
+
+
+def require_device(where: str, device, *sections: str) -> Device:
+    """``device`` when it is a :class:`Device` with ``sections``: the one check of a device argument
+    (ArgumentTypeError naming ``where`` for anything else, DeviceError for a missing section)."""
+    check_type(where, "device", device, Device, "an emfield.Device (load_device(path) reads a device file)")
+    return device.require(*sections)
 
 
 def check_sections(source: str, data, valid, error: type[Exception]) -> None:

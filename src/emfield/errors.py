@@ -6,7 +6,7 @@ bad measured data, bad arguments. Anything else reaching the CLI is an internal 
 
 from __future__ import annotations
 
-__all__ = ["InputError", "DeviceError", "CacheError", "TableWarning"]
+__all__ = ["InputError", "DeviceError", "CacheError", "TableWarning", "ArgumentTypeError", "check_type"]
 
 
 class InputError(ValueError):
@@ -23,3 +23,21 @@ class CacheError(RuntimeError):
 
 class TableWarning(UserWarning):
     """A k_em table is valid but may mislead: its peak or the rest position is at (or near) its edge."""
+
+
+class ArgumentTypeError(InputError, TypeError):
+    """An API argument of the wrong type: a TypeError to Python callers, an InputError (exit 2) to the CLI."""
+
+
+def check_type(where: str, name: str, value, types, expected: str):
+    """``value`` when it is an instance of ``types`` (bool never counts as a number); else
+    ArgumentTypeError "where: name expected <expected>, got <type> <value>"."""
+    if not isinstance(value, types) or (isinstance(value, bool) and bool not in _as_tuple(types)):
+        shown = repr(value)
+        shown = shown if len(shown) <= 60 else shown[:57] + "..."
+        raise ArgumentTypeError(f"{where}: {name} expected {expected}, got {type(value).__name__} {shown}")
+    return value
+
+
+def _as_tuple(types) -> tuple:
+    return types if isinstance(types, tuple) else (types,)

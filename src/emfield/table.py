@@ -31,7 +31,7 @@ from emfield.coupling import (
     compare_methods,
     compute_coupling,
 )
-from emfield.device import MAX_LENGTH_M, Device
+from emfield.device import MAX_LENGTH_M, Device, require_device
 from emfield.errors import InputError
 from emfield.geometry import MAX_QUADRATURE_ORDER
 from emfield.interp import kem_interp_array, kem_interp_slope_array
@@ -127,7 +127,7 @@ def default_z_range_m(device: Device) -> tuple[float, float]:
     ``half = magnet height + coil height + 2 coil outer radii``, widened when the device's rest
     offset is so large that a stroke of one coil height around it would leave that range.
     """
-    device.require("magnet", "coil")
+    require_device("default_z_range_m", device, "magnet", "coil")
     m, c = device.magnet, device.coil
     half = m.height_m + c.height_m + FRINGE_OUTER_RADII * c.outer_radius_m
     if device.mechanics is not None:
@@ -139,7 +139,7 @@ def default_z_range_m(device: Device) -> tuple[float, float]:
 
 def default_points(device: Device, z_range_m) -> int:
     """Default grid size over ``z_range_m``: step <= DEFAULT_STEP_M and <= gap/DEFAULT_STEPS_PER_GAP."""
-    device.require("magnet", "coil")
+    require_device("default_points", device, "magnet", "coil")
     step = min(DEFAULT_STEP_M, _gap_m(device) / DEFAULT_STEPS_PER_GAP)
     z_min, z_max = (float(v) for v in z_range_m)
     return int(math.ceil((z_max - z_min) / step - 1e-9)) + 1
@@ -205,7 +205,7 @@ def table_spec(device: Device, method: str = "per_turn", quadrature: int = DEFAU
     if isinstance(quadrature, bool) or not isinstance(quadrature, (int, np.integer)) \
             or not 1 <= quadrature <= MAX_QUADRATURE_ORDER:
         raise InputError(f"quadrature: expected an integer 1..{MAX_QUADRATURE_ORDER}, got {quadrature!r}")
-    device.require("magnet", "coil")
+    require_device("table_spec", device, "magnet", "coil")
     if z_range_m is None:
         z_range_m = default_z_range_m(device)
     else:
@@ -444,6 +444,7 @@ def build_table(device: Device, method: str = "per_turn", quadrature: int = DEFA
     allow_long : bool
         Build even when the estimate exceeds MAX_BUILD_S.
     """
+    require_device("build_table", device, "magnet", "coil")
     if spec is None:
         spec = table_spec(device, method, quadrature, z_range_m, points, sliding_radius, allow_long)
     z = np.linspace(spec.z_min_m, spec.z_max_m, spec.points)

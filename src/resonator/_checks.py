@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from emfield.errors import InputError
+from emfield.errors import ArgumentTypeError, InputError
 
 __all__ = ["finite_number", "finite_vector"]
 
@@ -14,7 +14,7 @@ __all__ = ["finite_number", "finite_vector"]
 def finite_number(where: str, name: str, value, positive: bool = False, nonneg: bool = False) -> float:
     """``value`` as a finite float (optionally > 0 or >= 0); InputError "where: name expected ..." otherwise."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise InputError(f"{where}: {name} expected a number, got {value!r}")
+        raise ArgumentTypeError(f"{where}: {name} expected a number, got {value!r}")
     x = float(value)
     if not math.isfinite(x):
         raise InputError(f"{where}: {name} expected a finite number, got {value!r}")

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from emfield.device import require_device
 from emfield.errors import InputError
 from resonator import _kernels as K
 
@@ -148,7 +149,7 @@ class Model:
             raise InputError(_unknown_message("Model.from_device", unknown[0]))
         if coupling not in COUPLINGS:
             raise InputError(f"Model.from_device: coupling expected one of {COUPLINGS}, got {coupling!r}")
-        device.require("mechanics")
+        require_device("Model.from_device", device, "mechanics")
         mech = device.mechanics
         values: dict[str, Any] = {
             "mass_kg": mech.mass_kg,

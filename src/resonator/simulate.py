@@ -24,6 +24,7 @@ import numpy as np
 
 from emfield.errors import InputError
 from resonator import _kernels as K
+from resonator._checks import finite_number
 from resonator._csv import TIME_SERIES_COLUMNS, write_csv
 from resonator.drive import Drive, highest_frequency_Hz
 from resonator.model import Model
@@ -243,13 +244,11 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
         raise InputError(f"simulate: drive expected one of {[c.__name__ for c in Drive]}, got {type(drive).__name__}")
     if method not in METHODS:
         raise InputError(f"simulate: method expected one of {METHODS}, got {method!r}")
-    if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0.0):
-        raise InputError(f"simulate: duration_s expected a finite number > 0, got {duration_s!r}")
-    for name, val in (("initial_displacement_m", initial_displacement_m),
-                      ("initial_velocity_m_per_s", initial_velocity_m_per_s),
-                      ("initial_current_A", initial_current_A), ("t_start_s", t_start_s)):
-        if not math.isfinite(float(val)):
-            raise InputError(f"simulate: {name} expected a finite number, got {val!r}")
+    duration_s = finite_number("simulate", "duration_s", duration_s, positive=True)
+    initial_displacement_m = finite_number("simulate", "initial_displacement_m", initial_displacement_m)
+    initial_velocity_m_per_s = finite_number("simulate", "initial_velocity_m_per_s", initial_velocity_m_per_s)
+    initial_current_A = finite_number("simulate", "initial_current_A", initial_current_A)
+    t_start_s = finite_number("simulate", "t_start_s", t_start_s)
     mode = _mode(model, drive)
     p = model.pack()
     d = drive.pack()

@@ -172,7 +172,8 @@ def test_utf8_bom_is_accepted(tmp_path):
                                        ("stiffness_N_per_m", "1e-300")])
 def test_extreme_mechanics_is_one_clear_error_not_an_overflow(tmp_path, key, value):
     line = next(x for x in GOOD.splitlines() if x.startswith(key))
-    with pytest.raises(DeviceError, match=r"\[mechanics\] mass_kg: .*natural frequency .* outside 0\.001 \.\. 1e\+08 Hz"):
+    # the key that is off is the one blamed (the stiffness cases used to blame mass_kg)
+    with pytest.raises(DeviceError, match=rf"dev.toml: \[mechanics\] {key}: .*natural frequency .* outside 0\.001 \.\. 1e\+08 Hz"):
         load_device(_write(tmp_path, _replace(line, f"{key} = {value}")))
 
 

@@ -37,7 +37,7 @@ import numpy as np
 
 from emfield.device import _EXPECT, _suggest, check_sections, paper_prototype
 from emfield.device import _check_value as _device_check
-from emfield.errors import DeviceError, InputError
+from emfield.errors import DeviceError, InputError, check_type
 from fwnav.design.materials import BUILTIN_MATERIALS, Material
 
 __all__ = ["SpaceError", "DesignSpace", "Target", "Constraints", "SearchOptions", "VARIABLES",
@@ -318,6 +318,9 @@ def parse_space(data: Mapping[str, Any], source: str = "<dict>") -> DesignSpace:
     source : str
         Label used in error messages (the file path).
     """
+    check_type("parse_space", "data", data, Mapping, "a mapping of sections (the parsed TOML; load_space(path) "
+               "reads a file)")
+    check_type("parse_space", "source", source, str, "a str (the file path or a label)")
     check_sections(source, data, _SECTIONS, SpaceError)
     materials = dict(BUILTIN_MATERIALS)
     for name, spec in _table(source, data, "materials").items():

@@ -35,7 +35,7 @@ from typing import Sequence
 import numpy as np
 
 from emfield.device import NATURAL_FREQUENCY_RANGE_HZ
-from emfield.errors import InputError
+from emfield.errors import ArgumentTypeError, InputError
 from resonator._csv import SWEEP_COLUMNS, TIME_SERIES_COLUMNS
 from resonator.diagnosis._binning import MAX_SWEEP_POINTS, SWEEP_BINS, bin_sweep
 
@@ -973,17 +973,17 @@ def _distinct_paths(paths) -> list:
     """``paths`` as a list, refusing one file named twice (also through another spelling or a link):
     a measurement counted twice would halve its noise and double its weight."""
     if isinstance(paths, (str, bytes, Path)):
-        raise TypeError(f"read_measured_set: paths expected a sequence of file paths, got the single "
+        raise ArgumentTypeError(f"read_measured_set: paths expected a sequence of file paths, got the single "
                         f"{type(paths).__name__} {paths!r}; pass [{paths!r}] (or use read_measured for one file)")
     try:
         paths = list(paths)
     except TypeError:
-        raise TypeError(f"read_measured_set: paths expected a sequence of file paths, got "
+        raise ArgumentTypeError(f"read_measured_set: paths expected a sequence of file paths, got "
                         f"{type(paths).__name__}") from None
     seen: dict[tuple[int, int], str] = {}
     for p in paths:
         if not isinstance(p, (str, Path)):
-            raise TypeError(f"read_measured_set: paths expected str or Path items, got {type(p).__name__} {p!r}")
+            raise ArgumentTypeError(f"read_measured_set: paths expected str or Path items, got {type(p).__name__} {p!r}")
         try:
             st = os.stat(p)
         except OSError:
