@@ -58,6 +58,7 @@ class Case:
     timeout_s: float = 300.0
     env: dict = field(default_factory=dict)
     interrupt_after_s: float | None = None
+    program: str | None = None           # default: fwnav (API cases run the Python interpreter)
 
 
 @dataclass
@@ -468,6 +469,179 @@ CASES = [
 BIG = [Case(13, "1.2M-row sweep", "result", ["diagnose", "{tmp}/sweeps.csv"], setup=write_big_sweep(200_000),
             check=cause("hardening", 60.0), timeout_s=1800)]
 
+# ---------------------------------------------------------------------------------------------
+# issue 23, input side (items 6, 14, 15, 18, 19): every name starts with "in23" (--only in23)
+
+
+def write_levels(name, written, true=None, f_scale=1.0, head=""):
+    """Up and down sweeps of the linear prototype (closed form, 1 % seeded noise) at the ``true``
+    current levels (A rms), with ``written`` in the current column (a level in mA: 60 for 0.06)."""
+    def setup(tmp: Path) -> None:
+        f = np.linspace(200.0, 350.0, 31)
+        rng = np.random.default_rng(7)
+        rows = []
+        for lw, lt in zip(written, true or written):
+            a = np.array([linear_peak_m(x, lt) for x in f])
+            for way, ff, aa in (("up", f, a), ("down", f[::-1], a[::-1])):
+                aa = aa * (1 + 0.01 * rng.standard_normal(f.size))
+                rows += [f"{x * f_scale:.9g},{lw:g},{y:.9g},{way}" for x, y in zip(ff, aa)]
+        (tmp / name).write_text(head + "frequency_Hz,current_rms_A,amplitude_m,sweep\n" + "\n".join(rows) + "\n")
+    return setup
+
+
+def with_cell(name, line, column, value):
+    """After the setup of the sweep ``name``: one cell replaced (``line`` counted from 1, the header is 1)."""
+    def setup(tmp: Path) -> None:
+        write_levels(name, (0.02, 0.04, 0.06))(tmp)
+        lines = (tmp / name).read_text().splitlines()
+        cells = lines[line - 1].split(",")
+        cells[column] = value
+        lines[line - 1] = ",".join(cells)
+        (tmp / name).write_text("\n".join(lines) + "\n")
+    return setup
+
+
+def two_names_one_file(tmp: Path) -> None:
+    write_levels("s.csv", (0.02, 0.04, 0.06))(tmp)
+    (tmp / "link.csv").symlink_to(tmp / "s.csv")
+
+
+def copied(tmp: Path) -> None:
+    write_levels("s.csv", (0.02, 0.04, 0.06))(tmp)
+    shutil.copy(tmp / "s.csv", tmp / "copy.csv")
+
+
+def fifo(tmp: Path) -> str | None:
+    try:
+        os.mkfifo(tmp / "pipe.csv")
+    except (OSError, AttributeError) as exc:
+        return f"cannot make a FIFO here ({exc})"
+    return None
+
+
+def binary_file(tmp: Path) -> None:
+    (tmp / "b.csv").write_bytes(b"frequency_Hz,current_rms_A,amplitude_m\n" + bytes(range(256)) * 64)
+
+
+def bounded(cpu_s: float, rss_MB: float):
+    """The command again, measured by wait4: CPU time (user + system) and peak RSS of the process.
+    CPU, not wall time: the wall time of a 2-core machine shared by several jobs says little."""
+    def check(run: Run) -> str | None:
+        argv = [a.replace("{tmp}", str(run.tmp)) for a in ["diagnose", "/dev/zero"]]
+        proc = subprocess.Popen([FWNAV, *argv], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                cwd=run.tmp)
+        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        cpu, rss = usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
+        if cpu > cpu_s or rss > rss_MB:
+            return f"CPU {cpu:.2f} s, peak RSS {rss:.0f} MB (goal {cpu_s:g} s, {rss_MB:g} MB)"
+        return None
+    return check
+
+
+def clean_warnings(run: Run) -> str | None:
+    if "Warning:" in run.err or "return get_table" in run.err or ".py:" in run.err:
+        return "raw Python warning lines on stderr"
+    if "warning:" in run.out:
+        return "a warning on stdout"
+    return None if "warning:" in run.err else "no warning: line"
+
+
+def api(code: str) -> list[str]:
+    """argv of a Python run of ``code``: a TypeError/ValueError becomes one 'api: error:' line, exit 2."""
+    wrapped = ("import sys, warnings\nwarnings.simplefilter('error')\ntry:\n"
+               + "".join(f"    {line}\n" for line in code.splitlines())
+               + "except (TypeError, ValueError) as e:\n"
+               "    print(f'api: error: {type(e).__name__}: {e}', file=sys.stderr)\n    sys.exit(2)\n"
+               "print('api: accepted')\n")
+    return ["-c", wrapped]
+
+
+def api_case(name: str, code: str, *words: str, setup=None) -> Case:
+    return Case(19, f"in23 API {name}", "error", api(code), setup=setup, check=says(*words),
+                program=sys.executable)
+
+
+DEV_FILE = "{tmp}/d.toml"
+SWEEP5 = ["sweep", "--device", DEV_FILE, "--current-rms", "0.02", "--f-start", "200", "--f-stop", "350", "--points",
+          "5"]
+MA_LEVEL = ("the 6e+04 mA rms level", "divide this level by 1000")
+
+CASES += [
+    Case(6, "in23 diagnose /dev/zero (2 s CPU, 200 MB)", "error", ["diagnose", "/dev/zero"], timeout_s=30,
+         check=bounded(2.0, 200.0)),
+    Case(6, "in23 diagnose a FIFO", "error", ["diagnose", "{tmp}/pipe.csv"], setup=fifo, timeout_s=30,
+         check=says("not a regular file")),
+    Case(6, "in23 diagnose a binary file", "error", ["diagnose", "{tmp}/b.csv"], setup=binary_file, timeout_s=30,
+         check=says("binary")),
+    Case(14, "in23 two response_unit lines", "error", ["diagnose", "{tmp}/u.csv"],
+         setup=write_levels("u.csv", (0.02, 0.04), head="# response_unit = strain\n# response_unit = V\n"),
+         check=says("response_unit is declared twice", "u.csv:2")),
+    Case(14, "in23 drive and response in sensor units", "result", ["diagnose", "{tmp}/u.csv"],
+         setup=write_levels("u.csv", (0.02, 0.04), head="# response_unit = V\n# drive_unit = V\n"),
+         check=says("gain per unit mass", absent=("N/(A·kg)", "N/(A*kg)", "mN/A"))),
+    Case(14, "in23 response in sensor units, with a device", "result", ["diagnose", "{tmp}/u.csv", "--device",
+                                                                       str(DEVICE)],
+         setup=write_levels("u.csv", (0.02, 0.04), head="# response_unit = V\n"),
+         check=says("V/(s²·A)", absent=("N/(A·kg)", "mN/A"))),
+    Case(14, "in23 one level written in mA", "error", ["diagnose", "{tmp}/m.csv"],
+         setup=write_levels("m.csv", (0.02, 0.04, 60), (0.02, 0.04, 0.06)),
+         check=says(*MA_LEVEL, absent=("no resonance", "outside the measured band"))),
+    Case(14, "in23 one level written in mA, with a device", "error", ["diagnose", "{tmp}/m.csv", "--device",
+                                                                     str(DEVICE)],
+         setup=write_levels("m.csv", (0.02, 0.04, 60), (0.02, 0.04, 0.06)),
+         check=says("60 A", absent=("no resonance", "outside the measured band"))),
+    Case(14, "in23 frequencies x1e7", "either", ["diagnose", "{tmp}/f.csv"],
+         setup=write_levels("f.csv", (0.02, 0.04), f_scale=1e7),
+         check=says("check the unit of the column", absent=("outside the measured band", "no resonance"))),
+    Case(14, "in23 frequencies x1e7, with a device", "error", ["diagnose", "{tmp}/f.csv", "--device", str(DEVICE)],
+         setup=write_levels("f.csv", (0.02, 0.04), f_scale=1e7),
+         check=says("natural frequency", "times outside the band", absent=("outside the measured band",))),
+    Case(15, "in23 the same file twice", "error", ["diagnose", "{tmp}/s.csv", "{tmp}/s.csv"],
+         setup=write_levels("s.csv", (0.02, 0.04, 0.06)), check=says("the same file is given twice")),
+    Case(15, "in23 one file under two names (a link)", "error", ["diagnose", "{tmp}/s.csv", "{tmp}/link.csv"],
+         setup=two_names_one_file, check=says("the same file is given twice")),
+    Case(15, "in23 a copy of a file", "error", ["diagnose", "{tmp}/s.csv", "{tmp}/copy.csv"], setup=copied,
+         check=says("the same contents as")),
+    Case(15, "in23 amplitude 1e308", "error", ["diagnose", "{tmp}/s.csv"], setup=with_cell("s.csv", 10, 2, "1e308"),
+         check=says("s.csv:10: column 'amplitude_m'", absent=("RuntimeWarning", "encountered in"))),
+    Case(18, "in23 rest_offset_m = 0.05: warnings", "result", SWEEP5,
+         setup=write_device("d.toml", rest_offset_m="0.05"), check=clean_warnings),
+    Case(18, "in23 mass_kg = 1e-30", "error", SWEEP5, setup=write_device("d.toml", mass_kg="1e-30"),
+         check=says("d.toml: [mechanics] mass_kg:", absent=("Mechanics(...)",))),
+    Case(18, "in23 stiffness_N_per_m = 1e-20", "error", SWEEP5,
+         setup=write_device("d.toml", stiffness_N_per_m="1e-20"),
+         check=says("d.toml: [mechanics] stiffness_N_per_m:", absent=("Mechanics(...)", "] mass_kg"))),
+    Case(18, "in23 wire_radius_m = 0.999e-3: warning on stderr", "result",
+         ["table", "build", "--device", DEV_FILE, "--cache-dir", "{tmp}/cache"],
+         setup=write_device("d.toml", wire_radius_m="0.999e-3"), check=clean_warnings),
+    Case(18, "in23 efficiency, mass_kg = 1", "error", ["efficiency", "--device", DEV_FILE, "--current-rms", "0.02"],
+         setup=write_device("d.toml", mass_kg="1"), check=says("decays", absent=("max_cycles", "max-cycles"))),
+    Case(18, "in23 efficiency --frequency 1e9", "error", ["efficiency", "--current-rms", "0.02", "--frequency", "1e9"],
+         check=says("decays", absent=("max_cycles", "max-cycles"))),
+    api_case("parse_device('x')", "from emfield import parse_device\nparse_device('x')", "TypeError", "data"),
+    api_case("read_measured_set('good.csv')",
+             "from resonator.diagnosis.measured import read_measured_set\nread_measured_set('s.csv')",
+             "TypeError", "paths", setup=write_levels("s.csv", (0.02, 0.04))),
+    api_case("get_table(str)", "from emfield import get_table\nget_table(str)", "TypeError", "device"),
+    api_case("diagnose(None, ...)", "from resonator.diagnosis.diagnose import diagnose\ndiagnose(None, None)",
+             "TypeError", "data"),
+    api_case("diagnose(data, 'dev.toml')",
+             "from resonator.diagnosis.measured import read_measured_set\n"
+             "from resonator.diagnosis.diagnose import diagnose\n"
+             "diagnose(read_measured_set(['s.csv']), 'dev.toml')", "TypeError", "device",
+             setup=write_levels("s.csv", (0.02, 0.04))),
+    api_case("parse_space([])", "from fwnav.design.space import parse_space\nparse_space([])", "TypeError", "data"),
+    api_case("coil_resistance_ohm('coil')", "from emfield import coil_resistance_ohm\ncoil_resistance_ohm('coil')",
+             "TypeError", "coil"),
+    api_case("simulate(duration_s=True)",
+             "from emfield import paper_prototype\nfrom resonator import CurrentSine, Model, simulate\n"
+             "model = Model.from_device(paper_prototype(), coupling='constant')\n"
+             "simulate(model, CurrentSine(0.02, 268.0), duration_s=True)", "TypeError", "duration_s"),
+    api_case("Device(magnet='x')", "from emfield import Device\nDevice(magnet='x')", "TypeError", "magnet"),
+]
+
+
 
 def run_case(case: Case, root: Path) -> tuple[str, str, float]:
     try:
@@ -487,7 +661,7 @@ def _run_case(case: Case, root: Path) -> tuple[str, str, float]:
     if "--cache-dir" not in argv and case.item not in (6,):
         env["FWNAV_CACHE"] = str(root / "shared-cache")
     t0 = time.perf_counter()
-    proc = subprocess.Popen([FWNAV, *argv], cwd=tmp, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    proc = subprocess.Popen([case.program or FWNAV, *argv], cwd=tmp, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     try:
         if case.interrupt_after_s is not None:

@@ -21,6 +21,7 @@ import os
 import shutil
 import sys
 import traceback
+import warnings
 
 from emfield.errors import InputError
 from fwnav import _console
@@ -142,7 +143,12 @@ def main(argv: list[str] | None = None) -> int:
     for name in THIRD_PARTY_LOGGERS:
         logging.getLogger(name).setLevel(max(level, logging.WARNING))
     try:
-        code = int(args.func(args) or EXIT_OK)
+        with warnings.catch_warnings():
+            # the libraries' warnings as one "warning: ..." line on stderr, each once, never with their
+            # source file and line (and never turned into errors by a caller's filters)
+            warnings.simplefilter("default")
+            warnings.showwarning = _show_warning
+            code = int(args.func(args) or EXIT_OK)
         sys.stdout.flush()  # a closed pipe shows up here for short outputs
         return code
     except BrokenPipeError:
@@ -158,6 +164,10 @@ def main(argv: list[str] | None = None) -> int:
         traceback.print_exc()
         print(f"fwnav {args.command}: internal error: {REPORT_URL_HINT}", file=sys.stderr)
         return EXIT_INTERNAL
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    logging.getLogger("fwnav").warning("warning: %s", message)
 
 
 def _silence_stdout() -> None:

@@ -53,7 +53,7 @@ from resonator import _kernels as K
 from resonator.drive import CurrentSine
 from resonator.model import Model
 from resonator.simulate import simulate
-from resonator.steady import sweep
+from resonator.steady import DEFAULT_MAX_CYCLES, sweep
 
 __all__ = ["power_ledger", "PowerLedger", "ElementPower", "READINGS", "closure_residual",
            "DEFAULT_STEPS_PER_PERIOD", "TIGHT_RTOL"]
@@ -293,8 +293,14 @@ def power_ledger(model: Model, current_rms_A: float | None, frequency_Hz: float,
         st = sweep(model, [frequency_Hz], [current_rms_A], "up", tol=SETTLE_TOL, steps_per_period=settle_steps,
                    parallel=False)
         if st.status != "ok":
-            raise InputError(f"power_ledger: no steady state at {frequency_Hz:g} Hz, {current_rms_A:g} A rms "
-                             f"({st.message})")
+            # the sweep's own advice names its max_cycles, which power_ledger does not take: say why instead
+            tau = 2.0 * model.mass_kg / model.damping_N_s_per_m if model.damping_N_s_per_m > 0 else math.inf
+            raise InputError(f"power_ledger: no steady state at {frequency_Hz:g} Hz, {current_rms_A:g} A rms within "
+                             f"the {DEFAULT_MAX_CYCLES} drive periods of the settling run: the free motion decays "
+                             f"over 2 m/R_eq = {tau:.3g} s, {tau * frequency_Hz:.3g} drive periods (mass "
+                             f"{model.mass_kg:g} kg, damping {model.damping_N_s_per_m:g} N·s/m, natural frequency "
+                             f"{model.natural_frequency_Hz:.4g} Hz); a steady state this slow to reach is out "
+                             f"of reach of the ledger: check the frequency and [mechanics]")
         z0, v0 = (float(x) for x in st.final_state[0, 0])
     drive = CurrentSine(current_rms_A, frequency_Hz)
     duration = cycles * period

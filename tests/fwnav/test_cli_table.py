@@ -106,10 +106,13 @@ def test_build_and_show_give_one_peak_answer(tmp_path, capsys):
 def test_z_range_without_the_rest_offset_gives_no_k_em_at_rest(tmp_path, capsys):
     rc = main(["table", "build", "--cache-dir", str(tmp_path), "--quadrature", "1", "--z-range", "-2e-4", "2e-4"])
     assert rc == 0
-    out = capsys.readouterr().out
+    cap = capsys.readouterr()
+    out, err = cap.out, cap.err
     assert "k_em at rest (s =" not in out and "mN/A, dk_em/ds" not in out
-    assert "warning: the rest offset s = 0.55 mm lies outside the table" in out
-    assert out.count("warning: |k_em| is largest at the edge") == 1
+    # warnings go to stderr (issue 23 item 18), stdout keeps the report
+    assert "warning:" not in out
+    assert "warning: the rest offset s = 0.55 mm lies outside the table" in err
+    assert err.count("warning: |k_em| is largest at the edge") == 1
 
 
 def test_clear_on_a_read_only_cache_exits_2(tmp_path, capsys, monkeypatch):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import warnings
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,8 @@ from fwnav.commands._common import (add_device_argument, add_verbosity_arguments
                                     one_line_errors, positive_int, progress_of)
 
 __all__ = ["register", "run", "build_report"]
+
+log = logging.getLogger(__name__)
 
 
 def register(sub) -> None:
@@ -109,7 +112,7 @@ def _print_report(rep: dict[str, Any]) -> None:
     if dev:
         print("paper's sliding average (R = inner) vs per_turn: " + ", ".join(dev))
     for note in rep.get("warnings", ()):
-        print(f"warning: {note}")
+        log.warning("warning: %s", note)   # stderr, like every other warning: stdout is the report
 
 
 def _write_json(path, data: dict[str, Any]) -> None:
