@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from fwnav.design.space import SpaceError, default_space, load_space, parse_space
@@ -61,3 +63,9 @@ def test_extra_material_is_usable():
     sp = parse_space({"materials": {"gold": {"resistivity_ohm_m": 2.44e-8, "density_kg_per_m3": 19300.0}},
                       "space": {"material": ["copper", "gold"]}})
     assert sp.materials["gold"].density_kg_per_m3 == 19300.0
+
+
+@pytest.mark.parametrize("data, shown", [([], "list []"), ("space.toml", "str 'space.toml'"), (None, "NoneType None")])
+def test_parse_space_of_a_non_mapping_is_a_type_error(data, shown):
+    with pytest.raises(TypeError, match=rf"^parse_space: data expected a mapping of sections .* got {re.escape(shown)}"):
+        parse_space(data)

@@ -304,3 +304,12 @@ def test_result_plots_follow_the_extension_and_the_shared_style(tmp_path):
     assert width == round(7.6 * DPI)
     with pytest.raises(InputError, match="ending in .png"):
         res.plot(tmp_path / "s.txt")
+
+
+@pytest.mark.parametrize("name, value", [("duration_s", True), ("duration_s", "0.1"), ("initial_displacement_m", False),
+                                         ("t_start_s", None)])
+def test_non_numbers_are_a_type_error_naming_the_argument(name, value):
+    # True is an int to Python: it used to run for 1 s (issue 23 item 19)
+    kw = {"duration_s": 0.01, name: value}
+    with pytest.raises(TypeError, match=rf"^simulate: {name} expected a number, got {value!r}"):
+        simulate(Model(**paper_mechanics()), CurrentSine(0.02, 268.0), **kw)
