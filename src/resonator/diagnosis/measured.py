@@ -260,10 +260,15 @@ def _fail(path: str, line: int | None, column: str | None, message: str) -> Meas
     return MeasuredDataError(f"{where}: {message}")
 
 
-def _read_lines(path: Path) -> tuple[list[str], bytes]:
-    """The file's lines and its bytes (to tell two copies of one file apart), read with bounds: only a
-    regular file, at most MAX_DATA_FILE_BYTES and MAX_DATA_LINES, no NUL byte in the first block (a
-    device such as /dev/zero, a pipe or a binary file never reaches the parser, nor fills the memory)."""
+def _read_lines(path: Path) -> list[str]:
+    """The lines of a data file (see :func:`_read_bytes`)."""
+    return _lines_of(path, _read_bytes(path))
+
+
+def _read_bytes(path: Path) -> bytes:
+    """The bytes of a data file, read with bounds: only a regular file, at most MAX_DATA_FILE_BYTES and
+    MAX_DATA_LINES, no NUL byte in the first block (a device such as /dev/zero, a pipe or a binary
+    file never reaches the parser, nor fills the memory)."""
     try:
         st = os.stat(path)
     except FileNotFoundError:
@@ -298,11 +303,15 @@ def _read_lines(path: Path) -> tuple[list[str], bytes]:
     if n_lines > MAX_DATA_LINES:
         raise MeasuredDataError(f"{path}: {n_lines} lines, more than the {MAX_DATA_LINES} a data file may have; "
                                 f"bin or split it")
+    return data
+
+
+def _lines_of(path: Path, data: bytes) -> list[str]:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise MeasuredDataError(f"{path}: cannot read data file: not UTF-8 text ({exc})") from None
-    return text.splitlines(), data
+    return text.splitlines()
 
 
 def _read_header(path: Path, lines: list[str]) -> tuple[list[str], int, dict[str, str]]:
@@ -690,8 +699,9 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
     """
     p = Path(path)
     spath = str(p)
-    text_lines, raw = _read_lines(p)
-    digest = hashlib.sha256(raw).hexdigest()
+    raw = _read_bytes(p)
+    digest = hashlib.sha256(raw).hexdigest()    # one measurement given twice is refused by its bytes
+    text_lines = _lines_of(p, raw)
     del raw
     header, header_line, units = _read_header(p, text_lines)
     kind, drive_col = _classify(spath, header, header_line)
