@@ -473,7 +473,7 @@ BIG = [Case(13, "1.2M-row sweep", "result", ["diagnose", "{tmp}/sweeps.csv"], se
 # issue 23, input side (items 6, 14, 15, 18, 19): every name starts with "in23" (--only in23)
 
 
-def write_levels(name, written, true=None, f_scale=1.0, head=""):
+def write_levels(name, written, true=None, f_scale=1.0, head="", scale_m=1.0):
     """Up and down sweeps of the linear prototype (closed form, 1 % seeded noise) at the ``true``
     current levels (A rms), with ``written`` in the current column (a level in mA: 60 for 0.06)."""
     def setup(tmp: Path) -> None:
@@ -484,7 +484,7 @@ def write_levels(name, written, true=None, f_scale=1.0, head=""):
             a = np.array([linear_peak_m(x, lt) for x in f])
             for way, ff, aa in (("up", f, a), ("down", f[::-1], a[::-1])):
                 aa = aa * (1 + 0.01 * rng.standard_normal(f.size))
-                rows += [f"{x * f_scale:.9g},{lw:g},{y:.9g},{way}" for x, y in zip(ff, aa)]
+                rows += [f"{x * f_scale:.9g},{lw:g},{y * scale_m:.9g},{way}" for x, y in zip(ff, aa)]
         (tmp / name).write_text(head + "frequency_Hz,current_rms_A,amplitude_m,sweep\n" + "\n".join(rows) + "\n")
     return setup
 
@@ -605,6 +605,8 @@ CASES += [
          check=says("the same contents as")),
     Case(15, "in23 amplitude 1e308", "error", ["diagnose", "{tmp}/s.csv"], setup=with_cell("s.csv", 10, 2, "1e308"),
          check=says("s.csv:10: column 'amplitude_m'", absent=("RuntimeWarning", "encountered in"))),
+    Case(15, "in23 every amplitude x1e95 (overflowed in the fit)", "error", ["diagnose", "{tmp}/s.csv"],
+         setup=write_levels("s.csv", (0.02, 0.04), scale_m=1e95), check=says("column 'amplitude_m'")),
     Case(18, "in23 rest_offset_m = 0.05: warnings", "result", SWEEP5,
          setup=write_device("d.toml", rest_offset_m="0.05"), check=clean_warnings),
     Case(18, "in23 mass_kg = 1e-30", "error", SWEEP5, setup=write_device("d.toml", mass_kg="1e-30"),

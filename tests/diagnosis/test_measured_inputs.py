@@ -145,6 +145,11 @@ def test_the_same_file_twice_is_an_error(tmp_path):
         read_measured_set([p, q])
 
 
+def test_numbers_up_to_the_bound_are_read(tmp_path):
+    text = "time_s,displacement_m\n" + "".join(f"{1.7e18 + 1024 * i!r},{1e30 * (-1) ** i}\n" for i in range(20))
+    assert read_measured(_write(tmp_path, text, "r.csv")).rows == 20
+
+
 def test_two_different_files_are_both_read(tmp_path):
     p = _write(tmp_path, _levels((0.02,)), "a.csv")
     q = _write(tmp_path, _levels((0.04,)), "b.csv")
@@ -152,7 +157,7 @@ def test_two_different_files_are_both_read(tmp_path):
     assert [f.path for f in data.files] == [str(p), str(q)] and data.files[0].sha256 != data.files[1].sha256
 
 
-@pytest.mark.parametrize("cell", ["1e308", "-1e101", "1.7976931348623157e308"])
+@pytest.mark.parametrize("cell", ["1e308", "-1e91", "1.7976931348623157e308", "2e30"])
 def test_a_huge_number_is_one_error_without_numpy_warnings(tmp_path, cell):
     rows = _levels((0.02,)).splitlines()
     parts = rows[5].split(",")
@@ -162,7 +167,7 @@ def test_a_huge_number_is_one_error_without_numpy_warnings(tmp_path, cell):
     with warnings.catch_warnings():
         warnings.simplefilter("error")           # a RuntimeWarning would fail here
         with pytest.raises(MeasuredDataError, match=r"s\.csv:6: column 'amplitude_m': expected a number of magnitude "
-                                                    r"at most 1e\+100"):
+                                                    r"at most 1e\+30"):
             read_measured(p)
 
 

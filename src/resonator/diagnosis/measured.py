@@ -64,8 +64,9 @@ MIN_SWEEP_POINTS = 5
 MAX_DATA_FILE_BYTES = 512 * 2 ** 20
 MAX_DATA_LINES = 5_000_000
 BINARY_PROBE_BYTES = 64 * 1024
-# No reading in any unit comes near this; beyond it the squares and cubes of the fits overflow float64.
-MAX_ABS_VALUE = 1e100
+# No reading in any unit comes near this (an epoch time in ns is 1.7e18); amplitudes near 1e91 made
+# the fits overflow float64 (1e50 still fitted): the bound keeps a wide margin to both.
+MAX_ABS_VALUE = 1e30
 MIN_PLAUSIBLE_FREQUENCY_HZ = 5.0   # a sweep entirely below this is most likely kHz written as Hz
 # A device's natural frequency this many times outside the measured band is another unit or another device.
 DEVICE_BAND_FACTOR = 100.0
@@ -497,7 +498,7 @@ def _check_magnitude(path, values, lines):
         if big.size:
             i = big[0]
             raise _fail(path, int(lines[i]), name, f"expected a number of magnitude at most {MAX_ABS_VALUE:g} "
-                        f"(larger ones overflow the fit's arithmetic), got {x[i]:g}")
+                        f"(no reading comes near it; much larger ones overflow the fit's arithmetic), got {x[i]:g}")
 
 
 def _check_sign(path, values, lines, column, strict, what):
