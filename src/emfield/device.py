@@ -25,6 +25,8 @@ import dataclasses
 import difflib
 import json
 import math
+import os
+import stat
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -60,6 +62,8 @@ NATURAL_FREQUENCY_RANGE_HZ = (1e-3, 1e8)
 # moving masses of this class (magnet to MEMS proof mass) and their suspension stiffnesses.
 MASS_TYPICAL_KG = (1e-12, 1e-1)
 STIFFNESS_TYPICAL_N_PER_M = (1e-3, 1e6)
+# A device or SPACE file is a few kB; far above, it is another file given by mistake.
+MAX_TOML_FILE_BYTES = 1 << 20
 # Wire and varnish are specified in µm: a slip is suggested in the unit that lands in this range.
 WIRE_RADIUS_PLAUSIBLE_M = (1e-6, 1e-3)
 _MICROMETRE_KEYS = ("wire_radius_m", "insulation_m")
@@ -491,14 +495,32 @@ def load_device(path: str | Path | None = None) -> Device:
         res = resources.files("emfield").joinpath("data", PAPER_PROTOTYPE_RESOURCE)
         return _parse_text(res.read_text(encoding="utf-8"), f"<built-in {PAPER_PROTOTYPE_RESOURCE}>")
     p = Path(path)
-    if not p.is_file():
-        what = "is a directory, not a device file" if p.is_dir() else "no such device file"
-        raise DeviceError(f"{p}: {what}")
+    return _parse_text(read_toml_text(p, "device file", DeviceError), str(p))
+
+
+def read_toml_text(path: Path, what: str, error: type[Exception]) -> str:
+    """The text of a small TOML input file (device, design space), or ``error`` naming it: only a
+    regular file of at most MAX_TOML_FILE_BYTES is read (``/dev/zero`` or a pipe never is)."""
     try:
-        text = p.read_text(encoding="utf-8-sig")  # a BOM (Windows editors) is not TOML syntax
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what}") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what}: {exc}") from exc
+    if stat.S_ISDIR(st.st_mode):
+        raise error(f"{path}: is a directory, not a {what}")
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{path}: is not a regular file (a device, pipe or socket); expected a {what}")
+    if st.st_size > MAX_TOML_FILE_BYTES:
+        raise error(f"{path}: {st.st_size} bytes; a {what} has at most {MAX_TOML_FILE_BYTES} (is it the right file?)")
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_TOML_FILE_BYTES + 1)
+        if len(data) > MAX_TOML_FILE_BYTES:
+            raise error(f"{path}: a {what} has at most {MAX_TOML_FILE_BYTES} bytes (is it the right file?)")
+        return data.decode("utf-8-sig")  # a BOM (Windows editors) is not TOML syntax
     except (OSError, UnicodeDecodeError) as exc:
-        raise DeviceError(f"{p}: cannot read device file: {exc}") from exc
-    return _parse_text(text, str(p))
+        raise error(f"{path}: cannot read {what}: {exc}") from exc
 
 
 def _parse_text(text: str, source: str) -> Device:

@@ -83,3 +83,18 @@ def test_direct_construction_is_named_as_such():
     with pytest.raises(DeviceError, match=r"^Mechanics\(\.\.\.\): \[mechanics\] mass_kg: got 1e-30 kg"):
         Mechanics(mass_kg=1e-30, stiffness_N_per_m=19.1, damping_N_s_per_m=1e-3)
     assert Coil(inner_radius_m=1e-3, wire_radius_m=60e-6, turns=8, layers=1).turns == 8
+
+
+def test_device_file_reading_is_bounded(tmp_path, monkeypatch):
+    import os
+
+    if os.path.exists("/dev/zero"):
+        with pytest.raises(DeviceError, match=r"^/dev/zero: is not a regular file .* expected a device file"):
+            load_device("/dev/zero")
+    p = tmp_path / "dev.toml"
+    p.write_text(PROTOTYPE_TEXT, encoding="utf-8")
+    monkeypatch.setattr(emfield.device, "MAX_TOML_FILE_BYTES", p.stat().st_size - 1)
+    with pytest.raises(DeviceError, match=r"dev\.toml: \d+ bytes; a device file has at most"):
+        load_device(p)
+    monkeypatch.setattr(emfield.device, "MAX_TOML_FILE_BYTES", p.stat().st_size)
+    assert load_device(p).mechanics == paper_prototype().mechanics

@@ -69,3 +69,13 @@ def test_extra_material_is_usable():
 def test_parse_space_of_a_non_mapping_is_a_type_error(data, shown):
     with pytest.raises(TypeError, match=rf"^parse_space: data expected a mapping of sections .* got {re.escape(shown)}"):
         parse_space(data)
+
+
+def test_a_space_file_that_is_not_a_regular_file_is_refused(tmp_path):
+    import os
+
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs on this system")
+    os.mkfifo(tmp_path / "space.toml")          # no writer: reading it would block
+    with pytest.raises(SpaceError, match=r"space\.toml: is not a regular file .* expected a SPACE file"):
+        load_space(tmp_path / "space.toml")

@@ -35,7 +35,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from emfield.device import _EXPECT, _suggest, check_sections, paper_prototype
+from emfield.device import _EXPECT, _suggest, check_sections, paper_prototype, read_toml_text
 from emfield.device import _check_value as _device_check
 from emfield.errors import DeviceError, InputError, check_type
 from fwnav.design.materials import BUILTIN_MATERIALS, Material
@@ -427,13 +427,7 @@ def load_space(path: str | Path | None = None) -> DesignSpace:
         res = resources.files("fwnav.design").joinpath("data", DEFAULT_SPACE_RESOURCE)
         return _parse_text(res.read_text(encoding="utf-8"), f"<built-in {DEFAULT_SPACE_RESOURCE}>")
     p = Path(path)
-    if not p.is_file():
-        raise SpaceError(f"{p}: {'is a directory, not a SPACE file' if p.is_dir() else 'no such SPACE file'}")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpaceError(f"{p}: cannot read SPACE file: {exc}") from exc
-    return _parse_text(text, str(p))
+    return _parse_text(read_toml_text(p, "SPACE file", SpaceError), str(p))
 
 
 def default_space() -> DesignSpace:
