@@ -19,23 +19,46 @@ Signs: s = magnet centre minus coil centre; positive current circulates +phi; k_
 on the magnet per ampere; k_em = dPhi/ds; back-EMF e = -k_em * ds/dt.
 """
 
-from emfield.cache import clear_tables, get_table, list_tables, read_table_file, resolve_cache_dir
-from emfield.coupling import (
-    CouplingResult,
-    MethodComparison,
-    Table1Comparison,
-    coil_resistance_ohm,
-    compare_methods,
-    compute_coupling,
-    effective_resistance_ohm,
-    table1_comparison,
-    wire_length_m,
-)
-from emfield.device import Coil, Device, Magnet, Mechanics, load_device, paper_prototype, parse_device
-from emfield.errors import CacheError, DeviceError, InputError
-from emfield.geometry import cross_section_rule, turn_centres
-from emfield.interp import kem_interp, kem_interp_array, kem_interp_slope, kem_interp_slope_array
-from emfield.table import SCHEMA_VERSION, KemTable, build_table, table_spec
+from emfield._lazy import lazy_exports
+
+# public names, imported on first use (emfield._lazy): `import emfield.errors` stays cheap
+_EXPORTS = {
+    "clear_tables": "emfield.cache",
+    "get_table": "emfield.cache",
+    "list_tables": "emfield.cache",
+    "read_table_file": "emfield.cache",
+    "resolve_cache_dir": "emfield.cache",
+    "CouplingResult": "emfield.coupling",
+    "MethodComparison": "emfield.coupling",
+    "Table1Comparison": "emfield.coupling",
+    "coil_resistance_ohm": "emfield.coupling",
+    "compare_methods": "emfield.coupling",
+    "compute_coupling": "emfield.coupling",
+    "effective_resistance_ohm": "emfield.coupling",
+    "table1_comparison": "emfield.coupling",
+    "wire_length_m": "emfield.coupling",
+    "Coil": "emfield.device",
+    "Device": "emfield.device",
+    "Magnet": "emfield.device",
+    "Mechanics": "emfield.device",
+    "load_device": "emfield.device",
+    "paper_prototype": "emfield.device",
+    "parse_device": "emfield.device",
+    "CacheError": "emfield.errors",
+    "DeviceError": "emfield.errors",
+    "InputError": "emfield.errors",
+    "cross_section_rule": "emfield.geometry",
+    "turn_centres": "emfield.geometry",
+    "kem_interp": "emfield.interp",
+    "kem_interp_array": "emfield.interp",
+    "kem_interp_slope": "emfield.interp",
+    "kem_interp_slope_array": "emfield.interp",
+    "SCHEMA_VERSION": "emfield.table",
+    "KemTable": "emfield.table",
+    "build_table": "emfield.table",
+    "table_spec": "emfield.table",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
 
 __all__ = [
     "Magnet",

@@ -78,7 +78,6 @@ def _declared_per_mass_unit(data) -> str | None:
 
 def run(args) -> int:
     from emfield import load_device
-    from resonator.diagnosis.diagnose import diagnose
     from resonator.diagnosis.measured import read_measured_set
 
     inputs = (*args.data, device_path(args))
@@ -88,6 +87,7 @@ def run(args) -> int:
     device = load_device(device_path(args)) if device_path(args) else None
     with progress.step("read the measured data"):
         data = read_measured_set([Path(p) for p in args.data], device)
+    from resonator.diagnosis.diagnose import diagnose   # after the reading: a refused file costs no fit import
     last = {"text": None, "t": time.perf_counter()}
 
     def report(text: str) -> None:
