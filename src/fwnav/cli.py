@@ -22,6 +22,7 @@ import os
 import shutil
 import sys
 import traceback
+import warnings
 
 from emfield.errors import InputError
 from fwnav import _console
@@ -148,7 +149,12 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger(name).setLevel(max(level, logging.WARNING))
     real_stdout, sys.stdout = sys.stdout, _GuardedStdout(sys.stdout)
     try:
-        code = int(args.func(args) or EXIT_OK)
+        with warnings.catch_warnings():
+            # the libraries' warnings as one "warning: ..." line on stderr, each once, never with their
+            # source file and line (and never turned into errors by a caller's filters)
+            warnings.simplefilter("default")
+            warnings.showwarning = _show_warning
+            code = int(args.func(args) or EXIT_OK)
         sys.stdout.flush()  # a closed pipe shows up here for short outputs
         return code
     except BrokenPipeError:
@@ -199,6 +205,10 @@ class _GuardedStdout:
 
     def __getattr__(self, name):
         return getattr(self._stream, name)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    logging.getLogger("fwnav").warning("warning: %s", message)
 
 
 def _silence_stdout() -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from fwnav.design.space import SpaceError, default_space, load_space, parse_space
@@ -79,3 +81,19 @@ def test_a_huge_range_is_counted_not_allocated(monkeypatch):
     with pytest.raises(SpaceError, match=r"1e\+15 designs exceed the limit"):
         parse_space({"space": {k: {"min": 1e-4, "max": 2e-4, "n": 100_000} for k in
                                ("magnet_height_m", "magnet_diameter_m", "wire_radius_m")}}, "wide.toml")
+
+
+@pytest.mark.parametrize("data, shown", [([], "list []"), ("space.toml", "str 'space.toml'"), (None, "NoneType None")])
+def test_parse_space_of_a_non_mapping_is_a_type_error(data, shown):
+    with pytest.raises(TypeError, match=rf"^parse_space: data expected a mapping of sections .* got {re.escape(shown)}"):
+        parse_space(data)
+
+
+def test_a_space_file_that_is_not_a_regular_file_is_refused(tmp_path):
+    import os
+
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs on this system")
+    os.mkfifo(tmp_path / "space.toml")          # no writer: reading it would block
+    with pytest.raises(SpaceError, match=r"space\.toml: is not a regular file .* expected a SPACE file"):
+        load_space(tmp_path / "space.toml")
