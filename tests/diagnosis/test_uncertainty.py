@@ -44,6 +44,8 @@ def test_a_data_point_at_a_predicted_jump_does_not_shrink_the_uncertainty(tmp_pa
     dev = load_device(case.device)
     st = D._setup(read_measured_set(case.files, dev), dev, None)
     prob, sp = st.prob, D._space(st, ("cubic_stiffness",))
+    # the branch-following objective (kept for a k_em(z) drive) is the one whose prediction jumps
+    prob.branch_scales = None
     full = FF.fit(sp, prob, np.array([0.0, 0.0, 0.0, 0.3]))
     assert full.success
 
@@ -101,3 +103,28 @@ def test_smooth_rows_keep_the_fits_own_jacobian(tmp_path):
     agree = np.isclose(robust, full.jac, rtol=1e-12, atol=0)
     assert agree.mean() > 0.9
     assert _sigma(robust) == pytest.approx(_sigma(full.jac), rel=1e-2)
+
+
+def test_branch_scores_do_not_jump_where_the_path_does(tmp_path):
+    """The same scan of k_nl across the fit: on the branch-following path one row jumps by tens of
+    noise units; scored on the stable branches no row moves by more than a few noise units between
+    neighbouring k_nl (the fold moving past a point moves its distance continuously)."""
+    case = S.make_case(7, ("cubic_stiffness:hardening",), tmp_path, n_levels=3, points=30, noise_rel=0.01,
+                       phase=False, offset=False, layout="one_file")
+    dev = load_device(case.device)
+    st = D._setup(read_measured_set(case.files, dev), dev, None)
+    prob, sp = st.prob, D._space(st, ("cubic_stiffness",))
+    assert prob.branch_scales is not None
+    full = FF.fit(sp, prob, np.array([0.0, 0.0, 0.0, 0.3]))
+    j = list(sp.names).index("cubic_stiffness")
+    grid = full.theta[j] + np.linspace(-0.05, 0.05, 41)
+
+    def scan():
+        return np.array([FF.normalized(FF.evaluate(sp, np.where(np.arange(full.theta.size) == j, c, full.theta),
+                                                   prob), prob) for c in grid])
+
+    branch = np.abs(np.diff(scan(), axis=0)).max()
+    prob.branch_scales = None
+    path = np.abs(np.diff(scan(), axis=0)).max()
+    assert path > 20.0
+    assert branch < 0.1 * path

@@ -14,6 +14,9 @@ import numpy as np
 __all__: list[str] = []
 
 SIGNIFICANCE = 4.0
+# a model-free backbone at least this many standard errors from flat decides the family's sign: a fit
+# that contradicts it has failed, whatever its χ²
+BACKBONE_DECISIVE = 10.0
 
 
 def feature(name: str, value: float, unit: str, sigma: float, text: str) -> dict:
@@ -269,3 +272,59 @@ def misfit(rms_base_m: float, chi2: float, n: int, unit: str = "m") -> dict:
     text = (f"the linear model misses the data by {_micro(rms_base_m, unit)} rms on the sweeps, {ratio:.2g} times "
             f"the data's own (model-free) noise")
     return feature("baseline_misfit_vs_noise", ratio, "1", (chi2 - n) / math.sqrt(2.0 * max(n, 1)), text)
+
+
+def model_free_backbone(levels) -> dict | None:
+    """The measured backbone, without a model: peak frequency against peak amplitude over the levels.
+
+    ``levels``: (drive label, f (Hz), A) of the sweep with the largest peak of each level. The peak
+    is the largest measured point; its frequency is known to the grid: the larger of the parabola's
+    standard error and a step over √12 (at a jump the fold lies within the next step). A weighted
+    line f_pk = f0 + b·A_pk² gives b and its standard error (scaled up by the misfit with three
+    levels or more). Returns the feature (``direction`` 'hardening', 'softening' or 'flat'), or None
+    with fewer than two levels of distinct peak amplitude."""
+    rows = []
+    for label, f, a in levels:
+        good = np.isfinite(a) & (a > 0)
+        f, a = np.asarray(f)[good], np.asarray(a)[good]
+        if a.size < 3:
+            continue
+        order = np.argsort(f)
+        f, a = f[order], a[order]
+        i = int(np.argmax(a))
+        step = float(np.median(np.diff(f))) if f.size > 1 else 0.0
+        fv, sf, _, _ = peak_of(f, a, 0.0)
+        fv = float(f[i]) if not np.isfinite(sf) else fv
+        se = max(step / math.sqrt(12.0), 0.0)
+        rows.append((label, fv, se if se > 0 else 1e-12 * fv, float(a[i])))
+    if len(rows) < 2:
+        return None
+    fp = np.array([r[1] for r in rows])
+    sf = np.array([r[2] for r in rows])
+    a2 = np.array([r[3] for r in rows]) ** 2
+    if np.ptp(a2) <= 0:
+        return None
+    w = 1.0 / sf ** 2
+    X = np.vstack([np.ones_like(a2), a2]).T
+    cov = np.linalg.inv(X.T @ (w[:, None] * X))
+    coef = cov @ (X.T @ (w * fp))
+    dof = len(rows) - 2
+    scale = 1.0
+    if dof > 0:
+        chi2 = float(np.sum(w * (fp - X @ coef) ** 2))
+        scale = max(1.0, math.sqrt(chi2 / dof))
+    b = float(coef[1])
+    sb = float(math.sqrt(cov[1, 1])) * scale
+    sigma = b / sb if sb > 0 else float("inf")
+    direction = "flat" if abs(sigma) < SIGNIFICANCE else ("hardening" if b > 0 else "softening")
+    lo, hi = rows[int(np.argmin(a2))], rows[int(np.argmax(a2))]
+    text = (f"the measured peak moves from {lo[1]:.6g} Hz to {hi[1]:.6g} Hz as its amplitude grows over "
+            f"{len(rows)} levels: a {direction} backbone" if direction != "flat" else
+            f"the measured peak frequency does not move with the amplitude over {len(rows)} levels beyond "
+            f"its resolution")
+    out = feature("backbone_model_free", b, "Hz per amplitude squared", sigma,
+                  text + f" ({abs(sigma):.2g} σ, model-free)")
+    out["direction"] = direction
+    out["decisive"] = bool(abs(sigma) >= BACKBONE_DECISIVE)
+    out["peaks"] = [{"level": r[0], "frequency_Hz": r[1], "frequency_se_Hz": r[2], "amplitude": r[3]} for r in rows]
+    return out

@@ -17,7 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import OptimizeWarning, least_squares
 
-from resonator.diagnosis._model import PENALTY, RingDownBlock, Space, StaticBlock, SweepBlock
+from resonator import _kernels as K
+
+from resonator.diagnosis._model import PENALTY, RingDownBlock, Space, StaticBlock, SweepBlock, branch_predictions
 
 __all__: list[str] = []
 
@@ -56,6 +58,9 @@ class Problem:
     evaluations: int = 0
     eval_seconds: float = 0.0
     sweeps_solved: int = 0             # harmonic-balance sweeps run by the evaluations
+    # (σ_f, σ_a): sweeps are scored by their distance to the model's stable response branches in
+    # (ln ω/σ_f, ln A/σ_a); None: on the branch-following sweep (a position-dependent coupling)
+    branch_scales: tuple[float, float] | None = None
 
     def counters(self) -> tuple[int, float, int]:
         return self.evaluations, self.eval_seconds, self.sweeps_solved
@@ -96,14 +101,21 @@ def evaluate(space: Space, theta: np.ndarray, prob: Problem, exclude_group: int 
     p = space.pack(theta[:nth])
     out: dict[tuple[str, int], np.ndarray] = {}
     preds: dict[int, tuple] = {}
-    for i, b in enumerate(prob.sweeps):
-        if (exclude_group is not None and b.group == exclude_group) or (only_group is not None
-                                                                         and b.group != only_group):
-            continue
-        amp, off, ph, jumped = b.predict(p, space.drive(theta, b.drive_peak))
-        prob.sweeps_solved += 1
-        preds[i] = (amp, off, ph, jumped)
-        out[("amp", i)] = (amp - b.amplitude_m) / b.amplitude_m
+    todo = [i for i, b in enumerate(prob.sweeps)
+            if not ((exclude_group is not None and b.group == exclude_group)
+                    or (only_group is not None and b.group != only_group))]
+    scores = _branch_scores(space, theta, p, prob, todo) if prob.branch_scales is not None else {}
+    for i in todo:
+        b = prob.sweeps[i]
+        if i in scores:
+            rel, amp, off, ph = scores[i]
+            preds[i] = (amp, off, ph, None)
+            out[("amp", i)] = rel
+        else:
+            amp, off, ph, jumped = b.predict(p, space.drive(theta, b.drive_peak))
+            prob.sweeps_solved += 1
+            preds[i] = (amp, off, ph, jumped)
+            out[("amp", i)] = (amp - b.amplitude_m) / b.amplitude_m
         if b.offset_m is not None:
             # offset noise scales with the waveform it is read from: relative to the amplitude
             out[("off", i)] = (off - b.offset_m) / b.amplitude_m
@@ -118,6 +130,22 @@ def evaluate(space: Space, theta: np.ndarray, prob: Problem, exclude_group: int 
     prob.evaluations += 1
     prob.eval_seconds += time.perf_counter() - t0
     return Raw(out, preds)
+
+
+def _branch_scores(space: Space, theta: np.ndarray, p: np.ndarray, prob: Problem, todo: list[int]) -> dict:
+    """Branch scores of the sweeps ``todo``: one response curve per drive level, shared by its sweeps."""
+    sig_f, sig_a = prob.branch_scales
+    by_level: dict[int, list[int]] = {}
+    for i in todo:
+        by_level.setdefault(prob.sweeps[i].level, []).append(i)
+    out = {}
+    for idx in by_level.values():
+        blocks = [prob.sweeps[i] for i in idx]
+        force = p[K.P_KEM0] * float(space.drive(theta, blocks[0].drive_peak))
+        for i, sc in zip(idx, branch_predictions(p, force, blocks, sig_f, sig_a)):
+            out[i] = sc
+        prob.sweeps_solved += 1
+    return out
 
 
 def normalized(raw: Raw, prob: Problem, exclude_group: int | None = None, only_group: int | None = None,

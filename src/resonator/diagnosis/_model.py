@@ -25,6 +25,7 @@ from numba import njit
 from resonator import _kernels as K
 from resonator._kernels import ACCEL_CONST, ACCEL_CONST_FC
 from resonator.hb import sweep_hb
+from resonator.diagnosis import _branch_kernels as BK
 
 __all__: list[str] = []
 
@@ -34,6 +35,8 @@ FIT_TOL = 1e-8                    # HB Newton tolerance; far below the 1 % measu
 RINGDOWN_STEPS_PER_CYCLE = 64     # RK4 steps per natural period in the free decay
 FRICTION_MAX = 0.7                # largest Fc over R·ω_ref·A_ref (see Space)
 PENALTY = 50.0                    # normalized residual of a point the model cannot reach (escape)
+BRANCH_VERTICES = 160             # vertices per flank of a traced response curve (dense near its top)
+BRANCH_LOW_FACTOR = 0.3           # the curve is traced down to this fraction of the level's smallest amplitude
 
 
 @njit(cache=True)
@@ -300,4 +303,34 @@ def _static_force(p, z):
     out = np.empty(z.shape[0])
     for i in range(z.shape[0]):
         out[i] = K.internal_force(z[i], 0.0, p)
+    return out
+
+
+def branch_predictions(p: np.ndarray, force: float, blocks: list, sigma_f: float, sigma_a: float) -> list:
+    """Scores of the sweeps of one drive level on the model's stable response branches.
+
+    For each block: (signed distance to the nearest stable steady state as a relative amplitude
+    (σ_a units times σ_a; positive where the model lies above the point), the amplitude of the
+    stable state at the point's frequency nearest in amplitude, the offset and the phase of the
+    nearest stable state), valid rows only; NaN where the model has no stable branch."""
+    x_lw = np.concatenate([np.log(2 * math.pi * b.frequency_Hz[b.valid]) for b in blocks])
+    x_la = np.concatenate([np.log(b.amplitude_m) for b in blocks])
+    nv = 2 * BRANCH_VERTICES + 1
+    lw, la, z0, ph = (np.zeros(nv) for _ in range(4))
+    ok = np.zeros(nv, dtype=np.bool_)
+    stable = np.zeros(nv, dtype=np.bool_)
+    n = x_lw.size
+    d, near_la, near_z0, near_ph, vla = (np.full(n, np.nan) for _ in range(5))
+    a_lo = BRANCH_LOW_FACTOR * float(np.exp(x_la.min()))
+    count = BK.response_curve(p, float(force), a_lo, BRANCH_VERTICES, lw, la, z0, ph, ok, stable)
+    if count > 0:
+        BK.nearest_stable(lw, la, z0, ph, ok, stable, count, x_lw, x_la, float(sigma_f), float(sigma_a),
+                          d, near_la, near_z0, near_ph, vla)
+    out = []
+    start = 0
+    for b in blocks:
+        m = b.amplitude_m.size
+        sl = slice(start, start + m)
+        start += m
+        out.append((-d[sl] * sigma_a, np.exp(vla[sl]), near_z0[sl], near_ph[sl]))
     return out

@@ -34,6 +34,7 @@ effects the resonator model knows, fits the extension and measures the out-of-sa
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import logging
 import math
@@ -51,12 +52,13 @@ from emfield.errors import InputError
 from resonator._checks import json_text, plain
 from resonator.diagnosis import _features as F
 from resonator import _kernels as K
-from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, evaluate, fit, jump_robust_jacobian,
-                                      normalized, one_step_heldout, refit_heldout, robust_score)
+from resonator.diagnosis._fit import (HELDOUT_CAP, ROBUST_SCALE, Fit, Problem, covariance, evaluate, fit,
+                                      jump_robust_jacobian, normalized, one_step_heldout, refit_heldout, robust_score)
 from resonator.diagnosis._model import RingDownBlock, Scales, Space, StaticBlock, SweepBlock
 from resonator.diagnosis.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis import _describing as _DF
+from resonator.diagnosis import _branch_kernels as _BK
 from resonator.diagnosis._extrema import half_cycle_extrema
 from resonator.diagnosis._noise import third_difference_sd
 
@@ -68,7 +70,6 @@ SCHEMA_VERSION = 1
 # Selection thresholds, in χ² (noise) units.
 IC_MARGIN = 10.0          # full-data χ² drop must exceed ln(n)·Δk + IC_MARGIN (BIC, "very strong")
 HELDOUT_MARGIN = 10.0     # held-out χ² drop of a kept set over its parent
-AMBIGUITY_MARGIN = 10.0   # BIC within this of the winner (and also earning its parameters) = ambiguous
 # Without a device file the mass is not identifiable from sweeps alone (only k/m, R/m, g/m are):
 # it is fixed at this nominal value (the paper's used mass) and k, R, gain scale with it.
 NOMINAL_MASS_KG = 6.78e-6
@@ -98,6 +99,9 @@ DF_MAX_POINTS = 600            # describing-function start fits use at most this
 # start fits run in this process
 DF_POOL_MIN_POINTS = 400
 MAX_WORKERS = 2                # the candidate fits are few and heavy; more processes only add start-up
+# why a candidate was or was not selected (Candidate.decision["code"])
+DECISIONS = ("selected", "ambiguous_with_selected", "contradicts_backbone", "below_bic_penalty",
+             "below_heldout_margin", "not_better_than_parent", "outranked")
 _HELDOUT_METHOD = {False: "one Gauss-Newton step", True: "refit without each group (iterated Gauss-Newton)"}
 _PARAM_UNITS = {
     "mass_kg": "kg", "stiffness_N_per_m": "N/m", "damping_N_s_per_m": "N·s/m", "gain": "",
@@ -133,6 +137,12 @@ class Candidate:
         RMS amplitude error of the full-data fit, m.
     n_params : int
         Fitted parameters (nuisances of ring-downs included).
+    backbone_shift : float
+        Relative first-harmonic stiffness change P(A)/(k·A) − 1 of the fit at the largest measured
+        peak amplitude (> 0 hardening, < 0 softening).
+    decision : dict
+        Why the candidate was or was not selected: ``code`` (see :data:`DECISIONS`) with the numbers
+        the rule compared.
     """
 
     effects: tuple[str, ...]
@@ -146,8 +156,11 @@ class Candidate:
     rms_error_m: float
     n_params: int
     heldout_exact: bool = False
+    backbone_shift: float = 0.0          # first-harmonic (P/(kA) − 1) of the fit at the largest measured peak
+    decision: dict = field(default_factory=dict)
     fit: Any = field(repr=False, compare=False, default=None)
     heldout_predictions: Any = field(repr=False, compare=False, default=None)
+    heldout_rho: Any = field(repr=False, compare=False, default=None)   # capped ρ of every held-out row
 
 
 @dataclass(frozen=True)
@@ -172,6 +185,7 @@ class Diagnosis:
     status: str
     message: str
     timeseries: tuple[dict, ...] = ()
+    backbone: dict | None = None          # the model-free backbone feature (``direction``, ``sigma``)
     plot_data: Any = field(repr=False, compare=False, default=None)
 
     def to_json(self, indent: int | None = 2) -> str:
@@ -186,6 +200,7 @@ class Diagnosis:
         def cand(c: Candidate) -> dict:
             gain = self.baseline.heldout_rms_error_m / c.heldout_rms_error_m if c.heldout_rms_error_m > 0 else 1.0
             return {"effects": list(c.effects), "labels": list(c.labels), "params": c.params,
+                    "decision": c.decision, "backbone_shift": c.backbone_shift,
                     "heldout_rms_error_m": c.heldout_rms_error_m, "gain": gain,
                     "rms_error_m": c.rms_error_m, "chi2": c.chi2, "bic": c.bic,
                     "heldout_chi2": c.heldout_chi2, "n_params": c.n_params,
@@ -208,6 +223,7 @@ class Diagnosis:
             "gain_per_level": [{"level": lv, "gain": g} for lv, g in zip(self.levels, self.gain_per_level)],
             "ambiguous_with": list(self.ambiguous_with),
             "separating_measurement": self.separating_measurement,
+            "backbone": self.backbone,
             "cause": self.cause,
             "noise": self.noise,
             "warnings": list(self.warnings),
@@ -313,6 +329,7 @@ class _Setup:
     points: Any = None
     rest_start: float = 0.0
     response_unit: str = "m"          # declared sensor unit of the amplitudes (texts print µ of it)
+    backbone: dict | None = None      # the model-free backbone (F.model_free_backbone)
 
 
 def _setup(data: MeasuredSet, device, table) -> _Setup:
@@ -445,9 +462,40 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     st = _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign,
                 data_noise=dict(noise), noise_estimates=estimates, points=_DF.Points(blocks, DF_MAX_POINTS, max(estimates.values())),
                 response_unit=data.units.get("response_unit", "m"))
+    st.backbone = F.model_free_backbone(_resonant_sweeps(blocks, len(levels), level_labels))
     if tab is not None:
         st.rest_start = _rest_start(st, device)
+    else:
+        # scored on the stable response branches; a k_em(z) drive has no first-harmonic curve here
+        # and keeps the branch-following sweep
+        prob.branch_scales = (st.points.sigma_f, float(noise["amp"]))
     return st
+
+
+def _resonant_sweeps(blocks: list[SweepBlock], n_levels: int, labels: list[str]) -> list:
+    """(label, f, A) of the sweep of each level with the largest peak: the one that rode the resonant
+    branch (the up sweep of a hardening spring, the down sweep of a softening one)."""
+    out = []
+    for lv in range(n_levels):
+        bs = [b for b in blocks if b.level == lv]
+        if bs:
+            b = max(bs, key=lambda x: float(np.max(x.amplitude_m)))
+            out.append((labels[lv], b.frequency_Hz[b.valid], b.amplitude_m))
+    return out
+
+
+def _backbone_shift(space: Space, theta: np.ndarray, amp: float) -> float:
+    """P(A)/(k·A) − 1 of the first-harmonic stiffness of θ at amplitude A (> 0 hardening)."""
+    p = space.pack(theta[:len(space.names)])
+    z0 = _BK.dc_offset(p, amp)
+    return float(_BK.in_phase(p, z0, amp) / (p[K.P_K] * amp) - 1.0)
+
+
+def _contradicts(backbone: dict | None, shift: float) -> bool:
+    """A fit whose backbone bends against a decisive model-free backbone has failed."""
+    if backbone is None or not backbone["decisive"]:
+        return False
+    return (shift > 0 and backbone["direction"] == "softening") or (shift < 0 and backbone["direction"] == "hardening")
 
 
 def _check_resonance_in_band(st: _Setup, space: Space, ft: Fit) -> None:
@@ -547,7 +595,9 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
             best = (th, score)
     out[()], scores[()] = best
     kap = kappa * sc.amp_ref_m ** 2
-    theta_nl = {"cubic_stiffness": [kap * f for f in CUBIC_START_FACTORS] if abs(kap) > 1e-3 else [0.05, -0.05],
+    # both signs of the cubic: a start on one side alone can converge to the wrong sign
+    theta_nl = {"cubic_stiffness": ([kap * f for f in CUBIC_START_FACTORS] + [-kap]) if abs(kap) > 1e-3
+                else [0.05, -0.05],
                 "quadratic_stiffness": [0.1, -0.1], "quadratic_damping": [0.1], "coulomb_friction": [0.05],
                 "coupling_variation": [st.rest_start], "drive_exponent": [0.0]}
     # the backbone's k is not the low-amplitude fit's k: restart k from f0 when the cubic is free
@@ -883,13 +933,17 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         params = _params(s, _noise_ratio2(prob, noise))
         return Candidate(s.effects, _labels(s.effects, params), params, chi2, chi2 + s.n_params * math.log(n_data),
                          hchi2, hrms, hper, float(np.sqrt(np.mean(amp_err ** 2))), s.n_params,
-                         heldout_exact=exact, fit=s, heldout_predictions=s.heldout)
+                         heldout_exact=exact, backbone_shift=_backbone_shift(s.space, s.fit.theta, st.scales.amp_ref_m),
+                         fit=s, heldout_predictions=s.heldout, heldout_rho=_heldout_rho(s, prob, noise))
 
     cands: dict[tuple[str, ...], Candidate] = {eff: candidate(s, False) for eff, s in scored.items()}
+    # model-free features decide the family, the fits quantify it: a fit bending against a decisive
+    # measured backbone has failed, whatever its χ²
+    failed = {e for e, c in cands.items() if e and _contradicts(st.backbone, c.backbone_shift)}
 
     # 5. selection on the one-step held-out scores, then confirmed with exact refits: the chosen set
     # and its parents are refitted without each held-out group and must still earn their parameters
-    chosen, ambiguous = _select(cands, n_data)
+    chosen, ambiguous = _select(cands, n_data, failed)
     t0 = time.perf_counter()
     while True:
         chain = [(), chosen] if len(chosen) <= 1 else [(), (chosen[0],), (chosen[1],), chosen]
@@ -903,7 +957,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         if not chosen or _confirmed(cands, chosen, n_data):
             break
         ambiguous = []
-        chosen = max((c for c in chain[1:-1] if _passes(cands[c], cands[()], n_data)),
+        chosen = max((c for c in chain[1:-1] if c not in failed and _passes(cands[c], cands[()], n_data)),
                      key=lambda c: -cands[c].bic, default=())
     timings["heldout_exact_refits"] = time.perf_counter() - t0
     sweeps_per_stage["heldout_exact_refits"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
@@ -924,6 +978,8 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         else:
             ts_note = (f"; the time series {r['path']} alone selects {list(r['selected']) or 'nothing'} "
                        f"(gain {r['gain']:.3g})")
+    decisions = _decisions(cands, chosen, ambiguous, failed, n_data, st.backbone)
+    cands = {e: dataclasses.replace(c, decision=decisions.get(e, {})) for e, c in cands.items()}
     sel = cands[chosen]
     base = cands[()]
     gain = base.heldout_rms_error_m / sel.heldout_rms_error_m if chosen else 1.0
@@ -958,7 +1014,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
                      sel, float(gain), gain_lv, tuple(st.level_labels), amb_labels, sep, cause,
                      _noise_json(st, noise, adequacy), tuple(data.warnings) + _identifiability(st, device),
                      timings, status, msg,
-                     ts_json, plot)
+                     ts_json, st.backbone, plot)
 
 
 def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, starts: list, refine: bool = True):
@@ -1086,28 +1142,95 @@ def _confirmed(cands: dict, chosen: tuple[str, ...], n: int) -> bool:
     return _passes(cands[chosen], cands[()], n) and all(_passes(cands[chosen], cands[(e,)], n) for e in chosen)
 
 
-def _select(cands: dict, n: int) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+def _heldout_rho(s: _Scored, prob: Problem, noise: dict) -> np.ndarray:
+    """Capped soft-L1 contribution of every held-out row (the terms of the held-out χ²), in a
+    fixed row order shared by every candidate."""
+    c = ROBUST_SCALE
+    cap = 2.0 * c * c * (math.sqrt(1.0 + (HELDOUT_CAP / c) ** 2) - 1.0)
+    parts = [normalized(s.heldout[g], prob, noise=noise, only_group=g) for g in prob.groups]
+    x = np.concatenate(parts) if parts else np.zeros(0)
+    return np.minimum(2.0 * c * c * (np.sqrt(1.0 + (x / c) ** 2) - 1.0), cap)
+
+
+def _heldout_tie(a: Candidate, b: Candidate) -> bool:
+    """``a`` predicts the held-out data no worse than ``b`` beyond the uncertainty of the difference
+    (2 standard errors of the summed per-row differences, never less than HELDOUT_MARGIN)."""
+    if a.heldout_rho is None or b.heldout_rho is None or a.heldout_rho.size != b.heldout_rho.size:
+        return a.heldout_chi2 - b.heldout_chi2 < HELDOUT_MARGIN
+    d = a.heldout_rho - b.heldout_rho
+    se = math.sqrt(d.size) * float(np.std(d)) if d.size > 1 else 0.0
+    return float(np.sum(d)) < max(HELDOUT_MARGIN, 2.0 * se)
+
+
+def _select(cands: dict, n: int, failed: set | frozenset = frozenset()) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+    """The smallest set that earns its parameters over its parents (lowest BIC among those), and the
+    sets of its size the held-out data cannot tell from it. ``failed`` sets are never chosen."""
     base = cands[()]
-    singles = [e for e in cands if len(e) == 1 and _passes(cands[e], base, n)]
+    ok = {e: c for e, c in cands.items() if e not in failed}
+    singles = [e for e in ok if len(e) == 1 and _passes(ok[e], base, n)]
     if not singles:
-        pairs_ok = [e for e in cands if len(e) == 2 and _passes(cands[e], base, n)
-                    and all(_passes(cands[e], cands[(x,)], n) for x in e)]
+        pairs_ok = [e for e in ok if len(e) == 2 and _passes(ok[e], base, n)
+                    and all(_passes(ok[e], cands[(x,)], n) for x in e)]
         if not pairs_ok:
             return (), []
-        best = min(pairs_ok, key=lambda e: cands[e].bic)
-        amb = [e for e in pairs_ok if e != best and cands[e].bic - cands[best].bic < AMBIGUITY_MARGIN]
+        best = min(pairs_ok, key=lambda e: ok[e].bic)
+        amb = [e for e in pairs_ok if e != best and _heldout_tie(ok[e], ok[best])]
         return best, amb
-    best1 = min(singles, key=lambda e: cands[e].bic)
+    best1 = min(singles, key=lambda e: ok[e].bic)
     chosen = best1
-    pairs_ok = [e for e in cands if len(e) == 2 and set(best1) <= set(e) and _passes(cands[e], cands[best1], n)
-                and all(_passes(cands[e], cands[(x,)], n) for x in e if (x,) in cands)]
+    pairs_ok = [e for e in ok if len(e) == 2 and set(best1) <= set(e) and _passes(ok[e], ok[best1], n)
+                and all(_passes(ok[e], cands[(x,)], n) for x in e if (x,) in cands)]
     if pairs_ok:
-        chosen = min(pairs_ok, key=lambda e: cands[e].bic)
-    same = [e for e in cands if len(e) == len(chosen) and e != chosen]
-    amb = [e for e in same if cands[e].bic - cands[chosen].bic < AMBIGUITY_MARGIN
-           and (_passes(cands[e], base, n) if len(e) == 1 else True)
-           and cands[e].heldout_chi2 - cands[chosen].heldout_chi2 < HELDOUT_MARGIN]
+        chosen = min(pairs_ok, key=lambda e: ok[e].bic)
+    same = [e for e in ok if len(e) == len(chosen) and e != chosen]
+    amb = [e for e in same if (_passes(ok[e], base, n) if len(e) == 1 else True) and _heldout_tie(ok[e], ok[chosen])]
     return chosen, amb
+
+
+def _decisions(cands: dict, chosen: tuple[str, ...], ambiguous: list, failed: set, n: int,
+               backbone: dict | None) -> dict:
+    """Why each candidate was or was not selected: a code of :data:`DECISIONS` and the numbers of the
+    rule that decided (its χ² drops against the parent it was compared with, the BIC penalty and
+    the held-out margin, its gain)."""
+    base = cands[()]
+    out = {}
+    for e, c in cands.items():
+        if not e:
+            continue
+        parents = [()] + ([(x,) for x in e if (x,) in cands] if len(e) == 2 else [])
+        failing = next((q for q in parents if not _passes(c, cands[q], n)), None)
+        if e == chosen:
+            code = "selected"
+        elif e in failed:
+            code = "contradicts_backbone"
+        elif e in ambiguous:
+            code = "ambiguous_with_selected"
+        elif failing is None:
+            code = "outranked"
+        elif failing:
+            code = "not_better_than_parent"
+        else:
+            code = ("below_bic_penalty" if base.chi2 - c.chi2 <= (c.n_params - base.n_params) * math.log(n) + IC_MARGIN
+                    else "below_heldout_margin")
+        ref = cands[failing] if failing is not None else (cands[(e[0],)] if len(e) == 2 and (e[0],) in cands else base)
+        ref_eff = failing if failing is not None else ref.effects
+        rec = {"code": code, "compared_with": list(ref_eff),
+               "chi2_drop": float(ref.chi2 - c.chi2),
+               "bic_penalty": float((c.n_params - ref.n_params) * math.log(n) + IC_MARGIN),
+               "heldout_chi2_drop": float(ref.heldout_chi2 - c.heldout_chi2),
+               "heldout_margin": HELDOUT_MARGIN,
+               "gain": float(base.heldout_rms_error_m / c.heldout_rms_error_m) if c.heldout_rms_error_m > 0 else 1.0,
+               # scipy's status: False when the fit stopped at its evaluation budget (the selection
+               # margins are 10 χ² units; a fit stopped short is still scored as it stands)
+               "fit_converged": bool(c.fit.fit.success) if c.fit is not None else True}
+        if code == "contradicts_backbone":
+            rec["backbone_direction"] = backbone["direction"]
+            rec["backbone_sigma"] = float(backbone["sigma"])
+            rec["fit_backbone_shift"] = float(c.backbone_shift)
+        if code in ("ambiguous_with_selected", "outranked") and chosen:
+            rec["heldout_chi2_minus_selected"] = float(c.heldout_chi2 - cands[chosen].heldout_chi2)
+        out[e] = rec
+    return out
 
 
 def _separator(chosen: tuple[str, ...], ambiguous: list[tuple[str, ...]]) -> str:
