@@ -12,7 +12,7 @@ import re
 import numpy as np
 
 __all__ = ["slug", "unicode_text", "PARAM_LABELS", "param_label", "FEATURE_LABELS", "effect_words",
-           "diagnosis_words", "discrepancy_words"]
+           "diagnosis_words", "discrepancy_words", "decision_words", "level_words", "backbone_words"]
 
 def slug(text: str) -> str:
     """A summary.json key part from a label: "10 mA rms" -> "10mA_rms", "P_u (rms of P_I + P_C)" -> "P_u_rms_of_P_I_P_C"."""
@@ -69,6 +69,8 @@ FEATURE_LABELS = {
     "up_down_hysteresis": "up/down hysteresis",
     "largest_jump": "largest jump",
     "ringdown_log_envelope_curvature": "curvature of the ring-down log-envelope",
+    "tail_per_drive": "off-resonance tail per unit drive across the levels",
+    "backbone_model_free": "measured backbone (peak frequency vs peak amplitude, model-free)",
 }
 _POWER = re.compile(r"\^(\d+(?:\.\d+)?)")
 
@@ -109,3 +111,62 @@ def discrepancy_words(d: dict) -> str:
         size = f" ({float(sigma):.2g} σ)" if sigma is not None and np.isfinite(float(sigma)) else ""
         return f"within the noise{size}: the linear model is consistent with the data on this feature"
     return diagnosis_words(d["text"])
+
+
+def _g(x: float) -> str:
+    """Two to three significant digits: the precision a σ count, a χ² drop or a gain deserves."""
+    return f"{x:.3g}"
+
+
+def decision_words(c: dict) -> str:
+    """Why a candidate of the diagnosis JSON was or was not selected, with the rule's numbers."""
+    d = c.get("decision") or {}
+    code = d.get("code", "")
+    ref = effect_words(d.get("compared_with") or []) or "the linear model"
+    drops = (f"χ² drop {_g(d['chi2_drop'])} against the BIC penalty {_g(d['bic_penalty'])}, held-out χ² drop "
+             f"{_g(d['heldout_chi2_drop'])} against the margin {_g(d['heldout_margin'])}, over {ref}") if d else ""
+    head = f"{effect_words(c['labels'])} (error ratio {_g(d.get('gain', c.get('gain', 1.0)))})"
+    if code == "selected":
+        text = f"{head}: selected ({drops})"
+    elif code == "contradicts_backbone":
+        text = (f"{head}: failed: its fit bends the resonance the other way ({_g(100 * d['fit_backbone_shift'])} % "
+                f"stiffness change at the largest peak) against the measured {d['backbone_direction']} backbone "
+                f"({_g(abs(d['backbone_sigma']))} σ)")
+    elif code == "ambiguous_with_selected":
+        text = (f"{head}: predicts the held-out data as well as the selected model (held-out χ² "
+                f"{_g(d.get('heldout_chi2_minus_selected', 0.0))} from it, within its uncertainty): ambiguous")
+    elif code == "below_bic_penalty":
+        text = f"{head}: not selected, it does not earn its parameters on all the data ({drops})"
+    elif code == "below_heldout_margin":
+        text = f"{head}: not selected, it does not predict the held-out data better ({drops})"
+    elif code == "not_better_than_parent":
+        text = f"{head}: not selected, it does not improve on {ref} ({drops})"
+    elif code == "outranked":
+        text = (f"{head}: earns its parameters, but the selected set does so with a lower BIC or fewer effects "
+                f"(held-out χ² {_g(d.get('heldout_chi2_minus_selected', 0.0))} above it)")
+    else:
+        text = head
+    if d and not d.get("fit_converged", True):
+        text += "; its fit stopped at the evaluation budget"
+    return unicode_text(text)
+
+
+def level_words(f: dict) -> str:
+    """A level-consistency finding: the per-level values with their uncertainties and χ²/dof."""
+    label = param_label(f["parameter"])[1]
+    unit = f.get("unit") or ""
+    vals = ", ".join(f"{r['value']:.3g} ± {r['uncertainty']:.2g} ({r['level']})" for r in f["per_level"])
+    verdict = ("the levels do not share one model" if f["significant"] else "consistent across the levels")
+    text = f"{label} fitted per level: {vals}{' ' + unit if unit and unit != '1' else ''} (χ²/dof {f['chi2_per_dof']:.3g}): {verdict}"
+    if f.get("candidate") and f["significant"]:
+        g = f.get("candidate_gain")
+        text += ("; a drive not proportional to its declared level shows this way: the drive-law candidate "
+                 + (f"(drive_exponent) has error ratio {g:.3g}" if g is not None else
+                    "(drive_exponent) is fitted when there are three levels or more and the drive is declared in "
+                    "its sensor unit (# drive_unit = V)"))
+    return unicode_text(text)
+
+
+def backbone_words(b: dict) -> str:
+    """The model-free backbone as one line."""
+    return diagnosis_words(b["text"])

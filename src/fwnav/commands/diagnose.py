@@ -13,7 +13,7 @@ from pathlib import Path
 
 from emfield.errors import InputError
 from fwnav._outputs import check_output, check_output_folder, write_text
-from fwnav._words import diagnosis_words, discrepancy_words, effect_words
+from fwnav._words import backbone_words, decision_words, diagnosis_words, discrepancy_words, effect_words, level_words
 from fwnav.commands._common import add_device_argument, device_path, finish_parser, progress_of
 
 log = logging.getLogger(__name__)
@@ -121,4 +121,14 @@ def run(args) -> int:
     for d in result.discrepancies:
         if d["significant"]:
             print(f"  - {discrepancy_words(d)}")
+    doc = result.to_dict()
+    if doc.get("backbone"):
+        print(f"backbone: {backbone_words(doc['backbone'])}")
+    if doc.get("candidates"):
+        print("candidates:")
+        for c in doc["candidates"]:
+            print(f"  - {decision_words(c)}")
+    for f in doc.get("level_findings", []):
+        if f["significant"]:
+            print(f"levels: {level_words(f)}")
     return 0

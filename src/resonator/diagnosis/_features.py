@@ -328,3 +328,54 @@ def model_free_backbone(levels) -> dict | None:
     out["decisive"] = bool(abs(sigma) >= BACKBONE_DECISIVE)
     out["peaks"] = [{"level": r[0], "frequency_Hz": r[1], "frequency_se_Hz": r[2], "amplitude": r[3]} for r in rows]
     return out
+
+
+TAIL_BELOW_PEAK = 0.5       # the off-resonance tail: below the lowest level's peak, under this fraction of its amplitude
+TAIL_MIN_POINTS = 3
+
+
+def drive_tail(levels, noise_amp: float) -> list[dict]:
+    """The off-resonance tail per unit drive across the levels, against the model's.
+
+    ``levels``: (drive label, declared drive, f, a_meas, a_model) per level, ascending drive. Below
+    resonance, where the lowest level is under TAIL_BELOW_PEAK of its peak, the response is close to
+    linear in the excitation, so the measured ratio A/U at the shared tail frequencies, from the
+    lowest level to each other one, shows how the excitation scales with the declared drive; the
+    model's own ratio at the same points (what its spring makes of the larger drive) is subtracted.
+    Significant at the top level: the drive is not proportional to the declared level."""
+    if len(levels) < 2:
+        return []
+    rows = []
+    for label, u, f, am, ap in levels:
+        ok = np.isfinite(am) & (am > 0) & np.isfinite(ap) & (ap > 0)
+        order = np.argsort(f[ok])
+        rows.append((label, float(u), f[ok][order], am[ok][order], ap[ok][order]))
+    base = rows[0]
+    i_pk = int(np.argmax(base[3]))
+    f_pk = float(base[2][i_pk])
+    grid = base[2][:i_pk][base[3][:i_pk] <= TAIL_BELOW_PEAK * base[3][i_pk]]
+    lo = max(float(r[2].min()) for r in rows)
+    grid = grid[grid >= lo]
+    if grid.size < TAIL_MIN_POINTS:
+        return []
+
+    def ratio(r, k):
+        return np.log(np.interp(grid, r[2], r[k]) / r[1])
+
+    per = []
+    for r in rows[1:]:
+        dm = float(np.mean(ratio(r, 3) - ratio(base, 3)))
+        dp = float(np.mean(ratio(r, 4) - ratio(base, 4)))
+        per.append((r[0], dm, dp))
+    se = noise_amp * math.sqrt(2.0 / grid.size)
+    label, dm, dp = per[-1]
+    z = (dm - dp) / se
+    verb = "falls" if dm < 0 else "rises"
+    text = (f"the off-resonance tail per unit drive {verb} {abs(math.expm1(dm)) * 100:.3g} % from "
+            f"{_fmt_drive(base[0])} to {_fmt_drive(label)} (at {grid.size} frequencies below "
+            f"{grid.max():.4g} Hz, under the {f_pk:.4g} Hz peak), where the linear model gives {math.expm1(dp) * 100:+.2g} %: "
+            f"the excitation is not proportional to the declared drive ({abs(z):.2g} σ)")
+    out = feature("tail_per_drive", math.expm1(dm - dp) * 100, "%", z, text)
+    out["per_level"] = [{"level": lab, "measured_change": math.expm1(a), "model_change": math.expm1(b)}
+                        for lab, a, b in per]
+    return [out]

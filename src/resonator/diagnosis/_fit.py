@@ -90,7 +90,7 @@ class Raw:
 
 
 def evaluate(space: Space, theta: np.ndarray, prob: Problem, exclude_group: int | None = None,
-             only_group: int | None = None) -> Raw:
+             only_group: int | None = None, only_level: int | None = None) -> Raw:
     """Predict every block at θ (+ nuisance) and return raw residuals (NaN where unreachable).
 
     ``exclude_group`` leaves the sweeps of that held-out group out (a fit without them need not
@@ -103,7 +103,8 @@ def evaluate(space: Space, theta: np.ndarray, prob: Problem, exclude_group: int 
     preds: dict[int, tuple] = {}
     todo = [i for i, b in enumerate(prob.sweeps)
             if not ((exclude_group is not None and b.group == exclude_group)
-                    or (only_group is not None and b.group != only_group))]
+                    or (only_group is not None and b.group != only_group)
+                    or (only_level is not None and b.level != only_level))]
     scores = _branch_scores(space, theta, p, prob, todo) if prob.branch_scales is not None else {}
     for i in todo:
         b = prob.sweeps[i]
@@ -121,11 +122,12 @@ def evaluate(space: Space, theta: np.ndarray, prob: Problem, exclude_group: int 
             out[("off", i)] = (off - b.offset_m) / b.amplitude_m
         if b.phase_rad is not None:
             out[("ph", i)] = np.angle(np.exp(1j * (ph - b.phase_rad)))
-    for j, r in enumerate(prob.ringdowns if only_group is None else ()):
+    alone = only_group is not None or only_level is not None
+    for j, r in enumerate(prob.ringdowns if not alone else ()):
         z0 = r.extrema_m[0] * math.exp(theta[nth + j])
         pred = r.predict(p, z0)
         out[("rd", j)] = (pred - r.extrema_m) / np.abs(r.extrema_m)
-    for j, s in enumerate(prob.statics if only_group is None else ()):
+    for j, s in enumerate(prob.statics if not alone else ()):
         out[("st", j)] = s.predict(p) - s.force_N
     prob.evaluations += 1
     prob.eval_seconds += time.perf_counter() - t0
@@ -205,7 +207,7 @@ def fit(space: Space, prob: Problem, theta0: np.ndarray, exclude_group: int | No
     def fun(th):
         raw = cache.get(th.tobytes())
         if raw is None:
-            raw = evaluate(space, th, prob, exclude_group=exclude_group)
+            raw = evaluate(space, th, prob, exclude_group=exclude_group, only_level=only_level)
             cache[th.tobytes()] = raw
         return normalized(raw, prob, exclude_group=exclude_group, only_level=only_level)
 
@@ -221,7 +223,7 @@ def fit(space: Space, prob: Problem, theta0: np.ndarray, exclude_group: int | No
                             diff_step=DIFF_STEP, x_scale=1.0, max_nfev=nfev, xtol=XTOL, ftol=min(ftol, 0.1))
     raw = cache.get(res.x.tobytes())
     if raw is None:
-        raw = evaluate(space, res.x, prob, exclude_group=exclude_group)
+        raw = evaluate(space, res.x, prob, exclude_group=exclude_group, only_level=only_level)
     if exclude_group is not None:
         # the fit never predicted the held-out group: its prediction at the fitted θ completes the result
         raw = merged(raw, evaluate(space, res.x, prob, only_group=exclude_group))

@@ -47,6 +47,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import numpy as np
+from scipy.stats import chi2 as _chi2_dist
 
 from emfield.errors import InputError
 from resonator._checks import json_text, plain
@@ -99,6 +100,9 @@ DF_MAX_POINTS = 600            # describing-function start fits use at most this
 # start fits run in this process
 DF_POOL_MIN_POINTS = 400
 MAX_WORKERS = 2                # the candidate fits are few and heavy; more processes only add start-up
+# a fitted backbone shift below this (relative stiffness change at the largest peak) does not bend:
+# rounding of a model without a stiffness non-linearity, never a contradiction
+BACKBONE_SHIFT_NONE = 1e-9
 # why a candidate was or was not selected (Candidate.decision["code"])
 DECISIONS = ("selected", "ambiguous_with_selected", "contradicts_backbone", "below_bic_penalty",
              "below_heldout_margin", "not_better_than_parent", "outranked")
@@ -186,6 +190,7 @@ class Diagnosis:
     message: str
     timeseries: tuple[dict, ...] = ()
     backbone: dict | None = None          # the model-free backbone feature (``direction``, ``sigma``)
+    level_findings: tuple[dict, ...] = ()  # the selected model fitted per level, compared across levels
     plot_data: Any = field(repr=False, compare=False, default=None)
 
     def to_json(self, indent: int | None = 2) -> str:
@@ -224,6 +229,7 @@ class Diagnosis:
             "ambiguous_with": list(self.ambiguous_with),
             "separating_measurement": self.separating_measurement,
             "backbone": self.backbone,
+            "level_findings": list(self.level_findings),
             "cause": self.cause,
             "noise": self.noise,
             "warnings": list(self.warnings),
@@ -493,7 +499,7 @@ def _backbone_shift(space: Space, theta: np.ndarray, amp: float) -> float:
 
 def _contradicts(backbone: dict | None, shift: float) -> bool:
     """A fit whose backbone bends against a decisive model-free backbone has failed."""
-    if backbone is None or not backbone["decisive"]:
+    if backbone is None or not backbone["decisive"] or abs(shift) <= BACKBONE_SHIFT_NONE:
         return False
     return (shift > 0 and backbone["direction"] == "softening") or (shift < 0 and backbone["direction"] == "hardening")
 
@@ -985,6 +991,18 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     gain = base.heldout_rms_error_m / sel.heldout_rms_error_m if chosen else 1.0
     gain_lv = tuple((b / s_ if (chosen and s_ > 0) else 1.0) for b, s_ in zip(base.heldout_rms_per_level_m,
                                                                              sel.heldout_rms_per_level_m))
+    # 6. levels that do not share one model: the selected model fitted to each level alone
+    t0 = time.perf_counter()
+    level_findings: tuple[dict, ...] = ()
+    if n_levels >= 2:
+        s_sel = scored[chosen]
+        jobs = [("level", chosen, s_sel.space, s_sel.fit.theta, lv) for lv in range(n_levels)]
+        per_level = []
+        for (_, _, _, _, lv), (ft, spent) in zip(jobs, _run_fits(prob, jobs)):
+            prob.add(spent)
+            per_level.append(_params(_Scored(chosen, s_sel.space, ft, {}, ft.theta.size), _noise_ratio2(prob, noise)))
+        level_findings = _level_consistency(per_level, st.level_labels, cands)
+    timings["per_level_fits"] = time.perf_counter() - t0
     sep = _separator(chosen, ambiguous)
     amb_labels = tuple(lab for a in ambiguous for lab in cands[a].labels if lab not in sel.labels)
     # discrepancies: recompute the misfit with the final noise
@@ -1014,7 +1032,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
                      sel, float(gain), gain_lv, tuple(st.level_labels), amb_labels, sep, cause,
                      _noise_json(st, noise, adequacy), tuple(data.warnings) + _identifiability(st, device),
                      timings, status, msg,
-                     ts_json, st.backbone, plot)
+                     ts_json, st.backbone, level_findings, plot)
 
 
 def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, starts: list, refine: bool = True):
@@ -1055,7 +1073,16 @@ def _run_job(prob: Problem, job):
         return _heldout_job(prob, *job[2:])
     if job[0] == "covjac":
         return _covjac_job(prob, *job[2:])
+    if job[0] == "level":
+        return _level_job(prob, *job[2:])
     return _fit_job(prob, *job)
+
+
+def _level_job(prob: Problem, sp: Space, theta: np.ndarray, level: int):
+    """The fit of one drive level's sweeps alone, from the all-level fit."""
+    c0 = prob.counters()
+    ft = fit(sp, prob, theta, only_level=level)
+    return ft, prob.spent_since(c0)
 
 
 def _pool_job(job):
@@ -1233,6 +1260,44 @@ def _decisions(cands: dict, chosen: tuple[str, ...], ambiguous: list, failed: se
     return out
 
 
+# per-level parameters compared across the levels (what a level-dependent drive or model changes)
+LEVEL_KEYS = ("gain_per_mass", "natural_frequency_Hz", "quality_factor", "cubic_over_linear_stiffness_per_m2")
+# per-level values whose spread about their weighted mean has a χ² this improbable under their
+# own uncertainties: the levels do not share one model
+LEVEL_P_VALUE = 1e-3
+
+
+def _level_consistency(per_level: list[dict], labels: list[str], cands: dict) -> tuple[dict, ...]:
+    """Per-level fitted values of LEVEL_KEYS, their weighted mean and χ²/dof; ``significant`` when
+    the spread is improbable at LEVEL_P_VALUE. A disagreeing drive gain names the drive-law
+    candidate and its held-out gain when it was fitted."""
+    out = []
+    for key in LEVEL_KEYS:
+        rows = [(lab, p[key]["value"], p[key]["uncertainty"]) for lab, p in zip(labels, per_level) if key in p]
+        rows = [r for r in rows if math.isfinite(r[1]) and math.isfinite(r[2]) and r[2] > 0]
+        if len(rows) < 2:
+            continue
+        v = np.array([r[1] for r in rows])
+        se = np.array([r[2] for r in rows])
+        w = 1.0 / se ** 2
+        mean = float(np.sum(w * v) / np.sum(w))
+        chi2_dof = float(np.sum(w * (v - mean) ** 2) / (len(rows) - 1))
+        limit = float(_chi2_dist.ppf(1.0 - LEVEL_P_VALUE, len(rows) - 1)) / (len(rows) - 1)
+        rec = {"feature": "level_consistency", "parameter": key,
+               "unit": per_level[0][key].get("unit", ""),
+               "per_level": [{"level": lab, "value": float(x), "uncertainty": float(e)} for lab, x, e in rows],
+               "weighted_mean": mean, "chi2_per_dof": chi2_dof,
+               "significant": bool(chi2_dof > limit), "chi2_per_dof_limit": limit,
+               "relative_change": float(v[-1] / v[0] - 1.0) if v[0] != 0 else float("nan")}
+        if key == "gain_per_mass" and rec["significant"]:
+            drive = next((c for e, c in cands.items() if e == ("drive_exponent",)), None)
+            rec["candidate"] = "drive_exponent"
+            rec["candidate_gain"] = (float(cands[()].heldout_rms_error_m / drive.heldout_rms_error_m)
+                                     if drive is not None and drive.heldout_rms_error_m > 0 else None)
+        out.append(rec)
+    return tuple(out)
+
+
 def _separator(chosen: tuple[str, ...], ambiguous: list[tuple[str, ...]]) -> str:
     texts = []
     for a in ambiguous:
@@ -1263,6 +1328,8 @@ def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2
         lin.append((label, st.level_drives[lv], fv, b.amplitude_m))
     feats += F.backbone(per_level, noise["amp"], st.response_unit)
     feats += F.linearity(lin, noise["amp"])
+    feats += F.drive_tail([(lab, u, fv, am, ap) for (lab, fv, am, ap), (_, u, _, _) in zip(per_level, lin)],
+                          noise["amp"])
     pairs = []
     for lv, label in enumerate(st.level_labels):
         up = [b for b in prob.sweeps if b.level == lv and b.direction == "up"]
