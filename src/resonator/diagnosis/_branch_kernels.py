@@ -9,6 +9,9 @@ the dissipative force of :func:`resonator._kernels.internal_force` (separable in
 DC offset of an asymmetric spring solved. Every coexisting steady state at a frequency lies on the
 curve; a vertex is stable where ``∂G/∂A > 0`` at fixed ω (G the left side minus F², the
 saddle-node condition of the slow flow; the trace condition holds for any positive damping).
+First harmonic means what it says: an asymmetric spring's DC offset is balanced, its second
+harmonic is not, so a fitted k2 reads about √(6/5) of the value a multi-harmonic balance gives
+(its backbone coefficient is (k2/k)² here, 5/6 of that with the second harmonic).
 
 A measured point's residual is its signed distance, in noise-scaled (ln ω / σ_f, ln A / σ_a), to the
 nearest *stable* part of the curve: a point on the resonant branch is scored on that branch
