@@ -24,7 +24,6 @@ import numpy as np
 
 from fwnav._figures import COLORS, new_figure, save_figure, styled
 from fwnav._words import FEATURE_LABELS, diagnosis_words, discrepancy_words, effect_words, param_label
-from resonator.hb import sweep_hb
 
 __all__ = ["write_report", "write_figures"]
 
@@ -32,14 +31,25 @@ CURVE_POINTS = 160
 _BASE, _EXT, _MEAS = COLORS[0], COLORS[1], "#222222"
 
 
-def _curve(space, theta, block):
+def _curve(d, model, block):
     """Model amplitude along a dense grid of the sweep's range (same direction), µm."""
     f = np.linspace(block.frequency_Hz.min(), block.frequency_Hz.max(), CURVE_POINTS)
     if block.direction == "down":
         f = f[::-1]
-    p = space.pack(theta[:len(space.names)])
-    r = sweep_hb(p, block.drive_peak, f, block.direction, harmonics=5)
-    return r.frequency_Hz, r.amplitude_m * 1e6
+    return f, d.predict(block.level, f, block.direction, model) * 1e6
+
+
+def _draw_branches(ax, d, level, model, color, lw):
+    """The model's response curve at the level: stable states solid, unstable ones dotted (the
+    states the sweeps were scored on)."""
+    br = d.branches(level, model)
+    f, a = br.frequency_Hz, br.amplitude_m * 1e6
+    handle = None
+    for mask, style in ((br.stable, "-"), (~br.stable, ":")):
+        y = np.where(mask, a, np.nan)
+        h = ax.plot(f, y, style, color=color, lw=lw)
+        handle = handle or h[0]
+    return handle
 
 
 def _fig_levels(d, out: Path):
@@ -62,18 +72,29 @@ def _fig_levels(d, out: Path):
                 h = ax.plot(f, b.amplitude_m * 1e6, mk, ms=3.2, mfc=_MEAS if b.direction == "up" else "none",
                             mec=_MEAS, ls="none", zorder=3)
                 handles.setdefault(f"measured {b.direction}", h[0])
+                if d.sweep_score == "branches":
+                    continue
                 # The linear model has one branch: its up and down curves coincide, so it is drawn once.
                 if b.direction == "up" or not any(o.level == lv and o.direction == "up" for o in prob.sweeps):
-                    fb, ab = _curve(base.space, base.fit.theta, b)
+                    fb, ab = _curve(d, "baseline", b)
                     h = ax.plot(fb, ab, "-", color=_BASE, lw=1.2)
                     handles.setdefault("linear model (up = down)", h[0])
                 if sel.effects:
-                    fe, ae = _curve(sel.space, sel.fit.theta, b)
+                    fe, ae = _curve(d, "selected", b)
                     # Down dashed and wider underneath: visible where it coincides with the up branch.
                     up = b.direction == "up"
                     h = ax.plot(fe, ae, "-" if up else "--", color=_EXT, lw=1.2 if up else 2.2,
                                 alpha=1.0 if up else 0.6, zorder=2 if up else 1)
                     handles.setdefault(f"extended {b.direction}", h[0])
+            if d.sweep_score == "branches":
+                # what the sweeps were scored on: every steady state of each model, stability marked
+                handles.setdefault("linear model", _draw_branches(ax, d, lv, "baseline", _BASE, 1.2))
+                if sel.effects:
+                    handles.setdefault("selected model (stable ─, unstable ┄)",
+                                       _draw_branches(ax, d, lv, "selected", _EXT, 1.4))
+                lo = min(float(b.frequency_Hz.min()) for b in prob.sweeps if b.level == lv)
+                hi = max(float(b.frequency_Hz.max()) for b in prob.sweeps if b.level == lv)
+                ax.set_xlim(lo - 0.02 * (hi - lo), hi + 0.02 * (hi - lo))
             ax.set_title(st.level_labels[lv])
             ax.set_xlabel("frequency [Hz]")
             ax.set_ylabel("amplitude [µm]")
@@ -126,8 +147,8 @@ def _fig_features(d, out: Path):
                     next((i, b) for i, b in enumerate(prob.sweeps) if b.level == lv))
         fv = b.frequency_Hz[b.valid]
         fm, am = _peaks(fv, b.amplitude_m)
-        fb, ab = _peaks(*_curve(base.space, base.fit.theta, b))
-        fe, ae = _peaks(*_curve(sel.space, sel.fit.theta, b))
+        fb, ab = _peaks(*_curve(d, "baseline", b))
+        fe, ae = _peaks(*_curve(d, "selected", b))
         rows.append((st.level_drives[lv], fm, am * 1e6, fb, ab, fe, ae))
     r = np.array(rows)
     lab = d.levels[0] if d.levels else ""

@@ -55,7 +55,8 @@ from resonator.diagnosis import _features as F
 from resonator import _kernels as K
 from resonator.diagnosis._fit import (HELDOUT_CAP, ROBUST_SCALE, Fit, Problem, covariance, evaluate, fit,
                                       jump_robust_jacobian, normalized, one_step_heldout, refit_heldout, robust_score)
-from resonator.diagnosis._model import RingDownBlock, Scales, Space, StaticBlock, SweepBlock
+from resonator.diagnosis._model import (BRANCH_LOW_FACTOR, BRANCH_VERTICES, RingDownBlock, Scales, Space, StaticBlock,
+                                        SweepBlock)
 from resonator.diagnosis.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis import _describing as _DF
@@ -63,7 +64,7 @@ from resonator.diagnosis import _branch_kernels as _BK
 from resonator.diagnosis._extrema import half_cycle_extrema
 from resonator.diagnosis._noise import third_difference_sd
 
-__all__ = ["Diagnosis", "Candidate", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VERSION"]
+__all__ = ["Diagnosis", "Candidate", "ResponseBranches", "DECISIONS", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VERSION"]
 
 log = logging.getLogger(__name__)
 
@@ -168,6 +169,19 @@ class Candidate:
 
 
 @dataclass(frozen=True)
+class ResponseBranches:
+    """A fitted model's first-harmonic response curve at one drive level (:meth:`Diagnosis.branches`),
+    ordered along the curve: low flank up to the top, then the high flank down."""
+
+    level: str
+    drive: float                     # declared drive level
+    frequency_Hz: np.ndarray
+    amplitude_m: np.ndarray          # in the declared response unit when one is declared
+    offset_m: np.ndarray
+    stable: np.ndarray               # bool: a steady state a slow sweep can sit on
+
+
+@dataclass(frozen=True)
 class Diagnosis:
     """Result of :func:`diagnose` (see the module docstring); ``to_dict()`` / ``to_json()`` are the CLI output."""
 
@@ -191,7 +205,48 @@ class Diagnosis:
     timeseries: tuple[dict, ...] = ()
     backbone: dict | None = None          # the model-free backbone feature (``direction``, ``sigma``)
     level_findings: tuple[dict, ...] = ()  # the selected model fitted per level, compared across levels
+    sweep_score: str = "branches"          # 'branches' (stable response branches) or 'path' (k_em(z) drive)
     plot_data: Any = field(repr=False, compare=False, default=None)
+
+    def branches(self, level: int, model: str = "selected") -> "ResponseBranches":
+        """The first-harmonic response curve of the fitted ``model`` ('selected' or 'baseline') at
+        drive level ``level`` (index into :attr:`levels`): the steady states the sweeps were scored
+        on, with their stability."""
+        st, s = self._model(level, model)
+        b = next(b for b in st.prob.sweeps if b.level == level)
+        theta = s.fit.theta[:len(s.space.names)]
+        p = s.space.pack(theta)
+        force = float(p[K.P_KEM0] * s.space.drive(theta, b.drive_peak))
+        n = 2 * BRANCH_VERTICES + 1
+        lw, la, z0, ph = (np.zeros(n) for _ in range(4))
+        ok, stable = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
+        a_lo = BRANCH_LOW_FACTOR * min(float(np.min(x.amplitude_m)) for x in st.prob.sweeps if x.level == level)
+        count = _BK.response_curve(p, force, a_lo, BRANCH_VERTICES, lw, la, z0, ph, ok, stable)
+        keep = ok[:count]
+        return ResponseBranches(self.levels[level], float(b.drive_peak), np.exp(lw[:count][keep]) / (2 * math.pi),
+                                np.exp(la[:count][keep]), z0[:count][keep], stable[:count][keep].copy())
+
+    def predict(self, level: int, frequency_Hz, direction: str = "up", model: str = "selected") -> np.ndarray:
+        """Amplitude (m, or the declared sensor unit) of the fitted ``model`` along a slow sweep of
+        ``frequency_Hz`` in ``direction`` at drive level ``level``, by branch-following harmonic
+        balance (the path a sweep follows, jumps included)."""
+        from resonator.hb import sweep_hb
+
+        st, s = self._model(level, model)
+        b = next(b for b in st.prob.sweeps if b.level == level)
+        theta = s.fit.theta[:len(s.space.names)]
+        f = np.asarray(frequency_Hz, dtype=float)
+        r = sweep_hb(s.space.pack(theta), float(s.space.drive(theta, b.drive_peak)), f, direction, harmonics=5)
+        return r.amplitude_m
+
+    def _model(self, level: int, model: str):
+        if self.plot_data is None:
+            raise ValueError("predict: this diagnosis holds no fitted sweep model (a time-series-only diagnosis)")
+        if model not in ("selected", "baseline"):
+            raise ValueError(f"predict: model must be 'selected' or 'baseline', not {model!r}")
+        if not isinstance(level, (int, np.integer)) or not 0 <= level < len(self.levels):
+            raise ValueError(f"predict: level must be an index 0..{len(self.levels) - 1} of Diagnosis.levels, not {level!r}")
+        return self.plot_data["setup"], self.plot_data[model]
 
     def to_json(self, indent: int | None = 2) -> str:
         """:meth:`to_dict` as JSON text (the ``fwnav diagnose --json`` document)."""
@@ -230,6 +285,7 @@ class Diagnosis:
             "separating_measurement": self.separating_measurement,
             "backbone": self.backbone,
             "level_findings": list(self.level_findings),
+            "sweep_score": self.sweep_score,
             "cause": self.cause,
             "noise": self.noise,
             "warnings": list(self.warnings),
@@ -1032,7 +1088,8 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
                      sel, float(gain), gain_lv, tuple(st.level_labels), amb_labels, sep, cause,
                      _noise_json(st, noise, adequacy), tuple(data.warnings) + _identifiability(st, device),
                      timings, status, msg,
-                     ts_json, st.backbone, level_findings, plot)
+                     ts_json, st.backbone, level_findings, "branches" if prob.branch_scales is not None else "path",
+                     plot)
 
 
 def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, starts: list, refine: bool = True):
