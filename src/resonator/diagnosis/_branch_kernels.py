@@ -31,7 +31,8 @@ from resonator import _kernels as K
 
 __all__: list[str] = []
 
-SAMPLES = 24                 # samples per cycle of the first-harmonic integrals (exact for polynomials)
+SAMPLES = 24                 # samples per cycle of the dissipative force's quadrature integral
+P_SAMPLES = 8                # ... of the stiffness force's: exact for a polynomial spring up to degree 6
 DC_NEWTON = 4                # Newton steps of the DC offset (asymmetric spring only)
 ROOT_ITER = 80               # regula-falsi steps of a flank root (converges in ~10)
 ROOT_TOL = 1e-13             # bracket width of a flank root in ln ω
@@ -49,8 +50,8 @@ def dc_offset(p, a):
     for _ in range(DC_NEWTON):
         fm = 0.0
         dm = 0.0
-        for j in range(SAMPLES):
-            z = z0 + a * math.cos(2.0 * math.pi * j / SAMPLES)
+        for j in range(P_SAMPLES):
+            z = z0 + a * math.cos(2.0 * math.pi * j / P_SAMPLES)
             fm += K.internal_force(z, 0.0, p)
             dm += K.internal_force_dz(z, 0.0, p)
         if dm == 0.0:
@@ -63,30 +64,24 @@ def dc_offset(p, a):
 def in_phase(p, z0, a):
     """First-harmonic in-phase part P of the stiffness force over z0 + A cos θ, N."""
     s = 0.0
-    for j in range(SAMPLES):
-        th = 2.0 * math.pi * j / SAMPLES
+    for j in range(P_SAMPLES):
+        th = 2.0 * math.pi * j / P_SAMPLES
         s += K.internal_force(z0 + a * math.cos(th), 0.0, p) * math.cos(th)
-    return 2.0 * s / SAMPLES
+    return 2.0 * s / P_SAMPLES
 
 
 @njit(cache=True)
 def quadrature(p, vamp):
     """First-harmonic quadrature part Q of the dissipative force at velocity −V sin θ, N (> 0 for
     positive damping)."""
+    if p[K.P_C2] == 0.0 and p[K.P_FC] == 0.0:
+        # viscous only: the integral below is exactly R·V
+        return p[K.P_DAMP] * vamp
     s = 0.0
     for j in range(SAMPLES):
         th = 2.0 * math.pi * j / SAMPLES
         s += K.internal_force(0.0, -vamp * math.sin(th), p) * math.sin(th)
     return -2.0 * s / SAMPLES
-
-
-@njit(cache=True)
-def _g(p, a, w, f):
-    """G(A, ω) = (P − mω²A)² + Q² − F² (with the offset of this A)."""
-    z0 = dc_offset(p, a)
-    d = in_phase(p, z0, a) - p[K.P_MASS] * w * w * a
-    q = quadrature(p, a * w)
-    return d * d + q * q - f * f
 
 
 @njit(cache=True)
@@ -176,6 +171,7 @@ def response_curve(p, force, a_lo, n_half, out_lw, out_la, out_z0, out_ph, out_o
             hi = mid
     ln_top = lo
     ln_lo = math.log(a0)
+    viscous = p[K.P_C2] == 0.0 and p[K.P_FC] == 0.0
     nv = 2 * n_half + 1
     for j in range(nv):
         out_ok[j] = False
@@ -188,9 +184,32 @@ def response_curve(p, force, a_lo, n_half, out_lw, out_la, out_z0, out_ph, out_o
         a = math.exp(la)
         z0 = dc_offset(p, a)
         pa = in_phase(p, z0, a)
+        # P at A ± h for the stability derivative, shared by both flanks
+        h = STAB_STEP * a
+        p_up = in_phase(p, dc_offset(p, a + h), a + h)
+        p_dn = in_phase(p, dc_offset(p, a - h), a - h)
         wb = math.sqrt(pa / (m * a)) if pa > 0.0 else 0.0
         if j == n_half:
             ws = (wb, wb)
+        elif viscous:
+            # Q = R·A·ω: G is a quadratic in x = ω², both flanks in closed form
+            ca = p[K.P_DAMP] * a
+            ma = m * a
+            bq = ca * ca - 2.0 * pa * ma
+            cq = pa * pa - f * f
+            disc = bq * bq - 4.0 * ma * ma * cq
+            w_low = 0.0
+            w_high = 0.0
+            if disc >= 0.0:
+                sq = math.sqrt(disc)
+                # the stable form of the two roots (no cancellation between -bq and sq)
+                x_hi = (-bq + sq) / (2.0 * ma * ma) if bq <= 0.0 else 2.0 * cq / (-bq - sq)
+                x_lo = cq / (ma * ma * x_hi) if x_hi != 0.0 else 0.0
+                if x_hi > 0.0:
+                    w_high = math.sqrt(x_hi)
+                if x_lo > 0.0 and cq > 0.0:
+                    w_low = math.sqrt(x_lo)
+            ws = (w_low, w_high)
         else:
             w_low = 0.0
             if wb > 0.0 and _h(p, a, pa, wb, f) < 0.0:
@@ -221,8 +240,7 @@ def response_curve(p, force, a_lo, n_half, out_lw, out_la, out_z0, out_ph, out_o
             out_z0[k] = z0
             out_ph[k] = -math.atan2(sgn * q, sgn * d)
             out_ok[k] = True
-            h = STAB_STEP * a
-            out_stable[k] = _g(p, a + h, w, f) - _g(p, a - h, w, f) > 0.0
+            out_stable[k] = _h(p, a + h, p_up, w, f) - _h(p, a - h, p_dn, w, f) > 0.0
     return nv
 
 
