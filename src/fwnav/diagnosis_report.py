@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from fwnav._figures import COLORS, new_figure, save_figure, styled
-from fwnav._words import FEATURE_LABELS, diagnosis_words, discrepancy_words, effect_words, param_label
+from fwnav._words import (FEATURE_LABELS, backbone_words, decision_words, diagnosis_words, discrepancy_words,
+                          effect_words, level_words, param_label)
 
 __all__ = ["write_report", "write_figures"]
 
@@ -291,6 +292,8 @@ def page_data(d) -> dict:
         candidates.append({"label": effect_words(c.labels) or "linear baseline", "n_params": c.n_params,
                            "bic": f"{c.bic:.1f}", "heldout_um": f"{c.heldout_rms_error_m * 1e6:.3g}",
                            "ratio": f"{ratio:.3g}",
+                           "decision": (decision_words({"labels": c.labels, "decision": c.decision}).split(": ", 1)[-1]
+                                        if c.decision else "the reference of every candidate"),
                            "selected": tuple(c.labels) == tuple(d.selected) and bool(c.effects or not d.selected)})
     return {
         "selected": effect_words(d.selected) if d.selected else "nothing — no extension earns its parameters",
@@ -303,6 +306,8 @@ def page_data(d) -> dict:
                            "significant": bool(x.get("significant")), "words": discrepancy_words(x)}
                           for x in d.discrepancies],
         "candidates": candidates,
+        "backbone": backbone_words(d.backbone) if d.backbone else "",
+        "level_findings": [level_words(f) for f in d.level_findings if f["significant"]],
         "warnings": list(d.warnings),
     }
 
