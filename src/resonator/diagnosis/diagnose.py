@@ -205,7 +205,7 @@ class Diagnosis:
     timeseries: tuple[dict, ...] = ()
     backbone: dict | None = None          # the model-free backbone feature (``direction``, ``sigma``)
     level_findings: tuple[dict, ...] = ()  # the selected model fitted per level, compared across levels
-    sweep_score: str = "branches"          # 'branches' (stable response branches) or 'path' (k_em(z) drive)
+    sweep_score: str = "branches"          # 'branches' (stable response branches), 'path' (k_em(z) drive), 'none'
     plot_data: Any = field(repr=False, compare=False, default=None)
 
     def branches(self, level: int, model: str = "selected") -> "ResponseBranches":
@@ -1550,4 +1550,4 @@ def _from_timeseries(data: MeasuredSet, results: list, timings: dict, t_start: f
                      tuple(float(g) for g in d.gain_per_segment), tuple(f"segment {i + 1}" for i in
                                                                     range(len(d.gain_per_segment))),
                      amb, d.separating_measurement, d.cause, {"displacement_rms_m": float(d.noise_rms_m)},
-                     tuple(data.warnings), timings, d.status, d.message, ts, None)
+                     tuple(data.warnings), timings, d.status, d.message, ts, sweep_score="none")
