@@ -384,6 +384,174 @@ def make_strong_case(seed: int, label: str, outdir: Path | str = ".", *, quality
 
 
 # ---------------------------------------------------------------------------------------------
+# the clamped-beam regime of issue 19: Q 190-570, the riding sweep far above the lower branch,
+# 5 levels, 180-200 points over 0.8-1.75 f0, 1-2 % noise, 1-2 % zero dropouts, no device file
+
+BEAM_Q_RANGE = (190.0, 570.0)
+BEAM_RATIO_RANGE = (6.0, 10.0)       # riding-branch maximum / lower-branch maximum, top level
+BEAM_POINTS_RANGE = (180, 200)       # points per sweep (one grid per case)
+BEAM_NOISE_RANGE = (0.01, 0.02)      # relative (multiplicative) amplitude noise, per point
+BEAM_DROPOUT_RANGE = (0.01, 0.02)    # fraction of the rows of each sweep that read 0
+BEAM_LEVELS = 5
+BEAM_BAND = {"hardening": (0.8, 1.75), "softening": (0.6, 1.2)}      # grid, in units of f0
+# backbone shift at the top amplitude; a softer spring escapes its well beyond ~20 %
+BEAM_SHIFT_RANGE = {"hardening": (0.1, 0.6), "softening": (0.05, 0.18)}
+BEAM_MAX_DRAWS = 40
+
+
+@dataclass
+class BeamSweep:
+    """One generated sweep in measurement order (the reader's arrays have the same order).
+
+    ``jump`` is the index of the first point after the jump of the sweep (None without one);
+    ``clean_amplitude_m`` is the response before noise and dropouts, ``dropouts`` the indices set to 0.
+    """
+
+    drive_m_s2: float
+    direction: str
+    frequency_Hz: np.ndarray = field(repr=False)
+    clean_amplitude_m: np.ndarray = field(repr=False)
+    amplitude_m: np.ndarray = field(repr=False)
+    dropouts: np.ndarray = field(repr=False)
+    jump: int | None
+
+
+@dataclass
+class BeamCase:
+    """A clamped-beam-regime data set (see :func:`make_beam_case`) and its truth.
+
+    ``truth`` holds ``cubic_over_linear_stiffness_per_m2`` (k_nl/k, 1/m²: what sweeps without a
+    device identify), ``noise_rel`` (the generator's relative noise), ``natural_frequency_Hz``,
+    ``quality_factor``, ``backbone_shift`` and ``up_branch_ratio`` (riding-branch maximum ÷ lower-branch
+    maximum at the top level: the up sweep for hardening, the down sweep for softening).
+    """
+
+    seed: int
+    label: str
+    path: Path
+    truth: dict
+    sweeps: list[BeamSweep] = field(repr=False)
+    truth_model: Model = field(repr=False)
+
+    def describe(self) -> str:
+        t = self.truth
+        return (f"seed={self.seed} {self.label} f0={t['natural_frequency_Hz']:.4g} Hz Q={t['quality_factor']:.0f} "
+                f"shift={t['backbone_shift']:.0%} riding/lower branch={t['up_branch_ratio']:.1f} "
+                f"noise={t['noise_rel']:.2%} points={self.sweeps[0].frequency_Hz.size}")
+
+
+def _beam_model(q: float, shift: float, hard: bool, f0: float, m: float, a_top: float):
+    """The beam (base acceleration as the drive: force = m·a, so the 'current' is a_base with
+    k_em = m) and the base-acceleration peak that puts the damping-limited peak at ``a_top``."""
+    w0 = 2 * math.pi * f0
+    k = m * w0 ** 2
+    ratio_bb = (1.0 + shift) if hard else (1.0 - shift)
+    k3 = (ratio_bb ** 2 - 1.0) * k / (0.75 * a_top ** 2)
+    R = math.sqrt(k * m) / q
+    model = Model(mass_kg=m, stiffness_N_per_m=k, damping_N_s_per_m=R, cubic_stiffness_N_per_m3=k3,
+                  kem_rest_N_per_A=m)
+    return model, a_top * R * w0 * ratio_bb / m
+
+
+def _beam_sweeps(model: Model, f: np.ndarray, drives_m_s2) -> tuple[np.ndarray, list]:
+    """Steady states by :func:`resonator.steady.sweep` (harmonic balance with many harmonics, the
+    jumps integrated in the time domain): amplitudes [level, direction (up, down), sweep order]
+    and the jumps."""
+    from resonator.steady import sweep
+
+    r = sweep(model, f, np.asarray(drives_m_s2) / math.sqrt(2.0), "both", method="hb", harmonics=GEN_HARMONICS)
+    if r.status != "ok":
+        raise RuntimeError(f"generator: {r.message}")
+    amp = np.stack([r.amplitude_m[:, r.directions.index("up")], r.amplitude_m[:, r.directions.index("down")][:, ::-1]],
+                   axis=1)
+    return amp, r.jumps()
+
+
+def _jump_index(f_sweep: np.ndarray, jumps, drive_rms: float, direction: str) -> int | None:
+    """Index (sweep order) of the first point after the largest jump of one sweep."""
+    js = [j for j in jumps if j.sweep == direction and math.isclose(j.current_rms_A, drive_rms, rel_tol=1e-12)]
+    if not js:
+        return None
+    j = max(js, key=lambda x: abs(math.log(x.amplitude_to_m / x.amplitude_from_m)))
+    return int(np.flatnonzero(f_sweep == j.frequency_to_Hz)[0])
+
+
+def _branch_ratio(amp_ride: np.ndarray, amp_other: np.ndarray, j_other: int | None) -> float:
+    """Riding sweep's maximum over the other sweep's lower branch maximum (the points before its jump)."""
+    lower = amp_other if j_other is None else amp_other[:j_other]
+    return float(np.max(amp_ride) / np.max(lower))
+
+
+def make_beam_case(seed: int, outdir: Path | str = ".", *, softening: bool = False) -> BeamCase:
+    """Write ``sweeps.csv`` of a high-Q clamped beam with a strong cubic spring in the regime of
+    issue 19, and return it with its truth.
+
+    Q log-uniform in 190–570; the top level's backbone shift is drawn until the riding sweep's
+    maximum (the up sweep for hardening, the down sweep for softening) is 6–10× the other sweep's
+    lower-branch maximum (its points before the jump); 5 base-acceleration levels (drive ratio 4
+    from the lowest to the top), up and down; one grid of 180–200 points over 0.8–1.75 f0
+    (softening: 0.6–1.2 f0); 1–2 % multiplicative Gaussian noise and 1–2 % of each sweep's rows
+    reading 0 (lost lock). No device file: the written drive is base acceleration, m/s² peak.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of every random choice.
+    outdir : path
+        Folder of the ``sweeps.csv`` written (created if needed).
+    softening : bool
+        A softening spring instead of a hardening one.
+    """
+    rng = np.random.default_rng(seed)
+    kind = "softening" if softening else "hardening"
+    hard = not softening
+    npts = int(rng.integers(BEAM_POINTS_RANGE[0], BEAM_POINTS_RANGE[1] + 1))
+    f0 = float(rng.uniform(100.0, 400.0))
+    m = float(rng.uniform(0.5e-3, 5e-3))          # modal mass, kg (not identifiable without a device)
+    a_top = float(rng.uniform(0.3e-3, 1.2e-3))    # damping-limited peak of the top level, m
+    lo, hi = BEAM_BAND[kind]
+    f = np.linspace(lo * f0, hi * f0, npts)
+    ride, other = (0, 1) if hard else (1, 0)
+    for _ in range(BEAM_MAX_DRAWS):
+        q = float(math.exp(rng.uniform(*np.log(BEAM_Q_RANGE))))
+        shift = float(rng.uniform(*BEAM_SHIFT_RANGE[kind]))
+        model, top = _beam_model(q, shift, hard, f0, m, a_top)
+        amp, jumps = _beam_sweeps(model, f, [top])
+        f_other = f if other == 0 else f[::-1]
+        ratio = _branch_ratio(amp[0, ride], amp[0, other],
+                              _jump_index(f_other, jumps, top / math.sqrt(2.0), ("up", "down")[other]))
+        if BEAM_RATIO_RANGE[0] <= ratio <= BEAM_RATIO_RANGE[1]:
+            break
+    else:
+        raise RuntimeError(f"make_beam_case(seed={seed}): no draw of Q and shift in {BEAM_MAX_DRAWS} reached a "
+                           f"riding/lower-branch ratio in {BEAM_RATIO_RANGE}")
+    drives = [float(f"{top * r:.6g}") for r in np.geomspace(0.25, 1.0, BEAM_LEVELS)]
+    amp, jumps = _beam_sweeps(model, f, drives)
+    noise = float(rng.uniform(*BEAM_NOISE_RANGE))
+    dropout = float(rng.uniform(*BEAM_DROPOUT_RANGE))
+    sweeps, rows = [], []
+    for li, ab in enumerate(drives):
+        for di, d in enumerate(("up", "down")):
+            fs = f if d == "up" else f[::-1]
+            clean = amp[li, di]
+            a = clean * (1.0 + noise * rng.standard_normal(npts))
+            drop = np.sort(rng.choice(npts, size=max(1, int(round(dropout * npts))), replace=False))
+            a[drop] = 0.0
+            sweeps.append(BeamSweep(ab, d, fs, clean, a, drop, _jump_index(fs, jumps, ab / math.sqrt(2.0), d)))
+            rows += [(fs[j], ab, a[j], d) for j in range(npts)]
+    top_sw = sweeps[-2:]
+    ratio = _branch_ratio(top_sw[ride].clean_amplitude_m, top_sw[other].clean_amplitude_m, top_sw[other].jump)
+    Path(outdir).mkdir(parents=True, exist_ok=True)
+    columns = _columns(["frequency_Hz", "base_acceleration_peak_m_s2", "amplitude_m", "sweep"], rows)
+    path = _write_csv(Path(outdir) / "sweeps.csv", columns,
+                      f"clamped-beam regime seed {seed}: {kind} cubic spring, Q {q:.0f}, backbone shift {shift:.0%}")
+    truth = {"cubic_over_linear_stiffness_per_m2": model.cubic_stiffness_N_per_m3 / model.stiffness_N_per_m,
+             "noise_rel": noise, "dropout_fraction": dropout, "natural_frequency_Hz": model.natural_frequency_Hz,
+             "quality_factor": q, "backbone_shift": shift, "up_branch_ratio": ratio}
+    return BeamCase(seed, f"cubic_stiffness:{kind}", path, truth, sweeps, model)
+
+
+# ---------------------------------------------------------------------------------------------
 # a positioning stage under closed-loop control: motor force in, position out
 
 
