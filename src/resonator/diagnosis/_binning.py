@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from resonator.diagnosis._noise import third_difference_sd
+from resonator.diagnosis._noise import branch_rel_noise
 
 __all__ = ["SweepBins", "bin_sweep", "relative_noise", "MAX_SWEEP_POINTS", "SWEEP_BINS"]
 
@@ -68,8 +68,9 @@ class SweepBins:
 
 
 def relative_noise(a: np.ndarray) -> float:
-    """σ of log A between neighbouring points, from third differences (robust to the smooth curve)."""
-    sd = third_difference_sd([np.log(a[a > 0])], min_points=8)
+    """σ of log A between neighbouring points, from third differences (robust to the smooth curve),
+    none of them across a jump or a removed (non-positive) reading."""
+    sd = branch_rel_noise([a], min_points=8)
     return 0.0 if sd is None else sd
 
 

@@ -3,19 +3,31 @@
 A third difference removes any locally quadratic curve, and the third difference of white noise of
 standard deviation σ has variance 20 σ²; the median of its absolute value is 0.6745 of its standard
 deviation. Used for the noise of measured sweeps, of ring-down envelopes and of binned sweeps.
+
+Sweeps with jumps (:func:`branch_rel_noise`): a third difference is only taken over four
+consecutive usable points of one branch. A removed point (a dropout or an outlier) ends a run, and
+so does a jump: a step of log A beyond what the noise allows (JUMP_SIGMAS of a step's σ, and at
+least JUMP_MIN_LOG_STEP) that is also JUMP_LOCAL_FACTOR times the typical step around it (a steep
+but smooth flank has steps that grow gradually; a jump stands alone).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Iterable
+from typing import Iterable, Sequence
 
 import numpy as np
 
-__all__ = ["THIRD_DIFFERENCE_VARIANCE", "MEDIAN_ABS_TO_SD", "third_difference_sd"]
+__all__ = ["THIRD_DIFFERENCE_VARIANCE", "MEDIAN_ABS_TO_SD", "third_difference_sd", "branch_rel_noise",
+           "jump_steps"]
 
 THIRD_DIFFERENCE_VARIANCE = 20.0  # var(Δ³ε) / σ² for white ε
 MEDIAN_ABS_TO_SD = 0.6745         # median |x| / sd of a normal variable
+JUMP_SIGMAS = 8.0                 # a jump step: beyond this many σ of a step of log A (√2 σ) ...
+JUMP_MIN_LOG_STEP = math.log(1.1)  # ... beyond a 10 % change ...
+JUMP_LOCAL_FACTOR = 3.0           # ... and this many times the median |step| of the steps around it
+JUMP_LOCAL_HALF_WINDOW = 4        # (that many steps either side, its two neighbours left out)
+NOISE_ITERATIONS = 4              # jumps found with the noise, the noise without the jumps, repeated
 
 
 def third_difference_sd(series: Iterable[np.ndarray], min_points: int = 5) -> float | None:
@@ -26,3 +38,80 @@ def third_difference_sd(series: Iterable[np.ndarray], min_points: int = 5) -> fl
         return None
     dd = np.concatenate(d)
     return float(np.median(np.abs(dd)) / MEDIAN_ABS_TO_SD / math.sqrt(THIRD_DIFFERENCE_VARIANCE))
+
+
+def _sd_of(d3: list[np.ndarray]) -> float | None:
+    dd = np.concatenate(d3) if d3 else np.zeros(0)
+    dd = dd[np.isfinite(dd)]
+    if dd.size == 0:
+        return None
+    return float(np.median(np.abs(dd)) / MEDIAN_ABS_TO_SD / math.sqrt(THIRD_DIFFERENCE_VARIANCE))
+
+
+def jump_steps(log_a: np.ndarray, sigma: float) -> np.ndarray:
+    """Boolean per step (log_a[k] -> log_a[k+1], NaN = a removed point): True where the step is a
+    jump at white noise ``sigma`` of log A (see the module docstring)."""
+    s = np.abs(np.diff(np.asarray(log_a, dtype=float)))
+    n = s.size
+    big = np.isfinite(s) & (s > max(JUMP_SIGMAS * math.sqrt(2.0) * sigma, JUMP_MIN_LOG_STEP))
+    out = np.zeros(n, dtype=bool)
+    w = JUMP_LOCAL_HALF_WINDOW
+    for k in np.flatnonzero(big):
+        around = np.concatenate([s[max(0, k - w):max(0, k - 1)], s[k + 2:k + 2 + w]])
+        around = around[np.isfinite(around)]
+        out[k] = around.size == 0 or s[k] > JUMP_LOCAL_FACTOR * float(np.median(around))
+    return out
+
+
+def _branch_d3(log_a: np.ndarray, sigma: float | None) -> np.ndarray:
+    """Third differences of log A over four consecutive usable points with no jump between them."""
+    d3 = np.diff(log_a, 3)
+    if sigma is not None and d3.size:
+        j = jump_steps(log_a, sigma).astype(np.int64)
+        # difference k spans steps k, k+1, k+2
+        crossed = np.convolve(j, np.ones(3, dtype=np.int64), mode="valid") > 0
+        d3 = np.where(crossed, np.nan, d3)
+    return d3
+
+
+def branch_rel_noise(amplitudes: Sequence[np.ndarray], valid: Sequence[np.ndarray] | None = None,
+                     min_points: int = 5) -> float | None:
+    """Relative (log A) white noise of sweeps with jumps and removed points, model-free.
+
+    Parameters
+    ----------
+    amplitudes : sequence of ndarray
+        Amplitudes of each sweep in measurement order (every row, removed ones included).
+    valid : sequence of ndarray of bool, or None
+        False for removed rows (dropouts, outliers; zero or negative readings count as removed
+        too); None = every positive reading is usable.
+    min_points : int
+        Sweeps with fewer usable points are left out.
+
+    Returns
+    -------
+    float or None
+        σ of log A from the median absolute third difference inside runs of consecutive usable
+        points of one branch (never across a removed point or a jump); None when no run has four
+        points.
+    """
+    logs = []
+    for i, a in enumerate(amplitudes):
+        a = np.asarray(a, dtype=float)
+        ok = a > 0
+        if valid is not None:
+            ok &= np.asarray(valid[i], dtype=bool)
+        if np.count_nonzero(ok) < min_points:
+            continue
+        logs.append(np.where(ok, np.log(np.where(ok, a, 1.0)), np.nan))
+    if not logs:
+        return None
+    sigma = _sd_of([_branch_d3(x, None) for x in logs])   # gaps only: an upper bound to start from
+    for _ in range(NOISE_ITERATIONS):
+        if sigma is None:
+            return None
+        new = _sd_of([_branch_d3(x, sigma) for x in logs])
+        if new is None or new == sigma:
+            return new if new is not None else sigma
+        sigma = new
+    return sigma

@@ -34,6 +34,7 @@ import numpy as np
 from emfield.errors import InputError
 from resonator._csv import SWEEP_COLUMNS, TIME_SERIES_COLUMNS
 from resonator.diagnosis._binning import MAX_SWEEP_POINTS, SWEEP_BINS, bin_sweep
+from resonator.diagnosis._noise import branch_rel_noise
 
 __all__ = [
     "MeasuredDataError",
@@ -67,6 +68,10 @@ MAX_CURRENT_A = 10.0
 # or a resonance peak, which both have differing neighbours).
 SPIKE_FACTOR = 3.0
 NEIGHBOUR_AGREEMENT = 1.5
+# ... unless the response rises to it and falls after it (two points each side, every step beyond
+# this many sigmas of a step's noise and this log change): a resonance peak or a branch's end
+SPIKE_TREND_SIGMAS = 3.0
+SPIKE_TREND_MIN_LOG = math.log(1.05)
 # Time-data outliers: deviation from the cubic through the four neighbouring samples beyond this
 # many robust sigmas and beyond this fraction of the largest reading (the two samples at each end
 # have no such prediction and are never flagged).
@@ -514,17 +519,38 @@ class _Plausibility:
                          + _unit_hint(x[i], MAX_CURRENT_A, "ampere"))
 
 
+def _branch_end(la: np.ndarray, suspect: np.ndarray) -> np.ndarray:
+    """Per point of consecutive usable log amplitudes ``la``: True where its two neighbours on each
+    side bracket a maximum (the response rises to it and falls after it, each step beyond
+    SPIKE_TREND_SIGMAS of a step's noise, measured without the ``suspect`` points): the peak of a
+    sharp resonance sampled once, or an upper branch's last point before its jump. An isolated high
+    reading there is what the physics gives, so the spike rules keep it."""
+    n = la.size
+    out = np.zeros(n, dtype=bool)
+    if n < 5:
+        return out
+    sigma = branch_rel_noise([np.exp(la)], [~suspect]) or 0.0
+    thr = max(SPIKE_TREND_SIGMAS * math.sqrt(2.0) * sigma, SPIKE_TREND_MIN_LOG)
+    out[2:-2] = ((la[1:-3] - la[:-4]) > thr) & ((la[3:-1] - la[4:]) > thr)
+    return out
+
+
 def _sweep_spikes(a: np.ndarray) -> np.ndarray:
-    """Indices of isolated spikes among positive amplitudes (see SPIKE_FACTOR)."""
-    if a.size < 3:
+    """Indices of isolated spikes among positive amplitudes (see SPIKE_FACTOR); zeros (removed
+    readings) are skipped, so a spike's neighbours are the nearest usable points. A high point whose
+    neighbours bracket a maximum (:func:`_branch_end`) is no spike."""
+    pos = np.flatnonzero(a > 0)
+    if pos.size < 3:
         return np.zeros(0, dtype=np.int64)
-    lo, mid, hi = a[:-2], a[1:-1], a[2:]
+    b = a[pos]
+    lo, mid, hi = b[:-2], b[1:-1], b[2:]
     small, big = np.minimum(lo, hi), np.maximum(lo, hi)
-    positive = (small > 0) & (mid > 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        agree = positive & (big <= NEIGHBOUR_AGREEMENT * small)
-    spike = agree & ((mid > SPIKE_FACTOR * big) | (mid < small / SPIKE_FACTOR))
-    return (np.nonzero(spike)[0] + 1).astype(np.int64)
+    agree = big <= NEIGHBOUR_AGREEMENT * small
+    high = agree & (mid > SPIKE_FACTOR * big)
+    if high.any():
+        high &= ~_branch_end(np.log(b), np.concatenate([[False], high, [False]]))[1:-1]
+    spike = agree & (high | (mid < small / SPIKE_FACTOR))
+    return pos[np.nonzero(spike)[0] + 1].astype(np.int64)
 
 
 def _series_flags(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -801,6 +827,9 @@ def _updown_spikes(me: FrequencySweep, fo: np.ndarray, ao: np.ndarray) -> np.nda
         return np.maximum(x, y) < NEIGHBOUR_AGREEMENT * np.minimum(x, y)
 
     positive = np.minimum(np.minimum(al, ah), ref) > 0
+    # an upper branch's last point before its jump has its own previous point on that branch (the
+    # rule needs both neighbours low, beside the other direction): only a one-point branch could be
+    # called, and the Duffing response has none 3x above both neighbours (tests/diagnosis/test_jump_rules.py)
     spike = (a > SPIKE_FACTOR * np.maximum(np.maximum(al, ah), ref)) | \
         (a < np.minimum(np.minimum(al, ah), ref) / SPIKE_FACTOR)
     # the neighbours of a down sweep are mirrored; accept either order
