@@ -125,6 +125,15 @@ BENCHMARKS = {
         "< 60 s",
         [("diagnosis_s", "full diagnosis", "s", 1.0), ("gain", "held-out gain", "×", 1.0)],
     ),
+    "bench_real_data": (
+        "`fwnav diagnose --json` (the CLI, no device file) on every real set in ../shared/data (frid_magmech "
+        "sweeps with and without the ring-down, nems_ldv, the Silverbox train_val record) and on the "
+        "clamped-beam regime of issue 19 (`make_beam_case`, hardening and softening, seed 1): selection, "
+        "ambiguity, held-out gain, residual ÷ model-free noise, k_nl/k and noise against the truth, time",
+        "whole benchmark < 300 s on 2 cores (issue 19)",
+        [("total_s", "whole benchmark", "s", 1.0), ("load_average_1min", "machine load average at start (2 cpus)", "", 1.0),
+         ("load_average_1min_end", "machine load average at the end", "", 1.0)],
+    ),
     "bench_reproduce": (
         "`fwnav reproduce` on the paper prototype: cold (fresh k_em cache, fresh NUMBA_CACHE_DIR, so numba "
         "compiles) and warm (same caches), each a separate process",
@@ -156,6 +165,34 @@ def _get(d, path: str):
     return d
 
 
+def _num(v, spec: str) -> str:
+    return "–" if v is None else format(v, spec)
+
+
+def _real_data_table(data: dict) -> list[str]:
+    """One row per set of bench_real_data: what was selected, against the truth where there is one."""
+    out = [f"Per set (commit {data.get('commit') or '?'}; gain = held-out error ratio baseline ÷ selected; "
+           "resid/noise = the selected model's held-out residual ÷ the model-free noise; noise/gen = the "
+           "diagnosis's model-free noise ÷ the generator's, in brackets the jump-aware rule "
+           "`_noise.branch_rel_noise` on the same reader output):\n",
+           "| set | selected | ambiguous with | gain | resid/noise | k_nl/k error | noise/gen | time s | status |",
+           "|---|---|---|---:|---:|---:|---:|---:|---|"]
+    for r in data.get("sets", []):
+        sel = ", ".join(r.get("selected") or []) or ("nothing" if r.get("status") == "ok" else "–")
+        amb = ", ".join(r.get("ambiguous_with") or []) or "–"
+        err = r.get("k_nl_over_k_rel_error")
+        nz = "–"
+        if "noise_generator_rel" in r:
+            nz = f"{_num(r.get('noise_model_free_over_generator'), '.2f')} ({_num(r.get('noise_jump_aware_over_generator'), '.2f')})"
+        out.append(f"| {r['set']} | {sel} | {amb} | {_num(r.get('gain'), '.3g')} | "
+                   f"{_num(r.get('residual_over_noise'), '.3g')} | {'–' if err is None else format(err, '+.0%')} | "
+                   f"{nz} | {_num(r.get('wall_s'), '.1f')} | {r.get('status', '')} |")
+    return out + [""]
+
+
+SET_TABLES = {"bench_real_data": _real_data_table}
+
+
 def render() -> str:
     out = [HEADER]
     for name, (what, goals, keys) in BENCHMARKS.items():
@@ -180,6 +217,8 @@ def render() -> str:
             seen.add(label)
             out.append(f"| {label} | {float(value) * scale:.4g} {unit} |")
         out.append("")
+        if name in SET_TABLES:
+            out.extend(SET_TABLES[name](data))
         notes = ROOT / "docs" / f"{name}_profile.md"
         if notes.exists():
             out.append(notes.read_text(encoding="utf-8"))
