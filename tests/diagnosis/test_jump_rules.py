@@ -202,3 +202,33 @@ def test_no_one_point_upper_branch_looks_like_a_spike_to_the_two_direction_rule(
                     seen += int(hyst.any())
                     assert not np.any(hyst & (up[k] > SPIKE_FACTOR * nb_hi) & (nb_hi < NEIGHBOUR_AGREEMENT * nb_lo))
     assert seen >= 10                                      # of 48 sweeps (the rest are near-linear or jump past 1.3 f0)
+
+
+def test_beam_generator_rejects_an_unknown_engine(tmp_path):
+    from resonator.diagnosis.synthetic import make_beam_case
+
+    with pytest.raises(ValueError, match="method expected 'hb' or 'time', got 'rk4'"):
+        make_beam_case(1, tmp_path, method="rk4")
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.slow
+def test_beam_generator_time_domain_sweeps_fall_off_before_the_fold(tmp_path):
+    """method='time' (20-40 s on the shared machine): the stepped sweep integrated in time agrees with the harmonic balance
+    of the same beam wherever both are on one branch, and its up sweeps leave the upper branch at or
+    before the harmonic balance's fold, never after (a real sweep's jump depends on perturbations)."""
+    from resonator.diagnosis.synthetic import _beam_sweeps, make_beam_case
+
+    case = make_beam_case(1, tmp_path, method="time")
+    assert 6.0 <= case.truth["up_branch_ratio"] <= 10.0 and case.truth["method"] == "time"
+    f = case.sweeps[0].frequency_Hz
+    hb, _ = _beam_sweeps(case.truth_model, f, [g.drive_m_s2 for g in case.sweeps[::2]], "hb")
+    earlier = 0
+    for li, g in enumerate(case.sweeps[::2]):
+        a_hb = hb[li, 0]
+        j_hb = _largest_step(a_hb) + 1
+        assert g.jump is not None and g.jump <= j_hb
+        earlier += g.jump < j_hb
+        same = np.abs(np.log(g.clean_amplitude_m / a_hb)) < math.log(1.5)
+        np.testing.assert_allclose(g.clean_amplitude_m[same], a_hb[same], rtol=2e-3)
+    assert earlier >= 3

@@ -1,6 +1,7 @@
 """Seeded generator of measured data sets with hidden effects (the diagnosis tests; also used by
 scripts/make_example_data.py and the benchmarks), including a strong regime: high-Q beams with a
-strong cubic spring under base acceleration, no device file (:func:`make_strong_case`).
+strong cubic spring under base acceleration, no device file (:func:`make_strong_case`), and the
+clamped-beam regime of issue 19 with zero dropouts and its truth (:func:`make_beam_case`).
 
 The "truth" is the full resonator model (:class:`resonator.model.Model`) with one effect of the
 vocabulary (or none, or two) at a random magnitude in the detectable range; the data are what a
@@ -397,6 +398,9 @@ BEAM_BAND = {"hardening": (0.8, 1.75), "softening": (0.6, 1.2)}      # grid, in 
 # backbone shift at the top amplitude; a softer spring escapes its well beyond ~20 %
 BEAM_SHIFT_RANGE = {"hardening": (0.1, 0.6), "softening": (0.05, 0.18)}
 BEAM_MAX_DRAWS = 40
+# time-domain sweeps: settled to 1e-4 (the noise is 1-2 %), 32 RK4 steps a period (amplitudes within
+# 0.2 % of the harmonic balance on the same branch, steep flanks included), ~4x faster than the defaults
+BEAM_TIME_OPTIONS = {"tol": 1e-4, "steps_per_period": 32}
 
 
 @dataclass
@@ -453,13 +457,15 @@ def _beam_model(q: float, shift: float, hard: bool, f0: float, m: float, a_top: 
     return model, a_top * R * w0 * ratio_bb / m
 
 
-def _beam_sweeps(model: Model, f: np.ndarray, drives_m_s2) -> tuple[np.ndarray, list]:
-    """Steady states by :func:`resonator.steady.sweep` (harmonic balance with many harmonics, the
-    jumps integrated in the time domain): amplitudes [level, direction (up, down), sweep order]
-    and the jumps."""
+def _beam_sweeps(model: Model, f: np.ndarray, drives_m_s2, method: str) -> tuple[np.ndarray, list]:
+    """Steady states by :func:`resonator.steady.sweep`: amplitudes [level, direction (up, down),
+    sweep order] and the jumps. 'hb': harmonic balance with many harmonics, each branch followed to
+    its fold; 'time': the stepped sweep integrated in time with the state carried, which falls off a
+    branch where its shrinking basin loses it, before the fold, as a bench's sweep does."""
     from resonator.steady import sweep
 
-    r = sweep(model, f, np.asarray(drives_m_s2) / math.sqrt(2.0), "both", method="hb", harmonics=GEN_HARMONICS)
+    opts = {"harmonics": GEN_HARMONICS} if method == "hb" else BEAM_TIME_OPTIONS
+    r = sweep(model, f, np.asarray(drives_m_s2) / math.sqrt(2.0), "both", method=method, **opts)
     if r.status != "ok":
         raise RuntimeError(f"generator: {r.message}")
     amp = np.stack([r.amplitude_m[:, r.directions.index("up")], r.amplitude_m[:, r.directions.index("down")][:, ::-1]],
@@ -482,7 +488,7 @@ def _branch_ratio(amp_ride: np.ndarray, amp_other: np.ndarray, j_other: int | No
     return float(np.max(amp_ride) / np.max(lower))
 
 
-def make_beam_case(seed: int, outdir: Path | str = ".", *, softening: bool = False) -> BeamCase:
+def make_beam_case(seed: int, outdir: Path | str = ".", *, softening: bool = False, method: str = "hb") -> BeamCase:
     """Write ``sweeps.csv`` of a high-Q clamped beam with a strong cubic spring in the regime of
     issue 19, and return it with its truth.
 
@@ -501,7 +507,14 @@ def make_beam_case(seed: int, outdir: Path | str = ".", *, softening: bool = Fal
         Folder of the ``sweeps.csv`` written (created if needed).
     softening : bool
         A softening spring instead of a hardening one.
+    method : {'hb', 'time'}
+        Engine of :func:`resonator.steady.sweep`: 'hb' follows each branch to its fold (fast);
+        'time' integrates the stepped sweep (tens of seconds): its up sweeps leave the upper branch
+        where a bench's would, before the fold, at a place the model's fold does not give. The ratio
+        above is that of the sweeps written, whichever engine.
     """
+    if method not in ("hb", "time"):
+        raise ValueError(f"make_beam_case: method expected 'hb' or 'time', got {method!r}")
     rng = np.random.default_rng(seed)
     kind = "softening" if softening else "hardening"
     hard = not softening
@@ -516,7 +529,7 @@ def make_beam_case(seed: int, outdir: Path | str = ".", *, softening: bool = Fal
         q = float(math.exp(rng.uniform(*np.log(BEAM_Q_RANGE))))
         shift = float(rng.uniform(*BEAM_SHIFT_RANGE[kind]))
         model, top = _beam_model(q, shift, hard, f0, m, a_top)
-        amp, jumps = _beam_sweeps(model, f, [top])
+        amp, jumps = _beam_sweeps(model, f, [top], method)
         f_other = f if other == 0 else f[::-1]
         ratio = _branch_ratio(amp[0, ride], amp[0, other],
                               _jump_index(f_other, jumps, top / math.sqrt(2.0), ("up", "down")[other]))
@@ -526,7 +539,7 @@ def make_beam_case(seed: int, outdir: Path | str = ".", *, softening: bool = Fal
         raise RuntimeError(f"make_beam_case(seed={seed}): no draw of Q and shift in {BEAM_MAX_DRAWS} reached a "
                            f"riding/lower-branch ratio in {BEAM_RATIO_RANGE}")
     drives = [float(f"{top * r:.6g}") for r in np.geomspace(0.25, 1.0, BEAM_LEVELS)]
-    amp, jumps = _beam_sweeps(model, f, drives)
+    amp, jumps = _beam_sweeps(model, f, drives, method)
     noise = float(rng.uniform(*BEAM_NOISE_RANGE))
     dropout = float(rng.uniform(*BEAM_DROPOUT_RANGE))
     sweeps, rows = [], []
@@ -544,8 +557,10 @@ def make_beam_case(seed: int, outdir: Path | str = ".", *, softening: bool = Fal
     Path(outdir).mkdir(parents=True, exist_ok=True)
     columns = _columns(["frequency_Hz", "base_acceleration_peak_m_s2", "amplitude_m", "sweep"], rows)
     path = _write_csv(Path(outdir) / "sweeps.csv", columns,
-                      f"clamped-beam regime seed {seed}: {kind} cubic spring, Q {q:.0f}, backbone shift {shift:.0%}")
+                      f"clamped-beam regime seed {seed}: {kind} cubic spring, Q {q:.0f}, backbone shift {shift:.0%}, "
+                      f"steady.sweep method {method}")
     truth = {"cubic_over_linear_stiffness_per_m2": model.cubic_stiffness_N_per_m3 / model.stiffness_N_per_m,
+             "method": method,
              "noise_rel": noise, "dropout_fraction": dropout, "natural_frequency_Hz": model.natural_frequency_Hz,
              "quality_factor": q, "backbone_shift": shift, "up_branch_ratio": ratio}
     return BeamCase(seed, f"cubic_stiffness:{kind}", path, truth, sweeps, model)
