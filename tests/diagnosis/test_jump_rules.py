@@ -232,3 +232,12 @@ def test_beam_generator_time_domain_sweeps_fall_off_before_the_fold(tmp_path):
         same = np.abs(np.log(g.clean_amplitude_m / a_hb)) < math.log(1.5)
         np.testing.assert_allclose(g.clean_amplitude_m[same], a_hb[same], rtol=2e-3)
     assert earlier >= 3
+
+
+def test_branch_noise_is_none_without_a_run_of_four():
+    """10x jumps every three points leave no run of four on one branch: no estimate, rather than the
+    jumps read as noise."""
+    a = np.tile([1.0, 1.01, 1.02, 10.0, 10.1, 10.2], 8)
+    assert branch_rel_noise([a]) is None
+    assert branch_rel_noise([np.ones(4)]) is None                 # shorter than min_points
+    assert branch_rel_noise([np.ones(20)], [np.arange(20) % 3 != 2]) is None  # runs of two between removed points

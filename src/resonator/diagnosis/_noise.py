@@ -8,7 +8,8 @@ Sweeps with jumps (:func:`branch_rel_noise`): a third difference is only taken o
 consecutive usable points of one branch. A removed point (a dropout or an outlier) ends a run, and
 so does a jump: a step of log A beyond what the noise allows (JUMP_SIGMAS of a step's σ, and at
 least JUMP_MIN_LOG_STEP) that is also JUMP_LOCAL_FACTOR times the typical step around it (a steep
-but smooth flank has steps that grow gradually; a jump stands alone).
+but smooth flank has steps that grow gradually; a jump stands alone). The noise and the jumps are
+found in turn, starting from the jumps by size alone (a noise read across them could hide them).
 """
 
 from __future__ import annotations
@@ -63,10 +64,10 @@ def jump_steps(log_a: np.ndarray, sigma: float) -> np.ndarray:
     return out
 
 
-def _branch_d3(log_a: np.ndarray, sigma: float | None) -> np.ndarray:
+def _branch_d3(log_a: np.ndarray, sigma: float) -> np.ndarray:
     """Third differences of log A over four consecutive usable points with no jump between them."""
     d3 = np.diff(log_a, 3)
-    if sigma is not None and d3.size:
+    if d3.size:
         j = jump_steps(log_a, sigma).astype(np.int64)
         # difference k spans steps k, k+1, k+2
         crossed = np.convolve(j, np.ones(3, dtype=np.int64), mode="valid") > 0
@@ -106,12 +107,12 @@ def branch_rel_noise(amplitudes: Sequence[np.ndarray], valid: Sequence[np.ndarra
         logs.append(np.where(ok, np.log(np.where(ok, a, 1.0)), np.nan))
     if not logs:
         return None
-    sigma = _sd_of([_branch_d3(x, None) for x in logs])   # gaps only: an upper bound to start from
+    # the first pass finds jumps by their size against the steps around them only (a noise read
+    # across the jumps could hide them); each later pass with the noise of the one before
+    sigma = 0.0
     for _ in range(NOISE_ITERATIONS):
-        if sigma is None:
-            return None
         new = _sd_of([_branch_d3(x, sigma) for x in logs])
         if new is None or new == sigma:
-            return new if new is not None else sigma
+            return new                                   # None: every run of four crosses a jump
         sigma = new
     return sigma
