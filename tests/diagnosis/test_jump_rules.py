@@ -47,9 +47,16 @@ def _beam_sweeps(omega: np.ndarray) -> list[np.ndarray]:
     return [duffing_sweep(om, f) for f in LEVELS_F for om in (omega, omega[::-1])]
 
 
-def test_reference_sweeps_have_an_upper_branch_ten_times_the_lower_peak():
+@pytest.fixture(scope="module")
+def fine_sweeps():
+    """The five levels up and down on 190 points over 0.8-1.75 f0 (computed once)."""
     omega = np.linspace(0.8, 1.75, 190)
-    up, down = duffing_sweep(omega, LEVELS_F[-1]), duffing_sweep(omega[::-1], LEVELS_F[-1])
+    return omega, _beam_sweeps(omega)
+
+
+def test_reference_sweeps_have_an_upper_branch_ten_times_the_lower_peak(fine_sweeps):
+    omega, sweeps = fine_sweeps
+    up, down = sweeps[-2], sweeps[-1]
     j = _largest_step(down)
     assert up.max() / down[:j + 1].max() > 10.0
     # the first-harmonic backbone at the up sweep's last upper point: Ω² = 1 + ¾γA² within the damping
@@ -86,11 +93,10 @@ def test_branch_noise_is_exact_on_noise_free_branches_with_gaps():
     assert third_difference_sd([la[valid]]) > 1e-3
 
 
-def test_jump_steps_are_the_jumps_not_the_steep_flanks():
+def test_jump_steps_are_the_jumps_not_the_steep_flanks(fine_sweeps):
     """On the reference sweeps the up sweeps' 10x jumps are found, and no step of a smooth flank is a
     jump (the down sweeps' jumps up land on a flank as steep as themselves at Q = 500 on this grid)."""
-    omega = np.linspace(0.8, 1.75, 190)
-    for n, a in enumerate(_beam_sweeps(omega)):
+    for n, a in enumerate(fine_sweeps[1]):
         steps = np.flatnonzero(jump_steps(np.log(a), 0.015)).tolist()
         assert steps == [_largest_step(a)] if n % 2 == 0 else steps in ([], [_largest_step(a)])
 
