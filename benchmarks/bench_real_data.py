@@ -7,7 +7,9 @@ Sets: frid_magmech (sweeps.csv alone, and with ringdown.csv), nems_ldv (sweeps.c
 (the train_val slice of the standard split, resonator.diagnosis.datasets, written to a temporary
 time-series CSV: V1 as force_N, V2 as displacement_m, both declared in volts), and
 :func:`resonator.diagnosis.synthetic.make_beam_case` hardening and softening (seeded; their truth
-is known). The real data are read where they are and never copied into the repository.
+is known; the hardening one also with method='time', the stepped sweep integrated in time, whose
+up sweeps leave the upper branch before the model's fold, as a bench's do). The real data are read
+where they are and never copied into the repository.
 
 For each set it prints and saves (benchmarks/results/bench_real_data.json): what was selected and
 what it is ambiguous with (the JSON's ``ambiguous_with``, in whatever form it has), the held-out
@@ -68,10 +70,10 @@ def _sets(data: Path, tmp: Path) -> list[dict]:
     """Every set: name, how its files are made, and the truth (synthetic only)."""
     from resonator.diagnosis.synthetic import make_beam_case
 
-    def beam(softening: bool):
+    def beam(softening: bool, method: str = "hb"):
         def make():
-            case = make_beam_case(SYNTHETIC_SEED, tmp / ("beam_soft" if softening else "beam_hard"),
-                                  softening=softening)
+            case = make_beam_case(SYNTHETIC_SEED, tmp / f"beam_{'soft' if softening else 'hard'}_{method}",
+                                  softening=softening, method=method)
             return [case.path], {"label": case.label, "description": case.describe(), **case.truth}
         return make
 
@@ -83,6 +85,7 @@ def _sets(data: Path, tmp: Path) -> list[dict]:
         {"name": "silverbox train_val (time series)", "make": lambda: (_silverbox_csv(data / "silverbox", tmp), None)},
         {"name": "synthetic beam, hardening", "make": beam(False)},
         {"name": "synthetic beam, softening", "make": beam(True)},
+        {"name": "synthetic beam, hardening, time-domain sweeps", "make": beam(False, "time")},
     ]
 
 

@@ -128,7 +128,8 @@ BENCHMARKS = {
     "bench_real_data": (
         "`fwnav diagnose --json` (the CLI, no device file) on every real set in ../shared/data (frid_magmech "
         "sweeps with and without the ring-down, nems_ldv, the Silverbox train_val record) and on the "
-        "clamped-beam regime of issue 19 (`make_beam_case`, hardening and softening, seed 1): selection, "
+        "clamped-beam regime of issue 19 (`make_beam_case`, seed 1: hardening and softening by harmonic balance, "
+        "hardening by time-domain sweeps that leave the upper branch before the fold): selection, "
         "ambiguity, held-out gain, residual ÷ model-free noise, k_nl/k and noise against the truth, time",
         "whole benchmark < 300 s on 2 cores (issue 19)",
         [("total_s", "whole benchmark", "s", 1.0), ("load_average_1min", "machine load average at start (2 cpus)", "", 1.0),
