@@ -62,7 +62,7 @@ from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis import _describing as _DF
 from resonator.diagnosis import _branch_kernels as _BK
 from resonator.diagnosis._extrema import half_cycle_extrema
-from resonator.diagnosis._noise import third_difference_sd
+from resonator.diagnosis._noise import branch_rel_noise, third_difference_sd
 
 __all__ = ["Diagnosis", "Candidate", "ResponseBranches", "DECISIONS", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VERSION"]
 
@@ -311,7 +311,9 @@ def _noise_estimates(sweeps) -> dict:
     (third differences of log A), the up/down agreement where both sweeps of a level are far from
     any jump (drift between sweeps is noise to any steady-state model), and the scatter of repeated
     frequencies within a sweep."""
-    out = {"third_difference": _rough_rel_noise([s.amplitude_m[s.valid] for s in sweeps])}
+    # third differences within one branch only: never across a jump or a removed point
+    sd = branch_rel_noise([s.amplitude_m for s in sweeps], [s.valid for s in sweeps])
+    out = {"third_difference": INITIAL_REL_NOISE if sd is None else max(sd, 1e-4)}
     for name, v in (("up_down_agreement", _updown_rel_noise(sweeps)), ("repeated_points", _repeat_rel_noise(sweeps))):
         if v is not None:
             out[name] = v
