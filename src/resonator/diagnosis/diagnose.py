@@ -34,6 +34,7 @@ effects the resonator model knows, fits the extension and measures the out-of-sa
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import logging
 import math
@@ -46,21 +47,24 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import numpy as np
+from scipy.stats import chi2 as _chi2_dist
 
 from emfield.errors import InputError
 from resonator._checks import json_text, plain
 from resonator.diagnosis import _features as F
 from resonator import _kernels as K
-from resonator.diagnosis._fit import (HELDOUT_CAP, Fit, Problem, covariance, evaluate, fit, jump_robust_jacobian,
-                                      normalized, one_step_heldout, refit_heldout, robust_score)
-from resonator.diagnosis._model import RingDownBlock, Scales, Space, StaticBlock, SweepBlock
+from resonator.diagnosis._fit import (HELDOUT_CAP, ROBUST_SCALE, Fit, Problem, covariance, evaluate, fit,
+                                      jump_robust_jacobian, normalized, one_step_heldout, refit_heldout, robust_score)
+from resonator.diagnosis._model import (BRANCH_LOW_FACTOR, BRANCH_VERTICES, RingDownBlock, Scales, Space, StaticBlock,
+                                        SweepBlock)
 from resonator.diagnosis.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis import _describing as _DF
+from resonator.diagnosis import _branch_kernels as _BK
 from resonator.diagnosis._extrema import half_cycle_extrema
-from resonator.diagnosis._noise import third_difference_sd
+from resonator.diagnosis._noise import branch_rel_noise, third_difference_sd
 
-__all__ = ["Diagnosis", "Candidate", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VERSION"]
+__all__ = ["Diagnosis", "Candidate", "ResponseBranches", "DECISIONS", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VERSION"]
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +72,6 @@ SCHEMA_VERSION = 1
 # Selection thresholds, in χ² (noise) units.
 IC_MARGIN = 10.0          # full-data χ² drop must exceed ln(n)·Δk + IC_MARGIN (BIC, "very strong")
 HELDOUT_MARGIN = 10.0     # held-out χ² drop of a kept set over its parent
-AMBIGUITY_MARGIN = 10.0   # BIC within this of the winner (and also earning its parameters) = ambiguous
 # Without a device file the mass is not identifiable from sweeps alone (only k/m, R/m, g/m are):
 # it is fixed at this nominal value (the paper's used mass) and k, R, gain scale with it.
 NOMINAL_MASS_KG = 6.78e-6
@@ -98,6 +101,12 @@ DF_MAX_POINTS = 600            # describing-function start fits use at most this
 # start fits run in this process
 DF_POOL_MIN_POINTS = 400
 MAX_WORKERS = 2                # the candidate fits are few and heavy; more processes only add start-up
+# a fitted backbone shift below this (relative stiffness change at the largest peak) does not bend:
+# rounding of a model without a stiffness non-linearity, never a contradiction
+BACKBONE_SHIFT_NONE = 1e-9
+# why a candidate was or was not selected (Candidate.decision["code"])
+DECISIONS = ("selected", "ambiguous_with_selected", "contradicts_backbone", "below_bic_penalty",
+             "below_heldout_margin", "not_better_than_parent", "outranked")
 _HELDOUT_METHOD = {False: "one Gauss-Newton step", True: "refit without each group (iterated Gauss-Newton)"}
 _PARAM_UNITS = {
     "mass_kg": "kg", "stiffness_N_per_m": "N/m", "damping_N_s_per_m": "N·s/m", "gain": "",
@@ -133,6 +142,12 @@ class Candidate:
         RMS amplitude error of the full-data fit, m.
     n_params : int
         Fitted parameters (nuisances of ring-downs included).
+    backbone_shift : float
+        Relative first-harmonic stiffness change P(A)/(k·A) − 1 of the fit at the largest measured
+        peak amplitude (> 0 hardening, < 0 softening).
+    decision : dict
+        Why the candidate was or was not selected: ``code`` (see :data:`DECISIONS`) with the numbers
+        the rule compared.
     """
 
     effects: tuple[str, ...]
@@ -146,8 +161,24 @@ class Candidate:
     rms_error_m: float
     n_params: int
     heldout_exact: bool = False
+    backbone_shift: float = 0.0          # first-harmonic (P/(kA) − 1) of the fit at the largest measured peak
+    decision: dict = field(default_factory=dict)
     fit: Any = field(repr=False, compare=False, default=None)
     heldout_predictions: Any = field(repr=False, compare=False, default=None)
+    heldout_rho: Any = field(repr=False, compare=False, default=None)   # capped ρ of every held-out row
+
+
+@dataclass(frozen=True)
+class ResponseBranches:
+    """A fitted model's first-harmonic response curve at one drive level (:meth:`Diagnosis.branches`),
+    ordered along the curve: low flank up to the top, then the high flank down."""
+
+    level: str
+    drive: float                     # declared drive level
+    frequency_Hz: np.ndarray
+    amplitude_m: np.ndarray          # in the declared response unit when one is declared
+    offset_m: np.ndarray
+    stable: np.ndarray               # bool: a steady state a slow sweep can sit on
 
 
 @dataclass(frozen=True)
@@ -172,7 +203,50 @@ class Diagnosis:
     status: str
     message: str
     timeseries: tuple[dict, ...] = ()
+    backbone: dict | None = None          # the model-free backbone feature (``direction``, ``sigma``)
+    level_findings: tuple[dict, ...] = ()  # the selected model fitted per level, compared across levels
+    sweep_score: str = "branches"          # 'branches' (stable response branches), 'path' (k_em(z) drive), 'none'
     plot_data: Any = field(repr=False, compare=False, default=None)
+
+    def branches(self, level: int, model: str = "selected") -> "ResponseBranches":
+        """The first-harmonic response curve of the fitted ``model`` ('selected' or 'baseline') at
+        drive level ``level`` (index into :attr:`levels`): the steady states the sweeps were scored
+        on, with their stability."""
+        st, s = self._model(level, model)
+        b = next(b for b in st.prob.sweeps if b.level == level)
+        theta = s.fit.theta[:len(s.space.names)]
+        p = s.space.pack(theta)
+        force = float(p[K.P_KEM0] * s.space.drive(theta, b.drive_peak))
+        n = 2 * BRANCH_VERTICES + 1
+        lw, la, z0, ph = (np.zeros(n) for _ in range(4))
+        ok, stable = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
+        a_lo = BRANCH_LOW_FACTOR * min(float(np.min(x.amplitude_m)) for x in st.prob.sweeps if x.level == level)
+        count = _BK.response_curve(p, force, a_lo, BRANCH_VERTICES, lw, la, z0, ph, ok, stable)
+        keep = ok[:count]
+        return ResponseBranches(self.levels[level], float(b.drive_peak), np.exp(lw[:count][keep]) / (2 * math.pi),
+                                np.exp(la[:count][keep]), z0[:count][keep], stable[:count][keep].copy())
+
+    def predict(self, level: int, frequency_Hz, direction: str = "up", model: str = "selected") -> np.ndarray:
+        """Amplitude (m, or the declared sensor unit) of the fitted ``model`` along a slow sweep of
+        ``frequency_Hz`` in ``direction`` at drive level ``level``, by branch-following harmonic
+        balance (the path a sweep follows, jumps included)."""
+        from resonator.hb import sweep_hb
+
+        st, s = self._model(level, model)
+        b = next(b for b in st.prob.sweeps if b.level == level)
+        theta = s.fit.theta[:len(s.space.names)]
+        f = np.asarray(frequency_Hz, dtype=float)
+        r = sweep_hb(s.space.pack(theta), float(s.space.drive(theta, b.drive_peak)), f, direction, harmonics=5)
+        return r.amplitude_m
+
+    def _model(self, level: int, model: str):
+        if self.plot_data is None:
+            raise ValueError("predict: this diagnosis holds no fitted sweep model (a time-series-only diagnosis)")
+        if model not in ("selected", "baseline"):
+            raise ValueError(f"predict: model must be 'selected' or 'baseline', not {model!r}")
+        if not isinstance(level, (int, np.integer)) or not 0 <= level < len(self.levels):
+            raise ValueError(f"predict: level must be an index 0..{len(self.levels) - 1} of Diagnosis.levels, not {level!r}")
+        return self.plot_data["setup"], self.plot_data[model]
 
     def to_json(self, indent: int | None = 2) -> str:
         """:meth:`to_dict` as JSON text (the ``fwnav diagnose --json`` document)."""
@@ -186,6 +260,7 @@ class Diagnosis:
         def cand(c: Candidate) -> dict:
             gain = self.baseline.heldout_rms_error_m / c.heldout_rms_error_m if c.heldout_rms_error_m > 0 else 1.0
             return {"effects": list(c.effects), "labels": list(c.labels), "params": c.params,
+                    "decision": c.decision, "backbone_shift": c.backbone_shift,
                     "heldout_rms_error_m": c.heldout_rms_error_m, "gain": gain,
                     "rms_error_m": c.rms_error_m, "chi2": c.chi2, "bic": c.bic,
                     "heldout_chi2": c.heldout_chi2, "n_params": c.n_params,
@@ -208,6 +283,9 @@ class Diagnosis:
             "gain_per_level": [{"level": lv, "gain": g} for lv, g in zip(self.levels, self.gain_per_level)],
             "ambiguous_with": list(self.ambiguous_with),
             "separating_measurement": self.separating_measurement,
+            "backbone": self.backbone,
+            "level_findings": list(self.level_findings),
+            "sweep_score": self.sweep_score,
             "cause": self.cause,
             "noise": self.noise,
             "warnings": list(self.warnings),
@@ -233,7 +311,9 @@ def _noise_estimates(sweeps) -> dict:
     (third differences of log A), the up/down agreement where both sweeps of a level are far from
     any jump (drift between sweeps is noise to any steady-state model), and the scatter of repeated
     frequencies within a sweep."""
-    out = {"third_difference": _rough_rel_noise([s.amplitude_m[s.valid] for s in sweeps])}
+    # third differences within one branch only: never across a jump or a removed point
+    sd = branch_rel_noise([s.amplitude_m for s in sweeps], [s.valid for s in sweeps])
+    out = {"third_difference": INITIAL_REL_NOISE if sd is None else max(sd, 1e-4)}
     for name, v in (("up_down_agreement", _updown_rel_noise(sweeps)), ("repeated_points", _repeat_rel_noise(sweeps))):
         if v is not None:
             out[name] = v
@@ -313,6 +393,7 @@ class _Setup:
     points: Any = None
     rest_start: float = 0.0
     response_unit: str = "m"          # declared sensor unit of the amplitudes (texts print µ of it)
+    backbone: dict | None = None      # the model-free backbone (F.model_free_backbone)
 
 
 def _setup(data: MeasuredSet, device, table) -> _Setup:
@@ -445,9 +526,40 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     st = _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign,
                 data_noise=dict(noise), noise_estimates=estimates, points=_DF.Points(blocks, DF_MAX_POINTS, max(estimates.values())),
                 response_unit=data.units.get("response_unit", "m"))
+    st.backbone = F.model_free_backbone(_resonant_sweeps(blocks, len(levels), level_labels))
     if tab is not None:
         st.rest_start = _rest_start(st, device)
+    else:
+        # scored on the stable response branches; a k_em(z) drive has no first-harmonic curve here
+        # and keeps the branch-following sweep
+        prob.branch_scales = (st.points.sigma_f, float(noise["amp"]))
     return st
+
+
+def _resonant_sweeps(blocks: list[SweepBlock], n_levels: int, labels: list[str]) -> list:
+    """(label, f, A) of the sweep of each level with the largest peak: the one that rode the resonant
+    branch (the up sweep of a hardening spring, the down sweep of a softening one)."""
+    out = []
+    for lv in range(n_levels):
+        bs = [b for b in blocks if b.level == lv]
+        if bs:
+            b = max(bs, key=lambda x: float(np.max(x.amplitude_m)))
+            out.append((labels[lv], b.frequency_Hz[b.valid], b.amplitude_m))
+    return out
+
+
+def _backbone_shift(space: Space, theta: np.ndarray, amp: float) -> float:
+    """P(A)/(k·A) − 1 of the first-harmonic stiffness of θ at amplitude A (> 0 hardening)."""
+    p = space.pack(theta[:len(space.names)])
+    z0 = _BK.dc_offset(p, amp)
+    return float(_BK.in_phase(p, z0, amp) / (p[K.P_K] * amp) - 1.0)
+
+
+def _contradicts(backbone: dict | None, shift: float) -> bool:
+    """A fit whose backbone bends against a decisive model-free backbone has failed."""
+    if backbone is None or not backbone["decisive"] or abs(shift) <= BACKBONE_SHIFT_NONE:
+        return False
+    return (shift > 0 and backbone["direction"] == "softening") or (shift < 0 and backbone["direction"] == "hardening")
 
 
 def _check_resonance_in_band(st: _Setup, space: Space, ft: Fit) -> None:
@@ -547,7 +659,9 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
             best = (th, score)
     out[()], scores[()] = best
     kap = kappa * sc.amp_ref_m ** 2
-    theta_nl = {"cubic_stiffness": [kap * f for f in CUBIC_START_FACTORS] if abs(kap) > 1e-3 else [0.05, -0.05],
+    # both signs of the cubic: a start on one side alone can converge to the wrong sign
+    theta_nl = {"cubic_stiffness": ([kap * f for f in CUBIC_START_FACTORS] + [-kap]) if abs(kap) > 1e-3
+                else [0.05, -0.05],
                 "quadratic_stiffness": [0.1, -0.1], "quadratic_damping": [0.1], "coulomb_friction": [0.05],
                 "coupling_variation": [st.rest_start], "drive_exponent": [0.0]}
     # the backbone's k is not the low-amplitude fit's k: restart k from f0 when the cubic is free
@@ -883,13 +997,17 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         params = _params(s, _noise_ratio2(prob, noise))
         return Candidate(s.effects, _labels(s.effects, params), params, chi2, chi2 + s.n_params * math.log(n_data),
                          hchi2, hrms, hper, float(np.sqrt(np.mean(amp_err ** 2))), s.n_params,
-                         heldout_exact=exact, fit=s, heldout_predictions=s.heldout)
+                         heldout_exact=exact, backbone_shift=_backbone_shift(s.space, s.fit.theta, st.scales.amp_ref_m),
+                         fit=s, heldout_predictions=s.heldout, heldout_rho=_heldout_rho(s, prob, noise))
 
     cands: dict[tuple[str, ...], Candidate] = {eff: candidate(s, False) for eff, s in scored.items()}
+    # model-free features decide the family, the fits quantify it: a fit bending against a decisive
+    # measured backbone has failed, whatever its χ²
+    failed = {e for e, c in cands.items() if e and _contradicts(st.backbone, c.backbone_shift)}
 
     # 5. selection on the one-step held-out scores, then confirmed with exact refits: the chosen set
     # and its parents are refitted without each held-out group and must still earn their parameters
-    chosen, ambiguous = _select(cands, n_data)
+    chosen, ambiguous = _select(cands, n_data, failed)
     t0 = time.perf_counter()
     while True:
         chain = [(), chosen] if len(chosen) <= 1 else [(), (chosen[0],), (chosen[1],), chosen]
@@ -903,7 +1021,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         if not chosen or _confirmed(cands, chosen, n_data):
             break
         ambiguous = []
-        chosen = max((c for c in chain[1:-1] if _passes(cands[c], cands[()], n_data)),
+        chosen = max((c for c in chain[1:-1] if c not in failed and _passes(cands[c], cands[()], n_data)),
                      key=lambda c: -cands[c].bic, default=())
     timings["heldout_exact_refits"] = time.perf_counter() - t0
     sweeps_per_stage["heldout_exact_refits"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
@@ -924,11 +1042,25 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         else:
             ts_note = (f"; the time series {r['path']} alone selects {list(r['selected']) or 'nothing'} "
                        f"(gain {r['gain']:.3g})")
+    decisions = _decisions(cands, chosen, ambiguous, failed, n_data, st.backbone)
+    cands = {e: dataclasses.replace(c, decision=decisions.get(e, {})) for e, c in cands.items()}
     sel = cands[chosen]
     base = cands[()]
     gain = base.heldout_rms_error_m / sel.heldout_rms_error_m if chosen else 1.0
     gain_lv = tuple((b / s_ if (chosen and s_ > 0) else 1.0) for b, s_ in zip(base.heldout_rms_per_level_m,
                                                                              sel.heldout_rms_per_level_m))
+    # 6. levels that do not share one model: the selected model fitted to each level alone
+    t0 = time.perf_counter()
+    level_findings: tuple[dict, ...] = ()
+    if n_levels >= 2:
+        s_sel = scored[chosen]
+        jobs = [("level", chosen, s_sel.space, s_sel.fit.theta, lv) for lv in range(n_levels)]
+        per_level = []
+        for (_, _, _, _, lv), (ft, spent) in zip(jobs, _run_fits(prob, jobs)):
+            prob.add(spent)
+            per_level.append(_params(_Scored(chosen, s_sel.space, ft, {}, ft.theta.size), _noise_ratio2(prob, noise)))
+        level_findings = _level_consistency(per_level, st.level_labels, cands)
+    timings["per_level_fits"] = time.perf_counter() - t0
     sep = _separator(chosen, ambiguous)
     amb_labels = tuple(lab for a in ambiguous for lab in cands[a].labels if lab not in sel.labels)
     # discrepancies: recompute the misfit with the final noise
@@ -958,7 +1090,8 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
                      sel, float(gain), gain_lv, tuple(st.level_labels), amb_labels, sep, cause,
                      _noise_json(st, noise, adequacy), tuple(data.warnings) + _identifiability(st, device),
                      timings, status, msg,
-                     ts_json, plot)
+                     ts_json, st.backbone, level_findings, "branches" if prob.branch_scales is not None else "path",
+                     plot)
 
 
 def _fit_job(prob: Problem, eff: tuple[str, ...], sp: Space, starts: list, refine: bool = True):
@@ -999,7 +1132,16 @@ def _run_job(prob: Problem, job):
         return _heldout_job(prob, *job[2:])
     if job[0] == "covjac":
         return _covjac_job(prob, *job[2:])
+    if job[0] == "level":
+        return _level_job(prob, *job[2:])
     return _fit_job(prob, *job)
+
+
+def _level_job(prob: Problem, sp: Space, theta: np.ndarray, level: int):
+    """The fit of one drive level's sweeps alone, from the all-level fit."""
+    c0 = prob.counters()
+    ft = fit(sp, prob, theta, only_level=level)
+    return ft, prob.spent_since(c0)
 
 
 def _pool_job(job):
@@ -1086,28 +1228,133 @@ def _confirmed(cands: dict, chosen: tuple[str, ...], n: int) -> bool:
     return _passes(cands[chosen], cands[()], n) and all(_passes(cands[chosen], cands[(e,)], n) for e in chosen)
 
 
-def _select(cands: dict, n: int) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+def _heldout_rho(s: _Scored, prob: Problem, noise: dict) -> np.ndarray:
+    """Capped soft-L1 contribution of every held-out row (the terms of the held-out χ²), in a
+    fixed row order shared by every candidate."""
+    c = ROBUST_SCALE
+    cap = 2.0 * c * c * (math.sqrt(1.0 + (HELDOUT_CAP / c) ** 2) - 1.0)
+    parts = [normalized(s.heldout[g], prob, noise=noise, only_group=g) for g in prob.groups]
+    x = np.concatenate(parts) if parts else np.zeros(0)
+    return np.minimum(2.0 * c * c * (np.sqrt(1.0 + (x / c) ** 2) - 1.0), cap)
+
+
+def _heldout_tie(a: Candidate, b: Candidate) -> bool:
+    """``a`` predicts the held-out data no worse than ``b`` beyond the uncertainty of the difference
+    (2 standard errors of the summed per-row differences, never less than HELDOUT_MARGIN)."""
+    if a.heldout_rho is None or b.heldout_rho is None or a.heldout_rho.size != b.heldout_rho.size:
+        return a.heldout_chi2 - b.heldout_chi2 < HELDOUT_MARGIN
+    d = a.heldout_rho - b.heldout_rho
+    se = math.sqrt(d.size) * float(np.std(d)) if d.size > 1 else 0.0
+    return float(np.sum(d)) < max(HELDOUT_MARGIN, 2.0 * se)
+
+
+def _select(cands: dict, n: int, failed: set | frozenset = frozenset()) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+    """The smallest set that earns its parameters over its parents (lowest BIC among those), and the
+    sets of its size the held-out data cannot tell from it. ``failed`` sets are never chosen."""
     base = cands[()]
-    singles = [e for e in cands if len(e) == 1 and _passes(cands[e], base, n)]
+    ok = {e: c for e, c in cands.items() if e not in failed}
+    singles = [e for e in ok if len(e) == 1 and _passes(ok[e], base, n)]
     if not singles:
-        pairs_ok = [e for e in cands if len(e) == 2 and _passes(cands[e], base, n)
-                    and all(_passes(cands[e], cands[(x,)], n) for x in e)]
+        pairs_ok = [e for e in ok if len(e) == 2 and _passes(ok[e], base, n)
+                    and all(_passes(ok[e], cands[(x,)], n) for x in e)]
         if not pairs_ok:
             return (), []
-        best = min(pairs_ok, key=lambda e: cands[e].bic)
-        amb = [e for e in pairs_ok if e != best and cands[e].bic - cands[best].bic < AMBIGUITY_MARGIN]
+        best = min(pairs_ok, key=lambda e: ok[e].bic)
+        amb = [e for e in pairs_ok if e != best and _heldout_tie(ok[e], ok[best])]
         return best, amb
-    best1 = min(singles, key=lambda e: cands[e].bic)
+    best1 = min(singles, key=lambda e: ok[e].bic)
     chosen = best1
-    pairs_ok = [e for e in cands if len(e) == 2 and set(best1) <= set(e) and _passes(cands[e], cands[best1], n)
-                and all(_passes(cands[e], cands[(x,)], n) for x in e if (x,) in cands)]
+    pairs_ok = [e for e in ok if len(e) == 2 and set(best1) <= set(e) and _passes(ok[e], ok[best1], n)
+                and all(_passes(ok[e], cands[(x,)], n) for x in e if (x,) in cands)]
     if pairs_ok:
-        chosen = min(pairs_ok, key=lambda e: cands[e].bic)
-    same = [e for e in cands if len(e) == len(chosen) and e != chosen]
-    amb = [e for e in same if cands[e].bic - cands[chosen].bic < AMBIGUITY_MARGIN
-           and (_passes(cands[e], base, n) if len(e) == 1 else True)
-           and cands[e].heldout_chi2 - cands[chosen].heldout_chi2 < HELDOUT_MARGIN]
+        chosen = min(pairs_ok, key=lambda e: ok[e].bic)
+    same = [e for e in ok if len(e) == len(chosen) and e != chosen]
+    amb = [e for e in same if (_passes(ok[e], base, n) if len(e) == 1 else True) and _heldout_tie(ok[e], ok[chosen])]
     return chosen, amb
+
+
+def _decisions(cands: dict, chosen: tuple[str, ...], ambiguous: list, failed: set, n: int,
+               backbone: dict | None) -> dict:
+    """Why each candidate was or was not selected: a code of :data:`DECISIONS` and the numbers of the
+    rule that decided (its χ² drops against the parent it was compared with, the BIC penalty and
+    the held-out margin, its gain)."""
+    base = cands[()]
+    out = {}
+    for e, c in cands.items():
+        if not e:
+            continue
+        parents = [()] + ([(x,) for x in e if (x,) in cands] if len(e) == 2 else [])
+        failing = next((q for q in parents if not _passes(c, cands[q], n)), None)
+        if e == chosen:
+            code = "selected"
+        elif e in failed:
+            code = "contradicts_backbone"
+        elif e in ambiguous:
+            code = "ambiguous_with_selected"
+        elif failing is None:
+            code = "outranked"
+        elif failing:
+            code = "not_better_than_parent"
+        else:
+            code = ("below_bic_penalty" if base.chi2 - c.chi2 <= (c.n_params - base.n_params) * math.log(n) + IC_MARGIN
+                    else "below_heldout_margin")
+        ref = cands[failing] if failing is not None else (cands[(e[0],)] if len(e) == 2 and (e[0],) in cands else base)
+        ref_eff = failing if failing is not None else ref.effects
+        rec = {"code": code, "compared_with": list(ref_eff),
+               "chi2_drop": float(ref.chi2 - c.chi2),
+               "bic_penalty": float((c.n_params - ref.n_params) * math.log(n) + IC_MARGIN),
+               "heldout_chi2_drop": float(ref.heldout_chi2 - c.heldout_chi2),
+               "heldout_margin": HELDOUT_MARGIN,
+               "gain": float(base.heldout_rms_error_m / c.heldout_rms_error_m) if c.heldout_rms_error_m > 0 else 1.0,
+               # scipy's status: False when the fit stopped at its evaluation budget (the selection
+               # margins are 10 χ² units; a fit stopped short is still scored as it stands)
+               "fit_converged": bool(c.fit.fit.success) if c.fit is not None else True}
+        if code == "contradicts_backbone":
+            rec["backbone_direction"] = backbone["direction"]
+            rec["backbone_sigma"] = float(backbone["sigma"])
+            rec["fit_backbone_shift"] = float(c.backbone_shift)
+        if code in ("ambiguous_with_selected", "outranked") and chosen:
+            rec["heldout_chi2_minus_selected"] = float(c.heldout_chi2 - cands[chosen].heldout_chi2)
+        out[e] = rec
+    return out
+
+
+# per-level parameters compared across the levels (what a level-dependent drive or model changes)
+LEVEL_KEYS = ("gain_per_mass", "natural_frequency_Hz", "quality_factor", "cubic_over_linear_stiffness_per_m2")
+# per-level values whose spread about their weighted mean has a χ² this improbable under their
+# own uncertainties: the levels do not share one model
+LEVEL_P_VALUE = 1e-3
+
+
+def _level_consistency(per_level: list[dict], labels: list[str], cands: dict) -> tuple[dict, ...]:
+    """Per-level fitted values of LEVEL_KEYS, their weighted mean and χ²/dof; ``significant`` when
+    the spread is improbable at LEVEL_P_VALUE. A disagreeing drive gain names the drive-law
+    candidate and its held-out gain when it was fitted."""
+    out = []
+    for key in LEVEL_KEYS:
+        rows = [(lab, p[key]["value"], p[key]["uncertainty"]) for lab, p in zip(labels, per_level) if key in p]
+        rows = [r for r in rows if math.isfinite(r[1]) and math.isfinite(r[2]) and r[2] > 0]
+        if len(rows) < 2:
+            continue
+        v = np.array([r[1] for r in rows])
+        se = np.array([r[2] for r in rows])
+        w = 1.0 / se ** 2
+        mean = float(np.sum(w * v) / np.sum(w))
+        chi2_dof = float(np.sum(w * (v - mean) ** 2) / (len(rows) - 1))
+        limit = float(_chi2_dist.ppf(1.0 - LEVEL_P_VALUE, len(rows) - 1)) / (len(rows) - 1)
+        rec = {"feature": "level_consistency", "parameter": key,
+               "unit": per_level[0][key].get("unit", ""),
+               "per_level": [{"level": lab, "value": float(x), "uncertainty": float(e)} for lab, x, e in rows],
+               "weighted_mean": mean, "chi2_per_dof": chi2_dof,
+               "significant": bool(chi2_dof > limit), "chi2_per_dof_limit": limit,
+               "relative_change": float(v[-1] / v[0] - 1.0) if v[0] != 0 else float("nan")}
+        if key == "gain_per_mass" and rec["significant"]:
+            drive = next((c for e, c in cands.items() if e == ("drive_exponent",)), None)
+            rec["candidate"] = "drive_exponent"
+            rec["candidate_gain"] = (float(cands[()].heldout_rms_error_m / drive.heldout_rms_error_m)
+                                     if drive is not None and drive.heldout_rms_error_m > 0 else None)
+        out.append(rec)
+    return tuple(out)
 
 
 def _separator(chosen: tuple[str, ...], ambiguous: list[tuple[str, ...]]) -> str:
@@ -1140,6 +1387,8 @@ def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2
         lin.append((label, st.level_drives[lv], fv, b.amplitude_m))
     feats += F.backbone(per_level, noise["amp"], st.response_unit)
     feats += F.linearity(lin, noise["amp"])
+    feats += F.drive_tail([(lab, u, fv, am, ap) for (lab, fv, am, ap), (_, u, _, _) in zip(per_level, lin)],
+                          noise["amp"])
     pairs = []
     for lv, label in enumerate(st.level_labels):
         up = [b for b in prob.sweeps if b.level == lv and b.direction == "up"]
@@ -1303,4 +1552,4 @@ def _from_timeseries(data: MeasuredSet, results: list, timings: dict, t_start: f
                      tuple(float(g) for g in d.gain_per_segment), tuple(f"segment {i + 1}" for i in
                                                                     range(len(d.gain_per_segment))),
                      amb, d.separating_measurement, d.cause, {"displacement_rms_m": float(d.noise_rms_m)},
-                     tuple(data.warnings), timings, d.status, d.message, ts, None)
+                     tuple(data.warnings), timings, d.status, d.message, ts, sweep_score="none")
