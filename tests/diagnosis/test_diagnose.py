@@ -341,3 +341,14 @@ def test_level_labels_and_amplitudes_carry_the_declared_units():
     text = F.backbone(levels, 1e-3, "strain")[0]["text"]
     assert "the resonance at 3 V" in text and "µstrain" in text
     assert F._fmt_drive("80 mA peak") == "80 mA" and F._fmt_drive("2 m/s²") == "2 m/s²"
+
+
+def test_diagnose_arguments_of_the_wrong_type_are_named():
+    from resonator.diagnosis.diagnose import diagnose
+    from resonator.diagnosis.measured import read_measured_set
+
+    with pytest.raises(TypeError, match=r"^diagnose: data expected a MeasuredSet"):
+        diagnose(None)
+    data = read_measured_set([Path(str(EXAMPLE / "sweeps.csv"))])
+    with pytest.raises(TypeError, match=r"^diagnose: device expected an emfield\.Device .* got str 'dev\.toml'"):
+        diagnose(data, "dev.toml")

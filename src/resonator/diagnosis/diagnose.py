@@ -49,7 +49,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from scipy.stats import chi2 as _chi2_dist
 
-from emfield.errors import InputError
+from emfield.device import require_device
+from emfield.errors import InputError, check_type
 from resonator._checks import json_text, plain
 from resonator.diagnosis import _features as F
 from resonator import _kernels as K
@@ -883,6 +884,9 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     -------
     Diagnosis
     """
+    check_type("diagnose", "data", data, MeasuredSet, "a MeasuredSet (read_measured_set([paths]) reads the files)")
+    if device is not None:
+        require_device("diagnose", device)
     t_start = time.perf_counter()
     timings: dict[str, Any] = {}
     sweeps_per_stage: dict[str, int] = {}
