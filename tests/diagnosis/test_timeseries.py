@@ -280,7 +280,9 @@ def test_input_errors():
     with pytest.raises(InputError, match="at least"):
         fit_timeseries(t[:10], u[:10], y[:10])
     with pytest.raises(InputError, match="fewer than 3 frequencies"):
-        fit_timeseries(t, np.sin(2 * np.pi * 50 * t), y)
+        # a steady single tone and its steady response: neither the spectrum nor the free motion
+        # (the ARX start) separates m, k and R
+        fit_timeseries(t, np.sin(2 * np.pi * 50 * t), 1e-3 * np.sin(2 * np.pi * 50 * t - 0.3))
     with pytest.raises(InputError, match="candidates"):
         diagnose_timeseries(t, u, y, candidates=[()])
 
@@ -330,8 +332,8 @@ def test_base_acceleration_fit():
     F = _multisine(4, 2.0, force_N=2e-2 / M_KG)  # base acceleration, m/s²
     p = _p(knl=knl)
 
-    def rhs(t, s):
-        return [s[1], (M_KG * F(t)[0] - _force(p, s[0], s[1])) / M_KG]
+    def rhs(t, s):  # the position relative to the base: m·x'' + internal force = −m·a_base
+        return [s[1], (-M_KG * F(t)[0] - _force(p, s[0], s[1])) / M_KG]
     t = np.arange(2000) / FS_HZ
     y = solve_ivp(rhs, (0, t[-1]), [0, 0], t_eval=t, rtol=1e-10, atol=1e-15, method="DOP853").y[0]
     dev = Model(mass_kg=M_KG, stiffness_N_per_m=K_N_PER_M, damping_N_s_per_m=R_N_S_PER_M)

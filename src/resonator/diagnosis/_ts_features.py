@@ -10,7 +10,7 @@ from emfield.errors import InputError
 
 from resonator import _kernels as K
 from resonator.diagnosis import _ts_inverse as INV
-from resonator.diagnosis._ts_fit import TimeSeriesFit, _as_series, _sample_interval
+from resonator.diagnosis._ts_fit import TimeSeriesFit, _as_series, _sample_interval, kernel_input
 
 # Discrepancy features: windows of at least this many resonance periods ...
 FEATURE_WINDOW_PERIODS = 3.0
@@ -163,12 +163,20 @@ def timeseries_discrepancies(fit: TimeSeriesFit, time_s, drive, displacement_m,
     """
     t = _as_series("time_s", time_s)
     dt = _sample_interval(t)
-    u = _as_series("drive", drive, t.shape[0])
+    u = kernel_input(_as_series("drive", drive, t.shape[0]), fit.drive_kind)
     y = _as_series("displacement_m", displacement_m, t.shape[0])
+    if fit.residual_m.shape[0] != y.shape[0]:
+        raise InputError(f"displacement_m: expected the {fit.residual_m.shape[0]} samples of the fitted "
+                         f"record, got {y.shape[0]}")
+    return discrepancies_of(fit, dt, u, y, noise_rms_m, noise_floor_m, band_Hz)
+
+
+def discrepancies_of(fit: TimeSeriesFit, dt: float, u: np.ndarray, y: np.ndarray, noise_rms_m: float | None,
+                     noise_floor_m: float | None, band_Hz: float | None) -> list[dict]:
+    """:func:`timeseries_discrepancies` of a checked record whose drive ``u`` is already the
+    kernel's input (:func:`~resonator.diagnosis._ts_fit.kernel_input`) and whose displacement is
+    the fitted one (relative to the base for an absolute base-excited record)."""
     r = fit.residual_m
-    if r.shape[0] != y.shape[0]:
-        raise InputError(f"displacement_m: expected the {r.shape[0]} samples of the fitted record, "
-                         f"got {y.shape[0]}")
     noise = float(noise_rms_m) if noise_rms_m is not None else fit.rms_error_m
     out: list[dict] = []
     rms = fit.rms_error_m

@@ -25,6 +25,11 @@ DRIVE_COLUMN_KINDS = {"force_N": "force", "current_A": "current",
 _INTERP_CODE = {"zoh": TK.INTERP_ZOH, "linear": TK.INTERP_LINEAR, "cubic": TK.INTERP_CUBIC}
 
 MIN_SAMPLES = 64
+# The diagnosis fits on the first 70 % and scores on the rest: a record of 150 samples (a phone
+# camera's few seconds) leaves 45 held-out samples, enough for the held-out test of
+# _ts_selection (its standard error counts the residual's correlation).
+MIN_DIAGNOSIS_SAMPLES = 150
+MIN_HELDOUT_SAMPLES = 45
 # Relative spread of the sample interval tolerated as "uniform" (CSV rounding of time stamps).
 UNIFORM_TOLERANCE = 1e-3
 MAX_GAP_SAMPLES = 10           # longest run of left-out samples that is filled (see _fill_gaps)
@@ -59,6 +64,8 @@ STIFFNESS_SCALE_FLOOR = 0.01
 # Excited FFT bins for the closed-form linear start: drive power above this fraction of the peak.
 EXCITED_BIN_FRACTION = 1e-4
 LEAKAGE_BINS = 3
+# The ARX start (_linear_arx) needs regressors that are not nearly collinear (a steady sine is).
+ARX_MIN_SINGULAR = 1e-6
 # Equation-error start values: derivatives band-limited to this factor times the motion's band.
 EE_BAND_FACTOR = 1.2
 FD_STEP = 1e-6                 # forward-difference step in scaled parameter units
@@ -72,6 +79,10 @@ MAX_NFEV = 60                  # least-squares evaluations per fit
 MAX_NFEV_CANDIDATE = 40        # ... per candidate fit in the diagnosis (they start near the optimum)
 DEFAULT_HOLDOUT_FRACTION = 0.3
 DEFAULT_INITIAL_SAMPLES = 50
+
+# What the displacement of a base-excited record holds: the magnet relative to the base (fitted), or
+# in the room (refused: see _prepare).
+POSITIONS = ("relative", "absolute")
 
 _GAIN_NAMES = {"force": "force_gain", "current": "kem_rest_N_per_A",
                "base_acceleration": "base_gain_kg"}
@@ -428,8 +439,6 @@ class _Problem:
     noise_floor_m: float | None = None
     friction_smoothing_m_per_s: float = 1.0
     cache: dict = field(default_factory=dict, repr=False)
-
-
 def _amplitude(y: np.ndarray) -> float:
     a = float(np.percentile(np.abs(y - np.median(y)), 99.0))
     return a if a > 0.0 else float(np.max(np.abs(y))) or 1.0
@@ -550,17 +559,112 @@ def _linear_closed_form(dt: float, u: np.ndarray, y: np.ndarray) -> tuple[float,
     return float(k_g), float(m_g), float(max(r_g, 1e-3 * math.sqrt(k_g * m_g)))
 
 
+def _linear_arx(dt: float, u: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | None:
+    """(k/g, m/g, R/g) from a second-order ARX model, or None where it is no damped oscillator.
+
+    y[j] = a1·y[j−1] + a2·y[j−2] + b0·u[j] + b1·u[j−1] + b2·u[j−2] + c is linear in its
+    coefficients (one lstsq), and its autoregressive part holds the record's own free motion: a
+    short record that starts mid-motion, or a free decay after the drive stops, is no error term
+    here as it is for the frequency-domain fit. Its poles z give s = ln(z)/dt, so ω0² = s1·s2 and
+    R/m = −(s1 + s2); its static gain (b0 + b1 + b2)/(1 − a1 − a2) is g/k. The signs are kept: a
+    negative static gain is a displacement against the drive's sign convention. Output noise biases
+    ARX, so this is a start, which the output-error fit refines."""
+    if y.shape[0] < 8:
+        return None
+    A = np.column_stack([y[1:-1], y[:-2], u[2:], u[1:-1], u[:-2], np.ones(y.shape[0] - 2)])
+    col = np.linalg.norm(A, axis=0)
+    col[col == 0.0] = 1.0
+    sol, _, rank, sv = np.linalg.lstsq(A / col, y[2:], rcond=None)
+    if rank < A.shape[1] or sv[-1] < ARX_MIN_SINGULAR * sv[0]:
+        return None  # a steady single tone: two samples of a sine determine every later one
+    a1, a2, b0, b1, b2, _ = sol / col
+    z = np.roots([1.0, -a1, -a2]).astype(complex)
+    if z.shape[0] != 2 or np.any(np.abs(z) >= 1.0) or np.any(z == 0.0):
+        return None
+    s = np.log(z) / dt
+    w2, r_m = float((s[0] * s[1]).real), float(-(s[0] + s[1]).real)
+    dc = (b0 + b1 + b2) / (1.0 - a1 - a2)
+    if not (w2 > 0.0 and r_m > 0.0 and math.isfinite(dc) and dc != 0.0):
+        return None
+    k_g = 1.0 / dc
+    return float(k_g), float(k_g / w2), float(r_m * k_g / w2)
+
+
+def _linear_estimates(dt: float, u: np.ndarray, y: np.ndarray) -> list[tuple[float, float, float]]:
+    """Linear (k/g, m/g, R/g) estimates of the record: the frequency-domain closed form, then ARX.
+
+    Raises the closed form's InputError only when neither gives a resonator or a free mass. A record
+    with a visible free decay always gives one by ARX (see _linear_arx)."""
+    out, err = [], None
+    try:
+        out.append(_linear_closed_form(dt, u, y))
+    except InputError as exc:
+        err = exc
+    arx = _linear_arx(dt, u, y)
+    if arx is not None:
+        out.append(arx)
+    if not out:
+        raise err
+    return out
+
+
+def _p_of(prob: _Problem, est: tuple[float, float, float], held_mass_kg: float | None) -> np.ndarray:
+    """Packed p of one linear estimate (k/g, m/g, R/g): the mass free for force drive, else held."""
+    k_g, m_g, r_g = est
+    p = np.zeros(K.P_FIXED_SIZE)
+    if prob.drive_kind == "force":
+        g = 1.0
+        m = m_g
+    else:
+        m = held_mass_kg if held_mass_kg is not None else abs(m_g)
+        g = m / m_g
+    p[K.P_MASS] = m
+    p[K.P_K] = k_g * g
+    p[K.P_DAMP] = r_g * g
+    p[K.P_KEM0] = m if prob.drive_kind == "base_acceleration" else g
+    p[K.P_VSMOOTH] = 1.0
+    p[K.P_COUPLING] = K.COUPLING_CONSTANT
+    return p
+
+
+def _physical_estimates(prob: _Problem) -> list[tuple[float, float, float]]:
+    """The linear estimates of the record that its drive kind allows (cached on the problem).
+
+    Force and base-acceleration records have a known gain sign (1; m with the kernel input of
+    :func:`kernel_input`), so an estimate with m/g < 0 is a displacement that moves against the
+    declared convention; current drive fits the gain, any sign."""
+    key = ("linear_estimates",)
+    if key not in prob.cache:
+        est = _linear_estimates(prob.dt, prob.u, prob.y)
+        if prob.drive_kind != "current":
+            good = [e for e in est if e[1] > 0.0]
+            if not good:
+                k_g, m_g, r_g = est[0]
+                raise InputError(
+                    f"time series: the record is a damped oscillator (f0 ≈ {math.sqrt(k_g / m_g) / (2 * math.pi):.3g} Hz) "
+                    f"whose displacement moves against the drive's sign convention"
+                    + (" (relative to the base, m·x'' + internal force = −m·a_base, with x along the axis of the "
+                       "base acceleration); if the position axis points the other way, negate the displacement; a "
+                       "position in the room, not relative to the base, is not diagnosed"
+                       if prob.drive_kind == "base_acceleration" else
+                       " (m·x'' + internal force = force_N, x along the force); check the signs of the columns"))
+            est = good
+        prob.cache[key] = est
+    return prob.cache[key]
+
+
 def _start_p(prob: _Problem, initial) -> np.ndarray:
     """Starting packed p of the linear baseline.
 
-    The closed-form frequency-domain fit of the record gives k, R (and m for force drive): it is
-    always near the output-error optimum, whereas a device file's nominal values may be far enough
-    off to land a lightly damped resonance in a wrong local minimum. The device model (``initial``)
-    supplies the fixed mass for current and base-acceleration drive, and every start value when the
-    record excites too few frequencies for the closed form.
+    The first linear estimate of the record (:func:`_linear_estimates`) gives k, R (and m for force
+    drive): it is near the output-error optimum, whereas a device file's nominal values may be far
+    enough off to land a lightly damped resonance in a wrong local minimum (the other estimates are
+    further starts, see :func:`_baseline_starts`). The device model (``initial``) supplies the fixed
+    mass for current and base-acceleration drive, and every start value when the record gives no
+    estimate.
     """
     try:
-        k_g, m_g, r_g = _linear_closed_form(prob.dt, prob.u, prob.y)
+        est = _physical_estimates(prob)
     except InputError:
         if initial is None:
             raise
@@ -574,20 +678,23 @@ def _start_p(prob: _Problem, initial) -> np.ndarray:
             p[K.P_KEM0] = float(K.gain(0.0, initial.pack()))  # the table value at rest
         p[K.P_COUPLING] = K.COUPLING_CONSTANT
         return p
-    p = np.zeros(K.P_FIXED_SIZE)
-    if prob.drive_kind == "force":
-        g = 1.0
-        m = m_g
-    else:
-        m = prob.fixed_mass_kg if prob.fixed_mass_kg is not None else m_g
-        g = m / m_g
-    p[K.P_MASS] = m
-    p[K.P_K] = k_g * g
-    p[K.P_DAMP] = r_g * g
-    p[K.P_KEM0] = m if prob.drive_kind == "base_acceleration" else g
-    p[K.P_VSMOOTH] = 1.0
-    p[K.P_COUPLING] = K.COUPLING_CONSTANT
-    return p
+    return _p_of(prob, est[0], prob.fixed_mass_kg)
+
+
+def _baseline_starts(prob: _Problem, q0: np.ndarray, n_p: int, n_fit: int) -> list[np.ndarray]:
+    """Starts of the linear baseline: q0, the record's other linear estimates (same held mass and
+    initial state) and the equation-error start where it applies; the fit begins from the one of
+    lowest cost (see _fit_staged)."""
+    starts = [q0]
+    try:
+        est = _physical_estimates(prob)
+    except InputError:
+        est = []
+    for e in est[1:]:
+        q = q0.copy()
+        q[:K.P_FIXED_SIZE] = _p_of(prob, e, q0[K.P_MASS] if prob.drive_kind != "force" else None)
+        starts.append(q)
+    return _with_equation_error(prob, q0, n_p, (), n_fit, starts)
 
 
 def _table_p(p_lin: np.ndarray, table, rest_offset_m: float) -> np.ndarray:
@@ -1002,14 +1109,34 @@ def _fill_gaps(t: np.ndarray, u: np.ndarray, y: np.ndarray):
     return tg, np.interp(tg, t, u), np.interp(tg, t, y), n - t.shape[0]
 
 
+def kernel_input(drive: np.ndarray, drive_kind: str) -> np.ndarray:
+    """The drive as the kernel's input u of m z'' = g·u − internal_force.
+
+    A base-excited record is fitted in the magnet's position x relative to the base, along the
+    axis of the base acceleration: m·x'' + internal_force = −m·a_base. So the kernel input is
+    −a_base, with g = m (``base_gain_kg``); every other drive is used as it is.
+    """
+    return -drive if drive_kind == "base_acceleration" else drive
+
+
 def _prepare(time_s, drive, displacement_m, drive_kind, initial, input_interpolation, substeps,
-             input_delay_s, allow_auto=False):
+             input_delay_s, allow_auto=False, position="relative"):
     t = _as_series("time_s", time_s)
     u = _as_series("drive", drive, t.shape[0])
     y = _as_series("displacement_m", displacement_m, t.shape[0])
     t, u, y, n_filled = _fill_gaps(t, u, y)
     dt = _sample_interval(t)
     _check_choice("drive_kind", drive_kind, DRIVE_KINDS)
+    _check_choice("position", position, POSITIONS)
+    if position == "absolute":
+        # y = x + y_base: the base's displacement is the double integral of its acceleration, but its
+        # start position and speed and the accelerometer's offset (a parabola in time) are not in the
+        # record, and the integrated accelerometer noise grows at low frequency (docs/diagnosis.md)
+        raise InputError("position: an absolute (room-frame) position is not diagnosed: the base's displacement "
+                         "is not known from its acceleration well enough (unknown start position, speed and "
+                         "accelerometer offset; integrated accelerometer noise); give the position relative to "
+                         "the base (position = relative)")
+    u = kernel_input(u, drive_kind)
     _check_choice("input_interpolation", input_interpolation,
                   INTERPOLATIONS + (("auto",) if allow_auto else ()))
     if not np.any(u != u[0]):
@@ -1023,15 +1150,22 @@ def _prepare(time_s, drive, displacement_m, drive_kind, initial, input_interpola
     return t, dt, u, y, table, fixed_mass, n_filled
 
 
+def _position_note(drive_kind: str) -> str:
+    if drive_kind != "base_acceleration":
+        return ""
+    return "; the displacement is relative to the base (m·x'' + internal force = −m·a_base)"
+
+
 def _filled_note(n_filled: int) -> str:
     return (f"; {n_filled} missing sample(s) (gaps in time_s) were filled by linear interpolation "
             f"to restore the uniform grid" if n_filled else "")
 
 
 def _linear_f0(dt, u, y, initial) -> float:
-    """Resonance frequency for the sub-step choice: closed form from the data, else the model's."""
+    """Resonance frequency for the sub-step choice: from the data's first linear estimate, else the
+    model's."""
     try:
-        k_g, m_g, _ = _linear_closed_form(dt, u, y)
+        k_g, m_g, _ = _linear_estimates(dt, u, y)[0]
     except InputError:
         if initial is None:
             raise
@@ -1052,7 +1186,8 @@ def _n_fit(n: int, holdout_fraction: float) -> int:
 def fit_timeseries(time_s, drive, displacement_m, effects: Sequence[str] = (), initial=None, *,
                    drive_kind: str = "force", input_interpolation: str = "band_limited",
                    substeps: int | None = None, input_delay_s: float = 0.0,
-                   holdout_fraction: float = 0.0, max_nfev: int = MAX_NFEV) -> TimeSeriesFit:
+                   holdout_fraction: float = 0.0, max_nfev: int = MAX_NFEV,
+                   position: str = "relative") -> TimeSeriesFit:
     """Fit the resonator (linear + ``effects``) to a driven time series by output-error least squares.
 
     Parameters
@@ -1082,6 +1217,10 @@ def fit_timeseries(time_s, drive, displacement_m, effects: Sequence[str] = (), i
         Last fraction of the record not used for fitting (scored as ``heldout_rms_error_m``).
     max_nfev : int
         Maximum least-squares evaluations.
+    position : {'relative', 'absolute'}
+        For 'base_acceleration' drive: what the displacement holds (see
+        :func:`~resonator.diagnosis.timeseries.diagnose_timeseries`; 'absolute' is refused); the
+        fit is of the position relative to the base, m·x'' + internal_force = −m·a_base.
 
     Returns
     -------
@@ -1089,7 +1228,7 @@ def fit_timeseries(time_s, drive, displacement_m, effects: Sequence[str] = (), i
     """
     t, dt, u, y, table, fixed_mass, n_filled = _prepare(time_s, drive, displacement_m, drive_kind,
                                                         initial, input_interpolation, substeps,
-                                                        input_delay_s)
+                                                        input_delay_s, position=position)
     effects = _check_effects(effects, drive_kind, table)
     n_fit = _n_fit(t.shape[0], holdout_fraction)
     f0 = _linear_f0(dt, u, y, initial)
@@ -1097,7 +1236,7 @@ def fit_timeseries(time_s, drive, displacement_m, effects: Sequence[str] = (), i
                          float(input_delay_s))
     p_lin = _start_p(prob, initial)
     q0, n_p = _start_q(prob, None, (), p_lin, initial)
-    base = _fit_staged(prob, _with_equation_error(prob, q0, n_p, (), n_fit), n_p, (), n_fit, max_nfev)
+    base = _fit_staged(prob, _baseline_starts(prob, q0, n_p, n_fit), n_p, (), n_fit, max_nfev)
     if effects:
         pe = problem_for(prob, effects, n_fit)
         q1, n_p1 = _start_q(pe, base, effects, p_lin, initial)
@@ -1140,7 +1279,7 @@ def simulate_timeseries(fit: TimeSeriesFit, time_s, drive, *, initial_state=None
     if abs(dt - fit.sample_interval_s) > UNIFORM_TOLERANCE * fit.sample_interval_s:
         raise InputError(f"time_s: sample interval {dt:g} s differs from the fit's "
                          f"{fit.sample_interval_s:g} s")
-    u = _as_series("drive", drive, t.shape[0])
+    u = kernel_input(_as_series("drive", drive, t.shape[0]), fit.drive_kind)
     interp = fit.input_interpolation if input_interpolation is None else _check_choice(
         "input_interpolation", input_interpolation, INTERPOLATIONS)
     y = None if measured_m is None else _as_series("measured_m", measured_m, t.shape[0])

@@ -14,21 +14,24 @@ from emfield.errors import InputError
 
 from resonator import _kernels as K
 from resonator.diagnosis import _ts_kernels as TK
-from resonator.diagnosis._ts_features import timeseries_discrepancies
+from resonator.diagnosis._ts_features import discrepancies_of
 from resonator.diagnosis._ts_fit import (
     DEFAULT_HOLDOUT_FRACTION,
     INTERPOLATIONS,
     MAX_NFEV_CANDIDATE,
-    MIN_SAMPLES,
+    MIN_DIAGNOSIS_SAMPLES,
+    MIN_HELDOUT_SAMPLES,
     CandidateResult,
     TimeSeriesDiagnosis,
     TimeSeriesFit,
+    _baseline_starts,
     _check_effects,
     effect_label,
     _derivatives,
     _ee_cut_Hz,
     _inverse_fit,
     _filled_note,
+    _position_note,
     _fit_staged,
     _linear_f0,
     _make_problem,
@@ -144,15 +147,18 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
                         candidates: Sequence[Sequence[str]] | None = None, initial=None, *,
                         holdout_fraction: float = DEFAULT_HOLDOUT_FRACTION,
                         input_interpolation: str = "auto", substeps: int | None = None,
-                        input_delay_s: float = 0.0) -> TimeSeriesDiagnosis:
+                        input_delay_s: float = 0.0, position: str = "relative") -> TimeSeriesDiagnosis:
     """Time-series diagnosis: linear baseline, candidate extensions, held-out selection and gain.
 
     Parameters
     ----------
     time_s, drive, displacement_m : array_like
-        Uniform sample times (s), drive (N, A or m/s² per ``drive_kind``), displacement (m).
+        Uniform sample times (s), drive (N, A or m/s² per ``drive_kind``), displacement (m); at
+        least MIN_DIAGNOSIS_SAMPLES samples.
     drive_kind : {'force', 'current', 'base_acceleration'}
-        Physical meaning of ``drive``.
+        Physical meaning of ``drive``. With 'base_acceleration' the displacement is the magnet's
+        position along the axis of the base acceleration, and the fitted coordinate is the one
+        relative to the base: m·x'' + internal_force = −m·a_base.
     candidates : sequence of sequences of str or None
         Candidate effect sets; None: every single effect of :data:`EFFECTS` that applies
         ('coupling_variation' only for current drive with a table in ``initial``) and every pair.
@@ -167,6 +173,10 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         RK4 sub-steps per sample (None: automatic).
     input_delay_s : float
         Drive delay relative to the displacement samples, s.
+    position : {'relative', 'absolute'}
+        What the displacement of a 'base_acceleration' record holds: the position relative to the
+        base (fitted), or in the room ('absolute': refused with an InputError, see
+        docs/diagnosis.md section 6).
 
     Returns
     -------
@@ -176,7 +186,7 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     t0 = time.perf_counter()
     t, dt, u, y, table, fixed_mass, n_filled = _prepare(time_s, drive, displacement_m, drive_kind,
                                                         initial, input_interpolation, substeps,
-                                                        input_delay_s, allow_auto=True)
+                                                        input_delay_s, allow_auto=True, position=position)
     if candidates is None:
         cand_sets = _default_candidates(drive_kind, table)
     else:
@@ -191,10 +201,13 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         if not cand_sets:
             raise InputError("candidates: expected at least one effect set")
     n = t.shape[0]
+    if n < MIN_DIAGNOSIS_SAMPLES:
+        raise InputError(f"time_s: the diagnosis needs at least {MIN_DIAGNOSIS_SAMPLES} samples (a fitted "
+                         f"part and a held-out part), got {n}")
     n_fit = _n_fit(n, holdout_fraction)
-    if n - n_fit < MIN_SAMPLES:
+    if n - n_fit < MIN_HELDOUT_SAMPLES:
         raise InputError(f"holdout_fraction={holdout_fraction}: leaves only {n - n_fit} held-out "
-                         f"samples (need {MIN_SAMPLES})")
+                         f"samples (need {MIN_HELDOUT_SAMPLES})")
     f0 = _linear_f0(dt, u, y, initial)
     delay = float(input_delay_s)
 
@@ -302,8 +315,7 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         selected = selected_fit.labels
     else:
         gain, seg_gain, selected = 1.0, tuple(1.0 for _ in range(N_GAIN_SEGMENTS)), ()
-    features = timeseries_discrepancies(baseline, t, u, y, noise_rms_m=noise, noise_floor_m=prob.noise_floor_m,
-                                        band_Hz=_ee_cut_Hz(prob))
+    features = discrepancies_of(baseline, dt, u, y, noise, prob.noise_floor_m, _ee_cut_Hz(prob))
     timings["final_s"] = time.perf_counter() - t2
     timings["total_s"] = time.perf_counter() - t0
     cause = _cause_sentence(base_split, chosen, selected_fit, gain, noise)
@@ -323,7 +335,7 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
                + (f"; {unclean} candidate fit(s) ended with a warning status" if unclean else "")
                + ("; the baseline or the selected fit did not converge cleanly" if bad else "")
                + _screen_note(screen)
-               + _filled_note(n_filled))
+               + _filled_note(n_filled) + _position_note(drive_kind))
     return TimeSeriesDiagnosis(
         baseline=baseline, baseline_split=base_split, candidates=tuple(results),
         selected=tuple(selected), selected_fit=selected_fit, gain=float(gain),
@@ -374,7 +386,7 @@ def _fit_all(prob: _Problem, cand_sets, n_fit: int, initial):
     """Linear baseline and every candidate fitted on the first n_fit samples of one problem."""
     p_lin = _start_p(prob, initial)
     q0, n_p = _start_q(prob, None, (), p_lin, initial)
-    base_split = _fit_staged(prob, _with_equation_error(prob, q0, n_p, (), n_fit), n_p, (), n_fit)
+    base_split = _fit_staged(prob, _baseline_starts(prob, q0, n_p, n_fit), n_p, (), n_fit)
     fits: dict[tuple[str, ...], TimeSeriesFit] = {}
     for eff in sorted(cand_sets, key=len):
         pe = problem_for(prob, eff, n_fit)

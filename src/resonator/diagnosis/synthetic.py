@@ -494,7 +494,126 @@ def make_stage_record(seed: int, *, n_samples: int = 20000, sample_rate_Hz: floa
     path = None
     if outdir is not None:
         Path(outdir).mkdir(parents=True, exist_ok=True)
-        path = _write_csv(Path(outdir) / "stage.csv", ["time_s", "force_N", "displacement_m"],
-                          [(t[i], force[i], y[i]) for i in range(n_samples)],
+        path = _write_csv(Path(outdir) / "stage.csv", {"time_s": t, "force_N": force, "displacement_m": y},
                           f"closed-loop stage seed {seed}: m {m} kg, c {c} N·s/m, k {k} N/m, Fc {fc} N")
     return StageRecord(seed, t, force, y, truth, path)
+
+
+# ---------------------------------------------------------------------------------------------
+# a hand-shaken magnetic-levitation harvester: base acceleration in, magnet position out
+
+
+@dataclass
+class BaseExcitedRecord:
+    """One base-excited record (see :func:`make_base_excited_record`); SI units.
+
+    ``displacement_m`` is the magnet's position relative to the housing (``position`` 'relative')
+    or in the room (``position`` 'absolute': relative position plus the housing's displacement).
+    """
+
+    seed: int
+    position: str
+    time_s: np.ndarray = field(repr=False)
+    base_acceleration_m_s2: np.ndarray = field(repr=False)
+    displacement_m: np.ndarray = field(repr=False)
+    relative_displacement_m: np.ndarray = field(repr=False)
+    truth: dict = field(default_factory=dict)
+    path: Path | None = None
+
+
+BASE_POSITIONS = ("relative", "absolute")
+
+
+def make_base_excited_record(seed: int, *, n_samples: int = 200, sample_rate_Hz: float = 60.0,
+                             mass_kg: float = 0.01, natural_frequency_Hz: float = 4.0,
+                             damping_ratio: float = 0.05, quadratic_stiffness_N_per_m2: float = 150.0,
+                             base_acceleration_rms_m_s2: float = 1.5, position_noise_m: float = 0.1e-3,
+                             acceleration_noise_m_s2: float = 0.03, acceleration_offset_m_s2: float = 0.05,
+                             position: str = "relative", lead_in_s: float = 2.0,
+                             outdir: Path | str | None = None) -> BaseExcitedRecord:
+    """A magnet levitated in a hand-shaken tube: housing acceleration in, magnet position out.
+
+    The magnet (``mass_kg``) rides on a magnetic spring that is stiffer on one side (the fixed
+    magnet below it): restoring force k·x + k2·x² with k = m·(2π·natural_frequency_Hz)², plus
+    viscous damping. Its position x relative to the housing obeys
+
+        m·x'' + R·x' + k·x + k2·x² = −m·a_base(t)
+
+    (x and a_base along the same axis). The hand shakes the housing with six tones between 1.5 and
+    8 Hz (seeded amplitudes and phases, rms ``base_acceleration_rms_m_s2``), in closed form, so
+    that the housing's displacement is its exact double integral. solve_ivp (DOP853, rtol 1e-10)
+    integrates x from rest through ``lead_in_s`` of shaking, then the record is sampled: a camera
+    position with white noise ``position_noise_m`` (``position`` 'absolute' adds the housing's
+    displacement, which starts at a random place and speed) and an accelerometer with white noise
+    ``acceleration_noise_m_s2`` and a constant offset ``acceleration_offset_m_s2``.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the shaking tones, the housing's start and both sensor noises.
+    n_samples, sample_rate_Hz : int, float
+        Record length and the camera's (and accelerometer's) sample rate, Hz.
+    mass_kg, natural_frequency_Hz, damping_ratio, quadratic_stiffness_N_per_m2 : float
+        The magnet and its spring (k2 = 0: a symmetric, linear spring).
+    base_acceleration_rms_m_s2 : float
+        RMS of the true housing acceleration.
+    position_noise_m, acceleration_noise_m_s2, acceleration_offset_m_s2 : float
+        Sensor imperfections: white noise of the position and of the acceleration, and the
+        accelerometer's offset.
+    position : {'relative', 'absolute'}
+        What the position column holds.
+    lead_in_s : float
+        Shaking before the first sample (the record starts mid-motion).
+    outdir : path or None
+        Write ``harvester.csv`` there when given (``# position = ...`` header key, columns
+        time_s, base_acceleration_m_s2, displacement_m).
+    """
+    from scipy.integrate import solve_ivp
+
+    if position not in BASE_POSITIONS:
+        raise ValueError(f"make_base_excited_record: position must be one of {BASE_POSITIONS}, got {position!r}")
+    rng = np.random.default_rng(seed)
+    m, k2 = mass_kg, quadratic_stiffness_N_per_m2
+    w0 = 2.0 * math.pi * natural_frequency_Hz
+    k = m * w0 ** 2
+    c = 2.0 * damping_ratio * m * w0
+    f_tone = np.sort(rng.uniform(1.5, 8.0, 6))
+    amp = rng.uniform(0.5, 1.0, 6) / np.sqrt(f_tone)        # a hand: more motion at low frequency
+    amp *= base_acceleration_rms_m_s2 / math.sqrt(0.5 * float(np.sum(amp ** 2)))
+    ph = rng.uniform(0.0, 2.0 * math.pi, 6)
+    w = 2.0 * math.pi * f_tone
+
+    def a_base(t):
+        return np.sum(amp[:, None] * np.sin(w[:, None] * np.atleast_1d(t)[None, :] + ph[:, None]), axis=0)
+
+    def rhs(t, s):
+        return [s[1], -a_base(t)[0] - (c * s[1] + k * s[0] + k2 * s[0] ** 2) / m]
+
+    t = np.arange(n_samples) / sample_rate_Hz
+    sol = solve_ivp(rhs, (-lead_in_s, t[-1]), [0.0, 0.0], t_eval=t, method="DOP853", rtol=1e-10, atol=1e-14)
+    if not sol.success:
+        raise RuntimeError(f"make_base_excited_record: the integration failed ({sol.message})")
+    x = sol.y[0]
+    y = x + position_noise_m * rng.standard_normal(n_samples)
+    z0, v0 = rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05)
+    if position == "absolute":
+        # the exact double integral of the tones, from a random start place and speed
+        y_base = -np.sum((amp / w ** 2)[:, None] * np.sin(w[:, None] * t[None, :] + ph[:, None]), axis=0)
+        v_tones0 = -float(np.sum(amp / w * np.cos(ph)))
+        y_base += z0 - float(y_base[0]) + (v0 - v_tones0) * t
+        y = y + y_base
+    acc = a_base(t) + acceleration_offset_m_s2 + acceleration_noise_m_s2 * rng.standard_normal(n_samples)
+    truth = {"mass_kg": m, "stiffness_N_per_m": k, "damping_N_s_per_m": c,
+             "quadratic_stiffness_N_per_m2": k2, "position_noise_m": position_noise_m,
+             "acceleration_noise_m_s2": acceleration_noise_m_s2,
+             "acceleration_offset_m_s2": acceleration_offset_m_s2, "largest_displacement_m": float(np.max(np.abs(x)))}
+    path = None
+    if outdir is not None:
+        Path(outdir).mkdir(parents=True, exist_ok=True)
+        path = write_csv(Path(outdir) / "harvester.csv",
+                         {"time_s": t, "base_acceleration_m_s2": acc, "displacement_m": y},
+                         {"time_s": "%.9g", "base_acceleration_m_s2": "%.9g", "displacement_m": "%.9g"},
+                         comments=(f"SYNTHETIC data (generated, not measured): hand-shaken levitation harvester "
+                                   f"seed {seed}, m {m} kg, f0 {natural_frequency_Hz} Hz, k2 {k2} N/m²",
+                                   f"position = {position}"))
+    return BaseExcitedRecord(seed, position, t, acc, y, x, truth, path)
