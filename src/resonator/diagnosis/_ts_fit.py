@@ -15,7 +15,7 @@ from resonator._checks import json_text, plain
 from resonator import _kernels as K
 from resonator.diagnosis import _ts_inverse as INV
 from resonator.diagnosis import _ts_kernels as TK
-from resonator.diagnosis.vocabulary import EFFECTS
+from resonator.diagnosis.vocabulary import ABSOLUTE_POSITION_WORDS, BASE_POSITIONS, EFFECTS
 
 DRIVE_KINDS = ("force", "current", "base_acceleration")
 INTERPOLATIONS = ("band_limited", "cubic", "linear", "zoh")
@@ -82,7 +82,7 @@ DEFAULT_INITIAL_SAMPLES = 50
 
 # What the displacement of a base-excited record holds: the magnet relative to the base (fitted), or
 # in the room (refused: see _prepare).
-POSITIONS = ("relative", "absolute")
+POSITIONS = BASE_POSITIONS
 
 _GAIN_NAMES = {"force": "force_gain", "current": "kem_rest_N_per_A",
                "base_acceleration": "base_gain_kg"}
@@ -638,8 +638,11 @@ def _physical_estimates(prob: _Problem) -> list[tuple[float, float, float]]:
         est = _linear_estimates(prob.dt, prob.u, prob.y)
         if prob.drive_kind != "current":
             good = [e for e in est if e[1] > 0.0]
-            if not good:
-                k_g, m_g, r_g = est[0]
+            arx_against = len(est) > 1 and est[-1][1] < 0.0 or (len(est) == 1 and est[0][1] < 0.0)
+            if not good or (prob.drive_kind == "base_acceleration" and arx_against):
+                # ARX holds the record's free motion (it needs no steady state): on a base-excited
+                # record its sign outranks the frequency-domain fit's
+                k_g, m_g, r_g = est[-1] if arx_against else est[0]
                 raise InputError(
                     f"time series: the record is a damped oscillator (f0 ≈ {math.sqrt(k_g / m_g) / (2 * math.pi):.3g} Hz) "
                     f"whose displacement moves against the drive's sign convention"
@@ -808,6 +811,14 @@ def _params_dict(prob: _Problem, q: np.ndarray, n_p: int, effects, free, sigma) 
             unc[f.name] = float(s * f.scale)
     if prob.drive_kind == "base_acceleration":
         params[_GAIN_NAMES["base_acceleration"]] = float(p[K.P_KEM0])
+    # the non-linear stiffness per unit of the linear one: what a record identifies without the mass
+    k, sk = params["stiffness_N_per_m"], unc["stiffness_N_per_m"]
+    for name, ratio in (("cubic_stiffness_N_per_m3", "cubic_over_linear_stiffness_per_m2"),
+                        ("quadratic_stiffness_N_per_m2", "quadratic_over_linear_stiffness_per_m")):
+        if name in params and k > 0.0:
+            v, sv = params[name], unc[name]
+            params[ratio] = v / k
+            unc[ratio] = math.hypot(sv / k, v * sk / k ** 2)  # correlation neglected
     return params, unc
 
 
@@ -1132,10 +1143,7 @@ def _prepare(time_s, drive, displacement_m, drive_kind, initial, input_interpola
         # y = x + y_base: the base's displacement is the double integral of its acceleration, but its
         # start position and speed and the accelerometer's offset (a parabola in time) are not in the
         # record, and the integrated accelerometer noise grows at low frequency (docs/diagnosis.md)
-        raise InputError("position: an absolute (room-frame) position is not diagnosed: the base's displacement "
-                         "is not known from its acceleration well enough (unknown start position, speed and "
-                         "accelerometer offset; integrated accelerometer noise); give the position relative to "
-                         "the base (position = relative)")
+        raise InputError(f"position: {ABSOLUTE_POSITION_WORDS}")
     u = kernel_input(u, drive_kind)
     _check_choice("input_interpolation", input_interpolation,
                   INTERPOLATIONS + (("auto",) if allow_auto else ()))

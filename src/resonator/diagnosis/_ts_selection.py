@@ -318,7 +318,7 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     features = discrepancies_of(baseline, dt, u, y, noise, prob.noise_floor_m, _ee_cut_Hz(prob))
     timings["final_s"] = time.perf_counter() - t2
     timings["total_s"] = time.perf_counter() - t0
-    cause = _cause_sentence(base_split, chosen, selected_fit, gain, noise)
+    cause = _cause_sentence(base_split, chosen, selected_fit, gain, noise, fixed_mass is not None)
     if selected_fit is not None:
         cause += _fit_notes(selected_fit, chosen.heldout_rms_error_m, prob)
     # candidates that do not fit the data often wander to the iteration limit: only the fits the
@@ -453,7 +453,12 @@ def _fit_notes(fit: TimeSeriesFit, heldout_m: float, prob: _Problem) -> str:
     return "".join(f"; {n}" for n in notes)
 
 
-def _cause_sentence(base: TimeSeriesFit, chosen, final, gain: float, noise: float) -> str:
+_RATIO_PARAM = {"cubic_stiffness": ("k_nl/k", "cubic_over_linear_stiffness_per_m2", "1/m²"),
+                "quadratic_stiffness": ("k2/k", "quadratic_over_linear_stiffness_per_m", "1/m")}
+
+
+def _cause_sentence(base: TimeSeriesFit, chosen, final, gain: float, noise: float,
+                    mass_known: bool = True) -> str:
     if chosen is None:
         held = base.heldout_rms_error_m
         if held <= 2.0 * noise:
@@ -463,9 +468,14 @@ def _cause_sentence(base: TimeSeriesFit, chosen, final, gain: float, noise: floa
                 f"error {held:.3g} m is {held / noise:.3g} times the noise level ({noise:.3g} m): the "
                 f"discrepancy is outside the candidate set")
     parts = []
+    # current and base-acceleration records without a device model hold an arbitrary mass, and
+    # every force scales with it: quote the ratio to k as well, which the record does identify
+    held = final.drive_kind != "force" and not mass_known
     for e, lbl in zip(final.effects, final.labels):
         sym, name, unit = _EFFECT_PARAM[e]
-        parts.append(f"{EFFECT_NAMES[lbl]} ({sym} = {_fmt_param(final, name)} {unit})")
+        ratio = _RATIO_PARAM.get(e) if held else None
+        extra = f", {ratio[0]} = {_fmt_param(final, ratio[1])} {ratio[2]}" if ratio else ""
+        parts.append(f"{EFFECT_NAMES[lbl]} ({sym} = {_fmt_param(final, name)} {unit}{extra})")
     return (f"{' and '.join(parts)}: the held-out simulation error falls from "
             f"{base.heldout_rms_error_m:.3g} m (linear) to {chosen.heldout_rms_error_m:.3g} m, a gain "
             f"of {gain:.3g}x")

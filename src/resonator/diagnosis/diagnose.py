@@ -1265,7 +1265,7 @@ def _timeseries(series, device, table) -> dict:
             initial = None
     v = series.valid
     d = diagnose_timeseries(series.time_s[v], series.drive[v], series.displacement_m[v], drive_kind=kind,
-                            initial=initial)
+                            initial=initial, position=series.position)
     return {"path": series.path, "selected": list(d.selected), "gain": float(d.gain),
             "ambiguous_with": [list(a) for a in d.ambiguous_with],
             "separating_measurement": d.separating_measurement,

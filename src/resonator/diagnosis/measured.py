@@ -34,6 +34,7 @@ import numpy as np
 from emfield.errors import InputError
 from resonator._csv import SWEEP_COLUMNS, TIME_SERIES_COLUMNS
 from resonator.diagnosis._binning import MAX_SWEEP_POINTS, SWEEP_BINS, bin_sweep
+from resonator.diagnosis.vocabulary import ABSOLUTE_POSITION_WORDS, BASE_POSITIONS
 
 __all__ = [
     "MeasuredDataError",
@@ -58,6 +59,8 @@ MIN_SWEEP_POINTS = 5
 MIN_PLAUSIBLE_FREQUENCY_HZ = 5.0   # a sweep entirely below this is most likely kHz written as Hz
 # "# response_unit = strain" or "# drive_unit: V" before the header: uncalibrated sensor units
 _UNIT_LINE = re.compile(r"^#\s*(response_unit|drive_unit)\s*[:=]\s*(\S.*)$", re.IGNORECASE)
+# "# position = relative" before the header of a base-excited time series: what displacement_m holds
+_POSITION_LINE = re.compile(r"^#\s*position\s*[:=]\s*(\S.*)$", re.IGNORECASE)
 # Without a device file: bounds beyond which a value is almost surely in the wrong unit for this
 # device class (mm-scale magnet-in-coil actuators driven by tens of milliamperes).
 GENERIC_MAX_DISPLACEMENT_M = 0.01
@@ -169,6 +172,7 @@ class TimeSeries:
     voltage_V: np.ndarray | None
     lines: np.ndarray
     valid: np.ndarray
+    position: str = "relative"   # base-excited: displacement relative to the base (see _series_position)
 
 
 @dataclass(frozen=True)
@@ -607,6 +611,7 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
     text_lines = _read_lines(p)
     header, header_line, units = _read_header(p, text_lines)
     kind, drive_col = _classify(spath, header, header_line)
+    position = _series_position(spath, text_lines, header_line, kind, drive_col)
     parsed = _parse_fast(header, text_lines, header_line)
     if parsed is None:
         rows = _data_rows(spath, text_lines, header_line)
@@ -663,11 +668,39 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
         if drive_col == "current_A":
             plaus.current(spath, values[drive_col], lines, drive_col)
         valid = _flag_series(spath, values["displacement_m"], lines, "displacement_m", warnings)
+        if drive_col == "base_acceleration_m_s2" and position is None:
+            warnings.append(f"{spath}: no '# position = relative' line before the header: displacement_m is read as the "
+                            f"position relative to the base, along the axis of base_acceleration_m_s2")
         out["series"] = TimeSeries(spath, drive_col, values["time_s"], values[drive_col],
-                                   values["displacement_m"], values.get("voltage_V"), lines, valid)
+                                   values["displacement_m"], values.get("voltage_V"), lines, valid,
+                                   position or "relative")
     for w in warnings:
         log.warning(w)
     return MeasuredFile(spath, kind, n_rows, warnings=tuple(warnings), units=units, **out)
+
+
+def _series_position(path: str, lines: list[str], header_line: int, kind: str, drive_col: str | None) -> str | None:
+    """The ``# position = relative | absolute`` key of a base-excited time series (None: not given).
+
+    Relative: the magnet's position relative to the base, along the axis of the base acceleration
+    (fitted as m·x'' + internal force = −m·a_base). Absolute is refused (ABSOLUTE_POSITION_WORDS),
+    and so is the key on any other kind of file."""
+    found = None
+    for lineno, raw in enumerate(lines[:header_line - 1], start=1):
+        m = _POSITION_LINE.match(raw.strip())
+        if m is None:
+            continue
+        if kind != "time_series" or drive_col != "base_acceleration_m_s2":
+            raise _fail(path, lineno, None, "'# position = ...' applies only to a time series driven by "
+                        "base_acceleration_m_s2")
+        value = m.group(1).strip().lower()
+        if value not in BASE_POSITIONS:
+            raise _fail(path, lineno, None, f"position: expected one of {', '.join(BASE_POSITIONS)}, got "
+                        f"{m.group(1).strip()!r}")
+        if value == "absolute":
+            raise _fail(path, lineno, None, f"position = absolute: {ABSOLUTE_POSITION_WORDS}")
+        found = value
+    return found
 
 
 def _split_sweeps(path, values, sweep_col, lines, drive_col, warnings) -> list[FrequencySweep]:
