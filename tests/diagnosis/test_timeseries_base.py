@@ -47,7 +47,7 @@ def test_harvester_generator_is_the_linear_steady_state():
     assert np.max(np.abs(r.displacement_m - x)) < 2e-6 * np.max(np.abs(x))
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [1, pytest.param(0, marks=pytest.mark.slow)])
 def test_base_excited_asymmetric_spring_is_named(seed):
     """Done-when (a): 60 samples/s, 200 samples, 0.1 mm camera noise, 0.03 m/s² accelerometer noise
     and a 0.05 m/s² offset: quadratic stiffness, positive, k2/k within 5 % of the truth (the mass
@@ -73,7 +73,7 @@ def test_base_excited_asymmetric_spring_is_named(seed):
     assert dm.selected_fit.params["base_gain_kg"] == r.truth["mass_kg"]
 
 
-@pytest.mark.parametrize("seed", [0, 2, 5])
+@pytest.mark.parametrize("seed", [0, pytest.param(2, marks=pytest.mark.slow), pytest.param(5, marks=pytest.mark.slow)])
 def test_base_excited_linear_spring_selects_nothing(seed):
     """Done-when (c): the same generator without the asymmetric spring: no false positive."""
     r = make_base_excited_record(seed, quadratic_stiffness_N_per_m2=0.0)
