@@ -49,6 +49,10 @@ PARAM_LABELS = {
     "quadratic_stiffness_N_per_m2": ("quadratic_stiffness", "quadratic stiffness k_2"),
     "quadratic_damping_N_s2_per_m2": ("quadratic_damping", "quadratic damping c_2"),
     "coulomb_force_N": ("coulomb_friction", "Coulomb friction force F_c"),
+    "quadratic_over_linear_stiffness_per_m": ("quadratic_over_linear_stiffness", "k_2/k"),
+    "cubic_over_linear_stiffness_per_m2": ("cubic_over_linear_stiffness", "k_nl/k"),
+    "base_gain_kg": ("base_gain", "base-acceleration gain (the mass m)"),
+    "initial_velocity_m_per_s": ("initial_velocity", "initial velocity"),
 }
 _UNIT_SUFFIX = re.compile(r"_(N_s2_per_m2|N_s_per_m|N_per_m\d?|N_per_A|kg|Hz|N|m|s)$")
 

@@ -63,6 +63,7 @@ def test_base_excited_asymmetric_spring_is_named(seed):
     assert ratio > 0.0
     assert abs(ratio / _ratio_truth(r) - 1.0) < 0.05, (ratio, s["quadratic_over_linear_stiffness_per_m"])
     assert "k2/k = " in d.cause and d.gain > 2.0
+    assert math.isnan(s["mass_kg"])  # held at an arbitrary value
     dev = Model(mass_kg=r.truth["mass_kg"], stiffness_N_per_m=r.truth["stiffness_N_per_m"],
                 damping_N_s_per_m=r.truth["damping_N_s_per_m"])
     dm = diagnose_timeseries(r.time_s, r.base_acceleration_m_s2, r.displacement_m, drive_kind="base_acceleration",
@@ -71,6 +72,7 @@ def test_base_excited_asymmetric_spring_is_named(seed):
     k2 = dm.selected_fit.params["quadratic_stiffness_N_per_m2"]
     assert abs(k2 / r.truth["quadratic_stiffness_N_per_m2"] - 1.0) < 0.05
     assert dm.selected_fit.params["base_gain_kg"] == r.truth["mass_kg"]
+    assert dm.selected_fit.uncertainty["mass_kg"] == 0.0 and "the mass is not in" not in dm.cause
 
 
 @pytest.mark.parametrize("seed", [0, pytest.param(2, marks=pytest.mark.slow), pytest.param(5, marks=pytest.mark.slow)])
@@ -154,6 +156,10 @@ def test_cli_diagnoses_the_harvester_file(tmp_path, capsys):
     j = json.loads(out.read_text())
     assert j["selected"] == ["quadratic_stiffness"]
     assert "relative to the base" in j["timeseries"][0]["message"]
+    # the record does not hold the mass: no uncertainty for it, and the ratio to k in its own unit
+    assert j["selected_params"]["mass_kg"]["uncertainty"] is None
+    assert j["selected_params"]["quadratic_over_linear_stiffness_per_m"]["unit"] == "1/m"
+    assert "the mass is not in a base-acceleration-driven record" in j["cause"]
     bad = tmp_path / "abs.csv"
     bad.write_text(r.path.read_text().replace("position = relative", "position = absolute"))
     assert main(["diagnose", str(bad)]) == 2
@@ -170,4 +176,4 @@ def test_cli_names_coulomb_on_the_closed_loop_stage(tmp_path, capsys):
     assert "selected: coulomb friction" in capsys.readouterr().out
     j = json.loads(out.read_text())
     assert j["selected"] == ["coulomb_friction"]
-    assert j["selected_candidate"]["params"]["coulomb_force_N"]["value"] == pytest.approx(1.5, rel=0.02)
+    assert j["selected_params"]["coulomb_force_N"]["value"] == pytest.approx(1.5, rel=0.02)

@@ -811,6 +811,12 @@ def _params_dict(prob: _Problem, q: np.ndarray, n_p: int, effects, free, sigma) 
             unc[f.name] = float(s * f.scale)
     if prob.drive_kind == "base_acceleration":
         params[_GAIN_NAMES["base_acceleration"]] = float(p[K.P_KEM0])
+        unc[_GAIN_NAMES["base_acceleration"]] = unc["mass_kg"]
+    if prob.drive_kind != "force" and prob.fixed_mass_kg is None:
+        # held at an arbitrary value, not at a known one: no uncertainty can be given
+        unc["mass_kg"] = math.nan
+        if prob.drive_kind == "base_acceleration":
+            unc[_GAIN_NAMES["base_acceleration"]] = math.nan
     # the non-linear stiffness per unit of the linear one: what a record identifies without the mass
     k, sk = params["stiffness_N_per_m"], unc["stiffness_N_per_m"]
     for name, ratio in (("cubic_stiffness_N_per_m3", "cubic_over_linear_stiffness_per_m2"),

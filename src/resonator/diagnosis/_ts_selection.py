@@ -478,4 +478,6 @@ def _cause_sentence(base: TimeSeriesFit, chosen, final, gain: float, noise: floa
         parts.append(f"{EFFECT_NAMES[lbl]} ({sym} = {_fmt_param(final, name)} {unit}{extra})")
     return (f"{' and '.join(parts)}: the held-out simulation error falls from "
             f"{base.heldout_rms_error_m:.3g} m (linear) to {chosen.heldout_rms_error_m:.3g} m, a gain "
-            f"of {gain:.3g}x")
+            f"of {gain:.3g}x"
+            + (f"; the mass is not in a {final.drive_kind.replace('_', '-')}-driven record: it is held at "
+               f"{final.params['mass_kg']:.4g} kg, the forces scale with it and the ratios to k do not" if held else ""))

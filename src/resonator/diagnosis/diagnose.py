@@ -104,6 +104,9 @@ _PARAM_UNITS = {
     "cubic_stiffness_N_per_m3": "N/m³", "quadratic_stiffness_N_per_m2": "N/m²",
     "quadratic_damping_N_s2_per_m2": "N·s²/m²", "coulomb_force_N": "N", "rest_offset_m": "m",
     "drive_exponent": "1",
+    # time series
+    "force_offset_N": "N", "initial_displacement_m": "m", "initial_velocity_m_per_s": "m/s", "base_gain_kg": "kg",
+    "cubic_over_linear_stiffness_per_m2": "1/m²", "quadratic_over_linear_stiffness_per_m": "1/m",
 }
 
 
@@ -1255,12 +1258,14 @@ def _timeseries(series, device, table) -> dict:
     kind = {"current_A": "current", "force_N": "force", "base_acceleration_m_s2": "base_acceleration"}[
         series.drive_column]
     initial = None
-    if device is not None and device.mechanics is not None and kind == "current":
+    if device is not None and device.mechanics is not None and kind in ("current", "base_acceleration"):
         from resonator.model import Model
 
+        # a base-excited record does not contain the mass: the device's is held (no coupling table)
+        tab = table if kind == "current" else None
         try:
-            initial = Model.from_device(device, table=table, coupling="table" if table is not None else "constant",
-                                        **({} if table is not None else {"kem_rest_N_per_A": 1.0}))
+            initial = Model.from_device(device, table=tab, coupling="table" if tab is not None else "constant",
+                                        **({} if tab is not None else {"kem_rest_N_per_A": 1.0}))
         except InputError:
             initial = None
     v = series.valid
