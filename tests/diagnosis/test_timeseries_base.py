@@ -86,6 +86,47 @@ def test_base_excited_linear_spring_selects_nothing(seed):
                                                                   rel=0.02)
 
 
+def test_absolute_position_names_the_asymmetric_spring():
+    """The magnet's position in the room (y = x + y_base; the housing starts at a random place and
+    speed, the accelerometer has its 0.05 m/s² offset and 0.03 m/s² noise): the base's displacement
+    is integrated and its unknown parabola fitted away in each part; k2/k within 10 % (the
+    integrated accelerometer noise, 0.5 mm over the record, makes it less precise than relative)."""
+    r = make_base_excited_record(1, position="absolute")
+    assert np.ptp(r.displacement_m - r.relative_displacement_m) > 3 * np.ptp(r.relative_displacement_m)
+    d = diagnose_timeseries(r.time_s, r.base_acceleration_m_s2, r.displacement_m, drive_kind="base_acceleration",
+                            position="absolute")
+    assert d.selected == ("quadratic_stiffness",), d.cause
+    ratio = d.selected_fit.params["quadratic_over_linear_stiffness_per_m"]
+    assert abs(ratio / _ratio_truth(r) - 1.0) < 0.10
+    assert d.selected_fit.params["force_offset_N"] == 0.0 and "the displacement is absolute" in d.message
+    with pytest.raises(InputError, match="'absolute' needs a base-acceleration drive"):
+        diagnose_timeseries(r.time_s, r.base_acceleration_m_s2, r.displacement_m, drive_kind="force",
+                            position="absolute")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 2, 4])
+def test_absolute_position_linear_spring_selects_nothing(seed):
+    r = make_base_excited_record(seed, quadratic_stiffness_N_per_m2=0.0, position="absolute")
+    d = diagnose_timeseries(r.time_s, r.base_acceleration_m_s2, r.displacement_m, drive_kind="base_acceleration",
+                            position="absolute")
+    assert d.selected == (), d.cause
+
+
+def test_base_displacement_is_the_exact_double_integral():
+    """The housing's displacement of the generator (closed form) from its sampled acceleration."""
+    from resonator.diagnosis._ts_fit import _base_displacement, _minus_trend, _trend_basis
+
+    r = make_base_excited_record(2, position="absolute", position_noise_m=0.0, acceleration_noise_m_s2=0.0,
+                                 acceleration_offset_m_s2=0.0)
+    y_base = r.displacement_m - r.relative_displacement_m
+    err = y_base - _base_displacement(r.base_acceleration_m_s2, r.time_s[1])
+    # what remains is the housing's start position and speed: a line
+    err = _minus_trend(_trend_basis(err.size), err, err.size)
+    # the band-limited reconstruction is worst at the record's ends (reflection padding)
+    assert np.max(np.abs(err)) < 2e-5 * np.ptp(y_base) and np.sqrt(np.mean(err ** 2)) < 2e-6 * np.ptp(y_base)
+
+
 def test_short_records_from_150_samples():
     r = make_base_excited_record(3, n_samples=150)
     d = diagnose_timeseries(r.time_s, r.base_acceleration_m_s2, r.displacement_m, drive_kind="base_acceleration")
@@ -134,12 +175,13 @@ def test_position_key_of_base_excited_files(tmp_path):
     bare = tmp_path / "bare.csv"
     bare.write_text(text)
     assert any("read as the position relative to the base" in w for w in read_measured(bare).warnings)
-    for value, match in (("absolute", r"absolute.csv:2: position = absolute: an absolute .* not diagnosed"),
-                         ("sideways", r"sideways.csv:2: position: expected one of relative, absolute")):
-        bad = tmp_path / f"{value}.csv"
-        bad.write_text(r.path.read_text().replace("position = relative", f"position = {value}"))
-        with pytest.raises(MeasuredDataError, match=match):
-            read_measured(bad)
+    room = tmp_path / "absolute.csv"
+    room.write_text(r.path.read_text().replace("position = relative", "position = Absolute"))
+    assert read_measured(room).series.position == "absolute"
+    bad = tmp_path / "sideways.csv"
+    bad.write_text(r.path.read_text().replace("position = relative", "position = sideways"))
+    with pytest.raises(MeasuredDataError, match=r"sideways.csv:2: position: expected one of relative, absolute"):
+        read_measured(bad)
     sweep = tmp_path / "sweep.csv"
     sweep.write_text("# position = relative\nfrequency_Hz,base_acceleration_peak_m_s2,amplitude_m\n"
                      + "".join(f"{f},1.0,1e-4\n" for f in (10, 11, 12, 13, 14)))
@@ -160,10 +202,10 @@ def test_cli_diagnoses_the_harvester_file(tmp_path, capsys):
     assert j["selected_params"]["mass_kg"]["uncertainty"] is None
     assert j["selected_params"]["quadratic_over_linear_stiffness_per_m"]["unit"] == "1/m"
     assert "the mass is not in a base-acceleration-driven record" in j["cause"]
-    bad = tmp_path / "abs.csv"
-    bad.write_text(r.path.read_text().replace("position = relative", "position = absolute"))
+    bad = tmp_path / "bad.csv"
+    bad.write_text(r.path.read_text().replace("position = relative", "position = up"))
     assert main(["diagnose", str(bad)]) == 2
-    assert "abs.csv:2: position = absolute" in capsys.readouterr().err
+    assert "bad.csv:2: position: expected one of relative, absolute" in capsys.readouterr().err
 
 
 @pytest.mark.slow

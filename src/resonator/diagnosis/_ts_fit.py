@@ -15,7 +15,7 @@ from resonator._checks import json_text, plain
 from resonator import _kernels as K
 from resonator.diagnosis import _ts_inverse as INV
 from resonator.diagnosis import _ts_kernels as TK
-from resonator.diagnosis.vocabulary import ABSOLUTE_POSITION_WORDS, BASE_POSITIONS, EFFECTS
+from resonator.diagnosis.vocabulary import BASE_POSITIONS, EFFECTS
 
 DRIVE_KINDS = ("force", "current", "base_acceleration")
 INTERPOLATIONS = ("band_limited", "cubic", "linear", "zoh")
@@ -80,9 +80,10 @@ MAX_NFEV_CANDIDATE = 40        # ... per candidate fit in the diagnosis (they st
 DEFAULT_HOLDOUT_FRACTION = 0.3
 DEFAULT_INITIAL_SAMPLES = 50
 
-# What the displacement of a base-excited record holds: the magnet relative to the base (fitted), or
-# in the room (refused: see _prepare).
+# What the displacement of a base-excited record holds: the magnet relative to the base, or in the
+# room (the base's displacement is then integrated from its acceleration, see _relative_position).
 POSITIONS = BASE_POSITIONS
+BASE_INTEGRATION_SUBSTEPS = 8  # points per sample of that double integral
 
 _GAIN_NAMES = {"force": "force_gain", "current": "kem_rest_N_per_A",
                "base_acceleration": "base_gain_kg"}
@@ -439,13 +440,46 @@ class _Problem:
     noise_floor_m: float | None = None
     friction_smoothing_m_per_s: float = 1.0
     cache: dict = field(default_factory=dict, repr=False)
+    # absolute base-excited records: the columns [1, s, s²] (s = time over the record) of the base's
+    # unknown start position and speed and of the accelerometer's offset, removed from every residual
+    trend: np.ndarray | None = field(default=None, repr=False)
+
+
+def _trend_basis(n: int) -> np.ndarray:
+    s = np.linspace(0.0, 1.0, n)
+    return np.column_stack([np.ones(n), s, s * s])
+
+
+def _minus_trend(basis: np.ndarray, r: np.ndarray, n_fit: int) -> np.ndarray:
+    """r (rows: samples; a vector or the Jacobian's columns) less its least-squares trend on the
+    first n_fit rows: variable projection, the trend's three coefficients solved for at every step,
+    jointly with the model (Golub & Pereyra)."""
+    B = basis[:r.shape[0]]
+    coef, *_ = np.linalg.lstsq(B[:n_fit], r[:n_fit], rcond=None)
+    return r - B @ coef
+
+
+def _detrended(prob: _Problem, r: np.ndarray, n_fit: int) -> np.ndarray:
+    """The fitted part's residual (or Jacobian) of the problem: less its trend where it has one."""
+    return r if prob.trend is None else _minus_trend(prob.trend, r, n_fit)
+
+
+def _record_residual(prob: _Problem, r: np.ndarray, n_fit: int) -> np.ndarray:
+    """Residual over the whole record. With a trend, the fitted part and the held-out part each
+    lose their own: the base's path is a nuisance, no prediction of the model (its integrated
+    accelerometer noise wanders, so a trend extrapolated into the held-out part would score the
+    accelerometer instead of the model)."""
+    if prob.trend is None or n_fit >= r.shape[0]:
+        return _detrended(prob, r, n_fit)
+    return np.concatenate([_minus_trend(prob.trend, r[:n_fit], n_fit),
+                           _minus_trend(prob.trend[n_fit:], r[n_fit:], r.shape[0] - n_fit)])
 def _amplitude(y: np.ndarray) -> float:
     a = float(np.percentile(np.abs(y - np.median(y)), 99.0))
     return a if a > 0.0 else float(np.max(np.abs(y))) or 1.0
 
 
 def _make_problem(dt, u, y, drive_kind, interpolation, f0_Hz, substeps, table, fixed_mass_kg,
-                  delay_s) -> _Problem:
+                  delay_s, position="relative") -> _Problem:
     n_sub = _choose_substeps(dt, f0_Hz, substeps)
     u3 = _input_points(u, n_sub, interpolation, delay_s / dt)
     amp = _amplitude(y)
@@ -458,7 +492,8 @@ def _make_problem(dt, u, y, drive_kind, interpolation, f0_Hz, substeps, table, f
     v_rms = float(np.std(np.diff(y))) / dt
     return _Problem(dt, u, y, drive_kind, interpolation, n_sub, u3, z_limit, amp, f0_Hz, table,
                     fixed_mass_kg, delay_s, f_drive_max, floor,
-                    max(FRICTION_SMOOTHING_FRACTION * v_rms, 1e-30))
+                    max(FRICTION_SMOOTHING_FRACTION * v_rms, 1e-30),
+                    trend=_trend_basis(y.shape[0]) if position == "absolute" else None)
 
 
 def _ee_cut_Hz(prob: _Problem) -> float:
@@ -647,8 +682,8 @@ def _physical_estimates(prob: _Problem) -> list[tuple[float, float, float]]:
                     f"time series: the record is a damped oscillator (f0 ≈ {math.sqrt(k_g / m_g) / (2 * math.pi):.3g} Hz) "
                     f"whose displacement moves against the drive's sign convention"
                     + (" (relative to the base, m·x'' + internal force = −m·a_base, with x along the axis of the "
-                       "base acceleration); if the position axis points the other way, negate the displacement; a "
-                       "position in the room, not relative to the base, is not diagnosed"
+                       "base acceleration); if the position axis points the other way, negate the displacement; if "
+                       "it is the position in the room, declare it absolute"
                        if prob.drive_kind == "base_acceleration" else
                        " (m·x'' + internal force = force_N, x along the force); check the signs of the columns"))
             est = good
@@ -750,7 +785,12 @@ def _free_parameters(prob: _Problem, q: np.ndarray, n_p: int, effects: tuple[str
         add(_GAIN_NAMES["current"], K.P_KEM0, abs(g) if g != 0 else 1.0)
     add("stiffness_N_per_m", K.P_K, k_scale, 0.0)
     add("damping_N_s_per_m", K.P_DAMP, r_scale, 0.0)
-    add("force_offset_N", n_p + TK.X_F0, k_scale * amp)
+    if prob.trend is None:
+        # (an absolute record's unknown mean position is degenerate with F0 once k2 ≠ 0: shifting
+        # x by x̄ turns k into k + 2·k2·x̄. F0 is held at 0 there: x is measured from the
+        # equilibrium under the measured acceleration, which includes gravity for a proper-
+        # acceleration sensor)
+        add("force_offset_N", n_p + TK.X_F0, k_scale * amp)
     add("initial_displacement_m", n_p + TK.X_Z0, amp)
     add("initial_velocity_m_per_s", n_p + TK.X_V0, v_amp)
     for e in effects:
@@ -862,21 +902,21 @@ def _run_fit(prob: _Problem, q0: np.ndarray, n_p: int, effects: tuple[str, ...],
         return cache["out"]
 
     def fun(x):
-        return sim(x) - y_fit
+        return _detrended(prob, sim(x) - y_fit, n_fit)
 
     def jac(x):
         base = sim(x)
         J = np.empty((n_fit, len(free)))
         TK.jacobian_fd(prob.u3, q_of(x), n_p, FD_STEP * D, prob.n_sub, prob.dt, prob.z_limit, base, J)
         sign = np.where(bounded & (x < lo), -1.0, 1.0)
-        return J * (sign / FD_STEP)
+        return _detrended(prob, J * (sign / FD_STEP), n_fit)
 
     x0 = np.zeros(len(free))
     res = least_squares(fun, x0, jac=jac, method="lm", max_nfev=max_nfev, xtol=LSQ_TOL, ftol=LSQ_TOL)
     x = x_eff(res.x)
     q = q0 + x @ D
     full, st = _simulate_q(prob, q, n_p, prob.y.shape[0])
-    resid = full - prob.y
+    resid = _record_residual(prob, full - prob.y, n_fit)
     rms = float(np.sqrt(np.mean(resid[:n_fit] ** 2)))
     held = float(np.sqrt(np.mean(resid[n_fit:] ** 2))) if n_fit < prob.y.shape[0] else None
     J = res.jac  # (already with the reflection signs) at the solution
@@ -935,8 +975,8 @@ def _start_q(prob: _Problem, base_fit: TimeSeriesFit | None, effects, p_lin,
     else:
         p = p_lin[:K.P_FIXED_SIZE].copy()
         y0 = prob.y[0]
-        x = np.array([p[K.P_K] * float(np.mean(prob.y)) - p[K.P_KEM0] * float(np.mean(prob.u)),
-                      y0, (prob.y[1] - prob.y[0]) / prob.dt])
+        x = np.array([p[K.P_K] * float(np.mean(prob.y)) - p[K.P_KEM0] * float(np.mean(prob.u))
+                      if prob.trend is None else 0.0, y0, (prob.y[1] - prob.y[0]) / prob.dt])
     if "coulomb_friction" in effects:
         p[K.P_VSMOOTH] = prob.friction_smoothing_m_per_s
     if "coupling_variation" in effects:
@@ -1038,6 +1078,8 @@ def _equation_error_q(prob: _Problem, q_template: np.ndarray, n_p: int, effects:
         q[i] = max(q[i], 0.0)
     q[n_p + TK.X_Z0] = ys[0]
     q[n_p + TK.X_V0] = yd[0]
+    if prob.trend is not None:
+        q[n_p + TK.X_F0] = 0.0
     return q
 
 
@@ -1069,7 +1111,7 @@ def _fit_staged(prob: _Problem, starts: list[np.ndarray], n_p: int, effects: tup
         best, best_cost = starts[0], np.inf
         for q in starts:
             out, st = _simulate_q(prob, q, n_p, n)
-            cost = float(np.sum((out - prob.y[:n]) ** 2)) if st == TK.STATUS_OK else np.inf
+            cost = float(np.sum(_detrended(prob, out - prob.y[:n], n) ** 2)) if st == TK.STATUS_OK else np.inf
             if cost < best_cost:
                 best, best_cost = q, cost
         return best
@@ -1126,6 +1168,30 @@ def _fill_gaps(t: np.ndarray, u: np.ndarray, y: np.ndarray):
     return tg, np.interp(tg, t, u), np.interp(tg, t, y), n - t.shape[0]
 
 
+def _base_displacement(a: np.ndarray, dt: float) -> np.ndarray:
+    """Double integral of a sampled base acceleration from rest at the first sample, m.
+
+    The fits' band-limited reconstruction of the samples (BASE_INTEGRATION_SUBSTEPS points per
+    sample), integrated by the RK4 step of y'' = a(t): v += h/6·(a0 + 4·am + a1),
+    y += h·v + h²/6·(a0 + 2·am)."""
+    n_sub = BASE_INTEGRATION_SUBSTEPS
+    a3 = _band_limited_u3(a, n_sub, 0.0)
+    h = dt / n_sub
+    v = np.concatenate([[0.0], np.cumsum(h / 6.0 * (a3[:, 0] + 4.0 * a3[:, 1] + a3[:, 2]))])
+    y = np.concatenate([[0.0], np.cumsum(h * v[:-1] + h * h / 6.0 * (a3[:, 0] + 2.0 * a3[:, 1]))])
+    return y[::n_sub]
+
+
+def _relative_position(t: np.ndarray, a_base: np.ndarray, y_abs: np.ndarray) -> np.ndarray:
+    """The position relative to the base, up to a trend, from an absolute (room-frame) position.
+
+    y_abs = x + y_base, y_base = ∬a_base + c0 + c1·t + c2·t²: the base's start position and speed
+    and the accelerometer's offset (its double integral is a parabola) are not in the record. The
+    trend is removed here for the start values, and from every residual of the fits (_Problem.trend)."""
+    r = y_abs - _base_displacement(a_base, (t[-1] - t[0]) / (t.shape[0] - 1))
+    return _minus_trend(_trend_basis(t.shape[0]), r, t.shape[0])
+
+
 def kernel_input(drive: np.ndarray, drive_kind: str) -> np.ndarray:
     """The drive as the kernel's input u of m z'' = g·u − internal_force.
 
@@ -1146,10 +1212,10 @@ def _prepare(time_s, drive, displacement_m, drive_kind, initial, input_interpola
     _check_choice("drive_kind", drive_kind, DRIVE_KINDS)
     _check_choice("position", position, POSITIONS)
     if position == "absolute":
-        # y = x + y_base: the base's displacement is the double integral of its acceleration, but its
-        # start position and speed and the accelerometer's offset (a parabola in time) are not in the
-        # record, and the integrated accelerometer noise grows at low frequency (docs/diagnosis.md)
-        raise InputError(f"position: {ABSOLUTE_POSITION_WORDS}")
+        if drive_kind != "base_acceleration":
+            raise InputError(f"position: 'absolute' needs a base-acceleration drive (the base's displacement is "
+                             f"its double integral); got drive_kind {drive_kind!r}")
+        y = _relative_position(t, u, y)
     u = kernel_input(u, drive_kind)
     _check_choice("input_interpolation", input_interpolation,
                   INTERPOLATIONS + (("auto",) if allow_auto else ()))
@@ -1164,9 +1230,14 @@ def _prepare(time_s, drive, displacement_m, drive_kind, initial, input_interpola
     return t, dt, u, y, table, fixed_mass, n_filled
 
 
-def _position_note(drive_kind: str) -> str:
+def _position_note(drive_kind: str, position: str) -> str:
     if drive_kind != "base_acceleration":
         return ""
+    if position == "absolute":
+        return ("; the displacement is absolute: the base's displacement (the double integral of its acceleration) is "
+                "subtracted; its start position and speed and the accelerometer's offset (a parabola in time) are not "
+                "in the record and are fitted away in each part, so the residuals are relative to that parabola, and "
+                "the force offset is held at 0 (x from the equilibrium under the measured acceleration)")
     return "; the displacement is relative to the base (m·x'' + internal force = −m·a_base)"
 
 
@@ -1233,8 +1304,8 @@ def fit_timeseries(time_s, drive, displacement_m, effects: Sequence[str] = (), i
         Maximum least-squares evaluations.
     position : {'relative', 'absolute'}
         For 'base_acceleration' drive: what the displacement holds (see
-        :func:`~resonator.diagnosis.timeseries.diagnose_timeseries`; 'absolute' is refused); the
-        fit is of the position relative to the base, m·x'' + internal_force = −m·a_base.
+        :func:`~resonator.diagnosis.timeseries.diagnose_timeseries`); the fit is of the position
+        relative to the base, m·x'' + internal_force = −m·a_base.
 
     Returns
     -------
@@ -1247,7 +1318,7 @@ def fit_timeseries(time_s, drive, displacement_m, effects: Sequence[str] = (), i
     n_fit = _n_fit(t.shape[0], holdout_fraction)
     f0 = _linear_f0(dt, u, y, initial)
     prob = _make_problem(dt, u, y, drive_kind, input_interpolation, f0, substeps, table, fixed_mass,
-                         float(input_delay_s))
+                         float(input_delay_s), position)
     p_lin = _start_p(prob, initial)
     q0, n_p = _start_q(prob, None, (), p_lin, initial)
     base = _fit_staged(prob, _baseline_starts(prob, q0, n_p, n_fit), n_p, (), n_fit, max_nfev)

@@ -175,8 +175,10 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         Drive delay relative to the displacement samples, s.
     position : {'relative', 'absolute'}
         What the displacement of a 'base_acceleration' record holds: the position relative to the
-        base (fitted), or in the room ('absolute': refused with an InputError, see
-        docs/diagnosis.md section 6).
+        base, or in the room ('absolute': the base's displacement is integrated from its
+        acceleration and subtracted; its start position and speed and the accelerometer's offset,
+        a parabola in time, are fitted away from the fitted and the held-out part separately, and
+        the force offset is held at 0; see docs/diagnosis.md section 6).
 
     Returns
     -------
@@ -212,7 +214,7 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     delay = float(input_delay_s)
 
     def problem(interp):
-        return _make_problem(dt, u, y, drive_kind, interp, f0, substeps, table, fixed_mass, delay)
+        return _make_problem(dt, u, y, drive_kind, interp, f0, substeps, table, fixed_mass, delay, position)
 
     # 1.-2. baseline and candidates with band-limited input reconstruction (or the one asked for)
     first = INTERPOLATIONS[0] if input_interpolation == "auto" else input_interpolation
@@ -335,7 +337,7 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
                + (f"; {unclean} candidate fit(s) ended with a warning status" if unclean else "")
                + ("; the baseline or the selected fit did not converge cleanly" if bad else "")
                + _screen_note(screen)
-               + _filled_note(n_filled) + _position_note(drive_kind))
+               + _filled_note(n_filled) + _position_note(drive_kind, position))
     return TimeSeriesDiagnosis(
         baseline=baseline, baseline_split=base_split, candidates=tuple(results),
         selected=tuple(selected), selected_fit=selected_fit, gain=float(gain),

@@ -34,7 +34,7 @@ import numpy as np
 from emfield.errors import InputError
 from resonator._csv import SWEEP_COLUMNS, TIME_SERIES_COLUMNS
 from resonator.diagnosis._binning import MAX_SWEEP_POINTS, SWEEP_BINS, bin_sweep
-from resonator.diagnosis.vocabulary import ABSOLUTE_POSITION_WORDS, BASE_POSITIONS
+from resonator.diagnosis.vocabulary import BASE_POSITIONS
 
 __all__ = [
     "MeasuredDataError",
@@ -172,7 +172,7 @@ class TimeSeries:
     voltage_V: np.ndarray | None
     lines: np.ndarray
     valid: np.ndarray
-    position: str = "relative"   # base-excited: displacement relative to the base (see _series_position)
+    position: str = "relative"   # base-excited: displacement relative to the base or absolute (_series_position)
 
 
 @dataclass(frozen=True)
@@ -683,8 +683,9 @@ def _series_position(path: str, lines: list[str], header_line: int, kind: str, d
     """The ``# position = relative | absolute`` key of a base-excited time series (None: not given).
 
     Relative: the magnet's position relative to the base, along the axis of the base acceleration
-    (fitted as m·x'' + internal force = −m·a_base). Absolute is refused (ABSOLUTE_POSITION_WORDS),
-    and so is the key on any other kind of file."""
+    (fitted as m·x'' + internal force = −m·a_base). Absolute: in the room, along the same axis (the
+    base's displacement is integrated from its acceleration). The key is an error on any other kind
+    of file."""
     found = None
     for lineno, raw in enumerate(lines[:header_line - 1], start=1):
         m = _POSITION_LINE.match(raw.strip())
@@ -697,8 +698,6 @@ def _series_position(path: str, lines: list[str], header_line: int, kind: str, d
         if value not in BASE_POSITIONS:
             raise _fail(path, lineno, None, f"position: expected one of {', '.join(BASE_POSITIONS)}, got "
                         f"{m.group(1).strip()!r}")
-        if value == "absolute":
-            raise _fail(path, lineno, None, f"position = absolute: {ABSOLUTE_POSITION_WORDS}")
         found = value
     return found
 

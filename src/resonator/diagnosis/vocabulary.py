@@ -5,7 +5,7 @@ from __future__ import annotations
 
 __all__ = ["EFFECTS", "DRIVE_EFFECTS", "SWEEP_EFFECTS", "LABELS", "EFFECT_WORDS", "EFFECT_NAMES",
            "separating_measurement", "SEPARATE_DEFAULT", "VISCOUS", "NO_SPRING_WORDS", "INADEQUATE_WORDS",
-           "FREE_MASS_DRIFT_WORDS", "BASE_POSITIONS", "ABSOLUTE_POSITION_WORDS"]
+           "FREE_MASS_DRIFT_WORDS", "BASE_POSITIONS"]
 
 # effects of the resonator model (both diagnoses)
 EFFECTS = ("cubic_stiffness", "quadratic_stiffness", "quadratic_damping", "coulomb_friction",
@@ -47,10 +47,6 @@ INADEQUATE_WORDS = ("the selected model is inadequate: its held-out error is {ra
                     "model-free noise ({noise:.3g} m)")
 # what the displacement of a base-excited time series holds (``# position = ...`` in the file)
 BASE_POSITIONS = ("relative", "absolute")
-ABSOLUTE_POSITION_WORDS = ("an absolute (room-frame) position is not diagnosed: the base's displacement is not "
-                           "known from its acceleration well enough (its start position and speed and the "
-                           "accelerometer's offset are not in the record, and the integrated accelerometer noise "
-                           "grows at low frequency); give the position relative to the base (position = relative)")
 FREE_MASS_DRIFT_WORDS = ("without a spring the simulated position keeps every force error as a drift (a body "
                          "that sticks in the data creeps in the smoothed friction model)")
 # measurement (a noun phrase) that separates two effects
