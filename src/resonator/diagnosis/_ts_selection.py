@@ -14,21 +14,24 @@ from emfield.errors import InputError
 
 from resonator import _kernels as K
 from resonator.diagnosis import _ts_kernels as TK
-from resonator.diagnosis._ts_features import timeseries_discrepancies
+from resonator.diagnosis._ts_features import discrepancies_of
 from resonator.diagnosis._ts_fit import (
     DEFAULT_HOLDOUT_FRACTION,
     INTERPOLATIONS,
     MAX_NFEV_CANDIDATE,
-    MIN_SAMPLES,
+    MIN_DIAGNOSIS_SAMPLES,
+    MIN_HELDOUT_SAMPLES,
     CandidateResult,
     TimeSeriesDiagnosis,
     TimeSeriesFit,
+    _baseline_starts,
     _check_effects,
     effect_label,
     _derivatives,
     _ee_cut_Hz,
     _inverse_fit,
     _filled_note,
+    _position_note,
     _fit_staged,
     _linear_f0,
     _make_problem,
@@ -144,15 +147,18 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
                         candidates: Sequence[Sequence[str]] | None = None, initial=None, *,
                         holdout_fraction: float = DEFAULT_HOLDOUT_FRACTION,
                         input_interpolation: str = "auto", substeps: int | None = None,
-                        input_delay_s: float = 0.0) -> TimeSeriesDiagnosis:
+                        input_delay_s: float = 0.0, position: str = "relative") -> TimeSeriesDiagnosis:
     """Time-series diagnosis: linear baseline, candidate extensions, held-out selection and gain.
 
     Parameters
     ----------
     time_s, drive, displacement_m : array_like
-        Uniform sample times (s), drive (N, A or m/s² per ``drive_kind``), displacement (m).
+        Uniform sample times (s), drive (N, A or m/s² per ``drive_kind``), displacement (m); at
+        least MIN_DIAGNOSIS_SAMPLES samples.
     drive_kind : {'force', 'current', 'base_acceleration'}
-        Physical meaning of ``drive``.
+        Physical meaning of ``drive``. With 'base_acceleration' the displacement is the magnet's
+        position along the axis of the base acceleration, and the fitted coordinate is the one
+        relative to the base: m·x'' + internal_force = −m·a_base.
     candidates : sequence of sequences of str or None
         Candidate effect sets; None: every single effect of :data:`EFFECTS` that applies
         ('coupling_variation' only for current drive with a table in ``initial``) and every pair.
@@ -167,6 +173,12 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         RK4 sub-steps per sample (None: automatic).
     input_delay_s : float
         Drive delay relative to the displacement samples, s.
+    position : {'relative', 'absolute'}
+        What the displacement of a 'base_acceleration' record holds: the position relative to the
+        base, or in the room ('absolute': the base's displacement is integrated from its
+        acceleration and subtracted; its start position and speed and the accelerometer's offset,
+        a parabola in time, are fitted away from the fitted and the held-out part separately, and
+        the force offset is held at 0; see docs/diagnosis.md section 6).
 
     Returns
     -------
@@ -176,7 +188,7 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     t0 = time.perf_counter()
     t, dt, u, y, table, fixed_mass, n_filled = _prepare(time_s, drive, displacement_m, drive_kind,
                                                         initial, input_interpolation, substeps,
-                                                        input_delay_s, allow_auto=True)
+                                                        input_delay_s, allow_auto=True, position=position)
     if candidates is None:
         cand_sets = _default_candidates(drive_kind, table)
     else:
@@ -191,15 +203,18 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         if not cand_sets:
             raise InputError("candidates: expected at least one effect set")
     n = t.shape[0]
+    if n < MIN_DIAGNOSIS_SAMPLES:
+        raise InputError(f"time_s: the diagnosis needs at least {MIN_DIAGNOSIS_SAMPLES} samples (a fitted "
+                         f"part and a held-out part), got {n}")
     n_fit = _n_fit(n, holdout_fraction)
-    if n - n_fit < MIN_SAMPLES:
+    if n - n_fit < MIN_HELDOUT_SAMPLES:
         raise InputError(f"holdout_fraction={holdout_fraction}: leaves only {n - n_fit} held-out "
-                         f"samples (need {MIN_SAMPLES})")
+                         f"samples (need {MIN_HELDOUT_SAMPLES})")
     f0 = _linear_f0(dt, u, y, initial)
     delay = float(input_delay_s)
 
     def problem(interp):
-        return _make_problem(dt, u, y, drive_kind, interp, f0, substeps, table, fixed_mass, delay)
+        return _make_problem(dt, u, y, drive_kind, interp, f0, substeps, table, fixed_mass, delay, position)
 
     # 1.-2. baseline and candidates with band-limited input reconstruction (or the one asked for)
     first = INTERPOLATIONS[0] if input_interpolation == "auto" else input_interpolation
@@ -302,11 +317,10 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         selected = selected_fit.labels
     else:
         gain, seg_gain, selected = 1.0, tuple(1.0 for _ in range(N_GAIN_SEGMENTS)), ()
-    features = timeseries_discrepancies(baseline, t, u, y, noise_rms_m=noise, noise_floor_m=prob.noise_floor_m,
-                                        band_Hz=_ee_cut_Hz(prob))
+    features = discrepancies_of(baseline, dt, u, y, noise, prob.noise_floor_m, _ee_cut_Hz(prob))
     timings["final_s"] = time.perf_counter() - t2
     timings["total_s"] = time.perf_counter() - t0
-    cause = _cause_sentence(base_split, chosen, selected_fit, gain, noise)
+    cause = _cause_sentence(base_split, chosen, selected_fit, gain, noise, fixed_mass is not None)
     if selected_fit is not None:
         cause += _fit_notes(selected_fit, chosen.heldout_rms_error_m, prob)
     # candidates that do not fit the data often wander to the iteration limit: only the fits the
@@ -323,7 +337,7 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
                + (f"; {unclean} candidate fit(s) ended with a warning status" if unclean else "")
                + ("; the baseline or the selected fit did not converge cleanly" if bad else "")
                + _screen_note(screen)
-               + _filled_note(n_filled))
+               + _filled_note(n_filled) + _position_note(drive_kind, position))
     return TimeSeriesDiagnosis(
         baseline=baseline, baseline_split=base_split, candidates=tuple(results),
         selected=tuple(selected), selected_fit=selected_fit, gain=float(gain),
@@ -374,7 +388,7 @@ def _fit_all(prob: _Problem, cand_sets, n_fit: int, initial):
     """Linear baseline and every candidate fitted on the first n_fit samples of one problem."""
     p_lin = _start_p(prob, initial)
     q0, n_p = _start_q(prob, None, (), p_lin, initial)
-    base_split = _fit_staged(prob, _with_equation_error(prob, q0, n_p, (), n_fit), n_p, (), n_fit)
+    base_split = _fit_staged(prob, _baseline_starts(prob, q0, n_p, n_fit), n_p, (), n_fit)
     fits: dict[tuple[str, ...], TimeSeriesFit] = {}
     for eff in sorted(cand_sets, key=len):
         pe = problem_for(prob, eff, n_fit)
@@ -441,7 +455,12 @@ def _fit_notes(fit: TimeSeriesFit, heldout_m: float, prob: _Problem) -> str:
     return "".join(f"; {n}" for n in notes)
 
 
-def _cause_sentence(base: TimeSeriesFit, chosen, final, gain: float, noise: float) -> str:
+_RATIO_PARAM = {"cubic_stiffness": ("k_nl/k", "cubic_over_linear_stiffness_per_m2", "1/m²"),
+                "quadratic_stiffness": ("k2/k", "quadratic_over_linear_stiffness_per_m", "1/m")}
+
+
+def _cause_sentence(base: TimeSeriesFit, chosen, final, gain: float, noise: float,
+                    mass_known: bool = True) -> str:
     if chosen is None:
         held = base.heldout_rms_error_m
         if held <= 2.0 * noise:
@@ -451,9 +470,16 @@ def _cause_sentence(base: TimeSeriesFit, chosen, final, gain: float, noise: floa
                 f"error {held:.3g} m is {held / noise:.3g} times the noise level ({noise:.3g} m): the "
                 f"discrepancy is outside the candidate set")
     parts = []
+    # current and base-acceleration records without a device model hold an arbitrary mass, and
+    # every force scales with it: quote the ratio to k as well, which the record does identify
+    held = final.drive_kind != "force" and not mass_known
     for e, lbl in zip(final.effects, final.labels):
         sym, name, unit = _EFFECT_PARAM[e]
-        parts.append(f"{EFFECT_NAMES[lbl]} ({sym} = {_fmt_param(final, name)} {unit})")
+        ratio = _RATIO_PARAM.get(e) if held else None
+        extra = f", {ratio[0]} = {_fmt_param(final, ratio[1])} {ratio[2]}" if ratio else ""
+        parts.append(f"{EFFECT_NAMES[lbl]} ({sym} = {_fmt_param(final, name)} {unit}{extra})")
     return (f"{' and '.join(parts)}: the held-out simulation error falls from "
             f"{base.heldout_rms_error_m:.3g} m (linear) to {chosen.heldout_rms_error_m:.3g} m, a gain "
-            f"of {gain:.3g}x")
+            f"of {gain:.3g}x"
+            + (f"; the mass is not in a {final.drive_kind.replace('_', '-')}-driven record: it is held at "
+               f"{final.params['mass_kg']:.4g} kg, the forces scale with it and the ratios to k do not" if held else ""))
