@@ -16,7 +16,7 @@ what it is ambiguous with (the JSON's ``ambiguous_with``, in whatever form it ha
 gain, the selected model's held-out residual ÷ the model-free noise (sweeps: the JSON's
 ``noise.selected_model.ratio``; time series: the held-out rms ÷ the record's noise), for the
 synthetic sets k_nl/k against the truth and the model-free noise against the generator's (the
-diagnosis's, and the jump-aware rule of resonator.diagnosis._noise on the same reader output),
+diagnosis's, and the jump-aware rule of resonator.diagnosis.common._noise on the same reader output),
 and the wall time. A set that runs past ``--timeout`` is stopped and reported as such. Usage::
 
     python benchmarks/bench_real_data.py [--data DIR] [--timeout S] [--only NAME ...]
@@ -117,7 +117,7 @@ def _residual_over_noise(doc: dict) -> tuple[float | None, str]:
 
 
 def _synthetic_scores(doc: dict, truth: dict, files: list[Path]) -> dict:
-    from resonator.diagnosis._noise import branch_rel_noise
+    from resonator.diagnosis.common._noise import branch_rel_noise
     from resonator.diagnosis.measured import read_measured_set
 
     logging.getLogger("resonator").setLevel(logging.ERROR)   # the CLI already reported the reader's warnings

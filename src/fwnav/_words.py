@@ -11,7 +11,7 @@ import re
 
 import numpy as np
 
-__all__ = ["slug", "unicode_text", "PARAM_LABELS", "param_label", "FEATURE_LABELS", "effect_words",
+__all__ = ["slug", "unicode_text", "param_label", "FEATURE_LABELS", "effect_words",
            "diagnosis_words", "discrepancy_words", "decision_words", "level_words", "backbone_words"]
 
 def slug(text: str) -> str:
@@ -38,28 +38,26 @@ def unicode_text(text: str) -> str:
 
 # Fitted parameters of resonator.diagnosis: key and label. "gain" there is the fitted force per ampere
 # (k_em of the fit), not the held-out error ratio the page calls "error ratio".
-PARAM_LABELS = {
-    "mass_kg": ("mass", "mass m"),
-    "stiffness_N_per_m": ("stiffness", "stiffness k"),
-    "damping_N_s_per_m": ("damping", "damping R_eq"),
-    "natural_frequency_Hz": ("natural_frequency", "natural frequency f_n = √(k/m)/2π"),
-    "quality_factor": ("quality_factor", "quality factor Q"),
-    "gain": ("force_gain", "force gain k_em (fitted force per ampere)"),
-    "cubic_stiffness_N_per_m3": ("cubic_stiffness", "cubic stiffness k_nl"),
-    "quadratic_stiffness_N_per_m2": ("quadratic_stiffness", "quadratic stiffness k_2"),
-    "quadratic_damping_N_s2_per_m2": ("quadratic_damping", "quadratic damping c_2"),
-    "coulomb_force_N": ("coulomb_friction", "Coulomb friction force F_c"),
-    "quadratic_over_linear_stiffness_per_m": ("quadratic_over_linear_stiffness", "k_2/k"),
-    "cubic_over_linear_stiffness_per_m2": ("cubic_over_linear_stiffness", "k_nl/k"),
-    "base_gain_kg": ("base_gain", "base-acceleration gain (the mass m)"),
-    "initial_velocity_m_per_s": ("initial_velocity", "initial velocity"),
+# the page keys of summary.json (the labels are the registry's: resonator.diagnosis.common.parameters)
+_PARAM_KEYS = {
+    "mass_kg": "mass", "stiffness_N_per_m": "stiffness", "damping_N_s_per_m": "damping",
+    "natural_frequency_Hz": "natural_frequency", "quality_factor": "quality_factor", "gain": "force_gain",
+    "cubic_stiffness_N_per_m3": "cubic_stiffness", "quadratic_stiffness_N_per_m2": "quadratic_stiffness",
+    "quadratic_damping_N_s2_per_m2": "quadratic_damping", "coulomb_force_N": "coulomb_friction",
+    "quadratic_over_linear_stiffness_per_m": "quadratic_over_linear_stiffness",
+    "cubic_over_linear_stiffness_per_m2": "cubic_over_linear_stiffness", "base_gain_kg": "base_gain",
+    "initial_velocity_m_per_s": "initial_velocity",
 }
 _UNIT_SUFFIX = re.compile(r"_(N_s2_per_m2|N_s_per_m|N_per_m\d?|N_per_A|kg|Hz|N|m|s)$")
 
 
 def param_label(name: str) -> tuple[str, str]:
-    if name in PARAM_LABELS:
-        return PARAM_LABELS[name]
+    """(summary.json key, page label) of a fitted parameter; the label is the registry's."""
+    if name in _PARAM_KEYS:
+        # imported here: the CLI reads its inputs before it loads the physics
+        from resonator.diagnosis.common.parameters import PARAMETERS
+
+        return _PARAM_KEYS[name], PARAMETERS[name].label
     base = _UNIT_SUFFIX.sub("", name)
     return base, base.replace("_", " ")
 

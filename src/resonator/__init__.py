@@ -8,7 +8,7 @@ Three layers (docs/architecture.md):
    ``p``; no objects, no I/O, never h5py/matplotlib/CLI): :mod:`resonator._kernels` (parameter
    indices, force kernels, RHS, RK4, Dormand-Prince 5(4), parallel sweep loops),
    :mod:`resonator._hb_kernels` (harmonic balance: AFT residual, Jacobian, Newton, continuation,
-   Hill stability), :mod:`resonator.diagnosis._ts_kernels` (sampled-input simulation for identification).
+   Hill stability), :mod:`resonator.diagnosis.timeseries._kernels` (sampled-input simulation for identification).
 2. **validated API** (frozen dataclasses, SI units, results with arrays + status + message):
    :mod:`resonator.model` (Model, pack), :mod:`resonator.drive` (current/voltage drives),
    :mod:`resonator.simulate` (transients), :mod:`resonator.steady` (time-domain sweeps),

@@ -7,7 +7,7 @@ coupling variation), selects among them out of sample and measures the gain.
 
 Layers (docs/architecture.md):
 
-1. **kernels**: :mod:`resonator.diagnosis._ts_kernels` (sampled-input simulation for time series);
+1. **kernels**: :mod:`resonator.diagnosis.timeseries._kernels` (sampled-input simulation for time series);
    the sweep, ring-down and static predictions reuse the physics kernels of :mod:`resonator`.
 2. **validated API**: :mod:`~resonator.diagnosis.measured` (measured-data schema and reader),
    :mod:`~resonator.diagnosis.diagnose` (sweeps, ring-downs, static curves),

@@ -7,12 +7,12 @@ effects the resonator model knows, fits the extension and measures the out-of-sa
    damping, force gain; the mass too when a static curve fixes the stiffness scale), robust
    weighted least squares with Gauss-Newton uncertainties.
 2. **Discrepancies** of the baseline, each with its size against the noise and a sentence
-   (:mod:`resonator.diagnosis._features`): backbone, peak-vs-drive linearity, up/down hysteresis and
+   (:mod:`resonator.diagnosis.sweeps._features`): backbone, peak-vs-drive linearity, up/down hysteresis and
    jumps, DC offset, ring-down envelope shape, static asymmetry and curvature; time-series
    harmonics/offset come from :func:`resonator.diagnosis.timeseries.diagnose_timeseries`.
 3. **Candidates**: every effect of :data:`EFFECTS` and every pair, each fitted with the
    branch-following harmonic balance :func:`resonator.hb.sweep_hb` (jumps modelled, not averaged)
-   from describing-function start values (:mod:`resonator.diagnosis._describing`: no branches,
+   from describing-function start values (:mod:`resonator.diagnosis.sweeps._describing`: no branches,
    the fold balance at each drop-off jump, the backbone as start), the free-decay and static forms
    of the same parameter array for ring-down and static data.
 4. **Selection out of sample**: leave-one-drive-level-out (leave-one-sweep-out, or interleaved
@@ -22,7 +22,7 @@ effects the resonator model knows, fits the extension and measures the out-of-sa
    the best candidate's lack of fit where no candidate reaches it; the smallest such set wins.
    Every candidate is screened with held-out predictions from one Gauss-Newton step; the winner,
    its parents and the baseline are then refitted without each group (reweighted Gauss-Newton
-   iterations with the full-data Jacobian, :func:`resonator.diagnosis._fit.refit_heldout`) and
+   iterations with the full-data Jacobian, :func:`resonator.diagnosis.sweeps._fit.refit_heldout`) and
    must survive. The
    selected model's held-out residual is compared with the data's own noise and called
    inadequate, with the discrepancy it leaves, above ``ADEQUACY_RATIO``.
@@ -52,18 +52,19 @@ from scipy.stats import chi2 as _chi2_dist
 from emfield.device import require_device
 from emfield.errors import InputError, check_type
 from resonator._checks import json_text, plain
-from resonator.diagnosis import _features as F
+from resonator.diagnosis.sweeps import _features as F
 from resonator import _kernels as K
-from resonator.diagnosis._fit import (HELDOUT_CAP, ROBUST_SCALE, Fit, Problem, covariance, evaluate, fit,
+from resonator.diagnosis.sweeps._fit import (HELDOUT_CAP, ROBUST_SCALE, Fit, Problem, covariance, evaluate, fit,
                                       jump_robust_jacobian, normalized, one_step_heldout, refit_heldout, robust_score)
-from resonator.diagnosis._model import (BRANCH_LOW_FACTOR, BRANCH_VERTICES, RingDownBlock, Scales, Space, StaticBlock,
+from resonator.diagnosis.sweeps._model import (BRANCH_LOW_FACTOR, BRANCH_VERTICES, RingDownBlock, Scales, Space, StaticBlock,
                                         SweepBlock)
-from resonator.diagnosis.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
+from resonator.diagnosis.common.parameters import ADEQUACY_RATIO, EFFECT_PARAMETER, PARAMETERS, unit_of
+from resonator.diagnosis.common.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
-from resonator.diagnosis import _describing as _DF
-from resonator.diagnosis import _branch_kernels as _BK
-from resonator.diagnosis._extrema import half_cycle_extrema
-from resonator.diagnosis._noise import branch_rel_noise, third_difference_sd
+from resonator.diagnosis.sweeps import _describing as _DF
+from resonator.diagnosis.sweeps import _branch_kernels as _BK
+from resonator.diagnosis.sweeps._extrema import half_cycle_extrema
+from resonator.diagnosis.common._noise import branch_rel_noise, third_difference_sd
 
 __all__ = ["Diagnosis", "Candidate", "ResponseBranches", "DECISIONS", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VERSION"]
 
@@ -77,9 +78,6 @@ HELDOUT_MARGIN = 10.0     # held-out χ² drop of a kept set over its parent
 # it is fixed at this nominal value (the paper's used mass) and k, R, gain scale with it.
 NOMINAL_MASS_KG = 6.78e-6
 INITIAL_REL_NOISE = 0.02
-# a selected model whose held-out residual scale exceeds this many times the data's own noise is
-# reported as inadequate (with the discrepancy it leaves)
-ADEQUACY_RATIO = 3.0
 RESONANCE_BAND_FACTOR = 1.5     # f0 beyond the measured band by more than this: nothing is identifiable
 FLAT_SPREAD_NOISES = 3.0        # rms spread of log A within every sweep below this many noises: a flat response
 # Smallest noise level the re-estimate may return (relative for amp/off/rd, rad, N).
@@ -109,15 +107,6 @@ BACKBONE_SHIFT_NONE = 1e-9
 DECISIONS = ("selected", "ambiguous_with_selected", "contradicts_backbone", "below_bic_penalty",
              "below_heldout_margin", "not_better_than_parent", "outranked")
 _HELDOUT_METHOD = {False: "one Gauss-Newton step", True: "refit without each group (iterated Gauss-Newton)"}
-_PARAM_UNITS = {
-    "mass_kg": "kg", "stiffness_N_per_m": "N/m", "damping_N_s_per_m": "N·s/m", "gain": "",
-    "cubic_stiffness_N_per_m3": "N/m³", "quadratic_stiffness_N_per_m2": "N/m²",
-    "quadratic_damping_N_s2_per_m2": "N·s²/m²", "coulomb_force_N": "N", "rest_offset_m": "m",
-    "drive_exponent": "1",
-    # time series
-    "force_offset_N": "N", "initial_displacement_m": "m", "initial_velocity_m_per_s": "m/s", "base_gain_kg": "kg",
-    "cubic_over_linear_stiffness_per_m2": "1/m²", "quadratic_over_linear_stiffness_per_m": "1/m",
-}
 
 
 @dataclass(frozen=True)
@@ -810,7 +799,7 @@ def _params(s: _Scored, noise_scale2: float) -> dict:
         if k == "mass_kg" and not s.space.fit_mass:
             out[k] = {"value": vals[k], "uncertainty": 0.0, "unit": "kg", "fixed": True}
             continue
-        unit = _PARAM_UNITS.get(k, "")
+        unit = unit_of(k)
         if k == "gain":
             unit = s.space.scales.gain_unit
         out[k] = {"value": float(vals[k]), "uncertainty": float(math.sqrt(max(pc[i, i], 0.0))), "unit": unit}
@@ -1465,9 +1454,9 @@ def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...],
                 + _adequacy_text(ad, "the linear model") + lead)
     words = " together with ".join(EFFECT_WORDS[lab] for lab in sel.labels)
     nums = []
-    for k, unit in (("cubic_stiffness_N_per_m3", "N/m³"), ("quadratic_stiffness_N_per_m2", "N/m²"),
-                    ("quadratic_damping_N_s2_per_m2", "N·s²/m²"), ("coulomb_force_N", "N"),
-                    ("rest_offset_m", "m"), ("drive_exponent", "")):
+    for k in EFFECT_PARAMETER.values():
+        # a dimensionless exponent is written without its "1"
+        unit = "" if PARAMETERS[k].unit == "1" else PARAMETERS[k].unit
         if k in sel.params:
             v = sel.params[k]
             nums.append(f"{k.split('_N')[0].split('_m')[0].replace('_', ' ')} = {v['value']:.3g} ± "
@@ -1542,7 +1531,7 @@ def _from_timeseries(data: MeasuredSet, results: list, timings: dict, t_start: f
 
     def cand_of(fitobj, effects, labels, hrms) -> Candidate:
         params = {k: {"value": float(v), "uncertainty": float(fitobj.uncertainty.get(k, 0.0)),
-                      "unit": _PARAM_UNITS.get(k, "")} for k, v in fitobj.params.items()
+                      "unit": unit_of(k)} for k, v in fitobj.params.items()
                   if isinstance(v, (int, float))}
         return Candidate(tuple(effects), tuple(labels), params, 0.0, float(fitobj.bic), 0.0, float(hrms),
                          (float(hrms),), float(fitobj.rms_error_m), int(fitobj.n_parameters))

@@ -37,9 +37,9 @@ import numpy as np
 from emfield.device import NATURAL_FREQUENCY_RANGE_HZ
 from emfield.errors import ArgumentTypeError, InputError
 from resonator._csv import SWEEP_COLUMNS, TIME_SERIES_COLUMNS
-from resonator.diagnosis._binning import MAX_SWEEP_POINTS, SWEEP_BINS, bin_sweep
-from resonator.diagnosis._noise import branch_rel_noise
-from resonator.diagnosis.vocabulary import BASE_POSITIONS
+from resonator.diagnosis.sweeps._binning import MAX_SWEEP_POINTS, SWEEP_BINS, bin_sweep
+from resonator.diagnosis.common._noise import branch_rel_noise
+from resonator.diagnosis.common.vocabulary import BASE_POSITIONS
 
 __all__ = [
     "MeasuredDataError",
@@ -962,7 +962,7 @@ def _updown_spikes(me: FrequencySweep, fo: np.ndarray, ao: np.ndarray) -> np.nda
     positive = np.minimum(np.minimum(al, ah), ref) > 0
     # an upper branch's last point before its jump has its own previous point on that branch (the
     # rule needs both neighbours low, beside the other direction): only a one-point branch could be
-    # called, and the Duffing response has none 3x above both neighbours (tests/diagnosis/test_jump_rules.py)
+    # called, and the Duffing response has none 3x above both neighbours (tests/resonator/diagnosis/test_jump_rules.py)
     spike = (a > SPIKE_FACTOR * np.maximum(np.maximum(al, ah), ref)) | \
         (a < np.minimum(np.minimum(al, ah), ref) / SPIKE_FACTOR)
     # the neighbours of a down sweep are mirrored; accept either order
@@ -1089,7 +1089,7 @@ def read_measured_set(paths: Sequence[str | Path], device=None,
     device : emfield.Device or None
         See :func:`read_measured`.
     max_sweep_points : int or None
-        A sweep with more usable points is binned (:mod:`resonator.diagnosis._binning`) into about
+        A sweep with more usable points is binned (:mod:`resonator.diagnosis.sweeps._binning`) into about
         ``SWEEP_BINS`` points, said in the warnings; None keeps every point.
     """
     if not paths:

@@ -3,7 +3,7 @@
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from resonator.diagnosis._noise import third_difference_sd
+from resonator.diagnosis.common._noise import third_difference_sd
 
 
 def test_recovers_white_noise_sigma_on_a_curve():

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from resonator.diagnosis._extrema import half_cycle_extrema
+from resonator.diagnosis.sweeps._extrema import half_cycle_extrema
 
 F_N_HZ = 230.0
 ZETA = 0.03

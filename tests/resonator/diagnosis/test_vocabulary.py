@@ -6,7 +6,7 @@ from __future__ import annotations
 import importlib
 from itertools import combinations
 
-from resonator.diagnosis import vocabulary as V
+from resonator.diagnosis.common import vocabulary as V
 
 
 def test_every_label_and_pair_is_covered():

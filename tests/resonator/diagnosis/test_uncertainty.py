@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from emfield import load_device
-from resonator.diagnosis import _fit as FF
+from resonator.diagnosis.sweeps import _fit as FF
 from resonator.diagnosis import synthetic as S
 from resonator.diagnosis.measured import read_measured_set
 

@@ -13,9 +13,9 @@ from scipy.optimize import least_squares
 from emfield.errors import InputError
 from resonator._checks import json_text, plain
 from resonator import _kernels as K
-from resonator.diagnosis import _ts_inverse as INV
-from resonator.diagnosis import _ts_kernels as TK
-from resonator.diagnosis.vocabulary import BASE_POSITIONS, EFFECTS
+from resonator.diagnosis.timeseries import _inverse as INV
+from resonator.diagnosis.timeseries import _kernels as TK
+from resonator.diagnosis.common.vocabulary import BASE_POSITIONS, EFFECTS
 
 DRIVE_KINDS = ("force", "current", "base_acceleration")
 INTERPOLATIONS = ("band_limited", "cubic", "linear", "zoh")

@@ -115,7 +115,7 @@ def test_absolute_position_linear_spring_selects_nothing(seed):
 
 def test_base_displacement_is_the_exact_double_integral():
     """The housing's displacement of the generator (closed form) from its sampled acceleration."""
-    from resonator.diagnosis._ts_fit import _base_displacement, _minus_trend, _trend_basis
+    from resonator.diagnosis.timeseries._fit import _base_displacement, _minus_trend, _trend_basis
 
     r = make_base_excited_record(2, position="absolute", position_noise_m=0.0, acceleration_noise_m_s2=0.0,
                                  acceleration_offset_m_s2=0.0)

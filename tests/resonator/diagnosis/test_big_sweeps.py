@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from resonator.diagnosis._binning import MAX_SWEEP_POINTS, SWEEP_BINS, MAX_BINS_FACTOR, bin_sweep
+from resonator.diagnosis.sweeps._binning import MAX_SWEEP_POINTS, SWEEP_BINS, MAX_BINS_FACTOR, bin_sweep
 from resonator.diagnosis.measured import (MeasuredDataError, _data_rows, _parse_fast, _parse_table, _read_header,
                                           _read_lines, read_measured, read_measured_set)
 

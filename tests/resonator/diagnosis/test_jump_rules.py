@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from resonator.diagnosis._noise import branch_rel_noise, jump_steps, third_difference_sd
+from resonator.diagnosis.common._noise import branch_rel_noise, jump_steps, third_difference_sd
 from resonator.diagnosis.measured import NEIGHBOUR_AGREEMENT, SPIKE_FACTOR, read_measured_set
 
 ZETA = 1.0 / 1000.0                       # Q = 500

@@ -25,7 +25,7 @@ from numba import njit
 from resonator import _kernels as K
 from resonator._kernels import ACCEL_CONST, ACCEL_CONST_FC
 from resonator.hb import sweep_hb
-from resonator.diagnosis import _branch_kernels as BK
+from resonator.diagnosis.sweeps import _branch_kernels as BK
 
 __all__: list[str] = []
 

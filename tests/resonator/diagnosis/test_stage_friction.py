@@ -15,10 +15,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from resonator import _kernels as K
-from resonator.diagnosis import _ts_inverse as INV
-from resonator.diagnosis import _ts_kernels as TK
-from resonator.diagnosis import vocabulary as V
-from resonator.diagnosis._ts_fit import _linear_closed_form
+from resonator.diagnosis.timeseries import _inverse as INV
+from resonator.diagnosis.timeseries import _kernels as TK
+from resonator.diagnosis.common import vocabulary as V
+from resonator.diagnosis.timeseries._fit import _linear_closed_form
 from resonator.diagnosis.synthetic import _free_mass_step, make_stage_record
 from resonator.diagnosis.timeseries import diagnose_timeseries, fit_timeseries
 

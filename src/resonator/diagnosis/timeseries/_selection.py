@@ -13,9 +13,10 @@ import numpy as np
 from emfield.errors import InputError
 
 from resonator import _kernels as K
-from resonator.diagnosis import _ts_kernels as TK
-from resonator.diagnosis._ts_features import discrepancies_of
-from resonator.diagnosis._ts_fit import (
+from resonator.diagnosis.timeseries import _kernels as TK
+from resonator.diagnosis.common.parameters import ADEQUACY_RATIO, EFFECT_PARAMETER, PARAMETERS
+from resonator.diagnosis.timeseries._features import discrepancies_of
+from resonator.diagnosis.timeseries._fit import (
     DEFAULT_HOLDOUT_FRACTION,
     INTERPOLATIONS,
     MAX_NFEV_CANDIDATE,
@@ -45,7 +46,7 @@ from resonator.diagnosis._ts_fit import (
     _with_equation_error,
     problem_for,
 )
-from resonator.diagnosis.vocabulary import (
+from resonator.diagnosis.common.vocabulary import (
     EFFECT_NAMES,
     EFFECTS,
     FREE_MASS_DRIFT_WORDS,
@@ -69,7 +70,6 @@ N_GAIN_SEGMENTS = 4
 # Cause sentence: a selected model whose held-out error is above this multiple of the model-free
 # noise floor is called inadequate; a spring force k·A below this share of the rms drive force is
 # "no restoring spring".
-ADEQUACY_RATIO = 3.0
 NO_SPRING_SHARE = 0.01
 # Inverse-dynamics screen: an effect whose force term removes this share of the equation error's
 # rms, at this |t| (white-residual t, so a high bar), is named by the screen (a hint in the message;
@@ -430,11 +430,8 @@ def _fmt_param(fit: TimeSeriesFit, name: str) -> str:
     return f"{v:.4g} ± {s:.2g}"
 
 
-_EFFECT_PARAM = {"cubic_stiffness": ("k_nl", "cubic_stiffness_N_per_m3", "N/m³"),
-                 "quadratic_stiffness": ("k2", "quadratic_stiffness_N_per_m2", "N/m²"),
-                 "quadratic_damping": ("c2", "quadratic_damping_N_s2_per_m2", "N·s²/m²"),
-                 "coulomb_friction": ("Fc", "coulomb_force_N", "N"),
-                 "coupling_variation": ("s_rest", "rest_offset_m", "m")}
+_EFFECT_PARAM = {e: (PARAMETERS[n].symbol, n, PARAMETERS[n].unit) for e, n in EFFECT_PARAMETER.items()
+                 if e != "drive_exponent"}
 
 
 def _fit_notes(fit: TimeSeriesFit, heldout_m: float, prob: _Problem) -> str:

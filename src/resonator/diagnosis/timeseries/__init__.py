@@ -1,10 +1,10 @@
 """Layer 2 (validated API): identification of the resonator from a driven time series.
 
-The public face of three private modules, one job each: :mod:`~resonator.diagnosis._ts_fit` (the
-fit), :mod:`~resonator.diagnosis._ts_selection` (the diagnosis: candidates and selection) and
-:mod:`~resonator.diagnosis._ts_features` (the discrepancy features).
+The public face of three private modules, one job each: :mod:`~resonator.diagnosis.timeseries._fit` (the
+fit), :mod:`~resonator.diagnosis.timeseries._selection` (the diagnosis: candidates and selection) and
+:mod:`~resonator.diagnosis.timeseries._features` (the discrepancy features).
 
-Output-error (simulation-error) least squares: the numba simulator of :mod:`resonator.diagnosis._ts_kernels`
+Output-error (simulation-error) least squares: the numba simulator of :mod:`resonator.diagnosis.timeseries._kernels`
 (the shared force kernels of :mod:`resonator._kernels`, driven by the *sampled* input) is run over
 the record, and MINPACK's Levenberg-Marquardt (``scipy.optimize.least_squares(method="lm")``, with
 forward-difference Jacobians from one numba call) adjusts the physical parameters until the
@@ -21,7 +21,7 @@ Start values, because output-error costs of lightly damped resonances have sever
 * a second, growing-horizon attempt (first 20 % of the record, then all of it) when the first
   result stays above the record's measured noise floor.
 
-Where the displacement can be differentiated (:mod:`~resonator.diagnosis._ts_inverse`:
+Where the displacement can be differentiated (:mod:`~resonator.diagnosis.timeseries._inverse`:
 Savitzky–Golay derivatives, a measurable noise floor), the equation error also starts the linear
 baseline, and a free mass (k → 0, a stage) is allowed: k ≥ 0 with a scale that stays well
 conditioned. Coulomb friction candidates get their own RK4 sub-steps, so that the friction
@@ -45,12 +45,12 @@ the discrepancy features and a cause sentence, with the label vocabulary of the 
 (``cubic_stiffness:hardening`` ...).
 """
 
-from resonator.diagnosis._ts_features import timeseries_discrepancies
-from resonator.diagnosis._ts_fit import (DRIVE_COLUMN_KINDS, DRIVE_KINDS, INTERPOLATIONS, CandidateResult,
+from resonator.diagnosis.timeseries._features import timeseries_discrepancies
+from resonator.diagnosis.timeseries._fit import (DRIVE_COLUMN_KINDS, DRIVE_KINDS, INTERPOLATIONS, CandidateResult,
                                          TimeSeriesDiagnosis, TimeSeriesFit, TimeSeriesSimulation, effect_label,
                                          fit_timeseries, simulate_timeseries)
-from resonator.diagnosis._ts_selection import diagnose_timeseries
-from resonator.diagnosis.vocabulary import EFFECTS
+from resonator.diagnosis.timeseries._selection import diagnose_timeseries
+from resonator.diagnosis.common.vocabulary import EFFECTS
 
 __all__ = [
     "EFFECTS", "DRIVE_KINDS", "INTERPOLATIONS", "DRIVE_COLUMN_KINDS",

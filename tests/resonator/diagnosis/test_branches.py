@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from resonator import _kernels as K
-from resonator.diagnosis import _branch_kernels as BK
-from resonator.diagnosis import _features as F
+from resonator.diagnosis.sweeps import _branch_kernels as BK
+from resonator.diagnosis.sweeps import _features as F
 from resonator.diagnosis import diagnose as D
 
 M, F0, Q = 6.78e-6, 267.0, 300.0

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from resonator.diagnosis._noise import branch_rel_noise
+from resonator.diagnosis.common._noise import branch_rel_noise
 
 __all__ = ["SweepBins", "bin_sweep", "relative_noise", "MAX_SWEEP_POINTS", "SWEEP_BINS"]
 

@@ -9,8 +9,8 @@ import numpy as np
 from emfield.errors import InputError
 
 from resonator import _kernels as K
-from resonator.diagnosis import _ts_inverse as INV
-from resonator.diagnosis._ts_fit import TimeSeriesFit, _as_series, _sample_interval, kernel_input
+from resonator.diagnosis.timeseries import _inverse as INV
+from resonator.diagnosis.timeseries._fit import TimeSeriesFit, _as_series, _sample_interval, kernel_input
 
 # Discrepancy features: windows of at least this many resonance periods ...
 FEATURE_WINDOW_PERIODS = 3.0
@@ -174,7 +174,7 @@ def timeseries_discrepancies(fit: TimeSeriesFit, time_s, drive, displacement_m,
 def discrepancies_of(fit: TimeSeriesFit, dt: float, u: np.ndarray, y: np.ndarray, noise_rms_m: float | None,
                      noise_floor_m: float | None, band_Hz: float | None) -> list[dict]:
     """:func:`timeseries_discrepancies` of a checked record whose drive ``u`` is already the
-    kernel's input (:func:`~resonator.diagnosis._ts_fit.kernel_input`) and whose displacement is
+    kernel's input (:func:`~resonator.diagnosis.timeseries._fit.kernel_input`) and whose displacement is
     the fitted one (relative to the base for an absolute base-excited record)."""
     r = fit.residual_m
     noise = float(noise_rms_m) if noise_rms_m is not None else fit.rms_error_m

@@ -1,4 +1,4 @@
-"""Tests of resonator.diagnosis.timeseries and resonator.diagnosis._ts_kernels (time-series identification).
+"""Tests of resonator.diagnosis.timeseries and resonator.diagnosis.timeseries._kernels (time-series identification).
 
 References are independent of the code under test: scipy solve_ivp at tight tolerance on the
 continuous-time ODE (with the input given as an analytic function or as its exact piecewise form),
@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 
 from emfield.errors import InputError
 from resonator import _kernels as K
-from resonator.diagnosis import _ts_kernels as TK
+from resonator.diagnosis.timeseries import _kernels as TK
 from resonator.diagnosis.timeseries import (
     TimeSeriesDiagnosis, TimeSeriesFit, diagnose_timeseries, fit_timeseries, simulate_timeseries,
     timeseries_discrepancies,
@@ -120,7 +120,7 @@ def test_sampled_drive_matches_solve_ivp(mode):
 
 
 def test_band_limited_reconstruction_of_a_sine():
-    from resonator.diagnosis._ts_fit import _band_limited_u3
+    from resonator.diagnosis.timeseries._fit import _band_limited_u3
     n, n_sub, f = 2000, 3, 0.137  # cycles per sample, well below Nyquist
     u = np.sin(2 * np.pi * f * np.arange(n))
     u3 = _band_limited_u3(u, n_sub, 0.25)
@@ -359,7 +359,7 @@ def test_diagnosis_json_dict_is_plain():
 
 
 def test_noise_floor_of_white_noise():
-    from resonator.diagnosis._ts_fit import _noise_floor
+    from resonator.diagnosis.timeseries._fit import _noise_floor
     rng = np.random.default_rng(21)
     t = np.arange(20000) / FS_HZ
     y = 1e-3 * np.sin(2 * np.pi * 40.0 * t) + 2e-6 * rng.standard_normal(t.size)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from resonator.diagnosis import _features as F
+from resonator.diagnosis.sweeps import _features as F
 from fwnav.cli import main
 
 EXAMPLE = resources.files("fwnav").joinpath("data", "example")
@@ -169,7 +169,7 @@ def test_one_step_heldout_matches_refit_for_the_baseline(tmp_path):
     from emfield import load_device
     import importlib
     D = importlib.import_module("resonator.diagnosis.diagnose")
-    from resonator.diagnosis._fit import fit, normalized, one_step_heldout, robust_score
+    from resonator.diagnosis.sweeps._fit import fit, normalized, one_step_heldout, robust_score
     from resonator.diagnosis.measured import read_measured_set
 
     case = S.make_case(102, (), tmp_path, n_levels=3, points=20, noise_rel=0.02, phase=False, offset=False,
@@ -287,7 +287,7 @@ def test_gauss_newton_heldout_refit_reaches_the_least_squares_refit(tmp_path):
     from emfield import load_device
     import importlib
     D = importlib.import_module("resonator.diagnosis.diagnose")
-    from resonator.diagnosis._fit import fit, normalized, refit_heldout, robust_score
+    from resonator.diagnosis.sweeps._fit import fit, normalized, refit_heldout, robust_score
     from resonator.diagnosis.measured import read_measured_set
 
     case = S.make_case(104, ("cubic_stiffness:hardening",), tmp_path, n_levels=3, points=20, noise_rel=0.02,
@@ -312,7 +312,7 @@ def test_drive_exponent_scales_the_excitation_as_a_power_of_the_level():
     linear resonator's amplitude is the static deflection g·U/k) two levels' amplitudes differ by
     (U2/U1)^α; without the effect the declared level is the excitation."""
     from resonator import _kernels as K
-    from resonator.diagnosis._model import Scales, Space, SweepBlock
+    from resonator.diagnosis.sweeps._model import Scales, Space, SweepBlock
 
     sc = Scales(1e-3, 1e3, 1e-2, 1e-3, 1e-4, 1e3, drive_ref=1.0)
     tmpl = np.zeros(K.P_FIXED_SIZE)

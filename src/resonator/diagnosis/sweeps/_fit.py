@@ -19,7 +19,7 @@ from scipy.optimize import OptimizeWarning, least_squares
 
 from resonator import _kernels as K
 
-from resonator.diagnosis._model import PENALTY, RingDownBlock, Space, StaticBlock, SweepBlock, branch_predictions
+from resonator.diagnosis.sweeps._model import PENALTY, RingDownBlock, Space, StaticBlock, SweepBlock, branch_predictions
 
 __all__: list[str] = []
 
@@ -235,7 +235,7 @@ def scipy_forward_steps(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray)
     """The steps of the forward differences of :func:`fit`'s Jacobian: scipy's 2-point scheme with
     ``rel_step = DIFF_STEP`` (``scipy.optimize._numdiff``: DIFF_STEP·|θ| signed like θ, √eps·max(1, |θ|)
     where that step vanishes, reversed or shortened where it would leave the bounds).
-    ``tests/diagnosis/test_uncertainty.py`` checks them against a fit's own Jacobian."""
+    ``tests/resonator/diagnosis/test_uncertainty.py`` checks them against a fit's own Jacobian."""
     sign = np.where(theta >= 0.0, 1.0, -1.0)
     h = DIFF_STEP * sign * np.abs(theta)
     h = np.where((theta + h) - theta == 0.0, _SQRT_EPS * sign * np.maximum(1.0, np.abs(theta)), h)

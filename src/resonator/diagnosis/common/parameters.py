@@ -1,0 +1,64 @@
+"""The one registry of the parameters the diagnoses fit or derive: key (SI unit in the name), the
+entry of the packed parameter array it sets (:mod:`resonator._kernels`), its unit, the symbol the
+sentences use and the label pages show. Each effect names the parameter it adds."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from resonator import _kernels as K
+
+__all__ = ["Parameter", "PARAMETERS", "EFFECT_PARAMETER", "unit_of", "ADEQUACY_RATIO"]
+
+# a selected model whose held-out error exceeds this many times the data's own (model-free) noise is
+# reported as inadequate, in both diagnoses
+ADEQUACY_RATIO = 3.0
+
+
+@dataclass(frozen=True)
+class Parameter:
+    name: str                 # key of the results and of the JSON, SI unit in the name
+    index: int | None         # entry of the packed p it sets; None for a derived quantity
+    unit: str                 # Unicode unit ("" for a gain whose unit depends on the drive)
+    symbol: str               # short symbol of the cause sentences
+    label: str                # label of the pages
+
+
+PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
+    Parameter("mass_kg", K.P_MASS, "kg", "m", "mass m"),
+    Parameter("stiffness_N_per_m", K.P_K, "N/m", "k", "stiffness k"),
+    Parameter("damping_N_s_per_m", K.P_DAMP, "N·s/m", "R", "damping R_eq"),
+    Parameter("gain", K.P_KEM0, "", "g", "force gain k_em (fitted force per ampere)"),
+    Parameter("cubic_stiffness_N_per_m3", K.P_KNL, "N/m³", "k_nl", "cubic stiffness k_nl"),
+    Parameter("quadratic_stiffness_N_per_m2", K.P_K2, "N/m²", "k2", "quadratic stiffness k_2"),
+    Parameter("quadratic_damping_N_s2_per_m2", K.P_C2, "N·s²/m²", "c2", "quadratic damping c_2"),
+    Parameter("coulomb_force_N", K.P_FC, "N", "Fc", "Coulomb friction force F_c"),
+    Parameter("rest_offset_m", K.P_ZREST, "m", "s_rest", "rest offset of the magnet"),
+    Parameter("drive_exponent", None, "1", "α", "drive exponent α"),
+    Parameter("natural_frequency_Hz", None, "Hz", "f_n", "natural frequency f_n = √(k/m)/2π"),
+    Parameter("quality_factor", None, "1", "Q", "quality factor Q"),
+    Parameter("gain_per_mass", None, "", "g/m", "drive gain per unit mass"),
+    Parameter("cubic_over_linear_stiffness_per_m2", None, "1/m²", "k_nl/k", "k_nl/k"),
+    Parameter("quadratic_over_linear_stiffness_per_m", None, "1/m", "k2/k", "k_2/k"),
+    # time series
+    Parameter("force_offset_N", None, "N", "F0", "force offset F_0"),
+    Parameter("initial_displacement_m", None, "m", "y0", "initial displacement"),
+    Parameter("initial_velocity_m_per_s", None, "m/s", "v0", "initial velocity"),
+    Parameter("base_gain_kg", K.P_KEM0, "kg", "m_b", "base-acceleration gain (the mass m)"),
+)}
+
+# the parameter each effect of the vocabulary adds
+EFFECT_PARAMETER = {
+    "cubic_stiffness": "cubic_stiffness_N_per_m3",
+    "quadratic_stiffness": "quadratic_stiffness_N_per_m2",
+    "quadratic_damping": "quadratic_damping_N_s2_per_m2",
+    "coulomb_friction": "coulomb_force_N",
+    "coupling_variation": "rest_offset_m",
+    "drive_exponent": "drive_exponent",
+}
+
+
+def unit_of(name: str) -> str:
+    """The unit of a registered parameter, "" for an unknown key."""
+    p = PARAMETERS.get(name)
+    return p.unit if p is not None else ""
