@@ -143,6 +143,9 @@ def decision_words(c: dict) -> str:
         text = f"{head}: not selected, it does not predict the held-out data better ({drops})"
     elif code == "not_better_than_parent":
         text = f"{head}: not selected, it does not improve on {ref} ({drops})"
+    elif code == "offered":
+        text = (f"{head}: offered for the level finding (a drive gain that follows the level), fitted after the "
+                f"selection and held out by level, not selected ({drops})")
     elif code == "outranked":
         text = (f"{head}: earns its parameters, but the selected set does so with a lower BIC or fewer effects "
                 f"(held-out χ² {_g(d.get('heldout_chi2_minus_selected', 0.0))} above it)")
@@ -163,9 +166,8 @@ def level_words(f: dict) -> str:
     if f.get("candidate") and f["significant"]:
         g = f.get("candidate_gain")
         text += ("; a drive not proportional to its declared level shows this way: the drive-law candidate "
-                 + (f"(drive_exponent) has error ratio {g:.3g}" if g is not None else
-                    "(drive_exponent) is fitted when there are three levels or more and the drive is declared in "
-                    "its sensor unit (# drive_unit = V)"))
+                 + (f"({effect_words(f['candidate'])}) has error ratio {g:.3g}" if g is not None else
+                    "(drive_exponent) needs three levels or more"))
     return unicode_text(text)
 
 

@@ -105,7 +105,8 @@ MAX_WORKERS = 2                # the candidate fits are few and heavy; more proc
 BACKBONE_SHIFT_NONE = 1e-9
 # why a candidate was or was not selected (Candidate.decision["code"])
 DECISIONS = ("selected", "ambiguous_with_selected", "contradicts_backbone", "below_bic_penalty",
-             "below_heldout_margin", "not_better_than_parent", "outranked")
+             "below_heldout_margin", "not_better_than_parent", "outranked",
+             "offered")   # fitted after the selection for a level finding (the drive law), not selected
 _HELDOUT_METHOD = {False: "one Gauss-Newton step", True: "refit without each group (iterated Gauss-Newton)"}
 
 
@@ -1038,24 +1039,36 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         else:
             ts_note = (f"; the time series {r['path']} alone selects {list(r['selected']) or 'nothing'} "
                        f"(gain {r['gain']:.3g})")
-    decisions = _decisions(cands, chosen, ambiguous, failed, n_data, st.backbone)
+    # 6. levels that do not share one model: the selected model fitted to each level alone
+    t0 = time.perf_counter()
+    level_findings: tuple[dict, ...] = ()
+    offered: set = set()
+    if n_levels >= 2:
+        per_level = _per_level(st, prob, chosen, scored[chosen], noise)
+        level_findings = _level_consistency(per_level, st.level_labels, cands)
+        if (n_levels >= MIN_LEVELS_FOR_LOLO and ("drive_exponent",) not in cands
+                and any(f["significant"] and f["parameter"] == "gain_per_mass" for f in level_findings)):
+            # the levels want a level-dependent drive gain and the drive law was not a candidate (no
+            # drive declared in a sensor unit): offer it, held out by level. A set that then earns its
+            # parameters over the selection by the same rules is selected
+            for eff, s_off in _offer_drive_law(st, prob, chosen, scored[chosen]).items():
+                scored[eff] = s_off
+                cands[eff] = candidate(s_off, True)
+                offered.add(eff)
+            better = [e for e in offered if e not in failed and _passes(cands[e], cands[()], n_data)
+                      and (not chosen or _passes(cands[e], cands[chosen], n_data))]
+            if better:
+                chosen = min(better, key=lambda e: cands[e].bic)
+                ambiguous = []
+                per_level = _per_level(st, prob, chosen, scored[chosen], noise)
+            level_findings = _level_consistency(per_level, st.level_labels, cands)
+    decisions = _decisions(cands, chosen, ambiguous, failed, n_data, st.backbone, offered)
     cands = {e: dataclasses.replace(c, decision=decisions.get(e, {})) for e, c in cands.items()}
     sel = cands[chosen]
     base = cands[()]
     gain = base.heldout_rms_error_m / sel.heldout_rms_error_m if chosen else 1.0
     gain_lv = tuple((b / s_ if (chosen and s_ > 0) else 1.0) for b, s_ in zip(base.heldout_rms_per_level_m,
                                                                              sel.heldout_rms_per_level_m))
-    # 6. levels that do not share one model: the selected model fitted to each level alone
-    t0 = time.perf_counter()
-    level_findings: tuple[dict, ...] = ()
-    if n_levels >= 2:
-        s_sel = scored[chosen]
-        jobs = [("level", chosen, s_sel.space, s_sel.fit.theta, lv) for lv in range(n_levels)]
-        per_level = []
-        for (_, _, _, _, lv), (ft, spent) in zip(jobs, _run_fits(prob, jobs)):
-            prob.add(spent)
-            per_level.append(_params(_Scored(chosen, s_sel.space, ft, {}, ft.theta.size), _noise_ratio2(prob, noise)))
-        level_findings = _level_consistency(per_level, st.level_labels, cands)
     timings["per_level_fits"] = time.perf_counter() - t0
     sep = _separator(chosen, ambiguous)
     amb_labels = tuple(lab for a in ambiguous for lab in cands[a].labels if lab not in sel.labels)
@@ -1270,7 +1283,7 @@ def _select(cands: dict, n: int, failed: set | frozenset = frozenset()) -> tuple
 
 
 def _decisions(cands: dict, chosen: tuple[str, ...], ambiguous: list, failed: set, n: int,
-               backbone: dict | None) -> dict:
+               backbone: dict | None, offered: set | frozenset = frozenset()) -> dict:
     """Why each candidate was or was not selected: a code of :data:`DECISIONS` and the numbers of the
     rule that decided (its χ² drops against the parent it was compared with, the BIC penalty and
     the held-out margin, its gain)."""
@@ -1283,6 +1296,8 @@ def _decisions(cands: dict, chosen: tuple[str, ...], ambiguous: list, failed: se
         failing = next((q for q in parents if not _passes(c, cands[q], n)), None)
         if e == chosen:
             code = "selected"
+        elif e in offered:
+            code = "offered"
         elif e in failed:
             code = "contradicts_backbone"
         elif e in ambiguous:
@@ -1312,6 +1327,42 @@ def _decisions(cands: dict, chosen: tuple[str, ...], ambiguous: list, failed: se
         if code in ("ambiguous_with_selected", "outranked") and chosen:
             rec["heldout_chi2_minus_selected"] = float(c.heldout_chi2 - cands[chosen].heldout_chi2)
         out[e] = rec
+    return out
+
+
+def _per_level(st: _Setup, prob: Problem, chosen: tuple[str, ...], s_sel: _Scored, noise: dict) -> list[dict]:
+    """The parameters (:func:`_params`) of the ``chosen`` set fitted to each drive level alone, in the
+    worker pool."""
+    jobs = [("level", chosen, s_sel.space, s_sel.fit.theta, lv) for lv in range(len(st.level_labels))]
+    per_level = []
+    for (_, _, _, _, lv), (ft, spent) in zip(jobs, _run_fits(prob, jobs)):
+        prob.add(spent)
+        per_level.append(_params(_Scored(chosen, s_sel.space, ft, {}, ft.theta.size), _noise_ratio2(prob, noise)))
+    return per_level
+
+
+def _offer_drive_law(st: _Setup, prob: Problem, chosen: tuple[str, ...], s_sel: _Scored) -> dict:
+    """The drive law alone and with the selected set, fitted from the selected fit (α = 1) and
+    refitted without each held-out level: {effects: _Scored}."""
+    sets = [("drive_exponent",)] + ([chosen + ("drive_exponent",)] if len(chosen) == 1 else [])
+    jobs = []
+    for eff in sets:
+        sp = _space(st, eff)
+        th = np.zeros(len(sp.names) + prob.n_nuisance())
+        for j, name in enumerate(s_sel.space.names):
+            if name in sp.names:
+                th[sp.index(name)] = s_sel.fit.theta[j]
+        if prob.n_nuisance():
+            th[-prob.n_nuisance():] = s_sel.fit.theta[-prob.n_nuisance():]
+        jobs.append((eff, sp, [th], True))
+    out = {}
+    for eff, sp, fitted, spent, _ in _run_fits(prob, jobs):
+        prob.add(spent)
+        out[eff] = _Scored(eff, sp, fitted, {}, fitted.theta.size)
+    jobs = [("heldout", eff, s.space, s.fit, g) for eff, s in out.items() for g in prob.groups]
+    for (_, eff, _, _, g), (raw, spent) in zip(jobs, _run_fits(prob, jobs)):
+        out[eff].heldout[g] = raw
+        prob.add(spent)
     return out
 
 
@@ -1345,10 +1396,12 @@ def _level_consistency(per_level: list[dict], labels: list[str], cands: dict) ->
                "significant": bool(chi2_dof > limit), "chi2_per_dof_limit": limit,
                "relative_change": float(v[-1] / v[0] - 1.0) if v[0] != 0 else float("nan")}
         if key == "gain_per_mass" and rec["significant"]:
-            drive = next((c for e, c in cands.items() if e == ("drive_exponent",)), None)
-            rec["candidate"] = "drive_exponent"
+            # the best of the candidates with the drive law (alone, or with the selected effects)
+            drives = [c for e, c in cands.items() if "drive_exponent" in e and c.heldout_rms_error_m > 0]
+            drive = min(drives, key=lambda c: c.heldout_rms_error_m, default=None)
+            rec["candidate"] = list(drive.labels) if drive is not None else ["drive_exponent"]
             rec["candidate_gain"] = (float(cands[()].heldout_rms_error_m / drive.heldout_rms_error_m)
-                                     if drive is not None and drive.heldout_rms_error_m > 0 else None)
+                                     if drive is not None else None)
         out.append(rec)
     return tuple(out)
 

@@ -210,7 +210,7 @@ def test_level_consistency_names_a_level_dependent_gain():
     cands = {(): _cand([1.0]), ("drive_exponent",): _cand([1.0], effects=("drive_exponent",))}
     (f,) = D._level_consistency(per_level, ["1 V", "2 V", "3 V"], cands)
     assert f["significant"] and f["chi2_per_dof"] == pytest.approx(25.0 * 2 / 2, rel=1e-9)
-    assert f["candidate"] == "drive_exponent" and f["candidate_gain"] == pytest.approx(1.0)
+    assert f["candidate"] == ["drive_exponent"] and f["candidate_gain"] == pytest.approx(1.0)
     flat = [{"gain_per_mass": {"value": v, "uncertainty": 0.01, "unit": "1/kg"}} for v in (0.10, 0.101, 0.099)]
     (g,) = D._level_consistency(flat, ["1 V", "2 V", "3 V"], cands)
     assert not g["significant"]

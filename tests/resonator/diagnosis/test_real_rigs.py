@@ -35,11 +35,18 @@ def test_nems_ldv_hardening_with_gain_above_3(shared_data, tmp_path):
 
 def test_frid_magmech_hardening_with_gain_above_5_and_the_level_finding(shared_data, tmp_path):
     doc = _diagnose([shared_data / "frid_magmech" / "sweeps.csv"], tmp_path)
-    assert doc["selected"] == ["cubic_stiffness:hardening"]
+    # hardening, with the drive law the levels ask for (the drive is a shaker's generator volts)
+    assert doc["selected"][0] == "cubic_stiffness:hardening"
+    assert set(doc["selected"]) <= {"cubic_stiffness:hardening", "drive_exponent"}
     assert doc["gain"] >= 5.0
     _no_contradiction(doc)
     gain = next(f for f in doc["level_findings"] if f["parameter"] == "gain_per_mass")
     assert len(gain["per_level"]) == 4 and all(r["uncertainty"] > 0 for r in gain["per_level"])
+    if gain["significant"]:
+        assert gain["candidate_gain"] is not None and gain["candidate_gain"] > 1.0
+    offered = [c for c in doc["candidates"] if "drive_exponent" in c["effects"]]
+    assert offered, "the drive law is offered for the level finding"
+    assert all(c["decision"]["code"] in ("offered", "selected") for c in offered)
     # every candidate says why it was or was not selected, with the numbers of its rule
     for c in doc["candidates"]:
         d = c["decision"]
