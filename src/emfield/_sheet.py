@@ -13,8 +13,7 @@ numba over float64 arrays, no I/O):
   faces, ``dB_r/dz = (J a / pi) sum_{+,-} (+/-) zeta cel(kc,1,1,-kc^2) / (alpha^2 beta)`` with
   ``alpha^2 = (rho-a)^2 + zeta^2``, ``beta^2 = (rho+a)^2 + zeta^2``.
 
-Bulirsch's complete elliptic integral cel converges quadratically; the stopping tolerance
-``sqrt(eps)`` on the AGM step therefore gives full double precision.
+Bulirsch's cel lives with the other special functions in :mod:`emfield._elliptic_kernels`.
 """
 
 from __future__ import annotations
@@ -24,58 +23,9 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["cel", "sheet_flux_and_dbr_dz", "sheet_flux_filament", "sheet_dbr_dz"]
+from emfield._elliptic_kernels import _cel_pair, cel
 
-_CEL_TOL = 1.5e-8  # ~sqrt(machine epsilon): one more quadratic step reaches full precision
-_CEL_MAX_ITER = 60
-
-
-@njit(cache=True, inline="always")
-def _cel_pair(kc, p, c1, s1, c2, s2):
-    """cel(kc, p, c1, s1) and cel(kc, p, c2, s2) in one pass (the iteration is linear in (c, s))."""
-    k = abs(kc)
-    pp = math.sqrt(p)
-    cc1 = c1
-    ss1 = s1 / pp
-    cc2 = c2
-    ss2 = s2 / pp
-    em = 1.0
-    f1 = cc1
-    f2 = cc2
-    cc1 = cc1 + ss1 / pp
-    cc2 = cc2 + ss2 / pp
-    g = k / pp
-    ss1 = 2.0 * (ss1 + f1 * g)
-    ss2 = 2.0 * (ss2 + f2 * g)
-    pp = g + pp
-    g = em
-    em = k + em
-    kk = k
-    it = 0
-    while abs(g - k) > g * _CEL_TOL and it < _CEL_MAX_ITER:
-        k = 2.0 * math.sqrt(kk)
-        kk = k * em
-        f1 = cc1
-        f2 = cc2
-        cc1 = cc1 + ss1 / pp
-        cc2 = cc2 + ss2 / pp
-        g = kk / pp
-        ss1 = 2.0 * (ss1 + f1 * g)
-        ss2 = 2.0 * (ss2 + f2 * g)
-        pp = g + pp
-        g = em
-        em = k + em
-        it += 1
-    scale = 0.5 * math.pi / (em * (em + pp))
-    return (ss1 + cc1 * em) * scale, (ss2 + cc2 * em) * scale
-
-
-@njit(cache=True)
-def cel(kc, p, c, s):
-    """Bulirsch's cel(kc, p, c, s) = int_0^{pi/2} (c cos^2 + s sin^2) / ((cos^2 + p sin^2) sqrt(cos^2 + kc^2 sin^2)); p > 0, kc != 0."""
-    # one channel of the pair; LLVM drops the unused second channel after inlining
-    return _cel_pair(kc, p, c, s, 0.0, 0.0)[0]
-
+__all__ = ["sheet_flux_and_dbr_dz", "sheet_flux_filament", "sheet_dbr_dz"]
 
 @njit(cache=True)
 def _face_terms(rho, zeta, a):

@@ -13,8 +13,9 @@ wire diameter, first layer centred at ``first_turn_radius_m``, winding centred o
 
       M_ij = mu0 sqrt(r_i r_j) [ (2/k - k) K(k) - (2/k) E(k) ]
 
-  (scipy's ellipk/ellipe take the parameter m = k^2). Replacing round wires by their centre filaments
-  is exact for the mutual term to O(a^2/r^2).
+  evaluated by the one coaxial-loop kernel, :func:`emfield._elliptic_kernels.loop_mutual_per_mu0`
+  (AGM form, free of the bracket's cancellation for distant loops). Replacing round wires by their
+  centre filaments is exact for the mutual term to O(a^2/r^2).
 
 ``L = sum_i L_i + sum_{i != j} M_ij``. :func:`inductance_report` gives omega·L/R_b at a frequency, the
 number that decides whether the paper may neglect the inductance.
@@ -26,8 +27,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import ellipe, ellipk
 
+from emfield._elliptic_kernels import loop_mutual_per_mu0_array
 from emfield.errors import InputError
 from emfield.geometry import turn_centres
 
@@ -75,11 +76,15 @@ def mutual_inductance_H(radius_a_m, radius_b_m, distance_m) -> np.ndarray:
     a = np.asarray(radius_a_m, dtype=float)
     b = np.asarray(radius_b_m, dtype=float)
     d = np.asarray(distance_m, dtype=float)
-    m = 4.0 * a * b / ((a + b) ** 2 + d ** 2)
-    if np.any(m >= 1.0):
+    if np.any((a <= 0.0) | (b <= 0.0)):
+        raise InputError("mutual_inductance_H: radius_a_m and radius_b_m expected > 0")
+    if np.any((a == b) & (d == 0.0)):
         raise InputError("mutual_inductance_H: coincident filaments (use loop_self_inductance_H)")
-    k = np.sqrt(m)
-    return MU0_H_PER_M * np.sqrt(a * b) * ((2.0 / k - k) * ellipk(m) - (2.0 / k) * ellipe(m))
+    a, b, d = np.broadcast_arrays(a, b, d)
+    shape = d.shape
+    flat = [np.ascontiguousarray(x, dtype=np.float64).ravel() for x in (a, b, d)]
+    out = MU0_H_PER_M * loop_mutual_per_mu0_array(*flat).reshape(shape)
+    return out[()] if out.ndim == 0 else out
 
 
 def coil_inductance_H(coil) -> float:

@@ -9,7 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import emfield
-from emfield._loop import (_mutual_map, agm_steps, loop_mutual_per_mu0, shared_lattice, winding_kem,
+from emfield._elliptic_kernels import _mutual_map, agm_steps, loop_mutual_per_mu0
+from emfield._loop import (shared_lattice, winding_kem,
                            winding_kem_grid)
 from emfield.geometry import cross_section_rule
 

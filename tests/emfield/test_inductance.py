@@ -15,13 +15,24 @@ from emfield.inductance import (MU0_H_PER_M, coil_inductance_H, inductance_repor
 
 
 def _neumann(a, b, d):
-    """M = mu0 a b / 2 ∫ cos φ / sqrt(a² + b² − 2ab cos φ + d²) dφ (Neumann's double line integral)."""
-    val, _ = quad(lambda p: math.cos(p) / math.sqrt(a * a + b * b - 2 * a * b * math.cos(p) + d * d),
-                  0.0, 2 * math.pi, epsabs=0, epsrel=1e-13, limit=200)
+    """M = mu0 a b / 2 ∫ cos φ / R dφ, R² = a² + b² − 2ab cos φ + d² (Neumann's double line integral).
+
+    cos φ / R0 (R0² = a² + b² + d²) integrates to zero and is subtracted, which leaves the positive
+    integrand 2ab cos² φ / (R R0 (R + R0)): quad then sees no cancellation, even for distant loops.
+    """
+    r0 = math.sqrt(a * a + b * b + d * d)
+
+    def integrand(p):
+        r = math.sqrt(a * a + b * b - 2 * a * b * math.cos(p) + d * d)
+        return 2 * a * b * math.cos(p) ** 2 / (r * r0 * (r + r0))
+
+    val, _ = quad(integrand, 0.0, 2 * math.pi, epsabs=0, epsrel=1e-13, limit=200)
     return MU0_H_PER_M * a * b / 2.0 * val
 
 
-@pytest.mark.parametrize("a,b,d", [(1e-3, 1e-3, 1.2e-4), (1.06e-3, 1.18e-3, 0.0), (1e-3, 2e-3, 3e-3)])
+# the last case is a distant pair, where Maxwell's bracket with scipy's K, E loses ~7 digits
+@pytest.mark.parametrize("a,b,d", [(1e-3, 1e-3, 1.2e-4), (1.06e-3, 1.18e-3, 0.0), (1e-3, 2e-3, 3e-3),
+                                   (1e-3, 1.2e-3, 5e-2)])
 def test_mutual_matches_neumann_integral(a, b, d):
     assert float(mutual_inductance_H(a, b, d)) == pytest.approx(_neumann(a, b, d), rel=1e-10)
 

@@ -1,4 +1,4 @@
-"""emfield._sheet: Bulirsch cel and the current-sheet closed forms against independent computations."""
+"""emfield._elliptic_kernels.cel (Bulirsch) and emfield._sheet: the current-sheet closed forms against independent computations."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import pytest
 from scipy import special
 
 from _elliptic_reference import magnet_field
-from emfield._sheet import cel, sheet_dbr_dz, sheet_flux_and_dbr_dz, sheet_flux_filament
+from emfield._elliptic_kernels import cel
+from emfield._sheet import sheet_dbr_dz, sheet_flux_and_dbr_dz, sheet_flux_filament
 
 A, H, J = 0.75e-3, 0.5e-3, 1.4
 
