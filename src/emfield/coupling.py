@@ -28,6 +28,7 @@ import numpy as np
 from emfield._sheet import sheet_flux_and_dbr_dz
 from emfield.device import COPPER_RESISTIVITY_OHM_M, Coil, Device
 from emfield.errors import InputError
+from emfield.winding import winding_wire_length_m, wire_resistance_ohm
 from emfield.field import magnet_field_rz
 from emfield.geometry import cross_section_rule, turn_centres
 
@@ -208,7 +209,7 @@ def compare_methods(device: Device, s_m, quadrature: int = 3) -> MethodCompariso
 def wire_length_m(coil: Coil, turn_radius: str = "centre") -> float:
     """Wire length, m: ``sum 2 pi r_i`` over the true turn-centre radii ('centre'), or ``turns 2 pi inner_radius`` ('inner', the paper)."""
     if turn_radius == "centre":
-        return float(np.sum(2.0 * math.pi * turn_centres(coil).r_m))
+        return float(winding_wire_length_m(coil.first_turn_radius_m, coil.pitch_m, coil.turns_per_layer, coil.layers))
     if turn_radius == "inner":
         return coil.turns * 2.0 * math.pi * coil.inner_radius_m
     raise InputError(f"turn_radius: expected 'centre' or 'inner', got {turn_radius!r}")
@@ -227,7 +228,7 @@ def coil_resistance_ohm(coil: Coil, turn_radius: str = "centre", resistivity_ohm
         Overrides ``coil.resistivity_ohm_m``, ohm·m.
     """
     rho = coil.resistivity_ohm_m if resistivity_ohm_m is None else float(resistivity_ohm_m)
-    return rho * wire_length_m(coil, turn_radius) / (math.pi * coil.wire_radius_m ** 2)
+    return float(wire_resistance_ohm(rho, wire_length_m(coil, turn_radius), coil.wire_radius_m))
 
 
 def effective_resistance_ohm(coil: Coil) -> float:

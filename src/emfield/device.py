@@ -32,6 +32,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from emfield.errors import DeviceError
+from emfield.winding import (first_turn_radius_m, winding_height_m, winding_outer_radius_m,
+                             winding_pitch_m)
 
 __all__ = [
     "Magnet",
@@ -224,22 +226,22 @@ class Coil:
     @property
     def pitch_m(self) -> float:
         """Axial and radial turn pitch (one insulated wire diameter), m."""
-        return 2.0 * (self.wire_radius_m + self.insulation_m)
+        return winding_pitch_m(self.wire_radius_m, self.insulation_m)
 
     @property
     def height_m(self) -> float:
         """Axial extent of the winding (turns per layer times pitch), m."""
-        return self.turns_per_layer * self.pitch_m
+        return winding_height_m(self.turns_per_layer, self.pitch_m)
 
     @property
     def first_turn_radius_m(self) -> float:
         """Radius of the turn centres of the innermost layer, m."""
-        return self.inner_radius_m + self.wire_radius_m + self.insulation_m
+        return first_turn_radius_m(self.inner_radius_m, self.wire_radius_m, self.insulation_m)
 
     @property
     def outer_radius_m(self) -> float:
         """Outer radius of the winding, m."""
-        return self.inner_radius_m + self.layers * self.pitch_m
+        return winding_outer_radius_m(self.inner_radius_m, self.layers, self.pitch_m)
 
 
 def _check_winding(source: str, turns: int, layers: int) -> None:

@@ -2,10 +2,9 @@
 
 For each design (docs/design.md derives every line):
 
-* winding: turns = turns_per_layer x layers, pitch 2 (wire_radius + insulation), turn centres as
-  :mod:`emfield.geometry`; wire length = sum of 2 pi r over the turn centres;
-* R_b = resistivity x length / (pi wire_radius^2); coil mass = density x pi wire_radius^2 x length
-  (bare conductor); magnet mass = density x pi (D/2)^2 h;
+* winding: turns = turns_per_layer x layers; pitch, wire length, R_b and the bare conductor's
+  mass from :mod:`emfield.winding` (the one home, shared with :class:`emfield.Coil`);
+  magnet mass = density x pi (D/2)^2 h;
 * actuator mass = magnet + coil; moving mass m = structure + magnet; link stiffness k = m omega1^2;
 * k_em at rest (given offset or the |k_em| peak) and at ``stroke_positions`` offsets rest + A u,
   u in [-1, 1]; kem_stroke_fraction = min k_em(rest + A u) / k_em(rest);
@@ -26,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from emfield.geometry import cross_section_rule
+from emfield.winding import (first_turn_radius_m, winding_pitch_m, winding_wire_length_m, wire_area_m2,
+                             wire_mass_kg, wire_resistance_ohm)
 from fwnav.design._kernels import designs_kem
 from fwnav.design.space import PEAK, DesignSpace
 
@@ -142,13 +143,12 @@ def evaluate_values(space: DesignSpace, values: dict, ids=None) -> DesignTable:
     rho_m = np.array([space.materials[m].density_kg_per_m3 for m in material])
 
     turns = tpl * layers
-    pitch = 2.0 * (a + ins)
-    first = inner + a + ins
-    # sum over layers of 2 pi r_layer * turns_per_layer, r_layer = first + pitch * layer
-    wire_length = 2.0 * math.pi * tpl * (layers * first + pitch * 0.5 * layers * (layers - 1))
-    area = math.pi * a * a
-    resistance = rho_e * wire_length / area
-    coil_mass = rho_m * area * wire_length
+    pitch = winding_pitch_m(a, ins)
+    first = first_turn_radius_m(inner, a, ins)
+    wire_length = winding_wire_length_m(first, pitch, tpl, layers)
+    area = wire_area_m2(a)
+    resistance = wire_resistance_ohm(rho_e, wire_length, a)
+    coil_mass = wire_mass_kg(rho_m, wire_length, a)
     magnet_mass = _float(values, "magnet_density_kg_per_m3", n) * math.pi * radius * radius * h
     actuator_mass = magnet_mass + coil_mass
     moving_mass = tgt.structure_mass_kg + magnet_mass
