@@ -2,8 +2,8 @@
 
 The checks a person makes before trusting a number: the rms current density in the wire (a
 copper winding fuses within seconds far above :data:`FUSING_A_PER_M2`, and heats well above
-:data:`HEATING_A_PER_M2`), the temperature rise of the coil by natural convection from its outer
-surface, and the stroke against the coil height (the constant-k_em model presumes the magnet
+:data:`HEATING_A_PER_M2`), the temperature rise of the coil (the thermal model of
+:mod:`emfield.thermal`), and the stroke against the coil height (the constant-k_em model presumes the magnet
 stays where k_em is near its value at rest). A current that is impossible for the wire is an
 InputError; heating and long strokes are warnings (logged, printed once on stderr).
 """
@@ -14,27 +14,15 @@ import logging
 import math
 
 from emfield.errors import InputError
+from emfield.thermal import current_density_A_per_m2, temperature_rise_K
 
-__all__ = ["FUSING_A_PER_M2", "HEATING_A_PER_M2", "CONVECTION_W_PER_M2_K", "HOT_K", "current_density_A_per_m2",
-           "temperature_rise_K", "check_current", "check_voltage", "check_motion"]
+__all__ = ["FUSING_A_PER_M2", "HEATING_A_PER_M2", "HOT_K", "check_current", "check_voltage", "check_motion"]
 
 log = logging.getLogger("fwnav")
 
 FUSING_A_PER_M2 = 100e6      # 100 A/mm² rms: a fine copper wire melts within seconds
 HEATING_A_PER_M2 = 20e6      # 20 A/mm² rms: beyond what a small coil in still air carries continuously
-CONVECTION_W_PER_M2_K = 10.0  # natural convection in still air
 HOT_K = 50.0                  # temperature rise that changes R_b by 20 % and endangers the insulation
-
-
-def current_density_A_per_m2(coil, current_rms_A: float) -> float:
-    """Rms current density in the wire's copper cross-section, A/m²."""
-    return abs(current_rms_A) / (math.pi * coil.wire_radius_m ** 2)
-
-
-def temperature_rise_K(coil, resistance_ohm: float, current_rms_A: float) -> float:
-    """Steady temperature rise of the coil, K: R_b I² over convection from its outer cylinder surface."""
-    area_m2 = 2.0 * math.pi * coil.outer_radius_m * coil.height_m
-    return resistance_ohm * current_rms_A ** 2 / (CONVECTION_W_PER_M2_K * area_m2)
 
 
 def _slip_hint(coil, option: str, value: float, unit: str) -> str:

@@ -56,6 +56,7 @@ from resonator.simulate import simulate
 from resonator.steady import sweep
 
 __all__ = ["power_ledger", "PowerLedger", "ElementPower", "READINGS", "closure_residual",
+           "electrical_efficiency", "resonance_current_drive",
            "DEFAULT_STEPS_PER_PERIOD", "TIGHT_RTOL"]
 
 DEFAULT_STEPS_PER_PERIOD = 256   # RK4 per shortest period in the recorded window: closure residual ~1e-9
@@ -234,6 +235,40 @@ def closure_residual(source_J: float, stored_change_J: float, dissipated_J: floa
     if abs_source_J <= 0.0:
         return 0.0 if abs(stored_change_J) + abs(dissipated_J) == 0.0 else math.inf
     return abs(source_J - stored_change_J - dissipated_J) / abs_source_J
+
+
+def electrical_efficiency(kem_N_per_A, resistance_ohm, damping_N_s_per_m):
+    """eta_e = beta/(beta + R_m), beta = k_em^2/R_b: linear current drive at the velocity resonance.
+
+    The closed form of the ledger's ``P_m / P_a`` there (``P_m = R_m <z'^2>``, ``P_a = P_m + R_b I^2``
+    with ``k_em I = R_m z'``). Floats or arrays (broadcast).
+
+    Parameters
+    ----------
+    kem_N_per_A : float or ndarray
+        Coupling at rest, N/A.
+    resistance_ohm : float or ndarray
+        Coil resistance R_b, ohm.
+    damping_N_s_per_m : float or ndarray
+        Mechanical load R_m, N·s/m.
+    """
+    beta = np.asarray(kem_N_per_A) ** 2 / np.asarray(resistance_ohm)
+    return beta / (beta + damping_N_s_per_m)
+
+
+def resonance_current_drive(kem_N_per_A, resistance_ohm, damping_N_s_per_m, frequency_Hz: float, amplitude_m: float):
+    """(eta_e, rms current A, rms voltage V) that hold the displacement amplitude at the velocity resonance.
+
+    Linear resonator under current drive at ω = 2π f = sqrt(k/m): the force k_em √2 I balances the
+    damping R_m ω A, so ``I = R_m ω A / (√2 |k_em|)``; the terminal voltage is in phase with it,
+    ``U = (R_b + k_em²/R_m) I`` (inductance neglected, as the paper). Floats or arrays; a zero k_em
+    gives an infinite current (the caller masks it).
+    """
+    omega = 2.0 * math.pi * frequency_Hz
+    eta = electrical_efficiency(kem_N_per_A, resistance_ohm, damping_N_s_per_m)
+    current = damping_N_s_per_m * omega * amplitude_m / (math.sqrt(2.0) * np.abs(kem_N_per_A))
+    voltage = (resistance_ohm + kem_N_per_A * kem_N_per_A / damping_N_s_per_m) * current
+    return eta, current, voltage
 
 
 def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:

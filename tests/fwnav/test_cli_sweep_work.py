@@ -7,7 +7,9 @@ import pytest
 
 import resonator.steady
 from fwnav.cli import main
-from fwnav.commands.sweep import MAX_SWEEP_S, SECONDS_PER_POINT, estimate_seconds
+from fwnav.commands.sweep import MAX_SWEEP_S
+from resonator.cost import SECONDS_PER_POINT
+from resonator.cost import sweep_seconds as estimate_seconds
 
 BASE = ["sweep", "--current-rms", "0.02", "--f-start", "200", "--f-stop", "350"]
 

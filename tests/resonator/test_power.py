@@ -7,7 +7,7 @@ import pytest
 
 from resonator.drive import CurrentSine
 from resonator.model import Model
-from resonator.power import READINGS, power_ledger
+from resonator.power import READINGS, power_ledger, resonance_current_drive
 from resonator.simulate import simulate
 from _resonator_helpers import analytic_table, paper_mechanics
 
@@ -125,3 +125,15 @@ def test_too_few_steps_per_period_is_refused(steps):
 
     with pytest.raises(InputError, match="steps_per_period expected an integer >= 16"):
         power_ledger(Model(**paper_mechanics(kem_rest_N_per_A=KEM)), 0.02, 267.0, steps_per_period=steps)
+
+
+def test_resonance_closed_forms_match_the_ledger():
+    """The design's closed forms (eta_e, I, U at the velocity resonance) against the time-domain ledger."""
+    model = Model(**paper_mechanics(kem_rest_N_per_A=KEM))
+    f0 = math.sqrt(19.1 / 6.78e-6) / (2 * math.pi)
+    amplitude_m = 100e-6
+    eta, i_rms, u_rms = resonance_current_drive(KEM, 0.075, 0.00085, f0, amplitude_m)
+    led = power_ledger(model, float(i_rms), f0, tight=True)
+    assert led.amplitude_m == pytest.approx(amplitude_m, rel=1e-5)
+    assert led.eta_e == pytest.approx(float(eta), rel=1e-5)
+    assert led.voltage_rms_V == pytest.approx(float(u_rms), rel=1e-5)

@@ -24,11 +24,7 @@ log = logging.getLogger(__name__)
 
 EXIT_UNCONVERGED = 3
 OUT_SUFFIXES = (".csv", ".json")
-# Conservative cost of one steady-state point at the default settings (measured on this 2-core
-# machine class under load: hb ~45 µs, time ~210 µs per point, paper prototype with its k_em table),
-# scaled with the harmonics (hb, squared: the Newton system) or the RK4 steps per period (time).
-SECONDS_PER_POINT = {"hb": 100e-6, "time": 500e-6}
-MAX_SWEEP_S = 60.0     # longer sweeps need --allow-long
+MAX_SWEEP_S = 60.0     # longer sweeps (by resonator.cost) need --allow-long
 
 
 def register(sub) -> None:
@@ -105,21 +101,11 @@ def _solver_kwargs(args) -> dict:
     return given
 
 
-def estimate_seconds(method: str, points: int, levels: int, directions: int, kwargs: dict) -> float:
-    """Conservative wall time of a sweep, s (see SECONDS_PER_POINT)."""
-    from resonator.hb import DEFAULT_HARMONICS as HB_HARMONICS
-
-    per = SECONDS_PER_POINT[method]
-    if method == "hb":
-        per *= max(kwargs.get("harmonics", HB_HARMONICS) / HB_HARMONICS, 1.0) ** 2
-    else:
-        per *= max(kwargs.get("steps_per_period", DEFAULT_STEPS_PER_PERIOD) / DEFAULT_STEPS_PER_PERIOD, 1.0)
-    return per * points * levels * directions
-
-
 def _check_work(args, kwargs: dict) -> None:
     directions = 2 if args.direction == "both" else 1
-    seconds = estimate_seconds(args.method, args.points, len(args.current_rms), directions, kwargs)
+    from resonator.cost import SECONDS_PER_POINT, sweep_seconds
+
+    seconds = sweep_seconds(args.method, args.points, len(args.current_rms), directions, kwargs)
     if seconds > MAX_SWEEP_S and not args.allow_long:
         took = f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.0f} min"
         raise InputError(f"sweep would take long: {len(args.current_rms)} level(s) x {directions} direction(s) x "

@@ -1,7 +1,8 @@
 """fwnav.design: search coil and magnet designs for efficiency and mass (`fwnav design`).
 
-Layers: :mod:`fwnav.design._kernels` (numba k_em of a chunk of designs, closed form of
-:mod:`emfield._loop`) -> :mod:`~fwnav.design.space` (SPACE.toml), :mod:`~fwnav.design.materials`,
+The physics comes from below: :mod:`emfield.winding` (geometry, R_b, mass),
+:mod:`emfield.designs_kernels` (numba k_em of a chunk of designs, the |k_em| peak) and
+:mod:`resonator.power` (eta_e, current and voltage at resonance). Here: :mod:`~fwnav.design.space` (SPACE.toml), :mod:`~fwnav.design.materials`,
 :mod:`~fwnav.design.evaluate` (one chunk), :mod:`~fwnav.design.search` (grid, NSGA-II),
 :mod:`~fwnav.design.run` (Dask, chunk store, resume) -> :mod:`~fwnav.design.outputs` (CSV, TOML,
 figures, HTML), :mod:`~fwnav.design.recheck` (time-domain check of the winner),

@@ -8,9 +8,9 @@ For each design (docs/design.md derives every line):
 * actuator mass = magnet + coil; moving mass m = structure + magnet; link stiffness k = m omega1^2;
 * k_em at rest (given offset or the |k_em| peak) and at ``stroke_positions`` offsets rest + A u,
   u in [-1, 1]; kem_stroke_fraction = min k_em(rest + A u) / k_em(rest);
-* at resonance under current drive: beta = k_em^2/R_b, eta_e = beta/(beta + R_m),
-  i_rms = R_m omega A / (sqrt 2 |k_em|), U_rms = (R_b + k_em^2/R_m) i_rms, P_in = U_rms i_rms,
-  current density i_rms / (pi wire_radius^2);
+* at resonance under current drive, the closed forms of :func:`resonator.power.resonance_current_drive`:
+  eta_e = beta/(beta + R_m), beta = k_em^2/R_b, i_rms = R_m omega A / (sqrt 2 |k_em|),
+  U_rms = (R_b + k_em^2/R_m) i_rms; P_in = U_rms i_rms, current density i_rms / (pi wire_radius^2);
 * feasible when every constraint holds; ``reason`` lists the violated ones.
 
 Quantities that do not exist for a design (k_em of a magnet that does not fit the bore) are NaN
@@ -24,11 +24,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from emfield.designs_kernels import designs_kem
 from emfield.geometry import cross_section_rule
 from emfield.winding import (first_turn_radius_m, winding_pitch_m, winding_wire_length_m, wire_area_m2,
                              wire_mass_kg, wire_resistance_ohm)
-from fwnav.design._kernels import designs_kem
 from fwnav.design.space import PEAK, DesignSpace
+# electrical_efficiency is re-exported: fwnav.design.outputs and the package namespace use it from here
+from resonator.power import electrical_efficiency, resonance_current_drive
 
 __all__ = ["COLUMNS", "VARIABLE_COLUMNS", "DesignTable", "evaluate_ids", "evaluate_values",
            "electrical_efficiency", "prototype_values", "stroke_fractions", "REASONS"]
@@ -64,22 +66,6 @@ class DesignTable:
 
     def __len__(self) -> int:
         return int(self.columns["design_id"].shape[0])
-
-
-def electrical_efficiency(kem_N_per_A, resistance_ohm, damping_N_s_per_m):
-    """eta_e = beta/(beta + R_m), beta = k_em^2/R_b: current drive at the velocity resonance.
-
-    Parameters
-    ----------
-    kem_N_per_A : float or ndarray
-        Coupling at rest, N/A.
-    resistance_ohm : float or ndarray
-        Coil resistance R_b, ohm.
-    damping_N_s_per_m : float or ndarray
-        Mechanical load R_m, N·s/m.
-    """
-    beta = np.asarray(kem_N_per_A) ** 2 / np.asarray(resistance_ohm)
-    return beta / (beta + damping_N_s_per_m)
 
 
 def stroke_fractions(n: int) -> np.ndarray:
@@ -163,9 +149,8 @@ def evaluate_values(space: DesignSpace, values: dict, ids=None) -> DesignTable:
     r_m = tgt.mechanical_damping_N_s_per_m
     coupled = fits & (kem != 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        eta = np.where(coupled, electrical_efficiency(kem, resistance, r_m), np.nan)
-        current = np.where(coupled, r_m * omega * tgt.amplitude_m / (math.sqrt(2.0) * np.abs(kem)), np.nan)
-    voltage = (resistance + kem * kem / r_m) * current
+        eta, current, voltage = resonance_current_drive(kem, resistance, r_m, tgt.frequency_Hz, tgt.amplitude_m)
+    eta, current, voltage = (np.where(coupled, x, np.nan) for x in (eta, current, voltage))
     power = voltage * current
     density = current / area
 

@@ -1,4 +1,6 @@
-"""Layer 1 (kernels): k_em of a chunk of designs at rest and over the stroke (numba, float64 arrays).
+"""Layer 1 (kernels): k_em of a chunk of designs at rest, at the |k_em| peak and over the stroke (numba).
+
+Float64 arrays in, one row per design (the design space of ``fwnav design`` evaluates its chunks here).
 
 Each design is a winding (turn convention of :mod:`emfield.geometry`) around a magnet; k_em comes
 from the closed form of :mod:`emfield._loop`. With ``find_peak`` the rest offset is where |k_em|
