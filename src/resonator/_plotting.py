@@ -16,7 +16,7 @@ import numpy as np
 from emfield.errors import InputError
 
 __all__ = ["COLORS", "LINE_STYLES", "DPI", "FIG_WIDTH_IN", "FORMATS", "style", "styled", "new_figure",
-           "save", "plot_simulation", "plot_sweep", "plot_ledger"]
+           "save", "plot_simulation", "plot_sweep", "ledger_figure", "plot_ledger"]
 
 DPI = 150  # sharp on high-density screens; pages scale the images to their column
 FIG_WIDTH_IN = 7.6
@@ -128,15 +128,21 @@ def plot_sweep(res, path, title: str | None = None, others=()) -> Path:
     return save(fig, path)
 
 
-def plot_ledger(led, path) -> Path:
-    """Instantaneous element powers over the recorded window, electrical and mechanical panels."""
+def ledger_figure(led):
+    """Instantaneous element powers over the recorded window: electrical and mechanical panels.
+
+    Every element of :data:`resonator.power.ELECTRICAL_ELEMENTS` is drawn, and each mechanical one
+    whose power is not identically zero (Fc included).
+    """
+    from resonator.power import ELECTRICAL_ELEMENTS, MECHANICAL_ELEMENTS
+
     with styled():
         fig, axes = new_figure(2, 1, height_in=5.6, sharex=True)
     a0, a1 = axes[:, 0]
     t_ms = (led.time_s - led.time_s[0]) * 1e3
-    for c, name in zip(COLORS, ("source", "R_b", "L", "MGY")):
+    for c, name in zip(COLORS, ELECTRICAL_ELEMENTS):
         a0.plot(t_ms, led.power_W[name] * 1e6, color=c, label=name)
-    for c, name in zip(COLORS, ("MGY", "mass", "spring_k", "spring_knl", "spring_k2", "R_eq", "c2")):
+    for c, name in zip(COLORS, MECHANICAL_ELEMENTS):
         if np.any(led.power_W[name] != 0.0):
             a1.plot(t_ms, led.power_W[name] * 1e6, color=c, label=name)
     a0.set_ylabel("electrical power [µW]")
@@ -145,4 +151,9 @@ def plot_ledger(led, path) -> Path:
     a0.set_title(f"Bond Graph power flow, {led.current_rms_A * 1e3:.3g} mA rms at {led.frequency_Hz:.5g} Hz")
     for a in (a0, a1):
         a.legend(fontsize=7, ncol=4)
-    return save(fig, path)
+    return fig
+
+
+def plot_ledger(led, path) -> Path:
+    """:func:`ledger_figure` saved to ``path``."""
+    return save(ledger_figure(led), path)

@@ -56,6 +56,7 @@ from resonator.simulate import simulate
 from resonator.steady import sweep
 
 __all__ = ["power_ledger", "PowerLedger", "ElementPower", "READINGS", "closure_residual",
+           "ELECTRICAL_ELEMENTS", "MECHANICAL_ELEMENTS", "ELEMENTS",
            "electrical_efficiency", "resonance_current_drive",
            "DEFAULT_STEPS_PER_PERIOD", "TIGHT_RTOL"]
 
@@ -69,6 +70,11 @@ SETTLE_STEPS_RANGE = (64, 512)   # RK4 steps/period of the ordinary settling swe
 DOPRI5_SAMPLES_PER_PERIOD = 512  # output samples/period of DOPRI5 windows (the cycle means are trapezoidal)
 VOLTAGE_RTOL = 1e-10             # DOPRI5 tolerance of an ordinary voltage-drive ledger
 ATOL_PER_RTOL_M = 1e-6           # absolute displacement tolerance per unit rtol, m (µm-scale motion)
+# The Bond Graph elements, the one list: each side of the gyrator (MGY is on both), and all in
+# ledger order. Tables, figures and the report iterate these.
+ELECTRICAL_ELEMENTS = ("source", "R_b", "L", "MGY")
+MECHANICAL_ELEMENTS = ("MGY", "mass", "spring_k", "spring_knl", "spring_k2", "R_eq", "c2", "Fc")
+ELEMENTS = tuple(dict.fromkeys(ELECTRICAL_ELEMENTS + MECHANICAL_ELEMENTS))
 READINGS = ("active", "rms", "amplitude", "reactive", "reactive_magnitude")
 READING_TEXT = {
     "active": "cycle mean of P_I + P_C (the active power; 0 in steady state)",

@@ -137,3 +137,18 @@ def test_resonance_closed_forms_match_the_ledger():
     assert led.amplitude_m == pytest.approx(amplitude_m, rel=1e-5)
     assert led.eta_e == pytest.approx(float(eta), rel=1e-5)
     assert led.voltage_rms_V == pytest.approx(float(u_rms), rel=1e-5)
+
+
+def test_ledger_figure_draws_friction_power():
+    """PowerLedger.plot() draws every mechanical element with power, Coulomb friction Fc included."""
+    from resonator._plotting import ledger_figure
+    from resonator.power import ELECTRICAL_ELEMENTS, MECHANICAL_ELEMENTS
+
+    model = Model(**paper_mechanics(kem_rest_N_per_A=KEM, coulomb_force_N=1e-5, coulomb_smoothing_m_per_s=2e-2))
+    led = power_ledger(model, 0.06, 267.0)
+    assert np.any(led.power_W["Fc"] > 0.0)
+    electrical, mechanical = ledger_figure(led).axes
+    assert [line.get_label() for line in electrical.get_lines()] == list(ELECTRICAL_ELEMENTS)
+    drawn = [line.get_label() for line in mechanical.get_lines()]
+    assert "Fc" in drawn
+    assert drawn == [n for n in MECHANICAL_ELEMENTS if np.any(led.power_W[n] != 0.0)]

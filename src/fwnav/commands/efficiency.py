@@ -16,10 +16,6 @@ __all__ = ["register", "run"]
 
 log = logging.getLogger(__name__)
 
-_ELECTRICAL = ("source", "R_b", "L", "MGY")
-_MECHANICAL = ("MGY", "mass", "spring_k", "spring_knl", "spring_k2", "R_eq", "c2", "Fc")
-
-
 def register(sub) -> None:
     from resonator.power import DEFAULT_STEPS_PER_PERIOD
 
@@ -48,11 +44,12 @@ def _figure(led):
     import numpy as np
 
     from fwnav._figures import plot_power_cycle
+    from resonator.power import ELECTRICAL_ELEMENTS, ELEMENTS, MECHANICAL_ELEMENTS
 
-    names = [n for n in dict.fromkeys(_ELECTRICAL + _MECHANICAL)
-             if n in led.power_W and (n in _ELECTRICAL or np.any(led.power_W[n] != 0.0))]
-    groups = {"electromagnetic side": [n for n in _ELECTRICAL if n in names],
-              "mechanical side": [n for n in _MECHANICAL if n in names]}
+    names = [n for n in ELEMENTS
+             if n in led.power_W and (n in ELECTRICAL_ELEMENTS or np.any(led.power_W[n] != 0.0))]
+    groups = {"electromagnetic side": [n for n in ELECTRICAL_ELEMENTS if n in names],
+              "mechanical side": [n for n in MECHANICAL_ELEMENTS if n in names]}
     return plot_power_cycle(led.time_s, {n: led.power_W[n] for n in names}, groups,
                             title=f"Bond Graph power flow, {led.current_rms_A * 1e3:.3g} mA rms at "
                                   f"{led.frequency_Hz:.5g} Hz")
