@@ -9,7 +9,6 @@ a :class:`FigureRecord` with the labels it found. The report writes these record
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -21,7 +20,9 @@ matplotlib.use("Agg", force=False)
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from resonator._plotting import COLORS, DPI, LINE_STYLES, new_figure, styled  # noqa: E402  (the one style)
+from resonator._plotting import (COLORS, DPI, UNIT_PATTERN, AxisRecord, axis_records,  # noqa: E402  (the one style)
+                                 mark_categorical, new_figure, plot_amplitude_sweeps, plot_power_cycle,
+                                 styled)
 
 __all__ = [
     "FigureRecord",
@@ -41,32 +42,9 @@ __all__ = [
     "plot_power_bars",
 ]
 
-UNIT_PATTERN = re.compile(r"\[[^\[\]]+\]\s*$")
-_CATEGORICAL_ATTR = "_fwnav_categorical"
 # A bar smaller than this fraction of the largest one is labelled 0 (a cycle mean that vanishes
 # up to round-off, e.g. the mass and the springs in steady state).
 NEGLIGIBLE_FRACTION = 1e-6
-
-
-@dataclass(frozen=True)
-class AxisRecord:
-    """Labels of one axes of a figure as found on the Figure object before saving.
-
-    Parameters
-    ----------
-    title : str
-        Axes title.
-    xlabel, ylabel : str
-        Axis labels (each ends with ``[unit]`` unless the axis is categorical).
-    x_categorical, y_categorical : bool
-        The axis shows names, not numbers.
-    """
-
-    title: str
-    xlabel: str
-    ylabel: str
-    x_categorical: bool = False
-    y_categorical: bool = False
 
 
 @dataclass(frozen=True)
@@ -103,43 +81,6 @@ class FigureRecord:
             "height_px": self.height_px,
             "axes": [a.__dict__.copy() for a in self.axes],
         }
-
-
-def mark_categorical(ax, which: str) -> None:
-    """Declare that axis ``which`` ("x" or "y") of ``ax`` shows names (needs a label, no unit)."""
-    if which not in ("x", "y"):
-        raise ValueError(f"which must be 'x' or 'y', got {which!r}")
-    current = set(getattr(ax, _CATEGORICAL_ATTR, ()))
-    current.add(which)
-    setattr(ax, _CATEGORICAL_ATTR, frozenset(current))
-
-
-def axis_records(fig: Figure, name: str = "figure") -> tuple[AxisRecord, ...]:
-    """Labels of every visible axes of ``fig``; ValueError when one lacks a label or its unit."""
-    records = []
-    for k, ax in enumerate(fig.axes):
-        if not ax.get_visible() or not ax.axison:
-            continue
-        cat = getattr(ax, _CATEGORICAL_ATTR, frozenset())
-        rec = AxisRecord(ax.get_title(), ax.get_xlabel(), ax.get_ylabel(), "x" in cat, "y" in cat)
-        for axis, label, categorical in (("x", rec.xlabel, rec.x_categorical), ("y", rec.ylabel, rec.y_categorical)):
-            if not label.strip():
-                # An axis without tick labels (the shared x of an upper panel) needs no label.
-                if _tick_labels_shown(ax, axis):
-                    raise ValueError(f"{name}: axes {k} has no {axis} label")
-                continue
-            if not categorical and not UNIT_PATTERN.search(label):
-                raise ValueError(f"{name}: axes {k} {axis} label {label!r} has no unit in [brackets]")
-        records.append(rec)
-    if not records:
-        raise ValueError(f"{name}: figure has no axes")
-    return tuple(records)
-
-
-def _tick_labels_shown(ax, axis: str) -> bool:
-    params = getattr(ax, f"{axis}axis").get_tick_params()
-    keys = ("labelbottom", "labeltop") if axis == "x" else ("labelleft", "labelright")
-    return any(params.get(k, False) for k in keys)
 
 
 def save_figure(fig: Figure, out_dir: str | Path, name: str, caption: str, subdir: str = "figures") -> FigureRecord:
@@ -222,41 +163,6 @@ def plot_kem(
     return fig
 
 
-def plot_amplitude_sweeps(
-    frequency_Hz: np.ndarray,
-    amplitudes_m: Sequence[np.ndarray],
-    labels: Sequence[str],
-    marker_Hz: float | None = None,
-    marker_label: str = "",
-    title: str = "",
-) -> Figure:
-    """Displacement amplitude versus frequency, one curve per drive level (the paper's Fig. 8).
-
-    Parameters
-    ----------
-    frequency_Hz : array
-        Drive frequencies, Hz.
-    amplitudes_m : sequence of arrays
-        Amplitude (half peak-to-peak) per level on ``frequency_Hz``, m.
-    labels : sequence of str
-        Legend entry per level.
-    marker_Hz : float or None
-        A frequency to mark with a vertical line (the resonance), Hz.
-    """
-    with styled():
-        fig, axes = new_figure(1, 1, height_in=3.8)
-        ax = axes[0, 0]
-        for k, (amp, label) in enumerate(zip(amplitudes_m, labels)):
-            ax.plot(frequency_Hz, np.asarray(amp) * 1e6, color=COLORS[k % len(COLORS)], label=label)
-        if marker_Hz is not None:
-            ax.axvline(marker_Hz, color="0.35", ls=":", lw=1.0, label=marker_label or f"{marker_Hz:.1f} Hz")
-        ax.set_xlabel("drive frequency f [Hz]")
-        ax.set_ylabel("displacement amplitude |z| [µm]")
-        ax.set_title(title or "Linear model: magnet displacement amplitude vs frequency")
-        ax.legend(loc="upper right")
-    return fig
-
-
 def plot_duffing_sweeps(
     curves: Sequence[Mapping[str, object]],
     jumps: Sequence[Mapping[str, float]],
@@ -291,43 +197,6 @@ def plot_duffing_sweeps(
         ax.set_ylabel("displacement amplitude |z| [µm]")
         ax.set_title(title or "Linear vs Duffing model: up and down sweeps, jumps marked")
         ax.legend(loc="upper left")
-    return fig
-
-
-def plot_power_cycle(
-    time_s: np.ndarray,
-    powers_W: Mapping[str, np.ndarray],
-    groups: Mapping[str, Sequence[str]],
-    title: str = "",
-) -> Figure:
-    """Instantaneous power of each Bond Graph element over one drive cycle (the paper's Fig. 11).
-
-    Parameters
-    ----------
-    time_s : array
-        Time over the cycle, s (shown from 0).
-    powers_W : mapping element -> array
-        Instantaneous power into each element, W (sign convention of the ledger).
-    groups : mapping panel title -> element names
-        One panel per group (electromagnetic side, mechanical side).
-    """
-    with styled():
-        fig, axes = new_figure(len(groups), 1, height_in=2.5 * len(groups) + 0.6, sharex=True)
-        t_ms = (np.asarray(time_s) - float(np.asarray(time_s)[0])) * 1e3
-        color_of = {name: COLORS[k % len(COLORS)] for k, name in enumerate(powers_W)}
-        for ax, (panel, names) in zip(axes[:, 0], groups.items()):
-            for k, name in enumerate(names):
-                # Line styles differ too: at resonance MGY and R_eq coincide and must both stay visible.
-                # Earlier lines wider: a later one that coincides (R_eq on MGY at resonance) leaves it visible.
-                ax.plot(t_ms, np.asarray(powers_W[name]) * 1e6, color=color_of[name], label=name,
-                        ls=LINE_STYLES[k % len(LINE_STYLES)], lw=max(1.2, 3.0 - 0.6 * k))
-            ax.axhline(0.0, color="0.5", lw=0.7)
-            ax.set_title(panel)
-            ax.set_ylabel("power [µW]")
-            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)  # beside, not over, the data
-        axes[-1, 0].set_xlabel("time in the cycle [ms]")
-        if title:
-            fig.suptitle(title)
     return fig
 
 

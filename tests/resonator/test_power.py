@@ -147,8 +147,12 @@ def test_ledger_figure_draws_friction_power():
     model = Model(**paper_mechanics(kem_rest_N_per_A=KEM, coulomb_force_N=1e-5, coulomb_smoothing_m_per_s=2e-2))
     led = power_ledger(model, 0.06, 267.0)
     assert np.any(led.power_W["Fc"] > 0.0)
-    electrical, mechanical = ledger_figure(led).axes
-    assert [line.get_label() for line in electrical.get_lines()] == list(ELECTRICAL_ELEMENTS)
-    drawn = [line.get_label() for line in mechanical.get_lines()]
+    electrical, mechanical = ledger_figure(led).axes[:2]
+
+    def labels(ax):  # matplotlib names unlabelled lines (the zero line) "_child<n>"
+        return [line.get_label() for line in ax.get_lines() if not line.get_label().startswith("_")]
+
+    assert labels(electrical) == list(ELECTRICAL_ELEMENTS)
+    drawn = labels(mechanical)
     assert "Fc" in drawn
     assert drawn == [n for n in MECHANICAL_ELEMENTS if np.any(led.power_W[n] != 0.0)]

@@ -41,18 +41,9 @@ def register(sub) -> None:
 
 
 def _figure(led):
-    import numpy as np
+    from resonator._plotting import ledger_figure
 
-    from fwnav._figures import plot_power_cycle
-    from resonator.power import ELECTRICAL_ELEMENTS, ELEMENTS, MECHANICAL_ELEMENTS
-
-    names = [n for n in ELEMENTS
-             if n in led.power_W and (n in ELECTRICAL_ELEMENTS or np.any(led.power_W[n] != 0.0))]
-    groups = {"electromagnetic side": [n for n in ELECTRICAL_ELEMENTS if n in names],
-              "mechanical side": [n for n in MECHANICAL_ELEMENTS if n in names]}
-    return plot_power_cycle(led.time_s, {n: led.power_W[n] for n in names}, groups,
-                            title=f"Bond Graph power flow, {led.current_rms_A * 1e3:.3g} mA rms at "
-                                  f"{led.frequency_Hz:.5g} Hz")
+    return ledger_figure(led)
 
 
 def run(args) -> int:
