@@ -43,10 +43,10 @@ def _curve(space, theta, block):
 
 
 def _fig_levels(d, out: Path):
-    st = d.plot_data["setup"]
-    prob = st.prob
+    setup = d.plot_data["setup"]
+    prob = setup.prob
     base, sel = d.plot_data["baseline"], d.plot_data["selected"]
-    n = len(st.level_labels)
+    n = len(setup.level_labels)
     ncols = 2 if n > 1 else 1
     nrows = int(math.ceil(n / ncols))
     with styled():
@@ -74,7 +74,7 @@ def _fig_levels(d, out: Path):
                     h = ax.plot(fe, ae, "-" if up else "--", color=_EXT, lw=1.2 if up else 2.2,
                                 alpha=1.0 if up else 0.6, zorder=2 if up else 1)
                     handles.setdefault(f"extended {b.direction}", h[0])
-            ax.set_title(st.level_labels[lv])
+            ax.set_title(setup.level_labels[lv])
             ax.set_xlabel("frequency [Hz]")
             ax.set_ylabel("amplitude [µm]")
         for k in range(n, nrows * ncols):
@@ -87,8 +87,8 @@ def _fig_levels(d, out: Path):
 
 
 def _fig_residuals(d, out: Path):
-    st = d.plot_data["setup"]
-    prob = st.prob
+    setup = d.plot_data["setup"]
+    prob = setup.prob
     noise = d.plot_data["noise"]
     with styled():
         fig, axes = new_figure(1, 2, height_in=3.4, sharey=True)
@@ -98,7 +98,7 @@ def _fig_residuals(d, out: Path):
                 r = s.fit.raw.blocks[("amp", i)] / noise["amp"]
                 ax.plot(b.frequency_Hz[b.valid], r, "o" if b.direction == "up" else "s", ms=2.5,
                         color=COLORS[b.level % len(COLORS)], mfc="none" if b.direction == "down" else None,
-                        label=st.level_labels[b.level] if b.direction == "up" else None)
+                        label=setup.level_labels[b.level] if b.direction == "up" else None)
             ax.axhline(0, color="k", lw=0.6)
             ax.set_title(title)
             ax.set_xlabel("frequency [Hz]")
@@ -117,18 +117,18 @@ def _peaks(f, a):
 
 
 def _fig_features(d, out: Path):
-    st = d.plot_data["setup"]
-    prob = st.prob
+    setup = d.plot_data["setup"]
+    prob = setup.prob
     base, sel = d.plot_data["baseline"], d.plot_data["selected"]
     rows = []
-    for lv in range(len(st.level_labels)):
+    for lv in range(len(setup.level_labels)):
         i, b = next(((i, b) for i, b in enumerate(prob.sweeps) if b.level == lv and b.direction == "up"),
                     next((i, b) for i, b in enumerate(prob.sweeps) if b.level == lv))
         fv = b.frequency_Hz[b.valid]
         fm, am = _peaks(fv, b.amplitude_m)
         fb, ab = _peaks(*_curve(base.space, base.fit.theta, b))
         fe, ae = _peaks(*_curve(sel.space, sel.fit.theta, b))
-        rows.append((st.level_drives[lv], fm, am * 1e6, fb, ab, fe, ae))
+        rows.append((setup.level_drives[lv], fm, am * 1e6, fb, ab, fe, ae))
     r = np.array(rows)
     lab = d.levels[0] if d.levels else ""
     # The page states currents as rms mA: so does this axis (the fit works with the peak in SI).
@@ -173,8 +173,8 @@ def _plain_log_ticks(ax, which: str = "xy") -> None:
 
 
 def _fig_ringdown(d, out: Path):
-    st = d.plot_data["setup"]
-    prob = st.prob
+    setup = d.plot_data["setup"]
+    prob = setup.prob
     if not prob.ringdowns:
         return None
     base, sel = d.plot_data["baseline"], d.plot_data["selected"]
@@ -202,8 +202,8 @@ def _fig_ringdown(d, out: Path):
 
 
 def _fig_static(d, out: Path):
-    st = d.plot_data["setup"]
-    prob = st.prob
+    setup = d.plot_data["setup"]
+    prob = setup.prob
     if not prob.statics:
         return None
     base, sel = d.plot_data["baseline"], d.plot_data["selected"]

@@ -86,11 +86,11 @@ def default_samples(harmonics: int, friction: bool = False, quadratic_damping: b
     """AFT samples per period for H harmonics: max(32, 6H + 2). Polynomial forces up to cubic are
     projected without aliasing for N > 4H; the margin covers the smooth k_em(z) table.
 
-    Non-smooth terms need finer grids (amplitude aliasing errors measured on the paper model):
-    quadratic damping c2·v|v| (kink in the 2nd derivative) at least QUAD_DAMPING_SAMPLES
-    (~5e-5 at 32, ~3e-6 at 96); Coulomb friction at least FRICTION_SAMPLES — its tanh is
-    integrated exactly while v_s < 0.05·max|v| (see resonator._hb_kernels) but sampled when the
-    motion is slower, where the step needs the finer grid (~1e-6 at 128, ~2e-3 at 32)."""
+    Non-smooth terms need finer grids against amplitude aliasing: quadratic damping c2·v|v| (kink
+    in the 2nd derivative) at least QUAD_DAMPING_SAMPLES; Coulomb friction at least
+    FRICTION_SAMPLES — its tanh is integrated exactly while v_s < 0.05·max|v| (see
+    resonator._hb_kernels) but sampled when the motion is slower, where the step needs the finer
+    grid."""
     n = max(32, 6 * int(harmonics) + 2)
     if quadratic_damping:
         n = max(n, QUAD_DAMPING_SAMPLES)

@@ -11,7 +11,10 @@ For each design (docs/design.md derives every line):
 * at resonance under current drive, the closed forms of :func:`resonator.power.resonance_current_drive`:
   eta_e = beta/(beta + R_m), beta = k_em^2/R_b, i_rms = R_m omega A / (sqrt 2 |k_em|),
   U_rms = (R_b + k_em^2/R_m) i_rms; P_in = U_rms i_rms, current density i_rms / (pi wire_radius^2);
-* feasible when every constraint holds; ``reason`` lists the violated ones.
+* feasible when every constraint holds; ``reason`` lists the violated ones, ';'-joined:
+  magnet_does_not_fit (coil inner radius not larger than the magnet radius), no_coupling (k_em
+  zero at the rest offset), actuator_mass, current, voltage, current_density (above their
+  ``*_max``), stroke_coupling (k_em over the stroke below kem_stroke_fraction_min of its rest value).
 
 Quantities that do not exist for a design (k_em of a magnet that does not fit the bore) are NaN
 in the arrays and empty in the CSV; ``reason`` says why.
@@ -33,7 +36,7 @@ from fwnav.design.space import PEAK, DesignSpace
 from resonator.power import electrical_efficiency, resonance_current_drive
 
 __all__ = ["COLUMNS", "VARIABLE_COLUMNS", "DesignTable", "evaluate_ids", "evaluate_values",
-           "electrical_efficiency", "prototype_values", "stroke_fractions", "REASONS"]
+           "electrical_efficiency", "prototype_values", "stroke_fractions"]
 
 VARIABLE_COLUMNS = ("magnet_diameter_m", "magnet_height_m", "polarization_T", "coil_inner_radius_m",
                     "coil_gap_m", "wire_radius_m", "turns_per_layer", "turns", "layers", "material",
@@ -43,17 +46,6 @@ RESULT_COLUMNS = ("kem_rest_N_per_A", "resistance_ohm", "wire_length_m", "magnet
                   "voltage_rms_V", "input_power_W", "current_density_A_per_m2", "kem_stroke_fraction",
                   "feasible", "reason")
 COLUMNS = ("design_id",) + VARIABLE_COLUMNS + RESULT_COLUMNS
-
-# reason token -> what it means (design.html lists them)
-REASONS = {
-    "magnet_does_not_fit": "coil inner radius not larger than the magnet radius",
-    "no_coupling": "k_em is zero at the rest offset",
-    "actuator_mass": "actuator mass above actuator_mass_kg_max",
-    "current": "rms current above current_rms_A_max",
-    "voltage": "rms voltage above voltage_rms_V_max",
-    "current_density": "current density above current_density_A_per_m2_max",
-    "stroke_coupling": "k_em over the stroke falls below kem_stroke_fraction_min of its rest value",
-}
 
 
 @dataclass(frozen=True)

@@ -14,12 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fwnav.design.csvfile import take
 from fwnav.design.evaluate import DesignTable
 from fwnav.design.run import Engine
 from fwnav.design.space import DesignSpace, SpaceError
 
-__all__ = ["SearchResult", "search", "pareto_front", "front_table", "objective_values", "hypervolume", "MAX_GRID_DESIGNS"]
+__all__ = ["SearchResult", "search", "pareto_front", "objective_values", "hypervolume", "MAX_GRID_DESIGNS"]
 
 MAX_GRID_DESIGNS = 20_000_000
 
@@ -168,7 +167,3 @@ def _nsga2(space: DesignSpace, eng: Engine) -> None:
                       mutation=PM(eta=20, vtype=float, repair=RoundingRepair()), eliminate_duplicates=True)
     minimize(_Problem(), algorithm, ("n_gen", space.search.generations), seed=space.search.seed, verbose=False)
 
-
-def front_table(result: SearchResult) -> DesignTable:
-    """The front's rows."""
-    return take(result.designs, result.front)
