@@ -32,7 +32,7 @@ from numba import njit, prange
 
 import emfield
 from emfield._elliptic_kernels import _mutual_map, agm_steps
-from emfield._loop import shared_lattice, winding_kem, winding_kem_grid, winding_kem_into, winding_workspace
+from emfield.loop_kernels import shared_lattice, winding_kem, winding_kem_grid, winding_kem_into, winding_workspace
 from emfield.coupling import coupling_nodes
 from emfield.geometry import cross_section_rule
 

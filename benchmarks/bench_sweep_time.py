@@ -76,7 +76,7 @@ def _pool_worker(args):
 
 def _scipy_points(model, n_points):
     """solve_ivp DOP853 with a Python RHS: carried state, cycle-to-cycle convergence as the engine."""
-    from emfield.interp import kem_interp
+    from emfield.interp_kernels import kem_interp
 
     p = model.pack()
     n = int(p[13])

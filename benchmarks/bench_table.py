@@ -23,7 +23,7 @@ import numpy as np
 from magpylib.func import cylinder_field
 
 from emfield import build_table, get_table, paper_prototype
-from emfield._sheet import sheet_flux_and_dbr_dz
+from emfield._sheet_kernels import sheet_flux_and_dbr_dz
 from emfield.coupling import coupling_nodes
 
 POINTS = 2001

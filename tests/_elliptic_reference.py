@@ -1,4 +1,4 @@
-"""Independent reference for the magnet's field (not Magpylib, not emfield._sheet).
+"""Independent reference for the magnet's field (not Magpylib, not emfield._sheet_kernels).
 
 The uniformly magnetized cylinder (radius a, height h, polarization J along +z) is an equivalent
 surface current sheet K = J/mu0 on its side. B of one circular loop (radius a, current I) at

@@ -42,7 +42,7 @@ class AnalyticTable:
         return float(self.z_m[1] - self.z_m[0])
 
     def kem_at(self, s_m):
-        from emfield.interp import kem_interp_array
+        from emfield.interp_kernels import kem_interp_array
 
         s = np.atleast_1d(np.asarray(s_m, dtype=float))
         return kem_interp_array(s, self.z0_m, self.dz_m, self.kem_N_per_A, self.dkem_dz_N_per_A_m)

@@ -3,12 +3,14 @@
     emfield ─► resonator (physics) ─► resonator.diagnosis ─► fwnav
 
 Each package imports only those to its left; kernels import no I/O, plotting or application code;
-only fwnav prints.
+only fwnav prints; the application holds no numerical kernels (no numba); no package imports a
+``_private`` module or name of another package.
 """
 
 from __future__ import annotations
 
 import ast
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -67,7 +69,8 @@ def test_each_package_imports_only_those_to_its_left(path, module):
             assert ORDER.index(other) <= own, f"{path}:{line}: {module} imports {name} ({other} is to its right)"
 
 
-KERNELS = [(p, m) for p, m in SOURCES if "kernels" in p.name or p.name in ("interp.py", "_sheet.py", "_loop.py")]
+# Every kernel module is named *_kernels.py, so the rule needs no list of exceptions.
+KERNELS = [(p, m) for p, m in SOURCES if p.name.endswith("_kernels.py")]
 
 
 @pytest.mark.parametrize("path,module", KERNELS, ids=[m for _, m in KERNELS])
@@ -87,3 +90,95 @@ def test_only_the_application_prints(path, module):
         if (isinstance(node, ast.Attribute) and node.attr in ("stderr", "stdout")
                 and isinstance(node.value, ast.Name) and node.value.id == "sys"):
             pytest.fail(f"{path}:{node.lineno}: library code writes to sys.{node.attr}")
+
+
+def _private_imports(path: Path, module: str):
+    """(line, dotted name) of each import of a _private module or name of another package.
+
+    The dotted name ends at its first private part: ``from resonator._csv import write_csv`` and
+    ``from resonator import _csv`` both give ``resonator._csv``.
+    """
+    own = _package_of(module)
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            targets = [(alias.name, None) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - node.level + 1]
+                name = ".".join(base + ([node.module] if node.module else []))
+            else:
+                name = node.module or ""
+            targets = [(name, alias.name) for alias in node.names]
+        else:
+            continue
+        for target, name in targets:
+            other = _package_of(target)
+            if not other or other == own:
+                continue
+            # a name imported from a package may be a submodule: resonator import _kernels
+            parts = target.split(".") + ([name] if name else [])
+            for k in range(len(other.split(".")), len(parts)):
+                if parts[k].startswith("_"):
+                    yield node.lineno, ".".join(parts[: k + 1])
+                    break
+
+
+# Private imports across packages still there, each in a file under concurrent edit (issue #21
+# items 7, 10, 11) or of a shared private module not yet made public. An entry fixed must be
+# removed here (test_pending_private_imports_are_current), so the list only shrinks.
+PENDING_PRIVATE = {
+    # resonator/_kernels.py, the parameter layout: split and named by item 11
+    "resonator.diagnosis._describing": {"resonator._kernels"},
+    "resonator.diagnosis._model": {"resonator._kernels"},
+    "resonator.diagnosis._ts_features": {"resonator._kernels"},
+    "resonator.diagnosis._ts_fit": {"resonator._kernels", "resonator._checks"},
+    "resonator.diagnosis._ts_kernels": {"resonator._kernels"},
+    "resonator.diagnosis._ts_selection": {"resonator._kernels"},
+    "resonator.diagnosis.diagnose": {"resonator._kernels", "resonator._checks"},
+    # the one CSV writer and the one plotting style, private modules shared by the layers above
+    "resonator.diagnosis.measured": {"resonator._csv"},
+    "resonator.diagnosis.synthetic": {"resonator._csv"},
+    "fwnav._outputs": {"resonator._csv"},
+    "fwnav.report": {"resonator._csv"},
+    "fwnav.design.csvfile": {"resonator._csv"},
+    "fwnav._figures": {"resonator._plotting"},
+    "fwnav.commands.efficiency": {"resonator._plotting"},
+    # fwnav/design/outputs.py and space.py are under concurrent edit
+    "fwnav.design.outputs": {"emfield._loop"},
+    "fwnav.design.space": {"emfield.device._EXPECT", "emfield.device._suggest", "emfield.device._check_value"},
+}
+
+
+@pytest.mark.parametrize("path,module", SOURCES, ids=[m for _, m in SOURCES])
+def test_no_private_import_across_packages(path, module):
+    allowed = PENDING_PRIVATE.get(module, set())
+    for line, what in _private_imports(path, module):
+        assert what in allowed, f"{path}:{line}: {module} imports {what}, private to another package"
+
+
+def test_pending_private_imports_are_current():
+    found = {(m, what) for p, m in SOURCES for _, what in _private_imports(p, m)}
+    stale = sorted((m, w) for m, ws in PENDING_PRIVATE.items() for w in ws if (m, w) not in found)
+    assert not stale, f"fixed, remove from PENDING_PRIVATE: {stale}"
+
+
+@pytest.mark.parametrize("path,module", [(p, m) for p, m in SOURCES if _package_of(m) == "fwnav"],
+                         ids=[m for p, m in SOURCES if _package_of(m) == "fwnav"])
+def test_the_application_holds_no_kernels(path, module):
+    """The physics lives in emfield and resonator: fwnav has no numba code and no *_kernels module."""
+    assert not path.name.endswith("_kernels.py"), f"{path}: a kernel module in the application"
+    for line, name in _imports(path, module):
+        assert name != "numba" and not name.startswith("numba."), f"{path}:{line}: the application imports numba"
+
+
+def test_kernel_modules_are_found_by_name():
+    names = Counter(p.name for p, _ in KERNELS)
+    # the renamed emfield kernels are among them, and no module named like a kernel hides elsewhere
+    assert {"interp_kernels.py", "_sheet_kernels.py", "loop_kernels.py", "_elliptic_kernels.py",
+            "designs_kernels.py"} <= set(names)
+    for path, module in SOURCES:
+        if "kernels" in path.name:
+            assert path.name.endswith("_kernels.py"), f"{path}: a kernel module must be named *_kernels.py"

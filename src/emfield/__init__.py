@@ -3,8 +3,8 @@
 Three layers (docs/architecture.md):
 
 1. **kernels** (numba ``@njit(cache=True)`` over float64 arrays; no objects, no I/O):
-   :mod:`emfield.interp` (O(1) cubic Hermite k_em(s) and its slope, called by the resonator's hot
-   loops) and :mod:`emfield._sheet` (closed forms of the magnet's equivalent current sheet: flux
+   :mod:`emfield.interp_kernels` (O(1) cubic Hermite k_em(s) and its slope, called by the resonator's hot
+   loops) and :mod:`emfield._sheet_kernels` (closed forms of the magnet's equivalent current sheet: flux
    through a filament and dB_r/dz, via Bulirsch's cel).
 2. **validated API** (frozen dataclasses, SI units, the unit in every name):
    :mod:`emfield.device` (Magnet, Coil, Mechanics, Device; TOML parsing and validation),
@@ -34,7 +34,7 @@ from emfield.coupling import (
 from emfield.device import Coil, Device, Magnet, Mechanics, load_device, paper_prototype, parse_device
 from emfield.errors import CacheError, DeviceError, InputError
 from emfield.geometry import cross_section_rule, turn_centres
-from emfield.interp import kem_interp, kem_interp_array, kem_interp_slope, kem_interp_slope_array
+from emfield.interp_kernels import kem_interp, kem_interp_array, kem_interp_slope, kem_interp_slope_array
 from emfield.table import SCHEMA_VERSION, KemTable, build_table, table_spec
 
 __all__ = [

@@ -8,7 +8,7 @@ The one home of the special functions (as magpylib keeps ``special_cel.py`` apar
 * the mutual inductance of two coaxial circles (radii a, r, distance d), Maxwell's
   ``M/mu0 = sqrt(a r) [(2/k - k) K(k) - (2/k) E(k)]``, ``k^2 = 4 a r / beta^2``,
   ``beta^2 = (a + r)^2 + d^2``, ``alpha^2 = (a - r)^2 + d^2``, used for the closed-form k_em of a
-  winding (:mod:`emfield._loop_kernels`) and the coil inductance (:mod:`emfield.inductance`).
+  winding (:mod:`emfield.loop_kernels`) and the coil inductance (:mod:`emfield.inductance`).
 
 M is evaluated with the arithmetic-geometric mean started at (beta, alpha):
 ``a_0 = beta, b_0 = alpha``, ``a_{n+1} = (a_n + b_n)/2``, ``b_{n+1} = sqrt(a_n b_n)``,

@@ -13,7 +13,7 @@ dF_z = -I 2 pi r B_r, so the magnet feels ``+2 pi r B_r I`` and
 
 B_r comes from Magpylib (:mod:`emfield.field`, one vectorised call). Independently of it, Phi(s) is
 the closed-form flux of the magnet's current sheet through the same filaments
-(:mod:`emfield._sheet`), so reciprocity ``k_em = dPhi/ds`` is a real check. dk_em/ds is exact, not a
+(:mod:`emfield._sheet_kernels`), so reciprocity ``k_em = dPhi/ds`` is a real check. dk_em/ds is exact, not a
 finite difference: ``dk_em/ds = -sum c_q dB_r/dz`` with dB_r/dz in closed form (the z-derivative of
 the sheet is the difference of the two face loops), accurate to ~1e-14 relative.
 """
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from emfield._sheet import sheet_flux_and_dbr_dz
+from emfield._sheet_kernels import sheet_flux_and_dbr_dz
 from emfield.device import COPPER_RESISTIVITY_OHM_M, Coil, Device
 from emfield.errors import InputError
 from emfield.winding import winding_wire_length_m, wire_resistance_ohm

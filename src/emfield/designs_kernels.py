@@ -3,7 +3,7 @@
 Float64 arrays in, one row per design (the design space of ``fwnav design`` evaluates its chunks here).
 
 Each design is a winding (turn convention of :mod:`emfield.geometry`) around a magnet; k_em comes
-from the closed form of :mod:`emfield._loop`. With ``find_peak`` the rest offset is where |k_em|
+from the closed form of :mod:`emfield.loop_kernels`. With ``find_peak`` the rest offset is where |k_em|
 peaks on s >= 0 (k_em of a symmetric winding is odd, so both signs give the same peak): a scan of
 ``PEAK_SCAN`` offsets up to past the coil end, then golden-section search in the best bracket.
 """
@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-from emfield._loop import winding_kem_grid_into, winding_kem_into, winding_workspace
+from emfield.loop_kernels import winding_kem_grid_into, winding_kem_into, winding_workspace
 
 __all__ = ["designs_kem", "PEAK_SCAN", "PEAK_GOLDEN_STEPS"]
 
@@ -112,7 +112,7 @@ def designs_kem(valid, magnet_radius, magnet_height, polarization, first_radius,
     scan = np.empty(PEAK_SCAN)
     one = np.empty(1)
     offsets = np.empty(n_stroke)
-    # a uniform stroke grid lets repeated face distances be shared (emfield._loop.winding_kem_grid_into)
+    # a uniform stroke grid lets repeated face distances be shared (emfield.loop_kernels.winding_kem_grid_into)
     du = (stroke_u[n_stroke - 1] - stroke_u[0]) / (n_stroke - 1) if n_stroke > 1 else 0.0
     uniform = du > 0.0
     for j in range(n_stroke):

@@ -2,7 +2,7 @@
 
 A table holds k_em, dk_em/ds and Phi on a uniform grid of the table coordinate s (magnet centre
 minus coil centre, m) plus metadata (canonical geometry, method, grid, versions, creation time).
-``kem_at``/``slope_at`` wrap the O(1) numba kernels of :mod:`emfield.interp`, which the resonator
+``kem_at``/``slope_at`` wrap the O(1) numba kernels of :mod:`emfield.interp_kernels`, which the resonator
 calls directly on ``(z0_m, dz_m, kem_N_per_A, dkem_dz_N_per_A_m)``; unlike the kernels they raise
 outside the grid unless ``clamp=True``.
 
@@ -34,7 +34,7 @@ from emfield.coupling import (
 from emfield.device import MAX_LENGTH_M, Device
 from emfield.errors import InputError
 from emfield.geometry import MAX_QUADRATURE_ORDER
-from emfield.interp import kem_interp_array, kem_interp_slope_array
+from emfield.interp_kernels import kem_interp_array, kem_interp_slope_array
 
 __all__ = [
     "SCHEMA_VERSION",

@@ -295,7 +295,7 @@ def _gauss_table(kem0=0.5, width_m=3e-3, half_range_m=5e-3, n=1001):
 
 
 def _current_record(table, rest_m, seed=2, T=3.0, noise=0.01, knl=0.0):
-    from emfield.interp import kem_interp
+    from emfield.interp_kernels import kem_interp
     z0, dz = float(table.z_m[0]), float(table.z_m[1] - table.z_m[0])
     F = _multisine(seed, T, force_N=4e-2)  # current in A
     p = _p(knl=knl)

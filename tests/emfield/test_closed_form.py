@@ -1,4 +1,4 @@
-"""emfield._loop: closed-form k_em (coaxial-loop mutual inductances) against Magpylib and scipy."""
+"""emfield.loop_kernels: closed-form k_em (coaxial-loop mutual inductances) against Magpylib and scipy."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 import emfield
 from emfield._elliptic_kernels import _mutual_map, agm_steps, loop_mutual_per_mu0
-from emfield._loop import (shared_lattice, winding_kem,
+from emfield.loop_kernels import (shared_lattice, winding_kem,
                            winding_kem_grid)
 from emfield.geometry import cross_section_rule
 

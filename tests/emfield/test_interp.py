@@ -1,4 +1,4 @@
-"""emfield.interp: cubic Hermite kernel on a uniform grid."""
+"""emfield.interp_kernels: cubic Hermite kernel on a uniform grid."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from emfield.interp import kem_interp, kem_interp_array, kem_interp_slope, kem_interp_slope_array
+from emfield.interp_kernels import kem_interp, kem_interp_array, kem_interp_slope, kem_interp_slope_array
 
 Z0, DZ, N = -1.0, 0.05, 41
 

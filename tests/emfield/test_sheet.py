@@ -1,4 +1,4 @@
-"""emfield._elliptic_kernels.cel (Bulirsch) and emfield._sheet: the current-sheet closed forms against independent computations."""
+"""emfield._elliptic_kernels.cel (Bulirsch) and emfield._sheet_kernels: the current-sheet closed forms against independent computations."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from scipy import special
 
 from _elliptic_reference import magnet_field
 from emfield._elliptic_kernels import cel
-from emfield._sheet import sheet_dbr_dz, sheet_flux_and_dbr_dz, sheet_flux_filament
+from emfield._sheet_kernels import sheet_dbr_dz, sheet_flux_and_dbr_dz, sheet_flux_filament
 
 A, H, J = 0.75e-3, 0.5e-3, 1.4
 
