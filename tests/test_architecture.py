@@ -35,13 +35,14 @@ def _sources():
         yield path, ".".join(parts)
 
 
-def _imports(path: Path, module: str):
+def _import_nodes(path: Path, module: str):
+    """(node, imported module) of every import statement, relative ones resolved."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             for alias in node.names:
-                yield node.lineno, alias.name
+                yield node, alias.name
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = package.split(".")
@@ -49,7 +50,12 @@ def _imports(path: Path, module: str):
                 name = ".".join(base + ([node.module] if node.module else []))
             else:
                 name = node.module or ""
-            yield node.lineno, name
+            yield node, name
+
+
+def _imports(path: Path, module: str):
+    for node, name in _import_nodes(path, module):
+        yield node.lineno, name
 
 
 SOURCES = list(_sources())
@@ -99,22 +105,9 @@ def _private_imports(path: Path, module: str):
     ``from resonator import _csv`` both give ``resonator._csv``.
     """
     own = _package_of(module)
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            targets = [(alias.name, None) for alias in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")
-                base = base[: len(base) - node.level + 1]
-                name = ".".join(base + ([node.module] if node.module else []))
-            else:
-                name = node.module or ""
-            targets = [(name, alias.name) for alias in node.names]
-        else:
-            continue
-        for target, name in targets:
+    for node, target in _import_nodes(path, module):
+        names = [None] if isinstance(node, ast.Import) else [alias.name for alias in node.names]
+        for name in names:
             other = _package_of(target)
             if not other or other == own:
                 continue
