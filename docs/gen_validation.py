@@ -25,7 +25,8 @@ marked `slow` (`pytest -m slow`). `pytest tests/emfield/test_field.py -q` runs o
 |---|---|---|
 | B_r of the magnet (Magpylib) and the per-turn k_em table | equivalent current sheet with complete elliptic integrals (Bulirsch cel, own code), ≤ 1e-9 relative | `emfield/test_field.py`, `emfield/test_sheet.py`, `emfield/test_coupling.py` |
 | k_em limits and invariants | far field → dipole; centred coil → k_em(0) = 0 and odd; scaling all lengths by a scales k_em by a; reciprocity k_em = dΦ/ds ≤ 1e-6; the default range holds the peak and the fringe | `emfield/test_coupling.py`, `emfield/test_table.py` |
-| coil resistance (Table 1), winding geometry | ρℓ/(πa²) with the paper's and the true wire length; turn centres and cross-section quadrature | `emfield/test_coupling.py`, `emfield/test_geometry.py` |
+| coil resistance (Table 1), winding geometry | ρℓ/(πa²) with the paper's and the true wire length; the closed-form wire length against a turn-by-turn sum; turn centres and cross-section quadrature | `emfield/test_coupling.py`, `emfield/test_winding.py`, `emfield/test_geometry.py` |
+| coil temperature rise | R_b I² over convection from the outer cylinder, by hand | `emfield/test_thermal.py` |
 | coil inductance | Neumann integral and Magpylib Circle fields; the layer-pair sum equals the all-pairs sum | `emfield/test_inductance.py` |
 | k_em interpolation kernel | cubic Hermite error bound, C¹ continuity; outside the table an error unless clamped | `emfield/test_interp.py`, `emfield/test_table.py` |
 | HDF5 cache | hit without field computation, invalidation, corruption and a checksum of the arrays, two concurrent builders, a full disk | `emfield/test_cache.py` |
