@@ -1,6 +1,6 @@
 """Old import path of :mod:`emfield.interp_kernels`, kept only for three callers under concurrent edit.
 
-resonator/_kernels.py, resonator/diagnosis/diagnose.py and resonator/diagnosis/_model.py import
+resonator/_kernels.py, resonator/diagnosis/diagnose.py and resonator/diagnosis/sweeps/_model.py import
 ``emfield.interp``; delete this module once they import ``emfield.interp_kernels`` (issue #21).
 """
 

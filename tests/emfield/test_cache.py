@@ -327,3 +327,78 @@ def test_clear_on_a_read_only_cache_is_one_clear_error(tmp_path, monkeypatch):
     monkeypatch.setattr(Path, "unlink", refuse)
     with pytest.raises(InputError, match=r"cache directory .*: cannot remove kem_.*Read-only file system"):
         cache.clear_tables(tmp_path)
+
+
+def test_a_held_lock_is_announced_with_the_holders_pid(tmp_path, monkeypatch, caplog):
+    """After LOCK_NOTICE_S of waiting, one line names the other builder's pid; then the wait goes on."""
+    import threading
+
+    from filelock import FileLock
+
+    monkeypatch.setattr(cache, "LOCK_NOTICE_S", 0.05)
+    def build(device, spec, path, store):      # while it holds the lock, this process is the named holder
+        return "built under the lock", int(Path(str(path) + cache.LOCK_SUFFIX + cache.HOLDER_SUFFIX).read_text())
+
+    monkeypatch.setattr(cache, "_build", build)
+    spec = table_spec(paper_prototype(), **ARGS)
+    path = cache.table_path(spec, tmp_path)
+    taken, done = threading.Event(), threading.Event()
+
+    def other_builder():            # one thread takes, holds and releases the lock (filelock is per thread)
+        with FileLock(str(path) + cache.LOCK_SUFFIX, timeout=5):
+            Path(str(path) + cache.LOCK_SUFFIX + cache.HOLDER_SUFFIX).write_text("4242\n")
+            taken.set()
+            done.wait(0.4)
+
+    thread = threading.Thread(target=other_builder)
+    thread.start()
+    assert taken.wait(5)
+    try:
+        with caplog.at_level(logging.WARNING, logger="emfield.cache"):
+            got = cache._get(paper_prototype(), spec, path)   # the build itself is not what this tests
+    finally:
+        done.set()
+        thread.join()
+    waits = [r.getMessage() for r in caplog.records if "waiting for another fwnav" in r.getMessage()]
+    assert waits == ["waiting for another fwnav building the same table (pid 4242)…"]
+    assert got == ("built under the lock", os.getpid())
+    assert not Path(str(path) + cache.LOCK_SUFFIX + cache.HOLDER_SUFFIX).exists()
+
+
+@pytest.mark.parametrize("rekey", [False, True], ids=["checksum recomputed", "checksum and key recomputed"])
+def test_edited_arrays_with_recomputed_checksums_are_rebuilt(tmp_path, caplog, rekey):
+    """k_em x10 with arrays_sha256 (and even the geometry key) recomputed: never used."""
+    dev = paper_prototype()
+    good = get_table(dev, cache_dir=tmp_path, **ARGS)
+    path = good.path
+    with h5py.File(path, "r+") as f:
+        f["kem_N_per_A"][...] = 10 * f["kem_N_per_A"][...]
+        arrays = [f[name][()] for name in cache.DATASETS]
+        f.attrs[cache.CHECKSUM_ATTR] = cache.arrays_checksum(*arrays)
+        if rekey:
+            meta = {k: cache._attr(v) for k, v in f.attrs.items()}
+            f.attrs[cache.KEY_ATTR] = cache.geometry_key(meta, f.attrs[cache.CHECKSUM_ATTR])
+    cache._LOADED.clear()
+    with caplog.at_level(logging.WARNING, logger="emfield.cache"):
+        again = get_table(dev, cache_dir=tmp_path, **ARGS)
+    why = "recomputed from the device" if rekey else "geometry key"
+    assert [r for r in caplog.records if why in r.getMessage()], [r.getMessage() for r in caplog.records]
+    np.testing.assert_array_equal(again.kem_N_per_A, good.kem_N_per_A)   # rebuilt, not the edited file
+    with h5py.File(path, "r") as f:                                   # and the file was replaced
+        assert f.attrs[cache.KEY_ATTR] == cache.geometry_key({k: cache._attr(v) for k, v in f.attrs.items()},
+                                                             cache._attr(f.attrs[cache.CHECKSUM_ATTR]))
+
+
+def test_a_file_without_the_geometry_key_is_used_when_its_point_agrees(tmp_path, caplog):
+    """Files of an older fwnav have no key: used as they are (not a rebuild of every cache)."""
+    dev = paper_prototype()
+    path = get_table(dev, cache_dir=tmp_path, **ARGS).path
+    with h5py.File(path, "r+") as f:
+        del f.attrs[cache.KEY_ATTR]
+    cache._LOADED.clear()
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="emfield.cache"):
+        tab = get_table(dev, cache_dir=tmp_path, **ARGS)
+    assert not [r.getMessage() for r in caplog.records if r.name == "emfield.cache"] and tab.path == path
+    with h5py.File(path, "r") as f:
+        assert cache.KEY_ATTR not in f.attrs                 # loaded, not rebuilt

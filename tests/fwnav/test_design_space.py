@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from fwnav.design.space import SpaceError, default_space, load_space, parse_space
@@ -61,3 +63,37 @@ def test_extra_material_is_usable():
     sp = parse_space({"materials": {"gold": {"resistivity_ohm_m": 2.44e-8, "density_kg_per_m3": 19300.0}},
                       "space": {"material": ["copper", "gold"]}})
     assert sp.materials["gold"].density_kg_per_m3 == 19300.0
+
+
+def test_a_huge_range_is_counted_not_allocated(monkeypatch):
+    """n = 1e9 is refused from the count alone: linspace is never asked for it."""
+    import fwnav.design.space as space_mod
+
+    real = space_mod.np.linspace
+
+    def bounded(lo, hi, n, *a, **k):
+        assert n <= space_mod.MAX_LEVELS, f"linspace asked for {n} values"
+        return real(lo, hi, n, *a, **k)
+
+    monkeypatch.setattr(space_mod.np, "linspace", bounded)
+    with pytest.raises(SpaceError, match=r"polarization_T\.n: 1e\+09 values exceed the limit"):
+        parse_space({"space": {"polarization_T": {"min": 1.0, "max": 1.45, "n": 10 ** 9}}}, "big.toml")
+    with pytest.raises(SpaceError, match=r"1e\+15 designs exceed the limit"):
+        parse_space({"space": {k: {"min": 1e-4, "max": 2e-4, "n": 100_000} for k in
+                               ("magnet_height_m", "magnet_diameter_m", "wire_radius_m")}}, "wide.toml")
+
+
+@pytest.mark.parametrize("data, shown", [([], "list []"), ("space.toml", "str 'space.toml'"), (None, "NoneType None")])
+def test_parse_space_of_a_non_mapping_is_a_type_error(data, shown):
+    with pytest.raises(TypeError, match=rf"^parse_space: data expected a mapping of sections .* got {re.escape(shown)}"):
+        parse_space(data)
+
+
+def test_a_space_file_that_is_not_a_regular_file_is_refused(tmp_path):
+    import os
+
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs on this system")
+    os.mkfifo(tmp_path / "space.toml")          # no writer: reading it would block
+    with pytest.raises(SpaceError, match=r"space\.toml: is not a regular file .* expected a SPACE file"):
+        load_space(tmp_path / "space.toml")

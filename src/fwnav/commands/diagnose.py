@@ -12,11 +12,14 @@ import time
 from pathlib import Path
 
 from emfield.errors import InputError
-from fwnav._outputs import check_output, check_output_folder, write_text
-from fwnav._words import diagnosis_words, discrepancy_words, effect_words
+from fwnav._outputs import check_distinct, check_output, check_output_folder, write_text
+from fwnav._words import backbone_words, decision_words, diagnosis_words, discrepancy_words, effect_words, level_words
 from fwnav.commands._common import add_device_argument, device_path, finish_parser, progress_of
 
 log = logging.getLogger(__name__)
+
+# What --report always writes (figures depend on the data; those are checked when they are moved in).
+REPORT_FILES = ("index.html",)
 
 EXAMPLE = "example: fwnav diagnose sweeps.csv ringdown.csv --device my_device.toml --json diagnosis.json"
 
@@ -33,7 +36,8 @@ def register(sub) -> None:
     p.add_argument("data", nargs="+", metavar="DATA", help="measured CSV files (any mix of kinds)")
     add_device_argument(p, positional_alias=False)
     p.add_argument("--json", metavar="OUT.json", help="write the diagnosis as JSON")
-    p.add_argument("--report", metavar="DIR", help="write figures and an HTML page into DIR")
+    p.add_argument("--report", metavar="DIR", help="write figures and an HTML page into DIR (only fwnav's own files there are "
+                   "replaced)")
     finish_parser(p, run)
 
 
@@ -60,18 +64,35 @@ def _cli_message(exc: InputError, data) -> str:
     return text
 
 
+# the SI unit of each drive column (its name's suffix)
+_DRIVE_SI_UNIT = {"current_rms_A": "A", "current_peak_A": "A", "force_peak_N": "N", "base_acceleration_peak_m_s2": "m/s²"}
+
+
+def _declared_per_mass_unit(data) -> str | None:
+    """Unit of the drive gain per unit mass when the file declares sensor units: the response per s²
+    per drive unit (R/(s²·D), which in SI is N/(A·kg) for a current); None without declared units."""
+    if not data.units or not data.sweeps:
+        return None
+    response = data.units.get("response_unit", "m")
+    drive = data.units.get("drive_unit") or _DRIVE_SI_UNIT[data.sweeps[0].drive_column]
+    if response == drive:
+        return f"1/s² ({response} of response per {drive} of drive)"
+    return f"{response}/(s²·{drive})"
+
+
 def run(args) -> int:
     from emfield import load_device
-    from resonator.diagnosis.diagnose import diagnose
     from resonator.diagnosis.measured import read_measured_set
 
     inputs = (*args.data, device_path(args))
     out_json = check_output(args.json, "--json", (".json",), inputs)
-    report_dir = check_output_folder(args.report, "--report", inputs)
+    report_dir = check_output_folder(args.report, "--report", inputs, REPORT_FILES)
+    check_distinct(("--json", out_json), ("--report", report_dir))
     progress = progress_of(args)
     device = load_device(device_path(args)) if device_path(args) else None
     with progress.step("read the measured data"):
         data = read_measured_set([Path(p) for p in args.data], device)
+    from resonator.diagnosis.diagnose import diagnose   # after the reading: a refused file costs no fit import
     last = {"text": None, "t": time.perf_counter()}
 
     def report(text: str) -> None:
@@ -93,7 +114,7 @@ def run(args) -> int:
         from fwnav._outputs import output_folder, writing
         from fwnav.diagnosis_report import write_report
 
-        with progress.step("report"), output_folder("--report", report_dir) as tmp, writing("--report", tmp):
+        with progress.step("report"), output_folder("--report", report_dir, "diagnose") as tmp, writing("--report", tmp):
             write_report(result, tmp)
         log.info("diagnose: report written to %s", report_dir / "index.html")
     print(f"selected: {effect_words(result.selected) if result.selected else 'nothing (no extension earns its parameters)'}")
@@ -104,12 +125,14 @@ def run(args) -> int:
           f"{result.selected_candidate.heldout_rms_error_m * 1e6:.3g} {micro})")
     params = result.selected_candidate.params
     gain = params.get("gain")
-    if gain is not None and device is None and "gain_per_mass" in params:
+    if gain is not None and (device is None or data.units) and "gain_per_mass" in params:
         # Sweeps fix the drive gain only per unit of the (hidden) mass: print what the data identifies.
+        # In declared sensor units no SI force gain follows, with a device or not.
         per_mass = params["gain_per_mass"]
-        unit = per_mass.get("unit", "")
+        unit = _declared_per_mass_unit(data) or per_mass.get("unit", "")
         print(f"fitted drive gain per unit mass: {per_mass['value']:.4g}{'' if unit in ('', '1') else ' ' + unit} "
-              f"(the mass, and with it k_em, needs --device)")
+              + ("(in the declared sensor units: no SI force gain follows)" if data.units
+                 else "(the mass, and with it k_em, needs --device)"))
     elif gain is not None and gain.get("unit", "N/A") == "N/A":
         # Amplitudes fix |k_em| only; with a device the fit takes the sign of its k_em at rest (as the report).
         print(f"fitted force gain k_em: {gain['value'] * 1e3:.4g} mN/A")
@@ -121,4 +144,14 @@ def run(args) -> int:
     for d in result.discrepancies:
         if d["significant"]:
             print(f"  - {discrepancy_words(d)}")
+    doc = result.to_dict()
+    if doc.get("backbone"):
+        print(f"backbone: {backbone_words(doc['backbone'])}")
+    if doc.get("candidates"):
+        print("candidates:")
+        for c in doc["candidates"]:
+            print(f"  - {decision_words(c)}")
+    for f in doc.get("level_findings", []):
+        if f["significant"]:
+            print(f"levels: {level_words(f)}")
     return 0

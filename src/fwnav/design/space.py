@@ -35,9 +35,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from emfield.device import _EXPECT, _suggest, check_sections, paper_prototype
+from emfield.device import _EXPECT, _suggest, check_sections, paper_prototype, read_toml_text
 from emfield.device import _check_value as _device_check
-from emfield.errors import DeviceError, InputError
+from emfield.errors import DeviceError, InputError, check_type
 from fwnav.design.materials import BUILTIN_MATERIALS, Material
 
 __all__ = ["SpaceError", "DesignSpace", "Target", "Constraints", "SearchOptions", "VARIABLES",
@@ -48,6 +48,7 @@ METHODS = ("grid", "nsga2")
 OBJECTIVES = ("eta_e", "input_power")
 DEFAULT_SPACE_RESOURCE = "default_space.toml"
 MAX_DESIGNS = 10 ** 12  # mixed-radix ids must stay exact in int64
+MAX_LEVELS = 100_000    # values of one variable: its levels are held (and hashed) in memory
 MAX_QUADRATURE = 6      # order n costs 2n^2 filaments per turn
 
 
@@ -289,6 +290,28 @@ def _values(source: str, key: str, kind: str, spec: Any, materials) -> tuple:
     raise _fail(source, where, f"expected {{min = .., max = .., n = ..}} or a list of values, got {spec!r}")
 
 
+def _count_space(source: str, space_in: Mapping) -> int:
+    """Number of designs of ``[space]`` from the counts alone (``n`` of a range, length of a list)."""
+    total = 1
+    for key, spec in space_in.items():
+        n = 1
+        if isinstance(spec, Mapping) and "n" in spec:
+            n = spec["n"]
+            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+                raise _fail(source, f"[space] {key}.n", f"expected an integer >= 1, got {n!r}")
+            if n > MAX_LEVELS:
+                raise _fail(source, f"[space] {key}.n", f"{n:.3g} values exceed the limit of {MAX_LEVELS} per "
+                            f"variable; use fewer values (nsga2 searches a fine range without evaluating all of it)")
+        elif isinstance(spec, list):
+            n = max(len(spec), 1)
+            if n > MAX_LEVELS:
+                raise _fail(source, f"[space] {key}", f"{n} values exceed the limit of {MAX_LEVELS} per variable")
+        total *= n
+    if total > MAX_DESIGNS:
+        raise SpaceError(f"{source}: [space]: {total:.3g} designs exceed the limit {MAX_DESIGNS:.0e}")
+    return total
+
+
 def _table(source: str, data: Mapping, name: str) -> Mapping:
     t = data.get(name, {})
     if not isinstance(t, Mapping):
@@ -318,6 +341,9 @@ def parse_space(data: Mapping[str, Any], source: str = "<dict>") -> DesignSpace:
     source : str
         Label used in error messages (the file path).
     """
+    check_type("parse_space", "data", data, Mapping, "a mapping of sections (the parsed TOML; load_space(path) "
+               "reads a file)")
+    check_type("parse_space", "source", source, str, "a str (the file path or a label)")
     check_sections(source, data, _SECTIONS, SpaceError)
     materials = dict(BUILTIN_MATERIALS)
     for name, spec in _table(source, data, "materials").items():
@@ -342,6 +368,7 @@ def parse_space(data: Mapping[str, Any], source: str = "<dict>") -> DesignSpace:
     if len(radial) == 2:
         raise _fail(source, "coil_gap_m", "give either coil_inner_radius_m or coil_gap_m, not both")
     skip = "coil_inner_radius_m" if radial == ["coil_gap_m"] else "coil_gap_m"
+    _count_space(source, space_in)       # before any level is made: n = 1e9 is refused, not allocated
     defaults = _prototype_fixed()
     levels: dict[str, tuple] = {}
     for key, kind in VARIABLES.items():
@@ -424,13 +451,7 @@ def load_space(path: str | Path | None = None) -> DesignSpace:
         res = resources.files("fwnav.design").joinpath("data", DEFAULT_SPACE_RESOURCE)
         return _parse_text(res.read_text(encoding="utf-8"), f"<built-in {DEFAULT_SPACE_RESOURCE}>")
     p = Path(path)
-    if not p.is_file():
-        raise SpaceError(f"{p}: {'is a directory, not a SPACE file' if p.is_dir() else 'no such SPACE file'}")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpaceError(f"{p}: cannot read SPACE file: {exc}") from exc
-    return _parse_text(text, str(p))
+    return _parse_text(read_toml_text(p, "SPACE file", SpaceError), str(p))
 
 
 def default_space() -> DesignSpace:

@@ -13,9 +13,9 @@ from scipy.optimize import least_squares
 from emfield.errors import InputError
 from resonator._checks import json_text, plain
 from resonator import _kernels as K
-from resonator.diagnosis import _ts_inverse as INV
-from resonator.diagnosis import _ts_kernels as TK
-from resonator.diagnosis.vocabulary import EFFECTS
+from resonator.diagnosis.timeseries import _inverse as INV
+from resonator.diagnosis.timeseries import _kernels as TK
+from resonator.diagnosis.common.vocabulary import BASE_POSITIONS, EFFECTS
 
 DRIVE_KINDS = ("force", "current", "base_acceleration")
 INTERPOLATIONS = ("band_limited", "cubic", "linear", "zoh")
@@ -25,6 +25,11 @@ DRIVE_COLUMN_KINDS = {"force_N": "force", "current_A": "current",
 _INTERP_CODE = {"zoh": TK.INTERP_ZOH, "linear": TK.INTERP_LINEAR, "cubic": TK.INTERP_CUBIC}
 
 MIN_SAMPLES = 64
+# The diagnosis fits on the first 70 % and scores on the rest: a record of 150 samples (a phone
+# camera's few seconds) leaves 45 held-out samples, enough for the held-out test of
+# _ts_selection (its standard error counts the residual's correlation).
+MIN_DIAGNOSIS_SAMPLES = 150
+MIN_HELDOUT_SAMPLES = 45
 # Relative spread of the sample interval tolerated as "uniform" (CSV rounding of time stamps).
 UNIFORM_TOLERANCE = 1e-3
 MAX_GAP_SAMPLES = 10           # longest run of left-out samples that is filled (see _fill_gaps)
@@ -59,6 +64,8 @@ STIFFNESS_SCALE_FLOOR = 0.01
 # Excited FFT bins for the closed-form linear start: drive power above this fraction of the peak.
 EXCITED_BIN_FRACTION = 1e-4
 LEAKAGE_BINS = 3
+# The ARX start (_linear_arx) needs regressors that are not nearly collinear (a steady sine is).
+ARX_MIN_SINGULAR = 1e-6
 # Equation-error start values: derivatives band-limited to this factor times the motion's band.
 EE_BAND_FACTOR = 1.2
 FD_STEP = 1e-6                 # forward-difference step in scaled parameter units
@@ -72,6 +79,11 @@ MAX_NFEV = 60                  # least-squares evaluations per fit
 MAX_NFEV_CANDIDATE = 40        # ... per candidate fit in the diagnosis (they start near the optimum)
 DEFAULT_HOLDOUT_FRACTION = 0.3
 DEFAULT_INITIAL_SAMPLES = 50
+
+# What the displacement of a base-excited record holds: the magnet relative to the base, or in the
+# room (the base's displacement is then integrated from its acceleration, see _relative_position).
+POSITIONS = BASE_POSITIONS
+BASE_INTEGRATION_SUBSTEPS = 8  # points per sample of that double integral
 
 _GAIN_NAMES = {"force": "force_gain", "current": "kem_rest_N_per_A",
                "base_acceleration": "base_gain_kg"}
@@ -428,15 +440,46 @@ class _Problem:
     noise_floor_m: float | None = None
     friction_smoothing_m_per_s: float = 1.0
     cache: dict = field(default_factory=dict, repr=False)
+    # absolute base-excited records: the columns [1, s, s²] (s = time over the record) of the base's
+    # unknown start position and speed and of the accelerometer's offset, removed from every residual
+    trend: np.ndarray | None = field(default=None, repr=False)
 
 
+def _trend_basis(n: int) -> np.ndarray:
+    s = np.linspace(0.0, 1.0, n)
+    return np.column_stack([np.ones(n), s, s * s])
+
+
+def _minus_trend(basis: np.ndarray, r: np.ndarray, n_fit: int) -> np.ndarray:
+    """r (rows: samples; a vector or the Jacobian's columns) less its least-squares trend on the
+    first n_fit rows: variable projection, the trend's three coefficients solved for at every step,
+    jointly with the model (Golub & Pereyra)."""
+    B = basis[:r.shape[0]]
+    coef, *_ = np.linalg.lstsq(B[:n_fit], r[:n_fit], rcond=None)
+    return r - B @ coef
+
+
+def _detrended(prob: _Problem, r: np.ndarray, n_fit: int) -> np.ndarray:
+    """The fitted part's residual (or Jacobian) of the problem: less its trend where it has one."""
+    return r if prob.trend is None else _minus_trend(prob.trend, r, n_fit)
+
+
+def _record_residual(prob: _Problem, r: np.ndarray, n_fit: int) -> np.ndarray:
+    """Residual over the whole record. With a trend, the fitted part and the held-out part each
+    lose their own: the base's path is a nuisance, no prediction of the model (its integrated
+    accelerometer noise wanders, so a trend extrapolated into the held-out part would score the
+    accelerometer instead of the model)."""
+    if prob.trend is None or n_fit >= r.shape[0]:
+        return _detrended(prob, r, n_fit)
+    return np.concatenate([_minus_trend(prob.trend, r[:n_fit], n_fit),
+                           _minus_trend(prob.trend[n_fit:], r[n_fit:], r.shape[0] - n_fit)])
 def _amplitude(y: np.ndarray) -> float:
     a = float(np.percentile(np.abs(y - np.median(y)), 99.0))
     return a if a > 0.0 else float(np.max(np.abs(y))) or 1.0
 
 
 def _make_problem(dt, u, y, drive_kind, interpolation, f0_Hz, substeps, table, fixed_mass_kg,
-                  delay_s) -> _Problem:
+                  delay_s, position="relative") -> _Problem:
     n_sub = _choose_substeps(dt, f0_Hz, substeps)
     u3 = _input_points(u, n_sub, interpolation, delay_s / dt)
     amp = _amplitude(y)
@@ -449,7 +492,8 @@ def _make_problem(dt, u, y, drive_kind, interpolation, f0_Hz, substeps, table, f
     v_rms = float(np.std(np.diff(y))) / dt
     return _Problem(dt, u, y, drive_kind, interpolation, n_sub, u3, z_limit, amp, f0_Hz, table,
                     fixed_mass_kg, delay_s, f_drive_max, floor,
-                    max(FRICTION_SMOOTHING_FRACTION * v_rms, 1e-30))
+                    max(FRICTION_SMOOTHING_FRACTION * v_rms, 1e-30),
+                    trend=_trend_basis(y.shape[0]) if position == "absolute" else None)
 
 
 def _ee_cut_Hz(prob: _Problem) -> float:
@@ -550,17 +594,115 @@ def _linear_closed_form(dt: float, u: np.ndarray, y: np.ndarray) -> tuple[float,
     return float(k_g), float(m_g), float(max(r_g, 1e-3 * math.sqrt(k_g * m_g)))
 
 
+def _linear_arx(dt: float, u: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | None:
+    """(k/g, m/g, R/g) from a second-order ARX model, or None where it is no damped oscillator.
+
+    y[j] = a1·y[j−1] + a2·y[j−2] + b0·u[j] + b1·u[j−1] + b2·u[j−2] + c is linear in its
+    coefficients (one lstsq), and its autoregressive part holds the record's own free motion: a
+    short record that starts mid-motion, or a free decay after the drive stops, is no error term
+    here as it is for the frequency-domain fit. Its poles z give s = ln(z)/dt, so ω0² = s1·s2 and
+    R/m = −(s1 + s2); its static gain (b0 + b1 + b2)/(1 − a1 − a2) is g/k. The signs are kept: a
+    negative static gain is a displacement against the drive's sign convention. Output noise biases
+    ARX, so this is a start, which the output-error fit refines."""
+    if y.shape[0] < 8:
+        return None
+    A = np.column_stack([y[1:-1], y[:-2], u[2:], u[1:-1], u[:-2], np.ones(y.shape[0] - 2)])
+    col = np.linalg.norm(A, axis=0)
+    col[col == 0.0] = 1.0
+    sol, _, rank, sv = np.linalg.lstsq(A / col, y[2:], rcond=None)
+    if rank < A.shape[1] or sv[-1] < ARX_MIN_SINGULAR * sv[0]:
+        return None  # a steady single tone: two samples of a sine determine every later one
+    a1, a2, b0, b1, b2, _ = sol / col
+    z = np.roots([1.0, -a1, -a2]).astype(complex)
+    if z.shape[0] != 2 or np.any(np.abs(z) >= 1.0) or np.any(z == 0.0):
+        return None
+    s = np.log(z) / dt
+    w2, r_m = float((s[0] * s[1]).real), float(-(s[0] + s[1]).real)
+    dc = (b0 + b1 + b2) / (1.0 - a1 - a2)
+    if not (w2 > 0.0 and r_m > 0.0 and math.isfinite(dc) and dc != 0.0):
+        return None
+    k_g = 1.0 / dc
+    return float(k_g), float(k_g / w2), float(r_m * k_g / w2)
+
+
+def _linear_estimates(dt: float, u: np.ndarray, y: np.ndarray) -> list[tuple[float, float, float]]:
+    """Linear (k/g, m/g, R/g) estimates of the record: the frequency-domain closed form, then ARX.
+
+    Raises the closed form's InputError only when neither gives a resonator or a free mass. A record
+    with a visible free decay always gives one by ARX (see _linear_arx)."""
+    out, err = [], None
+    try:
+        out.append(_linear_closed_form(dt, u, y))
+    except InputError as exc:
+        err = exc
+    arx = _linear_arx(dt, u, y)
+    if arx is not None:
+        out.append(arx)
+    if not out:
+        raise err
+    return out
+
+
+def _p_of(prob: _Problem, est: tuple[float, float, float], held_mass_kg: float | None) -> np.ndarray:
+    """Packed p of one linear estimate (k/g, m/g, R/g): the mass free for force drive, else held."""
+    k_g, m_g, r_g = est
+    p = np.zeros(K.P_FIXED_SIZE)
+    if prob.drive_kind == "force":
+        g = 1.0
+        m = m_g
+    else:
+        m = held_mass_kg if held_mass_kg is not None else abs(m_g)
+        g = m / m_g
+    p[K.P_MASS] = m
+    p[K.P_K] = k_g * g
+    p[K.P_DAMP] = r_g * g
+    p[K.P_KEM0] = m if prob.drive_kind == "base_acceleration" else g
+    p[K.P_VSMOOTH] = 1.0
+    p[K.P_COUPLING] = K.COUPLING_CONSTANT
+    return p
+
+
+def _physical_estimates(prob: _Problem) -> list[tuple[float, float, float]]:
+    """The linear estimates of the record that its drive kind allows (cached on the problem).
+
+    Force and base-acceleration records have a known gain sign (1; m with the kernel input of
+    :func:`kernel_input`), so an estimate with m/g < 0 is a displacement that moves against the
+    declared convention; current drive fits the gain, any sign."""
+    key = ("linear_estimates",)
+    if key not in prob.cache:
+        est = _linear_estimates(prob.dt, prob.u, prob.y)
+        if prob.drive_kind != "current":
+            good = [e for e in est if e[1] > 0.0]
+            arx_against = len(est) > 1 and est[-1][1] < 0.0 or (len(est) == 1 and est[0][1] < 0.0)
+            if not good or (prob.drive_kind == "base_acceleration" and arx_against):
+                # ARX holds the record's free motion (it needs no steady state): on a base-excited
+                # record its sign outranks the frequency-domain fit's
+                k_g, m_g, r_g = est[-1] if arx_against else est[0]
+                raise InputError(
+                    f"time series: the record is a damped oscillator (f0 ≈ {math.sqrt(k_g / m_g) / (2 * math.pi):.3g} Hz) "
+                    f"whose displacement moves against the drive's sign convention"
+                    + (" (relative to the base, m·x'' + internal force = −m·a_base, with x along the axis of the "
+                       "base acceleration); if the position axis points the other way, negate the displacement; if "
+                       "it is the position in the room, declare it absolute"
+                       if prob.drive_kind == "base_acceleration" else
+                       " (m·x'' + internal force = force_N, x along the force); check the signs of the columns"))
+            est = good
+        prob.cache[key] = est
+    return prob.cache[key]
+
+
 def _start_p(prob: _Problem, initial) -> np.ndarray:
     """Starting packed p of the linear baseline.
 
-    The closed-form frequency-domain fit of the record gives k, R (and m for force drive): it is
-    always near the output-error optimum, whereas a device file's nominal values may be far enough
-    off to land a lightly damped resonance in a wrong local minimum. The device model (``initial``)
-    supplies the fixed mass for current and base-acceleration drive, and every start value when the
-    record excites too few frequencies for the closed form.
+    The first linear estimate of the record (:func:`_linear_estimates`) gives k, R (and m for force
+    drive): it is near the output-error optimum, whereas a device file's nominal values may be far
+    enough off to land a lightly damped resonance in a wrong local minimum (the other estimates are
+    further starts, see :func:`_baseline_starts`). The device model (``initial``) supplies the fixed
+    mass for current and base-acceleration drive, and every start value when the record gives no
+    estimate.
     """
     try:
-        k_g, m_g, r_g = _linear_closed_form(prob.dt, prob.u, prob.y)
+        est = _physical_estimates(prob)
     except InputError:
         if initial is None:
             raise
@@ -574,20 +716,23 @@ def _start_p(prob: _Problem, initial) -> np.ndarray:
             p[K.P_KEM0] = float(K.gain(0.0, initial.pack()))  # the table value at rest
         p[K.P_COUPLING] = K.COUPLING_CONSTANT
         return p
-    p = np.zeros(K.P_FIXED_SIZE)
-    if prob.drive_kind == "force":
-        g = 1.0
-        m = m_g
-    else:
-        m = prob.fixed_mass_kg if prob.fixed_mass_kg is not None else m_g
-        g = m / m_g
-    p[K.P_MASS] = m
-    p[K.P_K] = k_g * g
-    p[K.P_DAMP] = r_g * g
-    p[K.P_KEM0] = m if prob.drive_kind == "base_acceleration" else g
-    p[K.P_VSMOOTH] = 1.0
-    p[K.P_COUPLING] = K.COUPLING_CONSTANT
-    return p
+    return _p_of(prob, est[0], prob.fixed_mass_kg)
+
+
+def _baseline_starts(prob: _Problem, q0: np.ndarray, n_p: int, n_fit: int) -> list[np.ndarray]:
+    """Starts of the linear baseline: q0, the record's other linear estimates (same held mass and
+    initial state) and the equation-error start where it applies; the fit begins from the one of
+    lowest cost (see _fit_staged)."""
+    starts = [q0]
+    try:
+        est = _physical_estimates(prob)
+    except InputError:
+        est = []
+    for e in est[1:]:
+        q = q0.copy()
+        q[:K.P_FIXED_SIZE] = _p_of(prob, e, q0[K.P_MASS] if prob.drive_kind != "force" else None)
+        starts.append(q)
+    return _with_equation_error(prob, q0, n_p, (), n_fit, starts)
 
 
 def _table_p(p_lin: np.ndarray, table, rest_offset_m: float) -> np.ndarray:
@@ -640,7 +785,12 @@ def _free_parameters(prob: _Problem, q: np.ndarray, n_p: int, effects: tuple[str
         add(_GAIN_NAMES["current"], K.P_KEM0, abs(g) if g != 0 else 1.0)
     add("stiffness_N_per_m", K.P_K, k_scale, 0.0)
     add("damping_N_s_per_m", K.P_DAMP, r_scale, 0.0)
-    add("force_offset_N", n_p + TK.X_F0, k_scale * amp)
+    if prob.trend is None:
+        # (an absolute record's unknown mean position is degenerate with F0 once k2 ≠ 0: shifting
+        # x by x̄ turns k into k + 2·k2·x̄. F0 is held at 0 there: x is measured from the
+        # equilibrium under the measured acceleration, which includes gravity for a proper-
+        # acceleration sensor)
+        add("force_offset_N", n_p + TK.X_F0, k_scale * amp)
     add("initial_displacement_m", n_p + TK.X_Z0, amp)
     add("initial_velocity_m_per_s", n_p + TK.X_V0, v_amp)
     for e in effects:
@@ -701,6 +851,20 @@ def _params_dict(prob: _Problem, q: np.ndarray, n_p: int, effects, free, sigma) 
             unc[f.name] = float(s * f.scale)
     if prob.drive_kind == "base_acceleration":
         params[_GAIN_NAMES["base_acceleration"]] = float(p[K.P_KEM0])
+        unc[_GAIN_NAMES["base_acceleration"]] = unc["mass_kg"]
+    if prob.drive_kind != "force" and prob.fixed_mass_kg is None:
+        # held at an arbitrary value, not at a known one: no uncertainty can be given
+        unc["mass_kg"] = math.nan
+        if prob.drive_kind == "base_acceleration":
+            unc[_GAIN_NAMES["base_acceleration"]] = math.nan
+    # the non-linear stiffness per unit of the linear one: what a record identifies without the mass
+    k, sk = params["stiffness_N_per_m"], unc["stiffness_N_per_m"]
+    for name, ratio in (("cubic_stiffness_N_per_m3", "cubic_over_linear_stiffness_per_m2"),
+                        ("quadratic_stiffness_N_per_m2", "quadratic_over_linear_stiffness_per_m")):
+        if name in params and k > 0.0:
+            v, sv = params[name], unc[name]
+            params[ratio] = v / k
+            unc[ratio] = math.hypot(sv / k, v * sk / k ** 2)  # correlation neglected
     return params, unc
 
 
@@ -738,21 +902,21 @@ def _run_fit(prob: _Problem, q0: np.ndarray, n_p: int, effects: tuple[str, ...],
         return cache["out"]
 
     def fun(x):
-        return sim(x) - y_fit
+        return _detrended(prob, sim(x) - y_fit, n_fit)
 
     def jac(x):
         base = sim(x)
         J = np.empty((n_fit, len(free)))
         TK.jacobian_fd(prob.u3, q_of(x), n_p, FD_STEP * D, prob.n_sub, prob.dt, prob.z_limit, base, J)
         sign = np.where(bounded & (x < lo), -1.0, 1.0)
-        return J * (sign / FD_STEP)
+        return _detrended(prob, J * (sign / FD_STEP), n_fit)
 
     x0 = np.zeros(len(free))
     res = least_squares(fun, x0, jac=jac, method="lm", max_nfev=max_nfev, xtol=LSQ_TOL, ftol=LSQ_TOL)
     x = x_eff(res.x)
     q = q0 + x @ D
     full, st = _simulate_q(prob, q, n_p, prob.y.shape[0])
-    resid = full - prob.y
+    resid = _record_residual(prob, full - prob.y, n_fit)
     rms = float(np.sqrt(np.mean(resid[:n_fit] ** 2)))
     held = float(np.sqrt(np.mean(resid[n_fit:] ** 2))) if n_fit < prob.y.shape[0] else None
     J = res.jac  # (already with the reflection signs) at the solution
@@ -811,8 +975,8 @@ def _start_q(prob: _Problem, base_fit: TimeSeriesFit | None, effects, p_lin,
     else:
         p = p_lin[:K.P_FIXED_SIZE].copy()
         y0 = prob.y[0]
-        x = np.array([p[K.P_K] * float(np.mean(prob.y)) - p[K.P_KEM0] * float(np.mean(prob.u)),
-                      y0, (prob.y[1] - prob.y[0]) / prob.dt])
+        x = np.array([p[K.P_K] * float(np.mean(prob.y)) - p[K.P_KEM0] * float(np.mean(prob.u))
+                      if prob.trend is None else 0.0, y0, (prob.y[1] - prob.y[0]) / prob.dt])
     if "coulomb_friction" in effects:
         p[K.P_VSMOOTH] = prob.friction_smoothing_m_per_s
     if "coupling_variation" in effects:
@@ -914,6 +1078,8 @@ def _equation_error_q(prob: _Problem, q_template: np.ndarray, n_p: int, effects:
         q[i] = max(q[i], 0.0)
     q[n_p + TK.X_Z0] = ys[0]
     q[n_p + TK.X_V0] = yd[0]
+    if prob.trend is not None:
+        q[n_p + TK.X_F0] = 0.0
     return q
 
 
@@ -945,7 +1111,7 @@ def _fit_staged(prob: _Problem, starts: list[np.ndarray], n_p: int, effects: tup
         best, best_cost = starts[0], np.inf
         for q in starts:
             out, st = _simulate_q(prob, q, n_p, n)
-            cost = float(np.sum((out - prob.y[:n]) ** 2)) if st == TK.STATUS_OK else np.inf
+            cost = float(np.sum(_detrended(prob, out - prob.y[:n], n) ** 2)) if st == TK.STATUS_OK else np.inf
             if cost < best_cost:
                 best, best_cost = q, cost
         return best
@@ -1002,14 +1168,55 @@ def _fill_gaps(t: np.ndarray, u: np.ndarray, y: np.ndarray):
     return tg, np.interp(tg, t, u), np.interp(tg, t, y), n - t.shape[0]
 
 
+def _base_displacement(a: np.ndarray, dt: float) -> np.ndarray:
+    """Double integral of a sampled base acceleration from rest at the first sample, m.
+
+    The fits' band-limited reconstruction of the samples (BASE_INTEGRATION_SUBSTEPS points per
+    sample), integrated by the RK4 step of y'' = a(t): v += h/6·(a0 + 4·am + a1),
+    y += h·v + h²/6·(a0 + 2·am)."""
+    n_sub = BASE_INTEGRATION_SUBSTEPS
+    a3 = _band_limited_u3(a, n_sub, 0.0)
+    h = dt / n_sub
+    v = np.concatenate([[0.0], np.cumsum(h / 6.0 * (a3[:, 0] + 4.0 * a3[:, 1] + a3[:, 2]))])
+    y = np.concatenate([[0.0], np.cumsum(h * v[:-1] + h * h / 6.0 * (a3[:, 0] + 2.0 * a3[:, 1]))])
+    return y[::n_sub]
+
+
+def _relative_position(t: np.ndarray, a_base: np.ndarray, y_abs: np.ndarray) -> np.ndarray:
+    """The position relative to the base, up to a trend, from an absolute (room-frame) position.
+
+    y_abs = x + y_base, y_base = ∬a_base + c0 + c1·t + c2·t²: the base's start position and speed
+    and the accelerometer's offset (its double integral is a parabola) are not in the record. The
+    trend is removed here for the start values, and from every residual of the fits (_Problem.trend)."""
+    r = y_abs - _base_displacement(a_base, (t[-1] - t[0]) / (t.shape[0] - 1))
+    return _minus_trend(_trend_basis(t.shape[0]), r, t.shape[0])
+
+
+def kernel_input(drive: np.ndarray, drive_kind: str) -> np.ndarray:
+    """The drive as the kernel's input u of m z'' = g·u − internal_force.
+
+    A base-excited record is fitted in the magnet's position x relative to the base, along the
+    axis of the base acceleration: m·x'' + internal_force = −m·a_base. So the kernel input is
+    −a_base, with g = m (``base_gain_kg``); every other drive is used as it is.
+    """
+    return -drive if drive_kind == "base_acceleration" else drive
+
+
 def _prepare(time_s, drive, displacement_m, drive_kind, initial, input_interpolation, substeps,
-             input_delay_s, allow_auto=False):
+             input_delay_s, allow_auto=False, position="relative"):
     t = _as_series("time_s", time_s)
     u = _as_series("drive", drive, t.shape[0])
     y = _as_series("displacement_m", displacement_m, t.shape[0])
     t, u, y, n_filled = _fill_gaps(t, u, y)
     dt = _sample_interval(t)
     _check_choice("drive_kind", drive_kind, DRIVE_KINDS)
+    _check_choice("position", position, POSITIONS)
+    if position == "absolute":
+        if drive_kind != "base_acceleration":
+            raise InputError(f"position: 'absolute' needs a base-acceleration drive (the base's displacement is "
+                             f"its double integral); got drive_kind {drive_kind!r}")
+        y = _relative_position(t, u, y)
+    u = kernel_input(u, drive_kind)
     _check_choice("input_interpolation", input_interpolation,
                   INTERPOLATIONS + (("auto",) if allow_auto else ()))
     if not np.any(u != u[0]):
@@ -1023,15 +1230,27 @@ def _prepare(time_s, drive, displacement_m, drive_kind, initial, input_interpola
     return t, dt, u, y, table, fixed_mass, n_filled
 
 
+def _position_note(drive_kind: str, position: str) -> str:
+    if drive_kind != "base_acceleration":
+        return ""
+    if position == "absolute":
+        return ("; the displacement is absolute: the base's displacement (the double integral of its acceleration) is "
+                "subtracted; its start position and speed and the accelerometer's offset (a parabola in time) are not "
+                "in the record and are fitted away in each part, so the residuals are relative to that parabola, and "
+                "the force offset is held at 0 (x from the equilibrium under the measured acceleration)")
+    return "; the displacement is relative to the base (m·x'' + internal force = −m·a_base)"
+
+
 def _filled_note(n_filled: int) -> str:
     return (f"; {n_filled} missing sample(s) (gaps in time_s) were filled by linear interpolation "
             f"to restore the uniform grid" if n_filled else "")
 
 
 def _linear_f0(dt, u, y, initial) -> float:
-    """Resonance frequency for the sub-step choice: closed form from the data, else the model's."""
+    """Resonance frequency for the sub-step choice: from the data's first linear estimate, else the
+    model's."""
     try:
-        k_g, m_g, _ = _linear_closed_form(dt, u, y)
+        k_g, m_g, _ = _linear_estimates(dt, u, y)[0]
     except InputError:
         if initial is None:
             raise
@@ -1052,7 +1271,8 @@ def _n_fit(n: int, holdout_fraction: float) -> int:
 def fit_timeseries(time_s, drive, displacement_m, effects: Sequence[str] = (), initial=None, *,
                    drive_kind: str = "force", input_interpolation: str = "band_limited",
                    substeps: int | None = None, input_delay_s: float = 0.0,
-                   holdout_fraction: float = 0.0, max_nfev: int = MAX_NFEV) -> TimeSeriesFit:
+                   holdout_fraction: float = 0.0, max_nfev: int = MAX_NFEV,
+                   position: str = "relative") -> TimeSeriesFit:
     """Fit the resonator (linear + ``effects``) to a driven time series by output-error least squares.
 
     Parameters
@@ -1082,6 +1302,10 @@ def fit_timeseries(time_s, drive, displacement_m, effects: Sequence[str] = (), i
         Last fraction of the record not used for fitting (scored as ``heldout_rms_error_m``).
     max_nfev : int
         Maximum least-squares evaluations.
+    position : {'relative', 'absolute'}
+        For 'base_acceleration' drive: what the displacement holds (see
+        :func:`~resonator.diagnosis.timeseries.diagnose_timeseries`); the fit is of the position
+        relative to the base, m·x'' + internal_force = −m·a_base.
 
     Returns
     -------
@@ -1089,15 +1313,15 @@ def fit_timeseries(time_s, drive, displacement_m, effects: Sequence[str] = (), i
     """
     t, dt, u, y, table, fixed_mass, n_filled = _prepare(time_s, drive, displacement_m, drive_kind,
                                                         initial, input_interpolation, substeps,
-                                                        input_delay_s)
+                                                        input_delay_s, position=position)
     effects = _check_effects(effects, drive_kind, table)
     n_fit = _n_fit(t.shape[0], holdout_fraction)
     f0 = _linear_f0(dt, u, y, initial)
     prob = _make_problem(dt, u, y, drive_kind, input_interpolation, f0, substeps, table, fixed_mass,
-                         float(input_delay_s))
+                         float(input_delay_s), position)
     p_lin = _start_p(prob, initial)
     q0, n_p = _start_q(prob, None, (), p_lin, initial)
-    base = _fit_staged(prob, _with_equation_error(prob, q0, n_p, (), n_fit), n_p, (), n_fit, max_nfev)
+    base = _fit_staged(prob, _baseline_starts(prob, q0, n_p, n_fit), n_p, (), n_fit, max_nfev)
     if effects:
         pe = problem_for(prob, effects, n_fit)
         q1, n_p1 = _start_q(pe, base, effects, p_lin, initial)
@@ -1140,7 +1364,7 @@ def simulate_timeseries(fit: TimeSeriesFit, time_s, drive, *, initial_state=None
     if abs(dt - fit.sample_interval_s) > UNIFORM_TOLERANCE * fit.sample_interval_s:
         raise InputError(f"time_s: sample interval {dt:g} s differs from the fit's "
                          f"{fit.sample_interval_s:g} s")
-    u = _as_series("drive", drive, t.shape[0])
+    u = kernel_input(_as_series("drive", drive, t.shape[0]), fit.drive_kind)
     interp = fit.input_interpolation if input_interpolation is None else _check_choice(
         "input_interpolation", input_interpolation, INTERPOLATIONS)
     y = None if measured_m is None else _as_series("measured_m", measured_m, t.shape[0])
