@@ -3,8 +3,8 @@
 Three layers (docs/architecture.md):
 
 1. **kernels** (numba ``@njit(cache=True)`` over float64 arrays; no objects, no I/O):
-   :mod:`emfield.interp` (O(1) cubic Hermite k_em(s) and its slope, called by the resonator's hot
-   loops) and :mod:`emfield._sheet` (closed forms of the magnet's equivalent current sheet: flux
+   :mod:`emfield.interp_kernels` (O(1) cubic Hermite k_em(s) and its slope, called by the resonator's hot
+   loops) and :mod:`emfield._sheet_kernels` (closed forms of the magnet's equivalent current sheet: flux
    through a filament and dB_r/dz, via Bulirsch's cel).
 2. **validated API** (frozen dataclasses, SI units, the unit in every name):
    :mod:`emfield.device` (Magnet, Coil, Mechanics, Device; TOML parsing and validation),
@@ -49,10 +49,10 @@ _EXPORTS = {
     "InputError": "emfield.errors",
     "cross_section_rule": "emfield.geometry",
     "turn_centres": "emfield.geometry",
-    "kem_interp": "emfield.interp",
-    "kem_interp_array": "emfield.interp",
-    "kem_interp_slope": "emfield.interp",
-    "kem_interp_slope_array": "emfield.interp",
+    "kem_interp": "emfield.interp_kernels",
+    "kem_interp_array": "emfield.interp_kernels",
+    "kem_interp_slope": "emfield.interp_kernels",
+    "kem_interp_slope_array": "emfield.interp_kernels",
     "SCHEMA_VERSION": "emfield.table",
     "KemTable": "emfield.table",
     "build_table": "emfield.table",

@@ -218,12 +218,12 @@ def geometry_key(meta: dict, arrays_sha256: str) -> str:
 
 def _check_point(device: Device, table: KemTable) -> None:
     """Recompute k_em at the table's |k_em| peak from the device and compare (microseconds for
-    per_turn: the closed form of emfield._loop; the sliding average: one coupling point)."""
+    per_turn: the closed form of emfield.loop_kernels; the sliding average: one coupling point)."""
     k = int(np.argmax(np.abs(table.kem_N_per_A)))
     s = float(table.z_m[k])
     method, quadrature = table.meta.get("method"), int(table.meta.get("quadrature", 1))
     if method == "per_turn":
-        from emfield._loop import winding_kem
+        from emfield.loop_kernels import winding_kem
         from emfield.geometry import cross_section_rule
 
         m, c, rule = device.magnet, device.coil, cross_section_rule(quadrature)

@@ -13,7 +13,7 @@ dF_z = -I 2 pi r B_r, so the magnet feels ``+2 pi r B_r I`` and
 
 B_r comes from Magpylib (:mod:`emfield.field`, one vectorised call). Independently of it, Phi(s) is
 the closed-form flux of the magnet's current sheet through the same filaments
-(:mod:`emfield._sheet`), so reciprocity ``k_em = dPhi/ds`` is a real check. dk_em/ds is exact, not a
+(:mod:`emfield._sheet_kernels`), so reciprocity ``k_em = dPhi/ds`` is a real check. dk_em/ds is exact, not a
 finite difference: ``dk_em/ds = -sum c_q dB_r/dz`` with dB_r/dz in closed form (the z-derivative of
 the sheet is the difference of the two face loops), accurate to ~1e-14 relative.
 """
@@ -25,9 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from emfield._sheet import sheet_flux_and_dbr_dz
+from emfield._sheet_kernels import sheet_flux_and_dbr_dz
 from emfield.device import COPPER_RESISTIVITY_OHM_M, Coil, Device, require_device
 from emfield.errors import InputError, check_type
+from emfield.winding import winding_wire_length_m, wire_resistance_ohm
 from emfield.field import magnet_field_rz
 from emfield.geometry import cross_section_rule, turn_centres
 
@@ -209,7 +210,7 @@ def wire_length_m(coil: Coil, turn_radius: str = "centre") -> float:
     """Wire length, m: ``sum 2 pi r_i`` over the true turn-centre radii ('centre'), or ``turns 2 pi inner_radius`` ('inner', the paper)."""
     check_type("wire_length_m", "coil", coil, Coil, "an emfield.Coil (device.coil)")
     if turn_radius == "centre":
-        return float(np.sum(2.0 * math.pi * turn_centres(coil).r_m))
+        return float(winding_wire_length_m(coil.first_turn_radius_m, coil.pitch_m, coil.turns_per_layer, coil.layers))
     if turn_radius == "inner":
         return coil.turns * 2.0 * math.pi * coil.inner_radius_m
     raise InputError(f"turn_radius: expected 'centre' or 'inner', got {turn_radius!r}")
@@ -229,7 +230,7 @@ def coil_resistance_ohm(coil: Coil, turn_radius: str = "centre", resistivity_ohm
     """
     check_type("coil_resistance_ohm", "coil", coil, Coil, "an emfield.Coil (device.coil)")
     rho = coil.resistivity_ohm_m if resistivity_ohm_m is None else float(resistivity_ohm_m)
-    return rho * wire_length_m(coil, turn_radius) / (math.pi * coil.wire_radius_m ** 2)
+    return float(wire_resistance_ohm(rho, wire_length_m(coil, turn_radius), coil.wire_radius_m))
 
 
 def effective_resistance_ohm(coil: Coil) -> float:

@@ -16,10 +16,6 @@ __all__ = ["register", "run"]
 
 log = logging.getLogger(__name__)
 
-_ELECTRICAL = ("source", "R_b", "L", "MGY")
-_MECHANICAL = ("MGY", "mass", "spring_k", "spring_knl", "spring_k2", "R_eq", "c2", "Fc")
-
-
 def register(sub) -> None:
     from resonator.power import DEFAULT_STEPS_PER_PERIOD
 
@@ -45,17 +41,9 @@ def register(sub) -> None:
 
 
 def _figure(led):
-    import numpy as np
+    from resonator._plotting import ledger_figure
 
-    from fwnav._figures import plot_power_cycle
-
-    names = [n for n in dict.fromkeys(_ELECTRICAL + _MECHANICAL)
-             if n in led.power_W and (n in _ELECTRICAL or np.any(led.power_W[n] != 0.0))]
-    groups = {"electromagnetic side": [n for n in _ELECTRICAL if n in names],
-              "mechanical side": [n for n in _MECHANICAL if n in names]}
-    return plot_power_cycle(led.time_s, {n: led.power_W[n] for n in names}, groups,
-                            title=f"Bond Graph power flow, {led.current_rms_A * 1e3:.3g} mA rms at "
-                                  f"{led.frequency_Hz:.5g} Hz")
+    return ledger_figure(led)
 
 
 def run(args) -> int:

@@ -2,17 +2,19 @@
 
 For each design (docs/design.md derives every line):
 
-* winding: turns = turns_per_layer x layers, pitch 2 (wire_radius + insulation), turn centres as
-  :mod:`emfield.geometry`; wire length = sum of 2 pi r over the turn centres;
-* R_b = resistivity x length / (pi wire_radius^2); coil mass = density x pi wire_radius^2 x length
-  (bare conductor); magnet mass = density x pi (D/2)^2 h;
+* winding: turns = turns_per_layer x layers; pitch, wire length, R_b and the bare conductor's
+  mass from :mod:`emfield.winding` (the one home, shared with :class:`emfield.Coil`);
+  magnet mass = density x pi (D/2)^2 h;
 * actuator mass = magnet + coil; moving mass m = structure + magnet; link stiffness k = m omega1^2;
 * k_em at rest (given offset or the |k_em| peak) and at ``stroke_positions`` offsets rest + A u,
   u in [-1, 1]; kem_stroke_fraction = min k_em(rest + A u) / k_em(rest);
-* at resonance under current drive: beta = k_em^2/R_b, eta_e = beta/(beta + R_m),
-  i_rms = R_m omega A / (sqrt 2 |k_em|), U_rms = (R_b + k_em^2/R_m) i_rms, P_in = U_rms i_rms,
-  current density i_rms / (pi wire_radius^2);
-* feasible when every constraint holds; ``reason`` lists the violated ones.
+* at resonance under current drive, the closed forms of :func:`resonator.power.resonance_current_drive`:
+  eta_e = beta/(beta + R_m), beta = k_em^2/R_b, i_rms = R_m omega A / (sqrt 2 |k_em|),
+  U_rms = (R_b + k_em^2/R_m) i_rms; P_in = U_rms i_rms, current density i_rms / (pi wire_radius^2);
+* feasible when every constraint holds; ``reason`` lists the violated ones, ';'-joined:
+  magnet_does_not_fit (coil inner radius not larger than the magnet radius), no_coupling (k_em
+  zero at the rest offset), actuator_mass, current, voltage, current_density (above their
+  ``*_max``), stroke_coupling (k_em over the stroke below kem_stroke_fraction_min of its rest value).
 
 Quantities that do not exist for a design (k_em of a magnet that does not fit the bore) are NaN
 in the arrays and empty in the CSV; ``reason`` says why.
@@ -25,13 +27,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from emfield.designs_kernels import designs_kem
 from emfield.geometry import cross_section_rule
+from emfield.winding import (first_turn_radius_m, winding_pitch_m, winding_wire_length_m, wire_area_m2,
+                             wire_mass_kg, wire_resistance_ohm)
 from fwnav._interrupt import check_interrupt
-from fwnav.design._kernels import designs_kem
 from fwnav.design.space import PEAK, DesignSpace
+# electrical_efficiency is re-exported: fwnav.design.outputs and the package namespace use it from here
+from resonator.power import electrical_efficiency, resonance_current_drive
 
 __all__ = ["COLUMNS", "VARIABLE_COLUMNS", "DesignTable", "evaluate_ids", "evaluate_values",
-           "electrical_efficiency", "prototype_values", "stroke_fractions", "REASONS"]
+           "electrical_efficiency", "prototype_values", "stroke_fractions"]
 
 KERNEL_BATCH = 256   # designs per kernel call: a Ctrl-C waits at most one batch (~0.1 s)
 
@@ -44,17 +50,6 @@ RESULT_COLUMNS = ("kem_rest_N_per_A", "resistance_ohm", "wire_length_m", "magnet
                   "feasible", "reason")
 COLUMNS = ("design_id",) + VARIABLE_COLUMNS + RESULT_COLUMNS
 
-# reason token -> what it means (design.html lists them)
-REASONS = {
-    "magnet_does_not_fit": "coil inner radius not larger than the magnet radius",
-    "no_coupling": "k_em is zero at the rest offset",
-    "actuator_mass": "actuator mass above actuator_mass_kg_max",
-    "current": "rms current above current_rms_A_max",
-    "voltage": "rms voltage above voltage_rms_V_max",
-    "current_density": "current density above current_density_A_per_m2_max",
-    "stroke_coupling": "k_em over the stroke falls below kem_stroke_fraction_min of its rest value",
-}
-
 
 @dataclass(frozen=True)
 class DesignTable:
@@ -66,22 +61,6 @@ class DesignTable:
 
     def __len__(self) -> int:
         return int(self.columns["design_id"].shape[0])
-
-
-def electrical_efficiency(kem_N_per_A, resistance_ohm, damping_N_s_per_m):
-    """eta_e = beta/(beta + R_m), beta = k_em^2/R_b: current drive at the velocity resonance.
-
-    Parameters
-    ----------
-    kem_N_per_A : float or ndarray
-        Coupling at rest, N/A.
-    resistance_ohm : float or ndarray
-        Coil resistance R_b, ohm.
-    damping_N_s_per_m : float or ndarray
-        Mechanical load R_m, N·s/m.
-    """
-    beta = np.asarray(kem_N_per_A) ** 2 / np.asarray(resistance_ohm)
-    return beta / (beta + damping_N_s_per_m)
 
 
 def stroke_fractions(n: int) -> np.ndarray:
@@ -145,13 +124,12 @@ def evaluate_values(space: DesignSpace, values: dict, ids=None) -> DesignTable:
     rho_m = np.array([space.materials[m].density_kg_per_m3 for m in material])
 
     turns = tpl * layers
-    pitch = 2.0 * (a + ins)
-    first = inner + a + ins
-    # sum over layers of 2 pi r_layer * turns_per_layer, r_layer = first + pitch * layer
-    wire_length = 2.0 * math.pi * tpl * (layers * first + pitch * 0.5 * layers * (layers - 1))
-    area = math.pi * a * a
-    resistance = rho_e * wire_length / area
-    coil_mass = rho_m * area * wire_length
+    pitch = winding_pitch_m(a, ins)
+    first = first_turn_radius_m(inner, a, ins)
+    wire_length = winding_wire_length_m(first, pitch, tpl, layers)
+    area = wire_area_m2(a)
+    resistance = wire_resistance_ohm(rho_e, wire_length, a)
+    coil_mass = wire_mass_kg(rho_m, wire_length, a)
     magnet_mass = _float(values, "magnet_density_kg_per_m3", n) * math.pi * radius * radius * h
     actuator_mass = magnet_mass + coil_mass
     moving_mass = tgt.structure_mass_kg + magnet_mass
@@ -174,9 +152,8 @@ def evaluate_values(space: DesignSpace, values: dict, ids=None) -> DesignTable:
     r_m = tgt.mechanical_damping_N_s_per_m
     coupled = fits & (kem != 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        eta = np.where(coupled, electrical_efficiency(kem, resistance, r_m), np.nan)
-        current = np.where(coupled, r_m * omega * tgt.amplitude_m / (math.sqrt(2.0) * np.abs(kem)), np.nan)
-    voltage = (resistance + kem * kem / r_m) * current
+        eta, current, voltage = resonance_current_drive(kem, resistance, r_m, tgt.frequency_Hz, tgt.amplitude_m)
+    eta, current, voltage = (np.where(coupled, x, np.nan) for x in (eta, current, voltage))
     power = voltage * current
     density = current / area
 
