@@ -2,7 +2,7 @@
 
 A two-layer, 16-turn coil of 40 µm wire around the paper's magnet, on the paper's resonator with
 the Duffing term of Section IV: build (or load from the cache) its k_em(s) table, compare it with
-the prototype's at the rest position, and sweep up and down through the resonance at 60 mA rms by
+the prototype's at the rest position, and sweep up and down through the resonance at 30 mA rms by
 harmonic balance. Writes the sweep in the measured-data CSV schema and a figure.
 
 Run:  python examples/new_coil_sweep.py [OUT_DIR]      (default OUT_DIR: example_output/)
