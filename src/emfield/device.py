@@ -59,10 +59,13 @@ NATURAL_FREQUENCY_RANGE_HZ = (1e-3, 1e8)
 # Wire and varnish are specified in µm: a slip is suggested in the unit that lands in this range.
 WIRE_RADIUS_PLAUSIBLE_M = (1e-6, 1e-3)
 _MICROMETRE_KEYS = ("wire_radius_m", "insulation_m")
+# The moving mass of this device class (a mm-scale magnet on a flexure, every length below
+# MAX_LENGTH_M) is milligrams to grams; above 1 kg it is almost surely milligrams written as kg.
+MAX_MASS_KG = 1.0
 
 # Value kinds: "length" (> 0, finite, <= MAX_LENGTH_M), "length0" (>= 0, same bound),
-# "offset" (finite, |x| <= MAX_LENGTH_M), "positive" (> 0 finite), "finite", "count" (int >= 1),
-# "tesla" (0 < x <= MAX_POLARIZATION_T).
+# "offset" (finite, |x| <= MAX_LENGTH_M), "mass" (> 0 finite, <= MAX_MASS_KG), "positive" (> 0 finite),
+# "finite", "count" (int >= 1), "tesla" (0 < x <= MAX_POLARIZATION_T).
 _REQUIRED = object()
 _SPEC: dict[str, dict[str, tuple[str, Any]]] = {
     "magnet": {
@@ -81,7 +84,7 @@ _SPEC: dict[str, dict[str, tuple[str, Any]]] = {
         "inductance_H": ("positive", None),
     },
     "mechanics": {
-        "mass_kg": ("positive", _REQUIRED),
+        "mass_kg": ("mass", _REQUIRED),
         "stiffness_N_per_m": ("positive", _REQUIRED),
         "damping_N_s_per_m": ("positive", _REQUIRED),
         # Negative allowed: a softening spring is a legitimate model.
@@ -94,6 +97,7 @@ _EXPECT = {
     "length": f"a length in metres, > 0 and <= {MAX_LENGTH_M} m",
     "length0": f"a length in metres, >= 0 and <= {MAX_LENGTH_M} m",
     "offset": f"a finite offset in metres with |value| <= {MAX_LENGTH_M} m",
+    "mass": f"a mass in kilograms, > 0 and <= {MAX_MASS_KG:g} kg",
     "positive": "a finite number > 0",
     "finite": "a finite number",
     "count": "an integer >= 1",
@@ -122,7 +126,9 @@ def _check_value(source: str, section: str, key: str, kind: str, value: Any) -> 
         raise _fail(source, section, key, f"expected {expect}, got non-finite {value!r}")
     if kind in ("length", "length0", "offset") and abs(x) > MAX_LENGTH_M:
         raise _fail(source, section, key, f"expected {expect}, got {x:g} m: {_unit_slip_hint(key, x)}")
-    if kind in ("length", "positive") and x <= 0.0:
+    if kind == "mass" and x > MAX_MASS_KG:
+        raise _fail(source, section, key, f"expected {expect}, got {x:g} kg{_mass_slip_hint(x)}")
+    if kind in ("length", "positive", "mass") and x <= 0.0:
         raise _fail(source, section, key, f"expected {expect}, got {x:g}")
     if kind == "length0" and x < 0.0:
         raise _fail(source, section, key, f"expected {expect}, got {x:g}")
@@ -139,6 +145,13 @@ def _unit_slip_hint(key: str, x: float) -> str:
                 return (f"this looks like {unit} written as metres (did you mean {x:g}e{exponent}, "
                         f"{abs(x) * 10.0 ** (exponent + 6):g} µm?)")
     return f"this looks like millimetres written as metres (did you mean {x:g}e-3?)"
+
+
+def _mass_slip_hint(x: float) -> str:
+    """The likely slip behind an implausible mass (the lengths' hint, in mg); none when mg cannot fit either."""
+    if x * 1e-6 > MAX_MASS_KG:
+        return ""
+    return f": this looks like milligrams written as kilograms (did you mean {x:g}e-6, {x:g} mg?)"
 
 
 def _check_section(source: str, section: str, obj: Any) -> None:

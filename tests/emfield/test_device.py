@@ -98,7 +98,13 @@ def test_syntax_error_names_line(tmp_path):
         ("polarization_T = 1.4", "polarization_T = \"1.4\"", r"\[magnet\] polarization_T: expected a polarization.*'1\.4' \(str\)"),
         ("turns = 8", "turns = 8.0", r"\[coil\] turns: expected an integer >= 1, got 8\.0 \(float\)"),
         ("layers = 1", "layers = true", r"\[coil\] layers: expected an integer >= 1, got True \(bool\)"),
-        ("mass_kg = 6.78e-6", "mass_kg = [1]", r"\[mechanics\] mass_kg: expected a finite number > 0"),
+        ("mass_kg = 6.78e-6", "mass_kg = [1]", r"\[mechanics\] mass_kg: expected a mass in kilograms, > 0"),
+        # A mass slip gets the lengths' kind of hint (the issue's user wrote 110 for 110 mg).
+        ("mass_kg = 6.78e-6", "mass_kg = 110",
+         r"\[mechanics\] mass_kg: expected a mass in kilograms, > 0 and <= 1 kg, got 110 kg: this looks like "
+         r"milligrams written as kilograms \(did you mean 110e-6, 110 mg\?\)"),
+        ("mass_kg = 6.78e-6", "mass_kg = 6.78", r"mass_kg: .*milligrams written as kilograms \(did you mean 6\.78e-6"),
+        ("mass_kg = 6.78e-6", "mass_kg = 0", r"\[mechanics\] mass_kg: expected a mass in kilograms, > 0 .*got 0$"),
         ("height_m = 0.5e-3", "height_m = 0.0", r"\[magnet\] height_m: expected a length in metres, > 0"),
         ("wire_radius_m = 60e-6", "wire_radius_m = -60e-6", r"\[coil\] wire_radius_m: expected a length.*got -6e-05"),
         ("stiffness_N_per_m = 19.1", "stiffness_N_per_m = nan", r"\[mechanics\] stiffness_N_per_m: .*non-finite nan"),
@@ -168,12 +174,23 @@ def test_utf8_bom_is_accepted(tmp_path):
     assert (d.magnet, d.coil, d.mechanics) == (ref.magnet, ref.coil, ref.mechanics)
 
 
-@pytest.mark.parametrize("key,value", [("mass_kg", "1e300"), ("mass_kg", "1e-300"), ("stiffness_N_per_m", "1e300"),
+@pytest.mark.parametrize("key,value", [("mass_kg", "1e-300"), ("stiffness_N_per_m", "1e300"),
                                        ("stiffness_N_per_m", "1e-300")])
 def test_extreme_mechanics_is_one_clear_error_not_an_overflow(tmp_path, key, value):
     line = next(x for x in GOOD.splitlines() if x.startswith(key))
     with pytest.raises(DeviceError, match=r"\[mechanics\] mass_kg: .*natural frequency .* outside 0\.001 \.\. 1e\+08 Hz"):
         load_device(_write(tmp_path, _replace(line, f"{key} = {value}")))
+
+
+def test_huge_mass_is_the_mass_bound_without_a_meaningless_hint(tmp_path):
+    with pytest.raises(DeviceError, match=r"\[mechanics\] mass_kg: expected a mass in kilograms, > 0 and <= 1 kg, "
+                                          r"got 1e\+300 kg$"):
+        load_device(_write(tmp_path, _replace("mass_kg = 6.78e-6", "mass_kg = 1e300")))
+
+
+def test_mass_bound_also_guards_direct_construction():
+    with pytest.raises(DeviceError, match=r"Mechanics\(\.\.\.\): \[mechanics\] mass_kg: .*did you mean 110e-6, 110 mg"):
+        Mechanics(mass_kg=110.0, stiffness_N_per_m=400.0, damping_N_s_per_m=1e-3)
 
 
 def test_prototype_natural_frequency_is_inside_the_plausible_band():

@@ -131,6 +131,22 @@ def test_bad_input_exits_2_with_one_line(tmp_path):
     assert "Traceback" not in res.stderr
 
 
+def test_mass_unit_slip_is_named_before_any_work(tmp_path, capsys):
+    # issue 20 item 4: mass_kg = 110 (110 mg) once ran into "the magnet left the k_em table"
+    from emfield.device import PAPER_PROTOTYPE_RESOURCE
+    from importlib import resources
+    text = resources.files("emfield").joinpath("data", PAPER_PROTOTYPE_RESOURCE).read_text(encoding="utf-8")
+    dev = tmp_path / "slip.toml"
+    dev.write_text(text.replace("mass_kg = 6.78e-6", "mass_kg = 110"), encoding="utf-8")
+    code = cli.main(["sweep", "--device", str(dev), "--current-rms", "0.06", "--f-start", "250",
+                     "--f-stop", "300", "--points", "3", "--out", str(tmp_path / "s.csv")])
+    err = capsys.readouterr().err
+    assert code == EXIT_INPUT, err
+    assert f"{dev}: [mechanics] mass_kg:" in err and "did you mean 110e-6, 110 mg?" in err, err
+    assert "k_em table" not in err and "Traceback" not in err
+    assert not (tmp_path / "s.csv").exists()
+
+
 def test_internal_error_exits_1_with_traceback_and_report_line(monkeypatch, capsys):
     def explode(args):
         raise RuntimeError("boom")
