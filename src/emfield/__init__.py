@@ -9,7 +9,7 @@ Three layers (docs/architecture.md):
 2. **validated API** (frozen dataclasses, SI units, the unit in every name):
    :mod:`emfield.device` (Magnet, Coil, Mechanics, Device; TOML parsing and validation),
    :mod:`emfield.geometry` (turn centres, wire cross-section quadrature),
-   :mod:`emfield.field` (Magpylib B of the magnet, one vectorised call),
+   :mod:`emfield.field` (Magpylib B of the magnet, one vectorised call; a Magpylib model as the magnet),
    :mod:`emfield.coupling` (k_em per_turn / sliding_average, Phi, resistance, Table 1),
    :mod:`emfield.table` (KemTable, build_table).
 3. **edges**: :mod:`emfield.cache` (HDF5 files, atomic writes, file locks); the TOML reader lives
@@ -33,6 +33,7 @@ from emfield.coupling import (
 )
 from emfield.device import Coil, Device, Magnet, Mechanics, load_device, paper_prototype, parse_device
 from emfield.errors import CacheError, DeviceError, InputError
+from emfield.field import magnet_from_magpylib
 from emfield.geometry import cross_section_rule, turn_centres
 from emfield.interp import kem_interp, kem_interp_array, kem_interp_slope, kem_interp_slope_array
 from emfield.table import SCHEMA_VERSION, KemTable, build_table, table_spec
@@ -45,6 +46,7 @@ __all__ = [
     "load_device",
     "parse_device",
     "paper_prototype",
+    "magnet_from_magpylib",
     "turn_centres",
     "cross_section_rule",
     "CouplingResult",

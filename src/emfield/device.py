@@ -335,7 +335,8 @@ class Device:
     Parameters
     ----------
     magnet, coil, mechanics : Magnet, Coil, Mechanics or None
-        The sections.
+        The sections. The magnet may also be a Magpylib ``Cylinder`` or a ``Collection`` of coaxial
+        cylinders, turned into its Magnet by :func:`emfield.field.magnet_from_magpylib`.
     source : str
         Where the description came from (file path or label), used in error messages.
     """
@@ -346,6 +347,10 @@ class Device:
     source: str = "<device>"
 
     def __post_init__(self) -> None:
+        if self.magnet is not None and not isinstance(self.magnet, Magnet):
+            from emfield.field import magnet_from_magpylib  # lazy: field imports this module
+
+            object.__setattr__(self, "magnet", magnet_from_magpylib(self.magnet))
         if self.magnet is not None and self.coil is not None:
             if not self.coil.inner_radius_m > self.magnet.radius_m:
                 raise _fail(
