@@ -9,7 +9,8 @@ figures. This module renders that document:
   this module only hands it data, :func:`page_data`): inline CSS, no script, no external font or
   URL, the figures embedded as data URIs (``figures_dir`` also keeps them as PNG files). Every
   number is emitted as ``<span class="q" data-key="KEY">TEXT</span>`` followed by its unit and a
-  source badge (P paper, D derived from the paper's values, C computed, M measured, A assumed);
+  source badge (P paper, D derived from the paper's values, C computed, M measured, A assumed, G given
+  in the device file);
 * ``summary.json`` — every quantity and text item on the page under the same keys (display value,
   unit, the exact text shown, SI value and unit, source, label), the section status, figures,
   timings and provenance;
@@ -60,6 +61,7 @@ SOURCES = {
     "computed": ("C", "computed by fwnav in this run"),
     "measured": ("M", "from the measurement set (data files)"),
     "assumed": ("A", "assumed: neither in the paper nor measured; the results depend on it"),
+    "given": ("G", "given in this run's device file"),
 }
 # Display unit -> (SI unit, factor): value_SI = value_display * factor.
 DISPLAY_UNITS: dict[str, tuple[str, float]] = {
@@ -255,6 +257,8 @@ class Text:
         ``"paper"``, ``"computed"`` or ``"measured"``.
     badge : bool
         Show the source badge after the text (for results; names and definitions need none).
+    absent : bool
+        The text stands for a number that does not exist ("no jump"); summary.json adds ``"value": null``.
     """
 
     key: str
@@ -262,9 +266,13 @@ class Text:
     text: str
     source: str = "computed"
     badge: bool = False
+    absent: bool = False  # stands for a number that does not exist (no jump): summary.json value null
 
     def to_dict(self) -> dict[str, Any]:
-        return {"label": self.label, "text": self.text, "source": self.source}
+        out = {"label": self.label, "text": self.text, "source": self.source}
+        if self.absent:
+            out["value"] = None
+        return out
 
 
 @dataclass(frozen=True)

@@ -216,6 +216,7 @@ class _Context:
     paper: Any = None  # result of resonator.paper, shared by Fig. 8/10/11 and the efficiency table
     data_paths: tuple[Path, ...] = ()
     measured: Any = None  # resonator.diagnosis.measured.MeasuredSet, or _Missing when that module is absent
+    given: frozenset = frozenset()  # "section.key" written in the device file (badged "given")
 
 
 def example_data_paths() -> tuple[Path, ...]:
@@ -243,6 +244,23 @@ def _read_measured(ctx: _Context):
 def _is_builtin(device) -> bool:
     """The device is the built-in paper prototype (its numbers are the paper's)."""
     return str(device.source).startswith("<built-in")
+
+
+def _given_keys(path) -> frozenset:
+    """The "section.key" names the user wrote in the device file (the file was already validated)."""
+    if path is None:
+        return frozenset()
+    import tomllib
+
+    data = tomllib.loads(Path(path).read_text(encoding="utf-8-sig"))
+    return frozenset(f"{sec}.{key}" for sec, table in data.items() if isinstance(table, dict) for key in table)
+
+
+def _device_source(ctx: _Context, key: str) -> str:
+    """Badge of a device value: the paper's for the prototype, "given" when written, else "assumed" (a default)."""
+    if _is_builtin(ctx.device):
+        return "paper"
+    return "given" if key in ctx.given else "assumed"
 
 
 # Section V rows of resonator.paper: key, label, and where the paper column comes from. "derived": the
@@ -276,14 +294,17 @@ def _s5_row(quantity_name: str) -> tuple[str, str, str]:
 # ------------------------------------------------------------------------------------------
 
 
-def _rest_quantity(dev) -> Quantity:
+def _rest_quantity(dev, given: frozenset = frozenset()) -> Quantity:
     """The rest offset: the paper does not state it; every Section V power figure depends on it."""
     rest = float(dev.mechanics.rest_offset_m) if dev.mechanics is not None else 0.0
+    label = "rest offset s_rest (magnet centre − coil centre)"
     if _is_builtin(dev):
-        return _q("device.rest_offset_mm", "rest offset s_rest (magnet centre − coil centre)", rest, "mm", "assumed",
+        return _q("device.rest_offset_mm", label, rest, "mm", "assumed",
                   note="not stated in the paper; chosen where |k_em| peaks, as its constant-k_em model presumes")
-    return _q("device.rest_offset_mm", "rest offset s_rest (magnet centre − coil centre)", rest, "mm", "assumed",
-              note=f"from the device file {dev.source}")
+    if "mechanics.rest_offset_m" in given:
+        return _q("device.rest_offset_mm", label, rest, "mm", "given", note=f"from the device file {dev.source}")
+    return _q("device.rest_offset_mm", label, rest, "mm", "assumed",
+              note=f"not in the device file {dev.source}: the default 0")
 
 
 def _step_kem(ctx: _Context) -> Section:
@@ -340,7 +361,7 @@ def _step_kem(ctx: _Context) -> Section:
             _q(f"{k}.peak_at_mm", f"s of the extremum, {label}", float(s[j]), "mm", "computed"),
             *diff_quantities[radius],
         ))
-    rest_q = _rest_quantity(dev)
+    rest_q = _rest_quantity(dev, ctx.given)
     fig = figures.plot_kem(s, curves, "per turn", rest)
     rec = figures.save_figure(fig, ctx.out_dir, "kem", "k_em(s) per turn and the sliding average; differences below")
     d_inner = diff_quantities["inner"]
@@ -370,7 +391,41 @@ def _step_kem(ctx: _Context) -> Section:
 # ------------------------------------------------------------------------------------------
 
 
+def _device_table1_blocks(ctx: _Context) -> list:
+    """Table 1 for the device's own coil: its winding and its resistance from the wire, two lengths."""
+    coil = ctx.device.require("coil").coil
+    src = lambda key: _device_source(ctx, f"coil.{key}")  # noqa: E731
+    inner = em_coupling.coil_resistance_ohm(coil, turn_radius="inner")
+    true = em_coupling.coil_resistance_ohm(coil, turn_radius="centre")
+    return [
+        ("Coil resistance R_b = ρ·ℓ/(π a²) of this device's coil: n = ",
+         _q("table1.device.turns", "turns of the device's coil", float(coil.turns), "", src("turns"), digits=9),
+         " turns in ", _q("table1.device.layers", "layers of the device's coil", float(coil.layers), "",
+                          src("layers"), digits=9),
+         " layer(s), inner radius R_in = ",
+         _q("table1.device.inner_radius_mm", "inner (bore) radius R_in of the device's coil", coil.inner_radius_m,
+            "mm", src("inner_radius_m")),
+         ", wire radius a = ",
+         _q("table1.device.wire_radius_um", "wire radius a of the device's coil", coil.wire_radius_m, "µm",
+            src("wire_radius_m")),
+         ", resistivity ",
+         _q("table1.resistivity_ohm_m", "wire resistivity", coil.resistivity_ohm_m, "Ω·m",
+            src("resistivity_ohm_m"), note="emfield default for copper unless given"),
+         ". With the wire length at the true turn radii R_b = ",
+         _q("table1.device.true_radius_mOhm", "resistance, wire length at the true turn radii", true, "mΩ",
+            "computed"),
+         "; with every turn at R_in (the paper's way of counting the length) it would be ",
+         _q("table1.device.inner_radius_mOhm", "resistance, wire length n·2π·R_in", inner, "mΩ", "computed"),
+         "."),
+    ]
+
+
 def _step_table1(ctx: _Context) -> Section:
+    if not _is_builtin(ctx.device):
+        blocks = _device_table1_blocks(ctx)
+        blocks += _resistance_sentence(ctx)
+        return Section("table1", "2. Coil resistance (the paper's Table 1, for this device's coil)",
+                       blocks=tuple(blocks))
     coupling = em_coupling
     comparison = coupling.table1_comparison()
     rows = []
@@ -407,6 +462,13 @@ def _step_table1(ctx: _Context) -> Section:
                "ours, ℓ = n·2π·(R_in + a)", "true vs paper theoretical"),
               tuple(rows)),
     ]
+    blocks += _resistance_sentence(ctx)
+    return Section("table1", SECTION_TITLES["table1"], blocks=tuple(blocks))
+
+
+def _resistance_sentence(ctx: _Context) -> list:
+    """R_b used by the simulations and the inductance the paper neglects (any device with a coil)."""
+    blocks: list = []
     dev = ctx.device
     if dev.coil is not None:
         used = effective_resistance_ohm(dev.coil)
@@ -414,7 +476,7 @@ def _step_table1(ctx: _Context) -> Section:
         sentence: list = [
             "Resistance R_b used by the simulations below: ",
             _q("table1.device_resistance_mOhm", "coil resistance R_b used in the model", used, "mΩ",
-               "paper" if declared and _is_builtin(dev) else "computed",
+               _device_source(ctx, "coil.resistance_ohm") if declared else "computed",
                note="[coil] resistance_ohm when given, else computed from the wire length"),
             " (declared in the device file)." if declared else " (computed from the wire length).",
         ]
@@ -427,10 +489,10 @@ def _step_table1(ctx: _Context) -> Section:
                    "computed"),
                 ", so at the resonance ωL/R_b = ",
                 _q("table1.omega_L_over_R", "ωL/R_b at f1", ind.omega_L_over_R, "", "computed"),
-                " — negligible indeed.",
+                " — negligible indeed." if ind.omega_L_over_R < 0.1 else ".",
             ]
         blocks.append(tuple(sentence))
-    return Section("table1", SECTION_TITLES["table1"], blocks=tuple(blocks))
+    return blocks
 
 
 def _step_table2(ctx: _Context) -> Section:
@@ -438,6 +500,8 @@ def _step_table2(ctx: _Context) -> Section:
     dev = ctx.device.require("mechanics")
     mech = dev.mechanics
     units = {"stiffness_N_per_m": ("N/m", "k_eq"), "mass_kg": ("mg", "m_eq"), "damping_N_s_per_m": ("N·s/m", "R_eq")}
+    if not _is_builtin(dev):
+        return _device_table2(ctx, units)
     rows = []
     for name, (theo, meas, used) in PAPER_TABLE2.items():
         unit, sym = units[name]
@@ -475,6 +539,30 @@ def _step_table2(ctx: _Context) -> Section:
     ))
 
 
+def _device_table2(ctx: _Context, units: dict) -> Section:
+    """Table 2 for another device: its own mechanical values and f1, no paper column."""
+    mech = ctx.device.mechanics
+    rows = tuple(
+        (Text(f"table2.{name}.symbol", "parameter", f"{sym} [{unit}]", "computed"),
+         _q(f"table2.{name}.device", f"{sym} in this run's device file", float(getattr(mech, name)), unit,
+            _device_source(ctx, f"mechanics.{name}"), note=f"from {ctx.device.source}"))
+        for name, (unit, sym) in units.items())
+    model = Model(mass_kg=mech.mass_kg, stiffness_N_per_m=mech.stiffness_N_per_m,
+                  damping_N_s_per_m=mech.damping_N_s_per_m)
+    xi = mech.damping_N_s_per_m / (2.0 * np.sqrt(mech.stiffness_N_per_m * mech.mass_kg))
+    return Section("table2", "3. Mechanical values and the first resonance (the paper's Table 2, for this device)",
+                   blocks=(
+        Table("table2-table", ("The device's mechanical values.",), ("parameter", "this device"), rows),
+        ("First resonance from the device values, f1 = √(k_eq/m_eq)/2π = ",
+         _q("table2.f1_Hz", "first resonance f1 from k_eq and m_eq of the device", model.natural_frequency_Hz, "Hz",
+            "computed", digits=4),
+         ". Damping ratio ξ = R_eq/(2√(k m)) = ",
+         _q("table2.damping_ratio", "damping ratio ξ (paper eq. 7)", xi, "", "computed"),
+         ", quality factor Q = 1/(2ξ) = ",
+         _q("table2.quality_factor", "quality factor Q", model.quality_factor, "", "computed"), "."),
+    ))
+
+
 # ------------------------------------------------------------------------------------------
 # 4.-7. the paper's Sections IV-V (resonator.paper): Fig. 8, Fig. 10, Section V, Fig. 11
 # ------------------------------------------------------------------------------------------
@@ -491,7 +579,7 @@ def _paper_results(ctx: _Context):
         with ctx.progress.step("Fig. 8 analog: linear sweeps"):
             fig8 = paper.fig8(model)
         with ctx.progress.step("Fig. 10 analog: linear vs Duffing, up and down"):
-            fig10 = paper.fig10(model)
+            fig10 = paper.fig10(model, cubic_stiffness_N_per_m3=_fig10_knl(ctx))
         with ctx.progress.step("Section V: power ledger and the reading of P_u"):
             s5 = paper.section5(model)
         ctx.paper = (paper, model, fig8, fig10, s5)
@@ -522,8 +610,9 @@ def _step_fig8(ctx: _Context) -> Section:
          ") driven by sinusoidal currents, time-domain steady state at every frequency. Its resonance "
          "f1 = √(k/m)/2π = ", _q("fig8.f1_Hz", "undamped natural frequency of the linear model",
                                  fig8.natural_frequency_Hz, "Hz", "computed", digits=4),
-         " (paper: ", _q("fig8.paper_f1_Hz", "paper's resonance", fig8.paper_resonance_Hz, "Hz", "paper"),
-         "); the displacement peaks at the damped peak for every current — the peak frequencies differ by ",
+         *((" (paper: ", _q("fig8.paper_f1_Hz", "paper's resonance", fig8.paper_resonance_Hz, "Hz", "paper"), ")")
+           if _is_builtin(ctx.device) else ()),
+         "; the displacement peaks at the damped peak for every current — the peak frequencies differ by ",
          _q("fig8.peak_spread_Hz", "spread of the peak frequencies over the currents", fig8.peak_spread_Hz, "Hz",
             "computed", digits=2),
          ": independent of the amplitude, as the paper states."),
@@ -533,8 +622,23 @@ def _step_fig8(ctx: _Context) -> Section:
     ))
 
 
+def _fig10_knl(ctx: _Context) -> float:
+    """k_nl of the Fig. 10 Duffing model: the paper's (Section IV) for the prototype, else the device's own."""
+    if _is_builtin(ctx.device):
+        return paper.PAPER_CUBIC_STIFFNESS_N_PER_M3
+    return float(ctx.device.require("mechanics").mechanics.cubic_stiffness_N_per_m3)
+
+
+def _jump_item(key: str, label: str, value: float | None):
+    """A jump frequency, or the words "no jump" (summary.json: value null) when that sweep does not jump."""
+    if value is None:
+        return Text(key, label, "no jump", "computed", badge=True, absent=True)
+    return _q(key, label, value, "Hz", "computed", digits=4)
+
+
 def _step_fig10(ctx: _Context) -> Section:
     paper, model, _, fig10, _ = _paper_results(ctx)
+    knl_value = _fig10_knl(ctx)
     lin, duf = fig10.linear, fig10.duffing
     curves = []
     for res, name, color in ((lin, "linear", 0), (duf, "Duffing", 1)):
@@ -550,20 +654,30 @@ def _step_fig10(ctx: _Context) -> Section:
     fig = figures.plot_duffing_sweeps(curves, jumps)
     rec = figures.save_figure(fig, ctx.out_dir, "fig10", "linear vs Duffing, up and down sweeps, jumps marked")
     current = _q("fig10.current_mA", "rms drive current of the sweeps", float(duf.current_rms_A[0]), "mA", "computed")
-    knl = _q("fig10.knl_N_per_m3", "cubic stiffness k_nl of the Duffing model (Section IV)",
-             paper.PAPER_CUBIC_STIFFNESS_N_PER_M3, "N/m³", "paper")
+    if _is_builtin(ctx.device):
+        knl = _q("fig10.knl_N_per_m3", "cubic stiffness k_nl of the Duffing model (Section IV)", knl_value,
+                 "N/m³", "paper")
+        intro = ("The same sweeps at ", current, " with and without the paper's Duffing term k_nl·z³, k_nl = ", knl)
+    elif knl_value != 0.0:
+        knl = _q("fig10.knl_N_per_m3", "cubic stiffness k_nl of the Duffing model (the device's own)", knl_value,
+                 "N/m³", _device_source(ctx, "mechanics.cubic_stiffness_N_per_m3"))
+        intro = ("The same sweeps at ", current, " with and without the device's own Duffing term k_nl·z³, k_nl = ",
+                 knl)
+    else:
+        intro = ("The same sweeps at ", current, " for this device, which has no cubic stiffness "
+                 "(cubic_stiffness_N_per_m3 = 0): its Duffing model is its linear one (the paper's k_nl belongs to "
+                 "the paper's prototype, not to this device)")
+    up_jump = _jump_item("fig10.up_jump_Hz", "frequency of the up-sweep jump (mid-point)", fig10.up_jump_Hz)
+    down_jump = _jump_item("fig10.down_jump_Hz", "frequency of the down-sweep jump (mid-point)", fig10.down_jump_Hz)
     blocks: list = [
-        ("The same sweeps at ", current, " with and without the paper's Duffing term k_nl·z³, k_nl = ", knl,
+        (*intro,
          ", up and down (the state is carried from one frequency to the next, as in a slow experimental sweep). "
          "The Duffing resonance moves up by ",
          _q("fig10.peak_shift_Hz", "up-sweep peak frequency, Duffing minus linear", fig10.peak_shift_Hz, "Hz",
             "computed"),
-         "; the up sweep jumps down at ",
-         _q("fig10.up_jump_Hz", "frequency of the up-sweep jump (mid-point)", fig10.up_jump_Hz, "Hz", "computed",
-            digits=4),
-         ", the down sweep jumps up at ",
-         _q("fig10.down_jump_Hz", "frequency of the down-sweep jump (mid-point)", fig10.down_jump_Hz, "Hz",
-            "computed", digits=4),
+         "; the up sweep: " if fig10.up_jump_Hz is None else "; the up sweep jumps down at ", up_jump,
+         ", the down sweep: " if fig10.down_jump_Hz is None else ", the down sweep jumps up at ",
+         down_jump,
          "; between them the two sweeps differ by up to ",
          _q("fig10.hysteresis_pct", "max |A_up − A_down| / max A of the Duffing model", fig10.hysteresis, "%",
             "computed"),
@@ -576,10 +690,11 @@ def _step_fig10(ctx: _Context) -> Section:
         FigureBlock(rec, ("Fig. 10 analog: linear model (blue; its up and down sweeps coincide and are drawn once) "
                           "and Duffing model (orange), up sweep solid, down sweep dashed; the arrows mark the jumps.",)),
     ]
-    check = _hb_jumps(ctx, model.replace(cubic_stiffness_N_per_m3=paper.PAPER_CUBIC_STIFFNESS_N_PER_M3),
-                      float(duf.current_rms_A[0]), np.asarray(duf.frequency_Hz))
-    if check is not None:
-        blocks.append(check)
+    if knl_value != 0.0:  # a linear model has no jump to cross-check
+        check = _hb_jumps(ctx, model.replace(cubic_stiffness_N_per_m3=knl_value),
+                          float(duf.current_rms_A[0]), np.asarray(duf.frequency_Hz))
+        if check is not None:
+            blocks.append(check)
     return Section("fig10", SECTION_TITLES["fig10"], blocks=tuple(blocks))
 
 
@@ -623,8 +738,42 @@ def _s5_quantity(key: str, label: str, value: float, unit: str, source: str, pow
     return _q(key, label, value, display, source, digits=digits, note=note)
 
 
+def _device_efficiency(ctx: _Context, s5) -> Section:
+    """Section V's ledger for another device: its own numbers and definitions, no paper column."""
+    led = s5.ledger
+    rows = []
+    for r in s5.rows:
+        slug, label, _ = _s5_row(r.quantity)
+        k = f"efficiency.rows.{slug}"
+        rows.append((
+            Text(f"{k}.quantity", "quantity", label, "computed"),
+            _s5_quantity(f"{k}.ours", f"{label}, this device", r.ours, r.unit, "computed", led.power_source_W),
+            Text(f"{k}.definition", "definition", unicode_text(r.definition), "computed"),
+        ))
+    return Section("efficiency", "7. Section V analysis — efficiency of this device", blocks=(
+        ("At ", _q("efficiency.current_mA", "rms drive current of Section V", led.current_rms_A, "mA", "paper",
+                   note="the paper's Section V operating current, applied to this device"),
+         " rms and the displacement peak of the linear model, the ledger gives P_a = ",
+         _q("efficiency.ours.P_a_uW", "input power P_a, ours", led.power_source_W, "µW", "computed"),
+         ", η_e = ",
+         _q("efficiency.ours.eta_e_pct", "electromagnetic efficiency η_e = P_m/P_a, ours", led.eta_e, "%", "computed"),
+         " and a Joule share of the losses of ",
+         _q("efficiency.ours.joule_share_pct", "Joule share of the losses, ours", led.joule_share, "%", "computed"),
+         ". Every power figure depends on the rest offset ", _rest_quantity(ctx.device, ctx.given),
+         ", which sets k_em at rest."),
+        Table("efficiency-table", ("Section V quantities of this device, with their definitions (linear model, "
+                                   "constant k_em at rest, time-domain steady state).",),
+              ("quantity", "this device", "definition"), tuple(rows)),
+        ("Energy closure of the ledger: ",
+         _q("efficiency.closure", "energy closure residual (tight DOPRI5 ledger)", led.closure_residual, "",
+            "computed", digits=2), "."),
+    ))
+
+
 def _step_efficiency(ctx: _Context) -> Section:
     paper, model, _, _, s5 = _paper_results(ctx)
+    if not _is_builtin(ctx.device):
+        return _device_efficiency(ctx, s5)
     rows = []
     led = s5.ledger
     for r in s5.rows:
@@ -654,7 +803,7 @@ def _step_efficiency(ctx: _Context) -> Section:
          headline[4], "). The paper's total efficiency ", headline[5],
          " uses a useful power \"P_u = P_I + P_C\" whose active (cycle-mean) value is zero in steady state; the "
          "rows below show every reading of it next to the active-power definitions. Every power figure of this "
-         "section depends on the rest offset ", _rest_quantity(ctx.device),
+         "section depends on the rest offset ", _rest_quantity(ctx.device, ctx.given),
          ", which sets k_em at rest; the paper does not state it."),
         Table("efficiency-table", ("Section V: the paper's numbers and ours, with the definitions (ours: linear "
                                    "model, constant k_em at rest, time-domain steady state).",),
@@ -797,7 +946,7 @@ def _param_rows(prefix: str, params: dict, source: str, device) -> list[tuple]:
             unc_cell = None
         elif float(unc) == 0.0:
             # Held at the device's value, not fitted: the paper's for the prototype, else an input.
-            src = "paper" if _is_builtin(device) else "assumed"
+            src = "paper" if _is_builtin(device) else "given"
             unc_cell = Text(f"{k}.uncertainty", f"uncertainty of the {label}", "fixed at the device's value", src)
         else:
             unc_cell = _q_ext(f"{k}.uncertainty", f"1σ uncertainty of the {label}", float(unc), unit, source)
@@ -1050,11 +1199,17 @@ _LEAD_ITEMS = (
 )
 
 
-def _lead(sections: Sequence[Section]) -> tuple:
+def _lead(sections: Sequence[Section], device=None) -> tuple:
     """The box at the top: what this page is, the headline numbers, and what is missing."""
     items = {i.key: i for s in sections for i in s.items()}
-    parts: list = ["A rebuild of Bontemps et al., \"Modeling and evaluation of power transmission of flapping wing "
-                   "nano air vehicle\", from the device description alone, and a diagnosis of a measurement set. "]
+    if device is None or _is_builtin(device):
+        parts: list = ["A rebuild of Bontemps et al., \"Modeling and evaluation of power transmission of flapping "
+                       "wing nano air vehicle\", from the device description alone, and a diagnosis of a "
+                       "measurement set. "]
+    else:
+        parts = [f"The analyses of Bontemps et al. (k_em, coil resistance, resonance, linear and Duffing sweeps, the "
+                 f"Bond Graph power ledger) applied to the device {device.source}, with its own numbers, and a "
+                 "diagnosis of a measurement set. "]
     first = True
     for key, before, after in _LEAD_ITEMS:
         if key in items:
@@ -1153,6 +1308,7 @@ def _run_steps(config, progress, out_dir: Path, start: float, started_utc: str, 
     ctx = _Context(config=config, progress=progress, out_dir=out_dir)
     with progress.step("device and measured data"):
         ctx.device = load_device(config.device_path)
+        ctx.given = _given_keys(config.device_path)
         # Read (and so validate) the data before any long step: bad input fails in a second.
         ctx.data_paths = _data_paths(config)
         ctx.measured = _read_measured(ctx)
@@ -1186,7 +1342,7 @@ def _run_steps(config, progress, out_dir: Path, start: float, started_utc: str, 
         sections.append(_provenance_section(prov, tuple(progress.records), total_s))
         doc = Document(
             title="fwnav reproduce — FWNAV actuator and resonator (Bontemps et al.)",
-            lead=_lead(sections),
+            lead=_lead(sections, ctx.device),
             sections=tuple(sections),
             provenance={k: v for k, v in prov.items() if k != "device_sections"},
             warnings=_device_warnings(ctx),

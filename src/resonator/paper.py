@@ -166,9 +166,9 @@ class Fig10Result:
         Up and down sweeps of both models.
     jumps : list of Jump
         Jumps of the Duffing sweeps.
-    up_jump_Hz, down_jump_Hz : float
-        Frequency where the up sweep falls / the down sweep rises (mid-point of the jump), Hz (nan-free:
-        0 when absent).
+    up_jump_Hz, down_jump_Hz : float or None
+        Frequency where the up sweep falls / the down sweep rises (mid-point of the jump), Hz; None
+        when that sweep does not jump (a linear or weakly non-linear device).
     peak_shift_Hz : float
         Up-sweep peak frequency of the Duffing model minus that of the linear model, Hz.
     hysteresis : float
@@ -179,8 +179,8 @@ class Fig10Result:
     linear: SweepResult
     duffing: SweepResult
     jumps: list
-    up_jump_Hz: float
-    down_jump_Hz: float
+    up_jump_Hz: float | None
+    down_jump_Hz: float | None
     peak_shift_Hz: float
     hysteresis: float
     status: str
@@ -225,11 +225,13 @@ def fig10(model: Model | None = None, current_rms_A: float = FIG10_CURRENT_RMS_A
     down = [0.5 * (j.frequency_from_Hz + j.frequency_to_Hz) for j in jumps if j.sweep == "down"]
     shift = float(duf.peak_frequency_Hz()[0, 0] - lin.peak_frequency_Hz()[0, 0])
     hyst = float(duf.hysteresis()[0])
-    msg = (f"at {current_rms_A * 1e3:.3g} mA rms the Duffing resonance moves up by {shift:.1f} Hz; the up sweep "
-           f"jumps down at {up[0] if up else 0:.1f} Hz, the down sweep jumps up at {down[0] if down else 0:.1f} Hz; "
-           f"linear peak {lin.amplitude_m.max() * 1e6:.1f} µm vs Duffing {duf.amplitude_m.max() * 1e6:.1f} µm")
+    up_words = f"the up sweep jumps down at {up[0]:.1f} Hz" if up else "the up sweep does not jump"
+    down_words = f"the down sweep jumps up at {down[0]:.1f} Hz" if down else "the down sweep does not jump"
+    msg = (f"at {current_rms_A * 1e3:.3g} mA rms the Duffing resonance moves up by {shift:.1f} Hz; {up_words}, "
+           f"{down_words}; linear peak {lin.amplitude_m.max() * 1e6:.1f} µm vs Duffing "
+           f"{duf.amplitude_m.max() * 1e6:.1f} µm")
     status = "ok" if lin.status == duf.status == "ok" else "not_converged"
-    return Fig10Result(lin, duf, jumps, up[0] if up else 0.0, down[0] if down else 0.0, shift, hyst, status, msg)
+    return Fig10Result(lin, duf, jumps, up[0] if up else None, down[0] if down else None, shift, hyst, status, msg)
 
 
 @dataclass(frozen=True)

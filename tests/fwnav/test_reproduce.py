@@ -300,6 +300,91 @@ def test_rest_offset_and_derived_rows_are_badged():
     assert R._s5_row("R_b")[2] == "derived" and R._s5_row("P_a")[2] == "paper"
 
 
+BIG_MAGNET = Path(__file__).resolve().parents[2] / "examples" / "devices" / "big_magnet.toml"
+
+
+def _page_text(page: str) -> str:
+    parser = _PageParser()
+    parser.feed(page)
+    return " ".join(" ".join(t for _, _, t in parser.keyed + [("", "", x) for x in parser.unkeyed_text]).split())
+
+
+def test_user_device_tables_state_its_own_numbers_with_given_badges(tmp_path, monkeypatch):
+    # issue 20 item 2: Table 1/2 of another device: its coil and mechanics, no paper numbers
+    monkeypatch.setattr(R, "_STEPS", tuple((k, fn) for k, fn in R._STEPS if k in ("table1", "table2")))
+    out = tmp_path / "out"
+    assert cli.main(["-q", "reproduce", "--device", str(BIG_MAGNET), "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    q = summary["quantities"]
+    assert not [k for k, v in q.items() if v["source"] == "paper"]
+    assert "table2.paper_mean_mass_mg" not in q and "table2.paper_f1_Hz" not in q and "table1.turns" not in q
+    assert q["table1.device.turns"]["si_value"] == 40 and q["table1.device.turns"]["source"] == "given"
+    assert q["table1.device.inner_radius_mm"]["si_value"] == pytest.approx(1.75e-3, rel=1e-12)
+    # R_b = rho * sum(2 pi r_turn) / (pi a^2): 4 layers of 10 turns at r = 1.8, 1.9, 2.0, 2.1 mm
+    r_b = 1.68e-8 * 10 * 2 * math.pi * (1.8e-3 + 1.9e-3 + 2.0e-3 + 2.1e-3) / (math.pi * 50e-6 ** 2)
+    assert q["table1.device.true_radius_mOhm"]["si_value"] == pytest.approx(r_b, rel=1e-9)
+    assert r_b == pytest.approx(1.048, abs=5e-4)  # the issue's R_b
+    assert q["table1.resistivity_ohm_m"]["source"] == "assumed"  # not in the file: the copper default
+    assert q["table2.mass_kg.device"]["source"] == "given" and q["table2.mass_kg.device"]["si_value"] == 110e-6
+    assert q["table2.f1_Hz"]["si_value"] == pytest.approx(math.sqrt(400.0 / 110e-6) / (2 * math.pi), rel=1e-12)
+    text = _page_text((out / "report.html").read_text(encoding="utf-8"))
+    for paper_only in ("6.29", "weighed", "8 turns", "Table 1 coils", "267", "(paper"):
+        assert paper_only not in text, paper_only
+
+
+def test_rest_offset_is_given_when_written_and_assumed_when_defaulted():
+    from emfield import load_device
+
+    dev = load_device(BIG_MAGNET)
+    assert R._rest_quantity(dev, R._given_keys(BIG_MAGNET)).source == "given"
+    assert R._rest_quantity(dev, frozenset()).source == "assumed"  # the default 0, not the user's
+
+
+def test_no_jump_is_null_and_the_words_no_jump():
+    from fwnav.report import summary_dict, Document, Section
+
+    item = R._jump_item("fig10.up_jump_Hz", "frequency of the up-sweep jump", None)
+    doc = Document(title="t", lead=(), sections=(Section("fig10", "Fig. 10", blocks=(("jump: ", item),)),))
+    entry = summary_dict(doc)["texts"]["fig10.up_jump_Hz"]
+    assert entry["value"] is None and entry["text"] == "no jump"
+    assert R._jump_item("fig10.up_jump_Hz", "jump", 301.25).si_value == 301.25
+
+
+def test_fig10_uses_the_devices_own_cubic_stiffness(tmp_path):
+    from emfield import load_device, paper_prototype
+
+    ctx = R._Context(config=R.ReproduceConfig(), progress=None, out_dir=tmp_path)
+    ctx.device = load_device(BIG_MAGNET)
+    assert R._fig10_knl(ctx) == 0.0  # none in the file: not the paper's 126e6
+    stiff = tmp_path / "stiff.toml"
+    stiff.write_text(BIG_MAGNET.read_text(encoding="utf-8") + "cubic_stiffness_N_per_m3 = 5e9\n", encoding="utf-8")
+    ctx.device = load_device(stiff)
+    assert R._fig10_knl(ctx) == 5e9
+    ctx.device = paper_prototype()
+    assert R._fig10_knl(ctx) == 126e6
+
+
+@pytest.mark.slow
+def test_user_device_page_has_no_paper_only_sentence(tmp_path, monkeypatch):
+    # issue 20 item 2 end to end, without the diagnosis of the bundled set (not this device's data)
+    monkeypatch.setattr(R, "_STEPS", tuple((k, fn) for k, fn in R._STEPS if k != "diagnosis"))
+    out = tmp_path / "out"
+    assert cli.main(["-q", "reproduce", "--device", str(BIG_MAGNET), "--out", str(out),
+                     "--cache-dir", str(tmp_path / "cache")]) == 0
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    q, t = summary["quantities"], summary["texts"]
+    paper_badged = [k for k, v in q.items() if v["source"] == "paper"]
+    assert paper_badged == ["efficiency.current_mA"], paper_badged  # the paper's 60 mA operating point, applied
+    assert t["fig10.up_jump_Hz"]["value"] is None and t["fig10.down_jump_Hz"]["text"] == "no jump"
+    assert "fig10.knl_N_per_m3" not in q
+    assert q["device.rest_offset_mm"]["source"] == "given"
+    assert q["kem.per_turn.rest_mN_per_A"]["si_value"] == pytest.approx(-90.7e-3, abs=0.1e-3)  # the issue's k_em
+    assert not [k for k in q if ".paper" in k or "paper_" in k]
+    text = _page_text((out / "report.html").read_text(encoding="utf-8"))
+    for paper_only in ("6.29", "weighed", "8 turns", "1269", "75 mΩ", "jumps down at 0", "(paper", "the paper does not state"):
+        assert paper_only not in text, paper_only
+
+
 def test_custom_device_warns_that_the_bundled_data_are_not_its_own(tmp_path, monkeypatch):
     from importlib import resources
 

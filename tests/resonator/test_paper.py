@@ -36,6 +36,14 @@ def test_fig10_shift_and_jumps(model):
     assert r.linear.hysteresis()[0] < 1e-4
 
 
+def test_fig10_without_a_jump_says_none_not_0_Hz(model):
+    # issue 20 item 2: a linear device (k_nl = 0) has no jump; it used to be reported as 0 Hz
+    r = paper.fig10(model, cubic_stiffness_N_per_m3=0.0, points=41, method="hb")
+    assert r.jumps == [] and r.up_jump_Hz is None and r.down_jump_Hz is None
+    assert r.to_dict()["up_jump_Hz"] is None
+    assert "the up sweep does not jump" in r.message and "jumps down at 0" not in r.message
+
+
 def test_section5_arithmetic_and_readings(model):
     s = paper.section5(model)
     a = s.arithmetic
