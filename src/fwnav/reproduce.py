@@ -52,6 +52,7 @@ from resonator import paper
 from resonator.diagnosis.diagnose import diagnose
 from resonator.diagnosis.measured import read_measured_set
 from resonator.hb import sweep_hb
+from resonator._result import result_repr
 from resonator.model import Model
 from resonator.paper import PAPER_RESONANCE_HZ
 from fwnav import _figures as figures
@@ -158,7 +159,7 @@ class ReproduceResult:
         ``"input_error"`` (a section cannot be computed for this input; see ``message``) or
         ``"failed"`` (a section raised an internal error).
     message : str
-        One line: what is missing or failed, or "" when complete.
+        One line: what is missing or failed, or what was written when complete.
     """
 
     config: ReproduceConfig
@@ -168,6 +169,17 @@ class ReproduceResult:
     elapsed_s: float
     status: str
     message: str
+
+    def __repr__(self) -> str:
+        sections = self.document.sections
+        ok = sum(1 for sec in sections if sec.status == "ok")
+        return result_repr(self, sections_ok=f"{ok}/{len(sections)}", elapsed_s=float(self.elapsed_s),
+                           report=str(self.files.html_path))
+
+    @property
+    def success(self) -> bool:
+        """True when every section was computed (status "complete"), as scipy's OdeResult.success."""
+        return self.status == "complete"
 
     @property
     def quantities(self) -> dict[str, Quantity]:
@@ -191,7 +203,8 @@ class ReproduceResult:
         """The content of summary.json plus the run's status, files and step durations (JSON-ready)."""
         out = summary_dict(self.document)
         out.update({
-            "run": {"status": self.status, "message": self.message, "elapsed_s": self.elapsed_s,
+            "run": {"status": self.status, "success": self.success, "message": self.message,
+                    "elapsed_s": self.elapsed_s,
                     "files": {k: str(v) for k, v in dataclasses.asdict(self.files).items()},
                     "steps": [dataclasses.asdict(r) for r in self.steps]},
         })
@@ -738,6 +751,10 @@ def _s5_quantity(key: str, label: str, value: float, unit: str, source: str, pow
     return _q(key, label, value, display, source, digits=digits, note=note)
 
 
+# "(paper: implied by P_a/I²)": how a definition reads next to the paper's number.
+_PAPER_CLAUSE = re.compile(r" \(paper: [^)]*\)")
+
+
 def _device_efficiency(ctx: _Context, s5) -> Section:
     """Section V's ledger for another device: its own numbers and definitions, no paper column."""
     led = s5.ledger
@@ -748,7 +765,7 @@ def _device_efficiency(ctx: _Context, s5) -> Section:
         rows.append((
             Text(f"{k}.quantity", "quantity", label, "computed"),
             _s5_quantity(f"{k}.ours", f"{label}, this device", r.ours, r.unit, "computed", led.power_source_W),
-            Text(f"{k}.definition", "definition", unicode_text(r.definition), "computed"),
+            Text(f"{k}.definition", "definition", unicode_text(_PAPER_CLAUSE.sub("", r.definition)), "computed"),
         ))
     return Section("efficiency", "7. Section V analysis — efficiency of this device", blocks=(
         ("At ", _q("efficiency.current_mA", "rms drive current of Section V", led.current_rms_A, "mA", "paper",
@@ -1268,7 +1285,9 @@ def reproduce(config: ReproduceConfig | None = None, progress: Progress | None =
     elif missing:
         status, message = "incomplete", "not available in this build: " + ", ".join(missing)
     else:
-        status, message = "complete", ""
+        status = "complete"
+        message = (f"every section computed ({len(sections)} sections) in {time.perf_counter() - start:.1f} s; "
+                   f"report {files.html_path}")
     return ReproduceResult(config, doc, files, tuple(progress.records), time.perf_counter() - start, status, message)
 
 

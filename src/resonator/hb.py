@@ -39,6 +39,7 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 from emfield.errors import InputError
+from resonator._result import ResultProtocol, result_repr
 from resonator._checks import finite_number
 from resonator._csv import SWEEP_COLUMNS, atomic_write_text, csv_text
 
@@ -567,7 +568,7 @@ class Fold:
 
 
 @dataclass(frozen=True)
-class HBResult:
+class HBResult(ResultProtocol):
     """Response curve from pseudo-arclength continuation (stable and unstable branches).
 
     Rows follow the curve (the frequency is not monotonic across folds). ``stable`` comes from
@@ -591,6 +592,13 @@ class HBResult:
     samples: int = 0
     status: str = "ok"
     message: str = ""
+
+    def __repr__(self) -> str:
+        f, a = self.frequency_Hz, self.amplitude_m
+        return result_repr(self, points=int(f.size), f_min_Hz=float(np.min(f)) if f.size else 0.0,
+                           f_max_Hz=float(np.max(f)) if f.size else 0.0,
+                           peak_amplitude_m=float(np.nanmax(a)) if np.any(np.isfinite(a)) else float("nan"),
+                           folds=len(self.folds), harmonics=int(self.harmonics))
 
     @property
     def fold_frequencies_Hz(self) -> np.ndarray:

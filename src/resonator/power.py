@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from emfield.errors import InputError
+from resonator._result import ResultProtocol, result_repr
 from resonator._checks import json_text
 from resonator import _kernels as K
 from resonator.drive import CurrentSine
@@ -103,7 +104,7 @@ class ElementPower:
 
 
 @dataclass(frozen=True, eq=False)
-class PowerLedger:
+class PowerLedger(ResultProtocol):
     """Power flow through every element over the recorded cycles, closure and efficiencies.
 
     Attributes
@@ -164,9 +165,15 @@ class PowerLedger:
     message: str
     model: Any = field(repr=False, default=None)
 
+    def __repr__(self) -> str:
+        return result_repr(self, frequency_Hz=float(self.frequency_Hz), current_rms_A=float(self.current_rms_A),
+                           power_source_W=float(self.power_source_W), eta_e=float(self.eta_e),
+                           closure_residual=float(self.closure_residual))
+
     def to_dict(self) -> dict:
         """Scalars, element summary and readings (JSON-ready, SI units in the keys)."""
         return {
+            "success": self.success,
             "frequency_Hz": self.frequency_Hz,
             "current_rms_A": self.current_rms_A,
             "amplitude_m": self.amplitude_m,

@@ -24,6 +24,7 @@ import numpy as np
 
 from emfield.errors import InputError
 from resonator import _kernels as K
+from resonator._result import ResultProtocol, result_repr
 from resonator._csv import TIME_SERIES_COLUMNS, write_csv
 from resonator.drive import Drive, highest_frequency_Hz
 from resonator.model import Model
@@ -44,7 +45,7 @@ MAX_STEPS_TOTAL = 2e10             # ~ an hour of RK4: refuse with the estimate 
 
 
 @dataclass(frozen=True, eq=False)
-class SimulationResult:
+class SimulationResult(ResultProtocol):
     """Time series of a transient simulation (arrays share the time axis).
 
     Attributes
@@ -90,6 +91,13 @@ class SimulationResult:
     status: str
     message: str
     model: Any = field(repr=False)
+
+    def __repr__(self) -> str:
+        t = self.time_s
+        return result_repr(self, method=self.method, drive_mode=self.drive_mode, samples=int(t.size),
+                           duration_s=float(t[-1] - t[0]) if t.size else 0.0,
+                           max_abs_displacement_m=float(np.nanmax(np.abs(self.displacement_m))) if t.size else 0.0,
+                           steps=int(self.steps))
 
     def to_csv(self, path) -> Path:
         """Write ``time_s,current_A,voltage_V,displacement_m`` (one row per sample, in one piece; the

@@ -39,6 +39,7 @@ import numpy as np
 from emfield.errors import InputError
 from resonator import _kernels as K
 from resonator import _hb_kernels as HK
+from resonator._result import ResultProtocol, result_repr
 from resonator._checks import finite_number, finite_vector
 from resonator._csv import SWEEP_COLUMNS, Indexed, write_csv
 from resonator.model import Model
@@ -72,7 +73,7 @@ class Jump:
 
 
 @dataclass(frozen=True, eq=False)
-class SweepResult:
+class SweepResult(ResultProtocol):
     """Steady-state sweep results; arrays are indexed [level, direction, frequency (ascending)].
 
     Attributes
@@ -131,9 +132,20 @@ class SweepResult:
     # (harmonic_amplitude_m, harmonic_phase_rad), or a function giving them when first read
     _harmonics: Any = field(repr=False, default=None)
 
+    _SKIP_FIELDS = ("model",)  # harmonics (lazy) are private; power_W is evaluated
+
     def __post_init__(self):
         if self.fold_passed is None:
             object.__setattr__(self, "fold_passed", np.zeros(self.amplitude_m.shape, dtype=bool))
+
+    def __repr__(self) -> str:
+        f = self.frequency_Hz
+        amp = self.amplitude_m
+        return result_repr(self, method=self.method, levels=len(self.current_rms_A), directions=tuple(self.directions),
+                           frequencies=int(f.size), f_min_Hz=float(f[0]) if f.size else 0.0,
+                           f_max_Hz=float(f[-1]) if f.size else 0.0,
+                           peak_amplitude_m=float(np.nanmax(amp)) if np.any(np.isfinite(amp)) else float("nan"),
+                           converged=f"{int(np.count_nonzero(self.converged))}/{self.converged.size}")
 
     def _harmonic_arrays(self) -> tuple:
         if callable(self._harmonics):

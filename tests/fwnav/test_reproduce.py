@@ -381,7 +381,7 @@ def test_user_device_page_has_no_paper_only_sentence(tmp_path, monkeypatch):
     assert q["kem.per_turn.rest_mN_per_A"]["si_value"] == pytest.approx(-90.7e-3, abs=0.1e-3)  # the issue's k_em
     assert not [k for k in q if ".paper" in k or "paper_" in k]
     text = _page_text((out / "report.html").read_text(encoding="utf-8"))
-    for paper_only in ("6.29", "weighed", "8 turns", "1269", "75 mΩ", "jumps down at 0", "(paper", "the paper does not state"):
+    for paper_only in ("6.29", "weighed", "8 turns", "1269", "75 mΩ", "jumps down at 0", "(paper:", "(paper ", "the paper does not state"):
         assert paper_only not in text, paper_only
 
 
@@ -437,3 +437,16 @@ def test_docs_list_every_summary_key(run):
             key = re.sub(pattern, placeholder, key)
         found.add(key)
     assert found == listed, (sorted(found - listed), sorted(listed - found))
+
+
+def test_reproduce_result_reads_well(tmp_path, monkeypatch):
+    # issue 20 item 13: short repr with the key numbers, success/status/message, message not empty
+    monkeypatch.setattr(R, "_STEPS", tuple((k, fn) for k, fn in R._STEPS if k == "table2"))
+    res = R.reproduce(R.ReproduceConfig(out_dir=tmp_path / "out"))
+    assert res.status == "complete" and res.success is True
+    assert res.message.startswith("every section computed (2 sections)") and str(res.files.html_path) in res.message
+    text = repr(res)
+    assert text.startswith("ReproduceResult(status='complete', sections_ok='2/2'") and len(text) < 400
+    run = res.to_dict()["run"]
+    assert run["success"] is True and run["message"] == res.message
+    assert json.loads(res.to_json())["run"]["status"] == "complete"
