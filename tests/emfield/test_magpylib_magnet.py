@@ -11,13 +11,13 @@ from scipy.spatial.transform import Rotation
 from emfield import Coil, Device, InputError, Magnet, build_table, magnet_from_magpylib
 from emfield.field import magnet_field_xyz
 
-# The user magnet: 3 x 2 mm NdFeB, in a 40-turn coil of 100 um wire.
+# The user magnet: 3 x 2 mm NdFeB, in its 40-turn coil of 100 um (diameter) wire.
 MAGNET = Magnet(diameter_m=3e-3, height_m=2e-3, polarization_T=1.4)
-COIL = Coil(inner_radius_m=1.8e-3, wire_radius_m=100e-6, turns=40, layers=2)
+COIL = Coil(inner_radius_m=1.75e-3, wire_radius_m=50e-6, turns=40, layers=4)  # examples/devices/big_magnet.toml
 
 
 def _table(magnet):
-    return build_table(Device(magnet=magnet, coil=COIL), quadrature=1, z_range_m=(-3e-3, 3e-3), points=121)
+    return build_table(Device(magnet=magnet, coil=COIL), quadrature=1, z_range_m=(-1.5e-3, 1.5e-3), points=61)
 
 
 def test_cylinder_is_the_same_magnet_and_the_same_table():
