@@ -9,7 +9,7 @@ Three layers (docs/architecture.md):
 2. **validated API** (frozen dataclasses, SI units, the unit in every name):
    :mod:`emfield.device` (Magnet, Coil, Mechanics, Device; TOML parsing and validation),
    :mod:`emfield.geometry` (turn centres, wire cross-section quadrature),
-   :mod:`emfield.field` (Magpylib B of the magnet, one vectorised call),
+   :mod:`emfield.field` (Magpylib B of the magnet, one vectorised call; a Magpylib model as the magnet),
    :mod:`emfield.coupling` (k_em per_turn / sliding_average, Phi, resistance, Table 1),
    :mod:`emfield.table` (KemTable, build_table).
 3. **edges**: :mod:`emfield.cache` (HDF5 files, atomic writes, file locks); the TOML reader lives
@@ -47,6 +47,7 @@ _EXPORTS = {
     "CacheError": "emfield.errors",
     "DeviceError": "emfield.errors",
     "InputError": "emfield.errors",
+    "magnet_from_magpylib": "emfield.field",
     "cross_section_rule": "emfield.geometry",
     "turn_centres": "emfield.geometry",
     "kem_interp": "emfield.interp_kernels",
@@ -68,6 +69,7 @@ __all__ = [
     "load_device",
     "parse_device",
     "paper_prototype",
+    "magnet_from_magpylib",
     "turn_centres",
     "cross_section_rule",
     "CouplingResult",
