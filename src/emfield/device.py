@@ -370,7 +370,7 @@ class Device:
     source: str = "<device>"
 
     def __post_init__(self) -> None:
-        if self.magnet is not None and not isinstance(self.magnet, Magnet):
+        if self.magnet is not None and type(self.magnet).__module__.startswith("magpylib"):
             from emfield.field import magnet_from_magpylib  # lazy: field imports this module
 
             object.__setattr__(self, "magnet", magnet_from_magpylib(self.magnet))

@@ -52,7 +52,7 @@ from resonator import paper
 from resonator.diagnosis.diagnose import diagnose
 from resonator.diagnosis.measured import read_measured_set
 from resonator.hb import sweep_hb
-from resonator._result import result_repr
+from resonator.results import result_repr
 from resonator.model import Model
 from resonator.paper import PAPER_RESONANCE_HZ
 from fwnav import _figures as figures

@@ -39,7 +39,7 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 from emfield.errors import InputError
-from resonator._result import ResultProtocol, result_repr
+from resonator.results import ResultProtocol, result_repr
 from resonator._checks import finite_number
 from resonator._csv import SWEEP_COLUMNS, atomic_write_text, csv_text
 

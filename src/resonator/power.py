@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 
 from emfield.errors import InputError
-from resonator._result import ResultProtocol, result_repr
+from resonator.results import ResultProtocol, result_repr
 from resonator._checks import json_text
 from resonator import _kernels as K
 from resonator.drive import CurrentSine

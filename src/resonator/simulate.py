@@ -25,7 +25,7 @@ import numpy as np
 from emfield.errors import InputError
 from resonator import _kernels as K
 from resonator._checks import finite_number
-from resonator._result import ResultProtocol, result_repr
+from resonator.results import ResultProtocol, result_repr
 from resonator._csv import TIME_SERIES_COLUMNS, write_csv
 from resonator.drive import Drive, highest_frequency_Hz
 from resonator.model import Model

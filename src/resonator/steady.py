@@ -39,7 +39,7 @@ import numpy as np
 from emfield.errors import InputError
 from resonator import _kernels as K
 from resonator import _hb_kernels as HK
-from resonator._result import ResultProtocol, result_repr
+from resonator.results import ResultProtocol, result_repr
 from resonator._checks import finite_number, finite_vector
 from resonator._csv import SWEEP_COLUMNS, Indexed, write_csv
 from resonator.model import Model
