@@ -322,7 +322,9 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
         atol = np.array([atol_z, atol_z * omega, atol_z * model.stiffness_N_per_m / kem])
         h0 = min(t_scale / 100.0, stiff)
         for refinement in range(STEP_REFINEMENTS + 1):
-            n_out = _check_work("simulate", duration_s / t_scale * 200.0, duration_s / interval) + 1
+            _check_work("simulate", duration_s / t_scale * 200.0, duration_s / interval)
+            # the samples span the duration; the step estimate above only bounds the work
+            n_out = int(math.floor(duration_s / interval + 1e-9)) + 1
             t = t_start_s + interval * np.arange(n_out)
             if t[-1] < t_start_s + duration_s * (1 - 1e-12):
                 t = np.append(t, t_start_s + duration_s)

@@ -304,3 +304,20 @@ def test_result_plots_follow_the_extension_and_the_shared_style(tmp_path):
     assert width == round(7.6 * DPI)
     with pytest.raises(InputError, match="ending in .png"):
         res.plot(tmp_path / "s.txt")
+
+
+@pytest.mark.parametrize("duration_s", [0.05, 0.2])
+def test_default_dopri5_series_ends_at_the_requested_duration(duration_s):
+    """Issue #20: the default DOPRI5 output grid was sized from the step estimate, not the samples,
+    and ran to ~3x the duration (0.05 s -> 0.147 s). It ends at the duration and agrees with RK4."""
+    m = Model(**paper_mechanics(kem_rest_N_per_A=-0.0042, cubic_stiffness_N_per_m3=126e6))
+    d = CurrentSine(current_rms_A=0.06, frequency_Hz=267.0)
+    b = simulate(m, d, duration_s, method="dopri5", rtol=1e-10)
+    assert b.time_s[-1] == pytest.approx(duration_s, rel=1e-12)
+    assert b.time_s[0] == 0.0 and np.all(np.diff(b.time_s) > 0.0)
+    assert f"over {duration_s:g} s" in b.message and f"{b.time_s.size} samples" in b.message
+    a = simulate(m, d, duration_s, steps_per_period=512)
+    assert a.time_s[-1] == pytest.approx(duration_s, rel=1e-12)
+    scale = np.max(np.abs(a.displacement_m))
+    assert scale > 1e-5  # a real motion was compared
+    assert abs(b.displacement_m[-1] - a.displacement_m[-1]) / scale < 1e-6
