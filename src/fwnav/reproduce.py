@@ -47,6 +47,7 @@ from emfield.device import load_device
 from emfield.errors import InputError
 from emfield.inductance import inductance_report
 from emfield.table import table_spec
+from fwnav._jit import COMMAND_GROUPS, ensure_compiled
 from fwnav.diagnosis_report import write_figures
 from resonator import paper
 from resonator.diagnosis.diagnose import diagnose
@@ -1156,6 +1157,8 @@ def _run_steps(config, progress, out_dir: Path, start: float, started_utc: str, 
         # Read (and so validate) the data before any long step: bad input fails in a second.
         ctx.data_paths = _data_paths(config)
         ctx.measured = _read_measured(ctx)
+    # after the input checks (bad input fails in a second), before the sections and their worker processes
+    ensure_compiled(COMMAND_GROUPS["reproduce"], progress)
     sections: list[Section] = []
     failures: list[str] = []
     input_failures: dict[str, list[str]] = {}  # message -> sections

@@ -62,6 +62,7 @@ def _cli_message(exc: InputError, data) -> str:
 
 def run(args) -> int:
     from emfield import load_device
+    from fwnav._jit import COMMAND_GROUPS, ensure_compiled
     from resonator.diagnosis.diagnose import diagnose
     from resonator.diagnosis.measured import read_measured_set
 
@@ -80,6 +81,8 @@ def run(args) -> int:
             progress.info(f"  {last['text']}: {now - last['t']:.1f} s")
         last.update(text=text, t=now)
 
+    # before the fits fork their worker processes: each loads the kernels instead of compiling them
+    ensure_compiled(COMMAND_GROUPS["diagnose"], progress)
     with progress.step("diagnosis"):
         try:
             result = diagnose(data, device, progress=report)

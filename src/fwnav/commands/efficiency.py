@@ -60,6 +60,7 @@ def _figure(led):
 
 def run(args) -> int:
     from emfield.inductance import inductance_report
+    from fwnav._jit import COMMAND_GROUPS, ensure_compiled
     from fwnav._plausibility import check_current, check_motion, check_voltage
     from resonator.power import power_ledger
 
@@ -76,6 +77,8 @@ def run(args) -> int:
         f = model.natural_frequency_Hz * math.sqrt(max(0.0, 1.0 - 0.5 / model.quality_factor ** 2))
     if not (math.isfinite(f) and f > 0):
         raise InputError(f"--frequency expected a frequency > 0 Hz, got {f}")
+    ensure_compiled(COMMAND_GROUPS["efficiency-current" if args.current_rms is not None else "efficiency-voltage"],
+                    progress)
     kwargs = {} if args.steps_per_period is None else {"steps_per_period": args.steps_per_period}
     with progress.step("power ledger"), cli_advice({"power_ledger: steps_per_period": "--steps-per-period"}):
         led = power_ledger(model, args.current_rms, f, tight=args.tight, voltage_rms_V=args.voltage_rms, **kwargs)

@@ -100,6 +100,7 @@ def _text(res, fmt: str) -> str:
 
 
 def run(args) -> int:
+    from fwnav._jit import COMMAND_GROUPS, ensure_compiled, with_csv
     from fwnav._plausibility import check_current, check_motion, check_voltage
     from resonator.drive import CurrentSine, VoltageSine
     from resonator.simulate import simulate
@@ -124,6 +125,7 @@ def run(args) -> int:
     else:
         check_voltage(device, model, args.voltage_rms)
         drive = VoltageSine(args.voltage_rms, args.frequency)
+    ensure_compiled(with_csv(COMMAND_GROUPS[f"simulate-{args.method}"], args.out), progress)
     kwargs = {}
     if args.steps_per_period is not None:
         kwargs["steps_per_period"] = args.steps_per_period

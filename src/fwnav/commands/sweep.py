@@ -181,6 +181,7 @@ def _figure(res, jumps):
 def run(args) -> int:
     import numpy as np
 
+    from fwnav._jit import COMMAND_GROUPS, ensure_compiled, with_csv
     from fwnav._plausibility import check_current, check_motion
     from resonator.steady import sweep
 
@@ -196,6 +197,7 @@ def run(args) -> int:
     device, model = build_model(args, progress)
     for level in args.current_rms:
         check_current(device, model, level, "--current-rms")
+    ensure_compiled(with_csv(COMMAND_GROUPS[f"sweep-{args.method}"], args.out), progress)
     f = np.linspace(args.f_start, args.f_stop, args.points)
     with progress.step(f"{args.method} sweep ({len(args.current_rms)} level(s) x {args.points} frequencies)"), \
             cli_advice({"method='hb'": "--method hb"}):

@@ -36,11 +36,13 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
+    from fwnav._jit import COMMAND_GROUPS, ensure_compiled
     from fwnav.design.outputs import choose_best, write_best_toml, write_figures, write_html, write_tables
     from fwnav.design.recheck import recheck
     from fwnav.design.run import CHUNK_DIR, MANIFEST
     from fwnav.design.search import search
     from fwnav.design.space import SpaceError, load_space
+    from fwnav.progress import Progress
 
     space = load_space(args.space)
     if args.workers is not None and args.workers < 0:
@@ -54,6 +56,8 @@ def run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     quiet = bool(getattr(args, "quiet", False))
     print(f"design space {space.source}: {space.size} designs, varied: {', '.join(space.varied) or 'none'}")
+    # in this process, before the Dask workers start: each of them loads the kernels from the cache
+    ensure_compiled(COMMAND_GROUPS["design"], Progress(quiet=quiet))
     result = search(space, out, args.method, args.scheduler, args.workers, progress=not quiet)
     rate = result.evaluated / result.elapsed_s if result.elapsed_s > 0 else float("nan")
     print(f"{result.message}; {result.evaluated} computed ({rate:.0f} designs/s), "

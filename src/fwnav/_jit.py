@@ -1,0 +1,266 @@
+"""Edge: the numba kernels, compiled once per machine and up front, with one line that says so.
+
+numba compiles a kernel on its first call and keeps the machine code in its cache (``__pycache__``
+beside the source, or ``$NUMBA_CACHE_DIR``, or numba's user-wide folder when the package folder is
+read-only); later processes load it in milliseconds. A command names the groups of kernels it runs
+(:data:`GROUPS`); :func:`ensure_compiled` looks in the cache for each group's entry kernels and,
+when one is missing, says "compiling the solvers for this machine (once, about N s)" and compiles
+the group by running the library's own API on a tiny problem (so the types are the command's).
+That happens before the real work and before any worker process starts (Dask workers of
+``fwnav design``, the forked fits of ``diagnose``, pytest-xdist workers), so the workers load the
+kernels instead of each compiling them again.
+
+``python -m fwnav._jit GROUP ...`` compiles groups in a fresh process (the test session runs two
+of these side by side before its workers start).
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import os
+import sys
+import time
+import warnings
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Sequence
+
+__all__ = ["GROUPS", "COMMAND_GROUPS", "MESSAGE", "missing", "with_csv", "compile_groups", "ensure_compiled",
+           "compile_seconds"]
+
+log = logging.getLogger(__name__)
+
+MESSAGE = "compiling the solvers for this machine (once, about {seconds:.0f} s)"
+
+
+@dataclass(frozen=True)
+class Group:
+    """Kernels one job compiles.
+
+    Parameters
+    ----------
+    entries : tuple of (module, name)
+        The dispatchers the library calls from Python for this job (their callees are compiled into
+        them and cached with them).
+    compile_s : float
+        Cold compile time of the group on the 2-core reference machine with nothing else running,
+        s (CPU time measured by ``benchmarks/bench_cold_start.py``): only for the "about N s".
+    warm : str
+        Name of the function of this module that compiles the group on a tiny problem.
+    """
+
+    entries: tuple[tuple[str, str], ...]
+    compile_s: float
+    warm: str
+
+
+GROUPS: dict[str, Group] = {
+    "hb": Group((("resonator._hb_kernels", "hb_sweep"), ("resonator._hb_kernels", "trig_tables"),
+                 ("resonator._kernels", "gain"), ("resonator._kernels", "table_range")), 45.0, "_warm_hb"),
+    "time": Group((("resonator._kernels", "sweep_parallel"), ("resonator._kernels", "accel_kind_of"),
+                   ("resonator._kernels", "steps_per_period_for")), 15.0, "_warm_time"),
+    "rk4": Group((("resonator._kernels", "integrate_rk4"), ("resonator._kernels", "coil_outputs"),
+                  ("resonator._kernels", "gain_array"), ("resonator._kernels", "steps_per_period_with"),
+                  ("resonator._kernels", "internal_force")), 6.0, "_warm_rk4"),
+    "dopri5": Group((("resonator._kernels", "integrate_dopri5"), ("resonator._kernels", "coil_outputs"),
+                     ("resonator._kernels", "gain_array"), ("resonator._kernels", "steps_per_period_with")),
+                    10.0, "_warm_dopri5"),
+    "diagnose": Group((("resonator.diagnosis._describing", "implicit_residuals"),
+                       ("resonator.diagnosis._describing", "jump_residuals"),
+                       ("resonator.diagnosis._model", "_free_decay_extrema")), 10.0, "_warm_diagnose"),
+    "design": Group((("fwnav.design._kernels", "designs_kem"),), 8.0, "_warm_design"),
+    "csv": Group((("resonator._csv_kernels", "float_cells"), ("resonator._csv_kernels", "join_cells")), 3.0,
+                 "_warm_csv"),
+}
+
+# The groups each command runs (the kernels it would otherwise compile on its first call).
+COMMAND_GROUPS: dict[str, tuple[str, ...]] = {
+    "reproduce": ("hb", "time", "rk4", "dopri5", "diagnose"),
+    "sweep-hb": ("hb",),
+    "sweep-time": ("time",),
+    "simulate-rk4": ("rk4",),
+    "simulate-dopri5": ("dopri5",),
+    "efficiency-current": ("time", "rk4"),   # resonator.power_ledger: a settling sweep, then RK4
+    "efficiency-voltage": ("dopri5",),       # the voltage-drive ledger integrates with DOPRI5
+    "diagnose": ("hb", "diagnose"),    # the fits sweep with the HB solver
+    "design": ("design", "time", "rk4"),   # the time-domain re-check is a power ledger
+}
+
+
+def _dispatcher(module: str, name: str):
+    return getattr(importlib.import_module(module), name)
+
+
+def _in_cache(dispatcher) -> bool:
+    """Whether numba's cache holds a compiled version of ``dispatcher`` for this machine and source.
+
+    Reads numba's own index (the key is the signature, this CPU's codegen tuple and the source
+    hash); any failure reads as "not cached", which costs a warm-up but never a wrong answer."""
+    if dispatcher.signatures:          # already compiled or loaded in this process
+        return True
+    try:
+        cache = dispatcher._cache
+        index = cache._cache_file._load_index()
+        codegen = dispatcher.targetctx.codegen()
+        return any(key == cache._index_key(key[0], codegen) for key in index)
+    except Exception:  # noqa: BLE001 - a private numba API that may change: fall back to compiling
+        return False
+
+
+def with_csv(groups: Sequence[str], out) -> tuple[str, ...]:
+    """``groups`` and, when the command writes ``out`` as CSV, the CSV writer's kernels."""
+    return (*groups, "csv") if out is not None and str(out).lower().endswith(".csv") else tuple(groups)
+
+
+def missing(groups: Sequence[str]) -> list[str]:
+    """The groups with an entry kernel that numba's cache does not hold."""
+    return [g for g in groups if not all(_in_cache(_dispatcher(*e)) for e in GROUPS[g].entries)]
+
+
+def compile_seconds(groups: Sequence[str]) -> float:
+    """Expected cold compile time of these groups, s (see :attr:`Group.compile_s`)."""
+    return float(sum(GROUPS[g].compile_s for g in groups))
+
+
+# --- warm-ups: the library's API on a tiny problem ------------------------------------------------
+
+def _warm_model():
+    """The paper prototype's mechanics with constant coupling: the kernels' argument types are those
+    of any model (one packed float64 parameter array), and no k_em table is built for it."""
+    from emfield import paper_prototype
+    from resonator.model import Model
+
+    mech = paper_prototype().mechanics
+    return Model(mass_kg=mech.mass_kg, stiffness_N_per_m=mech.stiffness_N_per_m,
+                 damping_N_s_per_m=mech.damping_N_s_per_m, cubic_stiffness_N_per_m3=mech.cubic_stiffness_N_per_m3,
+                 coupling="constant", kem_rest_N_per_A=1.0, resistance_ohm=1.0)
+
+
+def _level_A(model) -> float:
+    """A drive of about a µm of motion at resonance."""
+    return 1e-6 * model.stiffness_N_per_m / max(model.quality_factor, 1.0) / abs(model.kem_rest_N_per_A)
+
+
+def _warm_hb(model) -> None:
+    import numpy as np
+
+    from resonator.steady import sweep
+
+    f1 = model.natural_frequency_Hz
+    sweep(model, np.linspace(0.95 * f1, 1.05 * f1, 3), [_level_A(model)], "both", method="hb")
+
+
+def _warm_time(model) -> None:
+    import numpy as np
+
+    from resonator.steady import sweep
+
+    f1 = model.natural_frequency_Hz
+    sweep(model, np.linspace(0.95 * f1, 1.05 * f1, 2), [_level_A(model)], "both", method="time", max_cycles=4)
+
+
+def _warm_rk4(model) -> None:
+    from resonator.power import power_ledger
+
+    # the ledger (unsettled, one cycle) runs simulate(method="rk4") and each element's force
+    power_ledger(model, _level_A(model), model.natural_frequency_Hz, cycles=1, settle=False)
+
+
+def _warm_dopri5(model) -> None:
+    from resonator.drive import CurrentSine
+    from resonator.simulate import simulate
+
+    f1 = model.natural_frequency_Hz
+    simulate(model, CurrentSine(current_rms_A=_level_A(model), frequency_Hz=f1), 2.0 / f1, method="dopri5")
+
+
+def _warm_diagnose(model) -> None:
+    from importlib.resources import files
+
+    from resonator.diagnosis.diagnose import diagnose
+    from resonator.diagnosis.measured import read_measured_set
+
+    example = files("fwnav") / "data" / "example"
+    data = read_measured_set([example / "sweeps.csv", example / "ringdown.csv"])
+    with _environ("FWNAV_WORKERS", "1"):   # compile here, not in forked workers
+        diagnose(data, None)
+
+
+def _warm_csv(model) -> None:
+    import numpy as np
+
+    from resonator._csv import csv_text
+
+    csv_text({"x_m": np.array([1.0, np.nan]), "sweep": ["up", "down"]}, {"x_m": "%.10e"}, nan="nan")
+
+
+def _warm_design(model) -> None:
+    import numpy as np
+
+    from fwnav.design.run import _evaluate_chunk
+    from fwnav.design.space import load_space
+
+    _evaluate_chunk(load_space(None), np.arange(2, dtype=np.int64))
+
+
+@contextmanager
+def _environ(name: str, value: str):
+    old = os.environ.get(name)
+    os.environ[name] = value
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = old
+
+
+def compile_groups(groups: Sequence[str]) -> float:
+    """Compile (or load from the cache) the groups' kernels; returns the wall time, s."""
+    t0 = time.perf_counter()
+    # the warm-up problems are not the user's: their log lines and warnings would only mislead
+    logging.disable(logging.WARNING)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = _warm_model()
+            for g in groups:
+                globals()[GROUPS[g].warm](model)
+    finally:
+        logging.disable(logging.NOTSET)
+    return time.perf_counter() - t0
+
+
+def ensure_compiled(groups: Sequence[str], progress=None) -> bool:
+    """Before a command's work: compile the groups whose kernels are not cached, saying so once.
+
+    ``progress`` (a :class:`fwnav.progress.Progress`, default one on stderr) prints the message and
+    shows the compile as a phase of the command. Returns whether it compiled."""
+    cold = missing(groups)
+    if not cold:
+        return False
+    if progress is None:
+        from fwnav.progress import Progress
+
+        progress = Progress()
+    progress.info(MESSAGE.format(seconds=compile_seconds(cold)))
+    with progress.step("compiling the solvers"):
+        compile_groups(cold)
+    return True
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m fwnav._jit GROUP ...``: compile the groups in this process (exit 2 on a bad name)."""
+    names = list(sys.argv[1:] if argv is None else argv)
+    unknown = [n for n in names if n not in GROUPS]
+    if unknown or not names:
+        print(f"fwnav._jit: expected group names among {sorted(GROUPS)}, got {names}", file=sys.stderr)
+        return 2
+    compile_groups(missing(names))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,72 @@
+"""fwnav._jit: the kernel groups, the cache check and the one compile message."""
+
+import io
+import subprocess
+import sys
+
+import pytest
+
+from fwnav import _jit as J
+from fwnav.progress import Progress
+
+
+def test_every_group_names_cached_numba_dispatchers():
+    for name, group in J.GROUPS.items():
+        assert group.entries and group.compile_s > 0, name
+        assert callable(getattr(J, group.warm)), name
+        for module, attr in group.entries:
+            disp = J._dispatcher(module, attr)
+            assert disp._cache.__class__.__name__ == "FunctionCache", (name, attr)  # njit(cache=True)
+    for command, groups in J.COMMAND_GROUPS.items():
+        assert groups and set(groups) <= set(J.GROUPS), command
+
+
+def test_with_csv_adds_the_writer_only_for_csv_output():
+    assert J.with_csv(("hb",), "s.CSV") == ("hb", "csv")
+    assert J.with_csv(("hb",), "s.json") == ("hb",)
+    assert J.with_csv(("hb",), None) == ("hb",)
+
+
+def test_the_message_and_the_phase_only_when_a_group_is_missing(monkeypatch):
+    calls = []
+    monkeypatch.setattr(J, "compile_groups", lambda groups: calls.append(tuple(groups)) or 0.0)
+    monkeypatch.setattr(J, "missing", lambda groups: [g for g in groups if g == "hb"])
+    out = io.StringIO()
+    progress = Progress(stream=out, threshold_s=0.0)
+    assert J.ensure_compiled(("hb", "time"), progress) is True
+    assert calls == [("hb",)]
+    assert f"compiling the solvers for this machine (once, about {J.GROUPS['hb'].compile_s:.0f} s)" in out.getvalue()
+    assert [r.name for r in progress.records] == ["compiling the solvers"]
+    out2 = io.StringIO()
+    assert J.ensure_compiled(("time",), Progress(stream=out2, threshold_s=0.0)) is False
+    assert out2.getvalue() == "" and calls == [("hb",)]
+
+
+def test_quiet_progress_says_nothing(monkeypatch):
+    monkeypatch.setattr(J, "compile_groups", lambda groups: 0.0)
+    monkeypatch.setattr(J, "missing", lambda groups: list(groups))
+    out = io.StringIO()
+    assert J.ensure_compiled(("csv",), Progress(quiet=True, stream=out))
+    assert out.getvalue() == ""
+
+
+def test_module_entry_refuses_unknown_groups():
+    assert J.main(["nope"]) == 2
+    assert J.main([]) == 2
+
+
+@pytest.mark.slow
+def test_a_cold_cache_compiles_once_and_says_so(tmp_path):
+    """In a fresh numba cache the first `fwnav sweep --method time` says it compiles; the cache check
+    then finds the group and a second run says nothing (numba's own index, not a marker file)."""
+    env = {"NUMBA_CACHE_DIR": str(tmp_path / "numba"), "PATH": "/usr/bin:/bin"}
+    cmd = [sys.executable, "-c", "from fwnav.cli import main; raise SystemExit(main())", "sweep", "--method", "time",
+           "--current-rms", "0.02", "--f-start", "250", "--f-stop", "280", "--points", "3", "--coupling", "constant"]
+    probe = [sys.executable, "-c", "from fwnav._jit import missing; print(missing(['time']))"]
+    assert subprocess.run(probe, env=env, capture_output=True, text=True, check=True).stdout.strip() == "['time']"
+    first = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
+    assert first.returncode == 0, first.stderr
+    assert first.stderr.count("compiling the solvers for this machine (once, about") == 1
+    assert subprocess.run(probe, env=env, capture_output=True, text=True, check=True).stdout.strip() == "[]"
+    second = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
+    assert second.returncode == 0 and "compiling the solvers" not in second.stderr
