@@ -947,4 +947,6 @@ def sweep_parallel(p, freqs, amp_peak, settings, limits, z_init, v_init, out_arr
     slower per step than this prange version on one thread (numba 0.68), so there is no serial twin.
     """
     for s in prange(freqs.shape[0]):
-        _sweep_one(s, p, freqs, amp_peak, settings, limits, z_init, v_init, out_arrays, kind)
+        # one signature: the parfor's gufunc types the index uint64, its typing pass int64, and
+        # _sweep_one would compile once for each
+        _sweep_one(np.int64(s), p, freqs, amp_peak, settings, limits, z_init, v_init, out_arrays, kind)
