@@ -133,6 +133,27 @@ BENCHMARKS = {
          ("baseline_import_s.warm", "interpreter + import (baseline)", "s", 1.0),
          ("load_average_1min.start", "machine load average at start (2 cpus)", "", 1.0)],
     ),
+    "bench_cold_start": (
+        "the first run on a fresh install against the same run warm: a fresh copy of `src/`, each command in its "
+        "own process with an empty `NUMBA_CACHE_DIR` of its own (cold), then again with it filled (warm); wall "
+        "time, CPU time (with the children waited for) and, cold, the numba compile time in the command's own "
+        "process (`numba.core.event`); the README test command (pytest part) in a fresh clone, cold and warm",
+        "cold `fwnav reproduce` ≤ warm + 20 s; cold `fwnav sweep --method hb` ≤ warm + 10 s; README test command "
+        "cold ≤ 60 s (2 cores)",
+        [("baseline_load_average_1min", "machine load average at start (2 cpus)", "", 1.0),
+         ("baseline_import_s", "interpreter + import (baseline)", "s", 1.0)]
+        + [(f"commands.{cmd}.{path}", f"`fwnav {label}`: {what}", unit, 1.0)
+           for cmd, label in (("reproduce", "reproduce"), ("sweep_hb", "sweep --method hb"), ("diagnose", "diagnose"),
+                              ("design", "design (24 designs)"))
+           for path, what, unit in (("cold.wall_s", "cold wall", "s"), ("cold.cpu_s", "cold CPU", "s"),
+                                    ("cold.compile_s", "cold, numba compile (own process)", "s"),
+                                    ("warm.wall_s", "warm wall", "s"), ("warm.cpu_s", "warm CPU", "s"),
+                                    ("extra_s", "cold − warm", "s"),
+                                    ("cold.load_average_1min_start", "load average at the cold run", ""))]
+        + [("pytest.cold.wall_s", "README test command, fresh clone, cold", "s", 1.0),
+           ("pytest.warm.wall_s", "README test command, same clone, warm", "s", 1.0),
+           ("pytest.cold.load_average_1min_start", "load average at the cold test run", "", 1.0)],
+    ),
 }
 
 HEADER = """# Benchmarks

@@ -25,51 +25,26 @@ def pytest_configure(config):
     _fill_numba_cache(config)
 
 
-# The kernel groups of fwnav._jit compiled before the xdist workers start, as two processes side
-# by side (about equal compile time; "diagnose" after "hb", whose kernels its fits call).
-WARM_PROCESSES = (("hb", "diagnose"), ("time", "rk4", "dopri5", "design", "csv"))
-
-
 def _fill_numba_cache(config) -> None:
-    """In the xdist controller, when numba's cache lacks the hot kernels: compile them once, so that
-    each worker loads them instead of compiling the same kernels again (a run without workers
-    compiles what it uses as it goes)."""
+    """In the xdist controller, when numba's cache lacks the hot kernels: compile them once, in
+    processes side by side, so that each worker loads them instead of compiling the same kernels
+    again (a run without workers compiles what it uses as it goes)."""
     if hasattr(config, "workerinput") or not config.getoption("numprocesses", None):
         return
-    import subprocess
     import sys
     import time
 
-    from fwnav._jit import MESSAGE, compile_seconds, missing
+    from fwnav._jit import GROUPS, MESSAGE, compile_in_processes, compile_seconds, missing, split
 
-    cold = [[g for g in groups if g in missing(groups)] for groups in WARM_PROCESSES]
-    cold = [groups for groups in cold if groups]
+    cold = missing(list(GROUPS))
     if not cold:
         return
-    seconds = max(compile_seconds(groups) for groups in cold)
+    processes = max(2, os.cpu_count() or 1)
+    seconds = max(compile_seconds(lst) for lst in split(cold, processes))
     print(f"fwnav tests: {MESSAGE.format(seconds=seconds)}", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
-    procs = [subprocess.Popen([sys.executable, "-m", "fwnav._jit", *groups]) for groups in cold]
-    codes = [p.wait() for p in procs]
-    failed = [" ".join(groups) for groups, code in zip(cold, codes) if code]
+    failed = compile_in_processes(cold, processes)
     if failed:
         raise pytest.UsageError(f"fwnav tests: compiling the kernels failed; run `python -m fwnav._jit "
-                                f"{failed[0]}` to see why")
+                                f"{' '.join(failed[0])}` to see why")
     print(f"fwnav tests: compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
-
-
-@pytest.fixture(scope="session")
-def shared_data() -> Path:
-    """The folder of real measured data sets, or a skip naming where it was looked for."""
-    d = os.environ.get(SHARED_ENV_VAR)
-    if not d or not Path(d).is_dir():
-        pytest.skip(f"real data not available: set ${SHARED_ENV_VAR} or place it at {REPO.parent / 'shared' / 'data'}")
-    return Path(d)
-
-
-@pytest.fixture(scope="session")
-def paper_device():
-    """The built-in paper prototype device."""
-    from emfield import paper_prototype
-
-    return paper_prototype()

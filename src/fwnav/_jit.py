@@ -26,8 +26,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Sequence
 
-__all__ = ["GROUPS", "COMMAND_GROUPS", "MESSAGE", "missing", "with_csv", "compile_groups", "ensure_compiled",
-           "compile_seconds"]
+__all__ = ["GROUPS", "COMMAND_GROUPS", "MESSAGE", "missing", "with_csv", "compile_groups", "compile_in_processes",
+           "ensure_compiled", "compile_seconds", "split"]
 
 log = logging.getLogger(__name__)
 
@@ -233,6 +233,33 @@ def compile_groups(groups: Sequence[str]) -> float:
     return time.perf_counter() - t0
 
 
+# A group whose warm-up also runs another group's kernels: compiled in the same process, after it.
+AFTER = {"diagnose": "hb"}
+
+
+def split(groups: Sequence[str], n: int) -> list[list[str]]:
+    """The groups in at most ``n`` lists of about equal compile time (longest first into the lightest
+    list), a group in the list of the one it runs after (:data:`AFTER`)."""
+    groups = list(groups)
+    chains = [[g, *(d for d in groups if AFTER.get(d) == g)] for g in groups if AFTER.get(g) not in groups]
+    lists: list[list[str]] = [[] for _ in range(max(1, n))]
+    for chain in sorted(chains, key=lambda c: -compile_seconds(c)):
+        min(lists, key=compile_seconds).extend(chain)
+    return [lst for lst in lists if lst]
+
+
+def compile_in_processes(groups: Sequence[str], processes: int | None = None) -> list[list[str]]:
+    """Compile the groups in fresh processes side by side (``python -m fwnav._jit``, one per core by
+    default): numba compiles under one lock per process, so this is the only way to use the cores.
+    Each process writes numba's shared cache; returns the lists of groups whose process failed."""
+    import subprocess
+
+    lists = split(groups, processes or os.cpu_count() or 1)
+    procs = [subprocess.Popen([sys.executable, "-m", "fwnav._jit", *lst], stdin=subprocess.DEVNULL,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for lst in lists]
+    return [lst for lst, proc in zip(lists, procs) if proc.wait() != 0]
+
+
 def ensure_compiled(groups: Sequence[str], progress=None) -> bool:
     """Before a command's work: compile the groups whose kernels are not cached, saying so once.
 
@@ -245,9 +272,15 @@ def ensure_compiled(groups: Sequence[str], progress=None) -> bool:
         from fwnav.progress import Progress
 
         progress = Progress()
-    progress.info(MESSAGE.format(seconds=compile_seconds(cold)))
+    lists = split(cold, os.cpu_count() or 1)
+    progress.info(MESSAGE.format(seconds=max(compile_seconds(lst) for lst in lists)))
     with progress.step("compiling the solvers"):
-        compile_groups(cold)
+        if len(lists) == 1:
+            compile_groups(cold)
+        else:
+            for failed in compile_in_processes(cold):
+                log.debug("compiling %s in a separate process failed; compiling here", failed)
+                compile_groups(failed)   # the error, if there is one, shows here
     return True
 
 

@@ -70,3 +70,26 @@ def test_a_cold_cache_compiles_once_and_says_so(tmp_path):
     assert subprocess.run(probe, env=env, capture_output=True, text=True, check=True).stdout.strip() == "[]"
     second = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
     assert second.returncode == 0 and "compiling the solvers" not in second.stderr
+
+
+def test_split_balances_and_keeps_a_group_after_the_one_it_runs():
+    groups = ["hb", "diagnose", "time", "rk4", "dopri5", "design", "csv"]
+    lists = J.split(groups, 2)
+    assert len(lists) == 2 and sorted(g for lst in lists for g in lst) == sorted(groups)
+    home = next(lst for lst in lists if "hb" in lst)
+    assert home.index("diagnose") > home.index("hb")   # diagnose's fits call the HB kernels
+    costs = sorted(J.compile_seconds(lst) for lst in lists)
+    assert costs[1] - costs[0] <= max(J.GROUPS[g].compile_s for g in groups)   # greedy bound
+    assert len(J.split(groups, 1)) == 1 and sorted(J.split(groups, 1)[0]) == sorted(groups)
+    assert J.split(["diagnose"], 2) == [["diagnose"]]   # without hb in the set it stands alone
+
+
+@pytest.mark.slow
+def test_processes_side_by_side_fill_the_cache(tmp_path, monkeypatch):
+    """Two `python -m fwnav._jit` processes in an empty cache: afterwards this process finds both
+    groups cached (the children wrote numba's shared cache)."""
+    probe = [sys.executable, "-c", "from fwnav._jit import missing; print(missing(['csv', 'rk4']))"]
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba"))
+    assert subprocess.run(probe, capture_output=True, text=True, check=True).stdout.strip() == "['csv', 'rk4']"
+    assert J.compile_in_processes(["csv", "rk4"], 2) == []
+    assert subprocess.run(probe, capture_output=True, text=True, check=True).stdout.strip() == "[]"
