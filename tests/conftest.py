@@ -34,13 +34,13 @@ def _fill_numba_cache(config) -> None:
     import sys
     import time
 
-    from fwnav._jit import GROUPS, MESSAGE, compile_in_processes, compile_seconds, missing, split
+    from fwnav._jit import GROUPS, MESSAGE, compile_in_processes, expected_seconds, missing, split
 
     cold = missing(list(GROUPS))
     if not cold:
         return
     processes = max(2, os.cpu_count() or 1)
-    seconds = max(compile_seconds(lst) for lst in split(cold, processes))
+    seconds = expected_seconds(split(cold, processes))
     print(f"fwnav tests: {MESSAGE.format(seconds=seconds)}", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     failed = compile_in_processes(cold, processes)

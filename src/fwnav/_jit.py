@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 __all__ = ["GROUPS", "COMMAND_GROUPS", "MESSAGE", "missing", "with_csv", "compile_groups", "compile_in_processes",
-           "ensure_compiled", "compile_seconds", "split"]
+           "ensure_compiled", "compile_seconds", "expected_seconds", "split"]
 
 log = logging.getLogger(__name__)
 
@@ -57,19 +57,19 @@ class Group:
 
 GROUPS: dict[str, Group] = {
     "hb": Group((("resonator._hb_kernels", "hb_sweep"), ("resonator._hb_kernels", "trig_tables"),
-                 ("resonator._kernels", "gain"), ("resonator._kernels", "table_range")), 45.0, "_warm_hb"),
+                 ("resonator._kernels", "gain"), ("resonator._kernels", "table_range")), 40.0, "_warm_hb"),
     "time": Group((("resonator._kernels", "sweep_parallel"), ("resonator._kernels", "accel_kind_of"),
-                   ("resonator._kernels", "steps_per_period_for")), 15.0, "_warm_time"),
+                   ("resonator._kernels", "steps_per_period_for")), 10.0, "_warm_time"),
     "rk4": Group((("resonator._kernels", "integrate_rk4"), ("resonator._kernels", "coil_outputs"),
                   ("resonator._kernels", "gain_array"), ("resonator._kernels", "steps_per_period_with"),
-                  ("resonator._kernels", "internal_force")), 6.0, "_warm_rk4"),
+                  ("resonator._kernels", "internal_force")), 7.0, "_warm_rk4"),
     "dopri5": Group((("resonator._kernels", "integrate_dopri5"), ("resonator._kernels", "coil_outputs"),
                      ("resonator._kernels", "gain_array"), ("resonator._kernels", "steps_per_period_with")),
-                    10.0, "_warm_dopri5"),
+                    8.0, "_warm_dopri5"),
     "diagnose": Group((("resonator.diagnosis._describing", "implicit_residuals"),
                        ("resonator.diagnosis._describing", "jump_residuals"),
                        ("resonator.diagnosis._model", "_free_decay_extrema")), 10.0, "_warm_diagnose"),
-    "design": Group((("fwnav.design._kernels", "designs_kem"),), 8.0, "_warm_design"),
+    "design": Group((("fwnav.design._kernels", "designs_kem"),), 6.0, "_warm_design"),
     "csv": Group((("resonator._csv_kernels", "float_cells"), ("resonator._csv_kernels", "join_cells")), 3.0,
                  "_warm_csv"),
 }
@@ -119,8 +119,18 @@ def missing(groups: Sequence[str]) -> list[str]:
 
 
 def compile_seconds(groups: Sequence[str]) -> float:
-    """Expected cold compile time of these groups, s (see :attr:`Group.compile_s`)."""
+    """Cold compile time of these groups on the quiet reference machine, s (:attr:`Group.compile_s`)."""
     return float(sum(GROUPS[g].compile_s for g in groups))
+
+
+def expected_seconds(lists: Sequence[Sequence[str]]) -> float:
+    """Wall time to expect for compiling these lists side by side, s: the longest list, stretched
+    by the machine's load (other processes take a share of every core)."""
+    try:
+        stretch = max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+    except OSError:             # no load average on this platform
+        stretch = 1.0
+    return stretch * max(compile_seconds(lst) for lst in lists)
 
 
 # --- warm-ups: the library's API on a tiny problem ------------------------------------------------
@@ -273,7 +283,7 @@ def ensure_compiled(groups: Sequence[str], progress=None) -> bool:
 
         progress = Progress()
     lists = split(cold, os.cpu_count() or 1)
-    progress.info(MESSAGE.format(seconds=max(compile_seconds(lst) for lst in lists)))
+    progress.info(MESSAGE.format(seconds=expected_seconds(lists)))
     with progress.step("compiling the solvers"):
         if len(lists) == 1:
             compile_groups(cold)

@@ -31,15 +31,27 @@ def test_the_message_and_the_phase_only_when_a_group_is_missing(monkeypatch):
     calls = []
     monkeypatch.setattr(J, "compile_groups", lambda groups: calls.append(tuple(groups)) or 0.0)
     monkeypatch.setattr(J, "missing", lambda groups: [g for g in groups if g == "hb"])
+    monkeypatch.setattr(J.os, "getloadavg", lambda: (0.5, 0.5, 0.5))   # a quiet machine: the reference figure
     out = io.StringIO()
     progress = Progress(stream=out, threshold_s=0.0)
     assert J.ensure_compiled(("hb", "time"), progress) is True
     assert calls == [("hb",)]
-    assert f"compiling the solvers for this machine (once, about {J.GROUPS['hb'].compile_s:.0f} s)" in out.getvalue()
+    text = out.getvalue()
+    assert text.count(f"compiling the solvers for this machine (once, about {J.GROUPS['hb'].compile_s:.0f} s)") == 1
     assert [r.name for r in progress.records] == ["compiling the solvers"]
     out2 = io.StringIO()
     assert J.ensure_compiled(("time",), Progress(stream=out2, threshold_s=0.0)) is False
     assert out2.getvalue() == "" and calls == [("hb",)]
+
+
+def test_the_estimate_stretches_with_the_load(monkeypatch):
+    monkeypatch.setattr(J.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(J.os, "getloadavg", lambda: (8.0, 8.0, 8.0))
+    lists = [["hb"], ["time", "rk4"]]
+    longest = max(J.GROUPS["hb"].compile_s, J.GROUPS["time"].compile_s + J.GROUPS["rk4"].compile_s)
+    assert J.expected_seconds(lists) == pytest.approx(4.0 * longest)
+    monkeypatch.setattr(J.os, "getloadavg", lambda: (0.1, 0.1, 0.1))
+    assert J.expected_seconds(lists) == pytest.approx(longest)
 
 
 def test_quiet_progress_says_nothing(monkeypatch):
