@@ -94,7 +94,10 @@ class Listener(event.Listener):
             stack[-1][2] += dt
 
 event.register("numba:compile", Listener())
-from fwnav.cli import main
+if os.environ.get("BENCH_ENTRY") == "jit":
+    from fwnav._jit import main
+else:
+    from fwnav.cli import main
 code = main(sys.argv[1:])
 with open(os.environ["BENCH_COMPILE_JSON"], "w") as fh:
     json.dump(excl, fh)
@@ -112,8 +115,8 @@ def _commands(example: Path, space: Path, out: Path) -> dict[str, list[str]]:
     }
 
 
-def _run(argv: list[str], env: dict[str, str], compile_json: Path) -> dict:
-    env = dict(env, BENCH_COMPILE_JSON=str(compile_json))
+def _run(argv: list[str], env: dict[str, str], compile_json: Path, entry: str = "cli") -> dict:
+    env = dict(env, BENCH_COMPILE_JSON=str(compile_json), BENCH_ENTRY=entry)
     load = os.getloadavg()[0]
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
@@ -128,6 +131,17 @@ def _run(argv: list[str], env: dict[str, str], compile_json: Path) -> dict:
             "compile_s": sum(kernels.values()), "kernels_compile_s": dict(sorted(kernels.items(), key=lambda kv: -kv[1])),
             "said_compiling": "compiling the solvers for this machine" in res.stderr,
             "load_average_1min_start": load, "load_average_1min_end": os.getloadavg()[0]}
+
+
+def _groups(tmp: Path, env: dict[str, str]) -> dict:
+    """Each kernel group of fwnav._jit compiled alone, one process after the other, in one fresh
+    cache (a group's kernels already compiled by an earlier group, e.g. the HB solver that the
+    diagnosis calls, load from it): the figures behind fwnav._jit's "about N s"."""
+    sys.path.insert(0, str(tmp / "src"))
+    from fwnav._jit import GROUPS
+
+    genv = dict(env, NUMBA_CACHE_DIR=str(tmp / "numba_groups"))
+    return {g: _run([g], genv, tmp / f"group_{g}.json", entry="jit") for g in GROUPS}
 
 
 def _pytest(tmp: Path, env: dict[str, str]) -> dict:
@@ -153,7 +167,8 @@ def _pytest(tmp: Path, env: dict[str, str]) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pytest", action="store_true", help="also time the README test command in a fresh clone")
-    ap.add_argument("--only", nargs="+", help="run only these commands (default: all)")
+    ap.add_argument("--only", nargs="+", help="run only these parts: reproduce sweep_hb diagnose design kernels "
+                    "(default: all; the others keep their last saved figures)")
     args = ap.parse_args()
     result = {"benchmark": "bench_cold_start", "date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
               "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform()},
@@ -183,6 +198,8 @@ def main() -> int:
                 entry["target_extra_s"] = TARGET_EXTRA_S[name]
                 entry["target_met"] = entry["extra_s"] <= TARGET_EXTRA_S[name]
             result["commands"][name] = entry
+        if not args.only or "kernels" in args.only:
+            result["groups"] = _groups(tmp, env)
         if args.pytest:
             result["pytest"] = _pytest(tmp, env)
             result["pytest"]["target_cold_s"] = TARGET_PYTEST_COLD_S
@@ -190,7 +207,9 @@ def main() -> int:
     if RESULTS.exists() and args.only:   # a partial rerun keeps the other commands' last figures
         old = json.loads(RESULTS.read_text(encoding="utf-8"))
         result["commands"] = {**old.get("commands", {}), **result["commands"]}
-        result.setdefault("pytest", old.get("pytest"))
+        for key in ("pytest", "groups"):
+            if result.get(key) is None and old.get(key) is not None:
+                result[key] = old[key]
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
 
@@ -203,11 +222,16 @@ def main() -> int:
         print(f"{name:<11} {c['wall_s']:8.1f}s {c['cpu_s']:8.1f}s {c['compile_s']:7.1f}s {w['wall_s']:8.1f}s "
               f"{w['cpu_s']:8.1f}s {e['extra_s']:6.1f}s {target:>7}  {c['load_average_1min_start']:.1f}/"
               f"{w['load_average_1min_start']:.1f}")
+    if result.get("groups"):
+        print("\nkernel groups of fwnav._jit, each compiled alone in one fresh cache, in this order:")
+        print(f"{'group':<10} {'wall':>7} {'cpu':>7} {'compile':>8}  load")
+        for g, r in result["groups"].items():
+            print(f"{g:<10} {r['wall_s']:6.1f}s {r['cpu_s']:6.1f}s {r['compile_s']:7.1f}s  {r['load_average_1min_start']:.1f}")
     kernels: dict[str, float] = {}
-    for e in result["commands"].values():
+    for e in [*result["commands"].values(), *({"cold": r} for r in (result.get("groups") or {}).values())]:
         for k, v in e["cold"]["kernels_compile_s"].items():
             kernels[k] = max(kernels.get(k, 0.0), v)
-    print("\nslowest kernels to compile (exclusive, s, the most of any command):")
+    print("\nslowest kernels to compile (exclusive, s, the most of any run):")
     for k, v in sorted(kernels.items(), key=lambda kv: -kv[1])[:15]:
         print(f"  {v:6.2f}  {k}")
     if result.get("pytest"):

@@ -150,6 +150,8 @@ BENCHMARKS = {
                                     ("warm.wall_s", "warm wall", "s"), ("warm.cpu_s", "warm CPU", "s"),
                                     ("extra_s", "cold − warm", "s"),
                                     ("cold.load_average_1min_start", "load average at the cold run", ""))]
+        + [(f"groups.{g}.cpu_s", f"kernel group `{g}` compiled alone (fresh process, CPU)", "s", 1.0)
+           for g in ("hb", "time", "rk4", "dopri5", "diagnose", "design", "csv")]
         + [("pytest.cold.wall_s", "README test command, fresh clone, cold", "s", 1.0),
            ("pytest.warm.wall_s", "README test command, same clone, warm", "s", 1.0),
            ("pytest.cold.load_average_1min_start", "load average at the cold test run", "", 1.0)],

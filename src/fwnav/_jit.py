@@ -44,8 +44,9 @@ class Group:
         The dispatchers the library calls from Python for this job (their callees are compiled into
         them and cached with them).
     compile_s : float
-        Cold compile time of the group on the 2-core reference machine with nothing else running,
-        s (CPU time measured by ``benchmarks/bench_cold_start.py``): only for the "about N s".
+        Cold compile time of the group, s: the CPU time of compiling it alone in a fresh process
+        less the import, from the groups table of ``benchmarks/bench_cold_start.py`` (2-core
+        machine; CPU time, so that the figure does not depend on the load); only for the "about N s".
     warm : str
         Name of the function of this module that compiles the group on a tiny problem.
     """
@@ -57,20 +58,20 @@ class Group:
 
 GROUPS: dict[str, Group] = {
     "hb": Group((("resonator._hb_kernels", "hb_sweep"), ("resonator._hb_kernels", "trig_tables"),
-                 ("resonator._kernels", "gain"), ("resonator._kernels", "table_range")), 40.0, "_warm_hb"),
+                 ("resonator._kernels", "gain"), ("resonator._kernels", "table_range")), 50.0, "_warm_hb"),
     "time": Group((("resonator._kernels", "sweep_parallel"), ("resonator._kernels", "accel_kind_of"),
-                   ("resonator._kernels", "steps_per_period_for")), 10.0, "_warm_time"),
+                   ("resonator._kernels", "steps_per_period_for")), 9.0, "_warm_time"),
     "rk4": Group((("resonator._kernels", "integrate_rk4"), ("resonator._kernels", "coil_outputs"),
                   ("resonator._kernels", "gain_array"), ("resonator._kernels", "steps_per_period_with"),
                   ("resonator._kernels", "internal_force")), 7.0, "_warm_rk4"),
     "dopri5": Group((("resonator._kernels", "integrate_dopri5"), ("resonator._kernels", "coil_outputs"),
                      ("resonator._kernels", "gain_array"), ("resonator._kernels", "steps_per_period_with")),
-                    8.0, "_warm_dopri5"),
+                    5.0, "_warm_dopri5"),
     "diagnose": Group((("resonator.diagnosis._describing", "implicit_residuals"),
                        ("resonator.diagnosis._describing", "jump_residuals"),
-                       ("resonator.diagnosis._model", "_free_decay_extrema")), 10.0, "_warm_diagnose"),
-    "design": Group((("fwnav.design._kernels", "designs_kem"),), 6.0, "_warm_design"),
-    "csv": Group((("resonator._csv_kernels", "float_cells"), ("resonator._csv_kernels", "join_cells")), 3.0,
+                       ("resonator.diagnosis._model", "_free_decay_extrema")), 6.0, "_warm_diagnose"),
+    "design": Group((("fwnav.design._kernels", "designs_kem"),), 7.0, "_warm_design"),
+    "csv": Group((("resonator._csv_kernels", "float_cells"), ("resonator._csv_kernels", "join_cells")), 2.0,
                  "_warm_csv"),
 }
 
