@@ -40,6 +40,17 @@ def _curve(d, model, block):
     return f, d.predict(block.level, f, block.direction, model) * 1e6
 
 
+def _model_peak(d, model, block):
+    """Peak (frequency, amplitude in µm) of a model at the block's level: the top of its stable
+    branches when the sweeps were scored on them, else of the path a sweep follows."""
+    if d.sweep_score == "branches":
+        br = d.branches(block.level, model)
+        a = np.where(br.stable, br.amplitude_m, -np.inf)
+        i = int(np.argmax(a))
+        return br.frequency_Hz[i], br.amplitude_m[i] * 1e6
+    return _peaks(*_curve(d, model, block))
+
+
 def _draw_branches(ax, d, level, model, color, lw):
     """The model's response curve at the level: stable states solid, unstable ones dotted (the
     states the sweeps were scored on)."""
@@ -148,8 +159,8 @@ def _fig_features(d, out: Path):
                     next((i, b) for i, b in enumerate(prob.sweeps) if b.level == lv))
         fv = b.frequency_Hz[b.valid]
         fm, am = _peaks(fv, b.amplitude_m)
-        fb, ab = _peaks(*_curve(d, "baseline", b))
-        fe, ae = _peaks(*_curve(d, "selected", b))
+        fb, ab = _model_peak(d, "baseline", b)
+        fe, ae = _model_peak(d, "selected", b)
         rows.append((setup.level_drives[lv], fm, am * 1e6, fb, ab, fe, ae))
     r = np.array(rows)
     lab = d.levels[0] if d.levels else ""

@@ -82,6 +82,7 @@ def _declared_per_mass_unit(data) -> str | None:
 
 def run(args) -> int:
     from emfield import load_device
+    from fwnav._jit import COMMAND_GROUPS, ensure_compiled
     from resonator.diagnosis.measured import read_measured_set
 
     inputs = (*args.data, device_path(args))
@@ -101,6 +102,8 @@ def run(args) -> int:
             progress.info(f"  {last['text']}: {now - last['t']:.1f} s")
         last.update(text=text, t=now)
 
+    # before the fits fork their worker processes: each loads the kernels instead of compiling them
+    ensure_compiled(COMMAND_GROUPS["diagnose"], progress)
     with progress.step("diagnosis"):
         try:
             result = diagnose(data, device, progress=report)

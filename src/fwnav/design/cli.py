@@ -44,10 +44,12 @@ COMMAND = "design"
 
 def run(args) -> int:
     from fwnav._interrupt import deferred_interrupt
+    from fwnav._jit import COMMAND_GROUPS, ensure_compiled
     from fwnav._outputs import check_output_folder, claim_outputs, owned_files
     from fwnav.design.run import CHUNK_DIR, MANIFEST
     from fwnav.design.search import search
     from fwnav.design.space import SpaceError, load_space
+    from fwnav.progress import Progress
 
     store = (MANIFEST, CHUNK_DIR + "/")
     out = check_output_folder(args.out, "--out", (args.space,), (*RESULT_FILES, MANIFEST, CHUNK_DIR))
@@ -62,6 +64,8 @@ def run(args) -> int:
     # Ctrl-C is taken between kernel calls: inside a numba dispatcher it becomes a SystemError (exit 1).
     # Dask workers share the terminal's SIGINT and stop by themselves; the client then ends at once.
     in_process = args.workers == 0 and args.scheduler is None
+    # in this process, before the Dask workers start: each of them loads the kernels from the cache
+    ensure_compiled(COMMAND_GROUPS["design"], Progress(quiet=quiet))
     with deferred_interrupt() if in_process else nullcontext():
         result = search(space, out, args.method, args.scheduler, args.workers, progress=not quiet)
     with deferred_interrupt():
