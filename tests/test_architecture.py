@@ -138,6 +138,7 @@ PENDING_PRIVATE = {
     "resonator.diagnosis.measured": {"resonator._csv"},
     "resonator.diagnosis.synthetic": {"resonator._csv"},
     "fwnav._outputs": {"resonator._csv"},
+    "fwnav._jit": {"resonator._csv"},
     "fwnav.report": {"resonator._csv"},
     "fwnav.design.csvfile": {"resonator._csv"},
     "fwnav._figures": {"resonator._plotting"},
