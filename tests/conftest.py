@@ -48,3 +48,20 @@ def _fill_numba_cache(config) -> None:
         raise pytest.UsageError(f"fwnav tests: compiling the kernels failed; run `python -m fwnav._jit "
                                 f"{' '.join(failed[0])}` to see why")
     print(f"fwnav tests: compiled in {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    """The folder of real measured data sets, or a skip naming where it was looked for."""
+    d = os.environ.get(SHARED_ENV_VAR)
+    if not d or not Path(d).is_dir():
+        pytest.skip(f"real data not available: set ${SHARED_ENV_VAR} or place it at {REPO.parent / 'shared' / 'data'}")
+    return Path(d)
+
+
+@pytest.fixture(scope="session")
+def paper_device():
+    """The built-in paper prototype device."""
+    from emfield import paper_prototype
+
+    return paper_prototype()

@@ -112,7 +112,9 @@ def test_every_figure_is_an_embedded_png_of_at_least_150_dpi(run):
         assert float(np.std(pixels)) > 0.01, "blank figure"
         assert pixels.shape[1] >= 7.6 * 150 - 1  # the 7.6 in wide figures at >= 150 dpi
     # One file to keep: nothing else but the machine-readable summaries next to it.
-    assert sorted(p.name for p in run["out"].iterdir()) == ["figures.json", "report.html", "summary.json"]
+    # (and the manifest of what fwnav wrote there, so that it never replaces a user's file)
+    assert sorted(p.name for p in run["out"].iterdir()) == [".fwnav-manifest.json", "figures.json", "report.html",
+                                                            "summary.json"]
 
 
 @pytest.mark.slow

@@ -64,7 +64,7 @@ from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis.sweeps import _describing as _DF
 from resonator.diagnosis.sweeps import _branch_kernels as _BK
 from resonator.diagnosis.sweeps._extrema import half_cycle_extrema
-from resonator.diagnosis.common._noise import branch_rel_noise, third_difference_sd
+from resonator.diagnosis.common._noise import branch_rel_noise, resolution_sd, third_difference_sd
 
 __all__ = ["Diagnosis", "Candidate", "ResponseBranches", "DECISIONS", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VERSION"]
 
@@ -100,6 +100,8 @@ DF_MAX_POINTS = 600            # describing-function start fits use at most this
 # start fits run in this process
 DF_POOL_MIN_POINTS = 400
 MAX_WORKERS = 2                # the candidate fits are few and heavy; more processes only add start-up
+# two candidates whose held-out rms errors differ by more than this factor are told apart by the data
+TIE_RMS_FACTOR = 1.5
 # a fitted backbone shift below this (relative stiffness change at the largest peak) does not bend:
 # rounding of a model without a stiffness non-linearity, never a contradiction
 BACKBONE_SHIFT_NONE = 1e-9
@@ -438,6 +440,11 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
             raise InputError(f"{r.path}: the ring-down has {ee.size} usable half-cycle extrema above the noise; "
                              f"at least {RINGDOWN_MIN_EXTREMA} are needed")
         ringdowns.append(RingDownBlock(tt - tt[0], ee, r.path))
+    for s in data.statics:
+        z = s.displacement_m[s.valid]
+        if z.size and not np.ptp(z) > 0:
+            raise InputError(f"{s.path}: the static curve's displacement never changes ({z[0]:g} m on every "
+                             f"row); a force–displacement curve needs displacements that differ")
     statics = [StaticBlock(s.displacement_m[s.valid], s.force_N[s.valid], s.path) for s in data.statics]
     # the data's own noise, without a model: smoothness of each sweep, up/down agreement, repeats
     estimates = _noise_estimates(sweeps)
@@ -448,6 +455,11 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
              "ph": _rough_abs_noise([b.phase_rad for b in blocks if b.phase_rad is not None]),
              "rd": _rough_rel_noise([np.abs(r.extrema_m) for r in ringdowns]) if ringdowns else INITIAL_REL_NOISE,
              "st": 1.0}
+    # the phase (rad) and the offset over the amplitude are read from the same waveform as the
+    # amplitude: circular noise on the response gives them the relative amplitude noise at least.
+    # Smoother-looking columns (a simulation's, a lock-in's) would let them outvote the amplitudes
+    noise["off"] = max(noise["off"], noise["amp"])
+    noise["ph"] = max(noise["ph"], noise["amp"])
     if statics:
         res = []
         for s in statics:
@@ -455,8 +467,9 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
             coef, *_ = np.linalg.lstsq(X, s.force_N, rcond=None)
             res.append(s.force_N - X @ coef)
         rr = np.concatenate(res)
-        noise["st"] = float(max(np.sqrt(np.mean(rr ** 2)), 1e-12 * np.max(np.abs(np.concatenate(
-            [s.force_N for s in statics])))))
+        # never below the rounding of the written forces: an exact curve has no noise to count σ in
+        noise["st"] = float(max(np.sqrt(np.mean(rr ** 2)),
+                                resolution_sd(np.concatenate([s.force_N for s in statics]))))
     groups = sorted({b.group for b in blocks})
     prob = Problem(blocks, ringdowns, statics, noise, groups)
     # start values from the lowest level (least non-linear)
@@ -1020,6 +1033,17 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         ambiguous = []
         chosen = max((c for c in chain[1:-1] if c not in failed and _passes(cands[c], cands[()], n_data)),
                      key=lambda c: -cands[c].bic, default=())
+    if chosen and ambiguous:
+        # an ambiguity is judged on the same footing as the choice: the look-alikes refitted without
+        # each held-out group too, then compared with the chosen set's exact scores
+        todo = [eff for eff in ambiguous if not cands[eff].heldout_exact]
+        jobs = [("heldout", eff, scored[eff].space, scored[eff].fit, g) for eff in todo for g in prob.groups]
+        for (_, eff, _, _, g), (raw, spent) in zip(jobs, _run_fits(prob, jobs)):
+            scored[eff].heldout[g] = raw
+            prob.add(spent)
+        for eff in todo:
+            cands[eff] = candidate(scored[eff], True)
+        ambiguous = [e for e in ambiguous if _heldout_tie(cands[e], cands[chosen])]
     timings["heldout_exact_refits"] = time.perf_counter() - t0
     sweeps_per_stage["heldout_exact_refits"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
 
@@ -1250,6 +1274,10 @@ def _heldout_rho(s: _Scored, prob: Problem, noise: dict) -> np.ndarray:
 def _heldout_tie(a: Candidate, b: Candidate) -> bool:
     """``a`` predicts the held-out data no worse than ``b`` beyond the uncertainty of the difference
     (2 standard errors of the summed per-row differences, never less than HELDOUT_MARGIN)."""
+    if a.heldout_rms_error_m > TIE_RMS_FACTOR * b.heldout_rms_error_m:
+        # capped χ² terms saturate where every misfit is many σ (a noise-free simulation): the
+        # held-out errors themselves must be alike too
+        return False
     if a.heldout_rho is None or b.heldout_rho is None or a.heldout_rho.size != b.heldout_rho.size:
         return a.heldout_chi2 - b.heldout_chi2 < HELDOUT_MARGIN
     d = a.heldout_rho - b.heldout_rho

@@ -19,7 +19,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-__all__ = ["THIRD_DIFFERENCE_VARIANCE", "MEDIAN_ABS_TO_SD", "third_difference_sd", "branch_rel_noise",
+__all__ = ["THIRD_DIFFERENCE_VARIANCE", "MEDIAN_ABS_TO_SD", "third_difference_sd", "branch_rel_noise", "resolution_sd",
            "jump_steps"]
 
 THIRD_DIFFERENCE_VARIANCE = 20.0  # var(Δ³ε) / σ² for white ε
@@ -116,3 +116,34 @@ def branch_rel_noise(amplitudes: Sequence[np.ndarray], valid: Sequence[np.ndarra
             return new                                   # None: every run of four crosses a jump
         sigma = new
     return sigma
+
+
+# the rounding of float64 arithmetic a noise estimate can never beat, relative to the values
+FLOAT_NOISE = 1e3 * float(np.finfo(np.float64).eps)
+_DECIMAL_EXPONENTS = range(6, -19, -1)        # resolutions 1e6 ... 1e-18 tried, coarsest first
+
+
+def resolution_sd(values: np.ndarray) -> float:
+    """The smallest noise the values can carry, absolute: the σ of their rounding (q/√12 for the
+    coarsest decimal step q of which every value is a multiple: the digits the file was written
+    with), and never below float precision relative to the largest value. A residual below it is
+    exact arithmetic, not a measurement: σ counts divide by at least this."""
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return 0.0
+    top = float(np.max(np.abs(x)))
+    if top == 0.0:
+        return 0.0
+    floor = FLOAT_NOISE * top
+    for k in _DECIMAL_EXPONENTS:
+        q = 10.0 ** k
+        if q > top and top > 0:
+            continue
+        if q / math.sqrt(12.0) <= floor:
+            break
+        r = x / q
+        # a multiple of q up to the rounding of the division itself
+        if np.all(np.abs(r - np.round(r)) <= 1e-6 + 4.0 * np.finfo(np.float64).eps * np.abs(r)):
+            return q / math.sqrt(12.0)
+    return floor

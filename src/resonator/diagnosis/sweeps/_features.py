@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from resonator.diagnosis.common._noise import resolution_sd
+
 __all__: list[str] = []
 
 SIGNIFICANCE = 4.0
@@ -247,14 +249,19 @@ def static(z: np.ndarray, f: np.ndarray) -> list[dict]:
     """Asymmetry (z² term) and curvature (z³ term) of the static force-displacement curve."""
     if z.size < 6:
         return []
-    X = np.vstack([z ** 3, z ** 2, z, np.ones_like(z)]).T
-    coef, res, *_ = np.linalg.lstsq(X, f, rcond=None)
-    r = f - X @ coef
-    s2 = float(np.sum(r * r) / max(z.size - 4, 1))
-    cov = s2 * np.linalg.pinv(X.T @ X)
-    k3, k2, k1 = float(coef[0]), float(coef[1]), float(coef[2])
-    s3, s2_ = math.sqrt(max(cov[0, 0], 1e-300)), math.sqrt(max(cov[1, 1], 1e-300))
     zmax = float(np.max(np.abs(z)))
+    # in u = z/zmax the columns are O(1): micrometre displacements cubed would make XᵀX singular to
+    # the pseudo-inverse, and its covariance zero
+    u = z / zmax
+    X = np.vstack([u ** 3, u ** 2, u, np.ones_like(u)]).T
+    coef, *_ = np.linalg.lstsq(X, f, rcond=None)
+    r = f - X @ coef
+    # the residual variance, never below the rounding of the forces (an exact curve is not infinitely sure)
+    s2 = max(float(np.sum(r * r) / max(z.size - 4, 1)), resolution_sd(f) ** 2)
+    cov = s2 * np.linalg.inv(X.T @ X)
+    scale = np.array([zmax ** 3, zmax ** 2, zmax])
+    k3, k2, k1 = (float(c) for c in coef[:3] / scale)
+    s3, s2_ = (math.sqrt(max(float(cov[i, i]), 0.0)) / scale[i] for i in range(2))
     out = []
     text = (f"the static force–displacement curve is asymmetric: k2 = {k2:.3g} N/m², i.e. {k2 * zmax / k1 * 100:.3g} % "
             f"of the linear stiffness at {zmax * 1e6:.3g} µm ({abs(k2) / s2_:.1f} σ)")
