@@ -51,3 +51,23 @@ def test_frid_magmech_hardening_with_gain_above_5_and_the_level_finding(shared_d
     for c in doc["candidates"]:
         d = c["decision"]
         assert d["code"] and {"chi2_drop", "bic_penalty", "heldout_chi2_drop", "heldout_margin"} <= set(d)
+
+
+@pytest.mark.parametrize("seed, softening, method", [(1, False, "hb"), (2, False, "hb"), (1, True, "hb"),
+                                                     (4, True, "hb"), (1, False, "time")])
+def test_beam_regime_is_named_with_its_parameters(tmp_path, seed, softening, method):
+    """Issue 19's strong regime (synthetic.make_beam_case: Q 190-570, the riding branch 6-10x the
+    lower one, 1-2 % noise and dropouts, no device): the family right (a softening cubic may be
+    reported ambiguous with a quadratic spring, never confidently wrong), gain >= 5, k_nl/k within
+    20 %, the model-free noise within 1.5x of the generator's."""
+    from resonator.diagnosis import synthetic as S
+
+    case = S.make_beam_case(seed, tmp_path / "beam", softening=softening, method=method)
+    doc = _diagnose([case.path], tmp_path)
+    assert doc["selected"] == [case.label]
+    assert set(doc["ambiguous_with"]) <= ({"quadratic_stiffness"} if softening else set())
+    assert doc["gain"] >= 5.0
+    knl = doc["selected_params"]["cubic_over_linear_stiffness_per_m2"]["value"]
+    assert knl == pytest.approx(case.truth["cubic_over_linear_stiffness_per_m2"], rel=0.2)
+    assert 1 / 1.5 <= doc["noise"]["amp"] / case.truth["noise_rel"] <= 1.5
+    _no_contradiction(doc)
