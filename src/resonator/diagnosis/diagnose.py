@@ -1019,15 +1019,20 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     # and its parents are refitted without each held-out group and must still earn their parameters
     chosen, ambiguous = _select(cands, n_data, failed)
     t0 = time.perf_counter()
-    while True:
-        chain = [(), chosen] if len(chosen) <= 1 else [(), (chosen[0],), (chosen[1],), chosen]
-        todo = [eff for eff in chain if not cands[eff].heldout_exact]
+
+    def refit_exact(sets) -> None:
+        """The sets' held-out groups refitted without them (worker pool), their candidates rescored."""
+        todo = [eff for eff in sets if not cands[eff].heldout_exact]
         jobs = [("heldout", eff, scored[eff].space, scored[eff].fit, g) for eff in todo for g in prob.groups]
         for (_, eff, _, _, g), (raw, spent) in zip(jobs, _run_fits(prob, jobs)):
             scored[eff].heldout[g] = raw
             prob.add(spent)
         for eff in todo:
             cands[eff] = candidate(scored[eff], True)
+
+    while True:
+        chain = [(), chosen] if len(chosen) <= 1 else [(), (chosen[0],), (chosen[1],), chosen]
+        refit_exact(chain)
         if not chosen or _confirmed(cands, chosen, n_data):
             break
         ambiguous = []
@@ -1036,13 +1041,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     if chosen and ambiguous:
         # an ambiguity is judged on the same footing as the choice: the look-alikes refitted without
         # each held-out group too, then compared with the chosen set's exact scores
-        todo = [eff for eff in ambiguous if not cands[eff].heldout_exact]
-        jobs = [("heldout", eff, scored[eff].space, scored[eff].fit, g) for eff in todo for g in prob.groups]
-        for (_, eff, _, _, g), (raw, spent) in zip(jobs, _run_fits(prob, jobs)):
-            scored[eff].heldout[g] = raw
-            prob.add(spent)
-        for eff in todo:
-            cands[eff] = candidate(scored[eff], True)
+        refit_exact(ambiguous)
         ambiguous = [e for e in ambiguous if _heldout_tie(cands[e], cands[chosen])]
     timings["heldout_exact_refits"] = time.perf_counter() - t0
     sweeps_per_stage["heldout_exact_refits"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
