@@ -25,15 +25,13 @@ import dataclasses
 import difflib
 import json
 import math
-import os
-import stat
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
-from emfield.errors import DeviceError, check_type
+from emfield.errors import DeviceError, check_type, regular_file_stat
 from emfield.winding import (first_turn_radius_m, winding_height_m, winding_outer_radius_m,
                              winding_pitch_m)
 
@@ -521,16 +519,7 @@ def load_device(path: str | Path | None = None) -> Device:
 def read_toml_text(path: Path, what: str, error: type[Exception]) -> str:
     """The text of a small TOML input file (device, design space), or ``error`` naming it: only a
     regular file of at most MAX_TOML_FILE_BYTES is read (``/dev/zero`` or a pipe never is)."""
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        raise error(f"{path}: no such {what}") from None
-    except OSError as exc:
-        raise error(f"{path}: cannot read {what}: {exc}") from exc
-    if stat.S_ISDIR(st.st_mode):
-        raise error(f"{path}: is a directory, not a {what}")
-    if not stat.S_ISREG(st.st_mode):
-        raise error(f"{path}: is not a regular file (a device, pipe or socket); expected a {what}")
+    st = regular_file_stat(path, what, error)
     if st.st_size > MAX_TOML_FILE_BYTES:
         raise error(f"{path}: {st.st_size} bytes; a {what} has at most {MAX_TOML_FILE_BYTES} (is it the right file?)")
     try:

@@ -6,7 +6,8 @@ bad measured data, bad arguments. Anything else reaching the CLI is an internal 
 
 from __future__ import annotations
 
-__all__ = ["InputError", "DeviceError", "CacheError", "TableWarning", "ArgumentTypeError", "check_type"]
+__all__ = ["InputError", "DeviceError", "CacheError", "TableWarning", "ArgumentTypeError", "check_type",
+           "regular_file_stat"]
 
 
 class InputError(ValueError):
@@ -41,3 +42,25 @@ def check_type(where: str, name: str, value, types, expected: str):
 
 def _as_tuple(types) -> tuple:
     return types if isinstance(types, tuple) else (types,)
+
+
+def regular_file_stat(path, what: str, error: type[Exception], expected: str | None = None):
+    """``os.stat`` of an input file that must be a regular file, else ``error`` naming it and what was
+    expected (missing, unreadable, a directory, or a device, pipe or socket such as ``/dev/zero``):
+    the one check before any input file is opened. ``what`` names the file ("device file"),
+    ``expected`` the content a wrong kind of file is refused for (default ``what``)."""
+    import os
+    import stat
+
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what}") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what}: {exc}") from exc
+    expected = expected or what
+    if stat.S_ISDIR(st.st_mode):
+        raise error(f"{path}: is a directory, not a {expected}")
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{path}: is not a regular file (a device, pipe or socket); expected a {expected}")
+    return st

@@ -35,7 +35,7 @@ from typing import Sequence
 import numpy as np
 
 from emfield.device import NATURAL_FREQUENCY_RANGE_HZ
-from emfield.errors import ArgumentTypeError, InputError
+from emfield.errors import ArgumentTypeError, InputError, regular_file_stat
 from resonator._csv import SWEEP_COLUMNS, TIME_SERIES_COLUMNS
 from resonator.diagnosis.sweeps._binning import MAX_SWEEP_POINTS, SWEEP_BINS, bin_sweep
 from resonator.diagnosis.common._noise import branch_rel_noise
@@ -279,16 +279,7 @@ def _read_bytes(path: Path) -> bytes:
     """The bytes of a data file, read with bounds: only a regular file, at most MAX_DATA_FILE_BYTES and
     MAX_DATA_LINES, no NUL byte in the first block (a device such as /dev/zero, a pipe or a binary
     file never reaches the parser, nor fills the memory)."""
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        raise MeasuredDataError(f"{path}: no such data file") from None
-    except OSError as exc:
-        raise MeasuredDataError(f"{path}: cannot read data file: {exc}") from exc
-    if stat.S_ISDIR(st.st_mode):
-        raise MeasuredDataError(f"{path}: is a directory, not a CSV data file")
-    if not stat.S_ISREG(st.st_mode):
-        raise MeasuredDataError(f"{path}: is not a regular file (a device, pipe or socket); expected a CSV data file")
+    st = regular_file_stat(path, "data file", MeasuredDataError, expected="CSV data file")
     if st.st_size > MAX_DATA_FILE_BYTES:
         raise MeasuredDataError(f"{path}: {st.st_size / 2 ** 20:.0f} MiB is larger than the "
                                 f"{MAX_DATA_FILE_BYTES / 2 ** 20:.0f} MiB a data file may have; bin or split it")
