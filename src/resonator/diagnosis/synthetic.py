@@ -345,15 +345,9 @@ def make_strong_case(seed: int, label: str, outdir: Path | str = ".", *, quality
     f0 = float(rng.uniform(100.0, 220.0))
     a_top = float(rng.uniform(0.4e-3, 1.5e-3))              # largest amplitude on the resonant branch, m
     m = float(rng.uniform(0.5e-3, 5e-3))                    # a beam's modal mass, kg (not identifiable)
-    w0 = 2 * math.pi * f0
-    k = m * w0 ** 2
+    # the beam and the base acceleration of the damping-limited peak at a_top (A = a·m/(R·ω_pk))
+    model, a_base_top = _beam_model(q, s, hard, f0, m, a_top)
     ratio_bb = (1.0 + s) if hard else (1.0 - s)
-    k3 = (ratio_bb ** 2 - 1.0) * k / (0.75 * a_top ** 2)
-    R = math.sqrt(k * m) / q
-    model = Model(mass_kg=m, stiffness_N_per_m=k, damping_N_s_per_m=R, cubic_stiffness_N_per_m3=k3,
-                  kem_rest_N_per_A=m)
-    # peak on the backbone: A = a·m/(R·ω_pk)
-    a_base_top = a_top * R * w0 * ratio_bb / m
     levels = [float(f"{a_base_top * r:.4g}") for r in np.geomspace(0.25, 1.0, n_levels)]
     npts = int(points if points is not None else rng.integers(150, 301))
     lo = f0 * (0.85 if hard else ratio_bb * 0.85)
