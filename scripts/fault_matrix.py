@@ -914,6 +914,10 @@ def _run_case(case: Case, root: Path) -> tuple[str, str, float]:
         if case.interrupt_after_s is not None:
             try:
                 out, err = proc.communicate(timeout=case.interrupt_after_s)
+                if proc.returncode == 0:
+                    # the command ended before the Ctrl-C was due (a fast machine): nothing was interrupted
+                    return ("not run", f"finished in {time.perf_counter() - t0:.1f} s, before the Ctrl-C at "
+                            f"{case.interrupt_after_s:g} s", time.perf_counter() - t0)
             except subprocess.TimeoutExpired:
                 proc.send_signal(signal.SIGINT)
                 out, err = proc.communicate(timeout=120)

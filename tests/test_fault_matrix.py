@@ -30,3 +30,6 @@ def test_fault_matrix_rows_end_as_a_clear_error_or_a_correct_result(tmp_path, wo
     bad = [r for r in table["rows"] if r["verdict"] == "misbehaved"]
     assert not bad, "\n".join(f"{r['case']}: {r['detail']}" for r in bad)
     assert table["counts"]["clear error"] + table["counts"]["correct"] + table["counts"]["not run"] == len(table["rows"])
+    # a Ctrl-C row is "not run" when the command ended before it was due: at least one must interrupt
+    ctrl_c = [r for r in table["rows"] if "Ctrl-C" in r["case"]]
+    assert not ctrl_c or any(r["verdict"] == "correct" for r in ctrl_c), ctrl_c
