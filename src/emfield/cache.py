@@ -463,8 +463,21 @@ def list_tables(cache_dir: str | os.PathLike | None = None) -> list[CacheEntry]:
     return out
 
 
+def _is_fwnav_table(path: Path) -> bool:
+    """True if ``path`` is an HDF5 file carrying a table's schema and checksum attributes (any schema version)."""
+    try:
+        with h5py.File(path, "r") as f:
+            return "schema_version" in f.attrs and CHECKSUM_ATTR in f.attrs
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError):
+        return False
+
+
 def clear_tables(cache_dir: str | os.PathLike | None = None) -> int:
     """Remove the table, lock and temporary files of the cache directory; returns how many tables were removed.
+
+    A ``kem_*.h5`` file that is not an HDF5 table written by fwnav (no schema and checksum attributes)
+    is kept and logged: the tool never deletes a file it did not write, and ``--cache-dir`` may be a
+    folder of the user's.
 
     Raises
     ------
@@ -475,6 +488,9 @@ def clear_tables(cache_dir: str | os.PathLike | None = None) -> int:
     n = 0
     for p in sorted(d.glob(f"{FILE_PREFIX}*")):
         if not p.name.endswith((FILE_SUFFIX, LOCK_SUFFIX, TMP_SUFFIX, LOCK_SUFFIX + HOLDER_SUFFIX)):
+            continue
+        if p.name.endswith(FILE_SUFFIX) and not _is_fwnav_table(p):
+            log.warning("cache directory %s: kept %s, which is not a k_em table written by fwnav", d, p.name)
             continue
         try:
             p.unlink(missing_ok=True)

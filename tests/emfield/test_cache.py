@@ -228,8 +228,14 @@ def test_list_and_clear(tmp_path):
     (tmp_path / "kem_bogus.h5").write_bytes(b"junk")
     entries = cache.list_tables(tmp_path)
     assert [e.valid for e in entries].count(True) == 2 and [e.valid for e in entries].count(False) == 1
-    assert cache.clear_tables(tmp_path) == 3
-    assert not [n for n in os.listdir(tmp_path) if n.startswith("kem_")]
+    with h5py.File(tmp_path / "kem_users.h5", "w") as f:  # the user's own HDF5 file, not a table
+        f.create_dataset("x", data=np.arange(3.0))
+    users = (tmp_path / "kem_users.h5").read_bytes()
+    assert cache.clear_tables(tmp_path) == 2
+    # only the files fwnav wrote go; the junk and the user's HDF5 file stay byte for byte
+    assert sorted(n for n in os.listdir(tmp_path) if n.startswith("kem_")) == ["kem_bogus.h5", "kem_users.h5"]
+    assert (tmp_path / "kem_bogus.h5").read_bytes() == b"junk"
+    assert (tmp_path / "kem_users.h5").read_bytes() == users
 
 
 def test_checksum_is_of_the_arrays_and_detects_a_single_changed_value(tmp_path):
