@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence, Union
 
+from emfield.units import format_number, parse_number  # the one number formatter (re-exported)
 from fwnav._figures import FigureRecord
 from resonator._csv import atomic_write_text
 
@@ -111,46 +112,6 @@ DISPLAY_UNITS: dict[str, tuple[str, float]] = {
     "nJ": ("J", 1e-9),
     "m/s²": ("m/s²", 1.0),
 }
-_SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
-_FROM_SUPERSCRIPT = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹⁻", "0123456789-")
-# Positional notation inside this window, a×10ⁿ outside it (readable, and parseable back).
-_POSITIONAL_MIN, _POSITIONAL_MAX = 1e-3, 1e6
-
-
-def format_number(value: float, digits: int = 3) -> str:
-    """``value`` with ``digits`` significant digits: positional in [1e-3, 1e6), else ``a×10ⁿ``.
-
-    An integral value with at most ``digits`` digits is shown as an integer (``60``, not ``60.0``).
-
-    ``−`` (U+2212) is used for the minus sign; :func:`parse_number` reads the text back.
-    """
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"cannot display a non-finite number ({v!r})")
-    if v == 0.0:
-        return "0"
-    a = abs(v)
-    if a.is_integer() and a < _POSITIONAL_MAX and len(str(int(a))) <= digits:
-        return ("−" if v < 0 else "") + str(int(a))  # a count or an exact integer: no trailing zeros
-    if _POSITIONAL_MIN <= a < _POSITIONAL_MAX:
-        rounded = float(f"{a:.{digits}g}")
-        decimals = max(0, digits - 1 - math.floor(math.log10(rounded)))
-        text = f"{rounded:.{decimals}f}"
-    else:
-        mantissa, exponent = f"{a:.{digits - 1}e}".split("e")
-        text = f"{mantissa}×10{str(int(exponent)).translate(_SUPERSCRIPT)}"
-    return ("−" if v < 0 else "") + text
-
-
-def parse_number(text: str) -> float:
-    """Inverse of :func:`format_number` (accepts ``−``, ``×10ⁿ``)."""
-    t = text.strip().replace("−", "-").replace("\u2009", "")
-    if "×10" in t:
-        mantissa, exponent = t.split("×10")
-        return float(mantissa) * 10.0 ** int(exponent.translate(_FROM_SUPERSCRIPT))
-    return float(t)
-
-
 @dataclass(frozen=True)
 class Quantity:
     """A number shown on the page: value in its display unit, its source and what it is.
