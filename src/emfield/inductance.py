@@ -149,10 +149,11 @@ class InductanceReport:
 
     def summary(self) -> str:
         """One line for the CLI and the report."""
-        return (f"L = {self.inductance_H * 1e9:.2f} nH (self {self.self_terms_H * 1e9:.2f} nH + mutual "
-                f"{self.mutual_terms_H * 1e9:.2f} nH); at {self.frequency_Hz:g} Hz omega*L = "
-                f"{self.reactance_ohm * 1e6:.2f} uOhm = {self.omega_L_over_R:.2e} x R_b "
-                f"({self.resistance_ohm * 1e3:.1f} mOhm)")
+        from emfield.units import format_quantity as q
+
+        return (f"L = {q(self.inductance_H, 'H')} (self {q(self.self_terms_H, 'H')} + mutual "
+                f"{q(self.mutual_terms_H, 'H')}); at {self.frequency_Hz:.6g} Hz ω·L = {q(self.reactance_ohm, 'Ω')} "
+                f"= {self.omega_L_over_R:.2g} × R_b ({q(self.resistance_ohm, 'Ω')})")
 
 
 def inductance_report(coil, resistance_ohm: float, frequency_Hz: float) -> InductanceReport:

@@ -210,22 +210,34 @@ class PowerLedger(ResultProtocol):
         return json_text(self.to_dict(), indent)
 
     def table(self) -> str:
-        """The ledger as a plain-text table (the CLI prints it)."""
-        lines = [f"Bond Graph power ledger at {self.frequency_Hz:.6g} Hz, {self.current_rms_A * 1e3:.4g} mA rms "
-                 f"(amplitude {self.amplitude_m * 1e6:.2f} µm, U_rms {self.voltage_rms_V * 1e3:.4g} mV)",
-                 f"{'element':<12}{'type':<6}{'mean [µW]':>12}{'rms [µW]':>12}{'ampl. [µW]':>12}{'<E> [nJ]':>12}"]
+        """The ledger as a plain-text table (the CLI prints it), every number in the prefix its size calls for."""
+        from emfield.units import NOISE_RATIO, format_quantity as q, format_ratio, scale_for
+
+        # one prefix per column group, from its largest entry: the rows stay comparable
+        p_max = max([abs(v) for e in self.elements for v in (e.mean_W, e.rms_W, e.amplitude_W)] or [0.0])
+        e_max = max([abs(e.stored_energy_mean_J) for e in self.elements] or [0.0])
+        (pf, pu), (ef, eu) = scale_for(p_max, "W", 5), scale_for(e_max, "J", 5)
+        lines = [f"Bond Graph power ledger at {self.frequency_Hz:.6g} Hz, {q(self.current_rms_A, 'A', 4)} rms "
+                 f"(amplitude {q(self.amplitude_m, 'm')}, U_rms {q(self.voltage_rms_V, 'V', 4)})",
+                 f"{'element':<12}{'type':<6}{f'mean [{pu}]':>12}{f'rms [{pu}]':>12}{f'ampl. [{pu}]':>12}"
+                 f"{f'<E> [{eu}]':>12}"]
         for e in self.elements:
-            lines.append(f"{e.name:<12}{e.kind:<6}{e.mean_W * 1e6:12.4f}{e.rms_W * 1e6:12.4f}"
-                         f"{e.amplitude_W * 1e6:12.4f}{e.stored_energy_mean_J * 1e9:12.4f}")
-        lines.append(f"P_a = {self.power_source_W * 1e6:.3f} µW, P_m = {self.power_mgy_W * 1e6:.3f} µW, "
-                     f"η_e = {self.eta_e:.4%}, η_m = {self.eta_m:.3g}, η_t = {self.eta_t:.3g}")
-        lines.append(f"Joule share of losses {self.joule_share:.2%}, mechanical share {self.mechanical_share:.2%}; "
-                     f"closure residual {self.closure_residual:.2e}")
+            lines.append(f"{e.name:<12}{e.kind:<6}{_cell(e.mean_W, pf, p_max)}{_cell(e.rms_W, pf, p_max)}"
+                         f"{_cell(e.amplitude_W, pf, p_max)}{_cell(e.stored_energy_mean_J, ef, e_max)}")
+        lines.append(f"P_a = {q(self.power_source_W, 'W')}, P_m = {q(self.power_mgy_W, 'W')}, "
+                     f"η_e = {format_ratio(self.eta_e)}, η_m = {format_ratio(self.eta_m)}, "
+                     f"η_t = {format_ratio(self.eta_t)}")
+        lines.append(f"Joule share of losses {format_ratio(self.joule_share)}, mechanical share "
+                     f"{format_ratio(self.mechanical_share)}; closure residual {self.closure_residual:.2g}")
         lines.append("paper's P_u = P_I + P_C, read as:")
         for name in READINGS:
             r = self.readings[name]
-            lines.append(f"  {name:<19} P_u = {r['P_u_W'] * 1e6:10.4f} µW  η_t = {r['eta_t']:.3%}  "
-                         f"mech. share = {r['mechanical_share']:.1%}  ({r['text']})")
+            # a magnitude of reactive power is no efficiency: a "ratio" above 100 % says so
+            eta = format_ratio(r["eta_t"]) + (" (> 100 %: a reactive magnitude, not an efficiency)"
+                                              if abs(r["eta_t"]) > 1.0 else "")
+            p_u = r["P_u_W"] if abs(r["P_u_W"]) > NOISE_RATIO * abs(self.power_source_W) else 0.0
+            lines.append(f"  {name:<19} P_u = {q(p_u, 'W', 4):>10}  η_t = {eta}  "
+                         f"mech. share = {format_ratio(r['mechanical_share'])}  ({r['text']})")
         return "\n".join(lines)
 
     def plot(self, path) -> Path:
@@ -233,6 +245,15 @@ class PowerLedger(ResultProtocol):
         from resonator._plotting import plot_ledger
 
         return plot_ledger(self, path)
+
+
+def _cell(value: float, factor: float, column_max: float) -> str:
+    """A table cell in its column's prefix; below the round-off of the largest entry it is 0."""
+    from emfield.units import NOISE_RATIO
+
+    if abs(value) <= NOISE_RATIO * column_max:
+        value = 0.0
+    return f"{value / factor:12.4f}"
 
 
 def _amp(x: np.ndarray) -> float:

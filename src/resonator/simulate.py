@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from emfield.errors import InputError
+from emfield.units import format_quantity
 from resonator import _kernels as K
 from resonator._checks import finite_number
 from resonator.results import ResultProtocol, result_repr
@@ -361,6 +362,6 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
         kem_N_per_A=kem, force_N=kem * current, energy_J=energies, drive_mode=_MODE_NAMES[mode],
         method=method, steps=int(steps), rejected_steps=int(rejected), status="ok",
         message=(f"{method}: {int(steps)} steps ({int(rejected)} rejected), {t.shape[0]} samples over "
-                 f"{duration_s:g} s, {_MODE_NAMES[mode]} drive, max |z| = {np.max(np.abs(z)):.4g} m"),
+                 f"{duration_s:g} s, {_MODE_NAMES[mode]} drive, max |z| = {format_quantity(np.max(np.abs(z)), 'm', 4)}"),
         model=model,
     )

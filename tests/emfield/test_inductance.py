@@ -94,7 +94,7 @@ def test_report_omega_l_over_r_at_resonance():
     assert 1e-7 < rep.inductance_H < 2e-7
     assert rep.omega_L_over_R == pytest.approx(2 * math.pi * f1 * rep.inductance_H / 0.075)
     assert rep.omega_L_over_R < 1e-2  # the paper may neglect L: omega L / R_b ~ 3e-3
-    assert "omega*L" in rep.summary()
+    assert "ω·L" in rep.summary() and "mΩ" in rep.summary()  # 75 mΩ, prefixed
 
 
 @pytest.mark.parametrize("turns,layers", [(1, 1), (8, 1), (12, 3), (10, 5)])

@@ -43,6 +43,7 @@ def test_design_writes_every_output_and_rechecks_the_winner(tmp_path, capsys):
     assert main(["design", str(space), "--out", str(out), "--workers", "0"]) == 0
     printed = capsys.readouterr().out
     assert "24 designs" in printed and "re-check" in printed
+    assert " uW" not in printed and "e+0" not in printed   # input powers in the prefix of their size (µW, mW)
     for name in ("designs.csv", "pareto.csv", "best.toml", "design.html", "pareto.png", "eta_map.png", "kem.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     rows = list(csv.DictReader((out / "designs.csv").read_text().splitlines()))
@@ -58,6 +59,7 @@ def test_design_writes_every_output_and_rechecks_the_winner(tmp_path, capsys):
     # a second run resumes from the stored chunks and changes nothing
     before = (out / "designs.csv").read_bytes()
     assert main(["design", str(space), "--out", str(out), "--workers", "0", "--no-recheck"]) == 0
-    assert "24 reused" in capsys.readouterr().out
+    resumed = capsys.readouterr().out
+    assert "24 reused" in resumed and "0 computed," in resumed and "nan" not in resumed  # no "nan designs/s"
     assert (out / "designs.csv").read_bytes() == before
     json.loads((out / "run.json").read_text())

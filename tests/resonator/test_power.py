@@ -156,3 +156,20 @@ def test_ledger_figure_draws_friction_power():
     drawn = labels(mechanical)
     assert "Fc" in drawn
     assert drawn == [n for n in MECHANICAL_ELEMENTS if np.any(led.power_W[n] != 0.0)]
+
+
+def test_table_prints_scaled_numbers_and_no_noise():
+    """Issue 20 item 6: P_a in the prefix of its size, η_m round-off as 0, a reactive "η_t" above 100 % said so."""
+    import re
+
+    model = Model(**paper_mechanics(kem_rest_N_per_A=KEM))
+    led = power_ledger(model, 0.06, 267.0)
+    text = led.table()
+    p_a = re.search(r"P_a = (\S+) (\S+),", text)
+    scale = {"W": 1.0, "mW": 1e-3, "µW": 1e-6}[p_a.group(2)]
+    assert float(p_a.group(1)) * scale == pytest.approx(led.power_source_W, rel=5e-3)
+    assert 1.0 <= float(p_a.group(1)) < 1000.0           # engineering prefix: 1 to 999 of it
+    assert abs(led.eta_m) < 1e-9 and "η_m = 0 %" in text   # steady state: the MGY's cycle mean is round-off
+    assert led.readings["reactive_magnitude"]["eta_t"] > 1.0
+    assert "not an efficiency" in text.split("reactive_magnitude")[1]
+    assert not re.search(r"\de[+-]\d", text.split("closure residual")[0])   # no 1.2e-05 style numbers

@@ -8,6 +8,7 @@ import logging
 import math
 
 from emfield.errors import InputError
+from emfield.units import format_quantity
 from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text
 from fwnav.commands._common import (add_device_argument, add_model_arguments, build_model, cli_advice, finish_parser,
                                     input_paths, positive_float, positive_int, progress_of)
@@ -150,6 +151,7 @@ def run(args) -> int:
     if plot is not None:
         print(f"wrote {write_figure('--plot', plot, _figure(res))}")
     if out is None:
-        print(f"{len(z)} samples; amplitude over the last tenth of the run {amplitude:.4g} m; max |z| {abs(z).max():.4g} m "
+        print(f"{len(z)} samples; amplitude over the last tenth of the run {format_quantity(amplitude, 'm', 4)}; "
+              f"max |z| {format_quantity(abs(z).max(), 'm', 4)} "
               f"(use --out FILE.csv for the time series)")
     return 0

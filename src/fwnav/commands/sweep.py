@@ -13,6 +13,7 @@ import logging
 import math
 
 from emfield.errors import InputError
+from emfield.units import format_quantity
 from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text, write_whole
 from resonator.steady import DEFAULT_STEPS_PER_PERIOD, DEFAULT_TOL, SWEEP_CSV_COLUMNS
 from fwnav.commands._common import (add_device_argument, add_model_arguments, build_model, cli_advice, finish_parser,
@@ -203,14 +204,15 @@ def run(args) -> int:
             if n_bad_sweep[a][d] == nf:
                 print(f"{level * 1e3:8.3f} mA rms {name:>4}: no converged point")
                 continue
-            print(f"{level * 1e3:8.3f} mA rms {name:>4}: peak {a_peak[a][d]:.4e} m at {f_peak[a][d]:.2f} Hz"
+            print(f"{level * 1e3:8.3f} mA rms {name:>4}: peak {format_quantity(a_peak[a][d], 'm')} at {f_peak[a][d]:.2f} Hz"
                   + (f" ({n_bad_sweep[a][d]} unconverged)" if n_bad_sweep[a][d] else ""))
         top = float(flat[a, k_level[a]])
         if math.isfinite(top):
             check_motion(device, model, top, level, float(res.frequency_Hz[k_level[a] % nf]))
     for jmp in jumps:
         print(f"jump ({jmp.sweep}, {jmp.current_rms_A * 1e3:.3g} mA): {jmp.frequency_from_Hz:.2f} -> "
-              f"{jmp.frequency_to_Hz:.2f} Hz, {jmp.amplitude_from_m:.3e} -> {jmp.amplitude_to_m:.3e} m")
+              f"{jmp.frequency_to_Hz:.2f} Hz, {format_quantity(jmp.amplitude_from_m, 'm')} -> "
+              f"{format_quantity(jmp.amplitude_to_m, 'm')}")
     n_bad = int(np.count_nonzero(~res.converged))
     if n_bad:
         advice = ("raise --max-cycles (or loosen --tol)" if args.method == "time"

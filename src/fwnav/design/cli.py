@@ -73,27 +73,30 @@ def run(args) -> int:
 
 
 def _outputs(args, space, out: Path, store: tuple[str, str], result) -> int:
+    from emfield.units import format_quantity
     from fwnav._interrupt import check_interrupt
     from fwnav._outputs import output_folder, writing
     from fwnav.design.outputs import choose_best, write_best_toml, write_figures, write_html, write_tables
     from fwnav.design.recheck import recheck
     from fwnav.design.run import CHUNK_DIR
 
-    rate = result.evaluated / result.elapsed_s if result.elapsed_s > 0 else float("nan")
-    print(f"{result.message}; {result.evaluated} computed ({rate:.0f} designs/s), "
+    # a resumed run computes nothing: no rate to print (not "nan designs/s")
+    rate = (f" ({result.evaluated / result.elapsed_s:.0f} designs/s)"
+            if result.evaluated and result.elapsed_s > 0 else "")
+    print(f"{result.message}; {result.evaluated} computed{rate}, "
           f"{result.reused} reused from {out / CHUNK_DIR}")
     with output_folder("--out", out, COMMAND, keep=store) as stage, writing("--out", out):
         written = write_tables(result, stage)
         chosen = choose_best(result, space)
         proto = chosen.prototype.columns
         print(f"paper prototype as a design: eta_e {proto['eta_e'][0]:.2%}, actuator "
-              f"{proto['actuator_mass_kg'][0] * 1e6:.2f} mg, input power {proto['input_power_W'][0] * 1e6:.4g} uW "
+              f"{proto['actuator_mass_kg'][0] * 1e6:.2f} mg, input power {format_quantity(proto['input_power_W'][0], 'W')} "
               f"({proto['reason'][0] or 'feasible'})")
         check = None
         if chosen.status == "ok":
             b = {k: v[0] for k, v in chosen.best.columns.items()}
             print(f"best: eta_e {b['eta_e']:.2%}, actuator {b['actuator_mass_kg'] * 1e6:.2f} mg, input power "
-                  f"{b['input_power_W'] * 1e6:.4g} uW, {b['material']} {int(b['turns'])} turns "
+                  f"{format_quantity(b['input_power_W'], 'W')}, {b['material']} {int(b['turns'])} turns "
                   f"({int(b['layers'])} layers) of {b['wire_radius_m'] * 1e6:g} um wire")
             written.append(write_best_toml(chosen, space, stage))
             if not args.no_recheck:
@@ -101,8 +104,8 @@ def _outputs(args, space, out: Path, store: tuple[str, str], result) -> int:
                                 space.search.quadrature)
                 check_interrupt()
                 print(f"re-check (time domain, k_em(z) table): eta_e {check.eta_e_simulated:.2%} vs estimate "
-                      f"{check.eta_e_estimate:.2%}; input power {check.input_power_simulated_W * 1e6:.4g} vs "
-                      f"{check.input_power_estimate_W * 1e6:.4g} uW")
+                      f"{check.eta_e_estimate:.2%}; input power {format_quantity(check.input_power_simulated_W, 'W')} vs "
+                      f"{format_quantity(check.input_power_estimate_W, 'W')}")
         else:
             print(chosen.message)
         figures = write_figures(result, chosen, space, stage)
