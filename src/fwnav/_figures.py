@@ -136,8 +136,12 @@ def plot_kem(
         Rest position, m (marked with a vertical line).
     """
     with styled():
-        fig, axes = new_figure(2, 1, height_in=5.0, sharex=True, gridspec_kw={"height_ratios": [2.0, 1.0]})
-        top, bottom = axes[0, 0], axes[1, 0]
+        if len(curves) > 1:
+            fig, axes = new_figure(2, 1, height_in=5.0, sharex=True, gridspec_kw={"height_ratios": [2.0, 1.0]})
+            top, bottom = axes[0, 0], axes[1, 0]
+        else:   # one curve, no difference panel: a hidden one would carry the shared x axis away with it
+            fig, axes = new_figure(1, 1, height_in=3.6)
+            top, bottom = axes[0, 0], None
         s_mm = np.asarray(s_m) * 1e3
         ref = np.asarray(curves[reference])
         for k, (label, kem) in enumerate(curves.items()):
@@ -146,20 +150,19 @@ def plot_kem(
             if label != reference:
                 bottom.plot(s_mm, (np.asarray(kem) - ref) * 1e3, style, color=COLORS[k % len(COLORS)],
                             label=f"{label} − {reference}")
+        panels = [ax for ax in (top, bottom) if ax is not None]
         if np.isfinite(rest_offset_m):
-            for ax in (top, bottom):
+            for ax in panels:
                 ax.axvline(rest_offset_m * 1e3, color="0.4", lw=0.9, ls=":")
             top.annotate("rest", (rest_offset_m * 1e3, top.get_ylim()[1]), textcoords="offset points",
                          xytext=(3, -10), fontsize=8, color="0.3")
         top.set_ylabel("k_em [mN/A]")
         top.set_title(title or "Electromagnetic coupling k_em(s) = force on the magnet per ampere")
         top.legend(loc="best")
-        bottom.set_ylabel("difference [mN/A]")
-        bottom.set_xlabel("s = magnet centre − coil centre [mm]")
-        if len(curves) > 1:
+        panels[-1].set_xlabel("s = magnet centre − coil centre [mm]")
+        if bottom is not None:
+            bottom.set_ylabel("difference [mN/A]")
             bottom.legend(loc="best")
-        else:
-            bottom.set_visible(False)
     return fig
 
 

@@ -215,7 +215,8 @@ def _fig_ringdown(d, out: Path):
         fig, axes = new_figure(1, 1, height_in=3.0)
         ax = axes[0, 0]
         for j, rd in enumerate(prob.ringdowns):
-            ax.semilogy(rd.t_s * 1e3, np.abs(rd.extrema_m) * 1e6, "o", ms=3, color=_MEAS, label="measured extrema")
+            ax.semilogy(rd.t_s * 1e3, np.abs(rd.extrema_m) * 1e6, "o", ms=3, color=_MEAS,
+                        label="measured extrema" if j == 0 else None)
             for s, col, lab in ((base, _BASE, "linear model"), (sel, _EXT, "extended")):
                 if s is sel and not sel.effects:
                     continue
@@ -223,14 +224,18 @@ def _fig_ringdown(d, out: Path):
                 pred = rd.extrema_m * (1 + r)
                 # The models may coincide: the linear one wide and pale underneath stays visible.
                 wide = s is base
-                ax.semilogy(rd.t_s * 1e3, np.abs(pred) * 1e6, "-", color=col, label=lab, lw=3.2 if wide else 1.3,
-                            alpha=0.55 if wide else 1.0, zorder=1 if wide else 2)
+                # one line through the maxima, one through the minima: the two envelopes. A single line
+                # through all |extrema| zigzags between them wherever the signal has an offset.
+                for k, side in enumerate((pred > 0, pred < 0)):
+                    ax.semilogy(rd.t_s[side] * 1e3, np.abs(pred[side]) * 1e6, "-" if k == 0 else "--", color=col,
+                                label=lab if (j == 0 and k == 0) else None, lw=3.2 if wide else 1.3,
+                                alpha=0.55 if wide else 1.0, zorder=1 if wide else 2)
         ax.set_xlabel("time [ms]")
         ax.set_ylabel("|extremum| [µm]")
         _plain_log_ticks(ax, "y")
         ax.legend(fontsize=7, loc="upper right")
-        return save_figure(fig, out, "ringdown", "Ring-down envelope (half-cycle extrema), measured vs the linear "
-                           "model (wide, pale blue) and the extension (orange)",
+        return save_figure(fig, out, "ringdown", "Ring-down envelopes (half-cycle extrema; maxima solid, minima "
+                           "dashed), measured vs the linear model (wide, pale blue) and the extension (orange)",
                            subdir="figures")
 
 
