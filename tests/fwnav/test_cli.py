@@ -16,7 +16,7 @@ import sys
 import pytest
 
 from fwnav import cli
-R = importlib.import_module("fwnav.reproduce")
+R = importlib.import_module("fwnav.reproduce.pipeline")  # the module whose _STEPS the run reads
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
 

@@ -17,8 +17,8 @@ from emfield.errors import InputError
 from fwnav._outputs import MANIFEST_NAME, check_distinct, check_output_folder, claim_outputs, output_folder
 from fwnav.cli import main
 
-R = importlib.import_module("fwnav.reproduce")
-EXAMPLE = Path(R.__file__).parent / "data" / "example"
+R = importlib.import_module("fwnav.reproduce.pipeline")  # the module whose _STEPS the run reads
+EXAMPLE = R.example_data_paths()[0].parent
 USER_BYTES = b"the user's own notes \x00\xff\n"
 
 

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from fwnav import cli
-R = importlib.import_module("fwnav.reproduce")
+R = importlib.import_module("fwnav.reproduce.pipeline")  # the module whose _STEPS the run reads
 from fwnav._figures import UNIT_PATTERN
 from fwnav.report import parse_number
 
