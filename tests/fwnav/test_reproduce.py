@@ -22,6 +22,11 @@ import pytest
 
 from fwnav import cli
 R = importlib.import_module("fwnav.reproduce.pipeline")  # the module whose _STEPS the run reads
+from fwnav.reproduce.context import ReproduceConfig, _Context, _given_keys
+from fwnav.reproduce.efficiency import _s5_row
+from fwnav.reproduce.fig10 import _jump_item
+from fwnav.reproduce.kem import _rest_quantity
+from fwnav.reproduce.paper_results import _fig10_knl
 from fwnav._figures import UNIT_PATTERN
 from fwnav.report import parse_number
 
@@ -298,8 +303,8 @@ def test_page_text_for_people(run):
 def test_rest_offset_and_derived_rows_are_badged():
     from emfield import paper_prototype
 
-    assert R._rest_quantity(paper_prototype()).source == "assumed"
-    assert R._s5_row("R_b")[2] == "derived" and R._s5_row("P_a")[2] == "paper"
+    assert _rest_quantity(paper_prototype()).source == "assumed"
+    assert _s5_row("R_b")[2] == "derived" and _s5_row("P_a")[2] == "paper"
 
 
 BIG_MAGNET = Path(__file__).resolve().parents[2] / "examples" / "devices" / "big_magnet.toml"
@@ -338,32 +343,32 @@ def test_rest_offset_is_given_when_written_and_assumed_when_defaulted():
     from emfield import load_device
 
     dev = load_device(BIG_MAGNET)
-    assert R._rest_quantity(dev, R._given_keys(BIG_MAGNET)).source == "given"
-    assert R._rest_quantity(dev, frozenset()).source == "assumed"  # the default 0, not the user's
+    assert _rest_quantity(dev, _given_keys(BIG_MAGNET)).source == "given"
+    assert _rest_quantity(dev, frozenset()).source == "assumed"  # the default 0, not the user's
 
 
 def test_no_jump_is_null_and_the_words_no_jump():
     from fwnav.report import summary_dict, Document, Section
 
-    item = R._jump_item("fig10.up_jump_Hz", "frequency of the up-sweep jump", None)
+    item = _jump_item("fig10.up_jump_Hz", "frequency of the up-sweep jump", None)
     doc = Document(title="t", lead=(), sections=(Section("fig10", "Fig. 10", blocks=(("jump: ", item),)),))
     entry = summary_dict(doc)["texts"]["fig10.up_jump_Hz"]
     assert entry["value"] is None and entry["text"] == "no jump"
-    assert R._jump_item("fig10.up_jump_Hz", "jump", 301.25).si_value == 301.25
+    assert _jump_item("fig10.up_jump_Hz", "jump", 301.25).si_value == 301.25
 
 
 def test_fig10_uses_the_devices_own_cubic_stiffness(tmp_path):
     from emfield import load_device, paper_prototype
 
-    ctx = R._Context(config=R.ReproduceConfig(), progress=None, out_dir=tmp_path)
+    ctx = _Context(config=ReproduceConfig(), progress=None, out_dir=tmp_path)
     ctx.device = load_device(BIG_MAGNET)
-    assert R._fig10_knl(ctx) == 0.0  # none in the file: not the paper's 126e6
+    assert _fig10_knl(ctx) == 0.0  # none in the file: not the paper's 126e6
     stiff = tmp_path / "stiff.toml"
     stiff.write_text(BIG_MAGNET.read_text(encoding="utf-8") + "cubic_stiffness_N_per_m3 = 5e9\n", encoding="utf-8")
     ctx.device = load_device(stiff)
-    assert R._fig10_knl(ctx) == 5e9
+    assert _fig10_knl(ctx) == 5e9
     ctx.device = paper_prototype()
-    assert R._fig10_knl(ctx) == 126e6
+    assert _fig10_knl(ctx) == 126e6
 
 
 @pytest.mark.slow

@@ -21,14 +21,9 @@ A part of fwnav that is not available in this build is reported as a *missing* s
 reason, never replaced by made-up numbers.
 """
 
-from fwnav.reproduce.pipeline import (
-    DEFAULT_OUT_DIR,
-    PAPER_TABLE2,
-    ReproduceConfig,
-    ReproduceResult,
-    example_data_paths,
-    reproduce,
-)
+from fwnav.reproduce.context import DEFAULT_OUT_DIR, ReproduceConfig, ReproduceResult, example_data_paths
+from fwnav.reproduce.pipeline import reproduce
+from fwnav.reproduce.tables import PAPER_TABLE2
 
 __all__ = [
     "ReproduceConfig",
