@@ -41,7 +41,7 @@ GOAL_BYTES = 2 ** 30
 
 
 def _read_exact(path: Path):
-    from resonator.diagnosis import measured as M
+    from resonator.diagnosis.measured import reader as M
 
     lines = M._read_lines(path)
     header, at, _ = M._read_header(path, lines)

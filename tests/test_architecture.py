@@ -135,7 +135,7 @@ PENDING_PRIVATE = {
     "resonator.diagnosis.timeseries._kernels": {"resonator._kernels"},
     "resonator.diagnosis.timeseries._selection": {"resonator._kernels"},
     # the one CSV writer and the one plotting style, private modules shared by the layers above
-    "resonator.diagnosis.measured": {"resonator._csv"},
+    "resonator.diagnosis.measured.schema": {"resonator._csv"},
     "resonator.diagnosis.synthetic": {"resonator._csv"},
     "fwnav._outputs": {"resonator._csv"},
     "fwnav._jit": {"resonator._csv"},

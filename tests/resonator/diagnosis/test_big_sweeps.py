@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from resonator.diagnosis.sweeps._binning import MAX_SWEEP_POINTS, SWEEP_BINS, MAX_BINS_FACTOR, bin_sweep
-from resonator.diagnosis.measured import (MeasuredDataError, _data_rows, _parse_fast, _parse_table, _read_header,
-                                          _read_lines, read_measured, read_measured_set)
+from resonator.diagnosis.measured import MeasuredDataError, read_measured, read_measured_set
+from resonator.diagnosis.measured.reader import _data_rows, _parse_fast, _parse_table, _read_header, _read_lines
 
 
 def _lorentz(f, f0=200.0, q=200.0, scale=1e-4):

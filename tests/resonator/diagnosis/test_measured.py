@@ -323,7 +323,7 @@ def test_spike_at_a_resonance_is_flagged_by_the_other_direction(tmp_path):
 def test_series_outlier_loop_matches_the_greedy_reference():
     """The heap-based outlier loop flags exactly what 'remove the worst, recompute everything, repeat'
     flags (the reference below), spikes in clusters included."""
-    from resonator.diagnosis import measured as M
+    from resonator.diagnosis.measured import plausibility as M
 
     rng = np.random.default_rng(3)
     t = np.arange(4000) / 40.0

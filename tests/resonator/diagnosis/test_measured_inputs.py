@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 import pytest
 
-import resonator.diagnosis.measured as M
+import resonator.diagnosis.measured.reader as M  # the module whose read bounds the reader uses
 from emfield import paper_prototype
 from emfield.errors import InputError
 from resonator.diagnosis.measured import MeasuredDataError, read_measured, read_measured_set
