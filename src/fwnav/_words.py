@@ -11,6 +11,8 @@ import re
 
 import numpy as np
 
+from emfield.units import format_number, format_sigma
+
 __all__ = ["slug", "unicode_text", "param_label", "FEATURE_LABELS", "effect_words",
            "diagnosis_words", "discrepancy_words", "decision_words", "level_words", "backbone_words"]
 
@@ -101,8 +103,7 @@ def _page_number(match: re.Match) -> str:
 
 def diagnosis_words(text: str) -> str:
     """A sentence of the diagnosis with the page's symbols and number format, and no exponent it contradicts."""
-    text = str(text).replace("(amplitude squared: a cubic spring)", "(a cubic spring gives exponent 2)")
-    text = _E_NOTATION.sub(_page_number, text)
+    text = _E_NOTATION.sub(_page_number, str(text))   # the library words its exponents; numbers in the page format
     return unicode_text(_POWER.sub(lambda m: " to the power " + m.group(1), text))
 
 
@@ -110,14 +111,14 @@ def discrepancy_words(d: dict) -> str:
     """The diagnosis sentence, without claims the significance column contradicts."""
     if not d["significant"]:
         sigma = d.get("sigma")
-        size = f" ({float(sigma):.2g} σ)" if sigma is not None and np.isfinite(float(sigma)) else ""
+        size = f" ({format_sigma(float(sigma))} σ)" if sigma is not None and np.isfinite(float(sigma)) else ""
         return f"within the noise{size}: the linear model is consistent with the data on this feature"
     return diagnosis_words(d["text"])
 
 
 def _g(x: float) -> str:
-    """Two to three significant digits: the precision a σ count, a χ² drop or a gain deserves."""
-    return f"{x:.3g}"
+    """Three significant digits in the page's number format (1.69×10³, not 1.69e+03): a χ² drop or a gain."""
+    return format_number(float(x), 3) if np.isfinite(float(x)) else "n/a"
 
 
 def decision_words(c: dict) -> str:
@@ -133,7 +134,7 @@ def decision_words(c: dict) -> str:
     elif code == "contradicts_backbone":
         text = (f"{head}: failed: its fit bends the resonance the other way ({_g(100 * d['fit_backbone_shift'])} % "
                 f"stiffness change at the largest peak) against the measured {d['backbone_direction']} backbone "
-                f"({_g(abs(d['backbone_sigma']))} σ)")
+                f"({format_sigma(abs(d['backbone_sigma']))} σ)")
     elif code == "ambiguous_with_selected":
         text = (f"{head}: predicts the held-out data as well as the selected model (held-out χ² "
                 f"{_g(d.get('heldout_chi2_minus_selected', 0.0))} from it, within its uncertainty): ambiguous")
@@ -160,13 +161,14 @@ def level_words(f: dict) -> str:
     """A level-consistency finding: the per-level values with their uncertainties and χ²/dof."""
     label = param_label(f["parameter"])[1]
     unit = f.get("unit") or ""
-    vals = ", ".join(f"{r['value']:.3g} ± {r['uncertainty']:.2g} ({r['level']})" for r in f["per_level"])
+    vals = ", ".join(f"{format_number(r['value'])} ± {format_sigma(r['uncertainty'])} ({r['level']})"
+                     for r in f["per_level"])
     verdict = ("the levels do not share one model" if f["significant"] else "consistent across the levels")
-    text = f"{label} fitted per level: {vals}{' ' + unit if unit and unit != '1' else ''} (χ²/dof {f['chi2_per_dof']:.3g}): {verdict}"
+    text = f"{label} fitted per level: {vals}{' ' + unit if unit and unit != '1' else ''} (χ²/dof {format_number(f['chi2_per_dof'])}): {verdict}"
     if f.get("candidate") and f["significant"]:
         g = f.get("candidate_gain")
         text += ("; a drive not proportional to its declared level shows this way: the drive-law candidate "
-                 + (f"({effect_words(f['candidate'])}) has error ratio {g:.3g}" if g is not None else
+                 + (f"({effect_words(f['candidate'])}) has error ratio {format_number(g)}" if g is not None else
                     "(drive_exponent) needs three levels or more"))
     return unicode_text(text)
 

@@ -109,7 +109,7 @@ def _fig_levels(d, out: Path):
                 ax.set_xlim(lo - 0.02 * (hi - lo), hi + 0.02 * (hi - lo))
             ax.set_title(setup.level_labels[lv])
             ax.set_xlabel("frequency [Hz]")
-            ax.set_ylabel("amplitude [µm]")
+            ax.set_ylabel(f"amplitude [µ{response_unit(d)}]")
         for k in range(n, nrows * ncols):
             axes[k // ncols, k % ncols].set_visible(False)
         # Legend outside the panels: never over the data.
@@ -175,7 +175,7 @@ def _fig_features(d, out: Path):
         ax.plot(r[:, 4], r[:, 3], "-", color=_BASE, label="linear model")
         if sel.effects:
             ax.plot(r[:, 6], r[:, 5], "-", color=_EXT, label="extended")
-        ax.set_xlabel("peak amplitude [µm]")
+        ax.set_xlabel(f"peak amplitude [µ{response_unit(d)}]")
         ax.set_ylabel("peak frequency [Hz]")
         ax.set_title("backbone")
         ax.legend(fontsize=7, loc="upper left")
@@ -185,7 +185,7 @@ def _fig_features(d, out: Path):
         if sel.effects:
             ax.loglog(r[:, 0], r[:, 6], "-", color=_EXT, label="extended")
         ax.set_xlabel(f"drive [{unit}]")
-        ax.set_ylabel("peak amplitude [µm]")
+        ax.set_ylabel(f"peak amplitude [µ{response_unit(d)}]")
         ax.set_title("linearity")
         _plain_log_ticks(ax)
         ax.legend(fontsize=7, loc="upper left")
@@ -231,7 +231,7 @@ def _fig_ringdown(d, out: Path):
                                 label=lab if (j == 0 and k == 0) else None, lw=3.2 if wide else 1.3,
                                 alpha=0.55 if wide else 1.0, zorder=1 if wide else 2)
         ax.set_xlabel("time [ms]")
-        ax.set_ylabel("|extremum| [µm]")
+        ax.set_ylabel(f"|extremum| [µ{response_unit(d)}]")
         _plain_log_ticks(ax, "y")
         ax.legend(fontsize=7, loc="upper right")
         return save_figure(fig, out, "ringdown", "Ring-down envelopes (half-cycle extrema; maxima solid, minima "
@@ -257,7 +257,7 @@ def _fig_static(d, out: Path):
                 pred = s_.force_N + s.fit.raw.blocks[("st", j)]
                 o = np.argsort(z)
                 ax.plot(z[o] * 1e6, pred[o] * 1e3, "-", color=col, label=lab)
-        ax.set_xlabel("displacement [µm]")
+        ax.set_xlabel(f"displacement [µ{response_unit(d)}]")
         ax.set_ylabel("force [mN]")
         ax.legend(fontsize=7)
         return save_figure(fig, out, "static", "Static force–displacement curve, measured vs models", subdir="figures")
@@ -280,28 +280,69 @@ def write_figures(d, out: Path) -> list:
 
 
 def _number(value: float, unit: str = "") -> tuple[str, str]:
-    """(text, unit) in the page's format: SI values shown in the display unit of fwnav.report."""
-    from fwnav.report import format_number
+    """(text, unit) in the page's format: the engineering prefix of the one formatter (emfield.units)."""
+    from emfield.units import format_number, scale_for
 
-    scale = {"kg": (1e6, "mg"), "m": (1e6, "µm"), "N": (1e6, "µN"), "N/A": (1e3, "mN/A"), "1": (1.0, "")}.get(
-        unit, (1.0, unit))
-    return format_number(float(value) * scale[0]), scale[1]
+    if unit in ("", "1"):
+        return format_number(float(value)), ""
+    factor, shown = scale_for(float(value), unit)
+    return format_number(float(value) / factor), shown
 
 
-def page_data(d) -> dict:
-    """What the diagnosis page shows, as plain data for ``templates/diagnosis.html.j2``."""
-    params = []
-    for name, v in d.selected_candidate.params.items():
+def _uncertainty(value: float, unit: str) -> str:
+    from emfield.units import format_sigma, scale_for
+
+    factor, shown = scale_for(float(value), unit)
+    return f"{format_sigma(float(value) / factor)} {shown if shown not in ('', '1') else ''}".strip()
+
+
+def response_unit(d) -> str:
+    """The declared sensor unit of the amplitudes (``# response_unit = strain``), else "m"."""
+    for f in d.data:
+        unit = (f.get("units") or {}).get("response_unit")
+        if unit:
+            return unit
+    return "m"
+
+
+def _param_rows(d) -> list[dict]:
+    """The selected model's parameters; in sensor units the mass is only nominal, so the mass-scaled
+    ones are shown per unit mass (k_nl/m in 1/(s²·strain²)) and the mass and the force gain not at all."""
+    from resonator.diagnosis.common.parameters import PARAMETERS, per_mass
+
+    unit_r = response_unit(d)
+    params = d.selected_candidate.params
+    mass = params.get("mass_kg", {}).get("value")
+    rows = []
+    for name, v in params.items():
         _, label = param_label(name)
-        text, unit = _number(v["value"], str(v.get("unit", "")))
-        unc = v.get("uncertainty")
+        unit = str(v.get("unit", ""))
+        value, unc = float(v["value"]), v.get("uncertainty")
+        if unit_r != "m":
+            if name in ("mass_kg", "gain"):
+                continue
+            scaled = per_mass(name, value, float(unc if unc is not None else math.nan), mass, unit_r)
+            if scaled is not None:
+                symbol, value, unc, unit = scaled
+                label = f"{label} per unit mass, {symbol}"
+        elif name == "gain" and unit == "kg":   # a base-acceleration drive: the gain is the moving mass
+            label = PARAMETERS["base_gain_kg"].label
+        elif name == "gain_per_mass" and unit == "1":
+            label += " (dimensionless for a base acceleration)"
+        text, shown = _number(value, unit)
         if unc is None or not np.isfinite(float(unc)):
             unc_text = ""
         elif float(unc) == 0.0:
             unc_text = "fixed at the device's value"
         else:
-            unc_text = " ".join(_number(unc, str(v.get("unit", "")))).strip()
-        params.append({"label": label, "value": text, "unit": unit, "uncertainty": unc_text})
+            unc_text = _uncertainty(float(unc), unit)
+        rows.append({"label": label, "value": text, "unit": shown, "uncertainty": unc_text})
+    return rows
+
+
+def page_data(d) -> dict:
+    """What the diagnosis page shows, as plain data for ``templates/diagnosis.html.j2``."""
+    params = _param_rows(d)
     candidates = []
     for c in (d.baseline,) + tuple(d.candidates):
         ratio = d.baseline.heldout_rms_error_m / c.heldout_rms_error_m if c.heldout_rms_error_m > 0 else 1.0
@@ -322,6 +363,7 @@ def page_data(d) -> dict:
                            "significant": bool(x.get("significant")), "words": discrepancy_words(x)}
                           for x in d.discrepancies],
         "candidates": candidates,
+        "response_micro": "µ" + response_unit(d),
         "backbone": backbone_words(d.backbone) if d.backbone else "",
         "level_findings": [level_words(f) for f in d.level_findings if f["significant"]],
         "warnings": list(d.warnings),

@@ -149,8 +149,15 @@ def save(fig, path) -> Path:
     return path
 
 
-def plot_simulation(res, path) -> Path:
-    """Displacement, current and voltage of a :class:`~resonator.simulate.SimulationResult`."""
+def _figure_to(fig, path):
+    """The Figure of a result's ``.plot()``: written to ``path`` when one is given, returned either way."""
+    if path is not None:
+        save(fig, path)
+    return fig
+
+
+def plot_simulation(res, path=None):
+    """Displacement, current and voltage of a :class:`~resonator.simulate.SimulationResult` (the Figure)."""
     with styled():
         fig, axes = new_figure(3, 1, height_in=6.4, sharex=True)
     a0, a1, a2 = axes[:, 0]
@@ -163,10 +170,10 @@ def plot_simulation(res, path) -> Path:
     a2.set_ylabel("voltage U [mV]")
     a2.set_xlabel("time [ms]")
     a0.set_title(f"transient ({res.method}, {res.drive_mode} drive)")
-    return save(fig, path)
+    return _figure_to(fig, path)
 
 
-def plot_sweep(res, path, title: str | None = None, others=()) -> Path:
+def plot_sweep(res, path=None, title: str | None = None, others=()):
     """Amplitude vs frequency of a SweepResult (up solid, down dashed); ``others`` = (label, SweepResult)."""
     with styled():
         fig, axes = new_figure()
@@ -190,7 +197,7 @@ def plot_sweep(res, path, title: str | None = None, others=()) -> Path:
     ax.set_ylabel("amplitude (half peak-to-peak) [µm]")
     ax.set_title(title or f"steady-state sweep ({res.method})")
     ax.legend(fontsize=7, ncol=2)
-    return save(fig, path)
+    return _figure_to(fig, path)
 
 
 def plot_amplitude_sweeps(
@@ -279,6 +286,6 @@ def ledger_figure(led):
                                   f"{led.frequency_Hz:.5g} Hz")
 
 
-def plot_ledger(led, path) -> Path:
-    """:func:`ledger_figure` saved to ``path``."""
-    return save(ledger_figure(led), path)
+def plot_ledger(led, path=None):
+    """:func:`ledger_figure`, saved to ``path`` when one is given."""
+    return _figure_to(ledger_figure(led), path)

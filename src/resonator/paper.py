@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -111,7 +110,8 @@ class Fig8Result:
     status: str
     message: str
 
-    def plot(self, path) -> Path:
+    def plot(self, path=None):
+        """The figure (matplotlib Figure); written to ``path`` only when one is given."""
         from resonator._plotting import plot_sweep
 
         return plot_sweep(self.sweep, path, title=f"Fig. 8 analog: linear model, resonance "
@@ -186,7 +186,8 @@ class Fig10Result:
     status: str
     message: str
 
-    def plot(self, path) -> Path:
+    def plot(self, path=None):
+        """The figure (matplotlib Figure); written to ``path`` only when one is given."""
         from resonator._plotting import plot_sweep
 
         return plot_sweep(self.duffing, path, title="Fig. 10 analog: linear (thin) vs k_nl = 126e6 N/m^3",

@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -240,8 +239,11 @@ class PowerLedger(ResultProtocol):
                          f"mech. share = {format_ratio(r['mechanical_share'])}  ({r['text']})")
         return "\n".join(lines)
 
-    def plot(self, path) -> Path:
-        """Instantaneous power of every element over the recorded window (PNG)."""
+    def plot(self, path=None):
+        """Instantaneous power of every element over the recorded window.
+
+        Returns the matplotlib Figure; it is written to ``path`` (.png, .svg or .pdf) only when one is given.
+        """
         from resonator._plotting import plot_ledger
 
         return plot_ledger(self, path)

@@ -109,8 +109,11 @@ class SimulationResult(ResultProtocol):
         columns = dict(zip(TIME_SERIES_COLUMNS, (self.time_s, self.current_A, self.voltage_V, self.displacement_m)))
         return write_csv(path, columns, "%.10e")
 
-    def plot(self, path) -> Path:
-        """Figure of displacement, current and voltage versus time (PNG); returns the path."""
+    def plot(self, path=None):
+        """Displacement, current and voltage versus time.
+
+        Returns the matplotlib Figure; it is written to ``path`` (.png, .svg or .pdf) only when one is given.
+        """
         from resonator._plotting import plot_simulation
 
         return plot_simulation(self, path)

@@ -190,8 +190,11 @@ class SweepResult(ResultProtocol):
             self.offset_m[a, d, j], self.converged[a, d, j].astype(int))))
         return write_csv(path, columns, dict(zip(SWEEP_CSV_COLUMNS, _CSV_FORMATS)))
 
-    def plot(self, path, title: str | None = None) -> Path:
-        """Amplitude vs frequency, one colour per level, up solid / down dashed (PNG)."""
+    def plot(self, path=None, title: str | None = None):
+        """Amplitude vs frequency, one colour per level, up solid / down dashed.
+
+        Returns the matplotlib Figure; it is written to ``path`` (.png, .svg or .pdf) only when one is given.
+        """
         from resonator._plotting import plot_sweep
 
         return plot_sweep(self, path, title=title)

@@ -49,19 +49,14 @@ def test_library_warnings_are_one_warning_line_on_stderr(monkeypatch, capsys):
 
 
 def test_headline_gain_in_declared_units():
-    from types import SimpleNamespace
+    from resonator.diagnosis.common.parameters import gain_per_mass_unit
 
-    from fwnav.commands.diagnose import _declared_per_mass_unit
-
-    sweep = SimpleNamespace(drive_column="current_rms_A")
-    unit = _declared_per_mass_unit
-    assert unit(SimpleNamespace(units={}, sweeps=[sweep])) is None     # SI: the library's N/(A·kg)
-    assert unit(SimpleNamespace(units={"response_unit": "V"}, sweeps=[sweep])) == "V/(s²·A)"
-    assert unit(SimpleNamespace(units={"drive_unit": "V"}, sweeps=[sweep])) == "m/(s²·V)"
-    assert unit(SimpleNamespace(units={"response_unit": "V", "drive_unit": "V"}, sweeps=[sweep])) == \
-        "1/s² (V of response per V of drive)"
-    force = SimpleNamespace(drive_column="force_peak_N")
-    assert unit(SimpleNamespace(units={"response_unit": "strain"}, sweeps=[force])) == "strain/(s²·N)"
+    unit = gain_per_mass_unit
+    assert unit("N/A", "current_rms_A") == "N/(A·kg)"                       # SI: N/(A·kg)
+    assert unit("N/A", "current_rms_A", response_unit="V") == "V/(s²·A)"
+    assert unit("N/A", "current_rms_A", drive_unit="V") == "m/(s²·V)"
+    assert unit("N/A", "current_rms_A", response_unit="V", drive_unit="V") == "1/s² (V of response per V of drive)"
+    assert unit("1", "force_peak_N", response_unit="strain") == "strain/(s²·N)"
 
 
 @pytest.mark.slow

@@ -15,8 +15,8 @@ def test_labels_for_identifiers():
 def test_unicode_units_and_numbers():
     assert unicode_text("R_b = 75 mOhm, 4.6 uW, eta_e, omega, m(zdot^2) - k(z^2)") == \
         "R_b = 75 mΩ, 4.6 µW, η_e, ω, m(ż²) - k(z²)"
-    text = diagnosis_words("grows with amplitude^1.8 (amplitude squared: a cubic spring) (k_nl = 1.27e+08 N/m³)")
-    assert "^" not in text and "squared" not in text and "1.27×10⁸" in text and "e+08" not in text
+    text = diagnosis_words("grows with amplitude^1.8 (k_nl = 1.27e+08 N/m³)")
+    assert "^" not in text and "1.27×10⁸" in text and "e+08" not in text
 
 
 def test_a_feature_within_the_noise_claims_nothing():

@@ -211,11 +211,16 @@ def test_plots_are_png(tmp_path):
     from resonator.steady import sweep
 
     model = Model(**paper_mechanics(cubic_stiffness_N_per_m3=126e6))
-    paths = [simulate(model, CurrentSine(0.06, 267.0), 0.005).plot(tmp_path / "sim.png"),
-             sweep(model, np.linspace(250, 300, 11), [0.02, 0.08]).plot(tmp_path / "sw.png"),
-             power_ledger(model, 0.06, 267.0, cycles=1).plot(tmp_path / "led.png")]
-    for p in paths:
-        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from matplotlib.figure import Figure
+
+    results = {"sim.png": simulate(model, CurrentSine(0.06, 267.0), 0.005),
+               "sw.png": sweep(model, np.linspace(250, 300, 11), [0.02, 0.08]),
+               "led.png": power_ledger(model, 0.06, 267.0, cycles=1)}
+    for name, res in results.items():
+        assert isinstance(res.plot(), Figure) and not list(tmp_path.iterdir())   # no path: no file written
+        assert isinstance(res.plot(tmp_path / name), Figure)                     # the Figure, and the file
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        (tmp_path / name).unlink()
 
 
 def test_drive_mixins_validate_and_pack_both_quantities():
@@ -296,9 +301,12 @@ def test_result_plots_follow_the_extension_and_the_shared_style(tmp_path):
 
     model = Model(**paper_mechanics(kem_rest_N_per_A=-0.0042))
     res = simulate(model, CurrentSine(0.06, 267.0), 0.002)
-    assert res.plot(tmp_path / "s.svg").read_text().lstrip().startswith("<?xml")
-    assert res.plot(tmp_path / "s.pdf").read_bytes()[:4] == b"%PDF"
-    png = res.plot(tmp_path / "s.png").read_bytes()
+    res.plot(tmp_path / "s.svg")
+    res.plot(tmp_path / "s.pdf")
+    res.plot(tmp_path / "s.png")
+    assert (tmp_path / "s.svg").read_text().lstrip().startswith("<?xml")
+    assert (tmp_path / "s.pdf").read_bytes()[:4] == b"%PDF"
+    png = (tmp_path / "s.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     width = int.from_bytes(png[16:20], "big")
     assert width == round(7.6 * DPI)

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from emfield.errors import InputError
+from emfield.units import format_number, format_sigma
 from fwnav._outputs import check_distinct, check_output, check_output_folder, write_text
 from fwnav._words import backbone_words, decision_words, diagnosis_words, discrepancy_words, effect_words, level_words
 from fwnav.commands._common import add_device_argument, device_path, finish_parser, progress_of
@@ -62,22 +63,6 @@ def _cli_message(exc: InputError, data) -> str:
         if files and not any(f in text for f in files):
             text = f"{', '.join(files)}: {text}"
     return text
-
-
-# the SI unit of each drive column (its name's suffix)
-_DRIVE_SI_UNIT = {"current_rms_A": "A", "current_peak_A": "A", "force_peak_N": "N", "base_acceleration_peak_m_s2": "m/s²"}
-
-
-def _declared_per_mass_unit(data) -> str | None:
-    """Unit of the drive gain per unit mass when the file declares sensor units: the response per s²
-    per drive unit (R/(s²·D), which in SI is N/(A·kg) for a current); None without declared units."""
-    if not data.units or not data.sweeps:
-        return None
-    response = data.units.get("response_unit", "m")
-    drive = data.units.get("drive_unit") or _DRIVE_SI_UNIT[data.sweeps[0].drive_column]
-    if response == drive:
-        return f"1/s² ({response} of response per {drive} of drive)"
-    return f"{response}/(s²·{drive})"
 
 
 def run(args) -> int:
@@ -132,8 +117,11 @@ def run(args) -> int:
         # Sweeps fix the drive gain only per unit of the (hidden) mass: print what the data identifies.
         # In declared sensor units no SI force gain follows, with a device or not.
         per_mass = params["gain_per_mass"]
-        unit = _declared_per_mass_unit(data) or per_mass.get("unit", "")
-        print(f"fitted drive gain per unit mass: {per_mass['value']:.4g}{'' if unit in ('', '1') else ' ' + unit} "
+        unit = per_mass.get("unit", "")   # the library's: in the declared sensor units when a file declares them
+        unit = (" (dimensionless: the force per unit mass per unit of base acceleration)" if unit == "1"
+                else (" " + unit if unit else ""))
+        print(f"fitted drive gain per unit mass: {format_number(per_mass['value'])} ± "
+              f"{format_sigma(per_mass['uncertainty'])}{unit} "
               + ("(in the declared sensor units: no SI force gain follows)" if data.units
                  else "(the mass, and with it k_em, needs --device)"))
     elif gain is not None and gain.get("unit", "N/A") == "N/A":

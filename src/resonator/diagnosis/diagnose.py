@@ -58,7 +58,9 @@ from resonator.diagnosis.sweeps._fit import (HELDOUT_CAP, ROBUST_SCALE, Fit, Pro
                                       jump_robust_jacobian, normalized, one_step_heldout, refit_heldout, robust_score)
 from resonator.diagnosis.sweeps._model import (BRANCH_LOW_FACTOR, BRANCH_VERTICES, RingDownBlock, Scales, Space, StaticBlock,
                                         SweepBlock)
-from resonator.diagnosis.common.parameters import ADEQUACY_RATIO, EFFECT_PARAMETER, PARAMETERS, unit_of
+from emfield.units import format_number, format_sigma
+from resonator.diagnosis.common.parameters import (ADEQUACY_RATIO, EFFECT_PARAMETER, PARAMETERS, gain_per_mass_unit,
+                                                in_sensor_units, per_mass, unit_of)
 from resonator.diagnosis.common.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis.sweeps import _describing as _DF
@@ -1101,7 +1103,14 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     feats = _features(st, base_space, base_fit, noise=st.data_noise, chi2=float(np.sum(plain ** 2)), n=n_data,
                       rms=base.rms_error_m)
     adequacy = _adequacy(st, scored[chosen])
-    cause = _cause(sel, gain, feats, amb_labels, sep, adequacy) + ts_note
+    cause = _cause(sel, gain, feats, amb_labels, sep, adequacy, st.response_unit) + ts_note
+    if data.units:
+        # declared sensor units: every unit of the results says so (no "1/m²" for a strain)
+        units = _UnitsOf(st.response_unit, data.units.get("drive_unit"),
+                         data.sweeps[0].drive_column if data.sweeps else "")
+        cands = {e: units.candidate(c) for e, c in cands.items()}
+        base, sel = cands[()], cands[chosen]
+        level_findings = tuple({**f, "unit": units.unit(f["parameter"], f.get("unit", ""))} for f in level_findings)
     timings["total"] = time.perf_counter() - t_start
     timings["per_candidate_s"] = cand_times
     timings["evaluations_per_candidate"] = cand_evals
@@ -1521,7 +1530,29 @@ def _adequacy_text(ad: dict, what: str) -> str:
     return text
 
 
-def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...], sep: str, ad: dict) -> str:
+@dataclass(frozen=True)
+class _UnitsOf:
+    """The units of the fitted parameters when the file declares sensor units (``# response_unit = strain``)."""
+
+    response_unit: str
+    drive_unit: str | None
+    drive_column: str
+
+    def unit(self, name: str, si_unit: str) -> str:
+        if name == "gain_per_mass":
+            return gain_per_mass_unit("", self.drive_column, self.response_unit, self.drive_unit)
+        if name == "gain":   # gain = m·(g/m): for the nominal mass only, in kg times the per-mass unit
+            per = gain_per_mass_unit("", self.drive_column, self.response_unit, self.drive_unit)
+            return f"kg·{per}" if "(" not in per.split("/", 1)[0] else per
+        return in_sensor_units(si_unit, self.response_unit)
+
+    def candidate(self, c: Candidate) -> Candidate:
+        params = {k: {**v, "unit": self.unit(k, v.get("unit", ""))} for k, v in c.params.items()}
+        return dataclasses.replace(c, params=params)
+
+
+def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...], sep: str, ad: dict,
+           response_unit: str = "m") -> str:
     """One sentence: the leading discrepancy, the cause with its fitted numbers, the gain, ambiguity,
     and whether the selected model reaches the data's own noise (the same numbers as the list)."""
     sig = [f for f in feats if f["significant"] and f["feature"] != "baseline_misfit_vs_noise"]
@@ -1534,16 +1565,25 @@ def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...],
                 + _adequacy_text(ad, "the linear model") + lead)
     words = " together with ".join(EFFECT_WORDS[lab] for lab in sel.labels)
     nums = []
+    mass = sel.params.get("mass_kg", {}).get("value")
     for k in EFFECT_PARAMETER.values():
-        # a dimensionless exponent is written without its "1"
-        unit = "" if PARAMETERS[k].unit == "1" else PARAMETERS[k].unit
-        if k in sel.params:
-            v = sel.params[k]
-            nums.append(f"{k.split('_N')[0].split('_m')[0].replace('_', ' ')} = {v['value']:.3g} ± "
-                        f"{v['uncertainty']:.2g}" + (f" {unit}" if unit else ""))
+        if k not in sel.params:
+            continue
+        v = sel.params[k]
+        scaled = per_mass(k, v["value"], v["uncertainty"], mass, response_unit) if response_unit != "m" else None
+        if scaled is not None:
+            # in sensor units the mass is only nominal: the data fix the parameter per unit mass
+            symbol, value, unc, unit = scaled
+        else:
+            symbol = k.split('_N')[0].split('_m')[0].replace('_', ' ')
+            value, unc = v["value"], v["uncertainty"]
+            unit = in_sensor_units(PARAMETERS[k].unit, response_unit)
+        unit = "" if unit == "1" else unit   # a dimensionless exponent is written without its "1"
+        nums.append(f"{symbol} = {format_number(value)} ± {format_sigma(unc)}" + (f" {unit}" if unit else ""))
     if "cubic_over_linear_stiffness_per_m2" in sel.params:
         v = sel.params["cubic_over_linear_stiffness_per_m2"]
-        nums.append(f"k_nl/k = {v['value']:.3g} ± {v['uncertainty']:.2g} 1/m²")
+        nums.append(f"k_nl/k = {format_number(v['value'])} ± {format_sigma(v['uncertainty'])} "
+                    f"{in_sensor_units('1/m²', response_unit)}")
     lead = sig[0]["text"] if sig else "the baseline misses the data beyond the noise"
     text = (f"{lead}; the cause is {words} ({'; '.join(nums)}), which cuts the held-out error "
             f"{gain:.3g}-fold")

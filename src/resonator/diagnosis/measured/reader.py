@@ -9,6 +9,7 @@ import hashlib
 import logging
 import math
 import os
+import re
 import stat
 from pathlib import Path
 from typing import Sequence
@@ -134,6 +135,36 @@ def _read_header(path: Path, lines: list[str]) -> tuple[list[str], int, dict[str
                         f"(a spreadsheet's CSV export with a comma separator)")
         return header, lineno, units
     raise MeasuredDataError(f"{path}: no header line found (expected a CSV header after the # comments)")
+
+
+# A comment that says a column does not hold its SI unit ("amplitude_m = ... strain, NOT metres",
+# "generator volts ... true m/s^2 unknown"): read without a declaration, the file would be taken as SI.
+_NOT_SI = re.compile(r"\bnot\s+(?:in\s+)?(?:metres|meters|m|m/s\^?2|m/s²|si(?:\s+units)?)\b|\buncalibrated\b|"
+                     r"\bno calibration\b|\btrue\s+m/s\^?2\s+unknown\b|\bproxy only\b", re.IGNORECASE)
+
+
+def _not_si_comments(path: str, lines: list[str], header: list[str], header_line: int, units: dict) -> list[str]:
+    """Warnings for comment lines before the header that say a column is not in SI, when no
+    ``# response_unit`` / ``# drive_unit`` line declares that column's unit."""
+    out = []
+    for lineno, raw in enumerate(lines[:header_line - 1], start=1):
+        text = raw.strip()
+        said = _NOT_SI.search(text) if text.startswith("#") else None
+        if said is None:
+            continue
+        named = [c for c in header if c and c in text]
+        response = [c for c in named if c in ("amplitude_m", "displacement_m")]
+        drive = [c for c in named if c not in response and c != "frequency_Hz"]
+        key = ("response_unit" if response else "drive_unit" if drive else None)
+        if key is None or key in units:
+            continue
+        column = (response or drive)[0]
+        example = "strain" if key == "response_unit" else "V"
+        out.append(f"{path}: line {lineno}: the comment says {column} is not in its SI unit "
+                   f"(\"{said.group(0)}\"), but no '# {key} = ...' line declares the unit: the "
+                   f"column is read as SI and every absolute value (µm, N/m³, m/s²) follows from that; declare it "
+                   f"before the header, e.g. '# {key} = {example}'")
+    return out
 
 
 def _data_rows(path: str, lines: list[str], header_line: int) -> list[tuple[int, list[str]]]:
@@ -315,6 +346,7 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
     text_lines = _lines_of(p, raw)
     del raw
     header, header_line, units = _read_header(p, text_lines)
+    not_si = _not_si_comments(spath, text_lines, header, header_line, units)
     kind, drive_col = _classify(spath, header, header_line)
     position = _series_position(spath, text_lines, header_line, kind, drive_col)
     parsed = _parse_fast(header, text_lines, header_line)
@@ -331,6 +363,7 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
     n_rows = lines.size
     warnings: list[str] = []
     plaus = _Plausibility(device if not units else None, warnings)
+    warnings += not_si
     if "response_unit" in units:
         u = units["response_unit"]
         warnings.append(f"{spath}: the response (amplitude_m / displacement_m) is declared in {u} (uncalibrated "

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from emfield.units import format_number, format_sigma
 from resonator.diagnosis.common._noise import resolution_sd
 
 __all__: list[str] = []
@@ -96,7 +97,7 @@ def backbone(levels, noise_amp: float, unit: str = "m") -> list[dict]:
     label, d, sd, amp, fb_top = rows[int(np.argmax(A))]
     direction = "low" if d > 0 else "high"
     text = (f"the linear model places the resonance at {_fmt_drive(label)} {abs(d):.3g} Hz too {direction} "
-            f"(peak amplitude {_micro(amp, unit)}; {abs(d) / sd:.1f} σ)")
+            f"(peak amplitude {_micro(amp, unit)}; {format_sigma(abs(d) / sd)} σ)")
     if len(rows) >= 2:
         w = 1.0 / s ** 2
         a2 = A ** 2
@@ -106,14 +107,17 @@ def backbone(levels, noise_amp: float, unit: str = "m") -> list[dict]:
         big = np.abs(df) > 3 * s
         if big.sum() >= 3 and np.ptp(np.log(A[big])) > 0.2:
             expo = float(np.polyfit(np.log(A[big]), np.log(np.abs(df[big])), 1)[0])
-            law = f"; the error grows with amplitude^{expo:.1f}" + (" (amplitude squared: a cubic spring)"
-                                                                      if 1.5 <= expo <= 2.5 else "")
+            law = f"; the error grows with amplitude to the power {expo:.1f}" + (" (a cubic spring gives exponent 2)"
+                                                                                   if 1.5 <= expo <= 2.5 else "")
         elif abs(slope) > SIGNIFICANCE * sslope:
             law = "; the error grows with amplitude squared"
+        # per mm² in SI (a readable size), per unit² of a declared sensor unit (strain has no mm)
+        scale, per = (1e-6, "Hz/mm²") if unit == "m" else (1.0, f"Hz/{unit}²")
         btext = (f"the resonance shift of the linear model grows with the peak amplitude over {len(rows)} levels"
                  + (law.replace("; the error grows with", ", as") if law else "")
-                 + f" (Δf/A² = {slope * 1e-6:.3g} ± {sslope * 1e-6:.2g} Hz/mm², {abs(slope) / sslope:.1f} σ)")
-        out.append(feature("backbone_shift_per_amplitude_squared", slope * 1e-6, "Hz/mm²", slope / sslope, btext))
+                 + f" (Δf/A² = {format_number(slope * scale)} ± {format_sigma(sslope * scale)} {per}, "
+                   f"{format_sigma(abs(slope) / sslope)} σ)")
+        out.append(feature("backbone_shift_per_amplitude_squared", slope * scale, per, slope / sslope, btext))
     top = feature("resonance_shift_largest_level", d, "Hz", d / sd, text + law)
     top["peak_amplitude_m"] = float(amp)
     top["baseline_peak_Hz"] = float(fb_top)
@@ -140,8 +144,8 @@ def linearity(levels, noise_amp: float) -> list[dict]:
     expo = float(coef[0])
     se = float(math.sqrt(max(cov[0, 0], 1e-30)))
     kind = "sub-linearly" if expo < 1 else "super-linearly"
-    text = (f"the peak amplitude grows {kind} with the drive, as drive^{expo:.3f} from {_fmt_drive(pts[0][0])} "
-            f"to {_fmt_drive(pts[-1][0])} (a linear model gives exactly 1; {abs(expo - 1) / se:.1f} σ)")
+    text = (f"the peak amplitude grows {kind} with the drive, as drive to the power {expo:.3f} from {_fmt_drive(pts[0][0])} "
+            f"to {_fmt_drive(pts[-1][0])} (a linear model gives exactly 1; {format_sigma(abs(expo - 1) / se)} σ)")
     return [feature("peak_amplitude_drive_exponent", expo, "1", (expo - 1.0) / se, text)]
 
 
@@ -166,10 +170,10 @@ def hysteresis(pairs, noise_amp: float) -> list[dict]:
     z, label, fj, rel, wide = best
     if wide.size >= 1:
         text = (f"the up and down sweeps at {_fmt_drive(label)} differ by {rel * 100:.3g} % at {fj:.4g} Hz, "
-                f"over {wide.min():.4g}–{wide.max():.4g} Hz (hysteresis; the linear model has none; {z:.1f} σ)")
+                f"over {wide.min():.4g}–{wide.max():.4g} Hz (hysteresis; the linear model has none; {format_sigma(z)} σ)")
     else:
         text = (f"the up and down sweeps at {_fmt_drive(label)} differ by at most {rel * 100:.3g} % "
-                f"(at {fj:.4g} Hz; {z:.1f} σ)")
+                f"(at {fj:.4g} Hz; {format_sigma(z)} σ)")
     return [feature("up_down_hysteresis", rel * 100, "%", z, text)]
 
 
@@ -195,9 +199,9 @@ def jumps(sweeps, noise_amp: float) -> list[dict]:
     z, label, f1, f2, rm, rb = best
     verb = "drops" if rm < 0 else "rises"
     text = (f"the {label} sweep {verb} {abs(rm) * 100:.3g} % between {f1:.4g} and {f2:.4g} Hz, the linear model "
-            f"{abs(rb) * 100:.3g} % ({z:.1f} σ): a jump")
+            f"{abs(rb) * 100:.3g} % ({format_sigma(z)} σ): a jump")
     if z < SIGNIFICANCE:
-        text = f"no jump beyond the noise: the largest excess step is in the {label} sweep ({z:.1f} σ)"
+        text = f"no jump beyond the noise: the largest excess step is in the {label} sweep ({format_sigma(z)} σ)"
     return [feature("largest_jump", abs(rm) * 100, "%", z, text)]
 
 
@@ -218,7 +222,7 @@ def offsets(points, noise_off_rel: float, unit: str = "m") -> list[dict]:
     slope = float(coef[0])
     at = float(np.max(a))
     text = (f"the measured DC offset moves by {_micro(slope * at * at, unit)} at {_micro(at, unit)} amplitude "
-            f"(∝ amplitude²; the linear model has no offset; {abs(slope) / se:.1f} σ)"
+            f"(∝ amplitude²; the linear model has no offset; {format_sigma(abs(slope) / se)} σ)"
             + (": an asymmetric spring" if abs(slope) / se >= SIGNIFICANCE else ""))
     return [feature("dc_offset_per_amplitude_squared", slope, "1/m", slope / se, text)]
 
@@ -241,7 +245,7 @@ def ringdown(t: np.ndarray, e: np.ndarray, noise_rel: float) -> list[dict]:
            "through its higher frequency, make it)" if c > 0 else
            "faster at small amplitude than an exponential (as Coulomb friction makes it)")
     text = (f"the ring-down decays {how}: the decay rate changes from {rate0:.4g} to {rate1:.4g} 1/s over "
-            f"{T * 1e3:.3g} ms ({abs(c) / se:.1f} σ; viscous damping keeps it constant)")
+            f"{T * 1e3:.3g} ms ({format_sigma(abs(c) / se)} σ; viscous damping keeps it constant)")
     return [feature("ringdown_log_envelope_curvature", c, "1/s²", c / se, text)]
 
 
@@ -264,11 +268,11 @@ def static(z: np.ndarray, f: np.ndarray) -> list[dict]:
     s3, s2_ = (math.sqrt(max(float(cov[i, i]), 0.0)) / scale[i] for i in range(2))
     out = []
     text = (f"the static force–displacement curve is asymmetric: k2 = {k2:.3g} N/m², i.e. {k2 * zmax / k1 * 100:.3g} % "
-            f"of the linear stiffness at {zmax * 1e6:.3g} µm ({abs(k2) / s2_:.1f} σ)")
+            f"of the linear stiffness at {zmax * 1e6:.3g} µm ({format_sigma(abs(k2) / s2_)} σ)")
     out.append(feature("static_asymmetry_k2", k2, "N/m²", k2 / s2_, text))
     kind = "stiffens" if k3 > 0 else "softens"
     text = (f"the static curve {kind} with displacement: k3 = {k3:.3g} N/m³, {k3 * zmax ** 2 / k1 * 100:.3g} % "
-            f"of the linear stiffness at {zmax * 1e6:.3g} µm ({abs(k3) / s3:.1f} σ)")
+            f"of the linear stiffness at {zmax * 1e6:.3g} µm ({format_sigma(abs(k3) / s3)} σ)")
     out.append(feature("static_curvature_k3", k3, "N/m³", k3 / s3, text))
     return out
 
@@ -330,7 +334,7 @@ def model_free_backbone(levels) -> dict | None:
             f"the measured peak frequency does not move with the amplitude over {len(rows)} levels beyond "
             f"its resolution")
     out = feature("backbone_model_free", b, "Hz per amplitude squared", sigma,
-                  text + f" ({abs(sigma):.2g} σ, model-free)")
+                  text + f" ({format_sigma(abs(sigma))} σ, model-free)")
     out["direction"] = direction
     out["decisive"] = bool(abs(sigma) >= BACKBONE_DECISIVE)
     out["peaks"] = [{"level": r[0], "frequency_Hz": r[1], "frequency_se_Hz": r[2], "amplitude": r[3]} for r in rows]
@@ -381,7 +385,7 @@ def drive_tail(levels, noise_amp: float) -> list[dict]:
     text = (f"the off-resonance tail per unit drive {verb} {abs(math.expm1(dm)) * 100:.3g} % from "
             f"{_fmt_drive(base[0])} to {_fmt_drive(label)} (at {grid.size} frequencies below "
             f"{grid.max():.4g} Hz, under the {f_pk:.4g} Hz peak), where the linear model gives {math.expm1(dp) * 100:+.2g} %: "
-            f"the excitation is not proportional to the declared drive ({abs(z):.2g} σ)")
+            f"the excitation is not proportional to the declared drive ({format_sigma(abs(z))} σ)")
     out = feature("tail_per_drive", math.expm1(dm - dp) * 100, "%", z, text)
     out["per_level"] = [{"level": lab, "measured_change": math.expm1(a), "model_change": math.expm1(b)}
                         for lab, a, b in per]
