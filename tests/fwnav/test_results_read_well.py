@@ -78,7 +78,7 @@ def test_ringdown_models_are_drawn_as_envelopes(tmp_path, monkeypatch):
     rd = SimpleNamespace(t_s=t, extrema_m=ext)
     model = SimpleNamespace(effects=("cubic_stiffness",),
                             fit=SimpleNamespace(raw=SimpleNamespace(blocks={("rd", 0): np.full(40, 0.01)})))
-    d = SimpleNamespace(plot_data={"setup": SimpleNamespace(prob=SimpleNamespace(ringdowns=[rd])),
+    d = SimpleNamespace(data=(), plot_data={"setup": SimpleNamespace(prob=SimpleNamespace(ringdowns=[rd])),
                                    "baseline": model, "selected": model})
     captured = {}
 
@@ -93,3 +93,91 @@ def test_ringdown_models_are_drawn_as_envelopes(tmp_path, monkeypatch):
     for ln in lines:
         y = np.asarray(ln.get_ydata())
         assert len(y) == 20 and np.all(np.diff(y) < 0)   # each envelope decays: no saw-tooth
+
+
+# --- item 5: diagnose in declared sensor units -------------------------------------------------------
+
+def _sweep_csv(tmp_path, comments: str):
+    rows = "".join(f"{30 + 0.5 * i},0.5,{1e-5 * (1 + i)},up\n" for i in range(8))
+    p = tmp_path / "s.csv"
+    p.write_text(comments + "frequency_Hz,base_acceleration_peak_m_s2,amplitude_m,sweep\n" + rows, encoding="utf-8")
+    return p
+
+
+def test_a_not_metres_comment_without_a_declaration_is_a_warning(tmp_path):
+    from resonator.diagnosis.measured import read_measured
+
+    p = _sweep_csv(tmp_path, "# rig notes\n# !! amplitude_m = peak STRAIN of the gauge, NOT metres\n")
+    warned = [w for w in read_measured(p).warnings if "not in its SI unit" in w]
+    assert len(warned) == 1 and "line 2" in warned[0] and "amplitude_m" in warned[0]
+    assert "# response_unit = strain" in warned[0]
+    declared = _sweep_csv(tmp_path, "# response_unit = strain\n# amplitude_m = strain, NOT metres\n")
+    assert not [w for w in read_measured(declared).warnings if "not in its SI unit" in w]   # declared: no doubt
+    plain = _sweep_csv(tmp_path, "# a clean SI file\n")
+    assert not [w for w in read_measured(plain).warnings if "not in its SI unit" in w]
+
+
+def test_units_derived_from_the_declared_response_unit():
+    from resonator.diagnosis.common.parameters import gain_per_mass_unit, in_sensor_units, per_mass
+
+    assert in_sensor_units("1/m²", "strain") == "1/strain²"
+    assert in_sensor_units("N·s/m", "strain") == "N·s/strain" and in_sensor_units("mN/A", "strain") == "mN/A"
+    # k_nl/m: N/m³ per kg is 1/(s²·m²); in strain, 1/(s²·strain²); the value is k_nl / m
+    sym, value, unc, unit = per_mass("cubic_stiffness_N_per_m3", 3.8e6, 2.6e4, 6.78e-6, "strain")
+    assert (sym, unit) == ("k_nl/m", "1/(s²·strain²)")
+    assert value == pytest.approx(3.8e6 / 6.78e-6) and unc == pytest.approx(2.6e4 / 6.78e-6)
+    assert gain_per_mass_unit("kg", "base_acceleration_peak_m_s2", "strain", "V") == "strain/(s²·V)"
+    assert gain_per_mass_unit("kg", "base_acceleration_peak_m_s2") == "1"
+
+
+def test_backbone_sentence_in_declared_units_and_two_digit_sigma():
+    """A cubic spring's backbone f_pk = f_lin·(1 + c·A²): per strain² in strain, per mm² in metres."""
+    import numpy as np
+
+    from resonator.diagnosis.sweeps import _features as F
+
+    f = np.linspace(30.0, 50.0, 401)
+    levels = []
+    for k, a0 in enumerate((5e-5, 1e-4, 1.5e-4, 2e-4)):
+        shift = 5e7 * a0 ** 2        # Hz per strain² times the peak² (the data's own backbone)
+        meas = a0 / (1 + ((f - 38.0 - shift) / 0.2) ** 2)
+        base = a0 / (1 + ((f - 38.0) / 0.2) ** 2)
+        levels.append((f"{0.5 * (k + 1):g} V", f, meas, base))
+    strain = {d["feature"]: d for d in F.backbone(levels, 1e-7, "strain")}
+    metre = {d["feature"]: d for d in F.backbone(levels, 1e-7, "m")}
+    b = strain["backbone_shift_per_amplitude_squared"]
+    assert b["unit"] == "Hz/strain²" and "Hz/strain²" in b["text"] and "mm²" not in b["text"]
+    assert b["value"] == pytest.approx(5e7, rel=0.05)                     # the shift per amplitude² put in
+    assert metre["backbone_shift_per_amplitude_squared"]["value"] == pytest.approx(5e7 * 1e-6, rel=0.05)
+    top = strain["resonance_shift_largest_level"]["text"]
+    assert "µstrain" in top and "^" not in top
+    import re
+
+    from emfield.units import parse_number
+
+    sigma = parse_number(re.search(r"; (\S+) σ\)", top).group(1))
+    assert sigma > 100 and float(f"{sigma:.2g}") == pytest.approx(sigma, rel=1e-12)   # 2 significant digits
+
+
+def test_the_page_shows_sensor_units_per_mass_and_no_mass_unit():
+    """The parameter table in declared units: k/m, R/m, k_nl/m per unit mass; no "mg" gain, no nominal mass."""
+    from types import SimpleNamespace
+
+    from fwnav.diagnosis_report import _param_rows
+
+    params = {"stiffness_N_per_m": {"value": 0.386, "uncertainty": 1.9e-4, "unit": "N/strain"},
+              "damping_N_s_per_m": {"value": 9.6e-6, "uncertainty": 1e-8, "unit": "N·s/strain"},
+              "gain": {"value": 5.29e-7, "uncertainty": 2.5e-9, "unit": "kg·strain/(s²·V)"},
+              "mass_kg": {"value": 6.78e-6, "uncertainty": 0.0, "unit": "kg", "fixed": True},
+              "cubic_stiffness_N_per_m3": {"value": 3.75e6, "uncertainty": 3.0e4, "unit": "N/strain³"},
+              "gain_per_mass": {"value": 0.078, "uncertainty": 3.6e-4, "unit": "strain/(s²·V)"},
+              "cubic_over_linear_stiffness_per_m2": {"value": 9.71e6, "uncertainty": 8.1e4, "unit": "1/strain²"}}
+    d = SimpleNamespace(data=({"units": {"response_unit": "strain", "drive_unit": "V"}},),
+                        selected_candidate=SimpleNamespace(params=params))
+    rows = {r["label"]: r for r in _param_rows(d)}
+    text = " ".join(f"{r['label']} {r['value']} {r['unit']} {r['uncertainty']}" for r in rows.values())
+    for bad in ("mg", "kg", "N/m", "1/m²", "Hz/mm²", "µm"):
+        assert bad not in text, bad
+    knl = next(r for label, r in rows.items() if "k_nl/m" in label)
+    assert knl["unit"] == "1/(s²·strain²)" and knl["value"] == "5.53×10¹¹"     # 3.75e6 / 6.78e-6
+    assert rows["gain per mass"]["unit"] == "strain/(s²·V)"
