@@ -13,7 +13,7 @@ from collections.abc import Mapping
 
 from resonator._checks import json_text, plain
 
-__all__ = ["ResultProtocol", "result_repr"]
+__all__ = ["ResultProtocol", "result_repr", "plain", "json_text"]
 
 _MESSAGE_CHARS = 100  # of the message in a repr: the first clause says what happened
 

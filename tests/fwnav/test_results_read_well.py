@@ -181,3 +181,63 @@ def test_the_page_shows_sensor_units_per_mass_and_no_mass_unit():
     knl = next(r for label, r in rows.items() if "k_nl/m" in label)
     assert knl["unit"] == "1/(s²·strain²)" and knl["value"] == "5.53×10¹¹"     # 3.75e6 / 6.78e-6
     assert rows["gain per mass"]["unit"] == "strain/(s²·V)"
+
+
+# --- item 13: results with a short repr, to_dict/to_json, summary() -----------------------------------
+
+def _diagnosis():
+    from resonator.diagnosis.diagnose import Candidate, Diagnosis
+
+    p = {"stiffness_N_per_m": {"value": 19.1, "uncertainty": 0.02, "unit": "N/m",
+                               "correlation": {"cubic_stiffness_N_per_m3": 0.62}},
+         "cubic_stiffness_N_per_m3": {"value": 1.26e8, "uncertainty": 2.1e6, "unit": "N/m³",
+                                      "correlation": {"stiffness_N_per_m": 0.62}},
+         "mass_kg": {"value": 6.78e-6, "uncertainty": 0.0, "unit": "kg", "fixed": True}}
+    base = Candidate((), (), {k: v for k, v in p.items() if k != "cubic_stiffness_N_per_m3"}, 900.0, 920.0, 950.0,
+                     4e-6, (4e-6,), 3.9e-6, 3)
+    sel = Candidate(("cubic_stiffness",), ("cubic_stiffness:hardening",), p, 120.0, 140.0, 130.0, 1e-6, (1e-6,),
+                    1e-6, 4, decision={"code": "selected"})
+    return Diagnosis(({"path": "s.csv", "kind": "frequency_sweep", "rows": 310, "warnings": [], "units": {}},),
+                     base, (), (sel,), sel.labels, sel, 4.0, (4.0,), ("60 mA rms",), (), "", "cause", {}, (), {},
+                     "ok", "1 candidate set fitted")
+
+
+def test_diagnosis_repr_summary_and_json():
+    import json
+
+    import numpy as np
+
+    d = _diagnosis()
+    r = repr(d)
+    assert r.startswith("Diagnosis(status='ok'") and "error_ratio=4" in r and "cubic_stiffness:hardening" in r
+    assert len(r) < 300 and "array" not in r
+    text = d.summary()
+    assert "[[Parameters]]" in text and "[[Correlations]]" in text
+    assert "C(cubic_stiffness_N_per_m3, stiffness_N_per_m) = +0.620" in text    # each pair once
+    assert "cubic_stiffness_N_per_m3" in text and "+/- 2.1×10⁶" in text and "(1.7 %)" in text  # 2.1e6 / 1.26e8
+    assert "mass_kg" in text and "(fixed)" in text
+    assert d.success and json.loads(d.to_json())["selected"] == ["cubic_stiffness:hardening"]
+    assert np.isclose(d.to_dict()["gain"], 4.0)
+
+
+def test_design_result_repr_summary_and_json():
+    import json
+
+    import numpy as np
+
+    from fwnav.design.evaluate import DesignTable
+    from fwnav.design.search import SearchResult
+
+    cols = {"design_id": np.array([0, 1, 2]), "feasible": np.array([True, True, False]),
+            "eta_e": np.array([0.21, 0.316, 0.5]), "actuator_mass_kg": np.array([9e-6, 11e-6, 13e-6]),
+            "input_power_W": np.array([4.2e-4, 3.686e-2, 1e-3]), "material": np.array(["copper", "aluminium", "copper"]),
+            "turns": np.array([8, 8, 16]), "layers": np.array([1, 1, 2]), "wire_radius_m": np.array([4e-5, 4e-5, 6e-5])}
+    res = SearchResult(DesignTable(cols), np.array([0, 1]), "grid", 0, 3, 0.0, 0, "in-process",
+                       message="3 designs")
+    r = repr(res)
+    assert r.startswith("SearchResult(status='ok'") and "front=2" in r and "best_eta_e=0.316" in r
+    d = json.loads(res.to_json())
+    assert d["front_design_ids"] == [0, 1] and d["best"]["design_id"] == 1 and d["feasible"] == 2 and d["success"]
+    text = res.summary()
+    assert "36.9 mW" in text and "11 mg" in text and "80.0 µm wire" in text   # scaled, not 3.686e+04 uW
+    assert "nan" not in text and "designs/s" not in text                          # a resumed run: no rate

@@ -38,6 +38,65 @@ class SearchResult:
     status: str = "ok"
     message: str = ""
 
+    @property
+    def success(self) -> bool:
+        """True when the search ran to the end (status "ok"), as scipy's OdeResult.success."""
+        return self.status == "ok"
+
+    def _best(self) -> dict | None:
+        """The front's design of highest eta_e (the front holds only feasible designs)."""
+        if len(self.front) == 0:
+            return None
+        c = self.designs.columns
+        k = int(self.front[int(np.argmax(c["eta_e"][self.front]))])
+        return {name: (v[k].item() if hasattr(v[k], "item") else v[k]) for name, v in c.items()}
+
+    def __repr__(self) -> str:
+        from resonator.results import result_repr
+
+        best = self._best()
+        return result_repr(self, designs=len(self.designs), feasible=int(np.count_nonzero(self.designs.columns["feasible"])),
+                           front=int(len(self.front)), best_eta_e=float(best["eta_e"]) if best else float("nan"),
+                           elapsed_s=float(self.elapsed_s))
+
+    def to_dict(self) -> dict:
+        """The run, the counts, the front's design ids and the best design's row (JSON-ready, SI in the keys)."""
+        from resonator.results import plain
+
+        ids = self.designs.columns["design_id"]
+        return plain({"method": self.method, "designs": len(self.designs),
+                      "feasible": int(np.count_nonzero(self.designs.columns["feasible"])),
+                      "front_design_ids": [int(ids[k]) for k in self.front], "best": self._best(),
+                      "evaluated": self.evaluated, "reused": self.reused, "elapsed_s": self.elapsed_s,
+                      "workers": self.workers, "scheduler": self.scheduler,
+                      "status": self.status, "message": self.message, "success": self.success})
+
+    def to_json(self, indent: int | None = 2) -> str:
+        """:meth:`to_dict` as JSON text."""
+        from resonator.results import json_text
+
+        return json_text(self.to_dict(), indent)
+
+    def summary(self) -> str:
+        """The search in a few lines: counts, rate, the feasible front and its best design."""
+        from emfield.units import format_quantity
+
+        n_feasible = int(np.count_nonzero(self.designs.columns["feasible"]))
+        rate = (f", {self.evaluated / self.elapsed_s:.0f} designs/s" if self.evaluated and self.elapsed_s > 0 else "")
+        lines = ["[[Design search]]", f"    status   = {self.status} ({self.message})",
+                 f"    method   = {self.method}, {self.workers} worker(s), scheduler {self.scheduler}",
+                 f"    designs  = {len(self.designs)}: {self.evaluated} computed{rate}, {self.reused} reused",
+                 f"    feasible = {n_feasible}; Pareto front {len(self.front)} design(s)"]
+        best = self._best()
+        if best is not None:
+            lines += ["[[Best on the front]] (highest eta_e)",
+                      f"    eta_e            = {100 * best['eta_e']:.3g} %",
+                      f"    actuator mass    = {format_quantity(best['actuator_mass_kg'], 'kg')}",
+                      f"    input power      = {format_quantity(best['input_power_W'], 'W')}",
+                      f"    winding          = {best['material']}, {int(best['turns'])} turns in {int(best['layers'])} "
+                      f"layer(s) of {format_quantity(2 * best['wire_radius_m'], 'm')} wire"]
+        return "\n".join(lines)
+
 
 def objective_values(table: DesignTable, objective: str) -> np.ndarray:
     """(n, 2) minimised objectives: (-eta_e or input power W, actuator mass kg)."""

@@ -246,6 +246,52 @@ class Diagnosis:
             raise ValueError(f"predict: level must be an index 0..{len(self.levels) - 1} of Diagnosis.levels, not {level!r}")
         return self.plot_data["setup"], self.plot_data[model]
 
+    @property
+    def success(self) -> bool:
+        """True when every candidate's fit converged (status "ok"), as scipy's OdeResult.success."""
+        return self.status == "ok"
+
+    def __repr__(self) -> str:
+        from resonator.results import result_repr
+
+        return result_repr(self, selected="+".join(self.selected) or "linear", error_ratio=float(self.gain),
+                           candidates=len(self.candidates), levels=len(self.levels))
+
+    def summary(self) -> str:
+        """A fit report in the spirit of lmfit's ``fit_report()``: the selection, the selected model's
+        parameters ± 1σ with their units, their correlations (|ρ| >= CORRELATION_SHOWN) and the candidates."""
+        def num(v):
+            return format_number(v, 4) if math.isfinite(v) else "n/a"
+
+        lines = ["[[Diagnosis]]", f"    status        = {self.status} ({self.message})",
+                 f"    selected      = {' + '.join(self.selected) or 'nothing (the linear model)'}",
+                 f"    error ratio   = {format_number(self.gain)} (held-out rms error of the linear model / the selected)"]
+        lines += [f"    data          = {f['path']} ({f['kind']}, {f['rows']} rows"
+                  + (", " + ", ".join(f"{k} {v}" for k, v in f["units"].items()) if f.get("units") else "") + ")"
+                  for f in self.data]
+        lines.append("[[Parameters]] (selected model)")
+        params = self.selected_candidate.params
+        width = max([len(k) for k in params] or [0])
+        for k, v in params.items():
+            unc = v.get("uncertainty")
+            extra = (" (fixed)" if v.get("fixed") else
+                     f" +/- {format_sigma(unc)}" + (f" ({100 * unc / abs(v['value']):.2g} %)" if v["value"] else "")
+                     if unc is not None and math.isfinite(unc) and unc > 0 else "")
+            unit = "" if v.get("unit") in (None, "", "1") else " " + v["unit"]
+            lines.append(f"    {k:<{width}} = {num(v['value'])}{unit}{extra}")
+        pairs = sorted({tuple(sorted((k, o))): r for k, v in params.items()
+                        for o, r in v.get("correlation", {}).items()}.items(), key=lambda x: -abs(x[1]))
+        if pairs:
+            lines.append(f"[[Correlations]] (unreported correlations are < {CORRELATION_SHOWN:g})")
+            lines += [f"    C({a}, {b}) = {r:+.3f}" for (a, b), r in pairs]
+        lines.append("[[Candidates]] (held-out error ratio, decision)")
+        for c in self.candidates:
+            ratio = (self.baseline.heldout_rms_error_m / c.heldout_rms_error_m if c.heldout_rms_error_m > 0 else 1.0)
+            mark = " *" if tuple(c.labels) == tuple(self.selected) else ""
+            lines.append(f"    {' + '.join(c.labels):<40} {format_number(ratio):>8}  "
+                         f"{(c.decision or {}).get('code', '')}{mark}")
+        return "\n".join(lines)
+
     def to_json(self, indent: int | None = 2) -> str:
         """:meth:`to_dict` as JSON text (the ``fwnav diagnose --json`` document)."""
         return json_text(self.to_dict(), indent)
@@ -802,6 +848,10 @@ def _heldout_rms(s: _Scored, prob: Problem, n_levels: int) -> tuple[float, tuple
     return float(np.sqrt(np.mean(allv ** 2))), per_rms
 
 
+# a correlation of two fitted parameters below this is not reported (lmfit's min_correl default)
+CORRELATION_SHOWN = 0.1
+
+
 def _params(s: _Scored, noise_scale2: float) -> dict:
     nth = len(s.space.names)
     theta = s.fit.theta[:nth]
@@ -811,6 +861,7 @@ def _params(s: _Scored, noise_scale2: float) -> dict:
     J = s.space.physical_jacobian(theta, keys)
     pc = J @ cov @ J.T
     out = {}
+    sd = np.sqrt(np.clip(np.diag(pc), 0.0, None))
     for i, k in enumerate(keys):
         if k == "mass_kg" and not s.space.fit_mass:
             out[k] = {"value": vals[k], "uncertainty": 0.0, "unit": "kg", "fixed": True}
@@ -819,6 +870,12 @@ def _params(s: _Scored, noise_scale2: float) -> dict:
         if k == "gain":
             unit = s.space.scales.gain_unit
         out[k] = {"value": float(vals[k]), "uncertainty": float(math.sqrt(max(pc[i, i], 0.0))), "unit": unit}
+        # correlations with the other fitted parameters above CORRELATION_SHOWN (lmfit's [[Correlations]])
+        rho = {o: float(pc[i, j] / (sd[i] * sd[j])) for j, o in enumerate(keys)
+               if j != i and sd[i] > 0 and sd[j] > 0 and (o != "mass_kg" or s.space.fit_mass)}
+        rho = {o: r for o, r in rho.items() if abs(r) >= CORRELATION_SHOWN}
+        if rho:
+            out[k]["correlation"] = rho
     m, kk, R = vals["mass_kg"], vals["stiffness_N_per_m"], vals["damping_N_s_per_m"]
     i_k, i_m = keys.index("stiffness_N_per_m"), keys.index("mass_kg")
     # f0 = sqrt(k/m)/2π: relative error from k and m (correlated)

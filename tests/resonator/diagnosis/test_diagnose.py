@@ -352,3 +352,14 @@ def test_diagnose_arguments_of_the_wrong_type_are_named():
     data = read_measured_set([Path(str(EXAMPLE / "sweeps.csv"))])
     with pytest.raises(TypeError, match=r"^diagnose: device expected an emfield\.Device .* got str 'dev\.toml'"):
         diagnose(data, "dev.toml")
+
+
+def test_fitted_parameters_carry_their_correlations(example_run):
+    """Issue 20 item 13 (lmfit's [[Correlations]]): each pair once per side, symmetric, within [-1, 1]."""
+    doc, _ = example_run
+    params = doc["selected_params"]
+    pairs = [(a, b, r) for a, v in params.items() for b, r in v.get("correlation", {}).items()]
+    assert pairs                                       # k and R, k_nl and k: a sweep fit correlates them
+    for a, b, r in pairs:
+        assert 0.1 <= abs(r) <= 1.0 + 1e-12
+        assert params[b]["correlation"][a] == pytest.approx(r, rel=1e-9)
