@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence, Union
 
-from emfield.units import format_number, parse_number  # the one number formatter (re-exported)
+from emfield.units import format_number, parse_number, scale_for  # the one number formatter (re-exported)
 from fwnav._figures import FigureRecord
 from resonator._csv import atomic_write_text
 
@@ -88,6 +88,7 @@ DISPLAY_UNITS: dict[str, tuple[str, float]] = {
     "mW": ("W", 1e-3),
     "µW": ("W", 1e-6),
     "nW": ("W", 1e-9),
+    "kΩ": ("Ω", 1e3),
     "Ω": ("Ω", 1.0),
     "mΩ": ("Ω", 1e-3),
     "Ω·m": ("Ω·m", 1.0),
@@ -108,6 +109,8 @@ DISPLAY_UNITS: dict[str, tuple[str, float]] = {
     "N·s²/m²": ("N·s²/m²", 1.0),
     "rad": ("rad", 1.0),
     "°": ("rad", math.pi / 180.0),
+    "J": ("J", 1.0),
+    "mJ": ("J", 1e-3),
     "µJ": ("J", 1e-6),
     "nJ": ("J", 1e-9),
     "m/s²": ("m/s²", 1.0),
@@ -197,6 +200,13 @@ def quantity(key: str, label: str, si_value: float, unit: str, source: str, digi
     with 3 significant digits.
     """
     value = float(si_value) / DISPLAY_UNITS.get(unit, (unit, 1.0))[1]
+    if source != "paper" and unit in DISPLAY_UNITS and value != 0.0 and not 1e-3 <= abs(value) < 1e3:
+        # the display unit was chosen for the paper's sizes: another device's 6470 µW reads 6.47 mW
+        # (a paper value stays as the paper prints it; the key is the quantity's identifier and stays)
+        si, _ = DISPLAY_UNITS[unit]
+        factor, better = scale_for(float(si_value), si)
+        if DISPLAY_UNITS.get(better, (None, None)) == (si, factor):
+            unit, value = better, float(si_value) / factor
     if digits is None:
         digits = exact_digits(value) if source == "paper" else 3
     return Quantity(key, label, value, unit, source, digits, note)

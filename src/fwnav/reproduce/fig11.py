@@ -35,9 +35,20 @@ def _last_cycle(ledger) -> slice:
     return slice(max(0, start), t.size)
 
 
-def _snap_mean(mean_W: float, source_W: float) -> tuple:
+def _snap_mean(mean_W: float, source_W: float, unit: str = "µW") -> tuple:
     value, note = _snap(mean_W, source_W)
-    return value, "µW", "computed", None, note
+    return value, unit, "computed", None, note
+
+
+# the ASCII of a display unit in a summary.json key (fig11.mass.rms_uW)
+_KEY_UNIT = {"µW": "uW", "µJ": "uJ"}
+
+
+def _column_unit(values, si_unit: str) -> str:
+    """One prefix per column group, from its largest entry (36.3 mW, not 36300 µW; the paper's rows stay µW)."""
+    from emfield.units import scale_for
+
+    return scale_for(max([abs(float(v)) for v in values] or [0.0]), si_unit)[1]
 
 
 def _fig11_section(ctx: _Context, ledger, context: tuple) -> Section:
@@ -56,17 +67,19 @@ def _fig11_section(ctx: _Context, ledger, context: tuple) -> Section:
     rec_bars = figures.save_figure(figures.plot_power_bars(means), ctx.out_dir, "fig11_bars",
                              "cycle-mean power per Bond Graph element")
     rows = []
-    for e in ledger.elements:
-        if e.name not in present:
-            continue
+    shown = [e for e in ledger.elements if e.name in present]
+    pu = _column_unit([v for e in shown for v in (e.mean_W, e.rms_W, e.amplitude_W)], "W")
+    eu = _column_unit([e.stored_energy_mean_J for e in shown], "J")
+    pk, ek = _KEY_UNIT.get(pu, pu), _KEY_UNIT.get(eu, eu)
+    for e in shown:
         k = f"fig11.{e.name}"
         rows.append((
             Text(f"{k}.element", "element", _ELEMENT_WORDS.get(e.name, e.name)),
             Text(f"{k}.kind", "Bond Graph type", e.kind),
-            _q(f"{k}.mean_uW", f"cycle-mean power, {e.name}", *_snap_mean(e.mean_W, ledger.power_source_W)),
-            _q(f"{k}.rms_uW", f"rms power, {e.name}", e.rms_W, "µW", "computed"),
-            _q(f"{k}.amplitude_uW", f"half peak-to-peak power, {e.name}", e.amplitude_W, "µW", "computed"),
-            _q(f"{k}.stored_nJ", f"mean stored energy, {e.name}", e.stored_energy_mean_J, "nJ", "computed")
+            _q(f"{k}.mean_{pk}", f"cycle-mean power, {e.name}", *_snap_mean(e.mean_W, ledger.power_source_W, pu)),
+            _q(f"{k}.rms_{pk}", f"rms power, {e.name}", e.rms_W, pu, "computed"),
+            _q(f"{k}.amplitude_{pk}", f"half peak-to-peak power, {e.name}", e.amplitude_W, pu, "computed"),
+            _q(f"{k}.stored_{ek}", f"mean stored energy, {e.name}", e.stored_energy_mean_J, eu, "computed")
             if e.stored_energy_mean_J else None,
         ))
     drive = (_q("fig11.current_rms_mA", "rms drive current of the ledger", ledger.current_rms_A, "mA", "computed"),
