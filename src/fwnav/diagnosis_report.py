@@ -165,8 +165,13 @@ def _fig_features(d, out: Path):
     r = np.array(rows)
     lab = d.levels[0] if d.levels else ""
     # The page states currents as rms mA: so does this axis (the fit works with the peak in SI).
-    unit, scale = ("mA rms", 1e3 / math.sqrt(2.0)) if "mA" in lab else (("N peak", 1.0) if "mN" in lab
-                                                                          else ("m/s² peak", 1.0))
+    declared = next(((f.get("units") or {}).get("drive_unit") for f in d.data
+                     if (f.get("units") or {}).get("drive_unit")), None)
+    if declared:   # the levels in the file's declared drive unit (generator volts), not an SI m/s²
+        unit, scale = f"{declared} peak", 1.0
+    else:
+        unit, scale = ("mA rms", 1e3 / math.sqrt(2.0)) if "mA" in lab else (("N peak", 1.0) if "mN" in lab
+                                                                              else ("m/s² peak", 1.0))
     r[:, 0] *= scale
     with styled():
         fig, axes = new_figure(1, 2, height_in=3.0)
@@ -342,23 +347,24 @@ def _param_rows(d) -> list[dict]:
 
 def page_data(d) -> dict:
     """What the diagnosis page shows, as plain data for ``templates/diagnosis.html.j2``."""
+    from emfield.units import format_number
     params = _param_rows(d)
     candidates = []
     for c in (d.baseline,) + tuple(d.candidates):
         ratio = d.baseline.heldout_rms_error_m / c.heldout_rms_error_m if c.heldout_rms_error_m > 0 else 1.0
         candidates.append({"label": effect_words(c.labels) or "linear baseline", "n_params": c.n_params,
-                           "bic": f"{c.bic:.1f}", "heldout_um": f"{c.heldout_rms_error_m * 1e6:.3g}",
-                           "ratio": f"{ratio:.3g}",
+                           "bic": format_number(c.bic, 4), "heldout_um": format_number(c.heldout_rms_error_m * 1e6),
+                           "ratio": format_number(ratio),
                            "decision": (decision_words({"labels": c.labels, "decision": c.decision}).split(": ", 1)[-1]
                                         if c.decision else "the reference of every candidate"),
                            "selected": tuple(c.labels) == tuple(d.selected) and bool(c.effects or not d.selected)})
     return {
         "selected": effect_words(d.selected) if d.selected else "nothing — no extension earns its parameters",
-        "error_ratio": f"{d.gain:.3g}",
+        "error_ratio": format_number(d.gain),
         "cause": diagnosis_words(d.cause),
         "ambiguous": (f"{effect_words(d.ambiguous_with)} — {d.separating_measurement}" if d.ambiguous_with else ""),
         "params": params,
-        "levels": [{"label": lv, "ratio": f"{g:.3g}"} for lv, g in zip(d.levels, d.gain_per_level)],
+        "levels": [{"label": lv, "ratio": format_number(g)} for lv, g in zip(d.levels, d.gain_per_level)],
         "discrepancies": [{"label": FEATURE_LABELS.get(str(x.get("feature")), str(x.get("feature", ""))),
                            "significant": bool(x.get("significant")), "words": discrepancy_words(x)}
                           for x in d.discrepancies],

@@ -19,6 +19,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from emfield.errors import InputError
+from emfield.units import format_number
 from resonator.model import Model
 from resonator.power import PowerLedger, power_ledger
 from resonator.steady import SweepResult, sweep
@@ -436,7 +437,7 @@ def section5(model: Model | None = None, current_rms_A: float = PAPER_SECTION5["
         (f"Our R_b = {model.resistance_ohm * 1e3:.0f} mΩ (Table 1) gives R_b I² = {led.power_joule_W * 1e6:.0f} µW; the "
          f"paper's 288 µW needs 80 mΩ (inside the measured 65-93 mΩ)."),
         (f"Our U_rms = {led.voltage_rms_V * 1e3:.2f} mV contains the back-EMF k_em z' (and omega L i, "
-         f"omega L/R_b = {2 * math.pi * frequency_Hz * model.inductance_H / max(model.resistance_ohm, 1e-300):.1e}); "
+         f"omega L/R_b = {2 * math.pi * frequency_Hz * model.inductance_H / max(model.resistance_ohm, 1e-300):.2g}); "
          f"the paper's 4.8 mV is R_b I alone."),
         ("The active power of I and C averages to zero in steady state, so 'P_u = P_I + P_C' must be a non-active "
          "reading: the rms, the amplitude of the instantaneous P_I + P_C, or the reactive power of I and C."),
@@ -454,5 +455,5 @@ def section5(model: Model | None = None, current_rms_A: float = PAPER_SECTION5["
     if led_tab is not None:
         expl.append(f"With k_em(rest + z) from the table instead of constant: P_m = {led_tab.power_mgy_W * 1e6:.1f} µW, "
                     f"amplitude {led_tab.amplitude_m * 1e6:.0f} um (the coupling varies over the stroke).")
-    msg = f"section V at {current_rms_A * 1e3:.3g} mA rms, {frequency_Hz:.2f} Hz; closure {led.closure_residual:.1e}"
+    msg = f"section V at {current_rms_A * 1e3:.3g} mA rms, {frequency_Hz:.2f} Hz; closure {format_number(led.closure_residual, 2)}"
     return Section5Result(rows, led, led_tab, arith, readings, best, tuple(expl), "ok", msg, model)

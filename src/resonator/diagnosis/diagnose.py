@@ -1662,9 +1662,12 @@ def _noise_json(st: _Setup, selection: dict, ad: dict) -> dict:
 def _identifiability(st: _Setup, device) -> tuple[str, ...]:
     if device is not None and device.mechanics is not None:
         return ()
+    from emfield.units import format_quantity
+
     return (f"without a device file the mass is not identified by sweeps: k, R, gain and k_nl are given for the "
-            f"nominal mass {NOMINAL_MASS_KG:g} kg and scale with it; the data identify f0, Q, k_nl/k (1/m²), the "
-            f"backbone Δf/A² and the force per unit mass (gain/m)",)
+            f"nominal mass {format_quantity(NOMINAL_MASS_KG, 'kg')} and scale with it; the data identify f0, Q, "
+            f"k_nl/k ({in_sensor_units('1/m²', st.response_unit)}), the backbone Δf/A² and the force per unit mass "
+            f"(gain/m)",)
 
 
 # ---------------------------------------------------------------------------------------------
