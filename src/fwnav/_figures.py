@@ -23,6 +23,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from resonator._plotting import (COLORS, DPI, UNIT_PATTERN, AxisRecord, axis_records,  # noqa: E402  (the one style)
                                  mark_categorical, new_figure, plot_amplitude_sweeps, plot_power_cycle,
                                  styled)
+from resonator.plotting import diagnosis_curve, diagnosis_levels_figure  # noqa: E402
 
 __all__ = [
     "FigureRecord",
@@ -40,6 +41,8 @@ __all__ = [
     "plot_duffing_sweeps",
     "plot_power_cycle",
     "plot_power_bars",
+    "diagnosis_curve",
+    "diagnosis_levels_figure",
 ]
 
 # A bar smaller than this fraction of the largest one is labelled 0 (a cycle mean that vanishes

@@ -22,101 +22,20 @@ from pathlib import Path
 
 import numpy as np
 
-from fwnav._figures import COLORS, new_figure, save_figure, styled
+from fwnav._figures import COLORS, diagnosis_curve, diagnosis_levels_figure, new_figure, save_figure, styled
 from fwnav._words import (FEATURE_LABELS, backbone_words, decision_words, diagnosis_words, discrepancy_words,
                           effect_words, level_words, param_label)
 
 __all__ = ["write_report", "write_figures"]
 
-CURVE_POINTS = 160
 _BASE, _EXT, _MEAS = COLORS[0], COLORS[1], "#222222"
 
 
-def _curve(d, model, block):
-    """Model amplitude along a dense grid of the sweep's range (same direction), µm."""
-    f = np.linspace(block.frequency_Hz.min(), block.frequency_Hz.max(), CURVE_POINTS)
-    if block.direction == "down":
-        f = f[::-1]
-    return f, d.predict(block.level, f, block.direction, model) * 1e6
-
-
-def _model_peak(d, model, block):
-    """Peak (frequency, amplitude in µm) of a model at the block's level: the top of its stable
-    branches when the sweeps were scored on them, else of the path a sweep follows."""
-    if d.sweep_score == "branches":
-        br = d.branches(block.level, model)
-        a = np.where(br.stable, br.amplitude_m, -np.inf)
-        i = int(np.argmax(a))
-        return br.frequency_Hz[i], br.amplitude_m[i] * 1e6
-    return _peaks(*_curve(d, model, block))
-
-
-def _draw_branches(ax, d, level, model, color, lw):
-    """The model's response curve at the level: stable states solid, unstable ones dotted (the
-    states the sweeps were scored on)."""
-    br = d.branches(level, model)
-    f, a = br.frequency_Hz, br.amplitude_m * 1e6
-    handle = None
-    for mask, style in ((br.stable, "-"), (~br.stable, ":")):
-        y = np.where(mask, a, np.nan)
-        h = ax.plot(f, y, style, color=color, lw=lw)
-        handle = handle or h[0]
-    return handle
-
-
 def _fig_levels(d, out: Path):
-    setup = d.plot_data["setup"]
-    prob = setup.prob
-    base, sel = d.plot_data["baseline"], d.plot_data["selected"]
-    n = len(setup.level_labels)
-    ncols = 2 if n > 1 else 1
-    nrows = int(math.ceil(n / ncols))
-    with styled():
-        fig, axes = new_figure(nrows, ncols, height_in=2.6 * nrows + 0.5)
-        handles = {}
-        for lv in range(n):
-            ax = axes[lv // ncols, lv % ncols]
-            for i, b in enumerate(prob.sweeps):
-                if b.level != lv:
-                    continue
-                f = b.frequency_Hz[b.valid]
-                mk = "o" if b.direction == "up" else "s"
-                h = ax.plot(f, b.amplitude_m * 1e6, mk, ms=3.2, mfc=_MEAS if b.direction == "up" else "none",
-                            mec=_MEAS, ls="none", zorder=3)
-                handles.setdefault(f"measured {b.direction}", h[0])
-                if d.sweep_score == "branches":
-                    continue
-                # The linear model has one branch: its up and down curves coincide, so it is drawn once.
-                if b.direction == "up" or not any(o.level == lv and o.direction == "up" for o in prob.sweeps):
-                    fb, ab = _curve(d, "baseline", b)
-                    h = ax.plot(fb, ab, "-", color=_BASE, lw=1.2)
-                    handles.setdefault("linear model (up = down)", h[0])
-                if sel.effects:
-                    fe, ae = _curve(d, "selected", b)
-                    # Down dashed and wider underneath: visible where it coincides with the up branch.
-                    up = b.direction == "up"
-                    h = ax.plot(fe, ae, "-" if up else "--", color=_EXT, lw=1.2 if up else 2.2,
-                                alpha=1.0 if up else 0.6, zorder=2 if up else 1)
-                    handles.setdefault(f"extended {b.direction}", h[0])
-            if d.sweep_score == "branches":
-                # what the sweeps were scored on: every steady state of each model, stability marked
-                handles.setdefault("linear model", _draw_branches(ax, d, lv, "baseline", _BASE, 1.2))
-                if sel.effects:
-                    handles.setdefault("selected model (stable ─, unstable ┄)",
-                                       _draw_branches(ax, d, lv, "selected", _EXT, 1.4))
-                lo = min(float(b.frequency_Hz.min()) for b in prob.sweeps if b.level == lv)
-                hi = max(float(b.frequency_Hz.max()) for b in prob.sweeps if b.level == lv)
-                ax.set_xlim(lo - 0.02 * (hi - lo), hi + 0.02 * (hi - lo))
-            ax.set_title(setup.level_labels[lv])
-            ax.set_xlabel("frequency [Hz]")
-            ax.set_ylabel(f"amplitude [µ{response_unit(d)}]")
-        for k in range(n, nrows * ncols):
-            axes[k // ncols, k % ncols].set_visible(False)
-        # Legend outside the panels: never over the data.
-        fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncols=3, fontsize=8)
-        name = effect_words(d.selected) or "nothing selected"
-        return save_figure(fig, out, "levels", f"Measured sweeps vs the linear model (blue) and the selected "
-                           f"extension ({name}, orange; down sweeps dashed), per drive level", subdir="figures")
+    name = effect_words(d.selected) or "nothing selected"
+    return save_figure(diagnosis_levels_figure(d), out, "levels", f"Measured sweeps vs the linear model (blue) and "
+                       f"the selected extension ({name}, orange; down sweeps dashed), per drive level",
+                       subdir="figures")
 
 
 def _fig_residuals(d, out: Path):
@@ -147,6 +66,17 @@ def _fig_residuals(d, out: Path):
 def _peaks(f, a):
     i = int(np.nanargmax(a))
     return f[i], a[i]
+
+
+def _model_peak(d, model, block):
+    """Peak (frequency, amplitude in µ of the response unit) of a model at the block's level: the top of its
+    stable branches when the sweeps were scored on them, else of the path a sweep follows."""
+    if d.sweep_score == "branches":
+        br = d.branches(block.level, model)
+        a = np.where(br.stable, br.amplitude_m, -np.inf)
+        i = int(np.argmax(a))
+        return br.frequency_Hz[i], br.amplitude_m[i] * 1e6
+    return _peaks(*diagnosis_curve(d, model, block))
 
 
 def _fig_features(d, out: Path):
@@ -303,11 +233,7 @@ def _uncertainty(value: float, unit: str) -> str:
 
 def response_unit(d) -> str:
     """The declared sensor unit of the amplitudes (``# response_unit = strain``), else "m"."""
-    for f in d.data:
-        unit = (f.get("units") or {}).get("response_unit")
-        if unit:
-            return unit
-    return "m"
+    return d.response_unit
 
 
 def _param_rows(d) -> list[dict]:

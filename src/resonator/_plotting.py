@@ -289,3 +289,4 @@ def ledger_figure(led):
 def plot_ledger(led, path=None):
     """:func:`ledger_figure`, saved to ``path`` when one is given."""
     return _figure_to(ledger_figure(led), path)
+

@@ -78,7 +78,7 @@ def test_ringdown_models_are_drawn_as_envelopes(tmp_path, monkeypatch):
     rd = SimpleNamespace(t_s=t, extrema_m=ext)
     model = SimpleNamespace(effects=("cubic_stiffness",),
                             fit=SimpleNamespace(raw=SimpleNamespace(blocks={("rd", 0): np.full(40, 0.01)})))
-    d = SimpleNamespace(data=(), plot_data={"setup": SimpleNamespace(prob=SimpleNamespace(ringdowns=[rd])),
+    d = SimpleNamespace(data=(), response_unit="m", plot_data={"setup": SimpleNamespace(prob=SimpleNamespace(ringdowns=[rd])),
                                    "baseline": model, "selected": model})
     captured = {}
 
@@ -172,7 +172,7 @@ def test_the_page_shows_sensor_units_per_mass_and_no_mass_unit():
               "cubic_stiffness_N_per_m3": {"value": 3.75e6, "uncertainty": 3.0e4, "unit": "N/strain³"},
               "gain_per_mass": {"value": 0.078, "uncertainty": 3.6e-4, "unit": "strain/(s²·V)"},
               "cubic_over_linear_stiffness_per_m2": {"value": 9.71e6, "uncertainty": 8.1e4, "unit": "1/strain²"}}
-    d = SimpleNamespace(data=({"units": {"response_unit": "strain", "drive_unit": "V"}},),
+    d = SimpleNamespace(data=({"units": {"response_unit": "strain", "drive_unit": "V"}},), response_unit="strain",
                         selected_candidate=SimpleNamespace(params=params))
     rows = {r["label"]: r for r in _param_rows(d)}
     text = " ".join(f"{r['label']} {r['value']} {r['unit']} {r['uncertainty']}" for r in rows.values())

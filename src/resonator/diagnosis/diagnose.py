@@ -251,6 +251,23 @@ class Diagnosis:
         """True when every candidate's fit converged (status "ok"), as scipy's OdeResult.success."""
         return self.status == "ok"
 
+    @property
+    def response_unit(self) -> str:
+        """The declared sensor unit of the amplitudes (``# response_unit = strain``), else "m"."""
+        return next(((f.get("units") or {}).get("response_unit") for f in self.data
+                     if (f.get("units") or {}).get("response_unit")), "m")
+
+    def plot(self, path=None):
+        """The measured sweeps against the linear model and the selected extension, one panel per level.
+
+        Returns the matplotlib Figure; it is written to ``path`` (.png, .svg or .pdf) only when one is given.
+        """
+        from resonator.plotting import diagnosis_levels_figure, figure_to
+
+        if self.plot_data is None or not self.plot_data["setup"].prob.sweeps:
+            raise ValueError("plot: this diagnosis holds no fitted sweep model (a time-series-only diagnosis)")
+        return figure_to(diagnosis_levels_figure(self), path)
+
     def __repr__(self) -> str:
         from resonator.results import result_repr
 

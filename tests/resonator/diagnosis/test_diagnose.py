@@ -363,3 +363,29 @@ def test_fitted_parameters_carry_their_correlations(example_run):
     for a, b, r in pairs:
         assert 0.1 <= abs(r) <= 1.0 + 1e-12
         assert params[b]["correlation"][a] == pytest.approx(r, rel=1e-9)
+
+
+@pytest.mark.slow
+def test_diagnosis_plot_returns_the_figure_and_writes_only_when_asked(tmp_path):
+    """Issue 20 item 13: Diagnosis.plot() is the Figure (one panel per level); a path writes it as well."""
+    from matplotlib.figure import Figure
+
+    from resonator.diagnosis import synthetic as S
+    from resonator.diagnosis.diagnose import diagnose
+    from resonator.diagnosis.measured import read_measured_set
+
+    case = S.make_case(101, (), tmp_path, n_levels=2, points=16, noise_rel=0.02, phase=False, offset=False,
+                       layout="one_file")
+    from emfield import load_device
+
+    device = load_device(case.device)
+    d = diagnose(read_measured_set(list(case.files), device), device)
+    assert repr(d).startswith("Diagnosis(status=") and "error_ratio=" in repr(d)
+    assert "[[Parameters]]" in d.summary() and "natural_frequency_Hz" in d.summary()
+    before = set(tmp_path.iterdir())
+    fig = d.plot()
+    assert isinstance(fig, Figure) and set(tmp_path.iterdir()) == before
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(panels) == 2 and all(ax.get_ylabel() == "amplitude [µm]" for ax in panels)
+    d.plot(tmp_path / "levels.png")
+    assert (tmp_path / "levels.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
