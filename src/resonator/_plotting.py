@@ -149,6 +149,15 @@ def save(fig, path) -> Path:
     return path
 
 
+def figure_axes(ax=None):
+    """(Figure, Axes) for a result's ``.plot()``: a new styled one-axes Figure, or the Figure of ``ax``."""
+    if ax is not None:
+        return ax.figure, ax
+    with styled():
+        fig, axes = new_figure()
+    return fig, axes[0, 0]
+
+
 def _figure_to(fig, path):
     """The Figure of a result's ``.plot()``: written to ``path`` when one is given, returned either way."""
     if path is not None:

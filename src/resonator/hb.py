@@ -315,20 +315,22 @@ class HBSweep:
             cols += [self.jumped.astype(int)]
         return _table_csv(path, header, cols)
 
-    def plot(self, ax=None):
-        """Amplitude vs frequency (up and down marked); returns the matplotlib Axes."""
-        import matplotlib.pyplot as plt
+    def plot(self, path=None, ax=None):
+        """Amplitude vs frequency (up and down marked).
 
-        if ax is None:
-            _, ax = plt.subplots()
+        Returns the matplotlib Figure (of ``ax`` when given one); it is written to ``path`` only when one is given.
+        """
+        from resonator._plotting import _figure_to, figure_axes
+
+        fig, ax = figure_axes(ax)
         for d, style in (("up", "-"), ("down", "--")):
             sel = self.sweep == d
             if np.any(sel):
                 ax.plot(self.frequency_Hz[sel], self.amplitude_m[sel] * 1e6, style, label=f"HB sweep {d}")
-        ax.set_xlabel("frequency (Hz)")
-        ax.set_ylabel("amplitude (µm)")
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel("amplitude [µm]")
         ax.legend()
-        return ax
+        return _figure_to(fig, path)
 
 
 def _sweep_opts(p, U, N, tol):
@@ -612,12 +614,14 @@ class HBResult(ResultProtocol):
         cols += [self.harmonic_amplitude_m[:, k] for k in range(REPORTED_HARMONICS)]
         return _table_csv(path, header, cols)
 
-    def plot(self, ax=None):
-        """Amplitude vs frequency, stable solid, unstable dashed, folds marked; returns the Axes."""
-        import matplotlib.pyplot as plt
+    def plot(self, path=None, ax=None):
+        """Amplitude vs frequency, stable solid, unstable dashed, folds marked.
 
-        if ax is None:
-            _, ax = plt.subplots()
+        Returns the matplotlib Figure (of ``ax`` when given one); it is written to ``path`` only when one is given.
+        """
+        from resonator._plotting import _figure_to, figure_axes
+
+        fig, ax = figure_axes(ax)
         f = self.frequency_Hz
         a = self.amplitude_m * 1e6
         s = self.stable
@@ -626,10 +630,10 @@ class HBResult(ResultProtocol):
         if self.folds:
             ax.plot([q.frequency_Hz for q in self.folds], [q.amplitude_m * 1e6 for q in self.folds],
                     "ko", ms=4, label="folds")
-        ax.set_xlabel("frequency (Hz)")
-        ax.set_ylabel("amplitude (µm)")
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel("amplitude [µm]")
         ax.legend()
-        return ax
+        return _figure_to(fig, path)
 
 
 def _hill_exponents(x, omega, U, p, H, ct, st) -> np.ndarray:

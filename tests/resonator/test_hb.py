@@ -504,9 +504,14 @@ def test_plots(tmp_path):
     import matplotlib.pyplot as plt
 
     model = _model(0.004, **DUFF)
-    ax = hb.sweep_hb(model, I_PK_80MA, F_GRID_HZ, "both").plot()
-    ax2 = hb.harmonic_balance(model, I_PK_80MA, 280.0, 330.0, harmonics=3).plot()
-    assert ax.get_lines() and ax2.get_lines()
+    from matplotlib.figure import Figure
+
+    fig = hb.sweep_hb(model, I_PK_80MA, F_GRID_HZ, "both").plot()
+    fig2 = hb.harmonic_balance(model, I_PK_80MA, 280.0, 330.0, harmonics=3).plot(tmp_path / "hb.png")
+    assert isinstance(fig, Figure) and fig.axes[0].get_lines() and fig2.axes[0].get_lines()   # Figures, issue 20 item 13
+    assert (tmp_path / "hb.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and len(list(tmp_path.iterdir())) == 1
+    _, ax = plt.subplots()
+    assert hb.sweep_hb(model, I_PK_80MA, F_GRID_HZ, "both").plot(ax=ax) is ax.figure      # drawn into a given Axes
     plt.close("all")
 
 
