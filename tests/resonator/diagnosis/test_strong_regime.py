@@ -109,6 +109,13 @@ def test_frid_magmech_sweeps(shared_data, tmp_path):
     d = diagnose(read_measured_set([path]))
     assert d.selected[0] == HARD, d.cause
     assert any("works in strain" in w for w in d.warnings)
+    # issue 20 item 5: the cause and the units in the declared sensor unit, never metres
+    for si in ("1/m²", "N/m³", "Hz/mm²", " µm", "m/s²"):
+        assert si not in d.cause, si
+    assert "k_nl/m = " in d.cause and "1/(s²·strain²)" in d.cause and "1/strain²" in d.cause
+    units = {k: v["unit"] for k, v in d.selected_candidate.params.items()}
+    assert units["cubic_over_linear_stiffness_per_m2"] == "1/strain²" and units["gain_per_mass"] == "strain/(s²·V)"
+    assert d.response_unit == "strain"
     ad = d.noise["selected_model"]
     # the residual is compared with the model-free noise, and the sentence carries the same numbers
     assert ad["noise_rel"] < 0.02
