@@ -22,101 +22,20 @@ from pathlib import Path
 
 import numpy as np
 
-from fwnav._figures import COLORS, new_figure, save_figure, styled
+from fwnav._figures import COLORS, diagnosis_curve, diagnosis_levels_figure, new_figure, save_figure, styled
 from fwnav._words import (FEATURE_LABELS, backbone_words, decision_words, diagnosis_words, discrepancy_words,
                           effect_words, level_words, param_label)
 
 __all__ = ["write_report", "write_figures"]
 
-CURVE_POINTS = 160
 _BASE, _EXT, _MEAS = COLORS[0], COLORS[1], "#222222"
 
 
-def _curve(d, model, block):
-    """Model amplitude along a dense grid of the sweep's range (same direction), µm."""
-    f = np.linspace(block.frequency_Hz.min(), block.frequency_Hz.max(), CURVE_POINTS)
-    if block.direction == "down":
-        f = f[::-1]
-    return f, d.predict(block.level, f, block.direction, model) * 1e6
-
-
-def _model_peak(d, model, block):
-    """Peak (frequency, amplitude in µm) of a model at the block's level: the top of its stable
-    branches when the sweeps were scored on them, else of the path a sweep follows."""
-    if d.sweep_score == "branches":
-        br = d.branches(block.level, model)
-        a = np.where(br.stable, br.amplitude_m, -np.inf)
-        i = int(np.argmax(a))
-        return br.frequency_Hz[i], br.amplitude_m[i] * 1e6
-    return _peaks(*_curve(d, model, block))
-
-
-def _draw_branches(ax, d, level, model, color, lw):
-    """The model's response curve at the level: stable states solid, unstable ones dotted (the
-    states the sweeps were scored on)."""
-    br = d.branches(level, model)
-    f, a = br.frequency_Hz, br.amplitude_m * 1e6
-    handle = None
-    for mask, style in ((br.stable, "-"), (~br.stable, ":")):
-        y = np.where(mask, a, np.nan)
-        h = ax.plot(f, y, style, color=color, lw=lw)
-        handle = handle or h[0]
-    return handle
-
-
 def _fig_levels(d, out: Path):
-    setup = d.plot_data["setup"]
-    prob = setup.prob
-    base, sel = d.plot_data["baseline"], d.plot_data["selected"]
-    n = len(setup.level_labels)
-    ncols = 2 if n > 1 else 1
-    nrows = int(math.ceil(n / ncols))
-    with styled():
-        fig, axes = new_figure(nrows, ncols, height_in=2.6 * nrows + 0.5)
-        handles = {}
-        for lv in range(n):
-            ax = axes[lv // ncols, lv % ncols]
-            for i, b in enumerate(prob.sweeps):
-                if b.level != lv:
-                    continue
-                f = b.frequency_Hz[b.valid]
-                mk = "o" if b.direction == "up" else "s"
-                h = ax.plot(f, b.amplitude_m * 1e6, mk, ms=3.2, mfc=_MEAS if b.direction == "up" else "none",
-                            mec=_MEAS, ls="none", zorder=3)
-                handles.setdefault(f"measured {b.direction}", h[0])
-                if d.sweep_score == "branches":
-                    continue
-                # The linear model has one branch: its up and down curves coincide, so it is drawn once.
-                if b.direction == "up" or not any(o.level == lv and o.direction == "up" for o in prob.sweeps):
-                    fb, ab = _curve(d, "baseline", b)
-                    h = ax.plot(fb, ab, "-", color=_BASE, lw=1.2)
-                    handles.setdefault("linear model (up = down)", h[0])
-                if sel.effects:
-                    fe, ae = _curve(d, "selected", b)
-                    # Down dashed and wider underneath: visible where it coincides with the up branch.
-                    up = b.direction == "up"
-                    h = ax.plot(fe, ae, "-" if up else "--", color=_EXT, lw=1.2 if up else 2.2,
-                                alpha=1.0 if up else 0.6, zorder=2 if up else 1)
-                    handles.setdefault(f"extended {b.direction}", h[0])
-            if d.sweep_score == "branches":
-                # what the sweeps were scored on: every steady state of each model, stability marked
-                handles.setdefault("linear model", _draw_branches(ax, d, lv, "baseline", _BASE, 1.2))
-                if sel.effects:
-                    handles.setdefault("selected model (stable ─, unstable ┄)",
-                                       _draw_branches(ax, d, lv, "selected", _EXT, 1.4))
-                lo = min(float(b.frequency_Hz.min()) for b in prob.sweeps if b.level == lv)
-                hi = max(float(b.frequency_Hz.max()) for b in prob.sweeps if b.level == lv)
-                ax.set_xlim(lo - 0.02 * (hi - lo), hi + 0.02 * (hi - lo))
-            ax.set_title(setup.level_labels[lv])
-            ax.set_xlabel("frequency [Hz]")
-            ax.set_ylabel("amplitude [µm]")
-        for k in range(n, nrows * ncols):
-            axes[k // ncols, k % ncols].set_visible(False)
-        # Legend outside the panels: never over the data.
-        fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncols=3, fontsize=8)
-        name = effect_words(d.selected) or "nothing selected"
-        return save_figure(fig, out, "levels", f"Measured sweeps vs the linear model (blue) and the selected "
-                           f"extension ({name}, orange; down sweeps dashed), per drive level", subdir="figures")
+    name = effect_words(d.selected) or "nothing selected"
+    return save_figure(diagnosis_levels_figure(d), out, "levels", f"Measured sweeps vs the linear model (blue) and "
+                       f"the selected extension ({name}, orange; down sweeps dashed), per drive level",
+                       subdir="figures")
 
 
 def _fig_residuals(d, out: Path):
@@ -149,6 +68,17 @@ def _peaks(f, a):
     return f[i], a[i]
 
 
+def _model_peak(d, model, block):
+    """Peak (frequency, amplitude in µ of the response unit) of a model at the block's level: the top of its
+    stable branches when the sweeps were scored on them, else of the path a sweep follows."""
+    if d.sweep_score == "branches":
+        br = d.branches(block.level, model)
+        a = np.where(br.stable, br.amplitude_m, -np.inf)
+        i = int(np.argmax(a))
+        return br.frequency_Hz[i], br.amplitude_m[i] * 1e6
+    return _peaks(*diagnosis_curve(d, model, block))
+
+
 def _fig_features(d, out: Path):
     setup = d.plot_data["setup"]
     prob = setup.prob
@@ -165,8 +95,13 @@ def _fig_features(d, out: Path):
     r = np.array(rows)
     lab = d.levels[0] if d.levels else ""
     # The page states currents as rms mA: so does this axis (the fit works with the peak in SI).
-    unit, scale = ("mA rms", 1e3 / math.sqrt(2.0)) if "mA" in lab else (("N peak", 1.0) if "mN" in lab
-                                                                          else ("m/s² peak", 1.0))
+    declared = next(((f.get("units") or {}).get("drive_unit") for f in d.data
+                     if (f.get("units") or {}).get("drive_unit")), None)
+    if declared:   # the levels in the file's declared drive unit (generator volts), not an SI m/s²
+        unit, scale = f"{declared} peak", 1.0
+    else:
+        unit, scale = ("mA rms", 1e3 / math.sqrt(2.0)) if "mA" in lab else (("N peak", 1.0) if "mN" in lab
+                                                                              else ("m/s² peak", 1.0))
     r[:, 0] *= scale
     with styled():
         fig, axes = new_figure(1, 2, height_in=3.0)
@@ -175,7 +110,7 @@ def _fig_features(d, out: Path):
         ax.plot(r[:, 4], r[:, 3], "-", color=_BASE, label="linear model")
         if sel.effects:
             ax.plot(r[:, 6], r[:, 5], "-", color=_EXT, label="extended")
-        ax.set_xlabel("peak amplitude [µm]")
+        ax.set_xlabel(f"peak amplitude [µ{response_unit(d)}]")
         ax.set_ylabel("peak frequency [Hz]")
         ax.set_title("backbone")
         ax.legend(fontsize=7, loc="upper left")
@@ -185,7 +120,7 @@ def _fig_features(d, out: Path):
         if sel.effects:
             ax.loglog(r[:, 0], r[:, 6], "-", color=_EXT, label="extended")
         ax.set_xlabel(f"drive [{unit}]")
-        ax.set_ylabel("peak amplitude [µm]")
+        ax.set_ylabel(f"peak amplitude [µ{response_unit(d)}]")
         ax.set_title("linearity")
         _plain_log_ticks(ax)
         ax.legend(fontsize=7, loc="upper left")
@@ -215,7 +150,8 @@ def _fig_ringdown(d, out: Path):
         fig, axes = new_figure(1, 1, height_in=3.0)
         ax = axes[0, 0]
         for j, rd in enumerate(prob.ringdowns):
-            ax.semilogy(rd.t_s * 1e3, np.abs(rd.extrema_m) * 1e6, "o", ms=3, color=_MEAS, label="measured extrema")
+            ax.semilogy(rd.t_s * 1e3, np.abs(rd.extrema_m) * 1e6, "o", ms=3, color=_MEAS,
+                        label="measured extrema" if j == 0 else None)
             for s, col, lab in ((base, _BASE, "linear model"), (sel, _EXT, "extended")):
                 if s is sel and not sel.effects:
                     continue
@@ -223,14 +159,18 @@ def _fig_ringdown(d, out: Path):
                 pred = rd.extrema_m * (1 + r)
                 # The models may coincide: the linear one wide and pale underneath stays visible.
                 wide = s is base
-                ax.semilogy(rd.t_s * 1e3, np.abs(pred) * 1e6, "-", color=col, label=lab, lw=3.2 if wide else 1.3,
-                            alpha=0.55 if wide else 1.0, zorder=1 if wide else 2)
+                # one line through the maxima, one through the minima: the two envelopes. A single line
+                # through all |extrema| zigzags between them wherever the signal has an offset.
+                for k, side in enumerate((pred > 0, pred < 0)):
+                    ax.semilogy(rd.t_s[side] * 1e3, np.abs(pred[side]) * 1e6, "-" if k == 0 else "--", color=col,
+                                label=lab if (j == 0 and k == 0) else None, lw=3.2 if wide else 1.3,
+                                alpha=0.55 if wide else 1.0, zorder=1 if wide else 2)
         ax.set_xlabel("time [ms]")
-        ax.set_ylabel("|extremum| [µm]")
+        ax.set_ylabel(f"|extremum| [µ{response_unit(d)}]")
         _plain_log_ticks(ax, "y")
         ax.legend(fontsize=7, loc="upper right")
-        return save_figure(fig, out, "ringdown", "Ring-down envelope (half-cycle extrema), measured vs the linear "
-                           "model (wide, pale blue) and the extension (orange)",
+        return save_figure(fig, out, "ringdown", "Ring-down envelopes (half-cycle extrema; maxima solid, minima "
+                           "dashed), measured vs the linear model (wide, pale blue) and the extension (orange)",
                            subdir="figures")
 
 
@@ -252,7 +192,7 @@ def _fig_static(d, out: Path):
                 pred = s_.force_N + s.fit.raw.blocks[("st", j)]
                 o = np.argsort(z)
                 ax.plot(z[o] * 1e6, pred[o] * 1e3, "-", color=col, label=lab)
-        ax.set_xlabel("displacement [µm]")
+        ax.set_xlabel(f"displacement [µ{response_unit(d)}]")
         ax.set_ylabel("force [mN]")
         ax.legend(fontsize=7)
         return save_figure(fig, out, "static", "Static force–displacement curve, measured vs models", subdir="figures")
@@ -275,48 +215,87 @@ def write_figures(d, out: Path) -> list:
 
 
 def _number(value: float, unit: str = "") -> tuple[str, str]:
-    """(text, unit) in the page's format: SI values shown in the display unit of fwnav.report."""
-    from fwnav.report import format_number
+    """(text, unit) in the page's format: the engineering prefix of the one formatter (emfield.units)."""
+    from emfield.units import format_number, scale_for
 
-    scale = {"kg": (1e6, "mg"), "m": (1e6, "µm"), "N": (1e6, "µN"), "N/A": (1e3, "mN/A"), "1": (1.0, "")}.get(
-        unit, (1.0, unit))
-    return format_number(float(value) * scale[0]), scale[1]
+    if unit in ("", "1"):
+        return format_number(float(value)), ""
+    factor, shown = scale_for(float(value), unit)
+    return format_number(float(value) / factor), shown
 
 
-def page_data(d) -> dict:
-    """What the diagnosis page shows, as plain data for ``templates/diagnosis.html.j2``."""
-    params = []
-    for name, v in d.selected_candidate.params.items():
+def _uncertainty(value: float, unit: str) -> str:
+    from emfield.units import format_sigma, scale_for
+
+    factor, shown = scale_for(float(value), unit)
+    return f"{format_sigma(float(value) / factor)} {shown if shown not in ('', '1') else ''}".strip()
+
+
+def response_unit(d) -> str:
+    """The declared sensor unit of the amplitudes (``# response_unit = strain``), else "m"."""
+    return d.response_unit
+
+
+def _param_rows(d) -> list[dict]:
+    """The selected model's parameters; in sensor units the mass is only nominal, so the mass-scaled
+    ones are shown per unit mass (k_nl/m in 1/(s²·strain²)) and the mass and the force gain not at all."""
+    from resonator.diagnosis.common.parameters import PARAMETERS, per_mass
+
+    unit_r = response_unit(d)
+    params = d.selected_candidate.params
+    mass = params.get("mass_kg", {}).get("value")
+    rows = []
+    for name, v in params.items():
         _, label = param_label(name)
-        text, unit = _number(v["value"], str(v.get("unit", "")))
-        unc = v.get("uncertainty")
+        unit = str(v.get("unit", ""))
+        value, unc = float(v["value"]), v.get("uncertainty")
+        if unit_r != "m":
+            if name in ("mass_kg", "gain"):
+                continue
+            scaled = per_mass(name, value, float(unc if unc is not None else math.nan), mass, unit_r)
+            if scaled is not None:
+                symbol, value, unc, unit = scaled
+                label = f"{label} per unit mass, {symbol}"
+        elif name == "gain" and unit == "kg":   # a base-acceleration drive: the gain is the moving mass
+            label = PARAMETERS["base_gain_kg"].label
+        elif name == "gain_per_mass" and unit == "1":
+            label += " (dimensionless for a base acceleration)"
+        text, shown = _number(value, unit)
         if unc is None or not np.isfinite(float(unc)):
             unc_text = ""
         elif float(unc) == 0.0:
             unc_text = "fixed at the device's value"
         else:
-            unc_text = " ".join(_number(unc, str(v.get("unit", "")))).strip()
-        params.append({"label": label, "value": text, "unit": unit, "uncertainty": unc_text})
+            unc_text = _uncertainty(float(unc), unit)
+        rows.append({"label": label, "value": text, "unit": shown, "uncertainty": unc_text})
+    return rows
+
+
+def page_data(d) -> dict:
+    """What the diagnosis page shows, as plain data for ``templates/diagnosis.html.j2``."""
+    from emfield.units import format_number
+    params = _param_rows(d)
     candidates = []
     for c in (d.baseline,) + tuple(d.candidates):
         ratio = d.baseline.heldout_rms_error_m / c.heldout_rms_error_m if c.heldout_rms_error_m > 0 else 1.0
         candidates.append({"label": effect_words(c.labels) or "linear baseline", "n_params": c.n_params,
-                           "bic": f"{c.bic:.1f}", "heldout_um": f"{c.heldout_rms_error_m * 1e6:.3g}",
-                           "ratio": f"{ratio:.3g}",
+                           "bic": format_number(c.bic, 4), "heldout_um": format_number(c.heldout_rms_error_m * 1e6),
+                           "ratio": format_number(ratio),
                            "decision": (decision_words({"labels": c.labels, "decision": c.decision}).split(": ", 1)[-1]
                                         if c.decision else "the reference of every candidate"),
                            "selected": tuple(c.labels) == tuple(d.selected) and bool(c.effects or not d.selected)})
     return {
         "selected": effect_words(d.selected) if d.selected else "nothing — no extension earns its parameters",
-        "error_ratio": f"{d.gain:.3g}",
+        "error_ratio": format_number(d.gain),
         "cause": diagnosis_words(d.cause),
         "ambiguous": (f"{effect_words(d.ambiguous_with)} — {d.separating_measurement}" if d.ambiguous_with else ""),
         "params": params,
-        "levels": [{"label": lv, "ratio": f"{g:.3g}"} for lv, g in zip(d.levels, d.gain_per_level)],
+        "levels": [{"label": lv, "ratio": format_number(g)} for lv, g in zip(d.levels, d.gain_per_level)],
         "discrepancies": [{"label": FEATURE_LABELS.get(str(x.get("feature")), str(x.get("feature", ""))),
                            "significant": bool(x.get("significant")), "words": discrepancy_words(x)}
                           for x in d.discrepancies],
         "candidates": candidates,
+        "response_micro": "µ" + response_unit(d),
         "backbone": backbone_words(d.backbone) if d.backbone else "",
         "level_findings": [level_words(f) for f in d.level_findings if f["significant"]],
         "warnings": list(d.warnings),

@@ -13,13 +13,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
 
 from emfield.errors import InputError
+from emfield.units import format_number
 from resonator.model import Model
 from resonator.power import PowerLedger, power_ledger
 from resonator.steady import SweepResult, sweep
@@ -111,7 +111,8 @@ class Fig8Result:
     status: str
     message: str
 
-    def plot(self, path) -> Path:
+    def plot(self, path=None):
+        """The figure (matplotlib Figure); written to ``path`` only when one is given."""
         from resonator._plotting import plot_sweep
 
         return plot_sweep(self.sweep, path, title=f"Fig. 8 analog: linear model, resonance "
@@ -186,7 +187,8 @@ class Fig10Result:
     status: str
     message: str
 
-    def plot(self, path) -> Path:
+    def plot(self, path=None):
+        """The figure (matplotlib Figure); written to ``path`` only when one is given."""
         from resonator._plotting import plot_sweep
 
         return plot_sweep(self.duffing, path, title="Fig. 10 analog: linear (thin) vs k_nl = 126e6 N/m^3",
@@ -435,7 +437,7 @@ def section5(model: Model | None = None, current_rms_A: float = PAPER_SECTION5["
         (f"Our R_b = {model.resistance_ohm * 1e3:.0f} mΩ (Table 1) gives R_b I² = {led.power_joule_W * 1e6:.0f} µW; the "
          f"paper's 288 µW needs 80 mΩ (inside the measured 65-93 mΩ)."),
         (f"Our U_rms = {led.voltage_rms_V * 1e3:.2f} mV contains the back-EMF k_em z' (and omega L i, "
-         f"omega L/R_b = {2 * math.pi * frequency_Hz * model.inductance_H / max(model.resistance_ohm, 1e-300):.1e}); "
+         f"omega L/R_b = {2 * math.pi * frequency_Hz * model.inductance_H / max(model.resistance_ohm, 1e-300):.2g}); "
          f"the paper's 4.8 mV is R_b I alone."),
         ("The active power of I and C averages to zero in steady state, so 'P_u = P_I + P_C' must be a non-active "
          "reading: the rms, the amplitude of the instantaneous P_I + P_C, or the reactive power of I and C."),
@@ -453,5 +455,5 @@ def section5(model: Model | None = None, current_rms_A: float = PAPER_SECTION5["
     if led_tab is not None:
         expl.append(f"With k_em(rest + z) from the table instead of constant: P_m = {led_tab.power_mgy_W * 1e6:.1f} µW, "
                     f"amplitude {led_tab.amplitude_m * 1e6:.0f} um (the coupling varies over the stroke).")
-    msg = f"section V at {current_rms_A * 1e3:.3g} mA rms, {frequency_Hz:.2f} Hz; closure {led.closure_residual:.1e}"
+    msg = f"section V at {current_rms_A * 1e3:.3g} mA rms, {frequency_Hz:.2f} Hz; closure {format_number(led.closure_residual, 2)}"
     return Section5Result(rows, led, led_tab, arith, readings, best, tuple(expl), "ok", msg, model)

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from emfield.errors import InputError
+from emfield.units import format_quantity
 from resonator import _kernels as K
 from resonator._checks import finite_number
 from resonator.results import ResultProtocol, result_repr
@@ -108,8 +109,11 @@ class SimulationResult(ResultProtocol):
         columns = dict(zip(TIME_SERIES_COLUMNS, (self.time_s, self.current_A, self.voltage_V, self.displacement_m)))
         return write_csv(path, columns, "%.10e")
 
-    def plot(self, path) -> Path:
-        """Figure of displacement, current and voltage versus time (PNG); returns the path."""
+    def plot(self, path=None):
+        """Displacement, current and voltage versus time.
+
+        Returns the matplotlib Figure; it is written to ``path`` (.png, .svg or .pdf) only when one is given.
+        """
         from resonator._plotting import plot_simulation
 
         return plot_simulation(self, path)
@@ -361,6 +365,6 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
         kem_N_per_A=kem, force_N=kem * current, energy_J=energies, drive_mode=_MODE_NAMES[mode],
         method=method, steps=int(steps), rejected_steps=int(rejected), status="ok",
         message=(f"{method}: {int(steps)} steps ({int(rejected)} rejected), {t.shape[0]} samples over "
-                 f"{duration_s:g} s, {_MODE_NAMES[mode]} drive, max |z| = {np.max(np.abs(z)):.4g} m"),
+                 f"{duration_s:g} s, {_MODE_NAMES[mode]} drive, max |z| = {format_quantity(np.max(np.abs(z)), 'm', 4)}"),
         model=model,
     )

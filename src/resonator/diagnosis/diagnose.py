@@ -58,7 +58,9 @@ from resonator.diagnosis.sweeps._fit import (HELDOUT_CAP, ROBUST_SCALE, Fit, Pro
                                       jump_robust_jacobian, normalized, one_step_heldout, refit_heldout, robust_score)
 from resonator.diagnosis.sweeps._model import (BRANCH_LOW_FACTOR, BRANCH_VERTICES, RingDownBlock, Scales, Space, StaticBlock,
                                         SweepBlock)
-from resonator.diagnosis.common.parameters import ADEQUACY_RATIO, EFFECT_PARAMETER, PARAMETERS, unit_of
+from emfield.units import format_number, format_sigma
+from resonator.diagnosis.common.parameters import (ADEQUACY_RATIO, EFFECT_PARAMETER, PARAMETERS, gain_per_mass_unit,
+                                                in_sensor_units, per_mass, unit_of)
 from resonator.diagnosis.common.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis.sweeps import _describing as _DF
@@ -243,6 +245,69 @@ class Diagnosis:
         if not isinstance(level, (int, np.integer)) or not 0 <= level < len(self.levels):
             raise ValueError(f"predict: level must be an index 0..{len(self.levels) - 1} of Diagnosis.levels, not {level!r}")
         return self.plot_data["setup"], self.plot_data[model]
+
+    @property
+    def success(self) -> bool:
+        """True when every candidate's fit converged (status "ok"), as scipy's OdeResult.success."""
+        return self.status == "ok"
+
+    @property
+    def response_unit(self) -> str:
+        """The declared sensor unit of the amplitudes (``# response_unit = strain``), else "m"."""
+        return next(((f.get("units") or {}).get("response_unit") for f in self.data
+                     if (f.get("units") or {}).get("response_unit")), "m")
+
+    def plot(self, path=None):
+        """The measured sweeps against the linear model and the selected extension, one panel per level.
+
+        Returns the matplotlib Figure; it is written to ``path`` (.png, .svg or .pdf) only when one is given.
+        """
+        from resonator.plotting import diagnosis_levels_figure, figure_to
+
+        if self.plot_data is None or not self.plot_data["setup"].prob.sweeps:
+            raise ValueError("plot: this diagnosis holds no fitted sweep model (a time-series-only diagnosis)")
+        return figure_to(diagnosis_levels_figure(self), path)
+
+    def __repr__(self) -> str:
+        from resonator.results import result_repr
+
+        return result_repr(self, selected="+".join(self.selected) or "linear", error_ratio=float(self.gain),
+                           candidates=len(self.candidates), levels=len(self.levels))
+
+    def summary(self) -> str:
+        """A fit report in the spirit of lmfit's ``fit_report()``: the selection, the selected model's
+        parameters ± 1σ with their units, their correlations (|ρ| >= CORRELATION_SHOWN) and the candidates."""
+        def num(v):
+            return format_number(v, 4) if math.isfinite(v) else "n/a"
+
+        lines = ["[[Diagnosis]]", f"    status        = {self.status} ({self.message})",
+                 f"    selected      = {' + '.join(self.selected) or 'nothing (the linear model)'}",
+                 f"    error ratio   = {format_number(self.gain)} (held-out rms error of the linear model / the selected)"]
+        lines += [f"    data          = {f['path']} ({f['kind']}, {f['rows']} rows"
+                  + (", " + ", ".join(f"{k} {v}" for k, v in f["units"].items()) if f.get("units") else "") + ")"
+                  for f in self.data]
+        lines.append("[[Parameters]] (selected model)")
+        params = self.selected_candidate.params
+        width = max([len(k) for k in params] or [0])
+        for k, v in params.items():
+            unc = v.get("uncertainty")
+            extra = (" (fixed)" if v.get("fixed") else
+                     f" +/- {format_sigma(unc)}" + (f" ({100 * unc / abs(v['value']):.2g} %)" if v["value"] else "")
+                     if unc is not None and math.isfinite(unc) and unc > 0 else "")
+            unit = "" if v.get("unit") in (None, "", "1") else " " + v["unit"]
+            lines.append(f"    {k:<{width}} = {num(v['value'])}{unit}{extra}")
+        pairs = sorted({tuple(sorted((k, o))): r for k, v in params.items()
+                        for o, r in v.get("correlation", {}).items()}.items(), key=lambda x: -abs(x[1]))
+        if pairs:
+            lines.append(f"[[Correlations]] (unreported correlations are < {CORRELATION_SHOWN:g})")
+            lines += [f"    C({a}, {b}) = {r:+.3f}" for (a, b), r in pairs]
+        lines.append("[[Candidates]] (held-out error ratio, decision)")
+        for c in self.candidates:
+            ratio = (self.baseline.heldout_rms_error_m / c.heldout_rms_error_m if c.heldout_rms_error_m > 0 else 1.0)
+            mark = " *" if tuple(c.labels) == tuple(self.selected) else ""
+            lines.append(f"    {' + '.join(c.labels):<40} {format_number(ratio):>8}  "
+                         f"{(c.decision or {}).get('code', '')}{mark}")
+        return "\n".join(lines)
 
     def to_json(self, indent: int | None = 2) -> str:
         """:meth:`to_dict` as JSON text (the ``fwnav diagnose --json`` document)."""
@@ -800,6 +865,10 @@ def _heldout_rms(s: _Scored, prob: Problem, n_levels: int) -> tuple[float, tuple
     return float(np.sqrt(np.mean(allv ** 2))), per_rms
 
 
+# a correlation of two fitted parameters below this is not reported (lmfit's min_correl default)
+CORRELATION_SHOWN = 0.1
+
+
 def _params(s: _Scored, noise_scale2: float) -> dict:
     nth = len(s.space.names)
     theta = s.fit.theta[:nth]
@@ -809,6 +878,7 @@ def _params(s: _Scored, noise_scale2: float) -> dict:
     J = s.space.physical_jacobian(theta, keys)
     pc = J @ cov @ J.T
     out = {}
+    sd = np.sqrt(np.clip(np.diag(pc), 0.0, None))
     for i, k in enumerate(keys):
         if k == "mass_kg" and not s.space.fit_mass:
             out[k] = {"value": vals[k], "uncertainty": 0.0, "unit": "kg", "fixed": True}
@@ -817,6 +887,12 @@ def _params(s: _Scored, noise_scale2: float) -> dict:
         if k == "gain":
             unit = s.space.scales.gain_unit
         out[k] = {"value": float(vals[k]), "uncertainty": float(math.sqrt(max(pc[i, i], 0.0))), "unit": unit}
+        # correlations with the other fitted parameters above CORRELATION_SHOWN (lmfit's [[Correlations]])
+        rho = {o: float(pc[i, j] / (sd[i] * sd[j])) for j, o in enumerate(keys)
+               if j != i and sd[i] > 0 and sd[j] > 0 and (o != "mass_kg" or s.space.fit_mass)}
+        rho = {o: r for o, r in rho.items() if abs(r) >= CORRELATION_SHOWN}
+        if rho:
+            out[k]["correlation"] = rho
     m, kk, R = vals["mass_kg"], vals["stiffness_N_per_m"], vals["damping_N_s_per_m"]
     i_k, i_m = keys.index("stiffness_N_per_m"), keys.index("mass_kg")
     # f0 = sqrt(k/m)/2π: relative error from k and m (correlated)
@@ -1101,7 +1177,14 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     feats = _features(st, base_space, base_fit, noise=st.data_noise, chi2=float(np.sum(plain ** 2)), n=n_data,
                       rms=base.rms_error_m)
     adequacy = _adequacy(st, scored[chosen])
-    cause = _cause(sel, gain, feats, amb_labels, sep, adequacy) + ts_note
+    cause = _cause(sel, gain, feats, amb_labels, sep, adequacy, st.response_unit) + ts_note
+    if data.units:
+        # declared sensor units: every unit of the results says so (no "1/m²" for a strain)
+        units = _UnitsOf(st.response_unit, data.units.get("drive_unit"),
+                         data.sweeps[0].drive_column if data.sweeps else "")
+        cands = {e: units.candidate(c) for e, c in cands.items()}
+        base, sel = cands[()], cands[chosen]
+        level_findings = tuple({**f, "unit": units.unit(f["parameter"], f.get("unit", ""))} for f in level_findings)
     timings["total"] = time.perf_counter() - t_start
     timings["per_candidate_s"] = cand_times
     timings["evaluations_per_candidate"] = cand_evals
@@ -1521,7 +1604,29 @@ def _adequacy_text(ad: dict, what: str) -> str:
     return text
 
 
-def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...], sep: str, ad: dict) -> str:
+@dataclass(frozen=True)
+class _UnitsOf:
+    """The units of the fitted parameters when the file declares sensor units (``# response_unit = strain``)."""
+
+    response_unit: str
+    drive_unit: str | None
+    drive_column: str
+
+    def unit(self, name: str, si_unit: str) -> str:
+        if name == "gain_per_mass":
+            return gain_per_mass_unit("", self.drive_column, self.response_unit, self.drive_unit)
+        if name == "gain":   # gain = m·(g/m): for the nominal mass only, in kg times the per-mass unit
+            per = gain_per_mass_unit("", self.drive_column, self.response_unit, self.drive_unit)
+            return f"kg·{per}" if "(" not in per.split("/", 1)[0] else per
+        return in_sensor_units(si_unit, self.response_unit)
+
+    def candidate(self, c: Candidate) -> Candidate:
+        params = {k: {**v, "unit": self.unit(k, v.get("unit", ""))} for k, v in c.params.items()}
+        return dataclasses.replace(c, params=params)
+
+
+def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...], sep: str, ad: dict,
+           response_unit: str = "m") -> str:
     """One sentence: the leading discrepancy, the cause with its fitted numbers, the gain, ambiguity,
     and whether the selected model reaches the data's own noise (the same numbers as the list)."""
     sig = [f for f in feats if f["significant"] and f["feature"] != "baseline_misfit_vs_noise"]
@@ -1534,16 +1639,25 @@ def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...],
                 + _adequacy_text(ad, "the linear model") + lead)
     words = " together with ".join(EFFECT_WORDS[lab] for lab in sel.labels)
     nums = []
+    mass = sel.params.get("mass_kg", {}).get("value")
     for k in EFFECT_PARAMETER.values():
-        # a dimensionless exponent is written without its "1"
-        unit = "" if PARAMETERS[k].unit == "1" else PARAMETERS[k].unit
-        if k in sel.params:
-            v = sel.params[k]
-            nums.append(f"{k.split('_N')[0].split('_m')[0].replace('_', ' ')} = {v['value']:.3g} ± "
-                        f"{v['uncertainty']:.2g}" + (f" {unit}" if unit else ""))
+        if k not in sel.params:
+            continue
+        v = sel.params[k]
+        scaled = per_mass(k, v["value"], v["uncertainty"], mass, response_unit) if response_unit != "m" else None
+        if scaled is not None:
+            # in sensor units the mass is only nominal: the data fix the parameter per unit mass
+            symbol, value, unc, unit = scaled
+        else:
+            symbol = k.split('_N')[0].split('_m')[0].replace('_', ' ')
+            value, unc = v["value"], v["uncertainty"]
+            unit = in_sensor_units(PARAMETERS[k].unit, response_unit)
+        unit = "" if unit == "1" else unit   # a dimensionless exponent is written without its "1"
+        nums.append(f"{symbol} = {format_number(value)} ± {format_sigma(unc)}" + (f" {unit}" if unit else ""))
     if "cubic_over_linear_stiffness_per_m2" in sel.params:
         v = sel.params["cubic_over_linear_stiffness_per_m2"]
-        nums.append(f"k_nl/k = {v['value']:.3g} ± {v['uncertainty']:.2g} 1/m²")
+        nums.append(f"k_nl/k = {format_number(v['value'])} ± {format_sigma(v['uncertainty'])} "
+                    f"{in_sensor_units('1/m²', response_unit)}")
     lead = sig[0]["text"] if sig else "the baseline misses the data beyond the noise"
     text = (f"{lead}; the cause is {words} ({'; '.join(nums)}), which cuts the held-out error "
             f"{gain:.3g}-fold")
@@ -1565,9 +1679,12 @@ def _noise_json(st: _Setup, selection: dict, ad: dict) -> dict:
 def _identifiability(st: _Setup, device) -> tuple[str, ...]:
     if device is not None and device.mechanics is not None:
         return ()
+    from emfield.units import format_quantity
+
     return (f"without a device file the mass is not identified by sweeps: k, R, gain and k_nl are given for the "
-            f"nominal mass {NOMINAL_MASS_KG:g} kg and scale with it; the data identify f0, Q, k_nl/k (1/m²), the "
-            f"backbone Δf/A² and the force per unit mass (gain/m)",)
+            f"nominal mass {format_quantity(NOMINAL_MASS_KG, 'kg')} and scale with it; the data identify f0, Q, "
+            f"k_nl/k ({in_sensor_units('1/m²', st.response_unit)}), the backbone Δf/A² and the force per unit mass "
+            f"(gain/m)",)
 
 
 # ---------------------------------------------------------------------------------------------
