@@ -54,7 +54,7 @@ def _fwnav() -> list[str]:
 
 
 def _silverbox_csv(folder: Path, tmp: Path) -> list[Path]:
-    from resonator._csv import write_csv
+    from resonator.csvwriter import write_csv
     from resonator.diagnosis.datasets import load_silverbox
 
     tv = load_silverbox(folder).sets["train_val"]

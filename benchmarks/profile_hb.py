@@ -222,7 +222,7 @@ def _cli_stages(runs, nf=200):
 
     import fwnav.cli as cli
     import fwnav.commands.sweep as sweep_cmd
-    import resonator._csv as csv_mod
+    import resonator.csvwriter as csv_mod
     import resonator.steady as steady
 
     from bench_hb import _cli

@@ -101,8 +101,8 @@ def test_only_the_application_prints(path, module):
 def _private_imports(path: Path, module: str):
     """(line, dotted name) of each import of a _private module or name of another package.
 
-    The dotted name ends at its first private part: ``from resonator._csv import write_csv`` and
-    ``from resonator import _csv`` both give ``resonator._csv``.
+    The dotted name ends at its first private part: ``from resonator.csvwriter import write_csv`` and
+    ``from resonator import _csv`` both give ``resonator.csvwriter``.
     """
     own = _package_of(module)
     for node, target in _import_nodes(path, module):
@@ -134,18 +134,6 @@ PENDING_PRIVATE = {
     "resonator.diagnosis.timeseries._fit": {"resonator._kernels", "resonator._checks"},
     "resonator.diagnosis.timeseries._kernels": {"resonator._kernels"},
     "resonator.diagnosis.timeseries._selection": {"resonator._kernels"},
-    # the one CSV writer and the one plotting style, private modules shared by the layers above
-    "resonator.diagnosis.measured.schema": {"resonator._csv"},
-    "resonator.diagnosis.synthetic": {"resonator._csv"},
-    "fwnav._outputs": {"resonator._csv"},
-    "fwnav._jit": {"resonator._csv"},
-    "fwnav.report": {"resonator._csv"},
-    "fwnav.design.csvfile": {"resonator._csv"},
-    "fwnav._figures": {"resonator._plotting"},
-    "fwnav.commands.efficiency": {"resonator._plotting"},
-    # fwnav/design/outputs.py and space.py are under concurrent edit
-    "fwnav.design.outputs": {"emfield._loop"},
-    "fwnav.design.space": {"emfield.device._EXPECT", "emfield.device._suggest", "emfield.device._check_value"},
 }
 
 

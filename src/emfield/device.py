@@ -45,6 +45,10 @@ __all__ = [
     "paper_prototype",
     "COPPER_RESISTIVITY_OHM_M",
     "MAX_LENGTH_M",
+    "VALUE_KINDS",
+    "check_value",
+    "check_sections",
+    "did_you_mean",
 ]
 
 COPPER_RESISTIVITY_OHM_M = 1.68e-8
@@ -101,7 +105,9 @@ _SPEC: dict[str, dict[str, tuple[str, Any]]] = {
     },
 }
 
-_EXPECT = {
+# The checks of one TOML value, shared by the device files and the design spaces (fwnav.design.space):
+# kind -> what is expected, in the words of the error message.
+VALUE_KINDS = {
     "length": f"a length in metres, > 0 and <= {MAX_LENGTH_M} m",
     "length0": f"a length in metres, >= 0 and <= {MAX_LENGTH_M} m",
     "offset": f"a finite offset in metres with |value| <= {MAX_LENGTH_M} m",
@@ -118,9 +124,14 @@ def _fail(source: str, section: str, key: str | None, message: str) -> DeviceErr
     return DeviceError(f"{source}: {where}: {message}")
 
 
-def _check_value(source: str, section: str, key: str, kind: str, value: Any) -> float | int:
-    """Type and range check of one value; returns it as float (or int for counts)."""
-    expect = _EXPECT[kind]
+def check_value(source: str, section: str, key: str, kind: str, value: Any) -> float | int:
+    """Type and range check of one TOML value of kind ``kind`` (a key of :data:`VALUE_KINDS`).
+
+    Returns it as float (or int for counts); raises :class:`~emfield.errors.DeviceError` naming
+    ``source``, ``[section] key``, what was expected and, for a length or mass off by a unit prefix,
+    the likely slip.
+    """
+    expect = VALUE_KINDS[kind]
     if kind == "count":
         if isinstance(value, bool) or not isinstance(value, int):
             raise _fail(source, section, key, f"expected {expect}, got {value!r} ({type(value).__name__})")
@@ -168,7 +179,7 @@ def _check_section(source: str, section: str, obj: Any) -> None:
         value = getattr(obj, key)
         if value is None and default is None:
             continue
-        checked = _check_value(source, section, key, kind, value)
+        checked = check_value(source, section, key, kind, value)
         object.__setattr__(obj, key, checked)
 
 
@@ -452,13 +463,13 @@ def parse_device(data: Mapping[str, Any], source: str = "<dict>") -> Device:
             raise DeviceError(f"{source}: [{name}] must be a table of keys, got {type(table).__name__}")
         for key in table:
             if key not in spec:
-                raise _fail(source, name, key, f"unknown key{_suggest(key, spec)}; valid keys: {', '.join(spec)}")
+                raise _fail(source, name, key, f"unknown key{did_you_mean(key, spec)}; valid keys: {', '.join(spec)}")
         kwargs = {}
         for key, (kind, default) in spec.items():
             if key in table:
-                kwargs[key] = _check_value(source, name, key, kind, table[key])
+                kwargs[key] = check_value(source, name, key, kind, table[key])
             elif default is _REQUIRED:
-                raise _fail(source, name, key, f"missing required key (expected {_EXPECT[kind]})")
+                raise _fail(source, name, key, f"missing required key (expected {VALUE_KINDS[kind]})")
         if name == "coil":
             # Cross-key checks here so the message names the file, not "Coil(...)".
             _check_winding(source, kwargs["turns"], kwargs["layers"])
@@ -487,11 +498,12 @@ def check_sections(source: str, data, valid, error: type[Exception]) -> None:
     valid name (TOML files of devices and of design spaces)."""
     for name in data:
         if name not in valid:
-            raise error(f"{source}: unknown section [{name}]{_suggest(name, valid)}; valid sections: "
+            raise error(f"{source}: unknown section [{name}]{did_you_mean(name, valid)}; valid sections: "
                         + ", ".join(f"[{s}]" for s in valid))
 
 
-def _suggest(word: str, valid) -> str:
+def did_you_mean(word: str, valid) -> str:
+    """`` (did you mean 'x'?)`` with the nearest name of ``valid``, or "" when none is close."""
     close = difflib.get_close_matches(word, list(valid), n=1, cutoff=0.5)
     return f" (did you mean '{close[0]}'?)" if close else ""
 

@@ -20,7 +20,7 @@ matplotlib.use("Agg", force=False)
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from resonator._plotting import (COLORS, DPI, UNIT_PATTERN, AxisRecord, axis_records,  # noqa: E402  (the one style)
+from resonator.plotting import (COLORS, DPI, UNIT_PATTERN, AxisRecord, axis_records,  # noqa: E402  (the one style)
                                  mark_categorical, new_figure, plot_amplitude_sweeps, plot_power_cycle,
                                  styled)
 

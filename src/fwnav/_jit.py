@@ -204,7 +204,7 @@ def _warm_diagnose(model) -> None:
 def _warm_csv(model) -> None:
     import numpy as np
 
-    from resonator._csv import csv_text
+    from resonator.csvwriter import csv_text
 
     csv_text({"x_m": np.array([1.0, np.nan]), "sweep": ["up", "down"]}, {"x_m": "%.10e"}, nan="nan")
 

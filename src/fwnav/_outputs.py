@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 from emfield.errors import InputError
-from resonator._csv import atomic_path, umask
+from resonator.csvwriter import atomic_path, umask
 
 __all__ = ["FIGURE_SUFFIXES", "MANIFEST_NAME", "check_output", "check_output_folder", "check_distinct", "write_text",
            "write_with", "write_whole", "write_figure", "output_folder", "claim_outputs", "owned_files", "writing"]

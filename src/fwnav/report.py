@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence, Union
 
 from fwnav._figures import FigureRecord
-from resonator._csv import atomic_write_text
+from resonator.csvwriter import atomic_write_text
 
 __all__ = [
     "SOURCES",

@@ -17,7 +17,7 @@ Three layers (docs/architecture.md):
    :mod:`resonator.diagnosis.measured` (measured-data schema), :mod:`resonator.diagnosis.timeseries` (output-error
    identification), :mod:`resonator.diagnosis.diagnose` (what the model gets wrong and why),
    :mod:`fwnav.reproduce` (the main job).
-3. **edges**: CSV writers on the result objects, :mod:`resonator._plotting`,
+3. **edges**: CSV writers on the result objects, :mod:`resonator.plotting`,
    :mod:`fwnav._figures`, :mod:`fwnav.report` (HTML page), :mod:`resonator.diagnosis.datasets`
    (data loader), :mod:`fwnav.cli` and :mod:`fwnav.commands` (``fwnav``).
 

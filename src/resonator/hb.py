@@ -41,7 +41,7 @@ import numpy as np
 from emfield.errors import InputError
 from resonator.results import ResultProtocol, result_repr
 from resonator._checks import finite_number
-from resonator._csv import SWEEP_COLUMNS, atomic_write_text, csv_text
+from resonator.csvwriter import SWEEP_COLUMNS, atomic_write_text, csv_text
 
 from . import _hb_kernels as HK
 from . import _kernels as K

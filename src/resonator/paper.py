@@ -112,7 +112,7 @@ class Fig8Result:
     message: str
 
     def plot(self, path) -> Path:
-        from resonator._plotting import plot_sweep
+        from resonator.plotting import plot_sweep
 
         return plot_sweep(self.sweep, path, title=f"Fig. 8 analog: linear model, resonance "
                                                    f"{self.natural_frequency_Hz:.1f} Hz for every current")
@@ -187,7 +187,7 @@ class Fig10Result:
     message: str
 
     def plot(self, path) -> Path:
-        from resonator._plotting import plot_sweep
+        from resonator.plotting import plot_sweep
 
         return plot_sweep(self.duffing, path, title="Fig. 10 analog: linear (thin) vs k_nl = 126e6 N/m^3",
                           others=[("linear ", self.linear)])

@@ -230,7 +230,7 @@ class PowerLedger(ResultProtocol):
 
     def plot(self, path) -> Path:
         """Instantaneous power of every element over the recorded window (PNG)."""
-        from resonator._plotting import plot_ledger
+        from resonator.plotting import plot_ledger
 
         return plot_ledger(self, path)
 

@@ -26,7 +26,7 @@ from emfield.errors import InputError
 from resonator import _kernels as K
 from resonator._checks import finite_number
 from resonator.results import ResultProtocol, result_repr
-from resonator._csv import TIME_SERIES_COLUMNS, write_csv
+from resonator.csvwriter import TIME_SERIES_COLUMNS, write_csv
 from resonator.drive import Drive, highest_frequency_Hz
 from resonator.model import Model
 
@@ -110,7 +110,7 @@ class SimulationResult(ResultProtocol):
 
     def plot(self, path) -> Path:
         """Figure of displacement, current and voltage versus time (PNG); returns the path."""
-        from resonator._plotting import plot_simulation
+        from resonator.plotting import plot_simulation
 
         return plot_simulation(self, path)
 

@@ -41,7 +41,7 @@ from resonator import _kernels as K
 from resonator import _hb_kernels as HK
 from resonator.results import ResultProtocol, result_repr
 from resonator._checks import finite_number, finite_vector
-from resonator._csv import SWEEP_COLUMNS, Indexed, write_csv
+from resonator.csvwriter import SWEEP_COLUMNS, Indexed, write_csv
 from resonator.model import Model
 from resonator.simulate import divergence_message, motion_limits_m
 
@@ -192,7 +192,7 @@ class SweepResult(ResultProtocol):
 
     def plot(self, path, title: str | None = None) -> Path:
         """Amplitude vs frequency, one colour per level, up solid / down dashed (PNG)."""
-        from resonator._plotting import plot_sweep
+        from resonator.plotting import plot_sweep
 
         return plot_sweep(self, path, title=title)
 

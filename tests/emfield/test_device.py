@@ -197,3 +197,20 @@ def test_mass_bound_also_guards_direct_construction():
 def test_prototype_natural_frequency_is_inside_the_plausible_band():
     m = paper_prototype().mechanics
     assert 1e-3 < math.sqrt(m.stiffness_N_per_m / m.mass_kg) / (2 * math.pi) < 1e8
+
+
+def test_public_value_check_names_the_key_and_the_unit_slip():
+    """emfield.device.check_value / VALUE_KINDS / did_you_mean: the one value check of device and SPACE files."""
+    from emfield.device import VALUE_KINDS, check_value, did_you_mean
+    from emfield.errors import DeviceError
+
+    assert check_value("f.toml", "coil", "turns", "count", 8) == 8
+    assert check_value("f.toml", "magnet", "height_m", "length", 1.5e-3) == 1.5e-3
+    with pytest.raises(DeviceError, match=r"^f\.toml: \[magnet\] height_m: expected a length in metres.*"
+                                          r"got 1\.5 m: this looks like millimetres written as metres"):
+        check_value("f.toml", "magnet", "height_m", "length", 1.5)
+    with pytest.raises(DeviceError, match=r"\[coil\] turns: expected an integer >= 1, got 2\.5 \(float\)"):
+        check_value("f.toml", "coil", "turns", "count", 2.5)
+    assert set(VALUE_KINDS) >= {"length", "length0", "offset", "mass", "positive", "finite", "count", "tesla"}
+    assert did_you_mean("turn", ["turns", "layers"]) == " (did you mean 'turns'?)"
+    assert did_you_mean("zzz", ["turns", "layers"]) == ""

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from resonator._csv import TIME_SERIES_COLUMNS, Indexed, csv_text, write_csv
+from resonator.csvwriter import TIME_SERIES_COLUMNS, Indexed, csv_text, write_csv
 
 _TEXT = st.text(alphabet=st.characters(blacklist_categories=("Cs",), blacklist_characters="\r"), max_size=8)
 
@@ -93,7 +93,7 @@ def test_write_is_atomic_with_the_usual_permissions(tmp_path, monkeypatch):
         os.close(fd)
         raise Boom()
 
-    import resonator._csv as csv_module
+    import resonator.csvwriter as csv_module
     monkeypatch.setattr(csv_module, "open", fail, raising=False)   # the module's open of the temporary
     with pytest.raises(Boom):
         write_csv(path, {"time_s": np.arange(5.0)})

@@ -1,10 +1,10 @@
-"""resonator._plotting: the one figure set checks every axis label for its unit before it writes."""
+"""resonator.plotting: the one figure set checks every axis label for its unit before it writes."""
 
 from __future__ import annotations
 
 import pytest
 
-from resonator._plotting import new_figure, save, styled
+from resonator.plotting import new_figure, save, styled
 
 
 def test_save_refuses_an_axis_without_its_unit(tmp_path):

@@ -141,7 +141,7 @@ def test_resonance_closed_forms_match_the_ledger():
 
 def test_ledger_figure_draws_friction_power():
     """PowerLedger.plot() draws every mechanical element with power, Coulomb friction Fc included."""
-    from resonator._plotting import ledger_figure
+    from resonator.plotting import ledger_figure
     from resonator.power import ELECTRICAL_ELEMENTS, MECHANICAL_ELEMENTS
 
     model = Model(**paper_mechanics(kem_rest_N_per_A=KEM, coulomb_force_N=1e-5, coulomb_smoothing_m_per_s=2e-2))

@@ -292,7 +292,7 @@ def test_absurd_sizes_are_refused_with_the_estimate():
 
 
 def test_result_plots_follow_the_extension_and_the_shared_style(tmp_path):
-    from resonator._plotting import DPI
+    from resonator.plotting import DPI
 
     model = Model(**paper_mechanics(kem_rest_N_per_A=-0.0042))
     res = simulate(model, CurrentSine(0.06, 267.0), 0.002)

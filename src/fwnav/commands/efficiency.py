@@ -41,7 +41,7 @@ def register(sub) -> None:
 
 
 def _figure(led):
-    from resonator._plotting import ledger_figure
+    from resonator.plotting import ledger_figure
 
     return ledger_figure(led)
 

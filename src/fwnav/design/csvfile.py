@@ -19,7 +19,7 @@ import numpy as np
 
 from fwnav.design.evaluate import COLUMNS, DesignTable
 from fwnav.design.space import SpaceError
-from resonator import _csv
+from resonator import csvwriter
 
 __all__ = ["CHUNK_SCHEMA_VERSION", "write_csv", "read_csv", "concat", "take", "table_digest"]
 
@@ -39,7 +39,7 @@ def write_csv(table: DesignTable, path: str | Path, header: str | None = None) -
             return np.asarray(col, dtype=object)
         return np.asarray(col) if name in _INT else np.asarray(col, dtype=np.float64)
 
-    return _csv.write_csv(path, {name: column(name) for name in COLUMNS}, dict.fromkeys(_INT, "%d"),
+    return csvwriter.write_csv(path, {name: column(name) for name in COLUMNS}, dict.fromkeys(_INT, "%d"),
                           comments=() if header is None else (header,), nan="")
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from emfield import load_device, paper_prototype
-from emfield._loop import winding_kem
+from emfield.loop_kernels import winding_kem
 from emfield.geometry import cross_section_rule
 from fwnav.design.csvfile import take, write_csv
 from fwnav.design.evaluate import DesignTable, electrical_efficiency, evaluate_values, prototype_values

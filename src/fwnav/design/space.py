@@ -35,8 +35,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from emfield.device import _EXPECT, _suggest, check_sections, paper_prototype, read_toml_text
-from emfield.device import _check_value as _device_check
+from emfield.device import VALUE_KINDS, check_sections, check_value, did_you_mean, paper_prototype, read_toml_text
 from emfield.errors import DeviceError, InputError, check_type
 from fwnav.design.materials import BUILTIN_MATERIALS, Material
 
@@ -220,7 +219,7 @@ class DesignSpace:
 def _check_value(source: str, section: str, key: str, kind: str, value: Any):
     """The device files' value check (same wording), raised as a SpaceError."""
     try:
-        return _device_check(source, section, key, kind, value)
+        return check_value(source, section, key, kind, value)
     except DeviceError as exc:
         raise SpaceError(str(exc)) from None
 
@@ -235,7 +234,7 @@ def _check(source: str, section: str, key: str, kind: str, value: Any, materials
         if not isinstance(value, str):
             raise _fail(source, where, f"expected a material name, got {value!r}")
         if value not in materials:
-            raise _fail(source, where, f"unknown material {value!r}{_suggest(value, materials)}; known: "
+            raise _fail(source, where, f"unknown material {value!r}{did_you_mean(value, materials)}; known: "
                         f"{', '.join(materials)} (add others as [materials.NAME])")
         return value
     if kind == "offset_or_peak":
@@ -322,7 +321,8 @@ def _table(source: str, data: Mapping, name: str) -> Mapping:
 def _unknown(source: str, section: str, table: Mapping, valid) -> None:
     for key in table:
         if key not in valid:
-            raise _fail(source, f"[{section}] {key}", f"unknown key{_suggest(key, valid)}; valid keys: {', '.join(valid)}")
+            raise _fail(source, f"[{section}] {key}",
+                        f"unknown key{did_you_mean(key, valid)}; valid keys: {', '.join(valid)}")
 
 
 def _int_option(source: str, key: str, value: Any, lo: int, hi: int) -> int:
@@ -353,7 +353,8 @@ def parse_space(data: Mapping[str, Any], source: str = "<dict>") -> DesignSpace:
         vals = {}
         for key in ("resistivity_ohm_m", "density_kg_per_m3"):
             if key not in spec:
-                raise _fail(source, f"[materials.{name}] {key}", f"missing required key (expected {_EXPECT['positive']})")
+                raise _fail(source, f"[materials.{name}] {key}",
+                            f"missing required key (expected {VALUE_KINDS['positive']})")
             vals[key] = _check_value(source, f"materials.{name}", key, "positive", spec[key])
         materials[name] = Material(name, **vals)
 
@@ -423,7 +424,7 @@ def parse_space(data: Mapping[str, Any], source: str = "<dict>") -> DesignSpace:
             raise _fail(source, "[outputs] map_variables", f"expected two different variable names, got {mv!r}")
         for x in mv:
             if x not in levels:
-                raise _fail(source, "[outputs] map_variables", f"unknown variable {x!r}{_suggest(x, levels)}")
+                raise _fail(source, "[outputs] map_variables", f"unknown variable {x!r}{did_you_mean(x, levels)}")
         map_variables = tuple(mv)
     else:
         map_variables = tuple(numeric_varied[:2])

@@ -507,7 +507,7 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
         dkem = np.ascontiguousarray(table.dkem_dz_N_per_A_m, dtype=float)
         tab = (kem, dkem, float(table.z0_m), float(table.dz_m))
         rest = device.mechanics.rest_offset_m if device.mechanics is not None else 0.0
-        from emfield.interp import kem_interp
+        from emfield.interp_kernels import kem_interp
 
         gain_sign = 1.0 if kem_interp(rest, tab[2], tab[3], kem, dkem) >= 0 else -1.0
     else:

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from emfield import get_table, paper_prototype
-from resonator._csv import write_csv
+from resonator.csvwriter import write_csv
 from resonator.hb import sweep_hb
 from resonator.model import Model
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from emfield.errors import InputError
-from resonator._csv import SWEEP_COLUMNS, TIME_SERIES_COLUMNS
+from resonator.csvwriter import SWEEP_COLUMNS, TIME_SERIES_COLUMNS
 
 SWEEP_DRIVE_COLUMNS = ("current_rms_A", "current_peak_A", "force_peak_N", "base_acceleration_peak_m_s2")
 SERIES_DRIVE_COLUMNS = ("current_A", "force_N", "base_acceleration_m_s2")
@@ -26,7 +26,7 @@ _POSITION_LINE = re.compile(r"^#\s*position\s*[:=]\s*(\S.*)$", re.IGNORECASE)
 _SWEEP_REQUIRED = {"frequency_Hz", "amplitude_m"}
 _SERIES_REQUIRED = {"time_s", "displacement_m"}
 # (required, optional) columns of each kind; the optional ones of sweeps and time series are what
-# the simulated results write (resonator._csv) beyond the required and drive columns
+# the simulated results write (resonator.csvwriter) beyond the required and drive columns
 _KIND_COLUMNS = {
     "frequency_sweep": (_SWEEP_REQUIRED, set(SWEEP_COLUMNS) - _SWEEP_REQUIRED - set(SWEEP_DRIVE_COLUMNS)),
     "ring_down": (_SERIES_REQUIRED, set()),

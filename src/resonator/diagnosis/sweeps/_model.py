@@ -221,7 +221,7 @@ class Space:
 
 
 def _kem_at(s, z0, dz, kem, dkem) -> float:
-    from emfield.interp import kem_interp
+    from emfield.interp_kernels import kem_interp
 
     return float(kem_interp(float(s), float(z0), float(dz), kem, dkem))
 
