@@ -125,13 +125,13 @@ def _private_imports(path: Path, module: str):
 PENDING_PRIVATE = {
     # resonator/_kernels.py, the parameter layout: split and named by item 11
     "resonator.diagnosis.common.parameters": {"resonator._kernels"},
-    "resonator.diagnosis.diagnose": {"resonator._kernels", "resonator._checks"},
+    "resonator.diagnosis.diagnose": {"resonator._kernels"},
     "resonator.diagnosis.sweeps._branch_kernels": {"resonator._kernels"},
     "resonator.diagnosis.sweeps._describing": {"resonator._kernels"},
     "resonator.diagnosis.sweeps._fit": {"resonator._kernels"},
     "resonator.diagnosis.sweeps._model": {"resonator._kernels"},
     "resonator.diagnosis.timeseries._features": {"resonator._kernels"},
-    "resonator.diagnosis.timeseries._fit": {"resonator._kernels", "resonator._checks"},
+    "resonator.diagnosis.timeseries._fit": {"resonator._kernels"},
     "resonator.diagnosis.timeseries._kernels": {"resonator._kernels"},
     "resonator.diagnosis.timeseries._selection": {"resonator._kernels"},
 }

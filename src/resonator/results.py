@@ -11,9 +11,10 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 
+# plain and json_text are the JSON form of every result: public here, for the diagnoses' results too
 from resonator._checks import json_text, plain
 
-__all__ = ["ResultProtocol", "result_repr"]
+__all__ = ["ResultProtocol", "result_repr", "plain", "json_text"]
 
 _MESSAGE_CHARS = 100  # of the message in a repr: the first clause says what happened
 

@@ -51,7 +51,7 @@ from scipy.stats import chi2 as _chi2_dist
 
 from emfield.device import require_device
 from emfield.errors import InputError, check_type
-from resonator._checks import json_text, plain
+from resonator.results import json_text, plain
 from resonator.diagnosis.sweeps import _features as F
 from resonator import _kernels as K
 from resonator.diagnosis.sweeps._fit import (HELDOUT_CAP, ROBUST_SCALE, Fit, Problem, covariance, evaluate, fit,

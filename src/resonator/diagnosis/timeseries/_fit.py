@@ -11,7 +11,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from emfield.errors import InputError
-from resonator._checks import json_text, plain
+from resonator.results import json_text, plain
 from resonator import _kernels as K
 from resonator.diagnosis.timeseries import _inverse as INV
 from resonator.diagnosis.timeseries import _kernels as TK
