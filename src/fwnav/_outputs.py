@@ -25,10 +25,10 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 from emfield.errors import InputError
-from resonator.csvwriter import atomic_path, umask
+from resonator.csvwriter import atomic_path
 
 __all__ = ["FIGURE_SUFFIXES", "MANIFEST_NAME", "check_output", "check_output_folder", "check_distinct", "write_text",
-           "write_with", "write_whole", "write_figure", "output_folder", "claim_outputs", "owned_files", "writing"]
+           "write_whole", "write_figure", "output_folder", "claim_outputs", "owned_files", "writing"]
 
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
 FIGURE_DPI = 150
@@ -255,13 +255,6 @@ def write_text(option: str, path: Path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` in one piece; returns the path."""
     with _atomic(option, path) as tmp:
         tmp.write_text(text, encoding="utf-8")
-    return path
-
-
-def write_with(option: str, path: Path, writer) -> Path:
-    """Call ``writer(temporary_path)`` (a library's own file writer) and rename the result onto ``path``."""
-    with _atomic(option, path) as tmp:
-        writer(tmp)
     return path
 
 

@@ -25,7 +25,7 @@ from typing import Iterable, Iterator, Mapping, NamedTuple
 
 import numpy as np
 
-from . import _csv_kernels as CK
+from resonator import _csv_kernels as csv_kernels
 
 __all__ = ["SWEEP_COLUMNS", "TIME_SERIES_COLUMNS", "REPR", "Indexed", "csv_text", "write_csv",
            "atomic_write_text", "atomic_path", "umask"]
@@ -96,7 +96,7 @@ def _column(values, fmt: str | None, nan: str | None) -> tuple[str, list]:
 _FLOAT_FORMAT = re.compile(r"%\.(\d{1,2})([efg])\Z")
 _MAX_DIGITS = 12              # significant digits decided in double precision (e/g formats)
 _POW10 = np.array([float(f"1e{k}") for k in range(-300, 301)])   # correctly rounded 10**k
-_ZERO, _MINUS = CK.ZERO, CK.MINUS
+_ZERO, _MINUS = csv_kernels.ZERO, csv_kernels.MINUS
 _TENS = np.array([_ZERO + i // 10 for i in range(100)], dtype=np.uint8)   # digit pair i: tens, units
 _UNITS = np.array([_ZERO + i % 10 for i in range(100)], dtype=np.uint8)
 
@@ -133,7 +133,7 @@ def _float_block(values: np.ndarray, precision: int, style: str) -> tuple[np.nda
     width = 1 + max(precision + 14, 6 + max(precision, 1) + 6)
     out = np.zeros((width, n), dtype=np.uint8)
     ok = np.empty(n, dtype=np.bool_)
-    CK.float_cells(values, "efg".index(style), precision, _POW10, out, ok)
+    csv_kernels.float_cells(values, "efg".index(style), precision, _POW10, out, ok)
     return out, ok
 
 
@@ -255,7 +255,7 @@ def _fast_rows(blocks: list[np.ndarray]) -> bytes:
     parts[-1] = _row(n, ord("\n"))
     stacked = np.concatenate(parts, axis=0)
     out = np.empty(stacked.size, dtype=np.uint8)
-    return out[:CK.join_cells(stacked, out)].tobytes()
+    return out[:csv_kernels.join_cells(stacked, out)].tobytes()
 
 
 def _table(columns, formats, comments, nan) -> str | bytes:

@@ -338,9 +338,9 @@ def power_ledger(model: Model, current_rms_A: float | None, frequency_Hz: float,
     if settle:
         lo, hi = SETTLE_STEPS_RANGE
         settle_steps = TIGHT_SETTLE_STEPS if tight else max(lo, min(int(steps_per_period), hi))
-        st = sweep(model, [frequency_Hz], [current_rms_A], "up", tol=SETTLE_TOL, steps_per_period=settle_steps,
-                   parallel=False)
-        if st.status != "ok":
+        settled = sweep(model, [frequency_Hz], [current_rms_A], "up", tol=SETTLE_TOL, steps_per_period=settle_steps,
+                        parallel=False)
+        if settled.status != "ok":
             # the sweep's own advice names its max_cycles, which power_ledger does not take: say why instead
             tau = 2.0 * model.mass_kg / model.damping_N_s_per_m if model.damping_N_s_per_m > 0 else math.inf
             raise InputError(f"power_ledger: no steady state at {frequency_Hz:g} Hz, {current_rms_A:g} A rms within "
@@ -349,7 +349,7 @@ def power_ledger(model: Model, current_rms_A: float | None, frequency_Hz: float,
                              f"{model.mass_kg:g} kg, damping {model.damping_N_s_per_m:g} N·s/m, natural frequency "
                              f"{model.natural_frequency_Hz:.4g} Hz); a steady state this slow to reach is out "
                              f"of reach of the ledger: check the frequency and [mechanics]")
-        z0, v0 = (float(x) for x in st.final_state[0, 0])
+        z0, v0 = (float(x) for x in settled.final_state[0, 0])
     drive = CurrentSine(current_rms_A, frequency_Hz)
     duration = cycles * period
     if tight:

@@ -61,7 +61,7 @@ from resonator.diagnosis.sweeps._model import (BRANCH_LOW_FACTOR, BRANCH_VERTICE
 from resonator.diagnosis.common.parameters import ADEQUACY_RATIO, EFFECT_PARAMETER, PARAMETERS, unit_of
 from resonator.diagnosis.common.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
-from resonator.diagnosis.sweeps import _describing as _DF
+from resonator.diagnosis.sweeps import _describing as describing
 from resonator.diagnosis.sweeps import _branch_kernels as _BK
 from resonator.diagnosis.sweeps._extrema import half_cycle_extrema
 from resonator.diagnosis.common._noise import branch_rel_noise, resolution_sd, third_difference_sd
@@ -208,15 +208,15 @@ class Diagnosis:
         """The first-harmonic response curve of the fitted ``model`` ('selected' or 'baseline') at
         drive level ``level`` (index into :attr:`levels`): the steady states the sweeps were scored
         on, with their stability."""
-        st, s = self._model(level, model)
-        b = next(b for b in st.prob.sweeps if b.level == level)
+        setup, s = self._model(level, model)
+        b = next(b for b in setup.prob.sweeps if b.level == level)
         theta = s.fit.theta[:len(s.space.names)]
         p = s.space.pack(theta)
         force = float(p[K.P_KEM0] * s.space.drive(theta, b.drive_peak))
         n = 2 * BRANCH_VERTICES + 1
         lw, la, z0, ph = (np.zeros(n) for _ in range(4))
         ok, stable = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
-        a_lo = BRANCH_LOW_FACTOR * min(float(np.min(x.amplitude_m)) for x in st.prob.sweeps if x.level == level)
+        a_lo = BRANCH_LOW_FACTOR * min(float(np.min(x.amplitude_m)) for x in setup.prob.sweeps if x.level == level)
         count = _BK.response_curve(p, force, a_lo, BRANCH_VERTICES, lw, la, z0, ph, ok, stable)
         keep = ok[:count]
         return ResponseBranches(self.levels[level], float(b.drive_peak), np.exp(lw[:count][keep]) / (2 * math.pi),
@@ -228,8 +228,8 @@ class Diagnosis:
         balance (the path a sweep follows, jumps included)."""
         from resonator.hb import sweep_hb
 
-        st, s = self._model(level, model)
-        b = next(b for b in st.prob.sweeps if b.level == level)
+        setup, s = self._model(level, model)
+        b = next(b for b in setup.prob.sweeps if b.level == level)
         theta = s.fit.theta[:len(s.space.names)]
         f = np.asarray(frequency_Hz, dtype=float)
         r = sweep_hb(s.space.pack(theta), float(s.space.drive(theta, b.drive_peak)), f, direction, harmonics=5)
@@ -530,17 +530,17 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     # friction smoothing: well below the peak speed of the data (sign-like), never below 1e-3 of it
     template[K.P_VSMOOTH] = min(DEFAULT_COULOMB_SMOOTHING_M_PER_S, FRICTION_SMOOTHING * w0 * amp_ref)
     fit_mass = bool(statics)
-    st = _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign,
-                data_noise=dict(noise), noise_estimates=estimates, points=_DF.Points(blocks, DF_MAX_POINTS, max(estimates.values())),
+    setup = _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign,
+                data_noise=dict(noise), noise_estimates=estimates, points=describing.Points(blocks, DF_MAX_POINTS, max(estimates.values())),
                 response_unit=data.units.get("response_unit", "m"))
-    st.backbone = F.model_free_backbone(_resonant_sweeps(blocks, len(levels), level_labels))
+    setup.backbone = F.model_free_backbone(_resonant_sweeps(blocks, len(levels), level_labels))
     if tab is not None:
-        st.rest_start = _rest_start(st, device)
+        setup.rest_start = _rest_start(setup, device)
     else:
         # scored on the stable response branches; a k_em(z) drive has no first-harmonic curve here
         # and keeps the branch-following sweep
-        prob.branch_scales = (st.points.sigma_f, float(noise["amp"]))
-    return st
+        prob.branch_scales = (setup.points.sigma_f, float(noise["amp"]))
+    return setup
 
 
 def _resonant_sweeps(blocks: list[SweepBlock], n_levels: int, labels: list[str]) -> list:
@@ -569,15 +569,15 @@ def _contradicts(backbone: dict | None, shift: float) -> bool:
     return (shift > 0 and backbone["direction"] == "softening") or (shift < 0 and backbone["direction"] == "hardening")
 
 
-def _check_resonance_in_band(st: _Setup, space: Space, ft: Fit) -> None:
+def _check_resonance_in_band(setup: _Setup, space: Space, ft: Fit) -> None:
     """The sweeps must contain a resonance they can identify: an amplitude that changes over the band by
     more than its noise, and the linear fit's f0 inside the measured band (widened by a factor 1.5 each
     way); else the data identify no parameter and nothing is diagnosed."""
-    f = np.concatenate([b.frequency_Hz[b.valid] for b in st.prob.sweeps])
+    f = np.concatenate([b.frequency_Hz[b.valid] for b in setup.prob.sweeps])
     # model-free first: a response that does not change over the band identifies no resonator, whatever
     # a fit makes of it
-    spread = max(float(np.std(np.log(b.amplitude_m))) for b in st.prob.sweeps)
-    noise = st.data_noise["amp"]
+    spread = max(float(np.std(np.log(b.amplitude_m))) for b in setup.prob.sweeps)
+    noise = setup.data_noise["amp"]
     if spread < FLAT_SPREAD_NOISES * noise:
         raise InputError(f"diagnose: the sweeps show no resonance the data can identify: across "
                          f"{f.min():.4g}–{f.max():.4g} Hz the amplitude varies by only {100 * spread:.2g} % rms "
@@ -633,24 +633,24 @@ def _interleave(b: SweepBlock) -> list[SweepBlock]:
 # fitting
 
 
-def _space(st: _Setup, effects: tuple[str, ...]) -> Space:
-    return Space(effects, st.scales, st.template, st.fit_mass, st.table)
+def _space(setup: _Setup, effects: tuple[str, ...]) -> Space:
+    return Space(effects, setup.scales, setup.template, setup.fit_mass, setup.table)
 
 
-def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[str, ...], np.ndarray]:
+def _df_starts(setup: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[str, ...], np.ndarray]:
     """θ (without nuisances), score and the other trials' θ of the baseline and of every candidate set
     from describing-function fits.
 
     The backbone gives k and κ = k_nl/k, the jump amplitude the damping (the drive per unit mass
     over ω·A at each level's peak), a few damping multiples and both cubic and k2 signs are
     tried; a pair starts from the better of its two singles."""
-    prob, sc = st.prob, st.scales
+    prob, sc = setup.prob, setup.scales
     # the start fits weigh amplitude against frequency errors with the largest model-free estimate:
     # drift between sweeps is an error a steady-state model must absorb too
-    noise = max(st.noise_estimates.values())
-    f0, kappa, peaks = _DF.backbone_start(prob.sweeps, len(st.level_labels))
+    noise = max(setup.noise_estimates.values())
+    f0, kappa, peaks = describing.backbone_start(prob.sweeps, len(setup.level_labels))
     w0 = 2 * math.pi * f0
-    base_space = _space(st, ())
+    base_space = _space(setup, ())
     out: dict[tuple[str, ...], np.ndarray] = {}
     scores: dict[tuple[str, ...], float] = {}
     others: dict[tuple[str, ...], list] = {}
@@ -660,8 +660,8 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
         R = sc.damping_N_s_per_m * rf
         g = float(np.median([R * 2 * math.pi * f * a / u for u, f, a in peaks if u > 0]))
         base_trials.append(np.array([math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m), math.log(rf),
-                                     math.log(max(g, 1e-300) / abs(sc.gain))] + ([0.0] if st.fit_mass else [])))
-    for th, score in _df_fits(st, [(base_space, th) for th in base_trials], noise):
+                                     math.log(max(g, 1e-300) / abs(sc.gain))] + ([0.0] if setup.fit_mass else [])))
+    for th, score in _df_fits(setup, [(base_space, th) for th in base_trials], noise):
         if best is None or score < best[1]:
             best = (th, score)
     out[()], scores[()] = best
@@ -670,14 +670,14 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
     theta_nl = {"cubic_stiffness": ([kap * f for f in CUBIC_START_FACTORS] + [-kap]) if abs(kap) > 1e-3
                 else [0.05, -0.05],
                 "quadratic_stiffness": [0.1, -0.1], "quadratic_damping": [0.1], "coulomb_friction": [0.05],
-                "coupling_variation": [st.rest_start], "drive_exponent": [0.0]}
+                "coupling_variation": [setup.rest_start], "drive_exponent": [0.0]}
     # the backbone's k is not the low-amplitude fit's k: restart k from f0 when the cubic is free
     k_bb = math.log(sc.mass_kg * w0 ** 2 / sc.stiffness_N_per_m)
     for size in (1, 2):
         batch = []          # the start fits of one size are independent: fitted together
         for eff in [(e,) for e in allowed] if size == 1 else (
                 list(itertools.combinations(allowed, 2)) if pairs else []):
-            sp = _space(st, eff)
+            sp = _space(setup, eff)
             if size == 1:
                 parent = out[()]
                 trials = []
@@ -690,7 +690,7 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
                 parent_eff = min(((e,) for e in eff), key=lambda e: scores[e])
                 other = next(e for e in eff if (e,) != parent_eff)
                 th = np.zeros(len(sp.names))
-                psp = _space(st, parent_eff)
+                psp = _space(setup, parent_eff)
                 for j, name in enumerate(psp.names):
                     th[sp.index(name)] = out[parent_eff][j]
                 th[sp.index(other)] = out[(other,)][-1]
@@ -701,7 +701,7 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
                     out[eff], scores[eff] = th, min(scores[(e,)] for e in eff)
                     continue
             batch.append((eff, sp, trials))
-        results = iter(_df_fits(st, [(sp, th) for _, sp, trials in batch for th in trials], noise))
+        results = iter(_df_fits(setup, [(sp, th) for _, sp, trials in batch for th in trials], noise))
         for eff, sp, trials in batch:
             fitted = sorted([next(results) for _ in trials], key=lambda r: r[1])
             out[eff], scores[eff] = fitted[0]
@@ -709,29 +709,29 @@ def _df_starts(st: _Setup, allowed: tuple[str, ...], pairs: bool) -> dict[tuple[
     return {e: (out[e], scores[e], others.get(e, [])) for e in out}
 
 
-def _df_fits(st: _Setup, items: list, noise: float) -> list:
+def _df_fits(setup: _Setup, items: list, noise: float) -> list:
     """Describing-function fits of (space, θ0) items: (θ, score) each, in the worker pool when the
     start fits are long enough to pay for forking it."""
-    jobs = [("df", sp, st.points, th, noise) for sp, th in items]
-    if st.points.omega.size < DF_POOL_MIN_POINTS:
-        return [_run_job(st.prob, job) for job in jobs]
-    return _run_fits(st.prob, jobs)
+    jobs = [("df", sp, setup.points, th, noise) for sp, th in items]
+    if setup.points.omega.size < DF_POOL_MIN_POINTS:
+        return [_run_job(setup.prob, job) for job in jobs]
+    return _run_fits(setup.prob, jobs)
 
 
-def _screen(st: _Setup, starts: dict, sets: list) -> set:
+def _screen(setup: _Setup, starts: dict, sets: list) -> set:
     """Sets scored at their start only, without the costly branch-following refinement (start-fit
     scores, noise units): a single effect far behind the best single (it can neither win nor be a
     look-alike of the winner), and a pair that does not contain a refined single or does not beat
     each of its singles by the BIC penalty plus IC_MARGIN. Only amplitude-only sweep data are
     screened (the start fits see nothing else)."""
-    prob = st.prob
+    prob = setup.prob
     # the start fits see the sweep amplitudes only: with offsets, phases, ring-downs or static curves
     # (or the coupling table, which they leave out) they cannot judge a set, and nothing is screened
     if (prob.ringdowns or prob.statics or any(b.offset_m is not None or b.phase_rad is not None
                                               for b in prob.sweeps)):
         return set()
     sets = [e for e in sets if "coupling_variation" not in e]
-    n = max(st.points.amp.size, 2)
+    n = max(setup.points.amp.size, 2)
     singles = [e for e in sets if len(e) == 1]
     best = min((starts[e][1] for e in singles), default=0.0)
     out = {e for e in singles if starts[e][1] > SCREEN_FACTOR * best + SCREEN_MARGIN}
@@ -743,10 +743,10 @@ def _screen(st: _Setup, starts: dict, sets: list) -> set:
     return out
 
 
-def _rest_start(st: _Setup, device) -> float:
+def _rest_start(setup: _Setup, device) -> float:
     rest = device.mechanics.rest_offset_m if (device is not None and device.mechanics is not None) else 0.0
-    lo, hi = _space(st, ("coupling_variation",))._rest_bounds()
-    return float(np.clip(rest / st.scales.coil_scale_m, lo, hi))
+    lo, hi = _space(setup, ("coupling_variation",))._rest_bounds()
+    return float(np.clip(rest / setup.scales.coil_scale_m, lo, hi))
 
 
 @dataclass
@@ -907,30 +907,30 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         if series_results:
             return _from_timeseries(data, series_results, timings, t_start)
         raise InputError("diagnose: nothing to diagnose: give at least one frequency sweep or time series")
-    st = _setup(data, device, table)
-    prob = st.prob
-    allowed = st.effects if effects is None else tuple(e for e in effects if e in st.effects)
-    n_levels = len(st.level_labels)
+    setup = _setup(data, device, table)
+    prob = setup.prob
+    allowed = setup.effects if effects is None else tuple(e for e in effects if e in setup.effects)
+    n_levels = len(setup.level_labels)
 
     # 1. start values: describing-function fits (no jumps, no branches) from the backbone
     say("fitting the linear baseline")
     t0 = time.perf_counter()
-    base_space = _space(st, ())
-    starts = _df_starts(st, allowed, pairs)
+    base_space = _space(setup, ())
+    starts = _df_starts(setup, allowed, pairs)
     # robustness scale of the fits: the data noise, or the start's lack of fit where larger (a
     # soft-L1 loss whose scale is far below every residual is an L1 fit that ignores the bulk)
     best_start = min(starts, key=lambda e: starts[e][1])
-    sp_start, th_start = _space(st, best_start), starts[best_start][0]
-    r_start = st.points.residuals(sp_start.pack(th_start), drive=lambda u: sp_start.drive(th_start, u))
-    prob.noise["amp"] = float(max(st.data_noise["amp"], 1.4826 * np.median(np.abs(r_start))))
+    sp_start, th_start = _space(setup, best_start), starts[best_start][0]
+    r_start = setup.points.residuals(sp_start.pack(th_start), drive=lambda u: sp_start.drive(th_start, u))
+    prob.noise["amp"] = float(max(setup.data_noise["amp"], 1.4826 * np.median(np.abs(r_start))))
     timings["start_values"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     nuis = np.zeros(prob.n_nuisance())
     base_fit = fit(base_space, prob, np.concatenate([starts[()][0], nuis]))
     timings["baseline_fit"] = time.perf_counter() - t0
     sweeps_per_stage["baseline_fit"] = prob.sweeps_solved - sum(sweeps_per_stage.values())
-    _check_resonance_in_band(st, base_space, base_fit)
-    feats = _features(st, base_space, base_fit)
+    _check_resonance_in_band(setup, base_space, base_fit)
+    feats = _features(setup, base_space, base_fit)
 
     # 2. candidates: singles then pairs, each from its own describing-function start
     say(f"fitting {len(allowed)} single effects" + (" and their pairs" if pairs else ""))
@@ -941,11 +941,11 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     fits: dict[tuple[str, ...], tuple[Space, Fit]] = {(): (base_space, base_fit)}
     cand_times: dict[str, float] = {}
     cand_evals: dict[str, int] = {}
-    screened = _screen(st, starts, sets)
+    screened = _screen(setup, starts, sets)
     for size in (1, 2):     # pairs also start from the better of their singles' fits
         jobs = []
         for eff in (e for e in sets if len(e) == size):
-            sp = _space(st, eff)
+            sp = _space(setup, eff)
             cands_th = [np.concatenate([th, nuis]) for th in [starts[eff][0]] + starts[eff][2]]
             if size == 2:
                 bsp, bfit = min((fits[(e,)] for e in eff if (e,) in fits),
@@ -974,7 +974,7 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
 
     # 3. selection units: the data's own noise, raised to the lack of fit of the best candidate when
     # no candidate reaches it (χ² margins in units the data cannot resolve would select anything)
-    noise = _selection_noise(prob, fits, st.data_noise)
+    noise = _selection_noise(prob, fits, setup.data_noise)
 
     # 4. held-out
     say(f"cross-validating over {len(prob.groups)} held-out groups")
@@ -1007,13 +1007,13 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
         params = _params(s, _noise_ratio2(prob, noise))
         return Candidate(s.effects, _labels(s.effects, params), params, chi2, chi2 + s.n_params * math.log(n_data),
                          hchi2, hrms, hper, float(np.sqrt(np.mean(amp_err ** 2))), s.n_params,
-                         heldout_exact=exact, backbone_shift=_backbone_shift(s.space, s.fit.theta, st.scales.amp_ref_m),
+                         heldout_exact=exact, backbone_shift=_backbone_shift(s.space, s.fit.theta, setup.scales.amp_ref_m),
                          fit=s, heldout_predictions=s.heldout, heldout_rho=_heldout_rho(s, prob, noise))
 
     cands: dict[tuple[str, ...], Candidate] = {eff: candidate(s, False) for eff, s in scored.items()}
     # model-free features decide the family, the fits quantify it: a fit bending against a decisive
     # measured backbone has failed, whatever its χ²
-    failed = {e for e, c in cands.items() if e and _contradicts(st.backbone, c.backbone_shift)}
+    failed = {e for e, c in cands.items() if e and _contradicts(setup.backbone, c.backbone_shift)}
 
     # 5. selection on the one-step held-out scores, then confirmed with exact refits: the chosen set
     # and its parents are refitted without each held-out group and must still earn their parameters
@@ -1067,14 +1067,14 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     level_findings: tuple[dict, ...] = ()
     offered: set = set()
     if n_levels >= 2:
-        per_level = _per_level(st, prob, chosen, scored[chosen], noise)
-        level_findings = _level_consistency(per_level, st.level_labels, cands)
+        per_level = _per_level(setup, prob, chosen, scored[chosen], noise)
+        level_findings = _level_consistency(per_level, setup.level_labels, cands)
         if (n_levels >= MIN_LEVELS_FOR_LOLO and ("drive_exponent",) not in cands
                 and any(f["significant"] and f["parameter"] == "gain_per_mass" for f in level_findings)):
             # the levels want a level-dependent drive gain and the drive law was not a candidate (no
             # drive declared in a sensor unit): offer it, held out by level. A set that then earns its
             # parameters over the selection by the same rules is selected
-            for eff, s_off in _offer_drive_law(st, prob, chosen, scored[chosen]).items():
+            for eff, s_off in _offer_drive_law(setup, prob, chosen, scored[chosen]).items():
                 scored[eff] = s_off
                 cands[eff] = candidate(s_off, True)
                 offered.add(eff)
@@ -1083,9 +1083,9 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
             if better:
                 chosen = min(better, key=lambda e: cands[e].bic)
                 ambiguous = []
-                per_level = _per_level(st, prob, chosen, scored[chosen], noise)
-            level_findings = _level_consistency(per_level, st.level_labels, cands)
-    decisions = _decisions(cands, chosen, ambiguous, failed, n_data, st.backbone, offered)
+                per_level = _per_level(setup, prob, chosen, scored[chosen], noise)
+            level_findings = _level_consistency(per_level, setup.level_labels, cands)
+    decisions = _decisions(cands, chosen, ambiguous, failed, n_data, setup.backbone, offered)
     cands = {e: dataclasses.replace(c, decision=decisions.get(e, {})) for e, c in cands.items()}
     sel = cands[chosen]
     base = cands[()]
@@ -1097,10 +1097,10 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     amb_labels = tuple(lab for a in ambiguous for lab in cands[a].labels if lab not in sel.labels)
     # discrepancies: recompute the misfit with the final noise
     # discrepancies and adequacy against the data's own noise, never against a fitted model's
-    plain = normalized(base_fit.raw, prob, noise=st.data_noise)
-    feats = _features(st, base_space, base_fit, noise=st.data_noise, chi2=float(np.sum(plain ** 2)), n=n_data,
+    plain = normalized(base_fit.raw, prob, noise=setup.data_noise)
+    feats = _features(setup, base_space, base_fit, noise=setup.data_noise, chi2=float(np.sum(plain ** 2)), n=n_data,
                       rms=base.rms_error_m)
-    adequacy = _adequacy(st, scored[chosen])
+    adequacy = _adequacy(setup, scored[chosen])
     cause = _cause(sel, gain, feats, amb_labels, sep, adequacy) + ts_note
     timings["total"] = time.perf_counter() - t_start
     timings["per_candidate_s"] = cand_times
@@ -1117,12 +1117,12 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
            f"selected {list(sel.labels) or 'nothing'}")
     data_json = tuple({"path": f.path, "kind": f.kind, "rows": f.rows, "warnings": list(f.warnings), "units": dict(f.units)}
                       for f in data.files)
-    plot = {"setup": st, "baseline": scored[()], "selected": scored[chosen], "noise": st.data_noise}
+    plot = {"setup": setup, "baseline": scored[()], "selected": scored[chosen], "noise": setup.data_noise}
     return Diagnosis(data_json, base, tuple(feats), tuple(c for e, c in cands.items() if e), sel.labels,
-                     sel, float(gain), gain_lv, tuple(st.level_labels), amb_labels, sep, cause,
-                     _noise_json(st, noise, adequacy), tuple(data.warnings) + _identifiability(st, device),
+                     sel, float(gain), gain_lv, tuple(setup.level_labels), amb_labels, sep, cause,
+                     _noise_json(setup, noise, adequacy), tuple(data.warnings) + _identifiability(setup, device),
                      timings, status, msg,
-                     ts_json, st.backbone, level_findings, "branches" if prob.branch_scales is not None else "path",
+                     ts_json, setup.backbone, level_findings, "branches" if prob.branch_scales is not None else "path",
                      plot)
 
 
@@ -1159,7 +1159,7 @@ def _covjac_job(prob: Problem, sp: Space, full: Fit):
 
 def _run_job(prob: Problem, job):
     if job[0] == "df":
-        return _DF.fit_implicit(*job[1:])
+        return describing.fit_implicit(*job[1:])
     if job[0] == "heldout":
         return _heldout_job(prob, *job[2:])
     if job[0] == "covjac":
@@ -1357,10 +1357,10 @@ def _decisions(cands: dict, chosen: tuple[str, ...], ambiguous: list, failed: se
     return out
 
 
-def _per_level(st: _Setup, prob: Problem, chosen: tuple[str, ...], s_sel: _Scored, noise: dict) -> list[dict]:
+def _per_level(setup: _Setup, prob: Problem, chosen: tuple[str, ...], s_sel: _Scored, noise: dict) -> list[dict]:
     """The parameters (:func:`_params`) of the ``chosen`` set fitted to each drive level alone, in the
     worker pool."""
-    jobs = [("level", chosen, s_sel.space, s_sel.fit.theta, lv) for lv in range(len(st.level_labels))]
+    jobs = [("level", chosen, s_sel.space, s_sel.fit.theta, lv) for lv in range(len(setup.level_labels))]
     per_level = []
     for (_, _, _, _, lv), (ft, spent) in zip(jobs, _run_fits(prob, jobs)):
         prob.add(spent)
@@ -1368,13 +1368,13 @@ def _per_level(st: _Setup, prob: Problem, chosen: tuple[str, ...], s_sel: _Score
     return per_level
 
 
-def _offer_drive_law(st: _Setup, prob: Problem, chosen: tuple[str, ...], s_sel: _Scored) -> dict:
+def _offer_drive_law(setup: _Setup, prob: Problem, chosen: tuple[str, ...], s_sel: _Scored) -> dict:
     """The drive law alone and with the selected set, fitted from the selected fit (α = 1) and
     refitted without each held-out level: {effects: _Scored}."""
     sets = [("drive_exponent",)] + ([chosen + ("drive_exponent",)] if len(chosen) == 1 else [])
     jobs = []
     for eff in sets:
-        sp = _space(st, eff)
+        sp = _space(setup, eff)
         th = np.zeros(len(sp.names) + prob.n_nuisance())
         for j, name in enumerate(s_sel.space.names):
             if name in sp.names:
@@ -1445,28 +1445,28 @@ def _separator(chosen: tuple[str, ...], ambiguous: list[tuple[str, ...]]) -> str
     return "; ".join(texts)
 
 
-def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2: float | None = None,
+def _features(setup: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2: float | None = None,
               n: int | None = None, rms: float | None = None) -> list[dict]:
-    prob = st.prob
+    prob = setup.prob
     noise = prob.noise if noise is None else noise
     preds = ft.raw.predictions
     feats: list[dict] = []
     if chi2 is not None:
-        feats.append(F.misfit(rms, chi2, n, st.response_unit))
+        feats.append(F.misfit(rms, chi2, n, setup.response_unit))
     per_level = []
     lin = []
-    for lv, label in enumerate(st.level_labels):
+    for lv, label in enumerate(setup.level_labels):
         blks = [(i, b) for i, b in enumerate(prob.sweeps) if b.level == lv]
         i, b = next(((i, b) for i, b in blks if b.direction == "up"), blks[0])
         fv = b.frequency_Hz[b.valid]
         per_level.append((label, fv, b.amplitude_m, preds[i][0]))
-        lin.append((label, st.level_drives[lv], fv, b.amplitude_m))
-    feats += F.backbone(per_level, noise["amp"], st.response_unit)
+        lin.append((label, setup.level_drives[lv], fv, b.amplitude_m))
+    feats += F.backbone(per_level, noise["amp"], setup.response_unit)
     feats += F.linearity(lin, noise["amp"])
     feats += F.drive_tail([(lab, u, fv, am, ap) for (lab, fv, am, ap), (_, u, _, _) in zip(per_level, lin)],
                           noise["amp"])
     pairs = []
-    for lv, label in enumerate(st.level_labels):
+    for lv, label in enumerate(setup.level_labels):
         up = [b for b in prob.sweeps if b.level == lv and b.direction == "up"]
         dn = [b for b in prob.sweeps if b.level == lv and b.direction == "down"]
         if up and dn:
@@ -1478,7 +1478,7 @@ def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2
     offs = [(b.amplitude_m, b.offset_m) for b in prob.sweeps if b.offset_m is not None]
     if offs:
         feats += F.offsets((np.concatenate([o[0] for o in offs]), np.concatenate([o[1] for o in offs])), noise["off"],
-                           st.response_unit)
+                           setup.response_unit)
     for r in prob.ringdowns:
         feats += F.ringdown(r.t_s, r.extrema_m, noise["rd"])
     for s in prob.statics:
@@ -1486,11 +1486,11 @@ def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2
     return feats
 
 
-def _adequacy(st: _Setup, s: _Scored) -> dict:
+def _adequacy(setup: _Setup, s: _Scored) -> dict:
     """The selected model's residuals against the data's own noise: robust relative scale
     (1.4826·MAD) of the full-data and the held-out amplitude residuals, their ratio to the noise,
     and the largest discrepancy the model still leaves."""
-    prob = st.prob
+    prob = setup.prob
     full = np.concatenate([r for (k, _), r in s.fit.raw.blocks.items() if k == "amp"])
     held = np.concatenate([r for g in prob.groups for (k, i), r in s.heldout[g].blocks.items()
                            if k == "amp" and prob.sweeps[i].group == g])
@@ -1499,9 +1499,9 @@ def _adequacy(st: _Setup, s: _Scored) -> dict:
         r = r[np.isfinite(r)]
         return float(1.4826 * np.median(np.abs(r - np.median(r)))) if r.size else float("inf")
 
-    sigma = st.data_noise["amp"]
+    sigma = setup.data_noise["amp"]
     ratio = scale(held) / sigma
-    left = [f for f in _features(st, s.space, s.fit, noise=st.data_noise) if f["significant"]]
+    left = [f for f in _features(setup, s.space, s.fit, noise=setup.data_noise) if f["significant"]]
     # the feature sentences name the model they were measured on as the baseline
     remaining = left[0]["text"].replace("the linear model", "the selected model") if left else ""
     return {"noise_rel": sigma, "residual_rel": scale(full), "heldout_residual_rel": scale(held),
@@ -1552,17 +1552,17 @@ def _cause(sel: Candidate, gain: float, feats: list[dict], amb: tuple[str, ...],
     return text + "; " + _adequacy_text(ad, "the selected model")
 
 
-def _noise_json(st: _Setup, selection: dict, ad: dict) -> dict:
+def _noise_json(setup: _Setup, selection: dict, ad: dict) -> dict:
     """The data's own noise per kind (model-free), the units of the selection χ² and the adequacy."""
-    out = {k: float(v) for k, v in st.data_noise.items()}
-    out["amp_estimates"] = dict(st.noise_estimates)
+    out = {k: float(v) for k, v in setup.data_noise.items()}
+    out["amp_estimates"] = dict(setup.noise_estimates)
     out["selection_units"] = {k: float(v) for k, v in selection.items()}
     out["selected_model"] = {k: (float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v)
                              for k, v in ad.items()}
     return out
 
 
-def _identifiability(st: _Setup, device) -> tuple[str, ...]:
+def _identifiability(setup: _Setup, device) -> tuple[str, ...]:
     if device is not None and device.mechanics is not None:
         return ()
     return (f"without a device file the mass is not identified by sweeps: k, R, gain and k_nl are given for the "

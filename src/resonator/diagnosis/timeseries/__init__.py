@@ -27,8 +27,8 @@ baseline, and a free mass (k → 0, a stage) is allowed: k ≥ 0 with a scale th
 conditioned. Coulomb friction candidates get their own RK4 sub-steps, so that the friction
 smoothing speed v_ε can be small (docs/diagnosis.md, section 6).
 
-Time-series extensions beyond the contract's parameter array ``p`` (kept in this module and in
-``_ts_kernels``, named so): a constant force offset ``force_offset_N`` (static bias of the drive or
+Time-series extensions beyond the contract's parameter array ``p`` (indexed in ``_kernels``, named
+in ``_fit``): a constant force offset ``force_offset_N`` (static bias of the drive or
 sensor chain; always fitted) and the initial state ``initial_displacement_m``,
 ``initial_velocity_m_per_s`` (fitted, so the record needs no warm-up).
 

@@ -11,7 +11,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from emfield.errors import InputError
-from resonator.results import json_text, plain
+from resonator._checks import json_text, plain
 from resonator import _kernels as K
 from resonator.diagnosis.timeseries import _inverse as INV
 from resonator.diagnosis.timeseries import _kernels as TK
@@ -34,7 +34,7 @@ MIN_HELDOUT_SAMPLES = 45
 UNIFORM_TOLERANCE = 1e-3
 MAX_GAP_SAMPLES = 10           # longest run of left-out samples that is filled (see _fill_gaps)
 # RK4 sub-steps: at least this many per resonance period, never fewer than MIN_SUBSTEPS (RK4's
-# local error then stays ~1e-6 of the response; on Silverbox 2 and 8 sub-steps agree to 0.3 %).
+# local error then stays ~1e-6 of the response).
 SUBSTEPS_PER_PERIOD = 16
 MIN_SUBSTEPS = 2
 MAX_SUBSTEPS = 64
@@ -49,8 +49,7 @@ FRICTION_SMOOTHING_FRACTION = 0.03
 # Where it can: v_ε as small as the RK4 sub-step allows. Below v_ε the friction is a damper
 # Fc/v_ε, a rate λ = Fc/(m·v_ε); the sub-step keeps h·λ <= FRICTION_STEP_RATE for a friction up to
 # FRICTION_MARGIN times the equation-error estimate, with at most MAX_FRICTION_SUBSTEPS sub-steps.
-# RK4 is stable on a damper up to h·λ ≈ 2.79; a fit step beyond it diverges and is rejected. (On the
-# stage of the tests 2.0 with 8 sub-steps halves the held-out error of 0.5 with 16, in half the time.)
+# RK4 is stable on a damper up to h·λ ≈ 2.79; a fit step beyond it diverges and is rejected.
 FRICTION_STEP_RATE = 2.0
 FRICTION_MARGIN = 2.0
 MAX_FRICTION_SUBSTEPS = 8

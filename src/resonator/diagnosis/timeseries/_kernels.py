@@ -24,7 +24,7 @@ for every sub-step ``j`` of length ``hs = dt/n_sub`` (sample ``k`` owns sub-step
 grid) lets a zero-order hold be exact: the end point of a sub-step takes the left limit.
 :func:`input_on_substeps` builds ``u3`` for zero-order hold, linear and cubic (Catmull-Rom)
 interpolation with a fractional delay; the band-limited (Fourier) interpolation is done with numpy
-FFTs in :mod:`resonator.diagnosis.timeseries`.
+FFTs in :mod:`resonator.diagnosis.timeseries._fit` (``_band_limited_u3``).
 
 A simulation that leaves ``|z| <= z_limit`` (or turns non-finite) stops; the remaining outputs are
 set to ``z_limit`` so that a least-squares step into an unstable region is rejected, never NaN.
