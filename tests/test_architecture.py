@@ -10,6 +10,7 @@ only fwnav prints; the application holds no numerical kernels (no numba); no pac
 from __future__ import annotations
 
 import ast
+import re
 from collections import Counter
 from pathlib import Path
 
@@ -168,3 +169,12 @@ def test_kernel_modules_are_found_by_name():
     for path, module in SOURCES:
         if "kernels" in path.name:
             assert path.name.endswith("_kernels.py"), f"{path}: a kernel module must be named *_kernels.py"
+
+
+@pytest.mark.parametrize("path,module", SOURCES, ids=[m for _, m in SOURCES])
+def test_docstrings_use_the_one_vocabulary(path, module):
+    """Item 12 of issue 21: package order and module roles (kernels / validated API / edges), stated in
+    docs/architecture.md; the numbered "Layer 1/2/3" of the old docstrings mixed the two."""
+    doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
+    assert not re.search(r"\blayers?\s*[123]\b|\bthree layers\b", doc, re.IGNORECASE), \
+        f"{path}: its docstring speaks of layers; use the package order or the module roles of docs/architecture.md"

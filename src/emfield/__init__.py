@@ -1,19 +1,21 @@
 """emfield: magnet/coil geometry -> B_r at the windings -> tabulated coupling k_em(s).
 
-Three layers (docs/architecture.md):
+The first package of the import order (emfield -> resonator -> resonator.diagnosis -> fwnav). Its
+modules by role (the roles: docs/architecture.md):
 
-1. **kernels** (numba ``@njit(cache=True)`` over float64 arrays; no objects, no I/O):
-   :mod:`emfield.interp_kernels` (O(1) cubic Hermite k_em(s) and its slope, called by the resonator's hot
-   loops) and :mod:`emfield._sheet_kernels` (closed forms of the magnet's equivalent current sheet: flux
-   through a filament and dB_r/dz, via Bulirsch's cel).
-2. **validated API** (frozen dataclasses, SI units, the unit in every name):
-   :mod:`emfield.device` (Magnet, Coil, Mechanics, Device; TOML parsing and validation),
-   :mod:`emfield.geometry` (turn centres, wire cross-section quadrature),
-   :mod:`emfield.field` (Magpylib B of the magnet, one vectorised call; a Magpylib model as the magnet),
-   :mod:`emfield.coupling` (k_em per_turn / sliding_average, Phi, resistance, Table 1),
-   :mod:`emfield.table` (KemTable, build_table).
-3. **edges**: :mod:`emfield.cache` (HDF5 files, atomic writes, file locks); the TOML reader lives
-   in :mod:`emfield.device`; the CLI is ``fwnav table`` in :mod:`fwnav.commands.table`.
+* **kernels** (numba ``@njit(cache=True)`` over float64 arrays; no objects, no I/O):
+  :mod:`emfield.interp_kernels` (O(1) cubic Hermite k_em(s) and its slope, called by the resonator's hot
+  loops), :mod:`emfield._sheet_kernels` (closed forms of the magnet's equivalent current sheet: flux
+  through a filament and dB_r/dz, via Bulirsch's cel), :mod:`emfield.loop_kernels` and
+  :mod:`emfield.designs_kernels` (closed-form k_em of a winding and of a chunk of designs).
+* **validated API** (frozen dataclasses, SI units, the unit in every name):
+  :mod:`emfield.device` (Magnet, Coil, Mechanics, Device; TOML parsing and validation),
+  :mod:`emfield.geometry` (turn centres, wire cross-section quadrature),
+  :mod:`emfield.field` (Magpylib B of the magnet, one vectorised call; a Magpylib model as the magnet),
+  :mod:`emfield.coupling` (k_em per_turn / sliding_average, Phi, resistance, Table 1),
+  :mod:`emfield.table` (KemTable, build_table), :mod:`emfield.winding`, :mod:`emfield.thermal`.
+* **edges**: :mod:`emfield.cache` (HDF5 files, atomic writes, file locks); the TOML reader lives
+  in :mod:`emfield.device`.
 
 Signs: s = magnet centre minus coil centre; positive current circulates +phi; k_em is the axial force
 on the magnet per ampere; k_em = dPhi/ds; back-EMF e = -k_em * ds/dt.

@@ -1,4 +1,5 @@
-"""Package attributes imported on first use (PEP 562), for the packages' ``__init__`` modules.
+"""Validated API (packaging): package attributes imported on first use (PEP 562), for the packages'
+``__init__`` modules.
 
 `import emfield.errors` (the CLI, the readers) then costs no Magpylib, SciPy or numba import; this
 is most of the start-up of a command that refuses its input at once. ``from emfield import

@@ -1,4 +1,4 @@
-"""Layer 1 (kernels): closed forms of the magnet's equivalent current sheet, used for Phi and dB_r/dz.
+"""Kernels: closed forms of the magnet's equivalent current sheet, used for Phi and dB_r/dz.
 
 An axially magnetized cylinder (radius a, height h, polarization J) is exactly a surface current
 sheet K = J/mu0 on its side. Two quantities Magpylib does not give are closed-form here (pure

@@ -1,4 +1,4 @@
-"""Layer 3 (edge): HDF5 cache of k_em tables, named by the table identity hash.
+"""Edge: HDF5 cache of k_em tables, named by the table identity hash.
 
 File ``kem_<identity>.h5`` holds datasets ``z_m``, ``kem_N_per_A``, ``dkem_dz_N_per_A_m``, ``flux_Wb``
 and the table metadata as attributes (``schema_version``, ``identity``, ``method``, ``quadrature``,

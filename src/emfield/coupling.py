@@ -1,4 +1,4 @@
-"""Layer 2: coupling coefficient k_em(s), its slope, the flux linkage Phi(s), and coil resistance.
+"""Validated API: coupling coefficient k_em(s), its slope, the flux linkage Phi(s), and coil resistance.
 
 Signs (docs/architecture.md): s = magnet centre minus coil centre; positive current circulates +phi;
 k_em is the axial force on the magnet per ampere. A filament of radius r carrying I along +phi feels

@@ -1,4 +1,4 @@
-"""Layer 1 (kernels): k_em of a chunk of designs at rest, at the |k_em| peak and over the stroke (numba).
+"""Kernels: k_em of a chunk of designs at rest, at the |k_em| peak and over the stroke (numba).
 
 Float64 arrays in, one row per design (the design space of ``fwnav design`` evaluates its chunks here).
 

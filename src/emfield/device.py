@@ -1,4 +1,4 @@
-"""Layer 2 (validated API) + its TOML edge: the device description (magnet, coil, mechanics).
+"""Validated API + its TOML edge: the device description (magnet, coil, mechanics).
 
 A device file has up to three sections, all in SI units (the unit is in every key name)::
 

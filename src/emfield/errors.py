@@ -1,4 +1,4 @@
-"""Exceptions shared by every layer: one class per kind of user-facing failure.
+"""Validated API: the exceptions shared by every package: one class per kind of user-facing failure.
 
 `InputError` is what the CLI turns into exit code 2 with a one-line message: bad device files,
 bad measured data, bad arguments. Anything else reaching the CLI is an internal error (exit 1).

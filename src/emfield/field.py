@@ -1,4 +1,4 @@
-"""Layer 2: the magnet's B field from Magpylib at arrays of points (one vectorised call).
+"""Validated API: the magnet's B field from Magpylib at arrays of points (one vectorised call).
 
 The magnet (axially magnetized along +z, centred at the origin) is evaluated with
 :func:`magpylib.func.cylinder_field`, the functional interface without object bookkeeping; it gives

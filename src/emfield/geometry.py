@@ -1,4 +1,4 @@
-"""Layer 2: winding geometry -> turn centres and wire cross-section quadrature.
+"""Validated API: winding geometry -> turn centres and wire cross-section quadrature.
 
 Turn centres follow the convention of :mod:`emfield.device`: pitch one insulated wire diameter
 axially and radially, first layer at ``inner_radius_m + wire_radius_m + insulation_m``, winding

@@ -1,4 +1,4 @@
-"""Layer 2: coil self inductance from the turn geometry (self terms + Maxwell mutual terms).
+"""Validated API: coil self inductance from the turn geometry (self terms + Maxwell mutual terms).
 
 Each turn i is a circular loop of round wire (loop radius r_i, wire radius a) at height z_i, taken from
 the winding convention of :class:`emfield.device.Coil` (turns/layers per layer, pitch one insulated

@@ -1,4 +1,4 @@
-"""Old import path of :mod:`emfield.interp_kernels`, kept only for its last caller under concurrent edit.
+"""Kernels: the old import path of :mod:`emfield.interp_kernels`, kept only for its last caller under concurrent edit.
 
 resonator/_kernels.py imports ``emfield.interp``; its split (issue #21 item 11) imports
 ``emfield.interp_kernels``, and this module goes with it.

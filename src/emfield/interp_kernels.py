@@ -1,4 +1,4 @@
-"""Layer 1 (kernels): O(1) cubic Hermite interpolation of k_em(s) on a uniform grid.
+"""Kernels: O(1) cubic Hermite interpolation of k_em(s) on a uniform grid.
 
 Pure numba functions over plain float64 arrays and floats, no objects, no I/O, so that the
 resonator's integrators can call them inside their own ``@njit`` hot loops.

@@ -1,4 +1,4 @@
-"""Layer 1 (kernels): closed-form k_em of a winding, from coaxial-loop mutual inductances.
+"""Kernels: closed-form k_em of a winding, from coaxial-loop mutual inductances.
 
 The axially magnetized cylinder (radius a, height h, polarization J) is a current sheet K = J/mu0
 on its side (:mod:`emfield._sheet_kernels`). The force on it from a coaxial filament of radius r carrying

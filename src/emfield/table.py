@@ -1,4 +1,4 @@
-"""Layer 2: the tabulated coupling ``KemTable`` and its builder (no I/O; the HDF5 edge is emfield.cache).
+"""Validated API: the tabulated coupling ``KemTable`` and its builder (no I/O; the HDF5 edge is emfield.cache).
 
 A table holds k_em, dk_em/ds and Phi on a uniform grid of the table coordinate s (magnet centre
 minus coil centre, m) plus metadata (canonical geometry, method, grid, versions, creation time).

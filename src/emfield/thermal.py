@@ -1,4 +1,4 @@
-"""The coil's thermal model: rms current density in the conductor and the steady temperature rise.
+"""Validated API: the coil's thermal model: rms current density in the conductor and the steady temperature rise.
 
 The rise is the Joule loss R_b I² over natural convection from the winding's outer cylinder
 surface (2 pi r_outer h, the end faces and conduction into the magnet neglected):

@@ -1,4 +1,4 @@
-"""Winding geometry, wire length, resistance and mass: the one home, vectorised over designs.
+"""Validated API: winding geometry, wire length, resistance and mass: the one home, vectorised over designs.
 
 The convention of :class:`emfield.device.Coil` (and :mod:`emfield.geometry`): ``layers`` layers of
 ``turns_per_layer`` turns, pitch one insulated wire diameter axially and radially, the innermost

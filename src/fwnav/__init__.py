@@ -4,10 +4,14 @@ The ``fwnav`` command (:mod:`fwnav.cli`, one module per subcommand in :mod:`fwna
 the main job :func:`reproduce` (the one-page report of the paper prototype), the report pages and
 figures, and the progress display. This is the only package that prints.
 
-Layers: everything here is an edge (CLI, HTML, figures, files); the physics and the identification
-are imported from the packages to the left::
+The last package of the import order; the physics and the identification are imported from the
+packages to its left::
 
     emfield ─► resonator ─► resonator.diagnosis ─► fwnav
+
+Its modules by role (the roles: docs/architecture.md): no kernels; a validated API of its own
+(:mod:`fwnav.design`'s space, evaluation and search, :class:`fwnav.reproduce.ReproduceConfig`); the rest
+are edges (the CLI, the `fwnav reproduce` pipeline and its pages, figures, files, progress).
 """
 
 from importlib.metadata import PackageNotFoundError as _PackageNotFoundError

@@ -1,4 +1,4 @@
-"""`fwnav` command line: thin edge over the public API.
+"""Edge: the `fwnav` command line, thin over the public API.
 
 Every subcommand lives in :mod:`fwnav.commands` as a module with ``register(subparsers)``
 that adds its parser and sets ``func=run`` (``run(args) -> int``). This module only parses,

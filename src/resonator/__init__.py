@@ -2,24 +2,21 @@
 
     m z'' + R_eq z' + k z + k_nl z^3 + [k2 z^2 + c2 z'|z'| + Fc tanh(z'/v_s)] = k_em(s_rest + z) * i
 
-Three layers (docs/architecture.md):
+The second package of the import order (emfield -> resonator -> resonator.diagnosis -> fwnav): it
+imports emfield only. Its modules by role (the roles: docs/architecture.md):
 
-1. **kernels** (numba ``@njit(cache=True)`` over float64 arrays and the packed parameter array
-   ``p``; no objects, no I/O, never h5py/matplotlib/CLI): :mod:`resonator._kernels` (parameter
-   indices, force kernels, RHS, RK4, Dormand-Prince 5(4), parallel sweep loops),
-   :mod:`resonator._hb_kernels` (harmonic balance: AFT residual, Jacobian, Newton, continuation,
-   Hill stability), :mod:`resonator.diagnosis.timeseries._kernels` (sampled-input simulation for identification).
-2. **validated API** (frozen dataclasses, SI units, results with arrays + status + message):
-   :mod:`resonator.model` (Model, pack), :mod:`resonator.drive` (current/voltage drives),
-   :mod:`resonator.simulate` (transients), :mod:`resonator.steady` (time-domain sweeps),
-   :mod:`resonator.hb` (harmonic balance), :mod:`resonator.power` (Bond Graph power ledger,
-   efficiencies), :mod:`resonator.paper` (the paper's figures and numbers),
-   :mod:`resonator.diagnosis.measured` (measured-data schema), :mod:`resonator.diagnosis.timeseries` (output-error
-   identification), :mod:`resonator.diagnosis.diagnose` (what the model gets wrong and why),
-   :mod:`fwnav.reproduce` (the main job).
-3. **edges**: CSV writers on the result objects, :mod:`resonator.plotting`,
-   :mod:`fwnav._figures`, :mod:`fwnav.report` (HTML page), :mod:`resonator.diagnosis.datasets`
-   (data loader), :mod:`fwnav.cli` and :mod:`fwnav.commands` (``fwnav``).
+* **kernels** (numba ``@njit(cache=True)`` over float64 arrays and the packed parameter array
+  ``p``; no objects, no I/O, never h5py/matplotlib/CLI): the parameter layout, the forces, the
+  integrators and the sweep loops (``*_kernels`` modules), and the harmonic balance (AFT residual,
+  Jacobian, Newton, continuation, Hill stability).
+* **validated API** (frozen dataclasses, SI units, results with arrays + status + message):
+  :mod:`resonator.model` (Model, pack), :mod:`resonator.drive` (current/voltage drives),
+  :mod:`resonator.simulate` (transients), :mod:`resonator.steady` (time-domain sweeps),
+  :mod:`resonator.hb` (harmonic balance), :mod:`resonator.power` (Bond Graph power ledger,
+  efficiencies), :mod:`resonator.paper` (the paper's figures and numbers), :mod:`resonator.cost`,
+  :mod:`resonator.results` (the result protocol).
+* **edges**: the CSV writers on the result objects (:mod:`resonator.csvwriter`) and their figures
+  (:mod:`resonator.plotting`, the one plotting style, used by fwnav too).
 
 Sign conventions and the parameter layout are defined once, in docs/architecture.md.
 """

@@ -1,4 +1,4 @@
-"""Private input checks shared by the validated API (drives, sweeps): one InputError naming the key."""
+"""Validated API (private): the input checks of drives and sweeps, one InputError naming the key."""
 
 from __future__ import annotations
 

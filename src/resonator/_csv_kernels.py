@@ -1,4 +1,4 @@
-"""Kernel: the bytes of CSV cells and rows (the compiled part of :mod:`resonator.csvwriter`).
+"""Kernels: the bytes of CSV cells and rows (the compiled part of :mod:`resonator.csvwriter`).
 
 ``float_cells`` writes printf's %.Ne, %.Nf or %.Ng text of a float64 column into a (width, rows)
 uint8 block, from the first byte of each cell, NUL-padded; where the double-precision arithmetic

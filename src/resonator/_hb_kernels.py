@@ -1,4 +1,4 @@
-"""Layer 1 (kernels): harmonic balance of the resonator by alternating frequency-time (AFT).
+"""Kernels: harmonic balance of the resonator by alternating frequency-time (AFT).
 
 No objects, no I/O: numba ``@njit(cache=True)`` functions over float64 arrays and floats. The
 physics is not restated here: every force, gain and tangent comes from :mod:`resonator._kernels`

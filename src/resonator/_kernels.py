@@ -1,4 +1,4 @@
-"""Layer 1 (kernels): numba functions of the resonator over one packed float64 parameter array.
+"""Kernels: numba functions of the resonator over one packed float64 parameter array.
 
 No objects, no I/O: plain float64 arrays and floats only, ``@njit(cache=True)`` everywhere, so that the
 time-domain integrators here, the harmonic balance (``_hb_kernels``) and the diagnosis share one

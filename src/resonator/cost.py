@@ -1,4 +1,4 @@
-"""The cost model of the steady-state engines: a conservative wall time of a sweep before it runs.
+"""Validated API: the cost model of the steady-state engines: a conservative wall time of a sweep before it runs.
 
 Measured on a 2-core machine class under load (hb ~45 µs, time ~210 µs per point, paper
 prototype with its k_em table) and rounded up, then scaled with the harmonics (hb, squared: the

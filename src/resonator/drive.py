@@ -1,4 +1,4 @@
-"""Layer 2: coil drives — current sources (the paper's flow source Sf) and voltage sources (Se).
+"""Validated API: coil drives — current sources (the paper's flow source Sf) and voltage sources (Se).
 
 Every drive packs into the float64 array ``d`` read by :func:`resonator._kernels.drive_value`:
 

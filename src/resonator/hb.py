@@ -1,4 +1,4 @@
-"""Layer 2 (validated API): harmonic balance — response curves, folds, branch-following sweeps.
+"""Validated API: harmonic balance — response curves, folds, branch-following sweeps.
 
 Steady periodic response of ``m z'' + internal_force(z, z') = g(z)·U·cos(ωt)`` (the model of
 :mod:`resonator._kernels`; ``U`` is the drive amplitude: the peak coil current in A for current

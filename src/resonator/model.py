@@ -1,4 +1,4 @@
-"""Layer 2 (validated API): the lumped actuator + resonator model and its packed parameter array.
+"""Validated API: the lumped actuator + resonator model and its packed parameter array.
 
 :class:`Model` is a frozen dataclass in SI units. :meth:`Model.from_device` builds it from an
 :class:`emfield.Device` (mechanics, coil resistance and inductance) and a :class:`emfield.KemTable`

@@ -1,4 +1,4 @@
-"""Layer 2: the paper's Sections IV–V reproduced as functions returning result dataclasses.
+"""Validated API: the paper's Sections IV–V reproduced as functions returning result dataclasses.
 
 * :func:`fig8` — linear model, amplitude vs frequency for several currents: the resonance stays at
   f1 = sqrt(k/m)/2π = 267 Hz (Table 2 used values) whatever the amplitude.

@@ -1,4 +1,4 @@
-"""Layer 2: the Bond Graph power ledger of the actuator + resonator, and the efficiencies.
+"""Validated API: the Bond Graph power ledger of the actuator + resonator, and the efficiencies.
 
 Elements (Fig. 3-5 of the paper, with the extensions of this model), instantaneous power with the
 sign convention "power into the element" (the source's is the power it delivers):

@@ -1,4 +1,4 @@
-"""The one result protocol of the API, in the style of scipy's ``OdeResult``.
+"""Validated API: the one result protocol of the API, in the style of scipy's ``OdeResult``.
 
 Every result dataclass has ``status`` and ``message`` fields; this module gives them ``success``
 (``status`` is one of the class's good statuses), ``to_dict()`` / ``to_json()`` (every public

@@ -1,4 +1,4 @@
-"""Layer 2: transient simulation of the actuator + resonator (fixed-step RK4 or adaptive DOPRI5).
+"""Validated API: transient simulation of the actuator + resonator (fixed-step RK4 or adaptive DOPRI5).
 
 Current drive (the paper's flow source): i(t) imposed, state (z, ż), coil voltage
 ``U = R_b i + L di/dt + k_em ż``. Voltage drive (a battery): U(t) imposed, the current is a state,

@@ -1,4 +1,4 @@
-"""Layer 2: time-domain steady-state frequency sweeps (the paper's Fig. 8/10 experiment, simulated).
+"""Validated API: time-domain steady-state frequency sweeps (the paper's Fig. 8/10 experiment, simulated).
 
 For each drive level (sinusoidal current of rms I: i = sqrt(2) I sin(2π f t)) and direction, the
 frequencies are visited in order with the state (z, ż at drive phase 0) carried from one frequency

@@ -1,1 +1,1 @@
-"""One module per `fwnav` subcommand; each exposes ``register(subparsers)``."""
+"""Edge: one module per `fwnav` subcommand; each exposes ``register(subparsers)``."""

@@ -1,4 +1,4 @@
-"""Private argument setup and model building shared by the subcommands.
+"""Edge (private): argument setup and model building shared by the subcommands.
 
 One style everywhere: the device is ``--device FILE`` (the positional DEVICE.toml of earlier
 versions is still accepted, hidden from the help), ``-q``/``-v`` work before or after the

@@ -1,4 +1,4 @@
-"""`fwnav design`: the design-space search (the parser and the run live in :mod:`fwnav.design.cli`)."""
+"""Edge: `fwnav design`: the design-space search (the parser and the run live in :mod:`fwnav.design.cli`)."""
 
 from __future__ import annotations
 

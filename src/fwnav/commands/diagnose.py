@@ -1,4 +1,4 @@
-"""`fwnav diagnose`: what the linear model gets wrong on measured data, the cause, the gain.
+"""Edge: `fwnav diagnose`: what the linear model gets wrong on measured data, the cause, the gain.
 
 Edge only: reads the CSV files and the device (validated by :mod:`resonator.diagnosis.measured` and
 :mod:`emfield.device`), calls :func:`resonator.diagnosis.diagnose.diagnose`, prints the summary, writes the

@@ -1,4 +1,4 @@
-"""`fwnav efficiency`: the Bond Graph power ledger at one drive point, as a table (and JSON)."""
+"""Edge: `fwnav efficiency`: the Bond Graph power ledger at one drive point, as a table (and JSON)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""`fwnav reproduce`: rebuild the paper's tables and figures and diagnose a measurement set.
+"""Edge: `fwnav reproduce`: rebuild the paper's tables and figures and diagnose a measurement set.
 
 Thin edge over :func:`fwnav.reproduce.reproduce`: parses, runs with progress on stderr,
 prints where the report is and returns the exit code: 0 complete (or a part missing in this

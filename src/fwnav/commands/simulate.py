@@ -1,4 +1,4 @@
-"""`fwnav simulate`: one transient of the actuator + resonator, written as CSV or JSON."""
+"""Edge: `fwnav simulate`: one transient of the actuator + resonator, written as CSV or JSON."""
 
 from __future__ import annotations
 

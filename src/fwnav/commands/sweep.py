@@ -1,4 +1,4 @@
-"""`fwnav sweep`: steady-state amplitude vs frequency (time domain or harmonic balance), as CSV or JSON.
+"""Edge: `fwnav sweep`: steady-state amplitude vs frequency (time domain or harmonic balance), as CSV or JSON.
 
 A point that did not converge is written as NaN with ``converged = 0`` (by
 :meth:`resonator.steady.SweepResult.to_csv`) and makes the command exit 3 unless

@@ -1,4 +1,4 @@
-"""`fwnav table build|show|list|clear`: the k_em(s) tables of emfield and their HDF5 cache."""
+"""Edge: `fwnav table build|show|list|clear`: the k_em(s) tables of emfield and their HDF5 cache."""
 
 from __future__ import annotations
 

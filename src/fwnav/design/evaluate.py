@@ -1,4 +1,4 @@
-"""Layer 2: evaluate a chunk of designs at the target operating point (vectorised; k_em by numba).
+"""Validated API: evaluate a chunk of designs at the target operating point (vectorised; k_em by numba).
 
 For each design (docs/design.md derives every line):
 

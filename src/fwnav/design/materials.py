@@ -1,4 +1,4 @@
-"""Layer 2: conductor materials of the coil wire (resistivity and density), an extensible table.
+"""Validated API: conductor materials of the coil wire (resistivity and density), an extensible table.
 
 The built-in table holds the three conductors the paper's perspective names (copper, aluminium,
 silver), at 20 °C. A SPACE file adds or overrides entries with ``[materials.NAME]`` tables

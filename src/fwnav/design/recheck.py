@@ -1,4 +1,4 @@
-"""Layer 2: re-check a design with the full time-domain model (k_em(z) table in the loop).
+"""Validated API: re-check a design with the full time-domain model (k_em(z) table in the loop).
 
 The design estimate assumes a constant k_em (its rest value) over the stroke. Here best.toml is
 simulated by :func:`resonator.power.power_ledger` (current drive at f1, steady state, k_em(s) from

@@ -1,4 +1,4 @@
-"""Layer 2: search a design space (grid or NSGA-II) and extract the feasible Pareto front.
+"""Validated API: search a design space (grid or NSGA-II) and extract the feasible Pareto front.
 
 Objectives (both minimised internally): the performance (-eta_e, or the input power) and the
 actuator mass. ``grid`` evaluates every design of the product space; ``nsga2`` runs pymoo's

@@ -1,4 +1,4 @@
-"""Layer 2 + its TOML edge: the design space of `fwnav design` (SPACE.toml), validated.
+"""Validated API + its TOML edge: the design space of `fwnav design` (SPACE.toml), validated.
 
 A SPACE file has these sections, all optional (SI units, the unit in every key name)::
 

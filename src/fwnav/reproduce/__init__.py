@@ -1,4 +1,4 @@
-"""Layer 2 (pipeline API): `fwnav reproduce` — rebuild the paper and diagnose a measurement set.
+"""Edge: `fwnav reproduce` — rebuild the paper and diagnose a measurement set.
 
 :func:`reproduce` runs the steps in order, each reported by :class:`fwnav.progress.Progress`:
 

@@ -1,4 +1,4 @@
-"""What every section of `fwnav reproduce` shares: the inputs, the result, the run's context and the
+"""Edge: what every section of `fwnav reproduce` shares: the inputs, the result, the run's context and the
 device's badges (paper, given, assumed).
 """
 

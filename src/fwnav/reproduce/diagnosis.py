@@ -1,4 +1,4 @@
-"""Section 8 of `fwnav reproduce`: the diagnosis of the measurement set, with its figures."""
+"""Edge: section 8 of `fwnav reproduce`: the diagnosis of the measurement set, with its figures."""
 
 from __future__ import annotations
 

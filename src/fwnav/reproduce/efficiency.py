@@ -1,4 +1,4 @@
-"""Section 7 of `fwnav reproduce`: Section V's efficiency table, ours next to the paper's."""
+"""Edge: section 7 of `fwnav reproduce`: Section V's efficiency table, ours next to the paper's."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Section 5 of `fwnav reproduce`: the Fig. 10 analog (linear vs Duffing, up and down sweeps, jumps)."""
+"""Edge: section 5 of `fwnav reproduce`: the Fig. 10 analog (linear vs Duffing, up and down sweeps, jumps)."""
 
 from __future__ import annotations
 

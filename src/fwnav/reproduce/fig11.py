@@ -1,4 +1,4 @@
-"""Section 6 of `fwnav reproduce`: the Fig. 11 analog (power per Bond Graph element over a cycle)."""
+"""Edge: section 6 of `fwnav reproduce`: the Fig. 11 analog (power per Bond Graph element over a cycle)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Section 4 of `fwnav reproduce`: the Fig. 8 analog (linear response)."""
+"""Edge: section 4 of `fwnav reproduce`: the Fig. 8 analog (linear response)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Section 1 of `fwnav reproduce`: the k_em(s) tables, per turn against the paper's sliding average."""
+"""Edge: section 1 of `fwnav reproduce`: the k_em(s) tables, per turn against the paper's sliding average."""
 
 from __future__ import annotations
 

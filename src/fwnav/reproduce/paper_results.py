@@ -1,4 +1,4 @@
-"""The paper's Sections IV-V (:mod:`resonator.paper`), computed once for the sections 4-7 of
+"""Edge: the paper's Sections IV-V (:mod:`resonator.paper`), computed once for the sections 4-7 of
 `fwnav reproduce` that show them.
 """
 

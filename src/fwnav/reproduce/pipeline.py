@@ -1,4 +1,4 @@
-"""The steps of `fwnav reproduce` in order, its inputs, its result and the report it writes."""
+"""Edge: the steps of `fwnav reproduce` in order, its inputs, its result and the report it writes."""
 
 from __future__ import annotations
 

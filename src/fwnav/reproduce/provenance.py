@@ -1,4 +1,4 @@
-"""Section 9 of `fwnav reproduce`: provenance (versions, device, data, step durations)."""
+"""Edge: section 9 of `fwnav reproduce`: provenance (versions, device, data, step durations)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Sections 2 and 3 of `fwnav reproduce`: the paper's Table 1 (coil resistance) and Table 2 (mechanical
+"""Edge: sections 2 and 3 of `fwnav reproduce`: the paper's Table 1 (coil resistance) and Table 2 (mechanical
 values and the first resonance).
 """
 

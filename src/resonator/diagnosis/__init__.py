@@ -5,18 +5,19 @@ linear model, lists its discrepancies against the data's own noise, fits the phy
 the resonator model knows (cubic and quadratic stiffness, quadratic damping, Coulomb friction,
 coupling variation), selects among them out of sample and measures the gain.
 
-Layers (docs/architecture.md):
+Its modules by role (the roles: docs/architecture.md):
 
-1. **kernels**: :mod:`resonator.diagnosis.timeseries._kernels` (sampled-input simulation for time series);
-   the sweep, ring-down and static predictions reuse the physics kernels of :mod:`resonator`.
-2. **validated API**: :mod:`~resonator.diagnosis.measured` (measured-data schema and reader),
-   :mod:`~resonator.diagnosis.diagnose` (sweeps, ring-downs, static curves),
-   :mod:`~resonator.diagnosis.timeseries` (output-error identification of time series),
-   :mod:`~resonator.diagnosis.synthetic` (seeded synthetic data sets with known hidden effects).
-3. **edges**: :mod:`~resonator.diagnosis.datasets` (loaders of public benchmark data sets, from an
-   explicit path or an environment variable).
+* **kernels**: :mod:`resonator.diagnosis.timeseries._kernels` (sampled-input simulation for time series)
+  and :mod:`resonator.diagnosis.sweeps._branch_kernels` (the stable response branches); the ring-down
+  and static predictions reuse the physics kernels of :mod:`resonator`.
+* **validated API**: :mod:`~resonator.diagnosis.measured` (measured-data schema, reader and
+  plausibility), :mod:`~resonator.diagnosis.diagnose` (sweeps, ring-downs, static curves),
+  :mod:`~resonator.diagnosis.timeseries` (output-error identification of time series),
+  :mod:`~resonator.diagnosis.synthetic` (seeded synthetic data sets with known hidden effects).
+* **edges**: :mod:`~resonator.diagnosis.datasets` (loaders of public benchmark data sets, from an
+  explicit path or an environment variable); the CSV reader of :mod:`~resonator.diagnosis.measured`.
 
-Import rule: this package imports :mod:`emfield` and :mod:`resonator`; neither imports it back.
+Import order: this package imports :mod:`emfield` and :mod:`resonator`; neither imports it back.
 It never prints: warnings go through :mod:`warnings` and :mod:`logging`.
 """
 

@@ -1,4 +1,4 @@
-"""Edge + validated API: the Silverbox benchmark (Wigren & Schoukens 2013) with its standard split.
+"""Validated API + its data edge: the Silverbox benchmark (Wigren & Schoukens 2013) with its standard split.
 
 Measured third-party data (an electronic Duffing oscillator, ``m y'' + d y' + a y + b y³ = u``):
 ``V1`` is the generator voltage (the force proxy u), ``V2`` the output voltage (the displacement

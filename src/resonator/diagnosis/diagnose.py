@@ -1,4 +1,4 @@
-"""Layer 2 (validated API): diagnosis from measured data (rules: docs/diagnosis.md).
+"""Validated API: diagnosis from measured data (rules: docs/diagnosis.md).
 
 Shows what the paper's linear model gets wrong on a measured data set, names the cause among the
 effects the resonator model knows, fits the extension and measures the out-of-sample gain:

@@ -1,6 +1,7 @@
-"""Seeded generator of measured data sets with hidden effects (the diagnosis tests; also used by
-scripts/make_example_data.py and the benchmarks), including a strong regime: high-Q beams with a
-strong cubic spring under base acceleration, no device file (:func:`make_strong_case`), and the
+"""Validated API + its CSV edge: seeded generator of measured data sets with hidden effects (the
+diagnosis tests; also used by scripts/make_example_data.py and the benchmarks), including a strong
+regime: high-Q beams with a strong cubic spring under base acceleration, no device file
+(:func:`make_strong_case`), and the
 clamped-beam regime of issue 19 with zero dropouts and its truth (:func:`make_beam_case`).
 
 The "truth" is the full resonator model (:class:`resonator.model.Model`) with one effect of the

@@ -1,5 +1,6 @@
 """What the sweep and the time-series diagnoses share: the vocabulary of effects (names, labels,
 sentences, separating measurements) and the model-free noise of smooth curves.
 
-Layers: ``_noise`` is a kernel (numba, float64 arrays); ``vocabulary`` is data.
+Roles (docs/architecture.md): all validated API; ``_noise`` works on plain numpy arrays, ``vocabulary``
+and ``parameters`` are data.
 """

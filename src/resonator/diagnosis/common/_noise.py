@@ -1,4 +1,4 @@
-"""Model-free noise of smooth curves: the third-difference estimate.
+"""Validated API (private; numpy arrays): model-free noise of smooth curves: the third-difference estimate.
 
 A third difference removes any locally quadratic curve, and the third difference of white noise of
 standard deviation σ has variance 20 σ²; the median of its absolute value is 0.6745 of its standard

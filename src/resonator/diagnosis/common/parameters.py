@@ -1,4 +1,4 @@
-"""The one registry of the parameters the diagnoses fit or derive: key (SI unit in the name), the
+"""Validated API: the one registry of the parameters the diagnoses fit or derive: key (SI unit in the name), the
 entry of the packed parameter array it sets (:mod:`resonator._kernels`), its unit, the symbol the
 sentences use and the label pages show. Each effect names the parameter it adds."""
 

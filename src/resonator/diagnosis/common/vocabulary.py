@@ -1,4 +1,4 @@
-"""The effects the diagnosis can name: their names, labels, words and the measurement that tells
+"""Validated API: the effects the diagnosis can name: their names, labels, words and the measurement that tells
 two look-alikes apart (one table for the sweep and the time-series diagnoses)."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Layer 2 (validated API) + its CSV edge: measured data files for the diagnosis.
+"""Validated API + its CSV edge: measured data files for the diagnosis.
 
 Four kinds of CSV file, told apart by their columns (SI units in every column name; ``#`` comment
 lines are allowed before the header; blank lines are skipped):

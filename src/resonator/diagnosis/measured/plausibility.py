@@ -1,4 +1,4 @@
-"""Plausibility of measured data against the device (or generic bounds), and the readings the diagnosis
+"""Validated API: plausibility of measured data against the device (or generic bounds), and the readings the diagnosis
 does not use: dropouts, isolated spikes and outliers, each said with its lines."""
 
 from __future__ import annotations

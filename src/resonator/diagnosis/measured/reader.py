@@ -1,5 +1,6 @@
-"""Reading measured-data CSV files: bounded reads, the header, the numeric block, the structural checks,
-and the set of files of one diagnosis (:func:`read_measured`, :func:`read_measured_set`)."""
+"""Validated API + its CSV edge: measured-data CSV files read with bounds, the header, the numeric
+block, the structural checks, and the set of files of one diagnosis (:func:`read_measured`,
+:func:`read_measured_set`)."""
 
 from __future__ import annotations
 

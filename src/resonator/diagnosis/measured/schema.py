@@ -1,4 +1,4 @@
-"""The measured-data file format: the kinds of file and their columns, the records read from them, and
+"""Validated API: the measured-data file format: the kinds of file and their columns, the records read from them, and
 the one error naming the file, the line and the column."""
 
 from __future__ import annotations

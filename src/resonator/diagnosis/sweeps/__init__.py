@@ -2,6 +2,7 @@
 the residual blocks, the stable response branches the sweeps are scored on, the robust fits and
 their held-out scores, the describing-function starts and the measured features.
 
-Layers: ``_branch_kernels``, ``_binning``, ``_extrema`` are kernels (numba, float64 arrays, no I/O);
-the rest is private to :mod:`resonator.diagnosis.diagnose`, which is the public entry.
+Roles (docs/architecture.md): ``_branch_kernels`` is a kernel (numba, float64 arrays, no I/O);
+``_binning`` and ``_extrema`` work on plain numpy arrays; all of it is validated API private to
+:mod:`resonator.diagnosis.diagnose`, which is the public entry.
 """

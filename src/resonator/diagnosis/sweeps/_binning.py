@@ -1,4 +1,5 @@
-"""Layer 1 (pure arrays): binning of dense frequency sweeps, so the fitting cost stays bounded.
+"""Validated API (private; numpy arrays, no objects): binning of dense frequency sweeps, so the fitting
+cost stays bounded.
 
 A sweep of 10⁵ points costs the fits 10⁵ harmonic-balance solutions per evaluation while its
 information is that of a few hundred well-averaged points. The usable points (measurement order)

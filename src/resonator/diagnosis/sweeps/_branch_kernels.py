@@ -1,4 +1,4 @@
-"""Kernel (numba, float64 arrays, no I/O): the stable first-harmonic response branches of a model and
+"""Kernels: the stable first-harmonic response branches of a model and
 the distance of measured sweep points to them.
 
 The response curve of ``m z'' + f(z, z') = F cos ωt`` at first harmonic,

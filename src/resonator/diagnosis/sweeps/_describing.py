@@ -1,4 +1,4 @@
-"""Private to :mod:`resonator.diagnosis.diagnose`: start values from the describing function.
+"""Validated API, private to :mod:`resonator.diagnosis.diagnose`: start values from the describing function.
 
 A measured sweep point (ω, A) lies on the first-harmonic response curve of the model whatever
 branch the sweep was on, so the implicit residual

@@ -1,4 +1,4 @@
-"""Layer 1 (pure arrays): the signed extremum of every half cycle of a measured free decay.
+"""Validated API (private; numpy arrays, no objects): the signed extremum of every half cycle of a measured free decay.
 
 Half cycles are cut at zero crossings with hysteresis: the sign changes only when the signal
 passes beyond ±HYSTERESIS_SIGMAS noise sigmas, so noise near a crossing (many sign flips when

@@ -1,4 +1,4 @@
-"""Private to :mod:`resonator.diagnosis.diagnose`: what the baseline gets wrong, as measured features.
+"""Validated API, private to :mod:`resonator.diagnosis.diagnose`: what the baseline gets wrong, as measured features.
 
 Every feature is a dict ``{feature, value, unit, significant, text, sigma}``: a number, its
 size against the noise (``sigma`` = value / its standard error) and one plain sentence with

@@ -1,4 +1,4 @@
-"""Private to :mod:`resonator.diagnosis.diagnose`: weighted robust least squares of a candidate model,
+"""Validated API, private to :mod:`resonator.diagnosis.diagnose`: weighted robust least squares of a candidate model,
 its parameter covariance and its held-out (leave-one-group-out) errors.
 
 Residuals are normalized by per-kind noise levels (relative for amplitudes and ring-down extrema,

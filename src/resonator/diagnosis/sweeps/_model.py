@@ -1,4 +1,4 @@
-"""Private to :mod:`resonator.diagnosis.diagnose`: the fitted parameter space and the residual blocks.
+"""Validated API, private to :mod:`resonator.diagnosis.diagnose`: the fitted parameter space and the residual blocks.
 
 The diagnosis never restates the physics. A candidate model is the packed parameter array ``p``
 of :mod:`resonator._kernels` with some entries freed (k, R_eq, gain, mass; k_nl, k2, c2, Fc; the

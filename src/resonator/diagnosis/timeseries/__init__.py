@@ -1,4 +1,4 @@
-"""Layer 2 (validated API): identification of the resonator from a driven time series.
+"""Validated API: identification of the resonator from a driven time series.
 
 The public face of three private modules, one job each: :mod:`~resonator.diagnosis.timeseries._fit` (the
 fit), :mod:`~resonator.diagnosis.timeseries._selection` (the diagnosis: candidates and selection) and

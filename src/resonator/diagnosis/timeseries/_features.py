@@ -1,4 +1,4 @@
-"""Private to :mod:`resonator.diagnosis.timeseries`: what a fitted time-series model gets wrong, as
+"""Validated API, private to :mod:`resonator.diagnosis.timeseries`: what a fitted time-series model gets wrong, as
 measured features (backbone, harmonics, offset, gain over the record)."""
 
 from __future__ import annotations

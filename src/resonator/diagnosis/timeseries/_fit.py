@@ -1,4 +1,4 @@
-"""Private to :mod:`resonator.diagnosis.timeseries`: the output-error fit of a driven time series
+"""Validated API, private to :mod:`resonator.diagnosis.timeseries`: the output-error fit of a driven time series
 (result classes, the problem, start values, the least-squares fit and the simulation of a fit)."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Private to :mod:`resonator.diagnosis.timeseries`: inverse dynamics (equation error) of a driven
+"""Validated API, private to :mod:`resonator.diagnosis.timeseries`: inverse dynamics (equation error) of a driven
 time series — Savitzky–Golay derivatives of the measured displacement and the linear least squares
 of the drive against the force terms of the model.
 

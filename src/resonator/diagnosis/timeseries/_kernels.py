@@ -1,4 +1,4 @@
-"""Layer 1 (kernels): the resonator driven by a *sampled* input, for output-error identification.
+"""Kernels: the resonator driven by a *sampled* input, for output-error identification.
 
 Pure ``@njit(cache=True)`` functions over float64 arrays; the physics and the RK4 step are the
 shared :func:`resonator._kernels.rk4_step` (its acceleration from ``internal_force`` and ``gain``)::

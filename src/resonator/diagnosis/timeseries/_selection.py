@@ -1,4 +1,4 @@
-"""Private to :mod:`resonator.diagnosis.timeseries`: the time-series diagnosis — candidates fitted on
+"""Validated API, private to :mod:`resonator.diagnosis.timeseries`: the time-series diagnosis — candidates fitted on
 the first part of the record, selected on the held-out rest against the noise, and the cause."""
 
 from __future__ import annotations
