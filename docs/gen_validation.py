@@ -42,7 +42,7 @@ marked `slow` (`pytest -m slow`). `pytest tests/emfield/test_field.py -q` runs o
 | `fwnav reproduce` and its report | every linked file is a PNG that decodes; every figure axis has a unit (recorded from the Figure objects before saving, `figures.json`); every number on the page has a data-key and equals summary.json; no number with a unit outside a keyed element; no external resource; exit codes 0/1/2 | `fwnav/test_reproduce.py`, `fwnav/test_report.py`, `fwnav/test_figures.py`, `fwnav/test_progress.py` |
 | the CLI | `--help` of every command (nested ones too) has a one-line example; `--version`; exit codes 0/1/2; `--quiet`/`--verbose`; CSV schemas of simulate/sweep/efficiency; outputs checked before the work and written atomically; one flag style | `fwnav/test_cli*.py` |
 | examples | the three scripts in examples/ run as written | `fwnav/test_examples.py` |
-| `fwnav design` | the closed-form coupling vs the Magpylib per-turn table ≤ 1e-9 and Maxwell's formula; η_e = β/(β + R_m) vs the Bond Graph ledger; masses and resistance by hand; grid vs NSGA-II fronts; resume; bit-identical on 1 and 2 workers of a real scheduler | `emfield/test_closed_form.py`, `fwnav/test_design_*.py` |
+| `fwnav design` | the closed-form coupling vs the Magpylib per-turn table ≤ 1e-9 and Maxwell's formula; η_e = β/(β + R_m) vs the Bond Graph ledger; masses and resistance by hand; grid vs NSGA-II fronts; resume; bit-identical on 1 and 2 workers of a real scheduler | `emfield/test_closed_form.py`, `fwnav/design/test_design_*.py` |
 | the layout | each package imports only those to its left; kernels import no edges; only fwnav prints | `test_architecture.py` |
 
 Speed is not tested here; it is measured by the scripts in `benchmarks/` (see
