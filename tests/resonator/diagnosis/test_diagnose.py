@@ -1,5 +1,6 @@
 """The diagnosis (resonator.diagnosis.diagnose, `fwnav diagnose`): JSON schema, CLI behaviour, the
-bundled example, the report, and the pieces (features, held-out approximation) against closed forms."""
+bundled example, the report, and the held-out approximation against refits (the features:
+test_sweep_features.py)."""
 
 from __future__ import annotations
 
@@ -60,12 +61,24 @@ def test_json_has_exactly_the_issue_keys_and_types(example_run):
     assert f0["unit"] == "Hz" and f0["uncertainty"] > 0
 
 
-def test_discrepancy_sentences_have_numbers(example_run):
+def test_discrepancy_sentences_state_their_own_value_and_size(example_run):
+    """Each significant feature's sentence carries its JSON value (to the printed digits) and its σ count;
+    the ring-down's curvature c of ln A(t) shows as the decay-rate change 2·c·T over the record."""
     doc, _ = example_run
     sig = [d for d in doc["discrepancies"] if d["significant"]]
     assert any(d["feature"] == "resonance_shift_largest_level" and d["value"] > 0 for d in sig)
     for d in sig:
-        assert any(ch.isdigit() for ch in d["text"])
+        text, value = d["text"], abs(d["value"])
+        numbers = [float(x) for x in re.findall(r"\d+(?:\.\d+)?", text)]
+        if d["feature"] == "ringdown_log_envelope_curvature":
+            r0, r1, t_ms = map(float, re.search(r"from ([\d.]+) to ([\d.]+) 1/s over ([\d.]+) ms", text).groups())
+            assert (r0 - r1) / (t_ms * 1e-3) == pytest.approx(2.0 * value, rel=0.02), text
+        else:
+            assert any(n == pytest.approx(value, rel=0.01) for n in numbers), (value, text)
+        shown = re.search(r"([\d.]+) σ", text)
+        if shown:  # σ rounded to the digits printed
+            digits = len(shown.group(1).replace(".", "").lstrip("0"))
+            assert float(shown.group(1)) == float(f"{abs(d['sigma']):.{digits}g}"), text
 
 
 def test_gain_per_level_grows_with_amplitude(example_run):
@@ -105,44 +118,6 @@ def test_cli_needs_a_sweep_or_time_series(tmp_path, capsys):
     rc = main(["-q", "diagnose", str(EXAMPLE / "ringdown.csv")])
     assert rc == 2
     assert "at least one frequency sweep" in capsys.readouterr().err
-
-
-# --- pieces against closed forms -------------------------------------------------------------
-
-
-def test_peak_vertex_is_exact_for_a_log_parabola():
-    f = np.array([250.0, 258.0, 263.0, 270.0, 281.0])
-    fv, av = 264.3, 1.7e-4
-    a = av * np.exp(-0.002 * (f - fv) ** 2)
-    got_f, sf, got_a, _ = F.peak_of(f, a, 0.01)
-    assert got_f == pytest.approx(fv, rel=1e-12) and got_a == pytest.approx(av, rel=1e-12)
-    assert 0 < sf < 5
-
-
-@pytest.mark.parametrize("kind", ["quadratic", "coulomb"])
-def test_ringdown_curvature_sign_from_averaged_decay(kind):
-    """Closed-form averaged envelopes: dA/dt = −aA − bA² (c2) is convex in log, −aA − c (Fc) concave."""
-    t = np.linspace(0, 0.02, 40)
-    a0, rate = 1e-4, 40.0
-    if kind == "quadratic":
-        b = 2e5
-        env = rate * a0 * np.exp(-rate * t) / (rate + b * a0 * (1 - np.exp(-rate * t)))
-    else:
-        c = 1.5e-3
-        env = (a0 + c / rate) * np.exp(-rate * t) - c / rate
-    feats = F.ringdown(t, env, 1e-4)
-    assert feats[0]["significant"]
-    assert (feats[0]["value"] > 0) == (kind == "quadratic")
-
-
-def test_static_features_recover_polynomial_coefficients():
-    z = np.linspace(-1e-4, 1e-4, 21)
-    k, k2, k3 = 19.1, 4e4, 3e8
-    rng = np.random.default_rng(3)
-    f = k * z + k2 * z ** 2 + k3 * z ** 3 + 1e-6 * rng.standard_normal(z.size)
-    asym, curv = F.static(z, f)
-    assert asym["value"] == pytest.approx(k2, rel=0.05) and asym["significant"]
-    assert curv["value"] == pytest.approx(k3, rel=0.05) and curv["significant"]
 
 
 def test_linear_data_give_baseline_within_uncertainty(tmp_path):
