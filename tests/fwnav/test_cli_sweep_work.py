@@ -8,7 +8,6 @@ import pytest
 import resonator.steady
 from fwnav.cli import main
 from fwnav.commands.sweep import MAX_SWEEP_S
-from resonator.cost import SECONDS_PER_POINT
 from resonator.cost import sweep_seconds as estimate_seconds
 
 BASE = ["sweep", "--current-rms", "0.02", "--f-start", "200", "--f-stop", "350"]
@@ -27,11 +26,37 @@ def test_a_huge_sweep_is_refused_before_any_work(method, capsys, monkeypatch):
 
 
 def test_the_estimate_scales_with_the_work():
+    # the documented cost model (resonator.cost): 100 µs a point for hb, 500 µs for time, rounded up from
+    # measurements; the hb Newton system grows with the harmonics squared, the time engine with its steps
     one = estimate_seconds("hb", 2000, 1, 2, {})
-    assert one == pytest.approx(2000 * 2 * SECONDS_PER_POINT["hb"])
-    assert estimate_seconds("hb", 2000, 2, 2, {}) == pytest.approx(2 * one)
-    assert estimate_seconds("hb", 2000, 1, 2, {"harmonics": 10}) > one
-    assert estimate_seconds("time", 2000, 1, 2, {"steps_per_period": 256}) > estimate_seconds("time", 2000, 1, 2, {})
+    assert one == pytest.approx(2000 * 2 * 100e-6, rel=1e-12)
+    assert estimate_seconds("time", 2000, 1, 2, {}) == pytest.approx(2000 * 2 * 500e-6, rel=1e-12)
+    assert estimate_seconds("hb", 2000, 2, 2, {}) == pytest.approx(2 * one, rel=1e-12)
+    assert estimate_seconds("hb", 2000, 1, 2, {"harmonics": 10}) == pytest.approx(one * (10 / 5) ** 2, rel=1e-12)
+    assert estimate_seconds("hb", 2000, 1, 2, {"harmonics": 3}) == pytest.approx(one, rel=1e-12)  # never below
+    assert estimate_seconds("time", 2000, 1, 2, {"steps_per_period": 128}) == pytest.approx(
+        2 * estimate_seconds("time", 2000, 1, 2, {}), rel=1e-12)
     assert estimate_seconds("hb", 1_000_000, 1, 2, {}) > MAX_SWEEP_S
     # the defaults of the README examples stay far below the limit
     assert estimate_seconds("time", 151, 5, 2, {}) < MAX_SWEEP_S / 10
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method,points", [("hb", 400), ("time", 60)])
+def test_the_estimate_is_conservative_against_a_timed_sweep(method, points):
+    """The estimate is an upper bound of a real, warm sweep of the paper mechanics (a k_em table in the loop)."""
+    import time
+
+    import numpy as np
+
+    from _resonator_helpers import analytic_table, paper_mechanics
+    from resonator.model import Model
+
+    model = Model(**paper_mechanics(coupling="table", table=analytic_table(), rest_offset_m=0.5e-3))
+    f = np.linspace(200.0, 350.0, points)
+    resonator.steady.sweep(model, f[:5], [0.02], "up", method=method)        # compile / load the kernels
+    t0 = time.perf_counter()
+    res = resonator.steady.sweep(model, f, [0.02], "both", method=method)
+    took = time.perf_counter() - t0
+    assert res.status == "ok"
+    assert took <= estimate_seconds(method, points, 1, 2, {})

@@ -12,30 +12,7 @@ from resonator.model import Model
 from _resonator_helpers import analytic_kem, analytic_table, paper_mechanics
 
 
-def test_pack_layout_constant():
-    m = Model(**paper_mechanics(cubic_stiffness_N_per_m3=126e6, quadratic_stiffness_N_per_m2=5.0,
-                                quadratic_damping_N_s2_per_m2=1e-3, coulomb_force_N=2e-5,
-                                coulomb_smoothing_m_per_s=3e-4, inductance_H=1.4e-7, rest_offset_m=5e-4))
-    p = m.pack()
-    assert p.dtype == np.float64 and p.shape == (K.P_FIXED_SIZE,)
-    expect = {K.P_MASS: 6.78e-6, K.P_DAMP: 0.00085, K.P_K: 19.1, K.P_KNL: 126e6, K.P_K2: 5.0,
-              K.P_C2: 1e-3, K.P_FC: 2e-5, K.P_VSMOOTH: 3e-4, K.P_COUPLING: 0.0, K.P_KEM0: 0.01,
-              K.P_ZREST: 5e-4, K.P_RB: 0.075, K.P_L: 1.4e-7, K.P_TAB_N: 0.0}
-    for i, v in expect.items():
-        assert p[i] == v
-
-
-def test_pack_layout_table():
-    tab = analytic_table(points=101)
-    m = Model(**paper_mechanics(coupling="table", table=tab, rest_offset_m=0.5e-3))
-    p = m.pack()
-    n = 101
-    assert p.shape == (K.P_FIXED_SIZE + 2 * n,)
-    assert p[K.P_COUPLING] == 1.0 and p[K.P_TAB_N] == n
-    assert p[K.P_TAB_Z0] == tab.z0_m and p[K.P_TAB_DZ] == pytest.approx(tab.dz_m)
-    assert np.array_equal(p[K.P_TAB:K.P_TAB + n], tab.kem_N_per_A)
-    assert np.array_equal(p[K.P_TAB + n:], tab.dkem_dz_N_per_A_m)
-    assert m.table_z_range_m == pytest.approx((-3.5e-3, 2.5e-3))
+# The packed layout is tested against its documentation in test_documented_layout.py.
 
 
 @pytest.mark.parametrize("field,value", [("mass_kg", 0.0), ("stiffness_N_per_m", -1.0),

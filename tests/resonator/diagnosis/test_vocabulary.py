@@ -6,6 +6,8 @@ from __future__ import annotations
 import importlib
 from itertools import combinations
 
+import pytest
+
 from resonator.diagnosis.common import vocabulary as V
 
 
@@ -19,11 +21,36 @@ def test_every_label_and_pair_is_covered():
         V.separating_measurement("cubic_stiffness", "quadratic_stiffness")
 
 
-def test_both_engines_use_the_vocabulary():
+# The model equation of resonator (its docstring, the paper's eq. with the extensions):
+#   m z'' + R z' + k z + k_nl z³ + k2 z² + c2 z'|z'| + Fc tanh(z'/v_s) = k_em(s_rest + z) i
+# every term beyond the linear model is one effect, fitted through the Model field that scales it
+MODEL_TERMS = {"cubic_stiffness": "cubic_stiffness_N_per_m3", "quadratic_stiffness": "quadratic_stiffness_N_per_m2",
+               "quadratic_damping": "quadratic_damping_N_s2_per_m2", "coulomb_friction": "coulomb_force_N",
+               "coupling_variation": "rest_offset_m"}
+
+
+def test_the_effects_of_both_engines_are_the_extension_terms_of_the_model():
+    from resonator.diagnosis.common.parameters import EFFECT_PARAMETER
+
     sweeps = importlib.import_module("resonator.diagnosis.diagnose")
     series = importlib.import_module("resonator.diagnosis.timeseries")
-    assert sweeps.EFFECTS is V.EFFECTS is series.EFFECTS
-    assert sweeps.LABELS is V.LABELS
+    for engine in (V, sweeps, series):
+        assert set(engine.EFFECTS) == set(MODEL_TERMS), engine.__name__
+    assert {e: EFFECT_PARAMETER[e] for e in MODEL_TERMS} == MODEL_TERMS
+    # the sweeps add the drive law (a property of the drive chain, not of the resonator) and split the
+    # cubic spring by sign; nothing else
+    assert set(sweeps.LABELS) == (set(MODEL_TERMS) - {"cubic_stiffness"}) | {
+        "cubic_stiffness:hardening", "cubic_stiffness:softening", "drive_exponent"}
+
+
+def test_the_time_series_engine_takes_exactly_the_vocabulary():
+    from emfield.errors import InputError
+    from resonator.diagnosis.timeseries._fit import _check_effects
+
+    assert _check_effects(tuple(MODEL_TERMS)[::-1], "current", object()) == tuple(MODEL_TERMS)
+    assert _check_effects("cubic_stiffness:softening", "force", None) == ("cubic_stiffness",)
+    with pytest.raises(InputError, match=r"unknown effect 'cubic_spring'; expected names from"):
+        _check_effects(("cubic_spring",), "force", None)
 
 
 def test_viscous_and_coulomb_have_a_separator():
