@@ -86,34 +86,30 @@ def test_two_drive_columns(tmp_path):
     assert "two drive columns" in msg and "current_rms_A" in msg and "current_peak_A" in msg and ":1:" in msg
 
 
-def test_non_numeric_cell_names_line_and_column(tmp_path):
+# One bad row in a valid 8-point sweep (file line = row + 4: two comments and the header come first):
+# {row: replacement}, and what the one error must say (file:line, column, what was expected).
+BAD_ROWS = {
+    "non-numeric cell": ({3: "230,0.02,abc,up"}, ["data.csv:7: column 'amplitude_m'", "'abc'"]),
+    **{f"{cell} cell": ({1: f"210,0.02,{cell},up"}, ["data.csv:5: column 'amplitude_m'", "finite"])
+       for cell in ("nan", "inf", "-inf", "NaN")},
+    **{f"frequency {f}": ({0: f"{f},0.02,5e-5,up"}, ["data.csv:4: column 'frequency_Hz'", "> 0"]) for f in ("0", "-5")},
+    "negative amplitude": ({2: "220,0.02,-1e-6,up"}, ["data.csv:6: column 'amplitude_m'", ">= 0"]),
+    "up sweep out of order": ({4: "250,0.02,5.5e-05,up", 5: "240,0.02,5.4e-05,up"},
+                              ["data.csv:9: column 'frequency_Hz'", "measurement order"]),
+    "bad direction word": ({0: "200,0.02,5e-5,sideways"}, ["column 'sweep'", "'up' or 'down'"]),
+    "missing cell": ({6: "260,0.02,5e-5"}, ["data.csv:10", "expected 4 cells"]),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_ROWS))
+def test_one_bad_row_is_named_by_line_and_column(tmp_path, case):
+    replace, words = BAD_ROWS[case]
     rows = [f"{200 + 10 * i},0.02,{(50 + i) * 1e-6},up" for i in range(8)]
-    rows[3] = "230,0.02,abc,up"
+    for i, row in replace.items():
+        rows[i] = row
     msg = _error(tmp_path, _sweep_text(rows=rows))
-    assert "data.csv:7: column 'amplitude_m'" in msg and "'abc'" in msg
-
-
-@pytest.mark.parametrize("cell", ["nan", "inf", "-inf", "NaN"])
-def test_nan_and_inf_are_errors(tmp_path, cell):
-    rows = [f"{200 + 10 * i},0.02,{(50 + i) * 1e-6},up" for i in range(8)]
-    rows[1] = f"210,0.02,{cell},up"
-    msg = _error(tmp_path, _sweep_text(rows=rows))
-    assert "data.csv:5: column 'amplitude_m'" in msg and "finite" in msg
-
-
-@pytest.mark.parametrize("freq", ["0", "-5"])
-def test_non_positive_frequency(tmp_path, freq):
-    rows = [f"{200 + 10 * i},0.02,{(50 + i) * 1e-6},up" for i in range(8)]
-    rows[0] = f"{freq},0.02,5e-5,up"
-    msg = _error(tmp_path, _sweep_text(rows=rows))
-    assert "data.csv:4: column 'frequency_Hz'" in msg and "> 0" in msg
-
-
-def test_negative_amplitude(tmp_path):
-    rows = [f"{200 + 10 * i},0.02,{(50 + i) * 1e-6},up" for i in range(8)]
-    rows[2] = "220,0.02,-1e-6,up"
-    msg = _error(tmp_path, _sweep_text(rows=rows))
-    assert "data.csv:6: column 'amplitude_m'" in msg and ">= 0" in msg
+    for w in words:
+        assert w in msg, (w, msg)
 
 
 def test_non_increasing_time(tmp_path):
@@ -125,27 +121,6 @@ def test_non_increasing_time(tmp_path):
 def test_sweep_with_too_few_points(tmp_path):
     msg = _error(tmp_path, _sweep_text(n=MIN_SWEEP_POINTS - 1))
     assert "at least 5" in msg and "20 mA rms up sweep" in msg and "data.csv:4" in msg
-
-
-def test_up_sweep_out_of_order(tmp_path):
-    rows = [f"{200 + 10 * i},0.02,{(50 + i) * 1e-6},up" for i in range(8)]
-    rows[4], rows[5] = rows[5], rows[4]
-    msg = _error(tmp_path, _sweep_text(rows=rows))
-    assert "data.csv:9: column 'frequency_Hz'" in msg and "measurement order" in msg
-
-
-def test_bad_direction_word(tmp_path):
-    rows = [f"{200 + 10 * i},0.02,{(50 + i) * 1e-6},up" for i in range(8)]
-    rows[0] = "200,0.02,5e-5,sideways"
-    msg = _error(tmp_path, _sweep_text(rows=rows))
-    assert "column 'sweep'" in msg and "'up' or 'down'" in msg
-
-
-def test_wrong_cell_count(tmp_path):
-    rows = [f"{200 + 10 * i},0.02,{(50 + i) * 1e-6},up" for i in range(8)]
-    rows[6] = "260,0.02,5e-5"
-    msg = _error(tmp_path, _sweep_text(rows=rows))
-    assert "data.csv:10" in msg and "expected 4 cells" in msg
 
 
 def test_amplitude_in_micrometres_is_a_unit_slip_with_device(tmp_path):
