@@ -63,6 +63,7 @@ _EXPORTS = {
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
 
+# The package's public names: the modules' own __all__ lists again, by design (the API in one place).
 __all__ = [
     "Magnet",
     "Coil",

@@ -69,6 +69,7 @@ def _cel_pair(kc, p, c1, s1, c2, s2):
     em = k + em
     kk = k
     it = 0
+    # the loop body repeats the first step above, as in Bulirsch's published algorithm (deliberate)
     while abs(g - k) > g * _CEL_TOL and it < _CEL_MAX_ITER:
         k = 2.0 * math.sqrt(kk)
         kk = k * em

@@ -339,22 +339,10 @@ def get_table(device: Device, method: str = "per_turn", quadrature: int = DEFAUL
 
     Parameters
     ----------
-    device : Device
-        Needs [magnet] and [coil].
-    method : {'per_turn', 'sliding_average'}
-        Coupling model.
-    quadrature : int
-        Wire cross-section quadrature order (1 = filament at the wire centre).
-    z_range_m : (float, float) or None
-        Range of s = magnet centre minus coil centre, m; None = sized from the geometry.
-    points : int or None
-        Number of uniform grid points; None = step <= 3 um.
+    device, method, quadrature, z_range_m, points, sliding_radius, allow_long
+        As :func:`emfield.table.build_table` (the one place they are described).
     cache_dir : path, optional
         Cache directory (default: $FWNAV_CACHE, <repo>/cache, ~/.cache/fwnav).
-    sliding_radius : {'inner', 'mean'}
-        R of the sliding average.
-    allow_long : bool
-        Build even when the work estimate exceeds emfield.table.MAX_BUILD_S.
 
     Warns
     -----

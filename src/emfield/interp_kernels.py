@@ -65,6 +65,8 @@ def kem_interp_slope(s, z0, dz, kem, dkem):
     return slope if inside else 0.0
 
 
+# The value and slope kernels (and their array loops) are deliberate twins: numba compiles each call
+# site to its own scalar loop, with no function argument to dispatch on in the hot path.
 @njit(cache=True)
 def kem_interp_array(s, z0, dz, kem, dkem):
     """:func:`kem_interp` over a 1-D float64 array of s (m); returns N/A."""

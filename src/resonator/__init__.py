@@ -35,6 +35,7 @@ from resonator.power import PowerLedger, power_ledger
 from resonator.simulate import SimulationResult, simulate
 from resonator.steady import SweepResult, sweep
 
+# The package's public names: the modules' own __all__ lists again, by design (the API in one place).
 __all__ = [
     "Model",
     "CurrentSine",

@@ -140,6 +140,8 @@ class _Waveform:
         return _pack_waveform(self.time_s, getattr(self, self._VALUES))
 
 
+# Current and voltage classes are deliberate twins: each field carries its own unit (current_rms_A,
+# voltage_rms_V); what they do is written once, in the base classes above.
 @dataclass(frozen=True)
 class CurrentSine(_Sine):
     """Sinusoidal coil current i(t) = sqrt(2)·current_rms_A·sin(2π·frequency_Hz·t + phase_rad) + offset_A.

@@ -17,6 +17,7 @@ import pytest
 from fwnav.cli import EXIT_BROKEN_PIPE, main
 
 R = importlib.import_module("fwnav.reproduce.pipeline")  # the module whose _STEPS the run reads
+from fwnav.reproduce import example_data_paths  # noqa: E402
 importlib.import_module("fwnav.commands.table")  # binds emfield names at import: before any monkeypatch
 
 SWEEP = ["sweep", "--current-rms", "0.02", "--f-start", "250", "--f-stop", "290", "--points", "3", "-q"]
@@ -79,7 +80,7 @@ def test_write_error_after_the_work_is_exit_2_and_leaves_no_file(tmp_path, capsy
 
 def test_diagnose_refuses_to_overwrite_its_input(tmp_path, capsys):
     data = tmp_path / "ringdown.csv"
-    data.write_bytes((R.example_data_paths()[0].parent / "ringdown.csv").read_bytes())
+    data.write_bytes((example_data_paths()[0].parent / "ringdown.csv").read_bytes())
     before = data.read_bytes()
     assert main(["diagnose", str(data), "--json", str(data)]) == 2
     assert "input" in capsys.readouterr().err

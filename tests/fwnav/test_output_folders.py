@@ -18,7 +18,8 @@ from fwnav._outputs import MANIFEST_NAME, check_distinct, check_output_folder, c
 from fwnav.cli import main
 
 R = importlib.import_module("fwnav.reproduce.pipeline")  # the module whose _STEPS the run reads
-EXAMPLE = R.example_data_paths()[0].parent
+from fwnav.reproduce import example_data_paths  # noqa: E402
+EXAMPLE = example_data_paths()[0].parent
 USER_BYTES = b"the user's own notes \x00\xff\n"
 
 

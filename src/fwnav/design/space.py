@@ -341,6 +341,7 @@ def parse_space(data: Mapping[str, Any], source: str = "<dict>") -> DesignSpace:
     source : str
         Label used in error messages (the file path).
     """
+    # the argument checks of emfield.parse_device, deliberately the same words for the second TOML parser
     check_type("parse_space", "data", data, Mapping, "a mapping of sections (the parsed TOML; load_space(path) "
                "reads a file)")
     check_type("parse_space", "source", source, str, "a str (the file path or a label)")

@@ -21,7 +21,6 @@ from fwnav._outputs import check_output_folder, output_folder, writing
 from fwnav.progress import Progress
 from fwnav.report import Document, ReportFiles, Section, write_report
 from fwnav.reproduce.context import (
-    DEFAULT_OUT_DIR,
     ReproduceConfig,
     ReproduceResult,
     SECTION_TITLES,
@@ -31,7 +30,6 @@ from fwnav.reproduce.context import (
     _given_keys,
     _is_builtin,
     _read_measured,
-    example_data_paths,
 )
 from fwnav.reproduce.diagnosis import _step_diagnosis
 from fwnav.reproduce.efficiency import _step_efficiency
@@ -40,16 +38,9 @@ from fwnav.reproduce.fig11 import _step_fig11
 from fwnav.reproduce.fig8 import _step_fig8
 from fwnav.reproduce.kem import _step_kem
 from fwnav.reproduce.provenance import _provenance, _provenance_section
-from fwnav.reproduce.tables import PAPER_TABLE2, _step_table1, _step_table2
+from fwnav.reproduce.tables import _step_table1, _step_table2
 
-__all__ = [
-    "ReproduceConfig",
-    "ReproduceResult",
-    "reproduce",
-    "PAPER_TABLE2",
-    "DEFAULT_OUT_DIR",
-    "example_data_paths",
-]
+__all__ = ["reproduce", "REPORT_FILES"]  # the package's public names: fwnav.reproduce
 
 log = logging.getLogger(__name__)
 
