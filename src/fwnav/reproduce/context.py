@@ -19,9 +19,7 @@ from fwnav.report import Document, Quantity, ReportFiles, Section, Text, summary
 
 DEFAULT_OUT_DIR = Path("results")
 
-
 EXAMPLE_DATA_DIR = "example"  # under fwnav/data/: the bundled synthetic measurement set
-
 
 SECTION_TITLES = {
     "kem": "1. Electromagnetic coupling k_em(s): per turn vs the paper's sliding average",

@@ -14,7 +14,6 @@ from fwnav.reproduce.paper_results import _paper_results
 # Cycle means below this fraction of the input power are integration round-off of a true zero.
 ROUND_OFF_FRACTION = 1e-6
 
-
 # Section V rows of resonator.paper: key, label, and where the paper column comes from. "derived": the
 # paper does not print the number; it follows from the values it does print.
 _S5_ROWS = {

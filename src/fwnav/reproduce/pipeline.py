@@ -44,10 +44,8 @@ __all__ = ["reproduce", "REPORT_FILES"]  # the package's public names: fwnav.rep
 
 log = logging.getLogger(__name__)
 
-
 _ANSI_ESCAPE = re.compile(r"\x1b\[[0-9;]*m")  # numba colours its error messages
 MAX_ERROR_CHARS = 400  # of an internal error message shown on the page (the traceback has it all)
-
 
 _STEPS: tuple[tuple[str, Callable[[_Context], Section]], ...] = (
     ("kem", _step_kem),
@@ -59,7 +57,6 @@ _STEPS: tuple[tuple[str, Callable[[_Context], Section]], ...] = (
     ("efficiency", _step_efficiency),
     ("diagnosis", _step_diagnosis),
 )
-
 
 # (key of a quantity/text already on the page, sentence before it, sentence after it)
 _LEAD_ITEMS = (

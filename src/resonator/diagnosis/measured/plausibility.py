@@ -24,7 +24,6 @@ DEVICE_BAND_FACTOR = 100.0
 # amplitude per drive by a few times, not by two decades while the drive also jumps two decades.
 LEVEL_SCALE_FACTOR = 100.0
 
-
 # Without a device file: bounds beyond which a value is almost surely in the wrong unit for this
 # device class (mm-scale magnet-in-coil actuators driven by tens of milliamperes).
 GENERIC_MAX_DISPLACEMENT_M = 0.01

@@ -52,7 +52,6 @@ __all__ = ["read_measured", "read_measured_set"]
 
 log = logging.getLogger(__name__)
 
-
 # Reading bounds: a 5M-row file takes ~1.3 GB and a minute to read; anything larger is binned or
 # split first. The first block is probed for NUL bytes (no CSV text has one).
 MAX_DATA_FILE_BYTES = 512 * 2 ** 20

@@ -16,12 +16,10 @@ SWEEP_DRIVE_COLUMNS = ("current_rms_A", "current_peak_A", "force_peak_N", "base_
 SERIES_DRIVE_COLUMNS = ("current_A", "force_N", "base_acceleration_m_s2")
 MIN_SWEEP_POINTS = 5
 
-
 # "# response_unit = strain" or "# drive_unit: V" before the header: uncalibrated sensor units
 _UNIT_LINE = re.compile(r"^#\s*(response_unit|drive_unit)\s*[:=]\s*(\S.*)$", re.IGNORECASE)
 # "# position = relative" before the header of a base-excited time series: what displacement_m holds
 _POSITION_LINE = re.compile(r"^#\s*position\s*[:=]\s*(\S.*)$", re.IGNORECASE)
-
 
 _SWEEP_REQUIRED = {"frequency_Hz", "amplitude_m"}
 _SERIES_REQUIRED = {"time_s", "displacement_m"}
