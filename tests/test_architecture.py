@@ -175,6 +175,7 @@ def test_kernel_modules_are_found_by_name():
 def test_docstrings_use_the_one_vocabulary(path, module):
     """Item 12 of issue 21: package order and module roles (kernels / validated API / edges), stated in
     docs/architecture.md; the numbered "Layer 1/2/3" of the old docstrings mixed the two."""
-    doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
+    text = path.read_text(encoding="utf-8")
+    doc = text[3:text.find('"""', 3)] if text.startswith('"""') else ""   # the module docstring, no parse
     assert not re.search(r"\blayers?\s*[123]\b|\bthree layers\b", doc, re.IGNORECASE), \
         f"{path}: its docstring speaks of layers; use the package order or the module roles of docs/architecture.md"
