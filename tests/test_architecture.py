@@ -176,6 +176,7 @@ def test_docstrings_use_the_one_vocabulary(path, module):
     """Item 12 of issue 21: package order and module roles (kernels / validated API / edges), stated in
     docs/architecture.md; the numbered "Layer 1/2/3" of the old docstrings mixed the two."""
     text = path.read_text(encoding="utf-8")
-    doc = text[3:text.find('"""', 3)] if text.startswith('"""') else ""   # the module docstring, no parse
+    assert text.startswith('"""'), f"{path}: every module begins with a docstring that names its role"
+    doc = text[3:text.find('"""', 3)]   # the module docstring, read without parsing the file
     assert not re.search(r"\blayers?\s*[123]\b|\bthree layers\b", doc, re.IGNORECASE), \
         f"{path}: its docstring speaks of layers; use the package order or the module roles of docs/architecture.md"
