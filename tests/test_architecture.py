@@ -10,6 +10,7 @@ only fwnav prints; the application holds no numerical kernels (no numba); no pac
 from __future__ import annotations
 
 import ast
+import re
 from collections import Counter
 from pathlib import Path
 
@@ -101,8 +102,8 @@ def test_only_the_application_prints(path, module):
 def _private_imports(path: Path, module: str):
     """(line, dotted name) of each import of a _private module or name of another package.
 
-    The dotted name ends at its first private part: ``from resonator._csv import write_csv`` and
-    ``from resonator import _csv`` both give ``resonator._csv``.
+    The dotted name ends at its first private part: ``from resonator.csvwriter import write_csv`` and
+    ``from resonator import _csv`` both give ``resonator.csvwriter``.
     """
     own = _package_of(module)
     for node, target in _import_nodes(path, module):
@@ -125,27 +126,16 @@ def _private_imports(path: Path, module: str):
 PENDING_PRIVATE = {
     # resonator/_kernels.py, the parameter layout: split and named by item 11
     "resonator.diagnosis.common.parameters": {"resonator._kernels"},
-    "resonator.diagnosis.diagnose": {"resonator._kernels", "resonator._checks"},
+    "resonator.diagnosis.diagnose": {"resonator._kernels"},
     "resonator.diagnosis.sweeps._branch_kernels": {"resonator._kernels"},
     "resonator.diagnosis.sweeps._describing": {"resonator._kernels"},
     "resonator.diagnosis.sweeps._fit": {"resonator._kernels"},
     "resonator.diagnosis.sweeps._model": {"resonator._kernels"},
     "resonator.diagnosis.timeseries._features": {"resonator._kernels"},
+    # json_text/plain are public in resonator.results; this import line sits next to the _kernels one
     "resonator.diagnosis.timeseries._fit": {"resonator._kernels", "resonator._checks"},
     "resonator.diagnosis.timeseries._kernels": {"resonator._kernels"},
     "resonator.diagnosis.timeseries._selection": {"resonator._kernels"},
-    # the one CSV writer and the one plotting style, private modules shared by the layers above
-    "resonator.diagnosis.measured.schema": {"resonator._csv"},
-    "resonator.diagnosis.synthetic": {"resonator._csv"},
-    "fwnav._outputs": {"resonator._csv"},
-    "fwnav._jit": {"resonator._csv"},
-    "fwnav.report": {"resonator._csv"},
-    "fwnav.design.csvfile": {"resonator._csv"},
-    "fwnav._figures": {"resonator._plotting"},
-    "fwnav.commands.efficiency": {"resonator._plotting"},
-    # fwnav/design/outputs.py and space.py are under concurrent edit
-    "fwnav.design.outputs": {"emfield._loop"},
-    "fwnav.design.space": {"emfield.device._EXPECT", "emfield.device._suggest", "emfield.device._check_value"},
 }
 
 
@@ -179,3 +169,14 @@ def test_kernel_modules_are_found_by_name():
     for path, module in SOURCES:
         if "kernels" in path.name:
             assert path.name.endswith("_kernels.py"), f"{path}: a kernel module must be named *_kernels.py"
+
+
+@pytest.mark.parametrize("path,module", SOURCES, ids=[m for _, m in SOURCES])
+def test_docstrings_use_the_one_vocabulary(path, module):
+    """Item 12 of issue 21: package order and module roles (kernels / validated API / edges), stated in
+    docs/architecture.md; the numbered "Layer 1/2/3" of the old docstrings mixed the two."""
+    text = path.read_text(encoding="utf-8")
+    assert text.startswith('"""'), f"{path}: every module begins with a docstring that names its role"
+    doc = text[3:text.find('"""', 3)]   # the module docstring, read without parsing the file
+    assert not re.search(r"\blayers?\s*[123]\b|\bthree layers\b", doc, re.IGNORECASE), \
+        f"{path}: its docstring speaks of layers; use the package order or the module roles of docs/architecture.md"

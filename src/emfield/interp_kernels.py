@@ -1,4 +1,4 @@
-"""Layer 1 (kernels): O(1) cubic Hermite interpolation of k_em(s) on a uniform grid.
+"""Kernels: O(1) cubic Hermite interpolation of k_em(s) on a uniform grid.
 
 Pure numba functions over plain float64 arrays and floats, no objects, no I/O, so that the
 resonator's integrators can call them inside their own ``@njit`` hot loops.
@@ -65,6 +65,8 @@ def kem_interp_slope(s, z0, dz, kem, dkem):
     return slope if inside else 0.0
 
 
+# The value and slope kernels (and their array loops) are deliberate twins: numba compiles each call
+# site to its own scalar loop, with no function argument to dispatch on in the hot path.
 @njit(cache=True)
 def kem_interp_array(s, z0, dz, kem, dkem):
     """:func:`kem_interp` over a 1-D float64 array of s (m); returns N/A."""

@@ -28,7 +28,7 @@ from typing import Any, Iterable, Iterator, Sequence, Union
 
 from emfield.units import format_number, parse_number, scale_for  # the one number formatter (re-exported)
 from fwnav._figures import FigureRecord
-from resonator._csv import atomic_write_text
+from resonator.csvwriter import atomic_write_text
 
 __all__ = [
     "SOURCES",

@@ -1,4 +1,4 @@
-"""Layer 2 (validated API): harmonic balance — response curves, folds, branch-following sweeps.
+"""Validated API: harmonic balance — response curves, folds, branch-following sweeps.
 
 Steady periodic response of ``m z'' + internal_force(z, z') = g(z)·U·cos(ωt)`` (the model of
 :mod:`resonator._kernels`; ``U`` is the drive amplitude: the peak coil current in A for current
@@ -41,7 +41,7 @@ import numpy as np
 from emfield.errors import InputError
 from resonator.results import ResultProtocol, result_repr
 from resonator._checks import finite_number
-from resonator._csv import SWEEP_COLUMNS, atomic_write_text, csv_text
+from resonator.csvwriter import SWEEP_COLUMNS, atomic_write_text, csv_text
 
 from . import _hb_kernels as HK
 from . import _kernels as K
@@ -320,7 +320,7 @@ class HBSweep:
 
         Returns the matplotlib Figure (of ``ax`` when given one); it is written to ``path`` only when one is given.
         """
-        from resonator._plotting import _figure_to, figure_axes
+        from resonator.plotting import figure_to, figure_axes
 
         fig, ax = figure_axes(ax)
         for d, style in (("up", "-"), ("down", "--")):
@@ -330,7 +330,7 @@ class HBSweep:
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("amplitude [µm]")
         ax.legend()
-        return _figure_to(fig, path)
+        return figure_to(fig, path)
 
 
 def _sweep_opts(p, U, N, tol):
@@ -619,7 +619,7 @@ class HBResult(ResultProtocol):
 
         Returns the matplotlib Figure (of ``ax`` when given one); it is written to ``path`` only when one is given.
         """
-        from resonator._plotting import _figure_to, figure_axes
+        from resonator.plotting import figure_to, figure_axes
 
         fig, ax = figure_axes(ax)
         f = self.frequency_Hz
@@ -633,7 +633,7 @@ class HBResult(ResultProtocol):
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("amplitude [µm]")
         ax.legend()
-        return _figure_to(fig, path)
+        return figure_to(fig, path)
 
 
 def _hill_exponents(x, omega, U, p, H, ct, st) -> np.ndarray:

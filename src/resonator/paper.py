@@ -1,4 +1,4 @@
-"""Layer 2: the paper's Sections IV–V reproduced as functions returning result dataclasses.
+"""Validated API: the paper's Sections IV–V reproduced as functions returning result dataclasses.
 
 * :func:`fig8` — linear model, amplitude vs frequency for several currents: the resonance stays at
   f1 = sqrt(k/m)/2π = 267 Hz (Table 2 used values) whatever the amplitude.
@@ -113,7 +113,7 @@ class Fig8Result:
 
     def plot(self, path=None):
         """The figure (matplotlib Figure); written to ``path`` only when one is given."""
-        from resonator._plotting import plot_sweep
+        from resonator.plotting import plot_sweep
 
         return plot_sweep(self.sweep, path, title=f"Fig. 8 analog: linear model, resonance "
                                                    f"{self.natural_frequency_Hz:.1f} Hz for every current")
@@ -189,7 +189,7 @@ class Fig10Result:
 
     def plot(self, path=None):
         """The figure (matplotlib Figure); written to ``path`` only when one is given."""
-        from resonator._plotting import plot_sweep
+        from resonator.plotting import plot_sweep
 
         return plot_sweep(self.duffing, path, title="Fig. 10 analog: linear (thin) vs k_nl = 126e6 N/m^3",
                           others=[("linear ", self.linear)])

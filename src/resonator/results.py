@@ -1,4 +1,4 @@
-"""The one result protocol of the API, in the style of scipy's ``OdeResult``.
+"""Validated API: the one result protocol of the API, in the style of scipy's ``OdeResult``.
 
 Every result dataclass has ``status`` and ``message`` fields; this module gives them ``success``
 (``status`` is one of the class's good statuses), ``to_dict()`` / ``to_json()`` (every public
@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 
+# plain and json_text are the JSON form of every result: public here, for the diagnoses' results too
 from resonator._checks import json_text, plain
 
 __all__ = ["ResultProtocol", "result_repr", "plain", "json_text"]

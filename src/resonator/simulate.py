@@ -1,4 +1,4 @@
-"""Layer 2: transient simulation of the actuator + resonator (fixed-step RK4 or adaptive DOPRI5).
+"""Validated API: transient simulation of the actuator + resonator (fixed-step RK4 or adaptive DOPRI5).
 
 Current drive (the paper's flow source): i(t) imposed, state (z, ż), coil voltage
 ``U = R_b i + L di/dt + k_em ż``. Voltage drive (a battery): U(t) imposed, the current is a state,
@@ -27,7 +27,7 @@ from emfield.units import format_quantity
 from resonator import _kernels as K
 from resonator._checks import finite_number
 from resonator.results import ResultProtocol, result_repr
-from resonator._csv import TIME_SERIES_COLUMNS, write_csv
+from resonator.csvwriter import TIME_SERIES_COLUMNS, write_csv
 from resonator.drive import Drive, highest_frequency_Hz
 from resonator.model import Model
 
@@ -114,7 +114,7 @@ class SimulationResult(ResultProtocol):
 
         Returns the matplotlib Figure; it is written to ``path`` (.png, .svg or .pdf) only when one is given.
         """
-        from resonator._plotting import plot_simulation
+        from resonator.plotting import plot_simulation
 
         return plot_simulation(self, path)
 

@@ -1,4 +1,4 @@
-"""Layer 2: time-domain steady-state frequency sweeps (the paper's Fig. 8/10 experiment, simulated).
+"""Validated API: time-domain steady-state frequency sweeps (the paper's Fig. 8/10 experiment, simulated).
 
 For each drive level (sinusoidal current of rms I: i = sqrt(2) I sin(2π f t)) and direction, the
 frequencies are visited in order with the state (z, ż at drive phase 0) carried from one frequency
@@ -41,7 +41,7 @@ from resonator import _kernels as K
 from resonator import _hb_kernels as HK
 from resonator.results import ResultProtocol, result_repr
 from resonator._checks import finite_number, finite_vector
-from resonator._csv import SWEEP_COLUMNS, Indexed, write_csv
+from resonator.csvwriter import SWEEP_COLUMNS, Indexed, write_csv
 from resonator.model import Model
 from resonator.simulate import divergence_message, motion_limits_m
 
@@ -195,7 +195,7 @@ class SweepResult(ResultProtocol):
 
         Returns the matplotlib Figure; it is written to ``path`` (.png, .svg or .pdf) only when one is given.
         """
-        from resonator._plotting import plot_sweep
+        from resonator.plotting import plot_sweep
 
         return plot_sweep(self, path, title=title)
 

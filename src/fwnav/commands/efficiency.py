@@ -1,4 +1,4 @@
-"""`fwnav efficiency`: the Bond Graph power ledger at one drive point, as a table (and JSON)."""
+"""Edge: `fwnav efficiency`: the Bond Graph power ledger at one drive point, as a table (and JSON)."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ def register(sub) -> None:
 
 
 def _figure(led):
-    from resonator._plotting import ledger_figure
+    from resonator.plotting import ledger_figure
 
     return ledger_figure(led)
 

@@ -1,4 +1,4 @@
-"""Section 7 of `fwnav reproduce`: Section V's efficiency table, ours next to the paper's."""
+"""Edge: section 7 of `fwnav reproduce`: Section V's efficiency table, ours next to the paper's."""
 
 from __future__ import annotations
 
@@ -13,7 +13,6 @@ from fwnav.reproduce.paper_results import _paper_results
 
 # Cycle means below this fraction of the input power are integration round-off of a true zero.
 ROUND_OFF_FRACTION = 1e-6
-
 
 # Section V rows of resonator.paper: key, label, and where the paper column comes from. "derived": the
 # paper does not print the number; it follows from the values it does print.

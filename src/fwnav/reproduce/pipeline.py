@@ -1,4 +1,4 @@
-"""The steps of `fwnav reproduce` in order, its inputs, its result and the report it writes."""
+"""Edge: the steps of `fwnav reproduce` in order, its inputs, its result and the report it writes."""
 
 from __future__ import annotations
 
@@ -21,7 +21,6 @@ from fwnav._outputs import check_output_folder, output_folder, writing
 from fwnav.progress import Progress
 from fwnav.report import Document, ReportFiles, Section, write_report
 from fwnav.reproduce.context import (
-    DEFAULT_OUT_DIR,
     ReproduceConfig,
     ReproduceResult,
     SECTION_TITLES,
@@ -31,7 +30,6 @@ from fwnav.reproduce.context import (
     _given_keys,
     _is_builtin,
     _read_measured,
-    example_data_paths,
 )
 from fwnav.reproduce.diagnosis import _step_diagnosis
 from fwnav.reproduce.efficiency import _step_efficiency
@@ -40,23 +38,14 @@ from fwnav.reproduce.fig11 import _step_fig11
 from fwnav.reproduce.fig8 import _step_fig8
 from fwnav.reproduce.kem import _step_kem
 from fwnav.reproduce.provenance import _provenance, _provenance_section
-from fwnav.reproduce.tables import PAPER_TABLE2, _step_table1, _step_table2
+from fwnav.reproduce.tables import _step_table1, _step_table2
 
-__all__ = [
-    "ReproduceConfig",
-    "ReproduceResult",
-    "reproduce",
-    "PAPER_TABLE2",
-    "DEFAULT_OUT_DIR",
-    "example_data_paths",
-]
+__all__ = ["reproduce", "REPORT_FILES"]  # the package's public names: fwnav.reproduce
 
 log = logging.getLogger(__name__)
 
-
 _ANSI_ESCAPE = re.compile(r"\x1b\[[0-9;]*m")  # numba colours its error messages
 MAX_ERROR_CHARS = 400  # of an internal error message shown on the page (the traceback has it all)
-
 
 _STEPS: tuple[tuple[str, Callable[[_Context], Section]], ...] = (
     ("kem", _step_kem),
@@ -68,7 +57,6 @@ _STEPS: tuple[tuple[str, Callable[[_Context], Section]], ...] = (
     ("efficiency", _step_efficiency),
     ("diagnosis", _step_diagnosis),
 )
-
 
 # (key of a quantity/text already on the page, sentence before it, sentence after it)
 _LEAD_ITEMS = (

@@ -1,4 +1,4 @@
-"""Plausibility of measured data against the device (or generic bounds), and the readings the diagnosis
+"""Validated API: plausibility of measured data against the device (or generic bounds), and the readings the diagnosis
 does not use: dropouts, isolated spikes and outliers, each said with its lines."""
 
 from __future__ import annotations
@@ -23,7 +23,6 @@ DEVICE_BAND_FACTOR = 100.0
 # from the other levels' is a level written in another unit (mA as A); a nonlinearity changes the
 # amplitude per drive by a few times, not by two decades while the drive also jumps two decades.
 LEVEL_SCALE_FACTOR = 100.0
-
 
 # Without a device file: bounds beyond which a value is almost surely in the wrong unit for this
 # device class (mm-scale magnet-in-coil actuators driven by tens of milliamperes).

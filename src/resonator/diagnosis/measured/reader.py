@@ -1,5 +1,6 @@
-"""Reading measured-data CSV files: bounded reads, the header, the numeric block, the structural checks,
-and the set of files of one diagnosis (:func:`read_measured`, :func:`read_measured_set`)."""
+"""Validated API + its CSV edge: measured-data CSV files read with bounds, the header, the numeric
+block, the structural checks, and the set of files of one diagnosis (:func:`read_measured`,
+:func:`read_measured_set`)."""
 
 from __future__ import annotations
 
@@ -51,7 +52,6 @@ from resonator.diagnosis.measured.plausibility import (
 __all__ = ["read_measured", "read_measured_set"]
 
 log = logging.getLogger(__name__)
-
 
 # Reading bounds: a 5M-row file takes ~1.3 GB and a minute to read; anything larger is binned or
 # split first. The first block is probed for NUL bytes (no CSV text has one).

@@ -1,4 +1,4 @@
-"""Private to :mod:`resonator.diagnosis.diagnose`: the fitted parameter space and the residual blocks.
+"""Validated API, private to :mod:`resonator.diagnosis.diagnose`: the fitted parameter space and the residual blocks.
 
 The diagnosis never restates the physics. A candidate model is the packed parameter array ``p``
 of :mod:`resonator._kernels` with some entries freed (k, R_eq, gain, mass; k_nl, k2, c2, Fc; the
@@ -221,7 +221,7 @@ class Space:
 
 
 def _kem_at(s, z0, dz, kem, dkem) -> float:
-    from emfield.interp import kem_interp
+    from emfield.interp_kernels import kem_interp
 
     return float(kem_interp(float(s), float(z0), float(dz), kem, dkem))
 
