@@ -29,7 +29,7 @@ def test_linear_curve_is_drawn_at_the_closed_form_amplitude():
     model = Model(mass_kg=M_KG, stiffness_N_per_m=K_N_PER_M, damping_N_s_per_m=R_N_S_PER_M,
                   kem_rest_N_per_A=KEM_N_PER_A)
     res = hb.harmonic_balance(model, I_PEAK_A, 280.0, 330.0, harmonics=3)
-    ax = res.plot()
+    ax = res.plot().axes[0]   # .plot() returns the Figure
     try:
         lines = _lines(ax)
         f, a_um = (np.asarray(v, dtype=float) for v in lines["stable"].get_data())
@@ -48,7 +48,7 @@ def test_duffing_curve_draws_its_unstable_branch_and_folds():
     model = Model(mass_kg=M_KG, stiffness_N_per_m=K_N_PER_M, damping_N_s_per_m=R_N_S_PER_M,
                   kem_rest_N_per_A=KEM_N_PER_A, cubic_stiffness_N_per_m3=126e6)
     res = hb.harmonic_balance(model, I_PEAK_A, 280.0, 330.0, harmonics=3)
-    ax = res.plot()
+    ax = res.plot().axes[0]   # .plot() returns the Figure
     try:
         lines = _lines(ax)
         stable = np.asarray(lines["stable"].get_data()[1], dtype=float)
