@@ -41,6 +41,7 @@ import math
 import multiprocessing
 import os
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
@@ -63,8 +64,8 @@ from resonator.diagnosis.common.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, E
 from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis.sweeps import _describing as _DF
 from resonator.diagnosis.sweeps import _branch_kernels as _BK
-from resonator.diagnosis.sweeps._extrema import half_cycle_extrema
-from resonator.diagnosis.common._noise import branch_rel_noise, resolution_sd, third_difference_sd
+from resonator.diagnosis.sweeps._extrema import ringdown_extrema
+from resonator.diagnosis.common._noise import branch_rel_noise, decay_extremum_sd, resolution_sd, third_difference_sd
 
 __all__ = ["Diagnosis", "Candidate", "ResponseBranches", "DECISIONS", "diagnose", "EFFECTS", "LABELS", "SCHEMA_VERSION"]
 
@@ -85,6 +86,8 @@ NOISE_FLOOR = {"amp": 1e-5, "off": 1e-6, "rd": 1e-5, "ph": 1e-6, "st": 1e-12}
 MIN_LEVELS_FOR_LOLO = 3
 INTERLEAVED_FOLDS = 5
 RINGDOWN_MIN_EXTREMA = 6
+# a free decay rings within this factor of the sweeps' resonance (a hardening spring shifts it less)
+RINGDOWN_FREQUENCY_FACTOR = 2.0
 # damping multiples of the start (the level-0 estimate can be far off when every level is non-linear)
 DF_DAMPING_STARTS = (0.3, 1.0, 3.0)
 # start-fit screen: a single effect is refined when its score is within this of the best single's
@@ -296,10 +299,56 @@ class Diagnosis:
 # data preparation
 
 
-def _rough_rel_noise(values: list[np.ndarray]) -> float:
-    """Relative noise of smooth positive curves from third differences of log values (median, robust)."""
-    sd = third_difference_sd([np.log(a[a > 0]) for a in values])
-    return INITIAL_REL_NOISE if sd is None else max(sd, 1e-4)
+def _ringdown_noise(ringdowns: list[RingDownBlock]) -> float:
+    """σ of the ring-down extrema relative to each decay's first (the unit of its residuals):
+    the sensor's noise is the same in metres at every extremum (common._noise.decay_extremum_sd)."""
+    if not ringdowns:
+        return INITIAL_REL_NOISE
+    rel = [(np.abs(r.extrema_m) / abs(r.extrema_m[0]), np.arange(r.extrema_m.size) if r.index is None else r.index)
+           for r in ringdowns]
+    sd = decay_extremum_sd(rel)
+    return INITIAL_REL_NOISE if sd is None else max(sd, NOISE_FLOOR["rd"])
+
+
+def _ringdown_notes(path: str, ex) -> list[str]:
+    """The warnings a ring-down's extrema carry: flat tops left out, gaps in time bridged."""
+    notes = []
+    if ex.clipped_half_cycles:
+        levels = " and ".join(f"{v * 1e6:.4g} µm" for v in ex.clip_levels_m)
+        notes.append(f"{path}: the ring-down is clipped at {levels} (flat tops: runs of samples at the extreme "
+                     f"value); its {ex.clipped_half_cycles} clipped half cycle(s) are left out of the fit")
+    if ex.gaps_s:
+        spans = ", ".join(f"{a:.6g} .. {b:.6g} s" for a, b in ex.gaps_s[:4]) + (
+            f" and {len(ex.gaps_s) - 4} more" if len(ex.gaps_s) > 4 else "")
+        notes.append(f"{path}: the ring-down has {len(ex.gaps_s)} gap(s) in time without samples ({spans}); the "
+                     f"half cycles in them are counted and the decay is fitted across them")
+    return notes
+
+
+def _check_ringdown_frequency(ringdowns: list[RingDownBlock], f0_Hz: float, device) -> None:
+    """A ring-down must ring near the resonance of the sweeps (and of the device, when given): a
+    factor RINGDOWN_FREQUENCY_FACTOR apart is another unit of time_s or another device."""
+    mech = getattr(device, "mechanics", None) if device is not None else None
+    for r in ringdowns:
+        k = np.arange(r.t_s.size) if r.index is None else r.index
+        half = float(np.polyfit(k, r.t_s, 1)[0]) if r.t_s.size > 1 else 0.0
+        if not half > 0:
+            continue
+        f_rd = 1.0 / (2.0 * half)
+        refs = [("sweeps", f0_Hz)]
+        if mech is not None:
+            refs.append(("the device", math.sqrt(mech.stiffness_N_per_m / mech.mass_kg) / (2.0 * math.pi)))
+        for what, f_ref in refs:
+            ratio = f_ref / f_rd
+            if 1.0 / RINGDOWN_FREQUENCY_FACTOR <= ratio <= RINGDOWN_FREQUENCY_FACTOR:
+                continue
+            slip = next((name for name, scale in (("milliseconds", 1e3), ("microseconds", 1e6))
+                         if abs(math.log(ratio / scale)) < math.log(RINGDOWN_FREQUENCY_FACTOR)), None)
+            head = f"time_s looks like {slip}" if slip else "the ring-down and the " + what.replace("the ", "") + " disagree"
+            raise InputError(f"{r.label}: {head}: ring-down at {f_rd:.4g} Hz, {what} at {f_ref:.4g} Hz "
+                             f"({ratio:.3g} times apart; a free decay rings within a factor "
+                             f"{RINGDOWN_FREQUENCY_FACTOR:g} of the resonance)"
+                             + (f"; give time_s in seconds" if slip else ""))
 
 
 def _noise_estimates(sweeps) -> dict:
@@ -390,6 +439,7 @@ class _Setup:
     rest_start: float = 0.0
     response_unit: str = "m"          # declared sensor unit of the amplitudes (texts print µ of it)
     backbone: dict | None = None      # the model-free backbone (F.model_free_backbone)
+    ringdown_notes: tuple[str, ...] = ()   # clipped half cycles left out, gaps in time bridged
 
 
 def _setup(data: MeasuredSet, device, table) -> _Setup:
@@ -434,12 +484,15 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     if group is None:
         blocks = _interleave(blocks[0])
     ringdowns = []
+    ringdown_notes = []
     for r in data.ring_downs:
-        tt, ee = half_cycle_extrema(r.time_s, r.displacement_m, r.valid)
-        if ee.size < RINGDOWN_MIN_EXTREMA:
-            raise InputError(f"{r.path}: the ring-down has {ee.size} usable half-cycle extrema above the noise; "
+        ex = ringdown_extrema(r.time_s, r.displacement_m, r.valid)
+        ringdown_notes += _ringdown_notes(r.path, ex)
+        if ex.extrema_m.size < RINGDOWN_MIN_EXTREMA:
+            raise InputError(f"{r.path}: the ring-down has {ex.extrema_m.size} usable half-cycle extrema above the "
+                             f"noise{' (after leaving out the clipped ones)' if ex.clipped_half_cycles else ''}; "
                              f"at least {RINGDOWN_MIN_EXTREMA} are needed")
-        ringdowns.append(RingDownBlock(tt - tt[0], ee, r.path))
+        ringdowns.append(RingDownBlock(ex.t_s - ex.t_s[0], ex.extrema_m, r.path, ex.index))
     for s in data.statics:
         z = s.displacement_m[s.valid]
         if z.size and not np.ptp(z) > 0:
@@ -453,7 +506,7 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     noise = {"amp": float(min(estimates.values())),
              "off": _rough_abs_noise([b.offset_m / b.amplitude_m for b in blocks if b.offset_m is not None]),
              "ph": _rough_abs_noise([b.phase_rad for b in blocks if b.phase_rad is not None]),
-             "rd": _rough_rel_noise([np.abs(r.extrema_m) for r in ringdowns]) if ringdowns else INITIAL_REL_NOISE,
+             "rd": _ringdown_noise(ringdowns),
              "st": 1.0}
     # the phase (rad) and the offset over the amplitude are read from the same waveform as the
     # amplitude: circular noise on the response gives them the relative amplitude noise at least.
@@ -479,6 +532,9 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     i = int(np.argmax(a_all))
     f0 = float(f_all[i])
     a_pk = float(a_all[i])
+    _check_ringdown_frequency(ringdowns, f0, device)
+    for note in ringdown_notes:
+        warnings.warn(note, UserWarning, stacklevel=3)
     mass = device.mechanics.mass_kg if (device is not None and device.mechanics is not None) else NOMINAL_MASS_KG
     U0 = low[0].drive_peak
     w0, rm, gm = _linear_start(2 * math.pi * f_all, a_all, U0)
@@ -532,7 +588,7 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     fit_mass = bool(statics)
     st = _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign,
                 data_noise=dict(noise), noise_estimates=estimates, points=_DF.Points(blocks, DF_MAX_POINTS, max(estimates.values())),
-                response_unit=data.units.get("response_unit", "m"))
+                response_unit=data.units.get("response_unit", "m"), ringdown_notes=tuple(ringdown_notes))
     st.backbone = F.model_free_backbone(_resonant_sweeps(blocks, len(levels), level_labels))
     if tab is not None:
         st.rest_start = _rest_start(st, device)
@@ -1120,7 +1176,8 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     plot = {"setup": st, "baseline": scored[()], "selected": scored[chosen], "noise": st.data_noise}
     return Diagnosis(data_json, base, tuple(feats), tuple(c for e, c in cands.items() if e), sel.labels,
                      sel, float(gain), gain_lv, tuple(st.level_labels), amb_labels, sep, cause,
-                     _noise_json(st, noise, adequacy), tuple(data.warnings) + _identifiability(st, device),
+                     _noise_json(st, noise, adequacy),
+                     tuple(data.warnings) + st.ringdown_notes + _identifiability(st, device),
                      timings, status, msg,
                      ts_json, st.backbone, level_findings, "branches" if prob.branch_scales is not None else "path",
                      plot)

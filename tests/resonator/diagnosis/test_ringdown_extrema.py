@@ -46,8 +46,8 @@ def test_1MHz_ringdown_with_noise_at_the_crossings_gives_f_and_damping():
     assert zeta == pytest.approx(ZETA, rel=0.01)
 
 
-def test_coarse_ringdown_keeps_the_three_sample_parabola():
-    # 25 samples per cycle and little noise: every extremum within 1 % of the envelope (three-sample parabola)
+def test_coarse_ringdown_extrema_on_the_envelope():
+    # 25 samples per cycle and little noise: every extremum within 1 % of the envelope (five-sample parabola)
     t, x = _record(25 * F_N_HZ, 0.12, snr=1e4)
     tt, ee = half_cycle_extrema(t, x, np.ones(t.size, dtype=bool))
     wn = 2 * math.pi * F_N_HZ

@@ -20,7 +20,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 __all__ = ["THIRD_DIFFERENCE_VARIANCE", "MEDIAN_ABS_TO_SD", "third_difference_sd", "branch_rel_noise", "resolution_sd",
-           "jump_steps"]
+           "jump_steps", "decay_extremum_sd"]
 
 THIRD_DIFFERENCE_VARIANCE = 20.0  # var(Δ³ε) / σ² for white ε
 MEDIAN_ABS_TO_SD = 0.6745         # median |x| / sd of a normal variable
@@ -39,6 +39,32 @@ def third_difference_sd(series: Iterable[np.ndarray], min_points: int = 5) -> fl
         return None
     dd = np.concatenate(d)
     return float(np.median(np.abs(dd)) / MEDIAN_ABS_TO_SD / math.sqrt(THIRD_DIFFERENCE_VARIANCE))
+
+
+def decay_extremum_sd(envelopes: Iterable[tuple[np.ndarray, np.ndarray]]) -> float | None:
+    """Absolute σ of the extrema of free decays, model-free (the same σ for every extremum: the
+    sensor's noise read through the same window at each peak).
+
+    ``envelopes``: (|extrema|, half-cycle numbers) per decay. The third difference of log |e| over
+    four consecutive half cycles removes any locally quadratic log envelope (an exponential is a
+    line); its variance is Σ c_k² σ²/e_k² (c = 1, −3, 3, −1), so each is divided by
+    √(Σ c_k²/e_k²) before the pooled median. Relative σ of log |e| would grow as the decay sinks: a
+    single relative σ overweights the tail, where the noise is largest."""
+    c2 = np.array([1.0, 9.0, 9.0, 1.0])
+    z = []
+    for e, k in envelopes:
+        e = np.asarray(e, dtype=float)
+        k = np.asarray(k)
+        if e.size < 4:
+            continue
+        d3 = np.diff(np.log(e), 3)
+        consecutive = np.convolve((np.diff(k) == 1).astype(np.int64), np.ones(3, dtype=np.int64), mode="valid") == 3
+        w = np.sqrt(sum(c2[j] / e[j:e.size - 3 + j] ** 2 for j in range(4)))
+        z.append((d3 / w)[consecutive])
+    zz = np.concatenate(z) if z else np.zeros(0)
+    if zz.size == 0:
+        return None
+    return float(np.median(np.abs(zz)) / MEDIAN_ABS_TO_SD)
 
 
 def _sd_of(d3: list[np.ndarray]) -> float | None:

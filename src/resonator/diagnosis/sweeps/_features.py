@@ -224,14 +224,21 @@ def offsets(points, noise_off_rel: float, unit: str = "m") -> list[dict]:
 
 
 def ringdown(t: np.ndarray, e: np.ndarray, noise_rel: float) -> list[dict]:
-    """Curvature of the log envelope of the free decay (0 for viscous damping)."""
+    """Curvature of the log envelope of the free decay (0 for viscous damping).
+
+    ``noise_rel``: σ of every extremum relative to the first (the sensor's noise, the same in
+    metres throughout), so log |e_i| has σ_i = noise_rel·|e_0|/|e_i|: weighted least squares. With
+    one relative σ the sinking tail would count as sure as the start and its noise as curvature."""
     if t.size < 5:
         return []
     tt = t - t[0]
+    sd = noise_rel * abs(e[0]) / np.abs(e)
+    w = 1.0 / sd
     X = np.vstack([tt ** 2, tt, np.ones_like(tt)]).T
     y = np.log(np.abs(e))
-    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
-    cov = noise_rel ** 2 * np.linalg.pinv(X.T @ X)
+    coef, *_ = np.linalg.lstsq(X * w[:, None], y * w, rcond=None)
+    Xw = X * w[:, None]
+    cov = np.linalg.pinv(Xw.T @ Xw)
     se = math.sqrt(max(cov[0, 0], 1e-300))
     c = float(coef[0])
     T = float(tt[-1])

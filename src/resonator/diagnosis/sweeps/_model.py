@@ -263,26 +263,30 @@ class SweepBlock:
 
 @dataclass
 class RingDownBlock:
-    """Free decay: the measured extrema (signed) after the first one; residual relative to |E|."""
+    """Free decay: the measured extrema (signed) from the first one, and their half-cycle numbers
+    (a gap in time skips numbers); residual relative to the first |E| (the noise is the sensor's,
+    the same in metres at every extremum)."""
 
     t_s: np.ndarray
     extrema_m: np.ndarray
     label: str
+    index: np.ndarray | None = None     # None: consecutive half cycles
 
     def predict(self, p: np.ndarray, z_start: float) -> np.ndarray:
         m, k = p[K.P_MASS], p[K.P_K]
         period = 2 * math.pi * math.sqrt(m / k)
         dt = period / RINGDOWN_STEPS_PER_CYCLE
         t_end = (self.t_s[-1] - self.t_s[0]) * 1.3 + period
-        nmax = int(4 * t_end / period) + 8
+        nmax = max(int(4 * t_end / period) + 8, 0 if self.index is None else int(self.index[-1]) + 8)
         out_t = np.empty(nmax)
         out_z = np.empty(nmax)
         cnt = _free_decay_extrema(p, z_start, t_end, dt, out_t, out_z)
         pred = np.zeros(self.extrema_m.size)
         if cnt <= 0:
             return pred
-        take = min(cnt, pred.size)
-        pred[:take] = out_z[:take]
+        k = np.arange(pred.size) if self.index is None else self.index
+        have = k < cnt
+        pred[have] = out_z[k[have]]
         return pred
 
 
