@@ -1561,16 +1561,34 @@ def _adequacy(st: _Setup, s: _Scored) -> dict:
     left = [f for f in _features(st, s.space, s.fit, noise=st.data_noise) if f["significant"]]
     # the feature sentences name the model they were measured on as the baseline
     remaining = left[0]["text"].replace("the linear model", "the selected model") if left else ""
-    return {"noise_rel": sigma, "residual_rel": scale(full), "heldout_residual_rel": scale(held),
-            "ratio": ratio, "adequate": bool(ratio <= ADEQUACY_RATIO), "remaining": remaining}
+    out = {"noise_rel": sigma, "residual_rel": scale(full), "heldout_residual_rel": scale(held),
+           "ratio": ratio, "remaining": remaining}
+    rd = [r for (k, _), r in s.fit.raw.blocks.items() if k == "rd"]
+    ok = ratio <= ADEQUACY_RATIO
+    if rd:
+        # the ring-downs are part of the data the model must reach: the same rule on their residuals
+        out["ringdown_residual_rel"] = scale(np.concatenate(rd))
+        out["ringdown_noise_rel"] = st.data_noise["rd"]
+        out["ringdown_ratio"] = out["ringdown_residual_rel"] / st.data_noise["rd"]
+        ok = ok and out["ringdown_ratio"] <= ADEQUACY_RATIO
+    out["adequate"] = bool(ok)
+    return out
 
 
 def _adequacy_text(ad: dict, what: str) -> str:
+    held, noise, ratio = ad["heldout_residual_rel"], ad["noise_rel"], ad["ratio"]
+    rd = (f"; its ring-down residuals are {ad['ringdown_residual_rel']:.2%} of the first extremum, "
+          f"{ad['ringdown_ratio']:.3g} times their noise ({ad['ringdown_noise_rel']:.2%})"
+          if "ringdown_ratio" in ad else "")
     if ad["adequate"]:
-        return (f"{what} fits to the data's own noise (held-out residuals {ad['heldout_residual_rel']:.2%} of the "
-                f"amplitude, noise {ad['noise_rel']:.2%})")
-    text = (f"{what} is inadequate: its held-out residuals are {ad['heldout_residual_rel']:.2%} of the amplitude, "
-            f"{ad['ratio']:.3g} times the data's own noise ({ad['noise_rel']:.2%}, model-free)")
+        # one rule with the time-series diagnosis: within ADEQUACY_RATIO of the noise is adequate,
+        # and only residuals at or below the noise "fit to the noise"
+        reach = (f"{what} fits to the data's own noise" if max(ratio, ad.get("ringdown_ratio", 0.0)) <= 1.0 else
+                 f"{what} is adequate (within {ADEQUACY_RATIO:g} times the data's own noise)")
+        return (f"{reach}: held-out residuals {held:.2%} of the amplitude, {ratio:.3g} times the noise "
+                f"({noise:.2%}){rd}")
+    text = (f"{what} is inadequate: its held-out residuals are {held:.2%} of the amplitude, "
+            f"{ratio:.3g} times the data's own noise ({noise:.2%}, model-free){rd}")
     if ad["remaining"]:
         text += f"; it still leaves: {ad['remaining']}"
     else:

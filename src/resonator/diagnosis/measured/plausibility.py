@@ -146,8 +146,9 @@ def _sweep_spikes(a: np.ndarray) -> np.ndarray:
     return pos[np.nonzero(spike)[0] + 1].astype(np.int64)
 
 
-def _series_flags(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Dropout and outlier indices of a sampled displacement record."""
+def _series_flags(x: np.ndarray, t: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Dropout and outlier indices of a sampled displacement record (times ``t``: a sample is never
+    predicted across a gap in time, where the cubic through its neighbours does not hold)."""
     n = x.size
     big = np.max(np.abs(x)) if n else 0.0
     # A true zero crossing has neighbours of opposite sign; a dropout sits inside same-sign data.
@@ -169,7 +170,15 @@ def _series_flags(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         dev[2:-2] = np.abs(v[2:-2] - (-v[:-4] + 4.0 * v[1:-3] + 4.0 * v[3:-1] - v[4:]) / 6.0)
         return dev
 
+    # a stencil i-2 .. i+2 is evenly spaced when none of its four steps is a gap
+    even = np.ones(n, dtype=bool)
+    if t is not None and n > 4:
+        d = np.diff(t)
+        step_ok = d <= 1.5 * float(np.median(d))
+        even[2:-2] = step_ok[:-3] & step_ok[1:-2] & step_ok[2:-1] & step_ok[3:]
+
     dev = deviations(y)
+    dev[~even] = np.nan
     finite = np.isfinite(dev)
     sigma = 1.4826 * np.median(dev[finite]) if finite.any() else 0.0
     thresh = max(SERIES_OUTLIER_SIGMAS * sigma, SERIES_OUTLIER_FRACTION * big)
@@ -187,16 +196,16 @@ def _series_flags(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         found.append(j)
         y[j] = np.nan
         for i in range(max(j - 2, 2), min(j + 3, n - 2)):
-            dev[i] = abs(y[i] - (-y[i - 2] + 4.0 * y[i - 1] + 4.0 * y[i + 1] - y[i + 2]) / 6.0)
+            dev[i] = abs(y[i] - (-y[i - 2] + 4.0 * y[i - 1] + 4.0 * y[i + 1] - y[i + 2]) / 6.0) if even[i] else np.nan
             if np.isfinite(dev[i]) and dev[i] > thresh:
                 heapq.heappush(heap, (-dev[i], i))
     outl = np.asarray(sorted(found), dtype=np.int64)
     return drop, outl
 
 
-def _flag_series(path, x, lines, column, warnings) -> np.ndarray:
+def _flag_series(path, x, lines, column, warnings, t=None) -> np.ndarray:
     valid = np.ones(x.size, dtype=bool)
-    drop, outl = _series_flags(x)
+    drop, outl = _series_flags(x, t)
     if drop.size:
         valid[drop] = False
         warnings.append(f"{path}: column '{column}': ignored {drop.size} zero reading(s) inside same-sign data as "

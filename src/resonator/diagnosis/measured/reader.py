@@ -360,7 +360,7 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
     elif kind == "ring_down":
         _check_increasing(spath, values["time_s"], lines, "time_s", values["displacement_m"])
         plaus.displacement(spath, values["displacement_m"], lines, "displacement_m")
-        valid = _flag_series(spath, values["displacement_m"], lines, "displacement_m", warnings)
+        valid = _flag_series(spath, values["displacement_m"], lines, "displacement_m", warnings, values["time_s"])
         out["ring_down"] = RingDown(spath, values["time_s"], values["displacement_m"], lines, valid)
     elif kind == "static_curve":
         plaus.displacement(spath, values["displacement_m"], lines, "displacement_m")
@@ -374,7 +374,7 @@ def read_measured(path: str | Path, device=None) -> MeasuredFile:
         plaus.displacement(spath, values["displacement_m"], lines, "displacement_m")
         if drive_col == "current_A":
             plaus.current(spath, values[drive_col], lines, drive_col)
-        valid = _flag_series(spath, values["displacement_m"], lines, "displacement_m", warnings)
+        valid = _flag_series(spath, values["displacement_m"], lines, "displacement_m", warnings, values["time_s"])
         if drive_col == "base_acceleration_m_s2" and position is None:
             warnings.append(f"{spath}: no '# position = relative' line before the header: displacement_m is read as the "
                             f"position relative to the base, along the axis of base_acceleration_m_s2")
