@@ -8,6 +8,7 @@ the closed-form free decay of a damped oscillator, and superposition for the lin
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -373,7 +374,7 @@ def test_dropouts_are_filled_and_reported():
     keep[[100, 101, 900, 1500]] = False  # left out by the reader (dropouts)
     full = fit_timeseries(t, u, y, effects=("cubic_stiffness",))
     gap = fit_timeseries(t[keep], u[keep], y[keep], effects=("cubic_stiffness",))
-    assert "4 missing sample(s)" in gap.message
+    assert re.search(r"4 of \d+ samples \(0\.\d%\) are missing in 3 gap\(s\)", gap.message), gap.message
     assert gap.simulated_m.shape == t.shape
     assert abs(gap.params["cubic_stiffness_N_per_m3"] / full.params["cubic_stiffness_N_per_m3"] - 1) < 0.01
     with pytest.raises(InputError, match="uniform"):

@@ -279,6 +279,7 @@ class TimeSeriesDiagnosis:
     status: str
     message: str
     equation_error: dict = field(default_factory=dict)
+    gaps_s: tuple = ()        # (first, last) time of the missing samples of each gap in time_s, s
 
     def to_json(self, indent: int | None = 2) -> str:
         """:meth:`to_dict` as JSON text."""
@@ -313,6 +314,7 @@ class TimeSeriesDiagnosis:
             "timings_s": dict(self.timings_s),
             "status": self.status,
             "message": self.message,
+            "gaps_s": [list(g) for g in self.gaps_s],
         }
 
 
@@ -443,6 +445,17 @@ class _Problem:
     # absolute base-excited records: the columns [1, s, s²] (s = time over the record) of the base's
     # unknown start position and speed and of the accelerometer's offset, removed from every residual
     trend: np.ndarray | None = field(default=None, repr=False)
+    # 1 at measured samples, 0 at those filled into gaps of time_s (None: every sample measured): the
+    # simulation runs through the gaps, the residuals, noise and likelihood use measured samples only
+    weight: np.ndarray | None = field(default=None, repr=False)
+
+
+def _measured_rms(prob: _Problem, r: np.ndarray, a: int, b: int) -> float:
+    """rms of r[a:b] over the measured samples."""
+    if prob.weight is None:
+        return float(np.sqrt(np.mean(r[a:b] ** 2)))
+    w = prob.weight[a:b]
+    return float(np.sqrt(np.sum(w * r[a:b] ** 2) / max(np.sum(w), 1.0)))
 
 
 def _trend_basis(n: int) -> np.ndarray:
@@ -479,7 +492,7 @@ def _amplitude(y: np.ndarray) -> float:
 
 
 def _make_problem(dt, u, y, drive_kind, interpolation, f0_Hz, substeps, table, fixed_mass_kg,
-                  delay_s, position="relative") -> _Problem:
+                  delay_s, position="relative", filled=None) -> _Problem:
     n_sub = _choose_substeps(dt, f0_Hz, substeps)
     u3 = _input_points(u, n_sub, interpolation, delay_s / dt)
     amp = _amplitude(y)
@@ -493,7 +506,8 @@ def _make_problem(dt, u, y, drive_kind, interpolation, f0_Hz, substeps, table, f
     return _Problem(dt, u, y, drive_kind, interpolation, n_sub, u3, z_limit, amp, f0_Hz, table,
                     fixed_mass_kg, delay_s, f_drive_max, floor,
                     max(FRICTION_SMOOTHING_FRACTION * v_rms, 1e-30),
-                    trend=_trend_basis(y.shape[0]) if position == "absolute" else None)
+                    trend=_trend_basis(y.shape[0]) if position == "absolute" else None,
+                    weight=(~filled).astype(np.float64) if filled is not None and filled.any() else None)
 
 
 def _ee_cut_Hz(prob: _Problem) -> float:
@@ -901,15 +915,19 @@ def _run_fit(prob: _Problem, q0: np.ndarray, n_p: int, effects: tuple[str, ...],
             cache.update(x=x.copy(), out=out, st=st)
         return cache["out"]
 
+    w_fit = None if prob.weight is None else prob.weight[:n_fit]
+
     def fun(x):
-        return _detrended(prob, sim(x) - y_fit, n_fit)
+        r = _detrended(prob, sim(x) - y_fit, n_fit)
+        return r if w_fit is None else r * w_fit
 
     def jac(x):
         base = sim(x)
         J = np.empty((n_fit, len(free)))
         TK.jacobian_fd(prob.u3, q_of(x), n_p, FD_STEP * D, prob.n_sub, prob.dt, prob.z_limit, base, J)
         sign = np.where(bounded & (x < lo), -1.0, 1.0)
-        return _detrended(prob, J * (sign / FD_STEP), n_fit)
+        J = _detrended(prob, J * (sign / FD_STEP), n_fit)
+        return J if w_fit is None else J * w_fit[:, None]
 
     x0 = np.zeros(len(free))
     res = least_squares(fun, x0, jac=jac, method="lm", max_nfev=max_nfev, xtol=LSQ_TOL, ftol=LSQ_TOL)
@@ -917,10 +935,13 @@ def _run_fit(prob: _Problem, q0: np.ndarray, n_p: int, effects: tuple[str, ...],
     q = q0 + x @ D
     full, st = _simulate_q(prob, q, n_p, prob.y.shape[0])
     resid = _record_residual(prob, full - prob.y, n_fit)
-    rms = float(np.sqrt(np.mean(resid[:n_fit] ** 2)))
-    held = float(np.sqrt(np.mean(resid[n_fit:] ** 2))) if n_fit < prob.y.shape[0] else None
+    if prob.weight is not None:
+        resid = resid * prob.weight       # a filled sample is no measurement: no residual
+    n_meas = n_fit if w_fit is None else int(np.sum(w_fit))
+    rms = _measured_rms(prob, resid, 0, n_fit)
+    held = _measured_rms(prob, resid, n_fit, prob.y.shape[0]) if n_fit < prob.y.shape[0] else None
     J = res.jac  # (already with the reflection signs) at the solution
-    dof = max(n_fit - len(free), 1)
+    dof = max(n_meas - len(free), 1)
     s2 = float(np.sum(resid[:n_fit] ** 2)) / dof
     jtj = J.T @ J
     ev = np.linalg.eigvalsh(jtj)
@@ -930,7 +951,7 @@ def _run_fit(prob: _Problem, q0: np.ndarray, n_p: int, effects: tuple[str, ...],
     params, unc = _params_dict(prob, q, n_p, effects, free, sigma)
     labels = tuple(effect_label(e, params) for e in effects)
     mse = max(rms ** 2, 1e-300)
-    bic = float(n_fit * math.log(mse) + len(free) * math.log(n_fit))
+    bic = float(n_meas * math.log(mse) + len(free) * math.log(max(n_meas, 2)))
     if st != TK.STATUS_OK:
         status, msg = "diverged", "the simulation of the fitted model diverged"
     elif not res.success or res.status == 0:
@@ -941,7 +962,7 @@ def _run_fit(prob: _Problem, q0: np.ndarray, n_p: int, effects: tuple[str, ...],
     else:
         status, msg = "ok", f"converged in {res.nfev} evaluations"
     what = "linear model" if not effects else "linear model + " + " + ".join(labels)
-    msg = f"{what}: {msg}; rms error {rms:.4g} m on {n_fit} samples" + (
+    msg = f"{what}: {msg}; rms error {rms:.4g} m on {n_meas} samples" + (
         f", held-out {held:.4g} m" if held is not None else "")
     if prob.drive_kind != "force" and prob.fixed_mass_kg is None:
         msg += (f"; the mass is not identifiable from a {prob.drive_kind}-driven record without a "
@@ -1152,20 +1173,25 @@ def _fill_gaps(t: np.ndarray, u: np.ndarray, y: np.ndarray):
     """Put a record with left-out samples (dropouts) back on its uniform grid.
 
     When every time step is a whole multiple (at most MAX_GAP_SAMPLES) of the typical one, the
-    missing samples are filled by linear interpolation of drive and displacement and counted;
-    otherwise the record is returned unchanged (and :func:`_sample_interval` judges it).
+    missing samples are filled by linear interpolation of drive and displacement and marked (the
+    returned ``filled``, True at them): the simulation needs the drive on the grid, but a filled
+    displacement is no measurement, and the fits leave it out (_Problem.weight); otherwise the
+    record is returned unchanged (and :func:`_sample_interval` judges it).
     """
+    none = np.zeros(t.shape[0], dtype=bool)
     d = np.diff(t)
     if d.size == 0 or np.any(d <= 0.0):
-        return t, u, y, 0
+        return t, u, y, none
     step = float(np.median(d))
     k = d / step
     kr = np.rint(k)
     if np.all(kr == 1.0) or np.max(np.abs(k - kr)) > UNIFORM_TOLERANCE or kr.max() > MAX_GAP_SAMPLES:
-        return t, u, y, 0
+        return t, u, y, none
     n = int(kr.sum()) + 1
     tg = t[0] + step * np.arange(n)
-    return tg, np.interp(tg, t, u), np.interp(tg, t, y), n - t.shape[0]
+    filled = np.ones(n, dtype=bool)
+    filled[np.concatenate([[0], np.cumsum(kr).astype(np.int64)])] = False
+    return tg, np.interp(tg, t, u), np.interp(tg, t, y), filled
 
 
 def _base_displacement(a: np.ndarray, dt: float) -> np.ndarray:
@@ -1207,7 +1233,7 @@ def _prepare(time_s, drive, displacement_m, drive_kind, initial, input_interpola
     t = _as_series("time_s", time_s)
     u = _as_series("drive", drive, t.shape[0])
     y = _as_series("displacement_m", displacement_m, t.shape[0])
-    t, u, y, n_filled = _fill_gaps(t, u, y)
+    t, u, y, filled = _fill_gaps(t, u, y)
     dt = _sample_interval(t)
     _check_choice("drive_kind", drive_kind, DRIVE_KINDS)
     _check_choice("position", position, POSITIONS)
@@ -1227,7 +1253,7 @@ def _prepare(time_s, drive, displacement_m, drive_kind, initial, input_interpola
         raise InputError(f"input_delay_s: expected a finite number of seconds, got {input_delay_s!r}")
     table = getattr(initial, "table", None) if initial is not None else None
     fixed_mass = float(initial.mass_kg) if initial is not None else None
-    return t, dt, u, y, table, fixed_mass, n_filled
+    return t, dt, u, y, table, fixed_mass, filled
 
 
 def _position_note(drive_kind: str, position: str) -> str:
@@ -1241,9 +1267,20 @@ def _position_note(drive_kind: str, position: str) -> str:
     return "; the displacement is relative to the base (m·x'' + internal force = −m·a_base)"
 
 
-def _filled_note(n_filled: int) -> str:
-    return (f"; {n_filled} missing sample(s) (gaps in time_s) were filled by linear interpolation "
-            f"to restore the uniform grid" if n_filled else "")
+def gap_spans(t: np.ndarray, filled: np.ndarray) -> tuple[tuple[float, float], ...]:
+    """(first, last) time of each run of filled samples: the gaps of the record, s."""
+    edges = np.diff(np.concatenate([[0], filled.astype(np.int8), [0]]))
+    return tuple((float(t[a]), float(t[b - 1])) for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+
+
+def _filled_note(t: np.ndarray, filled: np.ndarray) -> str:
+    n = int(np.count_nonzero(filled))
+    if not n:
+        return ""
+    spans = gap_spans(t, filled)
+    return (f"; {n} of {filled.size} samples ({n / filled.size:.1%}) are missing in {len(spans)} gap(s) of time_s "
+            f"(the first at {spans[0][0]:.6g} s): the fits, the noise and the held-out scores use the measured "
+            f"samples only (the simulation runs through the gaps, with the drive interpolated)")
 
 
 def _linear_f0(dt, u, y, initial) -> float:
@@ -1311,14 +1348,14 @@ def fit_timeseries(time_s, drive, displacement_m, effects: Sequence[str] = (), i
     -------
     TimeSeriesFit
     """
-    t, dt, u, y, table, fixed_mass, n_filled = _prepare(time_s, drive, displacement_m, drive_kind,
-                                                        initial, input_interpolation, substeps,
-                                                        input_delay_s, position=position)
+    t, dt, u, y, table, fixed_mass, filled = _prepare(time_s, drive, displacement_m, drive_kind,
+                                                      initial, input_interpolation, substeps,
+                                                      input_delay_s, position=position)
     effects = _check_effects(effects, drive_kind, table)
     n_fit = _n_fit(t.shape[0], holdout_fraction)
     f0 = _linear_f0(dt, u, y, initial)
     prob = _make_problem(dt, u, y, drive_kind, input_interpolation, f0, substeps, table, fixed_mass,
-                         float(input_delay_s), position)
+                         float(input_delay_s), position, filled)
     p_lin = _start_p(prob, initial)
     q0, n_p = _start_q(prob, None, (), p_lin, initial)
     base = _fit_staged(prob, _baseline_starts(prob, q0, n_p, n_fit), n_p, (), n_fit, max_nfev)
@@ -1327,7 +1364,7 @@ def fit_timeseries(time_s, drive, displacement_m, effects: Sequence[str] = (), i
         q1, n_p1 = _start_q(pe, base, effects, p_lin, initial)
         base = _fit_staged(pe, _with_equation_error(pe, q1, n_p1, effects, n_fit), n_p1,
                            effects, n_fit, max_nfev)
-    return replace(base, message=base.message + _filled_note(n_filled)) if n_filled else base
+    return replace(base, message=base.message + _filled_note(t, filled)) if filled.any() else base
 
 
 def simulate_timeseries(fit: TimeSeriesFit, time_s, drive, *, initial_state=None,

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import replace
 from itertools import combinations
 from typing import Sequence
@@ -32,6 +33,7 @@ from resonator.diagnosis.timeseries._fit import (
     _ee_cut_Hz,
     _inverse_fit,
     _filled_note,
+    gap_spans,
     _position_note,
     _fit_staged,
     _linear_f0,
@@ -186,9 +188,9 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     """
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    t, dt, u, y, table, fixed_mass, n_filled = _prepare(time_s, drive, displacement_m, drive_kind,
-                                                        initial, input_interpolation, substeps,
-                                                        input_delay_s, allow_auto=True, position=position)
+    t, dt, u, y, table, fixed_mass, filled = _prepare(time_s, drive, displacement_m, drive_kind,
+                                                      initial, input_interpolation, substeps,
+                                                      input_delay_s, allow_auto=True, position=position)
     if candidates is None:
         cand_sets = _default_candidates(drive_kind, table)
     else:
@@ -214,7 +216,7 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
     delay = float(input_delay_s)
 
     def problem(interp):
-        return _make_problem(dt, u, y, drive_kind, interp, f0, substeps, table, fixed_mass, delay, position)
+        return _make_problem(dt, u, y, drive_kind, interp, f0, substeps, table, fixed_mass, delay, position, filled)
 
     # 1.-2. baseline and candidates with band-limited input reconstruction (or the one asked for)
     first = INTERPOLATIONS[0] if input_interpolation == "auto" else input_interpolation
@@ -337,7 +339,10 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
                + (f"; {unclean} candidate fit(s) ended with a warning status" if unclean else "")
                + ("; the baseline or the selected fit did not converge cleanly" if bad else "")
                + _screen_note(screen)
-               + _filled_note(n_filled) + _position_note(drive_kind, position))
+               + _filled_note(t, filled) + _position_note(drive_kind, position))
+    gaps = gap_spans(t, filled)
+    if gaps:
+        warnings.warn(_filled_note(t, filled)[2:], UserWarning, stacklevel=2)
     return TimeSeriesDiagnosis(
         baseline=baseline, baseline_split=base_split, candidates=tuple(results),
         selected=tuple(selected), selected_fit=selected_fit, gain=float(gain),
@@ -346,7 +351,7 @@ def diagnose_timeseries(time_s, drive, displacement_m, drive_kind: str = "force"
         input_interpolation=interp,
         interpolation_heldout_m={k: float(v[0]) for k, v in scores.items()},
         holdout_start_index=int(n_fit), cause=cause, timings_s=timings,
-        status=status, message=message, equation_error=screen)
+        status=status, message=message, equation_error=screen, gaps_s=gaps)
 
 
 def _inverse_screen(prob: _Problem, base: TimeSeriesFit, cand_sets, n_fit: int) -> dict:
