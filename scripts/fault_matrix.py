@@ -885,6 +885,119 @@ OUTPUT_CASES = [
 CASES += OUTPUT_CASES
 
 
+# ---------------------------------------------------------------------------------------------
+# issue 23, items 10-13: numbers that contradict themselves (names start with "num23": --only num23)
+
+PROTO_M, PROTO_K, PROTO_R = 6.78e-6, 19.1, 0.00085     # the linear paper prototype (linear_peak_m)
+
+
+def write_decay(name, noise_rel=0.005, seed=0, clip_m=None, gap_s=None, t_scale=1.0):
+    """A free decay of the linear prototype from 50 µm (closed form, seeded noise), sampled at
+    20 kHz for 0.1 s; optionally clipped, with a stretch of time left out, or time_s rescaled."""
+    def setup(tmp: Path) -> None:
+        write_sweep("s.csv")(tmp)
+        rng = np.random.default_rng(seed)
+        wn = math.sqrt(PROTO_K / PROTO_M)
+        zeta = PROTO_R / (2 * PROTO_M * wn)
+        t = np.arange(2000) / 2e4
+        x = 50e-6 * np.exp(-zeta * wn * t) * np.cos(wn * math.sqrt(1 - zeta ** 2) * t)
+        x += noise_rel * 50e-6 * rng.standard_normal(t.size)
+        if clip_m is not None:
+            x = np.clip(x, -clip_m, clip_m)
+        if gap_s is not None:
+            keep = ~((t > gap_s[0]) & (t < gap_s[1]))
+            t, x = t[keep], x[keep]
+        (tmp / name).write_text("time_s,displacement_m\n" + "\n".join(f"{a * t_scale:.7f},{b:.6e}"
+                                                                     for a, b in zip(t, x)) + "\n")
+    return setup
+
+
+def write_static(name, noise_rel=0.0, flat=False, points=41):
+    """Sweeps plus a static curve of the linear prototype's spring (F = k·z), exact or with noise."""
+    def setup(tmp: Path) -> None:
+        write_sweep("s.csv")(tmp)
+        z = np.linspace(-40e-6, 40e-6, points)
+        f = PROTO_K * z * (1 + noise_rel * np.random.default_rng(3).standard_normal(points))
+        if flat:
+            z = np.full(points, 1e-5)
+        (tmp / name).write_text("displacement_m,force_N\n" + "\n".join(f"{a:.6e},{b:.6e}" for a, b in zip(z, f))
+                                + "\n")
+    return setup
+
+
+def sigmas_below(limit: float, *absent: str, then=None):
+    """No σ count above ``limit`` (a count above 1e6 is a bug, never a finding), none of ``absent``,
+    and ``then``'s check."""
+    def check(run: Run) -> str | None:
+        text = run.out + run.err
+        big = [float(v) for v in re.findall(r"([0-9.]+(?:e[+-]?[0-9]+)?) σ", text) if float(v) > limit]
+        bad = [w for w in absent if w in text]
+        if big or bad:
+            return f"σ counts {big[:3]}" if big else f"says {bad}"
+        return then(run) if then else None
+    return check
+
+
+def gapped_timeseries(tmp: Path) -> None:
+    """make_case's time series (with its device) with 14 % of its samples left out in gaps of 9."""
+    from resonator.diagnosis.synthetic import make_case
+
+    make_case(5, ("cubic_stiffness:hardening",), tmp, kinds=("sweeps", "timeseries"), with_device=True)
+    lines = (tmp / "timeseries.csv").read_text().splitlines()
+    head = [ln for ln in lines if ln.startswith("#")] + [next(ln for ln in lines if not ln.startswith("#"))]
+    rows = lines[len(head):]
+    keep = np.ones(len(rows), dtype=bool)
+    for s0 in np.random.default_rng(0).permutation(np.arange(20, len(rows) - 20, 12)):
+        if (~keep).mean() >= 0.14:
+            break
+        if keep[s0 - 12:s0 + 22].all():
+            keep[s0:s0 + 9] = False
+    (tmp / "timeseries.csv").write_text("\n".join(head + [r for r, k in zip(rows, keep) if k]) + "\n")
+
+
+def own_simulation(tmp: Path) -> None:
+    """Two levels of fwnav's own noise-free time-domain sweep, as the diagnosis reads them."""
+    rows = []
+    for level in ("0.02", "0.04"):
+        out = tmp / f"sim{level}.csv"
+        subprocess.run([FWNAV, "sweep", "--current-rms", level, "--f-start", "200", "--f-stop", "350", "--points",
+                        "31", "--out", str(out)], check=True, capture_output=True, env={**os.environ,
+                                                                                       "FWNAV_CACHE": str(tmp / "cache")})
+        lines = [ln for ln in out.read_text().splitlines() if ln and not ln.startswith("#")]
+        if not rows:
+            rows.append(lines[0])
+        rows += lines[1:]
+        out.unlink()
+    (tmp / "own.csv").write_text("\n".join(rows) + "\n")
+
+
+S_CSV = "{tmp}/s.csv"
+CASES += [
+    Case(10, "num23 an exactly linear static curve", "result", ["diagnose", S_CSV, "{tmp}/st.csv"],
+         setup=write_static("st.csv"), check=sigmas_below(1e6, "inadequate", then=says("selected: nothing"))),
+    Case(10, "num23 a 21-point static curve with 1 % noise", "result", ["diagnose", S_CSV, "{tmp}/st.csv"],
+         setup=write_static("st.csv", noise_rel=0.01, points=21),
+         check=sigmas_below(1e6, then=says("selected: nothing"))),
+    Case(10, "num23 a static curve that never moves", "error", ["diagnose", S_CSV, "{tmp}/st.csv"],
+         setup=write_static("st.csv", flat=True), check=says("never changes")),
+    Case(11, "num23 ring-down: a pure exponential", "result", ["diagnose", S_CSV, "{tmp}/rd.csv"],
+         setup=write_decay("rd.csv"), check=says("selected: nothing", absent=("decays faster at large amplitude",))),
+    Case(11, "num23 ring-down clipped at ±30 µm", "result", ["diagnose", S_CSV, "{tmp}/rd.csv"],
+         setup=write_decay("rd.csv", clip_m=30e-6),
+         check=says("warning:", "clipped at", "selected: nothing", absent=("quadratic damping fits",))),
+    Case(11, "num23 ring-down with a 10 ms gap in time", "result", ["diagnose", S_CSV, "{tmp}/rd.csv"],
+         setup=write_decay("rd.csv", gap_s=(0.02, 0.03)),
+         check=says("gap(s) in time", "selected: nothing", absent=("outlier",))),
+    Case(11, "num23 ring-down with time_s in ms (30 s budget)", "error", ["diagnose", S_CSV, "{tmp}/rd.csv"],
+         setup=write_decay("rd.csv", t_scale=1e3), check=quick(30.0, says("time_s looks like milliseconds"))),
+    Case(12, "num23 time series with 14 % of the samples missing", "result",
+         ["diagnose", "{tmp}/timeseries.csv", "--device", "{tmp}/device.toml"],
+         setup=gapped_timeseries, check=says("hardening", "are missing in"), timeout_s=900),
+    Case(13, "num23 fwnav's own noise-free sweeps", "result", ["diagnose", "{tmp}/own.csv"], setup=own_simulation,
+         check=says(absent=("a jump (",)), timeout_s=900),
+]
+
+
 def run_case(case: Case, root: Path) -> tuple[str, str, float]:
     try:
         return _run_case(case, root)

@@ -13,7 +13,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 # Blocks of rows run here, by the word their names share (`fault_matrix.py --only WORD`).
-SUBSETS = ("23-out", "in23")
+SUBSETS = ("23-out", "in23", "num23")
 
 
 @pytest.mark.slow

@@ -33,6 +33,12 @@ MIN_HELDOUT_SAMPLES = 45
 # Relative spread of the sample interval tolerated as "uniform" (CSV rounding of time stamps).
 UNIFORM_TOLERANCE = 1e-3
 MAX_GAP_SAMPLES = 10           # longest run of left-out samples that is filled (see _fill_gaps)
+# The drive in a gap: a generator of a few tones (sine, multisine) is filled from their least-squares
+# fit to the measured samples when the tones explain it to this share of its rms; else linearly
+MAX_DRIVE_TONES = 8
+TONE_PEAK_FRACTION = 0.1       # spectral peaks above this share of the largest are the tones (the gaps
+                               # modulate the filled record: side peaks of a few per cent)
+TONE_FIT_RTOL = 0.01
 # RK4 sub-steps: at least this many per resonance period, never fewer than MIN_SUBSTEPS (RK4's
 # local error then stays ~1e-6 of the response; on Silverbox 2 and 8 sub-steps agree to 0.3 %).
 SUBSTEPS_PER_PERIOD = 16
@@ -1191,7 +1197,49 @@ def _fill_gaps(t: np.ndarray, u: np.ndarray, y: np.ndarray):
     tg = t[0] + step * np.arange(n)
     filled = np.ones(n, dtype=bool)
     filled[np.concatenate([[0], np.cumsum(kr).astype(np.int64)])] = False
-    return tg, np.interp(tg, t, u), np.interp(tg, t, y), filled
+    return tg, _fill_drive(tg, np.interp(tg, t, u), filled), np.interp(tg, t, y), filled
+
+
+def _tone_columns(t: np.ndarray, f_Hz: np.ndarray) -> np.ndarray:
+    w = 2.0 * math.pi * (t - t[0])
+    return np.column_stack([np.ones_like(t)] + [g(w * f) for f in f_Hz for g in (np.cos, np.sin)])
+
+
+def _fill_drive(t: np.ndarray, u: np.ndarray, filled: np.ndarray) -> np.ndarray:
+    """The drive in the gaps (``u`` linearly filled there): from the least-squares fit of its tones
+    (frequencies from the windowed spectrum's peaks, refined on the measured samples) when they
+    explain the measured drive to TONE_FIT_RTOL of its rms; the linear fill otherwise (a noise or
+    chirp drive has no few tones). Half a period of a sine bridged by a line would drive the
+    simulation wrong in every gap, and its error would spill onto the measured samples after it."""
+    k = ~filled
+    n = u.shape[0]
+    dt = float(t[1] - t[0])
+    spec = np.abs(np.fft.rfft((u - u.mean()) * np.hanning(n)))
+    peak = np.flatnonzero((spec[1:-1] > spec[:-2]) & (spec[1:-1] >= spec[2:])
+                          & (spec[1:-1] > TONE_PEAK_FRACTION * spec.max())) + 1
+    if peak.size == 0 or peak.size > MAX_DRIVE_TONES:
+        return u
+    # parabolic interpolation of the log spectrum around each peak bin
+    a, b, c = (np.log(spec[peak + j] + 1e-300) for j in (-1, 0, 1))
+    den = a - 2.0 * b + c
+    shift = np.where(den != 0.0, 0.5 * (a - c) / np.where(den != 0.0, den, 1.0), 0.0)
+    f_start = (peak + np.clip(shift, -0.5, 0.5)) / (n * dt)
+    tk, uk = t[k], u[k]
+
+    def resid(f):
+        X = _tone_columns(tk, f)
+        coef, *_ = np.linalg.lstsq(X, uk, rcond=None)
+        return X @ coef - uk
+
+    sol = least_squares(resid, f_start, x_scale=1.0 / (n * dt), max_nfev=50 * (f_start.size + 1))
+    scale = float(np.std(uk))
+    if not scale > 0 or float(np.sqrt(np.mean(sol.fun ** 2))) > TONE_FIT_RTOL * scale:
+        return u
+    X = _tone_columns(tk, sol.x)
+    coef, *_ = np.linalg.lstsq(X, uk, rcond=None)
+    out = u.copy()
+    out[filled] = (_tone_columns(t, sol.x) @ coef)[filled]
+    return out
 
 
 def _base_displacement(a: np.ndarray, dt: float) -> np.ndarray:
@@ -1280,7 +1328,7 @@ def _filled_note(t: np.ndarray, filled: np.ndarray) -> str:
     spans = gap_spans(t, filled)
     return (f"; {n} of {filled.size} samples ({n / filled.size:.1%}) are missing in {len(spans)} gap(s) of time_s "
             f"(the first at {spans[0][0]:.6g} s): the fits, the noise and the held-out scores use the measured "
-            f"samples only (the simulation runs through the gaps, with the drive interpolated)")
+            f"samples only (the simulation runs through the gaps, with the drive filled in)")
 
 
 def _linear_f0(dt, u, y, initial) -> float:
