@@ -299,9 +299,16 @@ class Diagnosis:
 # data preparation
 
 
+def _rough_rel_noise(values: list[np.ndarray]) -> float:
+    """Relative noise of smooth positive curves from third differences of log values (median, robust)."""
+    sd = third_difference_sd([np.log(a[a > 0]) for a in values])
+    return INITIAL_REL_NOISE if sd is None else max(sd, 1e-4)
+
+
 def _ringdown_noise(ringdowns: list[RingDownBlock]) -> float:
-    """σ of the ring-down extrema relative to each decay's first (the unit of its residuals):
-    the sensor's noise is the same in metres at every extremum (common._noise.decay_extremum_sd)."""
+    """σ of the ring-down extrema relative to each decay's first, for the envelope's curvature test:
+    the sensor's noise is the same in metres at every extremum (common._noise.decay_extremum_sd), so
+    the sinking tail is the least sure part of the envelope."""
     if not ringdowns:
         return INITIAL_REL_NOISE
     rel = [(np.abs(r.extrema_m) / abs(r.extrema_m[0]), np.arange(r.extrema_m.size) if r.index is None else r.index)
@@ -506,7 +513,8 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     noise = {"amp": float(min(estimates.values())),
              "off": _rough_abs_noise([b.offset_m / b.amplitude_m for b in blocks if b.offset_m is not None]),
              "ph": _rough_abs_noise([b.phase_rad for b in blocks if b.phase_rad is not None]),
-             "rd": _ringdown_noise(ringdowns),
+             "rd": _rough_rel_noise([np.abs(r.extrema_m) for r in ringdowns]) if ringdowns else INITIAL_REL_NOISE,
+             "rd_envelope": _ringdown_noise(ringdowns),
              "st": 1.0}
     # the phase (rad) and the offset over the amplitude are read from the same waveform as the
     # amplitude: circular noise on the response gives them the relative amplitude noise at least.
@@ -1537,7 +1545,7 @@ def _features(st: _Setup, space: Space, ft: Fit, noise: dict | None = None, chi2
         feats += F.offsets((np.concatenate([o[0] for o in offs]), np.concatenate([o[1] for o in offs])), noise["off"],
                            st.response_unit)
     for r in prob.ringdowns:
-        feats += F.ringdown(r.t_s, r.extrema_m, noise["rd"])
+        feats += F.ringdown(r.t_s, r.extrema_m, st.data_noise["rd_envelope"])
     for s in prob.statics:
         feats += F.static(s.displacement_m, s.force_N)
     return feats
@@ -1577,14 +1585,14 @@ def _adequacy(st: _Setup, s: _Scored) -> dict:
 
 def _adequacy_text(ad: dict, what: str) -> str:
     held, noise, ratio = ad["heldout_residual_rel"], ad["noise_rel"], ad["ratio"]
-    rd = (f"; its ring-down residuals are {ad['ringdown_residual_rel']:.2%} of the first extremum, "
+    rd = (f"; its ring-down residuals are {ad['ringdown_residual_rel']:.2%} of the extrema, "
           f"{ad['ringdown_ratio']:.3g} times their noise ({ad['ringdown_noise_rel']:.2%})"
           if "ringdown_ratio" in ad else "")
     if ad["adequate"]:
         # one rule with the time-series diagnosis: within ADEQUACY_RATIO of the noise is adequate,
         # and only residuals at or below the noise "fit to the noise"
         reach = (f"{what} fits to the data's own noise" if max(ratio, ad.get("ringdown_ratio", 0.0)) <= 1.0 else
-                 f"{what} is adequate (within {ADEQUACY_RATIO:g} times the data's own noise)")
+                 f"{what} stays within {ADEQUACY_RATIO:g} times the data's own noise")
         return (f"{reach}: held-out residuals {held:.2%} of the amplitude, {ratio:.3g} times the noise "
                 f"({noise:.2%}){rd}")
     text = (f"{what} is inadequate: its held-out residuals are {held:.2%} of the amplitude, "

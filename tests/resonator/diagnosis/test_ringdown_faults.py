@@ -95,7 +95,7 @@ def test_a_model_above_the_noise_is_not_said_to_fit_it():
     ad = {"heldout_residual_rel": 0.0209, "noise_rel": 0.0092, "ratio": 0.0209 / 0.0092, "remaining": "",
           "adequate": True}
     text = _adequacy_text(ad, "the selected model")
-    assert "fits to the data's own noise" not in text and f"within {ADEQUACY_RATIO:g} times" in text
+    assert "fits to the data's own noise" not in text and f"stays within {ADEQUACY_RATIO:g} times" in text
     assert "2.27 times the noise" in text
     ad.update(ratio=0.9, heldout_residual_rel=0.0083)
     assert "fits to the data's own noise" in _adequacy_text(ad, "the selected model")

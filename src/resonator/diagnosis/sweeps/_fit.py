@@ -53,7 +53,7 @@ class Problem:
     sweeps: list[SweepBlock]
     ringdowns: list[RingDownBlock]
     statics: list[StaticBlock]
-    noise: dict[str, float]            # 'amp' (relative), 'off' (m), 'ph' (rad), 'rd' (of the first extremum), 'st' (N)
+    noise: dict[str, float]            # 'amp' (relative), 'off' (m), 'ph' (rad), 'rd' (relative), 'st' (N)
     groups: list[int]                  # held-out group ids present
     evaluations: int = 0
     eval_seconds: float = 0.0
@@ -126,8 +126,7 @@ def evaluate(space: Space, theta: np.ndarray, prob: Problem, exclude_group: int 
     for j, r in enumerate(prob.ringdowns if not alone else ()):
         z0 = r.extrema_m[0] * math.exp(theta[nth + j])
         pred = r.predict(p, z0)
-        # additive sensor noise: the same in metres at every extremum, in units of the first
-        out[("rd", j)] = (pred - r.extrema_m) / abs(r.extrema_m[0])
+        out[("rd", j)] = (pred - r.extrema_m) / np.abs(r.extrema_m)
     for j, s in enumerate(prob.statics if not alone else ()):
         out[("st", j)] = s.predict(p) - s.force_N
     prob.evaluations += 1

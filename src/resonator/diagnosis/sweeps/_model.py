@@ -264,8 +264,7 @@ class SweepBlock:
 @dataclass
 class RingDownBlock:
     """Free decay: the measured extrema (signed) from the first one, and their half-cycle numbers
-    (a gap in time skips numbers); residual relative to the first |E| (the noise is the sensor's,
-    the same in metres at every extremum)."""
+    (a gap in time skips numbers); residual relative to |E|."""
 
     t_s: np.ndarray
     extrema_m: np.ndarray
