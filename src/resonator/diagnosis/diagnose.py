@@ -1185,7 +1185,8 @@ def diagnose(data: MeasuredSet, device=None, *, table=None, effects: Sequence[st
     return Diagnosis(data_json, base, tuple(feats), tuple(c for e, c in cands.items() if e), sel.labels,
                      sel, float(gain), gain_lv, tuple(st.level_labels), amb_labels, sep, cause,
                      _noise_json(st, noise, adequacy),
-                     tuple(data.warnings) + st.ringdown_notes + _identifiability(st, device),
+                     tuple(data.warnings) + st.ringdown_notes + _gap_warnings(series_results)
+                     + _identifiability(st, device),
                      timings, status, msg,
                      ts_json, st.backbone, level_findings, "branches" if prob.branch_scales is not None else "path",
                      plot)
@@ -1684,7 +1685,13 @@ def _timeseries(series, device, table) -> dict:
                                                    else d.baseline.heldout_rms_error_m) or 0.0),
             "discrepancies": [dict(x) for x in d.discrepancies], "cause": d.cause, "status": d.status,
             "equation_error": {k: dict(v) for k, v in d.equation_error.items()}, "message": d.message,
-            "diagnosis": d}
+            "gaps_s": [list(g) for g in d.gaps_s], "diagnosis": d}
+
+
+def _gap_warnings(results: list) -> tuple[str, ...]:
+    """The time series' gaps in time, as warnings of the diagnosis (the report lists them)."""
+    return tuple(f"{r['path']}: {len(r['gaps_s'])} gap(s) in time_s: the fit and the noise use the measured samples "
+                 f"only" for r in results if r.get("gaps_s"))
 
 
 def _from_timeseries(data: MeasuredSet, results: list, timings: dict, t_start: float) -> Diagnosis:
@@ -1713,4 +1720,5 @@ def _from_timeseries(data: MeasuredSet, results: list, timings: dict, t_start: f
                      tuple(float(g) for g in d.gain_per_segment), tuple(f"segment {i + 1}" for i in
                                                                     range(len(d.gain_per_segment))),
                      amb, d.separating_measurement, d.cause, {"displacement_rms_m": float(d.noise_rms_m)},
-                     tuple(data.warnings), timings, d.status, d.message, ts, sweep_score="none")
+                     tuple(data.warnings) + _gap_warnings(results), timings, d.status, d.message, ts,
+                     sweep_score="none")
