@@ -61,6 +61,15 @@ def test_json_has_exactly_the_issue_keys_and_types(example_run):
     assert f0["unit"] == "Hz" and f0["uncertainty"] > 0
 
 
+def _rounds_to(value, printed):
+    """``printed`` is ``value`` rounded to the significant digits it shows (trailing zeros of an integer
+    may be padding: "520" is 522 at two digits)."""
+    digits = printed.replace(".", "").lstrip("0")
+    n_max = max(1, len(digits))
+    n_min = n_max if "." in printed else max(1, len(digits.rstrip("0")))
+    return any(float(printed) == float(f"{value:.{n}g}") for n in range(n_min, n_max + 1))
+
+
 def test_discrepancy_sentences_state_their_own_value_and_size(example_run):
     """Each significant feature's sentence carries its JSON value (to the printed digits) and its σ count;
     the ring-down's curvature c of ln A(t) shows as the decay-rate change 2·c·T over the record."""
@@ -69,16 +78,15 @@ def test_discrepancy_sentences_state_their_own_value_and_size(example_run):
     assert any(d["feature"] == "resonance_shift_largest_level" and d["value"] > 0 for d in sig)
     for d in sig:
         text, value = d["text"], abs(d["value"])
-        numbers = [float(x) for x in re.findall(r"\d+(?:\.\d+)?", text)]
+        printed = re.findall(r"\d+(?:\.\d+)?", text)
         if d["feature"] == "ringdown_log_envelope_curvature":
             r0, r1, t_ms = map(float, re.search(r"from ([\d.]+) to ([\d.]+) 1/s over ([\d.]+) ms", text).groups())
             assert (r0 - r1) / (t_ms * 1e-3) == pytest.approx(2.0 * value, rel=0.02), text
         else:
-            assert any(n == pytest.approx(value, rel=0.01) for n in numbers), (value, text)
+            assert any(_rounds_to(value, x) for x in printed), (value, text)
         shown = re.search(r"([\d.]+) σ", text)
         if shown:  # σ rounded to the digits printed
-            digits = len(shown.group(1).replace(".", "").lstrip("0"))
-            assert float(shown.group(1)) == float(f"{abs(d['sigma']):.{digits}g}"), text
+            assert _rounds_to(abs(d["sigma"]), shown.group(1)), text
 
 
 def test_gain_per_level_grows_with_amplitude(example_run):
