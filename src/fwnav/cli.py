@@ -26,6 +26,7 @@ import warnings
 
 from emfield.errors import InputError
 from fwnav import _console
+from fwnav.commands._common import NEGATIVE_NUMBER, unknown_flag_message
 
 __all__ = ["main", "build_parser"]
 
@@ -112,8 +113,19 @@ def _parser_class() -> type[argparse.ArgumentParser]:
     width = shutil.get_terminal_size().columns - 2     # what HelpFormatter would find
 
     class Parser(argparse.ArgumentParser):
-        def __init__(self, *args, formatter_class=argparse.HelpFormatter, **kwargs):
-            super().__init__(*args, formatter_class=functools.partial(formatter_class, width=width), **kwargs)
+        # allow_abbrev=False: `--meth` is a mistyped flag to be named, not a silent `--method`
+        def __init__(self, *args, formatter_class=argparse.HelpFormatter, allow_abbrev=False, **kwargs):
+            super().__init__(*args, formatter_class=functools.partial(formatter_class, width=width),
+                             allow_abbrev=allow_abbrev, **kwargs)
+
+        def parse_known_args(self, args=None, namespace=None):
+            # An unknown flag is refused by the parser it was given to (the subcommand's, whose options
+            # are the ones to suggest), not later by the top level with every command's options mixed.
+            namespace, extras = super().parse_known_args(args, namespace)
+            flags = [e for e in extras if e.startswith("-") and not NEGATIVE_NUMBER.match(e)]
+            if flags:
+                self.error(unknown_flag_message(self, flags))
+            return namespace, extras
 
     return Parser
 
@@ -154,7 +166,11 @@ def main(argv: list[str] | None = None) -> int:
             # source file and line (and never turned into errors by a caller's filters)
             warnings.simplefilter("default")
             warnings.showwarning = _show_warning
-            code = int(args.func(args) or EXIT_OK)
+            guarded = sys.stdout
+            try:
+                code = int(args.func(args) or EXIT_OK)
+            finally:
+                sys.stdout = guarded    # `--out -` sends a command's summary lines to stderr
         sys.stdout.flush()  # a closed pipe shows up here for short outputs
         return code
     except BrokenPipeError:

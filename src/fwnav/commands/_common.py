@@ -16,7 +16,7 @@ from contextlib import contextmanager
 from emfield.errors import InputError
 
 __all__ = ["NEGATIVE_NUMBER", "EXIT_USAGE", "COUPLING_DEFAULT", "add_device_argument", "add_model_arguments",
-           "add_verbosity_arguments", "finish_parser", "one_line_errors", "build_model", "device_path",
+           "add_verbosity_arguments", "finish_parser", "one_line_errors", "unknown_flag_message", "build_model", "device_path",
            "positive_float", "positive_int", "progress_of", "input_paths", "cli_advice"]
 
 EXIT_USAGE = 2  # same code as an InputError (fwnav.cli.EXIT_INPUT)
@@ -87,6 +87,17 @@ def add_verbosity_arguments(p) -> None:
                    help="print only results and errors")
     p.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
                    help="print debugging detail and every step")
+
+
+def unknown_flag_message(parser, flags: list[str]) -> str:
+    """"unrecognized argument --metod; did you mean --method?": the closest option of ``parser`` (difflib)."""
+    import difflib
+
+    known = [o for a in parser._actions for o in a.option_strings if a.help is not argparse.SUPPRESS]
+    first = flags[0].split("=", 1)[0]
+    close = difflib.get_close_matches(first, known, n=1, cutoff=0.6)
+    hint = f"; did you mean {close[0]}?" if close else ""
+    return f"unrecognized argument{'s' if len(flags) > 1 else ''} {' '.join(flags)}{hint}"
 
 
 def one_line_errors(p) -> None:

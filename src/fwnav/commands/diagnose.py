@@ -12,16 +12,17 @@ import time
 from pathlib import Path
 
 from emfield.errors import InputError
-from fwnav._outputs import check_distinct, check_output, check_output_folder, write_text
+from fwnav._outputs import write_text
+from fwnav.commands._out import add_deprecated_out_alias, add_out_argument, plan_outputs
 from fwnav._words import backbone_words, decision_words, diagnosis_words, discrepancy_words, effect_words, level_words
 from fwnav.commands._common import add_device_argument, device_path, finish_parser, progress_of
 
 log = logging.getLogger(__name__)
 
-# What --report always writes (figures depend on the data; those are checked when they are moved in).
-REPORT_FILES = ("index.html",)
+# What an --out folder always gets (figures depend on the data; those are checked when they are moved in).
+REPORT_FILES = ("index.html", "diagnosis.json")
 
-EXAMPLE = "example: fwnav diagnose sweeps.csv ringdown.csv --device my_device.toml --json diagnosis.json"
+EXAMPLE = "example: fwnav diagnose sweeps.csv ringdown.csv --device my_device.toml --out diagnosis.json"
 
 
 def register(sub) -> None:
@@ -35,9 +36,10 @@ def register(sub) -> None:
     )
     p.add_argument("data", nargs="+", metavar="DATA", help="measured CSV files (any mix of kinds)")
     add_device_argument(p, positional_alias=False)
-    p.add_argument("--json", metavar="OUT.json", help="write the diagnosis as JSON")
-    p.add_argument("--report", metavar="DIR", help="write figures and an HTML page into DIR (only fwnav's own files there are "
-                   "replaced)")
+    add_out_argument(p, {".json": "the diagnosis"}, ("index.html with its figures", "diagnosis.json"), ".json",
+                     "--out d.json --out report/; only fwnav's own files in a folder are replaced")
+    add_deprecated_out_alias(p, "--json", "FILE.json", "OUT.json")
+    add_deprecated_out_alias(p, "--report", "DIR", "DIR")
     finish_parser(p, run)
 
 
@@ -86,9 +88,7 @@ def run(args) -> int:
     from resonator.diagnosis.measured import read_measured_set
 
     inputs = (*args.data, device_path(args))
-    out_json = check_output(args.json, "--json", (".json",), inputs)
-    report_dir = check_output_folder(args.report, "--report", inputs, REPORT_FILES)
-    check_distinct(("--json", out_json), ("--report", report_dir))
+    plan = plan_outputs(args, "diagnose", (".json",), REPORT_FILES, ".json", inputs)
     progress = progress_of(args)
     device = load_device(device_path(args)) if device_path(args) else None
     with progress.step("read the measured data"):
@@ -111,15 +111,18 @@ def run(args) -> int:
             raise InputError(_cli_message(exc, data)) from None
         if last["text"] is not None:
             progress.info(f"  {last['text']}: {time.perf_counter() - last['t']:.1f} s")
-    if out_json is not None:
-        write_text("--json", out_json, result.to_json())
-    if report_dir is not None:
+    for path, _, flag in plan.files:
+        write_text(flag, path, result.to_json())
+    for report_dir, flag in plan.folders:
         from fwnav._outputs import output_folder, writing
         from fwnav.diagnosis_report import write_report
 
-        with progress.step("report"), output_folder("--report", report_dir, "diagnose") as tmp, writing("--report", tmp):
+        with progress.step("report"), output_folder(flag, report_dir, "diagnose") as tmp, writing(flag, tmp):
             write_report(result, tmp)
+            write_text(flag, tmp / "diagnosis.json", result.to_json())
         log.info("diagnose: report written to %s", report_dir / "index.html")
+    if plan.to_stdout:
+        plan.write_stdout(result.to_json())
     print(f"selected: {effect_words(result.selected) if result.selected else 'nothing (no extension earns its parameters)'}")
     # amplitudes in µ of the declared sensor unit (µstrain), else µm
     micro = "µ" + data.units.get("response_unit", "m")

@@ -7,7 +7,8 @@ import logging
 import math
 
 from emfield.errors import InputError
-from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text
+from fwnav._outputs import FIGURE_SUFFIXES
+from fwnav.commands._out import add_deprecated_out_alias, add_out_argument, plan_outputs
 from fwnav._words import unicode_text
 from fwnav.commands._common import (add_device_argument, add_model_arguments, build_model, cli_advice, finish_parser,
                                     input_paths, positive_float, positive_int, progress_of)
@@ -16,6 +17,9 @@ __all__ = ["register", "run"]
 
 log = logging.getLogger(__name__)
 
+OUT_FORMATS = {".json": "the ledger", ".png/.svg/.pdf": "the instantaneous powers"}
+FOLDER_SET = ("efficiency.json", "efficiency.png")
+
 def register(sub) -> None:
     from resonator.power import DEFAULT_STEPS_PER_PERIOD
 
@@ -23,7 +27,7 @@ def register(sub) -> None:
         "efficiency", help="power ledger and efficiencies at one current and frequency",
         description="Steady-state power of every Bond Graph element (source, R_b, L, MGY, mass, springs, "
                     "R_eq, c2, Fc), the energy closure, eta_e, eta_m, eta_t and the paper's readings of P_u.",
-        epilog="example: fwnav efficiency --current-rms 0.06 --json ledger.json")
+        epilog="example: fwnav efficiency --current-rms 0.06 --out ledger.json")
     add_device_argument(p)
     drive = p.add_mutually_exclusive_group(required=True)
     drive.add_argument("--current-rms", type=float, metavar="A", help="rms coil current, A (0.06 = 60 mA)")
@@ -35,8 +39,9 @@ def register(sub) -> None:
                    help=f"RK4 steps per shortest period (drive, natural or stiffened spring) in the recorded "
                         f"window (default: {DEFAULT_STEPS_PER_PERIOD})")
     p.add_argument("--tight", action="store_true", help="DOPRI5 at rtol 1e-12 (closure <= 1e-9)")
-    p.add_argument("--json", metavar="FILE.json", help="write the ledger as JSON")
-    p.add_argument("--plot", metavar="FILE.png", help="write the instantaneous powers (.png, .svg or .pdf)")
+    add_out_argument(p, OUT_FORMATS, FOLDER_SET, ".json", "--out ledger.json --out powers.png")
+    add_deprecated_out_alias(p, "--json", "FILE.json", "FILE.json")
+    add_deprecated_out_alias(p, "--plot", "FILE.png", "FILE.png")
     finish_parser(p, run)
 
 
@@ -52,8 +57,7 @@ def run(args) -> int:
     from fwnav._plausibility import check_current, check_motion, check_voltage
     from resonator.power import power_ledger
 
-    out_json = check_output(args.json, "--json", (".json",), input_paths(args))
-    plot = check_output(args.plot, "--plot", FIGURE_SUFFIXES, input_paths(args))
+    plan = plan_outputs(args, "efficiency", (".json", *FIGURE_SUFFIXES), FOLDER_SET, ".json", input_paths(args))
     progress = progress_of(args)
     device, model = build_model(args, progress)
     if args.current_rms is not None:
@@ -74,8 +78,7 @@ def run(args) -> int:
     print(unicode_text(led.table()))  # the library's terminal table, with the page's symbols (µW, η)
     print("coil: " + unicode_text(inductance_report(device.coil, model.resistance_ohm, f).summary())
           + ("" if device.coil.inductance_H is None else f" (model uses the declared {model.inductance_H:g} H)"))
-    if out_json is not None:
-        print(f"wrote {write_text('--json', out_json, json.dumps(led.to_dict(), indent=2) + chr(10))}")
-    if plot is not None:
-        print(f"wrote {write_figure('--plot', plot, _figure(led))}")
+    for path in plan.write(lambda ext: _figure(led) if ext in FIGURE_SUFFIXES
+                           else json.dumps(led.to_dict(), indent=2) + "\n"):
+        print(f"wrote {path}")
     return 0

@@ -8,7 +8,8 @@ import logging
 import math
 
 from emfield.errors import InputError
-from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text
+from fwnav._outputs import FIGURE_SUFFIXES
+from fwnav.commands._out import add_deprecated_out_alias, add_out_argument, deprecated_flag, plan_outputs
 from fwnav.commands._common import (add_device_argument, add_model_arguments, build_model, cli_advice, finish_parser,
                                     input_paths, positive_float, positive_int, progress_of)
 
@@ -16,11 +17,14 @@ __all__ = ["register", "run"]
 
 log = logging.getLogger(__name__)
 
-OUT_SUFFIXES = (".csv", ".json")
+# --out: extension -> content; a folder gets FOLDER_SET; `--out -` the CSV
+OUT_FORMATS = {".csv": "time_s,current_A,voltage_V,displacement_m", ".json": "the same columns as JSON",
+               ".png/.svg/.pdf": "a figure of z, i and U"}
+FOLDER_SET = ("simulate.csv", "simulate.png")
 COLUMNS = ("time_s", "current_A", "voltage_V", "displacement_m")
 TAIL_FRACTION = 0.1      # the reported amplitude is that of the last tenth of the run
 # the library's advice, in this command's options
-API_ADVICE = {"a smaller step": "a larger --steps-per-period", "method='dopri5'": "--method dopri5",
+API_ADVICE = {"a smaller step": "a larger --steps-per-period", "method='dopri5'": "--integrator dopri5",
               "loosen rtol": "loosen --tol"}
 PERIODIC_TOL = 1e-2      # largest change over one drive period, relative to the amplitude, of a steady tail
 
@@ -59,16 +63,18 @@ def register(sub) -> None:
     p.add_argument("--frequency", type=positive_float, required=True, metavar="F", help="drive frequency, Hz")
     p.add_argument("--duration", type=positive_float, required=True, metavar="T", help="simulated time, s")
     add_model_arguments(p)
-    p.add_argument("--method", choices=("rk4", "dopri5"), default="rk4",
-                   help="fixed-step RK4 or adaptive Dormand-Prince 5(4) (default: %(default)s)")
+    # --method is the solution method everywhere (sweep: time | hb); a transient is time-domain, and
+    # its integrator is --integrator (the old `--method rk4|dopri5` still works, with a warning)
+    p.add_argument("--integrator", choices=("rk4", "dopri5"), default="rk4",
+                   help="time-domain integrator: fixed-step RK4 or adaptive Dormand-Prince 5(4) (default: %(default)s)")
+    deprecated_flag(p, "--method", "integrator", "--integrator", ("rk4", "dopri5"))
     p.add_argument("--steps-per-period", type=positive_int, metavar="N",
                    help=f"rk4: steps per shortest period (drive, natural or stiffened spring; default: "
                         f"{DEFAULT_STEPS_PER_PERIOD})")
     p.add_argument("--tol", type=positive_float, metavar="RTOL",
                    help=f"dopri5: relative tolerance (default: {DEFAULT_RTOL:g})")
-    p.add_argument("--out", metavar="FILE.csv",
-                   help="write time_s,current_A,voltage_V,displacement_m as CSV (.csv) or JSON (.json)")
-    p.add_argument("--plot", metavar="FILE.png", help="write a figure of z, i and U (.png, .svg or .pdf)")
+    add_out_argument(p, OUT_FORMATS, FOLDER_SET, ".csv", "--out sim.csv --out sim.png")
+    add_deprecated_out_alias(p, "--plot", "FILE.png", "FILE.png")
     finish_parser(p, run)
 
 
@@ -105,18 +111,17 @@ def run(args) -> int:
     from resonator.drive import CurrentSine, VoltageSine
     from resonator.simulate import simulate
 
-    out = check_output(args.out, "--out", OUT_SUFFIXES, input_paths(args))
-    plot = check_output(args.plot, "--plot", FIGURE_SUFFIXES, input_paths(args))
+    plan = plan_outputs(args, "simulate", (".csv", ".json", *FIGURE_SUFFIXES), FOLDER_SET, ".csv", input_paths(args))
     if not math.isfinite(args.frequency):
         raise InputError(f"--frequency expected a frequency > 0 Hz, got {args.frequency}")
     given = "current" if args.current_rms is not None else "voltage"
     if args.drive is not None and args.drive != given:
         raise InputError(f"--drive {args.drive} contradicts --{given}-rms; give --{args.drive}-rms instead "
                          f"(the drive follows from the value given)")
-    if args.steps_per_period is not None and args.method != "rk4":
-        raise InputError("--steps-per-period applies to --method rk4; dopri5 chooses its steps (see --tol)")
-    if args.tol is not None and args.method != "dopri5":
-        raise InputError("--tol applies to --method dopri5; rk4 has a fixed step (see --steps-per-period)")
+    if args.steps_per_period is not None and args.integrator != "rk4":
+        raise InputError("--steps-per-period applies to --integrator rk4; dopri5 chooses its steps (see --tol)")
+    if args.tol is not None and args.integrator != "dopri5":
+        raise InputError("--tol applies to --integrator dopri5; rk4 has a fixed step (see --steps-per-period)")
     progress = progress_of(args)
     device, model = build_model(args, progress)
     if args.current_rms is not None:
@@ -125,14 +130,14 @@ def run(args) -> int:
     else:
         check_voltage(device, model, args.voltage_rms)
         drive = VoltageSine(args.voltage_rms, args.frequency)
-    ensure_compiled(with_csv(COMMAND_GROUPS[f"simulate-{args.method}"], args.out), progress)
+    ensure_compiled(with_csv(COMMAND_GROUPS[f"simulate-{args.integrator}"], ".csv" if plan.wants(".csv") else None), progress)
     kwargs = {}
     if args.steps_per_period is not None:
         kwargs["steps_per_period"] = args.steps_per_period
     if args.tol is not None:
         kwargs["rtol"] = args.tol
-    with progress.step(f"simulate {args.duration:g} s ({args.method})"), cli_advice(API_ADVICE):
-        res = simulate(model, drive, args.duration, method=args.method, **kwargs)
+    with progress.step(f"simulate {args.duration:g} s ({args.integrator})"), cli_advice(API_ADVICE):
+        res = simulate(model, drive, args.duration, method=args.integrator, **kwargs)
     log.info("%s", res.message)
     z = res.displacement_m
     tail = z[-max(int(len(z) * TAIL_FRACTION), 2):]
@@ -145,11 +150,10 @@ def run(args) -> int:
                     "by %.3g of its amplitude from one period to the next), so its amplitude is not a steady "
                     "state; for the steady state use a longer --duration or fwnav sweep", change)
     check_motion(device, model, amplitude, args.current_rms, args.frequency)
-    if out is not None:
-        print(f"wrote {write_text('--out', out, _text(res, out.suffix.lower()))}")
-    if plot is not None:
-        print(f"wrote {write_figure('--plot', plot, _figure(res))}")
-    if out is None:
-        print(f"{len(z)} samples; amplitude over the last tenth of the run {amplitude:.4g} m; max |z| {abs(z).max():.4g} m "
-              f"(use --out FILE.csv for the time series)")
+    written = plan.write(lambda ext: _figure(res) if ext in FIGURE_SUFFIXES else _text(res, ext))
+    for path in written:
+        print(f"wrote {path}")
+    if not plan.requested:
+        print(f"{len(z)} samples; amplitude over the last tenth of the run {amplitude:.4g} m; max |z| "
+              f"{abs(z).max():.4g} m (use --out FILE.csv for the time series)")
     return 0

@@ -13,7 +13,8 @@ import logging
 import math
 
 from emfield.errors import InputError
-from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text, write_whole
+from fwnav._outputs import FIGURE_SUFFIXES
+from fwnav.commands._out import add_deprecated_out_alias, add_out_argument, plan_outputs
 from resonator.steady import DEFAULT_STEPS_PER_PERIOD, DEFAULT_TOL, SWEEP_CSV_COLUMNS
 from fwnav.commands._common import (add_device_argument, add_model_arguments, build_model, cli_advice, finish_parser,
                                     input_paths, positive_float, positive_int, progress_of)
@@ -23,7 +24,9 @@ __all__ = ["register", "run", "EXIT_UNCONVERGED"]
 log = logging.getLogger(__name__)
 
 EXIT_UNCONVERGED = 3
-OUT_SUFFIXES = (".csv", ".json")
+OUT_FORMATS = {".csv": "the measured-sweep schema", ".json": "the same rows and the jumps",
+               ".png/.svg/.pdf": "amplitude vs frequency"}
+FOLDER_SET = ("sweep.csv", "sweep.png")
 MAX_SWEEP_S = 60.0     # longer sweeps (by resonator.cost) need --allow-long
 
 
@@ -47,7 +50,8 @@ def register(sub) -> None:
     p.add_argument("--direction", choices=("up", "down", "both"), default="both",
                    help="sweep direction(s) (default: %(default)s)")
     p.add_argument("--method", choices=("time", "hb"), default="time",
-                   help="time-domain engine or harmonic balance (default: %(default)s)")
+                   help="solution method: time-domain (RK4 to the periodic orbit) or harmonic balance "
+                        "(default: %(default)s)")
     add_model_arguments(p)
     p.add_argument("--tol", type=positive_float, metavar="TOL",
                    help=f"time: convergence tolerance on the distance to the periodic orbit; a tighter one also "
@@ -65,8 +69,8 @@ def register(sub) -> None:
                    help=f"run even when the estimate exceeds {MAX_SWEEP_S:g} s")
     p.add_argument("--allow-unconverged", action="store_true",
                    help="exit 0 even when some points did not converge (they are written as NaN)")
-    p.add_argument("--out", metavar="FILE.csv", help="write the sweep as CSV (.csv) or JSON (.json)")
-    p.add_argument("--plot", metavar="FILE.png", help="write amplitude vs frequency (.png, .svg or .pdf)")
+    add_out_argument(p, OUT_FORMATS, FOLDER_SET, ".csv", "--out s.csv --out s.png")
+    add_deprecated_out_alias(p, "--plot", "FILE.png", "FILE.png")
     finish_parser(p, run)
 
 
@@ -171,8 +175,7 @@ def run(args) -> int:
     from fwnav._plausibility import check_current, check_motion
     from resonator.steady import sweep
 
-    out = check_output(args.out, "--out", OUT_SUFFIXES, input_paths(args))
-    plot = check_output(args.plot, "--plot", FIGURE_SUFFIXES, input_paths(args))
+    plan = plan_outputs(args, "sweep", (".csv", ".json", *FIGURE_SUFFIXES), FOLDER_SET, ".csv", input_paths(args))
     if args.points < 2:
         raise InputError(f"--points expected an integer >= 2, got {args.points}")
     if not args.f_start < args.f_stop:
@@ -183,7 +186,7 @@ def run(args) -> int:
     device, model = build_model(args, progress)
     for level in args.current_rms:
         check_current(device, model, level, "--current-rms")
-    ensure_compiled(with_csv(COMMAND_GROUPS[f"sweep-{args.method}"], args.out), progress)
+    ensure_compiled(with_csv(COMMAND_GROUPS[f"sweep-{args.method}"], ".csv" if plan.wants(".csv") else None), progress)
     f = np.linspace(args.f_start, args.f_stop, args.points)
     with progress.step(f"{args.method} sweep ({len(args.current_rms)} level(s) x {args.points} frequencies)"), \
             cli_advice({"method='hb'": "--method hb"}):
@@ -222,14 +225,13 @@ def run(args) -> int:
         (log.warning if args.method == "hb" else log.debug)("%s", res.message)
     else:
         log.info("%s", res.message)
-    if out is not None:
-        if out.suffix.lower() == ".json":
-            write_text("--out", out, _json_text(res, jumps))
-        else:
-            write_whole("--out", out, res.to_csv)     # SweepResult.to_csv writes in one piece
-        print(f"wrote {out}")
-    if plot is not None:
-        print(f"wrote {write_figure('--plot', plot, _figure(res, jumps))}")
+    def produce(ext: str):
+        if ext in FIGURE_SUFFIXES:
+            return _figure(res, jumps)
+        return _json_text(res, jumps) if ext == ".json" else res.to_csv   # to_csv writes in one piece
+
+    for path in plan.write(produce):
+        print(f"wrote {path}")
     if n_bad and not args.allow_unconverged:
         return EXIT_UNCONVERGED
     return 0

@@ -23,7 +23,8 @@ from emfield import (
 from emfield.coupling import METHODS, SLIDING_RADII
 from emfield.errors import InputError, TableWarning
 from emfield.table import DEFAULT_QUADRATURE, MAX_BUILD_S
-from fwnav._outputs import FIGURE_SUFFIXES, check_output, write_figure, write_text
+from fwnav._outputs import FIGURE_SUFFIXES
+from fwnav.commands._out import add_deprecated_out_alias, add_out_argument, deprecated_flag, plan_outputs
 from fwnav.commands._common import (add_device_argument, add_verbosity_arguments, device_path, finish_parser,
                                     one_line_errors, positive_int, progress_of)
 
@@ -31,21 +32,25 @@ __all__ = ["register", "run", "build_report"]
 
 log = logging.getLogger(__name__)
 
+BUILD_FOLDER_SET = ("kem.json", "kem.png")
+
 
 def register(sub) -> None:
     p = sub.add_parser("table", help="build, show, list or clear k_em(z) tables",
                        description="k_em(s) tables (s = magnet centre minus coil centre) and their cache.",
-                       epilog="example: fwnav table build --plot kem.png")
+                       epilog="example: fwnav table build --out kem.png")
     tsub = p.add_subparsers(dest="table_command", metavar="ACTION")
     tsub.required = True
     add_verbosity_arguments(p)
     one_line_errors(p)
 
     b = tsub.add_parser("build", help="build (or load from the cache) the table of a device",
-                        epilog="example: fwnav table build --device my_device.toml --plot kem.png --json kem.json")
+                        epilog="example: fwnav table build --device my_device.toml --out kem.png --out kem.json")
     add_device_argument(b)
-    b.add_argument("--method", choices=METHODS, default="per_turn",
-                   help="coupling model: per-turn sum or the paper's sliding average (default: %(default)s)")
+    # --method is the solution method of a simulation or sweep; the k_em model has its own name
+    b.add_argument("--kem-model", choices=METHODS, default="per_turn",
+                   help="k_em model: per-turn sum or the paper's sliding average (default: %(default)s)")
+    deprecated_flag(b, "--method", "kem_model", "--kem-model", METHODS)
     b.add_argument("--sliding-radius", choices=SLIDING_RADII, default="inner",
                    help="R of the sliding average (the paper's: inner; default: %(default)s)")
     b.add_argument("--quadrature", type=int, default=DEFAULT_QUADRATURE,
@@ -56,15 +61,18 @@ def register(sub) -> None:
                    help="grid points (default: a step of at most 3 µm and 1/80 of the magnet-coil gap)")
     b.add_argument("--allow-long", action="store_true",
                    help=f"build even when the estimate exceeds {MAX_BUILD_S:g} s")
-    b.add_argument("--plot", metavar="FILE.png", help="write a k_em(s) figure (.png, .svg or .pdf)")
-    b.add_argument("--json", metavar="FILE.json", help="write the printed numbers and the path as JSON")
+    add_out_argument(b, {".json": "the printed numbers and the path", ".png/.svg/.pdf": "a k_em(s) figure"},
+                     BUILD_FOLDER_SET, ".json", "--out kem.png --out kem.json")
+    add_deprecated_out_alias(b, "--plot", "FILE.png", "FILE.png")
+    add_deprecated_out_alias(b, "--json", "FILE.json", "FILE.json")
     b.add_argument("--cache-dir", metavar="DIR", help="cache directory (default: $FWNAV_CACHE, else <repo>/cache)")
     finish_parser(b, run)  # "-3e-3" is a value too
 
     s = tsub.add_parser("show", help="print the metadata and summary of a table file",
                         epilog="example: fwnav table show cache/kem_0123456789abcdef0123.h5")
     s.add_argument("file", metavar="FILE", help="a table file (kem_*.h5)")
-    s.add_argument("--json", metavar="FILE.json", help="write the summary as JSON")
+    add_out_argument(s, {".json": "the summary and the metadata"}, (), ".json", "--out table.json")
+    add_deprecated_out_alias(s, "--json", "FILE.json", "FILE.json")
     finish_parser(s, run)
 
     li = tsub.add_parser("list", help="list the tables of the cache directory", epilog="example: fwnav table list")
@@ -115,40 +123,38 @@ def _print_report(rep: dict[str, Any]) -> None:
         log.warning("warning: %s", note)   # stderr, like every other warning: stdout is the report
 
 
-def _write_json(path, data: dict[str, Any]) -> None:
-    write_text("--json", path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+def _json_text(data: dict[str, Any]) -> str:
+    return json.dumps(data, indent=2, sort_keys=True) + "\n"
 
 
-def _plot(path, table: KemTable, rest_offset_m: float | None) -> None:
+def _plot(table: KemTable, rest_offset_m: float | None):
     from fwnav._figures import plot_kem
 
     label = f"k_em ({table.meta.get('method')})"
     rest = rest_offset_m if rest_offset_m is not None else float("nan")
-    write_figure("--plot", path, plot_kem(table.z_m, {label: table.kem_N_per_A}, label, rest))
+    return plot_kem(table.z_m, {label: table.kem_N_per_A}, label, rest)
 
 
 def run(args) -> int:
     action = args.table_command
     if action == "build":
-        inputs = [device_path(args)]
-        plot = check_output(args.plot, "--plot", FIGURE_SUFFIXES, inputs)
-        out_json = check_output(args.json, "--json", (".json",), inputs)
+        plan = plan_outputs(args, "table build", (".json", *FIGURE_SUFFIXES), BUILD_FOLDER_SET, ".json",
+                            [device_path(args)])
         device = load_device(device_path(args)).require("magnet", "coil")
         with progress_of(args).step("k_em table"), warnings.catch_warnings():
             warnings.simplefilter("ignore", TableWarning)  # printed once below, with the report
-            table = get_table(device, method=args.method, quadrature=args.quadrature,
+            table = get_table(device, method=args.kem_model, quadrature=args.quadrature,
                               z_range_m=None if args.z_range is None else tuple(args.z_range),
                               points=args.points, cache_dir=args.cache_dir, sliding_radius=args.sliding_radius,
                               allow_long=args.allow_long)
         rep = build_report(table, device)
         _print_report(rep)
-        if plot is not None:
-            _plot(plot, table, rep.get("rest_offset_m"))
-        if out_json is not None:
-            _write_json(out_json, rep)
+        for path in plan.write(lambda ext: _plot(table, rep.get("rest_offset_m")) if ext in FIGURE_SUFFIXES
+                               else _json_text(rep)):
+            print(f"wrote {path}")
         return 0
     if action == "show":
-        out_json = check_output(args.json, "--json", (".json",), [args.file])
+        plan = plan_outputs(args, "table show", (".json",), (), ".json", [args.file])
         if not Path(args.file).is_file():
             raise InputError(f"{args.file}: no such table file")
         table = read_table_file(args.file)
@@ -159,8 +165,8 @@ def run(args) -> int:
         _print_report(rep)
         for key in ("geometry_json", "magpylib_version", "created_utc", "schema_version", "identity"):
             print(f"{key}: {table.meta.get(key)}")
-        if out_json is not None:
-            _write_json(out_json, {**rep, "meta": table.meta})
+        for path in plan.write(lambda ext: _json_text({**rep, "meta": table.meta})):
+            print(f"wrote {path}")
         return 0
     if action == "list":
         d = resolve_cache_dir(args.cache_dir)
