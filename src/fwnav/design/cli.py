@@ -6,7 +6,6 @@ Bad input raises :class:`~emfield.errors.InputError` (the dispatcher's exit 2).
 
 from __future__ import annotations
 
-from contextlib import nullcontext
 from pathlib import Path
 
 __all__ = ["add_parser", "run"]
@@ -14,24 +13,43 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(subparsers):
     """Add the ``design`` subparser; returns it."""
+    from fwnav.commands._common import add_verbosity_arguments
+    from fwnav.commands._out import deprecated_flag
+    from fwnav.design.run import SMALL_MACHINE_CORES, SMALL_SPACE_DESIGNS
+
     p = subparsers.add_parser(
         "design", help="search magnet and coil designs for efficiency and mass (Pareto front)",
         description="Evaluate a design space (SPACE.toml; default: a bundled space of ~18 000 designs around the "
-                    "paper prototype) with the closed-form coupling, on a Dask cluster (local by default), and "
-                    "write designs.csv, pareto.csv, best.toml, figures and design.html to DIR. An interrupted run "
-                    "resumes from DIR/chunks.",
-        epilog="example: fwnav design --out design_out/   |   fwnav design space.toml --out d/ --method nsga2 "
-               "--scheduler tcp://host:8786")
+                    "paper prototype) with the closed-form coupling, in this process or on a Dask cluster, and "
+                    "write designs.csv, pareto.csv, best.toml, figures and design.html to DIR. The baseline of the "
+                    "comparison (and of 'what changed') is the paper prototype, or your --device. An interrupted "
+                    "run resumes from DIR/chunks.",
+        epilog="example: fwnav design --device my.toml --out design_out/   |   fwnav design space.toml --out d/ "
+               "--search nsga2 --scheduler tcp://host:8786")
     p.add_argument("space", nargs="?", default=None, metavar="SPACE.toml",
                    help="design space (default: the bundled space around the paper prototype)")
-    p.add_argument("--out", default="fwnav-design", metavar="DIR", help="output directory (default: fwnav-design; only fwnav's own "
-                   "files there are replaced)")
-    p.add_argument("--method", choices=("grid", "nsga2"), help="search method (default: the SPACE file's, else grid)")
+    p.add_argument("--device", metavar="FILE", default=None,
+                   help="your device TOML: the baseline evaluated as a design and compared with the best one "
+                        "(default: the paper prototype)")
+    p.add_argument("--out", default="fwnav-design", metavar="DIR", help="output folder (default: fwnav-design; only "
+                   "fwnav's own files there are replaced)")
+    # --method is the solution method of a simulation or sweep; the search algorithm is --search
+    p.add_argument("--search", choices=("grid", "nsga2"), default=None,
+                   help="search algorithm: every design of the grid, or NSGA-II (default: the SPACE file's "
+                        "[search] method, else grid)")
+    deprecated_flag(p, "--method", "search", "--search", ("grid", "nsga2"))
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address, e.g. tcp://host:8786 "
-                   "(default: a local cluster on this machine's cores)")
-    p.add_argument("--workers", type=int, metavar="N", help="local cluster size (default: cores; 0 = in this process)")
+                   "(default: no scheduler; see --workers)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help=f"local Dask cluster of N processes; 0 = in this process (default: 0 on a machine of at "
+                        f"most {SMALL_MACHINE_CORES} usable cores or for a space of at most "
+                        f"{SMALL_SPACE_DESIGNS:,} designs, where starting workers costs more than it saves; else "
+                        f"one per usable core)")
+    p.add_argument("--dashboard", action="store_true",
+                   help="start the Dask dashboard of the local cluster and print its address (default: none)")
     p.add_argument("--fresh", action="store_true", help="discard stored chunks of DIR and start over")
     p.add_argument("--no-recheck", action="store_true", help="skip the time-domain re-check of best.toml")
+    add_verbosity_arguments(p)
     p.set_defaults(func=run)
     return p
 
@@ -43,36 +61,44 @@ COMMAND = "design"
 
 
 def run(args) -> int:
+    from emfield import load_device
     from fwnav._interrupt import deferred_interrupt
     from fwnav._jit import COMMAND_GROUPS, ensure_compiled
     from fwnav._outputs import check_output_folder, claim_outputs, owned_files
+    from fwnav.commands._out import refuse_file_out
     from fwnav.design.run import CHUNK_DIR, MANIFEST
     from fwnav.design.search import search
     from fwnav.design.space import SpaceError, load_space
     from fwnav.progress import Progress
 
     store = (MANIFEST, CHUNK_DIR + "/")
-    out = check_output_folder(args.out, "--out", (args.space,), (*RESULT_FILES, MANIFEST, CHUNK_DIR))
+    refuse_file_out(args.out, "--out", COMMAND, "designs.csv, pareto.csv, best.toml, figures, design.html")
+    out = check_output_folder(args.out, "--out", (args.space, args.device), (*RESULT_FILES, MANIFEST, CHUNK_DIR))
     space = load_space(args.space)
+    device = None if args.device is None else load_device(args.device).require("magnet", "coil")
     if args.workers is not None and args.workers < 0:
         raise SpaceError(f"--workers: expected an integer >= 0, got {args.workers}")
+    if args.dashboard and (args.scheduler is not None or args.workers == 0):
+        raise SpaceError("--dashboard: the dashboard is the local cluster's; give --workers N >= 1 without "
+                         "--scheduler (a remote scheduler serves its own)")
     if args.fresh and out.is_dir():
         _discard_store(out, owned_files("--out", out), CHUNK_DIR, MANIFEST)
     claim_outputs("--out", out, COMMAND, store)
     quiet = bool(getattr(args, "quiet", False))
-    print(f"design space {space.source}: {space.size} designs, varied: {', '.join(space.varied) or 'none'}")
-    # Ctrl-C is taken between kernel calls: inside a numba dispatcher it becomes a SystemError (exit 1).
-    # Dask workers share the terminal's SIGINT and stop by themselves; the client then ends at once.
-    in_process = args.workers == 0 and args.scheduler is None
-    # in this process, before the Dask workers start: each of them loads the kernels from the cache
-    ensure_compiled(COMMAND_GROUPS["design"], Progress(quiet=quiet))
-    with deferred_interrupt() if in_process else nullcontext():
-        result = search(space, out, args.method, args.scheduler, args.workers, progress=not quiet)
+    progress = Progress(quiet=quiet, verbose=bool(getattr(args, "verbose", False)))
+    progress.info(f"design space {space.source}: {space.size} designs, varied: {', '.join(space.varied) or 'none'}")
+    # before any Dask worker starts: each of them then loads the kernels from the cache
+    ensure_compiled(COMMAND_GROUPS["design"], progress)
+    # Ctrl-C is recorded and taken between kernel calls (inside a numba dispatcher it becomes a
+    # SystemError) and between Dask results: never lost, never a distributed traceback (exit 130).
     with deferred_interrupt():
-        return _outputs(args, space, out, store, result)
+        result = search(space, out, args.search, args.scheduler, args.workers, progress=not quiet, quiet=quiet,
+                        dashboard=args.dashboard)
+    with deferred_interrupt():
+        return _outputs(args, space, out, store, result, device, quiet)
 
 
-def _outputs(args, space, out: Path, store: tuple[str, str], result) -> int:
+def _outputs(args, space, out: Path, store: tuple[str, str], result, device=None, quiet: bool = False) -> int:
     from fwnav._interrupt import check_interrupt
     from fwnav._outputs import output_folder, writing
     from fwnav.design.outputs import choose_best, write_best_toml, write_figures, write_html, write_tables
@@ -84,9 +110,9 @@ def _outputs(args, space, out: Path, store: tuple[str, str], result) -> int:
           f"{result.reused} reused from {out / CHUNK_DIR}")
     with output_folder("--out", out, COMMAND, keep=store) as stage, writing("--out", out):
         written = write_tables(result, stage)
-        chosen = choose_best(result, space)
+        chosen = choose_best(result, space, device, args.device)
         proto = chosen.prototype.columns
-        print(f"paper prototype as a design: eta_e {proto['eta_e'][0]:.2%}, actuator "
+        print(f"{chosen.baseline_name} as a design: eta_e {proto['eta_e'][0]:.2%}, actuator "
               f"{proto['actuator_mass_kg'][0] * 1e6:.2f} mg, input power {proto['input_power_W'][0] * 1e6:.4g} uW "
               f"({proto['reason'][0] or 'feasible'})")
         check = None
@@ -110,8 +136,11 @@ def _outputs(args, space, out: Path, store: tuple[str, str], result) -> int:
         written.append(write_html(result, chosen, space, stage, figures, check))
         written = [out / Path(p).relative_to(stage) for p in written]
         check_interrupt()   # before the results are moved in: an interrupted run leaves DIR as it was
-    for path in written:
-        print(f"wrote {path}")
+    if quiet:   # -q: one line for the files (the whole run stays within 5 lines)
+        print(f"wrote {len(written)} files to {out}: {', '.join(p.name for p in written)}")
+    else:
+        for path in written:
+            print(f"wrote {path}")
     return 0
 
 

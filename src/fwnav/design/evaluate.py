@@ -37,7 +37,7 @@ from fwnav.design.space import PEAK, DesignSpace
 from resonator.power import electrical_efficiency, resonance_current_drive
 
 __all__ = ["COLUMNS", "VARIABLE_COLUMNS", "DesignTable", "evaluate_ids", "evaluate_values",
-           "electrical_efficiency", "prototype_values", "stroke_fractions"]
+           "electrical_efficiency", "prototype_values", "device_values", "stroke_fractions"]
 
 KERNEL_BATCH = 256   # designs per kernel call: a Ctrl-C waits at most one batch (~0.1 s)
 
@@ -75,19 +75,48 @@ def prototype_values(space: DesignSpace) -> dict:
     return {k: np.array([v]) for k, v in _prototype_fixed().items()}
 
 
-def evaluate_ids(space: DesignSpace, ids) -> DesignTable:
-    """Evaluate the designs of the product space with these ids (see :meth:`DesignSpace.decode`)."""
+def device_values(device, space: DesignSpace) -> tuple[dict, DesignSpace]:
+    """A device file's magnet and coil as design variables (one-element arrays), and the space to
+    evaluate them in: the conductor is the space's material of the coil's resistivity, or a material
+    of that resistivity with copper's density when the space has none; the rest offset is the
+    device's (the |k_em| peak without [mechanics]); the magnet density is the space's [fixed] one."""
+    import dataclasses
+
+    from fwnav.design.materials import BUILTIN_MATERIALS, Material
+
+    device.require("magnet", "coil")
+    m, c = device.magnet, device.coil
+    rho = c.resistivity_ohm_m
+    same = [k for k, mat in space.materials.items() if math.isclose(mat.resistivity_ohm_m, rho, rel_tol=1e-9)]
+    if same:
+        material = "copper" if "copper" in same else same[0]
+    else:
+        material = "device_conductor"
+        mats = {**space.materials, material: Material(material, rho, BUILTIN_MATERIALS["copper"].density_kg_per_m3)}
+        space = dataclasses.replace(space, materials=mats)
+    rest = device.mechanics.rest_offset_m if device.mechanics is not None else PEAK
+    values = {"magnet_diameter_m": m.diameter_m, "magnet_height_m": m.height_m, "polarization_T": m.polarization_T,
+              "coil_inner_radius_m": c.inner_radius_m, "wire_radius_m": c.wire_radius_m,
+              "turns_per_layer": c.turns_per_layer, "layers": c.layers, "material": material, "rest_offset_m": rest,
+              "insulation_m": c.insulation_m,
+              "magnet_density_kg_per_m3": space.levels["magnet_density_kg_per_m3"][0]}
+    return {k: np.array([v], dtype=object if k in ("material", "rest_offset_m") else None) for k, v in values.items()}, space
+
+
+def evaluate_ids(space: DesignSpace, ids, on_batch=None) -> DesignTable:
+    """Evaluate the designs of the product space with these ids (see :meth:`DesignSpace.decode`);
+    ``on_batch(n)`` is called after each kernel batch of n designs (progress)."""
     ids = np.asarray(ids, dtype=np.int64)
     lv = space.decode(ids)
     values = {name: np.array(space.levels[name], dtype=object)[lv[:, j]] for j, name in enumerate(space.names)}
-    return evaluate_values(space, values, ids)
+    return evaluate_values(space, values, ids, on_batch)
 
 
 def _float(values: dict, key: str, n: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(values[key], dtype=np.float64), (n,)).copy()
 
 
-def evaluate_values(space: DesignSpace, values: dict, ids=None) -> DesignTable:
+def evaluate_values(space: DesignSpace, values: dict, ids=None, on_batch=None) -> DesignTable:
     """Evaluate designs given as variable arrays (names of :data:`fwnav.design.space.VARIABLES`).
 
     Parameters
@@ -98,6 +127,8 @@ def evaluate_values(space: DesignSpace, values: dict, ids=None) -> DesignTable:
         One entry per variable (coil_inner_radius_m or coil_gap_m); rest_offset_m may hold "peak".
     ids : array of int, optional
         Design ids to report (default -1: not a point of the product space).
+    on_batch : callable, optional
+        Called with the number of designs after each kernel batch (progress).
     """
     n = len(next(iter(values.values())))
     ids = np.full(n, -1, dtype=np.int64) if ids is None else np.asarray(ids, dtype=np.int64)
@@ -148,6 +179,8 @@ def evaluate_values(space: DesignSpace, values: dict, ids=None) -> DesignTable:
         rest[b], kem[b], ratio[b] = designs_kem(fits[b], radius[b], h[b], pol[b], first[b], pitch[b], tpl[b],
                                                 layers[b], a[b], rest_given[b], find_peak[b], tgt.amplitude_m,
                                                 stroke, rule.dx, rule.dy, rule.weight)
+        if on_batch is not None:
+            on_batch(min(KERNEL_BATCH, n - lo))
     check_interrupt()
     r_m = tgt.mechanical_damping_N_s_per_m
     coupled = fits & (kem != 0.0)

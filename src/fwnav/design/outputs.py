@@ -22,7 +22,7 @@ from emfield import load_device, paper_prototype
 from emfield._loop import winding_kem
 from emfield.geometry import cross_section_rule
 from fwnav.design.csvfile import take, write_csv
-from fwnav.design.evaluate import DesignTable, electrical_efficiency, evaluate_values, prototype_values
+from fwnav.design.evaluate import DesignTable, device_values, electrical_efficiency, evaluate_values, prototype_values
 from fwnav.design.materials import conductance_per_mass
 from fwnav.design.search import SearchResult
 from fwnav.design.space import DesignSpace
@@ -31,30 +31,43 @@ __all__ = ["Chosen", "choose_best", "device_toml", "eta_map", "write_tables", "w
            "write_html", "prototype_row", "explain_changes"]
 
 
+PAPER_PROTOTYPE = "paper prototype"
+
+
 @dataclass(frozen=True)
 class Chosen:
-    """The chosen front point (a one-row table) and the prototype evaluated the same way."""
+    """The chosen front point (a one-row table) and the baseline (the paper prototype, or the user's
+    ``--device``) evaluated the same way; ``baseline_name`` names it in the lines and figures."""
 
     best: DesignTable
     prototype: DesignTable
     status: str = "ok"
     message: str = ""
+    baseline_name: str = PAPER_PROTOTYPE
+    declared_resistance_ohm: float | None = None
 
 
-def prototype_row(space: DesignSpace) -> DesignTable:
-    """The paper prototype evaluated as a design under the space's target and constraints."""
-    return evaluate_values(space, prototype_values(space))
+def prototype_row(space: DesignSpace, device=None) -> DesignTable:
+    """The baseline evaluated as a design under the space's target and constraints: the paper
+    prototype, or ``device`` (an :class:`emfield.Device`) when given."""
+    if device is None:
+        return evaluate_values(space, prototype_values(space))
+    values, in_space = device_values(device, space)
+    return evaluate_values(in_space, values)
 
 
-def choose_best(result: SearchResult, space: DesignSpace) -> Chosen:
-    """Most efficient (or least input power) feasible design; status 'none' when nothing is feasible."""
-    proto = prototype_row(space)
+def choose_best(result: SearchResult, space: DesignSpace, device=None, device_name: str | None = None) -> Chosen:
+    """Most efficient (or least input power) feasible design; status 'none' when nothing is feasible.
+    ``device`` (with its file name ``device_name``) replaces the paper prototype as the baseline."""
+    proto = prototype_row(space, device)
+    name = PAPER_PROTOTYPE if device is None else (device_name or "the device")
+    declared = (paper_prototype() if device is None else device).coil.resistance_ohm
     if result.front.size == 0:
         return Chosen(take(result.designs, np.array([], dtype=np.int64)), proto, "none",
-                      "no feasible design: relax [constraints] or widen [space]")
+                      "no feasible design: relax [constraints] or widen [space]", name, declared)
     c = take(result.designs, result.front).columns
     k = int(np.argmax(c["eta_e"]) if space.search.objective == "eta_e" else np.argmin(c["input_power_W"]))
-    return Chosen(take(result.designs, result.front[[k]]), proto)
+    return Chosen(take(result.designs, result.front[[k]]), proto, baseline_name=name, declared_resistance_ohm=declared)
 
 
 def _row(table: DesignTable) -> dict:
@@ -163,7 +176,7 @@ def write_figures(result: SearchResult, chosen: Chosen, space: DesignSpace, out_
     ax.scatter(c["actuator_mass_kg"][feas] * 1e6, c[perf_name][feas] * scale, s=4, c="0.75", label="feasible designs")
     fr = take(result.designs, result.front).columns
     ax.plot(fr["actuator_mass_kg"] * 1e6, fr[perf_name] * scale, "o-", ms=3, c="C0", label="Pareto front")
-    ax.plot([proto["actuator_mass_kg"] * 1e6], [proto[perf_name] * scale], "r*", ms=14, label="paper prototype")
+    ax.plot([proto["actuator_mass_kg"] * 1e6], [proto[perf_name] * scale], "r*", ms=14, label=chosen.baseline_name)
     if chosen.status == "ok":
         b = _row(chosen.best)
         ax.plot([b["actuator_mass_kg"] * 1e6], [b[perf_name] * scale], "D", c="C2", ms=8, label="best.toml")
@@ -203,7 +216,7 @@ def write_figures(result: SearchResult, chosen: Chosen, space: DesignSpace, out_
     s = np.linspace(-3e-3, 3e-3, 601)
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     a_t = space.target.amplitude_m
-    for row, name, col in ((proto, "paper prototype", "C3"),
+    for row, name, col in ((proto, chosen.baseline_name, "C3"),
                            (_row(chosen.best) if chosen.status == "ok" else None, "best.toml", "C2")):
         if row is None:
             continue
@@ -265,7 +278,7 @@ def write_html(result: SearchResult, chosen: Chosen, space: DesignSpace, out_dir
     env = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined)
     proto = _row(chosen.prototype)
     best = _row(chosen.best) if chosen.status == "ok" else None
-    declared = paper_prototype().coil.resistance_ohm
+    declared = chosen.declared_resistance_ohm
     keys = ("kem_rest_N_per_A", "resistance_ohm", "turns", "wire_radius_m", "material", "magnet_mass_kg", "coil_mass_kg",
             "actuator_mass_kg", "moving_mass_kg", "stiffness_N_per_m", "rest_offset_m", "eta_e", "current_rms_A",
             "voltage_rms_V", "input_power_W", "current_density_A_per_m2", "kem_stroke_fraction", "feasible", "reason")
@@ -275,8 +288,8 @@ def write_html(result: SearchResult, chosen: Chosen, space: DesignSpace, out_dir
         changes=explain_changes(best, proto, space) if best else [],
         figures=[Path(p).name for p in figures], recheck=recheck,
         n_feasible=int(result.designs.columns["feasible"].sum()), chosen=chosen,
-        declared_ohm=declared, declared_eta=float(electrical_efficiency(
-            proto["kem_rest_N_per_A"], declared, space.target.mechanical_damping_N_s_per_m)),
+        baseline=chosen.baseline_name, declared_ohm=declared, declared_eta=None if declared is None else float(
+            electrical_efficiency(proto["kem_rest_N_per_A"], declared, space.target.mechanical_damping_N_s_per_m)),
     )
     path = Path(out_dir) / "design.html"
     path.write_text(html, encoding="utf-8")

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -24,18 +25,96 @@ import numpy as np
 from fwnav._interrupt import check_interrupt
 from fwnav._outputs import write_text, writing
 from fwnav.design.csvfile import CHUNK_SCHEMA_VERSION, concat, read_csv, table_digest, take, write_csv
-from fwnav.design.evaluate import DesignTable, evaluate_ids
+from fwnav.design.evaluate import KERNEL_BATCH, DesignTable, evaluate_ids
 from fwnav.design.space import DesignSpace, SpaceError
 
-__all__ = ["Engine", "MANIFEST"]
+__all__ = ["Engine", "MANIFEST", "default_workers", "usable_cores", "SMALL_MACHINE_CORES", "SMALL_SPACE_DESIGNS",
+           "DASK_LOGGERS"]
 
 MANIFEST = "run.json"
 CHUNK_DIR = "chunks"
+# The in-process default: fresh Dask workers cost ~18 s to start (and each loads the kernels), so a
+# local cluster pays only with more than two cores and a space that keeps them busy for longer than
+# that (~100 000 designs at a few thousand designs/s per core). On 2 cores it was 2.6x slower.
+SMALL_MACHINE_CORES = 2
+SMALL_SPACE_DESIGNS = 100_000
+DASK_TASK_DESIGNS = 2 * KERNEL_BATCH   # designs per Dask task: the bar moves per task, not per chunk
+PROGRESS_INTERVAL_S = 0.5              # at most ~2 bar updates per second
+DASK_LOGGERS = ("distributed", "dask", "tornado", "bokeh")
+_SILENT = logging.CRITICAL + 1
+
+
+def usable_cores() -> int:
+    """Cores this process may run on (its CPU affinity, which a container or taskset narrows)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def default_workers(designs: int, cores: int | None = None) -> int:
+    """Local cluster size when --workers is not given: 0 (in this process) on a machine of at most
+    :data:`SMALL_MACHINE_CORES` usable cores or for at most :data:`SMALL_SPACE_DESIGNS` designs, else the cores."""
+    cores = usable_cores() if cores is None else cores
+    return 0 if cores <= SMALL_MACHINE_CORES or designs <= SMALL_SPACE_DESIGNS else cores
 
 
 def _evaluate_chunk(space: DesignSpace, ids: np.ndarray) -> DesignTable:
     # module-level so Dask workers import it by name
     return evaluate_ids(space, ids)
+
+
+CLUSTER_START_TIMEOUT_S = 120.0
+
+
+class _ClusterProcess:
+    """A local cluster in a child process of its own session (:mod:`fwnav.design._cluster`)."""
+
+    def __init__(self, workers: int, dashboard: bool, quiet: bool) -> None:
+        import selectors
+        import subprocess
+
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "fwnav.design._cluster", str(workers), str(int(dashboard)), str(int(quiet))],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL if quiet else None, text=True,
+            start_new_session=True)
+        sel = selectors.DefaultSelector()
+        sel.register(self.proc.stdout, selectors.EVENT_READ)
+        t0 = time.perf_counter()
+        try:
+            while not sel.select(timeout=0.1):     # a Ctrl-C (recorded) ends the wait within 0.1 s
+                check_interrupt()
+                if self.proc.poll() is not None or time.perf_counter() - t0 > CLUSTER_START_TIMEOUT_S:
+                    raise SpaceError(f"--workers {workers}: the local Dask cluster did not start "
+                                     f"(exit {self.proc.poll()}); use --workers 0 to run in this process")
+            line = self.proc.stdout.readline().split()
+        except BaseException:
+            self.close()
+            raise
+        finally:
+            sel.close()
+        if not line:
+            self.close()
+            raise SpaceError(f"--workers {workers}: the local Dask cluster did not start; use --workers 0")
+        self.address = line[0]
+        self.dashboard_link = line[1] if len(line) > 1 else None
+
+    def close(self) -> None:
+        import subprocess
+
+        try:
+            self.proc.stdin.close()          # the cluster closes itself
+            self.proc.wait(timeout=20)
+        except (OSError, subprocess.TimeoutExpired):
+            os.killpg(self.proc.pid, signal.SIGTERM)
+            self.proc.wait()
+        finally:
+            self.proc.stdout.close()
+
+
+def _silence_dask(level: int) -> None:
+    for name in DASK_LOGGERS:
+        logging.getLogger(name).setLevel(level)
 
 
 class Engine:
@@ -50,22 +129,29 @@ class Engine:
     scheduler : str, optional
         Address of a running Dask scheduler (``tcp://host:8786``); default a local cluster.
     workers : int, optional
-        Local cluster size (default: this machine's cores); 0 = no cluster, in this process.
+        Local cluster size (default: :func:`default_workers`); 0 = no cluster, in this process.
     progress : bool
         Show a tqdm bar with designs/s on stderr.
     expected_total : int, optional
         Length of the progress bar (designs this run will ask for).
+    quiet : bool
+        Silence Dask's logs entirely (else only its errors are shown).
+    dashboard : bool
+        Start the Dask dashboard of a local cluster (its address is logged).
     """
 
     def __init__(self, space: DesignSpace, out_dir, scheduler: str | None = None, workers: int | None = None,
-                 progress: bool = False, expected_total: int | None = None) -> None:
+                 progress: bool = False, expected_total: int | None = None, quiet: bool = False,
+                 dashboard: bool = False) -> None:
         self.space = space
         self.out_dir = Path(out_dir)
         self.scheduler = scheduler
-        self.workers = (os.cpu_count() or 1) if workers is None else int(workers)
+        self.workers = default_workers(expected_total or space.size) if workers is None else int(workers)
         if self.workers < 0:
             raise SpaceError(f"--workers: expected an integer >= 0, got {workers}")
         self.progress = progress
+        self.quiet = quiet
+        self.dashboard = dashboard
         self.expected_total = expected_total
         self.evaluated = 0
         self.reused = 0
@@ -147,31 +233,39 @@ class Engine:
             from tqdm import tqdm
 
             self._bar = tqdm(total=self.expected_total, unit="designs", file=sys.stderr, dynamic_ncols=True,
-                             desc="evaluating", smoothing=0.1)
+                             desc="evaluating", smoothing=0.1, mininterval=PROGRESS_INTERVAL_S)
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type, exc, tb) -> None:
         if self._bar is not None:
             self._bar.close()
-        if self._client is not None:
-            self._client.close()
-        if self._cluster is not None:
-            self._cluster.close()
+        if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
+            _silence_dask(_SILENT)     # an interrupted shutdown logs the workers' ends: never a traceback
+        for closing in (self._client, self._cluster):
+            if closing is None:
+                continue
+            try:
+                closing.close()
+            except Exception:  # noqa: BLE001 - already ending on an interrupt or an error of the run
+                if exc_type is None:
+                    raise
 
     def _connect(self):
         if self._client is not None or (self.workers == 0 and self.scheduler is None):
             return self._client
-        from distributed import Client, LocalCluster
+        import distributed  # noqa: F401 - its import sets its loggers' levels: set ours after it
+        from distributed import Client
 
+        _silence_dask(_SILENT if self.quiet else logging.ERROR)
         if self.scheduler is not None:
             try:
                 self._client = Client(self.scheduler, timeout="20s")
             except (OSError, TimeoutError, ValueError) as exc:
                 raise SpaceError(f"--scheduler {self.scheduler}: cannot connect ({exc})") from exc
         else:
-            self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                         dashboard_address=None, scheduler_kwargs={"dashboard": False},
-                                         silence_logs=logging.ERROR)
-            self._client = self._cluster.get_client()
+            self._cluster = _ClusterProcess(self.workers, self.dashboard, self.quiet)
+            self._client = Client(self._cluster.address, timeout="20s")
+            if self.dashboard:
+                logging.getLogger("fwnav").info("Dask dashboard: %s", self._cluster.dashboard_link)
         return self._client
 
     def evaluate(self, ids) -> DesignTable:
@@ -187,31 +281,49 @@ class Engine:
             self._bar.update(int(unique.size - missing.size))
         if missing.size:
             t0 = time.perf_counter()
-            size = self.space.search.chunk_size
-            chunks = [missing[lo:lo + size] for lo in range(0, missing.size, size)]
             client = self._connect()
+            # a stored chunk per chunk_size designs in this process, per Dask task on a cluster: smaller
+            # tasks move the bar (each design's numbers depend on the design only, so no bit changes)
+            size = self.space.search.chunk_size if client is None else min(self.space.search.chunk_size,
+                                                                             DASK_TASK_DESIGNS)
+            chunks = [missing[lo:lo + size] for lo in range(0, missing.size, size)]
             if client is None:
+                tick = None if self._bar is None else self._bar.update
                 for c in chunks:
                     check_interrupt()
-                    self._store(_evaluate_chunk(self.space, c))
+                    self._store(evaluate_ids(self.space, c, on_batch=tick), counted=tick is not None)
             else:
-                from distributed import as_completed
-
-                space_f = client.scatter(self.space, broadcast=True)
-                futures = [client.submit(_evaluate_chunk, space_f, c, pure=False) for c in chunks]
-                for fut in as_completed(futures):
-                    check_interrupt()
-                    self._store(fut.result())
-                    fut.release()
+                self._gather(client, chunks)
             self.elapsed_s += time.perf_counter() - t0
         return self._rows(ids)
 
-    def _store(self, table: DesignTable) -> None:
+    def _gather(self, client, chunks) -> None:
+        """Submit the chunks and store each as it arrives, polling so that a recorded Ctrl-C
+        (:func:`fwnav._interrupt.deferred_interrupt`) ends the wait within a tenth of a second."""
+        from distributed import as_completed
+
+        space_f = client.scatter(self.space, broadcast=True)
+        done = as_completed([client.submit(_evaluate_chunk, space_f, c, pure=False) for c in chunks])
+        while not done.is_empty():
+            check_interrupt()
+            if not done.has_ready():
+                time.sleep(0.1)
+                continue
+            for fut in done.next_batch(block=False):
+                try:
+                    table = fut.result()
+                except Exception:
+                    check_interrupt()     # a worker that a Ctrl-C ended: the interrupt, not its error
+                    raise
+                self._store(table)
+                fut.release()
+
+    def _store(self, table: DesignTable, counted: bool = False) -> None:
         path = self.chunk_dir / f"chunk_{self._seq:06d}.csv"
         with writing("--out", path):        # a full disk: one clear error; the chunks so far stay whole
             write_csv(table, path, header=f"{self._header()}, sha256 {table_digest(table, self.space.fingerprint())}")
         self._seq += 1
         self._add(table)
         self.evaluated += len(table)
-        if self._bar is not None:
+        if self._bar is not None and not counted:
             self._bar.update(len(table))

@@ -71,7 +71,8 @@ def hypervolume(points: np.ndarray, reference: np.ndarray) -> float:
 
 
 def search(space: DesignSpace, out_dir, method: str | None = None, scheduler: str | None = None,
-           workers: int | None = None, progress: bool = False) -> SearchResult:
+           workers: int | None = None, progress: bool = False, quiet: bool = False,
+           dashboard: bool = False) -> SearchResult:
     """Evaluate the space by ``method`` (default: the SPACE file's) on Dask, storing chunks in out_dir.
 
     Parameters
@@ -85,19 +86,24 @@ def search(space: DesignSpace, out_dir, method: str | None = None, scheduler: st
     scheduler : str, optional
         Dask scheduler address; default a local cluster.
     workers : int, optional
-        Local cluster size (default: cores; 0 = in this process).
+        Local cluster size (default: :func:`fwnav.design.run.default_workers`; 0 = in this process).
     progress : bool
         tqdm bar with designs/s.
+    quiet : bool
+        Silence Dask's logs entirely.
+    dashboard : bool
+        Start the Dask dashboard of a local cluster.
     """
     method = space.search.method if method is None else method
     if method not in ("grid", "nsga2"):
-        raise SpaceError(f"--method: expected grid or nsga2, got {method!r}")
+        raise SpaceError(f"--search: expected grid or nsga2, got {method!r}")
     if method == "grid" and space.size > MAX_GRID_DESIGNS:
         raise SpaceError(f"{space.source}: [space] has {space.size:.3g} designs, above the grid limit "
-                         f"{MAX_GRID_DESIGNS:.0e}; use --method nsga2")
+                         f"{MAX_GRID_DESIGNS:.0e}; use --search nsga2")
     opt = space.search
     total = space.size if method == "grid" else opt.population * opt.generations
-    with Engine(space, out_dir, scheduler, workers, progress, expected_total=total) as eng:
+    with Engine(space, out_dir, scheduler, workers, progress, expected_total=total, quiet=quiet,
+                dashboard=dashboard) as eng:
         if method == "grid":
             eng.evaluate(np.arange(space.size, dtype=np.int64))
         else:
