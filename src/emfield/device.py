@@ -146,8 +146,9 @@ def _check_value(source: str, section: str, key: str, kind: str, value: Any) -> 
 
 
 def _unit_slip_hint(key: str, x: float) -> str:
-    """The likely unit slip behind an implausible length: wire sizes are µm, other lengths mm."""
-    if key in _MICROMETRE_KEYS:
+    """The likely unit slip behind an implausible length: wire sizes are µm, other lengths mm
+    (``key`` may name a list element or range end of a SPACE file: ``wire_radius_m[0]``, ``.min``)."""
+    if key.split("[")[0].split(".")[0] in _MICROMETRE_KEYS:
         for exponent, unit in ((-3, "millimetres"), (-6, "micrometres")):
             if WIRE_RADIUS_PLAUSIBLE_M[0] <= abs(x) * 10.0 ** exponent <= WIRE_RADIUS_PLAUSIBLE_M[1]:
                 return (f"this looks like {unit} written as metres (did you mean {x:g}e{exponent}, "

@@ -37,6 +37,7 @@ import numpy as np
 
 from emfield.device import _EXPECT, _suggest, check_sections, paper_prototype, read_toml_text
 from emfield.device import _check_value as _device_check
+from emfield.device import Coil
 from emfield.errors import DeviceError, InputError, check_type
 from fwnav.design.materials import BUILTIN_MATERIALS, Material
 
@@ -381,6 +382,7 @@ def parse_space(data: Mapping[str, Any], source: str = "<dict>") -> DesignSpace:
         else:
             levels[key] = (defaults[key],)
     varied = tuple(k for k, v in levels.items() if len(v) > 1)
+    _check_wire_fits(source, levels, "space" if "wire_radius_m" in space_in else "fixed")
 
     target_in = _table(source, data, "target")
     _unknown(source, "target", target_in, _TARGET)
@@ -432,6 +434,23 @@ def parse_space(data: Mapping[str, Any], source: str = "<dict>") -> DesignSpace:
     if space.size > MAX_DESIGNS:
         raise SpaceError(f"{source}: [space]: {space.size:.3g} designs exceed the limit {MAX_DESIGNS:.0e}")
     return space
+
+
+def _check_wire_fits(source: str, levels: Mapping[str, tuple], section: str) -> None:
+    """A wire radius no design's bore can hold is refused up front, as a device file's is (with its
+    unit-slip hint): ``wire_radius_m = 40e-3`` is 40 µm written as mm, not a 90 kg "best" design."""
+    if "coil_inner_radius_m" in levels:
+        bore = max(levels["coil_inner_radius_m"])
+    else:
+        bore = 0.5 * max(levels["magnet_diameter_m"]) + max(levels["coil_gap_m"])
+    for i, a in enumerate(levels["wire_radius_m"]):
+        try:
+            Coil(inner_radius_m=bore, wire_radius_m=a, turns=1, layers=1)
+        except DeviceError as exc:
+            detail = str(exc).split("wire_radius_m: ", 1)[-1].replace(
+                f"(inner_radius_m = {bore:g} m)", f"(the largest bore of the space, {bore:g} m)")
+            key = f"wire_radius_m[{i}]" if section == "space" else "wire_radius_m"
+            raise _fail(source, f"[{section}] {key}", detail) from None
 
 
 def _magnet_mass(values: Mapping[str, Any]) -> float:
