@@ -27,6 +27,7 @@ import warnings
 from emfield.errors import InputError
 from fwnav import _console
 from fwnav.commands._common import NEGATIVE_NUMBER, unknown_flag_message
+from fwnav.commands._out import DEPRECATED
 
 __all__ = ["main", "build_parser"]
 
@@ -171,6 +172,8 @@ def main(argv: list[str] | None = None) -> int:
                 code = int(args.func(args) or EXIT_OK)
             finally:
                 sys.stdout = guarded    # `--out -` sends a command's summary lines to stderr
+            for line in getattr(args, DEPRECATED, None) or ():     # old spellings that still worked
+                logging.getLogger("fwnav").warning("%s", line)
         sys.stdout.flush()  # a closed pipe shows up here for short outputs
         return code
     except BrokenPipeError:

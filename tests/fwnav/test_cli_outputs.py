@@ -23,7 +23,7 @@ SWEEP = ["sweep", "--current-rms", "0.02", "--f-start", "250", "--f-stop", "290"
 SIM = ["simulate", "--current-rms", "0.02", "--frequency", "267", "--duration", "0.004", "-q"]
 EFF = ["efficiency", "--current-rms", "0.02", "-q"]
 COMMANDS = {"sweep": (SWEEP, "--out", ".csv"), "simulate": (SIM, "--out", ".csv"),
-            "efficiency": (EFF, "--json", ".json")}
+            "efficiency": (EFF, "--out", ".json")}
 
 
 @pytest.fixture
@@ -41,9 +41,7 @@ def _bad_paths(tmp_path: Path, suffix: str) -> dict[str, str]:
     ro = tmp_path / "readonly"
     ro.mkdir()
     ro.chmod(0o555)
-    folder = tmp_path / "a_folder"
-    folder.mkdir()
-    return {"folder": str(folder), "deep_missing": str(tmp_path / "x" / "y" / f"f{suffix}"),
+    return {"deep_missing_folder": str(tmp_path / "x" / "y" / "d"), "deep_missing": str(tmp_path / "x" / "y" / f"f{suffix}"),
             "read_only": str(ro / f"f{suffix}")}
 
 
@@ -53,15 +51,26 @@ READ_ONLY = pytest.param("read_only", marks=pytest.mark.skipif(ROOT, reason="roo
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
 @pytest.mark.parametrize("which", ["data", "plot"])
-@pytest.mark.parametrize("kind", ["folder", "deep_missing", READ_ONLY])
+@pytest.mark.parametrize("kind", ["deep_missing_folder", "deep_missing", READ_ONLY])
 def test_unwritable_output_refused_before_the_work(tmp_path, capsys, no_compute, command, which, kind):
     argv, option, suffix = COMMANDS[command]
     if which == "plot":
-        option, suffix = "--plot", ".png"
+        suffix = ".png"
     path = _bad_paths(tmp_path, suffix)[kind]
     assert main(argv + [option, path]) == 2
     err = capsys.readouterr().err
     assert option in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_deprecated_plot_alias_warns_and_keeps_its_checks(tmp_path, capsys, no_compute, command):
+    """--plot FILE still works for one release, but a folder is still refused for it (it named a figure
+    file): one error line naming --plot, before any work (the deprecation line follows a run only)."""
+    argv = COMMANDS[command][0]
+    (tmp_path / "a_folder").mkdir()
+    assert main(argv + ["--plot", str(tmp_path / "a_folder")]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"fwnav {command}: error: --plot ") and "is a folder" in lines[0]
 
 
 def test_write_error_after_the_work_is_exit_2_and_leaves_no_file(tmp_path, capsys, monkeypatch):

@@ -124,7 +124,7 @@ def test_numerical_failure_advice_names_options_that_exist():
             raise InputError("simulate: " + divergence_message(K.ST_NONFINITE, 0.1, model))
     text = str(err.value)
     assert "numerical" in text or "non-finite" in text
-    assert "--steps-per-period" in text and "--method dopri5" in text and "method='" not in text
+    assert "--steps-per-period" in text and "--integrator dopri5" in text and "method='" not in text
 
 
 def test_efficiency_far_below_resonance(capsys):

@@ -54,7 +54,7 @@ def test_one_device_flag_and_one_coupling_default():
 
 
 @pytest.mark.parametrize("name", ["sweep", "simulate", "efficiency", "table build", "table list", "reproduce",
-                                  "diagnose"])
+                                  "diagnose", "design"])
 def test_quiet_after_any_subcommand(name):
     parser = cli.build_parser()
     argv = name.split() + ["-q"]

@@ -7,7 +7,7 @@
 * ``--out -``: the command's data on standard output (its summary lines then go to stderr).
 
 The old spellings (``--json FILE``, ``--plot FILE``, ``--report DIR``) are deprecated aliases that
-add to the same list, with one ``warning: ... is deprecated`` line on stderr; every check names the
+add to the same list, with one ``warning: ... is deprecated`` line on stderr once the command ran; every check names the
 flag the user typed. Every path is checked before any work, and two outputs on one path are refused.
 """
 
@@ -26,16 +26,24 @@ from fwnav._outputs import (FIGURE_SUFFIXES, check_distinct, check_output, check
                             write_figure, write_text, write_whole)
 
 __all__ = ["STDOUT", "add_out_argument", "add_deprecated_out_alias", "deprecated_flag", "OutputPlan", "plan_outputs",
-           "refuse_file_out", "warn_deprecated"]
+           "refuse_file_out", "warn_deprecated", "DEPRECATED"]
 
 STDOUT = "-"
 # extensions that name a file (not a folder) in a command that writes folders only
 _FILE_LIKE = (".csv", ".json", ".html", ".htm", ".txt", ".toml", ".h5", *FIGURE_SUFFIXES)
 
 
-def warn_deprecated(old: str, new: str) -> None:
-    # at parse time, before logging is set up; one line on stderr, also under -q (it asks for a change)
-    print(f"warning: {old} is deprecated, use {new}", file=sys.stderr)
+DEPRECATED = "_deprecated"   # namespace attribute: the warnings fwnav.cli.main prints when the command ran
+
+
+def warn_deprecated(namespace, old: str, new: str) -> None:
+    """Record one "warning: OLD is deprecated, use NEW" line; :func:`fwnav.cli.main` prints it on stderr
+    once the command has run (a refused command line keeps its one error line)."""
+    notes = list(getattr(namespace, DEPRECATED, None) or [])
+    line = f"warning: {old} is deprecated, use {new}"
+    if line not in notes:
+        notes.append(line)
+    setattr(namespace, DEPRECATED, notes)
 
 
 class _OutAction(argparse.Action):
@@ -47,7 +55,7 @@ class _OutAction(argparse.Action):
 
     def __call__(self, parser, namespace, values, option_string=None):
         if self.new_form is not None:
-            warn_deprecated(option_string, self.new_form)
+            warn_deprecated(namespace, option_string, self.new_form)
         given = list(getattr(namespace, self.dest, None) or [])
         given.append((option_string, values))
         setattr(namespace, self.dest, given)
@@ -61,7 +69,7 @@ class _DeprecatedValue(argparse.Action):
         super().__init__(option_strings, dest, **kwargs)
 
     def __call__(self, parser, namespace, values, option_string=None):
-        warn_deprecated(f"{option_string} {values}", f"{self.new_flag} {values}")
+        warn_deprecated(namespace, f"{option_string} {values}", f"{self.new_flag} {values}")
         setattr(namespace, self.target, values)
 
 
@@ -80,7 +88,7 @@ def add_out_argument(p, formats: dict[str, str], folder_set: tuple[str, ...] | N
         forms.append(f"a folder (no extension): {', '.join(folder_set)}")
     if stdout_format:
         forms.append(f"- standard output ({stdout_format})")
-    p.add_argument("--out", action=_OutAction, dest="outputs", metavar="PATH", default=[],
+    p.add_argument("--out", action=_OutAction, dest="outputs", metavar="PATH", default=None,
                    help=f"write the result; the format follows the extension: {'; '.join(forms)}; repeat for "
                         f"several (e.g. {example})")
 

@@ -49,6 +49,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from fwnav.commands._out import refuse_file_out
+
+    refuse_file_out(args.out, "--out", "reproduce", "report.html, summary.json, figures.json")  # before the imports
     from fwnav.progress import Progress
     from fwnav.report import plain_text
     from fwnav.reproduce import ReproduceConfig, reproduce
