@@ -30,13 +30,56 @@ Generated from the argparse help by `python docs/gen_cli.py` — rerun it after 
 * One style of flags: the device is `--device FILE` in every command (the positional
   `DEVICE.toml` of earlier versions still works for `simulate`, `sweep`, `efficiency` and
   `table build`); `--coupling` defaults to `table` everywhere; `-q/--quiet` (only results and
-  errors) and `-v/--verbose` (debugging detail and every step) work before or after the
-  subcommand.
-* Output files follow their extension: `--plot` writes PNG, SVG or PDF; `--out` of `sweep` and
-  `simulate` writes CSV or JSON; anything else is refused. Files are written whole (a temporary
-  file renamed into place) and fwnav creates at most the last folder of an output path
-  (`--out a/b/c` needs `a/b`). Two outputs on one path are refused.
-* Output folders (`reproduce --out`, `diagnose --report`, `design --out`): fwnav never deletes or
+  errors) and `-v/--verbose` (debugging detail and every step) work before or after every
+  subcommand, `design` included. Flags are never abbreviated: a mistyped one is one line,
+  exit 2, naming the closest flag (`unrecognized argument --metod; did you mean --method?`).
+
+## One output convention: `--out PATH`
+
+Every command writes its results with `--out PATH`, repeatable; the form of PATH chooses what is
+written:
+
+| PATH | writes | example |
+|---|---|---|
+| `FILE.csv`, `FILE.json` | the data in that format | `fwnav sweep ... --out s.csv` |
+| `FILE.png`, `.svg`, `.pdf` | the command's figure | `fwnav simulate ... --out z.png` |
+| a folder (no extension, or an existing folder) | the full set | `fwnav efficiency --current-rms 0.06 --out ledger/` |
+| `-` | the data on standard output (the summary lines go to stderr) | `fwnav sweep ... --out - \| head` |
+
+| command | files | a folder gets | `-` |
+|---|---|---|---|
+| `simulate` | `.csv` `.json` time series, figure | `simulate.csv`, `simulate.png` | CSV |
+| `sweep` | `.csv` `.json` sweep rows (+ jumps), figure | `sweep.csv`, `sweep.png` | CSV |
+| `efficiency` | `.json` ledger, figure of the powers | `efficiency.json`, `efficiency.png` | JSON |
+| `table build` | `.json` summary, k_em(s) figure | `kem.json`, `kem.png` | JSON |
+| `table show` | `.json` summary and metadata | — | JSON |
+| `diagnose` | `.json` diagnosis | `index.html` with its figures, `diagnosis.json` | JSON |
+| `reproduce`, `design` | — (a folder only) | their report folder | — |
+
+Anything else (`--out x.txt`, `reproduce --out r.json`, `design --out -`) is one line, exit 2,
+before any work. Files are written whole (a temporary file renamed into place) and fwnav creates at
+most the last folder of an output path (`--out a/b/c` needs `a/b`). Two outputs on one path are
+refused. The old spellings still work for one release and print one line on stderr once the
+command has run: `--json FILE` (`warning: --json is deprecated, use --out FILE.json`), `--plot
+FILE` (use `--out FILE.png`) and `diagnose --report DIR` (use `--out DIR`).
+
+## One meaning of `--method`
+
+`--method` is the solution method of a simulation or sweep, and only that: `fwnav sweep --method
+time|hb` (time-domain RK4 to the periodic orbit, or harmonic balance). What it also meant before
+has its own name now, and the old spelling warns:
+
+| choice | flag | was |
+|---|---|---|
+| the transient's integrator, `rk4` or `dopri5` | `simulate --integrator` | `simulate --method` |
+| the design-space search, `grid` or `nsga2` | `design --search` | `design --method` |
+| the k_em model, `per_turn` or `sliding_average` | `table build --kem-model` | `table build --method` |
+
+(`[search] method` in a SPACE file keeps its key.)
+
+## Other conventions
+
+* Output folders (every `--out DIR`): fwnav never deletes or
   replaces a file it did not write. It builds its files in a hidden `.fwnav-building-*` folder
   inside DIR and moves them into place at the end (an interrupted run leaves DIR as it was);
   `DIR/.fwnav-manifest.json` names, per command, the files fwnav wrote, and only those are
@@ -45,6 +88,14 @@ Generated from the argparse help by `python docs/gen_cli.py` — rerun it after 
   both before any work. Every other file in DIR stays as it is.
 * Progress: every step longer than 1 s gets a line with its duration on stderr (a bar where a
   step has a count); warnings go to stderr once; results to stdout.
+* `fwnav design` runs in this process by default on a machine of at most 2 usable cores or for a
+  space of at most 100 000 designs (fresh Dask workers take ~18 s to start and each loads the
+  kernels: on 2 cores a local cluster was 2.6x slower); else a local cluster of one worker per
+  usable core, in a process session of its own, so a Ctrl-C stops fwnav at once (exit 130) and no
+  worker prints a traceback. `--workers N` chooses, `--scheduler ADDRESS` uses a running cluster,
+  `--dashboard` starts the local cluster's dashboard (none otherwise). `-q` silences Dask's logs
+  and prints at most 5 lines. `--device FILE` makes your device the baseline of the comparison and
+  of "what changed" (default: the paper prototype).
 * Drives are checked against the device: a current density that would fuse the wire is refused
   with the likely unit slip named (`--current-rms 60` → "did you mean 60 mA"); heating and a
   stroke longer than the coil are warnings.

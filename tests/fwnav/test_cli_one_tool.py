@@ -213,3 +213,21 @@ def test_device_baseline_is_the_device_evaluated_by_the_closed_forms():
     beta = kem ** 2 / row["resistance_ohm"]
     r_m = space.target.mechanical_damping_N_s_per_m
     assert math.isclose(row["eta_e"], beta / (beta + r_m), rel_tol=1e-12)
+
+
+@pytest.mark.slow   # a real design run with figures (~10 s)
+def test_quiet_design_with_a_device_is_at_most_5_lines_and_names_the_device(tmp_path):
+    import subprocess
+    import sys
+
+    space = tmp_path / "s.toml"
+    space.write_text("[space]\nturns_per_layer = [4, 8, 12]\nwire_radius_m = [30e-6, 60e-6]\n")
+    fwnav = str(Path(sys.executable).parent / "fwnav")
+    run = subprocess.run([fwnav, "-q", "design", str(space), "--device", str(BIG_MAGNET), "--out", str(tmp_path / "d")],
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    lines = run.stdout.strip().splitlines()
+    assert len(lines) <= 5 and run.stderr == ""
+    assert lines[1].startswith(f"{BIG_MAGNET} as a design: ") and "paper prototype" not in run.stdout
+    html = (tmp_path / "d" / "design.html").read_text()
+    assert "turns: 40 -&gt;" in html and "magnet diameter: 3 -&gt; 1.5 mm" in html   # what changed, from the device
