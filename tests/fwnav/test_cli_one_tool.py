@@ -231,3 +231,21 @@ def test_quiet_design_with_a_device_is_at_most_5_lines_and_names_the_device(tmp_
     assert lines[1].startswith(f"{BIG_MAGNET} as a design: ") and "paper prototype" not in run.stdout
     html = (tmp_path / "d" / "design.html").read_text()
     assert "turns: 40 -&gt;" in html and "magnet diameter: 3 -&gt; 1.5 mm" in html   # what changed, from the device
+
+
+@pytest.mark.slow   # starts a local Dask cluster (~10-20 s)
+def test_dask_cluster_in_its_own_session_gives_the_in_process_bits(tmp_path):
+    """The cluster process of fwnav.design._cluster, smaller Dask tasks than chunks: the same rows."""
+    from fwnav.design.search import search
+    from fwnav.design.space import parse_space
+
+    space = parse_space({"space": {"turns_per_layer": list(range(1, 31)), "layers": [1, 2, 3, 4],
+                                   "wire_radius_m": [30e-6, 60e-6]}, "search": {"chunk_size": 2000}})
+    local = search(space, tmp_path / "a", "grid", workers=0)
+    dask = search(space, tmp_path / "b", "grid", workers=2, quiet=True)
+    assert dask.workers == 2 and len(list((tmp_path / "b" / "chunks").glob("chunk_*.csv"))) == 1   # 240 < 512
+    for k, v in local.designs.columns.items():
+        if v.dtype == object:
+            assert list(v) == list(dask.designs.columns[k]), k
+        else:
+            np.testing.assert_array_equal(v, dask.designs.columns[k], err_msg=k)
