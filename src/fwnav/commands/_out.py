@@ -14,6 +14,7 @@ flag the user typed. Every path is checked before any work, and two outputs on o
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 import tempfile
@@ -191,8 +192,9 @@ def _to_stdout(data, stream) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _is_folder(path: Path) -> bool:
-    return path.is_dir() or path.suffix == ""
+def _is_folder(value: str, path: Path) -> bool:
+    """A folder: one that exists, a name without an extension, or a name ending in a slash."""
+    return path.is_dir() or path.suffix == "" or str(value).endswith(("/", os.sep))
 
 
 def plan_outputs(args, command: str, formats, folder_set: tuple[str, ...] = (), stdout_format: str | None = None,
@@ -210,7 +212,7 @@ def plan_outputs(args, command: str, formats, folder_set: tuple[str, ...] = (), 
             plan.stdout_format = stdout_format
             continue
         path = Path(value).expanduser()
-        if flag == "--report" or (flag == "--out" and _is_folder(path)):
+        if flag == "--report" or (flag == "--out" and _is_folder(value, path)):
             if not folder_set:
                 raise InputError(f"{flag} {value}: {command} writes single files; give a name ending in "
                                  f"{' or '.join(formats)}")
