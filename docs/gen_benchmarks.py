@@ -46,6 +46,19 @@ BENCHMARKS = {
         + [("evaluator.designs_per_s", "evaluator, 2 workers", "designs/s", 1.0),
            ("default_example.wall_s", "default example `fwnav design`", "s", 1.0)],
     ),
+    "bench_design_workers": (
+        "`fwnav -q design --no-recheck` on the bundled 18 144-design space: the default (no --workers) "
+        "against --workers 0 and a local cluster of 2 workers, interleaved in one run, median of 3",
+        "on 2 cores the default no slower than --workers 0 (ratio <= 1 within the machine's noise); "
+        "-q at most 5 lines",
+        [("load_average_1min", "machine load average at start", "", 1.0),
+         ("usable_cores", "usable cores", "", 1.0), ("default_workers", "default --workers here", "", 1.0),
+         ("median_wall_s.default", "default", "s", 1.0), ("median_wall_s.--workers 0", "--workers 0", "s", 1.0),
+         ("median_wall_s.--workers 2", "--workers 2", "s", 1.0),
+         ("ratio_default_over_inprocess", "default / --workers 0", "×", 1.0),
+         ("ratio_2workers_over_inprocess", "--workers 2 / --workers 0", "×", 1.0),
+         ("stdout_lines.default", "stdout lines with -q", "", 1.0)],
+    ),
     "bench_sweep_time": (
         "time-domain steady-state sweeps: 5 currents × up/down × 200 frequencies, amplitude to 1e-4; "
         "scipy solve_ivp (DOP853) on a subset",
