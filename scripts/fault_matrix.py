@@ -788,11 +788,12 @@ lock.release()
 
 
 def held_lock(tmp: Path) -> str | None:
-    """Another process holds the default table's lock for 5 s (and says so, as fwnav does)."""
+    """Another process holds the default table's lock for 20 s (and says so, as fwnav does): longer than
+    fwnav's start-up on a loaded machine, so the 2 s notice is due before the lock is free."""
     cache = tmp / "cache"
     cache.mkdir()
     ready = tmp / "holder.pid"
-    subprocess.Popen([sys.executable, "-c", HOLDER, str(cache / f"kem_{DEFAULT_IDENTITY}.h5.lock"), str(ready), "5"],
+    subprocess.Popen([sys.executable, "-c", HOLDER, str(cache / f"kem_{DEFAULT_IDENTITY}.h5.lock"), str(ready), "20"],
                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     for _ in range(200):
         if ready.exists() and ready.read_text().strip():
