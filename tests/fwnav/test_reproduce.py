@@ -388,7 +388,8 @@ def test_user_device_page_has_no_paper_only_sentence(tmp_path, monkeypatch):
     assert q["kem.per_turn.rest_mN_per_A"]["si_value"] == pytest.approx(-90.7e-3, abs=0.1e-3)  # the k_em
     assert not [k for k in q if ".paper" in k or "paper_" in k]
     text = _page_text((out / "report.html").read_text(encoding="utf-8"))
-    for paper_only in ("6.29", "weighed", "8 turns", "1269", "75 mΩ", "jumps down at 0", "(paper:", "(paper ", "the paper does not state"):
+    for paper_only in ("6.29", "weighed", "8 turns", "1269", "75 mΩ", "jumps down at 0", "(paper:", "(paper ", "the paper does not state",
+                       "as the paper states"):
         assert paper_only not in text, paper_only
 
 

@@ -39,7 +39,7 @@ def _step_fig8(ctx: _Context) -> Section:
          "; the displacement peaks at the damped peak for every current — the peak frequencies differ by ",
          _q("fig8.peak_spread_Hz", "spread of the peak frequencies over the currents", fig8.peak_spread_Hz, "Hz",
             "computed", digits=2),
-         ": independent of the amplitude, as the paper states."),
+         ": independent of the amplitude" + (", as the paper states." if _is_builtin(ctx.device) else ".")),
         FigureBlock(rec, ("Fig. 8 analog: magnet displacement amplitude (half peak-to-peak) vs drive frequency for "
                           "each rms current; the dotted line is f1.",)),
         Table("fig8-table", ("Peak of each curve.",), ("current", "peak amplitude", "at frequency"), rows),
