@@ -6,16 +6,16 @@ Prints a table and writes benchmarks/results/bench_hb.json.
 
 Workload: the paper prototype (Table 2, k_nl = 126e6 N/m^3, k_em(z) from the emfield table),
 5 currents 10–80 mA rms × up/down × 200, 2000 and 6000 frequencies 200–350 Hz, H = 5.
-Per set: µs per point of the kernel (``sweep_hb`` in-process) and of the CLI path
+Per set: µs per point of the kernel (``sweep_packed`` in-process) and of the CLI path
 (``fwnav sweep --method hb ... --out`` run in-process: model, sweeps, powers, report lines, CSV);
 amplitude error against H = 15 at tol 1e-13; per-point ratio to scipy ``solve_ivp`` (DOP853,
 Python right-hand side, rtol 1e-8, period by period until the cycle-to-cycle change is < 1e-5 of
 the amplitude, state carried between frequencies) measured on a subset in the same run.
 Side by side: `harmonicbalance` (optional ``bench`` extra) on the constant-coupling model, warm
-start from the previous point with a cold retry, against ``sweep_hb`` on the same points.
+start from the previous point with a cold retry, against ``sweep_packed`` on the same points.
 Timings are best-of-N process CPU time (the machine is shared; wall clock is also recorded); the
 kernel and CLI runs of a set alternate.
-Cold compile: process CPU time of the first ``sweep_hb`` call in a fresh process with an empty
+Cold compile: process CPU time of the first ``sweep_packed`` call in a fresh process with an empty
 numba cache (``--no-cold-compile`` skips it).
 Goals: kernel <= 5 us/point, CLI path <= 1.5x kernel, >= 3000x solve_ivp on every set,
 cold compile <= 20 s.
@@ -39,7 +39,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from emfield import load_device
-from resonator import _kernels as K
+from resonator import layout as K
+from resonator import force_kernels
 from resonator import hb
 from resonator.model import Model
 
@@ -71,7 +72,7 @@ def _best(fn, repeats):
 
 
 def _paper_set(p, f=F_HZ, harmonics=HARMONICS, tol=hb.DEFAULT_TOL):
-    return [hb.sweep_hb(p, i_rms * math.sqrt(2.0), f, d, harmonics=harmonics, tol=tol)
+    return [hb.sweep_packed(p, i_rms * math.sqrt(2.0), f, d, harmonics=harmonics, tol=tol)
             for i_rms in CURRENTS_RMS_A for d in ("up", "down")]
 
 
@@ -130,7 +131,7 @@ def _scipy_sweep(p, i_pk, freqs, y0):
 
     def rhs(t, y, w):
         z, v = y
-        return (v, (K.gain(z, p) * i_pk * math.cos(w * t) - K.internal_force(z, v, p)) / m)
+        return (v, (force_kernels.gain(z, p) * i_pk * math.cos(w * t) - force_kernels.internal_force(z, v, p)) / m)
 
     y = np.array(y0, dtype=float)
     amps = []
@@ -183,19 +184,18 @@ def _scipy_subset(p, sweeps, n_sub):
 _COLD_SNIPPET = """
 import math, sys, time
 import numpy as np
-from resonator import hb
 from resonator.model import Model
 from emfield import load_device
 p = Model.from_device(load_device(None), coupling=sys.argv[1], cubic_stiffness_N_per_m3=126e6).pack()
 f = np.linspace(200.0, 350.0, 20)
 t0 = time.process_time()
-hb.sweep_hb(p, 0.08 * math.sqrt(2.0), f, "both")
+hb.sweep_packed(p, 0.08 * math.sqrt(2.0), f, "both")
 print(time.process_time() - t0)
 """
 
 
 def _cold_compile_s(coupling):
-    """Process CPU time of the first ``sweep_hb`` call in a fresh process with an empty numba
+    """Process CPU time of the first ``sweep_packed`` call in a fresh process with an empty numba
     cache (what a clean clone or CI pays in each test worker), s."""
     import subprocess
     import tempfile
@@ -268,8 +268,8 @@ def main(argv=None) -> int:
     # side by side with harmonicbalance (constant coupling: its residual is written in numpy)
     i_pk = CURRENTS_RMS_A[-1] * math.sqrt(2.0)
     fp = np.linspace(280.0, 300.0, args.peer_points)
-    ours_t, _, ours = _best(lambda: hb.sweep_hb(p_const, i_pk, fp, "up", harmonics=HARMONICS), args.repeats)
-    ref = hb.sweep_hb(p_const, i_pk, fp, "up", harmonics=REF_HARMONICS, tol=1e-13)
+    ours_t, _, ours = _best(lambda: hb.sweep_packed(p_const, i_pk, fp, "up", harmonics=HARMONICS), args.repeats)
+    ref = hb.sweep_packed(p_const, i_pk, fp, "up", harmonics=REF_HARMONICS, tol=1e-13)
     peer_amp, peer_t = _peer(p_const, i_pk, fp, HARMONICS)
     peer = {"points": int(fp.size), "frequencies_Hz": [float(fp[0]), float(fp[-1])],
             "ours_us_per_point": 1e6 * ours_t / fp.size,

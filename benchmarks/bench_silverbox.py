@@ -30,7 +30,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from emfield.errors import InputError
-from resonator import _kernels as K
+from resonator import layout as K
 from resonator.diagnosis.datasets import TEST_SETS, load_silverbox, score_silverbox
 from resonator.diagnosis.timeseries import (INTERPOLATIONS, diagnose_timeseries, fit_timeseries,
                                   simulate_timeseries)

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from resonator import _kernels as K
+from resonator import layout as K
 from resonator.diagnosis.timeseries import _kernels as TK
 from resonator.diagnosis.timeseries._fit import _make_problem, _q_from_fit, _simulate_q
 from resonator.diagnosis.synthetic import make_stage_record

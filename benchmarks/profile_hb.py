@@ -8,7 +8,7 @@ Prints three tables and writes benchmarks/results/profile_hb.json:
 2. per-point composition: for the paper set (5 levels × up/down, H = 5, k_nl = 126e6) at 200 and
    2000 frequencies per sweep, how the points were solved (``HBSweep.kernel_stats`` summed over the
    10 sweeps) and the process CPU time per point of the numba kernel alone (``hb_sweep``) and of the
-   whole ``sweep_hb`` call (the difference is the Python wrapper);
+   whole ``sweep_packed`` call (the difference is the Python wrapper);
 3. the Python wrapper per call;
 4. the ``fwnav sweep --method hb ... --out`` path stage by stage (``--cli-runs N`` runs in-process
    at 200 frequencies per sweep, median and best wall time of each stage; ``0`` skips it).
@@ -23,6 +23,7 @@ reference-counting cost, NRT_incref/NRT_decref, was found).
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import os
@@ -38,7 +39,11 @@ from numba import njit
 from bench_hb import _best    # best process CPU time of N runs (same directory)
 
 from emfield import load_device
-from resonator import _hb_kernels as HK
+from resonator._hb.aft_kernels import _CR, _new_work, trig_tables
+from resonator._hb.newton_kernels import _eval_full, _eval_residual, _half_det_sign, _lu_apply, _lu_factor
+from resonator._hb.sweep_kernels import _fresh_point, hb_sweep
+from resonator._hb.waveform_kernels import _extrema
+from resonator import layout
 from resonator import hb
 from resonator.model import Model
 
@@ -55,20 +60,20 @@ def _paper_p():
 
 @njit(cache=True)
 def _loop_residual(x, om, U, p, H, ct, st, n):
-    w = HK._new_work(H, ct.shape[1])
+    w = _new_work(H, ct.shape[1])
     acc = 0.0
     for _ in range(n):
-        HK._eval_residual(x, om, U, p, H, ct, st, w, w.vec[0], np.bool_(True))
+        _eval_residual(x, om, U, p, H, ct, st, w, w.vec[0], np.bool_(True))
         acc += w.vec[0, 1]
     return acc
 
 
 @njit(cache=True)
 def _loop_full(x, om, U, p, H, ct, st, n):
-    w = HK._new_work(H, ct.shape[1])
+    w = _new_work(H, ct.shape[1])
     acc = 0.0
     for _ in range(n):
-        HK._eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
+        _eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
         acc += w.vec[0, 1]
     return acc
 
@@ -83,48 +88,48 @@ def _copy_jacobian(w, m):
 
 @njit(cache=True)
 def _loop_lu(x, om, U, p, H, ct, st, n):
-    w = HK._new_work(H, ct.shape[1])
-    HK._eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
+    w = _new_work(H, ct.shape[1])
+    _eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
     m = 2 * H + 1
     acc = 0.0
     for _ in range(n):
         _copy_jacobian(w, m)
-        acc += HK._lu_factor(w.mat[4], w.piv)
+        acc += _lu_factor(w.mat[4], w.piv)
     return acc
 
 
 @njit(cache=True)
 def _loop_solve(x, om, U, p, H, ct, st, n):
-    w = HK._new_work(H, ct.shape[1])
-    HK._eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
+    w = _new_work(H, ct.shape[1])
+    _eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
     m = 2 * H + 1
     _copy_jacobian(w, m)
-    HK._lu_factor(w.mat[4], w.piv)
+    _lu_factor(w.mat[4], w.piv)
     acc = 0.0
     for _ in range(n):
         for i in range(m):
             w.vec[4, i] = w.vec[0, i]
-        HK._lu_apply(w.mat[4], w.piv, w.vec[4])
+        _lu_apply(w.mat[4], w.piv, w.vec[4])
         acc += w.vec[4, 1]
     return acc
 
 
 @njit(cache=True)
 def _loop_half(x, om, U, p, H, ct, st, n):
-    w = HK._new_work(H, ct.shape[1])
-    HK._eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
+    w = _new_work(H, ct.shape[1])
+    _eval_full(x, om, U, p, H, ct, st, w, w.vec[0], np.int64(2), np.bool_(False))
     acc = 0.0
     for _ in range(n):
-        acc += HK._half_det_sign(H, om, p[HK.P_MASS], w)
+        acc += _half_det_sign(H, om, p[layout.P_MASS], w)
     return acc
 
 
 @njit(cache=True)
 def _loop_extrema(x, om, U, p, H, ct, st, n):
-    w = HK._new_work(H, ct.shape[1])
+    w = _new_work(H, ct.shape[1])
     acc = 0.0
     for _ in range(n):
-        a, b = HK._extrema(x, H, ct, st, w.smp, np.int64(HK._CR))
+        a, b = _extrema(x, H, ct, st, w.smp, np.int64(_CR))
         acc += a - b
     return acc
 
@@ -132,13 +137,13 @@ def _loop_extrema(x, om, U, p, H, ct, st, n):
 @njit(cache=True)
 def _loop_fresh(x, om, U, p, H, ct, st, n):
     """A point due for a check, from a predictor 1e-4 off the solution."""
-    w = HK._new_work(H, ct.shape[1])
+    w = _new_work(H, ct.shape[1])
     xt = x.copy()
     acc = 0.0
     for _ in range(n):
         for i in range(x.shape[0]):
             xt[i] = x[i] * 1.0001
-        outcome, its = HK._fresh_point(xt, om, U, p, H, ct, st, hb.DEFAULT_TOL, 1e-12, w)
+        outcome, its = _fresh_point(xt, om, U, p, H, ct, st, hb.DEFAULT_TOL, 1e-12, w)
         acc += its + outcome
     return acc
 
@@ -155,10 +160,10 @@ STAGES = {
 
 
 def _stage_costs(p):
-    ct, st = HK.trig_tables(SAMPLES, 2 * HARMONICS)
+    ct, st = trig_tables(SAMPLES, 2 * HARMONICS)
     f = np.linspace(200.0, 350.0, 200)
     U = CURRENTS_RMS_A[-1] * math.sqrt(2.0)
-    s = hb.sweep_hb(p, U, f, "up")
+    s = hb.sweep_packed(p, U, f, "up")
     i = int(np.argmax(s.amplitude_m))
     x = s.coefficients_m[max(i - 10, 0)].copy()
     om = 2.0 * math.pi * s.frequency_Hz[max(i - 10, 0)]
@@ -178,13 +183,13 @@ def _composition(p, nf, repeats):
     f = np.linspace(200.0, 350.0, nf)
     dirs = ("up", "down")
     levels = [i * math.sqrt(2.0) for i in CURRENTS_RMS_A]
-    sweeps = [hb.sweep_hb(p, U, f, d) for U in levels for d in dirs]
+    sweeps = [hb.sweep_packed(p, U, f, d) for U in levels for d in dirs]
     stats = {}
     for s in sweeps:
         for k, v in s.kernel_stats.items():
             stats[k] = stats.get(k, 0) + v
     N = hb.default_samples(HARMONICS)
-    ct, st = HK.trig_tables(N, 2 * HARMONICS)
+    ct, st = trig_tables(N, 2 * HARMONICS)
     f_up = np.sort(f)
     args = []
     for U in levels:
@@ -195,12 +200,12 @@ def _composition(p, nf, repeats):
 
     def kernel_only():
         for U, om, opts, out in args:
-            HK.hb_sweep(p, U, om, HARMONICS, ct, st, opts, out)
+            hb_sweep(p, U, om, HARMONICS, ct, st, opts, out)
 
     def whole():
         for U in levels:
             for d in dirs:
-                hb.sweep_hb(p, U, f, d)
+                hb.sweep_packed(p, U, f, d)
 
     kernel_only()
     t_kernel = _best(kernel_only, repeats)[0]
@@ -247,7 +252,7 @@ def _cli_stages(runs, nf=200):
     wrap(sweep_cmd, "build_model", "device, model and k_em table")
     wrap(steady, "sweep", "steady.sweep")
     wrap(hb, "_sweep_levels", "hb._sweep_levels")
-    wrap(HK, "hb_sweep", "kernel (hb_sweep)")
+    wrap(importlib.import_module("resonator._hb"), "hb_sweep", "kernel (hb_sweep)")  # the package hb.py calls
     wrap(steady.SweepResult, "jumps", "jump list")
     wrap(steady.SweepResult, "to_csv", "CSV")
     wrap(csv_mod, "_table", "CSV: cells and rows")
@@ -281,9 +286,9 @@ def _perf_map(p, seconds):
     f = np.linspace(200.0, 350.0, 200)
     levels = [i * math.sqrt(2.0) for i in CURRENTS_RMS_A]
     for U in levels:
-        hb.sweep_hb(p, U, f, "up")
+        hb.sweep_packed(p, U, f, "up")
     entries = []
-    for sig, cres in HK.hb_sweep.overloads.items():
+    for sig, cres in hb_sweep.overloads.items():
         lib = cres.library
         for fn in lib._final_module.functions:
             if fn.is_declaration:
@@ -302,7 +307,7 @@ def _perf_map(p, seconds):
     while time.time() - t0 < seconds:
         for U in levels:
             for d in ("up", "down"):
-                hb.sweep_hb(p, U, f, d)
+                hb.sweep_packed(p, U, f, d)
     return 0
 
 

@@ -9,16 +9,15 @@ Run:  python examples/diagnose_csv.py [DATA.csv ...] [--device DEVICE.toml] [--o
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
 from emfield import get_table, load_device
 from resonator.diagnosis.diagnose import diagnose
-from resonator.hb import sweep_hb
 from resonator.diagnosis.measured import read_measured_set
 from resonator.model import Model
+from resonator.steady import sweep
 
 
 def write_demo_csv(path: Path, device) -> Path:
@@ -29,9 +28,12 @@ def write_demo_csv(path: Path, device) -> Path:
     lines = ["# SYNTHETIC demo data written by examples/diagnose_csv.py (hidden effect: cubic stiffness)",
              "frequency_Hz,current_rms_A,amplitude_m,sweep"]
     for current_rms_A in (0.03, 0.055, 0.08):
-        sw = sweep_hb(model, current_rms_A * math.sqrt(2.0), np.linspace(240.0, 320.0, 25), direction="both")
-        for f, a, d in zip(sw.frequency_Hz, sw.amplitude_m, sw.sweep):
-            lines.append(f"{f:.3f},{current_rms_A},{a * (1.0 + 0.02 * rng.standard_normal()):.6e},{d}")
+        f_Hz = np.linspace(240.0, 320.0, 25)
+        sw = sweep(model, f_Hz, [current_rms_A], "both", method="hb")
+        for k, d in enumerate(sw.directions):   # rows in measurement order: down from the top
+            order = slice(None) if d == "up" else slice(None, None, -1)
+            for f, a in zip(f_Hz[order], sw.amplitude_m[0, k][order]):
+                lines.append(f"{f:.3f},{current_rms_A},{a * (1.0 + 0.02 * rng.standard_normal()):.6e},{d}")
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 

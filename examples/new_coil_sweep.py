@@ -8,15 +8,14 @@ harmonic balance. Writes the sweep in the measured-data CSV schema and a figure.
 Run:  python examples/new_coil_sweep.py [OUT_DIR]      (default OUT_DIR: example_output/)
 """
 
-import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from emfield import Coil, Device, get_table, paper_prototype
-from resonator.hb import sweep_hb
 from resonator.model import Model
+from resonator.steady import sweep
 
 CURRENT_RMS_A = 0.03  # the new coil has about twice the prototype's k_em
 KNL_N_PER_M3 = 126e6  # the paper's Duffing stiffness (Section IV)
@@ -40,15 +39,16 @@ model = Model.from_device(device, table=table, coupling="table", cubic_stiffness
 print(f"  R_b = {model.resistance_ohm * 1e3:.1f} mOhm, f1 = {model.natural_frequency_Hz:.1f} Hz")
 
 freq = np.linspace(200.0, 350.0, 301)
-sweep = sweep_hb(model, CURRENT_RMS_A * math.sqrt(2.0), freq, direction="both")
-if sweep.status != "ok":
-    sys.exit(f"sweep failed: {sweep.message}")
-for d in ("up", "down"):
-    sel = sweep.sweep == d
-    i = int(np.argmax(sweep.amplitude_m[sel]))
-    print(f"  {d:4s} sweep: peak {sweep.amplitude_m[sel][i] * 1e6:.1f} µm at {sweep.frequency_Hz[sel][i]:.1f} Hz; "
-          f"jumps at {', '.join(f'{f:.1f}' for f in sweep.frequency_Hz[sel & sweep.jumped]) or 'none'} Hz")
-sweep.to_csv(out / "new_coil_sweep.csv", current_rms_A=CURRENT_RMS_A)
+result = sweep(model, freq, [CURRENT_RMS_A], "both", method="hb")  # branch-following harmonic balance
+if result.status != "ok":
+    sys.exit(f"sweep failed: {result.message}")
+for k, d in enumerate(result.directions):
+    amp = result.amplitude_m[0, k]
+    i = int(np.nanargmax(amp))
+    jumps = freq[result.fold_passed[0, k]]
+    print(f"  {d:4s} sweep: peak {amp[i] * 1e6:.1f} µm at {freq[i]:.1f} Hz; "
+          f"jumps at {', '.join(f'{f:.1f}' for f in (jumps if d == 'up' else jumps[::-1])) or 'none'} Hz")
+result.to_csv(out / "new_coil_sweep.csv")
 
 import matplotlib  # noqa: E402  (plotting is the last, optional step)
 
@@ -56,9 +56,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 fig, ax = plt.subplots(figsize=(6.4, 3.8), layout="constrained")
-for d, style in (("up", "-"), ("down", "--")):
-    sel = sweep.sweep == d
-    ax.plot(sweep.frequency_Hz[sel], sweep.amplitude_m[sel] * 1e6, style, label=f"{d} sweep")
+for k, (d, style) in enumerate(zip(result.directions, ("-", "--"))):
+    ax.plot(freq, result.amplitude_m[0, k] * 1e6, style, label=f"{d} sweep")
 ax.set_xlabel("drive frequency [Hz]")
 ax.set_ylabel("displacement amplitude [µm]")
 ax.set_title(f"16-turn, 2-layer coil, {CURRENT_RMS_A * 1e3:.0f} mA rms, k_nl = {KNL_N_PER_M3:.3g} N/m³")

@@ -22,7 +22,7 @@ import numpy as np
 
 from emfield import get_table, paper_prototype
 from resonator.drive import CurrentSine
-from resonator.hb import sweep_hb
+from resonator.hb import sweep_packed
 from resonator.model import Model
 from resonator.simulate import simulate
 
@@ -58,7 +58,7 @@ def main(argv=None) -> int:
     for i_rms in CURRENTS_RMS_A:
         for direction in ("up", "down"):
             fs = f if direction == "up" else f[::-1]
-            r = sweep_hb(p, i_rms * math.sqrt(2), fs, direction, harmonics=HARMONICS)
+            r = sweep_packed(p, i_rms * math.sqrt(2), fs, direction, harmonics=HARMONICS)
             if r.status != "ok":
                 raise SystemExit(f"make_example_data: {r.message}")
             a = r.amplitude_m * (1.0 + NOISE_REL * rng.standard_normal(fs.size))

@@ -123,17 +123,8 @@ def _private_imports(path: Path, module: str):
 # items 7, 10, 11) or of a shared private module not yet made public. An entry fixed must be
 # removed here (test_pending_private_imports_are_current), so the list only shrinks.
 PENDING_PRIVATE = {
-    # resonator/_kernels.py, the parameter layout: split and named by item 11
-    "resonator.diagnosis.common.parameters": {"resonator._kernels"},
-    "resonator.diagnosis.diagnose": {"resonator._kernels", "resonator._checks"},
-    "resonator.diagnosis.sweeps._branch_kernels": {"resonator._kernels"},
-    "resonator.diagnosis.sweeps._describing": {"resonator._kernels"},
-    "resonator.diagnosis.sweeps._fit": {"resonator._kernels"},
-    "resonator.diagnosis.sweeps._model": {"resonator._kernels"},
-    "resonator.diagnosis.timeseries._features": {"resonator._kernels"},
-    "resonator.diagnosis.timeseries._fit": {"resonator._kernels", "resonator._checks"},
-    "resonator.diagnosis.timeseries._kernels": {"resonator._kernels"},
-    "resonator.diagnosis.timeseries._selection": {"resonator._kernels"},
+    "resonator.diagnosis.diagnose": {"resonator._checks"},
+    "resonator.diagnosis.timeseries._fit": {"resonator._checks"},
     # the one CSV writer and the one plotting style, private modules shared by the layers above
     "resonator.diagnosis.measured": {"resonator._csv"},
     "resonator.diagnosis.synthetic": {"resonator._csv"},

@@ -5,10 +5,12 @@
 Three layers (docs/architecture.md):
 
 1. **kernels** (numba ``@njit(cache=True)`` over float64 arrays and the packed parameter array
-   ``p``; no objects, no I/O, never h5py/matplotlib/CLI): :mod:`resonator._kernels` (parameter
-   indices, force kernels, RHS, RK4, Dormand-Prince 5(4), parallel sweep loops),
-   :mod:`resonator._hb_kernels` (harmonic balance: AFT residual, Jacobian, Newton, continuation,
-   Hill stability), :mod:`resonator.diagnosis.timeseries._kernels` (sampled-input simulation for identification).
+   ``p``; no objects, no I/O, never h5py/matplotlib/CLI): :mod:`resonator.layout` (parameter
+   indices, state and output layout, the one status enum and its messages; no numba),
+   :mod:`resonator.force_kernels` (forces, gain, the 2-state RK4 step), ``resonator._integrator_kernels``
+   (RHS, RK4, Dormand-Prince 5(4)), ``resonator._sweep_kernels`` (parallel sweep loops),
+   :mod:`resonator._hb` (harmonic balance, one ``*_kernels`` module per stage: AFT residual, Jacobian,
+   Newton, continuation, Hill stability), :mod:`resonator.diagnosis.timeseries._kernels` (sampled-input simulation for identification).
 2. **validated API** (frozen dataclasses, SI units, results with arrays + status + message):
    :mod:`resonator.model` (Model, pack), :mod:`resonator.drive` (current/voltage drives),
    :mod:`resonator.simulate` (transients), :mod:`resonator.steady` (time-domain sweeps),
@@ -32,7 +34,7 @@ from resonator.drive import (
     VoltageSine,
     VoltageWaveform,
 )
-from resonator.hb import Fold, HBResult, HBSweep, harmonic_balance, sweep_hb
+from resonator.hb import Fold, HBResult, HBSweep, harmonic_balance
 from resonator.model import Model
 from resonator.power import PowerLedger, power_ledger
 from resonator.simulate import SimulationResult, simulate
@@ -51,7 +53,6 @@ __all__ = [
     "sweep",
     "SweepResult",
     "harmonic_balance",
-    "sweep_hb",
     "HBResult",
     "HBSweep",
     "Fold",

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from emfield.errors import InputError
-from resonator import _kernels as K
+from resonator import layout
 from resonator._checks import finite_number as _finite
 from resonator._checks import finite_vector as _vector
 
@@ -39,7 +39,7 @@ SQRT2 = math.sqrt(2.0)
 def _pack_multisine(peak, freq_hz, phase, offset) -> np.ndarray:
     n = peak.shape[0]
     d = np.empty(3 + 3 * n)
-    d[0] = K.D_MULTISINE
+    d[0] = layout.D_MULTISINE
     d[1] = n
     d[2] = offset
     d[3::3] = peak
@@ -50,7 +50,7 @@ def _pack_multisine(peak, freq_hz, phase, offset) -> np.ndarray:
 
 def _pack_waveform(t, u) -> np.ndarray:
     d = np.empty(4 + u.shape[0])
-    d[0] = K.D_SAMPLED
+    d[0] = layout.D_SAMPLED
     d[1] = u.shape[0]
     d[2] = t[0]
     d[3] = t[1] - t[0]

@@ -1,18 +1,19 @@
 """Layer 2 (validated API): harmonic balance — response curves, folds, branch-following sweeps.
 
 Steady periodic response of ``m z'' + internal_force(z, z') = g(z)·U·cos(ωt)`` (the model of
-:mod:`resonator._kernels`; ``U`` is the drive amplitude: the peak coil current in A for current
+:mod:`resonator.layout`; ``U`` is the drive amplitude: the peak coil current in A for current
 drive, where ``g = k_em(s_rest + z)`` or the constant k_em; a force in N or a base acceleration in
 m/s² when the model is packed with constant coupling and ``P_KEM0 = 1`` or ``m``).
 
 * :func:`harmonic_balance` — pseudo-arclength continuation in frequency through the folds, both
   stable and unstable branches, stability from Hill's method, fold (jump) frequencies.
-* :func:`sweep_hb` — the branch a slow experimental up or down sweep follows, including its
-  jumps at the folds; fully numba inside (the diagnosis fits with it).
+* :func:`sweep_packed` — the branch a slow experimental up or down sweep follows, including its
+  jumps at the folds, of a packed parameter array; fully numba inside (the diagnosis fits with it).
+  A Model is swept through :func:`resonator.steady.sweep` (``method='hb'``), the one public entry.
 
 The periodic solution is the truncated Fourier series with ``harmonics`` harmonics and the DC
 term; the nonlinear forces are evaluated on ``samples`` points of the period (AFT, see
-:mod:`resonator._hb_kernels`). Reported per point:
+:mod:`resonator._hb`). Reported per point:
 
 * ``amplitude_m``: half peak-to-peak of the reconstructed waveform (the measured-sweep quantity);
 * ``offset_m``: the DC term (mean displacement);
@@ -43,11 +44,12 @@ from resonator.results import ResultProtocol, result_repr
 from resonator._checks import finite_number
 from resonator._csv import SWEEP_COLUMNS, atomic_write_text, csv_text
 
-from . import _hb_kernels as HK
-from . import _kernels as K
+from resonator import _hb
+from resonator import layout
+from resonator import force_kernels
 
 __all__ = [
-    "HBResult", "HBSweep", "Fold", "harmonic_balance", "sweep_hb", "pack_model",
+    "HBResult", "HBSweep", "Fold", "harmonic_balance", "sweep_packed", "pack_model",
     "DEFAULT_HARMONICS", "REPORTED_HARMONICS", "default_samples",
 ]
 
@@ -73,14 +75,6 @@ MAX_FOLDS = 64
 FRICTION_SAMPLES = 128
 QUAD_DAMPING_SAMPLES = 96
 
-_STATUS = {
-    HK.ST_OK: "ok",
-    HK.ST_ESCAPED: "escaped",
-    HK.ST_OUT_OF_TABLE: "out_of_table",
-    HK.ST_NOT_CONVERGED: "not_converged",
-    HK.ST_MAX_POINTS: "max_points",
-    HK.ST_UNSTABLE: "not_converged",
-}
 
 
 def default_samples(harmonics: int, friction: bool = False, quadratic_damping: bool = False) -> int:
@@ -90,7 +84,7 @@ def default_samples(harmonics: int, friction: bool = False, quadratic_damping: b
     Non-smooth terms need finer grids against amplitude aliasing: quadratic damping c2·v|v| (kink
     in the 2nd derivative) at least QUAD_DAMPING_SAMPLES; Coulomb friction at least
     FRICTION_SAMPLES — its tanh is integrated exactly while v_s < 0.05·max|v| (see
-    resonator._hb_kernels) but sampled when the motion is slower, where the step needs the finer
+    resonator._hb) but sampled when the motion is slower, where the step needs the finer
     grid."""
     n = max(32, 6 * int(harmonics) + 2)
     if quadratic_damping:
@@ -103,7 +97,7 @@ def default_samples(harmonics: int, friction: bool = False, quadratic_damping: b
 @lru_cache(maxsize=32)
 def _tables(n_samples: int, harmonics: int):
     # up to 2H for the Jacobian, and H+2 for the truncation estimate when H = 1
-    ct, st = HK.trig_tables(n_samples, max(2 * harmonics, harmonics + 2))
+    ct, st = _hb.trig_tables(n_samples, max(2 * harmonics, harmonics + 2))
     ct.setflags(write=False)
     st.setflags(write=False)
     return ct, st
@@ -122,30 +116,30 @@ def pack_model(model_or_p) -> np.ndarray:
         except (TypeError, ValueError):
             raise InputError(f"model: expected a resonator.Model or a packed float64 parameter array, "
                              f"got {type(model_or_p).__name__}") from None
-    if p.ndim != 1 or p.shape[0] < K.P_FIXED_SIZE:
-        raise InputError(f"model: packed parameter array must be 1-D with >= {K.P_FIXED_SIZE} "
+    if p.ndim != 1 or p.shape[0] < layout.P_FIXED_SIZE:
+        raise InputError(f"model: packed parameter array must be 1-D with >= {layout.P_FIXED_SIZE} "
                          f"entries, got shape {p.shape}")
     if not np.isfinite(p).all():
         bad = int(np.flatnonzero(~np.isfinite(p))[0])
         raise InputError(f"model: packed parameter p[{bad}] is not finite")
-    q = p[:K.P_FIXED_SIZE].tolist()       # Python floats: cheaper to compare than numpy scalars
-    n = int(q[K.P_TAB_N])
-    if q[K.P_COUPLING] not in (K.COUPLING_CONSTANT, K.COUPLING_TABLE):
-        raise InputError(f"model: p[P_COUPLING] must be 0 (constant) or 1 (table), got {q[K.P_COUPLING]:g}")
-    if q[K.P_COUPLING] == K.COUPLING_TABLE and (n < 2 or p.shape[0] != K.P_FIXED_SIZE + 2 * n
-                                                 or q[K.P_TAB_DZ] <= 0.0):
+    q = p[:layout.P_FIXED_SIZE].tolist()       # Python floats: cheaper to compare than numpy scalars
+    n = int(q[layout.P_TAB_N])
+    if q[layout.P_COUPLING] not in (layout.COUPLING_CONSTANT, layout.COUPLING_TABLE):
+        raise InputError(f"model: p[P_COUPLING] must be 0 (constant) or 1 (table), got {q[layout.P_COUPLING]:g}")
+    if q[layout.P_COUPLING] == layout.COUPLING_TABLE and (n < 2 or p.shape[0] != layout.P_FIXED_SIZE + 2 * n
+                                                 or q[layout.P_TAB_DZ] <= 0.0):
         raise InputError(f"model: table coupling needs p[P_TAB_N] >= 2, p[P_TAB_DZ] > 0 and "
-                         f"{K.P_FIXED_SIZE} + 2n entries; got n = {n}, {p.shape[0]} entries")
-    if q[K.P_MASS] <= 0.0 or q[K.P_K] <= 0.0:
-        raise InputError(f"model: mass and stiffness must be > 0, got m = {q[K.P_MASS]:g} kg, "
-                         f"k = {q[K.P_K]:g} N/m")
-    if q[K.P_DAMP] < 0.0 or q[K.P_C2] < 0.0 or q[K.P_FC] < 0.0:
+                         f"{layout.P_FIXED_SIZE} + 2n entries; got n = {n}, {p.shape[0]} entries")
+    if q[layout.P_MASS] <= 0.0 or q[layout.P_K] <= 0.0:
+        raise InputError(f"model: mass and stiffness must be > 0, got m = {q[layout.P_MASS]:g} kg, "
+                         f"k = {q[layout.P_K]:g} N/m")
+    if q[layout.P_DAMP] < 0.0 or q[layout.P_C2] < 0.0 or q[layout.P_FC] < 0.0:
         raise InputError("model: damping R_eq, quadratic damping c2 and Coulomb force Fc must be >= 0")
-    if q[K.P_DAMP] + q[K.P_C2] + q[K.P_FC] <= 0.0:
+    if q[layout.P_DAMP] + q[layout.P_C2] + q[layout.P_FC] <= 0.0:
         raise InputError("model: harmonic balance needs some damping (R_eq, c2 or Fc > 0): the "
                          "undamped forced response is unbounded at resonance")
-    if q[K.P_FC] > 0.0 and q[K.P_VSMOOTH] <= 0.0:
-        raise InputError(f"model: Coulomb friction needs a smoothing speed v_s > 0, got {q[K.P_VSMOOTH]:g}")
+    if q[layout.P_FC] > 0.0 and q[layout.P_VSMOOTH] <= 0.0:
+        raise InputError(f"model: Coulomb friction needs a smoothing speed v_s > 0, got {q[layout.P_VSMOOTH]:g}")
     return np.ascontiguousarray(p)
 
 
@@ -155,7 +149,7 @@ def _escape_bounds(p: np.ndarray) -> tuple[float, float]:
     The static restoring force k z + k2 z² + k_nl z³ of a side that does not restore at large |z|
     vanishes at a barrier z_b; the bound is ESCAPE_FACTOR·z_b.
     """
-    return _escape_bounds_of(float(p[K.P_K]), float(p[K.P_K2]), float(p[K.P_KNL]))
+    return _escape_bounds_of(float(p[layout.P_K]), float(p[layout.P_K2]), float(p[layout.P_KNL]))
 
 
 @lru_cache(maxsize=64)
@@ -183,7 +177,7 @@ def _check_harmonics(harmonics, samples, p) -> tuple[int, int]:
         raise InputError(f"harmonics: expected an integer in [1, {MAX_HARMONICS}], got {harmonics!r}")
     H = int(harmonics)
     if samples is None:
-        N = default_samples(H, friction=bool(p[K.P_FC] > 0.0), quadratic_damping=bool(p[K.P_C2] > 0.0))
+        N = default_samples(H, friction=bool(p[layout.P_FC] > 0.0), quadratic_damping=bool(p[layout.P_C2] > 0.0))
     else:
         if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) \
                 or int(samples) < 2 * H + 2:
@@ -194,7 +188,7 @@ def _check_harmonics(harmonics, samples, p) -> tuple[int, int]:
 
 def _xfloor(p: np.ndarray, U: float) -> float:
     """Absolute scale of the unknowns: static deflection of the drive (m), tiny floor for U = 0."""
-    return max(abs(K.gain(0.0, p) * U) / p[K.P_K], 1e-300) * 1e-3
+    return max(abs(force_kernels.gain(0.0, p) * U) / p[layout.P_K], 1e-300) * 1e-3
 
 
 # ----------------------------------------------------------------------------------------------
@@ -332,18 +326,18 @@ class HBSweep:
 
 
 def _sweep_opts(p, U, N, tol):
-    """The :data:`resonator._hb_kernels.SweepOpts` of a sweep (the same for both directions)."""
-    tab_lo, tab_hi = K.table_range(p)
+    """The :data:`resonator._hb.SweepOpts` of a sweep (the same for both directions)."""
+    tab_lo, tab_hi = force_kernels.table_range(p)
     esc_lo, esc_hi = _escape_bounds(p)
-    return HK.SweepOpts(float(tol), float(_xfloor(p, U)), NEWTON_MAXIT, MAX_REL_CHANGE,
+    return _hb.SweepOpts(float(tol), float(_xfloor(p, U)), NEWTON_MAXIT, MAX_REL_CHANGE,
                         max(1, -(-TD_STEPS_PER_PERIOD // N)), TD_MAX_CYCLES,
                         float(tab_lo), float(tab_hi), float(esc_lo), float(esc_hi))
 
 
 def _sweep_out(n: int, H: int):
-    """Zeroed output arrays of :func:`resonator._hb_kernels.hb_sweep` for n frequencies."""
-    return HK.SweepOut(np.zeros((n, 2 * H + 1)), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.bool_),
-                       np.zeros(n), np.zeros(HK.N_STATS, dtype=np.int64))
+    """Zeroed output arrays of :func:`resonator._hb.hb_sweep` for n frequencies."""
+    return _hb.SweepOut(np.zeros((n, 2 * H + 1)), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.bool_),
+                       np.zeros(n), np.zeros(_hb.N_STATS, dtype=np.int64))
 
 
 def _sweep_one(p, U, f_sorted, H, N, tol, opts=None, out=None):
@@ -355,20 +349,20 @@ def _sweep_one(p, U, f_sorted, H, N, tol, opts=None, out=None):
         out = _sweep_out(omegas.shape[0], H)
     if opts is None:
         opts = _sweep_opts(p, U, N, tol)
-    done, status = HK.hb_sweep(p, float(U), omegas, H, ct, st, opts, out)
+    done, status = _hb.hb_sweep(p, float(U), omegas, H, ct, st, opts, out)
     return (out.x[:done], out.zmax[:done], out.zmin[:done], out.jump[:done], int(status), int(done),
             out.trunc_m[:done], out.stats)
 
 
-_DIVERGED = (HK.ST_ESCAPED, HK.ST_OUT_OF_TABLE)
+_DIVERGED = (layout.ST_ESCAPED, layout.ST_LEFT_TABLE)
 
 
 def _level_failure(codes) -> int:
     """The status of a level from those of its directions: an escape or a table exit wherever it
     happened (the motion diverged, as in the time engine), else the last failure, else ST_OK."""
-    failed = [int(c) for c in codes if c != HK.ST_OK]
+    failed = [int(c) for c in codes if c != layout.ST_OK]
     diverged = [c for c in failed if c in _DIVERGED]
-    return diverged[0] if diverged else (failed[-1] if failed else HK.ST_OK)
+    return diverged[0] if diverged else (failed[-1] if failed else layout.ST_OK)
 
 
 @dataclass(frozen=True, eq=False)
@@ -401,7 +395,7 @@ class _LevelSweeps:
         n = self.f_up_Hz.shape[0]
         return [_failure_message(int(self.status[a, d]), float(self.sweep_Hz(d)[min(int(self.done[a, d]), n - 1)]),
                                  f"{name} sweep", p)
-                for d, name in enumerate(self.directions) if self.status[a, d] != HK.ST_OK]
+                for d, name in enumerate(self.directions) if self.status[a, d] != layout.ST_OK]
 
 
 def _sweep_levels(p, peaks_A, f, direction, H, N, tol, stop_on_divergence=False) -> _LevelSweeps:
@@ -418,33 +412,33 @@ def _sweep_levels(p, peaks_A, f, direction, H, N, tol, stop_on_divergence=False)
     x = np.zeros((na, nd, n, 2 * H + 1))
     zmax, zmin, trunc = np.zeros((na, nd, n)), np.zeros((na, nd, n)), np.zeros((na, nd, n))
     jump = np.zeros((na, nd, n), dtype=np.bool_)
-    stats = np.zeros((na, nd, HK.N_STATS), dtype=np.int64)
+    stats = np.zeros((na, nd, _hb.N_STATS), dtype=np.int64)
     done = np.zeros((na, nd), dtype=np.int64)
-    status = np.full((na, nd), HK.ST_OK, dtype=np.int64)
+    status = np.full((na, nd), layout.ST_OK, dtype=np.int64)
     for a, U in enumerate(peaks_A):
         U = float(U)
         opts = _sweep_opts(p, U, N, tol)
         for d, name in enumerate(dirs):
-            out = HK.SweepOut(x[a, d], zmax[a, d], zmin[a, d], jump[a, d], trunc[a, d], stats[a, d])
-            done[a, d], status[a, d] = HK.hb_sweep(p, U, omegas[name], H, ct, st, opts, out)
+            out = _hb.SweepOut(x[a, d], zmax[a, d], zmin[a, d], jump[a, d], trunc[a, d], stats[a, d])
+            done[a, d], status[a, d] = _hb.hb_sweep(p, U, omegas[name], H, ct, st, opts, out)
         if stop_on_divergence and _level_failure(status[a]) in _DIVERGED:
             break
     return _LevelSweeps(f_up, dirs, x, zmax, zmin, jump, trunc, stats, done, status)
 
 
 def _failure_message(status: int, f_Hz: float, what: str, p) -> str:
-    if status == HK.ST_ESCAPED:
+    if status == layout.ST_ESCAPED:
         lo, hi = _escape_bounds(p)
         return (f"{what}: the motion escaped from the potential well at {f_Hz:.6g} Hz "
                 f"(softening spring past its escape amplitude; |z| beyond {min(-lo, hi):.3g} m)")
-    if status == HK.ST_OUT_OF_TABLE:
-        lo, hi = K.table_range(p)
+    if status == layout.ST_LEFT_TABLE:
+        lo, hi = force_kernels.table_range(p)
         return (f"{what}: the motion left the k_em table range [{lo:.3g}, {hi:.3g}] m "
                 f"(displacement from rest) at {f_Hz:.6g} Hz; build a wider table")
-    if status == HK.ST_UNSTABLE:
+    if status == layout.ST_UNSTABLE:
         return (f"{what}: the time-domain fallback at {f_Hz:.6g} Hz blew up numerically (its fixed-step RK4 "
                 f"state went non-finite with no escape barrier crossed: the spring is too stiff at this "
-                f"amplitude for the step, k_nl = {p[K.P_KNL]:g} N/m^3, k2 = {p[K.P_K2]:g} N/m^2); check the "
+                f"amplitude for the step, k_nl = {p[layout.P_KNL]:g} N/m^3, k2 = {p[layout.P_K2]:g} N/m^2); check the "
                 f"units of the non-linear stiffness, or try more harmonics or a finer grid")
     if what == "continuation":
         return (f"continuation: the corrector failed beyond {f_Hz:.6g} Hz down to the smallest arclength "
@@ -454,16 +448,22 @@ def _failure_message(status: int, f_Hz: float, what: str, p) -> str:
             f"be period-doubled or chaotic, e.g. near escape; or try more harmonics / a finer grid)")
 
 
-def sweep_hb(model_or_p, current_peak_A, frequencies_Hz, direction: str = "up",
-             harmonics: int = DEFAULT_HARMONICS, samples: int | None = None,
-             tol: float = DEFAULT_TOL, truncation_tol: float | None = None) -> HBSweep:
-    """Steady response a slow frequency sweep follows, by harmonic balance (jumps modelled).
+def sweep_packed(p, drive_peak, frequencies_Hz, direction: str = "up",
+                 harmonics: int = DEFAULT_HARMONICS, samples: int | None = None,
+                 tol: float = DEFAULT_TOL, truncation_tol: float | None = None) -> HBSweep:
+    """Steady response a slow frequency sweep follows, by harmonic balance (jumps modelled), of a
+    packed parameter array.
+
+    The engine on the packed array, for callers that work in its terms (the diagnosis fits, the
+    synthetic data sets, the kernel benchmarks): the drive is a peak in the model's drive unit.
+    A :class:`resonator.model.Model` is swept by :func:`resonator.steady.sweep` (``method='hb'``,
+    rms current), the one public sweep entry.
 
     Parameters
     ----------
-    model_or_p : resonator.Model or numpy.ndarray
-        The model, or its packed parameter array ``p`` (``Model.pack()``; fastest).
-    current_peak_A : float
+    p : numpy.ndarray
+        The packed parameter array (``Model.pack()``, layout :mod:`resonator.layout`).
+    drive_peak : float
         Drive amplitude U (peak): coil current in A (current drive, i = U cos ωt multiplies
         g(z) = k_em); force in N or base acceleration in m/s² for a model packed with constant
         coupling and P_KEM0 = 1 or m. >= 0.
@@ -490,12 +490,15 @@ def sweep_hb(model_or_p, current_peak_A, frequencies_Hz, direction: str = "up",
         before the failure and a ``message`` naming the frequency; 'not_converged' also when
         ``truncation_tol`` was not reached at MAX_HARMONICS.
     """
-    p = pack_model(model_or_p)
-    U = finite_number("sweep_hb", "current_peak_A", current_peak_A, nonneg=True)
+    if hasattr(p, "pack"):
+        raise InputError("sweep_packed: expected a packed parameter array (Model.pack()); sweep a Model with "
+                         "resonator.steady.sweep(model, frequency_Hz, current_rms_A, method='hb')")
+    p = pack_model(p)
+    U = finite_number("sweep_packed", "drive_peak", drive_peak, nonneg=True)
     H, N = _check_harmonics(harmonics, samples, p)
-    tol = finite_number("sweep_hb", "tol", tol, positive=True)
+    tol = finite_number("sweep_packed", "tol", tol, positive=True)
     if truncation_tol is not None:
-        truncation_tol = finite_number("sweep_hb", "truncation_tol", truncation_tol, positive=True)
+        truncation_tol = finite_number("sweep_packed", "truncation_tol", truncation_tol, positive=True)
     f = np.asarray(frequencies_Hz, dtype=np.float64).ravel()
     if f.shape[0] < 1 or not np.isfinite(f).all() or (f <= 0.0).any():
         raise InputError("frequencies_Hz: expected one or more finite frequencies > 0 Hz")
@@ -537,7 +540,7 @@ def _sweep_fixed_h(p, U, f, direction, H, N, tol) -> HBSweep:
         start += k
     ph = _fundamental_phase(coeffs)
     messages = lv.failure_messages(0, p)
-    status_txt = _STATUS[lv.level_status(0)]
+    status_txt = layout.STATUS_NAMES[lv.level_status(0)]
     message = "; ".join(messages) if messages else f"{freq.shape[0]} points, {int(np.count_nonzero(jumped))} jump(s)"
     return HBSweep(frequency_Hz=freq, amplitude_m=0.5 * (zmax - zmin), offset_m=coeffs[:, 0].copy(), phase_rad=ph,
                    jumped=jumped, sweep=sweep,
@@ -548,7 +551,7 @@ def _sweep_fixed_h(p, U, f, direction, H, N, tol) -> HBSweep:
 
 _STAT_NAMES = ("chord_points", "chord_iters", "newton_points", "refreshes", "arc_points", "jumps",
                "td_fallbacks", "backtracks", "fresh_points")
-_STAT_INDEX = np.array([getattr(HK, "STAT_" + name.upper()) for name in _STAT_NAMES])
+_STAT_INDEX = np.array([getattr(_hb, "STAT_" + name.upper()) for name in _STAT_NAMES])
 
 
 # ----------------------------------------------------------------------------------------------
@@ -640,9 +643,9 @@ def _hill_exponents(x, omega, U, p, H, ct, st) -> np.ndarray:
     |Im|) is taken from Hill; the second follows from Liouville's formula for one degree of
     freedom, λ_a + λ_b ≡ −<∂f/∂v>/m (mod iω), with <∂f/∂v> = B[0, 0] the mean tangent damping.
     """
-    J, B = HK.hill_matrices(x, omega, U, p, H, ct, st)
+    J, B = _hb.hill_matrices(x, omega, U, p, H, ct, st)
     n = J.shape[0]
-    m = p[K.P_MASS]
+    m = p[layout.P_MASS]
     A = np.zeros((2 * n, 2 * n))
     A[:n, n:] = np.eye(n)
     A[n:, :n] = -J / m
@@ -666,7 +669,7 @@ def harmonic_balance(model, current_peak_A, f_start_Hz, f_stop_Hz,
     model : resonator.Model or numpy.ndarray
         The model or its packed parameter array.
     current_peak_A : float
-        Drive amplitude U (peak): A for current drive (see :func:`sweep_hb`), N or m/s² otherwise.
+        Drive amplitude U (peak): A for current drive (see :func:`sweep_packed`), N or m/s² otherwise.
     f_start_Hz, f_stop_Hz : float
         Start and end frequency of the continuation, Hz (> 0, distinct; either order).
     harmonics : int
@@ -697,7 +700,7 @@ def harmonic_balance(model, current_peak_A, f_start_Hz, f_stop_Hz,
     if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 2:
         raise InputError(f"max_points: expected an integer >= 2, got {max_points!r}")
     ct, st = _tables(N, H)
-    tab_lo, tab_hi = K.table_range(p)
+    tab_lo, tab_hi = force_kernels.table_range(p)
     esc_lo, esc_hi = _escape_bounds(p)
     # Coarse sweeps both ways: the start solution (on the branch a sweep from f_start is on) and
     # the amplitude scale of the curve (up reaches the hardening peak, down the softening one).
@@ -716,7 +719,7 @@ def harmonic_balance(model, current_peak_A, f_start_Hz, f_stop_Hz,
     out_sign = np.zeros(max_points)
     fold_x = np.zeros((MAX_FOLDS, n))
     fold_w = np.zeros(MAX_FOLDS)
-    npts, nfold, cstatus = HK.hb_continuation(
+    npts, nfold, cstatus = _hb.hb_continuation(
         xs[0].copy(), 2.0 * np.pi * f0, 2.0 * np.pi * f1, U, p, H, ct, st, lz, ws,
         CONT_DS0, CONT_DS_MIN, max_step, tol, CONT_MAXIT, int(max_points),
         tab_lo, tab_hi, esc_lo, esc_hi, out_x, out_w, out_sign, fold_x, fold_w)
@@ -724,7 +727,7 @@ def harmonic_balance(model, current_peak_A, f_start_Hz, f_stop_Hz,
     omega = out_w[:npts].copy()
     cstatus = int(cstatus)
     # a point outside the bounds was stored to report where; it is not a valid solution
-    if cstatus in (HK.ST_ESCAPED, HK.ST_OUT_OF_TABLE) and npts > 0:
+    if cstatus in (layout.ST_ESCAPED, layout.ST_LEFT_TABLE) and npts > 0:
         bad_f = omega[-1] / (2.0 * np.pi)
         coeffs = coeffs[:-1]
         omega = omega[:-1]
@@ -736,7 +739,7 @@ def harmonic_balance(model, current_peak_A, f_start_Hz, f_stop_Hz,
     stable = np.zeros(m, dtype=bool)
     fmax = np.zeros(m)
     for i in range(m):
-        zmax[i], zmin[i] = HK.waveform_extrema(coeffs[i], H, ct, st)
+        zmax[i], zmin[i] = _hb.waveform_extrema(coeffs[i], H, ct, st)
         lam = _hill_exponents(coeffs[i], omega[i], U, p, H, ct, st)
         fmax[i] = float(np.max(lam.real))
         stable[i] = fmax[i] < 0.0
@@ -745,22 +748,22 @@ def harmonic_balance(model, current_peak_A, f_start_Hz, f_stop_Hz,
     folds = []
     for j in range(int(nfold)):
         ffold = fold_w[j] / (2.0 * np.pi)
-        zx, zn = HK.waveform_extrema(fold_x[j], H, ct, st)
+        zx, zn = _hb.waveform_extrema(fold_x[j], H, ct, st)
         folds.append(Fold(frequency_Hz=float(ffold), amplitude_m=float(0.5 * (zx - zn)),
                           jump_sweep=_jump_sweep(freq, amp, stable, ffold, 0.5 * (zx - zn))))
     folds.sort(key=lambda q: q.frequency_Hz)
-    if cstatus == HK.ST_OK:
+    if cstatus == layout.ST_OK:
         message = (f"{m} points from {f0:g} to {f1:g} Hz, {len(folds)} fold(s)"
                    + (": " + ", ".join(f"{q.frequency_Hz:.6g} Hz ({q.jump_sweep} sweep jumps)"
                                        for q in folds) if folds else ""))
-    elif cstatus == HK.ST_MAX_POINTS:
+    elif cstatus == layout.ST_MAX_POINTS:
         message = f"stopped after {m} points (max_points) at {bad_f:.6g} Hz before reaching {f1:g} Hz"
     else:
         message = _failure_message(cstatus, bad_f, "continuation", p)
     return HBResult(frequency_Hz=freq, amplitude_m=amp, offset_m=off, phase_rad=ph,
                     harmonic_amplitude_m=hamp, harmonic_phase_rad=hph, stable=stable,
                     floquet_max_real_1_per_s=fmax, coefficients_m=coeffs, folds=tuple(folds),
-                    current_peak_A=U, harmonics=H, samples=N, status=_STATUS[cstatus], message=message)
+                    current_peak_A=U, harmonics=H, samples=N, status=layout.STATUS_NAMES[cstatus], message=message)
 
 
 def _jump_sweep(freq, amp, stable, ffold, afold) -> str:
@@ -780,5 +783,5 @@ def _empty_result(p, U, H, N, status, f0) -> HBResult:
                     harmonic_phase_rad=np.zeros((0, REPORTED_HARMONICS)),
                     stable=np.zeros(0, dtype=bool), floquet_max_real_1_per_s=z,
                     coefficients_m=np.zeros((0, 2 * H + 1)), folds=(), current_peak_A=U,
-                    harmonics=H, samples=N, status=_STATUS[int(status)],
+                    harmonics=H, samples=N, status=layout.STATUS_NAMES[int(status)],
                     message="no start solution: " + _failure_message(int(status), f0, "start sweep", p))

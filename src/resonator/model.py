@@ -25,7 +25,8 @@ import numpy as np
 
 from emfield.device import require_device
 from emfield.errors import InputError
-from resonator import _kernels as K
+from resonator import force_kernels
+from resonator import layout
 
 __all__ = ["Model", "COUPLINGS", "DEFAULT_COULOMB_SMOOTHING_M_PER_S"]
 
@@ -209,7 +210,7 @@ class Model:
         """k_em seen by the magnet at displacement z (array), N/A, as the kernels compute it."""
         p = self.pack()
         z = np.atleast_1d(np.asarray(z_m, dtype=float))
-        return np.array([K.gain(float(x), p) for x in z]).reshape(np.shape(z_m))
+        return np.array([force_kernels.gain(float(x), p) for x in z]).reshape(np.shape(z_m))
 
     def escape_displacement_m(self) -> float:
         """Smallest |z| where the static restoring force k z + k2 z² + k_nl z³ first vanishes, m.
@@ -232,26 +233,26 @@ class Model:
             n = kem.shape[0]
         else:
             n = 0
-        p = np.zeros(K.P_FIXED_SIZE + 2 * n, dtype=np.float64)
-        p[K.P_MASS] = self.mass_kg
-        p[K.P_DAMP] = self.damping_N_s_per_m
-        p[K.P_K] = self.stiffness_N_per_m
-        p[K.P_KNL] = self.cubic_stiffness_N_per_m3
-        p[K.P_K2] = self.quadratic_stiffness_N_per_m2
-        p[K.P_C2] = self.quadratic_damping_N_s2_per_m2
-        p[K.P_FC] = self.coulomb_force_N
-        p[K.P_VSMOOTH] = self.coulomb_smoothing_m_per_s
-        p[K.P_COUPLING] = K.COUPLING_TABLE if use_table else K.COUPLING_CONSTANT
-        p[K.P_KEM0] = self.kem_rest_N_per_A
-        p[K.P_ZREST] = self.rest_offset_m
-        p[K.P_RB] = self.resistance_ohm
-        p[K.P_L] = self.inductance_H
-        p[K.P_TAB_N] = float(n)
+        p = np.zeros(layout.P_FIXED_SIZE + 2 * n, dtype=np.float64)
+        p[layout.P_MASS] = self.mass_kg
+        p[layout.P_DAMP] = self.damping_N_s_per_m
+        p[layout.P_K] = self.stiffness_N_per_m
+        p[layout.P_KNL] = self.cubic_stiffness_N_per_m3
+        p[layout.P_K2] = self.quadratic_stiffness_N_per_m2
+        p[layout.P_C2] = self.quadratic_damping_N_s2_per_m2
+        p[layout.P_FC] = self.coulomb_force_N
+        p[layout.P_VSMOOTH] = self.coulomb_smoothing_m_per_s
+        p[layout.P_COUPLING] = layout.COUPLING_TABLE if use_table else layout.COUPLING_CONSTANT
+        p[layout.P_KEM0] = self.kem_rest_N_per_A
+        p[layout.P_ZREST] = self.rest_offset_m
+        p[layout.P_RB] = self.resistance_ohm
+        p[layout.P_L] = self.inductance_H
+        p[layout.P_TAB_N] = float(n)
         if use_table:
-            p[K.P_TAB_Z0] = float(self.table.z0_m)
-            p[K.P_TAB_DZ] = float(self.table.dz_m)
-            p[K.P_TAB:K.P_TAB + n] = kem
-            p[K.P_TAB + n:K.P_TAB + 2 * n] = dkem
+            p[layout.P_TAB_Z0] = float(self.table.z0_m)
+            p[layout.P_TAB_DZ] = float(self.table.dz_m)
+            p[layout.P_TAB:layout.P_TAB + n] = kem
+            p[layout.P_TAB + n:layout.P_TAB + 2 * n] = dkem
         return p
 
 

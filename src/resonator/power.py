@@ -50,7 +50,7 @@ import numpy as np
 from emfield.errors import InputError
 from resonator.results import ResultProtocol, result_repr
 from resonator._checks import json_text
-from resonator import _kernels as K
+from resonator import force_kernels
 from resonator.drive import CurrentSine
 from resonator.model import Model
 from resonator.simulate import simulate
@@ -403,7 +403,7 @@ def _ledger_from(res, model: Model, current_rms_A: float, frequency_Hz: float) -
     z, v, i, u, g = res.displacement_m, res.velocity_m_per_s, res.current_A, res.voltage_V, res.kem_N_per_A
     p = model.pack()
     m, k, knl, k2 = model.mass_kg, model.stiffness_N_per_m, model.cubic_stiffness_N_per_m3, model.quadratic_stiffness_N_per_m2
-    f_int = np.array([K.internal_force(float(a), float(b), p) for a, b in zip(z, v)])
+    f_int = np.array([force_kernels.internal_force(float(a), float(b), p) for a, b in zip(z, v)])
     accel = (g * i - f_int) / m
     omega = 2.0 * math.pi * frequency_Hz
     if res.drive_mode == "current":

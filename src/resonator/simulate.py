@@ -23,7 +23,9 @@ from typing import Any
 import numpy as np
 
 from emfield.errors import InputError
-from resonator import _kernels as K
+from resonator import _integrator_kernels as integrators
+from resonator import force_kernels
+from resonator import layout
 from resonator._checks import finite_number
 from resonator.results import ResultProtocol, result_repr
 from resonator._csv import TIME_SERIES_COLUMNS, write_csv
@@ -117,13 +119,13 @@ class SimulationResult(ResultProtocol):
 
 def _mode(model: Model, drive) -> int:
     if drive.quantity == "current":
-        return K.MODE_CURRENT
+        return layout.MODE_CURRENT
     if model.resistance_ohm <= 0.0:
         raise InputError("voltage drive needs a coil resistance > 0 (Model.resistance_ohm = 0)")
-    return K.MODE_VOLTAGE if model.inductance_H > 0.0 else K.MODE_VOLTAGE_ALGEBRAIC
+    return layout.MODE_VOLTAGE if model.inductance_H > 0.0 else layout.MODE_VOLTAGE_ALGEBRAIC
 
 
-_MODE_NAMES = {K.MODE_CURRENT: "current", K.MODE_VOLTAGE: "voltage", K.MODE_VOLTAGE_ALGEBRAIC: "voltage_algebraic"}
+_MODE_NAMES = {layout.MODE_CURRENT: "current", layout.MODE_VOLTAGE: "voltage", layout.MODE_VOLTAGE_ALGEBRAIC: "voltage_algebraic"}
 
 
 def motion_limits_m(model: Model) -> tuple[float, float, float]:
@@ -134,28 +136,17 @@ def motion_limits_m(model: Model) -> tuple[float, float, float]:
     return zlo, zhi, zlim
 
 
-def divergence_message(status: int, t_s: float, model: Model) -> str:
-    """One clear sentence for a kernel failure status (used by simulate and the sweeps)."""
+def divergence_message(status: int, t_s: float | None, model: Model) -> str:
+    """One clear sentence for a kernel failure status (:data:`resonator.layout.MESSAGES`, used by
+    simulate and the sweeps): ``t_s`` is the time of the failure, s, or None for a sweep point,
+    whose caller names the frequency instead."""
+    template = layout.MESSAGES.get(status)
+    at = "" if t_s is None else f" at t = {t_s:.6g} s"
+    if template is None:
+        return f"integrator status {status}{at}"
     zlo, zhi, zlim = motion_limits_m(model)
-    if status == K.ST_LEFT_TABLE:
-        return (f"the magnet left the k_em table at t = {t_s:.6g} s: the displacement must stay in "
-                f"[{zlo:.4g}, {zhi:.4g}] m (table coordinate rest_offset_m + z); reduce the drive or "
-                f"build a wider table (fwnav table build --z-range)")
-    if status == K.ST_ESCAPED:
-        esc = model.escape_displacement_m()
-        return (f"the motion diverged at t = {t_s:.6g} s: |z| exceeded {zlim:.4g} m, beyond the "
-                f"softening escape displacement {esc:.4g} m where the spring force k z + k2 z^2 + "
-                f"k_nl z^3 changes sign; reduce the drive or the softening terms")
-    if status == K.ST_NONFINITE:
-        return (f"the integration produced a non-finite state at t = {t_s:.6g} s (unstable step); "
-                f"use a smaller step or method='dopri5'")
-    if status == K.ST_STEP_UNDERFLOW:
-        return f"the adaptive step size underflowed at t = {t_s:.6g} s; loosen rtol or check the model"
-    if status == K.ST_MAX_STEPS:
-        return f"the step limit was reached at t = {t_s:.6g} s; loosen rtol or shorten the duration"
-    if status == K.ST_NOT_CONVERGED:
-        return "the steady state did not converge within the cycle limit"
-    return f"integrator status {status} at t = {t_s:.6g} s"
+    esc = model.escape_displacement_m() if status == layout.ST_ESCAPED else math.nan
+    return template.format(at=at, zlo=zlo, zhi=zhi, zlim=zlim, esc=esc)
 
 
 def _drive_period_s(drive) -> float:
@@ -177,15 +168,15 @@ def _step_s(p: np.ndarray, period_s: float, steps_per_period: int, amplitude_m: 
     ``amplitude_m`` (natural, stiffened spring, damping), by the sweeps' rule; where the drive is so slow
     that this count passes the kernels' bound, the fast period alone sets the step."""
     omega = 2.0 * math.pi / period_s
-    n = int(K.steps_per_period_with(steps_per_period, steps_per_period, omega, p, amplitude_m))
-    if n < K.MAX_STEPS_PER_PERIOD:
+    n = int(integrators.steps_per_period_with(steps_per_period, steps_per_period, omega, p, amplitude_m))
+    if n < integrators.MAX_STEPS_PER_PERIOD:
         return period_s / (n + n % 4)  # whole quarter periods: the drive's extremes are sample points
-    return 2.0 * math.pi / float(K.fastest_rate_rad_per_s(p, amplitude_m)) / steps_per_period
+    return 2.0 * math.pi / float(integrators.fastest_rate_rad_per_s(p, amplitude_m)) / steps_per_period
 
 
 def _check_work(where: str, steps: float, samples: float) -> int:
     """Refuse before allocating: the output memory and the step count, with the estimate."""
-    mem = (samples + 1.0) * K.N_STATE * 8.0 * 2.0  # state rows + the derived output arrays
+    mem = (samples + 1.0) * layout.N_STATE * 8.0 * 2.0  # state rows + the derived output arrays
     if not (math.isfinite(mem) and mem <= MAX_OUTPUT_BYTES):
         raise InputError(f"{where}: the output would need about {mem / 2 ** 30:.3g} GiB ({samples:.3g} samples); "
                          f"the limit is {MAX_OUTPUT_BYTES / 2 ** 30:.3g} GiB: shorten the duration or sample "
@@ -264,13 +255,13 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
     if not (zlo <= initial_displacement_m <= zhi):
         raise InputError(f"simulate: initial_displacement_m = {initial_displacement_m:g} m is outside the "
                          f"k_em table range [{zlo:.4g}, {zhi:.4g}] m")
-    y0 = np.zeros(K.N_STATE)
-    y0[K.Y_Z] = initial_displacement_m
-    y0[K.Y_V] = initial_velocity_m_per_s
-    if mode == K.MODE_VOLTAGE:
-        y0[K.Y_I] = initial_current_A
+    y0 = np.zeros(layout.N_STATE)
+    y0[layout.Y_Z] = initial_displacement_m
+    y0[layout.Y_V] = initial_velocity_m_per_s
+    if mode == layout.MODE_VOLTAGE:
+        y0[layout.Y_I] = initial_current_A
     t_scale = _time_scale_s(model, drive)
-    stiff = model.inductance_H / model.resistance_ohm if mode == K.MODE_VOLTAGE else math.inf
+    stiff = model.inductance_H / model.resistance_ohm if mode == layout.MODE_VOLTAGE else math.inf
 
     if method == "rk4":
         auto_step = step_s is None
@@ -293,21 +284,21 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
             h = interval / every if sample_interval_s is not None else step_s
             n_steps = _check_work("simulate", duration_s / h, duration_s / interval)
             n_steps = max(every, (n_steps + every - 1) // every * every)
-            out = np.zeros((n_steps // every + 1, K.N_STATE))
-            status, done = K.integrate_rk4(y0, float(t_start_s), h, n_steps, every, p, d, mode, zlo, zhi, zlim, out)
+            out = np.zeros((n_steps // every + 1, layout.N_STATE))
+            status, done = integrators.integrate_rk4(y0, float(t_start_s), h, n_steps, every, p, d, mode, zlo, zhi, zlim, out)
             if not auto_step or refinement == STEP_REFINEMENTS:
                 break
             # the default step follows the stiffened spring at the amplitude reached, and a divergence
             # that a 4x finer step removes was numerical, not physical
-            amp = float(np.max(np.abs(out[: done // every + 1, K.Y_Z])))
+            amp = float(np.max(np.abs(out[: done // every + 1, layout.Y_Z])))
             finer = (min(_step_s(p, period, int(steps_per_period), amp), STIFF_STEP_FRACTION * stiff)
                      if math.isfinite(amp) else 0.25 * step_s)
-            if status != K.ST_OK:
+            if status != layout.ST_OK:
                 finer = min(finer, 0.25 * step_s)
             if not finer < 0.9 * step_s:
                 break
             step_s = finer
-        if status != K.ST_OK:
+        if status != layout.ST_OK:
             raise InputError("simulate: " + divergence_message(status, t_start_s + done * h, model))
         t = t_start_s + h * every * np.arange(out.shape[0])
         steps, rejected = n_steps, 0
@@ -335,27 +326,27 @@ def simulate(model: Model, drive, duration_s: float, *, method: str = "rk4",
             t = t_start_s + interval * np.arange(n_out)
             if t[-1] < t_start_s + duration_s * (1 - 1e-12):
                 t = np.append(t, t_start_s + duration_s)
-            out = np.zeros((t.shape[0], K.N_STATE))
-            status, steps, rejected, t_fail = K.integrate_dopri5(y0, float(t_start_s), t, h0, float(rtol), atol,
+            out = np.zeros((t.shape[0], layout.N_STATE))
+            status, steps, rejected, t_fail = integrators.integrate_dopri5(y0, float(t_start_s), t, h0, float(rtol), atol,
                                                                  int(max_steps), p, d, mode, zlo, zhi, zlim, out)
-            if status != K.ST_OK:
+            if status != layout.ST_OK:
                 raise InputError("simulate: " + divergence_message(status, t_fail, model))
             if not auto_interval or refinement == STEP_REFINEMENTS:
                 break
             # the default samples resolve the stiffened spring at the amplitude reached, as RK4's step does
-            finer = _step_s(p, period, DEFAULT_SAMPLES_PER_PERIOD, float(np.max(np.abs(out[:, K.Y_Z]))))
+            finer = _step_s(p, period, DEFAULT_SAMPLES_PER_PERIOD, float(np.max(np.abs(out[:, layout.Y_Z]))))
             if not finer < 0.9 * interval:
                 break
             interval = finer
-    z = out[:, K.Y_Z].copy()
-    v = out[:, K.Y_V].copy()
+    z = out[:, layout.Y_Z].copy()
+    v = out[:, layout.Y_V].copy()
     current = np.empty(t.shape[0])
     voltage = np.empty(t.shape[0])
-    K.coil_outputs(t, out, p, d, mode, current, voltage)
-    kem = K.gain_array(z, p)
+    integrators.coil_outputs(t, out, p, d, mode, current, voltage)
+    kem = force_kernels.gain_array(z, p)
     energies = {name: out[:, idx].copy() for name, idx in (
-        ("source", K.Q_SOURCE), ("joule", K.Q_JOULE), ("damping", K.Q_DAMP),
-        ("quadratic_damping", K.Q_C2), ("friction", K.Q_FC), ("mgy", K.Q_MGY))}
+        ("source", layout.Q_SOURCE), ("joule", layout.Q_JOULE), ("damping", layout.Q_DAMP),
+        ("quadratic_damping", layout.Q_C2), ("friction", layout.Q_FC), ("mgy", layout.Q_MGY))}
     return SimulationResult(
         time_s=t, displacement_m=z, velocity_m_per_s=v, current_A=current, voltage_V=voltage,
         kem_N_per_A=kem, force_N=kem * current, energy_J=energies, drive_mode=_MODE_NAMES[mode],

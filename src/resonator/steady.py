@@ -37,8 +37,10 @@ import numba
 import numpy as np
 
 from emfield.errors import InputError
-from resonator import _kernels as K
-from resonator import _hb_kernels as HK
+from resonator import _integrator_kernels as integrators
+from resonator import _sweep_kernels as sweep_loops
+from resonator import force_kernels
+from resonator import layout
 from resonator.results import ResultProtocol, result_repr
 from resonator._checks import finite_number, finite_vector
 from resonator._csv import SWEEP_COLUMNS, Indexed, write_csv
@@ -283,7 +285,7 @@ def sweep(model: Model, frequency_Hz: Sequence[float], current_rms_A, direction:
         Sweep direction(s).
     method : {'time', 'hb'}
         'time': RK4 periods until the cycle-to-cycle change is below ``tol`` (this module).
-        'hb': branch-following harmonic balance (:func:`resonator.hb.sweep_hb`), with the jumps
+        'hb': branch-following harmonic balance (:func:`resonator.hb.sweep_packed`), with the jumps
         integrated in the time domain.
     **options
         method='time': ``steps_per_period`` (int, minimum RK4 steps per drive period, even,
@@ -333,11 +335,11 @@ def _check_time_scales(model: Model, p: np.ndarray, f: np.ndarray, steps_per_per
                        min_cycles: int) -> None:
     """Refuse a time-domain sweep whose fastest mechanical rate makes the RK4 work absurd (a unit
     slip in the mass or stiffness, usually), with the estimate, before integrating anything."""
-    n = int(K.steps_per_period_for(steps_per_period, 2.0 * math.pi * float(f[0]), p, 0.0))
+    n = int(integrators.steps_per_period_for(steps_per_period, 2.0 * math.pi * float(f[0]), p, 0.0))
     work = float(n) * f.size * sweeps * min_cycles
-    if n < K.MAX_STEPS_PER_PERIOD and work <= MAX_SWEEP_STEPS:
+    if n < integrators.MAX_STEPS_PER_PERIOD and work <= MAX_SWEEP_STEPS:
         return
-    rate = float(K.fastest_rate_rad_per_s(p, 0.0))
+    rate = float(integrators.fastest_rate_rad_per_s(p, 0.0))
     raise InputError(
         f"sweep: the fastest time scale of the model (natural frequency {model.natural_frequency_Hz:.3g} Hz, "
         f"damping rate R/m = {model.damping_N_s_per_m / model.mass_kg:.3g} 1/s, from mass {model.mass_kg:g} kg, "
@@ -375,7 +377,7 @@ def _sweep_time(model: Model, f: np.ndarray, levels: np.ndarray, direction: str,
     p = model.pack()
     ns = na * nd
     _check_time_scales(model, p, f, int(steps_per_period), ns, int(min_cycles))
-    scalars = np.zeros((ns, nf, K.N_SCALARS))
+    scalars = np.zeros((ns, nf, layout.N_SCALARS))
     h_amp = np.zeros((ns, nf, harmonics))
     h_ph = np.zeros((ns, nf, harmonics))
     z0 = np.full(ns, float(initial_displacement_m))
@@ -384,25 +386,25 @@ def _sweep_time(model: Model, f: np.ndarray, levels: np.ndarray, direction: str,
     if not (parallel and ns > 1):
         numba.set_num_threads(1)
     try:
-        settings = K.SweepSettings(int(steps_per_period), float(tol), int(min_cycles), int(max_cycles),
+        settings = sweep_loops.SweepSettings(int(steps_per_period), float(tol), int(min_cycles), int(max_cycles),
                                    int(harmonics), bool(accelerate))
-        K.sweep_parallel(p, freqs, amps, settings, K.MotionLimits(float(zlo), float(zhi), float(zlim)), z0, v0,
-                         K.SweepOut(scalars, h_amp, h_ph), int(K.accel_kind_of(p)))
+        sweep_loops.sweep_parallel(p, freqs, amps, settings, sweep_loops.MotionLimits(float(zlo), float(zhi), float(zlim)), z0, v0,
+                         sweep_loops.SweepOut(scalars, h_amp, h_ph), int(force_kernels.accel_kind_of(p)))
     finally:
         numba.set_num_threads(threads)
-    status = scalars[..., K.S_STATUS].astype(int)
-    bad = (status != K.ST_OK) & (status != K.ST_NOT_CONVERGED)
+    status = scalars[..., layout.S_STATUS].astype(int)
+    bad = (status != layout.ST_OK) & (status != layout.ST_NOT_CONVERGED)
     if np.any(bad):
         s, j = np.argwhere(bad)[0]
         code = int(status[s, j])
         level = levels[s // nd]
         where = f"sweep: at {level * 1e3:.4g} mA rms, {dirs[s % nd]} sweep, {freqs[s, j]:.6g} Hz: "
-        if code == K.ST_MAX_STEPS:
+        if code == layout.ST_MAX_STEPS:
             raise InputError(where + f"the RK4 integration stays unstable at the finest step tried: the spring "
                              f"stiffens too much at the response amplitude (k_nl = {model.cubic_stiffness_N_per_m3:g} "
                              f"N/m^3, k2 = {model.quadratic_stiffness_N_per_m2:g} N/m^2) for a step of the drive "
                              f"period's scale; check the units of the non-linear stiffness, or use method='hb'")
-        raise InputError(where + divergence_message(code, 0.0, model).replace(" at t = 0 s", ""))
+        raise InputError(where + divergence_message(code, None, model))
 
     def grid(values: np.ndarray) -> np.ndarray:
         """(ns, nf, ...) in sweep order -> (na, nd, nf, ...) at ascending frequency."""
@@ -413,12 +415,12 @@ def _sweep_time(model: Model, f: np.ndarray, levels: np.ndarray, direction: str,
         return out
 
     sc = grid(scalars)
-    converged = sc[..., K.S_STATUS].astype(int) == K.ST_OK
+    converged = sc[..., layout.S_STATUS].astype(int) == layout.ST_OK
     n_bad = int(np.count_nonzero(~converged))
     h_amp, h_ph = grid(h_amp), grid(h_ph)
-    for values in (sc[..., :K.S_CYCLES], h_amp, h_ph):
+    for values in (sc[..., :layout.S_CYCLES], h_amp, h_ph):
         values[~converged] = np.nan  # the last period of an unconverged point is not a steady state
-    total_cycles = int(sc[..., K.S_CYCLES].sum())
+    total_cycles = int(sc[..., layout.S_CYCLES].sum())
     message = (f"time-domain sweep: {na} level(s) x {nd} direction(s) x {nf} frequencies, "
                f"{steps_per_period} RK4 steps/period, {total_cycles} periods in total")
     if n_bad:
@@ -426,12 +428,12 @@ def _sweep_time(model: Model, f: np.ndarray, levels: np.ndarray, direction: str,
                     f"increase max_cycles)")
     return SweepResult(
         frequency_Hz=f, current_rms_A=levels, directions=dirs,
-        amplitude_m=sc[..., K.S_AMPLITUDE], offset_m=sc[..., K.S_OFFSET],
+        amplitude_m=sc[..., layout.S_AMPLITUDE], offset_m=sc[..., layout.S_OFFSET],
         phase_rad=h_ph[..., 0], _harmonics=(h_amp, h_ph),
-        power_W={"source": sc[..., K.S_P_SOURCE], "joule": sc[..., K.S_P_JOULE], "mgy": sc[..., K.S_P_MGY],
-                 "damping": sc[..., K.S_P_DAMP], "quadratic_damping": sc[..., K.S_P_C2],
-                 "friction": sc[..., K.S_P_FC]},
-        cycles=sc[..., K.S_CYCLES].astype(int), converged=converged, error_estimate=sc[..., K.S_ERROR],
+        power_W={"source": sc[..., layout.S_P_SOURCE], "joule": sc[..., layout.S_P_JOULE], "mgy": sc[..., layout.S_P_MGY],
+                 "damping": sc[..., layout.S_P_DAMP], "quadratic_damping": sc[..., layout.S_P_C2],
+                 "friction": sc[..., layout.S_P_FC]},
+        cycles=sc[..., layout.S_CYCLES].astype(int), converged=converged, error_estimate=sc[..., layout.S_ERROR],
         final_state=np.stack([z0, v0], axis=-1).reshape(na, nd, 2),
         method="time", status="ok" if n_bad == 0 else "not_converged", message=message, model=model,
     )
@@ -477,7 +479,7 @@ def _hb_powers(model: Model, p, coeffs, omega, u_peak, theta, out, idx) -> None:
     z = coeffs[:, :1] + a @ cos_t + b @ sin_t        # (rows, S)
     v = omega[:, None] * ((hs * b) @ cos_t - (hs * a) @ sin_t)
     i = u_peak * np.cos(theta)
-    g = K.gain_array(z.ravel(), p).reshape(z.shape)
+    g = force_kernels.gain_array(z.ravel(), p).reshape(z.shape)
     joule = np.mean(model.resistance_ohm * i * i)
     mgy = np.mean(g * v * i, axis=1)
     out["joule"][idx] = joule
@@ -490,7 +492,7 @@ def _hb_powers(model: Model, p, coeffs, omega, u_peak, theta, out, idx) -> None:
 
 
 def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *, harmonics, tol) -> SweepResult:
-    """The harmonic-balance engine of :func:`sweep` (:func:`resonator.hb.sweep_hb` of every level,
+    """The harmonic-balance engine of :func:`sweep` (:func:`resonator.hb.sweep_packed` of every level,
     solved into one buffer).
 
     Harmonics, phases and offsets come from the HB Fourier series; the cycle-mean powers are
@@ -501,9 +503,9 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
     from resonator import hb
 
     p = model.pack()
-    # the checks and defaults of hb.sweep_hb, once for all levels
+    # the checks and defaults of hb.sweep_packed, once for all levels
     H, N = hb._check_harmonics(hb.DEFAULT_HARMONICS if harmonics is None else harmonics, None, p)
-    tol = hb.DEFAULT_TOL if tol is None else finite_number("sweep_hb", "tol", tol, positive=True)
+    tol = hb.DEFAULT_TOL if tol is None else finite_number("sweep", "tol", tol, positive=True)
     u_peaks = SQRT2 * levels
     lv = hb._sweep_levels(p, u_peaks, f, direction, H, N, tol, stop_on_divergence=True)
     dirs = lv.directions
@@ -518,13 +520,12 @@ def _sweep_hb(model: Model, f: np.ndarray, levels: np.ndarray, direction: str, *
             d = next(d for d in range(nd) if lv.status[a, d] == code)
             f_fail = float(lv.sweep_Hz(d)[min(int(lv.done[a, d]), nf - 1)])
             raise InputError(f"sweep: at {level * 1e3:.4g} mA rms, {dirs[d]} sweep, {f_fail:.6g} Hz: "
-                             + divergence_message(K.ST_ESCAPED if code == HK.ST_ESCAPED else K.ST_LEFT_TABLE,
-                                                  0.0, model).replace(" at t = 0 s", ""))
-        if code != HK.ST_OK:
+                             + divergence_message(code, None, model))
+        if code != layout.ST_OK:
             messages.append(f"{level * 1e3:.4g} mA rms: " + "; ".join(lv.failure_messages(a, p)))
     # rows in sweep order -> ascending frequency (row k of a down sweep is frequency nf-1-k)
     solved_rows = np.arange(nf) < lv.done[:, :, None]
-    if (lv.done < nf).any() or (lv.status != HK.ST_OK).any():
+    if (lv.done < nf).any() or (lv.status != layout.ST_OK).any():
         status = "not_converged"
 
     def grid(rows, fill) -> np.ndarray:

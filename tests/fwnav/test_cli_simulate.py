@@ -113,7 +113,7 @@ def test_numerical_failure_advice_names_options_that_exist():
     from emfield.errors import InputError
     from fwnav.commands._common import cli_advice
     from fwnav.commands.simulate import API_ADVICE
-    from resonator import _kernels as K
+    from resonator import layout as K
     from resonator.model import Model
     from resonator.simulate import divergence_message
 

@@ -16,8 +16,9 @@ from numba import njit
 
 from emfield.errors import InputError
 from _resonator_helpers import hb_trig_tables
-from resonator import _hb_kernels as HK
-from resonator import _kernels as K
+from resonator import _hb as HK
+from resonator import layout as K
+from resonator import force_kernels
 from resonator import hb
 from resonator.model import Model
 
@@ -164,7 +165,7 @@ def _closed_form(kem, I, f):
 
 
 def test_linear_sweep_matches_closed_form():
-    r = hb.sweep_hb(_model(0.004), I_PK_80MA, F_GRID_HZ, "both")
+    r = hb.sweep_packed(_model(0.004).pack(), I_PK_80MA, F_GRID_HZ, "both")
     assert r.status == "ok"
     assert r.frequency_Hz.shape == (400,)
     expect = _closed_form(0.004, I_PK_80MA, r.frequency_Hz)
@@ -199,7 +200,7 @@ def test_linear_invariants(m, k, zeta, U):
     mod = Model(mass_kg=m, stiffness_N_per_m=k, damping_N_s_per_m=R, kem_rest_N_per_A=1.0)
     f0 = math.sqrt(k / m) / (2.0 * math.pi)
     f = np.linspace(0.5 * f0, 1.5 * f0, 41)
-    r = hb.sweep_hb(mod, U, f, "both", harmonics=3)
+    r = hb.sweep_packed(mod.pack(), U, f, "both", harmonics=3)
     w = 2.0 * np.pi * r.frequency_Hz
     expect = U / np.sqrt((k - m * w ** 2) ** 2 + (R * w) ** 2)
     assert r.status == "ok" and not np.any(r.jumped)
@@ -240,7 +241,7 @@ def test_duffing_stable_branch_matches_time_domain(duffing_curve):
 
 def test_duffing_folds_match_time_domain_jumps(duffing_curve):
     """Jumps of time-domain up/down sweeps (step 0.5 Hz) happen within one step past the folds,
-    and sweep_hb jumps at the same grid points."""
+    and sweep_packed jumps at the same grid points."""
     r = duffing_curve
     assert len(r.folds) == 2
     f_lo, f_hi = sorted(q.frequency_Hz for q in r.folds)
@@ -255,8 +256,8 @@ def test_duffing_folds_match_time_domain_jumps(duffing_curve):
     j_dn = int(np.argmax(down[1:] / down[:-1] < 0.7))        # first point after the jump (down)
     assert f[j_up - 1] < f_hi <= f[j_up]
     assert f[j_dn] <= f_lo < f[j_dn + 1]
-    s_up = hb.sweep_hb(model, I_PK_80MA, f, "up", harmonics=7)
-    s_dn = hb.sweep_hb(model, I_PK_80MA, f, "down", harmonics=7)
+    s_up = hb.sweep_packed(model.pack(), I_PK_80MA, f, "up", harmonics=7)
+    s_dn = hb.sweep_packed(model.pack(), I_PK_80MA, f, "down", harmonics=7)
     assert list(s_up.frequency_Hz[s_up.jumped]) == [f[j_up]]
     assert list(s_dn.frequency_Hz[s_dn.jumped]) == [f[j_dn]]
     # away from the jumps the HB sweep agrees with the time-domain sweep (RK4 with 256 steps)
@@ -269,7 +270,7 @@ def test_sweep_branches_lie_on_continuation_curve(duffing_curve):
     model = _model(0.004, **DUFF)
     fs = np.linspace(290.0, 320.0, 61)
     for d in ("up", "down"):
-        s = hb.sweep_hb(model, I_PK_80MA, fs, d, harmonics=7)
+        s = hb.sweep_packed(model.pack(), I_PK_80MA, fs, d, harmonics=7)
         for f_i, a_i in zip(s.frequency_Hz, s.amplitude_m):
             near = np.abs(r.frequency_Hz - f_i) < 0.6
             # the sweep value lies between continuation neighbours on a stable branch
@@ -317,12 +318,12 @@ def test_hysteresis_paper_80mA(kem_rest):
     differ (jumps, hysteresis); the linear model has none."""
     f = np.linspace(200.0, 350.0, 301)
     duff = _model(kem_rest, **DUFF)
-    r = hb.sweep_hb(duff, I_PK_80MA, f, "both")
+    r = hb.sweep_packed(duff.pack(), I_PK_80MA, f, "both")
     assert r.status == "ok"
     up, down = r.amplitude_m[:301], r.amplitude_m[301:][::-1]
     assert np.max(np.abs(up / down - 1.0)) > 0.3
     assert np.count_nonzero(r.jumped[:301]) == 1 and np.count_nonzero(r.jumped[301:]) == 1
-    lin = hb.sweep_hb(_model(kem_rest), I_PK_80MA, f, "both")
+    lin = hb.sweep_packed(_model(kem_rest).pack(), I_PK_80MA, f, "both")
     assert not np.any(lin.jumped)
     assert np.max(np.abs(lin.amplitude_m[:301] / lin.amplitude_m[301:][::-1] - 1.0)) < 1e-9
     cont = hb.harmonic_balance(duff, I_PK_80MA, 200.0, 350.0)
@@ -332,10 +333,10 @@ def test_hysteresis_paper_80mA(kem_rest):
 def test_convergence_with_harmonics():
     model = _model(0.004, **DUFF)
     f = np.linspace(295.0, 315.0, 41)
-    ref = hb.sweep_hb(model, I_PK_80MA, f, "up", harmonics=15)
+    ref = hb.sweep_packed(model.pack(), I_PK_80MA, f, "up", harmonics=15)
     errs = []
     for H in (1, 3, 5, 7):
-        r = hb.sweep_hb(model, I_PK_80MA, f, "up", harmonics=H)
+        r = hb.sweep_packed(model.pack(), I_PK_80MA, f, "up", harmonics=H)
         same = r.jumped.sum() == ref.jumped.sum() and np.all(r.jumped == ref.jumped)
         mask = np.ones(f.shape[0], bool) if same else np.abs(r.amplitude_m / ref.amplitude_m - 1) < 0.2
         errs.append(np.max(np.abs(r.amplitude_m[mask] / ref.amplitude_m[mask] - 1.0)))
@@ -357,7 +358,7 @@ def test_convergence_with_harmonics():
 def test_extra_terms_match_time_domain(extra, H, tol):
     model = _model(0.004, **DUFF, **extra)
     f = np.array([240.0, 275.0, 300.0])
-    r = hb.sweep_hb(model, I_PK_80MA, f, "up", harmonics=H,
+    r = hb.sweep_packed(model.pack(), I_PK_80MA, f, "up", harmonics=H,
                     samples=None if H < 12 else 1024)
     assert r.status == "ok"
     for i in range(f.shape[0]):
@@ -368,8 +369,8 @@ def test_extra_terms_match_time_domain(extra, H, tol):
 
 def test_quadratic_stiffness_offset_and_second_harmonic():
     k2 = 2e4
-    r = hb.sweep_hb(_model(0.004, quadratic_stiffness_N_per_m2=k2), I_PK_80MA, F_GRID_HZ, "up")
-    lin = hb.sweep_hb(_model(0.004), I_PK_80MA, F_GRID_HZ, "up")
+    r = hb.sweep_packed(_model(0.004, quadratic_stiffness_N_per_m2=k2).pack(), I_PK_80MA, F_GRID_HZ, "up")
+    lin = hb.sweep_packed(_model(0.004).pack(), I_PK_80MA, F_GRID_HZ, "up")
     x = r.coefficients_m
     a0 = r.offset_m
     # exact DC force balance of the periodic motion: k a0 + k2 <z²> = 0 (all other forces average
@@ -387,14 +388,14 @@ def test_quadratic_stiffness_offset_and_second_harmonic():
 
 def test_damping_terms_lower_the_peak():
     g0 = 0.004
-    base = hb.sweep_hb(_model(g0), I_PK_80MA, F_GRID_HZ, "up").amplitude_m.max()
-    c2 = hb.sweep_hb(_model(g0, quadratic_damping_N_s2_per_m2=0.01), I_PK_80MA, F_GRID_HZ, "up")
+    base = hb.sweep_packed(_model(g0).pack(), I_PK_80MA, F_GRID_HZ, "up").amplitude_m.max()
+    c2 = hb.sweep_packed(_model(g0, quadratic_damping_N_s2_per_m2=0.01).pack(), I_PK_80MA, F_GRID_HZ, "up")
     assert c2.status == "ok" and c2.amplitude_m.max() < 0.97 * base
     assert np.max(np.abs(c2.offset_m)) < 1e-12            # symmetric damping: no offset
     # Coulomb at resonance, first-harmonic balance: R ω0 A = g0 U − 4 Fc / π
     fc = 5e-5
     f = np.linspace(262.0, 272.0, 201)
-    r = hb.sweep_hb(_model(g0, coulomb_force_N=fc), I_PK_80MA, f, "up", harmonics=15, samples=512)
+    r = hb.sweep_packed(_model(g0, coulomb_force_N=fc).pack(), I_PK_80MA, f, "up", harmonics=15, samples=512)
     w0 = math.sqrt(K_N_PER_M / M_KG)
     expect = (g0 * I_PK_80MA - 4.0 * fc / math.pi) / (R_N_S_PER_M * w0)
     assert r.status == "ok"
@@ -418,8 +419,8 @@ def test_table_coupling_matches_time_domain():
     p[K.P_TAB_Z0] = s[0]
     p[K.P_TAB_DZ] = s[1] - s[0]
     f = np.array([250.0, 285.0, 320.0])
-    r = hb.sweep_hb(p, I_PK_80MA, f, "up", harmonics=9)
-    const = hb.sweep_hb(model, I_PK_80MA, f, "up", harmonics=9)
+    r = hb.sweep_packed(p, I_PK_80MA, f, "up", harmonics=9)
+    const = hb.sweep_packed(model.pack(), I_PK_80MA, f, "up", harmonics=9)
     assert r.status == "ok"
     assert np.max(np.abs(r.offset_m)) > 1e-3 * r.amplitude_m.max()     # k_em slope → DC force
     assert np.max(np.abs(r.amplitude_m / const.amplitude_m - 1.0)) > 1e-3
@@ -436,7 +437,7 @@ def test_out_of_table_status():
     p[K.P_TAB_N] = 201
     p[K.P_TAB_Z0] = s[0]
     p[K.P_TAB_DZ] = s[1] - s[0]
-    r = hb.sweep_hb(p, I_PK_80MA, F_GRID_HZ, "up")
+    r = hb.sweep_packed(p, I_PK_80MA, F_GRID_HZ, "up")
     assert r.status == "out_of_table" and "table" in r.message
     assert 0 < r.frequency_Hz.shape[0] < F_GRID_HZ.shape[0]
     assert np.all(np.isfinite(r.amplitude_m)) and np.all(r.amplitude_m < 1e-4)
@@ -448,10 +449,10 @@ def test_out_of_table_status():
 def test_softening_escape_is_a_status_not_nan():
     soft = _model(0.004, cubic_stiffness_N_per_m3=-126e6)
     zb = math.sqrt(K_N_PER_M / 126e6)
-    ok = hb.sweep_hb(soft, 0.02, F_GRID_HZ, "both")          # small drive: fine
+    ok = hb.sweep_packed(soft.pack(), 0.02, F_GRID_HZ, "both")          # small drive: fine
     assert ok.status == "ok" and ok.amplitude_m.max() < zb
     for U in (0.2, 0.4):
-        r = hb.sweep_hb(soft, U, F_GRID_HZ, "up")
+        r = hb.sweep_packed(soft.pack(), U, F_GRID_HZ, "up")
         assert r.status == "escaped" and "escaped" in r.message
         assert np.all(np.isfinite(r.amplitude_m)) and np.all(r.amplitude_m < zb)
         assert r.frequency_Hz.shape == r.amplitude_m.shape
@@ -468,7 +469,7 @@ def test_a_numerical_blow_up_of_a_hardening_spring_is_not_called_an_escape():
     infinite escape amplitude, and no row is NaN."""
     stiff = _model(0.004, cubic_stiffness_N_per_m3=1e20)
     assert hb._escape_bounds(stiff.pack()) == (-math.inf, math.inf)
-    r = hb.sweep_hb(stiff, 0.113, np.linspace(250.0, 290.0, 9), "both")
+    r = hb.sweep_packed(stiff.pack(), 0.113, np.linspace(250.0, 290.0, 9), "both")
     assert r.status == "not_converged"
     assert "blew up numerically" in r.message and "escape" not in r.message.replace("no escape barrier", "")
     assert "inf m" not in r.message and np.all(np.isfinite(r.amplitude_m))
@@ -477,11 +478,16 @@ def test_a_numerical_blow_up_of_a_hardening_spring_is_not_called_an_escape():
 # ----------------------------------------------------------------------------------------------
 # API edges
 # ----------------------------------------------------------------------------------------------
-def test_model_and_packed_array_agree_and_csv_schema(tmp_path):
+def test_model_sweep_and_packed_sweep_agree_and_csv_schema(tmp_path):
+    from resonator.steady import sweep
+
     model = _model(0.004, **DUFF)
-    a = hb.sweep_hb(model, I_PK_80MA, F_GRID_HZ[:50], "down")
-    b = hb.sweep_hb(model.pack(), I_PK_80MA, F_GRID_HZ[:50], "down")
-    assert np.array_equal(a.amplitude_m, b.amplitude_m)
+    a = hb.sweep_packed(model.pack(), I_PK_80MA, F_GRID_HZ[:50], "down")
+    # the one public entry for a Model (rms current, ascending frequency) solves the same branch
+    b = sweep(model, F_GRID_HZ[:50], [I_PK_80MA / math.sqrt(2.0)], "down", method="hb")
+    np.testing.assert_allclose(b.amplitude_m[0, 0], a.amplitude_m[::-1], rtol=1e-12, atol=0.0)
+    with pytest.raises(InputError, match=r"steady\.sweep\(model"):
+        hb.sweep_packed(model, I_PK_80MA, F_GRID_HZ[:50], "down")
     assert np.all(np.diff(a.frequency_Hz) < 0.0) and set(a.sweep) == {"down"}
     path = tmp_path / "hb.csv"
     text = a.to_csv(path)
@@ -504,24 +510,24 @@ def test_plots(tmp_path):
     import matplotlib.pyplot as plt
 
     model = _model(0.004, **DUFF)
-    ax = hb.sweep_hb(model, I_PK_80MA, F_GRID_HZ, "both").plot()
+    ax = hb.sweep_packed(model.pack(), I_PK_80MA, F_GRID_HZ, "both").plot()
     ax2 = hb.harmonic_balance(model, I_PK_80MA, 280.0, 330.0, harmonics=3).plot()
     assert ax.get_lines() and ax2.get_lines()
     plt.close("all")
 
 
 @pytest.mark.parametrize("call", [
-    lambda: hb.sweep_hb(_model(), 0.1, F_GRID_HZ, "sideways"),
-    lambda: hb.sweep_hb(_model(), -0.1, F_GRID_HZ),
-    lambda: hb.sweep_hb(_model(), float("nan"), F_GRID_HZ),
-    lambda: hb.sweep_hb(_model(), 0.1, [100.0, -5.0]),
-    lambda: hb.sweep_hb(_model(), 0.1, []),
-    lambda: hb.sweep_hb(_model(), 0.1, F_GRID_HZ, harmonics=0),
-    lambda: hb.sweep_hb(_model(), 0.1, F_GRID_HZ, harmonics=2.5),
-    lambda: hb.sweep_hb(_model(), 0.1, F_GRID_HZ, harmonics=5, samples=8),
-    lambda: hb.sweep_hb(np.zeros(5), 0.1, F_GRID_HZ),
-    lambda: hb.sweep_hb("model", 0.1, F_GRID_HZ),
-    lambda: hb.sweep_hb(Model(mass_kg=M_KG, stiffness_N_per_m=K_N_PER_M, damping_N_s_per_m=0.0), 0.1, F_GRID_HZ),
+    lambda: hb.sweep_packed(_model().pack(), 0.1, F_GRID_HZ, "sideways"),
+    lambda: hb.sweep_packed(_model().pack(), -0.1, F_GRID_HZ),
+    lambda: hb.sweep_packed(_model().pack(), float("nan"), F_GRID_HZ),
+    lambda: hb.sweep_packed(_model().pack(), 0.1, [100.0, -5.0]),
+    lambda: hb.sweep_packed(_model().pack(), 0.1, []),
+    lambda: hb.sweep_packed(_model().pack(), 0.1, F_GRID_HZ, harmonics=0),
+    lambda: hb.sweep_packed(_model().pack(), 0.1, F_GRID_HZ, harmonics=2.5),
+    lambda: hb.sweep_packed(_model().pack(), 0.1, F_GRID_HZ, harmonics=5, samples=8),
+    lambda: hb.sweep_packed(np.zeros(5), 0.1, F_GRID_HZ),
+    lambda: hb.sweep_packed("model", 0.1, F_GRID_HZ),
+    lambda: hb.sweep_packed(Model(mass_kg=M_KG, stiffness_N_per_m=K_N_PER_M, damping_N_s_per_m=0.0).pack(), 0.1, F_GRID_HZ),
     lambda: hb.harmonic_balance(_model(), 0.1, 300.0, 300.0),
     lambda: hb.harmonic_balance(_model(), 0.1, 0.0, 300.0),
     lambda: hb.harmonic_balance(_model(), 0.1, 200.0, 300.0, max_points=1),
@@ -532,17 +538,19 @@ def test_bad_input_raises_input_error(call):
 
 
 def test_zero_drive_gives_zero_response():
-    r = hb.sweep_hb(_model(0.004, **DUFF), 0.0, F_GRID_HZ, "both")
+    r = hb.sweep_packed(_model(0.004, **DUFF).pack(), 0.0, F_GRID_HZ, "both")
     assert r.status == "ok" and np.all(r.amplitude_m == 0.0)
 
 
 def test_friction_free_derivative_matches_shared_kernel():
     """The friction-free fast path uses _smooth_force_dv; it must equal internal_force_dv(Fc = 0)."""
+    from resonator._hb.friction_kernels import _smooth_force_dv
+
     p = _model(0.004, quadratic_stiffness_N_per_m2=3e4, quadratic_damping_N_s2_per_m2=0.01, **DUFF).pack()
     rng = np.random.default_rng(3)
     for z, v in rng.normal(size=(50, 2)) * [3e-4, 0.5]:
-        assert HK._smooth_force_dv(z, v, p) == K.internal_force_dv(z, v, p)
-        assert K.smooth_force(z, v, p) == K.internal_force(z, v, p)
+        assert _smooth_force_dv(z, v, p) == force_kernels.internal_force_dv(z, v, p)
+        assert force_kernels.smooth_force(z, v, p) == force_kernels.internal_force(z, v, p)
 
 
 @pytest.mark.parametrize("fc", [0.0, 1e-5])
@@ -596,7 +604,7 @@ def test_paper_table_model_matches_time_domain_engine():
     f = np.linspace(285.0, 315.0, 13)
     td = steady.sweep(model, f, [0.06], "both", steps_per_period=512, tol=1e-9, harmonics=5,
                       parallel=False)
-    r = hb.sweep_hb(model, 0.06 * math.sqrt(2.0), f, "both", harmonics=7)
+    r = hb.sweep_packed(model.pack(), 0.06 * math.sqrt(2.0), f, "both", harmonics=7)
     assert td.status == "ok" and r.status == "ok"
     up = r.sweep == "up"
     for d, sel in ((0, up), (1, ~up)):
@@ -640,12 +648,12 @@ def test_repeated_and_unsorted_frequencies():
     """Repeated frequencies are solved again on the same branch; rows come back in sweep order."""
     model = _model(0.004, **DUFF)
     f = np.array([300.0, 250.0, 300.0, 320.0, 280.0, 250.0])
-    r = hb.sweep_hb(model, I_PK_80MA, f, "up")
+    r = hb.sweep_packed(model.pack(), I_PK_80MA, f, "up")
     assert r.status == "ok"
     assert list(r.frequency_Hz) == sorted(f)
     assert r.amplitude_m[0] == pytest.approx(r.amplitude_m[1], rel=1e-9)
     assert r.amplitude_m[3] == pytest.approx(r.amplitude_m[4], rel=1e-9)
-    d = hb.sweep_hb(model, I_PK_80MA, f, "down")
+    d = hb.sweep_packed(model.pack(), I_PK_80MA, f, "down")
     assert list(d.frequency_Hz) == sorted(f, reverse=True)
 
 

@@ -11,7 +11,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from _resonator_helpers import hb_trig_tables
-from resonator import _hb_kernels as HK
+from resonator import _hb as HK
 from resonator import hb
 from resonator.model import Model
 from resonator.steady import sweep
@@ -33,7 +33,7 @@ def _model(**kw) -> Model:
 def sweeps():
     p = _model().pack()
     f = np.linspace(200.0, 350.0, 300)
-    return p, f, hb.sweep_hb(p, I_PK_80MA, f, "both"), hb.sweep_hb(p, I_PK_80MA, f, "both", harmonics=15,
+    return p, f, hb.sweep_packed(p, I_PK_80MA, f, "both"), hb.sweep_packed(p, I_PK_80MA, f, "both", harmonics=15,
                                                                   tol=1e-13)
 
 
@@ -109,17 +109,17 @@ def test_truncation_estimate_tracks_the_actual_error(sweeps):
     assert np.count_nonzero(sel) > 50
     ratio = est[sel] / actual[sel]
     assert np.median(ratio) > 1.0 / 30.0 and np.median(ratio) < 30.0
-    s7 = hb.sweep_hb(p, I_PK_80MA, f, "up", harmonics=7)
+    s7 = hb.sweep_packed(p, I_PK_80MA, f, "up", harmonics=7)
     assert np.max(s7.truncation_rel) < 0.1 * np.max(s.truncation_rel[s.sweep == "up"])
 
 
 def test_adaptive_harmonics_meets_truncation_tol():
     p = _model().pack()
     f = np.linspace(250.0, 330.0, 60)
-    s = hb.sweep_hb(p, I_PK_80MA, f, "up", harmonics=1, truncation_tol=1e-9)
+    s = hb.sweep_packed(p, I_PK_80MA, f, "up", harmonics=1, truncation_tol=1e-9)
     assert s.status == "ok" and s.harmonics > 1
     assert np.max(s.truncation_rel) <= 1e-9
-    lower = hb.sweep_hb(p, I_PK_80MA, f, "up", harmonics=s.harmonics - 2)
+    lower = hb.sweep_packed(p, I_PK_80MA, f, "up", harmonics=s.harmonics - 2)
     assert np.max(lower.truncation_rel) > 1e-9
 
 
@@ -131,7 +131,7 @@ def test_backtrack_keeps_period_doubling_detection():
                   kem_rest_N_per_A=0.004, quadratic_stiffness_N_per_m2=-3e4)
     p = model.pack()
     f = np.linspace(350.0, 120.0, 120)
-    s = hb.sweep_hb(p, 0.2, f, "down", harmonics=7)
+    s = hb.sweep_packed(p, 0.2, f, "down", harmonics=7)
     # careful reference: each point solved with full Newton and both stability tests, from the
     # previous row (what the sweep does without the kept factorisation)
     H = s.harmonics
@@ -161,7 +161,7 @@ def test_steep_branch_is_followed_not_jumped():
     f0 = math.sqrt(K_N_PER_M / M_KG) / (2.0 * math.pi)
     f = f0 * (1.0 + np.linspace(-0.004, 0.004, 9))        # bandwidth f0/Q: ~1 row
     U = 0.01
-    s = hb.sweep_hb(model, U, f, "both")
+    s = hb.sweep_packed(model.pack(), U, f, "both")
     assert s.status == "ok"
     assert s.kernel_stats["arc_points"] > 0
     assert not np.any(s.jumped)
@@ -176,7 +176,7 @@ def test_vectorised_powers_and_csv_match_row_formulas(tmp_path):
     model = _model()
     f = np.linspace(250.0, 320.0, 40)
     res = sweep(model, f, [0.05], "both", method="hb")
-    raw = hb.sweep_hb(model, 0.05 * math.sqrt(2.0), f, "both")
+    raw = hb.sweep_packed(model.pack(), 0.05 * math.sqrt(2.0), f, "both")
     theta = 2.0 * np.pi * np.arange(64) / 64
     for row in (0, 17, 45, 79):
         c = raw.coefficients_m[row]

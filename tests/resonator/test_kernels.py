@@ -1,4 +1,4 @@
-"""Shared force kernels of resonator._kernels against their closed forms."""
+"""Shared force kernels of resonator.force_kernels against their closed forms."""
 
 import math
 
@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from resonator import _kernels as K
+from resonator import force_kernels as K
+from resonator import layout
 from resonator.model import Model
 from _resonator_helpers import analytic_dkem, analytic_kem, analytic_table, paper_mechanics
 
@@ -20,8 +21,8 @@ def _p(**kw):
 def test_indices_are_the_documented_layout():
     names = ["P_MASS", "P_DAMP", "P_K", "P_KNL", "P_K2", "P_C2", "P_FC", "P_VSMOOTH", "P_COUPLING",
              "P_KEM0", "P_ZREST", "P_RB", "P_L", "P_TAB_N", "P_TAB_Z0", "P_TAB_DZ"]
-    assert [getattr(K, n) for n in names] == list(range(16))
-    assert K.P_TAB == K.P_FIXED_SIZE == 16
+    assert [getattr(layout, n) for n in names] == list(range(16))
+    assert layout.P_TAB == layout.P_FIXED_SIZE == 16
 
 
 @settings(deadline=None, derandomize=True, max_examples=60)

@@ -183,7 +183,7 @@ def test_csv_schema(tmp_path):
 
 
 def test_drive_kernels_match_their_formulas():
-    from resonator import _kernels as K
+    from resonator import _integrator_kernels as K
     from resonator.drive import VoltageMultisine
 
     t = np.linspace(-0.001, 0.012, 257)

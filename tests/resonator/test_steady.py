@@ -300,7 +300,7 @@ def test_hb_sweeps_that_stop_early_hold_nan_and_an_escape_is_an_error_in_both_en
             sweep(m, f, [big], "both", method=method)
         errors.append(str(exc.value))
     assert errors[0] == errors[1] and "up sweep" in errors[0]
-    assert hb.sweep_hb(m, big * math.sqrt(2), f, "both").status == "escaped"
+    assert hb.sweep_packed(m.pack(), big * math.sqrt(2), f, "both").status == "escaped"
     # sweeps that stop without escaping (a numerical blow-up of a unit-slip k_nl): nothing is data,
     # and the message names each level's failure
     stiff = Model(mass_kg=6.78e-6, stiffness_N_per_m=19.1, damping_N_s_per_m=0.00085, kem_rest_N_per_A=0.004,

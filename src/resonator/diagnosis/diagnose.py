@@ -11,7 +11,7 @@ effects the resonator model knows, fits the extension and measures the out-of-sa
    jumps, DC offset, ring-down envelope shape, static asymmetry and curvature; time-series
    harmonics/offset come from :func:`resonator.diagnosis.timeseries.diagnose_timeseries`.
 3. **Candidates**: every effect of :data:`EFFECTS` and every pair, each fitted with the
-   branch-following harmonic balance :func:`resonator.hb.sweep_hb` (jumps modelled, not averaged)
+   branch-following harmonic balance :func:`resonator.hb.sweep_packed` (jumps modelled, not averaged)
    from describing-function start values (:mod:`resonator.diagnosis.sweeps._describing`: no branches,
    the fold balance at each drop-off jump, the backbone as start), the free-decay and static forms
    of the same parameter array for ring-down and static data.
@@ -53,7 +53,7 @@ from emfield.device import require_device
 from emfield.errors import InputError, check_type
 from resonator._checks import json_text, plain
 from resonator.diagnosis.sweeps import _features as F
-from resonator import _kernels as K
+from resonator import layout as K
 from resonator.diagnosis.sweeps._fit import (HELDOUT_CAP, ROBUST_SCALE, Fit, Problem, covariance, evaluate, fit,
                                       jump_robust_jacobian, normalized, one_step_heldout, refit_heldout, robust_score)
 from resonator.diagnosis.sweeps._model import (BRANCH_LOW_FACTOR, BRANCH_VERTICES, RingDownBlock, Scales, Space, StaticBlock,
@@ -226,13 +226,13 @@ class Diagnosis:
         """Amplitude (m, or the declared sensor unit) of the fitted ``model`` along a slow sweep of
         ``frequency_Hz`` in ``direction`` at drive level ``level``, by branch-following harmonic
         balance (the path a sweep follows, jumps included)."""
-        from resonator.hb import sweep_hb
+        from resonator.hb import sweep_packed
 
         st, s = self._model(level, model)
         b = next(b for b in st.prob.sweeps if b.level == level)
         theta = s.fit.theta[:len(s.space.names)]
         f = np.asarray(frequency_Hz, dtype=float)
-        r = sweep_hb(s.space.pack(theta), float(s.space.drive(theta, b.drive_peak)), f, direction, harmonics=5)
+        r = sweep_packed(s.space.pack(theta).pack(), float(s.space.drive(theta, b.drive_peak)), f, direction, harmonics=5)
         return r.amplitude_m
 
     def _model(self, level: int, model: str):

@@ -32,7 +32,7 @@ import numpy as np
 
 from emfield import get_table, paper_prototype
 from resonator._csv import write_csv
-from resonator.hb import sweep_hb
+from resonator.hb import sweep_packed
 from resonator.model import Model
 
 LABEL_EFFECT = {
@@ -197,7 +197,7 @@ def make_case(seed: int, labels=(), outdir: Path | str = ".", kinds=("sweeps",),
         fgrid = _grid(rng, f0, npts, hard)
         for d in ("up", "down"):
             fs = fgrid if d == "up" else fgrid[::-1]
-            r = sweep_hb(p, i_rms * math.sqrt(2), fs, d, harmonics=GEN_HARMONICS, samples=GEN_SAMPLES)
+            r = sweep_packed(p, i_rms * math.sqrt(2), fs, d, harmonics=GEN_HARMONICS, samples=GEN_SAMPLES)
             if r.status != "ok":
                 raise RuntimeError(f"generator: {r.message}")
             a = r.amplitude_m * (1 + noise * rng.standard_normal(fs.size))
@@ -360,7 +360,7 @@ def make_strong_case(seed: int, label: str, outdir: Path | str = ".", *, quality
         amps = {}
         for d in ("up", "down"):
             fs = fgrid if d == "up" else fgrid[::-1]
-            r = sweep_hb(p, ab, fs, d, harmonics=GEN_HARMONICS, samples=GEN_SAMPLES)
+            r = sweep_packed(p, ab, fs, d, harmonics=GEN_HARMONICS, samples=GEN_SAMPLES)
             if r.status != "ok":
                 raise RuntimeError(f"generator: {r.message}")
             amps[d] = r.amplitude_m

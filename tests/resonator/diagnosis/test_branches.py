@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from resonator import _kernels as K
+from resonator import layout as K
 from resonator.diagnosis.sweeps import _branch_kernels as BK
 from resonator.diagnosis.sweeps import _features as F
 from resonator.diagnosis import diagnose as D

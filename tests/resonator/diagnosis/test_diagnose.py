@@ -189,13 +189,13 @@ def test_one_step_heldout_matches_refit_for_the_baseline(tmp_path):
 @pytest.mark.slow
 def test_single_sweep_force_drive_without_device(tmp_path):
     """One sweep, force drive, no device file: interleaved held-out folds, a Duffing spring found."""
-    from resonator.hb import sweep_hb
+    from resonator.hb import sweep_packed
     from resonator.model import Model
 
     m = Model(mass_kg=1e-3, stiffness_N_per_m=400.0, damping_N_s_per_m=0.02, kem_rest_N_per_A=1.0,
               cubic_stiffness_N_per_m3=1e10)
     f = np.linspace(60, 180, 40)
-    r = sweep_hb(m.pack(), 2e-3, f, "up", harmonics=7)
+    r = sweep_packed(m.pack(), 2e-3, f, "up", harmonics=7)
     rng = np.random.default_rng(5)
     a = r.amplitude_m * (1 + 0.01 * rng.standard_normal(f.size))
     p = tmp_path / "one.csv"
@@ -311,7 +311,7 @@ def test_drive_exponent_scales_the_excitation_as_a_power_of_the_level():
     """drive_exponent: the delivered excitation is U_ref·(U/U_ref)^α, so far below resonance (where a
     linear resonator's amplitude is the static deflection g·U/k) two levels' amplitudes differ by
     (U2/U1)^α; without the effect the declared level is the excitation."""
-    from resonator import _kernels as K
+    from resonator import layout as K
     from resonator.diagnosis.sweeps._model import Scales, Space, SweepBlock
 
     sc = Scales(1e-3, 1e3, 1e-2, 1e-3, 1e-4, 1e3, drive_ref=1.0)

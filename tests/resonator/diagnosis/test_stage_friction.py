@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from resonator import _kernels as K
+from resonator import layout as K
 from resonator.diagnosis.timeseries import _inverse as INV
 from resonator.diagnosis.timeseries import _kernels as TK
 from resonator.diagnosis.common import vocabulary as V

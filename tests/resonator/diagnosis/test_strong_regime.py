@@ -81,7 +81,7 @@ def test_generator_reaches_the_strong_regime(tmp_path):
 def test_implicit_residual_is_zero_on_the_first_harmonic_curve():
     """Independent reference: the closed-form first-harmonic Duffing curve
     F² = A²[(k + ¾k_nl A² − mω²)² + (Rω)²] (no offset, one harmonic) has zero drive error."""
-    from resonator import _kernels as K
+    from resonator import layout as K
     from resonator.diagnosis.sweeps._describing import _drive_error
 
     m, k, R, knl, F = 1e-3, 1e3, 0.02, 3e8, 0.05

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from emfield.errors import InputError
-from resonator import _kernels as K
+from resonator import layout as K
 from resonator.diagnosis.timeseries import _kernels as TK
 from resonator.diagnosis.timeseries import (
     TimeSeriesDiagnosis, TimeSeriesFit, diagnose_timeseries, fit_timeseries, simulate_timeseries,

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from resonator import _kernels as K
+from resonator import layout as K
 
 __all__ = ["Parameter", "PARAMETERS", "EFFECT_PARAMETER", "unit_of", "ADEQUACY_RATIO"]
 

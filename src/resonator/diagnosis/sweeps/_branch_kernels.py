@@ -27,7 +27,8 @@ import math
 import numpy as np
 from numba import njit
 
-from resonator import _kernels as K
+from resonator import layout as K
+from resonator import force_kernels
 
 __all__: list[str] = []
 
@@ -52,8 +53,8 @@ def dc_offset(p, a):
         dm = 0.0
         for j in range(P_SAMPLES):
             z = z0 + a * math.cos(2.0 * math.pi * j / P_SAMPLES)
-            fm += K.internal_force(z, 0.0, p)
-            dm += K.internal_force_dz(z, 0.0, p)
+            fm += force_kernels.internal_force(z, 0.0, p)
+            dm += force_kernels.internal_force_dz(z, 0.0, p)
         if dm == 0.0:
             break
         z0 -= fm / dm
@@ -66,7 +67,7 @@ def in_phase(p, z0, a):
     s = 0.0
     for j in range(P_SAMPLES):
         th = 2.0 * math.pi * j / P_SAMPLES
-        s += K.internal_force(z0 + a * math.cos(th), 0.0, p) * math.cos(th)
+        s += force_kernels.internal_force(z0 + a * math.cos(th), 0.0, p) * math.cos(th)
     return 2.0 * s / P_SAMPLES
 
 
@@ -80,7 +81,7 @@ def quadrature(p, vamp):
     s = 0.0
     for j in range(SAMPLES):
         th = 2.0 * math.pi * j / SAMPLES
-        s += K.internal_force(0.0, -vamp * math.sin(th), p) * math.sin(th)
+        s += force_kernels.internal_force(0.0, -vamp * math.sin(th), p) * math.sin(th)
     return -2.0 * s / SAMPLES
 
 

@@ -25,7 +25,8 @@ import numpy as np
 from numba import njit
 from scipy.optimize import OptimizeWarning, least_squares
 
-from resonator import _kernels as K
+from resonator import layout as K
+from resonator import force_kernels
 
 __all__: list[str] = []
 
@@ -49,9 +50,9 @@ def _harmonic_force(p, z0, a, w):
         th = 2.0 * math.pi * j / ns
         z = z0 + a * math.cos(th)
         v = -a * w * math.sin(th)
-        f = K.internal_force(z, v, p)
+        f = force_kernels.internal_force(z, v, p)
         fm += f
-        dm += K.internal_force_dz(z, v, p)
+        dm += force_kernels.internal_force_dz(z, v, p)
         pc += f * math.cos(th)
         qs += f * math.sin(th)
     return fm / ns, dm / ns, 2.0 * pc / ns, -2.0 * qs / ns

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import OptimizeWarning, least_squares
 
-from resonator import _kernels as K
+from resonator import layout as K
 
 from resonator.diagnosis.sweeps._model import PENALTY, RingDownBlock, Space, StaticBlock, SweepBlock, branch_predictions
 

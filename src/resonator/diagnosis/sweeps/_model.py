@@ -4,7 +4,7 @@ The diagnosis never restates the physics. A candidate model is the packed parame
 of :mod:`resonator._kernels` with some entries freed (k, R_eq, gain, mass; k_nl, k2, c2, Fc; the
 coupling table with its fitted rest offset); predictions come from
 
-* frequency sweeps: :func:`resonator.hb.sweep_hb` (branch-following harmonic balance, so a
+* frequency sweeps: :func:`resonator.hb.sweep_packed` (branch-following harmonic balance, so a
   measured jump is predicted on the branch the sweep was on);
 * ring-down: a free-decay RK4 integration of the shared force kernel
   :func:`resonator._kernels.internal_force` (the extrema of the envelope);
@@ -22,9 +22,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from resonator import _kernels as K
-from resonator._kernels import ACCEL_CONST, ACCEL_CONST_FC
-from resonator.hb import sweep_hb
+from resonator import layout as K
+from resonator import force_kernels
+from resonator.layout import ACCEL_CONST, ACCEL_CONST_FC
+from resonator.hb import sweep_packed
 from resonator.diagnosis.sweeps import _branch_kernels as BK
 
 __all__: list[str] = []
@@ -50,7 +51,7 @@ def _free_decay_kind(p, z0, t_end, dt, out_t, out_z, kind):
     out_z[0] = z0
     count = 1
     while t < t_end and count < nmax:
-        zn, vn = K.rk4_step(z, v, dt, 0.0, 0.0, 0.0, p, kind)  # no drive: the free decay
+        zn, vn = force_kernels.rk4_step(z, v, dt, 0.0, 0.0, 0.0, p, kind)  # no drive: the free decay
         if not (np.isfinite(zn) and np.isfinite(vn)):
             return -1
         if v != 0.0 and vn * v < 0.0:
@@ -248,7 +249,7 @@ class SweepBlock:
     def predict(self, p: np.ndarray, drive: float | None = None):
         """(amplitude, offset, phase) on the valid rows, or None when the model escaped; ``drive``
         is the excitation delivered (default the declared level)."""
-        res = sweep_hb(p, self.drive_peak if drive is None else float(drive), self.frequency_Hz, self.direction, harmonics=FIT_HARMONICS,
+        res = sweep_packed(p, self.drive_peak if drive is None else float(drive), self.frequency_Hz, self.direction, harmonics=FIT_HARMONICS,
                        samples=FIT_SAMPLES, tol=FIT_TOL)
         n = self.frequency_Hz.size
         amp = np.full(n, np.nan)
@@ -302,7 +303,7 @@ class StaticBlock:
 def _static_force(p, z):
     out = np.empty(z.shape[0])
     for i in range(z.shape[0]):
-        out[i] = K.internal_force(z[i], 0.0, p)
+        out[i] = force_kernels.internal_force(z[i], 0.0, p)
     return out
 
 

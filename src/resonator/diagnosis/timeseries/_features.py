@@ -8,7 +8,8 @@ import math
 import numpy as np
 from emfield.errors import InputError
 
-from resonator import _kernels as K
+from resonator import layout as K
+from resonator import force_kernels
 from resonator.diagnosis.timeseries import _inverse as INV
 from resonator.diagnosis.timeseries._fit import TimeSeriesFit, _as_series, _sample_interval, kernel_input
 
@@ -58,7 +59,7 @@ def _backbone_features(fit: TimeSeriesFit, dt: float, u: np.ndarray, y: np.ndarr
     """
     p = fit.p
     m = p[K.P_MASS]
-    g = float(K.gain(0.0, p))
+    g = float(force_kernels.gain(0.0, p))
     yd = np.gradient(y, dt)
     ydd = np.gradient(yd, dt)
     f = g * u + fit.force_offset_N - m * ydd

@@ -12,7 +12,8 @@ from scipy.optimize import least_squares
 
 from emfield.errors import InputError
 from resonator._checks import json_text, plain
-from resonator import _kernels as K
+from resonator import layout as K
+from resonator import force_kernels
 from resonator.diagnosis.timeseries import _inverse as INV
 from resonator.diagnosis.timeseries import _kernels as TK
 from resonator.diagnosis.common.vocabulary import BASE_POSITIONS, EFFECTS
@@ -713,7 +714,7 @@ def _start_p(prob: _Problem, initial) -> np.ndarray:
         elif prob.drive_kind == "base_acceleration":
             p[K.P_KEM0] = p[K.P_MASS]
         elif p[K.P_COUPLING] != K.COUPLING_CONSTANT:
-            p[K.P_KEM0] = float(K.gain(0.0, initial.pack()))  # the table value at rest
+            p[K.P_KEM0] = float(force_kernels.gain(0.0, initial.pack()))  # the table value at rest
         p[K.P_COUPLING] = K.COUPLING_CONSTANT
         return p
     return _p_of(prob, est[0], prob.fixed_mass_kg)
@@ -983,7 +984,7 @@ def _start_q(prob: _Problem, base_fit: TimeSeriesFit | None, effects, p_lin,
         rest = float(initial.rest_offset_m) if initial is not None else 0.0
         p = _table_p(p, prob.table, rest)
         # the table fixes the gain magnitude; start it at the baseline's gain at rest
-        g_tab = float(K.gain(0.0, p))
+        g_tab = float(force_kernels.gain(0.0, p))
         if g_tab != 0.0:
             scale = p[K.P_KEM0] / g_tab
             n = int(p[K.P_TAB_N])

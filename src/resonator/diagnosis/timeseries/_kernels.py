@@ -35,8 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from resonator._kernels import (accel_kind_of,
-                                gain, rk4_step)
+from resonator.force_kernels import accel_kind_of, gain, rk4_step
 
 __all__ = [
     "X_F0", "X_Z0", "X_V0", "X_SIZE",

@@ -12,7 +12,8 @@ from typing import Sequence
 import numpy as np
 from emfield.errors import InputError
 
-from resonator import _kernels as K
+from resonator import layout as K
+from resonator import force_kernels
 from resonator.diagnosis.timeseries import _kernels as TK
 from resonator.diagnosis.common.parameters import ADEQUACY_RATIO, EFFECT_PARAMETER, PARAMETERS
 from resonator.diagnosis.timeseries._features import discrepancies_of
@@ -437,7 +438,7 @@ _EFFECT_PARAM = {e: (PARAMETERS[n].symbol, n, PARAMETERS[n].unit) for e, n in EF
 def _fit_notes(fit: TimeSeriesFit, heldout_m: float, prob: _Problem) -> str:
     """What the cause must add about the selected fit: no spring, its adequacy, the look-alike."""
     notes = []
-    g = abs(float(K.gain(0.0, fit.p)))
+    g = abs(float(force_kernels.gain(0.0, fit.p)))
     f_rms = g * float(np.std(prob.u))
     k = fit.params["stiffness_N_per_m"]
     free = f_rms > 0.0 and abs(k) * prob.amp_m < NO_SPRING_SHARE * f_rms
