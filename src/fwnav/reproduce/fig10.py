@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from resonator.hb import sweep_hb
 from fwnav import _figures as figures
 from fwnav.report import FigureBlock, Section, Text
 from fwnav.report import quantity as _q
 from fwnav.reproduce.context import SECTION_TITLES, _Context, _device_source, _is_builtin
 from fwnav.reproduce.paper_results import _fig10_knl, _paper_results
+from resonator.steady import sweep as steady_sweep
 
 
 def _jump_item(key: str, label: str, value: float | None):
@@ -84,22 +84,24 @@ def _step_fig10(ctx: _Context) -> Section:
 def _hb_jumps(ctx: _Context, model, current_rms_A: float, frequency_Hz: np.ndarray):
     """Cross-check of the time-domain jumps by the branch-following harmonic-balance sweep.
 
-    (:func:`resonator.hb.sweep_hb`, the diagnosis' fast path: its kernels are compiled once for both.)
+    (:func:`resonator.steady.sweep` with ``method='hb'``, the diagnosis' fast path: its kernels are
+    compiled once for both.)
     """
     with ctx.progress.step("Fig. 10: harmonic-balance sweeps (cross-check)"):
-        hb = sweep_hb(model, current_rms_A * np.sqrt(2.0), frequency_Hz, direction="both")
+        hb = steady_sweep(model, frequency_Hz, [current_rms_A], "both", method="hb")
     if hb.status != "ok":
         return ("Harmonic-balance cross-check: ", Text("fig10.hb_status", "harmonic-balance status",
                                                        f"{hb.status}: {hb.message}"), ".")
     parts: list = ["Harmonic-balance cross-check (5 harmonics, following the branch of a slow sweep on the same "
                    "frequency grid): "]
     step = float(np.max(np.diff(np.sort(frequency_Hz))))
-    for direction in ("up", "down"):
-        sel = (hb.sweep == direction) & hb.jumped
-        if np.any(sel):
+    for k, direction in enumerate(hb.directions):
+        jumps = hb.frequency_Hz[hb.fold_passed[0, k]]        # ascending frequency
+        if jumps.size:
+            first = jumps[0] if direction == "up" else jumps[-1]   # the first one in the sweep's own order
             parts += [f"the {direction} sweep jumps at ",
                       _q(f"fig10.hb_{direction}_jump_Hz", f"first frequency after the {direction}-sweep jump (HB)",
-                         float(hb.frequency_Hz[sel][0]), "Hz", "computed", digits=4), "; "]
+                         float(first), "Hz", "computed", digits=4), "; "]
     parts += ["the time-domain jumps above agree to within the frequency step ",
               _q("fig10.frequency_step_Hz", "frequency step of the sweeps", step, "Hz", "computed"), "."]
     return tuple(parts)
