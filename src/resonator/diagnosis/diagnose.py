@@ -232,7 +232,7 @@ class Diagnosis:
         b = next(b for b in st.prob.sweeps if b.level == level)
         theta = s.fit.theta[:len(s.space.names)]
         f = np.asarray(frequency_Hz, dtype=float)
-        r = sweep_packed(s.space.pack(theta).pack(), float(s.space.drive(theta, b.drive_peak)), f, direction, harmonics=5)
+        r = sweep_packed(s.space.pack(theta), float(s.space.drive(theta, b.drive_peak)), f, direction, harmonics=5)
         return r.amplitude_m
 
     def _model(self, level: int, model: str):
