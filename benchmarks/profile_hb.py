@@ -41,7 +41,7 @@ from bench_hb import _best    # best process CPU time of N runs (same directory)
 from emfield import load_device
 from resonator._hb.aft_kernels import _CR, _new_work, trig_tables
 from resonator._hb.newton_kernels import _eval_full, _eval_residual, _half_det_sign, _lu_apply, _lu_factor
-from resonator._hb.sweep_kernels import _fresh_point, hb_sweep
+from resonator._hb.sweep_kernels import _fresh_point, hb_sweep, new_state
 from resonator._hb.waveform_kernels import _extrema
 from resonator import layout
 from resonator import hb
@@ -196,11 +196,11 @@ def _composition(p, nf, repeats):
         opts = hb._sweep_opts(p, U, N, hb.DEFAULT_TOL)     # built once, outside the timing
         for d in dirs:
             fs = f_up if d == "up" else f_up[::-1].copy()
-            args.append((U, 2.0 * np.pi * fs, opts, hb._sweep_out(fs.shape[0], HARMONICS)))
+            args.append((U, 2.0 * np.pi * fs, opts, hb._sweep_out(fs.shape[0], HARMONICS), new_state(HARMONICS)))
 
     def kernel_only():
-        for U, om, opts, out in args:
-            hb_sweep(p, U, om, HARMONICS, ct, st, opts, out)
+        for U, om, opts, out, state in args:
+            hb_sweep(p, U, om, HARMONICS, ct, st, opts, out, state)   # the paper set needs no fallback
 
     def whole():
         for U in levels:

@@ -59,6 +59,9 @@ class Group:
 GROUPS: dict[str, Group] = {
     "hb": Group((("resonator._hb.sweep_kernels", "hb_sweep"), ("resonator._hb.aft_kernels", "trig_tables"),
                  ("resonator.force_kernels", "gain"), ("resonator.force_kernels", "table_range")), 50.0, "_warm_hb"),
+    # the HB sweep's time-domain fallback, compiled on the first sweep that needs it (rare: a jump
+    # that neither Newton nor the arclength landing places); the test session compiles it up front
+    "hb-fallback": Group((("resonator._hb.sweep_kernels", "td_attractor"),), 8.0, "_warm_hb_fallback"),
     "time": Group((("resonator._sweep_kernels", "sweep_parallel"), ("resonator.force_kernels", "accel_kind_of"),
                    ("resonator._integrator_kernels", "steps_per_period_for")), 9.0, "_warm_time"),
     "rk4": Group((("resonator._integrator_kernels", "integrate_rk4"), ("resonator._integrator_kernels", "coil_outputs"),
@@ -163,6 +166,18 @@ def _warm_hb(model) -> None:
 
     f1 = model.natural_frequency_Hz
     sweep(model, np.linspace(0.95 * f1, 1.05 * f1, 3), [_level_A(model)], "both", method="hb")
+
+
+def _warm_hb_fallback(model) -> None:
+    import numpy as np
+
+    from resonator.hb import sweep_packed
+    from resonator.model import Model
+
+    # a softening spring whose up-sweep jump only the time-domain fallback lands (tests/resonator/test_hb.py)
+    soft = Model(mass_kg=6.78e-6, stiffness_N_per_m=19.1, damping_N_s_per_m=0.00085, kem_rest_N_per_A=0.004,
+                 cubic_stiffness_N_per_m3=-126e6)
+    sweep_packed(soft.pack(), 0.1, np.linspace(200.0, 350.0, 121), "up")
 
 
 def _warm_time(model) -> None:

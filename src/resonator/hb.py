@@ -340,6 +340,22 @@ def _sweep_out(n: int, H: int):
                        np.zeros(n), np.zeros(_hb.N_STATS, dtype=np.int64))
 
 
+def _run_sweep(p, U, omegas, H, ct, st, opts, out):
+    """:func:`resonator._hb.hb_sweep` with its time-domain fallback run from here when the kernel
+    asks for it (``NEED_TD``), so that a sweep that never needs it never compiles it.
+    Returns (points done, status)."""
+    state = _hb.new_state(H)
+    while True:
+        done, status = _hb.hb_sweep(p, U, omegas, H, ct, st, opts, out, state)
+        if status != _hb.NEED_TD:
+            return done, status
+        status = _hb.td_attractor(out.x[done], omegas[done], U, p, H, ct, st, opts.tol, opts.xfloor, 4 * opts.maxit,
+                                  _hb.new_work(H, ct.shape[1]), opts.steps_per_sample, opts.max_cycles,
+                                  opts.esc_lo, opts.esc_hi)
+        if status != layout.ST_OK:
+            return done, status
+
+
 def _sweep_one(p, U, f_sorted, H, N, tol, opts=None, out=None):
     """One branch-following sweep in the given order: (coefficients, zmax, zmin, jumped, status,
     points done, truncation estimate in m, kernel stage counters); into ``out`` if given."""
@@ -349,7 +365,7 @@ def _sweep_one(p, U, f_sorted, H, N, tol, opts=None, out=None):
         out = _sweep_out(omegas.shape[0], H)
     if opts is None:
         opts = _sweep_opts(p, U, N, tol)
-    done, status = _hb.hb_sweep(p, float(U), omegas, H, ct, st, opts, out)
+    done, status = _run_sweep(p, float(U), omegas, H, ct, st, opts, out)
     return (out.x[:done], out.zmax[:done], out.zmin[:done], out.jump[:done], int(status), int(done),
             out.trunc_m[:done], out.stats)
 
@@ -420,7 +436,7 @@ def _sweep_levels(p, peaks_A, f, direction, H, N, tol, stop_on_divergence=False)
         opts = _sweep_opts(p, U, N, tol)
         for d, name in enumerate(dirs):
             out = _hb.SweepOut(x[a, d], zmax[a, d], zmin[a, d], jump[a, d], trunc[a, d], stats[a, d])
-            done[a, d], status[a, d] = _hb.hb_sweep(p, U, omegas[name], H, ct, st, opts, out)
+            done[a, d], status[a, d] = _run_sweep(p, U, omegas[name], H, ct, st, opts, out)
         if stop_on_divergence and _level_failure(status[a]) in _DIVERGED:
             break
     return _LevelSweeps(f_up, dirs, x, zmax, zmin, jump, trunc, stats, done, status)

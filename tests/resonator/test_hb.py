@@ -463,6 +463,26 @@ def test_softening_escape_is_a_status_not_nan():
     assert all(q.amplitude_m < zb for q in c.folds)
 
 
+def test_the_time_domain_fallback_runs_outside_the_sweep_kernel_and_lands_on_a_solution():
+    """A softening sweep whose jump neither Newton nor the arclength landing can place
+    (k_nl = -126e6 N/m³, 0.1 A peak): the sweep kernel hands the point to the time-domain fallback
+    (td_attractor, called from Python and compiled only then) and goes on from it; every row, the
+    fallback's included, solves the harmonic-balance equations."""
+    soft = _model(0.004, cubic_stiffness_N_per_m3=-126e6).pack()
+    f = np.linspace(200.0, 350.0, 121)
+    r = hb.sweep_packed(soft, 0.1, f, "up")
+    assert r.status == "ok" and r.kernel_stats["td_fallbacks"] == 1 and np.count_nonzero(r.jumped) == 1
+    assert r.frequency_Hz.shape == f.shape and np.all(np.isfinite(r.amplitude_m))
+    H = r.harmonics
+    ct, st_ = hb_trig_tables(r.samples, 2 * H)
+    res = np.empty(2 * H + 1)
+    worst = 0.0
+    for fk, x in zip(r.frequency_Hz, r.coefficients_m):
+        HK.hb_residual(x, 2.0 * np.pi * fk, 0.1, soft, H, ct, st_, res)
+        worst = max(worst, float(np.max(np.abs(res))))
+    assert worst <= 1e-7 * 0.004 * 0.1       # N, against the drive force g U
+
+
 def test_a_numerical_blow_up_of_a_hardening_spring_is_not_called_an_escape():
     """k_nl = 1e20 N/m³ (a unit slip) has no potential well to leave: when the time-domain fallback's
     RK4 goes non-finite, the sweep is 'not_converged' with that cause, never 'escaped' past an

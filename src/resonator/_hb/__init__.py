@@ -40,9 +40,10 @@ from resonator._hb.aft_kernels import trig_tables, HBWork
 from resonator._hb.continuation_kernels import hb_continuation
 from resonator._hb.friction_kernels import FRICTION_SIGN_RATIO
 from resonator._hb.newton_kernels import (hb_residual, hb_residual_sampled, hb_eval, hb_newton, hb_stability_signs, hill_matrices)
-from resonator._hb.sweep_kernels import (hb_sweep, SweepOpts, SweepOut, N_STATS, STAT_ARC_POINTS, STAT_BACKTRACKS, STAT_CHORD_ITERS, STAT_CHORD_POINTS, STAT_FRESH_POINTS, STAT_JUMPS, STAT_NEWTON_POINTS, STAT_REFRESHES, STAT_TD_FALLBACKS)
+from resonator._hb.sweep_kernels import (hb_sweep, td_attractor, new_state, NEED_TD, SweepState, SweepOpts, SweepOut, N_STATS, STAT_ARC_POINTS, STAT_BACKTRACKS, STAT_CHORD_ITERS, STAT_CHORD_POINTS, STAT_FRESH_POINTS, STAT_JUMPS, STAT_NEWTON_POINTS, STAT_REFRESHES, STAT_TD_FALLBACKS)
 from resonator._hb.timedomain_kernels import td_cycles
 from resonator._hb.waveform_kernels import waveform_extrema, linear_guess
+from resonator._hb.aft_kernels import _new_work as new_work
 
 __all__ = [
     "FRICTION_SIGN_RATIO",
@@ -55,6 +56,11 @@ __all__ = [
     "waveform_extrema",
     "td_cycles",
     "hb_sweep",
+    "td_attractor",
+    "new_state",
+    "NEED_TD",
+    "SweepState",
+    "new_work",
     "hb_continuation",
     "linear_guess",
     "hill_matrices",

@@ -37,10 +37,14 @@ def _rel_change(xa, xb, xref, xfloor):
 
 
 @njit(cache=True)
-def _td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w,
+def td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w,
                   steps_per_sample, max_cycles, esc_lo, esc_hi):
     """Integrate from the state of x at phase 0 until Newton (started from the last period)
-    converges to a stable solution; x is overwritten with it. Returns status."""
+    converges to a stable solution; x is overwritten with it. Returns status.
+
+    The time-domain fallback of :func:`hb_sweep`, called by its driver (``resonator.hb``) when the
+    kernel asks for it (:data:`NEED_TD`): a sweep that never needs it never compiles it (the RK4
+    integration and its Newton polish were a third of the sweep kernel's compile time)."""
     n = 2 * H + 1
     z, v = _state_at_zero(x, omega, H)
     xs = np.empty(n)
@@ -123,13 +127,13 @@ def _jump_continuation(x, w_from, w_to, U, p, H, ct, st, tol, xfloor, maxit, Ws,
 
 
 @njit(cache=True)
-def _first_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w,
-                 steps_per_sample, max_cycles, esc_lo, esc_hi):
+def _first_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w):
     """Stable solution at the first frequency, as a slow ramp of the drive would find it.
 
     Newton from the linear response; failing that, natural continuation in the drive amplitude
-    from 0 to U (steps halved on failure), and last a time-domain run from the last good state.
-    x is overwritten; returns status.
+    from 0 to U (steps halved on failure), and last a time-domain run from the last good state
+    (:data:`NEED_TD`: x holds that state, the caller runs :func:`td_attractor`). x is overwritten;
+    returns status.
     """
     n = 2 * H + 1
     xl = linear_guess(omega, U, p, H)
@@ -155,8 +159,30 @@ def _first_point(x, omega, U, p, H, ct, st, tol, xfloor, maxit, w,
         return ST_OK
     for i in range(n):
         x[i] = xg[i]
-    return _td_attractor(x, omega, U, p, H, ct, st, tol, xfloor, 4 * maxit, w,
-                         steps_per_sample, max_cycles, esc_lo, esc_hi)
+    return NEED_TD      # the caller runs td_attractor(x, ..., 4 * maxit, ...) from here
+
+
+# hb_sweep asks its caller for the time-domain fallback with this code (not a status: the caller
+# runs td_attractor on out.x[done] and calls hb_sweep again with the same ``state``)
+NEED_TD = -1
+# ``state.ints`` of a sweep that stopped for the fallback: where to resume and the branch bookkeeping
+R_PHASE = 0         # PHASE_START, PHASE_FIRST_TD (row 0 holds the fallback's result), PHASE_JUMP_TD (row i)
+R_I = 1
+R_I_REF = 2
+R_CAREFUL = 3
+R_BRANCH = 4
+R_BRANCH_REF = 5
+N_RESUME = 6
+PHASE_START = 0
+PHASE_FIRST_TD = 1
+PHASE_JUMP_TD = 2
+# state.ints, and state.xref = x_ref (2H+1) then ω_ref
+SweepState = namedtuple("SweepState", ["ints", "xref"])
+
+
+def new_state(H):
+    """A fresh :data:`SweepState` for H harmonics (Python side)."""
+    return SweepState(np.zeros(N_RESUME, dtype=np.int64), np.zeros(2 * H + 2))
 
 
 # options and outputs of hb_sweep (grouped: numba passes namedtuples of scalars/arrays as is)
@@ -300,7 +326,7 @@ def _predict(omegas, i, out_x, branch_len, xt):
 
 
 @njit(cache=True, nogil=True)  # callers may run independent sweeps in threads
-def hb_sweep(p, U, omegas, H, ct, st, o, out):
+def hb_sweep(p, U, omegas, H, ct, st, o, out, state):
     """Follow the branch a slow sweep through ``omegas`` (in that order) stays on.
 
     ``o`` is a :data:`SweepOpts`, ``out`` a :data:`SweepOut` (arrays of len(omegas) rows).
@@ -318,6 +344,12 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
     jump's landing (in a 1-DOF oscillator with one S-shaped fold pair, the only other stable
     branch). Failing that, a time-domain integration from the last good state at the new
     frequency finds the attractor, polished by Newton. Returns (points done, status).
+
+    That fallback is not compiled into this kernel: the sweep returns (i, :data:`NEED_TD`) with
+    the state to integrate from in ``out.x[i]`` and its bookkeeping in ``state`` (a
+    :data:`SweepState`, zeros for a new sweep); the caller overwrites ``out.x[i]`` with
+    :func:`td_attractor`'s solution and calls again, and the sweep goes on exactly as if it had
+    integrated itself.
     """
     n = 2 * H + 1
     npts = omegas.shape[0]
@@ -325,36 +357,57 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
     xfloor = o.xfloor
     maxit = o.maxit
     stats = out.stats
-    for k in range(stats.shape[0]):
-        stats[k] = 0
+    ri = state.ints
+    phase = ri[R_PHASE]
+    ri[R_PHASE] = PHASE_START
+    if phase == PHASE_START:
+        for k in range(stats.shape[0]):
+            stats[k] = 0
     ws = max(abs(omegas[npts - 1] - omegas[0]), 1e-3 * abs(omegas[0]))   # ω scale of arclength
     jump_steps = np.int64(400)
     w = _new_work(H, ct.shape[1])
     x = np.empty(n)
-    st0 = _first_point(x, omegas[0], U, p, H, ct, st, tol, xfloor, maxit, w,
-                       o.steps_per_sample, o.max_cycles, o.esc_lo, o.esc_hi)
-    if st0 != ST_OK:
-        return 0, st0
-    zmax, zmin = _extrema(x, H, ct, st, w.smp, np.int64(_CR))
-    st0 = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)
-    if st0 != ST_OK:
-        return 0, st0
-    _eval_residual(x, omegas[0], U, p, H, ct, st, w, w.vec[0], np.bool_(True))
-    _set_row(out.x, np.int64(0), x)
-    out.zmax[0] = zmax
-    out.zmin[0] = zmin
-    out.jump[0] = False
-    out.trunc_m[0] = _truncation_estimate(w, omegas[0], p, H, ct.shape[0] - 1)
     xt = np.empty(n)
     xpred = np.empty(n)
     xref = np.empty(n)
     lu_ok = False           # w.mat[4] holds a factorisation usable by the chord
-    i_ref = 0               # last point whose stability was checked (stable)
+    i_ref = np.int64(0)     # last point whose stability was checked (stable)
     w_ref = omegas[0]
-    careful_until = 0       # points <= this one are solved with full checks (after a backtrack)
+    careful_until = np.int64(0)     # points <= this one are solved with full checks (after a backtrack)
     branch_len = np.int64(1)    # solutions on the current branch ending at point i-1
     branch_at_ref = branch_len
     i = np.int64(1)
+    if phase == PHASE_JUMP_TD:
+        i = ri[R_I]
+        i_ref = ri[R_I_REF]
+        careful_until = ri[R_CAREFUL]
+        branch_len = ri[R_BRANCH]
+        branch_at_ref = ri[R_BRANCH_REF]
+        for j in range(n):
+            xref[j] = state.xref[j]
+        w_ref = state.xref[n]
+    else:
+        if phase == PHASE_FIRST_TD:
+            for j in range(n):
+                x[j] = out.x[0, j]
+        else:
+            st0 = _first_point(x, omegas[0], U, p, H, ct, st, tol, xfloor, maxit, w)
+            if st0 == NEED_TD:
+                _set_row(out.x, np.int64(0), x)
+                ri[R_PHASE] = PHASE_FIRST_TD
+                return 0, NEED_TD
+            if st0 != ST_OK:
+                return 0, st0
+        zmax, zmin = _extrema(x, H, ct, st, w.smp, np.int64(_CR))
+        st0 = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)
+        if st0 != ST_OK:
+            return 0, st0
+        _eval_residual(x, omegas[0], U, p, H, ct, st, w, w.vec[0], np.bool_(True))
+        _set_row(out.x, np.int64(0), x)
+        out.zmax[0] = zmax
+        out.zmin[0] = zmin
+        out.jump[0] = False
+        out.trunc_m[0] = _truncation_estimate(w, omegas[0], p, H, ct.shape[0] - 1)
     while i < npts:
         w0 = omegas[i - 1]
         w1 = omegas[i]
@@ -365,6 +418,27 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
         good = False
         checked = False
         trunc = 0.0
+        if phase == PHASE_JUMP_TD:
+            # back from the time-domain fallback at point i: its solution is in out.x[i]
+            phase = PHASE_START
+            for j in range(n):
+                xt[j] = out.x[i, j]
+            jumped = _rel_change(xt, xpred, xprev, xfloor) > o.max_rel_change
+            _eval_residual(xt, w1, U, p, H, ct, st, w, w.vec[0], np.bool_(True))
+            trunc = _truncation_estimate(w, w1, p, H, ct.shape[0] - 1)
+            lu_ok = False
+            zmax, zmin = _extrema(xt, H, ct, st, w.smp, np.int64(_CR))
+            status = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)
+            if status != ST_OK:
+                return i, status
+            _set_row(out.x, i, xt)
+            out.zmax[i] = zmax
+            out.zmin[i] = zmin
+            out.jump[i] = jumped
+            out.trunc_m[i] = trunc
+            branch_len = 1 if jumped else branch_len + 1
+            i += 1
+            continue
         # a check is due before solving when the predictor has drifted from the last checked point
         due = i > careful_until and (not lu_ok or _rel_change(xt, xref, xref, xfloor) > REFRESH_DRIFT
                                      or abs(w1 - w_ref) > REFRESH_DRIFT * abs(w_ref))
@@ -437,13 +511,19 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out):
                     stats[STAT_JUMPS] += 1
             else:
                 stats[STAT_TD_FALLBACKS] += 1
+                # the caller integrates from the last good state (td_attractor with 4 * maxit) and
+                # comes back to the PHASE_JUMP_TD branch above
+                _set_row(out.x, i, xprev)
+                ri[R_PHASE] = PHASE_JUMP_TD
+                ri[R_I] = i
+                ri[R_I_REF] = i_ref
+                ri[R_CAREFUL] = careful_until
+                ri[R_BRANCH] = branch_len
+                ri[R_BRANCH_REF] = branch_at_ref
                 for j in range(n):
-                    xt[j] = xprev[j]
-                status = _td_attractor(xt, w1, U, p, H, ct, st, tol, xfloor, 4 * maxit,
-                                       w, o.steps_per_sample, o.max_cycles, o.esc_lo, o.esc_hi)
-                if status != ST_OK:
-                    return i, status
-                jumped = _rel_change(xt, xpred, xprev, xfloor) > o.max_rel_change
+                    state.xref[j] = xref[j]
+                state.xref[n] = w_ref
+                return i, NEED_TD
             _eval_residual(xt, w1, U, p, H, ct, st, w, w.vec[0], np.bool_(True))
             trunc = _truncation_estimate(w, w1, p, H, ct.shape[0] - 1)
             lu_ok = False
