@@ -1,6 +1,6 @@
 """Layer 2: coil drives — current sources (the paper's flow source Sf) and voltage sources (Se).
 
-Every drive packs into the float64 array ``d`` read by :func:`resonator._kernels.drive_value`:
+Every drive packs into the float64 array ``d`` read by :func:`resonator._integrator_kernels.drive_value`:
 
 * :class:`CurrentSine` / :class:`VoltageSine` — ``u(t) = sqrt(2)·rms·sin(2π f t + phase) + offset``;
 * :class:`CurrentMultisine` / :class:`VoltageMultisine` — a sum of sines (peak amplitudes);

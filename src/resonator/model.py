@@ -3,7 +3,7 @@
 :class:`Model` is a frozen dataclass in SI units. :meth:`Model.from_device` builds it from an
 :class:`emfield.Device` (mechanics, coil resistance and inductance) and a :class:`emfield.KemTable`
 (k_em(s)); :meth:`Model.pack` returns the float64 array ``p`` laid out as documented in
-:mod:`resonator._kernels` (and docs/architecture.md) that every numba kernel reads.
+:mod:`resonator.layout` (and docs/architecture.md) that every numba kernel reads.
 
 Equation of motion (z = magnet displacement from rest, s = rest_offset_m + z)::
 
@@ -225,7 +225,7 @@ class Model:
         return min(real) if real else math.inf
 
     def pack(self) -> np.ndarray:
-        """The float64 parameter array ``p`` of :mod:`resonator._kernels` (layout in its docstring)."""
+        """The float64 parameter array ``p`` of :mod:`resonator.layout` (layout in its docstring)."""
         use_table = self.coupling == "table"
         if use_table:
             kem = np.ascontiguousarray(self.table.kem_N_per_A, dtype=np.float64)

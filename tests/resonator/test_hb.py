@@ -1,4 +1,4 @@
-"""Harmonic balance (resonator.hb, resonator._hb_kernels) against independent references.
+"""Harmonic balance (resonator.hb, resonator._hb) against independent references.
 
 References written here, not taken from the code under test: the closed-form linear response,
 a test-local fixed-step RK4 integrator of the equation of motion written out term by term (no

@@ -48,7 +48,7 @@ def _td_cycles_kind(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zl
 
 @njit(cache=True)
 def td_cycles(z, v, omega, U, p, n_cycles, steps_per_sample, ct, st, H, zlo, zhi, x_out):
-    """Fixed-step RK4 (the shared :func:`resonator._kernels.rk4_step`) over ``n_cycles`` drive
+    """Fixed-step RK4 (the shared :func:`resonator.force_kernels.rk4_step`) over ``n_cycles`` drive
     periods of ``U cos ωt`` from (z, v) at drive phase 0. Fills x_out with the Fourier series
     (H harmonics) of the last period.
 

@@ -1,5 +1,5 @@
 """The one registry of the parameters the diagnoses fit or derive: key (SI unit in the name), the
-entry of the packed parameter array it sets (:mod:`resonator._kernels`), its unit, the symbol the
+entry of the packed parameter array it sets (:mod:`resonator.layout`), its unit, the symbol the
 sentences use and the label pages show. Each effect names the parameter it adds."""
 
 from __future__ import annotations

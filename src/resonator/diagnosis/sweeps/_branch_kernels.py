@@ -5,7 +5,7 @@ The response curve of ``m z'' + f(z, z') = F cos ωt`` at first harmonic,
 ``(P(A) − mω²A)² + Q(Aω)² = F²``, is traced parametrically in the amplitude A: for each A the
 two flanks ω₋(A) < ω_b(A) < ω₊(A) about the backbone ``ω_b² = P(A)/(mA)`` are roots in ω, found by
 bracketed bisection. P and Q are the in-phase part of the stiffness force and the quadrature part of
-the dissipative force of :func:`resonator._kernels.internal_force` (separable in z and v), with the
+the dissipative force of :func:`resonator.force_kernels.internal_force` (separable in z and v), with the
 DC offset of an asymmetric spring solved. Every coexisting steady state at a frequency lies on the
 curve; a vertex is stable where ``∂G/∂A > 0`` at fixed ω (G the left side minus F², the
 saddle-node condition of the slow flow; the trace condition holds for any positive damping).

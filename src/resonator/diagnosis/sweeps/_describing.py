@@ -6,7 +6,7 @@ branch the sweep was on, so the implicit residual
     r = |P(A, ω) − m ω² A − i Q(A, ω)| / (|g| U) − 1,
 
 with P, Q the in-phase and quadrature first-harmonic parts of the model's own internal force
-(:func:`resonator._kernels.internal_force`, a DC offset solved so that the mean force vanishes)
+(:func:`resonator.force_kernels.internal_force`, a DC offset solved so that the mean force vanishes)
 measures how far the point is from the curve, in units of the drive; divided by its gradient in
 noise-scaled (ln A, ln ω) it is the distance to the curve in noise units. It has no jumps, needs no
 branch following and costs a few microseconds per point: the cliff of the branch-following fit

@@ -1,14 +1,14 @@
 """Private to :mod:`resonator.diagnosis.diagnose`: the fitted parameter space and the residual blocks.
 
 The diagnosis never restates the physics. A candidate model is the packed parameter array ``p``
-of :mod:`resonator._kernels` with some entries freed (k, R_eq, gain, mass; k_nl, k2, c2, Fc; the
+of :mod:`resonator.layout` with some entries freed (k, R_eq, gain, mass; k_nl, k2, c2, Fc; the
 coupling table with its fitted rest offset); predictions come from
 
 * frequency sweeps: :func:`resonator.hb.sweep_packed` (branch-following harmonic balance, so a
   measured jump is predicted on the branch the sweep was on);
 * ring-down: a free-decay RK4 integration of the shared force kernel
-  :func:`resonator._kernels.internal_force` (the extrema of the envelope);
-* static curve: :func:`resonator._kernels.internal_force` at zero velocity.
+  :func:`resonator.force_kernels.internal_force` (the extrema of the envelope);
+* static curve: :func:`resonator.force_kernels.internal_force` at zero velocity.
 
 Fit vector θ (dimensionless, O(1) near the answer): ``log(k/k0)``, ``log(R/R0)``, ``log(g/g0)``,
 optionally ``log(m/m0)``, then one entry per effect scaled by the data (see ``_EFFECT_SCALE``).
