@@ -263,8 +263,8 @@ def compile_groups(groups: Sequence[str]) -> float:
 
 
 # A group whose warm-up also runs another group's kernels: compiled in the same process, after it
-# (none since the diagnosis scores sweeps on the response branches, without the HB solver).
-AFTER: dict[str, str] = {}
+# (the fallback's warm-up is an HB sweep that needs it).
+AFTER: dict[str, str] = {"hb-fallback": "hb"}
 
 
 def split(groups: Sequence[str], n: int) -> list[list[str]]:
