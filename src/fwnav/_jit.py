@@ -47,6 +47,8 @@ class Group:
         Cold compile time of the group, s: the CPU time of compiling it alone in a fresh process
         less the import, from the groups table of ``benchmarks/bench_cold_start.py`` (2-core
         machine; CPU time, so that the figure does not depend on the load); only for the "about N s".
+        ``hb`` and ``hb-fallback`` are the first figure scaled by their measured ratio to the old ``hb``
+        (41.6 s and 7.5 s against 66.7 s CPU, docs/benchmarks.md).
     warm : str
         Name of the function of this module that compiles the group on a tiny problem.
     """
@@ -58,10 +60,10 @@ class Group:
 
 GROUPS: dict[str, Group] = {
     "hb": Group((("resonator._hb.sweep_kernels", "hb_sweep"), ("resonator._hb.aft_kernels", "trig_tables"),
-                 ("resonator.force_kernels", "gain"), ("resonator.force_kernels", "table_range")), 50.0, "_warm_hb"),
+                 ("resonator.force_kernels", "gain"), ("resonator.force_kernels", "table_range")), 31.0, "_warm_hb"),
     # the HB sweep's time-domain fallback, compiled on the first sweep that needs it (rare: a jump
     # that neither Newton nor the arclength landing places); the test session compiles it up front
-    "hb-fallback": Group((("resonator._hb.sweep_kernels", "td_attractor"),), 8.0, "_warm_hb_fallback"),
+    "hb-fallback": Group((("resonator._hb.sweep_kernels", "td_attractor"),), 6.0, "_warm_hb_fallback"),
     "time": Group((("resonator._sweep_kernels", "sweep_parallel"), ("resonator.force_kernels", "accel_kind_of"),
                    ("resonator._integrator_kernels", "steps_per_period_for")), 9.0, "_warm_time"),
     "rk4": Group((("resonator._integrator_kernels", "integrate_rk4"), ("resonator._integrator_kernels", "coil_outputs"),
