@@ -47,6 +47,8 @@ class Group:
         Cold compile time of the group, s: the CPU time of compiling it alone in a fresh process
         less the import, from the groups table of ``benchmarks/bench_cold_start.py`` (2-core
         machine; CPU time, so that the figure does not depend on the load); only for the "about N s".
+        ``hb`` and ``hb-fallback`` are the first figure scaled by their measured ratio to the old ``hb``
+        (41.6 s and 7.5 s against 66.7 s CPU, docs/benchmarks.md).
     warm : str
         Name of the function of this module that compiles the group on a tiny problem.
     """
@@ -57,15 +59,18 @@ class Group:
 
 
 GROUPS: dict[str, Group] = {
-    "hb": Group((("resonator._hb_kernels", "hb_sweep"), ("resonator._hb_kernels", "trig_tables"),
-                 ("resonator._kernels", "gain"), ("resonator._kernels", "table_range")), 50.0, "_warm_hb"),
-    "time": Group((("resonator._kernels", "sweep_parallel"), ("resonator._kernels", "accel_kind_of"),
-                   ("resonator._kernels", "steps_per_period_for")), 9.0, "_warm_time"),
-    "rk4": Group((("resonator._kernels", "integrate_rk4"), ("resonator._kernels", "coil_outputs"),
-                  ("resonator._kernels", "gain_array"), ("resonator._kernels", "steps_per_period_with"),
-                  ("resonator._kernels", "internal_force")), 7.0, "_warm_rk4"),
-    "dopri5": Group((("resonator._kernels", "integrate_dopri5"), ("resonator._kernels", "coil_outputs"),
-                     ("resonator._kernels", "gain_array"), ("resonator._kernels", "steps_per_period_with")),
+    "hb": Group((("resonator._hb.sweep_kernels", "hb_sweep"), ("resonator._hb.aft_kernels", "trig_tables"),
+                 ("resonator.force_kernels", "gain"), ("resonator.force_kernels", "table_range")), 31.0, "_warm_hb"),
+    # the HB sweep's time-domain fallback, compiled on the first sweep that needs it (rare: a jump
+    # that neither Newton nor the arclength landing places); the test session compiles it up front
+    "hb-fallback": Group((("resonator._hb.sweep_kernels", "td_attractor"),), 6.0, "_warm_hb_fallback"),
+    "time": Group((("resonator._sweep_kernels", "sweep_parallel"), ("resonator.force_kernels", "accel_kind_of"),
+                   ("resonator._integrator_kernels", "steps_per_period_for")), 9.0, "_warm_time"),
+    "rk4": Group((("resonator._integrator_kernels", "integrate_rk4"), ("resonator._integrator_kernels", "coil_outputs"),
+                  ("resonator.force_kernels", "gain_array"), ("resonator._integrator_kernels", "steps_per_period_with"),
+                  ("resonator.force_kernels", "internal_force")), 7.0, "_warm_rk4"),
+    "dopri5": Group((("resonator._integrator_kernels", "integrate_dopri5"), ("resonator._integrator_kernels", "coil_outputs"),
+                     ("resonator.force_kernels", "gain_array"), ("resonator._integrator_kernels", "steps_per_period_with")),
                     5.0, "_warm_dopri5"),
     "diagnose": Group((("resonator.diagnosis.sweeps._describing", "implicit_residuals"),
                        ("resonator.diagnosis.sweeps._describing", "jump_residuals"),
@@ -165,6 +170,18 @@ def _warm_hb(model) -> None:
     sweep(model, np.linspace(0.95 * f1, 1.05 * f1, 3), [_level_A(model)], "both", method="hb")
 
 
+def _warm_hb_fallback(model) -> None:
+    import numpy as np
+
+    from resonator.hb import sweep_packed
+    from resonator.model import Model
+
+    # a softening spring whose up-sweep jump only the time-domain fallback lands (tests/resonator/test_hb.py)
+    soft = Model(mass_kg=6.78e-6, stiffness_N_per_m=19.1, damping_N_s_per_m=0.00085, kem_rest_N_per_A=0.004,
+                 cubic_stiffness_N_per_m3=-126e6)
+    sweep_packed(soft.pack(), 0.1, np.linspace(200.0, 350.0, 121), "up")
+
+
 def _warm_time(model) -> None:
     import numpy as np
 
@@ -248,8 +265,8 @@ def compile_groups(groups: Sequence[str]) -> float:
 
 
 # A group whose warm-up also runs another group's kernels: compiled in the same process, after it
-# (none since the diagnosis scores sweeps on the response branches, without the HB solver).
-AFTER: dict[str, str] = {}
+# (the fallback's warm-up is an HB sweep that needs it).
+AFTER: dict[str, str] = {"hb-fallback": "hb"}
 
 
 def split(groups: Sequence[str], n: int) -> list[list[str]]:

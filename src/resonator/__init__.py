@@ -6,9 +6,11 @@ The second package of the import order (emfield -> resonator -> resonator.diagno
 imports emfield only. Its modules by role (the roles: docs/architecture.md):
 
 * **kernels** (numba ``@njit(cache=True)`` over float64 arrays and the packed parameter array
-  ``p``; no objects, no I/O, never h5py/matplotlib/CLI): the parameter layout, the forces, the
-  integrators and the sweep loops (``*_kernels`` modules), and the harmonic balance (AFT residual,
-  Jacobian, Newton, continuation, Hill stability).
+  ``p``; no objects, no I/O, never h5py/matplotlib/CLI): :mod:`resonator.force_kernels` (forces,
+  gain, the 2-state RK4 step), ``resonator._integrator_kernels`` (RHS, RK4, Dormand-Prince 5(4)),
+  ``resonator._sweep_kernels`` (parallel sweep loops) and :mod:`resonator._hb` (harmonic balance, one
+  ``*_kernels`` module per stage: AFT residual, Jacobian, Newton, continuation, Hill stability); the
+  parameter layout and the one status enum with its messages are in :mod:`resonator.layout` (no numba).
 * **validated API** (frozen dataclasses, SI units, results with arrays + status + message):
   :mod:`resonator.model` (Model, pack), :mod:`resonator.drive` (current/voltage drives),
   :mod:`resonator.simulate` (transients), :mod:`resonator.steady` (time-domain sweeps),
@@ -29,7 +31,7 @@ from resonator.drive import (
     VoltageSine,
     VoltageWaveform,
 )
-from resonator.hb import Fold, HBResult, HBSweep, harmonic_balance, sweep_hb
+from resonator.hb import Fold, HBResult, HBSweep, harmonic_balance
 from resonator.model import Model
 from resonator.power import PowerLedger, power_ledger
 from resonator.simulate import SimulationResult, simulate
@@ -49,7 +51,6 @@ __all__ = [
     "sweep",
     "SweepResult",
     "harmonic_balance",
-    "sweep_hb",
     "HBResult",
     "HBSweep",
     "Fold",

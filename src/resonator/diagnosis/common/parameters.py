@@ -1,5 +1,5 @@
 """Validated API: the one registry of the parameters the diagnoses fit or derive: key (SI unit in the name), the
-entry of the packed parameter array it sets (:mod:`resonator._kernels`), its unit, the symbol the
+entry of the packed parameter array it sets (:mod:`resonator.layout`), its unit, the symbol the
 sentences use and the label pages show. Each effect names the parameter it adds."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from resonator import _kernels as K
+from resonator import layout as K
 
 __all__ = ["Parameter", "PARAMETERS", "EFFECT_PARAMETER", "unit_of", "ADEQUACY_RATIO", "MASS_SCALED",
            "in_sensor_units", "per_mass", "gain_per_mass_unit"]

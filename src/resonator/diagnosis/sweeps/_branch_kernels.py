@@ -5,7 +5,7 @@ The response curve of ``m z'' + f(z, z') = F cos ωt`` at first harmonic,
 ``(P(A) − mω²A)² + Q(Aω)² = F²``, is traced parametrically in the amplitude A: for each A the
 two flanks ω₋(A) < ω_b(A) < ω₊(A) about the backbone ``ω_b² = P(A)/(mA)`` are roots in ω, found by
 bracketed bisection. P and Q are the in-phase part of the stiffness force and the quadrature part of
-the dissipative force of :func:`resonator._kernels.internal_force` (separable in z and v), with the
+the dissipative force of :func:`resonator.force_kernels.internal_force` (separable in z and v), with the
 DC offset of an asymmetric spring solved. Every coexisting steady state at a frequency lies on the
 curve; a vertex is stable where ``∂G/∂A > 0`` at fixed ω (G the left side minus F², the
 saddle-node condition of the slow flow; the trace condition holds for any positive damping).
@@ -27,7 +27,8 @@ import math
 import numpy as np
 from numba import njit
 
-from resonator import _kernels as K
+from resonator import layout as K
+from resonator import force_kernels
 
 __all__: list[str] = []
 
@@ -52,8 +53,8 @@ def dc_offset(p, a):
         dm = 0.0
         for j in range(P_SAMPLES):
             z = z0 + a * math.cos(2.0 * math.pi * j / P_SAMPLES)
-            fm += K.internal_force(z, 0.0, p)
-            dm += K.internal_force_dz(z, 0.0, p)
+            fm += force_kernels.internal_force(z, 0.0, p)
+            dm += force_kernels.internal_force_dz(z, 0.0, p)
         if dm == 0.0:
             break
         z0 -= fm / dm
@@ -66,7 +67,7 @@ def in_phase(p, z0, a):
     s = 0.0
     for j in range(P_SAMPLES):
         th = 2.0 * math.pi * j / P_SAMPLES
-        s += K.internal_force(z0 + a * math.cos(th), 0.0, p) * math.cos(th)
+        s += force_kernels.internal_force(z0 + a * math.cos(th), 0.0, p) * math.cos(th)
     return 2.0 * s / P_SAMPLES
 
 
@@ -80,7 +81,7 @@ def quadrature(p, vamp):
     s = 0.0
     for j in range(SAMPLES):
         th = 2.0 * math.pi * j / SAMPLES
-        s += K.internal_force(0.0, -vamp * math.sin(th), p) * math.sin(th)
+        s += force_kernels.internal_force(0.0, -vamp * math.sin(th), p) * math.sin(th)
     return -2.0 * s / SAMPLES
 
 

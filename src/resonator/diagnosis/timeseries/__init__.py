@@ -5,7 +5,7 @@ fit), :mod:`~resonator.diagnosis.timeseries._selection` (the diagnosis: candidat
 :mod:`~resonator.diagnosis.timeseries._features` (the discrepancy features).
 
 Output-error (simulation-error) least squares: the numba simulator of :mod:`resonator.diagnosis.timeseries._kernels`
-(the shared force kernels of :mod:`resonator._kernels`, driven by the *sampled* input) is run over
+(the shared force kernels of :mod:`resonator.force_kernels`, driven by the *sampled* input) is run over
 the record, and MINPACK's Levenberg-Marquardt (``scipy.optimize.least_squares(method="lm")``, with
 forward-difference Jacobians from one numba call) adjusts the physical parameters until the
 simulated displacement matches the measured one.

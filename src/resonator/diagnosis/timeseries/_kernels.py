@@ -1,7 +1,7 @@
 """Kernels: the resonator driven by a *sampled* input, for output-error identification.
 
 Pure ``@njit(cache=True)`` functions over float64 arrays; the physics and the RK4 step are the
-shared :func:`resonator._kernels.rk4_step` (its acceleration from ``internal_force`` and ``gain``)::
+shared :func:`resonator.force_kernels.rk4_step` (its acceleration from ``internal_force`` and ``gain``)::
 
     m z'' = g(z)·(u(t) + F0/g(0)) − internal_force(z, z', p)   (F0: time-series extension)
 
@@ -35,8 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from resonator._kernels import (accel_kind_of,
-                                gain, rk4_step)
+from resonator.force_kernels import accel_kind_of, gain, rk4_step
 
 __all__ = [
     "X_F0", "X_Z0", "X_V0", "X_SIZE",
@@ -137,7 +136,7 @@ def _simulate_kind(u3, q, n_p, n_sub, dt, z_limit, out, kind):
 
 @njit(cache=True)
 def simulate_sampled(u3, q, n_p, n_sub, dt, z_limit, out):
-    """Fixed-step RK4 (the shared :func:`resonator._kernels.rk4_step`) over all sub-steps; writes z
+    """Fixed-step RK4 (the shared :func:`resonator.force_kernels.rk4_step`) over all sub-steps; writes z
     at the n sample times into out; returns status.
 
     The acceleration kind is chosen here, from the parameters."""
