@@ -527,16 +527,29 @@ def binary_file(tmp: Path) -> None:
     (tmp / "b.csv").write_bytes(b"frequency_Hz,current_rms_A,amplitude_m\n" + bytes(range(256)) * 64)
 
 
+# A child's ru_maxrss includes the memory of the process it was forked from (Linux records the old
+# image's high-water mark at exec), so fwnav is started by a small launcher, not by this script,
+# whose own RSS grows with the cases before it.
+LAUNCHER = """
+import os, sys
+pid = os.fork()
+if pid == 0:
+    fd = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(fd, 1); os.dup2(fd, 2)
+    os.execv(sys.argv[1], sys.argv[1:])
+_, status, usage = os.wait4(pid, 0)
+print(os.waitstatus_to_exitcode(status), usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024)
+"""
+
+
 def bounded(cpu_s: float, rss_MB: float):
     """The command again, measured by wait4: CPU time (user + system) and peak RSS of the process.
     CPU, not wall time: the wall time of a 2-core machine shared by several jobs says little."""
     def check(run: Run) -> str | None:
         argv = [a.replace("{tmp}", str(run.tmp)) for a in ["diagnose", "/dev/zero"]]
-        proc = subprocess.Popen([FWNAV, *argv], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                cwd=run.tmp)
-        _, status, usage = os.wait4(proc.pid, 0)
-        proc.returncode = os.waitstatus_to_exitcode(status)
-        cpu, rss = usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
+        out = subprocess.run([sys.executable, "-c", LAUNCHER, FWNAV, *argv], capture_output=True, text=True,
+                             cwd=run.tmp, check=True).stdout.split()
+        cpu, rss = float(out[1]), float(out[2])
         if cpu > cpu_s or rss > rss_MB:
             return f"CPU {cpu:.2f} s, peak RSS {rss:.0f} MB (goal {cpu_s:g} s, {rss_MB:g} MB)"
         return None
