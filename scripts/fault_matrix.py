@@ -37,6 +37,8 @@ from typing import Callable
 
 import numpy as np
 
+from emfield.units import parse_number
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "src" / "fwnav" / "data" / "example"
 DEVICE = ROOT / "src" / "emfield" / "data" / "paper_prototype.toml"
@@ -92,8 +94,17 @@ def linear_peak_m(f_Hz: float, i_rms: float) -> float:
     return abs(KEM_REST_N_PER_A) * i_rms * math.sqrt(2) / math.hypot(k - m * w * w, r * w)
 
 
+# a length as fwnav prints it: the number (digits, or a×10ⁿ) and its engineering prefix
+LENGTH = r"(−?[0-9.]+(?:×10[⁻⁰¹²³⁴⁵⁶⁷⁸⁹]+)?) ([fpnµm]?)m\b"
+PREFIX = {"f": 1e-15, "p": 1e-12, "n": 1e-9, "µ": 1e-6, "m": 1e-3, "": 1.0}
+
+
+def metres(number: str, prefix: str) -> float:
+    return parse_number(number) * PREFIX[prefix]
+
+
 def peaks(out: str) -> list[tuple[float, float]]:
-    return [(float(a), float(f)) for a, f in re.findall(r"peak ([0-9.eE+-]+) m at ([0-9.]+) Hz", out)]
+    return [(metres(a, u), float(f)) for a, u, f in re.findall(rf"peak {LENGTH} at ([0-9.]+) Hz", out)]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -266,7 +277,7 @@ def hb_unconverged(run: Run) -> str | None:
         return f"{len(bad)} unconverged rows but exit {run.rc}"
     if any(r[amp].lower() != "nan" for r in bad):
         return "an unconverged row carries a number"
-    if re.search(r"-> \S+ Hz, \S+ -> 0\.0+e\+00 m", run.out):
+    if re.search(r"-> \S+ Hz, \S+ [fpnµm]?m -> 0 m\b", run.out):
         return "a jump to 0 is printed"
     return None
 
@@ -280,11 +291,11 @@ def same_as_dopri5(*sim_args: str):
 
 
 def _same_as_dopri5(run: Run, sim_args) -> str | None:
-    other = subprocess.run([FWNAV, "-q", "simulate", *sim_args, "--method", "dopri5"], capture_output=True,
+    other = subprocess.run([FWNAV, "-q", "simulate", *sim_args, "--integrator", "dopri5"], capture_output=True,
                            text=True, cwd=run.tmp, timeout=600)
-    pattern = r"amplitude over the last tenth of the run ([0-9.eE+-]+) m"
-    a = re.findall(pattern, run.out)
-    b = re.findall(pattern, other.stdout)
+    pattern = rf"amplitude over the last tenth of the run {LENGTH}"
+    a = [metres(*m) for m in re.findall(pattern, run.out)]
+    b = [metres(*m) for m in re.findall(pattern, other.stdout)]
     if other.returncode != 0 or not a or not b:
         return f"no comparison (dopri5 exit {other.returncode})"
     flagged = ["not periodic" in text for text in (run.err, other.stderr)]
@@ -292,7 +303,7 @@ def _same_as_dopri5(run: Run, sim_args) -> str | None:
         return None
     if any(flagged):
         return "only one of rk4 and dopri5 says the motion is not periodic"
-    x, y = float(a[0]), float(b[0])
+    x, y = a[0], b[0]
     return None if abs(x / y - 1) < 0.01 else f"rk4 {x:.4g} m vs dopri5 {y:.4g} m"
 
 
@@ -388,7 +399,7 @@ CASES = [
          setup=mount_tmpfs, check=closed_form_peak(268.0, 0.02, rel=0.05)),
     Case(3, "reproduce --out unwritable", "error", ["reproduce", "--out", f"{UNWRITABLE}/results"]),
     Case(4, "reproduce interrupted into an existing results/", "either", ["reproduce", "--out", "{tmp}/results"],
-         setup=old_results, check=interrupted_keeps_old, interrupt_after_s=40.0),
+         setup=old_results, check=interrupted_keeps_old, interrupt_after_s=5.0),
     Case(5, "diagnose x.csv --json x.csv", "error", ["diagnose", "{tmp}/x.csv", "--json", "{tmp}/x.csv"],
          setup=write_sweep("x.csv"), check=unchanged("x.csv", "frequency_Hz")),
     Case(6, "k_em values x10 in a valid cache file", "result", ["table", "build", "--cache-dir", "{tmp}/cache"],
