@@ -64,9 +64,9 @@ def paper_mechanics(**kw):
 def hb_trig_tables(n_samples: int, k_max: int):
     """The harmonic-balance trig tables, read-only as resonator.hb passes them to the kernels: a
     writable pair would make numba compile every kernel a test calls a second time."""
-    from resonator import _hb as HK
+    from resonator import _hb as hb_kernels
 
-    ct, st = HK.trig_tables(n_samples, k_max)
+    ct, st = hb_kernels.trig_tables(n_samples, k_max)
     ct.setflags(write=False)
     st.setflags(write=False)
     return ct, st

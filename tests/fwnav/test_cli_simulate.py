@@ -113,7 +113,7 @@ def test_numerical_failure_advice_names_options_that_exist():
     from emfield.errors import InputError
     from fwnav.commands._common import cli_advice
     from fwnav.commands.simulate import API_ADVICE
-    from resonator import layout as K
+    from resonator import layout
     from resonator.model import Model
     from resonator.simulate import divergence_message
 
@@ -121,7 +121,7 @@ def test_numerical_failure_advice_names_options_that_exist():
                   kem_rest_N_per_A=-0.0042, resistance_ohm=0.075)
     with pytest.raises(InputError) as err:
         with cli_advice(API_ADVICE):
-            raise InputError("simulate: " + divergence_message(K.ST_NONFINITE, 0.1, model))
+            raise InputError("simulate: " + divergence_message(layout.ST_NONFINITE, 0.1, model))
     text = str(err.value)
     assert "numerical" in text or "non-finite" in text
     assert "--steps-per-period" in text and "--integrator dopri5" in text and "method='" not in text

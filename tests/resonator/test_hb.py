@@ -16,8 +16,8 @@ from numba import njit
 
 from emfield.errors import InputError
 from _resonator_helpers import hb_trig_tables
-from resonator import _hb as HK
-from resonator import layout as K
+from resonator import _hb as hb_kernels
+from resonator import layout
 from resonator import force_kernels
 from resonator import hb
 from resonator.model import Model
@@ -295,9 +295,9 @@ def test_stability_hill_vs_determinants_and_time_domain(duffing_curve):
     for i in range(r.frequency_Hz.shape[0]):
         w = 2.0 * np.pi * r.frequency_Hz[i]
         res = np.empty(n)
-        HK.hb_eval(r.coefficients_m[i], w, I_PK_80MA, p, H, ct, st_, res, np.empty((n, n)), np.empty(n),
+        hb_kernels.hb_eval(r.coefficients_m[i], w, I_PK_80MA, p, H, ct, st_, res, np.empty((n, n)), np.empty(n),
                    Sc, Ss, Dc, Ds)
-        s_full, s_half = HK.hb_stability_signs(H, w, M_KG, Sc, Ss, Dc, Ds)
+        s_full, s_half = hb_kernels.hb_stability_signs(H, w, M_KG, Sc, Ss, Dc, Ds)
         if abs(r.floquet_max_real_1_per_s[i]) < 1e-3 * R_N_S_PER_M / M_KG:
             continue  # at a fold both tests are at zero
         agree += int((s_full > 0 and s_half > 0) == bool(r.stable[i]))
@@ -413,11 +413,11 @@ def test_table_coupling_matches_time_domain():
     dkem = g0 * (g1 + 2.0 * g2 * zz)
     model = _model(g0, **DUFF)
     p = np.concatenate([model.pack(), kem, dkem])
-    p[K.P_COUPLING] = K.COUPLING_TABLE
-    p[K.P_ZREST] = rest
-    p[K.P_TAB_N] = s.shape[0]
-    p[K.P_TAB_Z0] = s[0]
-    p[K.P_TAB_DZ] = s[1] - s[0]
+    p[layout.P_COUPLING] = layout.COUPLING_TABLE
+    p[layout.P_ZREST] = rest
+    p[layout.P_TAB_N] = s.shape[0]
+    p[layout.P_TAB_Z0] = s[0]
+    p[layout.P_TAB_DZ] = s[1] - s[0]
     f = np.array([250.0, 285.0, 320.0])
     r = hb.sweep_packed(p, I_PK_80MA, f, "up", harmonics=9)
     const = hb.sweep_packed(model.pack(), I_PK_80MA, f, "up", harmonics=9)
@@ -433,10 +433,10 @@ def test_out_of_table_status():
     s = np.linspace(-1e-4, 1e-4, 201)
     model = _model(0.004)
     p = np.concatenate([model.pack(), np.full(201, 0.004), np.zeros(201)])
-    p[K.P_COUPLING] = K.COUPLING_TABLE
-    p[K.P_TAB_N] = 201
-    p[K.P_TAB_Z0] = s[0]
-    p[K.P_TAB_DZ] = s[1] - s[0]
+    p[layout.P_COUPLING] = layout.COUPLING_TABLE
+    p[layout.P_TAB_N] = 201
+    p[layout.P_TAB_Z0] = s[0]
+    p[layout.P_TAB_DZ] = s[1] - s[0]
     r = hb.sweep_packed(p, I_PK_80MA, F_GRID_HZ, "up")
     assert r.status == "out_of_table" and "table" in r.message
     assert 0 < r.frequency_Hz.shape[0] < F_GRID_HZ.shape[0]
@@ -478,7 +478,7 @@ def test_the_time_domain_fallback_runs_outside_the_sweep_kernel_and_lands_on_a_s
     res = np.empty(2 * H + 1)
     worst = 0.0
     for fk, x in zip(r.frequency_Hz, r.coefficients_m):
-        HK.hb_residual(x, 2.0 * np.pi * fk, 0.1, soft, H, ct, st_, res)
+        hb_kernels.hb_residual(x, 2.0 * np.pi * fk, 0.1, soft, H, ct, st_, res)
         worst = max(worst, float(np.max(np.abs(res))))
     assert worst <= 1e-7 * 0.004 * 0.1       # N, against the drive force g U
 
@@ -585,10 +585,10 @@ def test_jacobian_matches_finite_differences(fc):
                    coulomb_force_N=fc, coulomb_smoothing_m_per_s=1e-2, **DUFF)
     s = np.linspace(-2e-3, 2e-3, 2001)
     p = np.concatenate([model.pack(), 0.004 * (1 + 500 * s - 3e6 * s * s), 0.004 * (500 - 6e6 * s)])
-    p[K.P_COUPLING] = 1.0
-    p[K.P_TAB_N] = 2001
-    p[K.P_TAB_Z0] = s[0]
-    p[K.P_TAB_DZ] = s[1] - s[0]
+    p[layout.P_COUPLING] = 1.0
+    p[layout.P_TAB_N] = 2001
+    p[layout.P_TAB_Z0] = s[0]
+    p[layout.P_TAB_DZ] = s[1] - s[0]
     H = 4
     n = 2 * H + 1
     ct, st_ = hb_trig_tables(40, 2 * H)
@@ -599,7 +599,7 @@ def test_jacobian_matches_finite_differences(fc):
     J = np.empty((n, n))
     dw = np.empty(n)
     r0 = np.empty(n)
-    HK.hb_eval(x, w, U, p, H, ct, st_, r0, J, dw, *(np.empty(2 * H + 1) for _ in range(4)))
+    hb_kernels.hb_eval(x, w, U, p, H, ct, st_, r0, J, dw, *(np.empty(2 * H + 1) for _ in range(4)))
     Jfd = np.empty((n, n))
     h = 1e-9
     for j in range(n):
@@ -607,13 +607,13 @@ def test_jacobian_matches_finite_differences(fc):
         xp, xm = x.copy(), x.copy()
         xp[j] += h
         xm[j] -= h
-        HK.hb_residual(xp, w, U, p, H, ct, st_, rp)
-        HK.hb_residual(xm, w, U, p, H, ct, st_, rm)
+        hb_kernels.hb_residual(xp, w, U, p, H, ct, st_, rp)
+        hb_kernels.hb_residual(xm, w, U, p, H, ct, st_, rm)
         Jfd[:, j] = (rp - rm) / (2 * h)
     assert np.max(np.abs(J - Jfd)) <= 1e-5 * np.max(np.abs(J))
     rp, rm = np.empty(n), np.empty(n)
-    HK.hb_residual(x, w * (1 + 1e-7), U, p, H, ct, st_, rp)
-    HK.hb_residual(x, w * (1 - 1e-7), U, p, H, ct, st_, rm)
+    hb_kernels.hb_residual(x, w * (1 + 1e-7), U, p, H, ct, st_, rp)
+    hb_kernels.hb_residual(x, w * (1 - 1e-7), U, p, H, ct, st_, rm)
     assert np.max(np.abs(dw - (rp - rm) / (2e-7 * w))) <= 1e-5 * np.max(np.abs(dw))
 
 
@@ -659,13 +659,13 @@ def test_friction_exact_means_match_fine_sampling(vs):
     w = 2.0 * np.pi * 290.0
     fine = np.empty(n)
     ct, st_ = hb_trig_tables(2 ** 18, 2 * H)
-    HK.hb_residual_sampled(x, w, 0.1, p, H, ct, st_, fine)
+    hb_kernels.hb_residual_sampled(x, w, 0.1, p, H, ct, st_, fine)
     # v_s/v_τ: 4e-4 and 1e-2 → second-order tanh correction leaves O(ratio⁴) relative error
     tol = (1e-10 if vs == 1e-4 else 1e-6) * 2e-5
     for N in (32, 64, 200):
         ct, st_ = hb_trig_tables(N, 2 * H)
         r = np.empty(n)
-        HK.hb_residual(x, w, 0.1, p, H, ct, st_, r)
+        hb_kernels.hb_residual(x, w, 0.1, p, H, ct, st_, r)
         assert np.max(np.abs(r - fine)) <= tol, (N, np.max(np.abs(r - fine)))
 
 
@@ -698,9 +698,9 @@ def test_period_doubling_detected_by_both_stability_tests():
     pd = []
     for i in range(r.frequency_Hz.shape[0]):
         w = 2.0 * np.pi * r.frequency_Hz[i]
-        HK.hb_eval(r.coefficients_m[i], w, U, p, H, ct, st_, np.empty(n), np.empty((n, n)), np.empty(n),
+        hb_kernels.hb_eval(r.coefficients_m[i], w, U, p, H, ct, st_, np.empty(n), np.empty((n, n)), np.empty(n),
                    Sc, Ss, Dc, Ds)
-        s_full, s_half = HK.hb_stability_signs(H, w, M_KG, Sc, Ss, Dc, Ds)
+        s_full, s_half = hb_kernels.hb_stability_signs(H, w, M_KG, Sc, Ss, Dc, Ds)
         assert (s_full > 0 and s_half > 0) == bool(r.stable[i])
         if s_half < 0 < s_full:
             pd.append(i)

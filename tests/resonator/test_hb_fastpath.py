@@ -11,7 +11,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from _resonator_helpers import hb_trig_tables
-from resonator import _hb as HK
+from resonator import _hb as hb_kernels
 from resonator import hb
 from resonator.model import Model
 from resonator.steady import sweep
@@ -63,10 +63,10 @@ def test_fast_path_equals_full_newton_to_1e9(sweeps):
     worst = 0.0
     for i in range(0, s.frequency_Hz.size, 7):
         x = s.coefficients_m[i].copy()
-        ok, sgn, _ = HK.hb_newton(x, 2.0 * np.pi * s.frequency_Hz[i], I_PK_80MA, p, H, ct, st_, 1e-13,
+        ok, sgn, _ = hb_kernels.hb_newton(x, 2.0 * np.pi * s.frequency_Hz[i], I_PK_80MA, p, H, ct, st_, 1e-13,
                                   1e-12, 20, *buf)
         assert ok and sgn > 0.0                  # a stable solution (det J > 0)
-        zx, zn = HK.waveform_extrema(x, H, ct, st_)
+        zx, zn = hb_kernels.waveform_extrema(x, H, ct, st_)
         worst = max(worst, abs(0.5 * (zx - zn) / s.amplitude_m[i] - 1.0))
     assert worst < 1e-9
 
@@ -143,10 +143,10 @@ def test_backtrack_keeps_period_doubling_detection():
             continue
         w = 2.0 * np.pi * s.frequency_Hz[i]
         x = s.coefficients_m[i].copy()
-        ok, sgn, _ = HK.hb_newton(x, w, 0.2, p, H, ct, st_, 1e-13, 1e-12, 20, *buf)
+        ok, sgn, _ = hb_kernels.hb_newton(x, w, 0.2, p, H, ct, st_, 1e-13, 1e-12, 20, *buf)
         assert ok
-        HK.hb_eval(x, w, 0.2, p, H, ct, st_, np.empty(n), np.empty((n, n)), np.empty(n), *buf)
-        s_full, s_half = HK.hb_stability_signs(H, w, M_KG, *buf)
+        hb_kernels.hb_eval(x, w, 0.2, p, H, ct, st_, np.empty(n), np.empty((n, n)), np.empty(n), *buf)
+        s_full, s_half = hb_kernels.hb_stability_signs(H, w, M_KG, *buf)
         assert s_full > 0 and s_half > 0, f"row {i} at {s.frequency_Hz[i]:.2f} Hz is not stable"
 
 

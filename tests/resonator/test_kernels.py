@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from resonator import force_kernels as K
+from resonator import force_kernels
 from resonator import layout
 from resonator.model import Model
 from _resonator_helpers import analytic_dkem, analytic_kem, analytic_table, paper_mechanics
@@ -34,7 +34,7 @@ def test_internal_force_closed_form(z, v, knl, k2, c2, fc):
     ref = (19.1 * z + knl * 1e6 * z ** 3 + k2 * 1e3 * z ** 2 + 0.00085 * v + c2 * v * abs(v)
            + fc * math.tanh(v / 1e-3))
     scale = 19.1 * abs(z) + abs(knl) * 1e6 * abs(z) ** 3 + abs(k2) * 1e3 * z * z + 1e-3 * abs(v) + fc + 1e-300
-    assert abs(K.internal_force(z, v, p) - ref) <= 1e-13 * scale
+    assert abs(force_kernels.internal_force(z, v, p) - ref) <= 1e-13 * scale
 
 
 @settings(deadline=None, derandomize=True, max_examples=40)
@@ -43,18 +43,18 @@ def test_tangents_match_finite_differences(z, v):
     p = _p(cubic_stiffness_N_per_m3=126e6, quadratic_stiffness_N_per_m2=2e3,
            quadratic_damping_N_s2_per_m2=3e-3, coulomb_force_N=1e-4, coulomb_smoothing_m_per_s=1e-2)
     hz, hv = 1e-7, 1e-5
-    dz = (K.internal_force(z + hz, v, p) - K.internal_force(z - hz, v, p)) / (2 * hz)
-    dv = (K.internal_force(z, v + hv, p) - K.internal_force(z, v - hv, p)) / (2 * hv)
-    assert K.internal_force_dz(z, v, p) == pytest.approx(dz, rel=1e-6, abs=1e-9)
-    assert K.internal_force_dv(z, v, p) == pytest.approx(dv, rel=1e-5, abs=1e-9)
+    dz = (force_kernels.internal_force(z + hz, v, p) - force_kernels.internal_force(z - hz, v, p)) / (2 * hz)
+    dv = (force_kernels.internal_force(z, v + hv, p) - force_kernels.internal_force(z, v - hv, p)) / (2 * hv)
+    assert force_kernels.internal_force_dz(z, v, p) == pytest.approx(dz, rel=1e-6, abs=1e-9)
+    assert force_kernels.internal_force_dv(z, v, p) == pytest.approx(dv, rel=1e-5, abs=1e-9)
 
 
 def test_potential_energy_is_the_integral_of_the_spring_force():
     p = _p(cubic_stiffness_N_per_m3=126e6, quadratic_stiffness_N_per_m2=-4e3)
     z = np.linspace(-4e-4, 4e-4, 4001)
-    spring = np.array([K.internal_force(x, 0.0, p) for x in z])
+    spring = np.array([force_kernels.internal_force(x, 0.0, p) for x in z])
     # trapezoid integral of the force from 0 to z equals the stored energy
-    e = np.array([K.potential_energy(x, p) for x in z])
+    e = np.array([force_kernels.potential_energy(x, p) for x in z])
     mid = 2000
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (spring[1:] + spring[:-1]) * np.diff(z))])
     assert np.allclose(e - e[mid], cum - cum[mid], rtol=1e-6, atol=1e-6 * e.max())
@@ -62,9 +62,9 @@ def test_potential_energy_is_the_integral_of_the_spring_force():
 
 def test_constant_gain():
     p = _p(kem_rest_N_per_A=0.0123)
-    assert K.gain(3e-4, p) == 0.0123
-    assert K.gain_slope(3e-4, p) == 0.0
-    assert K.table_range(p) == (-math.inf, math.inf)
+    assert force_kernels.gain(3e-4, p) == 0.0123
+    assert force_kernels.gain_slope(3e-4, p) == 0.0
+    assert force_kernels.table_range(p) == (-math.inf, math.inf)
 
 
 def test_table_gain_follows_the_table_at_rest_offset_plus_z():
@@ -73,7 +73,7 @@ def test_table_gain_follows_the_table_at_rest_offset_plus_z():
                                 kem_rest_N_per_A=float(analytic_kem(0.55e-3))))
     p = m.pack()
     for z in np.linspace(-1e-3, 1e-3, 17):
-        assert K.gain(z, p) == pytest.approx(float(analytic_kem(0.55e-3 + z)), rel=1e-8, abs=1e-12)
-        assert K.gain_slope(z, p) == pytest.approx(float(analytic_dkem(0.55e-3 + z)), rel=1e-5, abs=1e-7)
-    lo, hi = K.table_range(p)
+        assert force_kernels.gain(z, p) == pytest.approx(float(analytic_kem(0.55e-3 + z)), rel=1e-8, abs=1e-12)
+        assert force_kernels.gain_slope(z, p) == pytest.approx(float(analytic_dkem(0.55e-3 + z)), rel=1e-5, abs=1e-7)
+    lo, hi = force_kernels.table_range(p)
     assert lo == pytest.approx(-3e-3 - 0.55e-3) and hi == pytest.approx(3e-3 - 0.55e-3)

@@ -7,7 +7,6 @@ import pytest
 
 from emfield.device import paper_prototype
 from emfield.errors import InputError
-from resonator import layout as K
 from resonator.model import Model
 from _resonator_helpers import analytic_kem, analytic_table, paper_mechanics
 

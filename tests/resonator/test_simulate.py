@@ -183,7 +183,7 @@ def test_csv_schema(tmp_path):
 
 
 def test_drive_kernels_match_their_formulas():
-    from resonator import _integrator_kernels as K
+    from resonator import _integrator_kernels as integrators
     from resonator.drive import VoltageMultisine
 
     t = np.linspace(-0.001, 0.012, 257)
@@ -197,10 +197,10 @@ def test_drive_kernels_match_their_formulas():
     ]
     for drive, ref in cases:
         d = drive.pack()
-        val = np.array([K.drive_value(x, d) for x in t])
+        val = np.array([integrators.drive_value(x, d) for x in t])
         assert np.allclose(val, ref(t), rtol=1e-12, atol=1e-12)
         hstep = 1e-8
-        slope = np.array([K.drive_slope(x, d) for x in t])
+        slope = np.array([integrators.drive_slope(x, d) for x in t])
         fd = (ref(t + hstep) - ref(t - hstep)) / (2 * hstep)
         smooth = np.abs(np.abs(t[:, None] - np.array([0.0, 0.004, 0.008])).min(axis=1)) > 1e-6
         assert np.allclose(slope[smooth], fd[smooth], rtol=1e-5, atol=1e-6 * np.max(np.abs(fd)))

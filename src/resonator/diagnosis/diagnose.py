@@ -53,8 +53,8 @@ from scipy.stats import chi2 as _chi2_dist
 from emfield.device import require_device
 from emfield.errors import InputError, check_type
 from resonator.results import json_text, plain
-from resonator.diagnosis.sweeps import _features as F
-from resonator import layout as K
+from resonator.diagnosis.sweeps import _features as sweep_features
+from resonator import layout
 from resonator.diagnosis.sweeps._fit import (HELDOUT_CAP, ROBUST_SCALE, Fit, Problem, covariance, evaluate, fit,
                                       jump_robust_jacobian, normalized, one_step_heldout, refit_heldout, robust_score)
 from resonator.diagnosis.sweeps._model import (BRANCH_LOW_FACTOR, BRANCH_VERTICES, RingDownBlock, Scales, Space, StaticBlock,
@@ -65,7 +65,7 @@ from resonator.diagnosis.common.parameters import (ADEQUACY_RATIO, EFFECT_PARAME
 from resonator.diagnosis.common.vocabulary import DRIVE_EFFECTS, EFFECT_WORDS, EFFECTS, LABELS, separating_measurement
 from resonator.diagnosis.measured import MeasuredSet
 from resonator.diagnosis.sweeps import _describing as describing
-from resonator.diagnosis.sweeps import _branch_kernels as _BK
+from resonator.diagnosis.sweeps import _branch_kernels as branch_kernels
 from resonator.diagnosis.sweeps._extrema import ringdown_extrema
 from resonator.diagnosis.common._noise import branch_rel_noise, decay_extremum_sd, resolution_sd, third_difference_sd
 
@@ -217,12 +217,12 @@ class Diagnosis:
         b = next(b for b in setup.prob.sweeps if b.level == level)
         theta = s.fit.theta[:len(s.space.names)]
         p = s.space.pack(theta)
-        force = float(p[K.P_KEM0] * s.space.drive(theta, b.drive_peak))
+        force = float(p[layout.P_KEM0] * s.space.drive(theta, b.drive_peak))
         n = 2 * BRANCH_VERTICES + 1
         lw, la, z0, ph = (np.zeros(n) for _ in range(4))
         ok, stable = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
         a_lo = BRANCH_LOW_FACTOR * min(float(np.min(x.amplitude_m)) for x in setup.prob.sweeps if x.level == level)
-        count = _BK.response_curve(p, force, a_lo, BRANCH_VERTICES, lw, la, z0, ph, ok, stable)
+        count = branch_kernels.response_curve(p, force, a_lo, BRANCH_VERTICES, lw, la, z0, ph, ok, stable)
         keep = ok[:count]
         return ResponseBranches(self.levels[level], float(b.drive_peak), np.exp(lw[:count][keep]) / (2 * math.pi),
                                 np.exp(la[:count][keep]), z0[:count][keep], stable[:count][keep].copy())
@@ -511,7 +511,7 @@ class _Setup:
     points: Any = None
     rest_start: float = 0.0
     response_unit: str = "m"          # declared sensor unit of the amplitudes (texts print µ of it)
-    backbone: dict | None = None      # the model-free backbone (F.model_free_backbone)
+    backbone: dict | None = None      # the model-free backbone (sweep_features.model_free_backbone)
     ringdown_notes: tuple[str, ...] = ()   # clipped half cycles left out, gaps in time bridged
 
 
@@ -654,17 +654,17 @@ def _setup(data: MeasuredSet, device, table) -> _Setup:
     scales = Scales(mass, k0, R0, g0 * gain_sign, amp_ref, w0,
                     coil_scale_m=(device.coil.height_m if device is not None and device.coil is not None else 1e-3),
                     gain_unit=gain_unit, drive_ref=float(np.exp(np.mean(np.log([b.drive_peak for b in blocks])))))
-    template = np.zeros(K.P_FIXED_SIZE)
+    template = np.zeros(layout.P_FIXED_SIZE)
     from resonator.model import DEFAULT_COULOMB_SMOOTHING_M_PER_S
 
     # friction smoothing: well below the peak speed of the data (sign-like), never below 1e-3 of it
-    template[K.P_VSMOOTH] = min(DEFAULT_COULOMB_SMOOTHING_M_PER_S, FRICTION_SMOOTHING * w0 * amp_ref)
+    template[layout.P_VSMOOTH] = min(DEFAULT_COULOMB_SMOOTHING_M_PER_S, FRICTION_SMOOTHING * w0 * amp_ref)
     fit_mass = bool(statics)
     setup = _Setup(prob, scales, template, fit_mass, tab, level_labels, level_drives, tuple(effects), gain_sign,
                    data_noise=dict(noise), noise_estimates=estimates,
                    points=describing.Points(blocks, DF_MAX_POINTS, max(estimates.values())),
                    response_unit=data.units.get("response_unit", "m"), ringdown_notes=tuple(ringdown_notes))
-    setup.backbone = F.model_free_backbone(_resonant_sweeps(blocks, len(levels), level_labels))
+    setup.backbone = sweep_features.model_free_backbone(_resonant_sweeps(blocks, len(levels), level_labels))
     if tab is not None:
         setup.rest_start = _rest_start(setup, device)
     else:
@@ -689,8 +689,8 @@ def _resonant_sweeps(blocks: list[SweepBlock], n_levels: int, labels: list[str])
 def _backbone_shift(space: Space, theta: np.ndarray, amp: float) -> float:
     """P(A)/(k·A) − 1 of the first-harmonic stiffness of θ at amplitude A (> 0 hardening)."""
     p = space.pack(theta[:len(space.names)])
-    z0 = _BK.dc_offset(p, amp)
-    return float(_BK.in_phase(p, z0, amp) / (p[K.P_K] * amp) - 1.0)
+    z0 = branch_kernels.dc_offset(p, amp)
+    return float(branch_kernels.in_phase(p, z0, amp) / (p[layout.P_K] * amp) - 1.0)
 
 
 def _contradicts(backbone: dict | None, shift: float) -> bool:
@@ -1603,7 +1603,7 @@ def _features(setup: _Setup, space: Space, ft: Fit, noise: dict | None = None, c
     preds = ft.raw.predictions
     feats: list[dict] = []
     if chi2 is not None:
-        feats.append(F.misfit(rms, chi2, n, setup.response_unit))
+        feats.append(sweep_features.misfit(rms, chi2, n, setup.response_unit))
     per_level = []
     lin = []
     for lv, label in enumerate(setup.level_labels):
@@ -1612,9 +1612,9 @@ def _features(setup: _Setup, space: Space, ft: Fit, noise: dict | None = None, c
         fv = b.frequency_Hz[b.valid]
         per_level.append((label, fv, b.amplitude_m, preds[i][0]))
         lin.append((label, setup.level_drives[lv], fv, b.amplitude_m))
-    feats += F.backbone(per_level, noise["amp"], setup.response_unit)
-    feats += F.linearity(lin, noise["amp"])
-    feats += F.drive_tail([(lab, u, fv, am, ap) for (lab, fv, am, ap), (_, u, _, _) in zip(per_level, lin)],
+    feats += sweep_features.backbone(per_level, noise["amp"], setup.response_unit)
+    feats += sweep_features.linearity(lin, noise["amp"])
+    feats += sweep_features.drive_tail([(lab, u, fv, am, ap) for (lab, fv, am, ap), (_, u, _, _) in zip(per_level, lin)],
                           noise["amp"])
     pairs = []
     for lv, label in enumerate(setup.level_labels):
@@ -1623,17 +1623,17 @@ def _features(setup: _Setup, space: Space, ft: Fit, noise: dict | None = None, c
         if up and dn:
             u, d = up[0], dn[0]
             pairs.append((label, u.frequency_Hz[u.valid], u.amplitude_m, d.frequency_Hz[d.valid], d.amplitude_m))
-    feats += F.hysteresis(pairs, noise["amp"])
-    feats += F.jumps([(b.label, b.frequency_Hz[b.valid], b.amplitude_m, preds[i][0])
+    feats += sweep_features.hysteresis(pairs, noise["amp"])
+    feats += sweep_features.jumps([(b.label, b.frequency_Hz[b.valid], b.amplitude_m, preds[i][0])
                       for i, b in enumerate(prob.sweeps)], noise["amp"])
     offs = [(b.amplitude_m, b.offset_m) for b in prob.sweeps if b.offset_m is not None]
     if offs:
-        feats += F.offsets((np.concatenate([o[0] for o in offs]), np.concatenate([o[1] for o in offs])), noise["off"],
+        feats += sweep_features.offsets((np.concatenate([o[0] for o in offs]), np.concatenate([o[1] for o in offs])), noise["off"],
                            setup.response_unit)
     for r in prob.ringdowns:
-        feats += F.ringdown(r.t_s, r.extrema_m, setup.data_noise["rd_envelope"])
+        feats += sweep_features.ringdown(r.t_s, r.extrema_m, setup.data_noise["rd_envelope"])
     for s in prob.statics:
-        feats += F.static(s.displacement_m, s.force_N)
+        feats += sweep_features.static(s.displacement_m, s.force_N)
     return feats
 
 

@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from emfield.errors import InputError
-from resonator import layout as K
-from resonator.diagnosis.timeseries import _kernels as TK
+from resonator import layout
+from resonator.diagnosis.timeseries import _kernels as ts_kernels
 from resonator.diagnosis.timeseries import (
     TimeSeriesDiagnosis, TimeSeriesFit, diagnose_timeseries, fit_timeseries, simulate_timeseries,
     timeseries_discrepancies,
@@ -32,10 +32,10 @@ FS_HZ = 1000.0
 
 
 def _p(m=M_KG, k=K_N_PER_M, r=R_N_S_PER_M, knl=0.0, k2=0.0, c2=0.0, fc=0.0, vs=1e-3, g=1.0):
-    p = np.zeros(K.P_FIXED_SIZE)
-    p[K.P_MASS], p[K.P_K], p[K.P_DAMP] = m, k, r
-    p[K.P_KNL], p[K.P_K2], p[K.P_C2], p[K.P_FC], p[K.P_VSMOOTH] = knl, k2, c2, fc, vs
-    p[K.P_KEM0] = g
+    p = np.zeros(layout.P_FIXED_SIZE)
+    p[layout.P_MASS], p[layout.P_K], p[layout.P_DAMP] = m, k, r
+    p[layout.P_KNL], p[layout.P_K2], p[layout.P_C2], p[layout.P_FC], p[layout.P_VSMOOTH] = knl, k2, c2, fc, vs
+    p[layout.P_KEM0] = g
     return p
 
 
@@ -44,8 +44,8 @@ def _q(p, f0=0.0, z0=0.0, v0=0.0):
 
 
 def _force(p, z, v):
-    return (p[K.P_K] * z + p[K.P_KNL] * z ** 3 + p[K.P_K2] * z ** 2 + p[K.P_DAMP] * v
-            + p[K.P_C2] * v * abs(v) + (p[K.P_FC] * math.tanh(v / p[K.P_VSMOOTH]) if p[K.P_FC] else 0.0))
+    return (p[layout.P_K] * z + p[layout.P_KNL] * z ** 3 + p[layout.P_K2] * z ** 2 + p[layout.P_DAMP] * v
+            + p[layout.P_C2] * v * abs(v) + (p[layout.P_FC] * math.tanh(v / p[layout.P_VSMOOTH]) if p[layout.P_FC] else 0.0))
 
 
 def _multisine(seed, t_end, force_N=2e-2, n_lines=24, f_lo=15.0, f_hi=100.0):
@@ -68,7 +68,7 @@ def _record(seed=0, T=4.0, noise=0.01, z0=0.0, v0=0.0, **terms):
     F = _multisine(seed, T)
 
     def rhs(t, s):
-        return [s[1], (F(t)[0] - _force(p, s[0], s[1])) / p[K.P_MASS]]
+        return [s[1], (F(t)[0] - _force(p, s[0], s[1])) / p[layout.P_MASS]]
     t = np.arange(int(T * FS_HZ)) / FS_HZ
     sol = solve_ivp(rhs, (0.0, t[-1]), [z0, v0], t_eval=t, rtol=1e-8, atol=1e-13, method="DOP853")
     z = sol.y[0]
@@ -82,8 +82,8 @@ def test_free_decay_matches_closed_form():
     u3 = np.zeros(((n - 1) * 8, 3))
     out = np.empty(n)
     z0, v0 = 1e-3, 0.0
-    st_ = TK.simulate_sampled(u3, _q(_p(), z0=z0, v0=v0), K.P_FIXED_SIZE, 8, dt, 1.0, out)
-    assert st_ == TK.STATUS_OK
+    st_ = ts_kernels.simulate_sampled(u3, _q(_p(), z0=z0, v0=v0), layout.P_FIXED_SIZE, 8, dt, 1.0, out)
+    assert st_ == ts_kernels.STATUS_OK
     w0 = 2 * math.pi * F0_HZ
     wd = w0 * math.sqrt(1 - ZETA ** 2)
     t = np.arange(n) * dt
@@ -91,7 +91,7 @@ def test_free_decay_matches_closed_form():
     assert np.max(np.abs(out - ref)) < 1e-6 * z0
 
 
-@pytest.mark.parametrize("mode", [TK.INTERP_LINEAR, TK.INTERP_ZOH])
+@pytest.mark.parametrize("mode", [ts_kernels.INTERP_LINEAR, ts_kernels.INTERP_ZOH])
 def test_sampled_drive_matches_solve_ivp(mode):
     """Duffing + quadratic damping driven by random samples held (ZOH) or ramped (linear)."""
     rng = np.random.default_rng(3)
@@ -99,12 +99,12 @@ def test_sampled_drive_matches_solve_ivp(mode):
     u = 2e-2 * rng.standard_normal(n)
     p = _p(knl=2e7, c2=0.05)
     out = np.empty(n)
-    u3 = TK.input_on_substeps(u, n_sub, mode, 0.0)
-    TK.simulate_sampled(u3, _q(p, f0=1e-3), K.P_FIXED_SIZE, n_sub, dt, 1.0, out)
+    u3 = ts_kernels.input_on_substeps(u, n_sub, mode, 0.0)
+    ts_kernels.simulate_sampled(u3, _q(p, f0=1e-3), layout.P_FIXED_SIZE, n_sub, dt, 1.0, out)
     state = [0.0, 0.0]
     ref = [0.0]
     for k in range(n - 1):  # exact piecewise input, interval by interval
-        if mode == TK.INTERP_ZOH:
+        if mode == ts_kernels.INTERP_ZOH:
             def uf(t, k=k):
                 return u[k]
         else:
@@ -112,7 +112,7 @@ def test_sampled_drive_matches_solve_ivp(mode):
                 return u[k] + (t - k * dt) / dt * (u[k + 1] - u[k])
 
         def rhs(t, s, uf=uf):
-            return [s[1], (uf(t) + 1e-3 - _force(p, s[0], s[1])) / p[K.P_MASS]]
+            return [s[1], (uf(t) + 1e-3 - _force(p, s[0], s[1])) / p[layout.P_MASS]]
         sol = solve_ivp(rhs, (k * dt, (k + 1) * dt), state, rtol=1e-11, atol=1e-15, method="DOP853")
         state = sol.y[:, -1]
         ref.append(state[0])
@@ -137,9 +137,9 @@ def test_divergence_is_reported_and_finite():
     n = 300
     u = np.full(n, 1e3)
     out = np.empty(n)
-    u3 = TK.input_on_substeps(u, 2, TK.INTERP_ZOH, 0.0)
-    st_ = TK.simulate_sampled(u3, _q(_p(k=-1e4)), K.P_FIXED_SIZE, 2, 1e-3, 1.0, out)
-    assert st_ == TK.STATUS_DIVERGED
+    u3 = ts_kernels.input_on_substeps(u, 2, ts_kernels.INTERP_ZOH, 0.0)
+    st_ = ts_kernels.simulate_sampled(u3, _q(_p(k=-1e4)), layout.P_FIXED_SIZE, 2, 1e-3, 1.0, out)
+    assert st_ == ts_kernels.STATUS_DIVERGED
     assert np.all(np.isfinite(out))
 
 
@@ -153,7 +153,7 @@ def test_linear_model_superposition(a, b, mode):
 
     def sim(u):
         out = np.empty(n)
-        TK.simulate_sampled(TK.input_on_substeps(u, n_sub, mode, 0.3), q, K.P_FIXED_SIZE, n_sub, dt,
+        ts_kernels.simulate_sampled(ts_kernels.input_on_substeps(u, n_sub, mode, 0.3), q, layout.P_FIXED_SIZE, n_sub, dt,
                             1e9, out)
         return out
     lhs = sim(a * u1 + b * u2)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from resonator import layout as K
+from resonator import layout
 
 __all__ = ["Parameter", "PARAMETERS", "EFFECT_PARAMETER", "unit_of", "ADEQUACY_RATIO", "MASS_SCALED",
            "in_sensor_units", "per_mass", "gain_per_mass_unit"]
@@ -27,15 +27,15 @@ class Parameter:
 
 
 PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
-    Parameter("mass_kg", K.P_MASS, "kg", "m", "mass m"),
-    Parameter("stiffness_N_per_m", K.P_K, "N/m", "k", "stiffness k"),
-    Parameter("damping_N_s_per_m", K.P_DAMP, "N·s/m", "R", "damping R_eq"),
-    Parameter("gain", K.P_KEM0, "", "g", "force gain k_em (fitted force per ampere)"),
-    Parameter("cubic_stiffness_N_per_m3", K.P_KNL, "N/m³", "k_nl", "cubic stiffness k_nl"),
-    Parameter("quadratic_stiffness_N_per_m2", K.P_K2, "N/m²", "k2", "quadratic stiffness k_2"),
-    Parameter("quadratic_damping_N_s2_per_m2", K.P_C2, "N·s²/m²", "c2", "quadratic damping c_2"),
-    Parameter("coulomb_force_N", K.P_FC, "N", "Fc", "Coulomb friction force F_c"),
-    Parameter("rest_offset_m", K.P_ZREST, "m", "s_rest", "rest offset of the magnet"),
+    Parameter("mass_kg", layout.P_MASS, "kg", "m", "mass m"),
+    Parameter("stiffness_N_per_m", layout.P_K, "N/m", "k", "stiffness k"),
+    Parameter("damping_N_s_per_m", layout.P_DAMP, "N·s/m", "R", "damping R_eq"),
+    Parameter("gain", layout.P_KEM0, "", "g", "force gain k_em (fitted force per ampere)"),
+    Parameter("cubic_stiffness_N_per_m3", layout.P_KNL, "N/m³", "k_nl", "cubic stiffness k_nl"),
+    Parameter("quadratic_stiffness_N_per_m2", layout.P_K2, "N/m²", "k2", "quadratic stiffness k_2"),
+    Parameter("quadratic_damping_N_s2_per_m2", layout.P_C2, "N·s²/m²", "c2", "quadratic damping c_2"),
+    Parameter("coulomb_force_N", layout.P_FC, "N", "Fc", "Coulomb friction force F_c"),
+    Parameter("rest_offset_m", layout.P_ZREST, "m", "s_rest", "rest offset of the magnet"),
     Parameter("drive_exponent", None, "1", "α", "drive exponent α"),
     Parameter("natural_frequency_Hz", None, "Hz", "f_n", "natural frequency f_n = √(k/m)/2π"),
     Parameter("quality_factor", None, "1", "Q", "quality factor Q"),
@@ -46,7 +46,7 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
     Parameter("force_offset_N", None, "N", "F0", "force offset F_0"),
     Parameter("initial_displacement_m", None, "m", "y0", "initial displacement"),
     Parameter("initial_velocity_m_per_s", None, "m/s", "v0", "initial velocity"),
-    Parameter("base_gain_kg", K.P_KEM0, "kg", "m_b", "base-acceleration gain (the mass m)"),
+    Parameter("base_gain_kg", layout.P_KEM0, "kg", "m_b", "base-acceleration gain (the mass m)"),
 )}
 
 # the parameter each effect of the vocabulary adds

@@ -27,7 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
-from resonator import layout as K
+from resonator import layout
 from resonator import force_kernels
 
 __all__: list[str] = []
@@ -45,7 +45,7 @@ GROW_STEPS = 60              # doublings of the amplitude in search of the curve
 @njit(cache=True)
 def dc_offset(p, a):
     """Mean displacement z0 that makes the mean stiffness force vanish over z0 + A cos θ, m."""
-    if p[K.P_K2] == 0.0:
+    if p[layout.P_K2] == 0.0:
         return 0.0
     z0 = 0.0
     for _ in range(DC_NEWTON):
@@ -75,9 +75,9 @@ def in_phase(p, z0, a):
 def quadrature(p, vamp):
     """First-harmonic quadrature part Q of the dissipative force at velocity −V sin θ, N (> 0 for
     positive damping)."""
-    if p[K.P_C2] == 0.0 and p[K.P_FC] == 0.0:
+    if p[layout.P_C2] == 0.0 and p[layout.P_FC] == 0.0:
         # viscous only: the integral below is exactly R·V
-        return p[K.P_DAMP] * vamp
+        return p[layout.P_DAMP] * vamp
     s = 0.0
     for j in range(SAMPLES):
         th = 2.0 * math.pi * j / SAMPLES
@@ -92,14 +92,14 @@ def _top_excess(p, a, f):
     pa = in_phase(p, dc_offset(p, a), a)
     if not pa > 0.0:
         return math.inf
-    wb = math.sqrt(pa / (p[K.P_MASS] * a))
+    wb = math.sqrt(pa / (p[layout.P_MASS] * a))
     return quadrature(p, a * wb) - f
 
 
 @njit(cache=True)
 def _h(p, a, pa, w, f):
     """G(A, ω) with the in-phase part P(A) = ``pa`` already known (it does not depend on ω)."""
-    d = pa - p[K.P_MASS] * w * w * a
+    d = pa - p[layout.P_MASS] * w * w * a
     q = quadrature(p, a * w)
     return d * d + q * q - f * f
 
@@ -145,7 +145,7 @@ def response_curve(p, force, a_lo, n_half, out_lw, out_la, out_z0, out_ph, out_o
     the largest amplitude, or where the backbone ends (an escape) when the top is not reached."""
     f = abs(force)
     sgn = 1.0 if force >= 0.0 else -1.0
-    m = p[K.P_MASS]
+    m = p[layout.P_MASS]
     if not (f > 0.0 and a_lo > 0.0 and m > 0.0):
         return 0
     # the smallest amplitude must lie below the curve's top
@@ -172,7 +172,7 @@ def response_curve(p, force, a_lo, n_half, out_lw, out_la, out_z0, out_ph, out_o
             hi = mid
     ln_top = lo
     ln_lo = math.log(a0)
-    viscous = p[K.P_C2] == 0.0 and p[K.P_FC] == 0.0
+    viscous = p[layout.P_C2] == 0.0 and p[layout.P_FC] == 0.0
     nv = 2 * n_half + 1
     for j in range(nv):
         out_ok[j] = False
@@ -194,7 +194,7 @@ def response_curve(p, force, a_lo, n_half, out_lw, out_la, out_z0, out_ph, out_o
             ws = (wb, wb)
         elif viscous:
             # Q = R·A·ω: G is a quadratic in x = ω², both flanks in closed form
-            ca = p[K.P_DAMP] * a
+            ca = p[layout.P_DAMP] * a
             ma = m * a
             bq = ca * ca - 2.0 * pa * ma
             cq = pa * pa - f * f

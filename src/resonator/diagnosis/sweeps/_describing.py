@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 from scipy.optimize import OptimizeWarning, least_squares
 
-from resonator import layout as K
+from resonator import layout
 from resonator import force_kernels
 
 __all__: list[str] = []
@@ -62,11 +62,11 @@ def _harmonic_force(p, z0, a, w):
 def _drive_error(p, w, a, u, quadrature=False):
     """Relative drive error of one point (ω, A, U) on the first-harmonic curve of p; with
     ``quadrature`` the error of the dissipative part alone (the drive at the resonance peak)."""
-    m = p[K.P_MASS]
-    g = abs(p[K.P_KEM0])
+    m = p[layout.P_MASS]
+    g = abs(p[layout.P_KEM0])
     z0 = 0.0
     # a symmetric force (no k2) has no offset: skip the DC balance
-    for _ in range(DF_OFFSET_NEWTON if p[K.P_K2] != 0.0 else 0):
+    for _ in range(DF_OFFSET_NEWTON if p[layout.P_K2] != 0.0 else 0):
         fm, dm, _, _ = _harmonic_force(p, z0, a, w)
         if dm == 0.0:
             break

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import OptimizeWarning, least_squares
 
-from resonator import layout as K
+from resonator import layout
 
 from resonator.diagnosis.sweeps._model import PENALTY, RingDownBlock, Space, StaticBlock, SweepBlock, branch_predictions
 
@@ -143,7 +143,7 @@ def _branch_scores(space: Space, theta: np.ndarray, p: np.ndarray, prob: Problem
     out = {}
     for idx in by_level.values():
         blocks = [prob.sweeps[i] for i in idx]
-        force = p[K.P_KEM0] * float(space.drive(theta, blocks[0].drive_peak))
+        force = p[layout.P_KEM0] * float(space.drive(theta, blocks[0].drive_peak))
         for i, sc in zip(idx, branch_predictions(p, force, blocks, sig_f, sig_a)):
             out[i] = sc
         prob.sweeps_solved += 1

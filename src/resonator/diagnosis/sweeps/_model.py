@@ -22,11 +22,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from resonator import layout as K
+from resonator import layout
 from resonator import force_kernels
 from resonator.layout import ACCEL_CONST, ACCEL_CONST_FC
 from resonator.hb import sweep_packed
-from resonator.diagnosis.sweeps import _branch_kernels as BK
+from resonator.diagnosis.sweeps import _branch_kernels as branch_kernels
 
 __all__: list[str] = []
 
@@ -73,7 +73,7 @@ def _free_decay_extrema(p, z0, t_end, dt, out_t, out_z):
 
     Without drive the coupling multiplies zero, so the constant-coupling kinds give the same
     acceleration without the table lookup."""
-    kind = ACCEL_CONST_FC if p[K.P_FC] != 0.0 else ACCEL_CONST
+    kind = ACCEL_CONST_FC if p[layout.P_FC] != 0.0 else ACCEL_CONST
     return _free_decay_kind(p, z0, t_end, dt, out_t, out_z, kind)
 
 
@@ -180,13 +180,13 @@ class Space:
     def pack(self, theta: np.ndarray) -> np.ndarray:
         v = self.physical(theta)
         p = self.template.copy()
-        p[K.P_MASS] = v["mass_kg"]
-        p[K.P_K] = v["stiffness_N_per_m"]
-        p[K.P_DAMP] = v["damping_N_s_per_m"]
-        p[K.P_KNL] = v.get("cubic_stiffness_N_per_m3", 0.0)
-        p[K.P_K2] = v.get("quadratic_stiffness_N_per_m2", 0.0)
-        p[K.P_C2] = v.get("quadratic_damping_N_s2_per_m2", 0.0)
-        p[K.P_FC] = v.get("coulomb_force_N", 0.0)
+        p[layout.P_MASS] = v["mass_kg"]
+        p[layout.P_K] = v["stiffness_N_per_m"]
+        p[layout.P_DAMP] = v["damping_N_s_per_m"]
+        p[layout.P_KNL] = v.get("cubic_stiffness_N_per_m3", 0.0)
+        p[layout.P_K2] = v.get("quadratic_stiffness_N_per_m2", 0.0)
+        p[layout.P_C2] = v.get("quadratic_damping_N_s2_per_m2", 0.0)
+        p[layout.P_FC] = v.get("coulomb_force_N", 0.0)
         if "rest_offset_m" in v:
             kem, dkem, z0, dz = self.table
             n = kem.size
@@ -194,16 +194,16 @@ class Space:
             # the fitted gain is k_em at rest: scale the table so that kem(rest) = gain
             k_rest = _kem_at(rest, z0, dz, kem, dkem)
             scale = v["gain"] / k_rest if k_rest != 0.0 else 0.0
-            p = np.concatenate([p[:K.P_FIXED_SIZE], scale * kem, scale * dkem])
-            p[K.P_COUPLING] = K.COUPLING_TABLE
-            p[K.P_ZREST] = rest
-            p[K.P_TAB_N] = float(n)
-            p[K.P_TAB_Z0] = z0
-            p[K.P_TAB_DZ] = dz
-            p[K.P_KEM0] = v["gain"]
+            p = np.concatenate([p[:layout.P_FIXED_SIZE], scale * kem, scale * dkem])
+            p[layout.P_COUPLING] = layout.COUPLING_TABLE
+            p[layout.P_ZREST] = rest
+            p[layout.P_TAB_N] = float(n)
+            p[layout.P_TAB_Z0] = z0
+            p[layout.P_TAB_DZ] = dz
+            p[layout.P_KEM0] = v["gain"]
         else:
-            p[K.P_COUPLING] = K.COUPLING_CONSTANT
-            p[K.P_KEM0] = v["gain"]
+            p[layout.P_COUPLING] = layout.COUPLING_CONSTANT
+            p[layout.P_KEM0] = v["gain"]
         return p
 
     def physical_jacobian(self, theta: np.ndarray, keys: list[str]) -> np.ndarray:
@@ -273,7 +273,7 @@ class RingDownBlock:
     index: np.ndarray | None = None     # None: consecutive half cycles
 
     def predict(self, p: np.ndarray, z_start: float) -> np.ndarray:
-        m, k = p[K.P_MASS], p[K.P_K]
+        m, k = p[layout.P_MASS], p[layout.P_K]
         period = 2 * math.pi * math.sqrt(m / k)
         dt = period / RINGDOWN_STEPS_PER_CYCLE
         t_end = (self.t_s[-1] - self.t_s[0]) * 1.3 + period
@@ -326,9 +326,9 @@ def branch_predictions(p: np.ndarray, force: float, blocks: list, sigma_f: float
     n = x_lw.size
     d, near_la, near_z0, near_ph, vla = (np.full(n, np.nan) for _ in range(5))
     a_lo = BRANCH_LOW_FACTOR * float(np.exp(x_la.min()))
-    count = BK.response_curve(p, float(force), a_lo, BRANCH_VERTICES, lw, la, z0, ph, ok, stable)
+    count = branch_kernels.response_curve(p, float(force), a_lo, BRANCH_VERTICES, lw, la, z0, ph, ok, stable)
     if count > 0:
-        BK.nearest_stable(lw, la, z0, ph, ok, stable, count, x_lw, x_la, float(sigma_f), float(sigma_a),
+        branch_kernels.nearest_stable(lw, la, z0, ph, ok, stable, count, x_lw, x_la, float(sigma_f), float(sigma_a),
                           d, near_la, near_z0, near_ph, vla)
     out = []
     start = 0

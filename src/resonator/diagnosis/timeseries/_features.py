@@ -8,9 +8,9 @@ import math
 import numpy as np
 from emfield.errors import InputError
 
-from resonator import layout as K
+from resonator import layout
 from resonator import force_kernels
-from resonator.diagnosis.timeseries import _inverse as INV
+from resonator.diagnosis.timeseries import _inverse as inverse
 from resonator.diagnosis.timeseries._fit import TimeSeriesFit, _as_series, _sample_interval, kernel_input
 
 # Discrepancy features: windows of at least this many resonance periods ...
@@ -58,7 +58,7 @@ def _backbone_features(fit: TimeSeriesFit, dt: float, u: np.ndarray, y: np.ndarr
     with amplitude², quadratic damping and friction make R_w change with amplitude.
     """
     p = fit.p
-    m = p[K.P_MASS]
+    m = p[layout.P_MASS]
     g = float(force_kernels.gain(0.0, p))
     yd = np.gradient(y, dt)
     ydd = np.gradient(yd, dt)
@@ -113,16 +113,16 @@ def _reversal_feature(fit: TimeSeriesFit, dt: float, y: np.ndarray, band_Hz: flo
     changes sign, against the same measure of the fit's simulation (same filter, no noise)."""
     # a short stick needs a short filter: the widest band the record can still be differentiated in
     band = REVERSAL_BAND_FACTOR * band_Hz
-    d = INV.derivatives(y, dt, band, noise_floor_m)
+    d = inverse.derivatives(y, dt, band, noise_floor_m)
     if d is None:
         band = band_Hz
-        d = INV.derivatives(y, dt, band, noise_floor_m)
+        d = inverse.derivatives(y, dt, band, noise_floor_m)
     if d is None:
         return []
     still = max(STILL_NOISE_FACTOR * d.velocity_noise_m_per_s,
                 STILL_VELOCITY_SHARE * float(np.std(d.velocity_m_per_s)))
     meas = _dwells(d.velocity_m_per_s, still)
-    sim_v = INV.derivatives(fit.simulated_m, dt, band, noise_floor_m)
+    sim_v = inverse.derivatives(fit.simulated_m, dt, band, noise_floor_m)
     if meas.size < MIN_REVERSALS or sim_v is None:
         return []
     model = _dwells(sim_v.velocity_m_per_s, still)
@@ -185,7 +185,7 @@ def discrepancies_of(fit: TimeSeriesFit, dt: float, u: np.ndarray, y: np.ndarray
         "timeseries_error_vs_noise", rms / max(noise, 1e-300), "1", rms > 2.0 * noise,
         f"the {'linear ' if not fit.effects else ''}model's simulation error is {rms:.3g} m rms, "
         f"{rms / max(noise, 1e-300):.3g} times the noise level ({noise:.3g} m)"))
-    k, m, r_d = fit.p[K.P_K], fit.p[K.P_MASS], fit.p[K.P_DAMP]
+    k, m, r_d = fit.p[layout.P_K], fit.p[layout.P_MASS], fit.p[layout.P_DAMP]
     f0 = math.sqrt(abs(k / m)) / (2.0 * math.pi) if m > 0 else 1.0 / (20.0 * dt)
     # windows long against the resonance's memory (amplitude decay time 2m/R), so that the error
     # in a window is caused by the drive in the same window

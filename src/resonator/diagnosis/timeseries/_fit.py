@@ -12,10 +12,10 @@ from scipy.optimize import least_squares
 
 from emfield.errors import InputError
 from resonator._checks import json_text, plain
-from resonator import layout as K
+from resonator import layout
 from resonator import force_kernels
-from resonator.diagnosis.timeseries import _inverse as INV
-from resonator.diagnosis.timeseries import _kernels as TK
+from resonator.diagnosis.timeseries import _inverse as inverse
+from resonator.diagnosis.timeseries import _kernels as ts_kernels
 from resonator.diagnosis.common.vocabulary import BASE_POSITIONS, EFFECTS
 
 DRIVE_KINDS = ("force", "current", "base_acceleration")
@@ -23,7 +23,7 @@ INTERPOLATIONS = ("band_limited", "cubic", "linear", "zoh")
 # measured-data drive column (CSV) -> drive_kind
 DRIVE_COLUMN_KINDS = {"force_N": "force", "current_A": "current",
                       "base_acceleration_m_s2": "base_acceleration"}
-_INTERP_CODE = {"zoh": TK.INTERP_ZOH, "linear": TK.INTERP_LINEAR, "cubic": TK.INTERP_CUBIC}
+_INTERP_CODE = {"zoh": ts_kernels.INTERP_ZOH, "linear": ts_kernels.INTERP_LINEAR, "cubic": ts_kernels.INTERP_CUBIC}
 
 MIN_SAMPLES = 64
 # The diagnosis fits on the first 70 % and scores on the rest: a record of 150 samples (a phone
@@ -414,7 +414,7 @@ def _band_limited_u3(u: np.ndarray, n_sub: int, delay_samples: float) -> np.ndar
 def _input_points(u: np.ndarray, n_sub: int, interpolation: str, delay_samples: float) -> np.ndarray:
     if interpolation == "band_limited":
         return _band_limited_u3(u, n_sub, delay_samples)
-    return TK.input_on_substeps(u, n_sub, _INTERP_CODE[interpolation], float(delay_samples))
+    return ts_kernels.input_on_substeps(u, n_sub, _INTERP_CODE[interpolation], float(delay_samples))
 
 
 def _choose_substeps(dt: float, f0_Hz: float, substeps: int | None) -> int:
@@ -521,11 +521,11 @@ def _ee_cut_Hz(prob: _Problem) -> float:
     return min(0.45 / prob.dt, EE_BAND_FACTOR * max(prob.f0_Hz, prob.f_drive_max_Hz))
 
 
-def _derivatives(prob: _Problem, n_fit: int) -> INV.Derivatives | None:
+def _derivatives(prob: _Problem, n_fit: int) -> inverse.Derivatives | None:
     """Savitzky–Golay derivatives of the fitted part (None: it cannot be differentiated)."""
     key = ("derivatives", n_fit)
     if key not in prob.cache:
-        prob.cache[key] = INV.derivatives(prob.y[:n_fit], prob.dt, _ee_cut_Hz(prob), prob.noise_floor_m)
+        prob.cache[key] = inverse.derivatives(prob.y[:n_fit], prob.dt, _ee_cut_Hz(prob), prob.noise_floor_m)
     return prob.cache[key]
 
 
@@ -543,14 +543,14 @@ def _friction_problem(prob: _Problem, n_fit: int) -> _Problem:
     out = prob
     d = _derivatives(prob, n_fit)
     if d is not None:
-        p = np.zeros(K.P_FIXED_SIZE)
-        p[K.P_MASS] = 1.0  # only Fc/m is used, and it does not depend on a held mass
-        p[K.P_KEM0] = 1.0
-        p[K.P_VSMOOTH] = INV.regressor_smoothing(d)
-        q = _equation_error_q(prob, np.concatenate([p, np.zeros(TK.X_SIZE)]), K.P_FIXED_SIZE,
+        p = np.zeros(layout.P_FIXED_SIZE)
+        p[layout.P_MASS] = 1.0  # only Fc/m is used, and it does not depend on a held mass
+        p[layout.P_KEM0] = 1.0
+        p[layout.P_VSMOOTH] = inverse.regressor_smoothing(d)
+        q = _equation_error_q(prob, np.concatenate([p, np.zeros(ts_kernels.X_SIZE)]), layout.P_FIXED_SIZE,
                               ("coulomb_friction",), n_fit)
-        v_noise = INV.regressor_smoothing(d)
-        a_fc = FRICTION_MARGIN * q[K.P_FC] / q[K.P_MASS] if q is not None else 0.0
+        v_noise = inverse.regressor_smoothing(d)
+        a_fc = FRICTION_MARGIN * q[layout.P_FC] / q[layout.P_MASS] if q is not None else 0.0
         n_sub = prob.n_sub
         if a_fc > 0.0:
             need = int(math.ceil(prob.dt * a_fc / (FRICTION_STEP_RATE * v_noise)))
@@ -666,19 +666,19 @@ def _linear_estimates(dt: float, u: np.ndarray, y: np.ndarray) -> list[tuple[flo
 def _p_of(prob: _Problem, est: tuple[float, float, float], held_mass_kg: float | None) -> np.ndarray:
     """Packed p of one linear estimate (k/g, m/g, R/g): the mass free for force drive, else held."""
     k_g, m_g, r_g = est
-    p = np.zeros(K.P_FIXED_SIZE)
+    p = np.zeros(layout.P_FIXED_SIZE)
     if prob.drive_kind == "force":
         g = 1.0
         m = m_g
     else:
         m = held_mass_kg if held_mass_kg is not None else abs(m_g)
         g = m / m_g
-    p[K.P_MASS] = m
-    p[K.P_K] = k_g * g
-    p[K.P_DAMP] = r_g * g
-    p[K.P_KEM0] = m if prob.drive_kind == "base_acceleration" else g
-    p[K.P_VSMOOTH] = 1.0
-    p[K.P_COUPLING] = K.COUPLING_CONSTANT
+    p[layout.P_MASS] = m
+    p[layout.P_K] = k_g * g
+    p[layout.P_DAMP] = r_g * g
+    p[layout.P_KEM0] = m if prob.drive_kind == "base_acceleration" else g
+    p[layout.P_VSMOOTH] = 1.0
+    p[layout.P_COUPLING] = layout.COUPLING_CONSTANT
     return p
 
 
@@ -726,15 +726,15 @@ def _start_p(prob: _Problem, initial) -> np.ndarray:
     except InputError:
         if initial is None:
             raise
-        p = np.array(initial.pack()[:K.P_FIXED_SIZE], dtype=np.float64)
-        p[K.P_KNL] = p[K.P_K2] = p[K.P_C2] = p[K.P_FC] = 0.0
+        p = np.array(initial.pack()[:layout.P_FIXED_SIZE], dtype=np.float64)
+        p[layout.P_KNL] = p[layout.P_K2] = p[layout.P_C2] = p[layout.P_FC] = 0.0
         if prob.drive_kind == "force":
-            p[K.P_KEM0] = 1.0
+            p[layout.P_KEM0] = 1.0
         elif prob.drive_kind == "base_acceleration":
-            p[K.P_KEM0] = p[K.P_MASS]
-        elif p[K.P_COUPLING] != K.COUPLING_CONSTANT:
-            p[K.P_KEM0] = float(force_kernels.gain(0.0, initial.pack()))  # the table value at rest
-        p[K.P_COUPLING] = K.COUPLING_CONSTANT
+            p[layout.P_KEM0] = p[layout.P_MASS]
+        elif p[layout.P_COUPLING] != layout.COUPLING_CONSTANT:
+            p[layout.P_KEM0] = float(force_kernels.gain(0.0, initial.pack()))  # the table value at rest
+        p[layout.P_COUPLING] = layout.COUPLING_CONSTANT
         return p
     return _p_of(prob, est[0], prob.fixed_mass_kg)
 
@@ -750,7 +750,7 @@ def _baseline_starts(prob: _Problem, q0: np.ndarray, n_p: int, n_fit: int) -> li
         est = []
     for e in est[1:]:
         q = q0.copy()
-        q[:K.P_FIXED_SIZE] = _p_of(prob, e, q0[K.P_MASS] if prob.drive_kind != "force" else None)
+        q[:layout.P_FIXED_SIZE] = _p_of(prob, e, q0[layout.P_MASS] if prob.drive_kind != "force" else None)
         starts.append(q)
     return _with_equation_error(prob, q0, n_p, (), n_fit, starts)
 
@@ -759,15 +759,15 @@ def _table_p(p_lin: np.ndarray, table, rest_offset_m: float) -> np.ndarray:
     kem = np.ascontiguousarray(table.kem_N_per_A, dtype=np.float64)
     dkem = np.ascontiguousarray(table.dkem_dz_N_per_A_m, dtype=np.float64)
     n = kem.shape[0]
-    p = np.zeros(K.P_FIXED_SIZE + 2 * n)
-    p[:K.P_FIXED_SIZE] = p_lin[:K.P_FIXED_SIZE]
-    p[K.P_COUPLING] = K.COUPLING_TABLE
-    p[K.P_ZREST] = rest_offset_m
-    p[K.P_TAB_N] = float(n)
-    p[K.P_TAB_Z0] = float(table.z0_m)
-    p[K.P_TAB_DZ] = float(table.dz_m)
-    p[K.P_TAB:K.P_TAB + n] = kem
-    p[K.P_TAB + n:K.P_TAB + 2 * n] = dkem
+    p = np.zeros(layout.P_FIXED_SIZE + 2 * n)
+    p[:layout.P_FIXED_SIZE] = p_lin[:layout.P_FIXED_SIZE]
+    p[layout.P_COUPLING] = layout.COUPLING_TABLE
+    p[layout.P_ZREST] = rest_offset_m
+    p[layout.P_TAB_N] = float(n)
+    p[layout.P_TAB_Z0] = float(table.z0_m)
+    p[layout.P_TAB_DZ] = float(table.dz_m)
+    p[layout.P_TAB:layout.P_TAB + n] = kem
+    p[layout.P_TAB + n:layout.P_TAB + 2 * n] = dkem
     return p
 
 
@@ -783,7 +783,7 @@ class _Free:
 
 def _free_parameters(prob: _Problem, q: np.ndarray, n_p: int, effects: tuple[str, ...]) -> list[_Free]:
     p = q[:n_p]
-    m, k, r = p[K.P_MASS], p[K.P_K], p[K.P_DAMP]
+    m, k, r = p[layout.P_MASS], p[layout.P_K], p[layout.P_DAMP]
     amp = prob.amp_m
     w_band = 2.0 * math.pi * max(prob.f0_Hz, prob.f_drive_max_Hz)
     k_scale = max(abs(k), STIFFNESS_SCALE_FLOOR * m * w_band ** 2)
@@ -799,69 +799,69 @@ def _free_parameters(prob: _Problem, q: np.ndarray, n_p: int, effects: tuple[str
         free.append(_Free(name, d, lower, scale))
 
     if prob.drive_kind == "force":
-        add("mass_kg", K.P_MASS, m, 1e-3 * m)
+        add("mass_kg", layout.P_MASS, m, 1e-3 * m)
     elif prob.drive_kind == "current" and "coupling_variation" not in effects:
-        g = p[K.P_KEM0]
-        add(_GAIN_NAMES["current"], K.P_KEM0, abs(g) if g != 0 else 1.0)
-    add("stiffness_N_per_m", K.P_K, k_scale, 0.0)
-    add("damping_N_s_per_m", K.P_DAMP, r_scale, 0.0)
+        g = p[layout.P_KEM0]
+        add(_GAIN_NAMES["current"], layout.P_KEM0, abs(g) if g != 0 else 1.0)
+    add("stiffness_N_per_m", layout.P_K, k_scale, 0.0)
+    add("damping_N_s_per_m", layout.P_DAMP, r_scale, 0.0)
     if prob.trend is None:
         # (an absolute record's unknown mean position is degenerate with F0 once k2 ≠ 0: shifting
         # x by x̄ turns k into k + 2·k2·x̄. F0 is held at 0 there: x is measured from the
         # equilibrium under the measured acceleration, which includes gravity for a proper-
         # acceleration sensor)
-        add("force_offset_N", n_p + TK.X_F0, k_scale * amp)
-    add("initial_displacement_m", n_p + TK.X_Z0, amp)
-    add("initial_velocity_m_per_s", n_p + TK.X_V0, v_amp)
+        add("force_offset_N", n_p + ts_kernels.X_F0, k_scale * amp)
+    add("initial_displacement_m", n_p + ts_kernels.X_Z0, amp)
+    add("initial_velocity_m_per_s", n_p + ts_kernels.X_V0, v_amp)
     for e in effects:
         if e == "cubic_stiffness":
-            add("cubic_stiffness_N_per_m3", K.P_KNL, abs(k) / amp ** 2)
+            add("cubic_stiffness_N_per_m3", layout.P_KNL, abs(k) / amp ** 2)
         elif e == "quadratic_stiffness":
-            add("quadratic_stiffness_N_per_m2", K.P_K2, abs(k) / amp)
+            add("quadratic_stiffness_N_per_m2", layout.P_K2, abs(k) / amp)
         elif e == "quadratic_damping":
-            add("quadratic_damping_N_s2_per_m2", K.P_C2, r_scale / v_amp, 0.0)
+            add("quadratic_damping_N_s2_per_m2", layout.P_C2, r_scale / v_amp, 0.0)
         elif e == "coulomb_friction":
-            add("coulomb_force_N", K.P_FC, r_scale * v_amp, 0.0)
+            add("coulomb_force_N", layout.P_FC, r_scale * v_amp, 0.0)
         elif e == "coupling_variation":
-            n = int(p[K.P_TAB_N])
-            span = n * p[K.P_TAB_DZ]
-            add("rest_offset_m", K.P_ZREST, 0.05 * span)
+            n = int(p[layout.P_TAB_N])
+            span = n * p[layout.P_TAB_DZ]
+            add("rest_offset_m", layout.P_ZREST, 0.05 * span)
             d = np.zeros(q.shape[0])
-            d[K.P_TAB:K.P_TAB + 2 * n] = q[K.P_TAB:K.P_TAB + 2 * n]
+            d[layout.P_TAB:layout.P_TAB + 2 * n] = q[layout.P_TAB:layout.P_TAB + 2 * n]
             free.append(_Free("coupling_scale", d, -0.999, 1.0))
     return free
 
 
 def _simulate_q(prob: _Problem, q: np.ndarray, n_p: int, n: int) -> tuple[np.ndarray, int]:
     out = np.empty(n)
-    st = TK.simulate_sampled(prob.u3, q, n_p, prob.n_sub, prob.dt, prob.z_limit, out)
+    st = ts_kernels.simulate_sampled(prob.u3, q, n_p, prob.n_sub, prob.dt, prob.z_limit, out)
     return out, int(st)
 
 
 def _params_dict(prob: _Problem, q: np.ndarray, n_p: int, effects, free, sigma) -> tuple[dict, dict]:
     p = q[:n_p]
     params = {
-        "mass_kg": float(p[K.P_MASS]),
-        "stiffness_N_per_m": float(p[K.P_K]),
-        "damping_N_s_per_m": float(p[K.P_DAMP]),
+        "mass_kg": float(p[layout.P_MASS]),
+        "stiffness_N_per_m": float(p[layout.P_K]),
+        "damping_N_s_per_m": float(p[layout.P_DAMP]),
     }
-    if p[K.P_COUPLING] == K.COUPLING_CONSTANT:
-        params[_GAIN_NAMES[prob.drive_kind]] = float(p[K.P_KEM0])
+    if p[layout.P_COUPLING] == layout.COUPLING_CONSTANT:
+        params[_GAIN_NAMES[prob.drive_kind]] = float(p[layout.P_KEM0])
     for e in effects:
         if e == "cubic_stiffness":
-            params["cubic_stiffness_N_per_m3"] = float(p[K.P_KNL])
+            params["cubic_stiffness_N_per_m3"] = float(p[layout.P_KNL])
         elif e == "quadratic_stiffness":
-            params["quadratic_stiffness_N_per_m2"] = float(p[K.P_K2])
+            params["quadratic_stiffness_N_per_m2"] = float(p[layout.P_K2])
         elif e == "quadratic_damping":
-            params["quadratic_damping_N_s2_per_m2"] = float(p[K.P_C2])
+            params["quadratic_damping_N_s2_per_m2"] = float(p[layout.P_C2])
         elif e == "coulomb_friction":
-            params["coulomb_force_N"] = float(p[K.P_FC])
-            params["coulomb_smoothing_m_per_s"] = float(p[K.P_VSMOOTH])
+            params["coulomb_force_N"] = float(p[layout.P_FC])
+            params["coulomb_smoothing_m_per_s"] = float(p[layout.P_VSMOOTH])
         elif e == "coupling_variation":
-            params["rest_offset_m"] = float(p[K.P_ZREST])
-    params["force_offset_N"] = float(q[n_p + TK.X_F0])
-    params["initial_displacement_m"] = float(q[n_p + TK.X_Z0])
-    params["initial_velocity_m_per_s"] = float(q[n_p + TK.X_V0])
+            params["rest_offset_m"] = float(p[layout.P_ZREST])
+    params["force_offset_N"] = float(q[n_p + ts_kernels.X_F0])
+    params["initial_displacement_m"] = float(q[n_p + ts_kernels.X_Z0])
+    params["initial_velocity_m_per_s"] = float(q[n_p + ts_kernels.X_V0])
     unc = {name: 0.0 for name in params}
     for f, s in zip(free, sigma):
         if f.name == "coupling_scale":
@@ -870,7 +870,7 @@ def _params_dict(prob: _Problem, q: np.ndarray, n_p: int, effects, free, sigma) 
         else:
             unc[f.name] = float(s * f.scale)
     if prob.drive_kind == "base_acceleration":
-        params[_GAIN_NAMES["base_acceleration"]] = float(p[K.P_KEM0])
+        params[_GAIN_NAMES["base_acceleration"]] = float(p[layout.P_KEM0])
         unc[_GAIN_NAMES["base_acceleration"]] = unc["mass_kg"]
     if prob.drive_kind != "force" and prob.fixed_mass_kg is None:
         # held at an arbitrary value, not at a known one: no uncertainty can be given
@@ -889,9 +889,9 @@ def _params_dict(prob: _Problem, q: np.ndarray, n_p: int, effects, free, sigma) 
 
 
 def _coupling_scale(prob: _Problem, q: np.ndarray, n_p: int) -> float:
-    n = int(q[K.P_TAB_N])
+    n = int(q[layout.P_TAB_N])
     ref = np.asarray(prob.table.kem_N_per_A, dtype=np.float64)
-    cur = q[K.P_TAB:K.P_TAB + n]
+    cur = q[layout.P_TAB:layout.P_TAB + n]
     return float(np.dot(cur, ref) / np.dot(ref, ref))
 
 
@@ -930,7 +930,7 @@ def _run_fit(prob: _Problem, q0: np.ndarray, n_p: int, effects: tuple[str, ...],
     def jac(x):
         base = sim(x)
         J = np.empty((n_fit, len(free)))
-        TK.jacobian_fd(prob.u3, q_of(x), n_p, FD_STEP * D, prob.n_sub, prob.dt, prob.z_limit, base, J)
+        ts_kernels.jacobian_fd(prob.u3, q_of(x), n_p, FD_STEP * D, prob.n_sub, prob.dt, prob.z_limit, base, J)
         sign = np.where(bounded & (x < lo), -1.0, 1.0)
         J = _detrended(prob, J * (sign / FD_STEP), n_fit)
         return J if w_fit is None else J * w_fit[:, None]
@@ -958,7 +958,7 @@ def _run_fit(prob: _Problem, q0: np.ndarray, n_p: int, effects: tuple[str, ...],
     labels = tuple(effect_label(e, params) for e in effects)
     mse = max(rms ** 2, 1e-300)
     bic = float(n_meas * math.log(mse) + len(free) * math.log(max(n_meas, 2)))
-    if st != TK.STATUS_OK:
+    if st != ts_kernels.STATUS_OK:
         status, msg = "diverged", "the simulation of the fitted model diverged"
     elif not res.success or res.status == 0:
         status, msg = "max_iterations", f"least squares stopped after {res.nfev} evaluations"
@@ -972,11 +972,11 @@ def _run_fit(prob: _Problem, q0: np.ndarray, n_p: int, effects: tuple[str, ...],
         f", held-out {held:.4g} m" if held is not None else "")
     if prob.drive_kind != "force" and prob.fixed_mass_kg is None:
         msg += (f"; the mass is not identifiable from a {prob.drive_kind}-driven record without a "
-                f"device model: it is held at {q[K.P_MASS]:.4g} kg and the other parameters scale with it")
+                f"device model: it is held at {q[layout.P_MASS]:.4g} kg and the other parameters scale with it")
     return TimeSeriesFit(
         effects=tuple(effects), labels=labels, drive_kind=prob.drive_kind, params=params,
-        uncertainty=unc, p=q[:n_p].copy(), force_offset_N=float(q[n_p + TK.X_F0]),
-        initial_state=(float(q[n_p + TK.X_Z0]), float(q[n_p + TK.X_V0])),
+        uncertainty=unc, p=q[:n_p].copy(), force_offset_N=float(q[n_p + ts_kernels.X_F0]),
+        initial_state=(float(q[n_p + ts_kernels.X_Z0]), float(q[n_p + ts_kernels.X_V0])),
         input_interpolation=prob.interpolation, substeps=prob.n_sub, sample_interval_s=prob.dt,
         n_fit_samples=int(n_fit), rms_error_m=rms, heldout_rms_error_m=held, simulated_m=full,
         residual_m=resid, n_parameters=len(free), bic=bic, nfev=int(res.nfev), status=status,
@@ -985,10 +985,10 @@ def _run_fit(prob: _Problem, q0: np.ndarray, n_p: int, effects: tuple[str, ...],
 
 def _q_from_fit(fit: TimeSeriesFit) -> tuple[np.ndarray, int]:
     n_p = fit.p.shape[0]
-    q = np.zeros(n_p + TK.X_SIZE)
+    q = np.zeros(n_p + ts_kernels.X_SIZE)
     q[:n_p] = fit.p
-    q[n_p + TK.X_F0] = fit.force_offset_N
-    q[n_p + TK.X_Z0], q[n_p + TK.X_V0] = fit.initial_state
+    q[n_p + ts_kernels.X_F0] = fit.force_offset_N
+    q[n_p + ts_kernels.X_Z0], q[n_p + ts_kernels.X_V0] = fit.initial_state
     return q, n_p
 
 
@@ -997,24 +997,24 @@ def _start_q(prob: _Problem, base_fit: TimeSeriesFit | None, effects, p_lin,
     """q to start an extended fit from: the refined linear model with the new terms at zero."""
     if base_fit is not None:
         q_lin, _ = _q_from_fit(base_fit)
-        p = q_lin[:K.P_FIXED_SIZE].copy()
-        x = q_lin[K.P_FIXED_SIZE:]
+        p = q_lin[:layout.P_FIXED_SIZE].copy()
+        x = q_lin[layout.P_FIXED_SIZE:]
     else:
-        p = p_lin[:K.P_FIXED_SIZE].copy()
+        p = p_lin[:layout.P_FIXED_SIZE].copy()
         y0 = prob.y[0]
-        x = np.array([p[K.P_K] * float(np.mean(prob.y)) - p[K.P_KEM0] * float(np.mean(prob.u))
+        x = np.array([p[layout.P_K] * float(np.mean(prob.y)) - p[layout.P_KEM0] * float(np.mean(prob.u))
                       if prob.trend is None else 0.0, y0, (prob.y[1] - prob.y[0]) / prob.dt])
     if "coulomb_friction" in effects:
-        p[K.P_VSMOOTH] = prob.friction_smoothing_m_per_s
+        p[layout.P_VSMOOTH] = prob.friction_smoothing_m_per_s
     if "coupling_variation" in effects:
         rest = float(initial.rest_offset_m) if initial is not None else 0.0
         p = _table_p(p, prob.table, rest)
         # the table fixes the gain magnitude; start it at the baseline's gain at rest
         g_tab = float(force_kernels.gain(0.0, p))
         if g_tab != 0.0:
-            scale = p[K.P_KEM0] / g_tab
-            n = int(p[K.P_TAB_N])
-            p[K.P_TAB:K.P_TAB + 2 * n] *= scale
+            scale = p[layout.P_KEM0] / g_tab
+            n = int(p[layout.P_TAB_N])
+            p[layout.P_TAB:layout.P_TAB + 2 * n] *= scale
     n_p = p.shape[0]
     q = np.concatenate([p, x])
     return q, n_p
@@ -1033,9 +1033,9 @@ def _smooth_derivatives(y: np.ndarray, dt: float, f_cut_Hz: float):
     return ys, yd, ydd
 
 
-_EE_NAMES = {K.P_MASS: "mass_kg", K.P_KEM0: "gain", K.P_DAMP: "damping_N_s_per_m",
-             K.P_K: "stiffness_N_per_m", K.P_KNL: "cubic_stiffness", K.P_K2: "quadratic_stiffness",
-             K.P_C2: "quadratic_damping", K.P_FC: "coulomb_friction"}
+_EE_NAMES = {layout.P_MASS: "mass_kg", layout.P_KEM0: "gain", layout.P_DAMP: "damping_N_s_per_m",
+             layout.P_K: "stiffness_N_per_m", layout.P_KNL: "cubic_stiffness", layout.P_K2: "quadratic_stiffness",
+             layout.P_C2: "quadratic_damping", layout.P_FC: "coulomb_friction"}
 
 
 def _inverse_fit(prob: _Problem, q_template: np.ndarray, n_p: int, effects: tuple[str, ...], n_fit: int):
@@ -1050,29 +1050,29 @@ def _inverse_fit(prob: _Problem, q_template: np.ndarray, n_p: int, effects: tupl
     p = q_template[:n_p].copy()
     if d is not None:
         ys, yd, ydd = d.displacement_m, d.velocity_m_per_s, d.acceleration_m_per_s2
-        vs = INV.regressor_smoothing(d)
+        vs = inverse.regressor_smoothing(d)
     else:
         ys, yd, ydd = _smooth_derivatives(y, prob.dt, _ee_cut_Hz(prob))
-        vs = p[K.P_VSMOOTH]
-    phis = {"cubic_stiffness": (K.P_KNL, ys ** 3), "quadratic_stiffness": (K.P_K2, ys ** 2),
-            "quadratic_damping": (K.P_C2, yd * np.abs(yd)),
-            "coulomb_friction": (K.P_FC, np.tanh(yd / vs) if vs > 0 else np.sign(yd))}
+        vs = p[layout.P_VSMOOTH]
+    phis = {"cubic_stiffness": (layout.P_KNL, ys ** 3), "quadratic_stiffness": (layout.P_K2, ys ** 2),
+            "quadratic_damping": (layout.P_C2, yd * np.abs(yd)),
+            "coulomb_friction": (layout.P_FC, np.tanh(yd / vs) if vs > 0 else np.sign(yd))}
     # unknowns: internal-force coefficients (R, k, effects) and F0, plus m (force) or g (current)
-    idx = [K.P_DAMP, K.P_K] + [phis[e][0] for e in effects]
+    idx = [layout.P_DAMP, layout.P_K] + [phis[e][0] for e in effects]
     cols = [yd, ys] + [phis[e][1] for e in effects] + [-np.ones_like(ys)]
-    m = p[K.P_MASS]
+    m = p[layout.P_MASS]
     if prob.drive_kind == "force":
         cols.insert(0, ydd)
-        idx.insert(0, K.P_MASS)
+        idx.insert(0, layout.P_MASS)
         rhs = u.copy()
     elif prob.drive_kind == "current":
         cols.insert(0, -u)
-        idx.insert(0, K.P_KEM0)
+        idx.insert(0, layout.P_KEM0)
         rhs = -m * ydd
     else:
         rhs = m * (u - ydd)
     trim = slice(n_fit // 20, n_fit - n_fit // 20)  # the FFT derivative is worst at the ends
-    res = INV.solve([_EE_NAMES[i] for i in idx] + ["force_offset_N"], [c[trim] for c in cols], rhs[trim])
+    res = inverse.solve([_EE_NAMES[i] for i in idx] + ["force_offset_N"], [c[trim] for c in cols], rhs[trim])
     return None if res is None else (res, idx, ys, yd)
 
 
@@ -1096,17 +1096,17 @@ def _equation_error_q(prob: _Problem, q_template: np.ndarray, n_p: int, effects:
     q = q_template.copy()
     for i, v in zip(idx, sol[:-1]):
         q[i] = v
-    q[n_p + TK.X_F0] = sol[-1]
+    q[n_p + ts_kernels.X_F0] = sol[-1]
     if prob.drive_kind == "base_acceleration":
-        q[K.P_KEM0] = q[K.P_MASS]
-    if not (q[K.P_MASS] > 0.0 and np.all(np.isfinite(q))):
+        q[layout.P_KEM0] = q[layout.P_MASS]
+    if not (q[layout.P_MASS] > 0.0 and np.all(np.isfinite(q))):
         return None
-    for i in (K.P_K, K.P_DAMP, K.P_C2, K.P_FC):
+    for i in (layout.P_K, layout.P_DAMP, layout.P_C2, layout.P_FC):
         q[i] = max(q[i], 0.0)
-    q[n_p + TK.X_Z0] = ys[0]
-    q[n_p + TK.X_V0] = yd[0]
+    q[n_p + ts_kernels.X_Z0] = ys[0]
+    q[n_p + ts_kernels.X_V0] = yd[0]
     if prob.trend is not None:
-        q[n_p + TK.X_F0] = 0.0
+        q[n_p + ts_kernels.X_F0] = 0.0
     return q
 
 
@@ -1138,7 +1138,7 @@ def _fit_staged(prob: _Problem, starts: list[np.ndarray], n_p: int, effects: tup
         best, best_cost = starts[0], np.inf
         for q in starts:
             out, st = _simulate_q(prob, q, n_p, n)
-            cost = float(np.sum(_detrended(prob, out - prob.y[:n], n) ** 2)) if st == TK.STATUS_OK else np.inf
+            cost = float(np.sum(_detrended(prob, out - prob.y[:n], n) ** 2)) if st == ts_kernels.STATUS_OK else np.inf
             if cost < best_cost:
                 best, best_cost = q, cost
         return best
@@ -1472,13 +1472,13 @@ def simulate_timeseries(fit: TimeSeriesFit, time_s, drive, *, initial_state=None
         z0, v0 = _initial_state(prob, q, n_p, y[:n_initial], fit)
     else:
         z0, v0 = 0.0, 0.0
-    q[n_p + TK.X_Z0], q[n_p + TK.X_V0] = z0, v0
+    q[n_p + ts_kernels.X_Z0], q[n_p + ts_kernels.X_V0] = z0, v0
     out, st = _simulate_q(prob, q, n_p, t.shape[0])
     err = None
     if y is not None:
         err = float(np.sqrt(np.mean((out - y)[n_initial:] ** 2)))
-    status = "ok" if st == TK.STATUS_OK else "diverged"
-    msg = ("simulated" if st == TK.STATUS_OK else "the simulation diverged") + (
+    status = "ok" if st == ts_kernels.STATUS_OK else "diverged"
+    msg = ("simulated" if st == ts_kernels.STATUS_OK else "the simulation diverged") + (
         f"; rms error {err:.4g} m after the first {n_initial} samples" if err is not None else "")
     return TimeSeriesSimulation(time_s=t, displacement_m=out, initial_state=(z0, v0),
                                 rms_error_m=err, status=status, message=msg)
@@ -1488,14 +1488,14 @@ def _initial_state(prob: _Problem, q: np.ndarray, n_p: int, y0: np.ndarray, fit)
     """(z0, v0) fitting the first samples with the model held fixed (a 2-parameter output error)."""
     n0 = y0.shape[0]
     amp = max(float(np.max(np.abs(y0 - np.mean(y0)))), abs(float(y0[0])), 1e-300)
-    k, m = fit.p[K.P_K], fit.p[K.P_MASS]
+    k, m = fit.p[layout.P_K], fit.p[layout.P_MASS]
     w0 = math.sqrt(abs(k / m)) if m > 0 else 1.0
     sc = np.array([amp, amp * w0])
     qq = q.copy()
 
     def fun(x):
-        qq[n_p + TK.X_Z0] = x[0] * sc[0]
-        qq[n_p + TK.X_V0] = x[1] * sc[1]
+        qq[n_p + ts_kernels.X_Z0] = x[0] * sc[0]
+        qq[n_p + ts_kernels.X_V0] = x[1] * sc[1]
         out, _ = _simulate_q(prob, qq, n_p, n0)
         return out - y0
 

@@ -13,9 +13,9 @@ from typing import Sequence
 import numpy as np
 from emfield.errors import InputError
 
-from resonator import layout as K
+from resonator import layout
 from resonator import force_kernels
-from resonator.diagnosis.timeseries import _kernels as TK
+from resonator.diagnosis.timeseries import _kernels as ts_kernels
 from resonator.diagnosis.common.parameters import ADEQUACY_RATIO, EFFECT_PARAMETER, PARAMETERS
 from resonator.diagnosis.timeseries._features import discrepancies_of
 from resonator.diagnosis.timeseries._fit import (
@@ -414,15 +414,15 @@ def _merge_start(q: np.ndarray, n_p: int, fit: TimeSeriesFit) -> np.ndarray:
     """Copy the fitted values of a single-effect fit into the start of a pair (same layout head)."""
     q2 = q.copy()
     p = fit.p
-    for idx in (K.P_MASS, K.P_DAMP, K.P_K, K.P_KNL, K.P_K2, K.P_C2, K.P_FC, K.P_KEM0):
+    for idx in (layout.P_MASS, layout.P_DAMP, layout.P_K, layout.P_KNL, layout.P_K2, layout.P_C2, layout.P_FC, layout.P_KEM0):
         q2[idx] = p[idx]
-    if p[K.P_FC] != 0.0:
-        q2[K.P_VSMOOTH] = p[K.P_VSMOOTH]
-    if p[K.P_COUPLING] == K.COUPLING_TABLE and q2[K.P_COUPLING] == K.COUPLING_TABLE:
-        q2[K.P_ZREST] = p[K.P_ZREST]
-        q2[K.P_TAB:n_p] = p[K.P_TAB:]
-    q2[n_p + TK.X_F0] = fit.force_offset_N
-    q2[n_p + TK.X_Z0], q2[n_p + TK.X_V0] = fit.initial_state
+    if p[layout.P_FC] != 0.0:
+        q2[layout.P_VSMOOTH] = p[layout.P_VSMOOTH]
+    if p[layout.P_COUPLING] == layout.COUPLING_TABLE and q2[layout.P_COUPLING] == layout.COUPLING_TABLE:
+        q2[layout.P_ZREST] = p[layout.P_ZREST]
+        q2[layout.P_TAB:n_p] = p[layout.P_TAB:]
+    q2[n_p + ts_kernels.X_F0] = fit.force_offset_N
+    q2[n_p + ts_kernels.X_Z0], q2[n_p + ts_kernels.X_V0] = fit.initial_state
     return q2
 
 
