@@ -25,12 +25,19 @@ from resonator.power import PowerLedger, power_ledger
 from resonator.steady import SweepResult, sweep
 
 __all__ = [
-    "PAPER_SECTION5", "PAPER_RESONANCE_HZ", "PAPER_CUBIC_STIFFNESS_N_PER_M3", "FIG8_CURRENTS_RMS_A",
+    "PAPER_SECTION5", "PAPER_RESONANCE_HZ", "PAPER_TABLE2", "PAPER_MEAN_MASS_KG", "PAPER_CUBIC_STIFFNESS_N_PER_M3", "FIG8_CURRENTS_RMS_A",
     "FIG10_CURRENT_RMS_A", "paper_model", "fig8", "fig10", "section5", "Fig8Result", "Fig10Result",
     "Section5Result", "Section5Row",
 ]
 
 PAPER_RESONANCE_HZ = 267.0
+# Paper, Table 2: (theoretical range or None, measured range, used value) in SI units.
+PAPER_TABLE2: dict[str, tuple[tuple[float, float] | None, tuple[float, float], float]] = {
+    "stiffness_N_per_m": ((17.0, 37.8), (18.7, 19.6), 19.1),
+    "mass_kg": ((6.16e-6, 7.04e-6), (5.97e-6, 6.85e-6), 6.78e-6),
+    "damping_N_s_per_m": (None, (0.00045, 0.001), 0.00085),
+}
+PAPER_MEAN_MASS_KG = 6.29e-6  # Section III.B.2: mean of the 13 weighed samples
 PAPER_CUBIC_STIFFNESS_N_PER_M3 = 126e6
 FIG8_CURRENTS_RMS_A = (0.01, 0.02, 0.04, 0.06, 0.08)
 FIG10_CURRENT_RMS_A = 0.08

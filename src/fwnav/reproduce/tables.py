@@ -10,18 +10,11 @@ from emfield import coupling as em_coupling
 from emfield.coupling import effective_resistance_ohm
 from emfield.inductance import inductance_report
 from resonator.model import Model
-from resonator.paper import PAPER_RESONANCE_HZ
+from resonator.paper import PAPER_MEAN_MASS_KG, PAPER_RESONANCE_HZ, PAPER_TABLE2
 from fwnav.report import Range, Section, Table, Text
 from fwnav.report import quantity as _q
 from fwnav.reproduce.context import SECTION_TITLES, _Context, _device_source, _is_builtin
 
-# Paper, Table 2: (theoretical range or None, measured range, used value) in SI units.
-PAPER_TABLE2: dict[str, tuple[tuple[float, float] | None, tuple[float, float], float]] = {
-    "stiffness_N_per_m": ((17.0, 37.8), (18.7, 19.6), 19.1),
-    "mass_kg": ((6.16e-6, 7.04e-6), (5.97e-6, 6.85e-6), 6.78e-6),
-    "damping_N_s_per_m": (None, (0.00045, 0.001), 0.00085),
-}
-PAPER_MEAN_MASS_KG = 6.29e-6  # Section III.B.2: mean of the 13 weighed samples
 
 
 def _device_table1_blocks(ctx: _Context) -> list:

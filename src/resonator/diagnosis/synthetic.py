@@ -83,12 +83,16 @@ def _table():
     return get_table(paper_prototype())
 
 
-def truth_model(rng, labels, weak=False, rest_offset_m=0.55e-3, amp_target_m=None, strengths=None,
+def truth_model(rng, labels, weak=False, rest_offset_m=None, amp_target_m=None, strengths=None,
                 level_ratio=8.0):
     """The true model and its largest amplitude (m); friction is sized at the lowest level
-    (amplitude/level_ratio) so that the lowest drive still moves the magnet."""
-    m = 6.78e-6 * rng.uniform(0.9, 1.1)
-    k = 19.1 * rng.uniform(0.8, 1.2)
+    (amplitude/level_ratio) so that the lowest drive still moves the magnet. Mass, stiffness and
+    (by default) the rest offset scatter around the paper prototype's."""
+    proto = paper_prototype().mechanics
+    if rest_offset_m is None:
+        rest_offset_m = proto.rest_offset_m
+    m = proto.mass_kg * rng.uniform(0.9, 1.1)
+    k = proto.stiffness_N_per_m * rng.uniform(0.8, 1.2)
     q = rng.uniform(10.0, 25.0)
     R = math.sqrt(k * m) / q
     w0 = math.sqrt(k / m)
@@ -177,7 +181,7 @@ def make_case(seed: int, labels=(), outdir: Path | str = ".", kinds=("sweeps",),
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     labels = tuple(labels)
-    rest = 0.55e-3
+    rest = paper_prototype().mechanics.rest_offset_m
     if "coupling_variation" in labels:
         rest = float(rng.uniform(0.3e-3, 0.5e-3))
     ratio = float(rng.uniform(5.0, 10.0))
