@@ -6,15 +6,8 @@ message table (as scipy keeps ``MESSAGES`` beside ``OdeResult.status``). The ker
 (:mod:`resonator.force_kernels`, the integrators, the sweep loops, the harmonic balance in
 :mod:`resonator._hb`) and the diagnosis read the same names from here.
 
-Model (resonator coordinate z = magnet displacement from rest, m; table coordinate s = P_ZREST + z)::
-
-    m z'' = g(z) u(t) - internal_force(z, z', p)
-    internal_force = k z + k_nl z^3 + k2 z^2 + R z' + c2 z'|z'| + Fc tanh(z'/v_s)
-    g(z) = P_KEM0                         (P_COUPLING == 0, constant coupling)
-         = kem_interp(P_ZREST + z, table) (P_COUPLING == 1, k_em(s) of the emfield table)
-
-``u`` is the coil current (A) for the actuator; with constant coupling and ``P_KEM0 = 1`` it is a
-force (N), with ``P_KEM0 = m`` a base acceleration (m/s^2).
+The model equation these entries parameterise, and the meaning of the drive ``u``, are written
+once, in :mod:`resonator.force_kernels`.
 
 Parameter array ``p`` (the layout of docs/architecture.md; this module owns the constants):
 
