@@ -289,7 +289,13 @@ def compile_in_processes(groups: Sequence[str], processes: int | None = None) ->
     lists = split(groups, processes or os.cpu_count() or 1)
     procs = [subprocess.Popen([sys.executable, "-m", "fwnav._jit", *lst], stdin=subprocess.DEVNULL,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for lst in lists]
-    return [lst for lst, proc in zip(lists, procs) if proc.wait() != 0]
+    try:
+        return [lst for lst, proc in zip(lists, procs) if proc.wait() != 0]
+    except BaseException:   # Ctrl-C while waiting: the compilers stop with the command
+        for proc in procs:
+            proc.kill()
+            proc.wait()
+        raise
 
 
 def ensure_compiled(groups: Sequence[str], progress=None) -> bool:

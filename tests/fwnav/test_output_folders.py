@@ -221,3 +221,30 @@ def test_stdout_closed_or_full_is_one_line_exit_2(monkeypatch, capsys, tmp_path,
     assert main(["table", "list", "--cache-dir", str(tmp_path)]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and "standard output" in lines[0], lines
+
+
+@pytest.mark.slow
+def test_reproduce_interrupted_keeps_the_previous_report(tmp_path):
+    """Ctrl-C inside the report sections (a numba call among them) ends the run with the one line
+    and exit 130, and the previous report in --out is left as it was (issue 23 item 16)."""
+    import signal
+    import time
+
+    fwnav = str(Path(sys.executable).parent / "fwnav")
+    out = tmp_path / "results"
+    env = {**os.environ, "FWNAV_CACHE": str(tmp_path / "cache")}
+    subprocess.run([fwnav, "-q", "reproduce", "--out", str(out)], check=True, capture_output=True, env=env)
+    before = (out / "report.html").read_bytes()
+    proc = subprocess.Popen([fwnav, "reproduce", "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    # into the sections: the progress line names the first one before the signal is sent
+    deadline = time.monotonic() + 120.0
+    seen = ""
+    while "report sections" not in seen and time.monotonic() < deadline and proc.poll() is None:
+        seen += os.read(proc.stderr.fileno(), 4096).decode(errors="replace")
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    err = seen + err
+    assert proc.returncode == 130, err[-500:]
+    assert err.strip().splitlines()[-1] == "fwnav: interrupted" and "Traceback" not in err
+    assert (out / "report.html").read_bytes() == before

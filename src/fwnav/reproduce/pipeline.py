@@ -16,6 +16,7 @@ import numpy as np
 
 from emfield.device import load_device
 from emfield.errors import InputError
+from fwnav._interrupt import check_interrupt, deferred_interrupt
 from fwnav._jit import COMMAND_GROUPS, ensure_compiled
 from fwnav._outputs import check_output_folder, output_folder, writing
 from fwnav.progress import Progress
@@ -197,8 +198,11 @@ def _run_steps(config, progress, out_dir: Path, start: float, started_utc: str, 
     sections: list[Section] = []
     failures: list[str] = []
     input_failures: dict[str, list[str]] = {}  # message -> sections
-    with progress.step("report sections", total=len(_STEPS)) as bar:
+    # Ctrl-C is taken between sections: raised inside a numba call it would surface as a SystemError
+    # that the section's error handler reports as a failed section (and the run would go on)
+    with deferred_interrupt(), progress.step("report sections", total=len(_STEPS)) as bar:
         for key, fn in _STEPS:
+            check_interrupt()
             try:
                 sections.append(fn(ctx))
             except InputError as exc:
@@ -218,6 +222,7 @@ def _run_steps(config, progress, out_dir: Path, start: float, started_utc: str, 
                                         f"This section failed with an internal error ({type(exc).__name__}: "
                                         f"{text}); please report it."))
             bar.advance()
+        check_interrupt()
     prov = _provenance(ctx, started_utc)
     with progress.step("report"):
         total_s = time.perf_counter() - start
