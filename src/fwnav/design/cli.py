@@ -123,7 +123,7 @@ def _outputs(args, space, out: Path, store: tuple[str, str], result, device=None
             b = {k: v[0] for k, v in chosen.best.columns.items()}
             print(f"best: eta_e {b['eta_e']:.2%}, actuator {b['actuator_mass_kg'] * 1e6:.2f} mg, input power "
                   f"{format_quantity(b['input_power_W'], 'W')}, {b['material']} {int(b['turns'])} turns "
-                  f"({int(b['layers'])} layers) of {b['wire_radius_m'] * 1e6:g} um wire")
+                  f"({int(b['layers'])} layers) of {format_quantity(b['wire_radius_m'], 'm')} wire")
             written.append(write_best_toml(chosen, space, stage))
             if not args.no_recheck:
                 check = recheck(stage / "best.toml", b, space.target.frequency_Hz, space.target.amplitude_m,

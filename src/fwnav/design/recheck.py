@@ -18,6 +18,7 @@ import numpy as np
 
 from emfield import build_table, load_device
 from emfield.errors import InputError
+from emfield.units import format_quantity
 
 __all__ = ["RecheckResult", "recheck", "effective_coupling", "AMPLITUDE_RTOL", "MAX_ITERATIONS"]
 
@@ -106,13 +107,15 @@ def recheck(device_path, estimate: dict, frequency_Hz: float, amplitude_m: float
     ratio = k_eff / k_rest
     explanation = (
         f"The estimate holds k_em at its rest value {abs(k_rest) * 1e3:.4g} mN/A over the whole stroke. In the "
-        f"time domain the magnet moves +-{amplitude_m * 1e6:.0f} um through k_em(s); at resonance the force's "
+        f"time domain the magnet moves ±{format_quantity(amplitude_m, 'm')} through k_em(s); at resonance the "
+        f"force's "
         f"fundamental sees the sin^2-weighted mean of k_em over the stroke, {abs(k_eff) * 1e3:.4g} mN/A "
         f"({ratio:.2%} of the rest value). Reaching the same amplitude therefore needs "
         f"{current / estimate['current_rms_A']:.4f} x the estimated current, so the Joule loss grows by "
         f"{(current / estimate['current_rms_A']) ** 2:.4f} x while the mechanical power R_m (omega A)^2/2 "
         f"stays: eta_e {estimate['eta_e']:.2%} -> {led.eta_e:.2%}, input power "
-        f"{estimate['input_power_W'] * 1e6:.4g} -> {led.power_source_W * 1e6:.4g} uW. The voltage also "
+        f"{format_quantity(estimate['input_power_W'], 'W', 4)} -> {format_quantity(led.power_source_W, 'W', 4)}. "
+        f"The voltage also "
         f"includes the coil inductance (omega L i, reactive) that the estimate neglects.")
     return RecheckResult(
         amplitude_target_m=amplitude_m, amplitude_simulated_m=led.amplitude_m,
