@@ -44,11 +44,10 @@ class Group:
         The dispatchers the library calls from Python for this job (their callees are compiled into
         them and cached with them).
     compile_s : float
-        Cold compile time of the group, s: the CPU time of compiling it alone in a fresh process
-        less the import, from the groups table of ``benchmarks/bench_cold_start.py`` (2-core
-        machine; CPU time, so that the figure does not depend on the load); only for the "about N s".
-        ``hb`` and ``hb-fallback`` are the first figure scaled by their measured ratio to the old ``hb``
-        (41.6 s and 7.5 s against 66.7 s CPU, docs/benchmarks.md).
+        Cold compile time of the group, s: numba's compile time for it alone in a fresh process,
+        from the groups table of ``benchmarks/bench_cold_start.py`` (2-core machine at load 1,
+        2026-12-23, docs/benchmarks.md); a group that runs after another (:data:`AFTER`) is measured
+        in that one's process. Only for the "about N s" and the balance of :func:`split`.
     warm : str
         Name of the function of this module that compiles the group on a tiny problem.
     """
@@ -60,31 +59,42 @@ class Group:
 
 GROUPS: dict[str, Group] = {
     "hb": Group((("resonator._hb.sweep_kernels", "hb_sweep"), ("resonator._hb.aft_kernels", "trig_tables"),
-                 ("resonator.force_kernels", "gain"), ("resonator.force_kernels", "table_range")), 31.0, "_warm_hb"),
+                 ("resonator.force_kernels", "gain"), ("resonator.force_kernels", "table_range")), 35.0, "_warm_hb"),
     # the HB sweep's time-domain fallback, compiled on the first sweep that needs it (rare: a jump
     # that neither Newton nor the arclength landing places); the test session compiles it up front
-    "hb-fallback": Group((("resonator._hb.sweep_kernels", "td_attractor"),), 6.0, "_warm_hb_fallback"),
+    "hb-fallback": Group((("resonator._hb.sweep_kernels", "td_attractor"),), 4.5, "_warm_hb_fallback"),
     "time": Group((("resonator._sweep_kernels", "sweep_parallel"), ("resonator.force_kernels", "accel_kind_of"),
-                   ("resonator._integrator_kernels", "steps_per_period_for")), 9.0, "_warm_time"),
+                   ("resonator._integrator_kernels", "steps_per_period_for")), 7.0, "_warm_time"),
     "rk4": Group((("resonator._integrator_kernels", "integrate_rk4"), ("resonator._integrator_kernels", "coil_outputs"),
                   ("resonator.force_kernels", "gain_array"), ("resonator._integrator_kernels", "steps_per_period_with"),
-                  ("resonator.force_kernels", "internal_force")), 7.0, "_warm_rk4"),
+                  ("resonator.force_kernels", "internal_force")), 6.0, "_warm_rk4"),
     "dopri5": Group((("resonator._integrator_kernels", "integrate_dopri5"), ("resonator._integrator_kernels", "coil_outputs"),
                      ("resonator.force_kernels", "gain_array"), ("resonator._integrator_kernels", "steps_per_period_with")),
-                    5.0, "_warm_dopri5"),
+                    4.0, "_warm_dopri5"),
     "diagnose": Group((("resonator.diagnosis.sweeps._describing", "implicit_residuals"),
                        ("resonator.diagnosis.sweeps._describing", "jump_residuals"),
                        ("resonator.diagnosis.sweeps._model", "_free_decay_extrema"),
                        ("resonator.diagnosis.sweeps._branch_kernels", "response_curve"),
-                       ("resonator.diagnosis.sweeps._branch_kernels", "nearest_stable")), 6.0, "_warm_diagnose"),
+                       ("resonator.diagnosis.sweeps._branch_kernels", "nearest_stable")), 4.5, "_warm_diagnose"),
     "design": Group((("emfield.designs_kernels", "designs_kem"),), 7.0, "_warm_design"),
     "csv": Group((("resonator._csv_kernels", "float_cells"), ("resonator._csv_kernels", "join_cells")), 2.0,
                  "_warm_csv"),
+    # the k_em table's interpolation and its per-turn point check on load (emfield.cache)
+    "emfield": Group((("emfield.loop_kernels", "winding_kem"), ("emfield.interp_kernels", "kem_interp_array"),
+                      ("emfield.interp_kernels", "kem_interp_slope_array")), 2.0, "_warm_emfield"),
+    # the time-series identification (diagnose on a driven record)
+    "timeseries": Group((("resonator.diagnosis.timeseries._kernels", "simulate_sampled"),
+                         ("resonator.diagnosis.timeseries._kernels", "jacobian_fd"),
+                         ("resonator.diagnosis.timeseries._kernels", "input_on_substeps")), 3.0, "_warm_timeseries"),
+    # resonator.hb.harmonic_balance: pseudo-arclength continuation with Hill stability; compiled after
+    # "hb" (AFTER), whose Newton and AFT kernels it links (alone, in a fresh process, it took 49 s)
+    "hb-continuation": Group((("resonator._hb.continuation_kernels", "hb_continuation"),
+                              ("resonator._hb.newton_kernels", "hill_matrices")), 3.5, "_warm_hb_continuation"),
 }
 
 # The groups each command runs (the kernels it would otherwise compile on its first call).
 COMMAND_GROUPS: dict[str, tuple[str, ...]] = {
-    "reproduce": ("hb", "time", "rk4", "dopri5", "diagnose"),
+    "reproduce": ("hb", "time", "rk4", "dopri5", "diagnose", "emfield"),
     "sweep-hb": ("hb",),
     "sweep-time": ("time",),
     "simulate-rk4": ("rk4",),
@@ -93,7 +103,7 @@ COMMAND_GROUPS: dict[str, tuple[str, ...]] = {
     "efficiency-voltage": ("dopri5",),       # the voltage-drive ledger integrates with DOPRI5
     # sweeps are scored on the response branches; the HB solver compiles only for a k_em(z) drive
     "diagnose": ("diagnose",),
-    "design": ("design", "time", "rk4"),   # the time-domain re-check is a power ledger
+    "design": ("design", "time", "rk4", "emfield"),   # the re-check is a power ledger on the best design's table
 }
 
 
@@ -214,8 +224,10 @@ def _warm_diagnose(model) -> None:
 
     example = files("fwnav") / "data" / "example"
     data = read_measured_set([example / "sweeps.csv", example / "ringdown.csv"])
+    # one candidate compiles every kernel of the full diagnosis (the candidates differ in which
+    # parameters are free, not in the kernels' types) in a tenth of its time
     with _environ("FWNAV_WORKERS", "1"):   # compile here, not in forked workers
-        diagnose(data, None)
+        diagnose(data, None, effects=["cubic_stiffness"], pairs=False)
 
 
 def _warm_csv(model) -> None:
@@ -233,6 +245,50 @@ def _warm_design(model) -> None:
     from fwnav.design.space import load_space
 
     _evaluate_chunk(load_space(None), np.arange(2, dtype=np.int64))
+
+
+def _warm_emfield(model) -> None:
+    import numpy as np
+
+    from emfield import paper_prototype
+    from emfield.geometry import cross_section_rule
+    from emfield.interp_kernels import kem_interp_array, kem_interp_slope_array
+    from emfield.loop_kernels import winding_kem
+
+    # the argument types of emfield.cache's point check and of KemTable.kem_at / slope_at
+    m, c, rule = paper_prototype().magnet, paper_prototype().coil, cross_section_rule(1)
+    winding_kem(np.array([0.0]), m.radius_m, m.height_m, m.polarization_T, c.first_turn_radius_m, c.pitch_m,
+                c.turns_per_layer, c.layers, c.wire_radius_m, rule.dx, rule.dy, rule.weight)
+    z, kem = np.linspace(-1e-3, 1e-3, 5), np.ones(5)
+    for kernel in (kem_interp_array, kem_interp_slope_array):
+        kernel(np.zeros(1), float(z[0]), float(z[1] - z[0]), kem, np.zeros(5))
+
+
+def _warm_timeseries(model) -> None:
+    import numpy as np
+
+    from resonator.diagnosis.timeseries import fit_timeseries
+
+    # the steady response of a 20 Hz, Q = 20 oscillator (1 g) to two tones, sampled at 1 kHz: fits of
+    # a few iterations
+    m, f0, q = 1e-3, 20.0, 20.0
+    k, c = m * (2 * np.pi * f0) ** 2, m * 2 * np.pi * f0 / q
+    t = np.arange(400) / 1000.0
+    u, y = np.zeros_like(t), np.zeros_like(t)
+    for f, a in ((18.0, 1e-3), (23.0, 5e-4)):
+        w = 2 * np.pi * f
+        h = 1.0 / (k - m * w * w + 1j * c * w)
+        u += a * np.sin(w * t)
+        y += a * abs(h) * np.sin(w * t + np.angle(h))
+    for interpolation in ("band_limited", "linear"):   # the sampled-input kernel serves all but the first
+        fit_timeseries(t, u, y, max_nfev=3, input_interpolation=interpolation)
+
+
+def _warm_hb_continuation(model) -> None:
+    from resonator.hb import harmonic_balance
+
+    f1 = model.natural_frequency_Hz
+    harmonic_balance(model, _level_A(model), 0.99 * f1, 1.01 * f1, max_points=5)
 
 
 @contextmanager
@@ -264,9 +320,10 @@ def compile_groups(groups: Sequence[str]) -> float:
     return time.perf_counter() - t0
 
 
-# A group whose warm-up also runs another group's kernels: compiled in the same process, after it
-# (the fallback's warm-up is an HB sweep that needs it).
-AFTER: dict[str, str] = {"hb-fallback": "hb"}
+# A group whose warm-up also runs another group's kernels, or shares most of its callees with it:
+# compiled in the same process, after it (the fallback's warm-up is an HB sweep that needs it; the
+# continuation links the same Newton and AFT kernels, which a fresh process would compile again).
+AFTER: dict[str, str] = {"hb-fallback": "hb", "hb-continuation": "hb"}
 
 
 def split(groups: Sequence[str], n: int) -> list[list[str]]:

@@ -3,6 +3,7 @@
 import io
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import pytest
 
@@ -106,4 +107,29 @@ def test_processes_side_by_side_fill_the_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba"))
     assert subprocess.run(probe, capture_output=True, text=True, check=True).stdout.strip() == "['csv', 'rk4']"
     assert J.compile_in_processes(["csv", "rk4"], 2) == []
+    assert subprocess.run(probe, capture_output=True, text=True, check=True).stdout.strip() == "[]"
+
+
+def test_diagnose_compiles_the_kernels_of_the_data_it_has():
+    from fwnav.commands.diagnose import kernel_groups
+
+    def data(**kinds):
+        return SimpleNamespace(**{k: kinds.get(k, []) for k in ("sweeps", "ring_downs", "statics", "series")})
+
+    base = J.COMMAND_GROUPS["diagnose"]
+    assert kernel_groups(data(sweeps=[1]), base) == base
+    assert kernel_groups(data(series=[1]), base) == ("timeseries",)
+    assert kernel_groups(data(ring_downs=[1], series=[1]), base) == (*base, "timeseries")
+    assert kernel_groups(data(), base) == base
+
+
+@pytest.mark.slow
+def test_the_new_groups_warm_ups_compile_their_entry_kernels(tmp_path, monkeypatch):
+    """The k_em table, time-series and continuation warm-ups leave every entry kernel of their group in
+    an empty cache (the continuation after the HB sweep it shares its Newton kernels with)."""
+    groups = ["emfield", "timeseries", "hb", "hb-continuation"]
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba"))
+    probe = [sys.executable, "-c", f"from fwnav._jit import missing; print(missing({groups!r}))"]
+    assert subprocess.run(probe, capture_output=True, text=True, check=True).stdout.strip() == repr(groups)
+    subprocess.run([sys.executable, "-m", "fwnav._jit", *groups], check=True, timeout=900)
     assert subprocess.run(probe, capture_output=True, text=True, check=True).stdout.strip() == "[]"

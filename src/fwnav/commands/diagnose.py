@@ -67,6 +67,13 @@ def _cli_message(exc: InputError, data) -> str:
     return text
 
 
+def kernel_groups(data, groups: tuple[str, ...]) -> tuple[str, ...]:
+    """The kernel groups (:data:`fwnav._jit.GROUPS`) a diagnosis of ``data`` runs: driven records are
+    fitted by the time-series kernels, sweeps, ring-downs and static curves by ``groups``."""
+    others = bool(data.sweeps or data.ring_downs or data.statics) or not data.series
+    return (*(groups if others else ()), *(("timeseries",) if data.series else ()))
+
+
 def run(args) -> int:
     from emfield import load_device
     from fwnav._jit import COMMAND_GROUPS, ensure_compiled
@@ -88,7 +95,7 @@ def run(args) -> int:
         last.update(text=text, t=now)
 
     # before the fits fork their worker processes: each loads the kernels instead of compiling them
-    ensure_compiled(COMMAND_GROUPS["diagnose"], progress)
+    ensure_compiled(kernel_groups(data, COMMAND_GROUPS["diagnose"]), progress)
     with progress.step("diagnosis"):
         try:
             result = diagnose(data, device, progress=report)
