@@ -171,6 +171,7 @@ def _child_build(cache_dir: str, counter: str, barrier) -> None:
     assert tab.path is not None
 
 
+@pytest.mark.slow
 def test_two_processes_build_once_and_end_with_one_valid_file(tmp_path):
     # spawn, not fork: the test process may already run numba's parallel threading layer (sweeps
     # with prange), which a forked child cannot use safely; real separate processes are what we test.

@@ -42,7 +42,7 @@ def _reference_kem_per_turn(dev, s, order):
     return total
 
 
-@pytest.mark.parametrize("order", [1, 3])
+@pytest.mark.parametrize("order", [1, pytest.param(3, marks=pytest.mark.slow)])
 def test_per_turn_table_matches_elliptic_reference(order):
     dev = paper_prototype()
     tab = build_table(dev, "per_turn", order, (-3e-3, 3e-3), 241)

@@ -54,6 +54,7 @@ def _example_lines(text: str) -> list[str]:
     return [line.strip() for line in text.splitlines() if line.strip().startswith("example:")]
 
 
+@pytest.mark.slow
 def test_top_level_help_lists_every_command_with_an_example():
     res = _fwnav("--help")
     assert res.returncode == EXIT_OK, res.stderr
@@ -108,6 +109,7 @@ def test_version():
     assert res.stdout.strip() == f"fwnav {version('fwnav')}"
 
 
+@pytest.mark.slow
 def test_usage_errors_exit_2(capsys):
     # the console entry point's real exit code once; the other usage errors through cli.main
     res = _fwnav("no-such-command")

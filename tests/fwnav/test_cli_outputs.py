@@ -148,6 +148,7 @@ def test_broken_pipe_exits_quietly(monkeypatch, capsys, argv):
     assert "Traceback" not in err and "bug" not in err
 
 
+@pytest.mark.slow
 def test_broken_pipe_in_a_real_pipeline(tmp_path):
     import subprocess
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import io
 
+import pytest
+
 from fwnav.progress import Progress
 
 
@@ -74,6 +76,7 @@ def test_lines_printed_while_a_bar_is_active_are_not_lost():
     assert any(line.startswith("outer: ") for line in lines)
 
 
+@pytest.mark.slow
 def test_a_long_step_without_count_shows_its_running_time_on_a_terminal():
     import time
 

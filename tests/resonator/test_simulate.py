@@ -206,6 +206,7 @@ def test_drive_kernels_match_their_formulas():
         assert np.allclose(slope[smooth], fd[smooth], rtol=1e-5, atol=1e-6 * np.max(np.abs(fd)))
 
 
+@pytest.mark.slow
 def test_plots_are_png(tmp_path):
     from resonator.power import power_ledger
     from resonator.steady import sweep
@@ -296,6 +297,7 @@ def test_absurd_sizes_are_refused_with_the_estimate():
         simulate(m, CurrentSine(frequency_Hz=1e9, current_rms_A=0.06), 1.0, method="dopri5")
 
 
+@pytest.mark.slow
 def test_result_plots_follow_the_extension_and_the_shared_style(tmp_path):
     from resonator.plotting import DPI
 

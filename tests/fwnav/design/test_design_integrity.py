@@ -23,7 +23,16 @@ def space():
     return parse_space(SPACE, "small.toml")
 
 
-def test_ctrl_c_in_a_kernel_call_is_raised_at_the_next_check(space, monkeypatch):
+@pytest.fixture
+def python_sigint():
+    """Python's own SIGINT handler, which deferred_interrupt works under (a test run started in the
+    background of a shell inherits SIGINT ignored, and then there is nothing to defer)."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_ctrl_c_in_a_kernel_call_is_raised_at_the_next_check(space, monkeypatch, python_sigint):
     real, calls = evaluate.designs_kem, []
 
     def kernel_hit_by_ctrl_c(*args):
@@ -42,7 +51,7 @@ def test_ctrl_c_in_a_kernel_call_is_raised_at_the_next_check(space, monkeypatch)
     check_interrupt()                                  # nothing left pending
 
 
-def test_a_ctrl_c_no_check_saw_is_raised_when_the_block_ends():
+def test_a_ctrl_c_no_check_saw_is_raised_when_the_block_ends(python_sigint):
     with pytest.raises(KeyboardInterrupt):
         with deferred_interrupt():
             os.kill(os.getpid(), signal.SIGINT)

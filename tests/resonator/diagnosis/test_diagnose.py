@@ -31,6 +31,7 @@ def example_run(tmp_path_factory):
     return json.loads((out / "d.json").read_text()), out
 
 
+@pytest.mark.slow
 def test_example_finds_the_papers_hardening(example_run):
     """The bundled (synthetic) Fig. 9/10 set hides k_nl = 126e6 N/m³: found, with its sign and size."""
     doc, _ = example_run
@@ -41,6 +42,7 @@ def test_example_finds_the_papers_hardening(example_run):
     assert "hardening" in doc["cause"]
 
 
+@pytest.mark.slow
 def test_json_has_exactly_the_issue_keys_and_types(example_run):
     doc, _ = example_run
     assert ISSUE_KEYS <= set(doc)
@@ -70,6 +72,7 @@ def _rounds_to(value, printed):
     return any(float(printed) == float(f"{value:.{n}g}") for n in range(n_min, n_max + 1))
 
 
+@pytest.mark.slow
 def test_discrepancy_sentences_state_their_own_value_and_size(example_run):
     """Each significant feature's sentence carries its JSON value (to the printed digits) and its σ count;
     the ring-down's curvature c of ln A(t) shows as the decay-rate change 2·c·T over the record."""
@@ -89,12 +92,14 @@ def test_discrepancy_sentences_state_their_own_value_and_size(example_run):
             assert _rounds_to(abs(d["sigma"]), shown.group(1)), text
 
 
+@pytest.mark.slow
 def test_gain_per_level_grows_with_amplitude(example_run):
     doc, _ = example_run
     gains = [g["gain"] for g in doc["gain_per_level"]]
     assert len(gains) == 5 and gains[-1] > gains[0]
 
 
+@pytest.mark.slow
 def test_report_page_links_existing_pngs(example_run):
     _, out = example_run
     page = (out / "report" / "index.html").read_text()
@@ -128,6 +133,7 @@ def test_cli_needs_a_sweep_or_time_series(tmp_path, capsys):
     assert "at least one frequency sweep" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_linear_data_give_baseline_within_uncertainty(tmp_path):
     """A linear truth: nothing selected, f0 and Q recovered within 4 standard errors."""
     from resonator.diagnosis import synthetic as S
@@ -213,7 +219,7 @@ def test_worker_processes_give_the_same_diagnosis(tmp_path, monkeypatch):
     assert one.timings_s["model_evaluations"] == two.timings_s["model_evaluations"]
 
 
-@pytest.mark.parametrize("kind", ["zero_drive", "flat", "flat_noisy", "kilohertz"])
+@pytest.mark.parametrize("kind", ["zero_drive", "flat", pytest.param("flat_noisy", marks=pytest.mark.slow), "kilohertz"])
 def test_sweeps_that_identify_nothing_are_refused(tmp_path, kind):
     """A zero drive and a flat response without resonance (also one with 1 % noise that does not follow
     the drive, which a linear fit can still bend into an in-band resonance): one clear InputError each,
@@ -253,6 +259,7 @@ def test_sweeps_that_identify_nothing_are_refused(tmp_path, kind):
         assert "flat response" in msg
 
 
+@pytest.mark.slow
 def test_to_dict_is_json_ready_and_to_json_is_its_text(example_run):
     """The library gives the --json document: to_dict() plain values (no NaN), to_json() the text."""
     doc, _ = example_run
@@ -337,6 +344,7 @@ def test_diagnose_arguments_of_the_wrong_type_are_named():
         diagnose(data, "dev.toml")
 
 
+@pytest.mark.slow
 def test_fitted_parameters_carry_their_correlations(example_run):
     """Issue 20 item 13 (lmfit's [[Correlations]]): each pair once per side, symmetric, within [-1, 1]."""
     doc, _ = example_run

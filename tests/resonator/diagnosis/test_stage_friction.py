@@ -101,6 +101,7 @@ def test_savitzky_golay_derivatives_and_their_noise():
     assert INV.derivatives(np.sin(w * t), dt, 25.0, None) is None
 
 
+@pytest.mark.slow
 def test_stage_with_coulomb_friction_is_named_with_no_spring():
     """PD-controlled rigid carriage, viscous + Coulomb friction, 0.5 µm sensor noise."""
     r = make_stage_record(0, n_samples=3000)

@@ -27,7 +27,7 @@ CASES = [
     (23, SOFT, 120.0, 0.25, 240, 3),
     (24, SOFT, 900.0, 0.2, 280, 3),
 ]
-FAST = {11, 21}
+FAST = {11}   # one hardening case; the softening cases run with -m slow
 
 
 def _run(tmp_path, seed, label, q, shift, points, levels):

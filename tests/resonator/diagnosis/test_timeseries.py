@@ -163,6 +163,7 @@ def test_linear_model_superposition(a, b, mode):
 
 
 # --- fit and simulate ---------------------------------------------------------------------------
+@pytest.mark.slow
 def test_fit_recovers_duffing_parameters():
     knl = 0.2 * K_N_PER_M / A_M ** 2
     t, u, y, z = _record(knl=knl, z0=2e-4, v0=0.0)
@@ -179,6 +180,7 @@ def test_fit_recovers_duffing_parameters():
     assert abs(fit.initial_state[0] - 2e-4) < 5 * noise
 
 
+@pytest.mark.slow
 def test_simulate_estimates_the_state_from_the_first_samples():
     t, u, y, z = _record(knl=0.1 * K_N_PER_M / A_M ** 2, T=2.0)
     fit = fit_timeseries(t, u, y, effects=("cubic_stiffness",))
@@ -207,7 +209,9 @@ _CASES = [
      ("cubic_stiffness:hardening", "quadratic_damping")),
 ]
 # the dearest cases (1.6-5 s each) run with -m slow; the fast selection keeps one of each kind of answer
-_SLOW_CASES = {"softening", "quadratic_stiffness", "coulomb_friction", "pair_hardening_quadratic_damping"}
+# (an effect found, nothing claimed below the noise)
+_SLOW_CASES = {"none", "softening", "quadratic_stiffness", "quadratic_damping", "coulomb_friction",
+               "pair_hardening_quadratic_damping"}
 
 
 @pytest.mark.parametrize("name,terms,expected",
@@ -230,6 +234,7 @@ def test_diagnosis_finds_the_hidden_effect(name, terms, expected):
         assert math.isfinite(f["value"])
 
 
+@pytest.mark.slow
 def test_discrepancy_features_name_the_backbone():
     t, u, y, z = _record(knl=0.2 * K_N_PER_M / A_M ** 2)
     fit = fit_timeseries(t, u, y)
@@ -243,6 +248,7 @@ def test_discrepancy_features_name_the_backbone():
     assert feats["timeseries_dc_offset_vs_amplitude"]["significant"]
 
 
+@pytest.mark.slow
 def test_single_tone_harmonics():
     t = np.arange(3000) / FS_HZ
     u = 2e-2 * np.sin(2 * np.pi * 40.0 * t) + 4e-4 * np.sin(2 * np.pi * 90.0 * t)
@@ -312,6 +318,7 @@ def _current_record(table, rest_m, seed=2, T=3.0, noise=0.01, knl=0.0):
     return t, F(t), z + noise * np.std(z) * rng.standard_normal(z.size)
 
 
+@pytest.mark.slow
 def test_current_drive_finds_coupling_variation():
     from resonator.model import Model
     tab = _gauss_table()
@@ -327,6 +334,7 @@ def test_current_drive_finds_coupling_variation():
     assert d.selected_fit.params["mass_kg"] == M_KG  # held: not identifiable with current drive
 
 
+@pytest.mark.slow
 def test_base_acceleration_fit():
     from resonator.model import Model
     knl = 0.15 * K_N_PER_M / A_M ** 2
@@ -346,6 +354,7 @@ def test_base_acceleration_fit():
     assert fit.params["base_gain_kg"] == M_KG
 
 
+@pytest.mark.slow
 def test_diagnosis_json_dict_is_plain():
     import json
     t, u, y, z = _record(seed=9, T=2.0, knl=0.2 * K_N_PER_M / A_M ** 2)
@@ -368,6 +377,7 @@ def test_noise_floor_of_white_noise():
     assert _noise_floor(y, 1 / FS_HZ, 450.0) is None  # no room above the band
 
 
+@pytest.mark.slow
 def test_dropouts_are_filled_and_reported():
     t, u, y, z = _record(seed=3, T=2.0, knl=0.2 * K_N_PER_M / A_M ** 2)
     keep = np.ones(t.size, dtype=bool)
