@@ -14,7 +14,8 @@ Wall time by clock; CPU time from ``getrusage(RUSAGE_CHILDREN)`` (the process an
 waited for: forked fits, Dask workers). In the cold runs numba's event API (``numba.core.event``,
 "numba:compile") gives the compile time of each kernel in the command's own process: exclusive
 (callees' compiles subtracted), summed over signatures. The k_em tables come from a copy of the
-repository's ``cache/`` (the tables are not what this measures). The machine is shared: the load
+repository's ``cache/``, completed by one run of each command with a numba cache of its own before
+its cold run (the tables are not what this measures; a warm run that still compiles is named). The machine is shared: the load
 average is recorded with every run.
 
 Done-when (issue #22, 2 cores): cold reproduce <= warm + 20 s; cold sweep --method hb <= warm + 10 s.
@@ -189,9 +190,16 @@ def main() -> int:
         for name, argv in commands.items():
             if args.only and name not in args.only:
                 continue
+            # the command once with a numba cache of its own first, so that every k_em table it needs
+            # is in the table cache: building one is not what this measures (a cold run that builds a
+            # table also leaves the warm run to compile the table's load check)
+            _run(argv, dict(env, NUMBA_CACHE_DIR=str(tmp / "numba_prep")), tmp / f"{name}_prep.json")
             cenv = dict(env, NUMBA_CACHE_DIR=str(tmp / f"numba_{name}"))
             cold = _run(argv, cenv, tmp / f"{name}_cold.json")
             warm = _run(argv, cenv, tmp / f"{name}_warm.json")
+            if warm["kernels_compile_s"]:
+                print(f"bench_cold_start: the warm `fwnav {name}` still compiled {sorted(warm['kernels_compile_s'])}",
+                      file=sys.stderr)
             entry = {"argv": argv, "cold": cold, "warm": warm, "extra_s": cold["wall_s"] - warm["wall_s"],
                      "ratio_cold_vs_warm": cold["wall_s"] / warm["wall_s"]}
             if name in TARGET_EXTRA_S:
