@@ -256,12 +256,12 @@ def _warm_emfield(model) -> None:
     from emfield.loop_kernels import winding_kem
 
     # the argument types of emfield.cache's point check and of KemTable.kem_at / slope_at
-    m, c, rule = paper_prototype().magnet, paper_prototype().coil, cross_section_rule(1)
+    device, rule = paper_prototype(), cross_section_rule(1)
+    m, c = device.magnet, device.coil
     winding_kem(np.array([0.0]), m.radius_m, m.height_m, m.polarization_T, c.first_turn_radius_m, c.pitch_m,
                 c.turns_per_layer, c.layers, c.wire_radius_m, rule.dx, rule.dy, rule.weight)
-    z, kem = np.linspace(-1e-3, 1e-3, 5), np.ones(5)
-    for kernel in (kem_interp_array, kem_interp_slope_array):
-        kernel(np.zeros(1), float(z[0]), float(z[1] - z[0]), kem, np.zeros(5))
+    for kernel in (kem_interp_array, kem_interp_slope_array):   # a 5-point table on [-1, 1] mm
+        kernel(np.zeros(1), -1e-3, 5e-4, np.ones(5), np.zeros(5))
 
 
 def _warm_timeseries(model) -> None:
