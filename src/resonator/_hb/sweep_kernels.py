@@ -246,6 +246,22 @@ def _refresh(x, omega, U, p, H, ct, st, w):
     return sgn > 0.0 and _half_det_sign(H, omega, p[P_MASS], w) > 0.0
 
 
+@njit(cache=True, inline="always")
+def _store_point(out, i, x, jumped, trunc, H, ct, st, w, o):
+    """Row i of the sweep's output from its solution x, once its waveform is inside the table and the
+    potential well (else that status, and nothing is written)."""
+    zmax, zmin = _extrema(x, H, ct, st, w.smp, np.int64(_CR))
+    status = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)
+    if status != ST_OK:
+        return status
+    _set_row(out.x, i, x)
+    out.zmax[i] = zmax
+    out.zmin[i] = zmin
+    out.jump[i] = jumped
+    out.trunc_m[i] = trunc
+    return ST_OK
+
+
 # outcomes of _fresh_point
 _FRESH_OK = 0
 _FRESH_FAILED = 1           # no convergence (or a force not finite): the caller tries full Newton
@@ -398,16 +414,11 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out, state):
                 return 0, NEED_TD
             if st0 != ST_OK:
                 return 0, st0
-        zmax, zmin = _extrema(x, H, ct, st, w.smp, np.int64(_CR))
-        st0 = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)
+        _eval_residual(x, omegas[0], U, p, H, ct, st, w, w.vec[0], np.bool_(True))
+        st0 = _store_point(out, np.int64(0), x, False, _truncation_estimate(w, omegas[0], p, H, ct.shape[0] - 1),
+                           H, ct, st, w, o)
         if st0 != ST_OK:
             return 0, st0
-        _eval_residual(x, omegas[0], U, p, H, ct, st, w, w.vec[0], np.bool_(True))
-        _set_row(out.x, np.int64(0), x)
-        out.zmax[0] = zmax
-        out.zmin[0] = zmin
-        out.jump[0] = False
-        out.trunc_m[0] = _truncation_estimate(w, omegas[0], p, H, ct.shape[0] - 1)
     while i < npts:
         w0 = omegas[i - 1]
         w1 = omegas[i]
@@ -427,15 +438,9 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out, state):
             _eval_residual(xt, w1, U, p, H, ct, st, w, w.vec[0], np.bool_(True))
             trunc = _truncation_estimate(w, w1, p, H, ct.shape[0] - 1)
             lu_ok = False
-            zmax, zmin = _extrema(xt, H, ct, st, w.smp, np.int64(_CR))
-            status = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)
+            status = _store_point(out, i, xt, jumped, trunc, H, ct, st, w, o)
             if status != ST_OK:
                 return i, status
-            _set_row(out.x, i, xt)
-            out.zmax[i] = zmax
-            out.zmin[i] = zmin
-            out.jump[i] = jumped
-            out.trunc_m[i] = trunc
             branch_len = 1 if jumped else branch_len + 1
             i += 1
             continue
@@ -527,15 +532,9 @@ def hb_sweep(p, U, omegas, H, ct, st, o, out, state):
             _eval_residual(xt, w1, U, p, H, ct, st, w, w.vec[0], np.bool_(True))
             trunc = _truncation_estimate(w, w1, p, H, ct.shape[0] - 1)
             lu_ok = False
-        zmax, zmin = _extrema(xt, H, ct, st, w.smp, np.int64(_CR))
-        status = _check_bounds(zmax, zmin, o.tab_lo, o.tab_hi, o.esc_lo, o.esc_hi)
+        status = _store_point(out, i, xt, jumped, trunc, H, ct, st, w, o)
         if status != ST_OK:
             return i, status
-        _set_row(out.x, i, xt)
-        out.zmax[i] = zmax
-        out.zmin[i] = zmin
-        out.jump[i] = jumped
-        out.trunc_m[i] = trunc
         branch_len = 1 if jumped else branch_len + 1
         if checked:
             lu_ok = True
