@@ -899,7 +899,7 @@ OUTPUT_CASES = [
          ["table", "build", "--cache-dir", "{tmp}/cache"], setup=held_lock, check=waited_with_pid, timeout_s=120),
     *[Case(16, f"23-out Ctrl-C {t:g} s into design big.toml --workers 0", "either",
            ["design", "{tmp}/big.toml", "--out", "{tmp}/d", "--workers", "0"], setup=big_space,
-           check=interrupted_cleanly, interrupt_after_s=t) for t in (8.0, 11.5, 15.0)],
+           check=interrupted_cleanly, interrupt_after_s=t) for t in (8.0, 11.5, 14.0)],
     Case(17, "23-out hand-edited eta_e in a chunk, resumed", "error", [*DESIGN_SMALL, "--out", "{tmp}/d"],
          setup=edited_chunk, check=says("sha256")),
     Case(17, "23-out cache k_em x10, arrays_sha256 recomputed", "result",
@@ -1031,6 +1031,11 @@ def run_case(case: Case, root: Path) -> tuple[str, str, float]:
             subprocess.run(["umount", str(MOUNTS.pop())], capture_output=True)
 
 
+def _newest_mtime(folder: Path) -> float:
+    """The newest modification time of FOLDER and anything in it (a rename into a folder updates its own)."""
+    return max(p.stat().st_mtime for p in [folder, *folder.rglob("*")])
+
+
 def _run_case(case: Case, root: Path) -> tuple[str, str, float]:
     tmp = Path(tempfile.mkdtemp(prefix="case-", dir=root))
     why = case.setup(tmp) if case.setup else None
@@ -1057,8 +1062,15 @@ def _run_case(case: Case, root: Path) -> tuple[str, str, float]:
                     return ("not run", f"finished in {time.perf_counter() - t0:.1f} s, before the Ctrl-C at "
                             f"{case.interrupt_after_s:g} s", time.perf_counter() - t0)
             except subprocess.TimeoutExpired:
+                signalled = time.time()
                 proc.send_signal(signal.SIGINT)
                 out, err = proc.communicate(timeout=120)
+                if proc.returncode == 0 and _newest_mtime(tmp) <= signalled:
+                    # every file was written before the Ctrl-C: it landed in the interpreter's exit,
+                    # which fwnav ignores (a finished run is not reported as interrupted)
+                    return ("not run", f"finished (every file written) before the Ctrl-C at "
+                            f"{case.interrupt_after_s:g} s; exit 0 from the interpreter's exit",
+                            time.perf_counter() - t0)
         else:
             out, err = proc.communicate(timeout=case.timeout_s)
         rc = proc.returncode
