@@ -46,7 +46,7 @@ class Group:
     compile_s : float
         Cold compile time of the group, s: numba's compile time for it alone in a fresh process,
         from the groups table of ``benchmarks/bench_cold_start.py`` (2-core machine at load 1,
-        2026-12-23, docs/benchmarks.md); a group that runs after another (:data:`AFTER`) is measured
+        2026-12-23; ``emfield`` 2026-12-24; docs/benchmarks.md); a group that runs after another (:data:`AFTER`) is measured
         in that one's process. Only for the "about N s" and the balance of :func:`split`.
     warm : str
         Name of the function of this module that compiles the group on a tiny problem.
@@ -79,9 +79,11 @@ GROUPS: dict[str, Group] = {
     "design": Group((("emfield.designs_kernels", "designs_kem"),), 7.0, "_warm_design"),
     "csv": Group((("resonator._csv_kernels", "float_cells"), ("resonator._csv_kernels", "join_cells")), 2.0,
                  "_warm_csv"),
-    # the k_em table's interpolation and its per-turn point check on load (emfield.cache)
+    # the k_em table's interpolation, its point check on load (emfield.cache) and the coil's inductance
     "emfield": Group((("emfield.loop_kernels", "winding_kem"), ("emfield.interp_kernels", "kem_interp_array"),
-                      ("emfield.interp_kernels", "kem_interp_slope_array")), 2.0, "_warm_emfield"),
+                      ("emfield.interp_kernels", "kem_interp_slope_array"), ("emfield.interp_kernels", "kem_interp"),
+                      ("emfield._sheet_kernels", "sheet_flux_and_dbr_dz"),
+                      ("emfield._elliptic_kernels", "loop_mutual_per_mu0_array")), 4.0, "_warm_emfield"),
     # the time-series identification (diagnose on a driven record)
     "timeseries": Group((("resonator.diagnosis.timeseries._kernels", "simulate_sampled"),
                          ("resonator.diagnosis.timeseries._kernels", "jacobian_fd"),
@@ -251,17 +253,33 @@ def _warm_emfield(model) -> None:
     import numpy as np
 
     from emfield import paper_prototype
+    from emfield.coupling import compute_coupling
     from emfield.geometry import cross_section_rule
-    from emfield.interp_kernels import kem_interp_array, kem_interp_slope_array
+    from emfield.inductance import inductance_report
+    from emfield.interp_kernels import kem_interp, kem_interp_array, kem_interp_slope_array
     from emfield.loop_kernels import winding_kem
 
-    # the argument types of emfield.cache's point check and of KemTable.kem_at / slope_at
+    # the argument types of emfield.cache's point check (per_turn: the closed form; the sliding
+    # average: a coupling point), of KemTable.kem_at / slope_at and of the coil's inductance
     device, rule = paper_prototype(), cross_section_rule(1)
     m, c = device.magnet, device.coil
     winding_kem(np.array([0.0]), m.radius_m, m.height_m, m.polarization_T, c.first_turn_radius_m, c.pitch_m,
                 c.turns_per_layer, c.layers, c.wire_radius_m, rule.dx, rule.dy, rule.weight)
-    for kernel in (kem_interp_array, kem_interp_slope_array):   # a 5-point table on [-1, 1] mm
-        kernel(np.zeros(1), -1e-3, 5e-4, np.ones(5), np.zeros(5))
+    for s_m in ([0.0], [0.0, 1e-4]):     # one offset passes numba a read-only view, more a copy
+        compute_coupling(device, s_m, "sliding_average", 1)
+    inductance_report(c, 1.0, 100.0)
+    # a 5-point table on [-1, 1] mm: numba compiles a version per writable/read-only array, and a
+    # table is writable as built, read-only as loaded from the cache (as is a query that is its grid)
+    def frozen(a):
+        a.flags.writeable = False
+        return a
+
+    built, loaded = (np.ones(5), np.zeros(5)), (frozen(np.ones(5)), frozen(np.zeros(5)))
+    for query in (np.zeros(1), frozen(np.zeros(1))):
+        for kem, dkem in (built, loaded):
+            for kernel in (kem_interp_array, kem_interp_slope_array):
+                kernel(query, -1e-3, 5e-4, kem, dkem)
+    kem_interp(0.0, -1e-3, 5e-4, *loaded)      # one position: the diagnosis's drive sign
 
 
 def _warm_timeseries(model) -> None:

@@ -133,3 +133,41 @@ def test_the_new_groups_warm_ups_compile_their_entry_kernels(tmp_path, monkeypat
     assert subprocess.run(probe, capture_output=True, text=True, check=True).stdout.strip() == repr(groups)
     subprocess.run([sys.executable, "-m", "fwnav._jit", *groups], check=True, timeout=900)
     assert subprocess.run(probe, capture_output=True, text=True, check=True).stdout.strip() == "[]"
+
+
+_TABLE_USES = """
+import json
+import numpy as np
+from emfield import get_table, paper_prototype
+from emfield.coupling import compute_coupling
+from emfield.inductance import inductance_report
+from emfield.interp_kernels import kem_interp
+from fwnav._jit import GROUPS, _dispatcher
+
+device = paper_prototype()
+for method in ("per_turn", "sliding_average"):
+    table = get_table(device, method=method)          # loaded, with its point check
+    for s in (table.z_m, np.linspace(-1e-4, 1e-4, 3)):  # on its own (read-only) grid, and elsewhere
+        table.kem_at(s), table.slope_at(s)
+    kem_interp(0.0, table.z0_m, table.dz_m, table.kem_N_per_A, table.dkem_dz_N_per_A_m)
+compute_coupling(device, np.linspace(-1e-4, 1e-4, 3), "sliding_average", 3)
+inductance_report(device.coil, 1.0, 100.0)
+print(json.dumps({name: sum(_dispatcher(module, name).stats.cache_misses.values())
+                  for module, name in GROUPS["emfield"].entries}))
+"""
+
+
+@pytest.mark.slow
+def test_the_emfield_group_covers_what_a_loaded_table_runs(tmp_path, monkeypatch):
+    """After the emfield warm-up, a process that loads the prototype's tables (per turn and sliding
+    average), interpolates them on their read-only grids and elsewhere, and computes the coil's
+    inductance compiles none of the group's kernels: each version it needs came from the warm-up."""
+    import json
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba"))
+    subprocess.run([sys.executable, "-m", "fwnav._jit", "emfield"], check=True, timeout=900)
+    run = subprocess.run([sys.executable, "-c", _TABLE_USES], capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr[-2000:]
+    misses = json.loads(run.stdout.strip().splitlines()[-1])
+    assert set(misses) == {name for _, name in J.GROUPS["emfield"].entries}
+    assert not any(misses.values()), misses
