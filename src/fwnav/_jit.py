@@ -46,8 +46,9 @@ class Group:
     compile_s : float
         Cold compile time of the group, s: numba's compile time for it alone in a fresh process,
         from the groups table of ``benchmarks/bench_cold_start.py`` (2-core machine at load 1,
-        2026-12-23; ``emfield`` 2026-12-24; docs/benchmarks.md); a group that runs after another (:data:`AFTER`) is measured
-        in that one's process. Only for the "about N s" and the balance of :func:`split`.
+        2026-12-23; ``emfield`` 2026-12-24; docs/benchmarks.md); a group that runs after another
+        (:data:`AFTER`) is measured in that one's process. Only for the "about N s" and the balance
+        of :func:`split`.
     warm : str
         Name of the function of this module that compiles the group on a tiny problem.
     """
