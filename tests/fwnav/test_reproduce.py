@@ -311,9 +311,12 @@ BIG_MAGNET = Path(__file__).resolve().parents[2] / "examples" / "devices" / "big
 
 
 def _page_text(page: str) -> str:
+    """The page's words and numbers, without the provenance's values: its step durations, clock time
+    and versions vary from run to run, and a duration of 0.0267 s must not read as the paper's 267 Hz."""
     parser = _PageParser()
     parser.feed(page)
-    return " ".join(" ".join(t for _, _, t in parser.keyed + [("", "", x) for x in parser.unkeyed_text]).split())
+    keyed = [t for k, _, t in parser.keyed if not k.startswith("provenance.")]
+    return " ".join(" ".join(keyed + list(parser.unkeyed_text)).split())
 
 
 def test_user_device_tables_state_its_own_numbers_with_given_badges(tmp_path, monkeypatch):
