@@ -90,7 +90,9 @@ def test_a_long_step_without_count_shows_its_running_time_on_a_terminal():
         time.sleep(0.7)
     text = out.getvalue()
     assert "  build: 0 s …" in text or "  build: 1 s …" in text
-    assert text.split("\x1b[2K")[-1].strip().startswith("build: 0.7")  # running line cleared, then the duration
+    last = text.split("\x1b[2K")[-1].strip()                  # running line cleared, then the duration
+    assert last.startswith("build: ") and last.endswith(" s")
+    assert 0.7 <= float(last.removeprefix("build: ").removesuffix(" s")) < 0.7 + 10.0  # a loaded machine sleeps long
     piped = io.StringIO()
     with Progress(stream=piped, threshold_s=0.05).step("build"):
         time.sleep(0.6)

@@ -311,12 +311,14 @@ BIG_MAGNET = Path(__file__).resolve().parents[2] / "examples" / "devices" / "big
 
 
 def _page_text(page: str) -> str:
-    """The page's words and numbers, without the provenance's values: its step durations, clock time
-    and versions vary from run to run, and a duration of 0.0267 s must not read as the paper's 267 Hz."""
+    """The page's words and numbers, without what varies from run to run or clone to clone: the
+    provenance's values (a step of 0.0267 s must not read as the paper's 267 Hz), the generation time
+    and the device file's path."""
     parser = _PageParser()
     parser.feed(page)
     keyed = [t for k, _, t in parser.keyed if not k.startswith("provenance.")]
-    return " ".join(" ".join(keyed + list(parser.unkeyed_text)).split())
+    unkeyed = [t for t in parser.unkeyed_text if "generated_utc:" not in t]
+    return " ".join(" ".join(keyed + unkeyed).replace(str(BIG_MAGNET), "<device>").split())
 
 
 def test_user_device_tables_state_its_own_numbers_with_given_badges(tmp_path, monkeypatch):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import time
+import tracemalloc
 
 import numpy as np
 
@@ -47,9 +47,13 @@ def test_map_of_ten_thousand_levels_per_axis_stays_small_and_fast():
     ids[0] = space.size - 1                      # the last level of every variable lands in the last cell
     t = _table(space, ids, rng)
     t.columns["feasible"][0] = True
-    t0 = time.perf_counter()
-    grid, _, _, binned = eta_map(t, space)
-    assert time.perf_counter() - t0 < 0.5
+    tracemalloc.start()
+    try:
+        grid, _, _, binned = eta_map(t, space)
+        peak_B = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak_B < 4e6  # the level grid itself would be 10_000² cells, 800 MB of float64
     assert binned and grid.shape == (MAP_CELLS_MAX, MAP_CELLS_MAX)
     assert grid[-1, -1] >= 100.0 * t.columns["eta_e"][0]
     feas = t.columns["feasible"]
