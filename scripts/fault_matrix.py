@@ -25,6 +25,7 @@ import json
 import math
 import os
 import re
+import resource
 import shutil
 import signal
 import subprocess
@@ -71,6 +72,12 @@ class Run:
     err: str
     seconds: float
     tmp: Path
+    cpu_s: float = 0.0   # CPU time (user + system) of the command and the children it waited for
+
+
+def _children_cpu_s() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
 
 
 def device_text(**over) -> str:
@@ -730,9 +737,11 @@ def no_path(name: str):
 
 
 def quick(budget_s: float, then=None):
+    """Refused before the work: at most ``budget_s`` of CPU time (as :func:`bounded`, CPU and not wall
+    time, which a loaded machine stretches)."""
     def check(run: Run) -> str | None:
-        if run.seconds > budget_s:
-            return f"took {run.seconds:.1f} s (goal {budget_s:g} s: before the work)"
+        if run.cpu_s > budget_s:
+            return f"took {run.cpu_s:.1f} s of CPU (goal {budget_s:g} s: before the work)"
         return then(run) if then else None
     return check
 
@@ -852,8 +861,8 @@ map_variables = ["wire_radius_m", "magnet_height_m"]
 
 def design_outputs(folder: str, budget_s: float):
     def check(run: Run) -> str | None:
-        if run.seconds > budget_s:
-            return f"took {run.seconds:.0f} s (goal {budget_s:g} s)"
+        if run.cpu_s > budget_s:
+            return f"took {run.cpu_s:.0f} s of CPU (goal {budget_s:g} s)"
         missing = [n for n in ("designs.csv", "eta_map.png", "design.html") if not (run.tmp / folder / n).is_file()]
         return f"not written: {missing}" if missing else None
     return check
@@ -1045,7 +1054,7 @@ def _run_case(case: Case, root: Path) -> tuple[str, str, float]:
     env = {**os.environ, "FWNAV_CACHE": str(tmp / "cache"), **case.env}
     if "--cache-dir" not in argv and case.item not in (6,):
         env["FWNAV_CACHE"] = str(root / "shared-cache")
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _children_cpu_s()
     stdout, preexec = subprocess.PIPE, None
     if case.stdout == "closed":
         preexec = lambda: os.close(1)  # noqa: E731 - the child starts with stdout closed (`>&-`)
@@ -1082,7 +1091,7 @@ def _run_case(case: Case, root: Path) -> tuple[str, str, float]:
         if stdout is not subprocess.PIPE:
             stdout.close()
     out = out or ""
-    run = Run(rc, out, err, time.perf_counter() - t0, tmp)
+    run = Run(rc, out, err, time.perf_counter() - t0, tmp, _children_cpu_s() - cpu0)
     verdict, why = classify(case, run)
     return verdict, why, run.seconds
 

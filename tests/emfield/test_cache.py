@@ -349,14 +349,21 @@ def test_a_held_lock_is_announced_with_the_holders_pid(tmp_path, monkeypatch, ca
     monkeypatch.setattr(cache, "_build", build)
     spec = table_spec(paper_prototype(), **ARGS)
     path = cache.table_path(spec, tmp_path)
-    taken, done = threading.Event(), threading.Event()
+    taken, announced = threading.Event(), threading.Event()
+
+    class Announced(logging.Handler):
+        def emit(self, record):
+            if "waiting for another fwnav" in record.getMessage():
+                announced.set()
 
     def other_builder():            # one thread takes, holds and releases the lock (filelock is per thread)
         with FileLock(str(path) + cache.LOCK_SUFFIX, timeout=5):
             Path(str(path) + cache.LOCK_SUFFIX + cache.HOLDER_SUFFIX).write_text("4242\n")
             taken.set()
-            done.wait(0.4)
+            announced.wait(30)      # held until the waiter has said so, however slow the machine
 
+    handler = Announced()
+    logging.getLogger("emfield.cache").addHandler(handler)
     thread = threading.Thread(target=other_builder)
     thread.start()
     assert taken.wait(5)
@@ -364,8 +371,9 @@ def test_a_held_lock_is_announced_with_the_holders_pid(tmp_path, monkeypatch, ca
         with caplog.at_level(logging.WARNING, logger="emfield.cache"):
             got = cache._get(paper_prototype(), spec, path)   # the build itself is not what this tests
     finally:
-        done.set()
+        announced.set()
         thread.join()
+        logging.getLogger("emfield.cache").removeHandler(handler)
     waits = [r.getMessage() for r in caplog.records if "waiting for another fwnav" in r.getMessage()]
     assert waits == ["waiting for another fwnav building the same table (pid 4242)…"]
     assert got == ("built under the lock", os.getpid())

@@ -45,6 +45,7 @@ def test_the_estimate_scales_with_the_work():
 @pytest.mark.parametrize("method,points", [("hb", 400), ("time", 60)])
 def test_the_estimate_is_conservative_against_a_timed_sweep(method, points):
     """The estimate is an upper bound of a real, warm sweep of the paper mechanics (a k_em table in the loop)."""
+    import math
     import time
 
     import numpy as np
@@ -55,8 +56,10 @@ def test_the_estimate_is_conservative_against_a_timed_sweep(method, points):
     model = Model(**paper_mechanics(coupling="table", table=analytic_table(), rest_offset_m=0.5e-3))
     f = np.linspace(200.0, 350.0, points)
     resonator.steady.sweep(model, f[:5], [0.02], "up", method=method)        # compile / load the kernels
-    t0 = time.perf_counter()
-    res = resonator.steady.sweep(model, f, [0.02], "both", method=method)
-    took = time.perf_counter() - t0
+    took = math.inf
+    for _ in range(3):      # the best of three: a loaded machine only ever adds time
+        t0 = time.perf_counter()
+        res = resonator.steady.sweep(model, f, [0.02], "both", method=method)
+        took = min(took, time.perf_counter() - t0)
     assert res.status == "ok"
     assert took <= estimate_seconds(method, points, 1, 2, {})

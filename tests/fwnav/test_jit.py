@@ -164,10 +164,19 @@ def test_the_emfield_group_covers_what_a_loaded_table_runs(tmp_path, monkeypatch
     inductance compiles none of the group's kernels: each version it needs came from the warm-up."""
     import json
 
+    # both tables in a cache of this test's own, built beforehand (with the usual numba cache), so
+    # that the run below loads them whatever other tests left in the shared one
+    monkeypatch.setenv("FWNAV_CACHE", str(tmp_path / "tables"))
+    build = ("from emfield import get_table, paper_prototype\n"
+             "for method in ('per_turn', 'sliding_average'):\n    get_table(paper_prototype(), method=method)")
+    subprocess.run([sys.executable, "-c", build], check=True, timeout=900)
+    tables = {p: p.stat().st_mtime_ns for p in (tmp_path / "tables").glob("*.h5")}
+    assert len(tables) == 2
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba"))
     subprocess.run([sys.executable, "-m", "fwnav._jit", "emfield"], check=True, timeout=900)
     run = subprocess.run([sys.executable, "-c", _TABLE_USES], capture_output=True, text=True, timeout=900)
     assert run.returncode == 0, run.stderr[-2000:]
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "tables").glob("*.h5")} == tables  # loaded, not built
     misses = json.loads(run.stdout.strip().splitlines()[-1])
     assert set(misses) == {name for _, name in J.GROUPS["emfield"].entries}
     assert not any(misses.values()), misses

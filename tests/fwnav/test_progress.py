@@ -13,15 +13,19 @@ def _lines(stream: io.StringIO) -> list[str]:
     return [line.strip() for line in stream.getvalue().replace("\r", "\n").splitlines() if line.strip()]
 
 
-def test_only_long_steps_get_a_line_with_their_duration():
+def test_only_long_steps_get_a_line_with_their_duration(monkeypatch):
+    import types
+
+    import fwnav.progress
+
+    now = [100.0]    # a clock the test moves: a pause of the machine cannot make "quick" long
+    monkeypatch.setattr(fwnav.progress, "time", types.SimpleNamespace(perf_counter=lambda: now[0]))
     out = io.StringIO()
     prog = Progress(stream=out, threshold_s=0.05)
     with prog.step("quick"):
         pass
     with prog.step("long"):
-        import time
-
-        time.sleep(0.06)
+        now[0] += 0.06
     lines = _lines(out)
     assert not any(line.startswith("quick") for line in lines)
     long_lines = [line for line in lines if line.startswith("long:")]

@@ -310,13 +310,17 @@ def test_rest_offset_and_derived_rows_are_badged():
 BIG_MAGNET = Path(__file__).resolve().parents[2] / "examples" / "devices" / "big_magnet.toml"
 
 
+# What varies from run to run: the provenance's values, the per-turn table's build time and file.
+_RUN_DEPENDENT_KEYS = ("provenance.", "kem.per_turn.get_s", "kem.per_turn.path")
+
+
 def _page_text(page: str) -> str:
-    """The page's words and numbers, without what varies from run to run or clone to clone: the
-    provenance's values (a step of 0.0267 s must not read as the paper's 267 Hz), the generation time
+    """The page's words and numbers, without what varies from run to run or clone to clone (a step
+    of 0.0267 s must not read as the paper's 267 Hz): the run-dependent keys, the generation time
     and the device file's path."""
     parser = _PageParser()
     parser.feed(page)
-    keyed = [t for k, _, t in parser.keyed if not k.startswith("provenance.")]
+    keyed = [t for k, _, t in parser.keyed if not k.startswith(_RUN_DEPENDENT_KEYS)]
     unkeyed = [t for t in parser.unkeyed_text if "generated_utc:" not in t]
     return " ".join(" ".join(keyed + unkeyed).replace(str(BIG_MAGNET), "<device>").split())
 

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -79,10 +77,19 @@ def test_store_of_another_space_is_refused(tmp_path):
         search(parse_space(other), tmp_path, "grid", workers=0)
 
 
+# The run kills itself (SIGKILL: no clean-up) right after its third chunk, so the kill falls in the
+# middle of the run however loaded the machine is; a parent polling for chunks could be too late.
 _KILL_SCRIPT = """
-import sys
+import os, signal, sys
+from fwnav.design.run import Engine
 from fwnav.design.search import search
 from fwnav.design.space import parse_space
+store = Engine._store
+def store_then_die(self, *a, **k):
+    store(self, *a, **k)
+    if self._seq == 3:
+        os.kill(os.getpid(), signal.SIGKILL)
+Engine._store = store_then_die
 space = parse_space({space!r})
 search(space, sys.argv[1], "grid", workers=0)
 """
@@ -97,15 +104,10 @@ def test_resume_after_a_killed_run(tmp_path):
     run_dir = tmp_path / "killed"
     script = tmp_path / "run.py"
     script.write_text(_KILL_SCRIPT.format(space=big), encoding="utf-8")
-    proc = subprocess.Popen([sys.executable, str(script), str(run_dir)])
-    chunks = run_dir / "chunks"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list(chunks.glob("chunk_*.csv"))) < 3 and proc.poll() is None:
-        time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    done = len(list(chunks.glob("chunk_*.csv")))
-    assert 3 <= done < space.size // 20, "the run was not interrupted in the middle"
+    proc = subprocess.run([sys.executable, str(script), str(run_dir)], timeout=600)
+    assert proc.returncode == -signal.SIGKILL
+    done = len(list((run_dir / "chunks").glob("chunk_*.csv")))
+    assert done == 3 < space.size // 20, "the run was not interrupted in the middle"
     resumed = search(space, run_dir, "grid", workers=0)
     assert resumed.reused == done * 20
     assert resumed.evaluated == space.size - done * 20
