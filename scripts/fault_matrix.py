@@ -72,7 +72,7 @@ class Run:
     err: str
     seconds: float
     tmp: Path
-    cpu_s: float = 0.0   # CPU time (user + system) of the command and the children it waited for
+    cpu_s: float         # CPU time (user + system) of the command and the children it waited for
 
 
 def _children_cpu_s() -> float:
